@@ -1,0 +1,1 @@
+"""QuickGrasp: deterministic antipodal grasp planning on point clouds."""

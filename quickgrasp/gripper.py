@@ -1,0 +1,114 @@
+"""Gripper geometry as a parameter: finger pads, opening and a box model for collisions."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from quickgrasp.errors import ConfigError
+
+__all__ = ["GripperSpec", "ROBOTIQ_2F85", "ROBOTIQ_3F_PINCH", "GRIPPERS", "get_gripper"]
+
+
+@dataclass(frozen=True)
+class GripperSpec:
+    """Geometry of a parallel-jaw (or pinch-mode) gripper, all lengths in metres.
+
+    The TCP frame: origin midway between the pad centres, x along the closing
+    axis (finger 1 at -x, finger 2 at +x), z the approach direction (from the
+    palm toward the object), y = z x x.
+
+    Attributes:
+        name: preset name.
+        max_opening: largest pad-to-pad distance [m].
+        min_opening: smallest pad-to-pad distance [m].
+        pad_width: pad extent along y (across the approach) [m].
+        pad_height: pad extent along z (along the approach) [m].
+        finger_thickness: finger box extent along x, behind each pad [m].
+        finger_length: finger box extent along z, from the pad centre back toward the palm [m].
+        palm_width: palm box extent along x [m].
+        palm_depth: palm box extent along y [m].
+        palm_height: palm box extent along z [m].
+        contact_model: contact model the gripper realises: "point", "soft" or "pinch3".
+        clearance: extra opening beyond the object width when approaching [m].
+    """
+
+    name: str
+    max_opening: float
+    min_opening: float
+    pad_width: float
+    pad_height: float
+    finger_thickness: float
+    finger_length: float
+    palm_width: float
+    palm_depth: float
+    palm_height: float
+    contact_model: str = "point"
+    clearance: float = 0.01
+
+    def __post_init__(self) -> None:
+        for field in ("max_opening", "pad_width", "pad_height", "finger_thickness",
+                      "finger_length", "palm_width", "palm_depth", "palm_height"):
+            value = getattr(self, field)
+            if not value > 0:
+                raise ConfigError(f"GripperSpec.{field} must be > 0 metres, got {value!r}")
+        if not 0 <= self.min_opening < self.max_opening:
+            raise ConfigError(
+                f"GripperSpec needs 0 <= min_opening < max_opening, got "
+                f"{self.min_opening!r} and {self.max_opening!r}")
+        if self.contact_model not in ("point", "soft", "pinch3"):
+            raise ConfigError(
+                f"GripperSpec.contact_model {self.contact_model!r} is unknown; "
+                "use 'point', 'soft' or 'pinch3'")
+        if self.max_opening > 0.5:
+            raise ConfigError(
+                f"GripperSpec.max_opening {self.max_opening} m is implausible; lengths are metres")
+
+
+# Robotiq 2F-85 datasheet: 85 mm stroke, pads 22 mm wide x 37.5 mm tall (silicone
+# fingertip pads). Finger and palm boxes are a conservative envelope of the
+# Menagerie model (base ~ 75 mm across, fingers ~ 50 mm long to the pad centre).
+ROBOTIQ_2F85 = GripperSpec(
+    name="2f85",
+    max_opening=0.085,
+    min_opening=0.0,
+    pad_width=0.022,
+    pad_height=0.0375,
+    finger_thickness=0.012,
+    finger_length=0.055,
+    palm_width=0.085 + 2 * 0.012,
+    palm_depth=0.075,
+    palm_height=0.09,
+    contact_model="point",
+)
+
+# Robotiq 3-Finger Adaptive Gripper in pinch mode (the paper's gripper). Datasheet:
+# 155 mm maximum opening in pinch mode (object diameter range 0-155 mm for
+# fingertip grasps), fingertips ~ 40 mm wide; finger A opposes fingers B and C,
+# which sit side by side (their pads together ~ 80 mm across). Palm ~ 150 mm
+# diameter envelope.
+ROBOTIQ_3F_PINCH = GripperSpec(
+    name="3f-pinch",
+    max_opening=0.155,
+    min_opening=0.0,
+    pad_width=0.040,
+    pad_height=0.040,
+    finger_thickness=0.020,
+    finger_length=0.100,
+    palm_width=0.155 + 2 * 0.020,
+    palm_depth=0.150,
+    palm_height=0.110,
+    contact_model="pinch3",
+)
+
+GRIPPERS: dict[str, GripperSpec] = {g.name: g for g in (ROBOTIQ_2F85, ROBOTIQ_3F_PINCH)}
+
+
+def get_gripper(name: str | GripperSpec) -> GripperSpec:
+    """Return a preset by name (``"2f85"`` or ``"3f-pinch"``), or pass a spec through."""
+    if isinstance(name, GripperSpec):
+        return name
+    try:
+        return GRIPPERS[name]
+    except KeyError:
+        raise ConfigError(
+            f"unknown gripper {name!r}; available presets: {', '.join(sorted(GRIPPERS))}") from None

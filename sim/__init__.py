@@ -1,0 +1,1 @@
+"""QuickGrasp testbed: MuJoCo scenes, a virtual D455, and grasp trials."""
