@@ -1,0 +1,19 @@
+"""Exceptions raised by the testbed; every message names the problem and the fix."""
+
+from __future__ import annotations
+
+
+class SimError(Exception):
+    """Base class of every error the testbed raises on purpose."""
+
+
+class AssetError(SimError):
+    """A mesh, model file or asset folder is missing, unreadable or unusable."""
+
+
+class SceneError(SimError):
+    """A scene cannot be composed, compiled or simulated as asked (e.g. object larger than the table)."""
+
+
+class DownloadError(SimError):
+    """Fetching or verifying a downloaded archive failed (network, size, integrity, contents)."""
