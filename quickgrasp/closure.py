@@ -1,0 +1,91 @@
+"""Force-closure tests: Nguyen's two-contact test, the convex-hull test and the paper's SVD rule."""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+from scipy.optimize import linprog
+
+from quickgrasp.contact import grasp_matrix, primitive_wrenches
+from quickgrasp.quality import antipodal_inside
+
+__all__ = ["nguyen", "hull", "svd_rule", "hull_margin"]
+
+
+def nguyen(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, friction: float = 0.5) -> np.ndarray:
+    """Nguyen (1988): two frictional contacts form a force-closure grasp when the line
+    between them lies inside both friction cones (for soft fingers in 3-D; hard point
+    contacts still cannot resist spin about that line).
+
+    Args:
+        points: (..., 2, 3) contact points [m]; inward_normals: (..., 2, 3) unit normals.
+
+    Returns:
+        (...,) bool.
+    """
+    return antipodal_inside(points, inward_normals, float(np.arctan(friction)))
+
+
+def hull_margin(wrenches: npt.ArrayLike) -> float:
+    """How strictly the origin lies inside the convex hull of the wrench columns.
+
+    Solves ``max t  s.t.  W lam = 0, sum(lam) = 1, lam_i >= t`` (an LP). A positive
+    optimum with ``rank(W) = 6`` means every wrench is a positive combination: force closure.
+
+    Args:
+        wrenches: (6, E) primitive wrenches.
+
+    Returns:
+        t* (> 0 inside, <= 0 on the boundary or outside); -inf when W is rank-deficient.
+    """
+    w = np.asarray(wrenches, dtype=float)
+    if np.linalg.matrix_rank(w, tol=1e-9 * max(1.0, np.abs(w).max())) < 6:
+        return -np.inf
+    e = w.shape[1]
+    # variables: lam (E), t; maximise t -> minimise -t
+    c = np.zeros(e + 1)
+    c[-1] = -1.0
+    a_eq = np.zeros((7, e + 1))
+    a_eq[:6, :e] = w
+    a_eq[6, :e] = 1.0
+    b_eq = np.zeros(7)
+    b_eq[6] = 1.0
+    a_ub = np.hstack([-np.eye(e), np.ones((e, 1))])   # t - lam_i <= 0
+    res = linprog(c, A_ub=a_ub, b_ub=np.zeros(e), A_eq=a_eq, b_eq=b_eq,
+                  bounds=[(0, None)] * e + [(None, None)], method="highs")
+    if res.status != 0:
+        return -np.inf
+    return float(res.x[-1])
+
+
+def hull(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.ArrayLike = (0, 0, 0),
+         model: str = "point", friction: float = 0.5, torsion: float = 0.005, facets: int = 8,
+         torque_length: float = 1.0, tol: float = 1e-7) -> np.ndarray:
+    """General test: the origin lies strictly inside the convex hull of the linearised
+    contact wrenches (any number of contacts, point or soft-finger).
+
+    Args:
+        points, inward_normals: (..., k, 3).
+
+    Returns:
+        (...,) bool.
+    """
+    w = primitive_wrenches(points, inward_normals, com=com, model=model, friction=friction,
+                           torsion=torsion, facets=facets, torque_length=torque_length)
+    flat = w.reshape((-1,) + w.shape[-2:])
+    out = np.array([hull_margin(m) > tol for m in flat], dtype=bool)
+    return out.reshape(w.shape[:-2])
+
+
+def svd_rule(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.ArrayLike = (0, 0, 0),
+             model: str = "point", threshold: float = 0.01) -> np.ndarray:
+    """The paper's rule (§III-A): all six singular values of G (paper units, metres)
+    exceed ``threshold``. It ignores friction, so it is a rank test, not force closure:
+    with two hard point contacts G has rank 5 and the rule never passes.
+
+    Returns:
+        (...,) bool.
+    """
+    g = grasp_matrix(points, inward_normals, com=com, model=model)
+    s = np.linalg.svd(g, compute_uv=False)
+    return (s.shape[-1] >= 6) & np.all(s[..., :6] > threshold, axis=-1)

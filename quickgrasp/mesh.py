@@ -1,0 +1,138 @@
+"""Triangle meshes for reference surfaces: loading, seeded area-weighted sampling, YCB paths."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+from quickgrasp.errors import InputError
+
+__all__ = ["TriangleMesh", "load_mesh", "sample_surface", "ycb_root", "ycb_objects", "ycb_mesh_path"]
+
+
+@dataclass(frozen=True)
+class TriangleMesh:
+    """A triangle mesh: ``vertices`` (V, 3) float64 [m], ``faces`` (F, 3) int64."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+
+    def __post_init__(self) -> None:
+        if self.vertices.ndim != 2 or self.vertices.shape[1] != 3 or len(self.vertices) < 3:
+            raise InputError(f"mesh vertices must be (V>=3, 3), got {self.vertices.shape}")
+        if self.faces.ndim != 2 or self.faces.shape[1] != 3 or len(self.faces) < 1:
+            raise InputError(f"mesh faces must be (F>=1, 3), got {self.faces.shape}")
+        if self.faces.min() < 0 or self.faces.max() >= len(self.vertices):
+            raise InputError("mesh faces index vertices that do not exist")
+
+    @property
+    def face_normals(self) -> np.ndarray:
+        """(F, 3) unit normals from the winding (counter-clockwise = outward)."""
+        tri = self.vertices[self.faces]
+        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+
+    @property
+    def face_areas(self) -> np.ndarray:
+        """(F,) triangle areas [m^2]."""
+        tri = self.vertices[self.faces]
+        return 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+
+
+def load_mesh(path: str | Path) -> TriangleMesh:
+    """Read an OBJ, STL, PLY or OFF triangle mesh (metres) with Open3D.
+
+    Raises:
+        InputError: the file is missing, unreadable or holds no triangles.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"mesh file {path} does not exist")
+    import open3d as o3d  # local: keeps `import quickgrasp` light
+
+    mesh = o3d.io.read_triangle_mesh(str(path), enable_post_processing=False)
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    faces = np.asarray(mesh.triangles, dtype=np.int64)
+    if len(faces) == 0:
+        raise InputError(f"mesh file {path} holds no triangles (unreadable or not a mesh)")
+    # Drop degenerate faces so sampling weights are meaningful.
+    keep = faces[:, 0] != faces[:, 1]
+    keep &= faces[:, 1] != faces[:, 2]
+    keep &= faces[:, 0] != faces[:, 2]
+    return TriangleMesh(vertices.copy(), faces[keep].copy())
+
+
+def sample_surface(mesh: TriangleMesh, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Area-weighted uniform samples of the surface.
+
+    Args:
+        mesh: the surface.
+        n: number of samples.
+        rng: the only source of randomness (same seed -> same samples, bit for bit).
+
+    Returns:
+        points (n, 3) [m], face normals (n, 3) unit, face indices (n,) int64.
+    """
+    areas = mesh.face_areas
+    cdf = np.cumsum(areas)
+    cdf /= cdf[-1]
+    faces = np.searchsorted(cdf, rng.random(n), side="right")
+    faces = np.minimum(faces, len(areas) - 1)
+    u, v = rng.random(n), rng.random(n)
+    flip = u + v > 1.0
+    u[flip], v[flip] = 1.0 - u[flip], 1.0 - v[flip]
+    tri = mesh.vertices[mesh.faces[faces]]
+    points = tri[:, 0] + u[:, None] * (tri[:, 1] - tri[:, 0]) + v[:, None] * (tri[:, 2] - tri[:, 0])
+    return points, mesh.face_normals[faces], faces.astype(np.int64)
+
+
+def ycb_root() -> Path:
+    """The YCB folder: ``$QUICKGRASP_YCB`` if set, else ``<repo>/../shared/ycb``."""
+    env = os.environ.get("QUICKGRASP_YCB")
+    if env:
+        return Path(env).expanduser()
+    return Path(__file__).resolve().parents[2] / "shared" / "ycb"
+
+
+def ycb_objects(root: str | Path | None = None) -> list[str]:
+    """Sorted object ids (``"006_mustard_bottle"``, ...) with a mesh under ``root``."""
+    root = Path(root) if root is not None else ycb_root()
+    if not root.is_dir():
+        return []
+    return sorted(p.name for p in root.iterdir() if p.is_dir() and _mesh_file(p) is not None)
+
+
+def _mesh_file(folder: Path) -> Path | None:
+    for name in ("textured.obj", "nontextured.stl", "nontextured.ply", "google_16k/textured.obj"):
+        if (folder / name).is_file():
+            return folder / name
+    return None
+
+
+def ycb_mesh_path(object_id: str, root: str | Path | None = None) -> Path:
+    """The visual mesh of one YCB object (``textured.obj`` or, for 001, ``nontextured.stl``)."""
+    root = Path(root) if root is not None else ycb_root()
+    path = _mesh_file(root / object_id)
+    if path is None:
+        known = ycb_objects(root)
+        raise InputError(
+            f"YCB object {object_id!r} has no mesh under {root}; "
+            f"known: {', '.join(known) or 'none (set QUICKGRASP_YCB or run scripts/fetch_ycb.py)'}")
+    return path
+
+
+def ycb_metadata(root: str | Path | None = None) -> dict:
+    """``objects.json`` beside the meshes (mass, bbox, centre of mass), or {} if absent."""
+    root = Path(root) if root is not None else ycb_root()
+    path = root / "objects.json"
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def as_points(points: npt.ArrayLike) -> np.ndarray:
+    """Coerce to a (N, 3) float64 array (no copies when already so)."""
+    return np.asarray(points, dtype=np.float64).reshape(-1, 3)

@@ -1,0 +1,205 @@
+"""Stability cost (paper §II-D): how well a grasp balances pseudo-forces at the centre of mass."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import numpy.typing as npt
+from scipy.optimize import minimize, nnls
+
+from quickgrasp.config import COSTS
+from quickgrasp.contact import grasp_matrix, primitive_wrenches
+from quickgrasp.errors import ConfigError
+
+__all__ = [
+    "AXES",
+    "OCTANTS",
+    "residuals_nnls",
+    "residual_exact",
+    "residuals",
+    "antipodal_inside",
+    "grasp_residuals",
+    "stability_cost",
+]
+
+#: The six signed unit axes; every octant is spanned by three of them.
+AXES = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
+#: (8, 3) indices into AXES: octant (sx, sy, sz) uses axes sx*x, sy*y, sz*z.
+OCTANTS = np.array([[0 if sx > 0 else 1, 2 if sy > 0 else 3, 4 if sz > 0 else 5]
+                    for sx, sy, sz in itertools.product((1, -1), repeat=3)])
+
+
+def residuals_nnls(wrenches: npt.ArrayLike, *, magnitude: float = 1.0) -> np.ndarray:
+    """Normalised residuals of balancing each signed-axis pseudo-force.
+
+    For the pure force ``F = magnitude * a`` at the centre of mass (zero torque) the
+    residual is ``min_{lambda >= 0} ||W lambda + F||^2 / ||F||^2``: 0 when the grasp can
+    balance it, 1 when it cannot push against it at all. With a linearised cone this
+    is a non-negative least-squares problem (Lawson-Hanson, ``scipy.optimize.nnls``).
+
+    At the optimum the cone projection gives ``||G f*||^2 - ||F||^2 = -residual``, so the
+    paper's term ``f^T G^T G f - F^T F`` is the residual with its sign flipped.
+
+    Args:
+        wrenches: (..., 6, E) primitive wrenches (see :func:`primitive_wrenches`).
+        magnitude: pseudo-force magnitude [N].
+
+    Returns:
+        (..., 6) float64 residuals in [0, 1], one per entry of :data:`AXES`.
+    """
+    w = np.asarray(wrenches, dtype=float)
+    batch = w.shape[:-2]
+    flat = w.reshape((-1,) + w.shape[-2:])
+    out = np.empty((flat.shape[0], len(AXES)))
+    target = np.zeros(6)
+    norm2 = magnitude * magnitude
+    for i, mat in enumerate(flat):
+        for j, axis in enumerate(AXES):
+            target[:3] = -magnitude * axis
+            _, rnorm = nnls(mat, target)
+            out[i, j] = rnorm * rnorm / norm2
+    return out.reshape(batch + (len(AXES),))
+
+
+def residual_exact(points: npt.ArrayLike, inward_normals: npt.ArrayLike, force: npt.ArrayLike, *,
+                   com: npt.ArrayLike = (0, 0, 0), model: str = "point", friction: float = 0.5,
+                   torsion: float = 0.005, torque_length: float = 1.0) -> float:
+    """Reference residual on the exact (quadratic) friction cone, solved with SLSQP.
+
+    Slow; used to check :func:`residuals_nnls`. Same normalisation: ``||G f + F||^2 / ||F||^2``.
+    """
+    g = grasp_matrix(points, inward_normals, com=com, model=model, torque_length=torque_length)
+    m = 4 if model == "soft" else 3
+    k = g.shape[1] // m
+    target = np.zeros(6)
+    target[:3] = np.asarray(force, dtype=float)
+    norm2 = float(target @ target)
+
+    def objective(f: np.ndarray) -> float:
+        r = g @ f + target
+        return float(r @ r)
+
+    def gradient(f: np.ndarray) -> np.ndarray:
+        return 2.0 * g.T @ (g @ f + target)
+
+    cons = []
+    for c in range(k):
+        s = c * m
+
+        def cone(f: np.ndarray, s: int = s) -> float:
+            # mu^2 fn^2 - |ft|^2 >= 0 with fn >= 0 (below) is the exact Coulomb cone.
+            return friction**2 * f[s + 2] ** 2 - f[s] ** 2 - f[s + 1] ** 2
+
+        cons.append({"type": "ineq", "fun": cone})
+        cons.append({"type": "ineq", "fun": lambda f, s=s: f[s + 2]})
+        if model == "soft":
+            cons.append({"type": "ineq", "fun": lambda f, s=s: torsion * f[s + 2] - f[s + 3]})
+            cons.append({"type": "ineq", "fun": lambda f, s=s: torsion * f[s + 2] + f[s + 3]})
+    best = np.inf
+    # Start from squeezing and from rest: SLSQP is local on a non-smooth problem.
+    for scale in (0.0, 1.0, 10.0):
+        x0 = np.zeros(g.shape[1])
+        x0[2::m] = scale * np.sqrt(norm2)
+        res = minimize(objective, x0, jac=gradient, constraints=cons, method="SLSQP",
+                       options={"ftol": 1e-12, "maxiter": 500})
+        if res.success or res.status == 9:
+            f = res.x.copy()
+            f[2::m] = np.maximum(f[2::m], 0.0)
+            best = min(best, objective(f))
+    return best / norm2
+
+
+def stability_cost(residuals: npt.ArrayLike, cost: str = "sum") -> np.ndarray:
+    """Combine the six axis residuals into one cost per grasp (lower is better).
+
+    ``"paper"``: the paper's ``sum over the 8 octants of the product over its 3 axes``;
+    ``"sum"``: the mean of the 24 octant terms, i.e. of the six residuals;
+    ``"max"``: the worst residual.
+
+    Args:
+        residuals: (..., 6) from :func:`residuals_nnls`.
+
+    Returns:
+        (...,) float64.
+    """
+    r = np.asarray(residuals, dtype=float)
+    if cost == "paper":
+        return np.prod(r[..., OCTANTS], axis=-1).sum(axis=-1)
+    if cost == "sum":
+        return r.mean(axis=-1)
+    if cost == "max":
+        return r.max(axis=-1)
+    raise ConfigError(f"unknown cost {cost!r}; use one of {COSTS}")
+
+
+def grasp_residuals(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.ArrayLike,
+                    model: str, friction: float, torsion: float, facets: int,
+                    torque_length: float, magnitude: float = 1.0) -> np.ndarray:
+    """Residuals (..., 6) of grasps given by (..., k, 3) contacts: a convenience wrapper."""
+    w = primitive_wrenches(points, inward_normals, com=com, model=model, friction=friction,
+                           torsion=torsion, facets=facets, torque_length=torque_length)
+    return residuals_nnls(w, magnitude=magnitude)
+
+
+def _span_residuals(w: np.ndarray, magnitude: float) -> np.ndarray:
+    """Residuals when the contact set reaches every wrench in the span of ``w``:
+    the squared distance of each pseudo-force to that span (batched SVD)."""
+    u, s, _ = np.linalg.svd(w, full_matrices=False)           # (B, 6, r)
+    tol = s[..., :1] * 1e-9 + 1e-12
+    u = u * (s[..., None, :] > tol[..., None, :])
+    forces = np.zeros((6, len(AXES)))
+    forces[:3] = AXES.T * magnitude                           # (6, 6) columns are F_w
+    proj = u @ (np.swapaxes(u, -1, -2) @ forces)              # (B, 6, 6)
+    diff = forces - proj
+    return np.einsum("bij,bij->bj", diff, diff) / magnitude**2
+
+
+def antipodal_inside(points: npt.ArrayLike, inward_normals: npt.ArrayLike, half_angle: float) -> np.ndarray:
+    """Nguyen's two-contact condition: the contact line lies inside both cones.
+
+    Args:
+        points, inward_normals: (..., 2, 3).
+        half_angle: cone half-angle [rad] (``atan(mu)`` for the exact cone).
+
+    Returns:
+        (...,) bool.
+    """
+    p = np.asarray(points, dtype=float)
+    n = np.asarray(inward_normals, dtype=float)
+    line = p[..., 1, :] - p[..., 0, :]
+    line /= np.maximum(np.linalg.norm(line, axis=-1, keepdims=True), 1e-15)
+    cos = np.cos(half_angle)
+    return (np.sum(n[..., 0, :] * line, axis=-1) > cos) & (np.sum(-n[..., 1, :] * line, axis=-1) > cos)
+
+
+def residuals(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.ArrayLike,
+              model: str = "point", friction: float = 0.5, torsion: float = 0.005, facets: int = 8,
+              torque_length: float = 1.0, magnitude: float = 1.0) -> np.ndarray:
+    """Axis residuals (..., 6) of two-contact grasps, vectorised.
+
+    Same numbers as :func:`residuals_nnls` on the linearised cone. Where the contact
+    line lies strictly inside both linearised cones (a squeeze can make any tangential
+    force, so the reachable wrenches are a linear subspace), the residual is the
+    distance to that subspace and one batched SVD gives it; the remaining grasps go
+    through NNLS one by one.
+
+    Args:
+        points, inward_normals: (..., 2, 3) contact points [m] and inward unit normals.
+    """
+    p = np.asarray(points, dtype=float)
+    n = np.asarray(inward_normals, dtype=float)
+    batch = p.shape[:-2]
+    p = p.reshape((-1,) + p.shape[-2:])
+    n = n.reshape((-1,) + n.shape[-2:])
+    w = primitive_wrenches(p, n, com=com, model=model, friction=friction, torsion=torsion,
+                           facets=facets, torque_length=torque_length)
+    out = np.empty((p.shape[0], len(AXES)))
+    # Inscribed pyramid: its smallest angular radius is atan(mu cos(pi / facets)).
+    inside = antipodal_inside(p, n, np.arctan(friction * np.cos(np.pi / facets)) - 1e-6) \
+        if p.shape[-2] == 2 else np.zeros(p.shape[0], dtype=bool)
+    if inside.any():
+        out[inside] = _span_residuals(w[inside], magnitude)
+    if (~inside).any():
+        out[~inside] = residuals_nnls(w[~inside], magnitude=magnitude)
+    return np.clip(out, 0.0, 1.0).reshape(batch + (len(AXES),))
