@@ -1,0 +1,120 @@
+"""The YCB mesh folder: where it is, which objects it holds, their metadata and visual meshes."""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from sim.errors import AssetError
+
+__all__ = ["YCB_ENV", "YcbEntry", "ycb_dir", "ycb_entry", "ycb_ids"]
+
+log = logging.getLogger(__name__)
+
+YCB_ENV = "QUICKGRASP_YCB"
+METADATA_FILE = "objects.json"
+# Visual files the loader accepts, in order of preference (google_16k OBJ first, the chips-can STL last).
+VISUAL_FILES: tuple[str, ...] = ("textured.obj", "nontextured.stl", "nontextured.ply")
+TEXTURE_FILE = "texture_map.png"
+
+
+def ycb_dir() -> Path:
+    """YCB folder: env ``QUICKGRASP_YCB``, else ``<repo root>/../shared/ycb``."""
+    override = os.environ.get(YCB_ENV)
+    if override:
+        return Path(override).expanduser()
+    repo_root = Path(__file__).resolve().parent.parent
+    return (repo_root.parent / "shared" / "ycb").resolve()
+
+
+def _check_root(root: Path) -> Path:
+    if not root.is_dir():
+        raise AssetError(
+            f"YCB folder {root} does not exist. Set {YCB_ENV} to a folder of <object_id>/textured.obj "
+            "meshes, or download them with `python scripts/fetch_ycb.py --out <folder>`."
+        )
+    return root
+
+
+def ycb_ids(root: Path | None = None) -> tuple[str, ...]:
+    """Sorted ids (e.g. ``"006_mustard_bottle"``) of the object folders in ``root`` holding a visual mesh."""
+    root = _check_root(root if root is not None else ycb_dir())
+    return tuple(
+        sorted(p.name for p in root.iterdir() if p.is_dir() and any((p / f).is_file() for f in VISUAL_FILES))
+    )
+
+
+def _metadata(root: Path) -> dict:
+    path = root / METADATA_FILE
+    if not path.is_file():
+        return {}
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise AssetError(f"{path} is not valid JSON ({exc}); restore it or delete it (masses then come from density).") from exc
+
+
+@dataclass(frozen=True)
+class YcbEntry:
+    """One YCB object on disk.
+
+    folder: the object's folder; visual: its visual mesh file; texture: its PNG or None;
+    mass: kg from objects.json, or None when unknown.
+    """
+
+    object_id: str
+    folder: Path
+    visual: Path
+    texture: Path | None
+    mass: float | None
+
+    def load_visual(self) -> tuple[trimesh.Trimesh, np.ndarray | None]:
+        """The visual mesh [m, YCB scan frame] and its (V, 2) UV coordinates (OBJ convention) or None."""
+        try:
+            loaded = trimesh.load(self.visual, process=False, force="mesh")
+        except Exception as exc:
+            raise AssetError(
+                f"YCB mesh {self.visual} cannot be read ({type(exc).__name__}: {exc}). The file is broken: "
+                f"re-download {self.object_id} with scripts/fetch_ycb.py."
+            ) from exc
+        if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+            raise AssetError(
+                f"YCB mesh {self.visual} holds no triangles. The file is broken: re-download {self.object_id} "
+                "with scripts/fetch_ycb.py."
+            )
+        uv = None
+        visual = getattr(loaded, "visual", None)
+        if self.texture is not None and getattr(visual, "kind", None) == "texture" and visual.uv is not None:
+            uv = np.asarray(visual.uv, dtype=np.float64)
+            if uv.shape != (len(loaded.vertices), 2):
+                uv = None
+        mesh = trimesh.Trimesh(vertices=np.asarray(loaded.vertices), faces=np.asarray(loaded.faces), process=False)
+        return mesh, uv
+
+
+def ycb_entry(object_id: str, root: Path | None = None) -> YcbEntry:
+    """Locate ``<root>/<object_id>``: its visual mesh, texture and table mass; AssetError if absent."""
+    root = _check_root(root if root is not None else ycb_dir())
+    folder = root / object_id
+    if not folder.is_dir():
+        known = ycb_ids(root)
+        raise AssetError(
+            f"YCB object {object_id!r} is not in {root}. Available: {', '.join(known) or 'none'}. "
+            f"Fetch it with `python scripts/fetch_ycb.py {object_id} --out {root}`."
+        )
+    visual = next((folder / f for f in VISUAL_FILES if (folder / f).is_file()), None)
+    if visual is None:
+        raise AssetError(
+            f"YCB object folder {folder} has no visual mesh (expected one of {', '.join(VISUAL_FILES)}). "
+            f"Re-fetch it with `python scripts/fetch_ycb.py {object_id} --out {root}`."
+        )
+    texture = folder / TEXTURE_FILE if visual.suffix == ".obj" and (folder / TEXTURE_FILE).is_file() else None
+    meta = _metadata(root).get(object_id, {})
+    mass = meta.get("mass_kg")
+    return YcbEntry(object_id, folder, visual, texture, float(mass) if mass is not None else None)
