@@ -30,6 +30,8 @@ class GripperSpec:
         palm_height: palm box extent along z [m].
         contact_model: contact model the gripper realises: "point", "soft" or "pinch3".
         clearance: extra opening beyond the object width when approaching [m].
+        pinch_spacing: distance between the centres of fingers B and C in a pinch [m]
+            (only for ``contact_model="pinch3"``).
     """
 
     name: str
@@ -43,7 +45,8 @@ class GripperSpec:
     palm_depth: float
     palm_height: float
     contact_model: str = "point"
-    clearance: float = 0.01
+    clearance: float = 0.005
+    pinch_spacing: float = 0.0
 
     def __post_init__(self) -> None:
         for field in ("max_opening", "pad_width", "pad_height", "finger_thickness",
@@ -59,6 +62,8 @@ class GripperSpec:
             raise ConfigError(
                 f"GripperSpec.contact_model {self.contact_model!r} is unknown; "
                 "use 'point', 'soft' or 'pinch3'")
+        if self.contact_model == "pinch3" and not self.pinch_spacing > 0:
+            raise ConfigError("a pinch3 gripper needs pinch_spacing > 0 (distance between fingers B and C)")
         if self.max_opening > 0.5:
             raise ConfigError(
                 f"GripperSpec.max_opening {self.max_opening} m is implausible; lengths are metres")
@@ -81,11 +86,11 @@ ROBOTIQ_2F85 = GripperSpec(
     contact_model="point",
 )
 
-# Robotiq 3-Finger Adaptive Gripper in pinch mode (the paper's gripper). Datasheet:
-# 155 mm maximum opening in pinch mode (object diameter range 0-155 mm for
-# fingertip grasps), fingertips ~ 40 mm wide; finger A opposes fingers B and C,
-# which sit side by side (their pads together ~ 80 mm across). Palm ~ 150 mm
-# diameter envelope.
+# Robotiq 3-Finger Adaptive Gripper in pinch mode (the paper's gripper). Robotiq's
+# specification: 155 mm maximum opening (it spans the 102 mm master chef can, the
+# 2F-85 cannot). In pinch mode finger A opposes fingers B and C, which the scissor
+# axis brings side by side; we model their fingertips as 40 mm wide pads whose
+# centres are 45 mm apart (fingertip width + gap; an envelope, measure on hardware).
 ROBOTIQ_3F_PINCH = GripperSpec(
     name="3f-pinch",
     max_opening=0.155,
@@ -98,6 +103,7 @@ ROBOTIQ_3F_PINCH = GripperSpec(
     palm_depth=0.150,
     palm_height=0.110,
     contact_model="pinch3",
+    pinch_spacing=0.045,
 )
 
 GRIPPERS: dict[str, GripperSpec] = {g.name: g for g in (ROBOTIQ_2F85, ROBOTIQ_3F_PINCH)}

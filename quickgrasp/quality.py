@@ -176,7 +176,7 @@ def antipodal_inside(points: npt.ArrayLike, inward_normals: npt.ArrayLike, half_
 def residuals(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.ArrayLike,
               model: str = "point", friction: float = 0.5, torsion: float = 0.005, facets: int = 8,
               torque_length: float = 1.0, magnitude: float = 1.0) -> np.ndarray:
-    """Axis residuals (..., 6) of two-contact grasps, vectorised.
+    """Axis residuals (..., 6) of two- or three-contact grasps, vectorised.
 
     Same numbers as :func:`residuals_nnls` on the linearised cone. Where the contact
     line lies strictly inside both linearised cones (a squeeze can make any tangential
@@ -185,7 +185,7 @@ def residuals(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.
     through NNLS one by one.
 
     Args:
-        points, inward_normals: (..., 2, 3) contact points [m] and inward unit normals.
+        points, inward_normals: (..., k, 3) contact points [m] and inward unit normals.
     """
     p = np.asarray(points, dtype=float)
     n = np.asarray(inward_normals, dtype=float)
@@ -196,10 +196,21 @@ def residuals(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.
                            facets=facets, torque_length=torque_length)
     out = np.empty((p.shape[0], len(AXES)))
     # Inscribed pyramid: its smallest angular radius is atan(mu cos(pi / facets)).
-    inside = antipodal_inside(p, n, np.arctan(friction * np.cos(np.pi / facets)) - 1e-6) \
-        if p.shape[-2] == 2 else np.zeros(p.shape[0], dtype=bool)
-    if inside.any():
-        out[inside] = _span_residuals(w[inside], magnitude)
+    half = np.arctan(friction * np.cos(np.pi / facets)) - 1e-6
+    if p.shape[-2] == 2:
+        inside = antipodal_inside(p, n, half)
+        if inside.any():
+            out[inside] = _span_residuals(w[inside], magnitude)
+    elif p.shape[-2] == 3:
+        # Pinch: finger A squeezes B and C. When both lines A-B and A-C lie strictly
+        # inside the cones, each squeeze reaches a 5-D wrench subspace; two different
+        # ones add up to all of R^6, so every pseudo-force is balanced.
+        inside = antipodal_inside(p[:, [0, 1]], n[:, [0, 1]], half) & \
+            antipodal_inside(p[:, [0, 2]], n[:, [0, 2]], half)
+        inside &= np.linalg.matrix_rank(w) == 6
+        out[inside] = 0.0
+    else:
+        inside = np.zeros(p.shape[0], dtype=bool)
     if (~inside).any():
         out[~inside] = residuals_nnls(w[~inside], magnitude=magnitude)
     return np.clip(out, 0.0, 1.0).reshape(batch + (len(AXES),))

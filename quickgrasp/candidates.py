@@ -1,0 +1,163 @@
+"""Candidate contacts from anti-parallel, overlapping patch pairs (paper §II-B)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from quickgrasp.cloud import Cloud
+from quickgrasp.config import PlannerConfig
+from quickgrasp.contact import contact_frames
+from quickgrasp.gripper import GripperSpec
+from quickgrasp.segment import Patches
+
+__all__ = ["Candidates", "find_candidates"]
+
+
+@dataclass(frozen=True)
+class Candidates:
+    """C contact pairs sampled inside the overlap regions of anti-parallel patch pairs.
+
+    Attributes:
+        points: (C, 2, 3) contact points (cloud points) [m].
+        normals: (C, 2, 3) INWARD unit normals at the contacts.
+        point_index: (C, 2) int64 indices of the contact points in the cloud.
+        pairs: (C, 2) int64 patch indices (i, j) each candidate came from.
+        overlap_area: (C,) float64 projected overlap of the pair [m^2].
+        confidence: (C,) float64 mean belief of the two contact neighbourhoods.
+        n_pairs: patch pairs that passed every test.
+        rejections: counts per filter.
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    point_index: np.ndarray
+    pairs: np.ndarray
+    overlap_area: np.ndarray
+    confidence: np.ndarray
+    n_pairs: int
+    rejections: dict[str, int] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+
+def _spread(order: np.ndarray, xy: np.ndarray, count: int) -> list[int]:
+    """Deterministic farthest-point subset of ``order`` (starting with its first element)."""
+    chosen = [int(order[0])]
+    if count == 1 or len(order) == 1:
+        return chosen
+    d = np.linalg.norm(xy[order] - xy[order[0]], axis=1)
+    for _ in range(min(count, len(order)) - 1):
+        nxt = int(np.argmax(d))  # first maximum: lowest position in ``order`` on ties
+        if d[nxt] <= 0:
+            break
+        chosen.append(int(order[nxt]))
+        d = np.minimum(d, np.linalg.norm(xy[order] - xy[order[nxt]], axis=1))
+    return chosen
+
+
+def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
+                    config: PlannerConfig = PlannerConfig()) -> Candidates:
+    """Anti-parallel patch pairs that the gripper can span, and contacts inside their overlap.
+
+    For patches i, j with outward normals ``n_i . n_j < -cos(antiparallel_angle)`` the
+    common normal is ``n = (n_i - n_j) / |n_i - n_j|``. Both patches are projected on
+    the common plane (``P = I - n n^T``); their overlap is the set of points of each patch
+    whose projection lies within 1.5 voxels of a projection of the other. Contacts are
+    sampled in the overlap of patch i: the point nearest to the centre of mass's
+    projection, then a farthest-point spread; each pairs with the overlap point of
+    patch j nearest along the common normal.
+    """
+    rejections = {"not_antiparallel": 0, "not_facing": 0, "too_wide": 0, "too_narrow": 0,
+                  "no_overlap": 0, "small_overlap": 0}
+    empty = Candidates(np.zeros((0, 2, 3)), np.zeros((0, 2, 3)), np.zeros((0, 2), np.int64),
+                       np.zeros((0, 2), np.int64), np.zeros(0), np.zeros(0), 0, rejections)
+    p = len(patches)
+    if p < 2:
+        return empty
+    nrm = patches.normals
+    cos_limit = -math.cos(math.radians(config.antiparallel_angle))
+    ii, jj = np.triu_indices(p, k=1)
+    anti = np.sum(nrm[ii] * nrm[jj], axis=1) < cos_limit
+    rejections["not_antiparallel"] = int((~anti).sum())
+    ii, jj = ii[anti], jj[anti]
+    common = nrm[ii] - nrm[jj]
+    common /= np.linalg.norm(common, axis=1, keepdims=True)
+    sep = np.sum((patches.centroids[ii] - patches.centroids[jj]) * common, axis=1)
+    facing = sep > 0  # patch i's outward normal points away from patch j: grasp from outside
+    rejections["not_facing"] = int((~facing).sum())
+    max_width = gripper.max_opening - gripper.clearance
+    # Patch centroids are a first cut; exact widths are checked per contact below.
+    slack = 2 * config.plane_tolerance + 2 * cloud.voxel
+    too_wide = facing & (sep > max_width + slack)
+    rejections["too_wide"] = int(too_wide.sum())
+    keep = facing & ~too_wide
+    ii, jj, common = ii[keep], jj[keep], common[keep]
+
+    pts, normals, conf = cloud.points, cloud.normals, cloud.confidence
+    radius = 1.5 * cloud.voxel
+    cell = cloud.voxel * cloud.voxel
+    out_idx: list[tuple[int, int]] = []
+    out_pairs: list[tuple[int, int]] = []
+    out_area: list[float] = []
+    n_pairs = 0
+    for i, j, n in zip(ii.tolist(), jj.tolist(), common):
+        frame = contact_frames(n)                      # columns t1, t2, n
+        basis = frame[:, :2]
+        mi, mj = patches.members[i], patches.members[j]
+        xi, xj = pts[mi] @ basis, pts[mj] @ basis      # (., 2) projections on the common plane
+        lo = np.maximum(xi.min(axis=0), xj.min(axis=0)) - radius
+        hi = np.minimum(xi.max(axis=0), xj.max(axis=0)) + radius
+        if np.any(lo >= hi):
+            rejections["no_overlap"] += 1
+            continue
+        tree_j = cKDTree(xj)
+        dist_i, near_j = tree_j.query(xi, k=1, distance_upper_bound=radius)
+        in_i = np.flatnonzero(np.isfinite(dist_i))
+        if len(in_i) == 0:
+            rejections["no_overlap"] += 1
+            continue
+        area = len(in_i) * cell
+        if area < config.min_overlap_area:
+            rejections["small_overlap"] += 1
+            continue
+        target = cloud.com @ basis
+        d_target = np.linalg.norm(xi[in_i] - target, axis=1)
+        order = in_i[np.lexsort((in_i, d_target))]
+        chosen = _spread(order, xi, config.contacts_per_pair)
+        widths = np.abs((pts[mi[chosen]] - pts[mj[near_j[chosen]]]) @ n)
+        ok = widths <= max_width
+        if not ok.any():
+            rejections["too_wide"] += 1
+            continue
+        if (widths[ok] < gripper.min_opening).all():
+            rejections["too_narrow"] += 1
+            continue
+        n_pairs += 1
+        for c, good in zip(chosen, ok):
+            if good:
+                out_idx.append((int(mi[c]), int(mj[near_j[c]])))
+                out_pairs.append((i, j))
+                out_area.append(area)
+    if not out_idx:
+        return Candidates(empty.points, empty.normals, empty.point_index, empty.pairs,
+                          empty.overlap_area, empty.confidence, 0, rejections)
+    index = np.asarray(out_idx, dtype=np.int64)
+    # Contact confidence: the belief of the contact's neighbourhood (a pad touches more
+    # than one point), so an isolated observed point inside a guessed region does not count.
+    _, nb = cloud.tree.query(pts[index.ravel()], k=min(8, len(pts)))
+    local_conf = conf[nb].mean(axis=1).reshape(-1, 2)
+    return Candidates(
+        points=pts[index],
+        normals=-normals[index],
+        point_index=index,
+        pairs=np.asarray(out_pairs, dtype=np.int64),
+        overlap_area=np.asarray(out_area),
+        confidence=local_conf.mean(axis=1),
+        n_pairs=n_pairs,
+        rejections=rejections,
+    )

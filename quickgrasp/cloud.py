@@ -1,0 +1,280 @@
+"""Preprocessing: validate, downsample, clean, and estimate normals and curvature."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
+from scipy.spatial import cKDTree
+
+from quickgrasp.config import PlannerConfig
+from quickgrasp.errors import InputError
+
+__all__ = ["Cloud", "prepare_cloud", "voxel_downsample", "estimate_normals"]
+
+log = logging.getLogger(__name__)
+
+#: Objects outside this size range [m] are almost surely in the wrong unit or garbage.
+MAX_OBJECT_SIZE = 2.0
+MIN_OBJECT_SIZE = 0.005
+
+
+@dataclass(frozen=True)
+class Cloud:
+    """A cleaned, downsampled object cloud ready for segmentation.
+
+    Attributes:
+        points: (N, 3) float64, cloud frame [m].
+        normals: (N, 3) float64 unit, outward.
+        curvature: (N,) float64 surface variation ``l0 / (l0 + l1 + l2)`` in [0, 1/3].
+        confidence: (N,) float64 reconstruction belief in [0, 1] (1 = observed).
+        com: (3,) float64 centre of mass [m] (the caller's, else the centroid).
+        voxel: voxel edge used for downsampling [m].
+        n_input: points given (finite or not).
+        tree: k-d tree over ``points``.
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    curvature: np.ndarray
+    confidence: np.ndarray
+    com: np.ndarray
+    voxel: float
+    n_input: int
+    tree: cKDTree
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+    @property
+    def extent(self) -> np.ndarray:
+        """(3,) axis-aligned size [m]."""
+        return self.points.max(axis=0) - self.points.min(axis=0)
+
+    @property
+    def radius(self) -> float:
+        """Largest distance of a point from the centre of mass [m]."""
+        return float(np.sqrt(((self.points - self.com) ** 2).sum(axis=1).max()))
+
+
+def _check_array(name: str, value: npt.ArrayLike | None, n: int, width: int | None) -> np.ndarray | None:
+    if value is None:
+        return None
+    arr = np.asarray(value, dtype=np.float64)
+    shape = (n, width) if width else (n,)
+    if arr.shape != shape:
+        raise InputError(f"{name} must have shape {shape} to match the points, got {arr.shape}")
+    return arr
+
+
+def voxel_downsample(points: np.ndarray, voxel: float, *extra: np.ndarray | None) -> tuple[np.ndarray, ...]:
+    """Average the points (and per-point extras) falling in each voxel.
+
+    Deterministic: voxels are ordered by their integer coordinates.
+
+    Returns:
+        (points (M, 3), *extras) with extras that were None passed through as None.
+    """
+    origin = points.min(axis=0)
+    cells = np.floor((points - origin) / voxel).astype(np.int64)
+    dims = cells.max(axis=0) + 1
+    keys = np.ravel_multi_index(cells.T, dims)          # one int64 per voxel, sortable
+    _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    m = counts.shape[0]
+
+    def mean(values: np.ndarray) -> np.ndarray:
+        flat = values.reshape(len(values), -1)
+        out = np.stack([np.bincount(inverse, weights=flat[:, j], minlength=m) for j in range(flat.shape[1])], axis=1)
+        return (out / counts[:, None]).reshape((m,) + values.shape[1:])
+
+    result = [mean(points)]
+    for e in extra:
+        result.append(None if e is None else mean(e))
+    return tuple(result)
+
+
+def _pca(points: np.ndarray, tree: cKDTree, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Local PCA over k nearest neighbours: (N, 3) normals (unoriented) and (N,) curvature."""
+    k = min(k, len(points))
+    _, idx = tree.query(points, k=k)
+    nb = points[idx]                                  # (N, k, 3)
+    centred = nb - nb.mean(axis=1, keepdims=True)
+    cov = np.einsum("nki,nkj->nij", centred, centred) / k
+    evals, evecs = np.linalg.eigh(cov)               # ascending
+    evals = np.maximum(evals, 0.0)
+    total = evals.sum(axis=1)
+    curvature = np.where(total > 0, evals[:, 0] / np.where(total > 0, total, 1.0), 0.0)
+    return evecs[:, :, 0], curvature
+
+
+def _orient(points: np.ndarray, normals: np.ndarray, tree: cKDTree, k: int,
+            viewpoint: np.ndarray | None) -> np.ndarray:
+    """Orient normals consistently outward.
+
+    With a viewpoint (partial cloud): toward the sensor. Otherwise (complete cloud):
+    propagate along a minimum spanning tree of the k-NN graph weighted by
+    ``1 - |n_i . n_j|`` (Hoppe et al. 1992), seeded in each connected component at the
+    point farthest from the centroid, whose normal must point away from it. Handles
+    concave parts (a banana's inner curve, a mug's inside) where "away from the centroid" fails.
+    """
+    if viewpoint is not None:
+        flip = np.sum(normals * (viewpoint - points), axis=1) < 0
+        return np.where(flip[:, None], -normals, normals)
+    n = len(points)
+    k = min(k, n)
+    _, idx = tree.query(points, k=k)
+    rows = np.repeat(np.arange(n), k - 1)
+    cols = idx[:, 1:].ravel()
+    weight = 1.0 - np.abs(np.sum(normals[rows] * normals[cols], axis=1)) + 1e-6
+    graph = coo_matrix((weight, (rows, cols)), shape=(n, n)).tocsr()
+    graph = graph.maximum(graph.T)
+    mst = minimum_spanning_tree(graph)
+    mst = mst.maximum(mst.T)
+    out = normals.copy()
+    ncomp, labels = connected_components(mst, directed=False)
+    centroid = points.mean(axis=0)
+    dist = np.sum((points - centroid) ** 2, axis=1)
+    for c in range(ncomp):
+        members = np.flatnonzero(labels == c)
+        seed = int(members[np.argmax(dist[members])])
+        if np.dot(out[seed], points[seed] - centroid) < 0:
+            out[seed] = -out[seed]
+        order, parent = breadth_first_order(mst, seed, directed=False, return_predecessors=True)
+        for node in order[1:]:  # parents always come before their children
+            if np.dot(out[node], out[parent[node]]) < 0:
+                out[node] = -out[node]
+    # A complete, closed surface has its normals pointing away from the inside on average.
+    if np.mean(np.sum(out * (points - centroid), axis=1)) < 0:
+        out = -out
+    return out
+
+
+def estimate_normals(points: np.ndarray, *, k: int = 16, viewpoint: npt.ArrayLike | None = None,
+                     tree: cKDTree | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Outward unit normals and curvature by local PCA.
+
+    Args:
+        points: (N, 3) [m].
+        k: neighbours per point.
+        viewpoint: (3,) sensor position for a partial cloud, or None for a complete one.
+
+    Returns:
+        normals (N, 3), curvature (N,).
+    """
+    tree = tree if tree is not None else cKDTree(points)
+    normals, curvature = _pca(points, tree, k)
+    vp = None if viewpoint is None else np.asarray(viewpoint, dtype=float)
+    return _orient(points, normals, tree, k, vp), curvature
+
+
+def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None,
+                  confidence: npt.ArrayLike | None = None, com: npt.ArrayLike | None = None,
+                  viewpoint: npt.ArrayLike | None = None, config: PlannerConfig = PlannerConfig()) -> Cloud:
+    """Validate and preprocess an object cloud (DESIGN §3, "Preprocess").
+
+    Args:
+        points: (N, 3) object points [m] (a completed cloud, or a partial one with ``viewpoint``).
+        normals: optional (N, 3) outward normals; re-estimated when None.
+        confidence: optional (N,) belief in [0, 1] per point.
+        com: optional (3,) centre of mass; the centroid of the cleaned cloud otherwise.
+        viewpoint: optional (3,) sensor position: normals are oriented toward it.
+        config: planner parameters.
+
+    Raises:
+        InputError: empty, non-finite-only, too few points, degenerate (a line or a
+            plane), or the wrong unit (object larger than 2 m or smaller than 5 mm).
+    """
+    try:
+        pts = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError("points must be a numeric (N, 3) array") from None
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise InputError(f"points must have shape (N, 3), got {pts.shape}")
+    n_input = pts.shape[0]
+    if n_input == 0:
+        raise InputError("the cloud is empty: give at least a few hundred object points")
+    nrm = _check_array("normals", normals, n_input, 3)
+    conf = _check_array("confidence", confidence, n_input, None)
+    finite = np.isfinite(pts).all(axis=1)
+    if nrm is not None:
+        finite &= np.isfinite(nrm).all(axis=1)
+    if conf is not None:
+        finite &= np.isfinite(conf)
+        if conf[finite].size and (conf[finite].min() < 0 or conf[finite].max() > 1):
+            raise InputError("confidence values must lie in [0, 1]")
+    if not finite.any():
+        raise InputError("every point is NaN or infinite: nothing to plan on")
+    if not finite.all():
+        log.info("dropped %d non-finite points", int((~finite).sum()))
+        pts = pts[finite]
+        nrm = None if nrm is None else nrm[finite]
+        conf = None if conf is None else conf[finite]
+    if len(pts) < config.min_points:
+        raise InputError(
+            f"only {len(pts)} finite points; the planner needs at least {config.min_points} "
+            "(give a denser cloud or lower PlannerConfig.min_points)")
+    size = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
+    if size > MAX_OBJECT_SIZE:
+        hint = " It looks like millimetres: divide by 1000." if 20 < size < 5000 else ""
+        raise InputError(
+            f"the object is {size:.4g} units across, larger than {MAX_OBJECT_SIZE} m; "
+            f"points must be in metres.{hint}")
+    if size < MIN_OBJECT_SIZE:
+        raise InputError(
+            f"the object is {size:.3g} m across, smaller than {MIN_OBJECT_SIZE * 1000:.0f} mm; "
+            "points must be in metres (is this a scaled or degenerate cloud?)")
+    spread = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False) / np.sqrt(len(pts))
+    if spread[1] < 1e-4 * spread[0] + 1e-7:
+        raise InputError("all points lie on a line: a grasp needs a surface with two sides")
+    if spread[2] < 1e-3 * spread[0] + 1e-6:
+        raise InputError(
+            "all points lie on one plane: a grasp needs two opposite surfaces "
+            "(give the complete object cloud, or a partial one with its far side completed)")
+
+    # Downsample: the configured voxel, coarsened until at most max_points remain.
+    voxel = config.voxel_size
+    for _ in range(8):
+        ds = voxel_downsample(pts, voxel, nrm, conf)
+        if len(ds[0]) <= config.max_points:
+            break
+        voxel *= 1.1 * np.sqrt(len(ds[0]) / config.max_points)
+    pts_d, nrm_d, conf_d = ds
+
+    # Statistical outlier removal on the downsampled cloud.
+    tree = cKDTree(pts_d)
+    if config.outlier_std > 0 and config.outlier_neighbors > 0 and len(pts_d) > config.outlier_neighbors + 1:
+        d, _ = tree.query(pts_d, k=config.outlier_neighbors + 1)
+        mean_d = d[:, 1:].mean(axis=1)
+        keep = mean_d <= mean_d.mean() + config.outlier_std * mean_d.std()
+        if not keep.all():
+            log.info("removed %d outliers", int((~keep).sum()))
+            pts_d = pts_d[keep]
+            nrm_d = None if nrm_d is None else nrm_d[keep]
+            conf_d = None if conf_d is None else conf_d[keep]
+            tree = cKDTree(pts_d)
+    if len(pts_d) < config.min_points:
+        raise InputError(
+            f"only {len(pts_d)} points remain after downsampling to {voxel * 1000:.1f} mm voxels; "
+            f"the planner needs {config.min_points} (give a denser cloud or a smaller voxel_size)")
+
+    vp = None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64).reshape(3)
+    est, curvature = _pca(pts_d, tree, config.normal_neighbors)
+    if nrm_d is not None:
+        # Keep the caller's directions (averaged per voxel), oriented as given.
+        norm = np.linalg.norm(nrm_d, axis=1, keepdims=True)
+        bad = norm[:, 0] < 1e-9
+        normals_out = np.where(bad[:, None], est, nrm_d / np.where(bad[:, None], 1.0, norm))
+        if bad.any():
+            normals_out = _orient(pts_d, normals_out, tree, config.normal_neighbors, vp)
+    else:
+        normals_out = _orient(pts_d, est, tree, config.normal_neighbors, vp)
+    com_out = pts_d.mean(axis=0) if com is None else np.asarray(com, dtype=np.float64).reshape(3)
+    if not np.isfinite(com_out).all():
+        raise InputError("com must be a finite 3-vector in metres")
+    confidence_out = np.ones(len(pts_d)) if conf_d is None else np.clip(conf_d, 0.0, 1.0)
+    return Cloud(points=pts_d, normals=normals_out, curvature=curvature, confidence=confidence_out,
+                 com=com_out, voxel=float(voxel), n_input=n_input, tree=tree)

@@ -1,0 +1,225 @@
+"""The planner: cloud -> patches -> candidate contacts -> stability cost -> ranked gripper poses."""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from quickgrasp import closure
+from quickgrasp.candidates import Candidates, find_candidates
+from quickgrasp.cloud import Cloud, prepare_cloud
+from quickgrasp.config import PlannerConfig
+from quickgrasp.contact import pinch3_contacts
+from quickgrasp.gripper import GripperSpec, get_gripper
+from quickgrasp.pose import find_pose, support_height
+from quickgrasp.quality import residuals, stability_cost
+from quickgrasp.result import GraspPlan, Grasps, Status
+from quickgrasp.segment import Patches, soft_region_growing
+
+__all__ = ["plan", "plan_with_details", "PlanDetails"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class PlanDetails:
+    """Intermediate products of one plan, for pictures and debugging."""
+
+    cloud: Cloud
+    patches: Patches
+    candidates: Candidates
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.start = self.last = time.perf_counter()
+        self.times: dict[str, float] = {}
+
+    def lap(self, name: str) -> None:
+        now = time.perf_counter()
+        self.times[name] = (now - self.last) * 1e3
+        self.last = now
+
+    def total(self) -> dict[str, float]:
+        return {**self.times, "total": (time.perf_counter() - self.start) * 1e3}
+
+
+def _contact_set(points: np.ndarray, normals: np.ndarray, model: str, gripper: GripperSpec,
+                 lateral: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, str]:
+    """Expand (C, 2, 3) contacts to the contact model: pinch3 -> 3 contacts, point contacts."""
+    if model != "pinch3":
+        return points, normals, model
+    assert lateral is not None
+    p, n = pinch3_contacts(points, normals, lateral, gripper.pinch_spacing)
+    return p, n, "point"
+
+
+def _default_lateral(points: np.ndarray, config: PlannerConfig) -> np.ndarray:
+    """Lateral axis (TCP y) of the preferred approach (from above) for each contact pair."""
+    x = points[:, 1] - points[:, 0]
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    up = np.asarray(config.up)
+    z = -up - (x @ -up)[:, None] * x
+    degenerate = np.linalg.norm(z, axis=1) < 1e-6
+    z[degenerate] = np.cross(x[degenerate], [1.0, 0.0, 0.0]) if degenerate.any() else z[degenerate]
+    z /= np.maximum(np.linalg.norm(z, axis=1, keepdims=True), 1e-12)
+    return np.cross(z, x)
+
+
+def plan(points: npt.ArrayLike, *, config: PlannerConfig = PlannerConfig(),
+         gripper: str | GripperSpec = "2f85", normals: npt.ArrayLike | None = None,
+         confidence: npt.ArrayLike | None = None, com: npt.ArrayLike | None = None,
+         viewpoint: npt.ArrayLike | None = None) -> GraspPlan:
+    """Plan ranked antipodal grasps on an object cloud. Deterministic: no randomness at all.
+
+    Args:
+        points: (N, 3) object points, cloud frame [m]; a completed cloud, or a partial one
+            together with ``viewpoint``.
+        config: planner parameters.
+        gripper: a preset name (``"2f85"``, ``"3f-pinch"``) or a :class:`GripperSpec`.
+        normals: optional (N, 3) outward normals (estimated when None).
+        confidence: optional (N,) belief per point in [0, 1]; contacts prefer high belief.
+        com: optional (3,) centre of mass [m]; the centroid otherwise.
+        viewpoint: optional (3,) sensor position [m].
+
+    Returns:
+        A :class:`GraspPlan`; ``status`` is ``no_grasp`` with a reason when nothing fits.
+
+    Raises:
+        InputError: the cloud is unusable (the message names the problem and the fix).
+    """
+    return plan_with_details(points, config=config, gripper=gripper, normals=normals,
+                             confidence=confidence, com=com, viewpoint=viewpoint)[0]
+
+
+def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerConfig(),
+                      gripper: str | GripperSpec = "2f85", normals: npt.ArrayLike | None = None,
+                      confidence: npt.ArrayLike | None = None, com: npt.ArrayLike | None = None,
+                      viewpoint: npt.ArrayLike | None = None) -> tuple[GraspPlan, PlanDetails]:
+    """:func:`plan`, also returning the prepared cloud, the patches and the candidates."""
+    clock = _Clock()
+    spec = get_gripper(gripper)
+    model = spec.contact_model if config.contact_model == "auto" else config.contact_model
+    cloud = prepare_cloud(points, normals=normals, confidence=confidence, com=com,
+                          viewpoint=viewpoint, config=config)
+    clock.lap("preprocess")
+    patches = soft_region_growing(cloud, config)
+    clock.lap("segment")
+    cands = find_candidates(cloud, patches, spec, config)
+    clock.lap("candidates")
+    details = PlanDetails(cloud, patches, cands)
+    rejections = dict(cands.rejections)
+    torque_length = config.torque_length or cloud.radius
+    stats = {
+        "points_in": cloud.n_input, "points": len(cloud), "voxel": cloud.voxel,
+        "patches": len(patches), "pairs": cands.n_pairs, "candidates": len(cands),
+        "com": cloud.com, "contact_model": model, "cost": config.cost,
+        "torque_length": torque_length,
+    }
+    k = 3 if model == "pinch3" else 2
+
+    def finish(status: Status, reason: str, grasps: Grasps) -> tuple[GraspPlan, PlanDetails]:
+        clock.lap("pose")
+        return GraspPlan(status=status, reason=reason, grasps=grasps, rejections=rejections,
+                         timing_ms=clock.total(), stats=stats, gripper=spec.name), details
+
+    if len(cands) == 0:
+        reason = _no_candidate_reason(cloud, patches, cands, spec)
+        return finish(Status.NO_GRASP, reason, Grasps.empty(k))
+
+    # Force closure needs the contact line inside both friction cones (Nguyen): drop the rest.
+    antipodal = closure.nguyen(cands.points, cands.normals, friction=config.friction)
+    rejections["outside_friction_cone"] = int((~antipodal).sum())
+    idx = np.flatnonzero(antipodal)
+    if len(idx) == 0:
+        return finish(Status.NO_GRASP,
+                      f"{len(cands)} candidate contact pairs, none with the contact line inside "
+                      f"both friction cones (mu = {config.friction})", Grasps.empty(k))
+    c_pts, c_nrm = cands.points[idx], cands.normals[idx]
+    lateral = _default_lateral(c_pts, config) if model == "pinch3" else None
+    q_pts, q_nrm, q_model = _contact_set(c_pts, c_nrm, model, spec, lateral)
+    kwargs = dict(com=cloud.com, friction=config.friction, torsion=config.torsion,
+                  facets=config.cone_facets, torque_length=torque_length,
+                  magnitude=config.force_magnitude)
+    res = residuals(q_pts, q_nrm, model=q_model, **kwargs)
+    cost = stability_cost(res, config.cost)
+    # Tie-breaks, all geometric and deterministic: how far the contact line passes from
+    # the centre of mass (two hard contacts' residuals measure exactly that), then how
+    # far the contact normals are from the line, then the candidate's index.
+    com_term = residuals(c_pts, c_nrm, model="point", **kwargs).mean(axis=1) if model != "point" \
+        else res.mean(axis=1)
+    line = c_pts[:, 1] - c_pts[:, 0]
+    line /= np.linalg.norm(line, axis=1, keepdims=True)
+    misalign = 2.0 - np.sum(c_nrm[:, 0] * line, axis=1) - np.sum(-c_nrm[:, 1] * line, axis=1)
+    conf = cands.confidence[idx]
+    score = cost + config.confidence_weight * (1.0 - conf)
+    order = np.lexsort((np.arange(len(idx)), np.round(misalign, 12), np.round(com_term, 12),
+                        np.round(score, 12)))
+    clock.lap("quality")
+
+    plane = support_height(cloud, config)
+    sensor_dir = None
+    if viewpoint is not None:
+        d = cloud.com - np.asarray(viewpoint, dtype=float)
+        sensor_dir = d / max(np.linalg.norm(d), 1e-12)
+    chosen: list[int] = []
+    poses: list[np.ndarray] = []
+    rejections["collision"] = 0
+    rejections["support_plane"] = 0
+    for o in order:
+        pose, why = find_pose(cloud, c_pts[o], spec, config, sensor_dir=sensor_dir, plane_height=plane)
+        if pose is None:
+            rejections[why] += 1
+            continue
+        chosen.append(int(o))
+        poses.append(pose)
+        if len(chosen) == config.max_grasps:
+            break
+    if not chosen:
+        return finish(Status.NO_GRASP,
+                      f"{len(idx)} force-closure contact pairs, but the gripper collides with the "
+                      f"cloud ({rejections['collision']}) or the support plane "
+                      f"({rejections['support_plane']}) at every approach", Grasps.empty(k))
+
+    sel = np.asarray(chosen)
+    pose_arr = np.stack(poses)
+    g_pts, g_nrm = c_pts[sel], c_nrm[sel]
+    g_res, g_cost = res[sel], cost[sel]
+    if model == "pinch3":
+        # Place B and C where the chosen approach puts them (TCP y), then score again.
+        g_pts, g_nrm, _ = _contact_set(g_pts, g_nrm, model, spec, pose_arr[:, :3, 1])
+        g_res = residuals(g_pts, g_nrm, model="point", **kwargs)
+        g_cost = stability_cost(g_res, config.cost)
+    fc_model = "point" if model == "pinch3" else model
+    closure_flags = {
+        "nguyen": closure.nguyen(c_pts[sel], c_nrm[sel], friction=config.friction),
+        "hull": closure.hull(g_pts, g_nrm, com=cloud.com, model=fc_model, friction=config.friction,
+                             torsion=config.torsion, facets=config.cone_facets,
+                             torque_length=torque_length),
+        "svd": closure.svd_rule(g_pts, g_nrm, com=cloud.com, model=fc_model,
+                                threshold=config.svd_threshold),
+    }
+    widths = np.linalg.norm(c_pts[sel, 1] - c_pts[sel, 0], axis=1)
+    grasps = Grasps(contacts=g_pts, normals=g_nrm, widths=widths, poses=pose_arr, costs=g_cost,
+                    residuals=g_res, closure=closure_flags, confidence=conf[sel],
+                    patches=cands.pairs[idx[sel]])
+    reason = (f"best of {len(idx)} force-closure contact pairs from {cands.n_pairs} patch pairs: "
+              f"width {widths[0] * 1000:.1f} mm, cost {g_cost[0]:.3g}")
+    return finish(Status.OK, reason, grasps)
+
+
+def _no_candidate_reason(cloud: Cloud, patches: Patches, cands: Candidates, gripper: GripperSpec) -> str:
+    r = cands.rejections
+    if len(patches) < 2:
+        return (f"soft region growing found {len(patches)} planar patch(es) on {len(cloud)} points; "
+                "a grasp needs two opposite patches (is the cloud complete?)")
+    extent = cloud.extent
+    if r.get("too_wide", 0) and np.min(extent) > gripper.max_opening - gripper.clearance:
+        return (f"the object is wider than the {gripper.name} opening everywhere: its smallest extent "
+                f"is {np.min(extent) * 1000:.0f} mm, the gripper opens {gripper.max_opening * 1000:.0f} mm")
+    parts = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in r.items() if v)
+    return f"no anti-parallel, overlapping patch pair fits the {gripper.name} ({parts})"

@@ -1,0 +1,125 @@
+"""Gripper pose from a contact pair: approach directions, box collision model, support plane."""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from quickgrasp.cloud import Cloud
+from quickgrasp.config import PlannerConfig
+from quickgrasp.gripper import GripperSpec
+
+__all__ = ["gripper_boxes", "approach_frames", "find_pose", "support_height"]
+
+
+def gripper_boxes(gripper: GripperSpec, width: float) -> np.ndarray:
+    """Axis-aligned boxes of the open gripper in the TCP frame, as (3, 2, 3) [box, lo/hi, xyz] [m].
+
+    Fingers open to ``width + clearance`` around the closing axis x (finger 1, or the
+    pinch's finger A, at -x); the pads are centred at z = 0 and the fingers run back toward the palm (-z), which sits behind them.
+    """
+    inner = 0.5 * (width + gripper.clearance)
+    outer = inner + gripper.finger_thickness
+    hy = 0.5 * gripper.pad_width
+    tip = 0.5 * gripper.pad_height
+    back = -gripper.finger_length
+    palm = np.array([[-0.5 * gripper.palm_width, -0.5 * gripper.palm_depth, back - gripper.palm_height],
+                     [0.5 * gripper.palm_width, 0.5 * gripper.palm_depth, back]])
+    # In a pinch, fingers B and C sit side by side along y on the +x side.
+    hy2 = 0.5 * (gripper.pad_width + gripper.pinch_spacing)
+    left = np.array([[-outer, -hy, back], [-inner, hy, tip]])
+    right = np.array([[inner, -hy2, back], [outer, hy2, tip]])
+    return np.stack([left, right, palm])
+
+
+def approach_frames(closing: npt.ArrayLike, *, up: npt.ArrayLike, steps: int,
+                    sensor_dir: npt.ArrayLike | None = None) -> np.ndarray:
+    """Candidate TCP rotations for one closing axis, most preferred first.
+
+    Approach directions z are ``steps`` evenly spaced directions orthogonal to the closing
+    axis x. They are ordered by ``-z . up + 0.5 z . sensor_dir`` (from above first, then
+    from the sensor's side), ties by angle, so the order is fixed for a given input.
+
+    Args:
+        closing: (3,) unit closing axis (finger 1 -> finger 2).
+        up: (3,) unit world up in the cloud frame.
+        steps: number of directions.
+        sensor_dir: (3,) unit direction from the sensor toward the object, optional.
+
+    Returns:
+        (steps, 3, 3) rotations ``R_cloud_tcp`` (columns x, y, z).
+    """
+    x = np.asarray(closing, dtype=float)
+    up = np.asarray(up, dtype=float)
+    down = -up - np.dot(-up, x) * x
+    if np.linalg.norm(down) < 1e-6:  # closing along up: start from a fixed horizontal axis
+        helper = np.array([1.0, 0.0, 0.0]) if abs(x[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        down = helper - np.dot(helper, x) * x
+    down /= np.linalg.norm(down)
+    side = np.cross(x, down)
+    phi = 2.0 * np.pi * np.arange(steps) / steps
+    z = np.cos(phi)[:, None] * down + np.sin(phi)[:, None] * side
+    score = -(z @ up)
+    if sensor_dir is not None:
+        score = score + 0.5 * (z @ np.asarray(sensor_dir, dtype=float))
+    order = np.lexsort((np.arange(steps), -np.round(score, 12)))
+    z = z[order]
+    y = np.cross(z, x)
+    return np.stack([np.broadcast_to(x, z.shape), y, z], axis=-1)
+
+
+def support_height(cloud: Cloud, config: PlannerConfig) -> float | None:
+    """Height of the support plane along ``up`` (the object's lowest point), or None."""
+    if config.support_plane == "none":
+        return None
+    return float(np.min(cloud.points @ np.asarray(config.up)))
+
+
+def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: PlannerConfig, *,
+              sensor_dir: np.ndarray | None = None,
+              plane_height: float | None = None) -> tuple[np.ndarray | None, str]:
+    """First collision-free TCP pose for a contact pair.
+
+    Args:
+        contacts: (2, 3) contact points [m] (finger 1, finger 2).
+        plane_height: support plane height along ``up`` [m], or None.
+
+    Returns:
+        (4, 4) ``T_cloud_tcp`` or None, and the reason of the last rejection
+        (``"collision"`` or ``"support_plane"``; ``""`` on success).
+    """
+    c1, c2 = contacts
+    line = c2 - c1
+    width = float(np.linalg.norm(line))
+    x = line / width
+    origin = 0.5 * (c1 + c2)
+    boxes = gripper_boxes(gripper, width)
+    frames = approach_frames(x, up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir)
+    reach = float(np.max(np.linalg.norm(boxes.reshape(-1, 3), axis=1)))
+    near = cloud.tree.query_ball_point(origin, reach)
+    local_pts = cloud.points[np.sort(np.asarray(near, dtype=np.int64))] - origin
+    # Shrink the boxes by half a voxel: points on the surface next to a pad are not collisions.
+    shrink = 0.5 * cloud.voxel
+    lo = boxes[:, 0] + shrink
+    hi = boxes[:, 1] - shrink
+    corners = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)])
+    box_corners = np.stack([np.where(corners == 0, boxes[b, 0], boxes[b, 1]) for b in range(3)])
+    box_corners = box_corners.reshape(-1, 3)                       # (24, 3) TCP frame
+    up = np.asarray(config.up)
+    reason = "collision"
+    for rot in frames:
+        if plane_height is not None:
+            heights = (box_corners @ rot.T + origin) @ up
+            if heights.min() < plane_height + config.support_margin:
+                reason = "support_plane"
+                continue
+        q = local_pts @ rot                                         # points in the TCP frame
+        inside = np.all((q[:, None, :] > lo) & (q[:, None, :] < hi), axis=2)
+        if inside.any():
+            reason = "collision"
+            continue
+        pose = np.eye(4)
+        pose[:3, :3] = rot
+        pose[:3, 3] = origin
+        return pose, ""
+    return None, reason

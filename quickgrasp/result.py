@@ -1,0 +1,147 @@
+"""Planner results: a ranked set of grasps as arrays, with a status, reasons and timings."""
+
+from __future__ import annotations
+
+import enum
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Status", "Grasps", "GraspPlan"]
+
+
+class Status(str, enum.Enum):
+    """Outcome of :func:`quickgrasp.plan`."""
+
+    OK = "ok"
+    NO_GRASP = "no_grasp"
+
+
+@dataclass(frozen=True)
+class Grasps:
+    """M ranked grasps (best first), all in the cloud's frame.
+
+    Attributes:
+        contacts: (M, k, 3) float64 contact points [m]; k = 2 (finger 1, finger 2) or
+            3 for the pinch (finger A, then B and C side by side).
+        normals: (M, k, 3) float64 unit surface normals pointing INTO the object.
+        widths: (M,) float64 distance between the two contact surfaces along the closing axis [m].
+        poses: (M, 4, 4) float64 ``T_cloud_tcp``: TCP midway between the fingertips,
+            x = closing axis (finger 1 -> finger 2), z = approach (palm -> object).
+        costs: (M,) float64 stability cost (lower is better; see ``PlannerConfig.cost``).
+        residuals: (M, 6) float64 per-axis residuals (+x, -x, +y, -y, +z, -z) in [0, 1].
+        closure: force-closure flags per test, each (M,) bool: ``nguyen``, ``hull``, ``svd``.
+        confidence: (M,) float64 mean reconstruction confidence at the contacts, in [0, 1].
+        patches: (M, 2) int64 indices of the patch pair each grasp came from.
+    """
+
+    contacts: np.ndarray
+    normals: np.ndarray
+    widths: np.ndarray
+    poses: np.ndarray
+    costs: np.ndarray
+    residuals: np.ndarray
+    closure: dict[str, np.ndarray]
+    confidence: np.ndarray
+    patches: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.widths.shape[0])
+
+    @staticmethod
+    def empty(k: int = 2) -> "Grasps":
+        """No grasps (shapes kept, M = 0)."""
+        return Grasps(
+            contacts=np.zeros((0, k, 3)), normals=np.zeros((0, k, 3)), widths=np.zeros(0),
+            poses=np.zeros((0, 4, 4)), costs=np.zeros(0), residuals=np.zeros((0, 6)),
+            closure={"nguyen": np.zeros(0, bool), "hull": np.zeros(0, bool), "svd": np.zeros(0, bool)},
+            confidence=np.zeros(0), patches=np.zeros((0, 2), dtype=np.int64))
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    """What :func:`quickgrasp.plan` returns.
+
+    Attributes:
+        status: ``Status.OK`` with at least one grasp, else ``Status.NO_GRASP``.
+        reason: one sentence: why there is no grasp, or a summary of the best one.
+        grasps: the ranked grasps (empty when no grasp).
+        rejections: how many candidates each filter removed (name -> count).
+        timing_ms: per-stage wall times and ``total`` (the whole call) [ms].
+        stats: counts (points in / after downsampling, patches, pairs, candidates),
+            the voxel size used, the centre of mass and the contact model and cost used.
+        gripper: the gripper preset's name.
+    """
+
+    status: Status
+    reason: str
+    grasps: Grasps
+    rejections: dict[str, int] = field(default_factory=dict)
+    timing_ms: dict[str, float] = field(default_factory=dict)
+    stats: dict[str, Any] = field(default_factory=dict)
+    gripper: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.status is Status.OK
+
+    @property
+    def best(self) -> dict[str, Any] | None:
+        """The top grasp as a dict of arrays, or None."""
+        return self.grasp(0) if len(self.grasps) else None
+
+    def grasp(self, i: int) -> dict[str, Any]:
+        g = self.grasps
+        return {
+            "contacts": g.contacts[i], "normals": g.normals[i], "width": float(g.widths[i]),
+            "pose": g.poses[i], "cost": float(g.costs[i]), "residuals": g.residuals[i],
+            "force_closure": {k: bool(v[i]) for k, v in g.closure.items()},
+            "confidence": float(g.confidence[i]), "patches": g.patches[i],
+        }
+
+    def to_dict(self, *, timings: bool = True) -> dict[str, Any]:
+        """JSON-ready dict. Floats keep full precision, so identical plans give identical JSON."""
+        grasps = []
+        for i in range(len(self.grasps)):
+            d = self.grasp(i)
+            grasps.append({
+                "rank": i,
+                "contacts": d["contacts"].tolist(),
+                "normals": d["normals"].tolist(),
+                "width": d["width"],
+                "pose": d["pose"].tolist(),
+                "cost": d["cost"],
+                "residuals": d["residuals"].tolist(),
+                "force_closure": d["force_closure"],
+                "confidence": d["confidence"],
+                "patches": [int(x) for x in d["patches"]],
+            })
+        out: dict[str, Any] = {
+            "status": self.status.value,
+            "reason": self.reason,
+            "gripper": self.gripper,
+            "grasps": grasps,
+            "rejections": dict(self.rejections),
+            "stats": _jsonable(self.stats),
+        }
+        if timings:
+            out["timing_ms"] = dict(self.timing_ms)
+        return out
+
+    def to_json(self, *, timings: bool = True, indent: int | None = 2) -> str:
+        """The plan as JSON text (``timings=False`` for byte-identical comparisons across runs)."""
+        return json.dumps(self.to_dict(timings=timings), indent=indent)
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
