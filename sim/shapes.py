@@ -115,8 +115,12 @@ def _cylinder(radius: float, height: float) -> ProceduralShape:
 
 def _ellipsoid(a: float, b: float, c: float) -> ProceduralShape:
     mesh = trimesh.creation.icosphere(subdivisions=_ICO_LEVEL, radius=1.0)
+    # Turn the sphere so one facet faces straight down: the tessellated ellipsoid then rests on a facet
+    # (a stable pose, as the smooth one is) instead of balancing on a vertex and tipping onto a facet.
+    down = int(np.argmin(mesh.face_normals[:, 2]))
+    mesh.apply_transform(trimesh.geometry.align_vectors(mesh.face_normals[down], (0.0, 0.0, -1.0)))
     mesh.apply_scale((a, b, c))
-    mesh.apply_translation((0.0, 0.0, c))
+    mesh.apply_translation((0.0, 0.0, -mesh.bounds[0, 2]))
     return ProceduralShape(mesh, (mesh.copy(),))
 
 
