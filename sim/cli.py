@@ -1,0 +1,100 @@
+"""The ``quickgrasp-sim`` command line: ``render SCENARIO --out DIR`` (more subcommands come with rollouts)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = ["main", "RenderArgs"]
+
+EXIT_OK = 0
+EXIT_FAILURE = 1
+EXIT_BAD_INPUT = 2
+
+
+@dataclass(frozen=True)
+class RenderArgs:
+    """Arguments of ``quickgrasp-sim render``."""
+
+    scenario: Path
+    out: Path
+    trial: int = 0
+    overwrite: bool = False
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="quickgrasp-sim",
+        description="QuickGrasp MuJoCo testbed: UR5e + Robotiq 2F-85, a table, one object and a virtual D455.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    render = sub.add_parser(
+        "render", help="build a scenario's scene and write the D455 frame and the object cloud",
+        description="Build the scene of SCENARIO (trial TRIAL), settle it, render the virtual D455 and write "
+                    "rgb.png, depth.png (colour-mapped, invalid black), depth.npy (metres), seg.png (object "
+                    "white), cloud.ply (completed object cloud, world frame) and camera.json (intrinsics, "
+                    "T_world_cam) into DIR.")
+    render.add_argument("scenario", type=Path, help="scenario TOML file, e.g. scenarios/box.toml")
+    render.add_argument("--out", type=Path, required=True, help="output folder (created)")
+    render.add_argument("--trial", type=int, default=0, help="trial index: selects the random streams (default 0)")
+    render.add_argument("--overwrite", action="store_true", help="replace output files that already exist")
+    return parser
+
+
+def _status(msg: str) -> None:
+    print(f"  {msg} ...", file=sys.stderr, flush=True)
+
+
+def _render(args: RenderArgs) -> int:
+    from sim.scenario import ScenarioError, load_scenario
+    from sim.snapshot import SNAPSHOT_FILES, take_snapshot, write_snapshot
+
+    if args.trial < 0:
+        raise ScenarioError(f"--trial must be >= 0, got {args.trial}")
+    existing = [name for name in SNAPSHOT_FILES if (args.out / name).exists()]
+    if existing and not args.overwrite:
+        raise ScenarioError(f"{args.out} already holds {', '.join(existing)}; pass --overwrite or choose another --out")
+    scenario = load_scenario(args.scenario)
+    t0 = time.perf_counter()
+    print(f"quickgrasp-sim render: scenario {scenario.name} (seed {scenario.seed}, trial {args.trial})",
+          file=sys.stderr)
+    snap = take_snapshot(scenario, trial=args.trial, status=_status)
+    _status("writing files")
+    paths = write_snapshot(snap, args.out)
+    cloud = snap.cloud
+    print(f"wrote {', '.join(paths)} to {args.out} in {time.perf_counter() - t0:.1f} s "
+          f"({cloud.method} cloud: {len(cloud.points)} points, {cloud.n_observed} observed)")
+    return EXIT_OK
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``quickgrasp-sim`` console script; returns the exit status.
+
+    Bad input (missing file, unknown key, bad value, unusable asset) prints one line
+    ``quickgrasp-sim: error: ...`` and returns 2 (so does a scene the scenario cannot build, e.g. an
+    object larger than the table); other testbed failures return 1.
+    """
+    os.environ.setdefault("MUJOCO_GL", "osmesa")
+    os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+    ns = _parser().parse_args(argv)
+    from sim.errors import AssetError, SceneError, SimError
+    from sim.scenario import ScenarioError
+
+    try:
+        if ns.command == "render":
+            return _render(RenderArgs(ns.scenario, ns.out, ns.trial, ns.overwrite))
+    except (ScenarioError, AssetError, SceneError) as exc:
+        print(f"quickgrasp-sim: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except SimError as exc:
+        print(f"quickgrasp-sim: failed: {exc}", file=sys.stderr)
+        return EXIT_FAILURE
+    raise AssertionError(f"unhandled command {ns.command!r}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

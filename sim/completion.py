@@ -1,0 +1,283 @@
+"""Partial object cloud -> cloud for the planner: oracle, multiview, mirror or none, with per-point confidence."""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+
+from sim.camera import CameraRenderer, Frame, backproject, look_at, object_mask, project
+from sim.depth_noise import D455_NOISE, DepthNoise
+from sim.errors import SimError
+
+if TYPE_CHECKING:
+    from sim.objects import SimObject
+    from sim.scene import CameraMount, Scene
+
+__all__ = [
+    "COMPLETION_METHODS", "CompletionConfig", "CompletedCloud", "complete", "oracle_cloud",
+    "partial_cloud", "mirror_cloud", "MIRROR_MODES", "multiview_cloud", "voxel_merge", "transform_points",
+]
+
+log = logging.getLogger(__name__)
+
+COMPLETION_METHODS: tuple[str, ...] = ("none", "oracle", "multiview", "mirror")
+MIRROR_MODES: tuple[str, ...] = ("axis", "plane")
+
+
+@dataclass(frozen=True)
+class CompletionConfig:
+    """How to turn the observed object pixels into the planner's cloud.
+
+    Attributes:
+        method: "none" (the single-view partial cloud), "oracle" (dense samples of the object
+            mesh in its simulated pose: the paper's simulation protocol), "multiview" (fusion of
+            ``views`` virtual D455 views around the object) or "mirror" (the partial cloud plus
+            its symmetric image about the estimated vertical object axis, see ``mirror_cloud``).
+        oracle_points: number of surface samples for "oracle".
+        views: number of views for "multiview", the scene camera included (>= 2); the others
+            sit on the circle the scene camera describes around the vertical axis through the
+            object, evenly spaced in azimuth.
+        voxel: edge [m] of the voxel grid that merges the fused "multiview" cloud (mean of the
+            points per voxel); 0 keeps every point.
+        mirror_confidence: confidence of mirrored points, in [0, 1] (observed points have 1).
+        mirror_mode: "axis" (turn the observed half 180 deg about the vertical object axis) or
+            "plane" (reflect it through the vertical plane through that axis facing the camera).
+    """
+
+    method: str = "none"
+    oracle_points: int = 4096
+    views: int = 4
+    voxel: float = 0.002
+    mirror_confidence: float = 0.5
+    mirror_mode: str = "axis"
+
+    def __post_init__(self) -> None:
+        if self.method not in COMPLETION_METHODS:
+            raise SimError(f"completion method {self.method!r} is unknown; allowed: {', '.join(COMPLETION_METHODS)}")
+        if int(self.oracle_points) != self.oracle_points or self.oracle_points < 1:
+            raise SimError(f"CompletionConfig.oracle_points must be a positive integer, got {self.oracle_points!r}")
+        if int(self.views) != self.views or self.views < 2:
+            raise SimError(f"CompletionConfig.views must be an integer >= 2, got {self.views!r}")
+        if not (math.isfinite(self.voxel) and 0 <= self.voxel <= 0.05):
+            raise SimError(f"CompletionConfig.voxel must be in [0, 0.05] metres, got {self.voxel!r}")
+        if not 0 <= self.mirror_confidence <= 1:
+            raise SimError(f"CompletionConfig.mirror_confidence must be in [0, 1], got {self.mirror_confidence!r}")
+        if self.mirror_mode not in MIRROR_MODES:
+            raise SimError(f"CompletionConfig.mirror_mode {self.mirror_mode!r} is unknown; allowed: {', '.join(MIRROR_MODES)}")
+
+
+@dataclass(frozen=True)
+class CompletedCloud:
+    """The planner's input cloud.
+
+    Attributes:
+        points: (N, 3) float64 world [m].
+        confidence: (N,) float64 in [0, 1]; 1 for observed (or oracle) points.
+        method: the completion method that made it.
+        n_observed: how many points came from the sensor (or the oracle) rather than inference.
+    """
+
+    points: np.ndarray
+    confidence: np.ndarray
+    method: str
+    n_observed: int
+
+
+def transform_points(points: npt.ArrayLike, pose: npt.ArrayLike) -> np.ndarray:
+    """(N, 3) points from a frame with world pose ``pose`` ((7,) pos + quat wxyz) into the world."""
+    pose = np.asarray(pose, dtype=np.float64).reshape(7)
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, pose[3:] / np.linalg.norm(pose[3:]))
+    return np.asarray(points, dtype=np.float64).reshape(-1, 3) @ R.reshape(3, 3).T + pose[:3]
+
+
+def oracle_cloud(obj: SimObject, object_pose: npt.ArrayLike, n: int, rng: np.random.Generator) -> np.ndarray:
+    """(n, 3) world points sampled area-uniformly on ``obj``'s visual mesh at ``object_pose`` ((7,) wxyz)."""
+    points, _ = obj.sample_surface(int(n), rng)
+    return transform_points(points, object_pose)
+
+
+def partial_cloud(frame: Frame, geom_ids: npt.ArrayLike) -> np.ndarray:
+    """(N, 3) world points of the valid depth pixels segmented as ``geom_ids`` (the object's geoms)."""
+    return backproject(frame, object_mask(frame, np.asarray(geom_ids)))
+
+
+def voxel_merge(points: np.ndarray, voxel: float, confidence: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Mean point (and mean confidence) per occupied voxel of edge ``voxel`` [m]; deterministic order."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    conf = np.ones(len(points)) if confidence is None else np.asarray(confidence, dtype=np.float64)
+    if voxel <= 0 or len(points) == 0:
+        return points, conf
+    keys = np.floor(points / voxel).astype(np.int64)
+    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    merged = np.zeros((len(counts), 3))
+    np.add.at(merged, inverse, points)
+    merged_conf = np.bincount(inverse, weights=conf, minlength=len(counts))
+    return merged / counts[:, None], merged_conf / counts
+
+
+def _mirror(points: np.ndarray, centre: np.ndarray, n: np.ndarray, mode: str) -> np.ndarray:
+    """``points`` turned 180 deg about the vertical axis through ``centre`` ("axis"), or reflected
+    through the vertical plane through ``centre`` with horizontal normal ``n`` ("plane")."""
+    if mode == "axis":
+        out = points.copy()
+        out[:, :2] = 2.0 * centre[:2] - points[:, :2]
+        return out
+    return points - 2.0 * ((points - centre) @ n)[:, None] * n
+
+
+def _free_space_violations(points: np.ndarray, frame: Frame, tol: float) -> int:
+    """How many ``points`` lie more than ``tol`` [m] in front of the surface the frame observed."""
+    uv, z = project(points, frame.intrinsics, frame.T_world_cam)
+    u = np.round(uv[:, 0]).astype(np.int64, copy=False)
+    v = np.round(uv[:, 1]).astype(np.int64, copy=False)
+    K = frame.intrinsics
+    inside = (z > 0) & (u >= 0) & (u < K.width) & (v >= 0) & (v < K.height)
+    observed = frame.depth[v[inside], u[inside]]
+    return int(np.count_nonzero((observed > 0) & (z[inside] < observed - tol)))
+
+
+def mirror_cloud(points: np.ndarray, frame: Frame, *, confidence: float = 0.5, mode: str = "axis",
+                 step: float = 0.001, tol: float = 0.004) -> tuple[np.ndarray, np.ndarray]:
+    """Symmetry completion of a single-view partial cloud of an object standing on a table.
+
+    The hidden half is the observed half turned 180 deg about the object's vertical axis
+    (``mode="axis"``: two-fold symmetry, true for boxes, cylinders, bottles and lying
+    ellipsoids at any yaw) or reflected through the vertical plane through that axis facing
+    the camera (``mode="plane"``: true for bodies of revolution and for boxes seen face-on).
+
+    The axis: across the view (horizontal m, perpendicular to the viewing direction n) it
+    halves the observed extent, since both side silhouettes are seen. Along n it is found by
+    free-space carving (after Bohg et al., "Mind the gap", ICRA 2011): candidate positions
+    every ``step`` metres are rejected when their mirrored points would lie more than ``tol``
+    in front of a surface the camera saw (floating before the object or poking out beside it),
+    and the axis is the middle of the accepted positions.
+
+    Args:
+        points: (N, 3) observed object points, world [m] (from ``frame``).
+        frame: the frame they came from (its depth image is the free-space evidence).
+        confidence: confidence of the mirrored points.
+        mode: "axis" or "plane".
+        step, tol: search step and free-space tolerance [m].
+
+    Returns:
+        (points, confidence): (2N, 3) observed then mirrored points, and (2N,) 1 then ``confidence``.
+    """
+    if mode not in MIRROR_MODES:
+        raise SimError(f"mirror mode {mode!r} is unknown; allowed: {', '.join(MIRROR_MODES)}")
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(p) == 0:
+        return p, np.zeros(0)
+    view = p.mean(axis=0) - frame.T_world_cam[:3, 3]
+    n = np.array([view[0], view[1], 0.0])
+    if np.linalg.norm(n) < 1e-6:
+        raise SimError("mirror completion needs an oblique view: the camera looks straight down at the "
+                       "object, so no vertical symmetry axis can be placed; move the camera or use 'multiview'")
+    n /= np.linalg.norm(n)
+    m = np.array([-n[1], n[0], 0.0])
+    along, across = p @ n, p @ m
+    c_m = 0.5 * (across.min() + across.max())
+    width = across.max() - across.min()
+    candidates = np.arange(along.min(), along.max() + width + step, step)
+    allowed = max(3, int(0.005 * len(p)))
+    violations = np.array([
+        _free_space_violations(_mirror(p, c_n * n + c_m * m, n, mode), frame, tol) for c_n in candidates])
+    feasible = candidates[violations <= allowed]
+    if len(feasible):
+        c_n = float(0.5 * (feasible.min() + feasible.max()))
+    else:
+        c_n = float(candidates[np.argmin(violations)])
+        log.warning("mirror: no axis position is free of contradictions (best %d of %d points); using it anyway",
+                    violations.min(), len(p))
+    centre = c_n * n + c_m * m
+    log.debug("mirror axis at %s (accepted %d of %d positions)", centre[:2], len(feasible), len(candidates))
+    mirrored = _mirror(p, centre, n, mode)
+    conf = np.concatenate([np.ones(len(p)), np.full(len(p), float(confidence))])
+    return np.vstack([p, mirrored]), conf
+
+
+def _orbit(camera: CameraMount, pivot: np.ndarray, angle: float) -> CameraMount:
+    """``camera`` rotated by ``angle`` [rad] about the vertical axis through ``pivot``, still aimed at it."""
+    from dataclasses import replace
+
+    c, s = math.cos(angle), math.sin(angle)
+    Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    eye = Rz @ (np.asarray(camera.pos) - pivot) + pivot
+    pos, quat = look_at(eye, pivot)
+    return replace(camera, name=f"{camera.name}_view{int(round(math.degrees(angle)))}", pos=pos, quat=quat)
+
+
+def multiview_cloud(scene: Scene, camera: CameraMount, views: int, *, rng: np.random.Generator | None,
+                    noise: DepthNoise = D455_NOISE, first: Frame | None = None, voxel: float = 0.002) -> np.ndarray:
+    """Fused object cloud of ``views`` D455 views on the scene camera's orbit around the object.
+
+    Args:
+        scene: the scene (its object pose is the orbit's pivot).
+        camera: the scene camera (view 0).
+        views: total number of views (>= 2).
+        rng: camera-noise stream (None: ideal depth).
+        noise: depth model.
+        first: an already rendered frame from ``camera`` to use as view 0 (else it is rendered).
+        voxel: merge voxel edge [m] (0: keep every point).
+
+    Returns:
+        (N, 3) float64 world [m].
+    """
+    pivot = np.asarray(scene.object_pose()[:3], dtype=np.float64)
+    clouds = []
+    with CameraRenderer(scene.model, camera.width, camera.height) as cam:
+        for i in range(views):
+            if i == 0 and first is not None:
+                frame = first
+            else:
+                mount = camera if i == 0 else _orbit(camera, pivot, 2.0 * math.pi * i / views)
+                frame = cam.render(scene.data, mount, rng=rng, noise=noise)
+            cloud = partial_cloud(frame, scene.object_geom_ids)
+            log.debug("multiview: view %d of %d gave %d object points", i, views, len(cloud))
+            clouds.append(cloud)
+    merged, _ = voxel_merge(np.vstack(clouds), voxel)
+    return merged
+
+
+def complete(config: CompletionConfig, *, scene: Scene, frame: Frame, camera: CameraMount,
+             obj: SimObject | None = None, rng: np.random.Generator | None = None,
+             camera_rng: np.random.Generator | None = None, noise: DepthNoise = D455_NOISE) -> CompletedCloud:
+    """The planner's cloud for the object in ``scene`` seen in ``frame`` from ``camera``.
+
+    Args:
+        config: completion method and parameters.
+        scene: the settled scene (object pose, object geom ids, model for extra views).
+        frame: the scene camera's frame.
+        camera: the mount that took ``frame``.
+        obj: the object (needed by "oracle").
+        rng: completion stream (needed by "oracle" for its surface samples).
+        camera_rng: camera-noise stream for the extra "multiview" renders (None: ideal depth).
+        noise: depth model of the extra views.
+
+    Raises:
+        SimError: missing inputs for the method, or no object pixel in the frame.
+    """
+    method = config.method
+    if method == "oracle":
+        if obj is None or rng is None:
+            raise SimError("completion 'oracle' needs the SimObject (obj=) and the completion stream (rng=)")
+        pts = oracle_cloud(obj, scene.object_pose(), config.oracle_points, rng)
+        return CompletedCloud(pts, np.ones(len(pts)), method, len(pts))
+    observed = partial_cloud(frame, scene.object_geom_ids)
+    if len(observed) == 0:
+        raise SimError(f"the object is not visible from camera {frame.camera!r} (no valid object pixel); "
+                       "aim the camera at the object or move it beyond the minimum range")
+    if method == "none":
+        return CompletedCloud(observed, np.ones(len(observed)), method, len(observed))
+    if method == "mirror":
+        pts, conf = mirror_cloud(observed, frame, confidence=config.mirror_confidence, mode=config.mirror_mode)
+        return CompletedCloud(pts, conf, method, len(observed))
+    pts = multiview_cloud(scene, camera, config.views, rng=camera_rng, noise=noise, first=frame, voxel=config.voxel)
+    return CompletedCloud(pts, np.ones(len(pts)), method, len(pts))

@@ -1,0 +1,195 @@
+"""One scenario snapshot: build and settle the scene, take a D455 frame, complete the object cloud, write the files."""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sim.camera import Frame, object_mask, render
+from sim.completion import CompletedCloud, complete
+from sim.errors import SimError
+from sim.objects import SimObject, make_object
+from sim.scenario import Scenario, camera_mount, sample_object_pose, streams
+from sim.scene import CameraMount, Scene, build_scene, settle
+
+__all__ = ["Snapshot", "take_snapshot", "write_snapshot", "write_ply", "depth_colormap", "seg_colormap",
+           "SNAPSHOT_FILES"]
+
+log = logging.getLogger(__name__)
+
+SNAPSHOT_FILES: tuple[str, ...] = ("rgb.png", "depth.png", "depth.npy", "seg.png", "cloud.ply", "camera.json")
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """Everything ``take_snapshot`` made.
+
+    Attributes:
+        scenario: the scenario; trial: its trial index.
+        obj: the object; scene: the settled scene; camera: the D455 mount.
+        frame: the D455 frame; cloud: the completed object cloud (world frame).
+        timings: seconds per step ("object", "scene", "settle", "render", "completion").
+    """
+
+    scenario: Scenario
+    trial: int
+    obj: SimObject
+    scene: Scene
+    camera: CameraMount
+    frame: Frame
+    cloud: CompletedCloud
+    timings: dict[str, float]
+
+
+def take_snapshot(scenario: Scenario, *, trial: int = 0,
+                  status: Callable[[str], None] | None = None) -> Snapshot:
+    """Build the scenario's scene for ``trial``, settle it, render the D455 and complete the cloud.
+
+    Args:
+        scenario: the validated scenario.
+        trial: trial index (selects the random streams, see ``sim.scenario.streams``).
+        status: called with a short message before each step (a CLI prints it).
+
+    Raises:
+        SimError: an asset is missing, the scene does not build, or the object is not visible.
+    """
+    say = status or (lambda msg: None)
+    timings: dict[str, float] = {}
+    rng = streams(scenario.seed, trial)
+
+    def step(name: str, msg: str, fn):
+        say(msg)
+        t0 = time.perf_counter()
+        out = fn()
+        timings[name] = time.perf_counter() - t0
+        return out
+
+    obj = step("object", f"object {scenario.object.name}", lambda: make_object(scenario.object))
+    pose = sample_object_pose(scenario, obj, rng.pose)
+    mount = camera_mount(scenario)
+    scene = step("scene", "composing the scene",
+                 lambda: build_scene(obj, object_pose=pose, cameras=[mount], spec=scenario.scene))
+    step("settle", "settling the object", lambda: settle(scene))
+    noise = scenario.camera.noise
+    cam_rng = rng.camera if noise.enabled else None
+    frame = step("render", f"rendering the D455 ({mount.width}x{mount.height})",
+                 lambda: render(scene, mount, rng=cam_rng, noise=noise))
+    cloud = step("completion", f"completing the cloud ({scenario.completion.method})",
+                 lambda: complete(scenario.completion, scene=scene, frame=frame, camera=mount, obj=obj,
+                                  rng=rng.completion, camera_rng=cam_rng, noise=noise))
+    log.info("snapshot %s trial %d: %d cloud points (%d observed)", scenario.name, trial,
+             len(cloud.points), cloud.n_observed)
+    return Snapshot(scenario, trial, obj, scene, mount, frame, cloud, timings)
+
+
+def write_ply(path: str | Path, points: np.ndarray, confidence: np.ndarray | None = None) -> None:
+    """Binary little-endian PLY of (N, 3) points (float32 x, y, z) and optional (N,) float32 ``confidence``."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
+    if confidence is not None:
+        fields.append(("confidence", "<f4"))
+    rec = np.empty(len(pts), dtype=fields)
+    rec["x"], rec["y"], rec["z"] = pts[:, 0], pts[:, 1], pts[:, 2]
+    if confidence is not None:
+        rec["confidence"] = np.asarray(confidence, dtype=np.float64).reshape(-1)
+    header = ["ply", "format binary_little_endian 1.0", "comment QuickGrasp object cloud, world frame [m]",
+              f"element vertex {len(pts)}"]
+    header += [f"property float {name}" for name, _ in fields]
+    header.append("end_header")
+    Path(path).write_bytes(("\n".join(header) + "\n").encode("ascii") + rec.tobytes())
+
+
+def depth_colormap(depth: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """(H, W, 3) uint8 turbo colour map of ``depth`` [m] over [lo, hi]; invalid (0) pixels black."""
+    from matplotlib import colormaps
+
+    t = np.clip((depth.astype(np.float64) - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
+    rgb = (colormaps["turbo"](t)[..., :3] * 255).round().astype(np.uint8)
+    rgb[depth <= 0] = 0
+    return rgb
+
+
+def _depth_figure(depth: np.ndarray, lo: float, hi: float, path: Path) -> None:
+    """depth.png: the colour-mapped image at native resolution above a labelled colour bar [m]."""
+    from matplotlib import colormaps
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+    from matplotlib.figure import Figure
+
+    h, w = depth.shape
+    bar_px = 80
+    fig = Figure(figsize=(w / 100, (h + bar_px) / 100), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_axes((0, bar_px / (h + bar_px), 1, h / (h + bar_px)))
+    ax.imshow(depth_colormap(depth, lo, hi), interpolation="nearest")
+    ax.set_axis_off()
+    cax = fig.add_axes((0.08, 46 / (h + bar_px), 0.84, 14 / (h + bar_px)))
+    fig.colorbar(ScalarMappable(norm=Normalize(lo, hi), cmap=colormaps["turbo"]), cax=cax, orientation="horizontal",
+                 label="depth along the optical axis [m]  (black: invalid)")
+    fig.savefig(path, dpi=100)
+
+
+def seg_colormap(seg: np.ndarray, object_geom_ids: np.ndarray) -> np.ndarray:
+    """(H, W, 3) uint8: object geoms white, every other geom a fixed muted colour by id, background black."""
+    from matplotlib import colormaps
+
+    n = int(seg.max(initial=0)) + 2
+    ids = np.arange(n - 1)
+    hues = (ids * 0.618033988749895) % 1.0  # golden-ratio hues: neighbouring ids differ, stable per id
+    lut = np.zeros((n, 3), dtype=np.uint8)
+    lut[1:] = (40 + 150 * colormaps["hsv"](hues)[:, :3]).astype(np.uint8)
+    obj = np.asarray(object_geom_ids, dtype=np.int64)
+    lut[obj[obj < n - 1] + 1] = 255
+    return lut[seg + 1]
+
+
+def write_snapshot(snap: Snapshot, out: str | Path) -> dict[str, Path]:
+    """Write ``SNAPSHOT_FILES`` into ``out`` (created); returns name -> path."""
+    import imageio.v3 as iio
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    frame = snap.frame
+    paths = {name: out / name for name in SNAPSHOT_FILES}
+    iio.imwrite(paths["rgb.png"], frame.rgb)
+    valid = frame.depth[frame.depth > 0]
+    if len(valid) == 0:
+        raise SimError("the depth image has no valid pixel; move the camera beyond the minimum range")
+    mask = object_mask(frame, snap.scene.object_geom_ids)
+    lo, hi = (float(v) for v in np.percentile(valid, [1, 99]))
+    obj_depth = frame.depth[mask & (frame.depth > 0)]
+    if len(obj_depth):  # spend the colours on the workspace: up to 0.5 m behind the object
+        hi = min(hi, float(obj_depth.max()) + 0.5)
+    _depth_figure(frame.depth, lo, hi, paths["depth.png"])
+    np.save(paths["depth.npy"], frame.depth)
+    iio.imwrite(paths["seg.png"], seg_colormap(frame.seg, snap.scene.object_geom_ids))
+    write_ply(paths["cloud.ply"], snap.cloud.points, snap.cloud.confidence)
+    info = {
+        "scenario": snap.scenario.name,
+        "trial": snap.trial,
+        "seed": snap.scenario.seed,
+        "camera": snap.camera.name,
+        "intrinsics": frame.intrinsics.to_dict(),
+        "K": frame.intrinsics.K.tolist(),
+        "T_world_cam": frame.T_world_cam.tolist(),
+        "T_world_cam_convention": "optical frame (OpenCV): x right, y down, z forward; world [m]",
+        "depth": "along the optical axis [m], 0 = invalid; depth.npy holds the float32 image",
+        "depth_png_range_m": [lo, hi],
+        "mujoco_camera": {"pos": list(snap.camera.pos), "quat_wxyz": list(snap.camera.quat),
+                          "fovy_deg": snap.camera.fovy},
+        "object": {"name": snap.obj.name, "pose_world": snap.scene.object_pose().tolist(),
+                   "geom_ids": snap.scene.object_geom_ids.tolist(),
+                   "mask_pixels": int(mask.sum()), "valid_mask_pixels": int((mask & (frame.depth > 0)).sum())},
+        "cloud": {"method": snap.cloud.method, "points": len(snap.cloud.points),
+                  "observed": snap.cloud.n_observed},
+        "timings_s": snap.timings,
+    }
+    paths["camera.json"].write_text(json.dumps(info, indent=2) + "\n", encoding="utf-8")
+    return paths
