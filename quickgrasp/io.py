@@ -248,7 +248,8 @@ def _skip_binary_element(data: bytes, offset: int, element: _PlyElement, endian:
 
 
 def save_ply(path: str | Path, points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None,
-             colors: npt.ArrayLike | None = None, confidence: npt.ArrayLike | None = None) -> Path:
+             colors: npt.ArrayLike | None = None, confidence: npt.ArrayLike | None = None,
+             patch: npt.ArrayLike | None = None) -> Path:
     """Write a binary little-endian PLY; the same arrays always give the same bytes.
 
     Args:
@@ -257,6 +258,7 @@ def save_ply(path: str | Path, points: npt.ArrayLike, *, normals: npt.ArrayLike 
         normals: optional (N, 3) normals, stored as double ``nx ny nz``.
         colors: optional (N, 3) uint8 RGB, stored as ``red green blue`` uchar.
         confidence: optional (N,) values, stored as double ``confidence``.
+        patch: optional (N,) integer patch labels (-1 = none), stored as int ``patch``.
 
     Returns:
         The path written.
@@ -280,7 +282,12 @@ def save_ply(path: str | Path, points: npt.ArrayLike, *, normals: npt.ArrayLike 
         fields += [(name, "u1", rgb[:, i]) for i, name in enumerate(("red", "green", "blue"))]
     if cloud.confidence is not None:
         fields.append(("confidence", "<f8", cloud.confidence))
-    type_names = {"<f8": "double", "u1": "uchar"}
+    if patch is not None:
+        labels = np.asarray(patch)
+        if labels.shape != (n,) or not np.issubdtype(labels.dtype, np.integer):
+            raise InputError(f"patch labels must be an integer array of shape ({n},), got {labels.dtype} {labels.shape}")
+        fields.append(("patch", "<i4", labels))
+    type_names = {"<f8": "double", "u1": "uchar", "<i4": "int"}
     header = ["ply", "format binary_little_endian 1.0", "comment written by quickgrasp",
               f"element vertex {n}"]
     header += [f"property {type_names[t]} {name}" for name, t, _ in fields]

@@ -157,8 +157,9 @@ def plot_plan(plan: GraspPlan, cloud: Any, patches: Any, path: str | Path, *,
 
     fig = Figure(figsize=(16, 6), dpi=dpi)
     FigureCanvasAgg(fig)
+    fig.subplots_adjust(left=0.02, right=0.99, bottom=0.11, top=0.84, wspace=0.18)
     fig.suptitle(_title(plan, spec, len(pts), n_patches), fontsize=10, x=0.01, ha="left", y=0.985)
-    dot = float(np.clip(6000.0 / len(pts), 1.0, 14.0))
+    spacing = _spacing(pts)
     mm = 1e3
 
     # -- panel 1: perspective (cloud frame, z up)
@@ -172,15 +173,22 @@ def plot_plan(plan: GraspPlan, cloud: Any, patches: Any, path: str | Path, *,
     depth = pts @ view
     order = np.argsort(depth, kind="stable")  # far first: nearer points paint over
     P = pts * mm
-    ax.scatter(P[order, 0], P[order, 1], P[order, 2], c=colors[order], s=dot, depthshade=False,
-               linewidths=0)
     span = [P.min(axis=0), P.max(axis=0)]
+    if ok:
+        for lo, hi in boxes:
+            w = (np.array([lo, hi]) @ R.T + t) * mm
+            span = [np.minimum(span[0], w.min(axis=0)), np.maximum(span[1], w.max(axis=0))]
+    centre = 0.5 * (span[0] + span[1])
+    half = 0.5 * float(np.max(span[1] - span[0]))
+    # The 3-D cube of side 2*half fills roughly 60 % of the panel's width.
+    px_per_mm = 0.6 * fig.get_figwidth() * dpi / 3 / (2 * half)
+    ax.scatter(P[order, 0], P[order, 1], P[order, 2], c=_fade(colors, -depth)[order],
+               s=_marker_area(spacing * mm * px_per_mm, dpi), depthshade=False, linewidths=0)
     if ok:
         for lo, hi in boxes:
             for edge in _box_edges(lo, hi):
                 w = (edge @ R.T + t) * mm
                 ax.plot(w[:, 0], w[:, 1], w[:, 2], color="black", lw=1.0)
-                span = [np.minimum(span[0], w.min(axis=0)), np.maximum(span[1], w.max(axis=0))]
         world_c = np.asarray(best["contacts"]) * mm
         world_n = np.asarray(best["normals"])
         for i in range(1, min(len(plan.grasps), 6)):
@@ -192,9 +200,8 @@ def plot_plan(plan: GraspPlan, cloud: Any, patches: Any, path: str | Path, *,
                       arrow_length_ratio=0.25)
             ax.scatter([c[0]], [c[1]], [c[2]], color=_FINGER_COLORS[i % 3], s=60, edgecolors="black",
                        depthshade=False, zorder=5)
-        ax.plot(world_c[:2, 0], world_c[:2, 1], world_c[:2, 2], color="black", lw=1.5)
-    centre = 0.5 * (span[0] + span[1])
-    half = 0.5 * float(np.max(span[1] - span[0]))
+        line = np.array([world_c[0], world_c[1:].mean(axis=0)])  # finger 1 (A) to the opposing pad(s)
+        ax.plot(line[:, 0], line[:, 1], line[:, 2], color="black", lw=1.5)
     ax.set_xlim(centre[0] - half, centre[0] + half)
     ax.set_ylim(centre[1] - half, centre[1] + half)
     ax.set_zlim(centre[2] - half, centre[2] + half)
@@ -205,46 +212,93 @@ def plot_plan(plan: GraspPlan, cloud: Any, patches: Any, path: str | Path, *,
     ax.tick_params(labelsize=7)
     ax.set_title("perspective (cloud frame)", fontsize=9)
 
-    # -- panels 2 and 3: orthographic views in the drawing frame
-    views = (((0, 1), 2, 1.0, "along approach axis (from the palm)" if ok else "from above",
-              "closing x [mm]", "y [mm]"),
-             ((1, 2), 0, -1.0, "along closing axis (palm on top)" if ok else "from the side",
-              "y [mm]", "-approach [mm]" if ok else "height [mm]"))
+    # -- panels 2 and 3: true (unmirrored) orthographic views in the drawing frame.
+    # View k looks along +axis d from the viewer's side; screen right = axis a,
+    # screen up = -axis b (so right x up = -forward).
+    if ok:
+        views = (((0, 1), 2, -1.0, "view along the approach axis, from behind the palm",
+                  "TCP x, closing axis [mm]", "TCP -y [mm]"),
+                 ((1, 2), 0, -1.0, "view along the closing axis, from finger 1 (palm on top)",
+                  "TCP y [mm]", "TCP -z, toward the palm [mm]"))
+    else:
+        views = (((0, 1), 2, -1.0, "view from above", "x [mm]", "y [mm]"),
+                 ((1, 2), 0, -1.0, "view from -x (side)", "-y [mm]", "z [mm]"))
     for k, ((a, b), d, sign_v, title, xlabel, ylabel) in enumerate(views):
         ax2 = fig.add_subplot(1, 3, 2 + k)
         u, v = local[:, a] * mm, sign_v * local[:, b] * mm
+        lo_uv = np.array([u.min(), v.min()])
+        hi_uv = np.array([u.max(), v.max()])
+        if ok:  # the view must hold the gripper boxes and the arrow tails too
+            for lo, hi in boxes:
+                for q in (lo, hi):
+                    quv = np.array([q[a], sign_v * q[b]]) * mm
+                    lo_uv, hi_uv = np.minimum(lo_uv, quv), np.maximum(hi_uv, quv)
+            for c, n in zip(contacts, normals):
+                quv = np.array([c[a] - n[a] * arrow, sign_v * (c[b] - n[b] * arrow)]) * mm
+                lo_uv, hi_uv = np.minimum(lo_uv, quv), np.maximum(hi_uv, quv)
+        mid, extent = 0.5 * (lo_uv + hi_uv), 0.55 * (hi_uv - lo_uv) + 2.0
+        box = ax2.get_position()
+        w_px, h_px = box.width * fig.get_figwidth() * dpi, box.height * fig.get_figheight() * dpi
+        half_u = max(extent[0], extent[1] * w_px / h_px)  # equal scale on both axes
+        half_v = half_u * h_px / w_px
+        ax2.set_xlim(mid[0] - half_u, mid[0] + half_u)
+        ax2.set_ylim(mid[1] - half_v, mid[1] + half_v)
         order = np.argsort(-local[:, d], kind="stable")  # viewer at -d: far (large d) first
-        ax2.scatter(u[order], v[order], c=colors[order], s=dot, linewidths=0)
+        ax2.scatter(u[order], v[order], c=_fade(colors, local[:, d])[order], linewidths=0,
+                    s=_marker_area(spacing * mm * w_px / (2 * half_u), dpi))
         if ok:
             for j, (lo, hi) in enumerate(boxes):
                 ax2.add_patch(Rectangle((lo[a] * mm, min(sign_v * lo[b], sign_v * hi[b]) * mm),
                                         (hi[a] - lo[a]) * mm, abs(hi[b] - lo[b]) * mm, fill=False,
                                         ec="black", lw=1.2, ls="-" if j < 2 else "--"))
-            for i, (c, n) in enumerate(zip(contacts, normals)):
+            for i in np.argsort(-contacts[:, d], kind="stable"):  # nearest contact on top
+                c, n = contacts[i], normals[i]
                 cu, cv = c[a] * mm, sign_v * c[b] * mm
                 nu, nv = n[a] * arrow * mm, sign_v * n[b] * arrow * mm
                 ax2.annotate("", xy=(cu, cv), xytext=(cu - nu, cv - nv),
                              arrowprops=dict(arrowstyle="-|>", color=_FINGER_COLORS[i % 3], lw=2.0))
                 ax2.scatter([cu], [cv], color=_FINGER_COLORS[i % 3], s=60, edgecolors="black", zorder=5)
-        ax2.set_aspect("equal", adjustable="datalim")
         ax2.set_title(title, fontsize=9)
         ax2.set_xlabel(xlabel, fontsize=8)
         ax2.set_ylabel(ylabel, fontsize=8)
         ax2.tick_params(labelsize=7)
         ax2.grid(True, lw=0.3, color="0.85")
     if not ok:
-        fig.text(0.5, 0.04, f"NO GRASP: {plan.reason}", ha="center", va="bottom", fontsize=11,
+        fig.text(0.5, 0.01, f"NO GRASP: {plan.reason}", ha="center", va="bottom", fontsize=11,
                  color="#b00000", wrap=True)
     else:
-        fig.text(0.5, 0.02, "dots: contacts (red finger 1, blue finger 2); arrows: inward normals; "
+        who = "red finger 1, blue finger 2" if len(contacts) == 2 else "red finger A, blue B, green C"
+        fig.text(0.5, 0.02, f"dots: contacts ({who}); arrows: inward normals; "
                  "black boxes: fingers (solid) and palm (dashed) at the top grasp; dashed lines: next grasps",
                  ha="center", va="bottom", fontsize=8, color="0.3")
-    fig.subplots_adjust(left=0.02, right=0.99, bottom=0.1, top=0.84, wspace=0.18)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, format="png", metadata={"Software": None})
     log.debug("wrote %s", path)
     return path
+
+
+def _spacing(pts: np.ndarray) -> float:
+    """Median distance of a point to its nearest neighbour [m] (sets the dot size)."""
+    from scipy.spatial import cKDTree
+
+    sample = pts[:: max(1, len(pts) // 2000)]
+    d, _ = cKDTree(pts).query(sample, k=2)
+    gap = float(np.median(d[:, 1]))
+    return gap if gap > 0 else 1e-3
+
+
+def _fade(colors: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """Depth cue: blend (N, 3) RGB in [0, 1] toward white, up to 65 % for the farthest points."""
+    span = float(np.ptp(depth))
+    w = 0.65 * (depth - depth.min()) / span if span > 0 else np.zeros(len(depth))
+    return colors * (1.0 - w[:, None]) + w[:, None]
+
+
+def _marker_area(diameter_px: float, dpi: int) -> float:
+    """Scatter ``s`` (points^2) for a dot about ``diameter_px`` pixels wide (2 to 10 px)."""
+    px = float(np.clip(diameter_px, 2.0, 10.0))
+    return (px * 72.0 / dpi) ** 2
 
 
 def _view_direction(T: np.ndarray | None) -> np.ndarray:
