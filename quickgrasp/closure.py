@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import linprog
+from scipy.optimize import linprog, nnls
 
 from quickgrasp.contact import grasp_matrix, primitive_wrenches
 from quickgrasp.quality import antipodal_inside
 
-__all__ = ["nguyen", "hull", "svd_rule", "hull_margin"]
+__all__ = ["nguyen", "hull", "svd_rule", "hull_margin", "positively_spans"]
 
 
 def nguyen(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, friction: float = 0.5) -> np.ndarray:
@@ -26,11 +26,28 @@ def nguyen(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, friction: fl
     return antipodal_inside(points, inward_normals, float(np.arctan(friction)))
 
 
+def positively_spans(wrenches: npt.ArrayLike, *, tol: float = 1e-9) -> bool:
+    """True when the columns of ``wrenches`` (6, E) positively span R^6: the origin lies
+    strictly inside their convex hull, so the grasp is force closure.
+
+    ``W`` positively spans R^6 iff ``rank(W) = 6`` and some ``lam > 0`` has ``W lam = 0``;
+    the latter holds iff ``-W 1`` lies in the cone of W (then ``lam = mu + 1`` with
+    ``W mu = -W 1``, ``mu >= 0``), which one small NNLS decides.
+    """
+    w = np.asarray(wrenches, dtype=float)
+    scale = max(1.0, float(np.abs(w).max()))
+    if np.linalg.matrix_rank(w, tol=1e-9 * scale) < 6:
+        return False
+    _, rnorm = nnls(w, -w.sum(axis=1))
+    return bool(rnorm <= tol * scale * np.sqrt(w.shape[1]))
+
+
 def hull_margin(wrenches: npt.ArrayLike) -> float:
     """How strictly the origin lies inside the convex hull of the wrench columns.
 
-    Solves ``max t  s.t.  W lam = 0, sum(lam) = 1, lam_i >= t`` (an LP). A positive
-    optimum with ``rank(W) = 6`` means every wrench is a positive combination: force closure.
+    Solves ``max t  s.t.  W lam = 0, sum(lam) = 1, lam_i >= t`` (an LP, slower than
+    :func:`positively_spans`; kept as its reference). A positive optimum with
+    ``rank(W) = 6`` means force closure.
 
     Args:
         wrenches: (6, E) primitive wrenches.
@@ -42,7 +59,6 @@ def hull_margin(wrenches: npt.ArrayLike) -> float:
     if np.linalg.matrix_rank(w, tol=1e-9 * max(1.0, np.abs(w).max())) < 6:
         return -np.inf
     e = w.shape[1]
-    # variables: lam (E), t; maximise t -> minimise -t
     c = np.zeros(e + 1)
     c[-1] = -1.0
     a_eq = np.zeros((7, e + 1))
@@ -60,7 +76,7 @@ def hull_margin(wrenches: npt.ArrayLike) -> float:
 
 def hull(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.ArrayLike = (0, 0, 0),
          model: str = "point", friction: float = 0.5, torsion: float = 0.005, facets: int = 8,
-         torque_length: float = 1.0, tol: float = 1e-7) -> np.ndarray:
+         torque_length: float = 1.0) -> np.ndarray:
     """General test: the origin lies strictly inside the convex hull of the linearised
     contact wrenches (any number of contacts, point or soft-finger).
 
@@ -73,7 +89,7 @@ def hull(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.Array
     w = primitive_wrenches(points, inward_normals, com=com, model=model, friction=friction,
                            torsion=torsion, facets=facets, torque_length=torque_length)
     flat = w.reshape((-1,) + w.shape[-2:])
-    out = np.array([hull_margin(m) > tol for m in flat], dtype=bool)
+    out = np.array([positively_spans(m) for m in flat], dtype=bool)
     return out.reshape(w.shape[:-2])
 
 

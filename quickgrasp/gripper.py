@@ -83,7 +83,8 @@ ROBOTIQ_2F85 = GripperSpec(
     palm_width=0.085 + 2 * 0.012,
     palm_depth=0.075,
     palm_height=0.09,
-    contact_model="point",
+    # Silicone pads 22 x 37.5 mm resist spin about the contact line: a soft finger.
+    contact_model="soft",
 )
 
 # Robotiq 3-Finger Adaptive Gripper in pinch mode (the paper's gripper). Robotiq's

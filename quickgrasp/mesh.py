@@ -12,7 +12,7 @@ import numpy.typing as npt
 
 from quickgrasp.errors import InputError
 
-__all__ = ["TriangleMesh", "load_mesh", "sample_surface", "ycb_root", "ycb_objects", "ycb_mesh_path"]
+__all__ = ["TriangleMesh", "load_mesh", "sample_surface", "ycb_root", "ycb_objects", "ycb_mesh_path", "ycb_metadata"]
 
 
 @dataclass(frozen=True)

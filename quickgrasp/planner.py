@@ -49,12 +49,20 @@ class _Clock:
 
 
 def _contact_set(points: np.ndarray, normals: np.ndarray, model: str, gripper: GripperSpec,
-                 lateral: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, str]:
-    """Expand (C, 2, 3) contacts to the contact model: pinch3 -> 3 contacts, point contacts."""
+                 lateral: np.ndarray | None, cloud: Cloud | None = None) -> tuple[np.ndarray, np.ndarray, str]:
+    """Expand (C, 2, 3) contacts to the contact model: pinch3 -> 3 point contacts.
+
+    With ``cloud``, fingers B and C are snapped to the nearest cloud point and take its
+    normal (on a curved surface they touch it off the tangent plane of contact 2).
+    """
     if model != "pinch3":
         return points, normals, model
     assert lateral is not None
     p, n = pinch3_contacts(points, normals, lateral, gripper.pinch_spacing)
+    if cloud is not None:
+        _, near = cloud.tree.query(p[:, 1:].reshape(-1, 3))
+        p[:, 1:] = cloud.points[near].reshape(-1, 2, 3)
+        n[:, 1:] = -cloud.normals[near].reshape(-1, 2, 3)
     return p, n, "point"
 
 
@@ -191,7 +199,7 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     g_res, g_cost = res[sel], cost[sel]
     if model == "pinch3":
         # Place B and C where the chosen approach puts them (TCP y), then score again.
-        g_pts, g_nrm, _ = _contact_set(g_pts, g_nrm, model, spec, pose_arr[:, :3, 1])
+        g_pts, g_nrm, _ = _contact_set(g_pts, g_nrm, model, spec, pose_arr[:, :3, 1], cloud)
         g_res = residuals(g_pts, g_nrm, model="point", **kwargs)
         g_cost = stability_cost(g_res, config.cost)
     fc_model = "point" if model == "pinch3" else model

@@ -15,10 +15,11 @@ __all__ = ["gripper_boxes", "approach_frames", "find_pose", "support_height"]
 def gripper_boxes(gripper: GripperSpec, width: float) -> np.ndarray:
     """Axis-aligned boxes of the open gripper in the TCP frame, as (3, 2, 3) [box, lo/hi, xyz] [m].
 
-    Fingers open to ``width + clearance`` around the closing axis x (finger 1, or the
-    pinch's finger A, at -x); the pads are centred at z = 0 and the fingers run back toward the palm (-z), which sits behind them.
+    The gripper approaches fully open (``max_opening``, at least ``width + clearance``)
+    around the closing axis x (finger 1, or the pinch's finger A, at -x), as a real
+    pre-grasp does; the pads are centred at z = 0 and the fingers run back toward the palm (-z), which sits behind them.
     """
-    inner = 0.5 * (width + gripper.clearance)
+    inner = 0.5 * max(gripper.max_opening, width + gripper.clearance)
     outer = inner + gripper.finger_thickness
     hy = 0.5 * gripper.pad_width
     tip = 0.5 * gripper.pad_height
@@ -80,6 +81,10 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
               plane_height: float | None = None) -> tuple[np.ndarray | None, str]:
     """First collision-free TCP pose for a contact pair.
 
+    The TCP is the pad centre midway between the fingers; it sits at the contacts'
+    midpoint unless the support plane makes it back off along the approach (by at most
+    ``pad_height / 2 - 2 mm``, so the contacts stay on the pads).
+
     Args:
         contacts: (2, 3) contact points [m] (finger 1, finger 2).
         plane_height: support plane height along ``up`` [m], or None.
@@ -106,20 +111,30 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
     box_corners = np.stack([np.where(corners == 0, boxes[b, 0], boxes[b, 1]) for b in range(3)])
     box_corners = box_corners.reshape(-1, 3)                       # (24, 3) TCP frame
     up = np.asarray(config.up)
+    # The contact may sit between the pad centre and 2 mm from the fingertip, so a low
+    # contact (a flat object on a table) lets the TCP back off along the approach.
+    max_shift = max(0.0, 0.5 * gripper.pad_height - 0.002)
     reason = "collision"
     for rot in frames:
+        z = rot[:, 2]
+        shift = 0.0
         if plane_height is not None:
             heights = (box_corners @ rot.T + origin) @ up
-            if heights.min() < plane_height + config.support_margin:
-                reason = "support_plane"
-                continue
-        q = local_pts @ rot                                         # points in the TCP frame
+            need = plane_height + config.support_margin - heights.min()
+            if need > 0:
+                climb = -float(z @ up)               # height gained per metre of back-off
+                shift = need / climb if climb > 1e-6 else np.inf
+                if shift > max_shift:
+                    reason = "support_plane"
+                    continue
+        q = local_pts @ rot
+        q[:, 2] += shift                                            # points in the TCP frame
         inside = np.all((q[:, None, :] > lo) & (q[:, None, :] < hi), axis=2)
         if inside.any():
             reason = "collision"
             continue
         pose = np.eye(4)
         pose[:3, :3] = rot
-        pose[:3, 3] = origin
+        pose[:3, 3] = origin - shift * z
         return pose, ""
     return None, reason

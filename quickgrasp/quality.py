@@ -97,10 +97,28 @@ def residual_exact(points: npt.ArrayLike, inward_normals: npt.ArrayLike, force: 
             cons.append({"type": "ineq", "fun": lambda f, s=s: torsion * f[s + 2] - f[s + 3]})
             cons.append({"type": "ineq", "fun": lambda f, s=s: torsion * f[s + 2] + f[s + 3]})
     best = np.inf
-    # Start from squeezing and from rest: SLSQP is local on a non-smooth problem.
-    for scale in (0.0, 1.0, 10.0):
-        x0 = np.zeros(g.shape[1])
-        x0[2::m] = scale * np.sqrt(norm2)
+    # SLSQP is local on this non-smooth problem: start from rest, from a squeeze, and
+    # from the linearised (inscribed, so feasible) NNLS optimum, which it can only improve.
+    facets = 16
+    angles = 2.0 * np.pi * np.arange(facets) / facets
+    edges = np.stack([friction * np.cos(angles), friction * np.sin(angles), np.ones(facets)])
+    w = primitive_wrenches(points, inward_normals, com=com, model=model, friction=friction,
+                           torsion=torsion, facets=facets, torque_length=torque_length)
+    lam, _ = nnls(w, -target)
+    warm = np.zeros(g.shape[1])
+    per = facets * (2 if model == "soft" else 1)
+    for c in range(k):
+        lc = lam[c * per:(c + 1) * per]
+        if model == "soft":
+            warm[c * m:c * m + 3] = edges @ (lc[:facets] + lc[facets:])
+            warm[c * m + 3] = torsion * (lc[:facets].sum() - lc[facets:].sum())
+        else:
+            warm[c * m:c * m + 3] = edges @ lc
+    starts = [np.zeros(g.shape[1]), warm]
+    squeeze = np.zeros(g.shape[1])
+    squeeze[2::m] = np.sqrt(norm2)
+    starts.append(squeeze)
+    for x0 in starts:
         res = minimize(objective, x0, jac=gradient, constraints=cons, method="SLSQP",
                        options={"ftol": 1e-12, "maxiter": 500})
         if res.success or res.status == 9:

@@ -1,0 +1,116 @@
+"""Grasp matrix ranks, residuals against analytic answers and SLSQP, force-closure tests."""
+
+import numpy as np
+import pytest
+
+from quickgrasp import closure
+from quickgrasp.contact import contact_frames, grasp_matrix, pinch3_contacts, primitive_wrenches
+from quickgrasp.quality import (AXES, OCTANTS, residual_exact, residuals, residuals_nnls,
+                                stability_cost)
+
+ANTIPODAL = np.array([[-0.03, 0.0, 0.0], [0.03, 0.0, 0.0]])
+INWARD = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
+
+
+def random_grasps(n, seed=0, tilt=0.2):
+    rng = np.random.default_rng(seed)
+    p = np.stack([np.c_[np.full(n, -0.03), rng.normal(0, 0.01, (n, 2))],
+                  np.c_[np.full(n, 0.03), rng.normal(0, 0.01, (n, 2))]], axis=1)
+    nrm = INWARD[None] + rng.normal(0, tilt, (n, 2, 3))
+    return p, nrm / np.linalg.norm(nrm, axis=-1, keepdims=True)
+
+
+def test_contact_frames_are_rotations_with_z_along_the_normal():
+    """Each contact frame is orthonormal, right-handed, with z the inward normal."""
+    _, n = random_grasps(50, tilt=1.0)
+    r = contact_frames(n)
+    np.testing.assert_allclose(r @ np.swapaxes(r, -1, -2), np.broadcast_to(np.eye(3), r.shape), atol=1e-12)
+    np.testing.assert_allclose(np.linalg.det(r), 1.0, atol=1e-12)
+    np.testing.assert_allclose(r[..., 2], n, atol=1e-12)
+
+
+def test_grasp_matrix_rank_is_5_for_two_point_contacts_and_6_otherwise():
+    """Two hard contacts cannot resist spin about their line (rank 5); soft and pinch-3 can."""
+    assert np.linalg.matrix_rank(grasp_matrix(ANTIPODAL, INWARD, model="point")) == 5
+    assert np.linalg.matrix_rank(grasp_matrix(ANTIPODAL, INWARD, model="soft")) == 6
+    p3, n3 = pinch3_contacts(ANTIPODAL, INWARD, np.array([0.0, 1.0, 0.0]), 0.04)
+    assert grasp_matrix(p3, n3).shape == (6, 9)
+    assert np.linalg.matrix_rank(grasp_matrix(p3, n3)) == 6
+
+
+def test_grasp_matrix_maps_a_normal_push_to_force_and_moment_about_the_com():
+    """G f for a unit normal force at p gives the force n and the moment p x n."""
+    p = np.array([[0.02, 0.01, 0.0], [-0.02, -0.01, 0.0]])
+    n = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    g = grasp_matrix(p, n, model="point")
+    f = np.zeros(6)
+    f[2] = 1.0  # first contact, normal component
+    w = g @ f
+    np.testing.assert_allclose(w[:3], n[0], atol=1e-12)
+    np.testing.assert_allclose(w[3:], np.cross(p[0], n[0]), atol=1e-12)
+
+
+def test_residual_of_an_offset_contact_line_matches_the_closed_form():
+    """A force across a contact line at distance d from the COM leaves (d/L)^2 / (1 + (d/L)^2)."""
+    d, length = 0.01, 0.05
+    p = ANTIPODAL + np.array([0.0, 0.0, d])
+    r = residuals(p, INWARD, com=np.zeros(3), model="point", torque_length=length)
+    expected = (d / length) ** 2 / (1 + (d / length) ** 2)
+    # Forces along y are unbalanceable about the x-line through z = d; x and z are balanced.
+    np.testing.assert_allclose(r[[2, 3]], expected, rtol=1e-9)
+    np.testing.assert_allclose(r[[0, 1, 4, 5]], 0.0, atol=1e-12)
+
+
+def test_fast_residuals_equal_nnls_on_the_linearised_cone():
+    """The batched SVD fast path and per-grasp NNLS give the same residuals."""
+    for model in ("point", "soft"):
+        p, n = random_grasps(80, seed=3)
+        w = primitive_wrenches(p, n, model=model, torque_length=0.05)
+        np.testing.assert_allclose(residuals(p, n, com=np.zeros(3), model=model, torque_length=0.05),
+                                   residuals_nnls(w), atol=1e-10)
+
+
+@pytest.mark.parametrize("model", ["point", "soft"])
+def test_nnls_residuals_agree_with_slsqp_on_the_exact_cone(model):
+    """With a fine linearisation, NNLS residuals approach the exact-cone SLSQP optimum."""
+    p, n = random_grasps(6, seed=5, tilt=0.35)
+    w = primitive_wrenches(p, n, model=model, facets=64, torque_length=0.05)
+    fast = residuals_nnls(w)
+    for i in range(len(p)):
+        for j, axis in enumerate(AXES):
+            exact = residual_exact(p[i], n[i], axis, model=model, torque_length=0.05)
+            # The inscribed 64-gon is slightly smaller than the exact cone: fast >= exact,
+            # and the gap is the linearisation's, small.
+            assert exact <= fast[i, j] + 1e-9
+            assert fast[i, j] - exact < 5e-3
+
+
+def test_paper_cost_is_a_sum_over_octants_of_products():
+    """cost='paper' is sum_octants prod_axes r; 'sum' the mean; 'max' the worst."""
+    r = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
+    paper = sum(r[i] * r[j] * r[k] for i, j, k in OCTANTS)
+    assert stability_cost(r, "paper") == pytest.approx(paper)
+    assert paper == pytest.approx((0.1 + 0.2) * (0.3 + 0.4) * (0.5 + 0.6))
+    assert stability_cost(r, "sum") == pytest.approx(r.mean())
+    assert stability_cost(r, "max") == pytest.approx(0.6)
+
+
+def test_force_closure_tests_on_antipodal_and_tilted_grasps():
+    """Nguyen passes inside the cone; hull needs soft fingers; the SVD rule ignores friction."""
+    assert closure.nguyen(ANTIPODAL, INWARD, friction=0.5)
+    assert not closure.hull(ANTIPODAL, INWARD, model="point", torque_length=0.05)
+    assert closure.hull(ANTIPODAL, INWARD, model="soft", torque_length=0.05)
+    tilted = INWARD.copy()
+    tilted[0] = [np.cos(0.6), np.sin(0.6), 0.0]  # 34 deg > atan(0.5) = 26.6 deg
+    assert not closure.nguyen(ANTIPODAL, tilted, friction=0.5)
+    assert not closure.hull(ANTIPODAL, tilted, model="soft", torque_length=0.05)
+    assert closure.svd_rule(ANTIPODAL, tilted, model="soft")  # rank only: passes anyway
+    assert not closure.svd_rule(ANTIPODAL, INWARD, model="point")
+
+
+def test_fast_hull_test_agrees_with_the_lp_margin():
+    """positively_spans (NNLS) and the LP margin decide force closure alike."""
+    p, n = random_grasps(40, seed=7, tilt=0.4)
+    w = primitive_wrenches(p, n, model="soft", torque_length=0.05)
+    for m in w:
+        assert closure.positively_spans(m) == (closure.hull_margin(m) > 1e-9)

@@ -1,0 +1,154 @@
+"""plan() on analytic shapes: contacts on the surface, opposed normals, COM, poses, determinism."""
+
+import numpy as np
+import pytest
+
+import quickgrasp as qg
+from quickgrasp import shapes
+from quickgrasp.gripper import ROBOTIQ_2F85
+
+MU = qg.PlannerConfig().friction
+
+
+def _rot(axis, angle):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+
+
+SHAPES = {
+    "box": lambda: shapes.box((0.06, 0.05, 0.12), n=20000, rng=np.random.default_rng(1)),
+    "cylinder": lambda: shapes.cylinder(0.03, 0.16, n=20000, rng=np.random.default_rng(2)),
+    "sphere": lambda: shapes.sphere(0.032, n=12000, rng=np.random.default_rng(3)),
+    "ellipsoid": lambda: shapes.ellipsoid((0.035, 0.025, 0.045), n=12000, rng=np.random.default_rng(4)),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(SHAPES))
+def planned(request):
+    shape = SHAPES[request.param]()
+    return shape, qg.plan(shape.points)
+
+
+def test_a_grasp_is_found_with_contacts_on_the_surface(planned):
+    """Every returned contact lies on the analytic surface (within half a voxel)."""
+    shape, plan = planned
+    assert plan.ok, plan.reason
+    dist = shape.distance(plan.grasps.contacts.reshape(-1, 3))
+    assert dist.max() < 0.5 * plan.stats["voxel"]
+
+
+def test_contact_normals_are_opposed_within_the_friction_cone(planned):
+    """The line between the contacts lies inside both friction cones (Nguyen)."""
+    _, plan = planned
+    c, n = plan.grasps.contacts, plan.grasps.normals
+    line = c[:, 1] - c[:, 0]
+    line /= np.linalg.norm(line, axis=1, keepdims=True)
+    half = np.arctan(MU)
+    assert np.all(np.arccos(np.clip(np.sum(n[:, 0] * line, 1), -1, 1)) < half)
+    assert np.all(np.arccos(np.clip(np.sum(-n[:, 1] * line, 1), -1, 1)) < half)
+    assert plan.grasps.closure["nguyen"].all()
+
+
+def test_best_contact_line_passes_near_the_centre_of_mass(planned):
+    """The top grasp's contact line passes within 5 mm of the COM (the origin)."""
+    _, plan = planned
+    c1, c2 = plan.grasps.contacts[0]
+    u = (c2 - c1) / np.linalg.norm(c2 - c1)
+    assert np.linalg.norm(np.cross(-c1, u)) < 0.005
+
+
+def test_widths_fit_the_opening_and_poses_are_orthonormal(planned):
+    """Widths fit the 2F-85; every pose is a rigid transform with x along the contact line."""
+    _, plan = planned
+    g = plan.grasps
+    assert np.all(g.widths <= ROBOTIQ_2F85.max_opening) and np.all(g.widths > 0)
+    rot = g.poses[:, :3, :3]
+    np.testing.assert_allclose(rot @ np.swapaxes(rot, 1, 2), np.broadcast_to(np.eye(3), rot.shape), atol=1e-9)
+    np.testing.assert_allclose(np.linalg.det(rot), 1.0, atol=1e-9)
+    np.testing.assert_array_equal(g.poses[:, 3], np.broadcast_to([0, 0, 0, 1], (len(g), 4)))
+    line = g.contacts[:, 1] - g.contacts[:, 0]
+    np.testing.assert_allclose(rot[:, :, 0], line / np.linalg.norm(line, axis=1, keepdims=True), atol=1e-9)
+
+
+def test_box_contacts_are_on_opposite_faces():
+    """On a box, the two contacts sit on opposite faces, across the 60 or 50 mm side."""
+    shape = SHAPES["box"]()
+    plan = qg.plan(shape.points)
+    c = plan.grasps.contacts[0]
+    axis = int(np.argmax(np.abs(c[1] - c[0])))
+    assert axis in (0, 1)
+    half = np.array([0.03, 0.025, 0.06])[axis]
+    np.testing.assert_allclose(np.sort(c[:, axis]), [-half, half], atol=1e-3)
+    assert plan.grasps.widths[0] == pytest.approx(2 * half, abs=1e-3)
+
+
+def test_sphere_contacts_are_diametrically_opposite():
+    """On a sphere, the contacts are antipodes: their midpoint is the centre."""
+    shape = SHAPES["sphere"]()
+    plan = qg.plan(shape.points)
+    c = plan.grasps.contacts[0]
+    assert np.linalg.norm(c.mean(axis=0)) < 0.003
+    assert plan.grasps.widths[0] == pytest.approx(0.064, abs=0.003)
+
+
+def test_two_runs_give_byte_identical_json():
+    """The planner has no randomness: the same cloud gives the same JSON, bit for bit."""
+    shape = SHAPES["ellipsoid"]()
+    a = qg.plan(shape.points).to_json(timings=False)
+    b = qg.plan(shape.points.copy()).to_json(timings=False)
+    assert a == b
+
+
+def test_a_rigid_transform_of_the_input_transforms_the_output():
+    """Rotating and translating the cloud rotates and translates the best grasp."""
+    shape = SHAPES["box"]()
+    rot = _rot([0.3, -0.5, 0.8], 0.7)
+    shift = np.array([0.4, -0.2, 0.1])
+    base = qg.plan(shape.points, config=qg.PlannerConfig(support_plane="none"))
+    moved_cfg = qg.PlannerConfig(support_plane="none", up=tuple(rot @ np.array([0, 0, 1.0])))
+    moved = qg.plan(shape.points @ rot.T + shift, config=moved_cfg)
+    assert base.ok and moved.ok
+    expect = base.grasps.contacts[0] @ rot.T + shift
+    got = moved.grasps.contacts[0]
+    # The same pair of faces, the same contact line (voxel grids differ after rotation).
+    tol = 1.5 * max(base.stats["voxel"], moved.stats["voxel"])
+    assert min(np.abs(got - expect).max(), np.abs(got[::-1] - expect).max()) < tol
+    assert moved.grasps.widths[0] == pytest.approx(base.grasps.widths[0], abs=2e-3)
+
+
+def test_object_wider_than_the_opening_is_no_grasp_with_a_reason():
+    """A 20 cm sphere cannot be spanned by the 85 mm 2F-85: status no_grasp and why."""
+    plan = qg.plan(shapes.sphere(0.1, n=8000).points)
+    assert plan.status is qg.Status.NO_GRASP
+    assert "wider than the 2f85 opening" in plan.reason
+    assert len(plan.grasps) == 0
+
+
+def test_the_pinch_gripper_spans_what_the_2f85_cannot():
+    """A 102 mm can: no grasp for the 2F-85, a force-closure pinch for the 3-finger gripper."""
+    can = shapes.cylinder(0.051, 0.14, n=20000)
+    assert not qg.plan(can.points).ok
+    plan = qg.plan(can.points, gripper="3f-pinch")
+    assert plan.ok
+    assert plan.grasps.contacts.shape[1:] == (3, 3)
+    assert plan.grasps.closure["hull"][0] and plan.grasps.closure["svd"][0]
+
+
+def test_contacts_prefer_observed_surface():
+    """With one side of the box marked as guessed (low confidence), the grasp avoids it."""
+    shape = SHAPES["box"]()
+    conf = np.ones(len(shape.points))
+    conf[np.abs(shape.points[:, 0]) > 0.0299] = 0.1  # the +-x faces (the 60 mm span)
+    plan = qg.plan(shape.points, confidence=conf)
+    c = plan.grasps.contacts[0]
+    assert np.argmax(np.abs(c[1] - c[0])) == 1  # grasps across y, on observed faces
+    assert plan.grasps.confidence[0] > 0.9
+
+
+def test_timings_cover_every_stage_and_the_total():
+    """timing_ms has each stage and a total at least their sum."""
+    plan = qg.plan(SHAPES["sphere"]().points)
+    stages = ["preprocess", "segment", "candidates", "quality", "pose"]
+    assert all(s in plan.timing_ms for s in stages)
+    assert plan.timing_ms["total"] >= sum(plan.timing_ms[s] for s in stages) - 1e-6
