@@ -1,0 +1,275 @@
+"""The quickgrasp CLI: documented JSON, exit codes 0/3/2, one-line errors, reproducible output."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quickgrasp import shapes
+from quickgrasp.cli import EXIT_BAD_INPUT, EXIT_NO_GRASP, EXIT_OK, main
+from quickgrasp.gripper import get_gripper
+from quickgrasp.io import load_cloud, save_ply
+from quickgrasp.viz import segment_colors
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("clouds")
+    box = shapes.box((0.06, 0.05, 0.12), n=5000)
+    paths = {
+        "box": save_ply(d / "box.ply", box.points),
+        "sphere": save_ply(d / "sphere.ply", shapes.sphere(0.1, n=5000).points),  # 20 cm diameter
+    }
+    np.save(d / "box_nan.npy", np.vstack([box.points, np.full((20, 3), np.nan), np.full((3, 3), np.inf)]))
+    paths["box_nan"] = d / "box_nan.npy"
+    return paths
+
+
+@pytest.fixture(scope="module")
+def box_json(files, tmp_path_factory):
+    """One CLI run on the box: (exit code, JSON dict, stdout)."""
+    out = tmp_path_factory.mktemp("plan") / "plan.json"
+    return _run_plan(files["box"], out)
+
+
+def _run_plan(cloud, out, *extra):
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(["plan", str(cloud), "--out", str(out), *extra])
+    return code, json.loads(Path(out).read_text()), buf.getvalue()
+
+
+def _bad(capsys, argv):
+    """Run argv expecting exit 2; return the stderr text."""
+    code = main(argv)
+    err = capsys.readouterr().err
+    assert code == EXIT_BAD_INPUT, err
+    assert "Traceback" not in err
+    return err
+
+
+def test_plan_on_a_box_exits_0_and_writes_the_documented_json(box_json):
+    code, plan, stdout = box_json
+    assert code == EXIT_OK
+    assert plan["status"] == "ok" and plan["reason"]
+    assert {"status", "reason", "grasps", "timing_ms", "gripper", "rejections", "stats"} <= set(plan)
+    opening = get_gripper("2f85").max_opening
+    assert len(plan["grasps"]) >= 1
+    for rank, g in enumerate(plan["grasps"]):
+        assert g["rank"] == rank
+        contacts, normals = np.array(g["contacts"]), np.array(g["normals"])
+        assert contacts.shape == (2, 3) and normals.shape == (2, 3)
+        np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-9)
+        assert 0 < g["width"] <= opening
+        pose = np.array(g["pose"])
+        assert pose.shape == (4, 4)
+        np.testing.assert_allclose(pose[3], [0, 0, 0, 1])
+        np.testing.assert_allclose(pose[:3, :3].T @ pose[:3, :3], np.eye(3), atol=1e-9)
+        assert np.linalg.det(pose[:3, :3]) == pytest.approx(1.0)
+        assert isinstance(g["cost"], float)
+        assert set(g["force_closure"]) == {"nguyen", "hull", "svd"}
+        assert all(isinstance(v, bool) for v in g["force_closure"].values())
+    costs = np.array([g["cost"] for g in plan["grasps"]])
+    assert np.all(np.diff(costs) >= -1e-9)  # ranked by cost (ties within round-off broken otherwise)
+    # the box is 60 x 50 x 120 mm: the best grasp spans one of the two narrow sides
+    assert min(abs(plan["grasps"][0]["width"] - w) for w in (0.05, 0.06)) < 0.004
+    timing = plan["timing_ms"]
+    assert "total" in timing and len(timing) >= 3
+    stages = sum(v for k, v in timing.items() if k != "total")
+    assert 0 < stages <= timing["total"] * 1.0001
+    assert "status: ok" in stdout and "ms total" in stdout and "plan.json" in stdout
+
+
+def test_two_cli_runs_give_identical_json_apart_from_timings(files, box_json, tmp_path):
+    _, first, _ = box_json
+    _, second, _ = _run_plan(files["box"], tmp_path / "again.json")
+    first, second = dict(first), dict(second)
+    assert first.pop("timing_ms").keys() == second.pop("timing_ms").keys()
+    assert json.dumps(first, indent=2) == json.dumps(second, indent=2)
+
+
+def test_a_20_cm_sphere_exits_3_with_the_reason_in_the_json(files, tmp_path):
+    code, plan, stdout = _run_plan(files["sphere"], tmp_path / "sphere.json", "--png", str(tmp_path / "s.png"))
+    assert code == EXIT_NO_GRASP
+    assert plan["status"] == "no_grasp" and plan["grasps"] == []
+    assert "wider" in plan["reason"] and "85 mm" in plan["reason"]
+    assert "total" in plan["timing_ms"]
+    assert "no_grasp" in stdout
+    assert (tmp_path / "s.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_the_3f_pinch_spans_what_the_2f85_cannot(files, tmp_path):
+    """A 102 mm can: no grasp with the 2F-85, a 3-contact pinch with the 3-finger gripper."""
+    can = save_ply(tmp_path / "can.ply", shapes.cylinder(0.051, 0.12, n=5000).points)
+    code, plan, _ = _run_plan(can, tmp_path / "can2.json")
+    assert code == EXIT_NO_GRASP
+    code, plan, _ = _run_plan(can, tmp_path / "can3.json", "--gripper", "3f-pinch")
+    assert code == EXIT_OK and plan["gripper"] == "3f-pinch"
+    assert np.array(plan["grasps"][0]["contacts"]).shape == (3, 3)
+
+
+def test_nan_and_inf_points_are_dropped(files, tmp_path):
+    code, plan, _ = _run_plan(files["box_nan"], tmp_path / "nan.json")
+    assert code == EXIT_OK and plan["stats"]["points_in"] == 5023
+
+
+def test_com_and_config_options_reach_the_planner(files, tmp_path):
+    toml = tmp_path / "planner.toml"
+    toml.write_text("[planner]\nmax_grasps = 2\nfriction = 0.4\n")
+    code, plan, _ = _run_plan(files["box"], tmp_path / "c.json", "--config", str(toml),
+                              "--com", "0.001", "-0.002", "0.01")
+    assert code == EXIT_OK
+    assert 1 <= len(plan["grasps"]) <= 2
+    np.testing.assert_allclose(plan["stats"]["com"], [0.001, -0.002, 0.01])
+
+
+def test_png_option_writes_a_picture(files, tmp_path):
+    png = tmp_path / "pics" / "plan.png"
+    code = main(["plan", str(files["box"]), "--png", str(png)])
+    assert code == EXIT_OK and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert png.stat().st_size > 20_000
+
+
+def test_segment_writes_patches_coloured_by_the_palette(files, tmp_path, capsys):
+    import open3d as o3d
+
+    out = tmp_path / "patches.ply"
+    assert main(["segment", str(files["box"]), "--out", str(out)]) == EXIT_OK
+    assert "patches:" in capsys.readouterr().out
+    header = out.read_bytes().split(b"end_header\n")[0].decode()
+    assert "property int patch" in header and "property uchar red" in header
+    n = int(header.split("element vertex ")[1].split()[0])
+    body = out.read_bytes().split(b"end_header\n", 1)[1]
+    names = [line.split()[-1] for line in header.splitlines() if line.startswith("property")]
+    types = {"double": "<f8", "uchar": "u1", "int": "<i4"}
+    dtype = [(line.split()[-1], types[line.split()[1]]) for line in header.splitlines()
+             if line.startswith("property")]
+    table = np.frombuffer(body, dtype=dtype, count=n)
+    assert "nx" in names
+    labels = table["patch"]
+    assert labels.max() >= 5  # a box has six faces
+    rgb = np.c_[table["red"], table["green"], table["blue"]]
+    np.testing.assert_array_equal(rgb, segment_colors(labels.astype(np.int64)))
+    pcd = o3d.io.read_point_cloud(str(out))
+    np.testing.assert_array_equal(np.asarray(pcd.points), load_cloud(out).points)
+
+
+def test_demo_writes_four_files_and_plan_reproduces_them(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out)]) == EXIT_OK
+    stdout = capsys.readouterr().out
+    for name in ("cloud.ply", "plan.json", "plan.png", "patches.ply"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0
+        assert name in stdout
+    demo = json.loads((out / "plan.json").read_text())
+    assert demo["status"] == "ok" and demo["gripper"] == "2f85"
+    code, again, _ = _run_plan(out / "cloud.ply", tmp_path / "again.json")
+    assert code == EXIT_OK
+    demo.pop("timing_ms")
+    again.pop("timing_ms")
+    assert demo == again
+
+
+# ---------------------------------------------------------------- bad input: exit 2, one line
+
+def test_bad_files_exit_2_with_one_line_and_no_traceback(tmp_path, capsys):
+    cases = {
+        "empty.ply": (b"", "empty"),
+        "mesh.obj": (b"v 0 0 0\n", "unknown point-cloud format"),
+        "corrupt.ply": (b"ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nproperty float y\n"
+                        b"property float z\nend_header\n0 0 0\n", "promises 5 vertices"),
+        "wrong.npy": (None, r"shape \(N, 3\) or \(N, 6\)"),
+        "garbage.pcd": (b"\x00\x01 not a cloud", "not a PCD"),
+    }
+    np.save(tmp_path / "wrong.npy", np.zeros((100, 2)))
+    for name, (content, match) in cases.items():
+        path = tmp_path / name
+        if content is not None:
+            path.write_bytes(content)
+        err = _bad(capsys, ["plan", str(path)])
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("quickgrasp: error: "), err
+        assert name in lines[0]
+        import re
+
+        assert re.search(match, lines[0]), lines[0]
+    assert "does not exist" in _bad(capsys, ["plan", str(tmp_path / "missing.ply")])
+
+
+@pytest.mark.parametrize("make, match", [
+    (lambda: np.full((100, 3), np.nan), "NaN"),
+    (lambda: shapes.sphere(n=20).points, "at least"),
+    (lambda: np.c_[np.random.default_rng(0).random((2000, 2)) * 0.1, np.zeros(2000)], "plane"),
+    (lambda: shapes.box(n=3000).points * 1000.0, "millimetres"),
+    (lambda: np.c_[np.linspace(0, 0.1, 500), np.linspace(0, 0.1, 500), np.zeros(500)], "line"),
+], ids=["all-nan", "too-few", "one-plane", "millimetres", "line"])
+def test_unusable_clouds_exit_2_with_the_planners_message(tmp_path, capsys, make, match):
+    path = tmp_path / "c.npy"
+    np.save(path, make())
+    err = _bad(capsys, ["plan", str(path), "--out", str(tmp_path / "never.json")])
+    assert err.startswith("quickgrasp: error: ") and match in err and err.count("\n") == 1
+    assert not (tmp_path / "never.json").exists()
+
+
+def test_bad_options_exit_2(files, tmp_path, capsys):
+    bad_toml = tmp_path / "bad.toml"
+    bad_toml.write_text("friction = -1\n")
+    assert "friction" in _bad(capsys, ["plan", str(files["box"]), "--config", str(bad_toml)])
+    unknown = tmp_path / "unknown.toml"
+    unknown.write_text("frction = 0.4\n")
+    assert "unknown key" in _bad(capsys, ["plan", str(files["box"]), "--config", str(unknown)])
+    assert "does not exist" in _bad(capsys, ["plan", str(files["box"]), "--config", str(tmp_path / "no.toml")])
+    assert "invalid choice" in _bad(capsys, ["plan", str(files["box"]), "--gripper", "2f140"])
+    assert "required" in _bad(capsys, ["segment", str(files["box"])])  # --out missing
+    _bad(capsys, ["plan", str(files["box"]), "--com", "1", "2"])
+    _bad(capsys, [])
+
+
+def test_unwritable_output_exits_2(files, tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    err = _bad(capsys, ["plan", str(files["box"]), "--out", str(blocker / "plan.json")])
+    assert err.startswith("quickgrasp: error: ")
+
+
+def test_unexpected_errors_keep_their_traceback(files, monkeypatch):
+    """Only QuickGraspError/OSError become one-line errors; bugs still surface."""
+    import quickgrasp.planner
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("bug")
+
+    monkeypatch.setattr(quickgrasp.planner, "plan_with_details", boom)
+    with pytest.raises(RuntimeError, match="bug"):
+        main(["plan", str(files["box"])])
+
+
+def test_help_and_version_exit_0(capsys):
+    assert main(["--help"]) == 0
+    assert "plan" in capsys.readouterr().out
+    assert main(["--version"]) == 0
+    assert "quickgrasp" in capsys.readouterr().out
+
+
+def test_console_script_runs_in_a_subprocess(files, tmp_path):
+    exe = Path(sys.executable).parent / "quickgrasp"
+    assert exe.is_file(), f"console script missing at {exe}; pip install -e ."
+    env = dict(os.environ)
+    ok = subprocess.run([str(exe), "plan", str(files["box"]), "--out", str(tmp_path / "p.json")],
+                        capture_output=True, text=True, env=env, timeout=120)
+    assert ok.returncode == 0, ok.stderr
+    assert json.loads((tmp_path / "p.json").read_text())["status"] == "ok"
+    bad = subprocess.run([str(exe), "plan", str(tmp_path / "nothing.xyz")],
+                         capture_output=True, text=True, env=env, timeout=120)
+    assert bad.returncode == 2
+    assert bad.stderr.strip().count("\n") == 0 and bad.stderr.startswith("quickgrasp: error: ")
+    assert "Traceback" not in bad.stderr
