@@ -128,12 +128,13 @@ def intrinsics_of(camera: CameraMount) -> Intrinsics:
 
 
 def look_at(eye: npt.ArrayLike, target: npt.ArrayLike,
-            up: npt.ArrayLike = (0.0, 0.0, 1.0)) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
+            up: npt.ArrayLike | None = None) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
     """Pose of a MuJoCo camera at ``eye`` looking at ``target``, image "up" toward ``up``.
 
     Args:
         eye, target: (3,) world [m].
-        up: (3,) world direction that appears upward in the image.
+        up: (3,) world direction that appears upward in the image; None: world +z, or world
+            +x when the camera looks straight up or down.
 
     Returns:
         (pos, quat): world position [m] and orientation (w, x, y, z) in the MuJoCo camera
@@ -141,12 +142,14 @@ def look_at(eye: npt.ArrayLike, target: npt.ArrayLike,
     """
     eye = np.asarray(eye, dtype=np.float64).reshape(3)
     target = np.asarray(target, dtype=np.float64).reshape(3)
-    up = np.asarray(up, dtype=np.float64).reshape(3)
     forward = target - eye
     dist = np.linalg.norm(forward)
     if not dist > 1e-9:
         raise SimError(f"look_at needs eye != target, both are {eye.tolist()}")
     forward /= dist
+    if up is None:
+        up = (1.0, 0.0, 0.0) if abs(forward[2]) > 1.0 - 1e-9 else (0.0, 0.0, 1.0)
+    up = np.asarray(up, dtype=np.float64).reshape(3)
     right = np.cross(forward, up)
     if np.linalg.norm(right) < 1e-6:
         raise SimError(f"look_at: up {up.tolist()} is parallel to the viewing direction "
@@ -225,6 +228,9 @@ class CameraRenderer:
             model.vis.quality.offsamples = 0  # read once when the GL context is made
         try:
             self._renderer = mujoco.Renderer(model, height=self.height, width=self.width)
+        except mujoco.FatalError as exc:
+            raise SimError(f"no off-screen OpenGL context ({exc}); set MUJOCO_GL=osmesa (CPU) or egl in the "
+                           "environment before Python imports mujoco") from exc
         finally:
             model.vis.quality.offsamples = samples
         self._option = mujoco.MjvOption()

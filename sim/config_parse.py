@@ -29,18 +29,36 @@ def _hints(cls: type) -> dict[str, Any]:
         return {f.name: f.type for f in dataclasses.fields(cls)}
 
 
+_SINGULAR = {float: "a number", int: "an integer", bool: "true or false", str: "a string"}
+_PLURAL = {float: "numbers", int: "integers", bool: "booleans", str: "strings"}
+
+
 def _type_name(tp: Any) -> str:
+    """How a TOML author would call type ``tp``: "a number", "an array of 3 numbers", ..."""
     origin = typing.get_origin(tp)
     if origin is tuple:
         args = typing.get_args(tp)
         if len(args) == 2 and args[1] is Ellipsis:
-            return f"an array of {_type_name(args[0])}s"
-        return f"an array of {len(args)} {_type_name(args[0])}s"
+            return f"an array of {_PLURAL.get(args[0], str(args[0]))}"
+        return f"an array of {len(args)} {_PLURAL.get(args[0], str(args[0]))}"
     if origin in (typing.Union, types.UnionType):
         return " or ".join(_type_name(a) for a in typing.get_args(tp) if a is not type(None))
     if dataclasses.is_dataclass(tp):
         return "a table"
-    return {float: "number", int: "integer", bool: "true/false", str: "string"}.get(tp, str(tp))
+    return _SINGULAR.get(tp, str(tp))
+
+
+def _toml(value: Any) -> str:
+    """``value`` written as in a TOML file (true, "text", [1, 2])."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace('"', '\\"') + '"'
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {_toml(v)}" for k, v in value.items()) + "}"
+    return repr(value)
 
 
 def _subtable(where: str, key: str) -> str:
@@ -53,7 +71,7 @@ def _subtable(where: str, key: str) -> str:
 def _coerce(value: Any, tp: Any, key: str, where: str) -> Any:
     """``value`` (from TOML) converted to type ``tp``; raises ScenarioError naming ``where``.``key``."""
     origin = typing.get_origin(tp)
-    bad = ScenarioError(f"{where}{key} = {value!r} is not {_type_name(tp)}")
+    bad = ScenarioError(f"{where}{key} = {_toml(value)} is not {_type_name(tp)}")
     if origin in (typing.Union, types.UnionType):
         args = [a for a in typing.get_args(tp) if a is not type(None)]
         for arg in args:
@@ -73,7 +91,7 @@ def _coerce(value: Any, tp: Any, key: str, where: str) -> Any:
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_coerce(v, args[0], key, where) for v in value)
         if len(value) != len(args):
-            raise ScenarioError(f"{where}{key} = {value!r} needs exactly {len(args)} values")
+            raise ScenarioError(f"{where}{key} = {_toml(value)} needs exactly {len(args)} values")
         return tuple(_coerce(v, a, key, where) for v, a in zip(value, args))
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):

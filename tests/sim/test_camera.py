@@ -108,7 +108,10 @@ def test_look_at_aims_the_optical_axis_at_the_target_with_level_image_rows():
     assert T[2, 1] < 0
     np.testing.assert_allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-12)
     with pytest.raises(SimError, match="parallel"):
-        look_at((0, 0, 1), (0, 0, 0))
+        look_at((0, 0, 1), (0, 0, 0), up=(0, 0, 1))
+    down = optical_pose(*look_at((0, 0, 1), (0, 0, 0)))  # default up falls back to +x looking straight down
+    np.testing.assert_allclose(down[:3, 2], [0, 0, -1], atol=1e-12)
+    np.testing.assert_allclose(down[:3, 1], [-1, 0, 0], atol=1e-12)
 
 
 def test_depth_is_distance_along_the_optical_axis_on_a_fronto_parallel_plane(world, cam848):
