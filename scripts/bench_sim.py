@@ -1,0 +1,67 @@
+"""Benchmark the testbed: scene compile time, physics us/step (gripper closed on a box), render ms/frame.
+
+Usage: MUJOCO_GL=osmesa python scripts/bench_sim.py [--out bench_sim.json] [--steps 2000] [--width 848 --height 480]
+Prints a table and writes the numbers (plus the machine) as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "osmesa")  # must precede the first `import mujoco` (CPU rendering)
+
+from sim.benchmark import BenchConfig, run_benchmark  # noqa: E402
+from sim.errors import SimError  # noqa: E402
+
+
+@dataclass(frozen=True)
+class Args:
+    out: Path
+    config: BenchConfig
+
+
+def parse_args(argv: list[str] | None = None) -> Args:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", type=Path, default=Path("bench_sim.json"), help="JSON output file")
+    parser.add_argument("--steps", type=int, default=2000, help="physics steps per timing")
+    parser.add_argument("--repeats", type=int, default=3, help="timings per number (median reported)")
+    parser.add_argument("--frames", type=int, default=20, help="renders per timing")
+    parser.add_argument("--width", type=int, default=848)
+    parser.add_argument("--height", type=int, default=480)
+    parser.add_argument("--ycb", default="006_mustard_bottle", help="YCB object for compile and render ('' = none)")
+    ns = parser.parse_args(argv)
+    try:
+        config = BenchConfig(ns.steps, ns.repeats, ns.width, ns.height, ns.frames, ns.ycb or None)
+    except SimError as exc:
+        parser.error(str(exc))
+    return Args(ns.out, config)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        result = run_benchmark(args.config)
+    except SimError as exc:
+        print(f"bench_sim: error: {exc}", file=sys.stderr)
+        return 1
+    m = result.machine
+    print(f"machine: {m['cpu']} ({m['cores']} cores), mujoco {m['mujoco']}, MUJOCO_GL={m['MUJOCO_GL']}")
+    rows = [(f"compile {k}", v, "s") for k, v in result.compile_s.items()]
+    rows += [(f"physics {k}", v, "us/step") for k, v in result.physics_us_per_step.items()]
+    rows += [(f"render {k} {args.config.width}x{args.config.height}", v, "ms/frame") for k, v in result.render_ms_per_frame.items()]
+    rows += [(f"grasp {k}", v, "") for k, v in result.grasp.items()]
+    width = max(len(r[0]) for r in rows)
+    for name, value, unit in rows:
+        print(f"{name:<{width}}  {value:>10.3f} {unit}")
+    args.out.write_text(json.dumps(result.to_dict(), indent=2))
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
