@@ -150,6 +150,43 @@ def _orient(points: np.ndarray, normals: np.ndarray, tree: cKDTree, k: int,
     # A complete, closed surface has its normals pointing away from the inside on average.
     if np.mean(np.sum(out * (points - centroid), axis=1)) < 0:
         out = -out
+    return _orient_by_occupancy(points, out)
+
+
+def _orient_by_occupancy(points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Correct orientations where a coarse occupancy grid says which side is outside.
+
+    The MST propagation can flip whole regions across sharp, thin features (a can's
+    recessed lid behind its rim). Voxelise the surface (cell ~ 2 point spacings, dilated
+    once to close gaps), fill the enclosed volume, and look a few cells along +n and -n:
+    where exactly one side is outside, that side is where the normal points. Where both
+    sides are outside (a part thinner than the grid) the propagated normal stays.
+    """
+    from scipy import ndimage
+
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    spacing = np.median(cKDTree(points).query(points, k=2)[0][:, 1])
+    cell = max(2.0 * spacing, float(np.max(hi - lo)) / 120.0)
+    pad = 3
+    shape = np.ceil((hi - lo) / cell).astype(int) + 1 + 2 * pad
+    idx = np.floor((points - lo) / cell).astype(int) + pad
+    occupied = np.zeros(shape, dtype=bool)
+    occupied[tuple(idx.T)] = True
+    occupied = ndimage.binary_dilation(occupied)
+    solid = ndimage.binary_fill_holes(occupied)
+    outside = ~solid
+    step = 2.5 * cell
+
+    def is_outside(q: np.ndarray) -> np.ndarray:
+        j = np.floor((q - lo) / cell).astype(int) + pad
+        j = np.clip(j, 0, shape - 1)
+        return outside[tuple(j.T)]
+
+    plus = is_outside(points + step * normals)
+    minus = is_outside(points - step * normals)
+    flip = minus & ~plus
+    out = normals.copy()
+    out[flip] = -out[flip]
     return out
 
 

@@ -1,0 +1,101 @@
+"""Planner benchmark: median plan time, peak memory and sizes per YCB object (DESIGN §3 targets)."""
+
+from __future__ import annotations
+
+import json
+import resource
+import statistics
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from quickgrasp.config import PlannerConfig
+from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path, ycb_metadata, ycb_objects
+from quickgrasp.planner import plan
+
+__all__ = ["BenchRow", "bench_planner", "format_table"]
+
+
+@dataclass(frozen=True)
+class BenchRow:
+    object_id: str
+    gripper: str
+    status: str
+    points_in: int
+    points: int
+    patches: int
+    pairs: int
+    candidates: int
+    median_ms: float
+    min_ms: float
+    stage_ms: dict
+    identical: bool
+
+
+def bench_planner(*, root: Path | None = None, objects: list[str] | None = None, repeats: int = 7,
+                  n_points: int = 30000, seed: int = 0, grippers: tuple[str, ...] = ("2f85", "3f-pinch"),
+                  config: PlannerConfig = PlannerConfig(), progress=None) -> tuple[list[BenchRow], dict]:
+    """Plan ``repeats`` times on a seeded complete cloud of each object and time it.
+
+    Returns:
+        rows, and a summary (median of medians, peak RSS [MB], all runs bit-identical).
+    """
+    ids = objects or ycb_objects(root)
+    meta = ycb_metadata(root)
+    rows = []
+    iterator = progress(ids) if progress else ids
+    for oid in iterator:
+        mesh = load_mesh(ycb_mesh_path(oid, root))
+        pts, _, _ = sample_surface(mesh, n_points, np.random.default_rng(seed))
+        com = meta.get(oid, {}).get("center_mass_m")
+        for gripper in grippers:
+            times, jsons, stages = [], [], []
+            result = None
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                result = plan(pts, com=com, gripper=gripper, config=config)
+                times.append((time.perf_counter() - t0) * 1e3)
+                jsons.append(result.to_json(timings=False))
+                stages.append(result.timing_ms)
+            assert result is not None
+            stage_ms = {k: statistics.median(s[k] for s in stages) for k in stages[0]}
+            rows.append(BenchRow(
+                object_id=oid, gripper=gripper, status=result.status.value,
+                points_in=result.stats["points_in"], points=result.stats["points"],
+                patches=result.stats["patches"], pairs=result.stats["pairs"],
+                candidates=result.stats["candidates"], median_ms=statistics.median(times),
+                min_ms=min(times), stage_ms=stage_ms, identical=len(set(jsons)) == 1))
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    summary = {
+        "median_of_medians_ms": statistics.median(r.median_ms for r in rows) if rows else float("nan"),
+        "max_median_ms": max((r.median_ms for r in rows), default=float("nan")),
+        "peak_rss_mb": peak_mb,
+        "bit_identical": all(r.identical for r in rows),
+        "found": sum(r.status == "ok" for r in rows),
+        "rows": len(rows),
+    }
+    return rows, summary
+
+
+def format_table(rows: list[BenchRow], summary: dict) -> str:
+    """A fixed-width table of the rows and the summary line."""
+    head = (f"{'object':<22}{'gripper':<10}{'status':<10}{'pts in':>8}{'pts':>6}{'patch':>6}"
+            f"{'pairs':>6}{'cands':>6}{'med ms':>8}{'min ms':>8}{'same':>6}")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(f"{r.object_id:<22}{r.gripper:<10}{r.status:<10}{r.points_in:>8}{r.points:>6}"
+                     f"{r.patches:>6}{r.pairs:>6}{r.candidates:>6}{r.median_ms:>8.1f}{r.min_ms:>8.1f}"
+                     f"{'yes' if r.identical else 'NO':>6}")
+    lines.append("-" * len(head))
+    lines.append(f"median of medians {summary['median_of_medians_ms']:.1f} ms, worst median "
+                 f"{summary['max_median_ms']:.1f} ms, peak RSS {summary['peak_rss_mb']:.0f} MB, "
+                 f"bit-identical: {summary['bit_identical']}, grasps found {summary['found']}/{summary['rows']}")
+    return "\n".join(lines)
+
+
+def write_json(path: Path, rows: list[BenchRow], summary: dict, machine: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"machine": machine, "summary": summary,
+                                "rows": [r.__dict__ for r in rows]}, indent=2))
