@@ -228,7 +228,12 @@ def robust_force_closure(contacts: npt.ArrayLike, surface: ReferenceSurface, *, 
     if not isinstance(trials, (int, np.integer)) or trials < 1:
         raise ConfigError(f"trials must be a positive integer, got {trials!r}")
     noise = rng.standard_normal((int(trials),) + c.shape)
-    snapped, normals, _ = surface.snap(c[None] + sigma * noise)
-    success = np.asarray(closure(snapped, normals, com=com), dtype=bool)
+    _, idx = surface._tree.query((c[None] + sigma * noise).reshape(-1, 3))
+    idx = idx.reshape(int(trials), c.shape[0])
+    # Trials that snap to the same samples are the same grasp: test each distinct one once.
+    unique, inverse = np.unique(idx, axis=0, return_inverse=True)
+    verdict = np.asarray(closure(surface.points[unique], -surface.normals[unique], com=com), dtype=bool)
+    success = verdict[inverse.reshape(-1)]
+    snapped = surface.points[idx]
     return RobustFC(fraction=float(success.mean()), success=success, snapped=snapped,
                     sigma=sigma, test=closure.label)

@@ -1,0 +1,131 @@
+"""Robust force closure: analytic box grasps, the friction cone, seeding, inputs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quickgrasp.errors import ConfigError, InputError
+from quickgrasp.evaluation import ClosureTest, ReferenceSurface, reference_surface, robust_force_closure
+from quickgrasp.mesh import TriangleMesh
+
+# Box 40 (x) x 60 (y) x 30 (z) mm centred at the origin.
+HALF = np.array([0.020, 0.030, 0.015])
+
+
+def box_mesh(half: np.ndarray = HALF) -> TriangleMesh:
+    """Closed box, faces wound counter-clockwise seen from outside (outward normals)."""
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float) * half
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    faces = []
+    for a, b, c, d in quads:
+        faces += [(a, b, c), (a, c, d)]
+    return TriangleMesh(corners, np.array(faces, dtype=np.int64))
+
+
+@pytest.fixture(scope="module")
+def box() -> ReferenceSurface:
+    return reference_surface(box_mesh(), rng=np.random.default_rng(7), n=60_000)
+
+
+ANTIPODAL = np.array([[-HALF[0], 0.0, 0.0], [HALF[0], 0.0, 0.0]])
+
+
+def test_box_mesh_normals_point_outward(box: ReferenceSurface) -> None:
+    """Every reference normal points away from the box centre, so snapping gives inward normals."""
+    assert np.all(np.sum(box.normals * box.points, axis=1) > 0)
+    _, inward, dist = box.snap(ANTIPODAL)
+    np.testing.assert_allclose(inward, [[1, 0, 0], [-1, 0, 0]], atol=1e-12)
+    assert dist.max() < 1e-3
+
+
+@pytest.mark.parametrize("test", ["hull", "nguyen"])
+def test_exactly_antipodal_box_grasp_is_certain_at_zero_sigma(box: ReferenceSurface, test: str) -> None:
+    """Two soft fingers on the centres of opposite faces are force-closure in every trial at σ = 0."""
+    r = robust_force_closure(ANTIPODAL, box, sigma=0.0, rng=np.random.default_rng(0), trials=100,
+                             closure=ClosureTest(test=test, model="soft"))
+    assert r.fraction == 1.0
+    assert r.trials == 100 and r.snapped.shape == (100, 2, 3)
+
+
+def test_robust_fc_falls_with_sigma(box: ReferenceSurface) -> None:
+    """Larger perturbations push contacts over edges and tilt the contact line: the score drops."""
+    scores = [robust_force_closure(ANTIPODAL, box, sigma=s, rng=np.random.default_rng(3), trials=100).fraction
+              for s in (0.0, 0.004, 0.015, 0.04)]
+    assert scores[0] == 1.0
+    assert scores[-1] < scores[1]
+    assert scores[-1] < 0.6
+    assert all(a >= b for a, b in zip(scores, scores[1:]))
+
+
+def test_small_sigma_on_a_face_keeps_closure_within_the_cone(box: ReferenceSurface) -> None:
+    """σ = 1 mm on 40 mm-apart faces tilts the line by a few degrees at most: well inside atan(0.5)."""
+    r = robust_force_closure(ANTIPODAL, box, sigma=0.001, rng=np.random.default_rng(4), trials=50)
+    assert r.fraction == 1.0
+
+
+def test_contact_line_outside_the_friction_cone_scores_zero(box: ReferenceSurface) -> None:
+    """Contacts on opposite faces offset by 30 mm along y: the line is atan(30/40) = 36.9 degrees off
+    the normals, outside the 26.6-degree cone of mu = 0.5: never force-closure at σ = 0."""
+    skew = np.array([[-HALF[0], -0.015, 0.0], [HALF[0], 0.015, 0.0]])
+    for test in ("hull", "nguyen"):
+        r = robust_force_closure(skew, box, sigma=0.0, rng=np.random.default_rng(0), trials=100,
+                                 closure=ClosureTest(test=test, model="soft"))
+        assert r.fraction == 0.0
+    # With mu = 1 (45 degrees) the same grasp is force-closure: the verdict is the cone's.
+    r = robust_force_closure(skew, box, sigma=0.0, rng=np.random.default_rng(0), trials=10,
+                             closure=ClosureTest(model="soft", friction=1.0))
+    assert r.fraction == 1.0
+
+
+def test_two_hard_point_contacts_are_never_closure_but_three_can_be(box: ReferenceSurface) -> None:
+    """Hull and SVD tests: two point contacts leave spin about their line free (rank 5); a pinch
+    of three point contacts (A against B and C) on opposite faces is force-closure."""
+    for test in ("hull", "svd"):
+        r = robust_force_closure(ANTIPODAL, box, sigma=0.0, rng=np.random.default_rng(0), trials=5,
+                                 closure=ClosureTest(test=test, model="point"))
+        assert r.fraction == 0.0
+    pinch = np.array([[-HALF[0], 0.0, 0.0], [HALF[0], 0.0125, 0.0], [HALF[0], -0.0125, 0.0]])
+    r = robust_force_closure(pinch, box, sigma=0.0, rng=np.random.default_rng(0), trials=5,
+                             closure=ClosureTest(test="hull", model="point"))
+    assert r.fraction == 1.0
+
+
+def test_metric_is_seeded(box: ReferenceSurface) -> None:
+    """Same seed: identical trials and fraction; different seed: a different sample of trials."""
+    kw = dict(sigma=0.012, trials=100)
+    a = robust_force_closure(ANTIPODAL, box, rng=np.random.default_rng(11), **kw)
+    b = robust_force_closure(ANTIPODAL, box, rng=np.random.default_rng(11), **kw)
+    c = robust_force_closure(ANTIPODAL, box, rng=np.random.default_rng(12), **kw)
+    assert a.fraction == b.fraction
+    np.testing.assert_array_equal(a.success, b.success)
+    np.testing.assert_array_equal(a.snapped, b.snapped)
+    assert not np.array_equal(a.snapped, c.snapped)
+    assert 0.0 < a.fraction < 1.0 and not np.array_equal(a.success, c.success)
+
+
+def test_reference_surface_sampling_is_seeded() -> None:
+    """The reference sample is a pure function of the mesh and the generator's seed."""
+    a = reference_surface(box_mesh(), rng=np.random.default_rng(5), n=1000)
+    b = reference_surface(box_mesh(), rng=np.random.default_rng(5), n=1000)
+    np.testing.assert_array_equal(a.points, b.points)
+    np.testing.assert_allclose(a.bbox_diagonal, 2 * np.linalg.norm(HALF), rtol=0.02)
+
+
+def test_bad_inputs_raise_clear_errors(box: ReferenceSurface) -> None:
+    """Wrong shapes, negative σ, unknown tests and models are errors of the package's own kind."""
+    rng = np.random.default_rng(0)
+    with pytest.raises(InputError, match="contacts"):
+        robust_force_closure(np.zeros(3), box, sigma=0.0, rng=rng)
+    with pytest.raises(ConfigError, match="sigma"):
+        robust_force_closure(ANTIPODAL, box, sigma=-1.0, rng=rng)
+    with pytest.raises(ConfigError, match="trials"):
+        robust_force_closure(ANTIPODAL, box, sigma=0.0, rng=rng, trials=0)
+    with pytest.raises(ConfigError, match="test"):
+        ClosureTest(test="epsilon")
+    with pytest.raises(ConfigError, match="pinch"):
+        ClosureTest(model="pinch3")
+    with pytest.raises(ConfigError, match="two contacts"):
+        ClosureTest(test="nguyen")(np.zeros((3, 3)), np.ones((3, 3)))
+    with pytest.raises(InputError, match="normals"):
+        ReferenceSurface(np.zeros((10, 3)), np.zeros((9, 3)))
