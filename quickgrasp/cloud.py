@@ -138,15 +138,28 @@ def _orient(points: np.ndarray, normals: np.ndarray, tree: cKDTree, k: int,
     ncomp, labels = connected_components(mst, directed=False)
     centroid = points.mean(axis=0)
     dist = np.sum((points - centroid) ** 2, axis=1)
+    parent = np.full(n, -1, dtype=np.int64)
+    root_sign = np.ones(n)
     for c in range(ncomp):
         members = np.flatnonzero(labels == c)
         seed = int(members[np.argmax(dist[members])])
-        if np.dot(out[seed], points[seed] - centroid) < 0:
-            out[seed] = -out[seed]
-        order, parent = breadth_first_order(mst, seed, directed=False, return_predecessors=True)
-        for node in order[1:]:  # parents always come before their children
-            if np.dot(out[node], out[parent[node]]) < 0:
-                out[node] = -out[node]
+        root_sign[seed] = 1.0 if np.dot(out[seed], points[seed] - centroid) >= 0 else -1.0
+        _, pred = breadth_first_order(mst, seed, directed=False, return_predecessors=True)
+        parent[members] = pred[members]
+        parent[seed] = -1
+    # A node's flip is the root's sign times the edge signs on its path to the root
+    # (what a sequential walk from the root would do): prefix products over the tree by
+    # pointer jumping, log(depth) vectorised steps. acc[v] covers the path v -> anc[v].
+    nodes = np.arange(n)
+    has_parent = parent >= 0
+    edge = np.sign(np.sum(out * out[np.where(has_parent, parent, nodes)], axis=1))
+    edge[edge == 0] = 1.0
+    acc = np.where(has_parent, edge, 1.0)
+    anc = np.where(has_parent, parent, nodes)
+    while np.any(anc != anc[anc]):
+        acc = acc * acc[anc]
+        anc = anc[anc]
+    out *= (acc * root_sign[anc])[:, None]
     # A complete, closed surface has its normals pointing away from the inside on average.
     if np.mean(np.sum(out * (points - centroid), axis=1)) < 0:
         out = -out
