@@ -10,7 +10,7 @@ from scipy import ndimage
 
 from sim.errors import SimError
 
-__all__ = ["DepthNoise", "D455_NOISE", "depth_sigma", "invalid_mask", "apply_depth_noise"]
+__all__ = ["DepthNoise", "D455_NOISE", "depth_sigma", "invalid_mask", "stereo_shadow", "apply_depth_noise"]
 
 log = logging.getLogger(__name__)
 
@@ -37,6 +37,10 @@ class DepthNoise:
             ``edge_threshold * z`` lies on a depth discontinuity and is invalid (stereo matching
             fails at occlusion boundaries and at grazing surfaces) [-, relative].
         edge_width: the discontinuity mask is dilated by this many pixels [px], 0 keeps it 1 px.
+        stereo_shadow: invalidate pixels the right imager cannot see. Depth is referenced to the
+            left imager; the right one sits ``baseline`` to its right, so surfaces just left of a
+            nearer object are hidden from it: a band f*B*(1/z_near - 1/z_far) px wide, the
+            "shadow" every RealSense shows on the left of objects.
     """
 
     enabled: bool = True
@@ -47,6 +51,7 @@ class DepthNoise:
     max_range: float = 6.0
     edge_threshold: float = 0.03
     edge_width: int = 1
+    stereo_shadow: bool = True
 
     def __post_init__(self) -> None:
         for name in ("subpixel", "edge_threshold"):
@@ -83,14 +88,37 @@ def depth_sigma(z: np.ndarray | float, f_px: float, noise: DepthNoise = D455_NOI
     return z * z * noise.subpixel / (f_px * noise.baseline)
 
 
-def invalid_mask(depth: np.ndarray, width: int, noise: DepthNoise = D455_NOISE) -> np.ndarray:
-    """Pixels a D455 reports as 0: out of range or on a depth discontinuity.
+def stereo_shadow(depth: np.ndarray, f_px: float, baseline: float) -> np.ndarray:
+    """(H, W) bool: pixels of the left imager's depth image that the right imager does not see.
+
+    A left pixel u with disparity d = f B / z appears at u - d in the right image. Two pixels
+    u < u' whose right-image positions cross (u' - d' <= u - d) cannot both be seen: the one
+    with the larger disparity (nearer) hides the other. Scanning each row from the right, the
+    running minimum of u - d tells whether something to the right already covers a pixel.
+    """
+    z = np.asarray(depth, dtype=np.float64)
+    h, w = z.shape
+    with np.errstate(divide="ignore"):
+        disparity = np.where(z > 0, f_px * baseline / np.where(z > 0, z, 1.0), 0.0)
+    u_right = np.arange(w, dtype=np.float64)[None, :] - disparity
+    # Minimum of u_right over the pixels strictly to the right of each pixel.
+    right_min = np.minimum.accumulate(u_right[:, ::-1], axis=1)[:, ::-1]
+    covered = np.full((h, w), np.inf)
+    covered[:, :-1] = right_min[:, 1:]
+    # Half a pixel of slack: neighbours on one smooth surface never count as hiding each other.
+    return u_right > covered + 0.5
+
+
+def invalid_mask(depth: np.ndarray, width: int, noise: DepthNoise = D455_NOISE,
+                 f_px: float | None = None) -> np.ndarray:
+    """Pixels a D455 reports as 0: out of range, on a depth discontinuity, or in the stereo shadow.
 
     Args:
         depth: (H, W) ideal depth along the optical axis [m]; background may hold any value
             >= max_range (the far plane).
         width: image width [px] (selects the minimum range).
         noise: model parameters.
+        f_px: focal length [px], needed for the stereo shadow (skipped when None).
 
     Returns:
         (H, W) bool, True where the sensor returns no depth.
@@ -109,7 +137,10 @@ def invalid_mask(depth: np.ndarray, width: int, noise: DepthNoise = D455_NOISE) 
         edge = jump > noise.edge_threshold * np.minimum(z, noise.max_range)
     if noise.edge_width > 0 and edge.any():
         edge = ndimage.binary_dilation(edge, iterations=int(noise.edge_width))
-    return bad | edge
+    bad |= edge
+    if noise.stereo_shadow and f_px is not None:
+        bad |= stereo_shadow(np.minimum(z, noise.max_range * 10), f_px, noise.baseline)
+    return bad
 
 
 def apply_depth_noise(depth: np.ndarray, f_px: float, rng: np.random.Generator,
@@ -138,6 +169,6 @@ def apply_depth_noise(depth: np.ndarray, f_px: float, rng: np.random.Generator,
         return out.astype(np.float32)
     gauss = rng.standard_normal(z.shape)
     noisy = z + depth_sigma(z, f_px, noise) * gauss
-    noisy[invalid_mask(z, z.shape[1], noise)] = 0.0
+    noisy[invalid_mask(z, z.shape[1], noise, f_px)] = 0.0
     noisy[noisy < 0] = 0.0
     return noisy.astype(np.float32)

@@ -277,3 +277,24 @@ def test_depth_noise_rejects_bad_parameters():
         DepthNoise(baseline=95.0)
     with pytest.raises(SimError, match="min_range < max_range"):
         DepthNoise(min_range=7.0)
+
+
+def test_stereo_shadow_blanks_a_band_left_of_a_nearer_object_as_wide_as_the_disparity_step(world, cam848):
+    """Looking down on the block: floor pixels left of it are invalid over f B (1/z_top - 1/z_floor) px."""
+    top = BOX_C[2] + BOX_HALF[2]
+    mount = Mount("down", (BOX_C[0], BOX_C[1], 0.8), (1.0, 0.0, 0.0, 0.0))
+    noisy = cam848.render(world[1], mount, rng=np.random.default_rng(4))
+    ideal = cam848.render(world[1], mount)
+    fx = ideal.intrinsics.fx
+    band = fx * 0.095 * (1 / (0.8 - top) - 1 / 0.8)
+    assert band == pytest.approx(9.07, abs=0.01)
+    row = int(round(ideal.intrinsics.cy))
+    cols = np.flatnonzero(ideal.seg[row] == 2)
+    left_edge, right_edge = cols.min(), cols.max()
+    invalid = noisy.depth[row] == 0
+    left_run = np.flatnonzero(~invalid[:left_edge])[-1]  # last valid floor pixel left of the block
+    right_run = right_edge + 1 + np.flatnonzero(~invalid[right_edge + 1:])[0]
+    assert left_edge - 1 - left_run == pytest.approx(band, abs=1.5)
+    assert right_run - right_edge - 1 <= 3  # only the discontinuity band on the right
+    no_shadow = cam848.render(world[1], mount, rng=np.random.default_rng(4), noise=DepthNoise(stereo_shadow=False))
+    assert (no_shadow.depth[row, :left_edge] == 0).sum() <= 3
