@@ -29,8 +29,8 @@ PROCEDURAL = [
     ObjectSpec("cylinder", (0.033, 0.12)),
     ObjectSpec("ellipsoid", (0.05, 0.04, 0.03)),  # resting on its shortest axis: a stable pose
     ObjectSpec("bottle", (0.033, 0.21), mass=0.5),
-    ObjectSpec("mug", (0.04, 0.1), mass=0.3),  # the one CoACD run of the default suite (~15 s, cached per session)
 ]
+MUG = ObjectSpec("mug", (0.04, 0.1), mass=0.3)
 XY = (0.55, 0.05)
 D455 = CameraMount(
     C.D455_CAMERA, pos=(0.55, -0.55, 1.3), quat=tuple(look_at_quat((0.55, -0.55, 1.3), (0.55, 0.05, 0.78))),
@@ -76,6 +76,17 @@ def _assert_settles_and_stays(obj: SimObject) -> None:
 @pytest.mark.parametrize("spec", PROCEDURAL, ids=lambda s: s.kind)
 def test_procedural_object_settles_on_the_table_and_stays_put(spec: ObjectSpec, hull_cache: Path) -> None:
     _assert_settles_and_stays(make_object(spec, cache_dir=hull_cache))
+
+
+@pytest.mark.slow
+@pytest.mark.ci
+def test_mug_decomposed_by_coacd_settles_on_the_table_and_stays_put(hull_cache: Path) -> None:
+    """The mug runs CoACD from a cold cache (15-40 s on 2 cores), so it is slow, but it still runs in CI."""
+    obj = make_object(MUG, cache_dir=hull_cache)
+    assert len(obj.hulls) > 1
+    cavity = np.array([[0.0, 0.0, 0.05], [0.0, 0.0, 0.09]])
+    assert not any(h.contains(cavity).any() for h in obj.hulls), "the hulls fill the mug's cavity"
+    _assert_settles_and_stays(obj)
 
 
 @pytest.mark.parametrize("object_id", ycb_ids(ycb_dir()))
