@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import re
+import warnings
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -320,25 +321,24 @@ def _read_pcd(path: Path) -> CloudFile:
 
 
 def _read_xyz(path: Path) -> CloudFile:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise InputError("not a text file; .xyz/.txt clouds are whitespace-separated numbers") from None
-    rows = [line.split("#", 1)[0].split() for line in text.splitlines()]
-    rows = [r for r in rows if r]
-    if not rows:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # numpy warns on a file of only comments; handled below
+        try:
+            values = np.loadtxt(path, dtype=np.float64, comments="#", ndmin=2, encoding="utf-8")
+        except UnicodeDecodeError:
+            raise InputError("not a text file; .xyz/.txt clouds are whitespace-separated numbers") from None
+        except ValueError as exc:
+            text = str(exc).split(";")[0].rstrip(".")  # drop numpy's `usecols` advice
+            if "number of columns changed" in text:
+                raise InputError(f"lines hold different numbers of columns ({text}); use 3 (x y z), "
+                                 "6 (+ nx ny nz) or 7 (+ confidence) on every line") from None
+            raise InputError(f"a line holds something that is not a number ({text}); "
+                             "separate values by spaces or tabs") from None
+    if values.size == 0:
         raise InputError("holds no points (only blank or comment lines)")
-    widths = {len(r) for r in rows}
-    if len(widths) != 1:
-        raise InputError(f"lines hold different numbers of columns ({sorted(widths)}); "
-                         "use 3 (x y z), 6 (+ nx ny nz) or 7 (+ confidence) on every line")
-    width = widths.pop()
-    if width not in (3, 6, 7):
-        raise InputError(f"lines hold {width} columns; use 3 (x y z), 6 (+ nx ny nz) or 7 (+ confidence)")
-    try:
-        values = np.array(rows, dtype=np.float64)
-    except ValueError:
-        raise InputError("a line holds something that is not a number") from None
+    if values.shape[1] not in (3, 6, 7):
+        raise InputError(f"lines hold {values.shape[1]} columns; use 3 (x y z), 6 (+ nx ny nz) "
+                         "or 7 (+ confidence)")
     return _split_columns(values)
 
 
