@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -191,5 +192,9 @@ def write_snapshot(snap: Snapshot, out: str | Path) -> dict[str, Path]:
                   "observed": snap.cloud.n_observed},
         "timings_s": snap.timings,
     }
-    paths["camera.json"].write_text(json.dumps(info, indent=2) + "\n", encoding="utf-8")
+    text = json.dumps(info, indent=2)
+    # One line per innermost list of numbers (matrix rows, vectors) keeps the file readable.
+    text = re.sub(r"\[\s+([-+0-9.eE,\s]+?)\s+\]",
+                  lambda mt: "[" + ", ".join(x.strip() for x in mt.group(1).split(",")) + "]", text)
+    paths["camera.json"].write_text(text + "\n", encoding="utf-8")
     return paths
