@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -52,12 +53,14 @@ def segment_colors(labels: npt.ArrayLike) -> np.ndarray:
     return out
 
 
-def _box_edges(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(12, 2, 3) edges of an axis-aligned box."""
-    corners = np.array([[(lo, hi)[i][0], (lo, hi)[j][1], (lo, hi)[k][2]]
-                        for i in (0, 1) for j in (0, 1) for k in (0, 1)])
-    pairs = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
-    return np.array([[corners[a], corners[b]] for a, b in pairs])
+def _corners(lo: npt.ArrayLike, hi: npt.ArrayLike) -> np.ndarray:
+    """(8, 3) corners of an axis-aligned box; corner i takes hi on axis j when bit j of i is set."""
+    lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+    return np.array([[(hi if (i >> j) & 1 else lo)[j] for j in range(3)] for i in range(8)])
+
+
+#: The 12 edges of a box as corner index pairs (corners differing in one bit).
+_EDGES = tuple((i, j) for i in range(8) for j in range(i + 1, 8) if bin(i ^ j).count("1") == 1)
 
 
 def _points_of(cloud: Any) -> np.ndarray:
@@ -129,7 +132,6 @@ def plot_plan(plan: GraspPlan, cloud: Any, patches: Any, path: str | Path, *,
     # Figure + the Agg canvas directly: no pyplot state, no display needed.
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    from matplotlib.patches import Rectangle
 
     spec = get_gripper(gripper)
     pts = _points_of(cloud)
@@ -138,144 +140,160 @@ def plot_plan(plan: GraspPlan, cloud: Any, patches: Any, path: str | Path, *,
         raise InputError(f"patch labels {labels.shape} do not match the cloud's {len(pts)} points")
     colors = (segment_colors(labels) if labels is not None
               else np.tile(UNPATCHED, (len(pts), 1))).astype(np.float64) / 255.0
-    n_patches = None if patches is None else int(len(np.unique(labels[labels >= 0])))
-
-    T = _frame(plan, pts)
-    R, t = T[:3, :3], T[:3, 3]
-    local = (pts - t) @ R  # cloud points in the drawing frame [m]
-    ok = plan.ok
-    if ok:
-        best = plan.grasp(0)
-        contacts = (np.asarray(best["contacts"]) - t) @ R
-        normals = np.asarray(best["normals"]) @ R
-        boxes = [(b[0], b[1]) for b in gripper_boxes(spec, best["width"])]
-    else:
-        contacts = normals = None
-        boxes = []
-    size = float(np.ptp(pts, axis=0).max())
-    arrow = 0.35 * size
+    n_patches = None if labels is None else int(len(np.unique(labels[labels >= 0])))
+    scene = _scene(plan, pts, colors, spec)
 
     fig = Figure(figsize=(16, 6), dpi=dpi)
     FigureCanvasAgg(fig)
     fig.subplots_adjust(left=0.02, right=0.99, bottom=0.11, top=0.84, wspace=0.18)
     fig.suptitle(_title(plan, spec, len(pts), n_patches), fontsize=10, x=0.01, ha="left", y=0.985)
-    spacing = _spacing(pts)
-    mm = 1e3
-
-    # -- panel 1: perspective (cloud frame, z up)
-    ax = fig.add_subplot(1, 3, 1, projection="3d")
-    ax.computed_zorder = False
-    ax.set_proj_type("persp")
-    view = _view_direction(T if ok else None)
-    elev = np.degrees(np.arcsin(np.clip(view[2], -1, 1)))
-    azim = np.degrees(np.arctan2(view[1], view[0]))
-    ax.view_init(elev=elev, azim=azim)
-    depth = pts @ view
-    order = np.argsort(depth, kind="stable")  # far first: nearer points paint over
-    P = pts * mm
-    span = [P.min(axis=0), P.max(axis=0)]
-    if ok:
-        for lo, hi in boxes:
-            w = (np.array([lo, hi]) @ R.T + t) * mm
-            span = [np.minimum(span[0], w.min(axis=0)), np.maximum(span[1], w.max(axis=0))]
-    centre = 0.5 * (span[0] + span[1])
-    half = 0.5 * float(np.max(span[1] - span[0]))
-    # The 3-D cube of side 2*half fills roughly 60 % of the panel's width.
-    px_per_mm = 0.6 * fig.get_figwidth() * dpi / 3 / (2 * half)
-    ax.scatter(P[order, 0], P[order, 1], P[order, 2], c=_fade(colors, -depth)[order],
-               s=_marker_area(spacing * mm * px_per_mm, dpi), depthshade=False, linewidths=0)
-    if ok:
-        for lo, hi in boxes:
-            for edge in _box_edges(lo, hi):
-                w = (edge @ R.T + t) * mm
-                ax.plot(w[:, 0], w[:, 1], w[:, 2], color="black", lw=1.0)
-        world_c = np.asarray(best["contacts"]) * mm
-        world_n = np.asarray(best["normals"])
-        for i in range(1, min(len(plan.grasps), 6)):
-            c = plan.grasps.contacts[i] * mm
-            ax.plot(c[:2, 0], c[:2, 1], c[:2, 2], color="0.25", lw=0.8, ls="--")
-        for i, (c, n) in enumerate(zip(world_c, world_n)):
-            s = c - n * arrow * mm
-            ax.quiver(s[0], s[1], s[2], *(n * arrow * mm), color=_FINGER_COLORS[i % 3], lw=2.0,
-                      arrow_length_ratio=0.25)
-            ax.scatter([c[0]], [c[1]], [c[2]], color=_FINGER_COLORS[i % 3], s=60, edgecolors="black",
-                       depthshade=False, zorder=5)
-        line = np.array([world_c[0], world_c[1:].mean(axis=0)])  # finger 1 (A) to the opposing pad(s)
-        ax.plot(line[:, 0], line[:, 1], line[:, 2], color="black", lw=1.5)
-    ax.set_xlim(centre[0] - half, centre[0] + half)
-    ax.set_ylim(centre[1] - half, centre[1] + half)
-    ax.set_zlim(centre[2] - half, centre[2] + half)
-    ax.set_box_aspect((1, 1, 1))
-    ax.set_xlabel("x [mm]", fontsize=8)
-    ax.set_ylabel("y [mm]", fontsize=8)
-    ax.set_zlabel("z [mm]", fontsize=8)
-    ax.tick_params(labelsize=7)
-    ax.set_title("perspective (cloud frame)", fontsize=9)
-
-    # -- panels 2 and 3: true (unmirrored) orthographic views in the drawing frame.
-    # View k looks along +axis d from the viewer's side; screen right = axis a,
-    # screen up = -axis b (so right x up = -forward).
-    if ok:
-        views = (((0, 1), 2, -1.0, "view along the approach axis, from behind the palm",
+    _perspective_panel(fig, fig.add_subplot(1, 3, 1, projection="3d"), scene, plan)
+    # True (unmirrored) orthographic views: each looks along +axis d of the drawing
+    # frame; screen right = axis a, screen up = -axis b (right x up = -forward).
+    if scene.ok:
+        views = ((0, 1, 2, "view along the approach axis, from behind the palm",
                   "TCP x, closing axis [mm]", "TCP -y [mm]"),
-                 ((1, 2), 0, -1.0, "view along the closing axis, from finger 1 (palm on top)",
+                 (1, 2, 0, "view along the closing axis, from finger 1 (palm on top)",
                   "TCP y [mm]", "TCP -z, toward the palm [mm]"))
     else:
-        views = (((0, 1), 2, -1.0, "view from above", "x [mm]", "y [mm]"),
-                 ((1, 2), 0, -1.0, "view from -x (side)", "-y [mm]", "z [mm]"))
-    for k, ((a, b), d, sign_v, title, xlabel, ylabel) in enumerate(views):
-        ax2 = fig.add_subplot(1, 3, 2 + k)
-        u, v = local[:, a] * mm, sign_v * local[:, b] * mm
-        lo_uv = np.array([u.min(), v.min()])
-        hi_uv = np.array([u.max(), v.max()])
-        if ok:  # the view must hold the gripper boxes and the arrow tails too
-            for lo, hi in boxes:
-                for q in (lo, hi):
-                    quv = np.array([q[a], sign_v * q[b]]) * mm
-                    lo_uv, hi_uv = np.minimum(lo_uv, quv), np.maximum(hi_uv, quv)
-            for c, n in zip(contacts, normals):
-                quv = np.array([c[a] - n[a] * arrow, sign_v * (c[b] - n[b] * arrow)]) * mm
-                lo_uv, hi_uv = np.minimum(lo_uv, quv), np.maximum(hi_uv, quv)
-        mid, extent = 0.5 * (lo_uv + hi_uv), 0.55 * (hi_uv - lo_uv) + 2.0
-        box = ax2.get_position()
-        w_px, h_px = box.width * fig.get_figwidth() * dpi, box.height * fig.get_figheight() * dpi
-        half_u = max(extent[0], extent[1] * w_px / h_px)  # equal scale on both axes
-        half_v = half_u * h_px / w_px
-        ax2.set_xlim(mid[0] - half_u, mid[0] + half_u)
-        ax2.set_ylim(mid[1] - half_v, mid[1] + half_v)
-        order = np.argsort(-local[:, d], kind="stable")  # viewer at -d: far (large d) first
-        ax2.scatter(u[order], v[order], c=_fade(colors, local[:, d])[order], linewidths=0,
-                    s=_marker_area(spacing * mm * w_px / (2 * half_u), dpi))
-        if ok:
-            for j, (lo, hi) in enumerate(boxes):
-                ax2.add_patch(Rectangle((lo[a] * mm, min(sign_v * lo[b], sign_v * hi[b]) * mm),
-                                        (hi[a] - lo[a]) * mm, abs(hi[b] - lo[b]) * mm, fill=False,
-                                        ec="black", lw=1.2, ls="-" if j < 2 else "--"))
-            for i in np.argsort(-contacts[:, d], kind="stable"):  # nearest contact on top
-                c, n = contacts[i], normals[i]
-                cu, cv = c[a] * mm, sign_v * c[b] * mm
-                nu, nv = n[a] * arrow * mm, sign_v * n[b] * arrow * mm
-                ax2.annotate("", xy=(cu, cv), xytext=(cu - nu, cv - nv),
-                             arrowprops=dict(arrowstyle="-|>", color=_FINGER_COLORS[i % 3], lw=2.0))
-                ax2.scatter([cu], [cv], color=_FINGER_COLORS[i % 3], s=60, edgecolors="black", zorder=5)
-        ax2.set_title(title, fontsize=9)
-        ax2.set_xlabel(xlabel, fontsize=8)
-        ax2.set_ylabel(ylabel, fontsize=8)
-        ax2.tick_params(labelsize=7)
-        ax2.grid(True, lw=0.3, color="0.85")
-    if not ok:
+        views = ((0, 1, 2, "view from above", "x [mm]", "y [mm]"),
+                 (1, 2, 0, "view from -x (side)", "-y [mm]", "z [mm]"))
+    for k, view in enumerate(views):
+        _ortho_panel(fig, fig.add_subplot(1, 3, 2 + k), scene, *view)
+    if not scene.ok:
         fig.text(0.5, 0.01, f"NO GRASP: {plan.reason}", ha="center", va="bottom", fontsize=11,
                  color="#b00000", wrap=True)
     else:
-        who = "red finger 1, blue finger 2" if len(contacts) == 2 else "red finger A, blue B, green C"
-        fig.text(0.5, 0.02, f"dots: contacts ({who}); arrows: inward normals; "
-                 "black boxes: fingers (solid) and palm (dashed) at the top grasp; dashed lines: next grasps",
+        who = ("red finger 1, blue finger 2" if len(scene.contacts) == 2
+               else "red finger A, blue B, green C")
+        fig.text(0.5, 0.02, f"dots: contacts ({who}); arrows: inward normals; black boxes: fingers "
+                 "(solid) and palm (dashed) at the top grasp; dashed lines: next grasps",
                  ha="center", va="bottom", fontsize=8, color="0.3")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, format="png", metadata={"Software": None})
     log.debug("wrote %s", path)
     return path
+
+
+@dataclass(frozen=True)
+class _Scene:
+    """What the panels draw, in millimetres. ``T`` maps the drawing frame to the cloud frame
+    (the top grasp's TCP, or the centroid looking down); ``local`` are the points in it."""
+
+    ok: bool
+    T: np.ndarray               # (4, 4), metres
+    points: np.ndarray          # (N, 3) cloud frame [mm]
+    local: np.ndarray           # (N, 3) drawing frame [mm]
+    colors: np.ndarray          # (N, 3) RGB in [0, 1]
+    spacing: float              # typical point spacing [mm]
+    contacts: np.ndarray        # (k, 3) drawing frame [mm] (empty without a grasp)
+    normals: np.ndarray         # (k, 3) unit, drawing frame
+    boxes: np.ndarray           # (B, 8, 3) gripper box corners, drawing frame [mm]
+    arrow: float                # normal arrow length [mm]
+    others: np.ndarray          # (M-1, k, 3) contacts of the lower-ranked grasps, cloud frame [mm]
+
+
+def _scene(plan: GraspPlan, pts: np.ndarray, colors: np.ndarray, spec: GripperSpec) -> _Scene:
+    T = _frame(plan, pts)
+    R, t = T[:3, :3], T[:3, 3]
+    mm = 1e3
+    if plan.ok:
+        best = plan.grasp(0)
+        contacts = (np.asarray(best["contacts"]) - t) @ R * mm
+        normals = np.asarray(best["normals"]) @ R
+        boxes = np.array([_corners(lo, hi) for lo, hi in gripper_boxes(spec, best["width"])]) * mm
+        others = np.asarray(plan.grasps.contacts[1:6]) * mm
+    else:
+        contacts = normals = np.zeros((0, 3))
+        boxes = np.zeros((0, 8, 3))
+        others = np.zeros((0, 2, 3))
+    return _Scene(ok=plan.ok, T=T, points=pts * mm, local=(pts - t) @ R * mm, colors=colors,
+                  spacing=_spacing(pts) * mm, contacts=contacts, normals=normals, boxes=boxes,
+                  arrow=0.35 * float(np.ptp(pts, axis=0).max()) * mm, others=others)
+
+
+def _perspective_panel(fig, ax, scene: _Scene, plan: GraspPlan) -> None:
+    """Panel 1: the cloud frame in perspective (z up), camera beside the grasp."""
+    R, t = scene.T[:3, :3], scene.T[:3, 3] * 1e3
+    ax.computed_zorder = False  # draw in call order: cloud, then gripper and contacts on top
+    ax.set_proj_type("persp")
+    view = _view_direction(scene.T if scene.ok else None)
+    ax.view_init(elev=float(np.degrees(np.arcsin(np.clip(view[2], -1, 1)))),
+                 azim=float(np.degrees(np.arctan2(view[1], view[0]))))
+    P = scene.points
+    boxes = scene.boxes @ R.T + t  # (B, 8, 3) cloud frame [mm]
+    span = np.vstack([P, boxes.reshape(-1, 3)])
+    lo, hi = span.min(axis=0), span.max(axis=0)
+    centre, half = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo))
+    # The cube of side 2*half fills roughly 60 % of the panel's width.
+    px_per_mm = 0.6 * fig.get_figwidth() * fig.dpi / 3 / (2 * half)
+    depth = P @ view
+    order = np.argsort(depth, kind="stable")  # far first: nearer points paint over
+    ax.scatter(P[order, 0], P[order, 1], P[order, 2], c=_fade(scene.colors, -depth)[order],
+               s=_marker_area(scene.spacing * px_per_mm, fig.dpi), depthshade=False, linewidths=0)
+    for box in boxes:
+        for a, b in _EDGES:
+            ax.plot(*np.c_[box[a], box[b]], color="black", lw=1.0)
+    for c in scene.others:
+        ax.plot(*np.c_[c[0], c[1:].mean(axis=0)], color="0.25", lw=0.8, ls="--")
+    if scene.ok:
+        world_c = scene.contacts @ R.T + t
+        world_n = scene.normals @ R.T
+        for i, (c, n) in enumerate(zip(world_c, world_n)):
+            tail = c - n * scene.arrow
+            ax.quiver(*tail, *(n * scene.arrow), color=_FINGER_COLORS[i % 3], lw=2.0, arrow_length_ratio=0.25)
+            ax.scatter(*c[:, None], color=_FINGER_COLORS[i % 3], s=60, edgecolors="black", depthshade=False)
+        ax.plot(*np.c_[world_c[0], world_c[1:].mean(axis=0)], color="black", lw=1.5)  # finger 1 (A) to 2 (B, C)
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
+    ax.set_box_aspect((1, 1, 1))
+    for name, setter in zip("xyz", (ax.set_xlabel, ax.set_ylabel, ax.set_zlabel)):
+        setter(f"{name} [mm]", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.set_title("perspective (cloud frame)", fontsize=9)
+
+
+def _ortho_panel(fig, ax, scene: _Scene, a: int, b: int, d: int, title: str, xlabel: str,
+                 ylabel: str) -> None:
+    """An orthographic panel: screen (u, v) = (local[a], -local[b]), viewer on the -d side."""
+    from matplotlib.patches import Rectangle
+
+    def uv(q: np.ndarray) -> np.ndarray:
+        q = np.atleast_2d(q)
+        return np.c_[q[:, a], -q[:, b]]
+
+    pts = uv(scene.local)
+    extent = [pts, uv(scene.boxes.reshape(-1, 3)), uv(scene.contacts - scene.normals * scene.arrow)]
+    allq = np.vstack(extent)  # the view holds the cloud, the gripper and the arrow tails
+    lo, hi = allq.min(axis=0), allq.max(axis=0)
+    mid, half = 0.5 * (lo + hi), 0.55 * (hi - lo) + 2.0
+    box = ax.get_position()
+    w_px, h_px = box.width * fig.get_figwidth() * fig.dpi, box.height * fig.get_figheight() * fig.dpi
+    half_u = max(half[0], half[1] * w_px / h_px)  # equal scale on both axes
+    half_v = half_u * h_px / w_px
+    ax.set_xlim(mid[0] - half_u, mid[0] + half_u)
+    ax.set_ylim(mid[1] - half_v, mid[1] + half_v)
+    order = np.argsort(-scene.local[:, d], kind="stable")  # far (large d) first
+    ax.scatter(pts[order, 0], pts[order, 1], c=_fade(scene.colors, scene.local[:, d])[order],
+               linewidths=0, s=_marker_area(scene.spacing * w_px / (2 * half_u), fig.dpi))
+    for j, corners in enumerate(scene.boxes):
+        q = uv(corners)
+        qlo, qhi = q.min(axis=0), q.max(axis=0)
+        ax.add_patch(Rectangle(tuple(qlo), *(qhi - qlo), fill=False, ec="black", lw=1.2,
+                               ls="--" if j == len(scene.boxes) - 1 else "-"))  # palm dashed
+    for i in np.argsort(-scene.contacts[:, d], kind="stable"):  # nearest contact drawn last
+        head = uv(scene.contacts[i])[0]
+        tail = uv(scene.contacts[i] - scene.normals[i] * scene.arrow)[0]
+        ax.annotate("", xy=tuple(head), xytext=tuple(tail),
+                    arrowprops=dict(arrowstyle="-|>", color=_FINGER_COLORS[i % 3], lw=2.0))
+        ax.scatter([head[0]], [head[1]], color=_FINGER_COLORS[i % 3], s=60, edgecolors="black", zorder=5)
+    ax.set_title(title, fontsize=9)
+    ax.set_xlabel(xlabel, fontsize=8)
+    ax.set_ylabel(ylabel, fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.grid(True, lw=0.3, color="0.85")
 
 
 def _spacing(pts: np.ndarray) -> float:
