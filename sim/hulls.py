@@ -22,7 +22,6 @@ __all__ = [
     "cache_dir",
     "cache_key",
     "coacd_hulls",
-    "convex_hull_of",
     "load_shipped_hulls",
 ]
 
@@ -95,7 +94,7 @@ def cache_key(mesh: trimesh.Trimesh, params: CoacdParams) -> str:
     h.update(faces.tobytes())
     meta = {
         "params": dataclasses.asdict(params),
-        "coacd": getattr(coacd, "__version__", _coacd_version()),
+        "coacd": getattr(coacd, "__version__", None) or _coacd_version(),
         "format": _CACHE_FORMAT,
         "shape": [list(vertices.shape), list(faces.shape)],
     }
@@ -140,11 +139,6 @@ def _to_trimesh(vertices: np.ndarray, faces: np.ndarray) -> trimesh.Trimesh:
     if mesh.volume < 0:
         mesh.invert()
     return mesh
-
-
-def convex_hull_of(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
-    """The convex hull of a mesh (object frame [m]): the single collision piece of a convex shape."""
-    return mesh.convex_hull
 
 
 def coacd_hulls(

@@ -174,7 +174,7 @@ def _verify_and_unpack(archive: Path, object_id: str, mesh_type: str, dest: Path
         try:
             with tarfile.open(archive, "r:gz") as tar:
                 members = tar.getmembers()  # reads the whole stream: truncation and bad CRC surface here
-                names = {m.name.lstrip("./") for m in members}
+                names = {m.name.removeprefix("./") for m in members}
                 missing = [f for f in LOADER_FILES if prefix + f not in names]
                 if missing:
                     raise DownloadError(
@@ -182,7 +182,7 @@ def _verify_and_unpack(archive: Path, object_id: str, mesh_type: str, dest: Path
                         f"{mesh_type} archive of {object_id}."
                     )
                 for name in LOADER_FILES:
-                    member = tar.getmember(next(m.name for m in members if m.name.lstrip("./") == prefix + name))
+                    member = tar.getmember(next(m.name for m in members if m.name.removeprefix("./") == prefix + name))
                     if not member.isfile():
                         raise DownloadError(f"{archive.name}: {member.name} is not a regular file.")
                     source = tar.extractfile(member)
@@ -197,7 +197,11 @@ def _verify_and_unpack(archive: Path, object_id: str, mesh_type: str, dest: Path
         mtl = staging / "textured.mtl"
         # Known YCB quirk: `map_Kd texture_map.png ` with a trailing space breaks some OBJ loaders.
         mtl.write_text("\n".join(line.rstrip() for line in mtl.read_text().splitlines()) + "\n")
-        sha = hashlib.sha256(archive.read_bytes()).hexdigest()
+        digest = hashlib.sha256()
+        with open(archive, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                digest.update(block)
+        sha = digest.hexdigest()
         (staging / MARKER).write_text(
             json.dumps({"archive": archive.name, "bytes": size, "sha256": sha, "mesh_type": mesh_type}, indent=1)
         )

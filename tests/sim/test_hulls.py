@@ -61,6 +61,17 @@ def test_coacd_cache_hit_returns_identical_hulls_without_running_coacd(
     assert [p.name for p in (tmp_path / "coacd").iterdir()] == [f"{cache_key(mesh, CHEAP)}.npz"]
 
 
+def test_coacd_with_the_fixed_seed_is_repeatable(tmp_path: Path) -> None:
+    """Two cold runs (separate caches) give bit-identical pieces: the cache never hides nondeterminism."""
+    mesh = _l_shape()
+    a = coacd_hulls(mesh, CHEAP, cache=tmp_path / "a")
+    b = coacd_hulls(mesh, CHEAP, cache=tmp_path / "b")
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x.vertices, y.vertices)
+        np.testing.assert_array_equal(x.faces, y.faces)
+
+
 def test_cache_key_changes_with_the_mesh_and_with_any_parameter() -> None:
     mesh = _l_shape()
     key = cache_key(mesh, CHEAP)

@@ -224,3 +224,22 @@ def test_bad_camera_and_scene_specs_are_rejected() -> None:
         CameraMount("c", (0, 0, 1), (1, 0, 0, 0), 190.0, 848, 480)
     with pytest.raises(SceneError, match="timestep"):
         SceneSpec(timestep=0.01)
+
+
+def test_resting_pose_puts_the_lowest_point_of_a_turned_object_on_the_table() -> None:
+    """A 0.05 x 0.07 x 0.1 box turned 90 deg about x rests with its 7 cm side vertical: origin at z = top + 0.035."""
+    obj = make_object(ObjectSpec("box", (0.05, 0.07, 0.1)))
+    quat = (math.cos(math.pi / 4), math.sin(math.pi / 4), 0.0, 0.0)
+    pose = resting_pose(obj, xy=XY, quat=quat, clearance=0.002)
+    assert pose[2] == pytest.approx(SceneSpec().table_top_z + 0.035 + 0.002, abs=1e-12)
+    np.testing.assert_allclose(pose[3:], quat, atol=1e-15)
+
+
+def test_look_at_quat_points_the_camera_minus_z_at_the_target_with_y_up() -> None:
+    eye, target = np.array([1.0, -1.0, 1.5]), np.array([0.5, 0.0, 0.8])
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, look_at_quat(eye, target))
+    rot = rot.reshape(3, 3)
+    forward = (target - eye) / np.linalg.norm(target - eye)
+    np.testing.assert_allclose(-rot[:, 2], forward, atol=1e-12)
+    assert rot[2, 1] > 0 and abs(rot[2, 0]) < 1e-12  # image up has a world-up component, x stays horizontal
