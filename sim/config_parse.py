@@ -135,7 +135,9 @@ def build_dataclass(cls: type, table: dict[str, Any], where: str = "") -> Any:
                if f.name not in kwargs and f.default is dataclasses.MISSING
                and f.default_factory is dataclasses.MISSING]
     if missing:
-        raise ScenarioError(f"missing key {where}{missing[0]} (required)")
+        name = missing[0]
+        shown = f"table {_subtable(where, name)[:-1]}" if dataclasses.is_dataclass(hints.get(name)) else f"key {where}{name}"
+        raise ScenarioError(f"missing {shown} (required)")
     try:
         return cls(**kwargs)
     except ScenarioError:

@@ -27,7 +27,7 @@ from __future__ import annotations
 import logging
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -149,7 +149,7 @@ def parse_scenario(data: dict[str, Any], *, label: str = "<string>") -> Scenario
     except ScenarioError as exc:
         raise ScenarioError(f"scenario {label}: {exc}") from None
     if not scenario.name:
-        object.__setattr__(scenario, "name", Path(label).stem)
+        scenario = replace(scenario, name=Path(label).stem)
     return scenario
 
 
