@@ -36,6 +36,7 @@ class Cloud:
         voxel: voxel edge used for downsampling [m].
         n_input: points given (finite or not).
         tree: k-d tree over ``points``.
+        neighbors: (N, K) int64 nearest-neighbour indices, sorted by distance, self first.
     """
 
     points: np.ndarray
@@ -46,6 +47,7 @@ class Cloud:
     voxel: float
     n_input: int
     tree: cKDTree
+    neighbors: np.ndarray
 
     def __len__(self) -> int:
         return int(self.points.shape[0])
@@ -97,11 +99,13 @@ def voxel_downsample(points: np.ndarray, voxel: float, *extra: np.ndarray | None
     return tuple(result)
 
 
-def _pca(points: np.ndarray, tree: cKDTree, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """Local PCA over k nearest neighbours: (N, 3) normals (unoriented) and (N,) curvature."""
-    k = min(k, len(points))
-    _, idx = tree.query(points, k=k)
-    nb = points[idx]                                  # (N, k, 3)
+def _pca(points: np.ndarray, neighbors: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Local PCA over the k nearest neighbours: (N, 3) normals (unoriented) and (N,) curvature.
+
+    Args:
+        neighbors: (N, >= k) neighbour indices sorted by distance (the point itself first).
+    """
+    nb = points[neighbors[:, :k]]                     # (N, k, 3)
     centred = nb - nb.mean(axis=1, keepdims=True)
     cov = np.einsum("nki,nkj->nij", centred, centred) / k
     evals, evecs = np.linalg.eigh(cov)               # ascending
@@ -111,8 +115,8 @@ def _pca(points: np.ndarray, tree: cKDTree, k: int) -> tuple[np.ndarray, np.ndar
     return evecs[:, :, 0], curvature
 
 
-def _orient(points: np.ndarray, normals: np.ndarray, tree: cKDTree, k: int,
-            viewpoint: np.ndarray | None) -> np.ndarray:
+def _orient(points: np.ndarray, normals: np.ndarray, neighbors: np.ndarray, k: int,
+            viewpoint: np.ndarray | None, spacing: float) -> np.ndarray:
     """Orient normals consistently outward.
 
     With a viewpoint (partial cloud): toward the sensor. Otherwise (complete cloud):
@@ -125,8 +129,8 @@ def _orient(points: np.ndarray, normals: np.ndarray, tree: cKDTree, k: int,
         flip = np.sum(normals * (viewpoint - points), axis=1) < 0
         return np.where(flip[:, None], -normals, normals)
     n = len(points)
-    k = min(k, n)
-    _, idx = tree.query(points, k=k)
+    idx = neighbors[:, :k]
+    k = idx.shape[1]
     rows = np.repeat(np.arange(n), k - 1)
     cols = idx[:, 1:].ravel()
     weight = 1.0 - np.abs(np.sum(normals[rows] * normals[cols], axis=1)) + 1e-6
@@ -163,10 +167,10 @@ def _orient(points: np.ndarray, normals: np.ndarray, tree: cKDTree, k: int,
     # A complete, closed surface has its normals pointing away from the inside on average.
     if np.mean(np.sum(out * (points - centroid), axis=1)) < 0:
         out = -out
-    return _orient_by_occupancy(points, out)
+    return _orient_by_occupancy(points, out, spacing)
 
 
-def _orient_by_occupancy(points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+def _orient_by_occupancy(points: np.ndarray, normals: np.ndarray, spacing: float) -> np.ndarray:
     """Correct orientations where a coarse occupancy grid says which side is outside.
 
     The MST propagation can flip whole regions across sharp, thin features (a can's
@@ -178,7 +182,6 @@ def _orient_by_occupancy(points: np.ndarray, normals: np.ndarray) -> np.ndarray:
     from scipy import ndimage
 
     lo, hi = points.min(axis=0), points.max(axis=0)
-    spacing = np.median(cKDTree(points).query(points, k=2)[0][:, 1])
     cell = max(2.0 * spacing, float(np.max(hi - lo)) / 120.0)
     pad = 3
     shape = np.ceil((hi - lo) / cell).astype(int) + 1 + 2 * pad
@@ -216,9 +219,11 @@ def estimate_normals(points: np.ndarray, *, k: int = 16, viewpoint: npt.ArrayLik
         normals (N, 3), curvature (N,).
     """
     tree = tree if tree is not None else cKDTree(points)
-    normals, curvature = _pca(points, tree, k)
+    dist, nb = tree.query(points, k=min(k, len(points)))
+    normals, curvature = _pca(points, nb, k)
     vp = None if viewpoint is None else np.asarray(viewpoint, dtype=float)
-    return _orient(points, normals, tree, k, vp), curvature
+    spacing = float(np.median(dist[:, 1])) if dist.shape[1] > 1 else 0.0
+    return _orient(points, normals, nb, k, vp, spacing), curvature
 
 
 def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None,
@@ -294,11 +299,13 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
         voxel *= 1.1 * np.sqrt(len(ds[0]) / config.max_points)
     pts_d, nrm_d, conf_d = ds
 
-    # Statistical outlier removal on the downsampled cloud.
+    # One k-NN query serves outlier removal, normals, orientation and region growing.
+    k_all = min(max(config.outlier_neighbors + 1, config.normal_neighbors, config.region_neighbors + 1),
+                len(pts_d))
     tree = cKDTree(pts_d)
+    dist, nbrs = tree.query(pts_d, k=k_all)
     if config.outlier_std > 0 and config.outlier_neighbors > 0 and len(pts_d) > config.outlier_neighbors + 1:
-        d, _ = tree.query(pts_d, k=config.outlier_neighbors + 1)
-        mean_d = d[:, 1:].mean(axis=1)
+        mean_d = dist[:, 1:config.outlier_neighbors + 1].mean(axis=1)
         keep = mean_d <= mean_d.mean() + config.outlier_std * mean_d.std()
         if not keep.all():
             log.info("removed %d outliers", int((~keep).sum()))
@@ -306,25 +313,29 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
             nrm_d = None if nrm_d is None else nrm_d[keep]
             conf_d = None if conf_d is None else conf_d[keep]
             tree = cKDTree(pts_d)
+            k_all = min(k_all, len(pts_d))
+            dist, nbrs = tree.query(pts_d, k=k_all)
     if len(pts_d) < config.min_points:
         raise InputError(
             f"only {len(pts_d)} points remain after downsampling to {voxel * 1000:.1f} mm voxels; "
             f"the planner needs {config.min_points} (give a denser cloud or a smaller voxel_size)")
 
     vp = None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64).reshape(3)
-    est, curvature = _pca(pts_d, tree, config.normal_neighbors)
+    spacing = float(np.median(dist[:, 1]))
+    k_n = config.normal_neighbors
+    est, curvature = _pca(pts_d, nbrs, k_n)
     if nrm_d is not None:
         # Keep the caller's directions (averaged per voxel), oriented as given.
         norm = np.linalg.norm(nrm_d, axis=1, keepdims=True)
         bad = norm[:, 0] < 1e-9
         normals_out = np.where(bad[:, None], est, nrm_d / np.where(bad[:, None], 1.0, norm))
         if bad.any():
-            normals_out = _orient(pts_d, normals_out, tree, config.normal_neighbors, vp)
+            normals_out = _orient(pts_d, normals_out, nbrs, k_n, vp, spacing)
     else:
-        normals_out = _orient(pts_d, est, tree, config.normal_neighbors, vp)
+        normals_out = _orient(pts_d, est, nbrs, k_n, vp, spacing)
     com_out = pts_d.mean(axis=0) if com is None else np.asarray(com, dtype=np.float64).reshape(3)
     if not np.isfinite(com_out).all():
         raise InputError("com must be a finite 3-vector in metres")
     confidence_out = np.ones(len(pts_d)) if conf_d is None else np.clip(conf_d, 0.0, 1.0)
     return Cloud(points=pts_d, normals=normals_out, curvature=curvature, confidence=confidence_out,
-                 com=com_out, voxel=float(voxel), n_input=n_input, tree=tree)
+                 com=com_out, voxel=float(voxel), n_input=n_input, tree=tree, neighbors=nbrs)

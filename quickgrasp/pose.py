@@ -101,12 +101,17 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
     boxes = gripper_boxes(gripper, width)
     frames = approach_frames(x, up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir)
     reach = float(np.max(np.linalg.norm(boxes.reshape(-1, 3), axis=1)))
-    near = cloud.tree.query_ball_point(origin, reach)
-    local_pts = cloud.points[np.sort(np.asarray(near, dtype=np.int64))] - origin
+    near = np.sort(np.asarray(cloud.tree.query_ball_point(origin, reach), dtype=np.int64))
+    local_pts = cloud.points[near] - origin
     # Shrink the boxes by half a voxel: points on the surface next to a pad are not collisions.
     shrink = 0.5 * cloud.voxel
     lo = boxes[:, 0] + shrink
     hi = boxes[:, 1] - shrink
+    # x (the closing axis) is the same for every approach: a point can only be inside a
+    # box if it lies in the box's x slab, so the slabs are found once and only their
+    # points' (y, z) are tested per approach.
+    qx = local_pts @ x
+    slabs = [np.flatnonzero((qx > lo[b, 0]) & (qx < hi[b, 0])) for b in range(3)]
     corners = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)])
     box_corners = np.stack([np.where(corners == 0, boxes[b, 0], boxes[b, 1]) for b in range(3)])
     box_corners = box_corners.reshape(-1, 3)                       # (24, 3) TCP frame
@@ -127,10 +132,16 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
                 if shift > max_shift:
                     reason = "support_plane"
                     continue
-        q = local_pts @ rot
-        q[:, 2] += shift                                            # points in the TCP frame
-        inside = np.all((q[:, None, :] > lo) & (q[:, None, :] < hi), axis=2)
-        if inside.any():
+        hit = False
+        for b, members in enumerate(slabs):
+            if len(members) == 0:
+                continue
+            yz = local_pts[members] @ rot[:, 1:]                    # TCP (y, z) of the slab's points
+            zz = yz[:, 1] + shift
+            if np.any((yz[:, 0] > lo[b, 1]) & (yz[:, 0] < hi[b, 1]) & (zz > lo[b, 2]) & (zz < hi[b, 2])):
+                hit = True
+                break
+        if hit:
             reason = "collision"
             continue
         pose = np.eye(4)

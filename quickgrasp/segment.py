@@ -57,9 +57,10 @@ def soft_region_growing(cloud: Cloud, config: PlannerConfig = PlannerConfig()) -
     """
     pts = cloud.points
     n = len(pts)
-    k = min(config.region_neighbors + 1, n)
-    _, idx = cloud.tree.query(pts, k=k)
-    idx = idx[:, 1:]
+    if cloud.neighbors.shape[1] >= min(config.region_neighbors + 1, n):
+        idx = cloud.neighbors[:, 1:config.region_neighbors + 1]
+    else:
+        idx = cloud.tree.query(pts, k=min(config.region_neighbors + 1, n))[1][:, 1:]
     # Pairwise normal test is independent of the region: vectorise it once.
     cos_ok = np.sum(cloud.normals[:, None, :] * cloud.normals[idx], axis=2) >= math.cos(
         math.radians(config.angle_threshold))
