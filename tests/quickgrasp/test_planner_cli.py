@@ -132,6 +132,29 @@ def test_com_and_config_options_reach_the_planner(files, tmp_path):
     np.testing.assert_allclose(plan["stats"]["com"], [0.001, -0.002, 0.01])
 
 
+def test_file_normals_confidence_and_viewpoint_reach_the_planner(files, tmp_path, monkeypatch):
+    """What the file holds (normals, confidence) and --viewpoint are passed to plan_with_details."""
+    import quickgrasp.planner
+
+    box = shapes.box((0.06, 0.05, 0.12), n=3000)
+    confidence = np.linspace(0.0, 1.0, len(box.points))
+    np.savez(tmp_path / "c.npz", points=box.points, normals=box.normals, confidence=confidence)
+    seen = {}
+    real = quickgrasp.planner.plan_with_details
+
+    def spy(points, **kwargs):
+        seen.update(kwargs, points=points)
+        return real(points, **kwargs)
+
+    monkeypatch.setattr(quickgrasp.planner, "plan_with_details", spy)
+    code = main(["plan", str(tmp_path / "c.npz"), "--viewpoint", "0.5", "0", "0.3", "--gripper", "3f-pinch"])
+    assert code in (EXIT_OK, EXIT_NO_GRASP)
+    np.testing.assert_array_equal(seen["points"], box.points)
+    np.testing.assert_array_equal(seen["normals"], box.normals)
+    np.testing.assert_array_equal(seen["confidence"], confidence)
+    assert seen["viewpoint"] == (0.5, 0.0, 0.3) and seen["gripper"] == "3f-pinch" and seen["com"] is None
+
+
 def test_png_option_writes_a_picture(files, tmp_path):
     png = tmp_path / "pics" / "plan.png"
     code = main(["plan", str(files["box"]), "--png", str(png)])
