@@ -298,3 +298,21 @@ def test_stereo_shadow_blanks_a_band_left_of_a_nearer_object_as_wide_as_the_disp
     assert right_run - right_edge - 1 <= 3  # only the discontinuity band on the right
     no_shadow = cam848.render(world[1], mount, rng=np.random.default_rng(4), noise=DepthNoise(stereo_shadow=False))
     assert (no_shadow.depth[row, :left_edge] == 0).sum() <= 3
+
+
+def test_msaa_and_shadows_are_opt_in_and_leave_the_model_untouched(world):
+    """Default frames have no shadows or multisampling; asking for them changes RGB only, never the model."""
+    model, data = world
+    samples = model.vis.quality.offsamples
+    mount = mount_at((0.35, -0.45, 0.5), BOX_C)
+    with CameraRenderer(model, 848, 480) as cam:
+        plain = cam.render(data, mount)
+    with CameraRenderer(model, 848, 480, shadows=True, msaa=True) as cam:
+        fancy = cam.render(data, mount)
+    assert model.vis.quality.offsamples == samples
+    assert not np.array_equal(plain.rgb, fancy.rgb)
+    # The block's shadow darkens floor pixels (the light is overhead, the block casts onto the floor).
+    floor = (plain.seg == 0) & (fancy.seg == 0)
+    darker = plain.rgb[floor].astype(int).sum(axis=1) - fancy.rgb[floor].astype(int).sum(axis=1) > 30
+    assert darker.sum() > 200
+    np.testing.assert_array_equal(plain.seg, fancy.seg)
