@@ -155,9 +155,9 @@ def test_cameras_are_fixed_with_the_given_pose_and_the_buffer_fits_them(box_scen
     assert v[2] < 0 and math.degrees(math.atan2(math.hypot(v[0], v[1]), -v[2])) < 10
 
 
-def test_gripper_closed_on_a_box_holds_it_against_gravity() -> None:
-    """A 0.2 kg, 4 cm cube at the pinch site: close (zero g), then 1 s with gravity: slip < 1 mm, no warning."""
-    obj = make_object(ObjectSpec("box", (0.04, 0.04, 0.04), mass=0.2))
+def _box_in_closed_gripper(mass: float) -> Scene:
+    """A 4 cm cube of ``mass`` at the home pinch site, the gripper closed on it (closed with gravity off)."""
+    obj = make_object(ObjectSpec("box", (0.04, 0.04, 0.04), mass=mass))
     probe = build_scene(obj, object_pose=resting_pose(obj, xy=XY))
     pinch = probe.data.site(C.PINCH_SITE).xpos.copy()
     scene = build_scene(obj, object_pose=[pinch[0], pinch[1], pinch[2] - 0.02, 1, 0, 0, 0])
@@ -168,15 +168,45 @@ def test_gripper_closed_on_a_box_holds_it_against_gravity() -> None:
     for _ in range(500):
         mujoco.mj_step(model, data)
     model.opt.gravity[:] = gravity
-    rel0 = scene.object_pose()[:3] - data.site(C.PINCH_SITE).xpos
+    return scene
+
+
+def _object_in_tcp(scene: Scene) -> np.ndarray:
+    """(3,) object origin in the pinch-site frame [m]."""
+    site = scene.data.site(C.PINCH_SITE)
+    return site.xmat.reshape(3, 3).T @ (scene.object_pose()[:3] - site.xpos)
+
+
+def test_gripper_closed_on_a_box_holds_it_against_gravity() -> None:
+    """0.2 kg cube held 1 s with gravity: slip < 1 mm, both pads touch it, no warning."""
+    scene = _box_in_closed_gripper(0.2)
+    model, data = scene.model, scene.data
+    rel0 = _object_in_tcp(scene)
     for _ in range(500):
         mujoco.mj_step(model, data)
     check_warnings(scene)
-    rel1 = scene.object_pose()[:3] - data.site(C.PINCH_SITE).xpos
-    assert np.linalg.norm(rel1 - rel0) < 1e-3
+    assert np.linalg.norm(_object_in_tcp(scene) - rel0) < 1e-3
     pads = {model.geom(n).id for n in C.GRIPPER_PAD_GEOMS}
     touching = {c.geom1 for c in data.contact[: data.ncon]} | {c.geom2 for c in data.contact[: data.ncon]}
     assert {model.geom("gripper/left_pad1").id, model.geom("gripper/right_pad1").id} <= touching & pads
+
+
+def test_grasp_survives_a_lift_and_a_shake_without_slipping() -> None:
+    """0.5 kg cube: lift (shoulder 0.3 rad in 0.5 s) then a 2 Hz wrist shake for 1.5 s: slip < 2 mm, lifted > 10 cm."""
+    scene = _box_in_closed_gripper(0.5)
+    model, data = scene.model, scene.data
+    for _ in range(250):
+        mujoco.mj_step(model, data)
+    rel0, z0 = _object_in_tcp(scene), scene.object_pose()[2]
+    lift, wrist = model.actuator("shoulder_lift").id, model.actuator("wrist_1").id
+    for k in range(1000):
+        t = k * model.opt.timestep
+        data.ctrl[lift] = C.ARM_HOME_QPOS[1] - 0.3 * min(t / 0.5, 1.0)
+        data.ctrl[wrist] = C.ARM_HOME_QPOS[3] + (0.15 * math.sin(4 * math.pi * t) if t > 0.5 else 0.0)
+        mujoco.mj_step(model, data)
+    check_warnings(scene)
+    assert scene.object_pose()[2] - z0 > 0.1
+    assert np.linalg.norm(_object_in_tcp(scene) - rel0) < 2e-3
 
 
 def test_same_inputs_give_bit_identical_trajectories() -> None:
