@@ -256,7 +256,7 @@ def complete(config: CompletionConfig, *, scene: Scene, frame: Frame, camera: Ca
         scene: the settled scene (object pose, object geom ids, model for extra views).
         frame: the scene camera's frame.
         camera: the mount that took ``frame``.
-        obj: the object (needed by "oracle").
+        obj: the object (needed by "oracle"; defaults to ``scene.obj``).
         rng: completion stream (needed by "oracle" for its surface samples).
         camera_rng: camera-noise stream for the extra "multiview" renders (None: ideal depth).
         noise: depth model of the extra views.
@@ -266,8 +266,10 @@ def complete(config: CompletionConfig, *, scene: Scene, frame: Frame, camera: Ca
     """
     method = config.method
     if method == "oracle":
+        obj = obj if obj is not None else getattr(scene, "obj", None)
         if obj is None or rng is None:
-            raise SimError("completion 'oracle' needs the SimObject (obj=) and the completion stream (rng=)")
+            raise SimError("completion 'oracle' needs the SimObject (obj= or scene.obj) and the completion "
+                           "stream (rng=)")
         pts = oracle_cloud(obj, scene.object_pose(), config.oracle_points, rng)
         return CompletedCloud(pts, np.ones(len(pts)), method, len(pts))
     observed = partial_cloud(frame, scene.object_geom_ids)

@@ -70,8 +70,10 @@ def test_oracle_points_lie_on_the_object_surface_and_repeat_per_seed(world):
     np.testing.assert_array_equal(a.points, b.points)
     np.testing.assert_array_equal(a.confidence, np.ones(5000))
     assert coverage(a.points, scene, obj) > 0.99
-    with pytest.raises(SimError, match="obj="):
-        complete(cfg, scene=scene, frame=frame, camera=mount)
+    c = complete(cfg, scene=scene, frame=frame, camera=mount, rng=np.random.default_rng(5))  # obj from the scene
+    np.testing.assert_array_equal(c.points, a.points)
+    with pytest.raises(SimError, match="rng="):
+        complete(cfg, scene=scene, frame=frame, camera=mount, obj=obj)
 
 
 def test_single_view_cloud_lies_on_the_object_surface(world):
