@@ -16,6 +16,7 @@ __all__ = [
     "ProceduralShape",
     "analytic_volume",
     "procedural_shape",
+    "size_fields",
 ]
 
 # Tessellation: 96 segments around an axis keep a cylinder's volume within 0.1 % of pi r^2 h

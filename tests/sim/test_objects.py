@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import trimesh
 
 from sim.errors import AssetError
 from sim.objects import ObjectSpec, make_object
