@@ -1,6 +1,6 @@
 """Benchmark the testbed: scene compile time, physics us/step (gripper closed on a box), render ms/frame.
 
-Usage: MUJOCO_GL=osmesa python scripts/bench_sim.py [--out bench_sim.json] [--steps 2000] [--width 848 --height 480]
+Usage: MUJOCO_GL=osmesa python scripts/bench_sim.py [--out out/bench] [--steps 2000] [--width 848 --height 480]
 Prints a table and writes the numbers (plus the machine) as JSON.
 """
 
@@ -27,7 +27,8 @@ class Args:
 
 def parse_args(argv: list[str] | None = None) -> Args:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", type=Path, default=Path("bench_sim.json"), help="JSON output file")
+    parser.add_argument("--out", type=Path, default=Path("out/bench"),
+                        help="JSON file, or a folder to write bench_sim.json into (default out/bench)")
     parser.add_argument("--steps", type=int, default=2000, help="physics steps per timing")
     parser.add_argument("--repeats", type=int, default=3, help="timings per number (median reported)")
     parser.add_argument("--frames", type=int, default=20, help="renders per timing")
@@ -39,7 +40,8 @@ def parse_args(argv: list[str] | None = None) -> Args:
         config = BenchConfig(ns.steps, ns.repeats, ns.width, ns.height, ns.frames, ns.ycb or None)
     except SimError as exc:
         parser.error(str(exc))
-    return Args(ns.out, config)
+    out = ns.out if ns.out.suffix == ".json" else ns.out / "bench_sim.json"
+    return Args(out, config)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -58,6 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     width = max(len(r[0]) for r in rows)
     for name, value, unit in rows:
         print(f"{name:<{width}}  {value:>10.3f} {unit}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result.to_dict(), indent=2))
     print(f"wrote {args.out}")
     return 0
