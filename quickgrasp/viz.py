@@ -53,6 +53,24 @@ def segment_colors(labels: npt.ArrayLike) -> np.ndarray:
     return out
 
 
+def _gripper_wireframe(spec: GripperSpec, width: float) -> tuple[np.ndarray, tuple]:
+    """Boxes to draw in the TCP frame [m] and their (colour, line style).
+
+    From the planner's collision model (fingers open, palm, pad sweeps): the palm,
+    the two open fingers, and the same fingers moved along x to close on a part
+    ``width`` wide (the pad sweeps are left out).
+    """
+    model = gripper_boxes(spec, width)
+    open1, open2, palm = model[0], model[1], model[2]
+    shift1 = -0.5 * width - open1[1, 0]  # finger 1's inner face to x = -width/2
+    shift2 = 0.5 * width - open2[0, 0]   # finger 2's inner face to x = +width/2
+    closed1 = open1 + np.array([shift1, 0.0, 0.0])
+    closed2 = open2 + np.array([shift2, 0.0, 0.0])
+    boxes = [closed1, closed2, palm, open1, open2]
+    styles = (("black", "-"), ("black", "-"), ("black", "--"), ("0.55", ":"), ("0.55", ":"))
+    return np.array([_corners(b[0], b[1]) for b in boxes]), styles
+
+
 def _corners(lo: npt.ArrayLike, hi: npt.ArrayLike) -> np.ndarray:
     """(8, 3) corners of an axis-aligned box; corner i takes hi on axis j when bit j of i is set."""
     lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
@@ -93,6 +111,8 @@ def _title(plan: GraspPlan, gripper: GripperSpec, n_points: int, n_patches: int 
         flags = "  ".join(f"{k} {'yes' if v else 'no'}" for k, v in best["force_closure"].items())
         line2 = (f"best of {len(plan.grasps)}: width {best['width'] * 1e3:.1f} mm  ·  cost {best['cost']:.4g}  ·  "
                  f"force closure: {flags}")
+        if best["confidence"] < 1.0:
+            line2 += f"  ·  contact confidence {best['confidence']:.2f}"
     else:
         line2 = f"no grasp: {plan.reason}"
     line3 = ""
@@ -111,16 +131,18 @@ def plot_plan(plan: GraspPlan, cloud: Any, patches: Any, path: str | Path, *,
     (from behind the palm) and the view along its closing axis (palm at the top).
     Points are coloured by patch (:func:`segment_colors`); the top grasp's contacts
     are large dots with arrows along the inward normals (the finger force
-    directions); the gripper's finger and palm boxes are drawn as a wireframe at
-    the top grasp's pose, opened as in the collision check
-    (:func:`quickgrasp.pose.gripper_boxes`); lower-ranked grasps are thin
+    directions); the gripper's box model (:func:`quickgrasp.pose.gripper_boxes`)
+    is drawn as a wireframe at the top grasp's pose: the fingers closed on the
+    contacts (black), the palm (black, dashed) and the fingers open as they
+    approach (grey, dashed); lower-ranked grasps are thin
     dashed contact lines in the perspective view. For a plan with no grasp the
     panels show the cloud from above and the side, and the title gives the reason.
 
     Args:
         plan: the planner's result.
         cloud: the cloud the plan was made on: anything with ``points`` (N, 3) [m]
-            (a prepared ``Cloud``) or an (N, 3) array.
+            (a prepared ``Cloud``) or an (N, 3) array. If it has ``confidence`` (N,)
+            in [0, 1] below 1 anywhere, dots shrink with falling confidence.
         patches: its segmentation (anything with ``labels`` (N,)), or None (all grey).
         path: the PNG to write (parent folders are created).
         gripper: the gripper preset name or spec the plan used.
@@ -141,7 +163,11 @@ def plot_plan(plan: GraspPlan, cloud: Any, patches: Any, path: str | Path, *,
     colors = (segment_colors(labels) if labels is not None
               else np.tile(UNPATCHED, (len(pts), 1))).astype(np.float64) / 255.0
     n_patches = None if labels is None else int(len(np.unique(labels[labels >= 0])))
-    scene = _scene(plan, pts, colors, spec)
+    belief = getattr(cloud, "confidence", None)
+    belief = None if belief is None else np.asarray(belief, dtype=np.float64)
+    if belief is not None and (belief.shape != (len(pts),) or np.all(belief >= 1.0)):
+        belief = None  # fully observed (or unknown): every dot full size
+    scene = _scene(plan, pts, colors, spec, belief)
 
     fig = Figure(figsize=(16, 6), dpi=dpi)
     FigureCanvasAgg(fig)
@@ -166,8 +192,9 @@ def plot_plan(plan: GraspPlan, cloud: Any, patches: Any, path: str | Path, *,
     else:
         who = ("red finger 1, blue finger 2" if len(scene.contacts) == 2
                else "red finger A, blue B, green C")
-        fig.text(0.5, 0.02, f"dots: contacts ({who}); arrows: inward normals; black boxes: fingers "
-                 "(solid) and palm (dashed) at the top grasp; dashed lines: next grasps",
+        small = "; small dots: low-confidence (reconstructed) points" if scene.size.min() < 1 else ""
+        fig.text(0.5, 0.02, f"big dots: contacts ({who}); arrows: inward normals; black: fingers closed "
+                 f"on the contacts, palm dashed; grey: fingers open on approach; dashed lines: next grasps{small}",
                  ha="center", va="bottom", fontsize=8, color="0.3")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -187,14 +214,17 @@ class _Scene:
     local: np.ndarray           # (N, 3) drawing frame [mm]
     colors: np.ndarray          # (N, 3) RGB in [0, 1]
     spacing: float              # typical point spacing [mm]
+    size: np.ndarray            # (N,) dot scale in [0.35, 1]: low-confidence points are smaller
     contacts: np.ndarray        # (k, 3) drawing frame [mm] (empty without a grasp)
     normals: np.ndarray         # (k, 3) unit, drawing frame
     boxes: np.ndarray           # (B, 8, 3) gripper box corners, drawing frame [mm]
+    styles: tuple               # B (colour, line style) pairs
     arrow: float                # normal arrow length [mm]
     others: np.ndarray          # (M-1, k, 3) contacts of the lower-ranked grasps, cloud frame [mm]
 
 
-def _scene(plan: GraspPlan, pts: np.ndarray, colors: np.ndarray, spec: GripperSpec) -> _Scene:
+def _scene(plan: GraspPlan, pts: np.ndarray, colors: np.ndarray, spec: GripperSpec,
+           belief: np.ndarray | None) -> _Scene:
     T = _frame(plan, pts)
     R, t = T[:3, :3], T[:3, 3]
     mm = 1e3
@@ -202,14 +232,17 @@ def _scene(plan: GraspPlan, pts: np.ndarray, colors: np.ndarray, spec: GripperSp
         best = plan.grasp(0)
         contacts = (np.asarray(best["contacts"]) - t) @ R * mm
         normals = np.asarray(best["normals"]) @ R
-        boxes = np.array([_corners(lo, hi) for lo, hi in gripper_boxes(spec, best["width"])]) * mm
+        boxes, styles = _gripper_wireframe(spec, best["width"])
+        boxes = boxes * mm
         others = np.asarray(plan.grasps.contacts[1:6]) * mm
     else:
         contacts = normals = np.zeros((0, 3))
-        boxes = np.zeros((0, 8, 3))
+        boxes, styles = np.zeros((0, 8, 3)), ()
         others = np.zeros((0, 2, 3))
     return _Scene(ok=plan.ok, T=T, points=pts * mm, local=(pts - t) @ R * mm, colors=colors,
-                  spacing=_spacing(pts) * mm, contacts=contacts, normals=normals, boxes=boxes,
+                  spacing=_spacing(pts) * mm,
+                  size=np.ones(len(pts)) if belief is None else 0.35 + 0.65 * np.clip(belief, 0.0, 1.0),
+                  contacts=contacts, normals=normals, boxes=boxes, styles=styles,
                   arrow=0.35 * float(np.ptp(pts, axis=0).max()) * mm, others=others)
 
 
@@ -231,10 +264,11 @@ def _perspective_panel(fig, ax, scene: _Scene, plan: GraspPlan) -> None:
     depth = P @ view
     order = np.argsort(depth, kind="stable")  # far first: nearer points paint over
     ax.scatter(P[order, 0], P[order, 1], P[order, 2], c=_fade(scene.colors, -depth)[order],
-               s=_marker_area(scene.spacing * px_per_mm, fig.dpi), depthshade=False, linewidths=0)
-    for box in boxes:
+               s=_marker_area(scene.spacing * px_per_mm, fig.dpi) * scene.size[order] ** 2,
+               depthshade=False, linewidths=0)
+    for box, (colour, style) in zip(boxes, scene.styles):
         for a, b in _EDGES:
-            ax.plot(*np.c_[box[a], box[b]], color="black", lw=1.0)
+            ax.plot(*np.c_[box[a], box[b]], color=colour, lw=1.0, ls=style)
     for c in scene.others:
         ax.plot(*np.c_[c[0], c[1:].mean(axis=0)], color="0.25", lw=0.8, ls="--")
     if scene.ok:
@@ -277,12 +311,11 @@ def _ortho_panel(fig, ax, scene: _Scene, a: int, b: int, d: int, title: str, xla
     ax.set_ylim(mid[1] - half_v, mid[1] + half_v)
     order = np.argsort(-scene.local[:, d], kind="stable")  # far (large d) first
     ax.scatter(pts[order, 0], pts[order, 1], c=_fade(scene.colors, scene.local[:, d])[order],
-               linewidths=0, s=_marker_area(scene.spacing * w_px / (2 * half_u), fig.dpi))
-    for j, corners in enumerate(scene.boxes):
+               linewidths=0, s=_marker_area(scene.spacing * w_px / (2 * half_u), fig.dpi) * scene.size[order] ** 2)
+    for corners, (colour, style) in zip(scene.boxes, scene.styles):
         q = uv(corners)
         qlo, qhi = q.min(axis=0), q.max(axis=0)
-        ax.add_patch(Rectangle(tuple(qlo), *(qhi - qlo), fill=False, ec="black", lw=1.2,
-                               ls="--" if j == len(scene.boxes) - 1 else "-"))  # palm dashed
+        ax.add_patch(Rectangle(tuple(qlo), *(qhi - qlo), fill=False, ec=colour, lw=1.2, ls=style))
     for i in np.argsort(-scene.contacts[:, d], kind="stable"):  # nearest contact drawn last
         head = uv(scene.contacts[i])[0]
         tail = uv(scene.contacts[i] - scene.normals[i] * scene.arrow)[0]

@@ -109,3 +109,16 @@ def test_plot_plan_rejects_labels_of_another_cloud(tmp_path, box_plan):
     plan, details = box_plan
     with pytest.raises(InputError, match="do not match"):
         plot_plan(plan, details.cloud.points[:-1], details.patches, tmp_path / "x.png", gripper="2f85")
+
+
+def test_low_confidence_points_change_the_picture_full_confidence_does_not(tmp_path, box_plan):
+    """Dots shrink with confidence: all-ones draws exactly like no confidence at all."""
+    from types import SimpleNamespace
+
+    plan, details = box_plan
+    pts = details.cloud.points
+    plain = plot_plan(plan, pts, details.patches, tmp_path / "plain.png").read_bytes()
+    ones = SimpleNamespace(points=pts, confidence=np.ones(len(pts)))
+    half = SimpleNamespace(points=pts, confidence=np.where(pts[:, 0] > 0, 0.1, 1.0))
+    assert plot_plan(plan, ones, details.patches, tmp_path / "ones.png").read_bytes() == plain
+    assert plot_plan(plan, half, details.patches, tmp_path / "half.png").read_bytes() != plain
