@@ -287,6 +287,9 @@ def test_console_script_runs_in_a_subprocess(files, tmp_path):
     exe = Path(sys.executable).parent / "quickgrasp"
     assert exe.is_file(), f"console script missing at {exe}; pip install -e ."
     env = dict(os.environ)
+    # Import this checkout's package even if the venv's editable install points elsewhere.
+    repo = Path(__file__).resolve().parents[2]
+    env["PYTHONPATH"] = os.pathsep.join([str(repo), *filter(None, [env.get("PYTHONPATH")])])
     ok = subprocess.run([str(exe), "plan", str(files["box"]), "--out", str(tmp_path / "p.json")],
                         capture_output=True, text=True, env=env, timeout=120)
     assert ok.returncode == 0, ok.stderr
