@@ -12,8 +12,10 @@ from quickgrasp.gripper import GripperSpec
 __all__ = ["gripper_boxes", "approach_frames", "find_pose", "support_height"]
 
 
-def gripper_boxes(gripper: GripperSpec, width: float) -> np.ndarray:
-    """Axis-aligned boxes of the open gripper in the TCP frame, as (3, 2, 3) [box, lo/hi, xyz] [m].
+def gripper_boxes(gripper: GripperSpec, width: float, sweep_gap: float = 0.004) -> np.ndarray:
+    """Axis-aligned boxes of the open gripper in the TCP frame, as (B, 2, 3) [box, lo/hi, xyz] [m]:
+    finger 1, finger 2, palm, then the two pad sweeps (when the gripper opens wider than
+    ``width + 2 sweep_gap``).
 
     The gripper approaches fully open (``max_opening``, at least ``width + clearance``)
     around the closing axis x (finger 1, or the pinch's finger A, at -x), as a real
@@ -30,7 +32,15 @@ def gripper_boxes(gripper: GripperSpec, width: float) -> np.ndarray:
     hy2 = 0.5 * (gripper.pad_width + gripper.pinch_spacing)
     left = np.array([[-outer, -hy, back], [-inner, hy, tip]])
     right = np.array([[inner, -hy2, back], [outer, hy2, tip]])
-    return np.stack([left, right, palm])
+    boxes = [left, right, palm]
+    # The pads sweep from the open position to the contacts while closing: anything in
+    # that volume would be touched first. The sweep stops ``sweep_gap`` short of the
+    # contact surface (curvature and noise around the contact are not obstacles).
+    near = 0.5 * width + sweep_gap
+    if inner > near:
+        boxes.append(np.array([[-inner, -hy, -0.5 * gripper.pad_height], [-near, hy, tip]]))
+        boxes.append(np.array([[near, -hy2, -0.5 * gripper.pad_height], [inner, hy2, tip]]))
+    return np.stack(boxes)
 
 
 def approach_frames(closing: npt.ArrayLike, *, up: npt.ArrayLike, steps: int,
@@ -98,7 +108,7 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
     width = float(np.linalg.norm(line))
     x = line / width
     origin = 0.5 * (c1 + c2)
-    boxes = gripper_boxes(gripper, width)
+    boxes = gripper_boxes(gripper, width, sweep_gap=max(0.004, 1.5 * cloud.voxel))
     frames = approach_frames(x, up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir)
     reach = float(np.max(np.linalg.norm(boxes.reshape(-1, 3), axis=1)))
     near = np.sort(np.asarray(cloud.tree.query_ball_point(origin, reach), dtype=np.int64))
@@ -111,10 +121,10 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
     # box if it lies in the box's x slab, so the slabs are found once and only their
     # points' (y, z) are tested per approach.
     qx = local_pts @ x
-    slabs = [np.flatnonzero((qx > lo[b, 0]) & (qx < hi[b, 0])) for b in range(3)]
+    slabs = [np.flatnonzero((qx > lo[b, 0]) & (qx < hi[b, 0])) for b in range(len(boxes))]
     corners = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)])
     box_corners = np.stack([np.where(corners == 0, boxes[b, 0], boxes[b, 1]) for b in range(3)])
-    box_corners = box_corners.reshape(-1, 3)                       # (24, 3) TCP frame
+    box_corners = box_corners.reshape(-1, 3)                       # (24, 3) fingers + palm, TCP frame
     up = np.asarray(config.up)
     # The contact may sit between the pad centre and 2 mm from the fingertip, so a low
     # contact (a flat object on a table) lets the TCP back off along the approach.
