@@ -94,7 +94,8 @@ class YcbEntry:
             uv = np.asarray(visual.uv, dtype=np.float64)
             if uv.shape != (len(loaded.vertices), 2):
                 uv = None
-        mesh = trimesh.Trimesh(vertices=np.asarray(loaded.vertices), faces=np.asarray(loaded.faces), process=False)
+        # Without UVs, weld duplicate vertices (an STL stores three per triangle): same surface, 6x fewer vertices.
+        mesh = trimesh.Trimesh(vertices=np.asarray(loaded.vertices), faces=np.asarray(loaded.faces), process=uv is None)
         return mesh, uv
 
 
