@@ -65,7 +65,7 @@ class PlannerConfig:
     normal_neighbors: int = 16
     min_points: int = 50
     region_neighbors: int = 12
-    angle_threshold: float = 8.0
+    angle_threshold: float = 12.0
     curvature_threshold: float = 0.02
     plane_tolerance: float = 0.002
     min_patch_points: int = 6
