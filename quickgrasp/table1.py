@@ -1,0 +1,402 @@
+"""The paper's Table I on YCB: robust force closure of QuickGrasp vs the GPD-style sampler."""
+
+from __future__ import annotations
+
+import logging
+import time
+import zlib
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quickgrasp.baselines import GPDSamplerConfig, sample_grasps
+from quickgrasp.config import PlannerConfig
+from quickgrasp.contact import pinch3_contacts
+from quickgrasp.errors import ConfigError, InputError
+from quickgrasp.evaluation import ClosureTest, ReferenceSurface, reference_surface, robust_force_closure
+from quickgrasp.gripper import GripperSpec, get_gripper
+from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path, ycb_metadata, ycb_objects, ycb_root
+from quickgrasp.planner import plan
+
+__all__ = ["PAPER_TABLE1", "SIGMAS_MM", "SIGMAS_REL", "Variant", "Table1Config", "run_table1",
+           "table1_markdown", "default_closure", "gripper_contacts", "contact_spread"]
+
+log = logging.getLogger(__name__)
+
+#: The paper's Table I (σ printed as 0.02 / 0.05 / 0.1, no unit): (ours, GPD) per σ.
+#: ``None``: the paper found no grasp ("-").
+PAPER_TABLE1: dict[str, dict[str, Any]] = {
+    "061_foam_brick": {"name": "Foam Brick", "ours": (1.0, 1.0, 0.99), "gpd": (0.996, 0.996, 0.986)},
+    "009_gelatin_box": {"name": "Gelatin Box", "ours": (1.0, 1.0, 0.97), "gpd": (0.99, 0.996, 0.976)},
+    "016_pear": {"name": "Pear", "ours": (1.0, 1.0, 1.0), "gpd": (0.996, 1.0, 0.998)},
+    "001_chips_can": {"name": "Chips Can", "ours": (0.98, 1.0, 0.99), "gpd": (0.996, 1.0, 0.988)},
+    "035_power_drill": {"name": "Power Drill", "ours": (1.0, 1.0, 1.0), "gpd": (0.918, 0.910, 0.890)},
+    "056_tennis_ball": {"name": "Tennis Ball", "ours": (1.0, 1.0, 0.99), "gpd": (0.996, 0.998, 0.998)},
+    "006_mustard_bottle": {"name": "Mustard Bottle", "ours": (1.0, 1.0, 1.0), "gpd": (0.998, 0.996, 1.0)},
+    "002_master_chef_can": {"name": "Master Chef Can", "ours": (1.0, 1.0, 1.0), "gpd": (1.0, 1.0, 0.996)},
+    "005_tomato_soup_can": {"name": "Tomato Soup Can", "ours": (1.0, 1.0, 1.0), "gpd": (0.994, 0.998, 0.992)},
+    "003_cracker_box": {"name": "Cracker Box", "ours": (0.98, 0.98, 0.99), "gpd": (0.998, 0.998, 0.99)},
+    "011_banana": {"name": "Banana", "ours": (1.0, 0.98, 0.99), "gpd": (1.0, 0.996, 0.986)},
+    "048_hammer": {"name": "Hammer", "ours": (0.89, 0.79, 0.85), "gpd": (0.578, 0.848, 0.928)},
+    "010_potted_meat_can": {"name": "Potted Meat Can", "ours": (1.0, 1.0, 1.0), "gpd": (0.998, 0.998, 0.998)},
+    "037_scissors": {"name": "Scissors", "ours": (0.94, 0.78, 0.77), "gpd": (0.708, 0.718, 0.812)},
+    "012_strawberry": {"name": "Strawberry", "ours": (0.18, 0.19, 0.17), "gpd": (0.376, 0.318, 0.254)},
+    "050_medium_clamp": {"name": "Medium Clamp", "ours": None, "gpd": (0.676, 0.896, 0.896)},
+}
+
+#: Main table: σ per axis in millimetres (our reading of the paper's 0.02/0.05/0.1, DESIGN §3).
+SIGMAS_MM = (2.0, 5.0, 10.0)
+#: Stress table: σ as a fraction of the object's bounding-box diagonal.
+SIGMAS_REL = (0.02, 0.05, 0.1)
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One configuration of our planner (a column family of the table)."""
+
+    name: str
+    config: PlannerConfig = field(default_factory=PlannerConfig)
+
+
+def default_closure(gripper: GripperSpec, friction: float = 0.5) -> ClosureTest:
+    """The force-closure test for a gripper: the convex-hull test with three hard point
+    contacts for the pinch, two soft-finger contacts for a parallel jaw (two hard point
+    contacts can never be force-closure: nothing resists spin about the contact line)."""
+    model = "point" if gripper.contact_model == "pinch3" else "soft"
+    return ClosureTest(test="hull", model=model, friction=friction)
+
+
+@dataclass(frozen=True)
+class Table1Config:
+    """What to run.
+
+    Attributes:
+        ycb: YCB folder (None: ``QUICKGRASP_YCB`` or ``../shared/ycb``).
+        objects: object ids (None: every object of the paper's table found under ``ycb``).
+        gripper: preset name; the paper used the 3-finger pinch ("3f-pinch").
+        variants: our planner's configurations; the first is the headline column.
+        closure: the test deciding each trial (None: :func:`default_closure`).
+        extra_tests: more tests scored on the same perturbations, e.g. ("svd",) for the
+            paper's singular-value rule.
+        sigmas_mm / sigmas_rel: perturbation levels (main / stress table).
+        trials: perturbations per grasp (the paper: 100).
+        runs: repeated runs per planner (ours: identical calls; baseline: seeds).
+        cloud_points: points sampled from each mesh as the planners' complete cloud.
+        reference_points: reference-surface samples.
+        seed: root seed; every object's streams derive from it and the object id.
+        baseline: the sampler's parameters.
+    """
+
+    ycb: Path | None = None
+    objects: tuple[str, ...] | None = None
+    gripper: str = "3f-pinch"
+    variants: tuple[Variant, ...] = (Variant("default"),)
+    closure: ClosureTest | None = None
+    extra_tests: tuple[str, ...] = ("svd",)
+    sigmas_mm: tuple[float, ...] = SIGMAS_MM
+    sigmas_rel: tuple[float, ...] = SIGMAS_REL
+    trials: int = 100
+    runs: int = 5
+    cloud_points: int = 30_000
+    reference_points: int = 200_000
+    seed: int = 0
+    baseline: GPDSamplerConfig = field(default_factory=GPDSamplerConfig)
+
+    def __post_init__(self) -> None:
+        get_gripper(self.gripper)
+        if not self.variants:
+            raise ConfigError("Table1Config.variants needs at least one planner configuration")
+        if len({v.name for v in self.variants}) != len(self.variants):
+            raise ConfigError("Table1Config.variants need distinct names")
+        for name in ("trials", "runs", "cloud_points", "reference_points"):
+            if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
+                raise ConfigError(f"Table1Config.{name} must be a positive integer")
+        if any(not s >= 0 for s in self.sigmas_mm + self.sigmas_rel):
+            raise ConfigError("Table1Config sigmas must be >= 0")
+
+
+def gripper_contacts(contacts: np.ndarray, normals: np.ndarray, poses: np.ndarray,
+                     gripper: GripperSpec) -> tuple[np.ndarray, np.ndarray]:
+    """The contacts the gripper really makes: a pinch gripper given two contacts puts
+    fingers B and C side by side along the TCP y axis at the second one.
+
+    Args:
+        contacts, normals: (M, k, 3); poses: (M, 4, 4) ``T_cloud_tcp``.
+
+    Returns:
+        (M, k', 3) contacts and inward normals (k' = 3 for a pinch gripper).
+    """
+    if gripper.contact_model == "pinch3" and contacts.shape[-2] == 2:
+        return pinch3_contacts(contacts, normals, poses[..., :3, 1], gripper.pinch_spacing)
+    return contacts, normals
+
+
+def contact_spread(tops: Sequence[np.ndarray]) -> float:
+    """Spread of the top grasp over repeated runs [m]: the largest distance between a
+    run's contacts and run 0's (two-finger grasps matched by the better finger order).
+
+    Args:
+        tops: R arrays (k, 3) of contacts.
+    """
+    if len(tops) < 2:
+        return 0.0
+    ref = tops[0]
+    worst = 0.0
+    for c in tops[1:]:
+        if c.shape != ref.shape:
+            return float("nan")
+        d = np.linalg.norm(c - ref, axis=1).max()
+        if c.shape[0] == 2:
+            d = min(d, np.linalg.norm(c[::-1] - ref, axis=1).max())
+        worst = max(worst, float(d))
+    return worst
+
+
+def _object_seeds(seed: int, object_id: str) -> list[np.random.SeedSequence]:
+    """Independent streams per object: cloud, reference surface, trials, baseline."""
+    root = np.random.SeedSequence(entropy=seed, spawn_key=(zlib.crc32(object_id.encode()),))
+    return root.spawn(4)
+
+
+def _score(contacts: np.ndarray, surface: ReferenceSurface, sigmas: Sequence[float],
+           trial_seqs: Sequence[np.random.SeedSequence], tests: dict[str, ClosureTest], trials: int,
+           com: np.ndarray) -> dict[str, list[float]]:
+    """Robust FC per test and σ; the noise of σ_i comes from ``trial_seqs[i]`` afresh, so every
+    planner and test at one σ sees the same perturbation directions."""
+    out: dict[str, list[float]] = {name: [] for name in tests}
+    for sigma, seq in zip(sigmas, trial_seqs):
+        for name, test in tests.items():
+            rng = np.random.Generator(np.random.PCG64(seq))
+            out[name].append(robust_force_closure(contacts, surface, sigma=sigma, rng=rng, trials=trials,
+                                                  closure=test, com=com).fraction)
+    return out
+
+
+def _evaluate_object(object_id: str, cfg: Table1Config, spec: GripperSpec, root: Path,
+                     meta: dict[str, Any]) -> dict[str, Any]:
+    seq_cloud, seq_ref, seq_trials, seq_base = _object_seeds(cfg.seed, object_id)
+    mesh = load_mesh(ycb_mesh_path(object_id, root))
+    cloud, _, _ = sample_surface(mesh, cfg.cloud_points, np.random.Generator(np.random.PCG64(seq_cloud)))
+    surface = reference_surface(mesh, rng=np.random.Generator(np.random.PCG64(seq_ref)), n=cfg.reference_points)
+    info = meta.get(object_id, {})
+    com_given = info.get("center_mass_m")
+    com = np.asarray(com_given if com_given is not None else cloud.mean(axis=0), dtype=float)
+    diag = surface.bbox_diagonal
+    sigmas = [s / 1000.0 for s in cfg.sigmas_mm] + [r * diag for r in cfg.sigmas_rel]
+    trial_seqs = seq_trials.spawn(len(sigmas))
+    closure = cfg.closure or default_closure(spec)
+    tests = {"robust_fc": closure}
+    for name in cfg.extra_tests:
+        tests[f"robust_fc_{name}"] = ClosureTest(test=name, model=closure.model, friction=closure.friction,
+                                                 torsion=closure.torsion, facets=closure.facets,
+                                                 svd_threshold=closure.svd_threshold)
+    n_mm = len(cfg.sigmas_mm)
+
+    def split(scores: dict[str, list[float]]) -> dict[str, Any]:
+        return {"mm": {k: v[:n_mm] for k, v in scores.items()}, "rel": {k: v[n_mm:] for k, v in scores.items()}}
+
+    result: dict[str, Any] = {
+        "object": object_id, "name": PAPER_TABLE1.get(object_id, {}).get("name", object_id),
+        "com": com.tolist(), "com_source": "objects.json center_mass_m" if com_given is not None else "cloud centroid",
+        "bbox_diagonal_m": diag, "sigmas_m": sigmas, "ours": {}, "baseline": {},
+    }
+    for number, variant in enumerate(cfg.variants):
+        # The stress σ (relative) only for the headline variant: the variant table is in mm.
+        v_sigmas = sigmas if number == 0 else sigmas[:n_mm]
+        tops, times, entry = [], [], {}
+        plan0 = None
+        for _ in range(cfg.runs):
+            p = plan(cloud, config=variant.config, gripper=spec, com=com)
+            times.append(p.timing_ms["total"])
+            plan0 = plan0 or p
+            if p.ok:
+                c, _ = gripper_contacts(p.grasps.contacts[:1], p.grasps.normals[:1], p.grasps.poses[:1], spec)
+                tops.append(c[0])
+        entry["plan_ms"] = float(np.median(times))
+        entry["plan_ms_runs"] = times
+        entry["status"] = plan0.status.value
+        entry["reason"] = plan0.reason
+        entry["contact_model"] = plan0.stats.get("contact_model")
+        entry["cost"] = variant.config.cost
+        if not plan0.ok:
+            entry.update(repeatable=None, spread_m=None, contacts=None,
+                         rejections={k: int(v) for k, v in plan0.rejections.items()},
+                         mm={k: None for k in tests}, rel={k: None for k in tests})
+        else:
+            entry["repeatable"] = len(tops) == cfg.runs and all(np.array_equal(t, tops[0]) for t in tops)
+            entry["spread_m"] = contact_spread(tops)
+            entry["contacts"] = tops[0].tolist()
+            entry["width_m"] = float(plan0.grasps.widths[0])
+            entry.update(split(_score(tops[0], surface, v_sigmas, trial_seqs, tests, cfg.trials, com)))
+        result["ours"][variant.name] = entry
+
+    base_tops, base_times, base_scores = [], [], []
+    for s in seq_base.spawn(cfg.runs):
+        b = sample_grasps(cloud, rng=np.random.Generator(np.random.PCG64(s)), gripper=spec, config=cfg.baseline)
+        base_times.append(b.timing_ms["total"])
+        if b.ok:
+            top = b.grasps.contacts[0]
+            base_tops.append(top)
+            base_scores.append(_score(top, surface, sigmas, trial_seqs, tests, cfg.trials, com))
+    entry = {"plan_ms": float(np.median(base_times)), "plan_ms_runs": base_times,
+             "found": len(base_tops), "runs": cfg.runs}
+    if base_tops:
+        entry["repeatable"] = len(base_tops) == cfg.runs and all(np.array_equal(t, base_tops[0]) for t in base_tops)
+        entry["spread_m"] = contact_spread(base_tops)
+        per_run = {k: np.array([s[k] for s in base_scores]) for k in tests}
+        mean = {k: v.mean(axis=0).tolist() for k, v in per_run.items()}
+        entry.update(split(mean))
+        entry["per_seed"] = {k: v.tolist() for k, v in per_run.items()}
+    else:
+        entry.update(repeatable=None, spread_m=None, mm={k: None for k in tests}, rel={k: None for k in tests})
+    result["baseline"] = entry
+    return result
+
+
+def run_table1(config: Table1Config = Table1Config(), *,
+               progress: Callable[[Iterable[str]], Iterable[str]] | None = None) -> dict[str, Any]:
+    """Run Table I: for every object, plan with our planner (each variant, ``runs`` identical
+    calls) and the GPD-style sampler (``runs`` seeds), then score each top grasp's robust
+    force closure at every σ.
+
+    Args:
+        config: what to run.
+        progress: wraps the object iterable (e.g. ``tqdm.tqdm``) for a progress bar.
+
+    Returns:
+        A JSON-ready dict: ``setup`` (gripper, test, σ, seeds, paper numbers) and ``objects``
+        (per object: COM, σ in metres, ``ours`` per variant and ``baseline`` with ``plan_ms``,
+        ``repeatable``, ``spread_m`` and ``mm``/``rel`` robust-FC lists per test).
+    """
+    root = Path(config.ycb) if config.ycb is not None else ycb_root()
+    available = ycb_objects(root)
+    if not available:
+        raise InputError(f"no YCB meshes under {root}; pass --ycb or set QUICKGRASP_YCB")
+    objects = list(config.objects) if config.objects else [o for o in PAPER_TABLE1 if o in available]
+    missing = [o for o in objects if o not in available]
+    if missing:
+        raise InputError(f"YCB object(s) {', '.join(missing)} not under {root}; known: {', '.join(available)}")
+    spec = get_gripper(config.gripper)
+    closure = config.closure or default_closure(spec)
+    meta = ycb_metadata(root)
+    t0 = time.perf_counter()
+    iterator: Iterable[str] = progress(objects) if progress else objects
+    rows = [_evaluate_object(o, config, spec, root, meta) for o in iterator]
+    setup = {
+        "gripper": spec.name, "max_opening_m": spec.max_opening, "contact_model_eval": closure.model,
+        "closure_test": closure.test, "closure": closure.label, "extra_tests": list(config.extra_tests),
+        "friction": closure.friction, "sigmas_mm": list(config.sigmas_mm), "sigmas_rel": list(config.sigmas_rel),
+        "trials": config.trials, "runs": config.runs, "cloud_points": config.cloud_points,
+        "reference_points": config.reference_points, "seed": config.seed,
+        "variants": {v.name: {"cost": v.config.cost, "contact_model": v.config.contact_model}
+                     for v in config.variants},
+        "baseline": "GPD-style geometric sampler (GPD candidate generation + antipodal score, no CNN)",
+        "baseline_samples": config.baseline.num_samples,
+        "paper": PAPER_TABLE1, "wall_s": time.perf_counter() - t0,
+    }
+    return {"setup": setup, "objects": rows}
+
+
+def _fmt(x: float | None, digits: int = 2) -> str:
+    return "–" if x is None else f"{x:.{digits}f}"
+
+
+def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
+    """The paper's layout: object x σ (mm), ours / the sampler / the paper's numbers; then the
+    stress table (σ relative to the bounding-box diagonal), timing and repeatability."""
+    setup, rows = result["setup"], result["objects"]
+    variants = list(setup["variants"])
+    main = variants[0]
+    lines = [f"## {title}: robust force closure, gripper `{setup['gripper']}` "
+             f"({setup['max_opening_m'] * 1000:.0f} mm opening)", ""]
+    lines.append(
+        f"Fraction of {setup['trials']} perturbed trials that are force-closure. Test: "
+        f"**{setup['closure']}** ({'three hard point contacts: fingers A, B, C' if setup['contact_model_eval'] == 'point' else 'two soft-finger contacts'}); "
+        f"contacts perturbed by N(0, σ²I) and snapped to {setup['reference_points']} mesh samples with their face normals. "
+        f"Ours: variant `{main}` (cost `{setup['variants'][main]['cost']}`, contact model "
+        f"`{setup['variants'][main]['contact_model']}`), deterministic, scored once. Sampler: "
+        f"{setup['baseline']}, {setup['baseline_samples']} samples, mean over {setup['runs']} seeds. "
+        f"Paper: the published Table I (its σ has no unit; it used the paper's SVD rule).")
+    if setup["gripper"] == "3f-pinch":
+        lines.append("")
+        lines.append("Gripper: the paper's Robotiq 3-finger gripper in pinch mode (finger A against B and C "
+                     "side by side); the 2F-85's 85 mm cannot span the 102 mm master chef can.")
+    lines.append("")
+    sig = setup["sigmas_mm"]
+    head = "| Object | " + " | ".join(f"σ={s:g} mm ours | sampler | paper ours | paper GPD" for s in sig) + " |"
+    lines += [head, "|---|" + "---|" * (4 * len(sig))]
+    cells, wins = [], 0
+    for r in rows:
+        ours = r["ours"][main]["mm"]["robust_fc"]
+        base = r["baseline"]["mm"]["robust_fc"]
+        paper = PAPER_TABLE1.get(r["object"], {})
+        parts = []
+        for i in range(len(sig)):
+            o = None if ours is None else ours[i]
+            b = None if base is None else base[i]
+            po = paper.get("ours")[i] if paper.get("ours") and i < 3 else None
+            pg = paper.get("gpd")[i] if paper.get("gpd") and i < 3 else None
+            if o is not None:
+                cells.append(o)
+                wins += int(po is None or o >= po)
+            parts.append(f"{_fmt(o)} | {_fmt(b, 3)} | {_fmt(po)} | {_fmt(pg, 3)}")
+        lines.append(f"| {r['name']} | " + " | ".join(parts) + " |")
+    n_cells = len(rows) * len(sig)
+    mean = float(np.mean(cells)) if cells else float("nan")
+    lines += ["", f"Ours: mean {mean:.3f} over {len(cells)} of {n_cells} cells with a grasp; "
+              f">= the paper's 'Ours' in {wins} of {n_cells} cells."]
+    extra = [k for k in rows[0]["ours"][main]["mm"] if k != "robust_fc"] if rows and rows[0]["ours"][main]["mm"]["robust_fc"] is not None else []
+    for key in extra:
+        lines += ["", f"Same trials scored with `{key.removeprefix('robust_fc_')}` (ours / sampler):", "",
+                  "| Object | " + " | ".join(f"σ={s:g} mm" for s in sig) + " |", "|---|" + "---|" * len(sig)]
+        for r in rows:
+            o = r["ours"][main]["mm"].get(key)
+            b = r["baseline"]["mm"].get(key)
+            lines.append(f"| {r['name']} | " + " | ".join(
+                f"{_fmt(None if o is None else o[i])} / {_fmt(None if b is None else b[i], 3)}"
+                for i in range(len(sig))) + " |")
+    rel = setup["sigmas_rel"]
+    if rel:
+        lines += ["", "### Stress: σ relative to the bounding-box diagonal (ours / sampler)", "",
+                  "| Object | diag [mm] | " + " | ".join(f"σ={s:g}·diag" for s in rel) + " |",
+                  "|---|---|" + "---|" * len(rel)]
+        for r in rows:
+            o = r["ours"][main]["rel"]["robust_fc"]
+            b = r["baseline"]["rel"]["robust_fc"]
+            lines.append(f"| {r['name']} | {r['bbox_diagonal_m'] * 1000:.0f} | " + " | ".join(
+                f"{_fmt(None if o is None else o[i])} / {_fmt(None if b is None else b[i], 3)}"
+                for i in range(len(rel))) + " |")
+    if len(variants) > 1:
+        lines += ["", "### Our planner's variants (robust FC at " + ", ".join(f"{s:g}" for s in sig) + " mm)", "",
+                  "| Object | " + " | ".join(f"`{v}`" for v in variants) + " |", "|---|" + "---|" * len(variants)]
+        means = {v: [] for v in variants}
+        for r in rows:
+            parts = []
+            for v in variants:
+                vals = r["ours"][v]["mm"]["robust_fc"]
+                if vals is None:
+                    parts.append("no grasp")
+                else:
+                    means[v] += vals
+                    parts.append(" / ".join(_fmt(x) for x in vals))
+            lines.append(f"| {r['name']} | " + " | ".join(parts) + " |")
+        lines.append("| **mean (cells with a grasp)** | " + " | ".join(
+            f"{np.mean(means[v]):.3f} ({len(means[v])} cells)" if means[v] else "–" for v in variants) + " |")
+    lines += ["", "### Timing and repeatability", "",
+              "| Object | ours plan [ms] | ours repeatable | ours spread [mm] | sampler plan [ms] | sampler repeatable | sampler spread [mm] | ours status |",
+              "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        o, b = r["ours"][main], r["baseline"]
+
+        def spread(x: float | None) -> str:
+            return "–" if x is None else f"{x * 1000:.1f}"
+
+        status = "ok" if o["status"] == "ok" else f"no grasp: {o['reason']}"
+        lines.append(f"| {r['name']} | {o['plan_ms']:.0f} | {o['repeatable']} | {spread(o['spread_m'])} | "
+                     f"{b['plan_ms']:.0f} | {b['repeatable']} | {spread(b['spread_m'])} | {status} |")
+    lines += ["", f"Wall time: {setup['wall_s']:.0f} s. Seed {setup['seed']}; cloud {setup['cloud_points']} mesh "
+              f"samples per object; COM from objects.json where given, else the cloud centroid."]
+    return "\n".join(lines) + "\n"

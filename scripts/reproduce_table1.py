@@ -1,0 +1,111 @@
+"""Reproduce the paper's Table I (robust force closure on YCB, QuickGrasp vs a GPD-style sampler).
+
+Usage:
+    python scripts/reproduce_table1.py --ycb ../shared/ycb --out results/table1
+    python scripts/reproduce_table1.py --objects 061_foam_brick 016_pear --out /tmp/t1 --grippers 3f-pinch
+    python scripts/reproduce_table1.py --out results/table1 --sweep        # costs x contact models
+
+Writes DIR/table1.md (the paper's layout, the paper's numbers beside ours, the stress table,
+timing and repeatability; one section per gripper) and DIR/table1.json (every number).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from quickgrasp.config import COSTS, PlannerConfig
+from quickgrasp.errors import QuickGraspError
+from quickgrasp.table1 import PAPER_TABLE1, Table1Config, Variant, run_table1, table1_markdown
+
+
+@dataclass(frozen=True)
+class Args:
+    ycb: Path | None
+    out: Path
+    objects: tuple[str, ...] | None
+    grippers: tuple[str, ...]
+    sweep: bool
+    costs: tuple[str, ...]
+    models: tuple[str, ...]
+    trials: int
+    runs: int
+    seed: int
+    progress: bool
+
+
+def parse_args(argv: list[str] | None = None) -> Args:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--ycb", type=Path, default=None, help="YCB folder (default: QUICKGRASP_YCB or ../shared/ycb)")
+    parser.add_argument("--out", type=Path, required=True, help="output folder for table1.md and table1.json")
+    parser.add_argument("--objects", nargs="+", default=None,
+                        help=f"YCB ids (default: the paper's {len(PAPER_TABLE1)} objects)")
+    parser.add_argument("--grippers", nargs="+", default=["3f-pinch", "2f85"],
+                        help="grippers, one table each; the first is the paper's (default: 3f-pinch 2f85)")
+    parser.add_argument("--sweep", action="store_true", help="also run our planner for every cost x contact model")
+    parser.add_argument("--costs", nargs="+", default=list(COSTS), choices=COSTS, help="costs for --sweep")
+    parser.add_argument("--models", nargs="+", default=["auto", "soft", "point"],
+                        choices=["auto", "point", "soft", "pinch3"], help="planner contact models for --sweep")
+    parser.add_argument("--trials", type=int, default=100, help="perturbations per grasp (default 100)")
+    parser.add_argument("--runs", type=int, default=5, help="repeated runs / sampler seeds (default 5)")
+    parser.add_argument("--seed", type=int, default=0, help="root seed (default 0)")
+    parser.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
+    a = parser.parse_args(argv)
+    return Args(ycb=a.ycb, out=a.out, objects=tuple(a.objects) if a.objects else None,
+                grippers=tuple(a.grippers), sweep=a.sweep, costs=tuple(a.costs), models=tuple(a.models),
+                trials=a.trials, runs=a.runs, seed=a.seed, progress=a.progress)
+
+
+def _variants(args: Args, gripper: str) -> tuple[Variant, ...]:
+    base = PlannerConfig()
+    variants = [Variant(f"default ({base.cost}/{base.contact_model})", base)]
+    if args.sweep:
+        for cost in args.costs:
+            for model in args.models:
+                if model == "pinch3" and gripper != "3f-pinch":
+                    continue
+                cfg = base.replace(cost=cost, contact_model=model)
+                if cfg != base:
+                    variants.append(Variant(f"{cost}/{model}", cfg))
+    return tuple(variants)
+
+
+def _progress(label: str, enabled: bool):
+    if not enabled:
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:  # tqdm comes with the `sim` extra; without it, no bar
+        return None
+    return lambda items: tqdm(items, desc=label, unit="object")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    sections, results = [], {}
+    try:
+        for gripper in args.grippers:
+            cfg = Table1Config(ycb=args.ycb, objects=args.objects, gripper=gripper,
+                               variants=_variants(args, gripper), trials=args.trials, runs=args.runs,
+                               seed=args.seed)
+            result = run_table1(cfg, progress=_progress(f"Table I, {gripper}", args.progress))
+            title = "Table I" if gripper == args.grippers[0] else f"Table I, {gripper} variant"
+            sections.append(table1_markdown(result, title=title))
+            results[gripper] = result
+    except QuickGraspError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    args.out.mkdir(parents=True, exist_ok=True)
+    md = "# Table I reproduction\n\n" + "\n".join(sections)
+    (args.out / "table1.md").write_text(md)
+    (args.out / "table1.json").write_text(json.dumps(results, indent=1))
+    print(md)
+    print(f"wrote {args.out / 'table1.md'} and {args.out / 'table1.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
