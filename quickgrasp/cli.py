@@ -68,6 +68,7 @@ def _parser() -> argparse.ArgumentParser:
                                    "region growing); write a PLY coloured by patch with a 'patch' property.")
     s.add_argument("cloud", type=Path, metavar="CLOUD", help="object point cloud file")
     s.add_argument("--out", type=Path, required=True, metavar="PLY", help="coloured patches PLY to write")
+    s.add_argument("--png", type=Path, metavar="PNG", help="also draw the patches into this picture")
     s.add_argument("--config", type=Path, metavar="TOML", help="planner parameters (PlannerConfig fields)")
     s.add_argument("--viewpoint", type=float, nargs=3, metavar=("X", "Y", "Z"),
                    help="sensor position [m] for a partial cloud")
@@ -75,8 +76,8 @@ def _parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("demo", help="plan on the embedded default object and write all outputs",
                        description="Generate the default object (a 60 x 50 x 120 mm box cloud, fixed seed), "
-                                   "plan with the Robotiq 2F-85 and write cloud.ply, plan.json, plan.png "
-                                   "and patches.ply into DIR.")
+                                   "plan with the Robotiq 2F-85 and write cloud.ply, plan.json, plan.png, "
+                                   "patches.ply and patches.png into DIR.")
     d.add_argument("--out", type=Path, default=Path("out/demo"), metavar="DIR",
                    help="output folder (default out/demo)")
     d.set_defaults(run=_run_demo)
@@ -134,7 +135,8 @@ def _run_plan(ns: argparse.Namespace) -> int:
 
 def _plan_and_write(points: np.ndarray, *, normals: np.ndarray | None, confidence: np.ndarray | None,
                     config: PlannerConfig, gripper: str, com, viewpoint, out: Path | None,
-                    png: Path | None, patches_ply: Path | None = None) -> int:
+                    png: Path | None, patches_ply: Path | None = None,
+                    patches_png: Path | None = None) -> int:
     from quickgrasp.planner import plan_with_details
 
     result, details = plan_with_details(points, config=config, gripper=gripper, normals=normals,
@@ -151,6 +153,10 @@ def _plan_and_write(points: np.ndarray, *, normals: np.ndarray | None, confidenc
         written.append(plot_plan(result, details.cloud, details.patches, png, gripper=gripper))
     if patches_ply is not None:
         written.append(_write_patches(patches_ply, details.cloud, details.patches))
+    if patches_png is not None:
+        from quickgrasp.viz import plot_patches
+
+        written.append(plot_patches(details.cloud, details.patches, patches_png))
     if written:
         print("wrote: " + ", ".join(str(p) for p in written))
     return EXIT_OK if result.ok else EXIT_NO_GRASP
@@ -198,7 +204,12 @@ def _run_segment(ns: argparse.Namespace) -> int:
     print(f"cloud: {ns.cloud} ({len(cloud_file)} points -> {len(cloud)} after downsampling)")
     print(f"patches: {len(patches)} (largest: {', '.join(str(int(s)) for s in sizes[:8])}"
           f"{', ...' if len(sizes) > 8 else ''} points); {int((labels < 0).sum())} points in no patch (grey)")
-    print(f"wrote: {_write_patches(ns.out, cloud, patches)}")
+    written = [_write_patches(ns.out, cloud, patches)]
+    if ns.png is not None:
+        from quickgrasp.viz import plot_patches
+
+        written.append(plot_patches(cloud, patches, ns.png))
+    print("wrote: " + ", ".join(str(p) for p in written))
     return EXIT_OK
 
 
@@ -216,7 +227,8 @@ def _run_demo(ns: argparse.Namespace) -> int:
           f"{DEMO_POINTS} points (seed {DEMO_SEED}) -> {cloud_ply}")
     return _plan_and_write(shape.points, normals=None, confidence=None, config=PlannerConfig(),
                            gripper="2f85", com=None, viewpoint=None, out=out / "plan.json",
-                           png=out / "plan.png", patches_ply=out / "patches.ply")
+                           png=out / "plan.png", patches_ply=out / "patches.ply",
+                           patches_png=out / "patches.png")
 
 
 if __name__ == "__main__":  # pragma: no cover

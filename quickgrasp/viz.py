@@ -1,4 +1,4 @@
-"""Pictures of a plan: the cloud coloured by patch, the contacts, normals and gripper outline."""
+"""Pictures of a plan (cloud coloured by patch, contacts, normals, gripper outline) and of patches."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from quickgrasp.gripper import GripperSpec, get_gripper
 from quickgrasp.pose import gripper_boxes
 from quickgrasp.result import GraspPlan
 
-__all__ = ["PALETTE", "UNPATCHED", "segment_colors", "plot_plan"]
+__all__ = ["PALETTE", "UNPATCHED", "segment_colors", "plot_plan", "plot_patches"]
 
 log = logging.getLogger(__name__)
 
@@ -84,17 +84,17 @@ _EDGES = tuple((i, j) for i in range(8) for j in range(i + 1, 8) if bin(i ^ j).c
 def _points_of(cloud: Any) -> np.ndarray:
     pts = np.asarray(getattr(cloud, "points", cloud), dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) == 0:
-        raise InputError(f"plot_plan needs an (N, 3) cloud, got shape {pts.shape}")
+        raise InputError(f"a cloud to draw must be (N, 3) points with N > 0, got shape {pts.shape}")
     return pts
 
 
-def _frame(plan: GraspPlan, pts: np.ndarray) -> np.ndarray:
-    """T (4, 4) the panels are drawn in: the top grasp's TCP, or the centroid with z down."""
-    if len(plan.grasps):
-        return np.asarray(plan.grasps.poses[0], dtype=np.float64)
+def _frame(pose: np.ndarray | None) -> np.ndarray:
+    """T (4, 4) the panels are drawn in: the top grasp's TCP, or the cloud frame looking down
+    (axes flipped so the orthographic panels read plain x, y and z of the cloud)."""
+    if pose is not None:
+        return pose
     T = np.eye(4)
     T[:3, :3] = np.diag([1.0, -1.0, -1.0])  # looking down from above: approach = -z
-    T[:3, 3] = pts.mean(axis=0)
     return T
 
 
@@ -151,11 +151,52 @@ def plot_plan(plan: GraspPlan, cloud: Any, patches: Any, path: str | Path, *,
     Returns:
         The path written.
     """
-    # Figure + the Agg canvas directly: no pyplot state, no display needed.
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     spec = get_gripper(gripper)
+    pts, colors, belief, n_patches = _cloud_inputs(cloud, patches)
+    grasp = plan.grasp(0) if plan.ok else None
+    others = np.asarray(plan.grasps.contacts[1:6]) if plan.ok else np.zeros((0, 2, 3))
+    scene = _scene(pts, colors, belief, grasp, others, spec)
+    if scene.ok:
+        who = ("red finger 1, blue finger 2" if len(scene.contacts) == 2
+               else "red finger A, blue B, green C")
+        small = "; small dots: low-confidence (reconstructed) points" if scene.size.min() < 1 else ""
+        footer = (f"big dots: contacts ({who}); arrows: inward normals; black: fingers closed on the "
+                  f"contacts, palm dashed; grey: fingers open on approach; dashed lines: next grasps{small}")
+        return _figure(scene, _title(plan, spec, len(pts), n_patches), footer, None, path, dpi)
+    return _figure(scene, _title(plan, spec, len(pts), n_patches), f"NO GRASP: {plan.reason}",
+                   "#b00000", path, dpi)
+
+
+def plot_patches(cloud: Any, patches: Any, path: str | Path, *, dpi: int = 100) -> Path:
+    """Draw a segmentation (the paper's Fig. 2) and write a PNG: three views, one colour per patch.
+
+    Args:
+        cloud: anything with ``points`` (N, 3) [m] (a prepared ``Cloud``) or an (N, 3) array.
+        patches: its segmentation (anything with ``labels`` (N,), -1 = no patch, grey).
+        path: the PNG to write (parent folders are created).
+        dpi: resolution; the figure is 16 x 6 inches.
+
+    Returns:
+        The path written.
+    """
+    if patches is None:
+        raise InputError("plot_patches needs patches (soft_region_growing's result)")
+    pts, colors, belief, n_patches = _cloud_inputs(cloud, patches)
+    labels = np.asarray(patches.labels)
+    sizes = np.bincount(labels[labels >= 0]) if (labels >= 0).any() else np.zeros(0, dtype=int)
+    largest = ", ".join(str(int(x)) for x in np.sort(sizes[sizes > 0])[::-1][:8])
+    title = (f"QuickGrasp soft region growing  ·  {len(pts)} points  ·  {n_patches} patches"
+             f"{f' (largest: {largest} points)' if largest else ''}  ·  "
+             f"{int((labels < 0).sum())} points in no patch (grey)")
+    footer = "one colour per planar patch (fixed palette); grey: in no patch"
+    if belief is not None:
+        footer += "; small dots: low-confidence (reconstructed) points"
+    scene = _scene(pts, colors, belief, None, np.zeros((0, 2, 3)), None)
+    return _figure(scene, title, footer, None, path, dpi)
+
+
+def _cloud_inputs(cloud: Any, patches: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, int | None]:
+    """Points (N, 3) [m], RGB (N, 3) in [0, 1], confidence (N,) or None, patch count or None."""
     pts = _points_of(cloud)
     labels = None if patches is None else np.asarray(patches.labels)
     if labels is not None and labels.shape != (len(pts),):
@@ -167,13 +208,20 @@ def plot_plan(plan: GraspPlan, cloud: Any, patches: Any, path: str | Path, *,
     belief = None if belief is None else np.asarray(belief, dtype=np.float64)
     if belief is not None and (belief.shape != (len(pts),) or np.all(belief >= 1.0)):
         belief = None  # fully observed (or unknown): every dot full size
-    scene = _scene(plan, pts, colors, spec, belief)
+    return pts, colors, belief, n_patches
+
+
+def _figure(scene: "_Scene", title: str, footer: str, alert: str | None, path: str | Path, dpi: int) -> Path:
+    """Lay out the three panels, the title and a footer line (in colour ``alert`` if given)."""
+    # Figure + the Agg canvas directly: no pyplot state, no display needed.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     fig = Figure(figsize=(16, 6), dpi=dpi)
     FigureCanvasAgg(fig)
     fig.subplots_adjust(left=0.02, right=0.99, bottom=0.11, top=0.84, wspace=0.18)
-    fig.suptitle(_title(plan, spec, len(pts), n_patches), fontsize=10, x=0.01, ha="left", y=0.985)
-    _perspective_panel(fig, fig.add_subplot(1, 3, 1, projection="3d"), scene, plan)
+    fig.suptitle(title, fontsize=10, x=0.01, ha="left", y=0.985)
+    _perspective_panel(fig, fig.add_subplot(1, 3, 1, projection="3d"), scene)
     # True (unmirrored) orthographic views: each looks along +axis d of the drawing
     # frame; screen right = axis a, screen up = -axis b (right x up = -forward).
     if scene.ok:
@@ -186,16 +234,10 @@ def plot_plan(plan: GraspPlan, cloud: Any, patches: Any, path: str | Path, *,
                  (1, 2, 0, "view from -x (side)", "-y [mm]", "z [mm]"))
     for k, view in enumerate(views):
         _ortho_panel(fig, fig.add_subplot(1, 3, 2 + k), scene, *view)
-    if not scene.ok:
-        fig.text(0.5, 0.01, f"NO GRASP: {plan.reason}", ha="center", va="bottom", fontsize=11,
-                 color="#b00000", wrap=True)
+    if alert is not None:
+        fig.text(0.5, 0.01, footer, ha="center", va="bottom", fontsize=11, color=alert, wrap=True)
     else:
-        who = ("red finger 1, blue finger 2" if len(scene.contacts) == 2
-               else "red finger A, blue B, green C")
-        small = "; small dots: low-confidence (reconstructed) points" if scene.size.min() < 1 else ""
-        fig.text(0.5, 0.02, f"big dots: contacts ({who}); arrows: inward normals; black: fingers closed "
-                 f"on the contacts, palm dashed; grey: fingers open on approach; dashed lines: next grasps{small}",
-                 ha="center", va="bottom", fontsize=8, color="0.3")
+        fig.text(0.5, 0.02, footer, ha="center", va="bottom", fontsize=8, color="0.3")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, format="png", metadata={"Software": None})
@@ -223,30 +265,29 @@ class _Scene:
     others: np.ndarray          # (M-1, k, 3) contacts of the lower-ranked grasps, cloud frame [mm]
 
 
-def _scene(plan: GraspPlan, pts: np.ndarray, colors: np.ndarray, spec: GripperSpec,
-           belief: np.ndarray | None) -> _Scene:
-    T = _frame(plan, pts)
+def _scene(pts: np.ndarray, colors: np.ndarray, belief: np.ndarray | None, grasp: dict | None,
+           others: np.ndarray, spec: GripperSpec | None) -> _Scene:
+    T = _frame(None if grasp is None else np.asarray(grasp["pose"], dtype=np.float64))
     R, t = T[:3, :3], T[:3, 3]
     mm = 1e3
-    if plan.ok:
-        best = plan.grasp(0)
-        contacts = (np.asarray(best["contacts"]) - t) @ R * mm
-        normals = np.asarray(best["normals"]) @ R
-        boxes, styles = _gripper_wireframe(spec, best["width"])
+    if grasp is not None:
+        assert spec is not None
+        contacts = (np.asarray(grasp["contacts"]) - t) @ R * mm
+        normals = np.asarray(grasp["normals"]) @ R
+        boxes, styles = _gripper_wireframe(spec, grasp["width"])
         boxes = boxes * mm
-        others = np.asarray(plan.grasps.contacts[1:6]) * mm
+        others = others * mm
     else:
         contacts = normals = np.zeros((0, 3))
         boxes, styles = np.zeros((0, 8, 3)), ()
-        others = np.zeros((0, 2, 3))
-    return _Scene(ok=plan.ok, T=T, points=pts * mm, local=(pts - t) @ R * mm, colors=colors,
+    return _Scene(ok=grasp is not None, T=T, points=pts * mm, local=(pts - t) @ R * mm, colors=colors,
                   spacing=_spacing(pts) * mm,
                   size=np.ones(len(pts)) if belief is None else 0.35 + 0.65 * np.clip(belief, 0.0, 1.0),
                   contacts=contacts, normals=normals, boxes=boxes, styles=styles,
                   arrow=0.35 * float(np.ptp(pts, axis=0).max()) * mm, others=others)
 
 
-def _perspective_panel(fig, ax, scene: _Scene, plan: GraspPlan) -> None:
+def _perspective_panel(fig, ax, scene: _Scene) -> None:
     """Panel 1: the cloud frame in perspective (z up), camera beside the grasp."""
     R, t = scene.T[:3, :3], scene.T[:3, 3] * 1e3
     ax.computed_zorder = False  # draw in call order: cloud, then gripper and contacts on top

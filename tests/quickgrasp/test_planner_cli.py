@@ -166,8 +166,10 @@ def test_segment_writes_patches_coloured_by_the_palette(files, tmp_path, capsys)
     import open3d as o3d
 
     out = tmp_path / "patches.ply"
-    assert main(["segment", str(files["box"]), "--out", str(out)]) == EXIT_OK
+    png = tmp_path / "patches.png"
+    assert main(["segment", str(files["box"]), "--out", str(out), "--png", str(png)]) == EXIT_OK
     assert "patches:" in capsys.readouterr().out
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     header = out.read_bytes().split(b"end_header\n")[0].decode()
     assert "property int patch" in header and "property uchar red" in header
     n = int(header.split("element vertex ")[1].split()[0])
@@ -186,11 +188,11 @@ def test_segment_writes_patches_coloured_by_the_palette(files, tmp_path, capsys)
     np.testing.assert_array_equal(np.asarray(pcd.points), load_cloud(out).points)
 
 
-def test_demo_writes_four_files_and_plan_reproduces_them(tmp_path, capsys):
+def test_demo_writes_its_files_and_plan_reproduces_them(tmp_path, capsys):
     out = tmp_path / "demo"
     assert main(["demo", "--out", str(out)]) == EXIT_OK
     stdout = capsys.readouterr().out
-    for name in ("cloud.ply", "plan.json", "plan.png", "patches.ply"):
+    for name in ("cloud.ply", "plan.json", "plan.png", "patches.ply", "patches.png"):
         assert (out / name).is_file() and (out / name).stat().st_size > 0
         assert name in stdout
     demo = json.loads((out / "plan.json").read_text())

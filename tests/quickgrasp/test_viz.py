@@ -122,3 +122,22 @@ def test_low_confidence_points_change_the_picture_full_confidence_does_not(tmp_p
     half = SimpleNamespace(points=pts, confidence=np.where(pts[:, 0] > 0, 0.1, 1.0))
     assert plot_plan(plan, ones, details.patches, tmp_path / "ones.png").read_bytes() == plain
     assert plot_plan(plan, half, details.patches, tmp_path / "half.png").read_bytes() != plain
+
+
+def test_patches_png_shows_the_patch_colours(tmp_path, box_plan):
+    """The Fig. 2 picture: the box faces facing the three views appear in their palette colours."""
+    from quickgrasp.viz import plot_patches
+
+    _, details = box_plan
+    image = _read_png(plot_patches(details.cloud, details.patches, tmp_path / "patches.png"))
+    assert image.shape[:2] == (600, 1600)
+    labels = details.patches.labels
+    big = [int(i) for i in np.unique(labels[labels >= 0]) if (labels == i).sum() >= 100]
+    assert len(big) >= 4
+    # -x, -y and +z face the cameras (perspective from -x -y +z, top view, view from -x);
+    # the other faces are behind or edge-on.
+    shown = [_has_colour(image, "#%02x%02x%02x" % tuple(PALETTE[i % len(PALETTE)]), tol=0.02, min_pixels=200)
+             for i in big]
+    assert sum(shown) >= 3
+    with pytest.raises(InputError, match="needs patches"):
+        plot_patches(details.cloud, None, tmp_path / "x.png")
