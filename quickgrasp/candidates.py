@@ -147,10 +147,12 @@ def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
         return Candidates(empty.points, empty.normals, empty.point_index, empty.pairs,
                           empty.overlap_area, empty.confidence, 0, rejections)
     index = np.asarray(out_idx, dtype=np.int64)
-    # Contact confidence: the belief of the contact's neighbourhood (a pad touches more
-    # than one point), so an isolated observed point inside a guessed region does not count.
-    _, nb = cloud.tree.query(pts[index.ravel()], k=min(8, len(pts)))
-    local_conf = conf[nb].mean(axis=1).reshape(-1, 2)
+    # Contact confidence: the belief of the contact's neighbourhood on its own patch (a
+    # pad touches more than one point; points of an adjacent face must not lend it theirs).
+    flat = index.ravel()
+    nb = cloud.neighbors[flat, :min(8, cloud.neighbors.shape[1])]
+    same = patches.labels[nb] == patches.labels[flat][:, None]
+    local_conf = ((conf[nb] * same).sum(axis=1) / same.sum(axis=1)).reshape(-1, 2)
     return Candidates(
         points=pts[index],
         normals=-normals[index],
