@@ -66,8 +66,8 @@ def _gripper_wireframe(spec: GripperSpec, width: float) -> tuple[np.ndarray, tup
     shift2 = 0.5 * width - open2[0, 0]   # finger 2's inner face to x = +width/2
     closed1 = open1 + np.array([shift1, 0.0, 0.0])
     closed2 = open2 + np.array([shift2, 0.0, 0.0])
-    boxes = [closed1, closed2, palm, open1, open2]
-    styles = (("black", "-"), ("black", "-"), ("black", "--"), ("0.55", ":"), ("0.55", ":"))
+    boxes = [open1, open2, palm, closed1, closed2]  # open first: the closed fingers draw over them
+    styles = (("0.55", ":"), ("0.55", ":"), ("black", "--"), ("black", "-"), ("black", "-"))
     return np.array([_corners(b[0], b[1]) for b in boxes]), styles
 
 
