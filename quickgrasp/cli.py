@@ -40,6 +40,17 @@ class _PlanArgs:
     viewpoint: tuple[float, float, float] | None
 
 
+def _finite(text: str) -> float:
+    """argparse type: a finite float (coordinates in metres)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="quickgrasp",
@@ -57,9 +68,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--config", type=Path, metavar="TOML", help="planner parameters (PlannerConfig fields)")
     p.add_argument("--gripper", default="2f85", choices=sorted(GRIPPERS), help="gripper preset (default 2f85)")
     p.add_argument("--png", type=Path, metavar="PNG", help="draw the plan into this picture")
-    p.add_argument("--com", type=float, nargs=3, metavar=("X", "Y", "Z"),
+    p.add_argument("--com", type=_finite, nargs=3, metavar=("X", "Y", "Z"),
                    help="centre of mass in the cloud frame [m] (default: the cloud's centroid)")
-    p.add_argument("--viewpoint", type=float, nargs=3, metavar=("X", "Y", "Z"),
+    p.add_argument("--viewpoint", type=_finite, nargs=3, metavar=("X", "Y", "Z"),
                    help="sensor position [m] for a partial cloud: normals are oriented toward it")
     p.set_defaults(run=_run_plan)
 
@@ -70,7 +81,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--out", type=Path, required=True, metavar="PLY", help="coloured patches PLY to write")
     s.add_argument("--png", type=Path, metavar="PNG", help="also draw the patches into this picture")
     s.add_argument("--config", type=Path, metavar="TOML", help="planner parameters (PlannerConfig fields)")
-    s.add_argument("--viewpoint", type=float, nargs=3, metavar=("X", "Y", "Z"),
+    s.add_argument("--viewpoint", type=_finite, nargs=3, metavar=("X", "Y", "Z"),
                    help="sensor position [m] for a partial cloud")
     s.set_defaults(run=_run_segment)
 

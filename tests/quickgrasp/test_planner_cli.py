@@ -256,6 +256,8 @@ def test_bad_options_exit_2(files, tmp_path, capsys):
     assert "invalid choice" in _bad(capsys, ["plan", str(files["box"]), "--gripper", "2f140"])
     assert "required" in _bad(capsys, ["segment", str(files["box"])])  # --out missing
     _bad(capsys, ["plan", str(files["box"]), "--com", "1", "2"])
+    assert "not a finite number" in _bad(capsys, ["plan", str(files["box"]), "--viewpoint", "inf", "0", "0"])
+    assert "not a number" in _bad(capsys, ["plan", str(files["box"]), "--com", "0", "x", "0"])
     _bad(capsys, [])
 
 
