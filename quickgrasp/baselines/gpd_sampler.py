@@ -209,12 +209,18 @@ def sample_grasps(points: npt.ArrayLike, *, rng: np.random.Generator,
     n_free = 0
     for start in range(0, n_hands, chunk):
         sl = slice(start, min(start + chunk, n_hands))
-        q = np.einsum("hni,hij->hnj", pts[None, :, :] - origin[sl, None, :], rot[sl])   # (h, N, 3)
+        q = (pts[None, :, :] - origin[sl, None, :]) @ rot[sl]                      # (h, N, 3)
         h = q.shape[0]
         qx, qy, qz = q[..., 0], q[..., 1], q[..., 2]
         bins = to_bin(qx)
         in_range = (bins >= 0) & (bins < nb)
         bins = np.clip(bins, 0, nb - 1)
+        # Flat bin index of every (hand, depth, point); masked-out entries go to a spare bin.
+        spare = h * config.depths * nb
+        flat_all = ((np.arange(h, dtype=np.int32)[:, None, None] * config.depths
+                     + np.arange(config.depths, dtype=np.int32)[None, :, None]) * nb
+                    + bins.astype(np.int32)[:, None, :])
+        flat_all = np.where(in_range[:, None, :], flat_all, np.int32(spare))
         zrel = qz[:, None, :] - depth[None, :, None]                                # (h, D, N)
         finger_z = (zrel > -length + m) & (zrel < 0.5 * pad_h - m)
         pad_z = np.abs(zrel) <= 0.5 * pad_h
@@ -223,10 +229,8 @@ def sample_grasps(points: npt.ArrayLike, *, rng: np.random.Generator,
 
         def occupancy(mask: np.ndarray) -> np.ndarray:
             """(h, D, N) bool -> (h, D, nb + 1) cumulative counts along the x bins."""
-            mask = mask & in_range[:, None, :]
-            hh, dd, nn = np.nonzero(mask)
-            flat = (hh * config.depths + dd) * nb + bins[hh, nn]
-            occ = np.bincount(flat, minlength=h * config.depths * nb).reshape(h, config.depths, nb)
+            flat = np.where(mask, flat_all, np.int32(spare)).ravel()
+            occ = np.bincount(flat, minlength=spare + 1)[:spare].reshape(h, config.depths, nb)
             out = np.zeros((h, config.depths, nb + 1), dtype=np.int64)
             np.cumsum(occ, axis=2, out=out[:, :, 1:])
             return out
@@ -314,7 +318,7 @@ def _contacts(pts: np.ndarray, nrm: np.ndarray, rot: np.ndarray, origin: np.ndar
     idx_all, xlo_all, xhi_all, region_all, ok_all = [], [], [], [], []
     for start in range(0, len(kept), chunk):
         hands = kept[start:start + chunk]
-        q = np.einsum("hni,hij->hnj", pts[None, :, :] - origin[hands, None, :], rot[hands])  # (h, N, 3)
+        q = (pts[None, :, :] - origin[hands, None, :]) @ rot[hands]                      # (h, N, 3)
         o = offset[best_o[hands]][:, None]
         d = depth[best_d[hands]][:, None]
         qx = q[..., 0]
