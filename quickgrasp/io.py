@@ -189,6 +189,10 @@ def _read_ply(path: Path) -> CloudFile:
     if all(n in names for n in _NORMAL_NAMES):
         normals = np.stack([table[n] for n in _NORMAL_NAMES], axis=1)
     confidence = next((table[n] for n in _CONFIDENCE_NAMES if n in names), None)
+    faces = sum(e.count for e in elements if e.name == "face")
+    if faces:
+        log.warning("%s is a mesh (%d faces): planning on its %d vertices; sample the surface "
+                    "(quickgrasp.mesh.sample_surface) for an even cloud", path, faces, vertex.count)
     return CloudFile(points, normals, confidence)
 
 

@@ -107,6 +107,15 @@ def test_ascii_ply_with_confidence_property_is_read(tmp_path):
     assert cloud.normals is None
 
 
+def test_a_mesh_ply_reads_its_vertices_with_a_warning(tmp_path, caplog):
+    text = ("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+            "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+    (tmp_path / "m.ply").write_text(text)
+    with caplog.at_level("WARNING", logger="quickgrasp.io"):
+        assert len(load_cloud(tmp_path / "m.ply")) == 3
+    assert "is a mesh (1 faces)" in caplog.text
+
+
 def test_big_endian_ply_after_a_face_element_is_read(tmp_path):
     """Binary big-endian float32 vertices stored after a face element with list properties."""
     pts = np.array([[0.1, 0.2, 0.3], [-0.1, 0.0, 0.05]], dtype=">f4")
