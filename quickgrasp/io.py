@@ -75,7 +75,8 @@ def load_cloud(path: str | Path) -> CloudFile:
         ``.ply``: ascii, binary little- or big-endian; vertex properties x, y, z,
             optional nx, ny, nz and ``confidence`` (or ``scalar_confidence``, the
             CloudCompare spelling). Other elements (faces) are ignored.
-        ``.pcd``: via Open3D (positions and normals).
+        ``.pcd``: ascii and binary (fields x, y, z, optional normal_x/y/z and
+            ``confidence``); binary_compressed through Open3D (positions and normals).
         ``.xyz`` / ``.txt``: whitespace-separated text, ``#`` comments; 3 columns
             (x y z), 6 (+ nx ny nz) or 7 (+ confidence).
         ``.npy``: an (N, 3) or (N, 6) array (positions, then normals).
@@ -308,10 +309,71 @@ def save_ply(path: str | Path, points: npt.ArrayLike, *, normals: npt.ArrayLike 
 
 # ---------------------------------------------------------------- other formats
 
+_PCD_TYPES = {("F", 4): "f4", ("F", 8): "f8", ("I", 1): "i1", ("I", 2): "i2", ("I", 4): "i4",
+              ("I", 8): "i8", ("U", 1): "u1", ("U", 2): "u2", ("U", 4): "u4", ("U", 8): "u8"}
+
+
 def _read_pcd(path: Path) -> CloudFile:
-    head = path.read_bytes()[:4096]
-    if b"FIELDS" not in head or b"DATA" not in head:
+    """PCD v0.7 ascii and binary (our parser, keeps a ``confidence`` field); binary_compressed via Open3D."""
+    data = path.read_bytes()
+    header: dict[str, list[str]] = {}
+    offset = 0
+    while offset < len(data):
+        end = data.find(b"\n", offset)
+        end = len(data) if end < 0 else end
+        words = data[offset:end].decode("ascii", errors="replace").split("#", 1)[0].split()
+        offset = end + 1
+        if words:
+            header[words[0].upper()] = words[1:]
+            if words[0].upper() == "DATA":
+                break
+    if "FIELDS" not in header or "DATA" not in header:
         raise InputError("not a PCD file (no FIELDS/DATA header)")
+    mode = (header["DATA"] or ["?"])[0].lower()
+    if mode == "binary_compressed":
+        return _read_pcd_open3d(path)
+    if mode not in ("ascii", "binary"):
+        raise InputError(f"PCD DATA {mode!r} is unknown; expected ascii, binary or binary_compressed")
+    fields = header["FIELDS"]
+    try:
+        counts = [int(c) for c in header.get("COUNT", ["1"] * len(fields))]
+        n = int(header["POINTS"][0]) if "POINTS" in header else \
+            int(header["WIDTH"][0]) * int(header.get("HEIGHT", ["1"])[0])
+        types = [_PCD_TYPES[(t.upper(), int(z))] for t, z in zip(header["TYPE"], header["SIZE"])]
+    except (KeyError, ValueError, IndexError):
+        raise InputError("corrupt PCD header: SIZE/TYPE/COUNT/POINTS missing or invalid") from None
+    if not len(fields) == len(counts) == len(types):
+        raise InputError("corrupt PCD header: FIELDS, SIZE, TYPE and COUNT differ in length")
+    for axis in ("x", "y", "z"):
+        if axis not in fields:
+            raise InputError(f"PCD file lacks field {axis!r} (has {', '.join(fields)})")
+    if n <= 0:
+        raise InputError("PCD file holds no points")
+    columns = [f if c == 1 else f"{f}_{i}" for f, c in zip(fields, counts) for i in range(c)]
+    if mode == "ascii":
+        try:
+            values = np.array(data[offset:].decode("ascii").split(), dtype=np.float64)
+        except (UnicodeDecodeError, ValueError):
+            raise InputError("corrupt PCD: a data line holds a non-number") from None
+        if values.size != n * len(columns):
+            raise InputError(f"corrupt PCD: POINTS {n} x {len(columns)} values expected, {values.size} found")
+        table = {name: values.reshape(n, len(columns))[:, i] for i, name in enumerate(columns)}
+    else:
+        dtype = np.dtype([(name, "<" + t) for name, t, c in zip(fields, types, counts)
+                          for name in ([name] if c == 1 else [f"{name}_{i}" for i in range(c)])])
+        if len(data) - offset < n * dtype.itemsize:
+            raise InputError(f"corrupt PCD: truncated; {n} points need {n * dtype.itemsize} bytes, "
+                             f"{len(data) - offset} present")
+        rows = np.frombuffer(data, dtype=dtype, count=n, offset=offset)
+        table = {name: rows[name].astype(np.float64) for name in columns}
+    points = np.stack([table["x"], table["y"], table["z"]], axis=1)
+    normal_names = ("normal_x", "normal_y", "normal_z")
+    normals = np.stack([table[k] for k in normal_names], axis=1) if all(k in table for k in normal_names) else None
+    confidence = next((table[k] for k in _CONFIDENCE_NAMES if k in table), None)
+    return CloudFile(points, normals, confidence)
+
+
+def _read_pcd_open3d(path: Path) -> CloudFile:
     import open3d as o3d  # local: keeps `import quickgrasp` light
 
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):

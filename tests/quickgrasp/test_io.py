@@ -145,6 +145,41 @@ def test_open3d_written_ply_and_pcd_files_are_read(tmp_path, arrays):
         np.testing.assert_allclose(cloud.normals, normals, rtol=0, atol=max(tol, 1e-6), err_msg=name)
 
 
+def test_hand_written_pcd_files_keep_confidence_and_nan(tmp_path):
+    """ascii PCD with an rgb field, a confidence field and a NaN point; binary PCD with mixed types."""
+    head = ("# .PCD v0.7\nVERSION 0.7\nFIELDS x y z rgb confidence\nSIZE 4 4 4 4 4\nTYPE F F F U F\n"
+            "COUNT 1 1 1 1 1\nWIDTH 3\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 3\nDATA ascii\n")
+    (tmp_path / "a.pcd").write_text(head + "0.5 0 0 4278190080 1\nnan nan nan 0 0.25\n0 0 -0.125 7 0\n")
+    cloud = load_cloud(tmp_path / "a.pcd")
+    np.testing.assert_array_equal(cloud.points, [[0.5, 0, 0], [np.nan] * 3, [0, 0, -0.125]])
+    np.testing.assert_array_equal(cloud.confidence, [1.0, 0.25, 0.0])
+    rows = np.zeros(2, dtype=[("x", "<f8"), ("y", "<f4"), ("z", "<f4"), ("h", "<u1", (3,)),
+                              ("normal_x", "<f4"), ("normal_y", "<f4"), ("normal_z", "<f4")])
+    rows["x"], rows["y"], rows["z"] = [0.1, -0.2], [0.25, 0.5], [1.0, 2.0]
+    rows["normal_z"] = 1.0
+    head = ("VERSION 0.7\nFIELDS x y z h normal_x normal_y normal_z\nSIZE 8 4 4 1 4 4 4\nTYPE F F F U F F F\n"
+            "COUNT 1 1 1 3 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA binary\n")
+    (tmp_path / "b.pcd").write_bytes(head.encode() + rows.tobytes())
+    cloud = load_cloud(tmp_path / "b.pcd")
+    np.testing.assert_array_equal(cloud.points, [[0.1, 0.25, 1.0], [-0.2, 0.5, 2.0]])
+    np.testing.assert_array_equal(cloud.normals, [[0, 0, 1.0], [0, 0, 1.0]])
+
+
+@pytest.mark.parametrize("header, body, match", [
+    ("FIELDS x y\nSIZE 4 4\nTYPE F F\nCOUNT 1 1\nPOINTS 1\nDATA ascii\n", "0 0\n", "lacks field 'z'"),
+    ("FIELDS x y z\nSIZE 4 4 4\nTYPE F F Q\nCOUNT 1 1 1\nPOINTS 1\nDATA ascii\n", "0 0 0\n", "corrupt PCD header"),
+    ("FIELDS x y z\nSIZE 4 4\nTYPE F F\nCOUNT 1 1 1\nPOINTS 1\nDATA ascii\n", "0 0 0\n", "differ in length"),
+    ("FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 2\nDATA ascii\n", "0 0 0\n", "POINTS 2"),
+    ("FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 2\nDATA binary\n", "\0" * 12, "truncated"),
+    ("FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 1\nDATA zipped\n", "", "DATA 'zipped'"),
+    ("FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 0\nDATA ascii\n", "", "no points"),
+])
+def test_corrupt_pcd_files_are_rejected(tmp_path, header, body, match):
+    (tmp_path / "c.pcd").write_text("VERSION 0.7\n" + header + body)
+    with pytest.raises(InputError, match=match):
+        load_cloud(tmp_path / "c.pcd")
+
+
 # ---------------------------------------------------------------- text and numpy formats
 
 def test_xyz_files_with_3_6_and_7_columns(tmp_path, arrays):
