@@ -73,6 +73,17 @@ def _check_array(name: str, value: npt.ArrayLike | None, n: int, width: int | No
     return arr
 
 
+def _voxel_keys(points: np.ndarray, voxel: float) -> np.ndarray:
+    cells = np.floor((points - points.min(axis=0)) / voxel).astype(np.int64)
+    return np.ravel_multi_index(cells.T, cells.max(axis=0) + 1)
+
+
+def _voxel_count(points: np.ndarray, voxel: float) -> int:
+    """Number of occupied voxels (what :func:`voxel_downsample` would return)."""
+    keys = np.sort(_voxel_keys(points, voxel))
+    return int(np.count_nonzero(np.diff(keys))) + 1
+
+
 def voxel_downsample(points: np.ndarray, voxel: float, *extra: np.ndarray | None) -> tuple[np.ndarray, ...]:
     """Average the points (and per-point extras) falling in each voxel.
 
@@ -81,10 +92,7 @@ def voxel_downsample(points: np.ndarray, voxel: float, *extra: np.ndarray | None
     Returns:
         (points (M, 3), *extras) with extras that were None passed through as None.
     """
-    origin = points.min(axis=0)
-    cells = np.floor((points - origin) / voxel).astype(np.int64)
-    dims = cells.max(axis=0) + 1
-    keys = np.ravel_multi_index(cells.T, dims)          # one int64 per voxel, sortable
+    keys = _voxel_keys(points, voxel)                    # one int64 per voxel, sortable
     _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
     m = counts.shape[0]
 
@@ -293,11 +301,12 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
     # Downsample: the configured voxel, coarsened until at most max_points remain.
     voxel = config.voxel_size
     for _ in range(8):
-        ds = voxel_downsample(pts, voxel, nrm, conf)
-        if len(ds[0]) <= config.max_points:
+        count = _voxel_count(pts, voxel)
+        if count <= config.max_points:
             break
-        voxel *= 1.1 * np.sqrt(len(ds[0]) / config.max_points)
-    pts_d, nrm_d, conf_d = ds
+        # Surface samples: the count falls with the square of the voxel edge.
+        voxel *= 1.05 * np.sqrt(count / config.max_points)
+    pts_d, nrm_d, conf_d = voxel_downsample(pts, voxel, nrm, conf)
 
     # One k-NN query serves outlier removal, normals, orientation and region growing.
     k_all = min(max(config.outlier_neighbors + 1, config.normal_neighbors, config.region_neighbors + 1),

@@ -59,7 +59,7 @@ class PlannerConfig:
     """
 
     voxel_size: float = 0.003
-    max_points: int = 2500
+    max_points: int = 2000
     outlier_neighbors: int = 16
     outlier_std: float = 3.0
     normal_neighbors: int = 16

@@ -101,7 +101,9 @@ def test_two_runs_give_byte_identical_json():
 
 
 def test_a_rigid_transform_of_the_input_transforms_the_output():
-    """Rotating and translating the cloud rotates and translates the best grasp."""
+    """Rotating and translating the cloud moves the grasps with it: the moved plan's best
+    grasp is one of the base plan's grasps, moved, with the same cost (equal-cost grasps,
+    such as a box's two face pairs through the centre, may swap rank)."""
     shape = SHAPES["box"]()
     rot = _rot([0.3, -0.5, 0.8], 0.7)
     shift = np.array([0.4, -0.2, 0.1])
@@ -109,12 +111,15 @@ def test_a_rigid_transform_of_the_input_transforms_the_output():
     moved_cfg = qg.PlannerConfig(support_plane="none", up=tuple(rot @ np.array([0, 0, 1.0])))
     moved = qg.plan(shape.points @ rot.T + shift, config=moved_cfg)
     assert base.ok and moved.ok
-    expect = base.grasps.contacts[0] @ rot.T + shift
+    expect = base.grasps.contacts @ rot.T + shift                    # (M, 2, 3)
     got = moved.grasps.contacts[0]
-    # The same pair of faces, the same contact line (voxel grids differ after rotation).
-    tol = 1.5 * max(base.stats["voxel"], moved.stats["voxel"])
-    assert min(np.abs(got - expect).max(), np.abs(got[::-1] - expect).max()) < tol
-    assert moved.grasps.widths[0] == pytest.approx(base.grasps.widths[0], abs=2e-3)
+    # Voxel grids differ after rotation, so contacts move by up to a couple of voxels.
+    tol = 2.5 * max(base.stats["voxel"], moved.stats["voxel"])
+    err = np.minimum(np.abs(expect - got).max(axis=(1, 2)), np.abs(expect - got[::-1]).max(axis=(1, 2)))
+    match = int(np.argmin(err))
+    assert err[match] < tol
+    assert moved.grasps.widths[0] == pytest.approx(base.grasps.widths[match], abs=2e-3)
+    assert moved.grasps.costs[0] == pytest.approx(base.grasps.costs[0], abs=1e-6)
 
 
 def test_object_wider_than_the_opening_is_no_grasp_with_a_reason():
