@@ -22,7 +22,7 @@ from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path, ycb_metada
 from quickgrasp.planner import plan
 
 __all__ = ["PAPER_TABLE1", "SIGMAS_MM", "SIGMAS_REL", "Variant", "Table1Config", "run_table1",
-           "table1_markdown", "default_closure", "gripper_contacts", "contact_spread"]
+           "table1_markdown", "summarize", "default_closure", "gripper_contacts", "contact_spread"]
 
 log = logging.getLogger(__name__)
 
@@ -297,7 +297,42 @@ def run_table1(config: Table1Config = Table1Config(), *,
         "baseline_samples": config.baseline.num_samples,
         "paper": PAPER_TABLE1, "wall_s": time.perf_counter() - t0,
     }
-    return {"setup": setup, "objects": rows}
+    result = {"setup": setup, "objects": rows}
+    result["summary"] = {t: summarize(result, test=t)
+                         for t in ["robust_fc"] + [f"robust_fc_{e}" for e in config.extra_tests]}
+    return result
+
+
+def summarize(result: dict[str, Any], *, variant: str | None = None, test: str = "robust_fc") -> dict[str, Any]:
+    """Headline numbers over the main table's cells (objects x σ in mm) for one test.
+
+    Returns:
+        ``ours_mean`` (over cells where ours found a grasp), ``ours_cells``, ``cells``,
+        ``ours_ge_paper`` (cells where ours >= the paper's "Ours"; a paper "-" counts as beaten
+        when ours has a grasp), ``sampler_mean`` (same cells), ``ours_ge_sampler`` and the
+        objects where ours found no grasp.
+    """
+    rows = result["objects"]
+    variant = variant or next(iter(result["setup"]["variants"]))
+    ours_vals, base_vals, ge_paper, ge_base, no_grasp = [], [], 0, 0, []
+    n_sigma = len(result["setup"]["sigmas_mm"])
+    for r in rows:
+        ours = r["ours"][variant]["mm"][test]
+        base = r["baseline"]["mm"][test]
+        paper = PAPER_TABLE1.get(r["object"], {}).get("ours")
+        if ours is None:
+            no_grasp.append(r["object"])
+            continue
+        for i, o in enumerate(ours):
+            ours_vals.append(o)
+            ge_paper += int(paper is None or i >= len(paper) or o >= paper[i])
+            if base is not None:
+                base_vals.append(base[i])
+                ge_base += int(o >= base[i])
+    return {"test": test, "variant": variant, "cells": len(rows) * n_sigma, "ours_cells": len(ours_vals),
+            "ours_mean": float(np.mean(ours_vals)) if ours_vals else None,
+            "ours_ge_paper": ge_paper, "sampler_mean": float(np.mean(base_vals)) if base_vals else None,
+            "ours_ge_sampler": ge_base, "no_grasp": no_grasp}
 
 
 def _fmt(x: float | None, digits: int = 2) -> str:
@@ -328,7 +363,6 @@ def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
     sig = setup["sigmas_mm"]
     head = "| Object | " + " | ".join(f"σ={s:g} mm ours | sampler | paper ours | paper GPD" for s in sig) + " |"
     lines += [head, "|---|" + "---|" * (4 * len(sig))]
-    cells, wins = [], 0
     for r in rows:
         ours = r["ours"][main]["mm"]["robust_fc"]
         base = r["baseline"]["mm"]["robust_fc"]
@@ -339,16 +373,18 @@ def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
             b = None if base is None else base[i]
             po = paper.get("ours")[i] if paper.get("ours") and i < 3 else None
             pg = paper.get("gpd")[i] if paper.get("gpd") and i < 3 else None
-            if o is not None:
-                cells.append(o)
-                wins += int(po is None or o >= po)
             parts.append(f"{_fmt(o)} | {_fmt(b, 3)} | {_fmt(po)} | {_fmt(pg, 3)}")
         lines.append(f"| {r['name']} | " + " | ".join(parts) + " |")
-    n_cells = len(rows) * len(sig)
-    mean = float(np.mean(cells)) if cells else float("nan")
-    lines += ["", f"Ours: mean {mean:.3f} over {len(cells)} of {n_cells} cells with a grasp; "
-              f">= the paper's 'Ours' in {wins} of {n_cells} cells."]
-    extra = [k for k in rows[0]["ours"][main]["mm"] if k != "robust_fc"] if rows and rows[0]["ours"][main]["mm"]["robust_fc"] is not None else []
+    lines += ["", "| test | ours mean | ours cells with a grasp | ours >= paper 'Ours' | sampler mean (same cells) | ours >= sampler | ours: no grasp |",
+              "|---|---|---|---|---|---|---|"]
+    extra = [f"robust_fc_{t}" for t in setup["extra_tests"]]
+    for key in ["robust_fc"] + extra:
+        sm = summarize(result, variant=main, test=key)
+        label = setup["closure"] if key == "robust_fc" else f"{key.removeprefix('robust_fc_')} (the paper's rule)" \
+            if key == "robust_fc_svd" else key.removeprefix("robust_fc_")
+        lines.append(f"| {label} | {_fmt(sm['ours_mean'], 3)} | {sm['ours_cells']} / {sm['cells']} | "
+                     f"{sm['ours_ge_paper']} / {sm['cells']} | {_fmt(sm['sampler_mean'], 3)} | "
+                     f"{sm['ours_ge_sampler']} / {sm['ours_cells']} | {', '.join(sm['no_grasp']) or 'none'} |")
     for key in extra:
         lines += ["", f"Same trials scored with `{key.removeprefix('robust_fc_')}` (ours / sampler):", "",
                   "| Object | " + " | ".join(f"σ={s:g} mm" for s in sig) + " |", "|---|" + "---|" * len(sig)]

@@ -4,6 +4,7 @@ Usage:
     python scripts/reproduce_table1.py --ycb ../shared/ycb --out results/table1
     python scripts/reproduce_table1.py --objects 061_foam_brick 016_pear --out /tmp/t1 --grippers 3f-pinch
     python scripts/reproduce_table1.py --out results/table1 --sweep        # costs x contact models
+    python scripts/reproduce_table1.py --out results/table1 --from-json results/table1/table1.json
 
 Writes DIR/table1.md (the paper's layout, the paper's numbers beside ours, the stress table,
 timing and repeatability; one section per gripper) and DIR/table1.json (every number).
@@ -35,6 +36,7 @@ class Args:
     runs: int
     seed: int
     progress: bool
+    from_json: Path | None
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
@@ -53,10 +55,12 @@ def parse_args(argv: list[str] | None = None) -> Args:
     parser.add_argument("--runs", type=int, default=5, help="repeated runs / sampler seeds (default 5)")
     parser.add_argument("--seed", type=int, default=0, help="root seed (default 0)")
     parser.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
+    parser.add_argument("--from-json", type=Path, default=None, help="only re-render table1.md from a table1.json")
     a = parser.parse_args(argv)
     return Args(ycb=a.ycb, out=a.out, objects=tuple(a.objects) if a.objects else None,
                 grippers=tuple(a.grippers), sweep=a.sweep, costs=tuple(a.costs), models=tuple(a.models),
-                trials=a.trials, runs=a.runs, seed=a.seed, progress=a.progress)
+                trials=a.trials, runs=a.runs, seed=a.seed, progress=a.progress,
+                from_json=a.from_json)
 
 
 def _variants(args: Args, gripper: str) -> tuple[Variant, ...]:
@@ -86,8 +90,12 @@ def _progress(label: str, enabled: bool):
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     sections, results = [], {}
+    if args.from_json is not None:
+        results = json.loads(args.from_json.read_text())
+        sections = [table1_markdown(r, title="Table I" if i == 0 else f"Table I, {g} variant")
+                    for i, (g, r) in enumerate(results.items())]
     try:
-        for gripper in args.grippers:
+        for gripper in args.grippers if args.from_json is None else ():
             cfg = Table1Config(ycb=args.ycb, objects=args.objects, gripper=gripper,
                                variants=_variants(args, gripper), trials=args.trials, runs=args.runs,
                                seed=args.seed)
