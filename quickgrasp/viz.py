@@ -388,8 +388,8 @@ def _fade(colors: np.ndarray, depth: np.ndarray) -> np.ndarray:
 
 
 def _marker_area(diameter_px: float, dpi: int) -> float:
-    """Scatter ``s`` (points^2) for a dot about ``diameter_px`` pixels wide (2 to 10 px)."""
-    px = float(np.clip(diameter_px, 2.0, 10.0))
+    """Scatter ``s`` (points^2) for a dot about ``diameter_px`` pixels wide (1.3 x the point spacing, 2 to 14 px)."""
+    px = float(np.clip(1.3 * diameter_px, 2.0, 14.0))
     return (px * 72.0 / dpi) ** 2
 
 
