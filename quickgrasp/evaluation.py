@@ -1,5 +1,4 @@
-"""Robust force closure (paper §III-A, after Dex-Net): the probability that a grasp stays
-force-closure when its contacts are perturbed on the true surface."""
+"""Robust force closure (paper §III-A, after Dex-Net): P(force closure) under contact perturbations."""
 
 from __future__ import annotations
 

@@ -20,7 +20,8 @@ from pathlib import Path
 
 from quickgrasp.config import COSTS, PlannerConfig
 from quickgrasp.errors import QuickGraspError
-from quickgrasp.table1 import PAPER_TABLE1, Table1Config, Variant, run_table1, table1_markdown
+from quickgrasp.table1 import (PAPER_TABLE1, SIGMAS_MM, SIGMAS_REL, Table1Config, Variant, run_table1,
+                               table1_markdown)
 
 
 @dataclass(frozen=True)
@@ -37,6 +38,8 @@ class Args:
     seed: int
     progress: bool
     from_json: Path | None
+    sigmas_mm: tuple[float, ...]
+    sigmas_rel: tuple[float, ...]
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
@@ -55,12 +58,16 @@ def parse_args(argv: list[str] | None = None) -> Args:
     parser.add_argument("--runs", type=int, default=5, help="repeated runs / sampler seeds (default 5)")
     parser.add_argument("--seed", type=int, default=0, help="root seed (default 0)")
     parser.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
+    parser.add_argument("--sigmas-mm", nargs="*", type=float, default=list(SIGMAS_MM),
+                        help="main-table σ per axis [mm] (default 2 5 10)")
+    parser.add_argument("--sigmas-rel", nargs="*", type=float, default=list(SIGMAS_REL),
+                        help="stress σ as fractions of the bounding-box diagonal (default 0.02 0.05 0.1; none: skip)")
     parser.add_argument("--from-json", type=Path, default=None, help="only re-render table1.md from a table1.json")
     a = parser.parse_args(argv)
     return Args(ycb=a.ycb, out=a.out, objects=tuple(a.objects) if a.objects else None,
                 grippers=tuple(a.grippers), sweep=a.sweep, costs=tuple(a.costs), models=tuple(a.models),
                 trials=a.trials, runs=a.runs, seed=a.seed, progress=a.progress,
-                from_json=a.from_json)
+                from_json=a.from_json, sigmas_mm=tuple(a.sigmas_mm), sigmas_rel=tuple(a.sigmas_rel))
 
 
 def _variants(args: Args, gripper: str) -> tuple[Variant, ...]:
@@ -98,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
         for gripper in args.grippers if args.from_json is None else ():
             cfg = Table1Config(ycb=args.ycb, objects=args.objects, gripper=gripper,
                                variants=_variants(args, gripper), trials=args.trials, runs=args.runs,
-                               seed=args.seed)
+                               seed=args.seed, sigmas_mm=args.sigmas_mm, sigmas_rel=args.sigmas_rel)
             result = run_table1(cfg, progress=_progress(f"Table I, {gripper}", args.progress))
             title = "Table I" if gripper == args.grippers[0] else f"Table I, {gripper} variant"
             sections.append(table1_markdown(result, title=title))
