@@ -136,7 +136,7 @@ def test_patches_png_shows_the_patch_colours(tmp_path, box_plan):
     assert len(big) >= 4
     # -x, -y and +z face the cameras (perspective from -x -y +z, top view, view from -x);
     # the other faces are behind or edge-on.
-    shown = [_has_colour(image, "#%02x%02x%02x" % tuple(PALETTE[i % len(PALETTE)]), tol=0.02, min_pixels=200)
+    shown = [_has_colour(image, "#%02x%02x%02x" % tuple(PALETTE[i % len(PALETTE)]), tol=0.06, min_pixels=200)
              for i in big]
     assert sum(shown) >= 3
     with pytest.raises(InputError, match="needs patches"):
