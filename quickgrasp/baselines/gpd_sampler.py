@@ -48,7 +48,11 @@ class GPDSamplerConfig:
             closing axis [m] (boxes are shrunk by ``collision_margin`` on top).
         collision_margin: boxes shrink by this much before testing points [m]
             (points on the surface next to a pad are not collisions).
-        friction: Coulomb coefficient for the ``antipodal`` flag.
+        friction: Coulomb coefficient for the antipodal test.
+        viable_points: fewest in-cone surface points near each finger for a hand to count as
+            antipodal (GPD's ``viable`` points); antipodal hands rank first.
+        contact_band: how far behind a finger's first contact (along the closing axis) points
+            count as touching that finger [m].
         min_width: smallest distance between opposing contacts [m].
         max_grasps: most grasps returned, best antipodal score first.
         preprocess: cloud preprocessing (voxel, outliers, normals) and the support
@@ -64,13 +68,15 @@ class GPDSamplerConfig:
     bin_size: float = 0.001
     collision_margin: float = 0.0015
     friction: float = 0.5
+    viable_points: int = 3
+    contact_band: float = 0.005
     min_width: float = 0.002
     max_grasps: int = 10
     preprocess: PlannerConfig = field(default_factory=PlannerConfig)
 
     def __post_init__(self) -> None:
         ints = {"num_samples": 1, "rotations": 1, "depths": 1, "offsets": 1, "frame_neighbors": 3,
-                "max_grasps": 1}
+                "max_grasps": 1, "viable_points": 1}
         for name, low in ints.items():
             value = getattr(self, name)
             if not isinstance(value, int) or value < low:
@@ -80,8 +86,8 @@ class GPDSamplerConfig:
                 raise ConfigError(f"GPDSamplerConfig.{name} must be > 0, got {getattr(self, name)!r}")
         if self.bin_size > 0.01:
             raise ConfigError(f"GPDSamplerConfig.bin_size {self.bin_size} m is too coarse; use ~0.001")
-        if self.collision_margin < 0 or self.min_width < 0:
-            raise ConfigError("GPDSamplerConfig.collision_margin and min_width must be >= 0")
+        if self.collision_margin < 0 or self.min_width < 0 or self.contact_band < 0:
+            raise ConfigError("GPDSamplerConfig.collision_margin, min_width and contact_band must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -97,7 +103,9 @@ class SampledGrasps:
             origin midway between the contacts along x at the pads' centre depth.
         scores: (M,) float64 antipodal score: the smallest cosine between a contact's
             inward normal and the direction to the opposing contact(s) (1 = perfect).
-        antipodal: (M,) bool, score above cos(atan(friction)).
+        antipodal: (M,) bool: score above cos(atan(friction)) and at least
+            ``viable_points`` surface points with in-cone normals near every finger (GPD's test).
+        viable_points: (M,) int64 the fewest such points over the fingers.
         points_in_region: (M,) int64 cloud points inside the closing region.
     """
 
@@ -107,6 +115,7 @@ class SampledGrasps:
     poses: np.ndarray
     scores: np.ndarray
     antipodal: np.ndarray
+    viable_points: np.ndarray
     points_in_region: np.ndarray
 
     def __len__(self) -> int:
@@ -315,7 +324,8 @@ def _contacts(pts: np.ndarray, nrm: np.ndarray, rot: np.ndarray, origin: np.ndar
     half_open = 0.5 * spec.max_opening
     reach_y = np.abs(ycentres).max() + 0.5 * spec.pad_width
     chunk = max(1, 200_000 // max(len(pts), 1))
-    idx_all, xlo_all, xhi_all, region_all, ok_all = [], [], [], [], []
+    cos_cone = np.cos(np.arctan(config.friction))
+    idx_all, xlo_all, xhi_all, region_all, ok_all, viable_all = [], [], [], [], [], []
     for start in range(0, len(kept), chunk):
         hands = kept[start:start + chunk]
         q = (pts[None, :, :] - origin[hands, None, :]) @ rot[hands]                      # (h, N, 3)
@@ -325,12 +335,21 @@ def _contacts(pts: np.ndarray, nrm: np.ndarray, rot: np.ndarray, origin: np.ndar
         in_gap = (qx > o - half_open) & (qx < o + half_open) & (np.abs(q[..., 2] - d) <= 0.5 * spec.pad_height)
         idx = np.empty((len(hands), k), dtype=np.int64)
         found = np.ones(len(hands), dtype=bool)
+        viable = np.full(len(hands), np.iinfo(np.int64).max)
+        # outward normals' component along each hand's closing axis x
+        nx = np.einsum("nj,hj->hn", nrm, rot[hands, :, 0])
         for f, (side, yc) in enumerate(zip(sides, ycentres)):
             cand = in_gap & (np.abs(q[..., 1] - yc) <= 0.5 * spec.pad_width)
             found &= cand.any(axis=1)
             # first point met by a finger closing from -x (smallest x) or from +x (largest x)
             key = np.where(cand, qx if side < 0 else -qx, np.inf)
             idx[:, f] = np.argmin(key, axis=1)
+            # GPD's antipodal test: surface points near the finger whose inward normal lies in
+            # the friction cone around the closing direction (toward the other finger(s)).
+            first = np.take_along_axis(key, idx[:, f:f + 1], axis=1)
+            near = cand & (key - first <= config.contact_band)
+            aligned = (-side * -nx) >= cos_cone
+            viable = np.minimum(viable, np.count_nonzero(near & aligned, axis=1))
         xs = np.take_along_axis(qx, idx, axis=1)
         x_lo = np.where(sides[None] < 0, xs, np.inf).min(axis=1)
         x_hi = np.where(sides[None] > 0, xs, -np.inf).max(axis=1)
@@ -338,20 +357,23 @@ def _contacts(pts: np.ndarray, nrm: np.ndarray, rot: np.ndarray, origin: np.ndar
         found &= (width >= max(config.min_width, spec.min_opening)) & (width <= spec.max_opening)
         region = np.count_nonzero(in_gap & (np.abs(q[..., 1]) <= reach_y), axis=1)
         idx_all.append(idx); xlo_all.append(x_lo); xhi_all.append(x_hi)
-        region_all.append(region); ok_all.append(found)
+        region_all.append(region); ok_all.append(found); viable_all.append(viable)
     if not kept.size or not np.concatenate(ok_all).any():
         empty = np.zeros((0, k, 3))
         return SampledGrasps(empty, empty.copy(), np.zeros(0), np.zeros((0, 4, 4)), np.zeros(0),
-                             np.zeros(0, bool), np.zeros(0, np.int64))
+                             np.zeros(0, bool), np.zeros(0, np.int64), np.zeros(0, np.int64))
     ok = np.concatenate(ok_all)
     hands = kept[ok]
     idx = np.concatenate(idx_all)[ok]
     x_lo, x_hi = np.concatenate(xlo_all)[ok], np.concatenate(xhi_all)[ok]
     region = np.concatenate(region_all)[ok].astype(np.int64)
+    viable = np.concatenate(viable_all)[ok].astype(np.int64)
     contacts = pts[idx]
     inward = -nrm[idx]
     scores = _antipodal_score(contacts, inward, sides)
-    order = np.lexsort((np.arange(len(hands)), -region, -np.round(scores, 12)))[: config.max_grasps]
+    antipodal = (scores > cos_cone) & (viable >= config.viable_points)
+    order = np.lexsort((np.arange(len(hands)), -region, -viable, -np.round(scores, 12), ~antipodal))
+    order = order[: config.max_grasps]
     hands = hands[order]
     local_tcp = np.stack([0.5 * (x_lo + x_hi)[order], np.zeros(len(order)), depth[best_d[hands]]], axis=1)
     poses = np.tile(np.eye(4), (len(order), 1, 1))
@@ -359,7 +381,7 @@ def _contacts(pts: np.ndarray, nrm: np.ndarray, rot: np.ndarray, origin: np.ndar
     poses[:, :3, 3] = origin[hands] + np.einsum("hij,hj->hi", rot[hands], local_tcp)
     return SampledGrasps(
         contacts=contacts[order], normals=inward[order], widths=(x_hi - x_lo)[order], poses=poses,
-        scores=scores[order], antipodal=scores[order] > np.cos(np.arctan(config.friction)),
+        scores=scores[order], antipodal=antipodal[order], viable_points=viable[order],
         points_in_region=region[order])
 
 
