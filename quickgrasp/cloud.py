@@ -266,6 +266,8 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
     if nrm is not None:
         finite &= np.isfinite(nrm).all(axis=1)
     if conf is not None:
+        if not np.isfinite(conf).any():
+            raise InputError("every confidence value is NaN or infinite; give values in [0, 1] or none")
         finite &= np.isfinite(conf)
         if conf[finite].size and (conf[finite].min() < 0 or conf[finite].max() > 1):
             raise InputError("confidence values must lie in [0, 1]")
@@ -329,7 +331,9 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
             f"only {len(pts_d)} points remain after downsampling to {voxel * 1000:.1f} mm voxels; "
             f"the planner needs {config.min_points} (give a denser cloud or a smaller voxel_size)")
 
-    vp = None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64).reshape(3)
+    vp = None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64).reshape(-1)
+    if vp is not None and (vp.shape != (3,) or not np.isfinite(vp).all()):
+        raise InputError(f"viewpoint must be a finite 3-vector in metres, got {viewpoint!r}")
     spacing = float(np.median(dist[:, 1]))
     k_n = config.normal_neighbors
     est, curvature = _pca(pts_d, nbrs, k_n)
@@ -345,6 +349,11 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
     com_out = pts_d.mean(axis=0) if com is None else np.asarray(com, dtype=np.float64).reshape(3)
     if not np.isfinite(com_out).all():
         raise InputError("com must be a finite 3-vector in metres")
+    lo, hi = pts_d.min(axis=0), pts_d.max(axis=0)
+    if np.any(com_out < lo - 0.5 * (hi - lo)) or np.any(com_out > hi + 0.5 * (hi - lo)):
+        raise InputError(
+            f"com {com_out.round(4).tolist()} lies far outside the object's bounding box "
+            f"{lo.round(4).tolist()}..{hi.round(4).tolist()}; give it in the cloud's frame, in metres")
     confidence_out = np.ones(len(pts_d)) if conf_d is None else np.clip(conf_d, 0.0, 1.0)
     return Cloud(points=pts_d, normals=normals_out, curvature=curvature, confidence=confidence_out,
                  com=com_out, voxel=float(voxel), n_input=n_input, tree=tree, neighbors=nbrs)

@@ -49,6 +49,9 @@ class PlannerConfig:
         force_magnitude: pseudo-force magnitude at the centre of mass [N].
         torque_length: length that scales torques to forces [m]; 0 -> object radius.
         confidence_weight: cost added per unit of missing confidence at the contacts.
+        alignment_weight: cost added for the squared ratio of the larger angle between a
+            contact normal and the contact line to the cone half-angle ``atan(mu)``: a grasp
+            at the edge of its friction cones loses force closure under the smallest error.
         svd_threshold: the paper's force-closure rule: all singular values of G above it.
     Pose:
         up: world up in the cloud frame; approaches from above are preferred.
@@ -80,6 +83,7 @@ class PlannerConfig:
     force_magnitude: float = 1.0
     torque_length: float = 0.0
     confidence_weight: float = 0.5
+    alignment_weight: float = 0.5
     svd_threshold: float = 0.01
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
     support_plane: str = "auto"
@@ -115,8 +119,9 @@ class PlannerConfig:
                 f"PlannerConfig.contact_model {self.contact_model!r} is unknown; use one of {CONTACT_MODELS}")
         if self.support_plane not in ("auto", "none"):
             raise ConfigError("PlannerConfig.support_plane must be 'auto' or 'none'")
-        if self.torsion < 0 or self.torque_length < 0 or self.confidence_weight < 0:
-            raise ConfigError("PlannerConfig.torsion, torque_length and confidence_weight must be >= 0")
+        if min(self.torsion, self.torque_length, self.confidence_weight, self.alignment_weight) < 0:
+            raise ConfigError(
+                "PlannerConfig.torsion, torque_length, confidence_weight and alignment_weight must be >= 0")
         up = tuple(float(u) for u in self.up)
         norm = math.sqrt(sum(u * u for u in up))
         if len(up) != 3 or not norm > 0:

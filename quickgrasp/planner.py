@@ -163,8 +163,11 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     line = c_pts[:, 1] - c_pts[:, 0]
     line /= np.linalg.norm(line, axis=1, keepdims=True)
     misalign = 2.0 - np.sum(c_nrm[:, 0] * line, axis=1) - np.sum(-c_nrm[:, 1] * line, axis=1)
+    angle = np.arccos(np.clip(np.minimum(np.sum(c_nrm[:, 0] * line, axis=1),
+                                         np.sum(-c_nrm[:, 1] * line, axis=1)), -1.0, 1.0))
     conf = cands.confidence[idx]
-    score = cost + config.confidence_weight * (1.0 - conf)
+    score = (cost + config.confidence_weight * (1.0 - conf)
+             + config.alignment_weight * (angle / np.arctan(config.friction)) ** 2)
     order = np.lexsort((np.arange(len(idx)), np.round(misalign, 12), np.round(com_term, 12),
                         np.round(score, 12)))
     clock.lap("quality")

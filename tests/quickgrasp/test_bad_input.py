@@ -87,3 +87,20 @@ def test_confidence_outside_unit_interval_is_an_error():
     pts = shapes.box(n=5000).points
     with pytest.raises(qg.InputError, match="confidence"):
         qg.plan(pts, confidence=np.full(len(pts), 2.0))
+
+
+def test_a_centre_of_mass_far_from_the_object_is_an_error():
+    """A COM given in the wrong frame or unit (metres away from the cloud) is refused."""
+    with pytest.raises(qg.InputError, match="com"):
+        qg.plan(shapes.box(n=5000).points, com=(5.0, 0.0, 0.0))
+
+
+def test_a_non_finite_viewpoint_is_an_error():
+    with pytest.raises(qg.InputError, match="viewpoint"):
+        qg.plan(shapes.box(n=5000).points, viewpoint=(np.nan, 0.0, 1.0))
+
+
+def test_confidence_that_is_all_nan_is_an_error_about_confidence():
+    pts = shapes.box(n=5000).points
+    with pytest.raises(qg.InputError, match="confidence"):
+        qg.plan(pts, confidence=np.full(len(pts), np.nan))

@@ -157,3 +157,15 @@ def test_timings_cover_every_stage_and_the_total():
     stages = ["preprocess", "segment", "candidates", "quality", "pose"]
     assert all(s in plan.timing_ms for s in stages)
     assert plan.timing_ms["total"] >= sum(plan.timing_ms[s] for s in stages) - 1e-6
+
+
+def test_a_grasp_at_the_edge_of_its_friction_cones_loses_to_a_centred_one():
+    """With the back of a cylinder marked as guessed, the grasp still spans the diameter
+    (normals along the line) instead of a chord at the edge of the friction cones."""
+    shape = shapes.cylinder(0.035, 0.12, n=20000, rng=np.random.default_rng(6))
+    conf = np.where(shape.points[:, 1] < 0, 0.2, 1.0)
+    plan = qg.plan(shape.points, confidence=conf, config=qg.PlannerConfig(support_plane="none"))
+    c, n = plan.grasps.contacts[0], plan.grasps.normals[0]
+    line = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])
+    assert np.degrees(np.arccos(min(n[0] @ line, -n[1] @ line))) < 8.0
+    assert plan.grasps.widths[0] == pytest.approx(0.07, abs=0.003)
