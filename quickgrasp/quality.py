@@ -231,4 +231,6 @@ def residuals(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.
         inside = np.zeros(p.shape[0], dtype=bool)
     if (~inside).any():
         out[~inside] = residuals_nnls(w[~inside], magnitude=magnitude)
-    return np.clip(out, 0.0, 1.0).reshape(batch + (len(AXES),))
+    out = np.clip(out, 0.0, 1.0)
+    out[out < 1e-12] = 0.0  # round-off of an exactly balanced force, not a residual
+    return out.reshape(batch + (len(AXES),))
