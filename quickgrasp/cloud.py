@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 from scipy.spatial import cKDTree
@@ -115,7 +116,7 @@ def _pca(points: np.ndarray, neighbors: np.ndarray, k: int) -> tuple[np.ndarray,
     """
     nb = points[neighbors[:, :k]]                     # (N, k, 3)
     centred = nb - nb.mean(axis=1, keepdims=True)
-    cov = np.einsum("nki,nkj->nij", centred, centred) / k
+    cov = np.swapaxes(centred, 1, 2) @ centred / k
     evals, evecs = np.linalg.eigh(cov)               # ascending
     evals = np.maximum(evals, 0.0)
     total = evals.sum(axis=1)
@@ -187,8 +188,6 @@ def _orient_by_occupancy(points: np.ndarray, normals: np.ndarray, spacing: float
     where exactly one side is outside, that side is where the normal points. Where both
     sides are outside (a part thinner than the grid) the propagated normal stays.
     """
-    from scipy import ndimage
-
     lo, hi = points.min(axis=0), points.max(axis=0)
     cell = max(2.0 * spacing, float(np.max(hi - lo)) / 120.0)
     pad = 3
@@ -292,7 +291,8 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
         raise InputError(
             f"the object is {size:.3g} m across, smaller than {MIN_OBJECT_SIZE * 1000:.0f} mm; "
             "points must be in metres (is this a scaled or degenerate cloud?)")
-    spread = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False) / np.sqrt(len(pts))
+    centred = pts - pts.mean(axis=0)
+    spread = np.sqrt(np.maximum(np.linalg.eigvalsh(centred.T @ centred / len(pts))[::-1], 0.0))
     if spread[1] < 1e-4 * spread[0] + 1e-7:
         raise InputError("all points lie on a line: a grasp needs a surface with two sides")
     if spread[2] < 1e-3 * spread[0] + 1e-6:
@@ -302,13 +302,15 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
 
     # Downsample: the configured voxel, coarsened until at most max_points remain.
     voxel = config.voxel_size
+    count = _voxel_count(pts, voxel)
     for _ in range(8):
-        count = _voxel_count(pts, voxel)
+        if count > config.max_points:
+            # Surface samples: the count falls with the square of the voxel edge.
+            voxel *= 1.05 * np.sqrt(count / config.max_points)
+        pts_d, nrm_d, conf_d = voxel_downsample(pts, voxel, nrm, conf)
+        count = len(pts_d)
         if count <= config.max_points:
             break
-        # Surface samples: the count falls with the square of the voxel edge.
-        voxel *= 1.05 * np.sqrt(count / config.max_points)
-    pts_d, nrm_d, conf_d = voxel_downsample(pts, voxel, nrm, conf)
 
     # One k-NN query serves outlier removal, normals, orientation and region growing.
     k_all = min(max(config.outlier_neighbors + 1, config.normal_neighbors, config.region_neighbors + 1),
