@@ -15,7 +15,7 @@ import numpy as np
 from quickgrasp.baselines import GPDSamplerConfig, sample_grasps
 from quickgrasp.config import PlannerConfig
 from quickgrasp.contact import pinch3_contacts
-from quickgrasp.errors import ConfigError, InputError
+from quickgrasp.errors import ConfigError, InputError, QuickGraspError
 from quickgrasp.evaluation import ClosureTest, ReferenceSurface, reference_surface, robust_force_closure
 from quickgrasp.gripper import GripperSpec, get_gripper
 from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path, ycb_metadata, ycb_objects, ycb_root
@@ -208,13 +208,21 @@ def _evaluate_object(object_id: str, cfg: Table1Config, spec: GripperSpec, root:
         v_sigmas = sigmas if number == 0 else sigmas[:n_mm]
         tops, times, entry = [], [], {}
         plan0 = None
-        for _ in range(cfg.runs):
-            p = plan(cloud, config=variant.config, gripper=spec, com=com)
-            times.append(p.timing_ms["total"])
-            plan0 = plan0 or p
-            if p.ok:
-                c, _ = gripper_contacts(p.grasps.contacts[:1], p.grasps.normals[:1], p.grasps.poses[:1], spec)
-                tops.append(c[0])
+        try:
+            for _ in range(cfg.runs):
+                p = plan(cloud, config=variant.config, gripper=spec, com=com)
+                times.append(p.timing_ms["total"])
+                plan0 = plan0 or p
+                if p.ok:
+                    c, _ = gripper_contacts(p.grasps.contacts[:1], p.grasps.normals[:1], p.grasps.poses[:1], spec)
+                    tops.append(c[0])
+        except QuickGraspError as exc:  # recorded, not fatal: the table shows which object and why
+            log.warning("%s: planner error: %s", object_id, exc)
+            result["ours"][variant.name] = {
+                "plan_ms": None, "status": "error", "reason": str(exc), "contact_model": None,
+                "cost": variant.config.cost, "repeatable": None, "spread_m": None, "contacts": None,
+                "mm": {k: None for k in tests}, "rel": {k: None for k in tests}}
+            continue
         entry["plan_ms"] = float(np.median(times))
         entry["plan_ms_runs"] = times
         entry["status"] = plan0.status.value
@@ -235,13 +243,17 @@ def _evaluate_object(object_id: str, cfg: Table1Config, spec: GripperSpec, root:
 
     base_tops, base_times, base_scores = [], [], []
     for s in seq_base.spawn(cfg.runs):
-        b = sample_grasps(cloud, rng=np.random.Generator(np.random.PCG64(s)), gripper=spec, config=cfg.baseline)
+        try:
+            b = sample_grasps(cloud, rng=np.random.Generator(np.random.PCG64(s)), gripper=spec, config=cfg.baseline)
+        except QuickGraspError as exc:
+            log.warning("%s: sampler error: %s", object_id, exc)
+            continue
         base_times.append(b.timing_ms["total"])
         if b.ok:
             top = b.grasps.contacts[0]
             base_tops.append(top)
             base_scores.append(_score(top, surface, sigmas, trial_seqs, tests, cfg.trials, com))
-    entry = {"plan_ms": float(np.median(base_times)), "plan_ms_runs": base_times,
+    entry = {"plan_ms": float(np.median(base_times)) if base_times else None, "plan_ms_runs": base_times,
              "found": len(base_tops), "runs": cfg.runs}
     if base_tops:
         entry["repeatable"] = len(base_tops) == cfg.runs and all(np.array_equal(t, base_tops[0]) for t in base_tops)
@@ -430,9 +442,9 @@ def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
         def spread(x: float | None) -> str:
             return "–" if x is None else f"{x * 1000:.1f}"
 
-        status = "ok" if o["status"] == "ok" else f"no grasp: {o['reason']}"
-        lines.append(f"| {r['name']} | {o['plan_ms']:.0f} | {o['repeatable']} | {spread(o['spread_m'])} | "
-                     f"{b['plan_ms']:.0f} | {b['repeatable']} | {spread(b['spread_m'])} | {status} |")
+        status = "ok" if o["status"] == "ok" else f"{o['status'].replace('_', ' ')}: {o['reason']}"
+        lines.append(f"| {r['name']} | {_fmt(o['plan_ms'], 0)} | {o['repeatable']} | {spread(o['spread_m'])} | "
+                     f"{_fmt(b['plan_ms'], 0)} | {b['repeatable']} | {spread(b['spread_m'])} | {status} |")
     lines += ["", f"Wall time: {setup['wall_s']:.0f} s. Seed {setup['seed']}; cloud {setup['cloud_points']} mesh "
               f"samples per object; COM from objects.json where given, else the cloud centroid."]
     return "\n".join(lines) + "\n"
