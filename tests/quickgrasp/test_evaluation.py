@@ -129,3 +129,30 @@ def test_bad_inputs_raise_clear_errors(box: ReferenceSurface) -> None:
         ClosureTest(test="nguyen")(np.zeros((3, 3)), np.ones((3, 3)))
     with pytest.raises(InputError, match="normals"):
         ReferenceSurface(np.zeros((10, 3)), np.zeros((9, 3)))
+
+
+def test_hull_with_soft_fingers_agrees_with_nguyen_away_from_the_cone_edge() -> None:
+    """Two soft fingers are force-closure exactly when the contact line lies inside both friction
+    cones (Nguyen). On random grasps the hull test (64-facet cone) gives the same verdict except
+    within 1 degree of the cone boundary, where the inscribed pyramid is slightly smaller."""
+    rng = np.random.default_rng(21)
+    n = 120
+    p = rng.normal(scale=0.03, size=(n, 2, 3))
+    line = p[:, 1] - p[:, 0]
+    line /= np.linalg.norm(line, axis=1, keepdims=True)
+    # inward normals tilted from the line by random angles up to 45 degrees
+    def tilt(axis: np.ndarray) -> np.ndarray:
+        v = rng.normal(size=axis.shape)
+        v -= np.sum(v * axis, axis=1, keepdims=True) * axis
+        v /= np.linalg.norm(v, axis=1, keepdims=True)
+        ang = rng.uniform(0, np.deg2rad(45), size=(len(axis), 1))
+        return np.cos(ang) * axis + np.sin(ang) * v
+    normals = np.stack([tilt(line), tilt(-line)], axis=1)
+    half = np.arctan(0.5)
+    ang = np.stack([np.arccos(np.clip(np.sum(normals[:, 0] * line, axis=1), -1, 1)),
+                    np.arccos(np.clip(np.sum(normals[:, 1] * -line, axis=1), -1, 1))], axis=1)
+    clear = np.all(np.abs(ang - half) > np.deg2rad(1.0), axis=1)
+    hull = ClosureTest(test="hull", model="soft", facets=64)(p, normals)
+    nguyen = ClosureTest(test="nguyen")(p, normals)
+    assert clear.sum() > 80 and nguyen[clear].any() and (~nguyen[clear]).any()
+    np.testing.assert_array_equal(hull[clear], nguyen[clear])
