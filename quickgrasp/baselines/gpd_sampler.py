@@ -332,7 +332,9 @@ def _contacts(pts: np.ndarray, nrm: np.ndarray, rot: np.ndarray, origin: np.ndar
         o = offset[best_o[hands]][:, None]
         d = depth[best_d[hands]][:, None]
         qx = q[..., 0]
-        in_gap = (qx > o - half_open) & (qx < o + half_open) & (np.abs(q[..., 2] - d) <= 0.5 * spec.pad_height)
+        # Points within the collision margin of an open finger were not collisions: they touch the pad.
+        reach_x = half_open + config.collision_margin
+        in_gap = (qx > o - reach_x) & (qx < o + reach_x) & (np.abs(q[..., 2] - d) <= 0.5 * spec.pad_height)
         idx = np.empty((len(hands), k), dtype=np.int64)
         found = np.ones(len(hands), dtype=bool)
         viable = np.full(len(hands), np.iinfo(np.int64).max)

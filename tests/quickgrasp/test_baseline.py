@@ -113,3 +113,20 @@ def test_config_is_validated() -> None:
         GPDSamplerConfig(num_samples=0)
     with pytest.raises(ConfigError, match="bin_size"):
         GPDSamplerConfig(bin_size=0.5)
+
+
+def test_contacts_are_the_first_points_the_closing_pads_meet(box_cloud, box_plan) -> None:
+    """On a convex box every cloud point inside a pad's footprint (TCP frame |y| <= pad_width/2,
+    |z| <= pad_height/2) lies between the two contacts along the closing axis: the fingers touch
+    the outermost points first."""
+    from quickgrasp.cloud import prepare_cloud
+
+    cloud = prepare_cloud(box_cloud.points).points        # the sampler's cleaned cloud
+    g = box_plan.grasps
+    for contacts, pose in zip(g.contacts, g.poses):
+        q = (cloud - pose[:3, 3]) @ pose[:3, :3]
+        c = (contacts - pose[:3, 3]) @ pose[:3, :3]
+        strip = (np.abs(q[:, 1]) <= 0.5 * ROBOTIQ_2F85.pad_width) & (np.abs(q[:, 2]) <= 0.5 * ROBOTIQ_2F85.pad_height)
+        assert strip.sum() > 10
+        assert q[strip, 0].min() >= c[0, 0] - 1e-12
+        assert q[strip, 0].max() <= c[1, 0] + 1e-12
