@@ -201,7 +201,8 @@ def robust_force_closure(contacts: npt.ArrayLike, surface: ReferenceSurface, *, 
     ``sigma = 0`` the contacts are only snapped, so the score uses the true normals,
     not the planner's estimates. The noise is drawn as one (T, k, 3) standard-normal
     array scaled by ``sigma``: the same generator state gives the same directions at
-    every σ (common random numbers across σ and across planners).
+    every σ (common random numbers across σ and across planners). On parts thinner than
+    about 2σ a contact can snap to the far side; that trial then fails, as in Dex-Net's metric.
 
     Args:
         contacts: (k, 3) planned contacts, object frame [m] (k = 2, or 3 for pinch-3).
