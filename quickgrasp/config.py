@@ -46,6 +46,9 @@ class PlannerConfig:
         cone_facets: edges of the linearised friction cone.
         contact_model: "auto" (the gripper's own), "point", "soft" or "pinch3".
         cost: "paper" (sum over octants of the product of residuals), "sum" or "max".
+        cost_contacts: "point": the cost uses two hard point contacts whatever the
+            gripper (the only model under which it discriminates: with soft fingers or the
+            pinch every force-closure grasp costs 0); "gripper": the gripper's own model.
         force_magnitude: pseudo-force magnitude at the centre of mass [N].
         torque_length: length that scales torques to forces [m]; 0 -> object radius.
         confidence_weight: cost added per unit of missing confidence at the contacts.
@@ -80,6 +83,7 @@ class PlannerConfig:
     cone_facets: int = 8
     contact_model: str = "auto"
     cost: str = "sum"
+    cost_contacts: str = "point"
     force_magnitude: float = 1.0
     torque_length: float = 0.0
     confidence_weight: float = 0.5
@@ -117,6 +121,8 @@ class PlannerConfig:
         if self.contact_model not in CONTACT_MODELS:
             raise ConfigError(
                 f"PlannerConfig.contact_model {self.contact_model!r} is unknown; use one of {CONTACT_MODELS}")
+        if self.cost_contacts not in ("point", "gripper"):
+            raise ConfigError("PlannerConfig.cost_contacts must be 'point' or 'gripper'")
         if self.support_plane not in ("auto", "none"):
             raise ConfigError("PlannerConfig.support_plane must be 'auto' or 'none'")
         if min(self.torsion, self.torque_length, self.confidence_weight, self.alignment_weight) < 0:

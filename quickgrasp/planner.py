@@ -148,28 +148,30 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
                       f"{len(cands)} candidate contact pairs, none with the contact line inside "
                       f"both friction cones (mu = {config.friction})", Grasps.empty(k))
     c_pts, c_nrm = cands.points[idx], cands.normals[idx]
-    lateral = _default_lateral(c_pts, config) if model == "pinch3" else None
-    q_pts, q_nrm, q_model = _contact_set(c_pts, c_nrm, model, spec, lateral)
     kwargs = dict(com=cloud.com, friction=config.friction, torsion=config.torsion,
                   facets=config.cone_facets, torque_length=torque_length,
                   magnitude=config.force_magnitude)
-    res = residuals(q_pts, q_nrm, model=q_model, **kwargs)
+    # The stability cost discriminates only with two hard point contacts: with soft
+    # fingers or the pinch every force-closure grasp balances every pure force at the COM
+    # and all costs are 0. So the cost uses point contacts unless asked otherwise; the
+    # gripper's own model decides the force-closure flags.
+    if config.cost_contacts == "point" or model == "point":
+        res = residuals(c_pts, c_nrm, model="point", **kwargs)
+    else:
+        lateral = _default_lateral(c_pts, config) if model == "pinch3" else None
+        q_pts, q_nrm, q_model = _contact_set(c_pts, c_nrm, model, spec, lateral)
+        res = residuals(q_pts, q_nrm, model=q_model, **kwargs)
     cost = stability_cost(res, config.cost)
-    # Tie-breaks, all geometric and deterministic: how far the contact line passes from
-    # the centre of mass (two hard contacts' residuals measure exactly that), then how
-    # far the contact normals are from the line, then the candidate's index.
-    com_term = residuals(c_pts, c_nrm, model="point", **kwargs).mean(axis=1) if model != "point" \
-        else res.mean(axis=1)
     line = c_pts[:, 1] - c_pts[:, 0]
     line /= np.linalg.norm(line, axis=1, keepdims=True)
-    misalign = 2.0 - np.sum(c_nrm[:, 0] * line, axis=1) - np.sum(-c_nrm[:, 1] * line, axis=1)
-    angle = np.arccos(np.clip(np.minimum(np.sum(c_nrm[:, 0] * line, axis=1),
-                                         np.sum(-c_nrm[:, 1] * line, axis=1)), -1.0, 1.0))
+    cos1, cos2 = np.sum(c_nrm[:, 0] * line, axis=1), np.sum(-c_nrm[:, 1] * line, axis=1)
+    angle = np.arccos(np.clip(np.minimum(cos1, cos2), -1.0, 1.0))
     conf = cands.confidence[idx]
     score = (cost + config.confidence_weight * (1.0 - conf)
              + config.alignment_weight * (angle / np.arctan(config.friction)) ** 2)
-    order = np.lexsort((np.arange(len(idx)), np.round(misalign, 12), np.round(com_term, 12),
-                        np.round(score, 12)))
+    # Ties (equal scores) go to the smaller total misalignment, then the lower index.
+    misalign = 2.0 - cos1 - cos2
+    order = np.lexsort((np.arange(len(idx)), np.round(misalign, 12), np.round(score, 12)))
     clock.lap("quality")
 
     plane = support_height(cloud, config)
@@ -177,19 +179,36 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     if viewpoint is not None:
         d = cloud.com - np.asarray(viewpoint, dtype=float)
         sensor_dir = d / max(np.linalg.norm(d), 1e-12)
+    fc_model = "point" if model == "pinch3" else model
+    fc_kwargs = dict(com=cloud.com, model=fc_model, friction=config.friction, torsion=config.torsion,
+                     facets=config.cone_facets, torque_length=torque_length)
     chosen: list[int] = []
-    poses: list[np.ndarray] = []
+    deferred: list[int] = []
+    poses: dict[int, np.ndarray] = {}
+    contact_sets: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     rejections["collision"] = 0
     rejections["support_plane"] = 0
+    if model == "pinch3":
+        rejections["pinch_not_closure"] = 0
     for o in order:
         pose, why = find_pose(cloud, c_pts[o], spec, config, sensor_dir=sensor_dir, plane_height=plane)
         if pose is None:
             rejections[why] += 1
             continue
+        poses[int(o)] = pose
+        if model == "pinch3":
+            # Fingers B and C land where the approach puts them (TCP y), snapped to the
+            # surface; a pinch whose three contacts are not force closure goes last.
+            p3, n3, _ = _contact_set(c_pts[o][None], c_nrm[o][None], model, spec, pose[None, :3, 1], cloud)
+            contact_sets[int(o)] = (p3[0], n3[0])
+            if not closure.hull(p3[0], n3[0], **fc_kwargs):
+                rejections["pinch_not_closure"] += 1
+                deferred.append(int(o))
+                continue
         chosen.append(int(o))
-        poses.append(pose)
         if len(chosen) == config.max_grasps:
             break
+    chosen = (chosen + deferred)[:config.max_grasps]
     if not chosen:
         return finish(Status.NO_GRASP,
                       f"{len(idx)} force-closure contact pairs, but the gripper collides with the "
@@ -197,25 +216,22 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
                       f"({rejections['support_plane']}) at every approach", Grasps.empty(k))
 
     sel = np.asarray(chosen)
-    pose_arr = np.stack(poses)
-    g_pts, g_nrm = c_pts[sel], c_nrm[sel]
+    pose_arr = np.stack([poses[o] for o in chosen])
     g_res, g_cost = res[sel], cost[sel]
     if model == "pinch3":
-        # Place B and C where the chosen approach puts them (TCP y), then score again.
-        g_pts, g_nrm, _ = _contact_set(g_pts, g_nrm, model, spec, pose_arr[:, :3, 1], cloud)
-        g_res = residuals(g_pts, g_nrm, model="point", **kwargs)
-        g_cost = stability_cost(g_res, config.cost)
-    fc_model = "point" if model == "pinch3" else model
+        g_pts = np.stack([contact_sets[o][0] for o in chosen])
+        g_nrm = np.stack([contact_sets[o][1] for o in chosen])
+    else:
+        g_pts, g_nrm = c_pts[sel], c_nrm[sel]
     closure_flags = {
         "nguyen": closure.nguyen(c_pts[sel], c_nrm[sel], friction=config.friction),
-        "hull": closure.hull(g_pts, g_nrm, com=cloud.com, model=fc_model, friction=config.friction,
-                             torsion=config.torsion, facets=config.cone_facets,
-                             torque_length=torque_length),
+        "hull": closure.hull(g_pts, g_nrm, **fc_kwargs),
         "svd": closure.svd_rule(g_pts, g_nrm, com=cloud.com, model=fc_model,
                                 threshold=config.svd_threshold),
     }
     widths = np.linalg.norm(c_pts[sel, 1] - c_pts[sel, 0], axis=1)
     grasps = Grasps(contacts=g_pts, normals=g_nrm, widths=widths, poses=pose_arr, costs=g_cost,
+                    scores=score[sel],
                     residuals=g_res, closure=closure_flags, confidence=conf[sel],
                     patches=cands.pairs[idx[sel]])
     reason = (f"best of {len(idx)} force-closure contact pairs from {cands.n_pairs} patch pairs: "

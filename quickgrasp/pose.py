@@ -100,8 +100,8 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
         plane_height: support plane height along ``up`` [m], or None.
 
     Returns:
-        (4, 4) ``T_cloud_tcp`` or None, and the reason of the last rejection
-        (``"collision"`` or ``"support_plane"``; ``""`` on success).
+        (4, 4) ``T_cloud_tcp`` or None, and why not: ``"collision"`` when the cloud
+        blocked at least one approach, else ``"support_plane"`` (``""`` on success).
     """
     c1, c2 = contacts
     line = c2 - c1
@@ -129,7 +129,7 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
     # The contact may sit between the pad centre and 2 mm from the fingertip, so a low
     # contact (a flat object on a table) lets the TCP back off along the approach.
     max_shift = max(0.0, 0.5 * gripper.pad_height - 0.002)
-    reason = "collision"
+    collided = False
     for rot in frames:
         z = rot[:, 2]
         shift = 0.0
@@ -140,7 +140,6 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
                 climb = -float(z @ up)               # height gained per metre of back-off
                 shift = need / climb if climb > 1e-6 else np.inf
                 if shift > max_shift:
-                    reason = "support_plane"
                     continue
         hit = False
         for b, members in enumerate(slabs):
@@ -152,10 +151,11 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
                 hit = True
                 break
         if hit:
-            reason = "collision"
+            collided = True
             continue
         pose = np.eye(4)
         pose[:3, :3] = rot
         pose[:3, 3] = origin - shift * z
         return pose, ""
-    return None, reason
+    # "collision" when the cloud blocked some approach, else the plane blocked them all.
+    return None, "collision" if collided else "support_plane"

@@ -31,6 +31,9 @@ class Grasps:
         poses: (M, 4, 4) float64 ``T_cloud_tcp``: TCP midway between the fingertips,
             x = closing axis (finger 1 -> finger 2), z = approach (palm -> object).
         costs: (M,) float64 stability cost (lower is better; see ``PlannerConfig.cost``).
+        scores: (M,) float64 the ranking key: the cost plus the confidence and friction-cone
+            alignment penalties (non-decreasing with rank, except that a pinch whose three
+            contacts are not force closure is moved after those that are).
         residuals: (M, 6) float64 per-axis residuals (+x, -x, +y, -y, +z, -z) in [0, 1].
         closure: force-closure flags per test, each (M,) bool: ``nguyen``, ``hull``, ``svd``.
         confidence: (M,) float64 mean reconstruction confidence at the contacts, in [0, 1].
@@ -42,6 +45,7 @@ class Grasps:
     widths: np.ndarray
     poses: np.ndarray
     costs: np.ndarray
+    scores: np.ndarray
     residuals: np.ndarray
     closure: dict[str, np.ndarray]
     confidence: np.ndarray
@@ -55,7 +59,7 @@ class Grasps:
         """No grasps (shapes kept, M = 0)."""
         return Grasps(
             contacts=np.zeros((0, k, 3)), normals=np.zeros((0, k, 3)), widths=np.zeros(0),
-            poses=np.zeros((0, 4, 4)), costs=np.zeros(0), residuals=np.zeros((0, 6)),
+            poses=np.zeros((0, 4, 4)), costs=np.zeros(0), scores=np.zeros(0), residuals=np.zeros((0, 6)),
             closure={"nguyen": np.zeros(0, bool), "hull": np.zeros(0, bool), "svd": np.zeros(0, bool)},
             confidence=np.zeros(0), patches=np.zeros((0, 2), dtype=np.int64))
 
@@ -96,7 +100,8 @@ class GraspPlan:
         g = self.grasps
         return {
             "contacts": g.contacts[i], "normals": g.normals[i], "width": float(g.widths[i]),
-            "pose": g.poses[i], "cost": float(g.costs[i]), "residuals": g.residuals[i],
+            "pose": g.poses[i], "cost": float(g.costs[i]), "score": float(g.scores[i]),
+            "residuals": g.residuals[i],
             "force_closure": {k: bool(v[i]) for k, v in g.closure.items()},
             "confidence": float(g.confidence[i]), "patches": g.patches[i],
         }
@@ -113,6 +118,7 @@ class GraspPlan:
                 "width": d["width"],
                 "pose": d["pose"].tolist(),
                 "cost": d["cost"],
+                "score": d["score"],
                 "residuals": d["residuals"].tolist(),
                 "force_closure": d["force_closure"],
                 "confidence": d["confidence"],

@@ -114,3 +114,16 @@ def test_fast_hull_test_agrees_with_the_lp_margin():
     w = primitive_wrenches(p, n, model="soft", torque_length=0.05)
     for m in w:
         assert closure.positively_spans(m) == (closure.hull_margin(m) > 1e-9)
+
+
+def test_paper_cost_cannot_see_a_com_offset_that_the_sum_cost_grows_with():
+    """Two hard contacts across x, the line 0..30 mm off the COM along z: the paper's
+    product is 0 for every offset (each octant holds a balanced axis); 'sum' grows."""
+    paper, total = [], []
+    for d in (0.0, 0.01, 0.02, 0.03):
+        r = residuals(ANTIPODAL + [0.0, 0.0, d], INWARD, com=np.zeros(3), model="point",
+                      torque_length=0.05)
+        paper.append(stability_cost(r, "paper"))
+        total.append(stability_cost(r, "sum"))
+    np.testing.assert_array_equal(paper, 0.0)
+    assert total[0] == 0.0 and np.all(np.diff(total) > 0)

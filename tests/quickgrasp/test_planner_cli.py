@@ -78,8 +78,9 @@ def test_plan_on_a_box_exits_0_and_writes_the_documented_json(box_json):
         assert isinstance(g["cost"], float)
         assert set(g["force_closure"]) == {"nguyen", "hull", "svd"}
         assert all(isinstance(v, bool) for v in g["force_closure"].values())
-    costs = np.array([g["cost"] for g in plan["grasps"]])
-    assert np.all(np.diff(costs) >= -1e-9)  # ranked by cost (ties within round-off broken otherwise)
+    scores = np.array([g["score"] for g in plan["grasps"]])
+    assert np.all(np.diff(scores) >= -1e-9)  # ranked by score (ties within round-off broken otherwise)
+    assert all(g["score"] >= g["cost"] for g in plan["grasps"])
     # the box is 60 x 50 x 120 mm: the best grasp spans one of the two narrow sides
     assert min(abs(plan["grasps"][0]["width"] - w) for w in (0.05, 0.06)) < 0.004
     timing = plan["timing_ms"]
