@@ -156,3 +156,21 @@ def test_hull_with_soft_fingers_agrees_with_nguyen_away_from_the_cone_edge() -> 
     nguyen = ClosureTest(test="nguyen")(p, normals)
     assert clear.sum() > 80 and nguyen[clear].any() and (~nguyen[clear]).any()
     np.testing.assert_array_equal(hull[clear], nguyen[clear])
+
+
+def test_flat_face_grasp_matches_the_analytic_tilt_probability() -> None:
+    """Two contacts on large parallel faces w apart under N(0, σ²I): the contact line stays in both
+    exact cones iff the tangential offset difference Δ ~ N(0, 2σ²I₂) has |Δ| < μw, probability
+    1 - exp(-(μw)²/(4σ²)); a contact also fails if its normal offset exceeds w/2 (it snaps to the
+    far face). Here w = 5.66σ: 0.8647 x (1 - 2Φ(-2.83))² = 0.857."""
+    from scipy.stats import norm
+
+    sigma, w, mu = 0.010, 0.0566, 0.5
+    slab = np.array([w / 2, 0.2, 0.2])                       # faces 400 x 400 mm: no edge effects
+    surface = reference_surface(box_mesh(slab), rng=np.random.default_rng(8), n=400_000)
+    contacts = np.array([[-w / 2, 0.0, 0.0], [w / 2, 0.0, 0.0]])
+    r = robust_force_closure(contacts, surface, sigma=sigma, rng=np.random.default_rng(9), trials=4000,
+                             closure=ClosureTest(test="nguyen", friction=mu))
+    expected = (1 - np.exp(-(mu * w) ** 2 / (4 * sigma**2))) * (1 - 2 * norm.cdf(-w / (2 * sigma))) ** 2
+    assert expected == pytest.approx(0.857, abs=0.001)
+    assert r.fraction == pytest.approx(expected, abs=0.025)   # 4.5 standard errors of 4000 trials
