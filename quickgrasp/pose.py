@@ -110,6 +110,26 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
     origin = 0.5 * (c1 + c2)
     boxes = gripper_boxes(gripper, width, sweep_gap=max(0.004, 1.5 * cloud.voxel))
     frames = approach_frames(x, up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir)
+    corners = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)])
+    box_corners = np.stack([np.where(corners == 0, boxes[b, 0], boxes[b, 1]) for b in range(3)])
+    box_corners = box_corners.reshape(-1, 3)                       # (24, 3) fingers + palm, TCP frame
+    up = np.asarray(config.up)
+    # The contact may sit between the pad centre and 2 mm from the fingertip, so a low
+    # contact (a flat object on a table) lets the TCP back off along the approach.
+    max_shift = max(0.0, 0.5 * gripper.pad_height - 0.002)
+    # Support plane first, for all approaches at once (cheap; it settles most vertical
+    # closings): the back-off each approach needs, or inf.
+    shifts = np.zeros(len(frames))
+    if plane_height is not None:
+        heights = np.einsum("kc,sjc,j->sk", box_corners, frames, up) + origin @ up   # (S, 24)
+        need = plane_height + config.support_margin - heights.min(axis=1)
+        climb = -(frames[:, :, 2] @ up)                 # height gained per metre of back-off
+        with np.errstate(divide="ignore", invalid="ignore"):
+            shifts = np.where(need > 0, np.where(climb > 1e-6, need / climb, np.inf), 0.0)
+    feasible = np.flatnonzero(shifts <= max_shift)
+    if len(feasible) == 0:
+        return None, "support_plane"
+
     reach = float(np.max(np.linalg.norm(boxes.reshape(-1, 3), axis=1)))
     near = np.sort(np.asarray(cloud.tree.query_ball_point(origin, reach), dtype=np.int64))
     local_pts = cloud.points[near] - origin
@@ -122,25 +142,10 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
     # points' (y, z) are tested per approach.
     qx = local_pts @ x
     slabs = [np.flatnonzero((qx > lo[b, 0]) & (qx < hi[b, 0])) for b in range(len(boxes))]
-    corners = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)])
-    box_corners = np.stack([np.where(corners == 0, boxes[b, 0], boxes[b, 1]) for b in range(3)])
-    box_corners = box_corners.reshape(-1, 3)                       # (24, 3) fingers + palm, TCP frame
-    up = np.asarray(config.up)
-    # The contact may sit between the pad centre and 2 mm from the fingertip, so a low
-    # contact (a flat object on a table) lets the TCP back off along the approach.
-    max_shift = max(0.0, 0.5 * gripper.pad_height - 0.002)
     collided = False
-    for rot in frames:
+    for s in feasible:
+        rot, shift = frames[s], float(shifts[s])
         z = rot[:, 2]
-        shift = 0.0
-        if plane_height is not None:
-            heights = (box_corners @ rot.T + origin) @ up
-            need = plane_height + config.support_margin - heights.min()
-            if need > 0:
-                climb = -float(z @ up)               # height gained per metre of back-off
-                shift = need / climb if climb > 1e-6 else np.inf
-                if shift > max_shift:
-                    continue
         hit = False
         for b, members in enumerate(slabs):
             if len(members) == 0:
