@@ -153,9 +153,13 @@ def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
     nb = cloud.neighbors[flat, :min(8, cloud.neighbors.shape[1])]
     same = patches.labels[nb] == patches.labels[flat][:, None]
     local_conf = ((conf[nb] * same).sum(axis=1) / same.sum(axis=1)).reshape(-1, 2)
+    # Contact normal: the mean of the contact's same-patch neighbours' normals. A pad
+    # presses on a neighbourhood, and one point's PCA normal is noisy near edges and thin parts.
+    smooth = np.einsum("ck,ckj->cj", same.astype(float), normals[nb])
+    smooth /= np.linalg.norm(smooth, axis=1, keepdims=True)
     return Candidates(
         points=pts[index],
-        normals=-normals[index],
+        normals=-smooth.reshape(-1, 2, 3),
         point_index=index,
         pairs=np.asarray(out_pairs, dtype=np.int64),
         overlap_area=np.asarray(out_area),

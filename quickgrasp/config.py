@@ -52,6 +52,11 @@ class PlannerConfig:
         force_magnitude: pseudo-force magnitude at the centre of mass [N].
         torque_length: length that scales torques to forces [m]; 0 -> object radius.
         confidence_weight: cost added per unit of missing confidence at the contacts.
+        robustness_sigma: contact position error the ranking guards against [m] (0 disables).
+        robustness_weight: cost added per unit of the predicted probability of losing force
+            closure when each contact moves by N(0, robustness_sigma^2 I): from the surface
+            around each contact (the share of nearby normals outside the friction cone) and
+            from the tilt of the contact line (narrow grasps tilt most).
         alignment_weight: cost added for the squared ratio of the larger angle between a
             contact normal and the contact line to the cone half-angle ``atan(mu)``: a grasp
             at the edge of its friction cones loses force closure under the smallest error.
@@ -88,6 +93,8 @@ class PlannerConfig:
     torque_length: float = 0.0
     confidence_weight: float = 0.5
     alignment_weight: float = 0.5
+    robustness_sigma: float = 0.004
+    robustness_weight: float = 1.0
     svd_threshold: float = 0.01
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
     support_plane: str = "auto"
@@ -125,9 +132,11 @@ class PlannerConfig:
             raise ConfigError("PlannerConfig.cost_contacts must be 'point' or 'gripper'")
         if self.support_plane not in ("auto", "none"):
             raise ConfigError("PlannerConfig.support_plane must be 'auto' or 'none'")
-        if min(self.torsion, self.torque_length, self.confidence_weight, self.alignment_weight) < 0:
+        if min(self.torsion, self.torque_length, self.confidence_weight, self.alignment_weight,
+               self.robustness_sigma, self.robustness_weight) < 0:
             raise ConfigError(
-                "PlannerConfig.torsion, torque_length, confidence_weight and alignment_weight must be >= 0")
+                "PlannerConfig.torsion, torque_length, confidence_weight, alignment_weight, "
+                "robustness_sigma and robustness_weight must be >= 0")
         up = tuple(float(u) for u in self.up)
         norm = math.sqrt(sum(u * u for u in up))
         if len(up) != 3 or not norm > 0:

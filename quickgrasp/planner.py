@@ -49,21 +49,33 @@ class _Clock:
 
 
 def _contact_set(points: np.ndarray, normals: np.ndarray, model: str, gripper: GripperSpec,
-                 lateral: np.ndarray | None, cloud: Cloud | None = None) -> tuple[np.ndarray, np.ndarray, str]:
-    """Expand (C, 2, 3) contacts to the contact model: pinch3 -> 3 point contacts.
-
-    With ``cloud``, fingers B and C are snapped to the nearest cloud point and take its
-    normal (on a curved surface they touch it off the tangent plane of contact 2).
-    """
+                 lateral: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, str]:
+    """Expand (C, 2, 3) contacts to the contact model: pinch3 -> 3 point contacts on the
+    tangent plane of contact 2 (for costs before a pose is known)."""
     if model != "pinch3":
         return points, normals, model
     assert lateral is not None
     p, n = pinch3_contacts(points, normals, lateral, gripper.pinch_spacing)
-    if cloud is not None:
-        _, near = cloud.tree.query(p[:, 1:].reshape(-1, 3))
-        p[:, 1:] = cloud.points[near].reshape(-1, 2, 3)
-        n[:, 1:] = -cloud.normals[near].reshape(-1, 2, 3)
     return p, n, "point"
+
+
+def _pinch_contacts(points: np.ndarray, normals: np.ndarray, lateral: np.ndarray, gripper: GripperSpec,
+                    cloud: Cloud) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Finger A at contact 1; B and C ``pinch_spacing`` apart along ``lateral`` around
+    contact 2, snapped to the nearest cloud points (on a curved surface they touch it off
+    the tangent plane), with the mean normal of each point's neighbourhood.
+
+    Returns:
+        (3, 3) points, (3, 3) inward normals, (2,) cloud indices of B and C.
+    """
+    p, n = pinch3_contacts(points[None], normals[None], lateral[None], gripper.pinch_spacing)
+    p, n = p[0], n[0]
+    _, near = cloud.tree.query(p[1:])
+    nb = cloud.neighbors[near, :min(8, cloud.neighbors.shape[1])]
+    smooth = cloud.normals[nb].sum(axis=1)
+    p[1:] = cloud.points[near]
+    n[1:] = -smooth / np.linalg.norm(smooth, axis=1, keepdims=True)
+    return p, n, near
 
 
 def _default_lateral(points: np.ndarray, config: PlannerConfig) -> np.ndarray:
@@ -169,6 +181,8 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     conf = cands.confidence[idx]
     score = (cost + config.confidence_weight * (1.0 - conf)
              + config.alignment_weight * (angle / np.arctan(config.friction)) ** 2)
+    if config.robustness_weight > 0 and config.robustness_sigma > 0:
+        score = score + config.robustness_weight * predicted_loss(cloud, c_pts, line, config)
     # Ties (equal scores) go to the smaller total misalignment, then the lower index.
     misalign = 2.0 - cos1 - cos2
     order = np.lexsort((np.arange(len(idx)), np.round(misalign, 12), np.round(score, 12)))
@@ -189,31 +203,52 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     rejections["collision"] = 0
     rejections["support_plane"] = 0
     if model == "pinch3":
+        rejections["pinch_off_patch"] = 0
         rejections["pinch_not_closure"] = 0
-    for o in order:
-        pose, why = find_pose(cloud, c_pts[o], spec, config, sensor_dir=sensor_dir, plane_height=plane)
-        if pose is None:
-            rejections[why] += 1
-            continue
-        poses[int(o)] = pose
-        if model == "pinch3":
-            # Fingers B and C land where the approach puts them (TCP y), snapped to the
-            # surface; a pinch whose three contacts are not force closure goes last.
-            p3, n3, _ = _contact_set(c_pts[o][None], c_nrm[o][None], model, spec, pose[None, :3, 1], cloud)
-            contact_sets[int(o)] = (p3[0], n3[0])
-            if not closure.hull(p3[0], n3[0], **fc_kwargs):
-                rejections["pinch_not_closure"] += 1
-                deferred.append(int(o))
+    # A pinch first insists that fingers B and C land on contact 2's patch; only when no
+    # grasp allows that does it take pinches whose B or C leave it (ranked last).
+    for strict in ((True, False) if model == "pinch3" else (False,)):
+        for o in order:
+            accept = None
+            if model == "pinch3":
+                label = int(patches.labels[cands.point_index[idx[o], 1]])
+
+                def accept(pose: np.ndarray, o: int = int(o), label: int = label,
+                           strict: bool = strict) -> bool:
+                    # B and C land where this approach puts them (TCP y), snapped to the surface.
+                    p3, n3, near = _pinch_contacts(c_pts[o], c_nrm[o], pose[:3, 1], spec, cloud)
+                    contact_sets[o] = (p3, n3)
+                    return not strict or bool(np.all(patches.labels[near] == label))
+
+            pose, why = find_pose(cloud, c_pts[o], spec, config, sensor_dir=sensor_dir,
+                                  plane_height=plane, accept=accept)
+            if pose is None:
+                if strict or model != "pinch3":
+                    rejections["pinch_off_patch" if why == "refused" else why] += 1
                 continue
-        chosen.append(int(o))
-        if len(chosen) == config.max_grasps:
+            poses[int(o)] = pose
+            if model == "pinch3" and (not strict or not closure.hull(*contact_sets[int(o)], **fc_kwargs)):
+                # A pinch whose three contacts are not force closure, or whose B or C
+                # leave the patch, goes last.
+                if strict:
+                    rejections["pinch_not_closure"] += 1
+                deferred.append(int(o))
+                if len(deferred) == config.max_grasps and not strict:
+                    break
+                continue
+            chosen.append(int(o))
+            if len(chosen) == config.max_grasps:
+                break
+        if chosen or deferred:
             break
     chosen = (chosen + deferred)[:config.max_grasps]
     if not chosen:
+        off = (f", or fingers B and C leave the contact patch ({rejections['pinch_off_patch']})"
+               if model == "pinch3" else "")
         return finish(Status.NO_GRASP,
                       f"{len(idx)} force-closure contact pairs, but the gripper collides with the "
                       f"cloud ({rejections['collision']}) or the support plane "
-                      f"({rejections['support_plane']}) at every approach", Grasps.empty(k))
+                      f"({rejections['support_plane']}){off} at every approach", Grasps.empty(k))
 
     sel = np.asarray(chosen)
     pose_arr = np.stack([poses[o] for o in chosen])
@@ -237,6 +272,43 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     reason = (f"best of {len(idx)} force-closure contact pairs from {cands.n_pairs} patch pairs: "
               f"width {widths[0] * 1000:.1f} mm, cost {g_cost[0]:.3g}")
     return finish(Status.OK, reason, grasps)
+
+
+def predicted_loss(cloud: Cloud, contacts: np.ndarray, line: np.ndarray, config: PlannerConfig) -> np.ndarray:
+    """Predicted probability that a grasp loses force closure when each contact moves by
+    ``N(0, s^2 I)``, ``s = config.robustness_sigma`` (what robust force closure measures).
+
+    Two independent causes: the moved contact lands where the surface normal leaves the
+    friction cone around the contact line (estimated per contact as the Gaussian-weighted
+    share of cloud normals within 2.5 s whose inward direction is outside the cone), and
+    the contact line tilts by about ``|dt| / w`` for contacts ``w`` apart, which leaves a
+    cone of half-angle ``atan(mu)`` with probability ``exp(-(mu w)^2 / (4 s^2))`` (dt the
+    difference of two tangential displacements).
+
+    Args:
+        contacts: (C, 2, 3) contact points [m]; line: (C, 3) unit closing directions.
+
+    Returns:
+        (C,) float64 in [0, 1].
+    """
+    s = config.robustness_sigma
+    cos_cone = np.cos(np.arctan(config.friction))
+    flat = contacts.reshape(-1, 3)
+    groups = cloud.tree.query_ball_point(flat, 2.5 * s)
+    sizes = np.fromiter((len(g) for g in groups), dtype=np.int64, count=len(groups))
+    owner = np.repeat(np.arange(len(flat)), sizes)
+    members = np.concatenate([np.asarray(g, dtype=np.int64) for g in groups])
+    d2 = np.sum((cloud.points[members] - flat[owner]) ** 2, axis=1)
+    weight = np.exp(-0.5 * d2 / (s * s))
+    # Inward normals must lie within the cone around +line (finger 1) or -line (finger 2).
+    direction = np.repeat(np.stack([line, -line], axis=1).reshape(-1, 3), sizes, axis=0)
+    outside = np.sum(-cloud.normals[members] * direction, axis=1) < cos_cone
+    bad = np.bincount(owner, weights=weight * outside, minlength=len(flat))
+    total = np.bincount(owner, weights=weight, minlength=len(flat))
+    face = (bad / np.maximum(total, 1e-300)).reshape(-1, 2)
+    width = np.linalg.norm(contacts[:, 1] - contacts[:, 0], axis=1)
+    tilt = np.exp(-((config.friction * width) ** 2) / (4.0 * s * s))
+    return 1.0 - (1.0 - face[:, 0]) * (1.0 - face[:, 1]) * (1.0 - tilt)
 
 
 def _no_candidate_reason(cloud: Cloud, patches: Patches, cands: Candidates, gripper: GripperSpec) -> str:

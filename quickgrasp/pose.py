@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import numpy.typing as npt
 
@@ -87,8 +89,8 @@ def support_height(cloud: Cloud, config: PlannerConfig) -> float | None:
 
 
 def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: PlannerConfig, *,
-              sensor_dir: np.ndarray | None = None,
-              plane_height: float | None = None) -> tuple[np.ndarray | None, str]:
+              sensor_dir: np.ndarray | None = None, plane_height: float | None = None,
+              accept: Callable[[np.ndarray], bool] | None = None) -> tuple[np.ndarray | None, str]:
     """First collision-free TCP pose for a contact pair.
 
     The TCP is the pad centre midway between the fingers; it sits at the contacts'
@@ -98,6 +100,8 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
     Args:
         contacts: (2, 3) contact points [m] (finger 1, finger 2).
         plane_height: support plane height along ``up`` [m], or None.
+        accept: optional test of a collision-free pose (e.g. where a pinch's fingers B and C
+            land); a pose it refuses is skipped like a collision (reason ``"refused"``).
 
     Returns:
         (4, 4) ``T_cloud_tcp`` or None, and why not: ``"collision"`` when the cloud
@@ -142,7 +146,7 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
     # points' (y, z) are tested per approach.
     qx = local_pts @ x
     slabs = [np.flatnonzero((qx > lo[b, 0]) & (qx < hi[b, 0])) for b in range(len(boxes))]
-    collided = False
+    collided = refused = False
     for s in feasible:
         rot, shift = frames[s], float(shifts[s])
         z = rot[:, 2]
@@ -161,6 +165,11 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
         pose = np.eye(4)
         pose[:3, :3] = rot
         pose[:3, 3] = origin - shift * z
+        if accept is not None and not accept(pose):
+            refused = True
+            continue
         return pose, ""
+    if refused:
+        return None, "refused"
     # "collision" when the cloud blocked some approach, else the plane blocked them all.
     return None, "collision" if collided else "support_plane"

@@ -307,6 +307,8 @@ def run_table1(config: Table1Config = Table1Config(), *,
                      for v in config.variants},
         "baseline": "GPD-style geometric sampler (GPD candidate generation + antipodal score, no CNN)",
         "baseline_samples": config.baseline.num_samples,
+        "support_plane": {"ours": config.variants[0].config.support_plane,
+                          "baseline": config.baseline.preprocess.support_plane},
         "paper": PAPER_TABLE1, "wall_s": time.perf_counter() - t0,
     }
     result = {"setup": setup, "objects": rows}
@@ -351,6 +353,16 @@ def _fmt(x: float | None, digits: int = 2) -> str:
     return "–" if x is None else f"{x:.{digits}f}"
 
 
+def _support_sentence(support: dict[str, str] | None) -> str:
+    if not support:
+        return ""
+    if support["ours"] == support["baseline"] == "none":
+        return ("Clouds float free (no support plane), as in the paper's simulation: grasps from "
+                "any side are allowed.")
+    return (f"Support plane under the object: ours `{support['ours']}`, sampler `{support['baseline']}` "
+            "(grasps that would put a finger below the object's resting plane are excluded).")
+
+
 def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
     """The paper's layout: object x σ (mm), ours / the sampler / the paper's numbers; then the
     stress table (σ relative to the bounding-box diagonal), timing and repeatability."""
@@ -366,7 +378,8 @@ def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
         f"Ours: variant `{main}` (cost `{setup['variants'][main]['cost']}`, contact model "
         f"`{setup['variants'][main]['contact_model']}`), deterministic, scored once. Sampler: "
         f"{setup['baseline']}, {setup['baseline_samples']} samples, mean over {setup['runs']} seeds. "
-        f"Paper: the published Table I (its σ has no unit; it used the paper's SVD rule).")
+        f"Paper: the published Table I (its σ has no unit; it used the paper's SVD rule). "
+        + _support_sentence(setup.get("support_plane")))
     if setup["gripper"] == "3f-pinch":
         lines.append("")
         lines.append("Gripper: the paper's Robotiq 3-finger gripper in pinch mode (finger A against B and C "

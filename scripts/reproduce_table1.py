@@ -18,6 +18,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from quickgrasp.baselines import GPDSamplerConfig
 from quickgrasp.config import COSTS, PlannerConfig
 from quickgrasp.errors import QuickGraspError
 from quickgrasp.table1 import (PAPER_TABLE1, SIGMAS_MM, SIGMAS_REL, Table1Config, Variant, run_table1,
@@ -40,6 +41,7 @@ class Args:
     from_json: Path | None
     sigmas_mm: tuple[float, ...]
     sigmas_rel: tuple[float, ...]
+    support_plane: str
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
@@ -62,16 +64,20 @@ def parse_args(argv: list[str] | None = None) -> Args:
                         help="main-table σ per axis [mm] (default 2 5 10)")
     parser.add_argument("--sigmas-rel", nargs="*", type=float, default=list(SIGMAS_REL),
                         help="stress σ as fractions of the bounding-box diagonal (default 0.02 0.05 0.1; none: skip)")
+    parser.add_argument("--support-plane", choices=("none", "auto"), default="none",
+                        help="'none' (default): floating complete clouds, the paper's simulation protocol; "
+                             "'auto': both planners keep the gripper above a plane under the object")
     parser.add_argument("--from-json", type=Path, default=None, help="only re-render table1.md from a table1.json")
     a = parser.parse_args(argv)
     return Args(ycb=a.ycb, out=a.out, objects=tuple(a.objects) if a.objects else None,
                 grippers=tuple(a.grippers), sweep=a.sweep, costs=tuple(a.costs), models=tuple(a.models),
                 trials=a.trials, runs=a.runs, seed=a.seed, progress=a.progress,
-                from_json=a.from_json, sigmas_mm=tuple(a.sigmas_mm), sigmas_rel=tuple(a.sigmas_rel))
+                from_json=a.from_json, sigmas_mm=tuple(a.sigmas_mm), sigmas_rel=tuple(a.sigmas_rel),
+                support_plane=a.support_plane)
 
 
 def _variants(args: Args, gripper: str) -> tuple[Variant, ...]:
-    base = PlannerConfig()
+    base = PlannerConfig(support_plane=args.support_plane)
     variants = [Variant(f"default ({base.cost}/{base.contact_model})", base)]
     if args.sweep:
         for cost in args.costs:
@@ -105,7 +111,9 @@ def main(argv: list[str] | None = None) -> int:
         for gripper in args.grippers if args.from_json is None else ():
             cfg = Table1Config(ycb=args.ycb, objects=args.objects, gripper=gripper,
                                variants=_variants(args, gripper), trials=args.trials, runs=args.runs,
-                               seed=args.seed, sigmas_mm=args.sigmas_mm, sigmas_rel=args.sigmas_rel)
+                               seed=args.seed, sigmas_mm=args.sigmas_mm, sigmas_rel=args.sigmas_rel,
+                               baseline=GPDSamplerConfig(
+                                   preprocess=PlannerConfig(support_plane=args.support_plane)))
             result = run_table1(cfg, progress=_progress(f"Table I, {gripper}", args.progress))
             title = "Table I" if gripper == args.grippers[0] else f"Table I, {gripper} variant"
             sections.append(table1_markdown(result, title=title))

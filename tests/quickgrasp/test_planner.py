@@ -170,3 +170,20 @@ def test_a_grasp_at_the_edge_of_its_friction_cones_loses_to_a_centred_one():
     line = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])
     assert np.degrees(np.arccos(min(n[0] @ line, -n[1] @ line))) < 8.0
     assert plan.grasps.widths[0] == pytest.approx(0.07, abs=0.003)
+
+
+def test_predicted_loss_matches_the_tilt_law_mid_face_and_grows_at_an_edge():
+    """Mid-face on a box the predicted loss is the contact-line tilt term
+    exp(-(mu w)^2 / (4 s^2)); a contact 1 mm from an edge adds the neighbours beyond it."""
+    from quickgrasp.planner import predicted_loss
+
+    shape = shapes.box((0.02, 0.08, 0.08), n=60000, rng=np.random.default_rng(8))
+    config = qg.PlannerConfig(voxel_size=0.002, max_points=6000, robustness_sigma=0.004)
+    cloud = qg.prepare_cloud(shape.points, config=config)
+    line = np.array([[1.0, 0.0, 0.0]])
+    middle = np.array([[[-0.01, 0.0, 0.0], [0.01, 0.0, 0.0]]])
+    loss = predicted_loss(cloud, middle, line, config)[0]
+    tilt = np.exp(-(0.5 * 0.02) ** 2 / (4 * 0.004**2))
+    assert loss == pytest.approx(tilt, abs=0.01)
+    edge = np.array([[[-0.01, 0.0, 0.039], [0.01, 0.0, 0.039]]])
+    assert predicted_loss(cloud, edge, line, config)[0] > loss + 0.3
