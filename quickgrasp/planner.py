@@ -24,6 +24,10 @@ __all__ = ["plan", "plan_with_details", "PlanDetails"]
 
 log = logging.getLogger(__name__)
 
+#: A pinch is accepted first when it is force closure with this share of the friction
+#: coefficient: margin against contact errors, since its lines A-B and A-C lean off the normals.
+PINCH_MARGIN = 0.8
+
 
 @dataclass(frozen=True)
 class PlanDetails:
@@ -196,8 +200,6 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     fc_model = "point" if model == "pinch3" else model
     fc_kwargs = dict(com=cloud.com, model=fc_model, friction=config.friction, torsion=config.torsion,
                      facets=config.cone_facets, torque_length=torque_length)
-    chosen: list[int] = []
-    deferred: list[int] = []
     poses: dict[int, np.ndarray] = {}
     contact_sets: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     rejections["collision"] = 0
@@ -205,16 +207,23 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     if model == "pinch3":
         rejections["pinch_off_patch"] = 0
         rejections["pinch_not_closure"] = 0
-    # A pinch first insists that fingers B and C land on contact 2's patch; only when no
-    # grasp allows that does it take pinches whose B or C leave it (ranked last).
-    for strict in ((True, False) if model == "pinch3" else (False,)):
+    # Tiers, best first: a pinch whose fingers B and C land on contact 2's patch and that
+    # is force closure with a friction margin (its lines A-B and A-C lean off the normals
+    # by atan(spacing / 2w), near the cone's edge on small objects); then, only when no
+    # such pinch exists, pinches whose B or C leave the patch but are force closure; then
+    # the rest. Two-finger grasps all go to the first tier.
+    tiers: tuple[list[int], ...] = ([], [], [], [])
+    margin_kwargs = {**fc_kwargs, "friction": PINCH_MARGIN * config.friction}
+    for strict in ((True, False) if model == "pinch3" else (True,)):
         for o in order:
+            o = int(o)
+            if not strict and o in poses:
+                continue
             accept = None
             if model == "pinch3":
                 label = int(patches.labels[cands.point_index[idx[o], 1]])
 
-                def accept(pose: np.ndarray, o: int = int(o), label: int = label,
-                           strict: bool = strict) -> bool:
+                def accept(pose: np.ndarray, o: int = o, label: int = label, strict: bool = strict) -> bool:
                     # B and C land where this approach puts them (TCP y), snapped to the surface.
                     p3, n3, near = _pinch_contacts(c_pts[o], c_nrm[o], pose[:3, 1], spec, cloud)
                     contact_sets[o] = (p3, n3)
@@ -223,25 +232,20 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
             pose, why = find_pose(cloud, c_pts[o], spec, config, sensor_dir=sensor_dir,
                                   plane_height=plane, accept=accept)
             if pose is None:
-                if strict or model != "pinch3":
+                if strict:
                     rejections["pinch_off_patch" if why == "refused" else why] += 1
                 continue
-            poses[int(o)] = pose
-            if model == "pinch3" and (not strict or not closure.hull(*contact_sets[int(o)], **fc_kwargs)):
-                # A pinch whose three contacts are not force closure, or whose B or C
-                # leave the patch, goes last.
-                if strict:
-                    rejections["pinch_not_closure"] += 1
-                deferred.append(int(o))
-                if len(deferred) == config.max_grasps and not strict:
-                    break
-                continue
-            chosen.append(int(o))
-            if len(chosen) == config.max_grasps:
+            poses[o] = pose
+            ok = model != "pinch3" or bool(closure.hull(*contact_sets[o], **margin_kwargs))
+            if strict and not ok:
+                rejections["pinch_not_closure"] += 1
+            tier = (0 if ok else 2) if strict else (1 if ok else 3)
+            tiers[tier].append(o)
+            if len(tiers[0 if strict else 1]) == config.max_grasps:
                 break
-        if chosen or deferred:
+        if tiers[0]:
             break
-    chosen = (chosen + deferred)[:config.max_grasps]
+    chosen = [o for tier in tiers for o in tier][:config.max_grasps]
     if not chosen:
         off = (f", or fingers B and C leave the contact patch ({rejections['pinch_off_patch']})"
                if model == "pinch3" else "")
