@@ -27,6 +27,8 @@ log = logging.getLogger(__name__)
 #: A pinch is accepted first when it is force closure with this share of the friction
 #: coefficient: margin against contact errors, since its lines A-B and A-C lean off the normals.
 PINCH_MARGIN = 0.8
+#: Pose search stops after this many candidates per returned grasp once one grasp is found.
+SEARCH_FACTOR = 4
 
 
 @dataclass(frozen=True)
@@ -214,27 +216,38 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     # the rest. Two-finger grasps all go to the first tier.
     tiers: tuple[list[int], ...] = ([], [], [], [])
     margin_kwargs = {**fc_kwargs, "friction": PINCH_MARGIN * config.friction}
+    # Pose search budget: once a first-tier grasp exists, look at no more than
+    # SEARCH_FACTOR * max_grasps candidates (the rest rank lower anyway).
+    budget = SEARCH_FACTOR * config.max_grasps
     for strict in ((True, False) if model == "pinch3" else (True,)):
+        examined = 0
         for o in order:
             o = int(o)
             if not strict and o in poses:
                 continue
-            accept = None
-            if model == "pinch3":
+            if tiers[0] and examined >= budget:
+                break
+            examined += 1
+            allow = None
+            if model == "pinch3" and strict:
                 label = int(patches.labels[cands.point_index[idx[o], 1]])
 
-                def accept(pose: np.ndarray, o: int = o, label: int = label, strict: bool = strict) -> bool:
-                    # B and C land where this approach puts them (TCP y), snapped to the surface.
-                    p3, n3, near = _pinch_contacts(c_pts[o], c_nrm[o], pose[:3, 1], spec, cloud)
-                    contact_sets[o] = (p3, n3)
-                    return not strict or bool(np.all(patches.labels[near] == label))
+                def allow(frames: np.ndarray, o: int = o, label: int = label) -> np.ndarray:
+                    # Where each approach puts B and C (TCP y): both must land on the patch.
+                    offset = 0.5 * spec.pinch_spacing * frames[:, :, 1]            # (S, 3)
+                    q = np.concatenate([c_pts[o][1] + offset, c_pts[o][1] - offset])
+                    _, near = cloud.tree.query(q)
+                    return np.all((patches.labels[near] == label).reshape(2, -1), axis=0)
 
             pose, why = find_pose(cloud, c_pts[o], spec, config, sensor_dir=sensor_dir,
-                                  plane_height=plane, accept=accept)
+                                  plane_height=plane, allow=allow)
             if pose is None:
                 if strict:
                     rejections["pinch_off_patch" if why == "refused" else why] += 1
                 continue
+            if model == "pinch3":
+                p3, n3, _ = _pinch_contacts(c_pts[o], c_nrm[o], pose[:3, 1], spec, cloud)
+                contact_sets[o] = (p3, n3)
             poses[o] = pose
             ok = model != "pinch3" or bool(closure.hull(*contact_sets[o], **margin_kwargs))
             if strict and not ok:

@@ -90,7 +90,7 @@ def support_height(cloud: Cloud, config: PlannerConfig) -> float | None:
 
 def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: PlannerConfig, *,
               sensor_dir: np.ndarray | None = None, plane_height: float | None = None,
-              accept: Callable[[np.ndarray], bool] | None = None) -> tuple[np.ndarray | None, str]:
+              allow: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[np.ndarray | None, str]:
     """First collision-free TCP pose for a contact pair.
 
     The TCP is the pad centre midway between the fingers; it sits at the contacts'
@@ -100,8 +100,9 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
     Args:
         contacts: (2, 3) contact points [m] (finger 1, finger 2).
         plane_height: support plane height along ``up`` [m], or None.
-        accept: optional test of a collision-free pose (e.g. where a pinch's fingers B and C
-            land); a pose it refuses is skipped like a collision (reason ``"refused"``).
+        allow: optional test of the candidate rotations, (S, 3, 3) -> (S,) bool (e.g. where
+            a pinch's fingers B and C land); refused approaches are skipped before any
+            collision work (reason ``"refused"`` when it refused all the others).
 
     Returns:
         (4, 4) ``T_cloud_tcp`` or None, and why not: ``"collision"`` when the cloud
@@ -130,9 +131,14 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
         climb = -(frames[:, :, 2] @ up)                 # height gained per metre of back-off
         with np.errstate(divide="ignore", invalid="ignore"):
             shifts = np.where(need > 0, np.where(climb > 1e-6, need / climb, np.inf), 0.0)
-    feasible = np.flatnonzero(shifts <= max_shift)
-    if len(feasible) == 0:
+    above = shifts <= max_shift
+    if not above.any():
         return None, "support_plane"
+    if allow is not None:
+        above &= allow(frames)
+        if not above.any():
+            return None, "refused"
+    feasible = np.flatnonzero(above)
 
     reach = float(np.max(np.linalg.norm(boxes.reshape(-1, 3), axis=1)))
     near = np.sort(np.asarray(cloud.tree.query_ball_point(origin, reach), dtype=np.int64))
@@ -146,7 +152,7 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
     # points' (y, z) are tested per approach.
     qx = local_pts @ x
     slabs = [np.flatnonzero((qx > lo[b, 0]) & (qx < hi[b, 0])) for b in range(len(boxes))]
-    collided = refused = False
+    collided = False
     for s in feasible:
         rot, shift = frames[s], float(shifts[s])
         z = rot[:, 2]
@@ -165,11 +171,6 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
         pose = np.eye(4)
         pose[:3, :3] = rot
         pose[:3, 3] = origin - shift * z
-        if accept is not None and not accept(pose):
-            refused = True
-            continue
         return pose, ""
-    if refused:
-        return None, "refused"
     # "collision" when the cloud blocked some approach, else the plane blocked them all.
     return None, "collision" if collided else "support_plane"
