@@ -19,6 +19,8 @@ from sim.errors import DownloadError
 from sim.ycb import ycb_dir, ycb_entry
 from sim.ycb_fetch import LOADER_FILES, archive_url, fetch_object
 
+pytestmark = pytest.mark.ycb  # builds its test archive from a shipped YCB object
+
 OBJECT = "061_foam_brick"
 SOURCE = ycb_dir() / OBJECT
 REPO = Path(__file__).resolve().parents[2]

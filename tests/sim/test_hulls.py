@@ -90,6 +90,7 @@ def test_cache_dir_honours_the_environment(tmp_path: Path, monkeypatch: pytest.M
     assert cache_dir().name == "quickgrasp"
 
 
+@pytest.mark.ycb
 def test_shipped_collision_pieces_are_loaded_in_name_order() -> None:
     """The pieces beside a YCB mesh are read as closed convex meshes, as many as objects.json lists."""
     folder = ycb_dir() / "006_mustard_bottle"
@@ -100,6 +101,7 @@ def test_shipped_collision_pieces_are_loaded_in_name_order() -> None:
     assert np.isclose(sum(len(h.faces) for h in hulls), meta["faces"])
 
 
+@pytest.mark.ycb
 def test_ycb_object_without_shipped_pieces_is_decomposed_with_its_params(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

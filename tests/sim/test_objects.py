@@ -16,7 +16,9 @@ from sim.shapes import analytic_volume, procedural_shape
 from sim.ycb import ycb_dir, ycb_ids
 
 YCB = ycb_dir()
-META = json.loads((YCB / "objects.json").read_text())
+HAVE_YCB = (YCB / "objects.json").is_file()
+META = json.loads((YCB / "objects.json").read_text()) if HAVE_YCB else {}
+needs_ycb = pytest.mark.skipif(not HAVE_YCB, reason=f"no YCB meshes at {YCB} (set QUICKGRASP_YCB)")
 
 CONVEX_SPECS = [
     ("box", (0.05, 0.07, 0.1)),
@@ -91,7 +93,8 @@ def test_sample_surface_is_on_the_surface_with_outward_normals_and_repeatable() 
     assert not np.array_equal(p, obj.sample_surface(2000, np.random.default_rng(4))[0])
 
 
-@pytest.mark.parametrize("object_id", ycb_ids(YCB))
+@needs_ycb
+@pytest.mark.parametrize("object_id", ycb_ids(YCB) if HAVE_YCB else ())
 def test_ycb_objects_load_with_table_mass_shipped_hulls_and_texture(object_id: str) -> None:
     """Every YCB folder loads: mass from objects.json, its collision pieces, texture when shipped, COM from the mesh."""
     obj = make_object(ObjectSpec("ycb", ycb_id=object_id))
@@ -112,6 +115,7 @@ def test_ycb_objects_load_with_table_mass_shipped_hulls_and_texture(object_id: s
     assert 0.01 * extent**2 < np.trace(obj.inertia) / obj.mass < extent**2
 
 
+@pytest.mark.ycb
 def test_explicit_mass_overrides_the_ycb_table() -> None:
     """ObjectSpec.mass wins over objects.json and the inertia scales with it."""
     ref = make_object(ObjectSpec("ycb", ycb_id="061_foam_brick"))
@@ -119,6 +123,7 @@ def test_explicit_mass_overrides_the_ycb_table() -> None:
     np.testing.assert_allclose(heavy.inertia, 10 * ref.inertia, rtol=1e-12)
 
 
+@pytest.mark.ycb
 def test_missing_ycb_object_names_the_available_ones_and_the_fetch_script() -> None:
     with pytest.raises(AssetError, match=r"not in .*Available: .*061_foam_brick.*fetch_ycb"):
         make_object(ObjectSpec("ycb", ycb_id="999_unobtainium"))

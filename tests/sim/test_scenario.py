@@ -46,6 +46,7 @@ def test_a_minimal_scenario_takes_every_default_from_code():
     assert sc.object.size == (0.05, 0.05, 0.1)
 
 
+@pytest.mark.ycb
 @pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_scenarios_load_and_their_objects_fit_the_2f85(name):
     """Each shipped scenario parses, names itself, and its object is narrower than 85 mm across some horizontal axis."""
@@ -157,6 +158,7 @@ def test_sampled_poses_stay_in_range_and_rest_on_the_table():
                                   sample_object_pose(sc, obj, np.random.default_rng(3)))
 
 
+@pytest.mark.ycb
 def test_ycb_poses_place_the_bounding_box_centre_not_the_mesh_origin():
     """The mustard mesh origin is off-centre; a fixed zero offset puts its bounding-box centre at the table centre."""
     sc = load_scenario(SCENARIOS / "ycb_mustard.toml")

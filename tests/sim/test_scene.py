@@ -89,7 +89,8 @@ def test_mug_decomposed_by_coacd_settles_on_the_table_and_stays_put(hull_cache: 
     _assert_settles_and_stays(obj)
 
 
-@pytest.mark.parametrize("object_id", ycb_ids(ycb_dir()))
+@pytest.mark.skipif(not ycb_dir().is_dir(), reason="no YCB meshes (set QUICKGRASP_YCB)")
+@pytest.mark.parametrize("object_id", ycb_ids(ycb_dir()) if ycb_dir().is_dir() else ())
 def test_ycb_object_settles_on_the_table_and_stays_put(object_id: str) -> None:
     """One model per YCB object, robot present, about 3 s of simulated time each."""
     _assert_settles_and_stays(make_object(ObjectSpec("ycb", ycb_id=object_id)))
