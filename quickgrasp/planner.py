@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,6 +83,20 @@ def _pinch_contacts(points: np.ndarray, normals: np.ndarray, lateral: np.ndarray
     p[1:] = cloud.points[near]
     n[1:] = -smooth / np.linalg.norm(smooth, axis=1, keepdims=True)
     return p, n, near
+
+
+def _on_patch(contact: np.ndarray, label: int, gripper: GripperSpec, cloud: Cloud,
+              patches: Patches) -> Callable[[np.ndarray], np.ndarray]:
+    """Approach filter for a pinch: (S, 3, 3) TCP rotations -> (S,) bool, True where both
+    fingers B and C (``pinch_spacing`` apart along TCP y around ``contact``) land on the
+    patch ``label``."""
+
+    def allow(frames: np.ndarray) -> np.ndarray:
+        offset = 0.5 * gripper.pinch_spacing * frames[:, :, 1]          # (S, 3)
+        _, near = cloud.tree.query(np.concatenate([contact + offset, contact - offset]))
+        return np.all((patches.labels[near] == label).reshape(2, -1), axis=0)
+
+    return allow
 
 
 def _default_lateral(points: np.ndarray, config: PlannerConfig) -> np.ndarray:
@@ -230,15 +245,8 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
             examined += 1
             allow = None
             if model == "pinch3" and strict:
-                label = int(patches.labels[cands.point_index[idx[o], 1]])
-
-                def allow(frames: np.ndarray, o: int = o, label: int = label) -> np.ndarray:
-                    # Where each approach puts B and C (TCP y): both must land on the patch.
-                    offset = 0.5 * spec.pinch_spacing * frames[:, :, 1]            # (S, 3)
-                    q = np.concatenate([c_pts[o][1] + offset, c_pts[o][1] - offset])
-                    _, near = cloud.tree.query(q)
-                    return np.all((patches.labels[near] == label).reshape(2, -1), axis=0)
-
+                allow = _on_patch(c_pts[o][1], int(patches.labels[cands.point_index[idx[o], 1]]),
+                                  spec, cloud, patches)
             pose, why = find_pose(cloud, c_pts[o], spec, config, sensor_dir=sensor_dir,
                                   plane_height=plane, allow=allow)
             if pose is None:
