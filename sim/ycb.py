@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import trimesh
 
+from quickgrasp.mesh import ycb_root
 from sim.errors import AssetError
 
 __all__ = ["YCB_ENV", "YcbEntry", "ycb_dir", "ycb_entry", "ycb_ids"]
@@ -25,12 +25,9 @@ TEXTURE_FILE = "texture_map.png"
 
 
 def ycb_dir() -> Path:
-    """YCB folder: env ``QUICKGRASP_YCB``, else ``<repo root>/../shared/ycb``."""
-    override = os.environ.get(YCB_ENV)
-    if override:
-        return Path(override).expanduser()
-    repo_root = Path(__file__).resolve().parent.parent
-    return (repo_root.parent / "shared" / "ycb").resolve()
+    """YCB folder: env ``QUICKGRASP_YCB``, else ``<repo root>/../shared/ycb`` (resolved in one
+    place for the planner and the testbed: :func:`quickgrasp.mesh.ycb_root`)."""
+    return ycb_root()
 
 
 def _check_root(root: Path) -> Path:
