@@ -234,11 +234,12 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     # Pose search budget: once a first-tier grasp exists, look at no more than
     # SEARCH_FACTOR * max_grasps candidates (the rest rank lower anyway).
     budget = SEARCH_FACTOR * config.max_grasps
+    blocked: set[int] = set()
     for strict in ((True, False) if model == "pinch3" else (True,)):
         examined = 0
         for o in order:
             o = int(o)
-            if not strict and o in poses:
+            if not strict and (o in poses or o in blocked):
                 continue
             if tiers[0] and examined >= budget:
                 break
@@ -252,6 +253,8 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
             if pose is None:
                 if strict:
                     rejections["pinch_off_patch" if why == "refused" else why] += 1
+                    if why == "support_plane":
+                        blocked.add(o)  # decided before the patch filter: the relaxed pass fails too
                 continue
             if model == "pinch3":
                 p3, n3, _ = _pinch_contacts(c_pts[o], c_nrm[o], pose[:3, 1], spec, cloud)
