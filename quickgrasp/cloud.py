@@ -176,10 +176,11 @@ def _orient(points: np.ndarray, normals: np.ndarray, neighbors: np.ndarray, k: i
     # A complete, closed surface has its normals pointing away from the inside on average.
     if np.mean(np.sum(out * (points - centroid), axis=1)) < 0:
         out = -out
-    return _orient_by_occupancy(points, out, spacing)
+    return _orient_by_occupancy(points, out, spacing, neighbors[:, :k])
 
 
-def _orient_by_occupancy(points: np.ndarray, normals: np.ndarray, spacing: float) -> np.ndarray:
+def _orient_by_occupancy(points: np.ndarray, normals: np.ndarray, spacing: float,
+                         neighbors: np.ndarray | None = None) -> np.ndarray:
     """Correct orientations where a coarse occupancy grid says which side is outside.
 
     The MST propagation can flip whole regions across sharp, thin features (a can's
@@ -210,6 +211,16 @@ def _orient_by_occupancy(points: np.ndarray, normals: np.ndarray, spacing: float
     flip = minus & ~plus
     out = normals.copy()
     out[flip] = -out[flip]
+    if neighbors is not None:
+        # Both sides outside: a part thinner than the grid (a blade, a clamp jaw). Its
+        # k-NN reach the opposite face, which lies behind the surface: point away from
+        # the neighbours' centroid where that offset is clear (a single flat face gives ~0).
+        thin = np.flatnonzero(plus & minus)
+        if len(thin):
+            offset = np.einsum("ij,ij->i", points[neighbors[thin]].mean(axis=1) - points[thin], out[thin])
+            clear = np.abs(offset) > 0.25 * spacing
+            sel = thin[clear & (offset > 0)]
+            out[sel] = -out[sel]
     return out
 
 
