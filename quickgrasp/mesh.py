@@ -8,7 +8,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import numpy.typing as npt
 
 from quickgrasp.errors import InputError
 
@@ -131,8 +130,3 @@ def ycb_metadata(root: str | Path | None = None) -> dict:
     root = Path(root) if root is not None else ycb_root()
     path = root / "objects.json"
     return json.loads(path.read_text()) if path.is_file() else {}
-
-
-def as_points(points: npt.ArrayLike) -> np.ndarray:
-    """Coerce to a (N, 3) float64 array (no copies when already so)."""
-    return np.asarray(points, dtype=np.float64).reshape(-1, 3)

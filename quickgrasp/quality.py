@@ -19,7 +19,6 @@ __all__ = [
     "residual_exact",
     "residuals",
     "antipodal_inside",
-    "grasp_residuals",
     "stability_cost",
 ]
 
@@ -149,15 +148,6 @@ def stability_cost(residuals: npt.ArrayLike, cost: str = "sum") -> np.ndarray:
     if cost == "max":
         return r.max(axis=-1)
     raise ConfigError(f"unknown cost {cost!r}; use one of {COSTS}")
-
-
-def grasp_residuals(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.ArrayLike,
-                    model: str, friction: float, torsion: float, facets: int,
-                    torque_length: float, magnitude: float = 1.0) -> np.ndarray:
-    """Residuals (..., 6) of grasps given by (..., k, 3) contacts: a convenience wrapper."""
-    w = primitive_wrenches(points, inward_normals, com=com, model=model, friction=friction,
-                           torsion=torsion, facets=facets, torque_length=torque_length)
-    return residuals_nnls(w, magnitude=magnitude)
 
 
 def _span_residuals(w: np.ndarray, magnitude: float) -> np.ndarray:
