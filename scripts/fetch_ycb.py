@@ -1,4 +1,4 @@
-"""Download YCB google_16k meshes into the folder layout sim.objects reads (<out>/<id>/textured.obj, ...).
+"""Download YCB google_16k meshes into the folder layout sim.world.objects reads (<out>/<id>/textured.obj, ...).
 
 Usage:
     python scripts/fetch_ycb.py                       # the paper's 15 objects with a google_16k model
@@ -16,8 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from sim.errors import SimError
-from sim.ycb import ycb_dir
-from sim.ycb_fetch import DEFAULT_BASE_URL, MESH_TYPES, PAPER_OBJECTS, fetch_objects
+from sim.world.ycb import ycb_dir
+from sim.world.ycb_fetch import DEFAULT_BASE_URL, MESH_TYPES, PAPER_OBJECTS, fetch_objects
 
 
 @dataclass(frozen=True)

@@ -1,39 +1,68 @@
-"""QuickGrasp testbed: MuJoCo scenes, a virtual D455, and grasp trials."""
+"""QuickGrasp testbed: MuJoCo scenes, a virtual D455, and grasp trials executed in physics.
 
-from sim.camera import CameraRenderer, Frame, Intrinsics, backproject, d455_intrinsics, object_mask, render
-from sim.completion import CompletedCloud, CompletionConfig, complete
-from sim.errors import AssetError, SceneError, SimError
-from sim.objects import ObjectSpec, SimObject, make_object
-from sim.scenario import Scenario, load_scenario, streams
-from sim.scene import CameraMount, Scene, SceneSpec, build_scene, settle
-from sim.snapshot import Snapshot, take_snapshot, write_snapshot
+The package is laid out by stage (each imports only the ones above it):
 
-__all__ = [
-    "AssetError",
-    "CameraMount",
-    "CameraRenderer",
-    "CompletedCloud",
-    "CompletionConfig",
-    "Frame",
-    "Intrinsics",
-    "ObjectSpec",
-    "Scenario",
-    "Scene",
-    "SceneError",
-    "SceneSpec",
-    "SimError",
-    "SimObject",
-    "Snapshot",
-    "backproject",
-    "build_scene",
-    "complete",
-    "d455_intrinsics",
-    "load_scenario",
-    "make_object",
-    "object_mask",
-    "render",
-    "settle",
-    "streams",
-    "take_snapshot",
-    "write_snapshot",
-]
+* ``sim.world``      builds the MjModel: table, UR5e + 2F-85, objects, CoACD hulls, YCB;
+* ``sim.perception`` the D455 camera model and renderer, depth noise, cloud completion;
+* ``sim.execution``  the planner-gripper contract, IK, motion, rollout and metrics (never renders);
+* ``sim.trials``     one trial end to end (the only code that calls a planner), results, video.
+
+Rendering is headless by default: unless ``MUJOCO_GL`` is already set, importing ``sim`` selects
+OSMesa (CPU, no display) before MuJoCo is imported anywhere. Export ``MUJOCO_GL=egl`` or ``glfw`` to
+choose another backend. The public names below are imported lazily, on first use.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+
+os.environ.setdefault("MUJOCO_GL", "osmesa")
+os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+
+_PUBLIC = {
+    "AssetError": "sim.errors",
+    "SceneError": "sim.errors",
+    "ScenarioError": "sim.errors",
+    "SimError": "sim.errors",
+    "UnstableError": "sim.errors",
+    "CameraMount": "sim.world.scene",
+    "Scene": "sim.world.scene",
+    "SceneSpec": "sim.world.scene",
+    "build_scene": "sim.world.scene",
+    "ObjectSpec": "sim.world.objects",
+    "SimObject": "sim.world.objects",
+    "make_object": "sim.world.objects",
+    "CameraRenderer": "sim.perception.camera",
+    "Frame": "sim.perception.camera",
+    "Intrinsics": "sim.perception.camera",
+    "backproject": "sim.perception.camera",
+    "d455_intrinsics": "sim.perception.camera",
+    "object_mask": "sim.perception.camera",
+    "render": "sim.perception.camera",
+    "CompletedCloud": "sim.perception.completion",
+    "CompletionConfig": "sim.perception.completion",
+    "complete": "sim.perception.completion",
+    "settle": "sim.execution.stepping",
+    "Scenario": "sim.scenario",
+    "load_scenario": "sim.scenario",
+    "streams": "sim.scenario",
+    "Snapshot": "sim.trials.snapshot",
+    "take_snapshot": "sim.trials.snapshot",
+    "write_snapshot": "sim.trials.snapshot",
+}
+
+__all__ = sorted(_PUBLIC)
+
+
+def __getattr__(name: str):
+    module = _PUBLIC.get(name)
+    if module is None:
+        raise AttributeError(f"module 'sim' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_PUBLIC))

@@ -51,7 +51,7 @@ def _status(msg: str) -> None:
 
 def _render(args: RenderArgs) -> int:
     from sim.scenario import ScenarioError, load_scenario
-    from sim.snapshot import SNAPSHOT_FILES, take_snapshot, write_snapshot
+    from sim.trials.snapshot import SNAPSHOT_FILES, take_snapshot, write_snapshot
 
     if args.trial < 0:
         raise ScenarioError(f"--trial must be >= 0, got {args.trial}")

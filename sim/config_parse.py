@@ -8,13 +8,9 @@ import types
 import typing
 from typing import Any
 
-from sim.errors import SimError
+from sim.errors import ScenarioError, SimError
 
 __all__ = ["ScenarioError", "build_dataclass", "allowed_keys"]
-
-
-class ScenarioError(SimError):
-    """A scenario file is missing, unreadable, or has an unknown key or a bad value."""
 
 
 def allowed_keys(cls: type) -> tuple[str, ...]:

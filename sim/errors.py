@@ -17,3 +17,11 @@ class SceneError(SimError):
 
 class DownloadError(SimError):
     """Fetching or verifying a downloaded archive failed (network, size, integrity, contents)."""
+
+
+class UnstableError(SceneError):
+    """The physics blew up: a MuJoCo warning (bad contact, NaN, overflow) or a non-finite state."""
+
+
+class ScenarioError(SimError):
+    """A scenario file is missing, unreadable, or has an unknown key or a bad value."""

@@ -9,11 +9,11 @@ key / table        dataclass
 ``seed``           int >= 0, required: the root of every random stream
 ``name``           str, defaults to the file's stem
 ``description``    str
-``[scene]``        ``sim.scene.SceneSpec`` (table, robot base, timestep, ...)
-``[object]``       ``sim.objects.ObjectSpec`` (``kind`` required); ``[object.coacd]``
+``[scene]``        ``sim.world.scene.SceneSpec`` (table, robot base, timestep, ...)
+``[object]``       ``sim.world.objects.ObjectSpec`` (``kind`` required); ``[object.coacd]``
 ``[pose]``         ``PoseSampling`` (x, y offsets from the table centre, yaw)
 ``[camera]``       ``CameraConfig`` (preset, eye, target); ``[camera.noise]`` ``DepthNoise``
-``[completion]``   ``sim.completion.CompletionConfig``
+``[completion]``   ``sim.perception.completion.CompletionConfig``
 =================  ==========================================================
 
 Unknown keys and badly typed or out-of-range values raise ``ScenarioError`` naming the
@@ -33,16 +33,18 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sim.camera import D455_FOVY, D455_PRESETS, d455_intrinsics, look_at
-from sim.completion import CompletionConfig
-from sim.config_parse import ScenarioError, build_dataclass
+from sim.perception.camera import D455_FOVY, D455_PRESETS, d455_intrinsics, look_at
+from sim.perception.completion import CompletionConfig
+from sim.config_parse import build_dataclass
+from sim.errors import ScenarioError
+from sim.transforms import yaw_quat
 from sim.constants import D455_CAMERA
-from sim.depth_noise import DepthNoise
-from sim.objects import ObjectSpec
-from sim.scene import CameraMount, SceneSpec
+from sim.perception.depth_noise import DepthNoise
+from sim.world.objects import ObjectSpec
+from sim.world.scene import CameraMount, SceneSpec
 
 if TYPE_CHECKING:
-    from sim.objects import SimObject
+    from sim.world.objects import SimObject
 
 __all__ = [
     "ScenarioError", "PoseSampling", "CameraConfig", "Scenario", "Streams", "STREAM_NAMES",
@@ -198,21 +200,17 @@ def streams(seed: int, trial: int = 0) -> Streams:
     return Streams(*(np.random.default_rng(c) for c in children))
 
 
-def _yaw_quat(yaw: float) -> np.ndarray:
-    return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
-
-
 def sample_object_pose(scenario: Scenario, obj: SimObject, rng: np.random.Generator) -> np.ndarray:
     """(7,) world pose (pos [m], quat wxyz) of the object frame: sampled offset and yaw, resting on the table.
 
     Draws exactly three uniforms from ``rng`` (x, y, yaw) in that order.
     """
-    from sim.scene import resting_pose
+    from sim.world.scene import resting_pose
 
     p = scenario.pose
     dx, dy, yaw_deg = rng.uniform((p.x[0], p.y[0], p.yaw_deg[0]), (p.x[1], p.y[1], p.yaw_deg[1]))
     yaw = math.radians(yaw_deg)
-    quat = _yaw_quat(yaw)
+    quat = yaw_quat(yaw)
     # Place the bounding-box centre (not the mesh origin, which YCB puts off-centre) at the sample.
     lo, hi = obj.visual.bounds
     centre = 0.5 * (lo[:2] + hi[:2])

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from sim.camera import (
+from sim.perception.camera import (
     CameraRenderer,
     Intrinsics,
     backproject,
@@ -19,7 +19,7 @@ from sim.camera import (
     optical_pose,
     project,
 )
-from sim.depth_noise import D455_NOISE, DepthNoise, depth_sigma
+from sim.perception.depth_noise import D455_NOISE, DepthNoise, depth_sigma
 from sim.errors import SimError
 
 SPHERE_C = np.array([0.10, 0.05, 0.05])
@@ -48,7 +48,7 @@ XML = f"""
 
 @dataclass(frozen=True)
 class Mount:
-    """The fields of sim.scene.CameraMount that the renderer reads."""
+    """The fields of sim.world.scene.CameraMount that the renderer reads."""
 
     name: str
     pos: tuple[float, float, float]

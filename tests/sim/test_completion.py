@@ -9,19 +9,20 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from sim.camera import CameraRenderer, d455_mount, render
-from sim.completion import (
+from sim.perception.camera import CameraRenderer, d455_mount, render
+from sim.perception.completion import (
     CompletionConfig,
     complete,
     mirror_cloud,
     oracle_cloud,
     partial_cloud,
-    transform_points,
     voxel_merge,
 )
 from sim.errors import SimError
-from sim.objects import ObjectSpec, make_object
-from sim.scene import SceneSpec, build_scene, resting_pose, settle
+from sim.world.objects import ObjectSpec, make_object
+from sim.execution.stepping import settle
+from sim.transforms import transform_points
+from sim.world.scene import SceneSpec, build_scene, resting_pose
 
 BOX = (0.06, 0.05, 0.12)
 YAW = 0.6  # rad: the box is turned, so no face looks straight at the camera

@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 
 from sim.errors import DownloadError
-from sim.ycb import ycb_dir, ycb_entry
-from sim.ycb_fetch import LOADER_FILES, archive_url, fetch_object
+from sim.world.ycb import ycb_dir, ycb_entry
+from sim.world.ycb_fetch import LOADER_FILES, archive_url, fetch_object
 
 pytestmark = pytest.mark.ycb  # builds its test archive from a shipped YCB object
 

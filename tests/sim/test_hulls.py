@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 import trimesh
 
-import sim.objects
+import sim.world.objects
 from sim.errors import AssetError
-from sim.hulls import CACHE_ENV, CoacdParams, cache_dir, cache_key, coacd_hulls, load_shipped_hulls
-from sim.objects import ObjectSpec, make_object
-from sim.ycb import ycb_dir
+from sim.world.hulls import CACHE_ENV, CoacdParams, cache_dir, cache_key, coacd_hulls, load_shipped_hulls
+from sim.world.objects import ObjectSpec, make_object
+from sim.world.ycb import ycb_dir
 
 # Cheap settings: a 2-piece decomposition of a small L-shaped solid takes well under a second.
 CHEAP = CoacdParams(
@@ -117,7 +117,7 @@ def test_ycb_object_without_shipped_pieces_is_decomposed_with_its_params(
         seen.update(faces=len(mesh.faces), params=params, cache=cache)
         return (mesh.convex_hull,)
 
-    monkeypatch.setattr(sim.objects, "coacd_hulls", fake)
+    monkeypatch.setattr(sim.world.objects, "coacd_hulls", fake)
     obj = make_object(ObjectSpec("ycb", ycb_id="061_foam_brick", coacd=CHEAP), ycb_dir=tmp_path, cache_dir=tmp_path)
     assert seen == {"faces": 16384, "params": CHEAP, "cache": tmp_path}
     assert len(obj.hulls) == 1

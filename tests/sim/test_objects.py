@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from sim.errors import AssetError
-from sim.objects import ObjectSpec, make_object
-from sim.shapes import analytic_volume, procedural_shape
-from sim.ycb import ycb_dir, ycb_ids
+from sim.world.objects import ObjectSpec, make_object
+from sim.world.shapes import analytic_volume, procedural_shape
+from sim.world.ycb import ycb_dir, ycb_ids
 
 YCB = ycb_dir()
 HAVE_YCB = (YCB / "objects.json").is_file()
@@ -100,7 +100,13 @@ def test_ycb_objects_load_with_table_mass_shipped_hulls_and_texture(object_id: s
     obj = make_object(ObjectSpec("ycb", ycb_id=object_id))
     meta = META[object_id]
     assert obj.mass == pytest.approx(meta["mass_kg"])
-    assert len(obj.hulls) == meta["collision"]["n_pieces"]
+    # The pieces present on disk are used (objects.json may list more than a copy ships), and together they
+    # span the visual mesh to within 5 mm on every side.
+    shipped = sorted((YCB / object_id).glob("collision_*.stl"))
+    assert len(obj.hulls) == len(shipped) > 0
+    lo = np.min([h.bounds[0] for h in obj.hulls], axis=0)
+    hi = np.max([h.bounds[1] for h in obj.hulls], axis=0)
+    np.testing.assert_allclose([lo, hi], obj.visual.bounds, atol=0.005)
     assert all(h.is_convex for h in obj.hulls)
     np.testing.assert_allclose(obj.visual.bounds, [meta["bbox_min"], meta["bbox_max"]], atol=1e-4)
     if meta["visual"].get("textured"):

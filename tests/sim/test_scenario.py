@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim.camera import d455_intrinsics, optical_pose
-from sim.completion import CompletionConfig
-from sim.depth_noise import DepthNoise
-from sim.objects import make_object
+from sim.perception.camera import d455_intrinsics, optical_pose
+from sim.perception.completion import CompletionConfig
+from sim.perception.depth_noise import DepthNoise
+from sim.world.objects import make_object
 from sim.scenario import (
     DEFAULT_EYE_OFFSET,
     STREAM_NAMES,
@@ -23,7 +23,7 @@ from sim.scenario import (
     sample_object_pose,
     streams,
 )
-from sim.scene import SceneSpec
+from sim.world.scene import SceneSpec
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 SHIPPED = ("box", "bottle", "ellipsoid", "ycb_mustard")

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from sim.camera import object_mask
-from sim.completion import oracle_cloud
+from sim.perception.camera import object_mask
+from sim.perception.completion import oracle_cloud
 from sim.scenario import load_scenario
-from sim.snapshot import take_snapshot
+from sim.trials.snapshot import take_snapshot
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 

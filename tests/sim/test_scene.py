@@ -11,18 +11,17 @@ import pytest
 
 from sim import constants as C
 from sim.errors import SceneError
-from sim.objects import ObjectSpec, SimObject, make_object
-from sim.scene import (
+from sim.world.objects import ObjectSpec, SimObject, make_object
+from sim.world.scene import (
     CameraMount,
     Scene,
     SceneSpec,
     build_scene,
-    check_warnings,
-    look_at_quat,
     resting_pose,
-    settle,
 )
-from sim.ycb import ycb_dir, ycb_ids
+from sim.execution.stepping import check_warnings, settle
+from sim.transforms import look_at
+from sim.world.ycb import ycb_dir, ycb_ids
 
 PROCEDURAL = [
     ObjectSpec("box", (0.05, 0.07, 0.1)),
@@ -33,7 +32,7 @@ PROCEDURAL = [
 MUG = ObjectSpec("mug", (0.04, 0.1), mass=0.3)
 XY = (0.55, 0.05)
 D455 = CameraMount(
-    C.D455_CAMERA, pos=(0.55, -0.55, 1.3), quat=tuple(look_at_quat((0.55, -0.55, 1.3), (0.55, 0.05, 0.78))),
+    C.D455_CAMERA, pos=(0.55, -0.55, 1.3), quat=look_at((0.55, -0.55, 1.3), (0.55, 0.05, 0.78))[1],
     fovy=58.0, width=848, height=480,
 )  # fmt: skip
 
@@ -266,10 +265,10 @@ def test_resting_pose_puts_the_lowest_point_of_a_turned_object_on_the_table() ->
     np.testing.assert_allclose(pose[3:], quat, atol=1e-15)
 
 
-def test_look_at_quat_points_the_camera_minus_z_at_the_target_with_y_up() -> None:
+def test_look_at_points_the_camera_minus_z_at_the_target_with_y_up() -> None:
     eye, target = np.array([1.0, -1.0, 1.5]), np.array([0.5, 0.0, 0.8])
     rot = np.zeros(9)
-    mujoco.mju_quat2Mat(rot, look_at_quat(eye, target))
+    mujoco.mju_quat2Mat(rot, np.array(look_at(eye, target)[1]))
     rot = rot.reshape(3, 3)
     forward = (target - eye) / np.linalg.norm(target - eye)
     np.testing.assert_allclose(-rot[:, 2], forward, atol=1e-12)

@@ -13,26 +13,20 @@ import numpy.typing as npt
 
 from sim import constants as C
 from sim.errors import SceneError
-from sim.objects import SimObject
-from sim.robots import robotiq_2f85_xml, ur5e_xml
+from sim.world.objects import SimObject
+from sim.transforms import look_at, quat_mul, quat_to_mat, yaw_quat
+from sim.world.robots import robotiq_2f85_xml, ur5e_xml
 
 __all__ = [
     "CameraMount",
     "Scene",
     "SceneSpec",
     "build_scene",
-    "check_warnings",
-    "look_at_quat",
     "resting_pose",
-    "settle",
 ]
 
 log = logging.getLogger(__name__)
 
-# Rest test used by `settle`: object speed below these for REST_WINDOW seconds.
-REST_LINEAR_SPEED = 2e-3  # m/s
-REST_ANGULAR_SPEED = 2e-2  # rad/s
-REST_WINDOW = 0.1  # s
 # Tolerance when checking the object does not start inside the table [m] (scans dip up to ~0.4 mm below z=0).
 PENETRATION_TOL = 3e-3
 
@@ -153,40 +147,6 @@ class Scene:
         return np.array(self.data.qpos[adr : adr + 7], dtype=np.float64)
 
 
-def look_at_quat(eye: npt.ArrayLike, target: npt.ArrayLike, up: npt.ArrayLike = (0.0, 0.0, 1.0)) -> np.ndarray:
-    """(4,) wxyz world orientation of a MuJoCo camera at ``eye`` looking at ``target`` (camera -z forward, y up)."""
-    eye = np.asarray(eye, dtype=np.float64)
-    forward = np.asarray(target, dtype=np.float64) - eye
-    if np.linalg.norm(forward) < 1e-9:
-        raise SceneError("look_at_quat: eye and target coincide.")
-    forward /= np.linalg.norm(forward)
-    right = np.cross(forward, np.asarray(up, dtype=np.float64))
-    if np.linalg.norm(right) < 1e-9:
-        raise SceneError("look_at_quat: the view direction is parallel to `up`; pass another up vector.")
-    right /= np.linalg.norm(right)
-    cam_up = np.cross(right, forward)
-    rot = np.column_stack([right, cam_up, -forward])  # camera axes x, y, z in world
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, rot.reshape(-1))
-    return quat
-
-
-def _yaw_quat(yaw: float) -> np.ndarray:
-    return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
-
-
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    out = np.zeros(4)
-    mujoco.mju_mulQuat(out, a, b)
-    return out
-
-
-def _quat_to_mat(q: npt.ArrayLike) -> np.ndarray:
-    mat = np.zeros(9)
-    mujoco.mju_quat2Mat(mat, np.asarray(q, dtype=np.float64))
-    return mat.reshape(3, 3)
-
-
 def resting_pose(
     obj: SimObject,
     *,
@@ -200,14 +160,14 @@ def resting_pose(
     xy: world (x, y) of the object frame origin [m]; quat: object orientation; clearance: extra gap [m].
     """
     q = _unit_quat(quat, "resting_pose quat")
-    rot = _quat_to_mat(q)
+    rot = quat_to_mat(q)
     lowest = min(float((h.vertices @ rot.T)[:, 2].min()) for h in obj.hulls)
     return np.array([xy[0], xy[1], spec.table_top_z - lowest + clearance, *q], dtype=np.float64)
 
 
 def _check_object_fits(obj: SimObject, pose: np.ndarray, spec: SceneSpec) -> None:
     """Raise SceneError if the object is larger than the table, hangs over its edge or starts inside it."""
-    rot = _quat_to_mat(pose[3:])
+    rot = quat_to_mat(pose[3:])
     points = np.vstack([h.vertices for h in obj.hulls]) @ rot.T + pose[:3]
     lo, hi = points.min(axis=0), points.max(axis=0)
     footprint = hi[:2] - lo[:2]
@@ -227,7 +187,7 @@ def _check_object_fits(obj: SimObject, pose: np.ndarray, spec: SceneSpec) -> Non
     if lo[2] < spec.table_top_z - PENETRATION_TOL:
         raise SceneError(
             f"Object {obj.name} starts {1000 * (spec.table_top_z - lo[2]):.1f} mm inside the table. Raise its z "
-            f"(sim.scene.resting_pose computes the resting height)."
+            f"(sim.world.scene.resting_pose computes the resting height)."
         )
 
 
@@ -277,7 +237,7 @@ def _add_robot(spec: mujoco.MjSpec, scene: SceneSpec) -> None:
     base = spec.body(C.ARM_BASE_BODY)
     bx, by = scene.robot_base_xy
     base.pos = [bx, by, scene.table_top_z]
-    base.quat = _quat_mul(_yaw_quat(scene.robot_yaw), np.asarray(base.quat, dtype=np.float64))
+    base.quat = quat_mul(yaw_quat(scene.robot_yaw), np.asarray(base.quat, dtype=np.float64))
     for key in list(spec.keys):  # replaced by the whole-scene `home` key below
         spec.delete(key)
     gripper = mujoco.MjSpec.from_file(str(robotiq_2f85_xml()))
@@ -363,8 +323,8 @@ def _add_cameras(spec: mujoco.MjSpec, scene: SceneSpec, cameras: Sequence[Camera
     if len(set(names)) != len(names):
         raise SceneError(f"Camera names must be unique, got {names}.")
     world = spec.worldbody
-    quat = look_at_quat(scene.overview_eye, scene.overview_target)
-    world.add_camera(name=C.OVERVIEW_CAMERA, pos=list(scene.overview_eye), quat=quat.tolist(), fovy=scene.overview_fovy)
+    _, quat = look_at(scene.overview_eye, scene.overview_target)
+    world.add_camera(name=C.OVERVIEW_CAMERA, pos=list(scene.overview_eye), quat=list(quat), fovy=scene.overview_fovy)
     for cam in cameras:
         world.add_camera(name=cam.name, pos=list(cam.pos), quat=list(cam.quat), fovy=float(cam.fovy))
     width = max([scene.overview_size[0], *(int(c.width) for c in cameras)])
@@ -421,44 +381,3 @@ def build_scene(
     scene.reset()
     log.debug("built scene %s: nq=%d ngeom=%d", mj_spec.modelname, model.nq, model.ngeom)
     return scene
-
-
-def check_warnings(scene: Scene) -> None:
-    """Raise SceneError naming any MuJoCo warning raised since the data was made (instability, overflow)."""
-    counts = {
-        name: int(scene.data.warning[int(value)].number)
-        for name, value in mujoco.mjtWarning.__members__.items()
-        if name != "mjNWARNING"
-    }
-    raised = {name: n for name, n in counts.items() if n > 0}
-    if raised:
-        raise SceneError(
-            f"MuJoCo raised warnings {raised} (time {scene.data.time:.3f} s). The simulation is unstable: check "
-            "the object's size and mass, or lower SceneSpec.timestep."
-        )
-
-
-def _object_speed(scene: Scene) -> tuple[float, float]:
-    dof = scene.model.jnt_dofadr[scene.model.joint(C.OBJECT_JOINT).id]
-    qvel = scene.data.qvel[dof : dof + 6]
-    return float(np.linalg.norm(qvel[:3])), float(np.linalg.norm(qvel[3:]))
-
-
-def settle(scene: Scene, *, duration: float = 1.0) -> None:
-    """Step the physics until the object has rested for 0.1 s, at most ``duration`` seconds.
-
-    Rest: linear speed < 2 mm/s and angular speed < 0.02 rad/s. Raises SceneError on a MuJoCo warning.
-    """
-    if duration <= 0:
-        raise SceneError(f"settle duration must be positive [s], got {duration}.")
-    model, data = scene.model, scene.data
-    steps = int(math.ceil(duration / model.opt.timestep))
-    window = int(math.ceil(REST_WINDOW / model.opt.timestep))
-    quiet = 0
-    for _ in range(steps):
-        mujoco.mj_step(model, data)
-        lin, ang = _object_speed(scene)
-        quiet = quiet + 1 if (lin < REST_LINEAR_SPEED and ang < REST_ANGULAR_SPEED) else 0
-        if quiet >= window:
-            break
-    check_warnings(scene)

@@ -223,7 +223,7 @@ def _record_mass(out_dir: Path, object_id: str) -> None:
     if "mass_kg" in table.get(object_id, {}):
         return
     table.setdefault(object_id, {})["mass_kg"] = mass
-    table[object_id].setdefault("mass_source", "YCB object list (as in quickgrasp sim.ycb_fetch.PAPER_OBJECTS)")
+    table[object_id].setdefault("mass_source", "YCB object list (as in quickgrasp sim.world.ycb_fetch.PAPER_OBJECTS)")
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(table, indent=1, sort_keys=True))
     os.replace(tmp, path)

@@ -11,17 +11,18 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from sim.camera import CameraRenderer, Frame, backproject, look_at, object_mask, project
-from sim.depth_noise import D455_NOISE, DepthNoise
+from sim.perception.camera import CameraRenderer, Frame, backproject, look_at, object_mask, project
+from sim.perception.depth_noise import D455_NOISE, DepthNoise
 from sim.errors import SimError
+from sim.transforms import transform_points
 
 if TYPE_CHECKING:
-    from sim.objects import SimObject
-    from sim.scene import CameraMount, Scene
+    from sim.world.objects import SimObject
+    from sim.world.scene import CameraMount, Scene
 
 __all__ = [
     "COMPLETION_METHODS", "CompletionConfig", "CompletedCloud", "complete", "oracle_cloud",
-    "partial_cloud", "mirror_cloud", "MIRROR_MODES", "multiview_cloud", "voxel_merge", "transform_points",
+    "partial_cloud", "mirror_cloud", "MIRROR_MODES", "multiview_cloud", "voxel_merge",
 ]
 
 log = logging.getLogger(__name__)
@@ -87,14 +88,6 @@ class CompletedCloud:
     confidence: np.ndarray
     method: str
     n_observed: int
-
-
-def transform_points(points: npt.ArrayLike, pose: npt.ArrayLike) -> np.ndarray:
-    """(N, 3) points from a frame with world pose ``pose`` ((7,) pos + quat wxyz) into the world."""
-    pose = np.asarray(pose, dtype=np.float64).reshape(7)
-    R = np.zeros(9)
-    mujoco.mju_quat2Mat(R, pose[3:] / np.linalg.norm(pose[3:]))
-    return np.asarray(points, dtype=np.float64).reshape(-1, 3) @ R.reshape(3, 3).T + pose[:3]
 
 
 def oracle_cloud(obj: SimObject, object_pose: npt.ArrayLike, n: int, rng: np.random.Generator) -> np.ndarray:

@@ -12,12 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.camera import Frame, object_mask, render
-from sim.completion import CompletedCloud, complete
+from sim.perception.camera import Frame, object_mask, render
+from sim.perception.completion import CompletedCloud, complete
 from sim.errors import SimError
-from sim.objects import SimObject, make_object
+from sim.world.objects import SimObject, make_object
 from sim.scenario import Scenario, camera_mount, sample_object_pose, streams
-from sim.scene import CameraMount, Scene, build_scene, settle
+from sim.execution.stepping import settle
+from sim.world.scene import CameraMount, Scene, build_scene
 
 __all__ = ["Snapshot", "take_snapshot", "write_snapshot", "write_ply", "depth_colormap", "seg_colormap",
            "SNAPSHOT_FILES"]

@@ -11,9 +11,9 @@ import numpy as np
 import trimesh
 
 from sim.errors import AssetError
-from sim.hulls import CoacdParams, coacd_hulls, load_shipped_hulls
-from sim.shapes import PROCEDURAL_KINDS, procedural_shape
-from sim.ycb import ycb_dir, ycb_entry
+from sim.world.hulls import CoacdParams, coacd_hulls, load_shipped_hulls
+from sim.world.shapes import PROCEDURAL_KINDS, procedural_shape
+from sim.world.ycb import ycb_dir, ycb_entry
 
 __all__ = ["OBJECT_KINDS", "ObjectSpec", "SimObject", "make_object", "ycb_dir"]
 
@@ -171,6 +171,10 @@ def _ycb(spec: ObjectSpec, root: Path | None, cache_dir: Path | None) -> SimObje
     mesh, uv = entry.load_visual()
     closed = _is_closed(mesh)
     hulls = load_shipped_hulls(entry.folder)
+    if hulls and not _hulls_cover(mesh, hulls):
+        log.warning("The collision_*.stl pieces beside %s do not cover its visual mesh (missing pieces?); "
+                    "decomposing it with CoACD instead.", entry.visual)
+        hulls = ()
     if not hulls:
         log.info("No collision_*.stl beside %s; decomposing it with CoACD.", entry.visual)
         hulls = coacd_hulls(mesh, spec.coacd, cache=cache_dir)
@@ -184,10 +188,21 @@ def _ycb(spec: ObjectSpec, root: Path | None, cache_dir: Path | None) -> SimObje
     return SimObject(spec.name, mesh, hulls, mass, com, unit_inertia * (mass / volume), entry.texture, uv, spec)
 
 
+def _hulls_cover(visual: trimesh.Trimesh, hulls: tuple[trimesh.Trimesh, ...], tol: float = 0.005) -> bool:
+    """True when the pieces' bounding box matches the visual mesh's within ``tol`` [m] on every side.
+
+    A folder whose listing lost pieces (objects.json names more files than are present) keeps only part of
+    the object solid; a gap larger than ``tol`` on any side means the object would fall through itself.
+    """
+    lo = np.min([h.bounds[0] for h in hulls], axis=0)
+    hi = np.max([h.bounds[1] for h in hulls], axis=0)
+    return bool(np.all(np.abs(lo - visual.bounds[0]) <= tol) and np.all(np.abs(hi - visual.bounds[1]) <= tol))
+
+
 def make_object(spec: ObjectSpec, *, ycb_dir: Path | None = None, cache_dir: Path | None = None) -> SimObject:
     """Build the object ``spec`` describes (mesh, collision pieces, mass properties, texture).
 
-    ycb_dir: YCB folder (default ``sim.ycb.ycb_dir()``); cache_dir: CoACD cache (default ``QUICKGRASP_CACHE``).
+    ycb_dir: YCB folder (default ``sim.world.ycb.ycb_dir()``); cache_dir: CoACD cache (default ``QUICKGRASP_CACHE``).
     Raises AssetError for a missing or broken mesh.
     """
     if spec.kind == "ycb":

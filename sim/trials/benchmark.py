@@ -14,8 +14,10 @@ import numpy as np
 
 from sim import constants as C
 from sim.errors import SimError
-from sim.objects import ObjectSpec, make_object
-from sim.scene import CameraMount, Scene, build_scene, check_warnings, look_at_quat, resting_pose
+from sim.world.objects import ObjectSpec, make_object
+from sim.execution.stepping import check_warnings
+from sim.transforms import look_at
+from sim.world.scene import CameraMount, Scene, build_scene, resting_pose
 
 __all__ = ["BenchConfig", "BenchResult", "run_benchmark"]
 
@@ -131,12 +133,12 @@ def _closed_grasp_scene() -> tuple[Scene, dict[str, float]]:
 
 def _d455(config: BenchConfig) -> CameraMount:
     eye = (0.55, -0.55, 1.3)
-    return CameraMount(C.D455_CAMERA, eye, tuple(look_at_quat(eye, (0.55, 0.0, 0.78))), 58.0, config.width, config.height)
+    return CameraMount(C.D455_CAMERA, eye, look_at(eye, (0.55, 0.0, 0.78))[1], 58.0, config.width, config.height)
 
 
 def _render_times(scene: Scene, config: BenchConfig) -> dict[str, float]:
     """RGB / depth / seg each with mujoco.Renderer (shadows, MSAA off; RGB also with both on), and a full
-    sim.camera D455 frame (RGB + depth + seg + noise) when that module is present."""
+    sim.perception.camera D455 frame (RGB + depth + seg + noise) when that module is present."""
     mount = _d455(config)
     out: dict[str, float] = {}
     model, data = scene.model, scene.data
@@ -161,11 +163,8 @@ def _render_times(scene: Scene, config: BenchConfig) -> dict[str, float]:
 
                 frame()  # warm-up: first render compiles shaders and uploads textures
                 out[mode + label] = _median_time(lambda: [frame() for _ in range(config.frames)], config.repeats) / config.frames * 1e3
-    try:
-        from sim.camera import CameraRenderer
-    except ImportError:  # sim.camera is optional for this benchmark
-        log.info("sim.camera not available; skipping the full D455 frame timing")
-        return out
+    from sim.perception.camera import CameraRenderer
+
     rng = np.random.default_rng(0)
     with CameraRenderer(model, config.width, config.height) as cam:
         cam.render(data, mount, rng=rng)

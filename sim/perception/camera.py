@@ -1,7 +1,7 @@
 """Virtual Intel RealSense D455: off-screen RGB, depth and segmentation frames, object masks, back-projection.
 
 The pinhole model, presets and conventions (optical frame, z-depth, field of view) are in
-``sim.camera_model`` and re-exported here.
+``sim.perception.camera_model`` and re-exported here.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from sim.camera_model import (
+from sim.perception.camera_model import (
     D455_FOVY,
     D455_HFOV,
     D455_PRESETS,
@@ -27,11 +27,11 @@ from sim.camera_model import (
     optical_pose,
     project,
 )
-from sim.depth_noise import D455_NOISE, DepthNoise, apply_depth_noise
+from sim.perception.depth_noise import D455_NOISE, DepthNoise, apply_depth_noise
 from sim.errors import SimError
 
 if TYPE_CHECKING:
-    from sim.scene import CameraMount, Scene
+    from sim.world.scene import CameraMount, Scene
 
 __all__ = [
     "Intrinsics", "D455_PRESETS", "D455_FOVY", "D455_HFOV", "d455_intrinsics", "intrinsics_of", "look_at",

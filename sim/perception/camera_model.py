@@ -27,14 +27,14 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 import numpy.typing as npt
 
 from sim.errors import SimError
+from sim.transforms import look_at, quat_to_mat
 
 if TYPE_CHECKING:
-    from sim.scene import CameraMount
+    from sim.world.scene import CameraMount
 
 __all__ = [
     "Intrinsics", "D455_PRESETS", "D455_FOVY", "D455_HFOV", "MJ_TO_OPTICAL", "d455_intrinsics", "intrinsics_of",
@@ -121,46 +121,11 @@ def intrinsics_of(camera: CameraMount) -> Intrinsics:
     return Intrinsics.from_fovy(camera.width, camera.height, camera.fovy)
 
 
-def look_at(eye: npt.ArrayLike, target: npt.ArrayLike,
-            up: npt.ArrayLike | None = None) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
-    """Pose of a MuJoCo camera at ``eye`` looking at ``target``, image "up" toward ``up``.
-
-    Args:
-        eye, target: (3,) world [m].
-        up: (3,) world direction that appears upward in the image; None: world +z, or world
-            +x when the camera looks straight up or down.
-
-    Returns:
-        (pos, quat): world position [m] and orientation (w, x, y, z) in the MuJoCo camera
-        convention (looks along local -z, local +y up), ready for ``CameraMount``.
-    """
-    eye = np.asarray(eye, dtype=np.float64).reshape(3)
-    target = np.asarray(target, dtype=np.float64).reshape(3)
-    forward = target - eye
-    dist = np.linalg.norm(forward)
-    if not dist > 1e-9:
-        raise SimError(f"look_at needs eye != target, both are {eye.tolist()}")
-    forward /= dist
-    if up is None:
-        up = (1.0, 0.0, 0.0) if abs(forward[2]) > 1.0 - 1e-9 else (0.0, 0.0, 1.0)
-    up = np.asarray(up, dtype=np.float64).reshape(3)
-    right = np.cross(forward, up)
-    if np.linalg.norm(right) < 1e-6:
-        raise SimError(f"look_at: up {up.tolist()} is parallel to the viewing direction "
-                       f"{forward.tolist()}; pass another up vector")
-    right /= np.linalg.norm(right)
-    cam_up = np.cross(right, forward)
-    R = np.column_stack([right, cam_up, -forward])  # columns: camera x, y, z in world
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, R.reshape(-1))
-    return tuple(float(x) for x in eye), tuple(float(q) for q in quat)
-
-
 def d455_mount(eye: npt.ArrayLike, target: npt.ArrayLike, *, preset: str = "848x480",
                name: str | None = None) -> CameraMount:
     """A ``CameraMount`` for the D455 depth imager at ``eye`` looking at ``target`` (world [m])."""
     from sim import constants
-    from sim.scene import CameraMount
+    from sim.world.scene import CameraMount
 
     pos, quat = look_at(eye, target)
     width, height = d455_intrinsics(preset).width, d455_intrinsics(preset).height
@@ -170,10 +135,8 @@ def d455_mount(eye: npt.ArrayLike, target: npt.ArrayLike, *, preset: str = "848x
 
 def optical_pose(pos: npt.ArrayLike, quat: npt.ArrayLike) -> np.ndarray:
     """(4, 4) T_world_cam of the optical frame for a MuJoCo camera at ``pos``, ``quat`` (wxyz)."""
-    R = np.zeros(9)
-    mujoco.mju_quat2Mat(R, np.asarray(quat, dtype=np.float64).reshape(4))
     T = np.eye(4)
-    T[:3, :3] = R.reshape(3, 3) @ MJ_TO_OPTICAL
+    T[:3, :3] = quat_to_mat(quat) @ MJ_TO_OPTICAL
     T[:3, 3] = np.asarray(pos, dtype=np.float64).reshape(3)
     return T
 

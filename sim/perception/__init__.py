@@ -1,0 +1,1 @@
+"""Perception: the D455 camera model and renderer, depth noise, and completion of the object cloud for the planner."""
