@@ -48,7 +48,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "ScenarioError", "PoseSampling", "CameraConfig", "Scenario", "Streams", "STREAM_NAMES",
-    "load_scenario", "parse_scenario", "streams", "sample_object_pose", "camera_mount",
+    "load_scenario", "parse_scenario", "scenario_digest", "streams", "sample_object_pose", "camera_mount",
 ]
 
 log = logging.getLogger(__name__)
@@ -153,6 +153,30 @@ def parse_scenario(data: dict[str, Any], *, label: str = "<string>") -> Scenario
     if not scenario.name:
         scenario = replace(scenario, name=Path(label).stem)
     return scenario
+
+
+def scenario_digest(scenario: Scenario) -> str:
+    """sha256 (hex, 16 characters) of the resolved scenario: every field, defaults included.
+
+    Two files that resolve to the same scenario (comments, key order, defaults written out or not)
+    have the same digest; any change of a value changes it. Results carry it so a store never mixes
+    trials of different scenarios.
+    """
+    import dataclasses
+    import hashlib
+    import json
+
+    def plain(value):
+        if dataclasses.is_dataclass(value):
+            return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        if isinstance(value, (list, tuple)):
+            return [plain(v) for v in value]
+        if isinstance(value, Path):
+            return str(value)
+        return value
+
+    text = json.dumps(plain(scenario), sort_keys=True, allow_nan=False, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
 
 def load_scenario(path: str | Path) -> Scenario:
