@@ -71,7 +71,7 @@ class GripperSpec:
 
 # Robotiq 2F-85 datasheet: 85 mm stroke, pads 22 mm wide x 37.5 mm tall (silicone
 # fingertip pads). Finger and palm boxes are a conservative envelope of the
-# Menagerie model (base ~ 75 mm across, fingers ~ 50 mm long to the pad centre).
+# Menagerie model (base ~ 75 mm across).
 ROBOTIQ_2F85 = GripperSpec(
     name="2f85",
     max_opening=0.085,
@@ -79,7 +79,9 @@ ROBOTIQ_2F85 = GripperSpec(
     pad_width=0.022,
     pad_height=0.0375,
     finger_thickness=0.012,
-    finger_length=0.055,
+    # Measured on the Menagerie model (sim/execution/gripper.py test): the spring links reach inward of
+    # the pad faces 34-39 mm behind the pad centre, the base 41-52 mm; an object must stop short of them.
+    finger_length=0.032,
     palm_width=0.085 + 2 * 0.012,
     palm_depth=0.075,
     palm_height=0.09,

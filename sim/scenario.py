@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from sim.perception.camera import D455_FOVY, D455_PRESETS, d455_intrinsics, look_at
+from sim.execution.rollout import RolloutConfig
 from sim.perception.completion import CompletionConfig
 from sim.config_parse import build_dataclass
 from sim.errors import ScenarioError
@@ -129,6 +130,7 @@ class Scenario:
     pose: PoseSampling = field(default_factory=PoseSampling)
     camera: CameraConfig = field(default_factory=CameraConfig)
     completion: CompletionConfig = field(default_factory=CompletionConfig)
+    rollout: RolloutConfig = field(default_factory=RolloutConfig)
 
     def __post_init__(self) -> None:
         if not 0 <= self.seed < 2**63:

@@ -1,0 +1,101 @@
+"""Planner adapters: every planner a trial can use, behind one small interface.
+
+A planner takes the cloud the scenario's completion produced (world frame, with per-point confidence)
+and returns ranked grasps in the world: TCP pose (x closing, z approach), width and contacts. Add a
+planner by writing a class with ``name`` and ``plan`` and registering it in ``PLANNERS``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from sim.errors import ScenarioError
+from sim.perception.completion import CompletedCloud
+
+__all__ = ["PlannedGrasp", "PlannerOutput", "Planner", "QuickGraspPlanner", "SamplerPlanner", "PLANNERS",
+           "get_planner"]
+
+GRIPPER = "2f85"  # the testbed's gripper is the Robotiq 2F-85
+
+
+@dataclass(frozen=True)
+class PlannedGrasp:
+    """One ranked grasp, world frame: pose (4, 4) T_world_tcp, width [m], contacts and inward normals (k, 3)."""
+
+    pose: np.ndarray
+    width: float
+    contacts: np.ndarray
+    normals: np.ndarray
+    score: float
+
+
+@dataclass(frozen=True)
+class PlannerOutput:
+    """Ranked grasps (best first), the planner's one-sentence reason, its wall time [ms] and counts."""
+
+    grasps: tuple[PlannedGrasp, ...]
+    reason: str
+    plan_ms: float
+    stats: dict
+
+
+class Planner(Protocol):
+    """What a trial needs from a planner."""
+
+    name: str
+
+    def plan(self, cloud: CompletedCloud, rng: np.random.Generator) -> PlannerOutput:
+        """Ranked grasps on ``cloud``; ``rng`` is the trial's planner stream (deterministic planners ignore it)."""
+        ...
+
+
+class QuickGraspPlanner:
+    """QuickGrasp (``quickgrasp.plan``): deterministic, the table as the support plane, confidence-aware."""
+
+    name = "quickgrasp"
+
+    def plan(self, cloud: CompletedCloud, rng: np.random.Generator) -> PlannerOutput:
+        import quickgrasp
+
+        t0 = time.perf_counter()
+        result = quickgrasp.plan(cloud.points, gripper=GRIPPER, confidence=cloud.confidence)
+        ms = 1000 * (time.perf_counter() - t0)
+        g = result.grasps
+        grasps = tuple(PlannedGrasp(g.poses[i], float(g.widths[i]), g.contacts[i], g.normals[i], float(g.scores[i]))
+                       for i in range(len(g)))  # fmt: skip
+        return PlannerOutput(grasps, result.reason, ms, {"rejections": dict(result.rejections)})
+
+
+class SamplerPlanner:
+    """The GPD-style geometric sampler (``quickgrasp.baselines.sample_grasps``), seeded from the trial."""
+
+    name = "sampler"
+
+    def plan(self, cloud: CompletedCloud, rng: np.random.Generator) -> PlannerOutput:
+        from quickgrasp.baselines import sample_grasps
+
+        t0 = time.perf_counter()
+        result = sample_grasps(cloud.points, rng=rng, gripper=GRIPPER)
+        ms = 1000 * (time.perf_counter() - t0)
+        g = result.grasps
+        order = range(len(g))  # already ranked: antipodal hands first, then by antipodal score
+        grasps = tuple(PlannedGrasp(g.poses[i], float(g.widths[i]), g.contacts[i], g.normals[i], float(g.scores[i]))
+                       for i in order)  # fmt: skip
+        reason = (f"{len(g)} sampled hands, {int(np.sum(g.antipodal))} antipodal" if len(g)
+                  else "no sampled hand survived the collision and closing-region tests")
+        return PlannerOutput(grasps, reason, ms, dict(result.stats))
+
+
+PLANNERS: dict[str, type] = {"quickgrasp": QuickGraspPlanner, "sampler": SamplerPlanner}
+
+
+def get_planner(name: str) -> Planner:
+    """The planner registered as ``name``; ScenarioError naming the choices otherwise."""
+    try:
+        return PLANNERS[name]()
+    except KeyError:
+        raise ScenarioError(f"planner {name!r} is unknown; choose one of {', '.join(PLANNERS)}") from None
