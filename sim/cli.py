@@ -1,4 +1,4 @@
-"""The ``quickgrasp-sim`` command line: ``render SCENARIO --out DIR`` (more subcommands come with rollouts)."""
+"""The ``quickgrasp-sim`` command line: ``run`` grasp trials in physics, ``render`` a scenario's D455 frame."""
 
 from __future__ import annotations
 
@@ -42,6 +42,19 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("--out", type=Path, required=True, help="output folder (created)")
     render.add_argument("--trial", type=int, default=0, help="trial index: selects the random streams (default 0)")
     render.add_argument("--overwrite", action="store_true", help="replace output files that already exist")
+    run = sub.add_parser(
+        "run", help="run grasp trials in physics: plan on what the D455 saw, execute with the UR5e + 2F-85",
+        description="Run N trials of SCENARIO (trial indices 0..N-1, or from --first): build the scene, render "
+                    "the D455, complete the cloud, plan, solve IK, close, lift, hold (and disturb). Writes "
+                    "trials.jsonl (one line per trial, as each ends), summary.json and, with --video, "
+                    "trial_NNN.mp4 into DIR.")
+    run.add_argument("scenario", type=Path, help="scenario TOML file, e.g. scenarios/bottle.toml")
+    run.add_argument("--out", type=Path, required=True, help="output folder (created)")
+    run.add_argument("--planner", default="quickgrasp", help="quickgrasp (default) or sampler")
+    run.add_argument("--trials", type=int, default=1, help="number of trials (default 1)")
+    run.add_argument("--first", type=int, default=0, help="index of the first trial (default 0)")
+    run.add_argument("--video", action="store_true", help="also write an mp4 per trial (rendered after the rollout)")
+    run.add_argument("--overwrite", action="store_true", help="replace a trials.jsonl that already exists")
     return parser
 
 
@@ -50,7 +63,8 @@ def _status(msg: str) -> None:
 
 
 def _render(args: RenderArgs) -> int:
-    from sim.scenario import ScenarioError, load_scenario
+    from sim.errors import ScenarioError
+    from sim.scenario import load_scenario
     from sim.trials.snapshot import SNAPSHOT_FILES, take_snapshot, write_snapshot
 
     if args.trial < 0:
@@ -71,6 +85,24 @@ def _render(args: RenderArgs) -> int:
     return EXIT_OK
 
 
+def _run(ns: argparse.Namespace) -> int:
+    from sim.errors import ScenarioError
+    from sim.scenario import load_scenario
+    from sim.trials.run import run_trials
+
+    if ns.trials < 1:
+        raise ScenarioError(f"--trials must be >= 1, got {ns.trials}")
+    if ns.first < 0:
+        raise ScenarioError(f"--first must be >= 0, got {ns.first}")
+    scenario = load_scenario(ns.scenario)
+    summary = run_trials(scenario, range(ns.first, ns.first + ns.trials), out=ns.out, planner=ns.planner,
+                         video=ns.video, overwrite=ns.overwrite, status=_status, scenario_path=ns.scenario)
+    print(summary.table())
+    print(f"wrote {ns.out / 'trials.jsonl'}, {ns.out / 'summary.json'}"
+          + (f" and {len(summary.videos)} video(s) ({summary.videos[0]} ...)" if summary.videos else ""))
+    return EXIT_OK
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``quickgrasp-sim`` console script; returns the exit status.
 
@@ -78,16 +110,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     ``quickgrasp-sim: error: ...`` and returns 2 (so does a scene the scenario cannot build, e.g. an
     object larger than the table); other testbed failures return 1.
     """
-    os.environ.setdefault("MUJOCO_GL", "osmesa")
-    os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+    import sim  # noqa: F401  (selects the headless OpenGL backend before anything imports mujoco)
+
     ns = _parser().parse_args(argv)
-    from sim.errors import AssetError, SceneError, SimError
-    from sim.scenario import ScenarioError
+    from quickgrasp.errors import QuickGraspError
+    from sim.errors import AssetError, ScenarioError, SceneError, SimError
 
     try:
         if ns.command == "render":
             return _render(RenderArgs(ns.scenario, ns.out, ns.trial, ns.overwrite))
-    except (ScenarioError, AssetError, SceneError) as exc:
+        if ns.command == "run":
+            return _run(ns)
+    except (ScenarioError, AssetError, SceneError, QuickGraspError) as exc:
         print(f"quickgrasp-sim: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except SimError as exc:
