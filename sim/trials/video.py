@@ -591,3 +591,38 @@ def contact_sheet(
     out.parent.mkdir(parents=True, exist_ok=True)
     iio.imwrite(out, sheet)
     return sheet
+
+
+def write_trial_video(run, path: str | Path, *, fps: float = 30.0, size: tuple[int, int] = (960, 540),
+                      speed: float = 2.0) -> VideoInfo:
+    """The mp4 of a finished trial (``sim.trials.trial.TrialRun``): its rollout replayed, or the settled scene
+    with the planned grasp when nothing was executed, at ``speed`` x real time (a 10 s trial: a 5 s clip).
+    The title names the scenario, planner and outcome."""
+    from sim.execution.recording import Recording
+
+    snap = run.snapshot
+    if snap is None:
+        raise SimError("the trial has no scene to render")
+    r = run.result
+    grasp = None
+    if run.motion is not None:
+        t = run.motion.target
+        grasp = PlannedGraspOverlay(t.contacts, t.normals if t.normals is not None else np.zeros_like(t.contacts),
+                                    run.motion.T_grasp, t.width)
+    elif run.planned is not None and run.planned.grasps:
+        g = run.planned.grasps[0]
+        grasp = PlannedGraspOverlay(g.contacts, g.normals, g.pose, g.width)
+    if run.outcome is not None:
+        recording = run.outcome.recording
+    else:
+        recording = Recording()
+        q = snap.scene.data.qpos.copy()
+        t0 = float(snap.scene.data.time)
+        recording.mark("not executed", t0)
+        recording.add(t0, q)
+        recording.add(t0 + 1.5, q)
+    outcome = "lifted" if r.lifted else f"failed: {r.failure.value if r.failure else ''}"
+    oracle = " [ORACLE cloud]" if r.oracle else ""
+    title = f"{r.scenario} #{r.trial} | {r.planner} on {r.completion}{oracle} | {outcome}"
+    return render_trial_video(snap.scene, recording, path, d455=snap.camera, grasp=grasp, fps=fps, size=size,
+                              speed=speed, title=title)
