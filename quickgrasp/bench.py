@@ -96,6 +96,7 @@ def format_table(rows: list[BenchRow], summary: dict) -> str:
 
 
 def write_json(path: Path, rows: list[BenchRow], summary: dict, machine: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({"machine": machine, "summary": summary,
-                                "rows": [r.__dict__ for r in rows]}, indent=2))
+    from quickgrasp.fileio import atomic_write_text
+
+    atomic_write_text(path, json.dumps({"machine": machine, "summary": summary,
+                                        "rows": [r.__dict__ for r in rows]}, indent=2, allow_nan=False))

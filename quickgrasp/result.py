@@ -138,7 +138,9 @@ class GraspPlan:
 
     def to_json(self, *, timings: bool = True, indent: int | None = 2) -> str:
         """The plan as JSON text (``timings=False`` for byte-identical comparisons across runs)."""
-        return json.dumps(self.to_dict(timings=timings), indent=indent)
+        # Standard JSON only: a NaN or infinity would be written as the non-standard
+        # tokens NaN/Infinity, which strict parsers reject; it is a bug, so it raises.
+        return json.dumps(self.to_dict(timings=timings), indent=indent, allow_nan=False)
 
 
 def _jsonable(value: Any) -> Any:

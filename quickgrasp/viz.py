@@ -239,8 +239,10 @@ def _figure(scene: "_Scene", title: str, footer: str, alert: str | None, path: s
     else:
         fig.text(0.5, 0.02, footer, ha="center", va="bottom", fontsize=8, color="0.3")
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, format="png", metadata={"Software": None})
+    from quickgrasp.fileio import atomic_open
+
+    with atomic_open(path, "wb") as handle:  # a reader never sees a half-written picture
+        fig.savefig(handle, format="png", metadata={"Software": None})
     log.debug("wrote %s", path)
     return path
 
