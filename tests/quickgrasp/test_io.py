@@ -94,10 +94,12 @@ def test_save_ply_rejects_mismatched_arrays(tmp_path, kwargs, match):
 # ---------------------------------------------------------------- PLY reader
 
 def test_ascii_ply_with_confidence_property_is_read(tmp_path):
-    """A hand-written ascii PLY: float/int properties, a `scalar_confidence` field, a face element after."""
+    """A hand-written ascii PLY: float/int properties, a `scalar_confidence` field, an empty face
+    element and a list element after (a PLY with faces is a mesh: see the mesh tests)."""
     text = ("ply\nformat ascii 1.0\ncomment hand written\nelement vertex 3\n"
             "property float x\nproperty float y\nproperty float z\nproperty uchar red\n"
-            "property float scalar_confidence\nelement face 1\nproperty list uchar int vertex_indices\n"
+            "property float scalar_confidence\nelement face 0\nproperty list uchar int vertex_indices\n"
+            "element range_grid 1\nproperty list uchar int vertex_indices\n"
             "end_header\n0.5 0 0 255 1\n0 0.25 0 0 0.5\n0 0 -0.125 9 0\n3 0 1 2\n")
     path = tmp_path / "a.ply"
     path.write_text(text)
@@ -107,19 +109,22 @@ def test_ascii_ply_with_confidence_property_is_read(tmp_path):
     assert cloud.normals is None
 
 
-def test_a_mesh_ply_reads_its_vertices_with_a_warning(tmp_path, caplog):
+def test_a_mesh_ply_is_sampled_on_its_surface_from_a_fixed_seed(tmp_path):
+    """A PLY with faces is a mesh: mesh_points samples on its triangles, the same every time."""
     text = ("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
             "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
     (tmp_path / "m.ply").write_text(text)
-    with caplog.at_level("WARNING", logger="quickgrasp.io"):
-        assert len(load_cloud(tmp_path / "m.ply")) == 3
-    assert "is a mesh (1 faces)" in caplog.text
+    cloud = load_cloud(tmp_path / "m.ply", mesh_points=500)
+    assert len(cloud) == 500 and cloud.normals is None
+    p = cloud.points
+    assert np.all(p[:, 2] == 0) and np.all(p[:, :2] >= 0) and np.all(p[:, 0] + p[:, 1] <= 1 + 1e-12)
+    np.testing.assert_array_equal(load_cloud(tmp_path / "m.ply", mesh_points=500).points, p)
 
 
 def test_big_endian_ply_after_a_face_element_is_read(tmp_path):
-    """Binary big-endian float32 vertices stored after a face element with list properties."""
+    """Binary big-endian float32 vertices stored after an element with list properties of two lengths."""
     pts = np.array([[0.1, 0.2, 0.3], [-0.1, 0.0, 0.05]], dtype=">f4")
-    header = ("ply\nformat binary_big_endian 1.0\nelement face 2\nproperty list uchar int vertex_indices\n"
+    header = ("ply\nformat binary_big_endian 1.0\nelement range_grid 2\nproperty list uchar int vertex_indices\n"
               "element vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n")
     faces = (np.array([3], ">u1").tobytes() + np.array([0, 1, 1], ">i4").tobytes()
              + np.array([4], ">u1").tobytes() + np.array([1, 0, 1, 0], ">i4").tobytes())
@@ -295,8 +300,8 @@ def test_missing_file_directory_and_unknown_suffix(tmp_path):
     (tmp_path / "dir.ply").mkdir()
     with pytest.raises(InputError, match="is not a file"):
         load_cloud(tmp_path / "dir.ply")
-    path = _write(tmp_path, "mesh.obj", "v 0 0 0\n")
-    with pytest.raises(InputError, match="unknown point-cloud format '.obj'") as info:
+    path = _write(tmp_path, "mesh.dae", "<COLLADA/>\n")
+    with pytest.raises(InputError, match="unknown point-cloud format '.dae'") as info:
         load_cloud(path)
     for suffix in SUPPORTED_SUFFIXES:
         assert suffix in str(info.value)

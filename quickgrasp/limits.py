@@ -1,0 +1,24 @@
+"""Sizes no input file may claim: they bound the memory and time of reading any file."""
+
+from __future__ import annotations
+
+from quickgrasp.errors import InputError
+
+__all__ = ["MAX_FILE_BYTES", "MAX_FILE_POINTS", "MAX_MESH_FACES", "check_count"]
+
+#: Largest cloud or mesh file read (the planner keeps 2,000 points of any cloud).
+MAX_FILE_BYTES = 1 << 30
+#: Most points a file may hold: 2e7 float64 positions are 480 MB.
+MAX_FILE_POINTS = 20_000_000
+#: Most triangles a mesh file may hold.
+MAX_MESH_FACES = 10_000_000
+
+
+def check_count(count: int, what: str, limit: int = MAX_FILE_POINTS) -> int:
+    """``count`` if it is in 0..limit, else an InputError naming ``what`` and the fix."""
+    if count < 0:
+        raise InputError(f"the header declares a negative number of {what} ({count})")
+    if count > limit:
+        raise InputError(f"the header declares {count} {what}, more than the {limit} a file may hold; "
+                         "downsample it first (the planner keeps 2000 points)")
+    return count
