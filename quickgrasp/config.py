@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import difflib
 import math
+import numbers
 import tomllib
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
-from quickgrasp.errors import ConfigError
+from quickgrasp.errors import ConfigError, ConfigTypeError
 
 __all__ = ["PlannerConfig", "COSTS", "CONTACT_MODELS", "load_config"]
 
@@ -103,69 +105,178 @@ class PlannerConfig:
     max_grasps: int = 10
 
     def __post_init__(self) -> None:
-        positive = ("voxel_size", "plane_tolerance", "friction", "force_magnitude",
-                    "angle_threshold", "antiparallel_angle", "curvature_threshold")
-        for name in positive:
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"PlannerConfig.{name} must be > 0, got {getattr(self, name)!r}")
-        if self.voxel_size > 0.05:
-            raise ConfigError(
-                f"PlannerConfig.voxel_size {self.voxel_size} m is too coarse for grasping; "
-                "lengths are metres (3 mm is 0.003)")
-        ints = {"max_points": 100, "normal_neighbors": 5, "region_neighbors": 3, "min_points": 10,
-                "min_patch_points": 1, "contacts_per_pair": 1, "cone_facets": 3,
-                "approach_steps": 1, "max_grasps": 1}
-        for name, low in ints.items():
+        for name, (kind, low, high, open_low, open_high, why) in _RANGES.items():
+            object.__setattr__(self, name, _checked(name, getattr(self, name), kind, low, high,
+                                                    open_low, open_high, why))
+        if self.min_points > self.max_points:
+            raise ConfigError(f"PlannerConfig.min_points ({self.min_points}) must not exceed "
+                              f"max_points ({self.max_points})")
+        for name, choices in _CHOICES.items():
             value = getattr(self, name)
-            if not isinstance(value, int) or value < low:
-                raise ConfigError(f"PlannerConfig.{name} must be an integer >= {low}, got {value!r}")
-        if self.outlier_neighbors < 0 or self.outlier_std < 0:
-            raise ConfigError("PlannerConfig.outlier_neighbors and outlier_std must be >= 0")
-        if not 0 < self.antiparallel_angle < 90 or not 0 < self.angle_threshold < 90:
-            raise ConfigError("PlannerConfig angles must lie in (0, 90) degrees")
-        if self.cost not in COSTS:
-            raise ConfigError(f"PlannerConfig.cost {self.cost!r} is unknown; use one of {COSTS}")
-        if self.contact_model not in CONTACT_MODELS:
-            raise ConfigError(
-                f"PlannerConfig.contact_model {self.contact_model!r} is unknown; use one of {CONTACT_MODELS}")
-        if self.cost_contacts not in ("point", "gripper"):
-            raise ConfigError("PlannerConfig.cost_contacts must be 'point' or 'gripper'")
-        if self.support_plane not in ("auto", "none"):
-            raise ConfigError("PlannerConfig.support_plane must be 'auto' or 'none'")
-        if min(self.torsion, self.torque_length, self.confidence_weight, self.alignment_weight,
-               self.robustness_sigma, self.robustness_weight) < 0:
-            raise ConfigError(
-                "PlannerConfig.torsion, torque_length, confidence_weight, alignment_weight, "
-                "robustness_sigma and robustness_weight must be >= 0")
-        up = tuple(float(u) for u in self.up)
-        norm = math.sqrt(sum(u * u for u in up))
-        if len(up) != 3 or not norm > 0:
-            raise ConfigError(f"PlannerConfig.up must be a non-zero 3-vector, got {self.up!r}")
-        object.__setattr__(self, "up", tuple(u / norm for u in up))
+            if not isinstance(value, str):
+                raise ConfigTypeError(f"PlannerConfig.{name} must be a string, one of {choices}; "
+                                      f"got {value!r} ({type(value).__name__})")
+            if value not in choices:
+                raise ConfigError(f"PlannerConfig.{name} {value!r} is unknown; use one of {choices}")
+        object.__setattr__(self, "up", _unit_up(self.up))
 
     def replace(self, **changes: Any) -> "PlannerConfig":
         """A copy with some fields changed (validated again)."""
         return replace(self, **changes)
 
 
+#: Valid ranges: field -> (type, low, high, low excluded, high excluded, why the bound).
+#: Upper bounds on counts cap the work a setting can cause (the plan stays well under a
+#: second); upper bounds on lengths catch values in the wrong unit.
+_RANGES: dict[str, tuple[type, float, float, bool, bool, str]] = {
+    "voxel_size": (float, 0.0, 0.05, True, False, "lengths are metres (3 mm is 0.003)"),
+    "max_points": (int, 100, 20000, False, False, "the plan time grows with it; 2000 keeps a plan near 50 ms"),
+    "outlier_neighbors": (int, 0, 64, False, False, "0 disables outlier removal"),
+    "outlier_std": (float, 0.0, 100.0, False, False, "0 disables outlier removal"),
+    "normal_neighbors": (int, 5, 64, False, False, "k of the k-NN normal estimate"),
+    "min_points": (int, 10, 20000, False, False, ""),
+    "region_neighbors": (int, 3, 64, False, False, "k of the region-growing graph"),
+    "angle_threshold": (float, 0.0, 90.0, True, True, "degrees"),
+    "curvature_threshold": (float, 0.0, 1.0, True, False, "the surface variation lies in [0, 1/3]"),
+    "plane_tolerance": (float, 0.0, 0.05, True, False, "lengths are metres"),
+    "min_patch_points": (int, 3, 100000, False, False, "a plane needs 3 points; smaller patches are noise"),
+    "antiparallel_angle": (float, 0.0, 90.0, True, True, "degrees"),
+    "min_overlap_area": (float, 0.0, 1.0, False, False, "square metres"),
+    "contacts_per_pair": (int, 1, 100, False, False, "more samples per patch pair only cost time"),
+    "friction": (float, 0.0, 10.0, True, False, "a Coulomb coefficient"),
+    "torsion": (float, 0.0, 1.0, False, False, "metres"),
+    "cone_facets": (int, 3, 256, False, False,
+                    "256 facets are within 0.01 % of the circular cone; more only cost time and memory"),
+    "force_magnitude": (float, 0.0, 1e4, True, False, "newtons"),
+    "torque_length": (float, 0.0, 10.0, False, False, "metres; 0 uses the object's radius"),
+    "confidence_weight": (float, 0.0, 1e3, False, False, ""),
+    "alignment_weight": (float, 0.0, 1e3, False, False, ""),
+    "robustness_sigma": (float, 0.0, 0.02, False, False,
+                         "metres, 0 disables; the neighbourhood search grows with its cube"),
+    "robustness_weight": (float, 0.0, 1e3, False, False, ""),
+    "svd_threshold": (float, 0.0, 10.0, False, False, "a singular value of the grasp matrix G"),
+    "support_margin": (float, 0.0, 0.1, False, False, "metres"),
+    "approach_steps": (int, 1, 360, False, False, "360 is 1 degree apart; more only cost time"),
+    "max_grasps": (int, 1, 1000, False, False, "the pose search grows with it"),
+}
+_CHOICES: dict[str, tuple[str, ...]] = {
+    "contact_model": CONTACT_MODELS, "cost": COSTS, "cost_contacts": ("point", "gripper"),
+    "support_plane": ("auto", "none"),
+}
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, _np_bool_types()))
+
+
+def _np_bool_types() -> tuple[type, ...]:
+    """numpy's bool type if numpy is loaded (config stays importable without it)."""
+    import sys
+
+    np = sys.modules.get("numpy")
+    return (np.bool_,) if np is not None else ()
+
+
+def _checked(name: str, value: Any, kind: type, low: float, high: float, open_low: bool,
+             open_high: bool, why: str) -> int | float:
+    """``value`` as ``kind`` if it is of the right type, finite and in range; else a ConfigError."""
+    interval = f"{'(' if open_low else '['}{low:g}, {high:g}{')' if open_high else ']'}"
+    note = f" ({why})" if why else ""
+    if kind is int:
+        if not isinstance(value, numbers.Integral) or isinstance(value, (bool, _np_bool_types())):
+            raise ConfigTypeError(f"PlannerConfig.{name} must be an integer in {interval}{note}; "
+                                  f"got {value!r} ({type(value).__name__})")
+        value = int(value)
+    else:
+        if not _is_number(value):
+            raise ConfigTypeError(f"PlannerConfig.{name} must be a number in {interval}{note}; "
+                                  f"got {value!r} ({type(value).__name__})")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"PlannerConfig.{name} must be a finite number in {interval}{note}; got {value!r}")
+    below = value <= low if open_low else value < low
+    above = value >= high if open_high else value > high
+    if below or above:
+        raise ConfigError(f"PlannerConfig.{name} must lie in {interval}{note}; got {value!r}")
+    return value
+
+
+def _unit_up(up: Any) -> tuple[float, float, float]:
+    if isinstance(up, (str, bytes)) or not isinstance(up, (tuple, list)) and not hasattr(up, "__len__"):
+        raise ConfigTypeError(f"PlannerConfig.up must be a 3-vector of numbers (e.g. [0, 0, 1]); got {up!r}")
+    values = list(up)
+    if len(values) != 3 or not all(_is_number(u) for u in values):
+        raise ConfigTypeError(f"PlannerConfig.up must be a 3-vector of numbers (e.g. [0, 0, 1]); got {up!r}")
+    vec = [float(u) for u in values]
+    if not all(math.isfinite(u) for u in vec):
+        raise ConfigError(f"PlannerConfig.up must be finite; got {up!r}")
+    scale = max(abs(u) for u in vec)
+    if not scale > 0:
+        raise ConfigError(f"PlannerConfig.up must be a non-zero 3-vector; got {up!r}")
+    vec = [u / scale for u in vec]  # no overflow in the norm of a huge vector
+    norm = math.sqrt(sum(u * u for u in vec))
+    return (vec[0] / norm, vec[1] / norm, vec[2] / norm)
+
+
+#: A config is a few lines; a larger file is not one.
+MAX_CONFIG_BYTES = 1 << 20
+
+
 def load_config(path: str | Path) -> PlannerConfig:
-    """Read a TOML file of ``PlannerConfig`` fields (top level or a ``[planner]`` table)."""
-    path = Path(path)
+    """Read a TOML file of ``PlannerConfig`` fields (top level or a ``[planner]`` table).
+
+    Unknown keys are errors (with the closest field name); with a ``[planner]`` table,
+    keys outside it are errors too (they would be ignored).
+
+    Raises:
+        ConfigError: the file is missing, unreadable, not UTF-8, not TOML, or holds an
+            unknown key or a bad value; the message names the file and the key.
+    """
+    from quickgrasp.errors import InputError
+    from quickgrasp.fileio import check_input_path
+
     try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"config file {path} does not exist") from None
+        path = check_input_path(path, what="config file")
+        size = path.stat().st_size
+        if size > MAX_CONFIG_BYTES:
+            raise ConfigError(f"config file {path} is {size} bytes; a planner config is a few lines of TOML")
+        raw = path.read_bytes()
+    except InputError as exc:
+        raise ConfigError(str(exc)) from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file {path}: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"config file {path} is not UTF-8 text (byte {exc.start}); "
+                          "save it as UTF-8 TOML") from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"config file {path} is not valid TOML: {exc}") from None
-    data = data.get("planner", data)
+    except RecursionError:
+        raise ConfigError(f"config file {path} is not valid TOML: nested too deeply") from None
+    if "planner" in data:
+        table = data["planner"]
+        if not isinstance(table, dict):
+            raise ConfigError(f"config file {path}: 'planner' must be a table ([planner]) of "
+                              f"PlannerConfig fields; got planner = {table!r}")
+        others = sorted(set(data) - {"planner"})
+        if others:
+            raise ConfigError(
+                f"config file {path}: key(s) {', '.join(others)} outside the [planner] table would be "
+                "ignored; move them under [planner]")
+        data = table
     allowed = {f.name for f in fields(PlannerConfig)}
     unknown = sorted(set(data) - allowed)
     if unknown:
+        hints = [f"{k} (did you mean {close[0]}?)" if (close := difflib.get_close_matches(k, allowed, 1))
+                 else k for k in unknown]
         raise ConfigError(
-            f"config file {path}: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(allowed))}")
-    if "up" in data:
+            f"config file {path}: unknown key(s) {', '.join(hints)}; allowed: {', '.join(sorted(allowed))}")
+    if isinstance(data.get("up"), list):
         data["up"] = tuple(data["up"])
     try:
         return PlannerConfig(**data)
-    except TypeError as exc:
-        raise ConfigError(f"config file {path}: {exc}") from None
+    except ConfigError as exc:
+        raise type(exc)(f"config file {path}: {exc}") from None
