@@ -14,7 +14,12 @@ from quickgrasp.contact import contact_frames
 from quickgrasp.gripper import GripperSpec
 from quickgrasp.segment import Patches
 
-__all__ = ["Candidates", "find_candidates"]
+__all__ = ["Candidates", "find_candidates", "MAX_PATCH_PAIRS"]
+
+#: Most patch pairs whose overlap is examined (each costs a k-d tree): beyond it, the pairs
+#: of the largest patches are kept. Real objects have tens of patches and never reach it;
+#: a noisy cloud with tiny patches (``min_patch_points = 3``) would otherwise run for minutes.
+MAX_PATCH_PAIRS = 1000
 
 
 @dataclass(frozen=True)
@@ -73,7 +78,7 @@ def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
     patch j nearest along the common normal.
     """
     rejections = {"not_antiparallel": 0, "not_facing": 0, "too_wide": 0, "too_narrow": 0,
-                  "no_overlap": 0, "small_overlap": 0}
+                  "no_overlap": 0, "small_overlap": 0, "pair_budget": 0}
     empty = Candidates(np.zeros((0, 2, 3)), np.zeros((0, 2, 3)), np.zeros((0, 2), np.int64),
                        np.zeros((0, 2), np.int64), np.zeros(0), np.zeros(0), 0, rejections)
     p = len(patches)
@@ -97,6 +102,12 @@ def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
     rejections["too_wide"] = int(too_wide.sum())
     keep = facing & ~too_wide
     ii, jj, common = ii[keep], jj[keep], common[keep]
+    if len(ii) > MAX_PATCH_PAIRS:
+        sizes = np.asarray(patches.sizes)
+        smaller = np.minimum(sizes[ii], sizes[jj])
+        kept = np.sort(np.lexsort((np.arange(len(ii)), -smaller))[:MAX_PATCH_PAIRS])
+        rejections["pair_budget"] = len(ii) - MAX_PATCH_PAIRS
+        ii, jj, common = ii[kept], jj[kept], common[kept]
 
     pts, normals, conf = cloud.points, cloud.normals, cloud.confidence
     radius = 1.5 * cloud.voxel

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -12,7 +14,8 @@ from typing import Sequence
 import numpy as np
 
 from quickgrasp.config import PlannerConfig, load_config
-from quickgrasp.errors import QuickGraspError
+from quickgrasp.errors import OutputError, QuickGraspError
+from quickgrasp.fileio import atomic_write_text, check_input_path, check_output_path
 from quickgrasp.gripper import GRIPPERS
 from quickgrasp.result import GraspPlan
 
@@ -27,6 +30,9 @@ EXIT_NO_GRASP = 3
 DEMO_BOX_SIZE = (0.06, 0.05, 0.12)
 DEMO_POINTS = 6000
 DEMO_SEED = 0
+#: Surface samples drawn from a mesh given to ``plan``/``segment`` (``--mesh-points``).
+DEFAULT_MESH_POINTS = 30000
+MESH_POINTS_RANGE = (100, 1_000_000)
 
 
 @dataclass(frozen=True)
@@ -38,6 +44,41 @@ class _PlanArgs:
     png: Path | None
     com: tuple[float, float, float] | None
     viewpoint: tuple[float, float, float] | None
+    mesh_points: int
+
+
+class _UsageError(Exception):
+    """A command-line usage error (argparse's), reported as one line."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line on stderr (the CLI contract), not a usage block."""
+
+    def error(self, message: str):  # type: ignore[override]
+        raise _UsageError(f"{self.prog}: {message} (see '{self.prog} --help')")
+
+
+def _path(text: str) -> Path:
+    """argparse type: a non-empty path without NUL characters."""
+    if not text:
+        raise argparse.ArgumentTypeError("an empty path; give a file name")
+    if "\x00" in text:
+        raise argparse.ArgumentTypeError(f"{text!r} holds a NUL character")
+    return Path(text)
+
+
+def _mesh_points(text: str) -> int:
+    """argparse type: the number of surface samples drawn from a mesh."""
+    low, high = MESH_POINTS_RANGE
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not low <= value <= high:
+        raise argparse.ArgumentTypeError(
+            f"{value} is outside {low}..{high} (the planner downsamples to "
+            f"{PlannerConfig().max_points} points; more samples only cost time)")
+    return value
 
 
 def _finite(text: str) -> float:
@@ -52,7 +93,7 @@ def _finite(text: str) -> float:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="quickgrasp",
         description="Deterministic antipodal grasp planning on object point clouds (metres).",
         epilog="Exit status: 0 a grasp was found, 3 no grasp exists (the JSON says why), 2 bad input.")
@@ -62,60 +103,133 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("plan", help="plan ranked grasps on a cloud file",
                        description="Plan ranked antipodal grasps on CLOUD (.ply, .pcd, .xyz, .txt, .npy, "
-                                   ".npz; metres) and print a summary.")
-    p.add_argument("cloud", type=Path, metavar="CLOUD", help="object point cloud file")
-    p.add_argument("--out", type=Path, metavar="JSON", help="write the plan as JSON here")
-    p.add_argument("--config", type=Path, metavar="TOML", help="planner parameters (PlannerConfig fields)")
+                                   ".npz; metres) or on a mesh (.obj, .stl, .ply with faces; its surface "
+                                   "is sampled) and print a summary.")
+    p.add_argument("cloud", type=_path, metavar="CLOUD", help="object point cloud or mesh file")
+    p.add_argument("--out", type=_path, metavar="JSON", help="write the plan as JSON here")
+    p.add_argument("--config", type=_path, metavar="TOML", help="planner parameters (PlannerConfig fields)")
     p.add_argument("--gripper", default="2f85", choices=sorted(GRIPPERS), help="gripper preset (default 2f85)")
-    p.add_argument("--png", type=Path, metavar="PNG", help="draw the plan into this picture")
+    p.add_argument("--png", type=_path, metavar="PNG", help="draw the plan into this picture")
     p.add_argument("--com", type=_finite, nargs=3, metavar=("X", "Y", "Z"),
                    help="centre of mass in the cloud frame [m] (default: the cloud's centroid)")
     p.add_argument("--viewpoint", type=_finite, nargs=3, metavar=("X", "Y", "Z"),
                    help="sensor position [m] for a partial cloud: normals are oriented toward it")
+    p.add_argument("--mesh-points", type=_mesh_points, default=DEFAULT_MESH_POINTS, metavar="N",
+                   help=f"surface samples drawn from a mesh CLOUD, area-uniform, fixed seed "
+                        f"(default {DEFAULT_MESH_POINTS})")
     p.set_defaults(run=_run_plan)
 
     s = sub.add_parser("segment", help="soft region growing: write the cloud coloured by patch",
                        description="Preprocess CLOUD and split it into planar patches (the paper's soft "
                                    "region growing); write a PLY coloured by patch with a 'patch' property.")
-    s.add_argument("cloud", type=Path, metavar="CLOUD", help="object point cloud file")
-    s.add_argument("--out", type=Path, required=True, metavar="PLY", help="coloured patches PLY to write")
-    s.add_argument("--png", type=Path, metavar="PNG", help="also draw the patches into this picture")
-    s.add_argument("--config", type=Path, metavar="TOML", help="planner parameters (PlannerConfig fields)")
+    s.add_argument("cloud", type=_path, metavar="CLOUD", help="object point cloud or mesh file")
+    s.add_argument("--out", type=_path, required=True, metavar="PLY", help="coloured patches PLY to write")
+    s.add_argument("--png", type=_path, metavar="PNG", help="also draw the patches into this picture")
+    s.add_argument("--config", type=_path, metavar="TOML", help="planner parameters (PlannerConfig fields)")
     s.add_argument("--viewpoint", type=_finite, nargs=3, metavar=("X", "Y", "Z"),
                    help="sensor position [m] for a partial cloud")
+    s.add_argument("--mesh-points", type=_mesh_points, default=DEFAULT_MESH_POINTS, metavar="N",
+                   help=f"surface samples drawn from a mesh CLOUD (default {DEFAULT_MESH_POINTS})")
     s.set_defaults(run=_run_segment)
 
     d = sub.add_parser("demo", help="plan on the embedded default object and write all outputs",
                        description="Generate the default object (a 60 x 50 x 120 mm box cloud, fixed seed), "
                                    "plan with the Robotiq 2F-85 and write cloud.ply, plan.json, plan.png, "
                                    "patches.ply and patches.png into DIR.")
-    d.add_argument("--out", type=Path, default=Path("out/demo"), metavar="DIR",
+    d.add_argument("--out", type=_path, default=Path("out/demo"), metavar="DIR",
                    help="output folder (default out/demo)")
     d.set_defaults(run=_run_demo)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI; returns the exit status (0 grasp, 3 no grasp, 2 bad input)."""
+    """Run the CLI; returns the exit status (0 grasp, 3 no grasp, 2 bad input).
+
+    On bad input stderr holds exactly one line, ``quickgrasp: error: ...``: log
+    warnings and Python warnings raised during the run are held back, and printed
+    (log warnings only; Python warnings with ``-v``) after a run that succeeds.
+    """
     parser = _parser()
     try:
         args = parser.parse_args(argv)
-    except SystemExit as exc:  # --help, --version, usage errors (argparse uses 2)
+    except _UsageError as exc:
+        return _fail(str(exc))
+    except SystemExit as exc:  # --help, --version
         return int(exc.code) if isinstance(exc.code, int) else EXIT_BAD_INPUT
     if args.verbose:
         logging.basicConfig(level=logging.DEBUG, format="%(name)s: %(message)s", stream=sys.stderr)
-    try:
-        return args.run(args)
-    except QuickGraspError as exc:
-        return _fail(str(exc))
-    except OSError as exc:
-        where = f": {exc.filename}" if getattr(exc, "filename", None) else ""
-        return _fail(f"{exc.strerror or exc}{where}")
+    held = _HeldDiagnostics(keep_logs=not args.verbose)
+    with held:
+        try:
+            code = args.run(args)
+        except QuickGraspError as exc:
+            return _fail(str(exc))
+        except MemoryError:
+            return _fail("out of memory: the input is too large for this machine; downsample it first")
+        except OSError as exc:
+            where = f": {exc.filename}" if getattr(exc, "filename", None) else ""
+            return _fail(f"{exc.strerror or exc}{where}")
+    held.report(python_warnings=args.verbose)
+    return code
+
+
+class _HeldDiagnostics(logging.Handler):
+    """Collects log records (WARNING and up) and Python warnings while a command runs."""
+
+    def __init__(self, *, keep_logs: bool) -> None:
+        super().__init__(level=logging.WARNING)
+        self.keep_logs = keep_logs
+        self.records: list[logging.LogRecord] = []
+        self._warnings: warnings.catch_warnings | None = None
+        self.caught: list[warnings.WarningMessage] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.records.append(record)
+
+    def __enter__(self) -> "_HeldDiagnostics":
+        self._warnings = warnings.catch_warnings(record=True)
+        self.caught = self._warnings.__enter__()
+        warnings.simplefilter("default")
+        self._np = np.seterr(all="ignore")  # overflow/invalid warnings are not the user's business
+        if self.keep_logs:
+            logging.getLogger().addHandler(self)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.keep_logs:
+            logging.getLogger().removeHandler(self)
+        np.seterr(**self._np)
+        assert self._warnings is not None
+        self._warnings.__exit__(*exc)
+
+    def report(self, *, python_warnings: bool) -> None:
+        seen: set[str] = set()
+        lines = [r.getMessage() for r in self.records]
+        if python_warnings:
+            lines += [f"{w.category.__name__}: {w.message}" for w in self.caught]
+        for line in lines:
+            if line not in seen:
+                seen.add(line)
+                print(f"quickgrasp: warning: {' '.join(line.split())}", file=sys.stderr)
 
 
 def _fail(message: str) -> int:
     print(f"quickgrasp: error: {' '.join(message.split())}", file=sys.stderr)
     return EXIT_BAD_INPUT
+
+
+def _check_outputs(outputs: Sequence[tuple[Path | None, str]], inputs: Sequence[Path | None]) -> None:
+    """Every output writable, none an input, no two the same file: checked before any work."""
+    sources = [p for p in inputs if p is not None]
+    seen: dict[str, str] = {}
+    for path, what in outputs:
+        if path is None:
+            continue
+        check_output_path(path, inputs=sources, what=what)
+        key = os.path.realpath(path)
+        if key in seen:
+            raise OutputError(f"{what} and {seen[key]} are the same file {path}; give each its own name")
+        seen[key] = what
 
 
 def _version() -> str:
@@ -133,9 +247,11 @@ def _run_plan(ns: argparse.Namespace) -> int:
 
     args = _PlanArgs(ns.cloud, ns.out, ns.config, ns.gripper, ns.png,
                      None if ns.com is None else tuple(ns.com),
-                     None if ns.viewpoint is None else tuple(ns.viewpoint))
+                     None if ns.viewpoint is None else tuple(ns.viewpoint), ns.mesh_points)
     config = _config(args.config)  # read before the cloud: a bad config fails fast
-    cloud = load_cloud(args.cloud)
+    check_input_path(args.cloud, what="cloud file")
+    _check_outputs([(args.out, "--out"), (args.png, "--png")], [args.cloud, args.config])
+    cloud = load_cloud(args.cloud, mesh_points=args.mesh_points)
     print(f"cloud: {args.cloud} ({len(cloud)} points"
           f"{', normals' if cloud.normals is not None else ''}"
           f"{', confidence' if cloud.confidence is not None else ''})")
@@ -155,9 +271,7 @@ def _plan_and_write(points: np.ndarray, *, normals: np.ndarray | None, confidenc
     _print_summary(result)
     written: list[Path] = []
     if out is not None:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(result.to_json() + "\n")
-        written.append(out)
+        written.append(atomic_write_text(out, result.to_json() + "\n"))
     if png is not None:
         from quickgrasp.viz import plot_plan
 
@@ -206,7 +320,9 @@ def _run_segment(ns: argparse.Namespace) -> int:
     from quickgrasp.segment import soft_region_growing
 
     config = _config(ns.config)
-    cloud_file = load_cloud(ns.cloud)
+    check_input_path(ns.cloud, what="cloud file")
+    _check_outputs([(ns.out, "--out"), (ns.png, "--png")], [ns.cloud, ns.config])
+    cloud_file = load_cloud(ns.cloud, mesh_points=ns.mesh_points)
     cloud = prepare_cloud(cloud_file.points, normals=cloud_file.normals, confidence=cloud_file.confidence,
                           viewpoint=ns.viewpoint, config=config)
     patches = soft_region_growing(cloud, config)
@@ -229,7 +345,9 @@ def _run_demo(ns: argparse.Namespace) -> int:
     from quickgrasp.shapes import box
 
     out: Path = ns.out
-    out.mkdir(parents=True, exist_ok=True)
+    check_output_path(out, folder=True, what="--out")
+    names = ("cloud.ply", "plan.json", "plan.png", "patches.ply", "patches.png")
+    _check_outputs([(out / name, f"--out {out}: {name}") for name in names], [])
     shape = box(DEMO_BOX_SIZE, n=DEMO_POINTS, rng=np.random.default_rng(DEMO_SEED))
     # Plan on exactly what cloud.ply holds (positions only, normals estimated), so
     # `quickgrasp plan DIR/cloud.ply` reproduces plan.json.

@@ -210,7 +210,8 @@ def test_demo_writes_its_files_and_plan_reproduces_them(tmp_path, capsys):
 def test_bad_files_exit_2_with_one_line_and_no_traceback(tmp_path, capsys):
     cases = {
         "empty.ply": (b"", "empty"),
-        "mesh.obj": (b"v 0 0 0\n", "unknown point-cloud format"),
+        "mesh.dae": (b"<COLLADA/>\n", "unknown point-cloud format"),
+        "points.obj": (b"v 0 0 0\n", "no faces"),
         "corrupt.ply": (b"ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nproperty float y\n"
                         b"property float z\nend_header\n0 0 0\n", "promises 5 vertices"),
         "wrong.npy": (None, r"shape \(N, 3\) or \(N, 6\)"),
