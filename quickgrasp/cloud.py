@@ -12,8 +12,9 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 from scipy.spatial import cKDTree
 
+from quickgrasp.checks import real_array
 from quickgrasp.config import PlannerConfig
-from quickgrasp.errors import InputError
+from quickgrasp.errors import ConfigTypeError, InputError
 
 __all__ = ["Cloud", "prepare_cloud", "voxel_downsample", "estimate_normals"]
 
@@ -67,11 +68,31 @@ class Cloud:
 def _check_array(name: str, value: npt.ArrayLike | None, n: int, width: int | None) -> np.ndarray | None:
     if value is None:
         return None
-    arr = np.asarray(value, dtype=np.float64)
+    arr = real_array(name, value)
     shape = (n, width) if width else (n,)
     if arr.shape != shape:
         raise InputError(f"{name} must have shape {shape} to match the points, got {arr.shape}")
     return arr
+
+
+def _vector(name: str, value: npt.ArrayLike) -> np.ndarray:
+    """A finite 3-vector [m] (``com``, ``viewpoint``)."""
+    arr = real_array(name, value).reshape(-1)
+    if arr.shape != (3,) or not np.isfinite(arr).all():
+        raise InputError(f"{name} must be a finite 3-vector in metres, got {value!r}")
+    return arr
+
+
+def _far_points(pts: np.ndarray) -> np.ndarray:
+    """(N,) bool: points far outside the bulk of the cloud (stray returns, a 10^6 m outlier).
+
+    Far means more than 10 times the 90th-percentile distance from the median point
+    (Chebyshev), and more than the largest object size from it.
+    """
+    with np.errstate(all="ignore"):
+        d = np.max(np.abs(pts - np.median(pts, axis=0)), axis=1)
+        bulk = float(np.percentile(d, 90))
+    return ~(d <= max(10.0 * bulk, MAX_OBJECT_SIZE))
 
 
 def _voxel_keys(points: np.ndarray, voxel: float) -> np.ndarray:
@@ -261,10 +282,9 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
         InputError: empty, non-finite-only, too few points, degenerate (a line or a
             plane), or the wrong unit (object larger than 2 m or smaller than 5 mm).
     """
-    try:
-        pts = np.asarray(points, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError("points must be a numeric (N, 3) array") from None
+    if not isinstance(config, PlannerConfig):
+        raise ConfigTypeError(f"config must be a PlannerConfig, got {type(config).__name__}")
+    pts = real_array("points", points)
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise InputError(f"points must have shape (N, 3), got {pts.shape}")
     n_input = pts.shape[0]
@@ -272,17 +292,28 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
         raise InputError("the cloud is empty: give at least a few hundred object points")
     nrm = _check_array("normals", normals, n_input, 3)
     conf = _check_array("confidence", confidence, n_input, None)
+    com_in = None if com is None else _vector("com", com)
+    vp = None if viewpoint is None else _vector("viewpoint", viewpoint)
     finite = np.isfinite(pts).all(axis=1)
+    if not finite.any():
+        raise InputError("every point is NaN or infinite: nothing to plan on")
     if nrm is not None:
-        finite &= np.isfinite(nrm).all(axis=1)
+        good = np.isfinite(nrm).all(axis=1)
+        if not (finite & good).any():
+            raise InputError("every normal is NaN or infinite (the points are finite); give finite "
+                             "normals, or none: they are then estimated")
+        finite &= good
+        # Unit length per point before voxel averaging (1e308-long normals would overflow).
+        with np.errstate(all="ignore"):
+            scale = np.max(np.abs(np.where(finite[:, None], nrm, 0.0)), axis=1, keepdims=True)
+            nrm = np.where(scale > 0, nrm / np.where(scale > 0, scale, 1.0), 0.0)
+            nrm = nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
     if conf is not None:
-        if not np.isfinite(conf).any():
+        if not np.isfinite(conf[finite]).any():
             raise InputError("every confidence value is NaN or infinite; give values in [0, 1] or none")
         finite &= np.isfinite(conf)
         if conf[finite].size and (conf[finite].min() < 0 or conf[finite].max() > 1):
             raise InputError("confidence values must lie in [0, 1]")
-    if not finite.any():
-        raise InputError("every point is NaN or infinite: nothing to plan on")
     if not finite.all():
         log.info("dropped %d non-finite points", int((~finite).sum()))
         pts = pts[finite]
@@ -292,8 +323,20 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
         raise InputError(
             f"only {len(pts)} finite points; the planner needs at least {config.min_points} "
             "(give a denser cloud or lower PlannerConfig.min_points)")
-    size = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
-    if size > MAX_OBJECT_SIZE:
+    with np.errstate(all="ignore"):
+        size = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
+    if not size <= MAX_OBJECT_SIZE:
+        far = _far_points(pts)
+        rest = pts[~far]
+        rest_size = float(np.max(rest.max(axis=0) - rest.min(axis=0))) if len(rest) else size
+        if far.any() and rest_size <= MAX_OBJECT_SIZE:
+            with np.errstate(all="ignore"):
+                worst = float(np.max(np.abs(pts[far] - np.median(pts, axis=0))))
+            raise InputError(
+                f"{int(far.sum())} of {len(pts)} points lie far from the rest (up to {worst:.3g} m away; "
+                f"the other points span {rest_size:.3g} m): outliers or stray returns. Remove them "
+                "(crop to the object, or a statistical outlier filter) and plan again")
+        size = rest_size if far.any() else size
         hint = " It looks like millimetres: divide by 1000." if 20 < size < 5000 else ""
         raise InputError(
             f"the object is {size:.4g} units across, larger than {MAX_OBJECT_SIZE} m; "
@@ -344,9 +387,6 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
             f"only {len(pts_d)} points remain after downsampling to {voxel * 1000:.1f} mm voxels; "
             f"the planner needs {config.min_points} (give a denser cloud or a smaller voxel_size)")
 
-    vp = None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64).reshape(-1)
-    if vp is not None and (vp.shape != (3,) or not np.isfinite(vp).all()):
-        raise InputError(f"viewpoint must be a finite 3-vector in metres, got {viewpoint!r}")
     spacing = float(np.median(dist[:, 1]))
     k_n = config.normal_neighbors
     est, curvature = _pca(pts_d, nbrs, k_n)
@@ -359,9 +399,7 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
             normals_out = _orient(pts_d, normals_out, nbrs, k_n, vp, spacing)
     else:
         normals_out = _orient(pts_d, est, nbrs, k_n, vp, spacing)
-    com_out = pts_d.mean(axis=0) if com is None else np.asarray(com, dtype=np.float64).reshape(3)
-    if not np.isfinite(com_out).all():
-        raise InputError("com must be a finite 3-vector in metres")
+    com_out = pts_d.mean(axis=0) if com_in is None else com_in
     lo, hi = pts_d.min(axis=0), pts_d.max(axis=0)
     if np.any(com_out < lo - 0.5 * (hi - lo)) or np.any(com_out > hi + 0.5 * (hi - lo)):
         raise InputError(

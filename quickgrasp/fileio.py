@@ -144,7 +144,9 @@ def _describe_stat_error(path: Path, exc: OSError) -> str:
     if exc.errno == errno.EACCES:
         return f"{path}: permission denied (a folder on the way cannot be searched)"
     if exc.errno == errno.ENOTDIR:
-        return f"{path}: a part of the path that should be a folder is a file"
+        blocker = next((p for p in reversed(path.parents) if p != Path(".") and os.path.isfile(p)), None)
+        where = f"{blocker} is a file" if blocker is not None else "a part of the path is a file"
+        return f"{path}: {where}, so no folder can be under it; choose a path whose folders are folders"
     return f"{path}: {exc.strerror or exc}"
 
 

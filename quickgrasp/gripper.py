@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from quickgrasp.errors import ConfigError
+from quickgrasp.errors import ConfigError, ConfigTypeError
 
 __all__ = ["GripperSpec", "ROBOTIQ_2F85", "ROBOTIQ_3F_PINCH", "GRIPPERS", "get_gripper"]
 
@@ -114,6 +114,9 @@ def get_gripper(name: str | GripperSpec) -> GripperSpec:
     """Return a preset by name (``"2f85"`` or ``"3f-pinch"``), or pass a spec through."""
     if isinstance(name, GripperSpec):
         return name
+    if not isinstance(name, str):
+        raise ConfigTypeError(f"gripper must be a preset name ({', '.join(sorted(GRIPPERS))}) or a "
+                              f"GripperSpec, got {type(name).__name__}")
     try:
         return GRIPPERS[name]
     except KeyError:

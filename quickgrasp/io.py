@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
+from quickgrasp.checks import real_array
 from quickgrasp.errors import InputError
 from quickgrasp.fileio import atomic_write_bytes, check_input_path
 from quickgrasp.limits import MAX_FILE_BYTES
@@ -44,19 +45,19 @@ class CloudFile:
     confidence: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        pts = np.asarray(self.points, dtype=np.float64)
+        pts = real_array("cloud points", self.points)
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise InputError(f"cloud points must be an (N, 3) array, got shape {pts.shape}")
         if len(pts) == 0:
             raise InputError("the cloud holds no points")
         object.__setattr__(self, "points", pts)
         if self.normals is not None:
-            nrm = np.asarray(self.normals, dtype=np.float64)
+            nrm = real_array("cloud normals", self.normals)
             if nrm.shape != pts.shape:
                 raise InputError(f"cloud normals must have the points' shape {pts.shape}, got {nrm.shape}")
             object.__setattr__(self, "normals", nrm)
         if self.confidence is not None:
-            conf = np.asarray(self.confidence, dtype=np.float64)
+            conf = real_array("cloud confidence", self.confidence)
             if conf.shape != (len(pts),):
                 raise InputError(f"cloud confidence must have shape ({len(pts)},), got {conf.shape}")
             object.__setattr__(self, "confidence", conf)
@@ -171,9 +172,7 @@ def save_ply(path: str | Path, points: npt.ArrayLike, *, normals: npt.ArrayLike 
     Returns:
         The path written.
     """
-    cloud = CloudFile(np.asarray(points, dtype=np.float64),
-                      None if normals is None else np.asarray(normals, dtype=np.float64),
-                      None if confidence is None else np.asarray(confidence, dtype=np.float64))
+    cloud = CloudFile(points, normals, confidence)
     n = len(cloud)
     fields: list[tuple[str, str, np.ndarray]] = [
         ("x", "<f8", cloud.points[:, 0]), ("y", "<f8", cloud.points[:, 1]), ("z", "<f8", cloud.points[:, 2])]

@@ -15,6 +15,7 @@ from quickgrasp.candidates import Candidates, find_candidates
 from quickgrasp.cloud import Cloud, prepare_cloud
 from quickgrasp.config import PlannerConfig
 from quickgrasp.contact import pinch3_contacts
+from quickgrasp.errors import ConfigTypeError
 from quickgrasp.gripper import GripperSpec, get_gripper
 from quickgrasp.pose import find_pose, support_height
 from quickgrasp.quality import residuals, stability_cost
@@ -143,6 +144,9 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
                       viewpoint: npt.ArrayLike | None = None) -> tuple[GraspPlan, PlanDetails]:
     """:func:`plan`, also returning the prepared cloud, the patches and the candidates."""
     clock = _Clock()
+    if not isinstance(config, PlannerConfig):
+        raise ConfigTypeError(f"config must be a PlannerConfig (quickgrasp.PlannerConfig(...) or "
+                              f"load_config(path)), got {type(config).__name__}")
     spec = get_gripper(gripper)
     model = spec.contact_model if config.contact_model == "auto" else config.contact_model
     cloud = prepare_cloud(points, normals=normals, confidence=confidence, com=com,
