@@ -24,7 +24,7 @@ def _header(stream: io.BufferedIOBase, what: str) -> tuple[tuple[int, ...], np.d
     """Shape, dtype and Fortran order of a .npy stream positioned at its start."""
     magic = stream.read(8)
     if len(magic) < 8 or not magic.startswith(_MAGIC):
-        raise InputError(f"{what} is not a .npy array (it must start with \\x93NUMPY)")
+        raise InputError(f"{what}: not a .npy file (it must start with \\x93NUMPY)")
     major = magic[6]
     if major not in (1, 2, 3):
         raise InputError(f"{what}: unknown .npy format version {major}.{magic[7]}")
@@ -52,13 +52,13 @@ def _header(stream: io.BufferedIOBase, what: str) -> tuple[tuple[int, ...], np.d
         raise InputError(f"{what}: the .npy header is damaged (not a valid dict of descr, "
                          "fortran_order, shape); save the array again with numpy.save") from None
     if dtype.hasobject:
-        raise InputError(f"{what} holds Python objects (dtype {dtype}); save a plain float array "
+        raise InputError(f"{what}: it holds Python objects (dtype {dtype}); save a plain float array "
                          "(numpy.save(path, points.astype(float)))")
     if dtype.names is not None or dtype.subdtype is not None:
-        raise InputError(f"{what} has a structured dtype {dtype}; save a plain (N, 3) float array")
+        raise InputError(f"{what}: it has a structured dtype {dtype}; save a plain (N, 3) float array")
     if dtype.kind not in "iuf":
         kind = "complex numbers" if dtype.kind == "c" else f"dtype {dtype}"
-        raise InputError(f"{what} must hold real numbers, got {kind}")
+        raise InputError(f"{what}: it must hold real numbers, got {kind}")
     return shape, dtype, fortran
 
 
@@ -75,7 +75,7 @@ def _array(stream: io.BufferedIOBase, available: int, what: str) -> np.ndarray:
         raise InputError(f"{what}: the header claims shape {shape} ({need} bytes), the file holds {have} "
                          "bytes of data; the file is damaged or truncated")
     if need > MAX_FILE_BYTES:
-        raise InputError(f"{what} holds {need} bytes, more than {MAX_FILE_BYTES}; downsample it first")
+        raise InputError(f"{what}: it holds {need} bytes, more than {MAX_FILE_BYTES}; downsample it first")
     data = stream.read(need)
     if len(data) != need:
         raise InputError(f"{what}: truncated; {need} bytes of data expected, {len(data)} present")
@@ -85,10 +85,7 @@ def _array(stream: io.BufferedIOBase, available: int, what: str) -> np.ndarray:
 
 def read_npy(data: bytes) -> np.ndarray:
     """The array of a whole .npy file (no pickle; the shape must match the bytes)."""
-    try:
-        return _array(io.BytesIO(data), len(data), "the file")
-    except InputError as exc:
-        raise InputError(f"cannot read the .npy array: {exc}") from None
+    return _array(io.BytesIO(data), len(data), "cannot read the .npy array")
 
 
 def read_npz(data: bytes, wanted: tuple[str, ...]) -> tuple[dict[str, np.ndarray], list[str]]:
@@ -133,8 +130,5 @@ def read_npz(data: bytes, wanted: tuple[str, ...]) -> tuple[dict[str, np.ndarray
             if len(raw) != info.file_size:
                 raise InputError(f"array {key!r} is unreadable: the zip says {info.file_size} bytes, "
                                  f"it unpacks to {len(raw)}")
-            try:
-                arrays[key] = _array(io.BytesIO(raw), len(raw), "the member")
-            except InputError as exc:
-                raise InputError(f"array {key!r} is unreadable: {exc}") from None
+            arrays[key] = _array(io.BytesIO(raw), len(raw), f"array {key!r} is unreadable")
     return arrays, names
