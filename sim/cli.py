@@ -67,8 +67,11 @@ def _render(args: RenderArgs) -> int:
     from sim.scenario import load_scenario
     from sim.trials.snapshot import SNAPSHOT_FILES, take_snapshot, write_snapshot
 
+    from quickgrasp.fileio import check_output_path
+
     if args.trial < 0:
         raise ScenarioError(f"--trial must be >= 0, got {args.trial}")
+    check_output_path(args.out, folder=True, what="--out", inputs=(args.scenario,))
     existing = [name for name in SNAPSHOT_FILES if (args.out / name).exists()]
     if existing and not args.overwrite:
         raise ScenarioError(f"{args.out} already holds {', '.join(existing)}; pass --overwrite or choose another --out")
@@ -90,6 +93,9 @@ def _run(ns: argparse.Namespace) -> int:
     from sim.scenario import load_scenario
     from sim.trials.run import run_trials
 
+    from quickgrasp.fileio import check_output_path
+
+    check_output_path(ns.out, folder=True, what="--out", inputs=(ns.scenario,))
     if ns.trials < 1:
         raise ScenarioError(f"--trials must be >= 1, got {ns.trials}")
     if ns.first < 0:

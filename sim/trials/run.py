@@ -101,10 +101,10 @@ def summarize(results: list[TrialResult], videos: Iterable[str] = ()) -> RunSumm
 
 
 def _write_json(path: Path, data: dict) -> None:
-    """Write ``data`` as strict JSON atomically (temp file in the same folder, then rename)."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    """Write ``data`` as strict JSON atomically (temp file in the same folder, fsynced, then renamed)."""
+    from quickgrasp.fileio import atomic_write_text
+
+    atomic_write_text(path, json.dumps(data, indent=2, allow_nan=False) + "\n", fsync=True)
 
 
 def run_trials(scenario: Scenario, trials: Iterable[int], *, out: Path, planner: str = "quickgrasp",

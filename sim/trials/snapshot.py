@@ -104,7 +104,9 @@ def write_ply(path: str | Path, points: np.ndarray, confidence: np.ndarray | Non
               f"element vertex {len(pts)}"]
     header += [f"property float {name}" for name, _ in fields]
     header.append("end_header")
-    Path(path).write_bytes(("\n".join(header) + "\n").encode("ascii") + rec.tobytes())
+    from quickgrasp.fileio import atomic_write_bytes
+
+    atomic_write_bytes(path, ("\n".join(header) + "\n").encode("ascii") + rec.tobytes())
 
 
 def depth_colormap(depth: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -156,11 +158,14 @@ def write_snapshot(snap: Snapshot, out: str | Path) -> dict[str, Path]:
     """Write ``SNAPSHOT_FILES`` into ``out`` (created); returns name -> path."""
     import imageio.v3 as iio
 
+    from quickgrasp.fileio import atomic_path, atomic_write_text
+
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     frame = snap.frame
     paths = {name: out / name for name in SNAPSHOT_FILES}
-    iio.imwrite(paths["rgb.png"], frame.rgb)
+    with atomic_path(paths["rgb.png"]) as tmp:
+        iio.imwrite(tmp, frame.rgb)
     valid = frame.depth[frame.depth > 0]
     if len(valid) == 0:
         raise SimError("the depth image has no valid pixel; move the camera beyond the minimum range")
@@ -169,9 +174,12 @@ def write_snapshot(snap: Snapshot, out: str | Path) -> dict[str, Path]:
     obj_depth = frame.depth[mask & (frame.depth > 0)]
     if len(obj_depth):  # spend the colours on the workspace: up to 0.5 m behind the object
         hi = min(hi, float(obj_depth.max()) + 0.5)
-    _depth_figure(frame.depth, lo, hi, paths["depth.png"])
-    np.save(paths["depth.npy"], frame.depth)
-    iio.imwrite(paths["seg.png"], seg_colormap(frame.seg, snap.scene.object_geom_ids))
+    with atomic_path(paths["depth.png"]) as tmp:
+        _depth_figure(frame.depth, lo, hi, tmp)
+    with atomic_path(paths["depth.npy"]) as tmp:
+        np.save(tmp, frame.depth)
+    with atomic_path(paths["seg.png"]) as tmp:
+        iio.imwrite(tmp, seg_colormap(frame.seg, snap.scene.object_geom_ids))
     write_ply(paths["cloud.ply"], snap.cloud.points, snap.cloud.confidence)
     info = {
         "scenario": snap.scenario.name,
@@ -197,5 +205,5 @@ def write_snapshot(snap: Snapshot, out: str | Path) -> dict[str, Path]:
     # One line per innermost list of numbers (matrix rows, vectors) keeps the file readable.
     text = re.sub(r"\[\s+([-+0-9.eE,\s]+?)\s+\]",
                   lambda mt: "[" + ", ".join(x.strip() for x in mt.group(1).split(",")) + "]", text)
-    paths["camera.json"].write_text(text + "\n", encoding="utf-8")
+    atomic_write_text(paths["camera.json"], text + "\n")
     return paths

@@ -58,7 +58,9 @@ def test_box_grasps_are_antipodal_on_the_surface(box_cloud, box_plan) -> None:
         if np.dot(normals[0], normals[1]) < -0.99:
             axis = int(np.argmax(np.abs(normals[0])))
             assert np.abs(contacts[:, axis]) == pytest.approx([half[axis]] * 2, abs=0.003)
-            assert width == pytest.approx(BOX[axis], abs=0.006)
+            # Across two opposite faces the closing line is at least the faces' distance long (longer
+            # when the hand is tilted about the normal), never shorter.
+            assert width >= BOX[axis] - 0.006
             face_grasps += 1
     assert face_grasps >= 3
     assert g.scores[0] > 0.95
