@@ -1,5 +1,5 @@
 # QuickGrasp: two set-up commands on a fresh machine.
-#   make demo   install, then plan a grasp on the embedded default and write pictures
+#   make demo   install, then run the bottle scenario in physics (plan, IK, close, lift) with a video
 #   make test   install, then run the test suite
 PYTHON ?= python3
 VENV ?= .venv
@@ -11,7 +11,7 @@ PYTEST_ARGS ?=
 export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 
-.PHONY: install demo test test-all bench clean system-deps
+.PHONY: install demo demo-planner test test-all bench experiments clean system-deps
 
 system-deps:
 	@bash scripts/install_system_deps.sh
@@ -26,7 +26,13 @@ $(STAMP): pyproject.toml scripts/install_system_deps.sh
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/quickgrasp demo --out $(OUT)
+	$(VENV)/bin/quickgrasp-sim run scenarios/bottle.toml --out $(OUT) --trials 1 --video --overwrite
+	@echo "summary: $(OUT)/summary.json   trials: $(OUT)/trials.jsonl   video: $(OUT)/trial_000.mp4"
+	@echo "the installed commands: $(VENV)/bin/quickgrasp, $(VENV)/bin/quickgrasp-sim (or: . $(VENV)/bin/activate)"
+
+# The planner alone on the embedded box: cloud, plan JSON and the 3-panel picture.
+demo-planner: $(STAMP)
+	$(VENV)/bin/quickgrasp demo --out out/demo-planner
 
 # CI and `make test`: everything but the long physics runs, plus the few slow
 # ones tagged `ci` (see tests/conftest.py).
@@ -39,6 +45,10 @@ test-all: $(STAMP)
 bench: $(STAMP)
 	$(PY) scripts/bench_planner.py --out out/bench
 	$(PY) scripts/bench_sim.py --out out/bench
+
+# The paper's box / bottle / ellipsoid experiment in physics (about a minute); the last run is in docs/.
+experiments: $(STAMP)
+	$(PY) scripts/paper_experiments.py --out out/experiments
 
 clean:
 	rm -rf out build *.egg-info .pytest_cache
