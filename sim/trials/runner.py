@@ -1,0 +1,457 @@
+"""Run a batch's trials on local worker processes or as Ray tasks, into a ``ResultStore``; resumable.
+
+Every unit whose key is already in the store is skipped, so rerunning the same batch into the
+same folder resumes it. Workers are long-lived processes (``spawn``: no MuJoCo/OpenGL state is
+forked), each running one trial at a time, so per-process caches (compiled scenes, hulls) serve
+every later trial of the same object. The parent alone writes the store. A trial that raises is
+recorded as ``FailureReason.ERROR`` (its traceback's last line in ``detail``), one that runs past
+the time limit as ``TIMEOUT`` (its worker is killed and replaced), one whose worker dies as
+``CRASHED`` (the worker is replaced); the batch goes on. Ctrl-C stops the workers and returns,
+with every finished trial already on disk.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import logging
+import math
+import multiprocessing
+import multiprocessing.connection
+import os
+import signal
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+from sim.errors import SimError
+from sim.trials.batch import Batch, TrialUnit, expand
+from sim.trials.result import FailureReason, TrialResult
+from sim.trials.store import ResultStore
+
+__all__ = ["BACKENDS", "TrialFn", "BatchSummary", "Progress", "run_batch", "failure_result", "video_path"]
+
+log = logging.getLogger(__name__)
+
+BACKENDS: tuple[str, ...] = ("local", "ray")
+TrialFn = Callable[..., TrialResult]
+# How often the parent wakes to check time limits when nothing else happens [s].
+_POLL_S = 0.5
+
+
+@dataclass
+class BatchSummary:
+    """What one ``run_batch`` call did.
+
+    total: units in the batch; skipped: already in the store; ran: finished now;
+    failures: count per failure reason (of those run now; "ok" for successes);
+    interrupted: stopped by Ctrl-C; wall_s: wall time of the call [s].
+    """
+
+    total: int
+    skipped: int
+    ran: int = 0
+    failures: dict[str, int] = field(default_factory=dict)
+    interrupted: bool = False
+    wall_s: float = 0.0
+
+    @property
+    def remaining(self) -> int:
+        return self.total - self.skipped - self.ran
+
+
+def _default_trial_fn() -> TrialFn:
+    from sim.trials.trial import run_trial
+
+    return run_trial
+
+
+def failure_result(unit: TrialUnit, reason: FailureReason, detail: str) -> TrialResult:
+    """The result recorded for a unit whose trial produced none (it raised, timed out or crashed)."""
+    s = unit.scenario
+    return TrialResult(
+        scenario=s.name, seed=s.seed, trial=unit.trial, planner=unit.planner, object=s.object.name,
+        lifted=False, failure=reason, detail=detail, scenario_digest=unit.digest,
+        completion=s.completion.method, oracle=s.completion.method == "oracle")
+
+
+def video_path(root: Path, unit: TrialUnit, video_every: int) -> Path | None:
+    """Where unit's video goes when ``video_every`` selects it (every K-th unit of the expansion)."""
+    if video_every <= 0 or unit.index % video_every:
+        return None
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in unit.label)
+    return root / "videos" / f"{unit.index:05d}_{safe}_{unit.planner}_pose{unit.pose}.mp4"
+
+
+def _finish(unit: TrialUnit, result: TrialResult, wall_s: float) -> TrialResult:
+    """``result`` checked against its unit, with the batch's bookkeeping in ``extra["batch"]``."""
+    if not result.scenario_digest:
+        result = dataclasses.replace(result, scenario_digest=unit.digest)
+    if result.key != unit.key:
+        return failure_result(unit, FailureReason.ERROR,
+                              f"the trial function returned trial {result.key}, not {unit.key}")
+    extra = dict(result.extra)
+    extra["batch"] = {**unit.batch_info(), "wall_s": round(wall_s, 4)}
+    return dataclasses.replace(result, extra=extra)
+
+
+def _last_line(tb: str) -> str:
+    lines = [ln for ln in tb.strip().splitlines() if ln.strip()]
+    return lines[-1].strip() if lines else "unknown error"
+
+
+class Progress:
+    """Progress of a batch: a tqdm bar (rate, ETA) on a terminal, else one line every ``every`` trials.
+
+    Args:
+        total: units in the batch; done: already finished (a resume starts there).
+        stream: where to write (default stderr); every: trials per line when not a terminal
+            (default: about 20 lines per batch, at least every trial for small ones).
+        name: the batch's name, printed first.
+    """
+
+    def __init__(self, total: int, done: int = 0, *, stream: TextIO | None = None, every: int | None = None,
+                 name: str = "batch") -> None:
+        self.stream = stream if stream is not None else sys.stderr
+        self.total, self.done, self.name = total, done, name
+        self.start_done = done
+        self.ok = 0
+        self.failed = 0
+        self.t0 = time.monotonic()
+        isatty = getattr(self.stream, "isatty", None)
+        self.bar = None
+        if isatty is not None and isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=done, file=self.stream, unit="trial", desc=name,
+                            dynamic_ncols=True, smoothing=0.05)
+        self.every = every if every is not None else max(1, (total - done) // 20)
+
+    def __call__(self, result: TrialResult) -> None:
+        self.done += 1
+        if result.ok:
+            self.ok += 1
+        else:
+            self.failed += 1
+        if self.bar is not None:
+            self.bar.set_postfix(ok=self.ok, failed=self.failed, refresh=False)
+            self.bar.update(1)
+            return
+        ran = self.done - self.start_done
+        if ran % self.every == 0 or self.done == self.total:
+            elapsed = time.monotonic() - self.t0
+            rate = ran / elapsed if elapsed > 0 else 0.0
+            eta = (self.total - self.done) / rate if rate > 0 else math.inf
+            eta_text = "?" if not math.isfinite(eta) else time.strftime("%H:%M:%S", time.gmtime(eta))
+            print(f"{self.name}: {self.done}/{self.total} trials ({100 * self.done / max(self.total, 1):.0f} %), "
+                  f"{60 * rate:.1f} trials/min, ETA {eta_text}; {self.ok} ok, {self.failed} failed this run",
+                  file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run_batch(batch: Batch | Sequence[TrialUnit], store: ResultStore, *, trial_fn: TrialFn | None = None,
+              workers: int = 1, backend: str = "local", timeout_s: float | None = None, video_every: int = 0,
+              ray_address: str | None = None, progress: Callable[[TrialResult], None] | None = None,
+              mp_context: str = "spawn") -> BatchSummary:
+    """Run every unit of ``batch`` that ``store`` does not hold yet; append each result as it lands.
+
+    Args:
+        batch: a ``Batch`` (expanded here) or its units.
+        store: the results folder; its finished keys are skipped.
+        trial_fn: ``fn(scenario, trial, *, planner, video) -> TrialResult``, picklable (a module-level
+            function); default ``sim.trials.trial.run_trial``.
+        workers: local worker processes (local backend) or CPUs of a Ray instance started here.
+        backend: "local" or "ray".
+        timeout_s: per-trial wall-time limit [s]; default the batch's ``timeout_s``.
+        video_every: record a video of every K-th unit (0: none) under ``store.root/videos``.
+        ray_address: an existing Ray cluster ("auto", "ray://host:10001"); None starts a local one.
+        progress: called with each new result (e.g. a ``Progress``).
+        mp_context: multiprocessing start method of the local workers ("spawn" or "forkserver").
+
+    Returns:
+        A ``BatchSummary``; ``interrupted`` is true after Ctrl-C (finished trials are stored).
+    """
+    if backend not in BACKENDS:
+        raise SimError(f"backend {backend!r} is unknown; allowed: {', '.join(BACKENDS)}")
+    if workers < 1:
+        raise SimError(f"workers must be >= 1, got {workers}")
+    units = expand(batch) if isinstance(batch, Batch) else list(batch)
+    if timeout_s is None:
+        timeout_s = batch.timeout_s if isinstance(batch, Batch) else math.inf
+    if not timeout_s > 0:
+        raise SimError(f"timeout must be a positive number of seconds, got {timeout_s}")
+    trial_fn = trial_fn or _default_trial_fn()
+    todo = [u for u in units if u.key not in store]
+    summary = BatchSummary(total=len(units), skipped=len(units) - len(todo))
+    t0 = time.monotonic()
+
+    def on_result(unit: TrialUnit, result: TrialResult, wall_s: float) -> None:
+        result = _finish(unit, result, wall_s)
+        store.append(result)
+        summary.ran += 1
+        name = "ok" if result.ok else (result.failure.value if result.failure else "not_lifted")
+        summary.failures[name] = summary.failures.get(name, 0) + 1
+        if progress is not None:
+            progress(result)
+
+    videos = {u.index: video_path(store.root, u, video_every) for u in todo}
+    if any(v is not None for v in videos.values()):
+        (store.root / "videos").mkdir(parents=True, exist_ok=True)
+    if todo:
+        log.info("batch: %d trials to run (%d already stored), backend %s, %d workers",
+                 len(todo), summary.skipped, backend, workers)
+        run = _run_local if backend == "local" else _run_ray
+        try:
+            run(todo, trial_fn, workers=workers, timeout_s=timeout_s, videos=videos, on_result=on_result,
+                ray_address=ray_address, mp_context=mp_context)
+        except KeyboardInterrupt:
+            summary.interrupted = True
+            log.warning("batch interrupted: %d trials finished this run, %d left", summary.ran, summary.remaining)
+    summary.wall_s = time.monotonic() - t0
+    return summary
+
+
+# -- local backend --------------------------------------------------------------------------------
+
+def _set_parent_death_signal() -> None:
+    """Linux: die with the parent (a SIGKILLed batch leaves no orphaned workers running trials)."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def _worker_main(conn: multiprocessing.connection.Connection, trial_fn: TrialFn, parent: int) -> None:
+    """A worker: run trials sent by the parent until it sends None or goes away."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    _set_parent_death_signal()
+    if os.getppid() != parent:
+        return
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            return
+        if msg is None:
+            return
+        index, scenario, trial, planner, video = msg
+        t0 = time.perf_counter()
+        try:
+            result = trial_fn(scenario, trial, planner=planner, video=video)
+            reply = ("ok", index, result.to_json(), time.perf_counter() - t0)
+        except BaseException:  # noqa: BLE001 - any failure of one trial is recorded, not fatal
+            reply = ("error", index, traceback.format_exc(), time.perf_counter() - t0)
+        try:
+            conn.send(reply)
+        except (BrokenPipeError, OSError):
+            return
+
+
+class _Worker:
+    def __init__(self, ctx: Any, trial_fn: TrialFn) -> None:
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(target=_worker_main, args=(child, trial_fn, os.getpid()), daemon=True,
+                                name="quickgrasp-trial-worker")
+        self.proc.start()
+        child.close()
+        self.unit: TrialUnit | None = None
+        self.started = 0.0
+
+    def assign(self, unit: TrialUnit, video: Path | None) -> None:
+        self.unit = unit
+        self.started = time.monotonic()
+        self.conn.send((unit.index, unit.scenario, unit.trial, unit.planner, video))
+
+    def kill(self) -> None:
+        if self.proc.is_alive():
+            self.proc.kill()
+        self.proc.join(timeout=10)
+        self.conn.close()
+
+    def stop(self) -> None:
+        try:
+            self.conn.send(None)
+        except (BrokenPipeError, OSError):
+            pass
+        self.proc.join(timeout=5)
+        if self.proc.is_alive():
+            self.kill()
+        self.conn.close()
+
+
+def _exit_text(code: int | None) -> str:
+    if code is None:
+        return "unknown exit"
+    if code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit status {code}"
+
+
+def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeout_s: float,
+               videos: dict[int, Path | None], on_result: Callable[[TrialUnit, TrialResult, float], None],
+               mp_context: str, **_: Any) -> None:
+    ctx = multiprocessing.get_context(mp_context)
+    pending = collections.deque(todo)
+    # One slot per worker; a slot whose worker died or was killed is refilled when work is left.
+    pool: list[_Worker | None] = [_Worker(ctx, trial_fn) for _ in range(min(workers, len(todo)))]
+    try:
+        while pending or any(w is not None and w.unit is not None for w in pool):
+            for i in range(len(pool)):
+                if pool[i] is None and pending:
+                    pool[i] = _Worker(ctx, trial_fn)
+                w = pool[i]
+                if w is not None and w.unit is None and pending:
+                    unit = pending.popleft()
+                    try:
+                        w.assign(unit, videos.get(unit.index))
+                    except (BrokenPipeError, OSError):  # it died already: the death is recorded below
+                        w.unit = unit
+            live = [w for w in pool if w is not None]
+            busy = [w for w in live if w.unit is not None]
+            now = time.monotonic()
+            wait = min([_POLL_S] + [max(0.0, w.started + timeout_s - now) for w in busy])
+            ready = set(multiprocessing.connection.wait(
+                [w.conn for w in busy] + [w.proc.sentinel for w in live], timeout=wait))
+            for i, w in enumerate(pool):
+                if w is None:
+                    continue
+                if w.conn in ready and w.unit is not None:
+                    try:
+                        status, index, payload, wall = w.conn.recv()
+                    except (EOFError, OSError):
+                        status = None
+                    if status is not None:
+                        unit, w.unit = w.unit, None
+                        assert unit.index == index, (unit.index, index)
+                        if status == "ok":
+                            on_result(unit, TrialResult.from_json(payload), wall)
+                        else:
+                            log.warning("trial %d (%s, %s, pose %d) raised:\n%s",
+                                        unit.index, unit.label, unit.planner, unit.pose, payload)
+                            on_result(unit, failure_result(unit, FailureReason.ERROR, _last_line(payload)), wall)
+                        continue
+                if w.conn in ready or w.proc.sentinel in ready:
+                    w.proc.join(timeout=5)
+                    code = w.proc.exitcode
+                    if w.unit is not None:
+                        wall = time.monotonic() - w.started
+                        log.warning("worker %d died (%s) running trial %d", w.proc.pid, _exit_text(code),
+                                    w.unit.index)
+                        on_result(w.unit, failure_result(
+                            w.unit, FailureReason.CRASHED,
+                            f"the worker process died ({_exit_text(code)}) after {wall:.1f} s"), wall)
+                        w.unit = None
+                    w.kill()
+                    pool[i] = None
+            now = time.monotonic()
+            for i, w in enumerate(pool):
+                if w is not None and w.unit is not None and now - w.started > timeout_s:
+                    unit, w.unit = w.unit, None
+                    w.kill()
+                    pool[i] = None
+                    on_result(unit, failure_result(
+                        unit, FailureReason.TIMEOUT, f"ran past the {timeout_s:g} s time limit; worker killed"),
+                        now - w.started)
+    finally:
+        for w in pool:
+            if w is None:
+                continue
+            if w.unit is not None:
+                w.kill()
+            else:
+                w.stop()
+
+
+# -- Ray backend ----------------------------------------------------------------------------------
+
+def _ray_trial(trial_fn: TrialFn, scenario: Any, trial: int, planner: str, video: Path | None) -> tuple:
+    """The Ray task: the same trial function, its result as JSON (or the traceback)."""
+    t0 = time.perf_counter()
+    try:
+        result = trial_fn(scenario, trial, planner=planner, video=video)
+        return ("ok", result.to_json(), time.perf_counter() - t0)
+    except Exception:  # noqa: BLE001
+        return ("error", traceback.format_exc(), time.perf_counter() - t0)
+
+
+def _run_ray(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeout_s: float,
+             videos: dict[int, Path | None], on_result: Callable[[TrialUnit, TrialResult, float], None],
+             ray_address: str | None, **_: Any) -> None:
+    try:
+        import ray
+    except ImportError:
+        raise SimError("the Ray backend needs ray: pip install 'quickgrasp[ray]' (or 'ray[default]>=2.9')") from None
+    owned = False
+    if not ray.is_initialized():
+        if ray_address:
+            ray.init(address=ray_address, include_dashboard=False, log_to_driver=False)
+        else:
+            # A private local instance; the dashboard stays off (and would bind to 127.0.0.1 only).
+            ray.init(num_cpus=workers, include_dashboard=False, dashboard_host="127.0.0.1",
+                     log_to_driver=False, configure_logging=False)
+        owned = True
+    try:
+        slots = max(1, int(ray.cluster_resources().get("CPU", workers))) if ray_address else workers
+        task = ray.remote(num_cpus=1, max_retries=0)(_ray_trial)
+        fn_ref = ray.put(trial_fn)
+        pending = collections.deque(todo)
+        inflight: dict[Any, tuple[TrialUnit, float]] = {}
+        try:
+            while pending or inflight:
+                # At most one task per CPU in flight, so a task starts when it is submitted and its
+                # time limit can be measured from then.
+                while pending and len(inflight) < slots:
+                    unit = pending.popleft()
+                    ref = task.remote(fn_ref, unit.scenario, unit.trial, unit.planner, videos.get(unit.index))
+                    inflight[ref] = (unit, time.monotonic())
+                now = time.monotonic()
+                wait = min([_POLL_S] + [max(0.0, t + timeout_s - now) for _, t in inflight.values()])
+                ready, _ = ray.wait(list(inflight), num_returns=1, timeout=wait)
+                for ref in ready:
+                    unit, started = inflight.pop(ref)
+                    try:
+                        status, payload, wall = ray.get(ref)
+                    except ray.exceptions.RayError as exc:
+                        wall = time.monotonic() - started
+                        on_result(unit, failure_result(unit, FailureReason.CRASHED,
+                                                       f"the Ray task failed ({type(exc).__name__}) after {wall:.1f} s"),
+                                  wall)
+                        continue
+                    if status == "ok":
+                        on_result(unit, TrialResult.from_json(payload), wall)
+                    else:
+                        on_result(unit, failure_result(unit, FailureReason.ERROR, _last_line(payload)), wall)
+                now = time.monotonic()
+                for ref, (unit, started) in list(inflight.items()):
+                    if now - started > timeout_s:
+                        ray.cancel(ref, force=True)
+                        del inflight[ref]
+                        on_result(unit, failure_result(
+                            unit, FailureReason.TIMEOUT, f"ran past the {timeout_s:g} s time limit; task cancelled"),
+                            now - started)
+        finally:
+            for ref in inflight:
+                ray.cancel(ref, force=True)
+    finally:
+        if owned:
+            ray.shutdown()
+
+
+def units_of(batch: Batch, store: ResultStore) -> Iterable[TrialUnit]:
+    """The units of ``batch`` the store does not hold yet, in expansion order."""
+    return [u for u in expand(batch) if u.key not in store]

@@ -1,0 +1,252 @@
+"""A batch's results folder: append-only ``trials.jsonl`` (fsynced per trial) and ``batch.json`` provenance.
+
+Layout of ``DIR``:
+
+- ``trials.jsonl``: one ``TrialResult.to_json()`` line per finished trial, in completion order.
+  Each line is written with one ``write``, flushed and ``fsync``-ed before the next trial is
+  counted as done, so a kill loses at most the line being written. On open, a last line without
+  its newline or that does not parse is such a half-written line: it is cut off (and logged).
+  A bad line anywhere else is corruption and an error.
+- ``batch.json``: written once, when the folder is created: the batch (name, root seed, digest,
+  poses, planners, grid), every resolved scenario by digest, the project's version and git
+  commit, Python and package versions, the host and the command line.
+- ``batch.toml``: the batch file's text as it was.
+
+Only the process that owns the store writes to it (workers hand results back), so no locking.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import json
+import logging
+import os
+import platform
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from sim.errors import SimError
+from sim.trials.result import TrialResult
+
+__all__ = ["StoreError", "ResultStore", "provenance", "TRIALS_FILE", "META_FILE", "SOURCE_FILE"]
+
+log = logging.getLogger(__name__)
+
+TRIALS_FILE = "trials.jsonl"
+META_FILE = "batch.json"
+SOURCE_FILE = "batch.toml"
+# Packages whose versions change results or timings.
+_PACKAGES = ("quickgrasp", "numpy", "scipy", "open3d-cpu", "open3d", "mujoco", "mink", "daqp", "trimesh",
+             "coacd", "manifold3d", "matplotlib", "ray")
+
+
+class StoreError(SimError):
+    """A results folder is corrupt or belongs to a different batch."""
+
+
+def _git(*args: str) -> str | None:
+    root = Path(__file__).resolve().parents[2]
+    try:
+        out = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() if out.returncode == 0 else None
+
+
+def provenance() -> dict[str, Any]:
+    """Project version, git commit (and whether the tree had local changes), Python, packages, host."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    import quickgrasp
+
+    packages = {}
+    for name in _PACKAGES:
+        try:
+            packages[name] = version(name)
+        except PackageNotFoundError:
+            continue
+    status = _git("status", "--porcelain", "--untracked-files=no")
+    return {
+        "quickgrasp_version": quickgrasp.__version__,
+        "git_commit": _git("rev-parse", "HEAD"),
+        "git_dirty": None if status is None else bool(status),
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "host": platform.node(),
+        "cpus": os.cpu_count(),
+        "packages": packages,
+    }
+
+
+def _plain(value: Any) -> Any:
+    if dataclasses.is_dataclass(value):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+class ResultStore:
+    """The results of one batch in folder ``root``: read what is there, append new trials.
+
+    Args:
+        root: the folder (created).
+
+    Raises:
+        StoreError: a complete line of ``trials.jsonl`` is not a TrialResult.
+    """
+
+    def __init__(self, root: str | Path) -> None:
+        self.root = Path(root)
+        self.root.mkdir(parents=True, exist_ok=True)
+        self.path = self.root / TRIALS_FILE
+        self._results: list[TrialResult] = []
+        self._keys: set[tuple[str, str, int, int]] = set()
+        self.discarded = 0  # bytes of a half-written last line cut off on open
+        self._load()
+        self._fh = None
+
+    # -- reading -------------------------------------------------------------------------------
+    def _load(self) -> None:
+        if not self.path.exists():
+            return
+        data = self.path.read_bytes()
+        good = 0  # bytes up to the end of the last good line
+        lines = data.split(b"\n")
+        for i, raw in enumerate(lines):
+            last = i == len(lines) - 1  # the piece after the final newline ("" when the file is whole)
+            if last and not raw:
+                break
+            try:
+                if last:
+                    raise ValueError("no newline")
+                result = TrialResult.from_json(raw.decode("utf-8"))
+            except (ValueError, TypeError, SimError, UnicodeDecodeError) as exc:
+                if last or (i == len(lines) - 2 and not lines[-1]):
+                    self.discarded = len(data) - good
+                    log.warning("%s: discarding a half-written last line (%d bytes): %s",
+                                self.path, self.discarded, exc)
+                    break
+                raise StoreError(f"{self.path}: line {i + 1} is not a trial result ({exc}); "
+                                 f"the file is corrupt, move it away to start over") from None
+            good += len(raw) + 1
+            self._add(result)
+        if self.discarded:
+            with open(self.path, "r+b") as fh:
+                fh.truncate(good)
+                fh.flush()
+                os.fsync(fh.fileno())
+
+    def _add(self, result: TrialResult) -> None:
+        if result.key in self._keys:
+            log.warning("%s: trial %s appears twice; keeping the first", self.path, result.key)
+            return
+        self._keys.add(result.key)
+        self._results.append(result)
+
+    @property
+    def results(self) -> list[TrialResult]:
+        """Every finished trial, in the order they were written (first copy of a key only)."""
+        return list(self._results)
+
+    def __len__(self) -> int:
+        return len(self._results)
+
+    def __iter__(self) -> Iterator[TrialResult]:
+        return iter(list(self._results))
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._keys
+
+    @property
+    def keys(self) -> frozenset[tuple[str, str, int, int]]:
+        return frozenset(self._keys)
+
+    # -- writing -------------------------------------------------------------------------------
+    def append(self, result: TrialResult) -> None:
+        """Write one result as a line, flush and fsync it. A key already stored is ignored."""
+        if result.key in self._keys:
+            log.warning("trial %s is already stored; not writing it again", result.key)
+            return
+        if self._fh is None:
+            self._fh = open(self.path, "ab")
+        self._fh.write((result.to_json() + "\n").encode("utf-8"))
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+        self._add(result)
+
+    def close(self) -> None:
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+
+    def __enter__(self) -> ResultStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- provenance ----------------------------------------------------------------------------
+    @property
+    def meta(self) -> dict[str, Any] | None:
+        """``batch.json`` as a dict, or None before ``write_meta``."""
+        path = self.root / META_FILE
+        if not path.is_file():
+            return None
+        return json.loads(path.read_text(encoding="utf-8"))
+
+    def write_meta(self, batch: Any, *, command: list[str] | None = None) -> dict[str, Any]:
+        """Write ``batch.json`` (and ``batch.toml``) once; on a rerun check it is the same batch.
+
+        Args:
+            batch: the ``sim.trials.batch.Batch``.
+            command: the command line that started the batch (default ``sys.argv``).
+
+        Raises:
+            StoreError: the folder holds another batch (different digest): choose another --out.
+        """
+        from sim.trials.batch import batch_digest, expand
+
+        digest = batch_digest(batch)
+        existing = self.meta
+        if existing is not None:
+            if existing.get("batch", {}).get("digest") != digest:
+                raise StoreError(
+                    f"{self.root} holds results of another batch ({existing.get('batch', {}).get('name')!r}, "
+                    f"digest {existing.get('batch', {}).get('digest')}, this one {digest}); choose another --out")
+            return existing
+        if self._results:
+            raise StoreError(f"{self.root} has {TRIALS_FILE} but no {META_FILE}; choose another --out")
+        scenarios = {}
+        for unit in expand(batch):
+            scenarios.setdefault(unit.digest, {"label": unit.label, "grid": dict(unit.grid),
+                                               "scenario": _plain(unit.scenario)})
+        meta = {
+            "batch": {"name": batch.name, "description": batch.description, "digest": digest,
+                      "seed": batch.seed, "poses": batch.poses, "planners": list(batch.planners),
+                      "timeout_s": batch.timeout_s, "grid": {k: list(v) for k, v in batch.grid},
+                      "objects": [e.label for e in batch.objects], "n_trials": batch.n_trials},
+            "scenarios": scenarios,
+            "provenance": provenance(),
+            "command": list(sys.argv if command is None else command),
+            "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        }
+        _atomic_write(self.root / META_FILE, json.dumps(meta, indent=1, allow_nan=False) + "\n")
+        if batch.source:
+            _atomic_write(self.root / SOURCE_FILE, batch.source)
+        return meta
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)

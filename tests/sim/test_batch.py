@@ -1,0 +1,325 @@
+"""Batches: strict TOML, expansion as a pure function, an append-only store, and a runner that survives
+raising, hanging and dying trials, SIGKILL of the whole batch and resumes; Ray gives the same results."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+import tomllib
+from pathlib import Path
+
+import pytest
+
+import batch_fakes
+from sim.errors import ScenarioError
+from sim.trials.batch import expand, load_batch, object_seed, parse_batch
+from sim.trials.result import FailureReason, TrialResult
+from sim.trials.runner import Progress, run_batch
+from sim.trials.store import ResultStore, StoreError
+
+REPO = Path(__file__).resolve().parents[2]
+HERE = Path(__file__).resolve().parent
+
+# Two cheap procedural objects x 2 poses x 2 planners = 8 trials (nothing is built until a trial runs).
+SMALL = {
+    "name": "small", "seed": 11, "poses": 2, "planners": ["quickgrasp", "sampler"], "timeout_s": 60.0,
+    "defaults": {"completion": {"method": "oracle", "oracle_points": 1024}},
+    "objects": [{"name": "carton", "kind": "box", "size": [0.06, 0.05, 0.12], "density": 300.0},
+                {"name": "can", "kind": "cylinder", "size": [0.033, 0.1]}],
+}
+
+# Fields a rerun must reproduce exactly (timings and the worker's pid differ).
+_VOLATILE = {"plan_ms", "ik_ms", "perception_s", "sim_wall_s", "realtime_factor", "total_s", "extra"}
+
+
+def deterministic(result: TrialResult) -> dict:
+    d = {k: v for k, v in result.to_dict().items() if k not in _VOLATILE}
+    d["batch"] = {k: v for k, v in result.extra.get("batch", {}).items() if k != "wall_s"}
+    return d
+
+
+def by_key(results) -> dict:
+    return {r.key: deterministic(r) for r in results}
+
+
+def small(**over) -> object:
+    return parse_batch({**SMALL, **over}, label="small.toml")
+
+
+# -- batch files ------------------------------------------------------------------------------------
+
+def test_batch_expands_objects_poses_planners_and_grid_in_order() -> None:
+    """8 units for 2 objects x 2 poses x 2 planners; a 2 x 2 grid makes 32; every key is unique."""
+    batch = small()
+    units = expand(batch)
+    assert len(units) == batch.n_trials == 8
+    assert [(u.label, u.pose, u.planner) for u in units[:4]] == [
+        ("carton", 0, "quickgrasp"), ("carton", 0, "sampler"), ("carton", 1, "quickgrasp"), ("carton", 1, "sampler")]
+    assert [u.index for u in units] == list(range(8))
+    assert len({u.key for u in units}) == 8
+    grid = small(grid={"object.friction": [0.5, 1.0], "completion.method": ["oracle", "none"]})
+    gunits = expand(grid)
+    assert len(gunits) == 32 and len({u.key for u in gunits}) == 32
+    assert {u.scenario.object.friction for u in gunits} == {0.5, 1.0}
+    assert {u.scenario.completion.method for u in gunits} == {"oracle", "none"}
+    assert gunits[0].grid == (("object.friction", 0.5), ("completion.method", "oracle"))
+
+
+def test_expansion_is_pure_and_seeds_depend_on_root_seed_and_label_only() -> None:
+    """Same file, same units; planners and grid points of an object share its seed (paired poses);
+    reordering objects changes nothing; another root seed changes every seed."""
+    a, b = expand(small()), expand(small())
+    assert [u.key for u in a] == [u.key for u in b]
+    assert {u.scenario.seed for u in a if u.label == "carton"} == {object_seed(11, "carton")}
+    swapped = expand(small(objects=SMALL["objects"][::-1]))
+    assert {u.key for u in swapped} == {u.key for u in a}
+    other = expand(small(seed=12))
+    assert not {u.scenario.seed for u in other} & {u.scenario.seed for u in a}
+    grid = expand(small(grid={"object.friction": [0.5, 1.0]}))
+    assert len({u.scenario.seed for u in grid if u.label == "can"}) == 1
+
+
+def test_shipped_batch_files_parse_to_the_sizes_the_issue_asks_for() -> None:
+    """trio: 3 objects x 20 poses x 2 planners, as in box/bottle/ellipsoid.toml; ycb: 16 x 10 x 2."""
+    trio = load_batch(REPO / "scenarios" / "trio_batch.toml")
+    assert [e.label for e in trio.objects] == ["box", "bottle", "ellipsoid"]
+    assert trio.n_trials == 120 and trio.planners == ("quickgrasp", "sampler")
+    box = tomllib.loads((REPO / "scenarios" / "box.toml").read_text())
+    assert trio.objects[0].scenario.object.size == tuple(box["object"]["size"])
+    assert trio.objects[0].scenario.completion.method == box["completion"]["method"]
+    ycb = load_batch(REPO / "scenarios" / "ycb_batch.toml")
+    assert len(ycb.objects) == 16 and ycb.n_trials == 320
+    assert all(e.scenario.object.kind == "ycb" and e.scenario.completion.method == "oracle" for e in ycb.objects)
+
+
+@pytest.mark.parametrize(("change", "names"), [
+    ({"sed": 1}, "unknown key sed"),
+    ({"seed": None}, "missing key seed"),
+    ({"seed": -1}, "seed = -1"),
+    ({"poses": 0}, "poses = 0"),
+    ({"planners": ["quickgrasp", "gpd"]}, "planners: 'gpd' is unknown; allowed: quickgrasp, sampler"),
+    ({"timeout_s": 0}, "timeout_s"),
+    ({"objects": []}, "missing key objects"),
+    ({"objects": [{"kind": "box", "size": [0.1, 0.1, 0.1], "colour": "red"}]}, "unknown key objects[0].colour"),
+    ({"objects": [{"kind": "boxx"}]}, "objects[0]"),
+    ({"objects": [{"kind": "box", "size": [0.1, 0.1, 0.1], "pose": {"yaw": [0, 1]}}]}, "[pose].yaw"),
+    ({"objects": [{"scenario": "nope.toml"}]}, "objects[0].scenario"),
+    ({"objects": [{"name": "a", "kind": "box", "size": [0.1] * 3}, {"name": "a", "kind": "cylinder",
+                                                                  "size": [0.03, 0.1]}]}, "label 'a' is used twice"),
+    ({"defaults": {"camera": {"preset": "640x480"}}}, "[camera].preset"),
+    ({"defaults": {"robot": {}}}, "unknown key [defaults.robot]"),
+    ({"grid": {"object.fricton": [0.5]}}, 'unknown key grid."object.fricton"'),
+    ({"grid": {"object.friction": []}}, 'grid."object.friction"'),
+    ({"grid": {"object.friction": ["high"]}}, "object.friction"),
+    ({"grid": {"object.friction": [9.0]}}, 'grid."object.friction" = 9.0'),
+    ({"grid": {"completion.method": ["magic"]}}, 'grid."completion.method"'),
+])
+def test_malformed_batch_files_give_one_line_errors_naming_the_key(change: dict, names: str) -> None:
+    data = {**SMALL, **change}
+    data = {k: v for k, v in data.items() if v is not None}
+    with pytest.raises(ScenarioError) as err:
+        parse_batch(data, label="bad.toml", root=REPO / "scenarios")
+    message = str(err.value)
+    assert "\n" not in message and message.startswith("batch bad.toml: ")
+    assert names in message
+
+
+def test_batch_file_that_is_not_toml_is_one_line(tmp_path: Path) -> None:
+    path = tmp_path / "b.toml"
+    path.write_text("seed = = 3\n")
+    with pytest.raises(ScenarioError, match=r"^batch b.toml: not valid TOML") as err:
+        load_batch(path)
+    assert "\n" not in str(err.value)
+
+
+# -- store ------------------------------------------------------------------------------------------
+
+def _results(n: int = 3) -> list[TrialResult]:
+    return [_finish_like(u) for u in expand(small())[:n]]
+
+
+def _finish_like(unit) -> TrialResult:
+    return batch_fakes.fake_trial(unit.scenario, unit.trial, planner=unit.planner)
+
+
+def test_store_round_trips_and_discards_a_half_written_last_line(tmp_path: Path) -> None:
+    """Lines are read back equal; a torn last line is cut off (the file ends on a newline again)."""
+    with ResultStore(tmp_path) as store:
+        for r in _results(3):
+            store.append(r)
+    full = (tmp_path / "trials.jsonl").read_bytes()
+    assert full.count(b"\n") == 3
+    with open(tmp_path / "trials.jsonl", "ab") as fh:
+        fh.write(_results(4)[3].to_json().encode()[:57])  # killed mid-write
+    store = ResultStore(tmp_path)
+    assert len(store) == 3 and store.discarded == 57
+    assert [r.to_json() for r in store] == [r.to_json() for r in _results(3)]
+    assert (tmp_path / "trials.jsonl").read_bytes() == full
+    store.append(_results(4)[3])
+    store.close()
+    assert len(ResultStore(tmp_path)) == 4
+
+
+def test_store_refuses_a_corrupt_middle_line_and_another_batch(tmp_path: Path) -> None:
+    lines = [r.to_json() for r in _results(3)]
+    lines[1] = lines[1][:20]
+    (tmp_path / "trials.jsonl").write_text("\n".join(lines) + "\n")
+    with pytest.raises(StoreError, match="line 2"):
+        ResultStore(tmp_path)
+    other = tmp_path / "other"
+    store = ResultStore(other)
+    meta = store.write_meta(small())
+    assert meta["batch"]["n_trials"] == 8 and meta["provenance"]["quickgrasp_version"]
+    assert len(meta["scenarios"]) == 2 and meta["provenance"]["packages"]["numpy"]
+    assert store.write_meta(small()) == meta  # same batch: resume
+    with pytest.raises(StoreError, match="another batch"):
+        store.write_meta(small(seed=99))
+
+
+# -- runner -----------------------------------------------------------------------------------------
+
+def test_batch_of_8_on_2_workers_runs_each_trial_once_reusing_workers(tmp_path: Path) -> None:
+    """Every unit lands once; a rerun runs nothing; 2 worker processes served all 8 trials."""
+    store = ResultStore(tmp_path)
+    summary = run_batch(small(), store, trial_fn=batch_fakes.fake_trial, workers=2)
+    assert summary.ran == 8 and summary.skipped == 0 and not summary.interrupted
+    assert sorted(r.key for r in store) == sorted(u.key for u in expand(small()))
+    assert len({r.extra["pid"] for r in store}) <= 2
+    assert all(r.extra["batch"]["object"] in ("carton", "can") for r in store)
+    again = run_batch(small(), ResultStore(tmp_path), trial_fn=batch_fakes.fake_trial, workers=2)
+    assert again.ran == 0 and again.skipped == 8
+    assert len((tmp_path / "trials.jsonl").read_text().splitlines()) == 8
+
+
+def test_trial_that_raises_is_recorded_and_the_others_finish(tmp_path: Path) -> None:
+    store = ResultStore(tmp_path)
+    run_batch(small(), store, trial_fn=batch_fakes.raising_trial, workers=2)
+    assert len(store) == 8
+    errors = [r for r in store if r.failure is FailureReason.ERROR]
+    assert {(r.object, r.trial, r.planner) for r in errors} == {
+        (u.scenario.object.name, 1, "quickgrasp") for u in expand(small())}
+    assert all("ValueError: boom" in r.detail for r in errors)
+    assert sum(r.detail == "fake trial" for r in store) == 6
+
+
+def test_trial_past_its_time_limit_is_recorded_as_timeout(tmp_path: Path) -> None:
+    store = ResultStore(tmp_path)
+    t0 = time.monotonic()
+    run_batch(small(), store, trial_fn=batch_fakes.hanging_trial, workers=2, timeout_s=1.5)
+    assert time.monotonic() - t0 < 30
+    assert len(store) == 8
+    timeouts = [r for r in store if r.failure is FailureReason.TIMEOUT]
+    assert {(r.trial, r.planner) for r in timeouts} == {(1, "quickgrasp")} and len(timeouts) == 2
+    assert "1.5 s time limit" in timeouts[0].detail
+    assert all(1.5 <= r.extra["batch"]["wall_s"] < 10 for r in timeouts)
+
+
+def test_worker_killed_mid_trial_is_recorded_as_crashed_and_the_pool_recovers(tmp_path: Path) -> None:
+    """os._exit and SIGKILL of the worker both become CRASHED; the other 4 trials still finish."""
+    store = ResultStore(tmp_path)
+    run_batch(small(), store, trial_fn=batch_fakes.exiting_trial, workers=2)
+    assert len(store) == 8
+    crashed = [r for r in store if r.failure is FailureReason.CRASHED]
+    assert {(r.trial, r.planner) for r in crashed} == {(1, "quickgrasp"), (1, "sampler")} and len(crashed) == 4
+    details = " ".join(r.detail for r in crashed)
+    assert "exit status 3" in details and "SIGKILL" in details
+    assert sum(r.detail == "fake trial" for r in store) == 4
+
+
+def test_result_of_the_wrong_trial_is_an_error(tmp_path: Path) -> None:
+    store = ResultStore(tmp_path)
+    run_batch(expand(small())[:2], store, trial_fn=batch_fakes.wrong_trial, workers=1)
+    assert [r.failure for r in store] == [FailureReason.ERROR] * 2
+    assert "returned trial" in store.results[0].detail
+
+
+_KILLED_SCRIPT = """
+import sys
+from sim.trials.batch import parse_batch
+from sim.trials.runner import run_batch
+from sim.trials.store import ResultStore
+import batch_fakes, json
+batch = parse_batch(json.loads(sys.argv[2]), label="small.toml")
+store = ResultStore(sys.argv[1])
+store.write_meta(batch)
+run_batch(batch, store, trial_fn=batch_fakes.fake_trial, workers=2)
+"""
+
+
+def test_batch_killed_with_sigkill_and_resumed_ends_with_each_trial_once_and_the_same_results(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """SIGKILL the batch's whole process group mid-run (plus a torn last line), resume: 8 trials, each
+    once, deterministic fields equal to an uninterrupted run's."""
+    killed = tmp_path / "killed"
+    env = {**os.environ, "QG_FAKE_SLEEP": "0.4",
+           "PYTHONPATH": os.pathsep.join([str(REPO), str(HERE), os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.Popen([sys.executable, "-c", _KILLED_SCRIPT, str(killed), json.dumps(SMALL)], env=env,
+                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    trials = killed / "trials.jsonl"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if trials.exists() and trials.read_bytes().count(b"\n") >= 3:
+            break
+        if proc.poll() is not None:
+            pytest.fail(f"batch ended early: {proc.stderr.read().decode()}")
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=10)
+    done = trials.read_bytes().count(b"\n")
+    assert 3 <= done < 8, done
+    with open(trials, "ab") as fh:
+        fh.write(b'{"scenario":"carton","seed":')  # as if the kill had torn a line
+    monkeypatch.setenv("QG_FAKE_SLEEP", "0")
+    store = ResultStore(killed)
+    assert store.discarded > 0 and len(store) == done
+    store.write_meta(small())
+    resumed = run_batch(small(), store, trial_fn=batch_fakes.fake_trial, workers=2)
+    assert resumed.skipped == done and resumed.ran == 8 - done
+    lines = trials.read_text().splitlines()
+    keys = [TrialResult.from_json(line).key for line in lines]
+    assert len(lines) == 8 and len(set(keys)) == 8
+
+    clean = ResultStore(tmp_path / "clean")
+    run_batch(small(), clean, trial_fn=batch_fakes.fake_trial, workers=2)
+    assert by_key(ResultStore(killed)) == by_key(clean)
+
+
+def test_progress_prints_one_line_per_n_trials_off_a_terminal(tmp_path: Path) -> None:
+    import io
+
+    out = io.StringIO()
+    progress = Progress(8, 0, stream=out, every=4, name="small")
+    run_batch(small(), ResultStore(tmp_path), trial_fn=batch_fakes.fake_trial, workers=2, progress=progress)
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 2 and lines[-1].startswith("small: 8/8 trials (100 %)")
+    assert "trials/min" in lines[0] and "ETA" in lines[0]
+
+
+def test_video_every_k_passes_a_path_to_every_kth_unit(tmp_path: Path) -> None:
+    store = ResultStore(tmp_path)
+    run_batch(small(), store, trial_fn=batch_fakes.fake_trial, workers=1, video_every=3)
+    with_video = sorted(r.extra["batch"]["unit"] for r in store if r.extra["video"])
+    assert with_video == [0, 3, 6]
+    assert all(Path(r.extra["video"]).parent == tmp_path / "videos" for r in store if r.extra["video"])
+
+
+# -- Ray --------------------------------------------------------------------------------------------
+
+def test_ray_backend_gives_the_same_results_as_the_local_backend(tmp_path: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    """A local Ray instance with 2 CPUs runs the same trial function into the same kind of store."""
+    pytest.importorskip("ray")
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(REPO), str(HERE), os.environ.get("PYTHONPATH", "")]))
+    ray_store = ResultStore(tmp_path / "ray")
+    summary = run_batch(small(), ray_store, trial_fn=batch_fakes.raising_trial, workers=2, backend="ray")
+    assert summary.ran == 8
+    local = ResultStore(tmp_path / "local")
+    run_batch(small(), local, trial_fn=batch_fakes.raising_trial, workers=2)
+    assert by_key(ray_store) == by_key(local)
+    assert sum(r.failure is FailureReason.ERROR for r in ray_store) == 2
