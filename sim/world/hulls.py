@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
 import logging
 import os
 import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -122,10 +124,33 @@ def _save(path: Path, hulls: list[tuple[np.ndarray, np.ndarray]]) -> None:
     try:
         with os.fdopen(fd, "wb") as fh:
             np.savez(fh, count=np.array(len(hulls)), **arrays)
+            fh.flush()
+            os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+@contextlib.contextmanager
+def _exclusive(path: Path) -> Iterator[None]:
+    """An inter-process lock on ``path`` (POSIX ``flock``; released when the holder dies).
+
+    Two batch workers that need the same decomposition at once: the first runs CoACD, the second
+    waits and then reads its cache entry instead of running CoACD again.
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: the atomic rename alone keeps the cache valid
+        yield
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a+b") as fh:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
 
 
 def _load(path: Path) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -150,16 +175,35 @@ def coacd_hulls(
     The first call runs CoACD (seconds to minutes) and stores ``<cache>/coacd/<key>.npz``; later calls
     with the same mesh bytes and parameters return identical arrays without running CoACD.
     """
-    folder = (cache if cache is not None else cache_dir()) / "coacd"
+    root = cache if cache is not None else cache_dir()
+    folder = root / "coacd"
     key = cache_key(mesh, params)
     path = folder / f"{key}.npz"
-    if path.is_file():
-        try:
-            pieces = _load(path)
-            log.debug("CoACD cache hit %s", path)
-            return tuple(_to_trimesh(v, f) for v, f in pieces)
-        except (OSError, ValueError, KeyError) as exc:
-            log.warning("Ignoring unreadable hull cache entry %s (%s); recomputing.", path, exc)
+    cached = _try_load(path)
+    if cached is not None:
+        return cached
+    # Locks live beside the cache folder, so the folder holds nothing but finished entries.
+    with _exclusive(root / "coacd.locks" / f"{key}.lock"):
+        cached = _try_load(path)  # another process may have finished it while we waited
+        if cached is not None:
+            return cached
+        return _decompose(mesh, params, path)
+
+
+def _try_load(path: Path) -> tuple[trimesh.Trimesh, ...] | None:
+    if not path.is_file():
+        return None
+    try:
+        pieces = _load(path)
+    except (OSError, ValueError, KeyError) as exc:
+        log.warning("Ignoring unreadable hull cache entry %s (%s); recomputing.", path, exc)
+        return None
+    log.debug("CoACD cache hit %s", path)
+    return tuple(_to_trimesh(v, f) for v, f in pieces)
+
+
+def _decompose(mesh: trimesh.Trimesh, params: CoacdParams, path: Path) -> tuple[trimesh.Trimesh, ...]:
+    """Run CoACD on ``mesh`` and store the pieces at ``path`` (the caller holds the key's lock)."""
     import coacd
 
     coacd.set_log_level("error")

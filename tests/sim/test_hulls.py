@@ -134,3 +134,38 @@ def test_bad_coacd_parameters_are_rejected() -> None:
         CoacdParams(threshold=0.0)
     with pytest.raises(AssetError, match="max_convex_hull"):
         CoacdParams(max_convex_hull=0)
+
+
+def _decompose_in_child(cache: str, out: str, log_path: str, barrier) -> None:
+    """Child process of the test below: wait for the sibling, then decompose the L shape into ``cache``."""
+    import logging
+
+    logging.basicConfig(filename=log_path, level=logging.INFO, format="%(message)s")
+    mesh = _l_shape()
+    barrier.wait()
+    hulls = coacd_hulls(mesh, CHEAP, cache=Path(cache))
+    np.savez(out, **{f"v{i}": h.vertices for i, h in enumerate(hulls)}, **{f"f{i}": h.faces for i, h in enumerate(hulls)})
+
+
+def test_two_processes_decomposing_the_same_mesh_at_once_share_one_valid_cache_entry(tmp_path: Path) -> None:
+    """Started together, one process runs CoACD and the other waits for its entry: the same pieces in both,
+    CoACD run once, and the cache folder holds exactly one finished entry (no temporary files)."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    barrier = ctx.Barrier(2)
+    procs = [ctx.Process(target=_decompose_in_child,
+                         args=(str(tmp_path / "cache"), str(tmp_path / f"out{i}.npz"), str(tmp_path / f"log{i}"), barrier))
+             for i in range(2)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(timeout=120)
+        assert p.exitcode == 0
+    runs = sum((tmp_path / f"log{i}").read_text().count("Running CoACD") for i in range(2))
+    assert runs == 1
+    with np.load(tmp_path / "out0.npz") as a, np.load(tmp_path / "out1.npz") as b:
+        assert sorted(a.files) == sorted(b.files) and len(a.files) >= 4
+        for name in a.files:
+            np.testing.assert_array_equal(a[name], b[name])
+    assert [p.name for p in (tmp_path / "cache" / "coacd").iterdir()] == [f"{cache_key(_l_shape(), CHEAP)}.npz"]
