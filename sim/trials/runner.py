@@ -99,6 +99,14 @@ def _finish(unit: TrialUnit, result: TrialResult, wall_s: float) -> TrialResult:
     return dataclasses.replace(result, extra=extra)
 
 
+def _error_result(unit: TrialUnit, tb: str) -> TrialResult:
+    """ERROR result of a trial that raised: the exception in ``detail``, the traceback in ``extra``."""
+    log.warning("trial %d (%s, %s, pose %d) raised %s", unit.index, unit.label, unit.planner, unit.pose,
+                _last_line(tb))
+    result = failure_result(unit, FailureReason.ERROR, _last_line(tb))
+    return dataclasses.replace(result, extra={"traceback": tb})
+
+
 def _last_line(tb: str) -> str:
     lines = [ln for ln in tb.strip().splitlines() if ln.strip()]
     return lines[-1].strip() if lines else "unknown error"
@@ -341,9 +349,7 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
                         if status == "ok":
                             on_result(unit, TrialResult.from_json(payload), wall)
                         else:
-                            log.warning("trial %d (%s, %s, pose %d) raised:\n%s",
-                                        unit.index, unit.label, unit.planner, unit.pose, payload)
-                            on_result(unit, failure_result(unit, FailureReason.ERROR, _last_line(payload)), wall)
+                            on_result(unit, _error_result(unit, payload), wall)
                         continue
                 if w.conn in ready or w.proc.sentinel in ready:
                     w.proc.join(timeout=5)
@@ -435,7 +441,7 @@ def _run_ray(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeout_
                     if status == "ok":
                         on_result(unit, TrialResult.from_json(payload), wall)
                     else:
-                        on_result(unit, failure_result(unit, FailureReason.ERROR, _last_line(payload)), wall)
+                        on_result(unit, _error_result(unit, payload), wall)
                 now = time.monotonic()
                 for ref, (unit, started) in list(inflight.items()):
                     if now - started > timeout_s:

@@ -11,6 +11,8 @@ Layout of ``DIR``:
   poses, planners, grid), every resolved scenario by digest, the project's version and git
   commit, Python and package versions, the host and the command line.
 - ``batch.toml``: the batch file's text as it was.
+- ``scenarios/LABEL.toml``: every resolved scenario (derived seed, grid values applied) as a
+  scenario file, so ``quickgrasp-sim run scenarios/LABEL.toml --trial T`` re-runs one trial.
 
 Only the process that owns the store writes to it (workers hand results back), so no locking.
 """
@@ -32,13 +34,15 @@ from typing import Any
 from sim.errors import SimError
 from sim.trials.result import TrialResult
 
-__all__ = ["StoreError", "ResultStore", "provenance", "TRIALS_FILE", "META_FILE", "SOURCE_FILE"]
+__all__ = ["StoreError", "ResultStore", "provenance", "scenario_toml", "TRIALS_FILE", "META_FILE", "SOURCE_FILE",
+           "SCENARIO_DIR"]
 
 log = logging.getLogger(__name__)
 
 TRIALS_FILE = "trials.jsonl"
 META_FILE = "batch.json"
 SOURCE_FILE = "batch.toml"
+SCENARIO_DIR = "scenarios"
 # Packages whose versions change results or timings.
 _PACKAGES = ("quickgrasp", "numpy", "scipy", "open3d-cpu", "open3d", "mujoco", "mink", "daqp", "trimesh",
              "coacd", "manifold3d", "matplotlib", "ray")
@@ -223,10 +227,22 @@ class ResultStore:
             return existing
         if self._results:
             raise StoreError(f"{self.root} has {TRIALS_FILE} but no {META_FILE}; choose another --out")
-        scenarios = {}
+        scenarios: dict[str, dict[str, Any]] = {}
+        used: set[str] = set()
+        (self.root / SCENARIO_DIR).mkdir(exist_ok=True)
         for unit in expand(batch):
-            scenarios.setdefault(unit.digest, {"label": unit.label, "grid": dict(unit.grid),
-                                               "scenario": _plain(unit.scenario)})
+            if unit.digest in scenarios:
+                continue
+            stem = "".join(c if c.isalnum() or c in "-_." else "_" for c in unit.label)
+            if stem in used:
+                stem = f"{stem}-{unit.digest[:8]}"
+            used.add(stem)
+            rel = f"{SCENARIO_DIR}/{stem}.toml"
+            _atomic_write(self.root / rel, scenario_toml(unit.scenario, comment=(
+                f"Resolved scenario of batch {batch.name!r}, object {unit.label!r}"
+                + (f", grid {unit.grid_label}" if unit.grid else "") + f"; digest {unit.digest}.")))
+            scenarios[unit.digest] = {"label": unit.label, "grid": dict(unit.grid), "file": rel,
+                                      "scenario": _plain(unit.scenario)}
         meta = {
             "batch": {"name": batch.name, "description": batch.description, "digest": digest,
                       "seed": batch.seed, "poses": batch.poses, "planners": list(batch.planners),
@@ -241,6 +257,45 @@ class ResultStore:
         if batch.source:
             _atomic_write(self.root / SOURCE_FILE, batch.source)
         return meta
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)  # a JSON string is a valid TOML basic string
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {value!r} to TOML")
+
+
+def scenario_toml(scenario: Any, *, comment: str = "") -> str:
+    """A scenario file that ``load_scenario`` reads back to ``scenario`` (same digest).
+
+    Every field is written out (None fields are left to their defaults, which are None).
+    """
+    lines = [f"# {comment}"] if comment else []
+    tables: list[tuple[str, Any]] = []
+    for f in dataclasses.fields(scenario):
+        value = getattr(scenario, f.name)
+        if dataclasses.is_dataclass(value):
+            tables.append((f.name, value))
+        elif value is not None:
+            lines.append(f"{f.name} = {_toml_value(value)}")
+    while tables:
+        name, obj = tables.pop(0)
+        lines += ["", f"[{name}]"]
+        nested = []
+        for f in dataclasses.fields(obj):
+            value = getattr(obj, f.name)
+            if dataclasses.is_dataclass(value):
+                nested.append((f"{name}.{f.name}", value))
+            elif value is not None:
+                lines.append(f"{f.name} = {_toml_value(value)}")
+        tables[:0] = nested
+    return "\n".join(lines) + "\n"
 
 
 def _atomic_write(path: Path, text: str) -> None:
