@@ -55,6 +55,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--first", type=int, default=0, help="index of the first trial (default 0)")
     run.add_argument("--video", action="store_true", help="also write an mp4 per trial (rendered after the rollout)")
     run.add_argument("--overwrite", action="store_true", help="replace a trials.jsonl that already exists")
+    __import__("sim.trials.batch_cli", fromlist=["add_commands"]).add_commands(sub)  # batch, report
     return parser
 
 
@@ -121,6 +122,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _render(RenderArgs(ns.scenario, ns.out, ns.trial, ns.overwrite))
         if ns.command == "run":
             return _run(ns)
+        if hasattr(ns, "handler"):  # batch, report (sim.trials.batch_cli)
+            return ns.handler(ns)
     except (ScenarioError, AssetError, SceneError, QuickGraspError) as exc:
         print(f"quickgrasp-sim: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -9,7 +9,7 @@ A batch TOML has the keys below; everything else is an error naming the key::
     planners = ["quickgrasp", "sampler"]
     timeout_s = 300.0                # per-trial wall-time limit [s] (the CLI's --timeout overrides it)
 
-    [defaults]                       # scenario tables applied to every object: scene, pose, camera, completion
+    [defaults]                       # scenario tables for every object: scene, pose, camera, completion, rollout
     completion = { method = "mirror" }
 
     [[objects]]                      # one table per object: either a scenario file ...
@@ -59,7 +59,7 @@ PLANNERS: tuple[str, ...] = ("quickgrasp", "sampler")
 DEFAULT_TIMEOUT_S = 600.0
 
 _TOP_KEYS = ("name", "description", "seed", "poses", "planners", "timeout_s", "defaults", "objects", "grid")
-_SCENARIO_TABLES = ("scene", "pose", "camera", "completion")
+_SCENARIO_TABLES = ("scene", "pose", "camera", "completion", "rollout")
 _OBJECT_ENTRY_KEYS = ("name", "scenario", *_SCENARIO_TABLES)
 
 

@@ -290,8 +290,8 @@ def _rerun(r: TrialResult, meta: dict[str, Any] | None, root: Path) -> str:
     entry = (meta or {}).get("scenarios", {}).get(r.scenario_digest, {})
     scenario = root / entry["file"] if "file" in entry else Path(f"<scenario {r.scenario}>")
     name = re.sub(r"[^A-Za-z0-9_.-]+", "_", f"{r.scenario}_{r.planner}_trial{r.trial}")
-    return (f"quickgrasp-sim run {scenario} --trial {r.trial} --planner {r.planner} "
-            f"--out {root / 'rerun' / name} --video")
+    return (f"quickgrasp-sim run {scenario} --out {root / 'rerun' / name} --planner {r.planner} "
+            f"--first {r.trial} --trials 1 --video")
 
 
 def _worst_rows(results: Sequence[TrialResult], meta: dict[str, Any] | None, root: Path) -> list[list[str]]:

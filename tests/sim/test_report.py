@@ -103,7 +103,7 @@ def test_rerun_command_points_at_the_trials_own_scenario(batch_dir: Path) -> Non
         parts = command.split()
         scenario = load_scenario(parts[2])
         assert scenario_digest(scenario) in digests
-        assert "--video" in parts and "--trial" in parts
+        assert "--video" in parts and parts[parts.index("--trials") + 1] == "1"
     assert "commit" in md and "root seed**: 5" in md
 
 

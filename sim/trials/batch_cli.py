@@ -1,0 +1,162 @@
+"""``quickgrasp-sim batch`` and ``quickgrasp-sim report``: argument parsing and the two handlers.
+
+``sim.cli`` wires them in with ``add_commands(subparsers)``; each sub-parser stores its handler as
+``handler`` (``handler(namespace) -> exit status``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = ["BatchArgs", "ReportArgs", "add_commands", "batch_command", "report_command", "EXIT_INTERRUPTED"]
+
+EXIT_OK = 0
+EXIT_INTERRUPTED = 130  # the shell's code for "stopped by SIGINT"
+
+
+@dataclass(frozen=True)
+class BatchArgs:
+    """Arguments of ``quickgrasp-sim batch``."""
+
+    scenario: Path
+    out: Path
+    workers: int
+    backend: str = "local"
+    ray_address: str | None = None
+    video_every: int = 0
+    timeout: float | None = None
+
+
+@dataclass(frozen=True)
+class ReportArgs:
+    """Arguments of ``quickgrasp-sim report``."""
+
+    folder: Path
+    out: Path | None = None
+
+
+def _default_workers() -> int:
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
+
+
+def add_commands(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``batch`` and ``report`` to the ``quickgrasp-sim`` sub-command parsers."""
+    batch = subparsers.add_parser(
+        "batch", help="run a batch of trials (objects x poses x planners), resumable, in parallel",
+        description="Run every trial of the batch file SCENARIO (e.g. scenarios/trio_batch.toml) on local worker "
+                    "processes or Ray, appending each result to DIR/trials.jsonl as it ends. Rerunning the same "
+                    "command resumes: finished trials are never repeated. A trial that raises, runs past the time "
+                    "limit or kills its worker is recorded with its reason. Ctrl-C stops cleanly.")
+    batch.add_argument("scenario", type=Path, help="batch TOML file, e.g. scenarios/trio_batch.toml")
+    batch.add_argument("--out", type=Path, required=True, help="results folder (created; reused to resume)")
+    batch.add_argument("--workers", type=int, default=_default_workers(),
+                       help="parallel trials: worker processes, or CPUs of a Ray instance started here "
+                            "(default: the CPUs available, %(default)s)")
+    batch.add_argument("--backend", choices=("local", "ray"), default="local",
+                       help="local worker processes (default) or Ray tasks (pip install 'quickgrasp[ray]')")
+    batch.add_argument("--ray-address", default=None,
+                       help="an existing Ray cluster (e.g. auto or ray://HOST:10001); default: start a local one")
+    batch.add_argument("--video-every", type=int, default=0, metavar="K",
+                       help="write an mp4 of every K-th trial to DIR/videos (default 0: none)")
+    batch.add_argument("--timeout", type=float, default=None, metavar="S",
+                       help="per-trial wall-time limit in seconds (default: the batch file's timeout_s)")
+    batch.set_defaults(handler=lambda ns: batch_command(BatchArgs(
+        ns.scenario, ns.out, ns.workers, ns.backend, ns.ray_address, ns.video_every, ns.timeout)))
+
+    report = subparsers.add_parser(
+        "report", help="write report.md, report.html and trials.csv for a batch's results folder",
+        description="Summarise DIR/trials.jsonl: lift success per object and planner (Wilson 95 %% intervals), "
+                    "closing displacement, slip, timings, failure reasons, the worst trials and how to re-run them.")
+    report.add_argument("folder", type=Path, metavar="DIR", help="a batch's --out folder")
+    report.add_argument("--out", type=Path, default=None, help="where to write the report (default: DIR)")
+    report.set_defaults(handler=lambda ns: report_command(ReportArgs(ns.folder, ns.out)))
+
+
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def batch_command(args: BatchArgs) -> int:
+    """Run (or resume) a batch; returns 0 when every trial is stored, 130 when interrupted."""
+    from sim.errors import ScenarioError
+    from sim.trials.batch import expand, load_batch
+    from sim.trials.runner import Progress, run_batch
+    from sim.trials.store import ResultStore
+
+    if args.workers < 1:
+        raise ScenarioError(f"--workers must be >= 1, got {args.workers}")
+    if args.video_every < 0:
+        raise ScenarioError(f"--video-every must be >= 0, got {args.video_every}")
+    if args.timeout is not None and not args.timeout > 0:
+        raise ScenarioError(f"--timeout must be a positive number of seconds, got {args.timeout}")
+    if args.ray_address and args.backend != "ray":
+        raise ScenarioError("--ray-address needs --backend ray")
+    batch = load_batch(args.scenario)
+    if args.out.exists() and not args.out.is_dir():
+        raise ScenarioError(f"--out {args.out} is a file; give a folder")
+    store = ResultStore(args.out)
+    store.write_meta(batch, command=["quickgrasp-sim", "batch", *sys.argv[2:]] if len(sys.argv) > 1 else None)
+    units = expand(batch)
+    done = sum(u.key in store for u in units)
+    print(f"quickgrasp-sim batch: {batch.name}: {len(units)} trials ({len(batch.objects)} objects x "
+          f"{batch.poses} poses x {len(batch.planners)} planners"
+          + (f" x {len(units) // (len(batch.objects) * batch.poses * len(batch.planners))} grid points" if batch.grid else "")
+          + f"), {done} already in {args.out}; {args.backend} backend, {args.workers} workers", file=sys.stderr)
+    if store.discarded:
+        print(f"  discarded a half-written last line ({store.discarded} bytes) of {store.path}", file=sys.stderr)
+    progress = Progress(len(units), done, name=batch.name)
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)  # `kill` stops as cleanly as Ctrl-C
+    try:
+        summary = run_batch(units, store, workers=args.workers, backend=args.backend,
+                            timeout_s=args.timeout if args.timeout is not None else batch.timeout_s,
+                            video_every=args.video_every, ray_address=args.ray_address, progress=progress)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        progress.close()
+        store.close()
+    outcomes = ", ".join(f"{k} {v}" for k, v in sorted(summary.failures.items(), key=lambda kv: -kv[1])) or "none"
+    print(f"ran {summary.ran} trials in {summary.wall_s:.1f} s ({60 * summary.ran / max(summary.wall_s, 1e-9):.1f} "
+          f"trials/min): {outcomes}; {len(store)}/{len(units)} stored in {store.path}")
+    if summary.interrupted:
+        print(f"interrupted: {summary.remaining} trials left; rerun the same command to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    print(f"report: quickgrasp-sim report {args.out}")
+    return EXIT_OK
+
+
+def report_command(args: ReportArgs) -> int:
+    """Write the report of a results folder; prints where."""
+    from sim.trials.report import write_report
+
+    paths = write_report(args.folder, out=args.out)
+    print("wrote " + ", ".join(str(paths[n]) for n in ("report.md", "report.html", "trials.csv"))
+          + f" and {sum(1 for n in paths if n.endswith('.png'))} figures")
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Stand-alone entry (``python -m sim.trials.batch_cli batch ...``), same as ``quickgrasp-sim``."""
+    import sim  # noqa: F401  (selects the headless OpenGL backend before anything imports mujoco)
+
+    parser = argparse.ArgumentParser(prog="quickgrasp-sim")
+    add_commands(parser.add_subparsers(dest="command", required=True, metavar="COMMAND"))
+    ns = parser.parse_args(argv)
+    from sim.errors import AssetError, SceneError, ScenarioError, SimError
+
+    try:
+        return ns.handler(ns)
+    except (ScenarioError, AssetError, SceneError) as exc:
+        print(f"quickgrasp-sim: error: {exc}", file=sys.stderr)
+        return 2
+    except SimError as exc:
+        print(f"quickgrasp-sim: failed: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
