@@ -41,6 +41,8 @@ BACKENDS: tuple[str, ...] = ("local", "ray")
 TrialFn = Callable[..., TrialResult]
 # How often the parent wakes to check time limits when nothing else happens [s].
 _POLL_S = 0.5
+# A new worker must start its first trial within this long (imports, on a loaded machine) [s].
+_STARTUP_S = 120.0
 
 
 @dataclass
@@ -255,6 +257,10 @@ def _worker_main(conn: multiprocessing.connection.Connection, trial_fn: TrialFn,
         if msg is None:
             return
         index, scenario, trial, planner, video = msg
+        try:
+            conn.send(("start", index))  # the time limit runs from here, not from the worker's start-up
+        except (BrokenPipeError, OSError):
+            return
         t0 = time.perf_counter()
         try:
             result = trial_fn(scenario, trial, planner=planner, video=video)
@@ -275,11 +281,13 @@ class _Worker:
         self.proc.start()
         child.close()
         self.unit: TrialUnit | None = None
-        self.started = 0.0
+        self.assigned = 0.0
+        self.started: float | None = None  # when the worker began the trial (its "start" message)
 
     def assign(self, unit: TrialUnit, video: Path | None) -> None:
         self.unit = unit
-        self.started = time.monotonic()
+        self.assigned = time.monotonic()
+        self.started = None
         self.conn.send((unit.index, unit.scenario, unit.trial, unit.planner, video))
 
     def kill(self) -> None:
@@ -332,7 +340,7 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
             live = [w for w in pool if w is not None]
             busy = [w for w in live if w.unit is not None]
             now = time.monotonic()
-            wait = min([_POLL_S] + [max(0.0, w.started + timeout_s - now) for w in busy])
+            wait = min([_POLL_S] + [max(0.0, w.started + timeout_s - now) for w in busy if w.started is not None])
             ready = set(multiprocessing.connection.wait(
                 [w.conn for w in busy] + [w.proc.sentinel for w in live], timeout=wait))
             for i, w in enumerate(pool):
@@ -340,10 +348,14 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
                     continue
                 if w.conn in ready and w.unit is not None:
                     try:
-                        status, index, payload, wall = w.conn.recv()
+                        msg = w.conn.recv()
                     except (EOFError, OSError):
-                        status = None
-                    if status is not None:
+                        msg = None
+                    if msg is not None and msg[0] == "start":
+                        w.started = time.monotonic()
+                        continue
+                    if msg is not None:
+                        status, index, payload, wall = msg
                         unit, w.unit = w.unit, None
                         assert unit.index == index, (unit.index, index)
                         if status == "ok":
@@ -355,7 +367,7 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
                     w.proc.join(timeout=5)
                     code = w.proc.exitcode
                     if w.unit is not None:
-                        wall = time.monotonic() - w.started
+                        wall = time.monotonic() - (w.started or w.assigned)
                         log.warning("worker %d died (%s) running trial %d", w.proc.pid, _exit_text(code),
                                     w.unit.index)
                         on_result(w.unit, failure_result(
@@ -366,13 +378,20 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
                     pool[i] = None
             now = time.monotonic()
             for i, w in enumerate(pool):
-                if w is not None and w.unit is not None and now - w.started > timeout_s:
-                    unit, w.unit = w.unit, None
-                    w.kill()
-                    pool[i] = None
-                    on_result(unit, failure_result(
-                        unit, FailureReason.TIMEOUT, f"ran past the {timeout_s:g} s time limit; worker killed"),
-                        now - w.started)
+                if w is None or w.unit is None:
+                    continue
+                if w.started is not None and now - w.started > timeout_s:
+                    result = failure_result(w.unit, FailureReason.TIMEOUT,
+                                            f"ran past the {timeout_s:g} s time limit; worker killed")
+                elif w.started is None and now - w.assigned > _STARTUP_S:
+                    result = failure_result(w.unit, FailureReason.CRASHED,
+                                            f"the worker did not start the trial within {_STARTUP_S:g} s; killed")
+                else:
+                    continue
+                unit, w.unit = w.unit, None
+                w.kill()
+                pool[i] = None
+                on_result(unit, result, now - (w.started or w.assigned))
     finally:
         for w in pool:
             if w is None:
