@@ -39,6 +39,7 @@ test-all: $(STAMP)
 bench: $(STAMP)
 	$(PY) scripts/bench_planner.py --out out/bench
 	$(PY) scripts/bench_sim.py --out out/bench
+	$(PY) scripts/bench_batch.py --out out/bench
 
 clean:
 	rm -rf out build *.egg-info .pytest_cache

@@ -290,6 +290,41 @@ def test_batch_killed_with_sigkill_and_resumed_ends_with_each_trial_once_and_the
     assert by_key(ResultStore(killed)) == by_key(clean)
 
 
+_INTERRUPTED_SCRIPT = _KILLED_SCRIPT.replace(
+    "run_batch(batch, store, trial_fn=batch_fakes.fake_trial, workers=2)",
+    "s = run_batch(batch, store, trial_fn=batch_fakes.fake_trial, workers=2)\nprint(s.interrupted, s.ran, flush=True)")
+
+
+def test_ctrl_c_stops_the_batch_cleanly_keeping_finished_trials(tmp_path: Path) -> None:
+    """SIGINT to the whole process group (as a terminal sends it): the batch returns promptly, reports the
+    interruption, leaves no worker behind and a store whose every line is whole."""
+    out = tmp_path / "b"
+    env = {**os.environ, "QG_FAKE_SLEEP": "0.5",
+           "PYTHONPATH": os.pathsep.join([str(REPO), str(HERE), os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.Popen([sys.executable, "-c", _INTERRUPTED_SCRIPT, str(out), json.dumps(SMALL)], env=env,
+                            start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    trials = out / "trials.jsonl"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not (trials.exists() and trials.read_bytes().count(b"\n") >= 2):
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=20)
+    interrupted, ran = stdout.split()
+    assert proc.returncode == 0 and interrupted == "True" and 2 <= int(ran) < 8, stderr
+    store = ResultStore(out)
+    assert store.discarded == 0 and len(store) == int(ran)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:  # no process of the group is left (helpers exit with their parent)
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        left = subprocess.run(["ps", "-o", "pid,args", "-g", str(proc.pid)], capture_output=True, text=True).stdout
+        pytest.fail(f"processes left behind:\n{left}")
+
+
 def test_progress_prints_one_line_per_n_trials_off_a_terminal(tmp_path: Path) -> None:
     import io
 
@@ -323,3 +358,92 @@ def test_ray_backend_gives_the_same_results_as_the_local_backend(tmp_path: Path,
     run_batch(small(), local, trial_fn=batch_fakes.raising_trial, workers=2)
     assert by_key(ray_store) == by_key(local)
     assert sum(r.failure is FailureReason.ERROR for r in ray_store) == 2
+
+
+def test_batch_planners_are_the_trial_layers_planners() -> None:
+    from sim.trials.batch import PLANNERS
+    from sim.trials.planners import PLANNERS as REGISTERED
+
+    assert set(PLANNERS) == set(REGISTERED)
+
+
+# -- real trials (sim.trials.trial.run_trial) -----------------------------------------------------------
+
+BOXES = {
+    "name": "boxes", "seed": 21, "poses": 2, "planners": ["quickgrasp", "sampler"], "timeout_s": 300.0,
+    "objects": [{"scenario": "box.toml"}],
+}
+
+
+@pytest.mark.slow
+@pytest.mark.ci
+def test_real_box_trials_on_2_workers_match_the_same_trials_run_in_process(tmp_path: Path) -> None:
+    """4 procedural box trials through the worker pool: no runner failure, and each result equals (timings
+    aside) run_trial called directly here: workers and their caches change nothing."""
+    from sim.trials.trial import run_trial
+
+    batch = parse_batch(BOXES, label="boxes.toml", root=REPO / "scenarios")
+    store = ResultStore(tmp_path)
+    store.write_meta(batch)
+    summary = run_batch(batch, store, workers=2)
+    assert summary.ran == 4
+    assert not [r for r in store if r.failure in (FailureReason.ERROR, FailureReason.TIMEOUT, FailureReason.CRASHED)]
+    assert all(r.total_s and r.perception_s and r.plan_ms for r in store)
+    for unit in expand(batch)[:2]:
+        direct = run_trial(unit.scenario, unit.trial, planner=unit.planner)
+        stored = next(r for r in store if r.key == unit.key)
+        assert {k: v for k, v in direct.to_dict().items() if k not in _VOLATILE} == \
+               {k: v for k, v in stored.to_dict().items() if k not in _VOLATILE}
+    from sim.trials.report import write_report
+
+    paths = write_report(tmp_path)
+    assert "box" in paths["report.md"].read_text()
+
+
+@pytest.mark.slow
+def test_real_batch_sigkilled_and_resumed_equals_an_uninterrupted_run(tmp_path: Path) -> None:
+    """The CLI on 8 real box trials, SIGKILLed after 2 results, resumed by the same command: 8 trials once,
+    equal to an uninterrupted run; the Ray backend on the same batch gives the same results too."""
+    pytest.importorskip("ray")
+    path = tmp_path / "boxes.toml"
+    path.write_text(textwrap.dedent(f"""
+        name = "boxes"
+        seed = 21
+        poses = 4
+        planners = ["quickgrasp", "sampler"]
+        [[objects]]
+        scenario = "{REPO / 'scenarios' / 'box.toml'}"
+    """))
+    killed = tmp_path / "killed"
+    command = [sys.executable, "-m", "sim.cli", "batch", str(path), "--out", str(killed), "--workers", "2"]
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.Popen(command, env=env, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    trials = killed / "trials.jsonl"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        if trials.exists() and trials.read_bytes().count(b"\n") >= 2:
+            break
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=10)
+    assert trials.read_bytes().count(b"\n") < 8
+    assert subprocess.run(command, env=env, capture_output=True, timeout=600).returncode == 0
+    keys = [TrialResult.from_json(line).key for line in trials.read_text().splitlines()]
+    assert len(keys) == 8 and len(set(keys)) == 8
+    clean = ResultStore(tmp_path / "clean")
+    batch = load_batch(path)
+    run_batch(batch, clean, workers=2)
+    assert by_key(ResultStore(killed)) == by_key(clean)
+    ray_store = ResultStore(tmp_path / "ray")
+    env_path = os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])
+    old = os.environ.get("PYTHONPATH")
+    os.environ["PYTHONPATH"] = env_path
+    try:
+        run_batch(batch, ray_store, workers=2, backend="ray")
+    finally:
+        if old is None:
+            os.environ.pop("PYTHONPATH")
+        else:
+            os.environ["PYTHONPATH"] = old
+    assert by_key(ray_store) == by_key(clean)
