@@ -45,6 +45,7 @@ test-all: $(STAMP)
 bench: $(STAMP)
 	$(PY) scripts/bench_planner.py --out out/bench
 	$(PY) scripts/bench_sim.py --out out/bench
+	$(PY) scripts/bench_batch.py --out out/bench
 
 # The paper's box / bottle / ellipsoid experiment in physics (about a minute); the last run is in docs/.
 experiments: $(STAMP)
