@@ -22,7 +22,7 @@ import numpy as np
 
 from sim import constants as C
 from sim.errors import SimError
-from sim.execution.gripper import T_pinch_tcp, pad_frames, pinch_target
+from sim.execution.gripper import MAX_OPENING, T_pinch_tcp, ctrl_for_width, pad_frames, pinch_target
 from sim.execution.ik import ArmIK, IKConfig, robot_geoms
 from sim.execution.motion import JointPath, MotionLimits
 from sim.execution.recording import RECORD_RATE_HZ, Recording
@@ -89,9 +89,15 @@ class RolloutConfig:
     lift_height, lift_speed: the lift (straight up in the world).
     settle_time: the arm holds still this long before the fingers close.
     close_timeout: the fingers get this long to stall; stall = driver speed < 0.05 rad/s for 0.1 s.
+    close_ramp: the closing command ramps from the pre-shape to fully closed over this long, so the pads
+        meet the object slowly instead of at the actuator's full speed.
     hold_time: how long the lifted object is held before the disturbance.
     lift_threshold: a lift counts when the object ends at least this far above its start.
     slip_threshold: more object motion than this in the gripper, from closed to the end, is "slipped".
+    preshape_clearance: during the approach the fingers pre-close to the planned width plus this [m]
+        (half on each side), so the last closing stroke is short: the 2F-85 linkage swings the pads
+        forward along the approach while it closes (13 mm over the full stroke), and a long stroke on
+        contact drags the object along.
     max_grasps: how many ranked grasps are checked for IK and collisions before giving up.
     cartesian_step: spacing of the IK waypoints along Cartesian moves.
     """
@@ -103,9 +109,11 @@ class RolloutConfig:
     lift_speed: float = 0.08
     settle_time: float = 0.4
     close_timeout: float = 2.5
+    close_ramp: float = 0.4
     hold_time: float = 2.0
     lift_threshold: float = 0.10
     slip_threshold: float = 0.01
+    preshape_clearance: float = 0.012
     max_grasps: int = 5
     cartesian_step: float = 0.01
     motion: MotionLimits = field(default_factory=MotionLimits)
@@ -115,8 +123,9 @@ class RolloutConfig:
     def __post_init__(self) -> None:
         bounds = {"pregrasp_distance": (0.0, 0.3), "hover_clearance": (0.0, 0.5), "reach_speed": (0.005, 0.5),
                   "lift_height": (0.0, 0.4), "lift_speed": (0.005, 0.5), "settle_time": (0.0, 5.0),
-                  "close_timeout": (0.2, 10.0), "hold_time": (0.0, 30.0), "lift_threshold": (0.0, 0.4),
-                  "slip_threshold": (0.0, 0.2), "cartesian_step": (0.001, 0.05)}
+                  "close_timeout": (0.2, 10.0), "close_ramp": (0.0, 5.0), "hold_time": (0.0, 30.0), "lift_threshold": (0.0, 0.4),
+                  "slip_threshold": (0.0, 0.2), "cartesian_step": (0.001, 0.05),
+                  "preshape_clearance": (0.0, 0.085)}
         for name, (lo, hi) in bounds.items():
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
@@ -173,7 +182,7 @@ class RolloutOutcome:
     closed_time: float | None
     pads_touching_at_close: tuple[bool, bool]
     pads_touching_at_end: tuple[bool, bool]
-    pad_points_at_close: list[np.ndarray | None]  # per pad: centre of its contact patch on the object
+    pad_points_at_close: list[np.ndarray | None]  # per pad: centre of its inner face, if it touches
     closed_width: float
     hold_force: float | None  # mean total pad normal force during the hold [N]
     unstable: str | None  # why the physics became untrustworthy, or None
@@ -433,22 +442,16 @@ class _Run:
         return total
 
     def pad_points(self) -> list[np.ndarray | None]:
-        """Centre of each pad's contact patch on the object (right, left), or None when it does not touch.
+        """Centre of each touching pad's inner face (right, left), world [m]; None for a pad off the object.
 
-        The patch centre is the midpoint of the extreme contact points: MuJoCo places a convex pair's
-        contact points at the corners of the overlap, and the force can pile up on one corner, so a
-        force-weighted mean would wander across the pad while the patch stays put.
+        This is where the finger holds the object. MuJoCo's own contact points are a poor stand-in: between
+        two flat faces a sub-degree misalignment puts them all on one edge or one end of the 22 x 37.5 mm
+        pad, 10 mm from where the pad actually is.
         """
-        out: list[np.ndarray | None] = []
-        for pad in (self.right, self.left):
-            pts = []
-            for i in range(self.d.ncon):
-                c = self.d.contact[i]
-                pair = {int(c.geom1), int(c.geom2)}
-                if pair & self.obj and pair & pad:
-                    pts.append(np.array(c.pos))
-            out.append(0.5 * (np.min(pts, axis=0) + np.max(pts, axis=0)) if pts else None)
-        return out
+        centres, inward = pad_frames(self.m, self.d)
+        half = self.m.geom_size[self.m.geom(C.GRIPPER_PAD_GEOMS[0]).id][1]
+        touching = self.pads_touching()
+        return [centres[k] + half * inward[k] if touching[k] else None for k in range(2)]
 
     def step(self, arm_q: np.ndarray | None, *, force: np.ndarray | None = None, measure_force: bool = False) -> bool:
         """One physics step with the arm servos at ``arm_q``; False once the simulation is unstable."""
@@ -502,19 +505,22 @@ class _Run:
                 return False
         return True
 
-    def close(self, timeout: float) -> float | None:
-        """Command the fingers closed; step until they stall (driver speed < 0.05 rad/s for 0.1 s, after 0.15 s).
-        Returns the stall time, or None when the timeout passed first."""
+    def close(self, timeout: float, ramp: float = 0.0) -> float | None:
+        """Command the fingers closed (ctrl ramped to fully closed over ``ramp`` seconds); step until they stall
+        (driver speed < 0.05 rad/s for 0.1 s, after the ramp). Returns the stall time, or None on timeout."""
         self.rec.mark("close", self.d.time)
-        self.d.ctrl[self.grip_act] = C.GRIPPER_CTRL_CLOSED
+        start_ctrl = float(self.d.ctrl[self.grip_act])
         dt = self.m.opt.timestep
         quiet, start = 0, self.d.time
         while self.d.time - start < timeout:
+            elapsed = self.d.time - start
+            u = 1.0 if ramp <= 0 else min(1.0, (elapsed + dt) / ramp)
+            self.d.ctrl[self.grip_act] = start_ctrl + u * (C.GRIPPER_CTRL_CLOSED - start_ctrl)
             if not self.step(None):
                 return None
             moving = abs(self.d.qvel[self.driver_dof]) >= 0.05
             quiet = 0 if moving else quiet + 1
-            if self.d.time - start > 0.15 and quiet * dt >= 0.1:
+            if elapsed > max(0.15, ramp) and quiet * dt >= 0.1:
                 return float(self.d.time)
         return None
 
@@ -541,6 +547,8 @@ def execute(scene: Scene, plan: MotionPlan, config: RolloutConfig) -> RolloutOut
     phases: dict[str, np.ndarray] = {"settled": run.object_pose()}
     tcp: dict[str, np.ndarray] = {}
     closed_time = None
+    preshape = min(float(plan.target.width) + config.preshape_clearance, MAX_OPENING)
+    scene.data.ctrl[run.grip_act] = ctrl_for_width(preshape)
     ok = run.follow(plan.approach, "approach")
     if ok and plan.descend is not None:
         ok = run.follow(plan.descend, "descend")
@@ -551,7 +559,7 @@ def execute(scene: Scene, plan: MotionPlan, config: RolloutConfig) -> RolloutOut
         ok = run.wait(config.settle_time, "settle")
         phases["grasp"] = run.object_pose()
     if ok:
-        closed_time = run.close(config.close_timeout)
+        closed_time = run.close(config.close_timeout, config.close_ramp)
         ok = run.unstable is None
     if run.contact_pose is not None:
         phases["contact"] = run.contact_pose

@@ -58,7 +58,7 @@ def _r(value: float | None, digits: int = 4) -> float | None:
 
 def _contact_error(outcome: RolloutOutcome, planned: np.ndarray) -> float | None:
     """Mean distance [mm] between the planned contacts (carried with the object from its settled pose to its
-    pose at closure) and the pads' force-weighted contact points, pads matched to contacts optimally."""
+    pose at closure) and the centres of the pads' inner faces, pads matched to contacts optimally."""
     pads = outcome.pad_points_at_close
     if "closed" not in outcome.phases or any(p is None for p in pads) or len(planned) != 2:
         return None
