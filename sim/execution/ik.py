@@ -18,7 +18,10 @@ from sim import constants as C
 from sim.errors import SimError
 from sim.transforms import matrix_to_pose, rotation_angle
 
-__all__ = ["IKConfig", "IKSolution", "ArmIK", "robot_geoms"]
+__all__ = ["IKConfig", "IKSolution", "ArmIK", "robot_geoms", "STALL_WINDOW"]
+
+# Iterations over which the error must fall by at least 0.1 mm or 0.05 deg, else the solve stops.
+STALL_WINDOW = 30
 
 
 @dataclass(frozen=True)
@@ -129,12 +132,20 @@ class ArmIK:
         self.posture.set_target(np.array(posture if posture is not None else q_full, dtype=np.float64))
         dp, dr = self.error(T)
         it = 0
+        history: list[tuple[float, float]] = []
         while it < cfg.max_iterations and not (dp <= cfg.position_tol and dr <= cfg.rotation_tol_deg):
             vel = mink.solve_ik(self.configuration, [self.frame, self.posture], cfg.step, "daqp",
                                 damping=cfg.damping, limits=self.limits, constraints=self.constraints)
             self.configuration.integrate_inplace(vel, cfg.step)
             dp, dr = self.error(T)
             it += 1
+            history.append((dp, dr))
+            # Stalled: no real progress over the last STALL_WINDOW iterations (a target beyond reach, or one
+            # the limits fence off). Stop early instead of spending the whole iteration budget.
+            if len(history) > STALL_WINDOW:
+                p0, r0 = history[-STALL_WINDOW - 1]
+                if p0 - dp < 1e-4 and r0 - dr < 0.05:
+                    break
         q = self.configuration.q[self.arm_qpos].copy()
         return IKSolution(q, bool(dp <= cfg.position_tol and dr <= cfg.rotation_tol_deg), dp, dr, it)
 

@@ -300,9 +300,48 @@ def check_grasp(scene: Scene, target: GraspTarget, config: RolloutConfig, ik: Ar
     # closed to the planned width (the linkage swings them forward while closing; see gripper.T_pinch_tcp).
     width = open_width = float(target.width)
     top = _object_top(scene)
-    candidates = []
-    reasons = []
-    for T in (np.asarray(target.pose, dtype=np.float64), _flip(np.asarray(target.pose, dtype=np.float64))):
+    reasons: list[tuple[str, str]] = []
+
+    def finish(T, T_lift, q_hover, descend, reach, lift) -> MotionPlan | None:
+        """Collision-check the paths of one finger assignment and time them; None (with a reason) if they hit."""
+        arm = ik.arm_qpos
+        hit = checker.path_hits(q_start, arm, np.array([q_start[arm], q_hover[arm]]), with_object=True)
+        if not hit and descend is not None:
+            hit = checker.path_hits(q_start, arm, descend, with_object=True)
+        if not hit:
+            hit = checker.path_hits(q_start, arm, reach, with_object=False)
+        if not hit:
+            hit = checker.path_hits(q_start, arm, lift, with_object=False)
+        if hit:
+            reasons.append(("collision", f"the path to the grasp hits the {hit}"))
+            return None
+        m = config.motion
+        T_pre = _translate(T, -config.pregrasp_distance * T[:3, 2])
+        approach_path = JointPath.through(np.array([q_start[arm], q_hover[arm]]), m)
+        descend_path = None
+        if descend is not None:
+            T_hover = _translate(T_pre, np.array([0.0, 0.0, max(0.0, top + config.hover_clearance - T_pre[2, 3])]))
+            descend_path = JointPath.through(descend, m, _cartesian_duration(T_hover, T_pre, 2 * config.reach_speed))
+        reach_path = JointPath.through(reach, m, _cartesian_duration(T_pre, T, config.reach_speed))
+        lift_path = JointPath.through(lift, m, _cartesian_duration(T, T_lift, config.lift_speed))
+        shake = None
+        if config.disturbance.kind == "shake":
+            shake = _shake_path(ik, ik.full_q(q_start, lift[-1]), T_lift, width, config.disturbance, home)
+            if shake is None:
+                reasons.append(("ik", "the shake around the lifted pose is out of reach"))
+                return None
+        return MotionPlan(target, T, approach_path, descend_path, reach_path, lift_path, shake)
+    # Try the finger assignment whose grasp configuration is nearer the current arm first; the other only
+    # if the first fails (each full check is ~30 IK solves).
+    flips = [np.asarray(target.pose, dtype=np.float64), _flip(np.asarray(target.pose, dtype=np.float64))]
+    nearness = []
+    for T in flips:
+        sol = ik.solve(pinch_target(T, width), q_start, posture=home)
+        nearness.append(float(np.abs(sol.q - q_start[ik.arm_qpos]).sum()) + (0.0 if sol.converged else 1e3))
+    plan = None
+    for T in [flips[i] for i in np.argsort(nearness, kind="stable")]:
+        if plan is not None:
+            break
         approach = T[:3, 2]
         T_pre = _translate(T, -config.pregrasp_distance * approach)
         rise = max(0.0, top + config.hover_clearance - T_pre[2, 3])
@@ -331,38 +370,7 @@ def check_grasp(scene: Scene, target: GraspTarget, config: RolloutConfig, ik: Ar
         if lift is None:
             reasons.append(("ik", f"the lift is out of reach: {why}"))
             continue
-        distance = float(np.abs(reach[-1] - q_start[ik.arm_qpos]).sum())
-        candidates.append((distance, T, T_lift, q_hover, descend, reach, lift))
-    plan = None
-    for distance, T, T_lift, q_hover, descend, reach, lift in sorted(candidates, key=lambda c: c[0]):
-        arm = ik.arm_qpos
-        hit = checker.path_hits(q_start, arm, np.array([q_start[arm], q_hover[arm]]), with_object=True)
-        if not hit and descend is not None:
-            hit = checker.path_hits(q_start, arm, descend, with_object=True)
-        if not hit:
-            hit = checker.path_hits(q_start, arm, reach, with_object=False)
-        if not hit:
-            hit = checker.path_hits(q_start, arm, lift, with_object=False)
-        if hit:
-            reasons.append(("collision", f"the path to the grasp hits the {hit}"))
-            continue
-        m = config.motion
-        T_pre = _translate(T, -config.pregrasp_distance * T[:3, 2])
-        approach_path = JointPath.through(np.array([q_start[arm], q_hover[arm]]), m)
-        descend_path = None
-        if descend is not None:
-            T_hover = _translate(T_pre, np.array([0.0, 0.0, max(0.0, top + config.hover_clearance - T_pre[2, 3])]))
-            descend_path = JointPath.through(descend, m, _cartesian_duration(T_hover, T_pre, 2 * config.reach_speed))
-        reach_path = JointPath.through(reach, m, _cartesian_duration(T_pre, T, config.reach_speed))
-        lift_path = JointPath.through(lift, m, _cartesian_duration(T, T_lift, config.lift_speed))
-        shake = None
-        if config.disturbance.kind == "shake":
-            shake = _shake_path(ik, ik.full_q(q_start, lift[-1]), T_lift, width, config.disturbance, home)
-            if shake is None:
-                reasons.append(("ik", "the shake around the lifted pose is out of reach"))
-                continue
-        plan = MotionPlan(target, T, approach_path, descend_path, reach_path, lift_path, shake)
-        break
+        plan = finish(T, T_lift, q_hover, descend, reach, lift)
     ik_ms = 1000 * (time.perf_counter() - t0)
     if plan is not None:
         return PlanCheck(plan, None, "reachable and collision-free", ik_ms)

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import atexit
 import json
 import logging
 import re
+from collections import OrderedDict
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -12,15 +14,15 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.perception.camera import Frame, object_mask, render
+from sim.perception.camera import CameraRenderer, Frame, object_mask
 from sim.perception.completion import CompletedCloud, complete
 from sim.errors import SimError
 from sim.world.objects import SimObject, make_object
 from sim.scenario import Scenario, camera_mount, sample_object_pose, streams
 from sim.execution.stepping import settle
-from sim.world.scene import CameraMount, Scene, build_scene
+from sim.world.scene import CameraMount, Scene, build_scene, place_object
 
-__all__ = ["Snapshot", "take_snapshot", "write_snapshot", "write_ply", "depth_colormap", "seg_colormap",
+__all__ = ["Snapshot", "take_snapshot", "clear_scene_cache", "write_snapshot", "write_ply", "depth_colormap", "seg_colormap",
            "SNAPSHOT_FILES"]
 
 log = logging.getLogger(__name__)
@@ -72,22 +74,65 @@ def take_snapshot(scenario: Scenario, *, trial: int = 0,
         timings[name] = time.perf_counter() - t0
         return out
 
-    obj = step("object", f"object {scenario.object.name}", lambda: make_object(scenario.object))
-    pose = sample_object_pose(scenario, obj, rng.pose)
-    mount = camera_mount(scenario)
-    scene = step("scene", "composing the scene",
-                 lambda: build_scene(obj, object_pose=pose, cameras=[mount], spec=scenario.scene))
+    cached = _cache_get(scenario)
+    if cached is not None:
+        obj, scene, renderer = cached
+        pose = sample_object_pose(scenario, obj, rng.pose)
+        mount = camera_mount(scenario)
+        step("scene", "placing the object in the cached scene", lambda: place_object(scene, pose))
+    else:
+        obj = step("object", f"object {scenario.object.name}", lambda: make_object(scenario.object))
+        pose = sample_object_pose(scenario, obj, rng.pose)
+        mount = camera_mount(scenario)
+        scene = step("scene", "composing the scene",
+                     lambda: build_scene(obj, object_pose=pose, cameras=[mount], spec=scenario.scene))
+        renderer = CameraRenderer(scene.model, mount.width, mount.height)
+        _cache_put(scenario, obj, scene, renderer)
     step("settle", "settling the object", lambda: settle(scene))
     noise = scenario.camera.noise
     cam_rng = rng.camera if noise.enabled else None
     frame = step("render", f"rendering the D455 ({mount.width}x{mount.height})",
-                 lambda: render(scene, mount, rng=cam_rng, noise=noise))
+                 lambda: renderer.render(scene.data, mount, rng=cam_rng, noise=noise))
     cloud = step("completion", f"completing the cloud ({scenario.completion.method})",
                  lambda: complete(scenario.completion, scene=scene, frame=frame, camera=mount, obj=obj,
                                   rng=rng.completion, camera_rng=cam_rng, noise=noise))
     log.info("snapshot %s trial %d: %d cloud points (%d observed)", scenario.name, trial,
              len(cloud.points), cloud.n_observed)
     return Snapshot(scenario, trial, obj, scene, mount, frame, cloud, timings)
+
+
+# Scenes kept per process, keyed by what the model depends on (object, scene, camera): trials of one
+# object reuse the compiled model and its GL context instead of building both again (compile 60-130 ms,
+# a renderer 100-300 ms on the CPU). Two entries: a batch alternating two objects still hits.
+_CACHE_SIZE = 2
+_CACHE: OrderedDict[str, tuple[SimObject, Scene, CameraRenderer]] = OrderedDict()
+
+
+def _cache_key(scenario: Scenario) -> str:
+    return repr((scenario.object, scenario.scene, scenario.camera))
+
+
+def _cache_get(scenario: Scenario) -> tuple[SimObject, Scene, CameraRenderer] | None:
+    key = _cache_key(scenario)
+    entry = _CACHE.get(key)
+    if entry is not None:
+        _CACHE.move_to_end(key)
+    return entry
+
+
+def _cache_put(scenario: Scenario, obj: SimObject, scene: Scene, renderer: CameraRenderer) -> None:
+    _CACHE[_cache_key(scenario)] = (obj, scene, renderer)
+    while len(_CACHE) > _CACHE_SIZE:
+        _, (_, _, old) = _CACHE.popitem(last=False)
+        old.close()
+
+
+@atexit.register
+def clear_scene_cache() -> None:
+    """Drop the cached scenes and free their GL contexts (tests use it to compare cold and warm runs)."""
+    while _CACHE:
+        _, (_, _, renderer) = _CACHE.popitem()
+        renderer.close()
 
 
 def write_ply(path: str | Path, points: np.ndarray, confidence: np.ndarray | None = None) -> None:

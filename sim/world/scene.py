@@ -22,6 +22,7 @@ __all__ = [
     "Scene",
     "SceneSpec",
     "build_scene",
+    "place_object",
     "resting_pose",
 ]
 
@@ -380,4 +381,30 @@ def build_scene(
     scene = Scene(model, data, spec, geom_ids, body_id, spec.table_top_z, obj)
     scene.reset()
     log.debug("built scene %s: nq=%d ngeom=%d", mj_spec.modelname, model.nq, model.ngeom)
+    return scene
+
+
+def place_object(scene: Scene, object_pose: npt.ArrayLike) -> Scene:
+    """The same compiled scene with the object moved to ``object_pose`` and fresh data at ``home``.
+
+    Lets trials of one object reuse a model instead of compiling it again: for a body on a free joint
+    the pose is only the joint's qpos, so the physics is the same as a scene built at that pose (a test
+    checks that trials give identical results either way). ``scene.data`` is replaced.
+    """
+    if scene.obj is None:
+        raise SceneError("place_object needs the scene's SimObject (scene.obj)")
+    pose = np.asarray(object_pose, dtype=np.float64).reshape(-1)
+    if pose.shape != (7,) or not np.all(np.isfinite(pose)):
+        raise SceneError(f"object_pose must be 7 finite numbers (x, y, z, qw, qx, qy, qz), got shape {pose.shape}.")
+    pose[3:] = _unit_quat(pose[3:], "object_pose quaternion")
+    _check_object_fits(scene.obj, pose, scene.spec)
+    model = scene.model
+    adr = model.jnt_qposadr[model.joint(C.OBJECT_JOINT).id]
+    model.qpos0[adr : adr + 7] = pose
+    model.key_qpos[scene.home_key_id, adr : adr + 7] = pose
+    body = scene.object_body_id
+    model.body_pos[body] = pose[:3]
+    model.body_quat[body] = pose[3:]
+    scene.data = mujoco.MjData(model)
+    scene.reset()
     return scene

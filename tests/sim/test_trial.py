@@ -157,3 +157,17 @@ def test_cli_run_writes_one_line_per_trial_a_summary_and_decodable_videos(tmp_pa
     # 30 fps at 2x real time over the rollout (plus the first frame).
     expected = int(result.sim_time_s / 2 * 30)
     assert abs(len(frames) - expected) <= 3 and frames.shape[1:] == (540, 960, 3)
+
+
+@pytest.mark.slow
+@pytest.mark.ci
+def test_a_trial_is_the_same_on_a_cached_scene_as_on_a_fresh_one() -> None:
+    """Trials of one object reuse the compiled model (object moved by its free joint): same result, bit for bit."""
+    from sim.trials.snapshot import clear_scene_cache
+
+    scenario = _scenario(BOX)
+    clear_scene_cache()
+    cold = run_trial(scenario, 2)
+    run_trial(scenario, 0)  # leaves the cached model's object somewhere else
+    warm = run_trial(scenario, 2)
+    assert _deterministic(warm) == _deterministic(cold)
