@@ -83,7 +83,8 @@ def _classify(outcome: RolloutOutcome, scenario: Scenario) -> tuple[bool, Failur
     held = all(outcome.pads_touching_at_end)
     if rise < 1000 * cfg.lift_threshold or not held:
         where = "between both pads" if held else "out of the pads"
-        return False, FailureReason.DROPPED, (f"the object ended {rise:.0f} mm above its start, {where} "
+        height = f"{rise:.0f} mm above" if rise >= 0 else f"{-rise:.0f} mm below"
+        return False, FailureReason.DROPPED, (f"the object ended {height} its start, {where} "
                                               f"(a lift needs >= {1000 * cfg.lift_threshold:.0f} mm between both pads)"), rise
     total = slip(outcome, "closed", last)
     if total is not None and total[0] > 1000 * cfg.slip_threshold:

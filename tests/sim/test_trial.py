@@ -171,3 +171,17 @@ def test_a_trial_is_the_same_on_a_cached_scene_as_on_a_fresh_one() -> None:
     run_trial(scenario, 0)  # leaves the cached model's object somewhere else
     warm = run_trial(scenario, 2)
     assert _deterministic(warm) == _deterministic(cold)
+
+
+@pytest.mark.slow
+@pytest.mark.ci
+def test_tugs_a_grasp_holds_at_one_weight_and_loses_past_its_friction() -> None:
+    """1 kg at friction 0.2 under ~60 N of pad force: ~24 N of friction. Held at rest and under a shake;
+    tugs of 5 x its weight (49 N) pull it out: dropped."""
+    heavy = BOX.replace("density = 300.0", "mass = 1.0\nfriction = 0.2")
+    shaken = run_trial(_scenario(heavy, rollout={"disturbance": {"kind": "shake"}}), 0)
+    assert shaken.lifted and shaken.failure is None, shaken.detail
+    assert shaken.disturbance == "shake" and shaken.slip_disturbance_mm < 5.0
+    tugged = run_trial(_scenario(heavy, rollout={"disturbance": {"kind": "tugs", "tug_multiple": 5.0}}), 0)
+    assert tugged.failure is FailureReason.DROPPED, tugged.detail
+    assert tugged.slip_hold_mm == shaken.slip_hold_mm  # identical up to the disturbance
