@@ -36,8 +36,10 @@ def _parser() -> argparse.ArgumentParser:
         "render", help="build a scenario's scene and write the D455 frame and the object cloud",
         description="Build the scene of SCENARIO (trial TRIAL), settle it, render the virtual D455 and write "
                     "rgb.png, depth.png (colour-mapped, invalid black), depth.npy (metres), seg.png (object "
-                    "white), cloud.ply (completed object cloud, world frame) and camera.json (intrinsics, "
-                    "T_world_cam) into DIR.")
+                    "white), cloud.ply (completed object cloud, world frame, with per-point confidence), "
+                    "observed.ply (the object pixels alone, no completion) and camera.json (intrinsics, "
+                    "T_world_cam, viewpoint_world: the camera position) into DIR, and print the quickgrasp "
+                    "plan command for each cloud.")
     render.add_argument("scenario", type=Path, help="scenario TOML file, e.g. scenarios/box.toml")
     render.add_argument("--out", type=Path, required=True, help="output folder (created)")
     render.add_argument("--trial", type=int, default=0, help="trial index: selects the random streams (default 0)")
@@ -66,7 +68,7 @@ def _status(msg: str) -> None:
 def _render(args: RenderArgs) -> int:
     from sim.errors import ScenarioError
     from sim.scenario import load_scenario
-    from sim.trials.snapshot import SNAPSHOT_FILES, take_snapshot, write_snapshot
+    from sim.trials.snapshot import SNAPSHOT_FILES, plan_commands, take_snapshot, write_snapshot
 
     from quickgrasp.fileio import check_output_path
 
@@ -86,6 +88,9 @@ def _render(args: RenderArgs) -> int:
     cloud = snap.cloud
     print(f"wrote {', '.join(paths)} to {args.out} in {time.perf_counter() - t0:.1f} s "
           f"({cloud.method} cloud: {len(cloud.points)} points, {cloud.n_observed} observed)")
+    completed, observed = plan_commands(snap, args.out)
+    print(f"plan on the completed cloud:   {completed}")
+    print(f"plan on what the D455 saw:     {observed}")
     return EXIT_OK
 
 

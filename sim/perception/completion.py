@@ -13,6 +13,7 @@ import numpy.typing as npt
 
 from sim.perception.camera import CameraRenderer, Frame, backproject, look_at, object_mask, project
 from sim.perception.depth_noise import D455_NOISE, DepthNoise
+from sim.perception.superquadric import FreeSpace, Superquadric, fit_superquadric, sample_superquadric
 from sim.errors import SimError
 from sim.transforms import transform_points
 
@@ -22,12 +23,12 @@ if TYPE_CHECKING:
 
 __all__ = [
     "COMPLETION_METHODS", "CompletionConfig", "CompletedCloud", "complete", "oracle_cloud",
-    "partial_cloud", "mirror_cloud", "MIRROR_MODES", "multiview_cloud", "voxel_merge",
+    "partial_cloud", "mirror_cloud", "MIRROR_MODES", "multiview_cloud", "voxel_merge", "superquadric_cloud",
 ]
 
 log = logging.getLogger(__name__)
 
-COMPLETION_METHODS: tuple[str, ...] = ("none", "oracle", "multiview", "mirror")
+COMPLETION_METHODS: tuple[str, ...] = ("none", "oracle", "multiview", "mirror", "superquadric")
 MIRROR_MODES: tuple[str, ...] = ("axis", "plane")
 
 
@@ -39,7 +40,9 @@ class CompletionConfig:
         method: "none" (the single-view partial cloud), "oracle" (dense samples of the object
             mesh in its simulated pose: the paper's simulation protocol), "multiview" (fusion of
             ``views`` virtual D455 views around the object) or "mirror" (the partial cloud plus
-            its symmetric image about the estimated vertical object axis, see ``mirror_cloud``).
+            its symmetric image about the estimated vertical object axis, see ``mirror_cloud``) or
+            "superquadric" (the partial cloud plus the hidden side of a superquadric fitted to it
+            standing on the table, see ``superquadric_cloud``).
         oracle_points: number of surface samples for "oracle".
         views: number of views for "multiview", the scene camera included (>= 2); the others
             sit on the circle the scene camera describes around the vertical axis through the
@@ -49,6 +52,8 @@ class CompletionConfig:
         mirror_confidence: confidence of mirrored points, in [0, 1] (observed points have 1).
         mirror_mode: "axis" (turn the observed half 180 deg about the vertical object axis) or
             "plane" (reflect it through the vertical plane through that axis facing the camera).
+        reconstructed_confidence: confidence of the "superquadric" points that were not observed.
+        spacing: mean distance [m] between the reconstructed "superquadric" surface points.
     """
 
     method: str = "none"
@@ -57,6 +62,8 @@ class CompletionConfig:
     voxel: float = 0.002
     mirror_confidence: float = 0.5
     mirror_mode: str = "axis"
+    reconstructed_confidence: float = 0.5
+    spacing: float = 0.002
 
     def __post_init__(self) -> None:
         if self.method not in COMPLETION_METHODS:
@@ -69,6 +76,11 @@ class CompletionConfig:
             raise SimError(f"CompletionConfig.voxel must be in [0, 0.05] metres, got {self.voxel!r}")
         if not 0 <= self.mirror_confidence <= 1:
             raise SimError(f"CompletionConfig.mirror_confidence must be in [0, 1], got {self.mirror_confidence!r}")
+        if not 0 <= self.reconstructed_confidence <= 1:
+            raise SimError("CompletionConfig.reconstructed_confidence must be in [0, 1], got "
+                           f"{self.reconstructed_confidence!r}")
+        if not (math.isfinite(self.spacing) and 0.0005 <= self.spacing <= 0.02):
+            raise SimError(f"CompletionConfig.spacing must be in [0.0005, 0.02] metres, got {self.spacing!r}")
         if self.mirror_mode not in MIRROR_MODES:
             raise SimError(f"CompletionConfig.mirror_mode {self.mirror_mode!r} is unknown; allowed: {', '.join(MIRROR_MODES)}")
 
@@ -196,6 +208,51 @@ def mirror_cloud(points: np.ndarray, frame: Frame, *, confidence: float = 0.5, m
     return np.vstack([p, mirrored]), conf
 
 
+def superquadric_cloud(points: np.ndarray, frame: Frame, table_z: float, rng: np.random.Generator, *,
+                       mask: np.ndarray | None = None, confidence: float = 0.5, spacing: float = 0.002, seen_radius: float = 0.004,
+                       tol: float = 0.004) -> tuple[np.ndarray, np.ndarray, Superquadric]:
+    """Shape completion of a single-view partial cloud of an object resting on a table.
+
+    A superquadric standing on the table (``sim.perception.superquadric``) is fitted to the observed
+    points; its surface is sampled (``rng``) and the samples that are neither near an observed point
+    (within ``seen_radius``) nor contradicted by the frame's free space (more than ``tol`` in front of
+    the surface the camera saw at their pixel, or outside the object's silhouette ``mask`` where nothing
+    hides them; ``sim.perception.superquadric.FreeSpace``) are the reconstructed hidden side: the far side
+    and the underside down to the table, which one view above the table never sees. The same free space
+    bounds the fit, so the hidden extent is where the camera saw past the object.
+
+    Args:
+        points: (N, 3) observed object points, world [m] (from ``frame``).
+        frame: the frame they came from (free-space evidence, and the viewing direction).
+        table_z: world z of the support plane [m].
+        rng: the completion stream (surface samples).
+        mask: (H, W) bool object pixels of ``frame`` (the silhouette), or None (depth evidence only).
+        confidence: confidence of the reconstructed points (observed points have 1).
+        spacing: mean spacing of the surface samples [m].
+        seen_radius, tol: [m], see above.
+
+    Returns:
+        (points, confidence, superquadric): (N + M, 3) observed then reconstructed points, (N + M,) 1 then
+        ``confidence``, and the fitted shape.
+    """
+    from scipy.spatial import cKDTree
+
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    fit_pts, _ = voxel_merge(p, 0.005)
+    view = p.mean(axis=0) - frame.T_world_cam[:3, 3]
+    free_space = FreeSpace.from_mask(frame.depth, frame.intrinsics.K, frame.T_world_cam, mask, tol)
+    sq = fit_superquadric(fit_pts, table_z, view_dir=view, free_space=free_space)
+    samples = sample_superquadric(sq, spacing, rng)
+    hidden = cKDTree(p).query(samples, distance_upper_bound=seen_radius)[0] > seen_radius
+    samples = samples[hidden]
+    free = free_space.violation(samples) > 0
+    recon = samples[~free]
+    log.debug("superquadric: %d observed + %d reconstructed points (%d carved by free space)",
+              len(p), len(recon), int(free.sum()))
+    conf = np.concatenate([np.ones(len(p)), np.full(len(recon), float(confidence))])
+    return np.vstack([p, recon]), conf, sq
+
+
 def _orbit(camera: CameraMount, pivot: np.ndarray, angle: float) -> CameraMount:
     """``camera`` rotated by ``angle`` [rad] about the vertical axis through ``pivot``, still aimed at it."""
     from dataclasses import replace
@@ -273,6 +330,12 @@ def complete(config: CompletionConfig, *, scene: Scene, frame: Frame, camera: Ca
         return CompletedCloud(observed, np.ones(len(observed)), method, len(observed))
     if method == "mirror":
         pts, conf = mirror_cloud(observed, frame, confidence=config.mirror_confidence, mode=config.mirror_mode)
+        return CompletedCloud(pts, conf, method, len(observed))
+    if method == "superquadric":
+        if rng is None:
+            raise SimError("completion 'superquadric' needs the completion stream (rng=) for its surface samples")
+        pts, conf, _ = superquadric_cloud(observed, frame, scene.table_top_z, rng,
+                                          mask=object_mask(frame, scene.object_geom_ids), confidence=config.reconstructed_confidence, spacing=config.spacing)
         return CompletedCloud(pts, conf, method, len(observed))
     pts = multiview_cloud(scene, camera, config.views, rng=camera_rng, noise=noise, first=frame, voxel=config.voxel)
     return CompletedCloud(pts, np.ones(len(pts)), method, len(pts))

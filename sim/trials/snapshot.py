@@ -13,19 +13,20 @@ from pathlib import Path
 import numpy as np
 
 from sim.perception.camera import Frame, object_mask, render
-from sim.perception.completion import CompletedCloud, complete
+from sim.perception.completion import CompletedCloud, complete, partial_cloud
 from sim.errors import SimError
 from sim.world.objects import SimObject, make_object
 from sim.scenario import Scenario, camera_mount, sample_object_pose, streams
 from sim.execution.stepping import settle
 from sim.world.scene import CameraMount, Scene, build_scene
 
-__all__ = ["Snapshot", "take_snapshot", "write_snapshot", "write_ply", "depth_colormap", "seg_colormap",
-           "SNAPSHOT_FILES"]
+__all__ = ["Snapshot", "take_snapshot", "write_snapshot", "write_ply", "viewpoint", "plan_commands", "depth_colormap",
+           "seg_colormap", "SNAPSHOT_FILES"]
 
 log = logging.getLogger(__name__)
 
-SNAPSHOT_FILES: tuple[str, ...] = ("rgb.png", "depth.png", "depth.npy", "seg.png", "cloud.ply", "camera.json")
+SNAPSHOT_FILES: tuple[str, ...] = ("rgb.png", "depth.png", "depth.npy", "seg.png", "cloud.ply", "observed.ply",
+                                   "camera.json")
 
 
 @dataclass(frozen=True)
@@ -154,8 +155,28 @@ def seg_colormap(seg: np.ndarray, object_geom_ids: np.ndarray) -> np.ndarray:
     return lut[seg + 1]
 
 
+def viewpoint(snap: Snapshot) -> np.ndarray:
+    """(3,) world position [m] of the D455's optical centre (the planner's ``viewpoint``)."""
+    return np.asarray(snap.frame.T_world_cam[:3, 3], dtype=np.float64).copy()
+
+
+def plan_commands(snap: Snapshot, out: str | Path) -> list[str]:
+    """The ``quickgrasp plan`` command lines for the files ``write_snapshot`` wrote into ``out``: the
+    completed cloud, and the observed-only cloud with the camera as its viewpoint."""
+    import shlex
+
+    out = Path(out)
+    eye = " ".join(f"{v:.6f}" for v in viewpoint(snap))
+    return [f"quickgrasp plan {shlex.quote(str(out / 'cloud.ply'))}",
+            f"quickgrasp plan {shlex.quote(str(out / 'observed.ply'))} --viewpoint {eye}"]
+
+
 def write_snapshot(snap: Snapshot, out: str | Path) -> dict[str, Path]:
-    """Write ``SNAPSHOT_FILES`` into ``out`` (created); returns name -> path."""
+    """Write ``SNAPSHOT_FILES`` into ``out`` (created); returns name -> path.
+
+    ``cloud.ply`` is the completed cloud with per-point confidence, ``observed.ply`` the object pixels of the
+    D455 frame alone; ``camera.json`` holds the camera position as ``viewpoint_world``.
+    """
     import imageio.v3 as iio
 
     from quickgrasp.fileio import atomic_path, atomic_write_text
@@ -181,6 +202,8 @@ def write_snapshot(snap: Snapshot, out: str | Path) -> dict[str, Path]:
     with atomic_path(paths["seg.png"]) as tmp:
         iio.imwrite(tmp, seg_colormap(frame.seg, snap.scene.object_geom_ids))
     write_ply(paths["cloud.ply"], snap.cloud.points, snap.cloud.confidence)
+    observed = partial_cloud(frame, snap.scene.object_geom_ids)
+    write_ply(paths["observed.ply"], observed)
     info = {
         "scenario": snap.scenario.name,
         "trial": snap.trial,
@@ -190,6 +213,8 @@ def write_snapshot(snap: Snapshot, out: str | Path) -> dict[str, Path]:
         "K": frame.intrinsics.K.tolist(),
         "T_world_cam": frame.T_world_cam.tolist(),
         "T_world_cam_convention": "optical frame (OpenCV): x right, y down, z forward; world [m]",
+        "viewpoint_world": viewpoint(snap).tolist(),
+        "viewpoint": "camera position, world [m]: quickgrasp plan observed.ply --viewpoint X Y Z",
         "depth": "along the optical axis [m], 0 = invalid; depth.npy holds the float32 image",
         "depth_png_range_m": [lo, hi],
         "mujoco_camera": {"pos": list(snap.camera.pos), "quat_wxyz": list(snap.camera.quat),
@@ -199,6 +224,8 @@ def write_snapshot(snap: Snapshot, out: str | Path) -> dict[str, Path]:
                    "mask_pixels": int(mask.sum()), "valid_mask_pixels": int((mask & (frame.depth > 0)).sum())},
         "cloud": {"method": snap.cloud.method, "points": len(snap.cloud.points),
                   "observed": snap.cloud.n_observed},
+        "observed_cloud": {"file": "observed.ply", "points": len(observed),
+                           "what": "the D455's object pixels only (no completion), world frame [m]"},
         "timings_s": snap.timings,
     }
     text = json.dumps(info, indent=2)

@@ -25,7 +25,7 @@ SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
 @pytest.fixture(scope="module")
 def box_run(tmp_path_factory):
-    """Render scenarios/box.toml once (mirror completion) into a temporary folder."""
+    """Render scenarios/box.toml once (its default completion) into a temporary folder."""
     out = tmp_path_factory.mktemp("box")
     code = main(["render", str(SCENARIOS / "box.toml"), "--out", str(out)])
     assert code == 0
@@ -42,7 +42,7 @@ def surface_tree(info: dict, scenario: str) -> cKDTree:
 def test_render_writes_every_file_and_reports_where(box_run, capsys):
     """All outputs exist with the D455 image size; the summary line names the folder."""
     names = {p.name for p in box_run.iterdir()}
-    assert {"rgb.png", "depth.png", "depth.npy", "seg.png", "cloud.ply", "camera.json"} <= names
+    assert {"rgb.png", "depth.png", "depth.npy", "seg.png", "cloud.ply", "observed.ply", "camera.json"} <= names
     assert iio.imread(box_run / "rgb.png").shape == (480, 848, 3)
     assert iio.imread(box_run / "seg.png").shape == (480, 848, 3)
     depth_png = iio.imread(box_run / "depth.png")
@@ -70,19 +70,40 @@ def test_camera_json_matches_the_d455_preset_and_projects_the_cloud_onto_the_obj
 
 
 def test_cloud_ply_lies_on_the_object_in_its_settled_pose(box_run):
-    """Observed points (confidence 1) lie within 2 mm of the box on average, mirrored ones (0.5) within 4 mm."""
+    """Observed points (confidence 1, first) lie within 2 mm of the box on average, reconstructed ones (0.5)
+    within 4 mm."""
     info = json.loads((box_run / "camera.json").read_text())
     raw = (box_run / "cloud.ply").read_bytes()
     header, body = raw.split(b"end_header\n", 1)
     assert b"property float confidence" in header
     rec = np.frombuffer(body, dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("confidence", "<f4")])
-    assert len(rec) == info["cloud"]["points"] == 2 * info["cloud"]["observed"]
+    assert len(rec) == info["cloud"]["points"] > info["cloud"]["observed"]
     pts = np.column_stack([rec["x"], rec["y"], rec["z"]]).astype(np.float64)
     n = info["cloud"]["observed"]
-    np.testing.assert_array_equal(rec["confidence"], np.r_[np.ones(n), np.full(n, 0.5)].astype(np.float32))
+    np.testing.assert_array_equal(rec["confidence"], np.r_[np.ones(n), np.full(len(rec) - n, 0.5)].astype(np.float32))
     dist, _ = surface_tree(info, "box.toml").query(pts)
     assert dist[:n].mean() < 0.002
     assert dist[n:].mean() < 0.004
+
+
+def test_observed_ply_and_viewpoint_feed_quickgrasp_plan_without_copying_numbers(box_run, capsys):
+    """observed.ply is the D455's object points alone (the completed cloud's observed part), camera.json's
+    viewpoint_world is the camera position, and the printed command plans on them (exit 0 or 3, never 2)."""
+    info = json.loads((box_run / "camera.json").read_text())
+    np.testing.assert_allclose(info["viewpoint_world"], np.array(info["T_world_cam"])[:3, 3])
+    observed = np.asarray(o3d.io.read_point_cloud(str(box_run / "observed.ply")).points)
+    cloud = np.asarray(o3d.io.read_point_cloud(str(box_run / "cloud.ply")).points)
+    assert len(observed) == info["observed_cloud"]["points"] == info["cloud"]["observed"]
+    np.testing.assert_array_equal(observed, cloud[: len(observed)])
+    out = box_run / "again"
+    assert main(["render", str(SCENARIOS / "box.toml"), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    line = next(ln for ln in printed.splitlines() if "observed.ply --viewpoint" in ln)
+    argv = line.split("quickgrasp plan ", 1)[1].split()
+    from quickgrasp.cli import main as plan_main
+
+    assert plan_main(["plan", *argv, "--out", str(out / "plan.json")]) in (0, 3)
+    assert [float(v) for v in argv[-3:]] == pytest.approx(info["viewpoint_world"], abs=1e-6)
 
 
 def test_depth_npy_holds_metres_with_zero_for_invalid_pixels(box_run):
