@@ -388,8 +388,9 @@ def place_object(scene: Scene, object_pose: npt.ArrayLike) -> Scene:
     """The same compiled scene with the object moved to ``object_pose`` and fresh data at ``home``.
 
     Lets trials of one object reuse a model instead of compiling it again: for a body on a free joint
-    the pose is only the joint's qpos, so the physics is the same as a scene built at that pose (a test
-    checks that trials give identical results either way). ``scene.data`` is replaced.
+    the pose is only the joint's qpos, so the physics is the same as a scene built at that pose once
+    ``mj_setConst`` has redone what compiling computes at qpos0 (a test checks that trials give identical
+    results either way). ``scene.data`` is replaced.
     """
     if scene.obj is None:
         raise SceneError("place_object needs the scene's SimObject (scene.obj)")
@@ -406,5 +407,6 @@ def place_object(scene: Scene, object_pose: npt.ArrayLike) -> Scene:
     model.body_pos[body] = pose[:3]
     model.body_quat[body] = pose[3:]
     scene.data = mujoco.MjData(model)
+    mujoco.mj_setConst(model, scene.data)  # invweight0 etc. at the new qpos0, as a fresh compile would
     scene.reset()
     return scene
