@@ -60,6 +60,20 @@ def _phases(results: list) -> dict[str, float | None]:
     return out
 
 
+def _perception_split(units: list, n: int = 3) -> dict[str, float]:
+    """Median seconds of each perception step (object, scene build, settle, render, completion) over the
+    first trial of up to ``n`` objects, from ``take_snapshot``'s own timings, in this process."""
+    from sim.trials.snapshot import take_snapshot
+
+    seen, timings = set(), []
+    for u in units:
+        if u.label in seen or len(seen) >= n:
+            continue
+        seen.add(u.label)
+        timings.append(take_snapshot(u.scenario, trial=u.trial).timings)
+    return {k: round(statistics.median(t[k] for t in timings), 4) for k in timings[0]} if timings else {}
+
+
 def _write_cost(results: list, repeats: int = 50) -> float:
     """Median seconds to append and fsync one result line (the parent's cost per trial)."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -116,16 +130,19 @@ def main(argv: list[str] | None = None) -> int:
     identical = all(det(results_by_workers[w]) == det(results_by_workers[base]) for w in ns.workers)
     speedup = {w: round(runs[w]["trials_per_min"] / runs[base]["trials_per_min"], 2) for w in ns.workers}
     write_s = _write_cost(results_by_workers[base])
+    split = _perception_split(units)
     phases = runs[ns.workers[-1]]["phases_median_s"]
     print(f"speed-up over {base} worker: " + ", ".join(f"{w}: {s:.2f}x" for w, s in speedup.items()))
     print(f"identical results across worker counts: {'yes' if identical else 'NO'}")
     print("median time per trial (" + f"{ns.workers[-1]} workers): " + ", ".join(
         f"{k.removesuffix('_s')} {v:.3f} s" for k, v in phases.items() if v is not None)
         + f", write (append + fsync) {1000 * write_s:.2f} ms")
+    print("perception split (first trial per object, one process, cold caches): "
+          + ", ".join(f"{k} {v:.3f} s" for k, v in split.items()))
     report = {
         "batch": str(ns.batch), "trials": len(units), "runs": {str(w): r for w, r in runs.items()},
         "speedup": {str(w): s for w, s in speedup.items()}, "identical_results": identical,
-        "write_ms": round(1000 * write_s, 3), "cpus": os.cpu_count(),
+        "write_ms": round(1000 * write_s, 3), "perception_split_s": split, "cpus": os.cpu_count(),
         "load_avg_at_end": os.getloadavg(),
     }
     out.parent.mkdir(parents=True, exist_ok=True)

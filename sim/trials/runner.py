@@ -33,7 +33,8 @@ from sim.trials.batch import Batch, TrialUnit, expand
 from sim.trials.result import FailureReason, TrialResult
 from sim.trials.store import ResultStore
 
-__all__ = ["BACKENDS", "TrialFn", "BatchSummary", "Progress", "run_batch", "failure_result", "video_path"]
+__all__ = ["BACKENDS", "TrialFn", "BatchSummary", "Progress", "run_batch", "failure_result", "video_path",
+           "worker_threads"]
 
 log = logging.getLogger(__name__)
 
@@ -273,12 +274,39 @@ def _worker_main(conn: multiprocessing.connection.Connection, trial_fn: TrialFn,
             return
 
 
+# Thread pools a trial's libraries start (OpenMP in Open3D and CoACD, BLAS, Mesa's llvmpipe renderer).
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS",
+                "LP_NUM_THREADS")
+
+
+def worker_threads(workers: int) -> int:
+    """Threads per worker: the CPUs this process may use, shared out (at least 1)."""
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, cpus // workers)
+
+
+def _worker_env(threads: int) -> dict[str, str]:
+    """Thread caps for a worker's libraries; variables the user set are kept."""
+    return {k: str(threads) for k in _THREAD_VARS if k not in os.environ}
+
+
 class _Worker:
-    def __init__(self, ctx: Any, trial_fn: TrialFn) -> None:
+    def __init__(self, ctx: Any, trial_fn: TrialFn, env: dict[str, str] | None = None) -> None:
         self.conn, child = ctx.Pipe()
         self.proc = ctx.Process(target=_worker_main, args=(child, trial_fn, os.getpid()), daemon=True,
                                 name="quickgrasp-trial-worker")
-        self.proc.start()
+        # A spawned child starts from os.environ as it is now, so the caps apply before any library loads
+        # (two workers each running a 2-thread renderer on 2 cores would only slow each other down).
+        saved = {k: os.environ.get(k) for k in (env or {})}
+        os.environ.update(env or {})
+        try:
+            self.proc.start()
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
         child.close()
         self.unit: TrialUnit | None = None
         self.assigned = 0.0
@@ -323,13 +351,18 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
                mp_context: str, **_: Any) -> None:
     ctx = multiprocessing.get_context(mp_context)
     pending = collections.deque(todo)
+    env = _worker_env(worker_threads(workers))
+
+    def spawn() -> _Worker:
+        return _Worker(ctx, trial_fn, env)
+
     # One slot per worker; a slot whose worker died or was killed is refilled when work is left.
-    pool: list[_Worker | None] = [_Worker(ctx, trial_fn) for _ in range(min(workers, len(todo)))]
+    pool: list[_Worker | None] = [spawn() for _ in range(min(workers, len(todo)))]
     try:
         while pending or any(w is not None and w.unit is not None for w in pool):
             for i in range(len(pool)):
                 if pool[i] is None and pending:
-                    pool[i] = _Worker(ctx, trial_fn)
+                    pool[i] = spawn()
                 w = pool[i]
                 if w is not None and w.unit is None and pending:
                     unit = pending.popleft()
@@ -428,7 +461,8 @@ def _run_ray(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeout_
         else:
             # A private local instance; the dashboard stays off (and would bind to 127.0.0.1 only).
             ray.init(num_cpus=workers, include_dashboard=False, dashboard_host="127.0.0.1",
-                     log_to_driver=False, configure_logging=False)
+                     log_to_driver=False, configure_logging=False,
+                     runtime_env={"env_vars": _worker_env(1)})  # one CPU per task: one thread each
         owned = True
     try:
         slots = max(1, int(ray.cluster_resources().get("CPU", workers))) if ray_address else workers

@@ -64,3 +64,10 @@ def exiting_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp"
 def wrong_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp", video=None) -> TrialResult:
     """Returns the result of another trial index (a bug the runner must catch)."""
     return fake_trial(scenario, trial + 100, planner=planner, video=video)
+
+
+def env_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp", video=None) -> TrialResult:
+    """``fake_trial`` that records the worker's thread caps in ``extra["threads"]``."""
+    result = fake_trial(scenario, trial, planner=planner, video=video)
+    return TrialResult.from_dict({**result.to_dict(), "extra": {
+        **result.extra, "threads": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "LP_NUM_THREADS")}}})

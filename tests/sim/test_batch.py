@@ -197,6 +197,20 @@ def test_batch_of_8_on_2_workers_runs_each_trial_once_reusing_workers(tmp_path: 
     assert len((tmp_path / "trials.jsonl").read_text().splitlines()) == 8
 
 
+def test_workers_share_the_cpus_out_and_the_parent_environment_is_untouched(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each of N workers caps its libraries' threads at cpus // N; the parent's own variables are unchanged."""
+    from sim.trials.runner import worker_threads
+
+    for name in ("OMP_NUM_THREADS", "LP_NUM_THREADS"):
+        monkeypatch.delenv(name, raising=False)
+    store = ResultStore(tmp_path)
+    run_batch(expand(small())[:2], store, trial_fn=batch_fakes.env_trial, workers=2)
+    expected = str(worker_threads(2))
+    assert all(r.extra["threads"] == {"OMP_NUM_THREADS": expected, "LP_NUM_THREADS": expected} for r in store)
+    assert "OMP_NUM_THREADS" not in os.environ
+
+
 def test_trial_that_raises_is_recorded_and_the_others_finish(tmp_path: Path) -> None:
     store = ResultStore(tmp_path)
     run_batch(small(), store, trial_fn=batch_fakes.raising_trial, workers=2)
