@@ -53,6 +53,7 @@ def _phases(results: list) -> dict[str, float | None]:
         "physics_s": med(lambda r: r.sim_wall_s),
         "trial_total_s": med(lambda r: r.total_s),
         "runner_wall_s": med(lambda r: r.extra.get("batch", {}).get("wall_s")),
+        "worker_cpu_s": med(lambda r: r.extra.get("batch", {}).get("cpu_s")),
     }
     rest = [r.total_s - sum(x or 0.0 for x in (r.perception_s, (r.plan_ms or 0) / 1000, (r.ik_ms or 0) / 1000,
                                              r.sim_wall_s)) for r in results if r.total_s is not None]
@@ -133,6 +134,10 @@ def main(argv: list[str] | None = None) -> int:
     split = _perception_split(units)
     phases = runs[ns.workers[-1]]["phases_median_s"]
     print(f"speed-up over {base} worker: " + ", ".join(f"{w}: {s:.2f}x" for w, s in speedup.items()))
+    load = os.getloadavg()
+    cpu = {w: runs[w]["phases_median_s"]["worker_cpu_s"] for w in ns.workers}
+    print(f"worker CPU per trial (median): " + ", ".join(f"{w} workers {c:.3f} s" for w, c in cpu.items() if c)
+          + f"; load average at the end {load[0]:.2f} on {os.cpu_count()} CPUs (other processes count too)")
     print(f"identical results across worker counts: {'yes' if identical else 'NO'}")
     print("median time per trial (" + f"{ns.workers[-1]} workers): " + ", ".join(
         f"{k.removesuffix('_s')} {v:.3f} s" for k, v in phases.items() if v is not None)

@@ -90,7 +90,7 @@ def video_path(root: Path, unit: TrialUnit, video_every: int) -> Path | None:
     return root / "videos" / f"{unit.index:05d}_{safe}_{unit.planner}_pose{unit.pose}.mp4"
 
 
-def _finish(unit: TrialUnit, result: TrialResult, wall_s: float) -> TrialResult:
+def _finish(unit: TrialUnit, result: TrialResult, wall_s: float, cpu_s: float | None = None) -> TrialResult:
     """``result`` checked against its unit, with the batch's bookkeeping in ``extra["batch"]``."""
     if not result.scenario_digest:
         result = dataclasses.replace(result, scenario_digest=unit.digest)
@@ -99,6 +99,8 @@ def _finish(unit: TrialUnit, result: TrialResult, wall_s: float) -> TrialResult:
                               f"the trial function returned trial {result.key}, not {unit.key}")
     extra = dict(result.extra)
     extra["batch"] = {**unit.batch_info(), "wall_s": round(wall_s, 4)}
+    if cpu_s is not None:  # CPU time of the worker process (all its threads) during the trial
+        extra["batch"]["cpu_s"] = round(cpu_s, 4)
     return dataclasses.replace(result, extra=extra)
 
 
@@ -203,8 +205,8 @@ def run_batch(batch: Batch | Sequence[TrialUnit], store: ResultStore, *, trial_f
     summary = BatchSummary(total=len(units), skipped=len(units) - len(todo))
     t0 = time.monotonic()
 
-    def on_result(unit: TrialUnit, result: TrialResult, wall_s: float) -> None:
-        result = _finish(unit, result, wall_s)
+    def on_result(unit: TrialUnit, result: TrialResult, wall_s: float, cpu_s: float | None = None) -> None:
+        result = _finish(unit, result, wall_s, cpu_s)
         store.append(result)
         summary.ran += 1
         name = "ok" if result.ok else (result.failure.value if result.failure else "not_lifted")
@@ -262,12 +264,12 @@ def _worker_main(conn: multiprocessing.connection.Connection, trial_fn: TrialFn,
             conn.send(("start", index))  # the time limit runs from here, not from the worker's start-up
         except (BrokenPipeError, OSError):
             return
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             result = trial_fn(scenario, trial, planner=planner, video=video)
-            reply = ("ok", index, result.to_json(), time.perf_counter() - t0)
+            reply = ("ok", index, result.to_json(), time.perf_counter() - t0, time.process_time() - c0)
         except BaseException:  # noqa: BLE001 - any failure of one trial is recorded, not fatal
-            reply = ("error", index, traceback.format_exc(), time.perf_counter() - t0)
+            reply = ("error", index, traceback.format_exc(), time.perf_counter() - t0, time.process_time() - c0)
         try:
             conn.send(reply)
         except (BrokenPipeError, OSError):
@@ -388,13 +390,13 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
                         w.started = time.monotonic()
                         continue
                     if msg is not None:
-                        status, index, payload, wall = msg
+                        status, index, payload, wall, cpu = msg
                         unit, w.unit = w.unit, None
                         assert unit.index == index, (unit.index, index)
                         if status == "ok":
-                            on_result(unit, TrialResult.from_json(payload), wall)
+                            on_result(unit, TrialResult.from_json(payload), wall, cpu)
                         else:
-                            on_result(unit, _error_result(unit, payload), wall)
+                            on_result(unit, _error_result(unit, payload), wall, cpu)
                         continue
                 if w.conn in ready or w.proc.sentinel in ready:
                     w.proc.join(timeout=5)
@@ -439,12 +441,12 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
 
 def _ray_trial(trial_fn: TrialFn, scenario: Any, trial: int, planner: str, video: Path | None) -> tuple:
     """The Ray task: the same trial function, its result as JSON (or the traceback)."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         result = trial_fn(scenario, trial, planner=planner, video=video)
-        return ("ok", result.to_json(), time.perf_counter() - t0)
+        return ("ok", result.to_json(), time.perf_counter() - t0, time.process_time() - c0)
     except Exception:  # noqa: BLE001
-        return ("error", traceback.format_exc(), time.perf_counter() - t0)
+        return ("error", traceback.format_exc(), time.perf_counter() - t0, time.process_time() - c0)
 
 
 def _run_ray(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeout_s: float,
@@ -484,7 +486,7 @@ def _run_ray(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeout_
                 for ref in ready:
                     unit, started = inflight.pop(ref)
                     try:
-                        status, payload, wall = ray.get(ref)
+                        status, payload, wall, cpu = ray.get(ref)
                     except ray.exceptions.RayError as exc:
                         wall = time.monotonic() - started
                         on_result(unit, failure_result(unit, FailureReason.CRASHED,
@@ -492,9 +494,9 @@ def _run_ray(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeout_
                                   wall)
                         continue
                     if status == "ok":
-                        on_result(unit, TrialResult.from_json(payload), wall)
+                        on_result(unit, TrialResult.from_json(payload), wall, cpu)
                     else:
-                        on_result(unit, _error_result(unit, payload), wall)
+                        on_result(unit, _error_result(unit, payload), wall, cpu)
                 now = time.monotonic()
                 for ref, (unit, started) in list(inflight.items()):
                     if now - started > timeout_s:

@@ -40,7 +40,7 @@ _VOLATILE = {"plan_ms", "ik_ms", "perception_s", "sim_wall_s", "realtime_factor"
 
 def deterministic(result: TrialResult) -> dict:
     d = {k: v for k, v in result.to_dict().items() if k not in _VOLATILE}
-    d["batch"] = {k: v for k, v in result.extra.get("batch", {}).items() if k != "wall_s"}
+    d["batch"] = {k: v for k, v in result.extra.get("batch", {}).items() if k not in ("wall_s", "cpu_s")}
     return d
 
 
