@@ -362,15 +362,19 @@ def test_video_every_k_passes_a_path_to_every_kth_unit(tmp_path: Path) -> None:
 
 def test_ray_backend_gives_the_same_results_as_the_local_backend(tmp_path: Path,
                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
-    """A local Ray instance with 2 CPUs runs the same trial function into the same kind of store."""
+    """A local Ray instance with 2 CPUs runs the same trial function into the same kind of store, and resumes
+    a store the local backend started: only the missing trials run, and all equal the local run's."""
     pytest.importorskip("ray")
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(REPO), str(HERE), os.environ.get("PYTHONPATH", "")]))
-    ray_store = ResultStore(tmp_path / "ray")
-    summary = run_batch(small(), ray_store, trial_fn=batch_fakes.raising_trial, workers=2, backend="ray")
-    assert summary.ran == 8
     local = ResultStore(tmp_path / "local")
     run_batch(small(), local, trial_fn=batch_fakes.raising_trial, workers=2)
-    assert by_key(ray_store) == by_key(local)
+    lines = (tmp_path / "local" / "trials.jsonl").read_text().splitlines()
+    (tmp_path / "ray").mkdir()
+    (tmp_path / "ray" / "trials.jsonl").write_text("\n".join(lines[:3]) + "\n")
+    ray_store = ResultStore(tmp_path / "ray")
+    summary = run_batch(small(), ray_store, trial_fn=batch_fakes.raising_trial, workers=2, backend="ray")
+    assert summary.skipped == 3 and summary.ran == 5
+    assert by_key(ResultStore(tmp_path / "ray")) == by_key(local)
     assert sum(r.failure is FailureReason.ERROR for r in ray_store) == 2
 
 
