@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import atexit
 import json
 import logging
 import re
+from collections import OrderedDict
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -12,15 +14,15 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.perception.camera import Frame, object_mask, render
+from sim.perception.camera import CameraRenderer, Frame, object_mask
 from sim.perception.completion import CompletedCloud, complete
 from sim.errors import SimError
 from sim.world.objects import SimObject, make_object
 from sim.scenario import Scenario, camera_mount, sample_object_pose, streams
 from sim.execution.stepping import settle
-from sim.world.scene import CameraMount, Scene, build_scene
+from sim.world.scene import CameraMount, Scene, build_scene, place_object
 
-__all__ = ["Snapshot", "take_snapshot", "write_snapshot", "write_ply", "depth_colormap", "seg_colormap",
+__all__ = ["Snapshot", "take_snapshot", "clear_scene_cache", "write_snapshot", "write_ply", "depth_colormap", "seg_colormap",
            "SNAPSHOT_FILES"]
 
 log = logging.getLogger(__name__)
@@ -72,22 +74,65 @@ def take_snapshot(scenario: Scenario, *, trial: int = 0,
         timings[name] = time.perf_counter() - t0
         return out
 
-    obj = step("object", f"object {scenario.object.name}", lambda: make_object(scenario.object))
-    pose = sample_object_pose(scenario, obj, rng.pose)
-    mount = camera_mount(scenario)
-    scene = step("scene", "composing the scene",
-                 lambda: build_scene(obj, object_pose=pose, cameras=[mount], spec=scenario.scene))
+    cached = _cache_get(scenario)
+    if cached is not None:
+        obj, scene, renderer = cached
+        pose = sample_object_pose(scenario, obj, rng.pose)
+        mount = camera_mount(scenario)
+        step("scene", "placing the object in the cached scene", lambda: place_object(scene, pose))
+    else:
+        obj = step("object", f"object {scenario.object.name}", lambda: make_object(scenario.object))
+        pose = sample_object_pose(scenario, obj, rng.pose)
+        mount = camera_mount(scenario)
+        scene = step("scene", "composing the scene",
+                     lambda: build_scene(obj, object_pose=pose, cameras=[mount], spec=scenario.scene))
+        renderer = CameraRenderer(scene.model, mount.width, mount.height)
+        _cache_put(scenario, obj, scene, renderer)
     step("settle", "settling the object", lambda: settle(scene))
     noise = scenario.camera.noise
     cam_rng = rng.camera if noise.enabled else None
     frame = step("render", f"rendering the D455 ({mount.width}x{mount.height})",
-                 lambda: render(scene, mount, rng=cam_rng, noise=noise))
+                 lambda: renderer.render(scene.data, mount, rng=cam_rng, noise=noise))
     cloud = step("completion", f"completing the cloud ({scenario.completion.method})",
                  lambda: complete(scenario.completion, scene=scene, frame=frame, camera=mount, obj=obj,
                                   rng=rng.completion, camera_rng=cam_rng, noise=noise))
     log.info("snapshot %s trial %d: %d cloud points (%d observed)", scenario.name, trial,
              len(cloud.points), cloud.n_observed)
     return Snapshot(scenario, trial, obj, scene, mount, frame, cloud, timings)
+
+
+# Scenes kept per process, keyed by what the model depends on (object, scene, camera): trials of one
+# object reuse the compiled model and its GL context instead of building both again (compile 60-130 ms,
+# a renderer 100-300 ms on the CPU). Two entries: a batch alternating two objects still hits.
+_CACHE_SIZE = 2
+_CACHE: OrderedDict[str, tuple[SimObject, Scene, CameraRenderer]] = OrderedDict()
+
+
+def _cache_key(scenario: Scenario) -> str:
+    return repr((scenario.object, scenario.scene, scenario.camera))
+
+
+def _cache_get(scenario: Scenario) -> tuple[SimObject, Scene, CameraRenderer] | None:
+    key = _cache_key(scenario)
+    entry = _CACHE.get(key)
+    if entry is not None:
+        _CACHE.move_to_end(key)
+    return entry
+
+
+def _cache_put(scenario: Scenario, obj: SimObject, scene: Scene, renderer: CameraRenderer) -> None:
+    _CACHE[_cache_key(scenario)] = (obj, scene, renderer)
+    while len(_CACHE) > _CACHE_SIZE:
+        _, (_, _, old) = _CACHE.popitem(last=False)
+        old.close()
+
+
+@atexit.register
+def clear_scene_cache() -> None:
+    """Drop the cached scenes and free their GL contexts (tests use it to compare cold and warm runs)."""
+    while _CACHE:
+        _, (_, _, renderer) = _CACHE.popitem()
+        renderer.close()
 
 
 def write_ply(path: str | Path, points: np.ndarray, confidence: np.ndarray | None = None) -> None:
@@ -104,7 +149,9 @@ def write_ply(path: str | Path, points: np.ndarray, confidence: np.ndarray | Non
               f"element vertex {len(pts)}"]
     header += [f"property float {name}" for name, _ in fields]
     header.append("end_header")
-    Path(path).write_bytes(("\n".join(header) + "\n").encode("ascii") + rec.tobytes())
+    from quickgrasp.fileio import atomic_write_bytes
+
+    atomic_write_bytes(path, ("\n".join(header) + "\n").encode("ascii") + rec.tobytes())
 
 
 def depth_colormap(depth: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -156,11 +203,14 @@ def write_snapshot(snap: Snapshot, out: str | Path) -> dict[str, Path]:
     """Write ``SNAPSHOT_FILES`` into ``out`` (created); returns name -> path."""
     import imageio.v3 as iio
 
+    from quickgrasp.fileio import atomic_path, atomic_write_text
+
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     frame = snap.frame
     paths = {name: out / name for name in SNAPSHOT_FILES}
-    iio.imwrite(paths["rgb.png"], frame.rgb)
+    with atomic_path(paths["rgb.png"]) as tmp:
+        iio.imwrite(tmp, frame.rgb)
     valid = frame.depth[frame.depth > 0]
     if len(valid) == 0:
         raise SimError("the depth image has no valid pixel; move the camera beyond the minimum range")
@@ -169,9 +219,12 @@ def write_snapshot(snap: Snapshot, out: str | Path) -> dict[str, Path]:
     obj_depth = frame.depth[mask & (frame.depth > 0)]
     if len(obj_depth):  # spend the colours on the workspace: up to 0.5 m behind the object
         hi = min(hi, float(obj_depth.max()) + 0.5)
-    _depth_figure(frame.depth, lo, hi, paths["depth.png"])
-    np.save(paths["depth.npy"], frame.depth)
-    iio.imwrite(paths["seg.png"], seg_colormap(frame.seg, snap.scene.object_geom_ids))
+    with atomic_path(paths["depth.png"]) as tmp:
+        _depth_figure(frame.depth, lo, hi, tmp)
+    with atomic_path(paths["depth.npy"]) as tmp:
+        np.save(tmp, frame.depth)
+    with atomic_path(paths["seg.png"]) as tmp:
+        iio.imwrite(tmp, seg_colormap(frame.seg, snap.scene.object_geom_ids))
     write_ply(paths["cloud.ply"], snap.cloud.points, snap.cloud.confidence)
     info = {
         "scenario": snap.scenario.name,
@@ -197,5 +250,5 @@ def write_snapshot(snap: Snapshot, out: str | Path) -> dict[str, Path]:
     # One line per innermost list of numbers (matrix rows, vectors) keeps the file readable.
     text = re.sub(r"\[\s+([-+0-9.eE,\s]+?)\s+\]",
                   lambda mt: "[" + ", ".join(x.strip() for x in mt.group(1).split(",")) + "]", text)
-    paths["camera.json"].write_text(text + "\n", encoding="utf-8")
+    atomic_write_text(paths["camera.json"], text + "\n")
     return paths

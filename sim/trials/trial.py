@@ -58,7 +58,7 @@ def _r(value: float | None, digits: int = 4) -> float | None:
 
 def _contact_error(outcome: RolloutOutcome, planned: np.ndarray) -> float | None:
     """Mean distance [mm] between the planned contacts (carried with the object from its settled pose to its
-    pose at closure) and the pads' force-weighted contact points, pads matched to contacts optimally."""
+    pose at closure) and the centres of the pads' inner faces, pads matched to contacts optimally."""
     pads = outcome.pad_points_at_close
     if "closed" not in outcome.phases or any(p is None for p in pads) or len(planned) != 2:
         return None
@@ -83,7 +83,8 @@ def _classify(outcome: RolloutOutcome, scenario: Scenario) -> tuple[bool, Failur
     held = all(outcome.pads_touching_at_end)
     if rise < 1000 * cfg.lift_threshold or not held:
         where = "between both pads" if held else "out of the pads"
-        return False, FailureReason.DROPPED, (f"the object ended {rise:.0f} mm above its start, {where} "
+        height = f"{rise:.0f} mm above" if rise >= 0 else f"{-rise:.0f} mm below"
+        return False, FailureReason.DROPPED, (f"the object ended {height} its start, {where} "
                                               f"(a lift needs >= {1000 * cfg.lift_threshold:.0f} mm between both pads)"), rise
     total = slip(outcome, "closed", last)
     if total is not None and total[0] > 1000 * cfg.slip_threshold:
