@@ -350,6 +350,23 @@ def test_progress_prints_one_line_per_n_trials_off_a_terminal(tmp_path: Path) ->
     assert "trials/min" in lines[0] and "ETA" in lines[0]
 
 
+def test_progress_on_a_terminal_is_a_bar_with_rate_and_eta() -> None:
+    import io
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    out = Terminal()
+    progress = Progress(8, 2, stream=out, name="small")
+    for r in _results(3):
+        progress(r)
+    progress.close()
+    text = out.getvalue()
+    assert "small:" in text and "5/8" in text and ("trial/s" in text or "s/trial" in text)
+    assert "<" in text  # tqdm's elapsed<remaining (the ETA)
+
+
 def test_video_every_k_passes_a_path_to_every_kth_unit(tmp_path: Path) -> None:
     store = ResultStore(tmp_path)
     run_batch(small(), store, trial_fn=batch_fakes.fake_trial, workers=1, video_every=3)
