@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"speed-up over {base} worker: " + ", ".join(f"{w}: {s:.2f}x" for w, s in speedup.items()))
     load = os.getloadavg()
     cpu = {w: runs[w]["phases_median_s"]["worker_cpu_s"] for w in ns.workers}
-    print(f"worker CPU per trial (median): " + ", ".join(f"{w} workers {c:.3f} s" for w, c in cpu.items() if c)
+    print("worker CPU per trial (median): " + ", ".join(f"{w} workers {c:.3f} s" for w, c in cpu.items() if c)
           + f"; load average at the end {load[0]:.2f} on {os.cpu_count()} CPUs (other processes count too)")
     print(f"identical results across worker counts: {'yes' if identical else 'NO'}")
     print("median time per trial (" + f"{ns.workers[-1]} workers): " + ", ".join(

@@ -23,7 +23,7 @@ import signal
 import sys
 import time
 import traceback
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
@@ -511,8 +511,3 @@ def _run_ray(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeout_
     finally:
         if owned:
             ray.shutdown()
-
-
-def units_of(batch: Batch, store: ResultStore) -> Iterable[TrialUnit]:
-    """The units of ``batch`` the store does not hold yet, in expansion order."""
-    return [u for u in expand(batch) if u.key not in store]

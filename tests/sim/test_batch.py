@@ -3,7 +3,6 @@ raising, hanging and dying trials, SIGKILL of the whole batch and resumes; Ray g
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import signal
