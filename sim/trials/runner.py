@@ -44,6 +44,9 @@ TrialFn = Callable[..., TrialResult]
 _POLL_S = 0.5
 # A new worker must start its first trial within this long (imports, on a loaded machine) [s].
 _STARTUP_S = 120.0
+# Workers that die (or hang) before starting a trial this many times in a row stop the batch: the
+# cause is the environment (an import error, an unguarded main module), not any trial.
+_STARTUP_FAILURES = 3
 
 
 @dataclass
@@ -360,6 +363,7 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
 
     # One slot per worker; a slot whose worker died or was killed is refilled when work is left.
     pool: list[_Worker | None] = [spawn() for _ in range(min(workers, len(todo)))]
+    startup_failures = 0
     try:
         while pending or any(w is not None and w.unit is not None for w in pool):
             for i in range(len(pool)):
@@ -388,6 +392,7 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
                         msg = None
                     if msg is not None and msg[0] == "start":
                         w.started = time.monotonic()
+                        startup_failures = 0
                         continue
                     if msg is not None:
                         status, index, payload, wall, cpu = msg
@@ -401,13 +406,24 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
                 if w.conn in ready or w.proc.sentinel in ready:
                     w.proc.join(timeout=5)
                     code = w.proc.exitcode
-                    if w.unit is not None:
-                        wall = time.monotonic() - (w.started or w.assigned)
+                    if w.unit is not None and w.started is None:  # died before the trial began: retry it
+                        startup_failures += 1
+                        log.warning("worker %d died (%s) before starting trial %d", w.proc.pid, _exit_text(code),
+                                    w.unit.index)
+                        pending.appendleft(w.unit)
+                        w.unit = None
+                        if startup_failures >= _STARTUP_FAILURES:
+                            raise SimError(
+                                f"{startup_failures} worker processes in a row died ({_exit_text(code)}) before "
+                                f"starting a trial; their stderr above says why (a script that runs a batch "
+                                f"must guard its code with `if __name__ == \"__main__\":`)")
+                    elif w.unit is not None:
+                        wall = time.monotonic() - w.started
                         log.warning("worker %d died (%s) running trial %d", w.proc.pid, _exit_text(code),
                                     w.unit.index)
                         on_result(w.unit, failure_result(
                             w.unit, FailureReason.CRASHED,
-                            f"the worker process died ({_exit_text(code)}) after {wall:.1f} s"), wall)
+                            f"the worker process died ({_exit_text(code)}) during the trial"), wall)
                         w.unit = None
                     w.kill()
                     pool[i] = None
@@ -419,8 +435,8 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
                     result = failure_result(w.unit, FailureReason.TIMEOUT,
                                             f"ran past the {timeout_s:g} s time limit; worker killed")
                 elif w.started is None and now - w.assigned > _STARTUP_S:
-                    result = failure_result(w.unit, FailureReason.CRASHED,
-                                            f"the worker did not start the trial within {_STARTUP_S:g} s; killed")
+                    raise SimError(f"a worker process did not start its trial within {_STARTUP_S:g} s of "
+                                   f"being spawned; the machine is overloaded or the worker hangs on import")
                 else:
                     continue
                 unit, w.unit = w.unit, None
@@ -490,7 +506,7 @@ def _run_ray(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeout_
                     except ray.exceptions.RayError as exc:
                         wall = time.monotonic() - started
                         on_result(unit, failure_result(unit, FailureReason.CRASHED,
-                                                       f"the Ray task failed ({type(exc).__name__}) after {wall:.1f} s"),
+                                                       f"the Ray task failed ({type(exc).__name__})"),
                                   wall)
                         continue
                     if status == "ok":

@@ -17,6 +17,9 @@ import numpy as np
 from sim.scenario import Scenario, scenario_digest, streams
 from sim.trials.result import FailureReason, TrialResult
 
+if os.environ.get("QG_FAKE_BROKEN_IMPORT"):  # a worker whose imports fail (the parent imported us before)
+    raise ImportError("batch_fakes cannot be imported in this environment")
+
 
 def fake_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp", video=None) -> TrialResult:
     """A plausible result drawn from the trial's rollout stream (the planner shifts the odds)."""

@@ -245,6 +245,19 @@ def test_worker_killed_mid_trial_is_recorded_as_crashed_and_the_pool_recovers(tm
     assert sum(r.detail == "fake trial" for r in store) == 4
 
 
+def test_workers_that_die_before_starting_a_trial_stop_the_batch_without_blaming_a_trial(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A worker that cannot even load the trial function is not a CRASHED trial: after 3 such deaths in a
+    row the batch stops with an error, and nothing is recorded."""
+    from sim.errors import SimError
+
+    monkeypatch.setenv("QG_FAKE_BROKEN_IMPORT", "1")
+    store = ResultStore(tmp_path)
+    with pytest.raises(SimError, match="before starting a trial"):
+        run_batch(small(), store, trial_fn=batch_fakes.fake_trial, workers=1)
+    assert len(store) == 0 and not (tmp_path / "trials.jsonl").exists()
+
+
 def test_result_of_the_wrong_trial_is_an_error(tmp_path: Path) -> None:
     store = ResultStore(tmp_path)
     run_batch(expand(small())[:2], store, trial_fn=batch_fakes.wrong_trial, workers=1)
