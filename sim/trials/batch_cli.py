@@ -131,8 +131,13 @@ def batch_command(args: BatchArgs) -> int:
 
 def report_command(args: ReportArgs) -> int:
     """Write the report of a results folder; prints where."""
+    from sim.errors import ScenarioError
     from sim.trials.report import write_report
+    from sim.trials.store import TRIALS_FILE
 
+    if not (args.folder / TRIALS_FILE).is_file():  # bad input (exit 2), not a failure of the testbed
+        raise ScenarioError(f"{args.folder} has no {TRIALS_FILE}; run `quickgrasp-sim batch SCENARIO --out "
+                            f"{args.folder}` first")
     paths = write_report(args.folder, out=args.out)
     print("wrote " + ", ".join(str(paths[n]) for n in ("report.md", "report.html", "trials.csv"))
           + f" and {sum(1 for n in paths if n.endswith('.png'))} figures")
