@@ -23,7 +23,7 @@ import signal
 import sys
 import time
 import traceback
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
@@ -33,7 +33,8 @@ from sim.trials.batch import Batch, TrialUnit, expand
 from sim.trials.result import FailureReason, TrialResult
 from sim.trials.store import ResultStore
 
-__all__ = ["BACKENDS", "TrialFn", "BatchSummary", "Progress", "run_batch", "failure_result", "video_path"]
+__all__ = ["BACKENDS", "TrialFn", "BatchSummary", "Progress", "run_batch", "failure_result", "video_path",
+           "worker_threads"]
 
 log = logging.getLogger(__name__)
 
@@ -43,6 +44,9 @@ TrialFn = Callable[..., TrialResult]
 _POLL_S = 0.5
 # A new worker must start its first trial within this long (imports, on a loaded machine) [s].
 _STARTUP_S = 120.0
+# Workers that die (or hang) before starting a trial this many times in a row stop the batch: the
+# cause is the environment (an import error, an unguarded main module), not any trial.
+_STARTUP_FAILURES = 3
 
 
 @dataclass
@@ -89,7 +93,7 @@ def video_path(root: Path, unit: TrialUnit, video_every: int) -> Path | None:
     return root / "videos" / f"{unit.index:05d}_{safe}_{unit.planner}_pose{unit.pose}.mp4"
 
 
-def _finish(unit: TrialUnit, result: TrialResult, wall_s: float) -> TrialResult:
+def _finish(unit: TrialUnit, result: TrialResult, wall_s: float, cpu_s: float | None = None) -> TrialResult:
     """``result`` checked against its unit, with the batch's bookkeeping in ``extra["batch"]``."""
     if not result.scenario_digest:
         result = dataclasses.replace(result, scenario_digest=unit.digest)
@@ -98,6 +102,8 @@ def _finish(unit: TrialUnit, result: TrialResult, wall_s: float) -> TrialResult:
                               f"the trial function returned trial {result.key}, not {unit.key}")
     extra = dict(result.extra)
     extra["batch"] = {**unit.batch_info(), "wall_s": round(wall_s, 4)}
+    if cpu_s is not None:  # CPU time of the worker process (all its threads) during the trial
+        extra["batch"]["cpu_s"] = round(cpu_s, 4)
     return dataclasses.replace(result, extra=extra)
 
 
@@ -202,8 +208,8 @@ def run_batch(batch: Batch | Sequence[TrialUnit], store: ResultStore, *, trial_f
     summary = BatchSummary(total=len(units), skipped=len(units) - len(todo))
     t0 = time.monotonic()
 
-    def on_result(unit: TrialUnit, result: TrialResult, wall_s: float) -> None:
-        result = _finish(unit, result, wall_s)
+    def on_result(unit: TrialUnit, result: TrialResult, wall_s: float, cpu_s: float | None = None) -> None:
+        result = _finish(unit, result, wall_s, cpu_s)
         store.append(result)
         summary.ran += 1
         name = "ok" if result.ok else (result.failure.value if result.failure else "not_lifted")
@@ -261,24 +267,51 @@ def _worker_main(conn: multiprocessing.connection.Connection, trial_fn: TrialFn,
             conn.send(("start", index))  # the time limit runs from here, not from the worker's start-up
         except (BrokenPipeError, OSError):
             return
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             result = trial_fn(scenario, trial, planner=planner, video=video)
-            reply = ("ok", index, result.to_json(), time.perf_counter() - t0)
+            reply = ("ok", index, result.to_json(), time.perf_counter() - t0, time.process_time() - c0)
         except BaseException:  # noqa: BLE001 - any failure of one trial is recorded, not fatal
-            reply = ("error", index, traceback.format_exc(), time.perf_counter() - t0)
+            reply = ("error", index, traceback.format_exc(), time.perf_counter() - t0, time.process_time() - c0)
         try:
             conn.send(reply)
         except (BrokenPipeError, OSError):
             return
 
 
+# Thread pools a trial's libraries start (OpenMP in Open3D and CoACD, BLAS, Mesa's llvmpipe renderer).
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS",
+                "LP_NUM_THREADS")
+
+
+def worker_threads(workers: int) -> int:
+    """Threads per worker: the CPUs this process may use, shared out (at least 1)."""
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, cpus // workers)
+
+
+def _worker_env(threads: int) -> dict[str, str]:
+    """Thread caps for a worker's libraries; variables the user set are kept."""
+    return {k: str(threads) for k in _THREAD_VARS if k not in os.environ}
+
+
 class _Worker:
-    def __init__(self, ctx: Any, trial_fn: TrialFn) -> None:
+    def __init__(self, ctx: Any, trial_fn: TrialFn, env: dict[str, str] | None = None) -> None:
         self.conn, child = ctx.Pipe()
         self.proc = ctx.Process(target=_worker_main, args=(child, trial_fn, os.getpid()), daemon=True,
                                 name="quickgrasp-trial-worker")
-        self.proc.start()
+        # A spawned child starts from os.environ as it is now, so the caps apply before any library loads
+        # (two workers each running a 2-thread renderer on 2 cores would only slow each other down).
+        saved = {k: os.environ.get(k) for k in (env or {})}
+        os.environ.update(env or {})
+        try:
+            self.proc.start()
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
         child.close()
         self.unit: TrialUnit | None = None
         self.assigned = 0.0
@@ -323,13 +356,19 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
                mp_context: str, **_: Any) -> None:
     ctx = multiprocessing.get_context(mp_context)
     pending = collections.deque(todo)
+    env = _worker_env(worker_threads(workers))
+
+    def spawn() -> _Worker:
+        return _Worker(ctx, trial_fn, env)
+
     # One slot per worker; a slot whose worker died or was killed is refilled when work is left.
-    pool: list[_Worker | None] = [_Worker(ctx, trial_fn) for _ in range(min(workers, len(todo)))]
+    pool: list[_Worker | None] = [spawn() for _ in range(min(workers, len(todo)))]
+    startup_failures = 0
     try:
         while pending or any(w is not None and w.unit is not None for w in pool):
             for i in range(len(pool)):
                 if pool[i] is None and pending:
-                    pool[i] = _Worker(ctx, trial_fn)
+                    pool[i] = spawn()
                 w = pool[i]
                 if w is not None and w.unit is None and pending:
                     unit = pending.popleft()
@@ -353,26 +392,38 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
                         msg = None
                     if msg is not None and msg[0] == "start":
                         w.started = time.monotonic()
+                        startup_failures = 0
                         continue
                     if msg is not None:
-                        status, index, payload, wall = msg
+                        status, index, payload, wall, cpu = msg
                         unit, w.unit = w.unit, None
                         assert unit.index == index, (unit.index, index)
                         if status == "ok":
-                            on_result(unit, TrialResult.from_json(payload), wall)
+                            on_result(unit, TrialResult.from_json(payload), wall, cpu)
                         else:
-                            on_result(unit, _error_result(unit, payload), wall)
+                            on_result(unit, _error_result(unit, payload), wall, cpu)
                         continue
                 if w.conn in ready or w.proc.sentinel in ready:
                     w.proc.join(timeout=5)
                     code = w.proc.exitcode
-                    if w.unit is not None:
-                        wall = time.monotonic() - (w.started or w.assigned)
+                    if w.unit is not None and w.started is None:  # died before the trial began: retry it
+                        startup_failures += 1
+                        log.warning("worker %d died (%s) before starting trial %d", w.proc.pid, _exit_text(code),
+                                    w.unit.index)
+                        pending.appendleft(w.unit)
+                        w.unit = None
+                        if startup_failures >= _STARTUP_FAILURES:
+                            raise SimError(
+                                f"{startup_failures} worker processes in a row died ({_exit_text(code)}) before "
+                                f"starting a trial; their stderr above says why (a script that runs a batch "
+                                f"must guard its code with `if __name__ == \"__main__\":`)")
+                    elif w.unit is not None:
+                        wall = time.monotonic() - w.started
                         log.warning("worker %d died (%s) running trial %d", w.proc.pid, _exit_text(code),
                                     w.unit.index)
                         on_result(w.unit, failure_result(
                             w.unit, FailureReason.CRASHED,
-                            f"the worker process died ({_exit_text(code)}) after {wall:.1f} s"), wall)
+                            f"the worker process died ({_exit_text(code)}) during the trial"), wall)
                         w.unit = None
                     w.kill()
                     pool[i] = None
@@ -384,8 +435,8 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
                     result = failure_result(w.unit, FailureReason.TIMEOUT,
                                             f"ran past the {timeout_s:g} s time limit; worker killed")
                 elif w.started is None and now - w.assigned > _STARTUP_S:
-                    result = failure_result(w.unit, FailureReason.CRASHED,
-                                            f"the worker did not start the trial within {_STARTUP_S:g} s; killed")
+                    raise SimError(f"a worker process did not start its trial within {_STARTUP_S:g} s of "
+                                   f"being spawned; the machine is overloaded or the worker hangs on import")
                 else:
                     continue
                 unit, w.unit = w.unit, None
@@ -406,12 +457,12 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
 
 def _ray_trial(trial_fn: TrialFn, scenario: Any, trial: int, planner: str, video: Path | None) -> tuple:
     """The Ray task: the same trial function, its result as JSON (or the traceback)."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         result = trial_fn(scenario, trial, planner=planner, video=video)
-        return ("ok", result.to_json(), time.perf_counter() - t0)
+        return ("ok", result.to_json(), time.perf_counter() - t0, time.process_time() - c0)
     except Exception:  # noqa: BLE001
-        return ("error", traceback.format_exc(), time.perf_counter() - t0)
+        return ("error", traceback.format_exc(), time.perf_counter() - t0, time.process_time() - c0)
 
 
 def _run_ray(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeout_s: float,
@@ -428,7 +479,8 @@ def _run_ray(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeout_
         else:
             # A private local instance; the dashboard stays off (and would bind to 127.0.0.1 only).
             ray.init(num_cpus=workers, include_dashboard=False, dashboard_host="127.0.0.1",
-                     log_to_driver=False, configure_logging=False)
+                     log_to_driver=False, configure_logging=False,
+                     runtime_env={"env_vars": _worker_env(1)})  # one CPU per task: one thread each
         owned = True
     try:
         slots = max(1, int(ray.cluster_resources().get("CPU", workers))) if ray_address else workers
@@ -450,17 +502,17 @@ def _run_ray(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeout_
                 for ref in ready:
                     unit, started = inflight.pop(ref)
                     try:
-                        status, payload, wall = ray.get(ref)
+                        status, payload, wall, cpu = ray.get(ref)
                     except ray.exceptions.RayError as exc:
                         wall = time.monotonic() - started
                         on_result(unit, failure_result(unit, FailureReason.CRASHED,
-                                                       f"the Ray task failed ({type(exc).__name__}) after {wall:.1f} s"),
+                                                       f"the Ray task failed ({type(exc).__name__})"),
                                   wall)
                         continue
                     if status == "ok":
-                        on_result(unit, TrialResult.from_json(payload), wall)
+                        on_result(unit, TrialResult.from_json(payload), wall, cpu)
                     else:
-                        on_result(unit, _error_result(unit, payload), wall)
+                        on_result(unit, _error_result(unit, payload), wall, cpu)
                 now = time.monotonic()
                 for ref, (unit, started) in list(inflight.items()):
                     if now - started > timeout_s:
@@ -475,8 +527,3 @@ def _run_ray(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeout_
     finally:
         if owned:
             ray.shutdown()
-
-
-def units_of(batch: Batch, store: ResultStore) -> Iterable[TrialUnit]:
-    """The units of ``batch`` the store does not hold yet, in expansion order."""
-    return [u for u in expand(batch) if u.key not in store]

@@ -3,7 +3,6 @@ raising, hanging and dying trials, SIGKILL of the whole batch and resumes; Ray g
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import signal
@@ -40,7 +39,7 @@ _VOLATILE = {"plan_ms", "ik_ms", "perception_s", "sim_wall_s", "realtime_factor"
 
 def deterministic(result: TrialResult) -> dict:
     d = {k: v for k, v in result.to_dict().items() if k not in _VOLATILE}
-    d["batch"] = {k: v for k, v in result.extra.get("batch", {}).items() if k != "wall_s"}
+    d["batch"] = {k: v for k, v in result.extra.get("batch", {}).items() if k not in ("wall_s", "cpu_s")}
     return d
 
 
@@ -197,6 +196,20 @@ def test_batch_of_8_on_2_workers_runs_each_trial_once_reusing_workers(tmp_path: 
     assert len((tmp_path / "trials.jsonl").read_text().splitlines()) == 8
 
 
+def test_workers_share_the_cpus_out_and_the_parent_environment_is_untouched(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each of N workers caps its libraries' threads at cpus // N; the parent's own variables are unchanged."""
+    from sim.trials.runner import worker_threads
+
+    for name in ("OMP_NUM_THREADS", "LP_NUM_THREADS"):
+        monkeypatch.delenv(name, raising=False)
+    store = ResultStore(tmp_path)
+    run_batch(expand(small())[:2], store, trial_fn=batch_fakes.env_trial, workers=2)
+    expected = str(worker_threads(2))
+    assert all(r.extra["threads"] == {"OMP_NUM_THREADS": expected, "LP_NUM_THREADS": expected} for r in store)
+    assert "OMP_NUM_THREADS" not in os.environ
+
+
 def test_trial_that_raises_is_recorded_and_the_others_finish(tmp_path: Path) -> None:
     store = ResultStore(tmp_path)
     run_batch(small(), store, trial_fn=batch_fakes.raising_trial, workers=2)
@@ -230,6 +243,19 @@ def test_worker_killed_mid_trial_is_recorded_as_crashed_and_the_pool_recovers(tm
     details = " ".join(r.detail for r in crashed)
     assert "exit status 3" in details and "SIGKILL" in details
     assert sum(r.detail == "fake trial" for r in store) == 4
+
+
+def test_workers_that_die_before_starting_a_trial_stop_the_batch_without_blaming_a_trial(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A worker that cannot even load the trial function is not a CRASHED trial: after 3 such deaths in a
+    row the batch stops with an error, and nothing is recorded."""
+    from sim.errors import SimError
+
+    monkeypatch.setenv("QG_FAKE_BROKEN_IMPORT", "1")
+    store = ResultStore(tmp_path)
+    with pytest.raises(SimError, match="before starting a trial"):
+        run_batch(small(), store, trial_fn=batch_fakes.fake_trial, workers=1)
+    assert len(store) == 0 and not (tmp_path / "trials.jsonl").exists()
 
 
 def test_result_of_the_wrong_trial_is_an_error(tmp_path: Path) -> None:
@@ -336,6 +362,23 @@ def test_progress_prints_one_line_per_n_trials_off_a_terminal(tmp_path: Path) ->
     assert "trials/min" in lines[0] and "ETA" in lines[0]
 
 
+def test_progress_on_a_terminal_is_a_bar_with_rate_and_eta() -> None:
+    import io
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    out = Terminal()
+    progress = Progress(8, 2, stream=out, name="small")
+    for r in _results(3):
+        progress(r)
+    progress.close()
+    text = out.getvalue()
+    assert "small:" in text and "5/8" in text and ("trial/s" in text or "s/trial" in text)
+    assert "<" in text  # tqdm's elapsed<remaining (the ETA)
+
+
 def test_video_every_k_passes_a_path_to_every_kth_unit(tmp_path: Path) -> None:
     store = ResultStore(tmp_path)
     run_batch(small(), store, trial_fn=batch_fakes.fake_trial, workers=1, video_every=3)
@@ -348,15 +391,19 @@ def test_video_every_k_passes_a_path_to_every_kth_unit(tmp_path: Path) -> None:
 
 def test_ray_backend_gives_the_same_results_as_the_local_backend(tmp_path: Path,
                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
-    """A local Ray instance with 2 CPUs runs the same trial function into the same kind of store."""
+    """A local Ray instance with 2 CPUs runs the same trial function into the same kind of store, and resumes
+    a store the local backend started: only the missing trials run, and all equal the local run's."""
     pytest.importorskip("ray")
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(REPO), str(HERE), os.environ.get("PYTHONPATH", "")]))
-    ray_store = ResultStore(tmp_path / "ray")
-    summary = run_batch(small(), ray_store, trial_fn=batch_fakes.raising_trial, workers=2, backend="ray")
-    assert summary.ran == 8
     local = ResultStore(tmp_path / "local")
     run_batch(small(), local, trial_fn=batch_fakes.raising_trial, workers=2)
-    assert by_key(ray_store) == by_key(local)
+    lines = (tmp_path / "local" / "trials.jsonl").read_text().splitlines()
+    (tmp_path / "ray").mkdir()
+    (tmp_path / "ray" / "trials.jsonl").write_text("\n".join(lines[:3]) + "\n")
+    ray_store = ResultStore(tmp_path / "ray")
+    summary = run_batch(small(), ray_store, trial_fn=batch_fakes.raising_trial, workers=2, backend="ray")
+    assert summary.skipped == 3 and summary.ran == 5
+    assert by_key(ResultStore(tmp_path / "ray")) == by_key(local)
     assert sum(r.failure is FailureReason.ERROR for r in ray_store) == 2
 
 
