@@ -6,7 +6,7 @@ from quickgrasp.errors import ConfigError, InputError, QuickGraspError
 from quickgrasp.gripper import GRIPPERS, ROBOTIQ_2F85, ROBOTIQ_3F_PINCH, GripperSpec, get_gripper
 from quickgrasp.io import CloudFile, load_cloud, save_ply
 from quickgrasp.planner import PlanDetails, plan, plan_with_details
-from quickgrasp.result import GraspPlan, Grasps, Status
+from quickgrasp.result import Cause, GraspPlan, Grasps, Status
 from quickgrasp.segment import Patches, soft_region_growing
 
 __version__ = "0.1.0"
@@ -27,6 +27,7 @@ __all__ = [
     "ROBOTIQ_2F85",
     "ROBOTIQ_3F_PINCH",
     "Status",
+    "Cause",
     "get_gripper",
     "load_cloud",
     "load_config",

@@ -99,8 +99,10 @@ def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
     ii, jj, common = ii[keep], jj[keep], common[keep]
 
     pts, normals, conf = cloud.points, cloud.normals, cloud.confidence
-    radius = 1.5 * cloud.voxel
-    cell = cloud.voxel * cloud.voxel
+    # A cloud sparser than the voxel (a 2 000-point sample) has gaps of its own spacing.
+    step = max(cloud.voxel, cloud.spacing)
+    radius = 1.5 * step
+    cell = step * step
     out_idx: list[tuple[int, int]] = []
     out_pairs: list[tuple[int, int]] = []
     out_area: list[float] = []

@@ -15,7 +15,7 @@ from scipy.spatial import cKDTree
 from quickgrasp.config import PlannerConfig
 from quickgrasp.errors import InputError
 
-__all__ = ["Cloud", "prepare_cloud", "voxel_downsample", "estimate_normals"]
+__all__ = ["Cloud", "prepare_cloud", "voxel_downsample", "estimate_normals", "grid_frame", "voxel_for"]
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +38,8 @@ class Cloud:
         n_input: points given (finite or not).
         tree: k-d tree over ``points``.
         neighbors: (N, K) int64 nearest-neighbour indices, sorted by distance, self first.
+        spacing: median nearest-neighbour distance after downsampling [m] (the voxel on a
+            dense cloud; larger on a cloud sparser than the voxel).
     """
 
     points: np.ndarray
@@ -49,6 +51,7 @@ class Cloud:
     n_input: int
     tree: cKDTree
     neighbors: np.ndarray
+    spacing: float = 0.0
 
     def __len__(self) -> int:
         return int(self.points.shape[0])
@@ -74,26 +77,76 @@ def _check_array(name: str, value: npt.ArrayLike | None, n: int, width: int | No
     return arr
 
 
-def _voxel_keys(points: np.ndarray, voxel: float) -> np.ndarray:
-    cells = np.floor((points - points.min(axis=0)) / voxel).astype(np.int64)
+#: Occupied voxels per (voxel edge)^2 of the box-proxy area (:func:`voxel_for`): a surface
+#: crosses more cells than its area covers and the proxy overestimates it: calibrated so the YCB objects keep 1 500-2 400 points).
+VOXEL_AREA_FACTOR = 0.7
+
+
+def grid_frame(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The voxel grid's frame: origin at the centroid, axes the principal axes, each signed
+    so that the third moment along it is positive (largest component positive when it is
+    ~0). Moves and turns with the object, so a rigid motion of the input moves the grid
+    with it, and it varies continuously under resampling.
+
+    Returns:
+        origin (3,), rotation (3, 3) with the axes as columns.
+    """
+    origin = points.mean(axis=0)
+    centred = points - origin
+    _, axes = np.linalg.eigh(centred.T @ centred / len(points))
+    axes = axes[:, ::-1].copy()                         # largest spread first
+    proj = centred @ axes
+    scale = np.sqrt(np.maximum(np.mean(proj ** 2, axis=0), 1e-30))
+    skew = np.mean(proj ** 3, axis=0) / scale ** 3
+    for j in range(3):
+        sign = np.sign(skew[j]) if abs(skew[j]) > 1e-3 else np.sign(axes[np.argmax(np.abs(axes[:, j])), j])
+        axes[:, j] *= sign if sign != 0 else 1.0
+    if np.linalg.det(axes) < 0:
+        axes[:, 2] = -axes[:, 2]
+    return origin, axes
+
+
+def voxel_for(points: np.ndarray, config: PlannerConfig) -> float:
+    """Voxel edge [m]: ``config.voxel_size``, or coarser so that a surface of the object's
+    size keeps about ``max_points`` voxels. The size is a box proxy of the surface area from
+    the principal spreads (``A = 2 (ab + bc + ca)``, ``a = sqrt(12 var)`` per axis), a
+    continuous function of the object's extent that does not depend on the number of
+    samples, their order, their frame or their precision.
+    """
+    centred = points - points.mean(axis=0)
+    spread = np.sqrt(np.maximum(np.linalg.eigvalsh(centred.T @ centred / len(points)), 0.0))
+    a, b, c = np.sqrt(12.0) * spread
+    area = 2.0 * (a * b + b * c + c * a)
+    return float(max(config.voxel_size, np.sqrt(VOXEL_AREA_FACTOR * area / config.max_points)))
+
+
+def _voxel_keys(points: np.ndarray, voxel: float, frame: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
+    local = points - points.min(axis=0) if frame is None else (points - frame[0]) @ frame[1]
+    cells = np.floor(local / voxel).astype(np.int64)
+    cells -= cells.min(axis=0)
     return np.ravel_multi_index(cells.T, cells.max(axis=0) + 1)
 
 
-def _voxel_count(points: np.ndarray, voxel: float) -> int:
+def _voxel_count(points: np.ndarray, voxel: float, frame: tuple[np.ndarray, np.ndarray] | None = None) -> int:
     """Number of occupied voxels (what :func:`voxel_downsample` would return)."""
-    keys = np.sort(_voxel_keys(points, voxel))
+    keys = np.sort(_voxel_keys(points, voxel, frame))
     return int(np.count_nonzero(np.diff(keys))) + 1
 
 
-def voxel_downsample(points: np.ndarray, voxel: float, *extra: np.ndarray | None) -> tuple[np.ndarray, ...]:
+def voxel_downsample(points: np.ndarray, voxel: float, *extra: np.ndarray | None,
+                     frame: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, ...]:
     """Average the points (and per-point extras) falling in each voxel.
 
     Deterministic: voxels are ordered by their integer coordinates.
 
+    Args:
+        frame: optional grid (origin (3,), axes (3, 3)), e.g. :func:`grid_frame`; default
+            the axis-aligned grid at the points' lower corner.
+
     Returns:
         (points (M, 3), *extras) with extras that were None passed through as None.
     """
-    keys = _voxel_keys(points, voxel)                    # one int64 per voxel, sortable
+    keys = _voxel_keys(points, voxel, frame)            # one int64 per voxel, sortable
     _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
     m = counts.shape[0]
 
@@ -311,17 +364,17 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
             "all points lie on one plane: a grasp needs two opposite surfaces "
             "(give the complete object cloud, or a partial one with its far side completed)")
 
-    # Downsample: the configured voxel, coarsened until at most max_points remain.
-    voxel = config.voxel_size
-    count = _voxel_count(pts, voxel)
+    # Downsample on a grid that moves with the object, with a voxel set by the object's
+    # size (not by the point count, which jumps with density). A safety net coarsens
+    # further only for surfaces far larger than their box proxy (bounds the time).
+    frame = grid_frame(pts)
+    voxel = voxel_for(pts, config)
     for _ in range(8):
-        if count > config.max_points:
-            # Surface samples: the count falls with the square of the voxel edge.
-            voxel *= 1.05 * np.sqrt(count / config.max_points)
-        pts_d, nrm_d, conf_d = voxel_downsample(pts, voxel, nrm, conf)
+        pts_d, nrm_d, conf_d = voxel_downsample(pts, voxel, nrm, conf, frame=frame)
         count = len(pts_d)
-        if count <= config.max_points:
+        if count <= 3 * config.max_points:
             break
+        voxel *= 1.05 * np.sqrt(count / config.max_points)
 
     # One k-NN query serves outlier removal, normals, orientation and region growing.
     k_all = min(max(config.outlier_neighbors + 1, config.normal_neighbors, config.region_neighbors + 1),
@@ -369,4 +422,5 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
             f"{lo.round(4).tolist()}..{hi.round(4).tolist()}; give it in the cloud's frame, in metres")
     confidence_out = np.ones(len(pts_d)) if conf_d is None else np.clip(conf_d, 0.0, 1.0)
     return Cloud(points=pts_d, normals=normals_out, curvature=curvature, confidence=confidence_out,
-                 com=com_out, voxel=float(voxel), n_input=n_input, tree=tree, neighbors=nbrs)
+                 com=com_out, voxel=float(voxel), n_input=n_input, tree=tree, neighbors=nbrs,
+                 spacing=spacing)

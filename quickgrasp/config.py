@@ -60,6 +60,9 @@ class PlannerConfig:
         alignment_weight: cost added for the squared ratio of the larger angle between a
             contact normal and the contact line to the cone half-angle ``atan(mu)``: a grasp
             at the edge of its friction cones loses force closure under the smallest error.
+        rank_tolerance: scores within this band of the best remaining one count as equal
+            (their differences are at the level of the sampling noise); among them the
+            larger patch-pair overlap wins, then the squeeze line's midpoint nearer the COM.
         svd_threshold: the paper's force-closure rule: all singular values of G above it.
     Pose:
         up: world up in the cloud frame; approaches from above are preferred.
@@ -95,6 +98,7 @@ class PlannerConfig:
     alignment_weight: float = 0.5
     robustness_sigma: float = 0.004
     robustness_weight: float = 1.0
+    rank_tolerance: float = 0.02
     svd_threshold: float = 0.01
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
     support_plane: str = "auto"
@@ -133,10 +137,10 @@ class PlannerConfig:
         if self.support_plane not in ("auto", "none"):
             raise ConfigError("PlannerConfig.support_plane must be 'auto' or 'none'")
         if min(self.torsion, self.torque_length, self.confidence_weight, self.alignment_weight,
-               self.robustness_sigma, self.robustness_weight) < 0:
+               self.robustness_sigma, self.robustness_weight, self.rank_tolerance) < 0:
             raise ConfigError(
                 "PlannerConfig.torsion, torque_length, confidence_weight, alignment_weight, "
-                "robustness_sigma and robustness_weight must be >= 0")
+                "robustness_sigma, robustness_weight and rank_tolerance must be >= 0")
         up = tuple(float(u) for u in self.up)
         norm = math.sqrt(sum(u * u for u in up))
         if len(up) != 3 or not norm > 0:

@@ -18,7 +18,7 @@ from quickgrasp.contact import pinch3_contacts
 from quickgrasp.gripper import GripperSpec, get_gripper
 from quickgrasp.pose import find_pose, support_height
 from quickgrasp.quality import residuals, stability_cost
-from quickgrasp.result import GraspPlan, Grasps, Status
+from quickgrasp.result import Cause, GraspPlan, Grasps, Status
 from quickgrasp.segment import Patches, soft_region_growing
 
 __all__ = ["plan", "plan_with_details", "PlanDetails"]
@@ -163,14 +163,19 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     }
     k = 3 if model == "pinch3" else 2
 
-    def finish(status: Status, reason: str, grasps: Grasps) -> tuple[GraspPlan, PlanDetails]:
+    def finish(status: Status, reason: str, grasps: Grasps,
+               cause: Cause | None = None) -> tuple[GraspPlan, PlanDetails]:
         clock.lap("pose")
+        if cause not in (None, Cause.ONE_SIDED, Cause.TOO_WIDE) and one_sided(cloud, viewpoint):
+            # Whatever filter removed the last candidate, the missing far side is the cause.
+            reason = f"{ONE_SIDED_REASON} ({reason})"
+            cause = Cause.ONE_SIDED
         return GraspPlan(status=status, reason=reason, grasps=grasps, rejections=rejections,
-                         timing_ms=clock.total(), stats=stats, gripper=spec.name), details
+                         timing_ms=clock.total(), stats=stats, gripper=spec.name, cause=cause), details
 
     if len(cands) == 0:
-        reason = _no_candidate_reason(cloud, patches, cands, spec)
-        return finish(Status.NO_GRASP, reason, Grasps.empty(k))
+        reason, cause = _no_candidate_reason(cloud, patches, cands, spec)
+        return finish(Status.NO_GRASP, reason, Grasps.empty(k), cause)
 
     # Force closure needs the contact line inside both friction cones (Nguyen): drop the rest.
     antipodal = closure.nguyen(cands.points, cands.normals, friction=config.friction)
@@ -179,7 +184,7 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     if len(idx) == 0:
         return finish(Status.NO_GRASP,
                       f"{len(cands)} candidate contact pairs, none with the contact line inside "
-                      f"both friction cones (mu = {config.friction})", Grasps.empty(k))
+                      f"both friction cones (mu = {config.friction})", Grasps.empty(k), Cause.FRICTION_CONE)
     c_pts, c_nrm = cands.points[idx], cands.normals[idx]
     kwargs = dict(com=cloud.com, friction=config.friction, torsion=config.torsion,
                   facets=config.cone_facets, torque_length=torque_length,
@@ -204,9 +209,8 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
              + config.alignment_weight * (angle / np.arctan(config.friction)) ** 2)
     if config.robustness_weight > 0 and config.robustness_sigma > 0:
         score = score + config.robustness_weight * predicted_loss(cloud, c_pts, line, config)
-    # Ties (equal scores) go to the smaller total misalignment, then the lower index.
-    misalign = 2.0 - cos1 - cos2
-    order = np.lexsort((np.arange(len(idx)), np.round(misalign, 12), np.round(score, 12)))
+    order = rank(score, cands.overlap_area[idx], np.linalg.norm(c_pts.mean(axis=1) - cloud.com, axis=1),
+                 2.0 - cos1 - cos2, config.rank_tolerance)
     clock.lap("quality")
 
     plane = support_height(cloud, config)
@@ -276,7 +280,8 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
         return finish(Status.NO_GRASP,
                       f"{len(idx)} force-closure contact pairs, but the gripper collides with the "
                       f"cloud ({rejections['collision']}) or the support plane "
-                      f"({rejections['support_plane']}){off} at every approach", Grasps.empty(k))
+                      f"({rejections['support_plane']}){off} at every approach", Grasps.empty(k),
+                      _pose_cause(rejections))
 
     sel = np.asarray(chosen)
     pose_arr = np.stack([poses[o] for o in chosen])
@@ -300,6 +305,38 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     reason = (f"best of {len(idx)} force-closure contact pairs from {cands.n_pairs} patch pairs: "
               f"width {widths[0] * 1000:.1f} mm, cost {g_cost[0]:.3g}")
     return finish(Status.OK, reason, grasps)
+
+
+def rank(score: np.ndarray, area: np.ndarray, offset: np.ndarray, misalign: np.ndarray,
+         tolerance: float) -> np.ndarray:
+    """Ranking with a tolerance band: repeatedly take the candidates whose score is within
+    ``tolerance`` of the best remaining one and order them by a geometric key, larger
+    overlap area first (a bigger face forgives contact errors), then the midpoint nearer
+    the COM, then the score, the misalignment and the index. Scores closer than the
+    sampling noise so no longer decide by index or by noise which face pair wins.
+
+    Args:
+        score, area [m^2], offset (midpoint to COM) [m], misalign: (C,) float64.
+
+    Returns:
+        (C,) int64 candidate indices, best first.
+    """
+    n = len(score)
+    s = np.round(score, 12)
+    by_score = np.lexsort((np.arange(n), np.round(misalign, 12), s))
+    if tolerance <= 0:
+        return by_score
+    # Area and offset quantised to 1 % / 0.1 mm so float noise cannot reorder equal ones.
+    key_area = -np.round(area / max(float(area.max()), 1e-300), 2)
+    key_offset = np.round(offset, 4)
+    out: list[np.ndarray] = []
+    rest = by_score
+    while len(rest):
+        band = rest[s[rest] <= s[rest[0]] + tolerance]
+        inner = np.lexsort((band, np.round(misalign[band], 12), s[band], key_offset[band], key_area[band]))
+        out.append(band[inner])
+        rest = rest[s[rest] > s[rest[0]] + tolerance]
+    return np.concatenate(out)
 
 
 def predicted_loss(cloud: Cloud, contacts: np.ndarray, line: np.ndarray, config: PlannerConfig) -> np.ndarray:
@@ -339,14 +376,66 @@ def predicted_loss(cloud: Cloud, contacts: np.ndarray, line: np.ndarray, config:
     return 1.0 - (1.0 - face[:, 0]) * (1.0 - face[:, 1]) * (1.0 - tilt)
 
 
-def _no_candidate_reason(cloud: Cloud, patches: Patches, cands: Candidates, gripper: GripperSpec) -> str:
+#: A cloud seen from a viewpoint is one-sided when fewer than this share of its view-ray
+#: bins hold two depth layers (a complete object: most bins; a single view: almost none).
+ONE_SIDED_LAYERS = 0.2
+ONE_SIDED_REASON = "only one side of the object was observed: complete the cloud or add a view"
+
+
+def one_sided(cloud: Cloud, viewpoint: npt.ArrayLike | None) -> bool:
+    """True when the cloud shows only one side of the object.
+
+    With a viewpoint: bin the points by their direction from the sensor (cells of two
+    voxels at the object's range) and sort each bin by depth. A ray through a complete
+    object meets its surface twice: the bin holds two depth layers with a gap between
+    them (more than ``3 voxels``); a single view gives one layer. One-sided when fewer
+    than ``ONE_SIDED_LAYERS`` of the bins hold two layers. Without a viewpoint: the mean
+    outward normal of a closed, evenly sampled surface is ~0, of a single view's shell
+    about 0.5 or more.
+    """
+    if viewpoint is None:
+        return bool(np.linalg.norm(cloud.normals.mean(axis=0)) > 0.4)
+    vp = np.asarray(viewpoint, dtype=float).reshape(3)
+    ray = cloud.points - vp
+    depth = np.linalg.norm(ray, axis=1)
+    axis = cloud.com - vp
+    axis /= max(float(np.linalg.norm(axis)), 1e-12)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(axis, helper)
+    u /= np.linalg.norm(u)
+    frame = np.stack([u, np.cross(axis, u)], axis=1)                     # image-plane axes
+    uv = (ray / depth[:, None]) @ frame * float(np.median(depth))        # [m] at the object's range
+    cells = np.floor((uv - uv.min(axis=0)) / (2.0 * cloud.voxel)).astype(np.int64)
+    key = cells[:, 0] * (int(cells[:, 1].max()) + 1) + cells[:, 1]
+    order = np.lexsort((depth, key))
+    key, depth = key[order], depth[order]
+    same = key[1:] == key[:-1]
+    gap = same & (np.diff(depth) > 3.0 * cloud.voxel)
+    bins = np.unique(key[1:][same])
+    if len(bins) == 0:
+        return True
+    layered = np.unique(key[1:][gap])
+    return bool(len(layered) < ONE_SIDED_LAYERS * len(bins))
+
+
+def _pose_cause(rejections: dict[str, int]) -> Cause:
+    """The filter that removed most candidates at the pose stage."""
+    counts = {Cause.COLLISION: rejections.get("collision", 0),
+              Cause.SUPPORT_PLANE: rejections.get("support_plane", 0),
+              Cause.PINCH_OFF_PATCH: rejections.get("pinch_off_patch", 0)}
+    return max(counts, key=lambda c: counts[c])  # first of equal counts: collision
+
+
+def _no_candidate_reason(cloud: Cloud, patches: Patches, cands: Candidates,
+                         gripper: GripperSpec) -> tuple[str, Cause]:
     r = cands.rejections
     if len(patches) < 2:
         return (f"soft region growing found {len(patches)} planar patch(es) on {len(cloud)} points; "
-                "a grasp needs two opposite patches (is the cloud complete?)")
+                "a grasp needs two opposite patches (is the cloud complete?)", Cause.TOO_FEW_PATCHES)
     extent = cloud.extent
     if r.get("too_wide", 0) and np.min(extent) > gripper.max_opening - gripper.clearance:
         return (f"the object is wider than the {gripper.name} opening everywhere: its smallest extent "
-                f"is {np.min(extent) * 1000:.0f} mm, the gripper opens {gripper.max_opening * 1000:.0f} mm")
+                f"is {np.min(extent) * 1000:.0f} mm, the gripper opens {gripper.max_opening * 1000:.0f} mm",
+                Cause.TOO_WIDE)
     parts = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in r.items() if v)
-    return f"no anti-parallel, overlapping patch pair fits the {gripper.name} ({parts})"
+    return f"no anti-parallel, overlapping patch pair fits the {gripper.name} ({parts})", Cause.NO_PATCH_PAIR

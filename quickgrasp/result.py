@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Status", "Grasps", "GraspPlan"]
+__all__ = ["Status", "Cause", "Grasps", "GraspPlan"]
 
 
 class Status(str, enum.Enum):
@@ -17,6 +17,29 @@ class Status(str, enum.Enum):
 
     OK = "ok"
     NO_GRASP = "no_grasp"
+
+
+class Cause(str, enum.Enum):
+    """Machine-readable reason for ``Status.NO_GRASP`` (``GraspPlan.cause``; JSON ``cause``).
+
+    ``one_sided``: only one side of the object was observed (complete the cloud or add a view);
+    ``too_few_patches``: segmentation found fewer than two planar patches;
+    ``too_wide``: the object is wider than the opening everywhere;
+    ``no_patch_pair``: no anti-parallel, facing, overlapping patch pair fits the gripper;
+    ``friction_cone``: candidate contact lines all leave a friction cone;
+    ``collision``: the gripper hits the cloud at every approach of every candidate;
+    ``support_plane``: every approach dips below the support plane;
+    ``pinch_off_patch``: a pinch's fingers B and C leave the contact patch at every approach.
+    """
+
+    ONE_SIDED = "one_sided"
+    TOO_FEW_PATCHES = "too_few_patches"
+    TOO_WIDE = "too_wide"
+    NO_PATCH_PAIR = "no_patch_pair"
+    FRICTION_CONE = "friction_cone"
+    COLLISION = "collision"
+    SUPPORT_PLANE = "support_plane"
+    PINCH_OFF_PATCH = "pinch_off_patch"
 
 
 @dataclass(frozen=True)
@@ -32,8 +55,9 @@ class Grasps:
             x = closing axis (finger 1 -> finger 2), z = approach (palm -> object).
         costs: (M,) float64 stability cost (lower is better; see ``PlannerConfig.cost``).
         scores: (M,) float64 the ranking key: the cost plus the confidence and friction-cone
-            alignment penalties (non-decreasing with rank, except that a pinch whose three
-            contacts are not force closure is moved after those that are).
+            alignment penalties (non-decreasing with rank up to ``PlannerConfig.rank_tolerance``,
+            within which a geometric tie-break orders them; a pinch whose three contacts are
+            not force closure is moved after those that are).
         residuals: (M, 6) float64 per-axis residuals (+x, -x, +y, -y, +z, -z) in [0, 1].
         closure: force-closure flags per test, each (M,) bool: ``nguyen``, ``hull``, ``svd``.
         confidence: (M,) float64 mean reconstruction confidence at the contacts, in [0, 1].
@@ -77,6 +101,7 @@ class GraspPlan:
         stats: counts (points in / after downsampling, patches, pairs, candidates),
             the voxel size used, the centre of mass and the contact model and cost used.
         gripper: the gripper preset's name.
+        cause: why there is no grasp, as a :class:`Cause` (None when ``status`` is OK).
     """
 
     status: Status
@@ -86,6 +111,7 @@ class GraspPlan:
     timing_ms: dict[str, float] = field(default_factory=dict)
     stats: dict[str, Any] = field(default_factory=dict)
     gripper: str = ""
+    cause: Cause | None = None
 
     @property
     def ok(self) -> bool:
@@ -127,6 +153,7 @@ class GraspPlan:
         out: dict[str, Any] = {
             "status": self.status.value,
             "reason": self.reason,
+            "cause": None if self.cause is None else self.cause.value,
             "gripper": self.gripper,
             "grasps": grasps,
             "rejections": dict(self.rejections),

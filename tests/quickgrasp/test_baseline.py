@@ -58,7 +58,8 @@ def test_box_grasps_are_antipodal_on_the_surface(box_cloud, box_plan) -> None:
         if np.dot(normals[0], normals[1]) < -0.99:
             axis = int(np.argmax(np.abs(normals[0])))
             assert np.abs(contacts[:, axis]) == pytest.approx([half[axis]] * 2, abs=0.003)
-            assert width == pytest.approx(BOX[axis], abs=0.006)
+            # The faces are the box's width apart (the contacts may be offset along the faces).
+            assert abs(contacts[1, axis] - contacts[0, axis]) == pytest.approx(BOX[axis], abs=0.006)
             face_grasps += 1
     assert face_grasps >= 3
     assert g.scores[0] > 0.95

@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import quickgrasp as qg
+
 from quickgrasp import shapes
 from quickgrasp.cli import EXIT_BAD_INPUT, EXIT_NO_GRASP, EXIT_OK, main
 from quickgrasp.gripper import get_gripper
@@ -79,7 +81,10 @@ def test_plan_on_a_box_exits_0_and_writes_the_documented_json(box_json):
         assert set(g["force_closure"]) == {"nguyen", "hull", "svd"}
         assert all(isinstance(v, bool) for v in g["force_closure"].values())
     scores = np.array([g["score"] for g in plan["grasps"]])
-    assert np.all(np.diff(scores) >= -1e-9)  # ranked by score (ties within round-off broken otherwise)
+    # ranked by score up to PlannerConfig.rank_tolerance (a grasp never follows one that is
+    # worse by more than the band: within it, the geometric tie-break decides)
+    tol = qg.PlannerConfig().rank_tolerance
+    assert all(scores[i] <= scores[j] + tol + 1e-9 for i in range(len(scores)) for j in range(i + 1, len(scores)))
     assert all(g["score"] >= g["cost"] for g in plan["grasps"])
     # the box is 60 x 50 x 120 mm: the best grasp spans one of the two narrow sides
     assert min(abs(plan["grasps"][0]["width"] - w) for w in (0.05, 0.06)) < 0.004

@@ -1,0 +1,90 @@
+"""The plan does not depend on how the surface was sampled or framed: density, seed,
+precision, rotation about up; and a no-grasp plan says why, with a cause code."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import quickgrasp as qg
+from quickgrasp import shapes
+from quickgrasp.cloud import prepare_cloud
+
+FLOAT = qg.PlannerConfig(support_plane="none")
+BOX = (0.06, 0.05, 0.12)
+
+
+def _mid(plan: qg.GraspPlan) -> np.ndarray:
+    return plan.grasps.contacts[0].mean(axis=0)
+
+
+def _rotz(deg: float) -> np.ndarray:
+    a = np.radians(deg)
+    return np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
+
+
+def test_voxel_size_depends_on_the_object_not_on_the_sample():
+    """The same box sampled with 2 000 to 100 000 points, as float32 or turned about up,
+    is downsampled with the same voxel (within 2 %: the principal spreads of a sample)."""
+    voxels = []
+    for n in (2000, 6000, 30000, 100000):
+        pts = shapes.box(BOX, n=n, rng=np.random.default_rng(n)).points
+        voxels.append(prepare_cloud(pts).voxel)
+        voxels.append(prepare_cloud(pts.astype(np.float32)).voxel)
+        voxels.append(prepare_cloud(pts @ _rotz(30).T).voxel)
+    assert max(voxels) / min(voxels) < 1.02
+
+
+NOISY = pytest.param("noise", marks=pytest.mark.xfail(
+    reason="open: 1.5 mm noise fragments a face into small patches (plane_tolerance is not noise-adaptive)",
+    strict=False))
+
+
+@pytest.mark.parametrize("case", ["float32", "rot30", "rot90", "seed", "n2000", "n100000", NOISY])
+def test_box_grasp_is_stable_under_resampling_and_reframing(case):
+    """The top grasp on a 6 000-point box stays on the same face pair with its squeeze-line
+    midpoint within 10 mm when the cloud is float32, turned 30 or 90 degrees about up,
+    resampled (another seed, 2 000 or 100 000 points) or noisy (1.5 mm along the normal)."""
+    base_shape = shapes.box(BOX, n=6000, rng=np.random.default_rng(0))
+    base = qg.plan(base_shape.points, config=FLOAT, com=np.zeros(3))
+    rot = np.eye(3)
+    if case == "float32":
+        pts = base_shape.points.astype(np.float32)
+    elif case.startswith("rot"):
+        rot = _rotz(float(case[3:]))
+        pts = base_shape.points @ rot.T
+    elif case == "seed":
+        pts = shapes.box(BOX, n=6000, rng=np.random.default_rng(1)).points
+    elif case.startswith("n"):
+        n = int(case[1:]) if case[1:].isdigit() else 6000
+        pts = shapes.box(BOX, n=n, rng=np.random.default_rng(2)).points
+    if case == "noise":
+        pts = shapes.box(BOX, n=6000, noise=0.0015, rng=np.random.default_rng(3)).points
+    other = qg.plan(pts, config=FLOAT, com=np.zeros(3))
+    assert base.ok and other.ok
+    mid = _mid(other) @ rot                       # back to the box's frame
+    assert np.linalg.norm(mid - _mid(base)) < 0.010
+    face = lambda n: int(np.argmax(np.abs(n)))     # noqa: E731
+    assert face(other.grasps.normals[0, 0] @ rot) == face(base.grasps.normals[0, 0])
+
+
+def test_a_one_sided_view_says_what_is_missing():
+    """The visible half of a sphere, planned with its viewpoint: no grasp, cause
+    ``one_sided`` and a reason that names the fix; the complete sphere is not one-sided."""
+    shape = shapes.sphere(0.03, n=6000, rng=np.random.default_rng(0))
+    viewpoint = np.array([0.3, 0.1, 0.4])
+    seen = np.sum(shape.normals * (viewpoint - shape.points), axis=1) > 0
+    plan = qg.plan(shape.points[seen], viewpoint=viewpoint)
+    assert plan.status is qg.Status.NO_GRASP
+    assert plan.cause is qg.Cause.ONE_SIDED
+    assert "only one side of the object was observed" in plan.reason
+    assert '"cause": "one_sided"' in plan.to_json()
+    assert qg.plan(shape.points, config=FLOAT).cause is None
+
+
+def test_no_grasp_causes_are_machine_readable():
+    """Too wide: cause ``too_wide``; a found grasp has no cause (JSON null)."""
+    wide = qg.plan(shapes.sphere(0.1, n=8000, rng=np.random.default_rng(0)).points)
+    assert wide.cause is qg.Cause.TOO_WIDE
+    ok = qg.plan(shapes.box(BOX, n=6000, rng=np.random.default_rng(0)).points)
+    assert ok.ok and ok.cause is None and '"cause": null' in ok.to_json()
