@@ -20,7 +20,19 @@ __all__ = [
     "ClosureTest",
     "RobustFC",
     "robust_force_closure",
+    "CONTACT_RULES",
+    "Ceiling",
+    "best_achievable",
 ]
+
+#: How a perturbed contact becomes a contact on the true surface: ``"snap"`` (the nearest
+#: surface sample, DESIGN §3) or ``"jaw"`` (the pads close along the perturbed axis and the
+#: first surface each meets is its contact, as in Dex-Net).
+CONTACT_RULES = ("snap", "jaw")
+#: Jaw closing: march step along the axis and the distance to a surface sample that
+#: counts as touching [m] (the reference samples are < 1 mm apart).
+JAW_STEP = 0.0005
+JAW_HIT = 0.001
 
 #: Force-closure tests (DESIGN §3): the convex-hull test, the paper's SVD rule, Nguyen's.
 CLOSURE_TESTS = ("hull", "svd", "nguyen")
@@ -77,6 +89,42 @@ class ReferenceSurface:
         shape = q.shape[:-1]
         return (self.points[idx].reshape(q.shape), -self.normals[idx].reshape(q.shape),
                 dist.reshape(shape))
+
+
+    def jaw_contacts(self, contacts: npt.ArrayLike, opening: float) -> tuple[np.ndarray, np.ndarray]:
+        """Where closing jaws first meet the surface.
+
+        The closing axis runs from contact 0 to the mean of the others. Each finger moves
+        along that axis on the line through its own contact, finger 0 from
+        ``-opening / 2`` (from the grasp centre) toward +axis, the others from
+        ``+opening / 2`` toward -axis; its contact is the surface sample nearest the first
+        point of its path within ``JAW_HIT`` of the surface. On a thin wall that is the outer face.
+
+        Args:
+            contacts: (T, k, 3) contacts (e.g. perturbed ones), object frame [m].
+            opening: jaw travel, the gripper's full opening [m].
+
+        Returns:
+            (T, k) int64 sample indices and (T,) bool: False where a finger met nothing,
+            or started inside the object (the object is wider than the opening there).
+        """
+        c = np.asarray(contacts, dtype=np.float64)
+        axis = c[:, 1:].mean(axis=1) - c[:, 0]
+        axis /= np.maximum(np.linalg.norm(axis, axis=1, keepdims=True), 1e-12)
+        centre = c.mean(axis=1)
+        t = np.arange(-0.5 * opening, 0.5 * opening + 0.5 * JAW_STEP, JAW_STEP)     # (M,)
+        along = np.einsum("tkj,tj->tk", centre[:, None] - c, axis)                  # (T, k)
+        path = c[:, :, None, :] + (along[:, :, None] + t[None, None, :])[..., None] * axis[:, None, None, :]
+        dist, idx = self._tree.query(path.reshape(-1, 3), distance_upper_bound=JAW_HIT)
+        hit = np.isfinite(dist).reshape(path.shape[:3])                             # (T, k, M)
+        idx = np.where(np.isfinite(dist), idx, 0).reshape(path.shape[:3])
+        m = len(t)
+        first = np.where(hit[:, :1].any(axis=2), np.argmax(hit[:, :1], axis=2), m)   # finger 0: from -end
+        last = np.where(hit[:, 1:].any(axis=2), m - 1 - np.argmax(hit[:, 1:, ::-1], axis=2), -1)
+        step = np.concatenate([first, last], axis=1)                                 # (T, k)
+        valid = (first[:, 0] > 0) & (first[:, 0] < m) & np.all((last > first) & (last < m - 1), axis=1)
+        chosen = np.take_along_axis(idx, np.clip(step, 0, m - 1)[..., None], axis=2)[..., 0]
+        return chosen, valid
 
 
 def reference_surface(mesh: TriangleMesh, *, rng: np.random.Generator, n: int = 200_000) -> ReferenceSurface:
@@ -192,7 +240,8 @@ class RobustFC:
 def robust_force_closure(contacts: npt.ArrayLike, surface: ReferenceSurface, *, sigma: float,
                          rng: np.random.Generator, trials: int = 100,
                          closure: ClosureTest = ClosureTest(),
-                         com: npt.ArrayLike = (0.0, 0.0, 0.0)) -> RobustFC:
+                         com: npt.ArrayLike = (0.0, 0.0, 0.0), contact_rule: str = "snap",
+                         opening: float | None = None) -> RobustFC:
     """Probability of force closure under contact perturbations (DESIGN §3).
 
     Every trial adds independent ``N(0, sigma^2 I)`` noise to each of the k planned
@@ -213,10 +262,18 @@ def robust_force_closure(contacts: npt.ArrayLike, surface: ReferenceSurface, *, 
         closure: which test and contact model decides a trial.
         com: (3,) centre of mass [m]; the hull and Nguyen verdicts do not depend on it,
             the SVD rule does.
+        contact_rule: ``"snap"`` (nearest surface sample) or ``"jaw"`` (the pads close
+            along the perturbed axis; :meth:`ReferenceSurface.jaw_contacts`; a trial whose
+            fingers meet nothing, or start inside the object, fails).
+        opening: jaw travel for ``"jaw"`` [m] (the gripper's full opening).
 
     Returns:
         :class:`RobustFC`.
     """
+    if contact_rule not in CONTACT_RULES:
+        raise ConfigError(f"contact_rule {contact_rule!r} is unknown; use one of {CONTACT_RULES}")
+    if contact_rule == "jaw" and not (opening is not None and opening > 0):
+        raise ConfigError("contact_rule 'jaw' needs the gripper's opening [m] > 0")
     c = np.asarray(contacts, dtype=np.float64)
     if c.ndim != 2 or c.shape[1] != 3 or c.shape[0] < 2:
         raise InputError(f"contacts must be (k>=2, 3) points in metres, got {c.shape}")
@@ -228,12 +285,123 @@ def robust_force_closure(contacts: npt.ArrayLike, surface: ReferenceSurface, *, 
     if not isinstance(trials, (int, np.integer)) or trials < 1:
         raise ConfigError(f"trials must be a positive integer, got {trials!r}")
     noise = rng.standard_normal((int(trials),) + c.shape)
-    _, idx = surface._tree.query((c[None] + sigma * noise).reshape(-1, 3))
-    idx = idx.reshape(int(trials), c.shape[0])
+    moved = c[None] + sigma * noise
+    if contact_rule == "jaw":
+        idx, valid = surface.jaw_contacts(moved, float(opening))
+    else:
+        _, idx = surface._tree.query(moved.reshape(-1, 3))
+        idx = idx.reshape(int(trials), c.shape[0])
+        valid = np.ones(int(trials), dtype=bool)
     # Trials that snap to the same samples are the same grasp: test each distinct one once.
     unique, inverse = np.unique(idx, axis=0, return_inverse=True)
     verdict = np.asarray(closure(surface.points[unique], -surface.normals[unique], com=com), dtype=bool)
-    success = verdict[inverse.reshape(-1)]
+    success = verdict[inverse.reshape(-1)] & valid
     snapped = surface.points[idx]
     return RobustFC(fraction=float(success.mean()), success=success, snapped=snapped,
                     sigma=sigma, test=closure.label)
+
+
+@dataclass(frozen=True)
+class Ceiling:
+    """Outcome of :func:`best_achievable`.
+
+    Attributes:
+        fraction: robust force closure of the selected grasp, re-scored on trials
+            independent of those that selected it (so the selection does not inflate it).
+        contacts: (k, 3) the selected grasp's contacts [m].
+        candidates: antipodal candidates that were screened.
+        screened_best: the selected grasp's score on the screening trials (biased upward).
+    """
+
+    fraction: float
+    contacts: np.ndarray
+    candidates: int
+    screened_best: float
+
+
+def best_achievable(surface: ReferenceSurface, *, sigma: float, rng: np.random.Generator,
+                    max_width: float, closure: ClosureTest = ClosureTest(), pinch_spacing: float = 0.0,
+                    samples: int = 1000, screen_trials: int = 25, keep: int = 10, trials: int = 100,
+                    com: npt.ArrayLike = (0.0, 0.0, 0.0)) -> Ceiling:
+    """Estimate the best robust force closure any grasp within the opening reaches (an
+    upper bound for a planner: collisions and reachability are ignored).
+
+    Antipodal candidates as in Dex-Net: a uniform surface sample p, an axis drawn uniformly
+    inside its friction cone around the inward normal, the far contact where closing jaws
+    meet the surface on that line (:meth:`ReferenceSurface.jaw_contacts`, ``max_width``
+    travel); kept when both contacts are the first surface each jaw meets, the width fits
+    and the contacts pass ``closure`` exactly. A pinch (``pinch_spacing > 0``) puts fingers
+    B and C ``pinch_spacing`` apart at the far contact along a random lateral axis. Every
+    candidate is scored by :func:`robust_force_closure` (snap rule) on ``screen_trials``
+    common trials; the best ``keep`` are re-scored on ``trials`` fresh ones and the best of
+    those is reported on another ``trials`` independent ones.
+
+    Args:
+        surface: the ground truth; sigma: perturbation per axis [m]; rng: the only randomness.
+        max_width: largest contact separation [m] (the planner's: opening minus clearance).
+        closure: the test deciding each trial (the same as for the planners scored against it).
+
+    Returns:
+        :class:`Ceiling` (fraction 0 and no contacts when no candidate exists).
+    """
+    from quickgrasp.contact import pinch3_contacts   # local: evaluation stays light to import
+
+    pts, out_n = surface.points, surface.normals
+    pick = rng.integers(0, len(pts), size=samples)
+    p = pts[pick]
+    inward = -out_n[pick]
+    # An axis uniform (in solid angle) inside the cone of half-angle atan(mu).
+    helper = np.where(np.abs(inward[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    u = np.cross(inward, helper)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.cross(inward, u)
+    cos_max = np.cos(np.arctan(closure.friction))
+    cos_t = 1.0 - rng.random(samples) * (1.0 - cos_max)
+    phi = 2.0 * np.pi * rng.random(samples)
+    sin_t = np.sqrt(1.0 - cos_t ** 2)
+    axis = cos_t[:, None] * inward + sin_t[:, None] * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
+    lateral = np.cross(axis, u)
+    lateral /= np.linalg.norm(lateral, axis=1, keepdims=True)
+    # Jaws centred half the opening beyond p, starting 5 mm outside p: finger 0 comes in
+    # through p, finger 1 from the far side.
+    probe = np.stack([p, p + max_width * axis], axis=1)
+    idx, valid = surface.jaw_contacts(probe, max_width + 0.01)
+    near = np.linalg.norm(pts[idx[:, 0]] - p, axis=1) < 2 * JAW_HIT
+    two = pts[idx]
+    width = np.linalg.norm(two[:, 1] - two[:, 0], axis=1)
+    ok = valid & near & (width <= max_width) & (width > 2 * JAW_HIT)
+    ok &= nguyen(two, -out_n[idx], friction=closure.friction)
+    if pinch_spacing > 0:
+        grasps, _ = pinch3_contacts(two, -out_n[idx], lateral, pinch_spacing)
+    else:
+        grasps = two
+    grasps = grasps[ok]
+    if len(grasps) == 0:
+        return Ceiling(0.0, np.zeros((0, 3)), 0, 0.0)
+    if pinch_spacing > 0:
+        # B and C snap to the surface; the pinch must be force closure before any noise.
+        exact = np.array([robust_force_closure(g, surface, sigma=0.0, rng=rng, trials=1, closure=closure,
+                                               com=com).fraction for g in grasps]) > 0
+        grasps = grasps[exact]
+        if len(grasps) == 0:
+            return Ceiling(0.0, np.zeros((0, 3)), 0, 0.0)
+    streams = rng.spawn(3)
+    state = streams[0].bit_generator.state
+
+    def score(g: np.ndarray, gen: np.random.Generator, n: int) -> float:
+        return robust_force_closure(g, surface, sigma=sigma, rng=gen, trials=n, closure=closure, com=com).fraction
+
+    screen = []
+    for g in grasps:   # common random numbers: every candidate sees the same noise
+        streams[0].bit_generator.state = state
+        screen.append(score(g, streams[0], screen_trials))
+    order = np.lexsort((np.arange(len(grasps)), -np.asarray(screen)))[:keep]
+    state2 = streams[1].bit_generator.state
+    second = []
+    for o in order:
+        streams[1].bit_generator.state = state2
+        second.append(score(grasps[o], streams[1], trials))
+    best = int(order[int(np.argmax(second))])
+    final = score(grasps[best], streams[2], trials)
+    return Ceiling(fraction=final, contacts=grasps[best], candidates=len(grasps),
+                   screened_best=float(screen[best]))

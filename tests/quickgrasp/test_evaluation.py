@@ -174,3 +174,72 @@ def test_flat_face_grasp_matches_the_analytic_tilt_probability() -> None:
     expected = (1 - np.exp(-(mu * w) ** 2 / (4 * sigma**2))) * (1 - 2 * norm.cdf(-w / (2 * sigma))) ** 2
     assert expected == pytest.approx(0.857, abs=0.001)
     assert r.fraction == pytest.approx(expected, abs=0.025)   # 4.5 standard errors of 4000 trials
+
+
+def _cup(radius: float = 0.03, height: float = 0.1, wall: float = 0.001, n: int = 96) -> "TriangleMesh":
+    """An open cup: outer and inner cylinder walls ``wall`` apart, a rim, a solid base."""
+    from quickgrasp.mesh import TriangleMesh
+
+    phi = 2 * np.pi * np.arange(n) / n
+    ring = lambda r, z: np.stack([r * np.cos(phi), r * np.sin(phi), np.full(n, z)], axis=1)  # noqa: E731
+    rin = radius - wall
+    v = np.concatenate([ring(radius, 0), ring(radius, height), ring(rin, height), ring(rin, wall),
+                        [[0, 0, 0], [0, 0, wall]]])
+    o0, o1, i1, i0, c0, c1 = 0, n, 2 * n, 3 * n, 4 * n, 4 * n + 1
+    faces = []
+    for a in range(n):
+        b = (a + 1) % n
+        faces += [[o0 + a, o0 + b, o1 + b], [o0 + a, o1 + b, o1 + a]]      # outer wall, facing out
+        faces += [[i0 + a, i1 + b, i0 + b], [i0 + a, i1 + a, i1 + b]]      # inner wall, facing the axis
+        faces += [[o1 + a, o1 + b, i1 + b], [o1 + a, i1 + b, i1 + a]]      # rim
+        faces += [[c0, o0 + b, o0 + a], [c1, i0 + a, i0 + b]]              # base, below and inside
+    return TriangleMesh(v.astype(float), np.asarray(faces, dtype=np.int64))
+
+
+def test_jaw_closing_finds_the_outer_face_of_a_thin_wall() -> None:
+    """On a 1 mm-walled cup, contacts planned on the INNER face of the wall: the nearest-point
+    snap lands on either face and scores about half, the jaws close from outside, meet the outer
+    face first and keep force closure; contacts on the outer face score 1 under both rules."""
+    cup = reference_surface(_cup(), rng=np.random.default_rng(0), n=200_000)
+    inner = np.array([[-0.0295, 0.0, 0.05], [0.0295, 0.0, 0.05]])
+    outer = np.array([[-0.03, 0.0, 0.05], [0.03, 0.0, 0.05]])
+    test = ClosureTest(test="nguyen")
+    kw = dict(sigma=0.002, trials=200, closure=test)
+    snap_inner = robust_force_closure(inner, cup, rng=np.random.default_rng(1), **kw).fraction
+    jaw_inner = robust_force_closure(inner, cup, rng=np.random.default_rng(1), contact_rule="jaw",
+                                     opening=0.085, **kw).fraction
+    jaw_outer = robust_force_closure(outer, cup, rng=np.random.default_rng(1), contact_rule="jaw",
+                                     opening=0.085, **kw).fraction
+    assert snap_inner < 0.8
+    assert jaw_inner > 0.95 and jaw_outer > 0.95
+    idx, valid = cup.jaw_contacts(inner[None], 0.085)
+    assert valid[0]
+    np.testing.assert_allclose(np.abs(cup.points[idx[0], 0]), 0.03, atol=0.0011)
+
+
+def test_jaws_wider_than_the_object_opening_fail() -> None:
+    """Jaws that open less than the object is wide start inside it: the trial fails."""
+    cup = reference_surface(_cup(), rng=np.random.default_rng(0), n=50_000)
+    _, valid = cup.jaw_contacts(np.array([[[-0.03, 0, 0.05], [0.03, 0, 0.05]]]), 0.05)
+    assert not valid[0]
+
+
+def test_best_achievable_bounds_an_exact_face_grasp_and_is_seeded(box: ReferenceSurface) -> None:
+    """The ceiling estimator is seeded (same seed, same answer), finds candidates on a box
+    and is at least about as good as a centred face grasp (within the trials' noise)."""
+    from quickgrasp.evaluation import best_achievable
+
+    test = ClosureTest(test="nguyen")
+    a = best_achievable(box, sigma=0.005, rng=np.random.default_rng(3), max_width=0.08, closure=test,
+                        samples=300)
+    b = best_achievable(box, sigma=0.005, rng=np.random.default_rng(3), max_width=0.08, closure=test,
+                        samples=300)
+    assert a.fraction == b.fraction and np.array_equal(a.contacts, b.contacts)
+    assert a.candidates > 10
+    extent = box.points.max(axis=0) - box.points.min(axis=0)
+    axis = int(np.argmin(extent))
+    centred = np.zeros((2, 3))
+    centred[:, axis] = [box.points[:, axis].min(), box.points[:, axis].max()]
+    ours = robust_force_closure(centred, box, sigma=0.005, rng=np.random.default_rng(4), trials=100,
+                                closure=test).fraction
+    assert a.fraction >= ours - 0.15
