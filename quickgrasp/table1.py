@@ -16,13 +16,15 @@ from quickgrasp.baselines import GPDSamplerConfig, sample_grasps
 from quickgrasp.config import PlannerConfig
 from quickgrasp.contact import pinch3_contacts
 from quickgrasp.errors import ConfigError, InputError, QuickGraspError
-from quickgrasp.evaluation import ClosureTest, ReferenceSurface, reference_surface, robust_force_closure
+from quickgrasp.evaluation import (ClosureTest, ReferenceSurface, best_achievable, reference_surface,
+                                   robust_force_closure)
 from quickgrasp.gripper import GripperSpec, get_gripper
 from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path, ycb_metadata, ycb_objects, ycb_root
 from quickgrasp.planner import plan
 
 __all__ = ["PAPER_TABLE1", "SIGMAS_MM", "SIGMAS_REL", "Variant", "Table1Config", "run_table1",
-           "table1_markdown", "summarize", "default_closure", "gripper_contacts", "contact_spread"]
+           "table1_markdown", "summarize", "default_closure", "gripper_contacts", "contact_spread",
+           "midpoint_spread", "ceiling_summary"]
 
 log = logging.getLogger(__name__)
 
@@ -82,6 +84,12 @@ class Table1Config:
         extra_tests: more tests scored on the same perturbations, e.g. ("svd",) for the
             paper's singular-value rule.
         sigmas_mm / sigmas_rel: perturbation levels (main / stress table).
+        ceiling: also estimate the best robust force closure any grasp within the opening
+            reaches (:func:`quickgrasp.evaluation.best_achievable`) at every σ in mm.
+        ceiling_samples: antipodal candidates the ceiling screens per object and σ.
+        resamples: fresh surface samples (other seeds, same size) the headline variant also
+            plans on, floating and with a table under the object: grasp found k / n and
+            the spread of the top grasp's squeeze-line midpoint.
         trials: perturbations per grasp (the paper: 100).
         runs: repeated runs per planner (ours: identical calls; baseline: seeds).
         cloud_points: points sampled from each mesh as the planners' complete cloud.
@@ -104,6 +112,9 @@ class Table1Config:
     reference_points: int = 200_000
     seed: int = 0
     baseline: GPDSamplerConfig = field(default_factory=GPDSamplerConfig)
+    ceiling: bool = True
+    ceiling_samples: int = 1000
+    resamples: int = 6
 
     def __post_init__(self) -> None:
         get_gripper(self.gripper)
@@ -111,9 +122,11 @@ class Table1Config:
             raise ConfigError("Table1Config.variants needs at least one planner configuration")
         if len({v.name for v in self.variants}) != len(self.variants):
             raise ConfigError("Table1Config.variants need distinct names")
-        for name in ("trials", "runs", "cloud_points", "reference_points"):
+        for name in ("trials", "runs", "cloud_points", "reference_points", "ceiling_samples"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 raise ConfigError(f"Table1Config.{name} must be a positive integer")
+        if not isinstance(self.resamples, int) or self.resamples < 0:
+            raise ConfigError("Table1Config.resamples must be an integer >= 0")
         if any(not s >= 0 for s in self.sigmas_mm + self.sigmas_rel):
             raise ConfigError("Table1Config sigmas must be >= 0")
 
@@ -155,10 +168,22 @@ def contact_spread(tops: Sequence[np.ndarray]) -> float:
     return worst
 
 
+def midpoint_spread(tops: Sequence[np.ndarray]) -> float:
+    """Largest distance between the squeeze-line midpoints of top grasps [m] (for a pinch,
+    the midpoint of finger A and the centre of B and C).
+
+    Args:
+        tops: R arrays (k, 3) of contacts.
+    """
+    mids = [0.5 * (t[0] + t[1:].mean(axis=0)) for t in tops]
+    return max((float(np.linalg.norm(a - b)) for a in mids for b in mids), default=0.0)
+
+
 def _object_seeds(seed: int, object_id: str) -> list[np.random.SeedSequence]:
-    """Independent streams per object: cloud, reference surface, trials, baseline."""
+    """Independent streams per object: cloud, reference surface, trials, baseline, ceiling,
+    resampled clouds (spawning more children leaves the first ones unchanged)."""
     root = np.random.SeedSequence(entropy=seed, spawn_key=(zlib.crc32(object_id.encode()),))
-    return root.spawn(4)
+    return root.spawn(6)
 
 
 def _score(contacts: np.ndarray, surface: ReferenceSurface, sigmas: Sequence[float],
@@ -177,7 +202,7 @@ def _score(contacts: np.ndarray, surface: ReferenceSurface, sigmas: Sequence[flo
 
 def _evaluate_object(object_id: str, cfg: Table1Config, spec: GripperSpec, root: Path,
                      meta: dict[str, Any]) -> dict[str, Any]:
-    seq_cloud, seq_ref, seq_trials, seq_base = _object_seeds(cfg.seed, object_id)
+    seq_cloud, seq_ref, seq_trials, seq_base, seq_ceiling, seq_resample = _object_seeds(cfg.seed, object_id)
     mesh = load_mesh(ycb_mesh_path(object_id, root))
     cloud, _, _ = sample_surface(mesh, cfg.cloud_points, np.random.Generator(np.random.PCG64(seq_cloud)))
     surface = reference_surface(mesh, rng=np.random.Generator(np.random.PCG64(seq_ref)), n=cfg.reference_points)
@@ -265,6 +290,34 @@ def _evaluate_object(object_id: str, cfg: Table1Config, spec: GripperSpec, root:
     else:
         entry.update(repeatable=None, spread_m=None, mm={k: None for k in tests}, rel={k: None for k in tests})
     result["baseline"] = entry
+    if cfg.ceiling:
+        sig_mm = sigmas[:n_mm]
+        best = []
+        for sigma, seq in zip(sig_mm, seq_ceiling.spawn(len(sig_mm))):
+            c = best_achievable(surface, sigma=sigma, rng=np.random.Generator(np.random.PCG64(seq)),
+                                max_width=spec.max_opening - spec.clearance, closure=closure,
+                                pinch_spacing=spec.pinch_spacing if spec.contact_model == "pinch3" else 0.0,
+                                samples=cfg.ceiling_samples, trials=cfg.trials, com=com)
+            best.append({"fraction": c.fraction, "contacts": c.contacts.tolist(), "candidates": c.candidates})
+        result["best_achievable"] = {"mm": [b["fraction"] for b in best], "detail": best}
+    if cfg.resamples:
+        main_cfg = cfg.variants[0].config
+        stab: dict[str, Any] = {}
+        clouds = [sample_surface(mesh, cfg.cloud_points, np.random.Generator(np.random.PCG64(q)))[0]
+                  for q in seq_resample.spawn(cfg.resamples)]
+        for label, support in (("floating", "none"), ("table", "auto")):
+            tops = []
+            for pts in clouds:
+                try:
+                    p = plan(pts, config=main_cfg.replace(support_plane=support), gripper=spec, com=com)
+                except QuickGraspError:
+                    continue
+                if p.ok:
+                    c, _ = gripper_contacts(p.grasps.contacts[:1], p.grasps.normals[:1], p.grasps.poses[:1], spec)
+                    tops.append(c[0])
+            stab[label] = {"found": len(tops), "runs": cfg.resamples,
+                           "spread_m": midpoint_spread(tops) if tops else None}
+        result["resampled"] = stab
     return result
 
 
@@ -310,11 +363,37 @@ def run_table1(config: Table1Config = Table1Config(), *,
         "support_plane": {"ours": config.variants[0].config.support_plane,
                           "baseline": config.baseline.preprocess.support_plane},
         "paper": PAPER_TABLE1, "wall_s": time.perf_counter() - t0,
+        "ceiling": config.ceiling, "ceiling_samples": config.ceiling_samples, "resamples": config.resamples,
     }
     result = {"setup": setup, "objects": rows}
     result["summary"] = {t: summarize(result, test=t)
                          for t in ["robust_fc"] + [f"robust_fc_{e}" for e in config.extra_tests]}
+    if config.ceiling:
+        result["summary"]["ceiling"] = ceiling_summary(result)
     return result
+
+
+def ceiling_summary(result: dict[str, Any], *, variant: str | None = None, floor: float = 0.3,
+                    target: float = 0.9) -> dict[str, Any]:
+    """Ours against the best achievable, over the cells (object x σ in mm) where the best is
+    at least ``floor``: how many reach ``target`` x best, and the mean ratio (no grasp = 0)."""
+    variant = variant or next(iter(result["setup"]["variants"]))
+    ratios, short = [], []
+    for r in result["objects"]:
+        best = r.get("best_achievable", {}).get("mm")
+        if not best:
+            continue
+        ours = r["ours"][variant]["mm"]["robust_fc"]
+        for i, b in enumerate(best):
+            if b < floor:
+                continue
+            o = 0.0 if ours is None else ours[i]
+            ratios.append(min(o / b, 1.0))
+            if o < target * b:
+                short.append(f"{r['object']}@{result['setup']['sigmas_mm'][i]:g}mm")
+    return {"cells": len(ratios), "at_target": len(ratios) - len(short),
+            "mean_ratio": float(np.mean(ratios)) if ratios else None, "short": short,
+            "floor": floor, "target": target}
 
 
 def summarize(result: dict[str, Any], *, variant: str | None = None, test: str = "robust_fc") -> dict[str, Any]:
@@ -419,6 +498,42 @@ def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
             lines.append(f"| {r['name']} | " + " | ".join(
                 f"{_fmt(None if o is None else o[i])} / {_fmt(None if b is None else b[i], 3)}"
                 for i in range(len(sig))) + " |")
+    if any("best_achievable" in r for r in rows):
+        cs = ceiling_summary(result, variant=main)
+        lines += ["", "### Ours against the best achievable grasp (ours / best, σ in mm)", "",
+                  "Best: `quickgrasp.evaluation.best_achievable`, the best robust force closure found among "
+                  f"{setup.get('ceiling_samples', '?')} antipodal contact pairs sampled on the mesh (axis uniform in "
+                  "the friction cone, the far contact where closing jaws meet the surface, width within the "
+                  "opening minus clearance), the top 10 re-scored on fresh trials and the winner reported on "
+                  "independent ones, with the same test; collisions ignored, so an upper bound for any planner. "
+                  f"Cells with best ≥ {cs['floor']:g}: ours ≥ {cs['target']:g} × best in {cs['at_target']} of "
+                  f"{cs['cells']}, mean ratio {_fmt(cs['mean_ratio'], 2)} (no grasp counts 0)"
+                  + (f"; short: {', '.join(cs['short'])}." if cs["short"] else "."), "",
+                  "| Object | " + " | ".join(f"σ={s:g} mm ours / best" for s in sig) + " |",
+                  "|---|" + "---|" * len(sig)]
+        for r in rows:
+            ours = r["ours"][main]["mm"]["robust_fc"]
+            best = r.get("best_achievable", {}).get("mm") or [None] * len(sig)
+            lines.append(f"| {r['name']} | " + " | ".join(
+                f"{_fmt(None if ours is None else ours[i])} / {_fmt(best[i])}" for i in range(len(sig))) + " |")
+    if any("resampled" in r for r in rows):
+        lines += ["", "### Stability under resampling", "",
+                  f"The headline variant on {setup.get('resamples', '?')} fresh {setup['cloud_points']}-point "
+                  "samples of each mesh (other seeds): grasps found, and the largest distance between the top "
+                  "grasps' squeeze-line midpoints (symmetric objects can have several equal grasps).", "",
+                  "| Object | floating: found | floating: spread [mm] | table: found | table: spread [mm] |",
+                  "|---|---|---|---|---|"]
+        for r in rows:
+            st = r.get("resampled", {})
+            cells = []
+            for label in ("floating", "table"):
+                e = st.get(label)
+                if e is None:
+                    cells += ["–", "–"]
+                else:
+                    cells += [f"{e['found']}/{e['runs']}",
+                              "–" if e["spread_m"] is None else f"{e['spread_m'] * 1000:.1f}"]
+            lines.append(f"| {r['name']} | " + " | ".join(cells) + " |")
     rel = setup["sigmas_rel"]
     if rel:
         lines += ["", "### Stress: σ relative to the bounding-box diagonal (ours / sampler)", "",

@@ -42,6 +42,9 @@ class Args:
     sigmas_mm: tuple[float, ...]
     sigmas_rel: tuple[float, ...]
     support_plane: str
+    ceiling: bool
+    ceiling_samples: int
+    resamples: int
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
@@ -67,13 +70,20 @@ def parse_args(argv: list[str] | None = None) -> Args:
     parser.add_argument("--support-plane", choices=("none", "auto"), default="none",
                         help="'none' (default): floating complete clouds, the paper's simulation protocol; "
                              "'auto': both planners keep the gripper above a plane under the object")
+    parser.add_argument("--no-ceiling", dest="ceiling", action="store_false",
+                        help="skip the best-achievable estimate (ours / best columns)")
+    parser.add_argument("--ceiling-samples", type=int, default=1000,
+                        help="antipodal candidates per object and σ for the best-achievable estimate (default 1000)")
+    parser.add_argument("--resamples", type=int, default=6,
+                        help="fresh surface samples for the stability table (default 6; 0: skip)")
     parser.add_argument("--from-json", type=Path, default=None, help="only re-render table1.md from a table1.json")
     a = parser.parse_args(argv)
     return Args(ycb=a.ycb, out=a.out, objects=tuple(a.objects) if a.objects else None,
                 grippers=tuple(a.grippers), sweep=a.sweep, costs=tuple(a.costs), models=tuple(a.models),
                 trials=a.trials, runs=a.runs, seed=a.seed, progress=a.progress,
                 from_json=a.from_json, sigmas_mm=tuple(a.sigmas_mm), sigmas_rel=tuple(a.sigmas_rel),
-                support_plane=a.support_plane)
+                support_plane=a.support_plane, ceiling=a.ceiling, ceiling_samples=a.ceiling_samples,
+                resamples=a.resamples)
 
 
 def _variants(args: Args, gripper: str) -> tuple[Variant, ...]:
@@ -112,6 +122,8 @@ def main(argv: list[str] | None = None) -> int:
             cfg = Table1Config(ycb=args.ycb, objects=args.objects, gripper=gripper,
                                variants=_variants(args, gripper), trials=args.trials, runs=args.runs,
                                seed=args.seed, sigmas_mm=args.sigmas_mm, sigmas_rel=args.sigmas_rel,
+                               ceiling=args.ceiling, ceiling_samples=args.ceiling_samples,
+                               resamples=args.resamples,
                                baseline=GPDSamplerConfig(
                                    preprocess=PlannerConfig(support_plane=args.support_plane)))
             result = run_table1(cfg, progress=_progress(f"Table I, {gripper}", args.progress))

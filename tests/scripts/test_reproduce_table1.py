@@ -32,7 +32,7 @@ def _script():
 def table(tmp_path_factory):
     out = tmp_path_factory.mktemp("table1")
     code = _script().main(["--objects", *OBJECTS, "--out", str(out), "--runs", "3", "--trials", "50",
-                           "--no-progress"])
+                           "--no-progress", "--ceiling-samples", "300", "--resamples", "3"])
     return code, out
 
 
@@ -71,6 +71,15 @@ def test_script_writes_both_grippers_tables(table) -> None:
                 assert entry["plan_ms"] > 0
             k = 3 if gripper == "3f-pinch" else 2
             assert np.asarray(ours["contacts"]).shape == (k, 3)
+            best = row["best_achievable"]["mm"]
+            assert len(best) == 3 and all(0.0 <= b <= 1.0 for b in best)
+            assert np.asarray(row["best_achievable"]["detail"][0]["contacts"]).shape == (k, 3)
+            for label in ("floating", "table"):
+                assert row["resampled"][label]["runs"] == 3
+                assert 0 <= row["resampled"][label]["found"] <= 3
+        summary = result["summary"]["ceiling"]
+        assert 0 <= summary["at_target"] <= summary["cells"]
+    assert "ours / best" in md and "Stability under resampling" in md
 
 
 @pytest.mark.slow
@@ -90,7 +99,8 @@ def test_ours_repeats_exactly_and_the_sampler_does_not(table) -> None:
 def test_table_is_deterministic_and_seeded() -> None:
     """Same seed: identical numbers; another seed: other clouds, perturbations and sampler seeds."""
     cfg = Table1Config(objects=("056_tennis_ball",), sigmas_mm=(10.0,), sigmas_rel=(), trials=30, runs=2,
-                       extra_tests=(), cloud_points=8000, reference_points=20000)
+                       extra_tests=(), cloud_points=8000, reference_points=20000, ceiling_samples=200,
+                       resamples=2)
     a = run_table1(cfg)["objects"][0]
     b = run_table1(cfg)["objects"][0]
     c = run_table1(cfg.__class__(**{**cfg.__dict__, "seed": 1}))["objects"][0]
@@ -100,6 +110,8 @@ def test_table_is_deterministic_and_seeded() -> None:
     assert a["baseline"]["mm"] == b["baseline"]["mm"]
     assert a["ours"]["default"]["contacts"] == b["ours"]["default"]["contacts"]
     assert a["ours"]["default"]["contacts"] != c["ours"]["default"]["contacts"]
+    assert a["best_achievable"] == b["best_achievable"] and a["resampled"] == b["resampled"]
+    assert a["best_achievable"]["detail"][0]["contacts"] != c["best_achievable"]["detail"][0]["contacts"]
 
 
 def test_contact_spread_matches_fingers_in_either_order() -> None:
