@@ -30,6 +30,7 @@ class BenchRow:
     candidates: int
     median_ms: float
     min_ms: float
+    cpu_ms: float
     stage_ms: dict
     identical: bool
 
@@ -51,12 +52,13 @@ def bench_planner(*, root: Path | None = None, objects: list[str] | None = None,
         pts, _, _ = sample_surface(mesh, n_points, np.random.default_rng(seed))
         com = meta.get(oid, {}).get("center_mass_m")
         for gripper in grippers:
-            times, jsons, stages = [], [], []
+            times, cpu, jsons, stages = [], [], [], []
             result = None
             for _ in range(repeats):
-                t0 = time.perf_counter()
+                c0, t0 = time.process_time(), time.perf_counter()
                 result = plan(pts, com=com, gripper=gripper, config=config)
                 times.append((time.perf_counter() - t0) * 1e3)
+                cpu.append((time.process_time() - c0) * 1e3)
                 jsons.append(result.to_json(timings=False))
                 stages.append(result.timing_ms)
             assert result is not None
@@ -66,7 +68,7 @@ def bench_planner(*, root: Path | None = None, objects: list[str] | None = None,
                 points_in=result.stats["points_in"], points=result.stats["points"],
                 patches=result.stats["patches"], pairs=result.stats["pairs"],
                 candidates=result.stats["candidates"], median_ms=statistics.median(times),
-                min_ms=min(times), stage_ms=stage_ms, identical=len(set(jsons)) == 1))
+                min_ms=min(times), cpu_ms=statistics.median(cpu), stage_ms=stage_ms, identical=len(set(jsons)) == 1))
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     summary = {
         "median_of_medians_ms": statistics.median(r.median_ms for r in rows) if rows else float("nan"),
@@ -75,6 +77,11 @@ def bench_planner(*, root: Path | None = None, objects: list[str] | None = None,
         "bit_identical": all(r.identical for r in rows),
         "found": sum(r.status == "ok" for r in rows),
         "rows": len(rows),
+        # Per gripper: median over objects of the per-object median wall / CPU time [ms]. CPU
+        # time (this process only) is what other load on a shared machine does not inflate.
+        "per_gripper": {g: {"median_ms": statistics.median(r.median_ms for r in rows if r.gripper == g),
+                            "cpu_ms": statistics.median(r.cpu_ms for r in rows if r.gripper == g)}
+                        for g in dict.fromkeys(r.gripper for r in rows)},
     }
     return rows, summary
 
@@ -82,16 +89,18 @@ def bench_planner(*, root: Path | None = None, objects: list[str] | None = None,
 def format_table(rows: list[BenchRow], summary: dict) -> str:
     """A fixed-width table of the rows and the summary line."""
     head = (f"{'object':<22}{'gripper':<10}{'status':<10}{'pts in':>8}{'pts':>6}{'patch':>6}"
-            f"{'pairs':>6}{'cands':>6}{'med ms':>8}{'min ms':>8}{'same':>6}")
+            f"{'pairs':>6}{'cands':>6}{'med ms':>8}{'min ms':>8}{'cpu ms':>8}{'same':>6}")
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(f"{r.object_id:<22}{r.gripper:<10}{r.status:<10}{r.points_in:>8}{r.points:>6}"
-                     f"{r.patches:>6}{r.pairs:>6}{r.candidates:>6}{r.median_ms:>8.1f}{r.min_ms:>8.1f}"
+                     f"{r.patches:>6}{r.pairs:>6}{r.candidates:>6}{r.median_ms:>8.1f}{r.min_ms:>8.1f}{r.cpu_ms:>8.1f}"
                      f"{'yes' if r.identical else 'NO':>6}")
     lines.append("-" * len(head))
     lines.append(f"median of medians {summary['median_of_medians_ms']:.1f} ms, worst median "
                  f"{summary['max_median_ms']:.1f} ms, peak RSS {summary['peak_rss_mb']:.0f} MB, "
                  f"bit-identical: {summary['bit_identical']}, grasps found {summary['found']}/{summary['rows']}")
+    for g, v in summary.get("per_gripper", {}).items():
+        lines.append(f"{g}: median plan time {v['median_ms']:.1f} ms wall, {v['cpu_ms']:.1f} ms CPU")
     return "\n".join(lines)
 
 

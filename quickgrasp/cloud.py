@@ -82,6 +82,27 @@ def _check_array(name: str, value: npt.ArrayLike | None, n: int, width: int | No
 VOXEL_AREA_FACTOR = 0.7
 
 
+def _principal(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centroid (3,), principal variances (3,) largest first and axes (3, 3) as columns,
+    each axis signed so that the third moment along it is positive (its largest component
+    positive when that moment is ~0), right-handed."""
+    n = len(points)
+    ones = np.ones(n)
+    origin = ones @ points / n                          # BLAS sums: a strided mean is slower
+    centred = points - origin
+    evals, axes = np.linalg.eigh(centred.T @ centred / n)
+    evals, axes = np.maximum(evals[::-1], 0.0), axes[:, ::-1].copy()
+    proj = centred @ axes
+    third = ones @ (proj * proj * proj) / n             # products: float ** is ~30x slower
+    skew = third / np.maximum(evals, 1e-30) ** 1.5
+    for j in range(3):
+        sign = np.sign(skew[j]) if abs(skew[j]) > 1e-3 else np.sign(axes[np.argmax(np.abs(axes[:, j])), j])
+        axes[:, j] *= sign if sign != 0 else 1.0
+    if np.linalg.det(axes) < 0:
+        axes[:, 2] = -axes[:, 2]
+    return origin, evals, axes
+
+
 def grid_frame(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The voxel grid's frame: origin at the centroid, axes the principal axes, each signed
     so that the third moment along it is positive (largest component positive when it is
@@ -91,19 +112,14 @@ def grid_frame(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Returns:
         origin (3,), rotation (3, 3) with the axes as columns.
     """
-    origin = points.mean(axis=0)
-    centred = points - origin
-    _, axes = np.linalg.eigh(centred.T @ centred / len(points))
-    axes = axes[:, ::-1].copy()                         # largest spread first
-    proj = centred @ axes
-    scale = np.sqrt(np.maximum(np.mean(proj ** 2, axis=0), 1e-30))
-    skew = np.mean(proj ** 3, axis=0) / scale ** 3
-    for j in range(3):
-        sign = np.sign(skew[j]) if abs(skew[j]) > 1e-3 else np.sign(axes[np.argmax(np.abs(axes[:, j])), j])
-        axes[:, j] *= sign if sign != 0 else 1.0
-    if np.linalg.det(axes) < 0:
-        axes[:, 2] = -axes[:, 2]
+    origin, _, axes = _principal(points)
     return origin, axes
+
+
+def _voxel_from_variances(variances: np.ndarray, config: PlannerConfig) -> float:
+    a, b, c = np.sqrt(12.0 * variances)
+    area = 2.0 * (a * b + b * c + c * a)
+    return float(max(config.voxel_size, np.sqrt(VOXEL_AREA_FACTOR * area / config.max_points)))
 
 
 def voxel_for(points: np.ndarray, config: PlannerConfig) -> float:
@@ -113,11 +129,7 @@ def voxel_for(points: np.ndarray, config: PlannerConfig) -> float:
     continuous function of the object's extent that does not depend on the number of
     samples, their order, their frame or their precision.
     """
-    centred = points - points.mean(axis=0)
-    spread = np.sqrt(np.maximum(np.linalg.eigvalsh(centred.T @ centred / len(points)), 0.0))
-    a, b, c = np.sqrt(12.0) * spread
-    area = 2.0 * (a * b + b * c + c * a)
-    return float(max(config.voxel_size, np.sqrt(VOXEL_AREA_FACTOR * area / config.max_points)))
+    return _voxel_from_variances(_principal(points)[1], config)
 
 
 def _voxel_keys(points: np.ndarray, voxel: float, frame: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
@@ -355,8 +367,8 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
         raise InputError(
             f"the object is {size:.3g} m across, smaller than {MIN_OBJECT_SIZE * 1000:.0f} mm; "
             "points must be in metres (is this a scaled or degenerate cloud?)")
-    centred = pts - pts.mean(axis=0)
-    spread = np.sqrt(np.maximum(np.linalg.eigvalsh(centred.T @ centred / len(pts))[::-1], 0.0))
+    origin, variances, axes = _principal(pts)
+    spread = np.sqrt(variances)
     if spread[1] < 1e-4 * spread[0] + 1e-7:
         raise InputError("all points lie on a line: a grasp needs a surface with two sides")
     if spread[2] < 1e-3 * spread[0] + 1e-6:
@@ -367,8 +379,8 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
     # Downsample on a grid that moves with the object, with a voxel set by the object's
     # size (not by the point count, which jumps with density). A safety net coarsens
     # further only for surfaces far larger than their box proxy (bounds the time).
-    frame = grid_frame(pts)
-    voxel = voxel_for(pts, config)
+    frame = (origin, axes)
+    voxel = _voxel_from_variances(variances, config)
     for _ in range(8):
         pts_d, nrm_d, conf_d = voxel_downsample(pts, voxel, nrm, conf, frame=frame)
         count = len(pts_d)
@@ -376,11 +388,13 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
             break
         voxel *= 1.05 * np.sqrt(count / config.max_points)
 
-    # One k-NN query serves outlier removal, normals, orientation and region growing.
+    # One k-NN query serves outlier removal, normals, orientation and region growing. It
+    # fetches a few spare neighbours so that dropping outliers rarely needs a second query.
     k_all = min(max(config.outlier_neighbors + 1, config.normal_neighbors, config.region_neighbors + 1),
                 len(pts_d))
+    spare = 4
     tree = cKDTree(pts_d)
-    dist, nbrs = tree.query(pts_d, k=k_all)
+    dist, nbrs = tree.query(pts_d, k=min(k_all + spare, len(pts_d)))
     if config.outlier_std > 0 and config.outlier_neighbors > 0 and len(pts_d) > config.outlier_neighbors + 1:
         mean_d = dist[:, 1:config.outlier_neighbors + 1].mean(axis=1)
         keep = mean_d <= mean_d.mean() + config.outlier_std * mean_d.std()
@@ -391,7 +405,18 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
             conf_d = None if conf_d is None else conf_d[keep]
             tree = cKDTree(pts_d)
             k_all = min(k_all, len(pts_d))
-            dist, nbrs = tree.query(pts_d, k=k_all)
+            # Renumber the kept neighbours (order by distance is unchanged); re-query only
+            # when some row lost more than its spares.
+            new_index = np.cumsum(keep) - 1
+            rows_d, rows_n = dist[keep], nbrs[keep]
+            valid = keep[rows_n]
+            if np.all(valid.sum(axis=1) >= k_all):
+                order = np.argsort(~valid, axis=1, kind="stable")[:, :k_all]
+                dist = np.take_along_axis(rows_d, order, axis=1)
+                nbrs = new_index[np.take_along_axis(rows_n, order, axis=1)]
+            else:
+                dist, nbrs = tree.query(pts_d, k=k_all)
+    dist, nbrs = dist[:, :k_all], nbrs[:, :k_all]
     if len(pts_d) < config.min_points:
         raise InputError(
             f"only {len(pts_d)} points remain after downsampling to {voxel * 1000:.1f} mm voxels; "
