@@ -16,6 +16,9 @@ from quickgrasp.segment import Patches
 
 __all__ = ["Candidates", "find_candidates"]
 
+#: Normal shooting looks at this many cloud points around where the line meets the partner.
+SHOOT_NEIGHBOURS = 12
+
 
 @dataclass(frozen=True)
 class Candidates:
@@ -98,7 +101,7 @@ def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
     keep = facing & ~too_wide
     ii, jj, common = ii[keep], jj[keep], common[keep]
 
-    pts, normals, conf = cloud.points, cloud.normals, cloud.confidence
+    pts = cloud.points
     # A cloud sparser than the voxel (a 2 000-point sample) has gaps of its own spacing.
     step = max(cloud.voxel, cloud.spacing)
     radius = 1.5 * step
@@ -149,23 +152,87 @@ def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
         return Candidates(empty.points, empty.normals, empty.point_index, empty.pairs,
                           empty.overlap_area, empty.confidence, 0, rejections)
     index = np.asarray(out_idx, dtype=np.int64)
-    # Contact confidence: the belief of the contact's neighbourhood on its own patch (a
-    # pad touches more than one point; points of an adjacent face must not lend it theirs).
-    flat = index.ravel()
-    nb = cloud.neighbors[flat, :min(8, cloud.neighbors.shape[1])]
-    same = patches.labels[nb] == patches.labels[flat][:, None]
-    local_conf = ((conf[nb] * same).sum(axis=1) / same.sum(axis=1)).reshape(-1, 2)
-    # Contact normal: the mean of the contact's same-patch neighbours' normals. A pad
-    # presses on a neighbourhood, and one point's PCA normal is noisy near edges and thin parts.
-    smooth = np.einsum("ck,ckj->cj", same.astype(float), normals[nb])
-    smooth /= np.linalg.norm(smooth, axis=1, keepdims=True)
+    pairs = np.asarray(out_pairs, dtype=np.int64)
+    area = np.asarray(out_area)
+    local_conf, smooth = _neighbourhood(cloud, patches, index)
+    if config.normal_shooting:
+        extra = _shoot(cloud, patches, index, pairs, smooth, max_width, gripper.min_opening)
+        if len(extra):
+            # Keep the first of duplicates: the originals, then the refined in order.
+            both = np.concatenate([index, extra[:, 1:]])
+            _, first = np.unique(both, axis=0, return_index=True)
+            first = np.sort(first)
+            src = np.concatenate([np.arange(len(index)), extra[:, 0]])[first]
+            index, pairs, area = both[first], pairs[src], area[src]
+            local_conf, smooth = _neighbourhood(cloud, patches, index)
     return Candidates(
         points=pts[index],
-        normals=-smooth.reshape(-1, 2, 3),
+        normals=-smooth,
         point_index=index,
-        pairs=np.asarray(out_pairs, dtype=np.int64),
-        overlap_area=np.asarray(out_area),
+        pairs=pairs,
+        overlap_area=area,
         confidence=local_conf.mean(axis=1),
         n_pairs=n_pairs,
         rejections=rejections,
     )
+
+
+def _neighbourhood(cloud: Cloud, patches: Patches, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(C, 2) contact confidence and (C, 2, 3) unit OUTWARD contact normals.
+
+    Confidence: the belief of the contact's neighbourhood on its own patch (a pad touches
+    more than one point; points of an adjacent face must not lend it theirs). Normal: the
+    mean of the same-patch neighbours' normals (a pad presses on a neighbourhood, and one
+    point's PCA normal is noisy near edges and thin parts).
+    """
+    flat = index.ravel()
+    nb = cloud.neighbors[flat, :min(8, cloud.neighbors.shape[1])]
+    same = patches.labels[nb] == patches.labels[flat][:, None]
+    local_conf = ((cloud.confidence[nb] * same).sum(axis=1) / same.sum(axis=1)).reshape(-1, 2)
+    smooth = np.einsum("ck,ckj->cj", same.astype(float), cloud.normals[nb])
+    smooth /= np.linalg.norm(smooth, axis=1, keepdims=True)
+    return local_conf, smooth.reshape(-1, 2, 3)
+
+
+def _shoot(cloud: Cloud, patches: Patches, index: np.ndarray, pairs: np.ndarray, outward: np.ndarray,
+           max_width: float, min_width: float, rounds: int = 2) -> np.ndarray:
+    """Normal shooting: from each contact, follow its inward normal to where the line meets
+    the partner's patch (the point of that patch nearest the line, near the current
+    partner), then back along the new contact's normal, ``rounds`` times. Converges to a
+    double normal (both normals along the contact line: on a sphere, a diameter), the grasp
+    that tolerates contact errors best on curved surfaces, where a patch pair's common
+    normal is only an average.
+
+    Returns:
+        (E, 3) int64 rows (source candidate, index 1, index 2) of refined pairs that differ
+        from their source and fit ``min_width`` .. ``max_width``.
+    """
+    pts = cloud.points
+    labels = patches.labels
+    reach = 3.0 * max(cloud.voxel, cloud.spacing)
+    cur = index.copy()
+    nrm = outward.copy()
+    for _ in range(rounds):
+        for side in (0, 1):
+            src, dst = cur[:, side], cur[:, 1 - side]
+            inward = -nrm[:, side]
+            t = np.sum((pts[dst] - pts[src]) * inward, axis=1)
+            guess = pts[src] + np.maximum(t, 0.0)[:, None] * inward
+            dist, near = cloud.tree.query(guess, k=min(SHOOT_NEIGHBOURS, len(pts)), distance_upper_bound=reach)
+            found = np.isfinite(dist)
+            near = np.where(found, near, 0)
+            found &= labels[near] == labels[dst][:, None]
+            rel = pts[near] - pts[src][:, None]                                  # (C, K, 3)
+            along = np.einsum("ckj,cj->ck", rel, inward)
+            perp = np.linalg.norm(rel - along[..., None] * inward[:, None], axis=2)
+            # Nearest the line; ties by index, so the tree's order does not matter.
+            key = np.where(found, np.round(perp, 12), np.inf)
+            best = np.lexsort((near, key), axis=1)[:, 0] if key.size else np.zeros(0, np.int64)
+            rows = np.arange(len(cur))
+            hit = found[rows, best]
+            cur[hit, 1 - side] = near[rows, best][hit]
+            _, nrm = _neighbourhood(cloud, patches, cur)
+    width = np.linalg.norm(pts[cur[:, 1]] - pts[cur[:, 0]], axis=1)
+    changed = np.any(cur != index, axis=1) & (width <= max_width) & (width >= min_width)
+    src = np.flatnonzero(changed)
+    return np.column_stack([src, cur[src]]).astype(np.int64)

@@ -40,6 +40,9 @@ class PlannerConfig:
         antiparallel_angle: largest deviation of two patch normals from anti-parallel [deg].
         min_overlap_area: smallest projected overlap of a patch pair [m^2].
         contacts_per_pair: grid size of contact samples inside one overlap region.
+        normal_shooting: also offer each contact pair refined by following the contact
+            normals across to the partner patch (twice each way): a double normal, the
+            robust grasp on curved surfaces.
     Contacts and quality (paper §II-C, §II-D):
         friction: Coulomb coefficient mu.
         torsion: soft-finger torsional coefficient [m] (torque limit = torsion * f_n).
@@ -86,6 +89,7 @@ class PlannerConfig:
     antiparallel_angle: float = 15.0
     min_overlap_area: float = 2.0e-5
     contacts_per_pair: int = 9
+    normal_shooting: bool = True
     friction: float = 0.5
     torsion: float = 0.005
     cone_facets: int = 8

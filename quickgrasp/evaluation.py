@@ -319,49 +319,15 @@ class Ceiling:
     screened_best: float
 
 
-def best_achievable(surface: ReferenceSurface, *, sigma: float, rng: np.random.Generator,
-                    max_width: float, closure: ClosureTest = ClosureTest(), pinch_spacing: float = 0.0,
-                    samples: int = 1000, screen_trials: int = 25, keep: int = 10, trials: int = 100,
-                    com: npt.ArrayLike = (0.0, 0.0, 0.0)) -> Ceiling:
-    """Estimate the best robust force closure any grasp within the opening reaches (an
-    upper bound for a planner: collisions and reachability are ignored).
-
-    Antipodal candidates as in Dex-Net: a uniform surface sample p, an axis drawn uniformly
-    inside its friction cone around the inward normal, the far contact where closing jaws
-    meet the surface on that line (:meth:`ReferenceSurface.jaw_contacts`, ``max_width``
-    travel); kept when both contacts are the first surface each jaw meets, the width fits
-    and the contacts pass ``closure`` exactly. A pinch (``pinch_spacing > 0``) puts fingers
-    B and C ``pinch_spacing`` apart at the far contact along a random lateral axis. Every
-    candidate is scored by :func:`robust_force_closure` (snap rule) on ``screen_trials``
-    common trials; the best ``keep`` are re-scored on ``trials`` fresh ones and the best of
-    those is reported on another ``trials`` independent ones.
-
-    Args:
-        surface: the ground truth; sigma: perturbation per axis [m]; rng: the only randomness.
-        max_width: largest contact separation [m] (the planner's: opening minus clearance).
-        closure: the test deciding each trial (the same as for the planners scored against it).
-
-    Returns:
-        :class:`Ceiling` (fraction 0 and no contacts when no candidate exists).
-    """
+def _antipodal(surface: ReferenceSurface, pick: np.ndarray, axis: np.ndarray, lateral: np.ndarray,
+               max_width: float, closure: ClosureTest, pinch_spacing: float,
+               com: npt.ArrayLike) -> np.ndarray:
+    """Grasps through the surface samples ``pick`` along ``axis`` (M, 3): (M', k, 3) contacts
+    of those whose jaws meet the sample first, fit ``max_width`` and pass ``closure`` exactly."""
     from quickgrasp.contact import pinch3_contacts   # local: evaluation stays light to import
 
     pts, out_n = surface.points, surface.normals
-    pick = rng.integers(0, len(pts), size=samples)
     p = pts[pick]
-    inward = -out_n[pick]
-    # An axis uniform (in solid angle) inside the cone of half-angle atan(mu).
-    helper = np.where(np.abs(inward[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    u = np.cross(inward, helper)
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    v = np.cross(inward, u)
-    cos_max = np.cos(np.arctan(closure.friction))
-    cos_t = 1.0 - rng.random(samples) * (1.0 - cos_max)
-    phi = 2.0 * np.pi * rng.random(samples)
-    sin_t = np.sqrt(1.0 - cos_t ** 2)
-    axis = cos_t[:, None] * inward + sin_t[:, None] * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
-    lateral = np.cross(axis, u)
-    lateral /= np.linalg.norm(lateral, axis=1, keepdims=True)
     # Jaws centred half the opening beyond p, starting 5 mm outside p: finger 0 comes in
     # through p, finger 1 from the far side.
     probe = np.stack([p, p + max_width * axis], axis=1)
@@ -371,37 +337,102 @@ def best_achievable(surface: ReferenceSurface, *, sigma: float, rng: np.random.G
     width = np.linalg.norm(two[:, 1] - two[:, 0], axis=1)
     ok = valid & near & (width <= max_width) & (width > 2 * JAW_HIT)
     ok &= nguyen(two, -out_n[idx], friction=closure.friction)
-    if pinch_spacing > 0:
-        grasps, _ = pinch3_contacts(two, -out_n[idx], lateral, pinch_spacing)
-    else:
-        grasps = two
-    grasps = grasps[ok]
+    if pinch_spacing <= 0:
+        return two[ok]
+    grasps, _ = pinch3_contacts(two[ok], -out_n[idx][ok], lateral[ok], pinch_spacing)
+    # B and C snap to the surface; the pinch must be force closure before any noise.
+    _, snap = surface._tree.query(grasps.reshape(-1, 3))
+    snap = snap.reshape(grasps.shape[:2])
+    exact = np.asarray(closure(pts[snap], -out_n[snap], com=com), dtype=bool) if len(grasps) else np.zeros(0, bool)
+    return grasps[exact]
+
+
+def _cone_axes(inward: np.ndarray, friction: float, rng: np.random.Generator,
+               along: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Closing axes (M, 3): the inward normal where ``along``, else uniform (in solid angle)
+    inside the friction cone around it; and a random lateral unit axis (M, 3) across each."""
+    m = len(inward)
+    helper = np.where(np.abs(inward[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    u = np.cross(inward, helper)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.cross(inward, u)
+    cos_max = np.cos(np.arctan(friction))
+    cos_t = np.where(along, 1.0, 1.0 - rng.random(m) * (1.0 - cos_max))
+    phi = 2.0 * np.pi * rng.random(m)
+    sin_t = np.sqrt(np.maximum(1.0 - cos_t ** 2, 0.0))
+    axis = cos_t[:, None] * inward + sin_t[:, None] * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
+    psi = 2.0 * np.pi * rng.random(m)
+    lateral = np.cos(psi)[:, None] * u + np.sin(psi)[:, None] * v
+    lateral -= np.sum(lateral * axis, axis=1, keepdims=True) * axis
+    lateral /= np.linalg.norm(lateral, axis=1, keepdims=True)
+    return axis, lateral
+
+
+def best_achievable(surface: ReferenceSurface, *, sigma: float, rng: np.random.Generator,
+                    max_width: float, closure: ClosureTest = ClosureTest(), pinch_spacing: float = 0.0,
+                    samples: int = 1000, screen_trials: int = 25, keep: int = 10, refine: int = 10,
+                    refine_radius: float = 0.008, trials: int = 100,
+                    com: npt.ArrayLike = (0.0, 0.0, 0.0)) -> Ceiling:
+    """Estimate the best robust force closure any grasp within the opening reaches (an
+    upper bound for a planner: collisions and reachability are ignored).
+
+    Antipodal candidates as in Dex-Net: a uniform surface sample p, a closing axis along
+    its inward normal (half the samples) or uniform inside its friction cone (the other
+    half), the far contact where closing jaws meet the surface on that line
+    (:meth:`ReferenceSurface.jaw_contacts`, ``max_width`` travel); kept when both contacts
+    are the first surface each jaw meets, the width fits and the contacts pass ``closure``
+    exactly. A pinch (``pinch_spacing > 0``) puts fingers B and C ``pinch_spacing`` apart
+    at the far contact along a random lateral axis. Every candidate is scored by
+    :func:`robust_force_closure` (snap rule) on ``screen_trials`` common trials; around each
+    of the best ``keep``, ``refine`` more are drawn from the samples within
+    ``refine_radius`` (a local search) and screened alike; the best ``keep`` of all are
+    re-scored on ``trials`` fresh trials and the best of those is reported on another
+    ``trials`` independent ones.
+
+    Args:
+        surface: the ground truth; sigma: perturbation per axis [m]; rng: the only randomness.
+        max_width: largest contact separation [m] (the planner's: opening minus clearance).
+        closure: the test deciding each trial (the same as for the planners scored against it).
+
+    Returns:
+        :class:`Ceiling` (fraction 0 and no contacts when no candidate exists).
+    """
+    pts, out_n = surface.points, surface.normals
+    pick = rng.integers(0, len(pts), size=samples)
+    axis, lateral = _cone_axes(-out_n[pick], closure.friction, rng, np.arange(samples) % 2 == 0)
+    grasps = _antipodal(surface, pick, axis, lateral, max_width, closure, pinch_spacing, com)
     if len(grasps) == 0:
         return Ceiling(0.0, np.zeros((0, 3)), 0, 0.0)
-    if pinch_spacing > 0:
-        # B and C snap to the surface; the pinch must be force closure before any noise.
-        exact = np.array([robust_force_closure(g, surface, sigma=0.0, rng=rng, trials=1, closure=closure,
-                                               com=com).fraction for g in grasps]) > 0
-        grasps = grasps[exact]
-        if len(grasps) == 0:
-            return Ceiling(0.0, np.zeros((0, 3)), 0, 0.0)
     streams = rng.spawn(3)
     state = streams[0].bit_generator.state
 
-    def score(g: np.ndarray, gen: np.random.Generator, n: int) -> float:
-        return robust_force_closure(g, surface, sigma=sigma, rng=gen, trials=n, closure=closure, com=com).fraction
+    def screen(batch: np.ndarray) -> np.ndarray:
+        out = []
+        for g in batch:   # common random numbers: every candidate sees the same noise
+            streams[0].bit_generator.state = state
+            out.append(robust_force_closure(g, surface, sigma=sigma, rng=streams[0], trials=screen_trials,
+                                            closure=closure, com=com).fraction)
+        return np.asarray(out)
 
-    screen = []
-    for g in grasps:   # common random numbers: every candidate sees the same noise
-        streams[0].bit_generator.state = state
-        screen.append(score(g, streams[0], screen_trials))
-    order = np.lexsort((np.arange(len(grasps)), -np.asarray(screen)))[:keep]
+    scores = screen(grasps)
+    if refine > 0:
+        top = np.lexsort((np.arange(len(grasps)), -scores))[:keep]
+        around = surface._tree.query_ball_point(grasps[top, 0], refine_radius)
+        local = np.concatenate([rng.choice(np.asarray(a, dtype=np.int64), size=refine) for a in around])
+        l_axis, l_lat = _cone_axes(-out_n[local], closure.friction, rng, np.arange(len(local)) % 2 == 0)
+        extra = _antipodal(surface, local, l_axis, l_lat, max_width, closure, pinch_spacing, com)
+        if len(extra):
+            grasps = np.concatenate([grasps, extra])
+            scores = np.concatenate([scores, screen(extra)])
+    order = np.lexsort((np.arange(len(grasps)), -scores))[:keep]
     state2 = streams[1].bit_generator.state
     second = []
     for o in order:
         streams[1].bit_generator.state = state2
-        second.append(score(grasps[o], streams[1], trials))
+        second.append(robust_force_closure(grasps[o], surface, sigma=sigma, rng=streams[1], trials=trials,
+                                           closure=closure, com=com).fraction)
     best = int(order[int(np.argmax(second))])
-    final = score(grasps[best], streams[2], trials)
+    final = robust_force_closure(grasps[best], surface, sigma=sigma, rng=streams[2], trials=trials,
+                                 closure=closure, com=com).fraction
     return Ceiling(fraction=final, contacts=grasps[best], candidates=len(grasps),
-                   screened_best=float(screen[best]))
+                   screened_best=float(scores[best]))
