@@ -40,6 +40,9 @@ class Cloud:
         neighbors: (N, K) int64 nearest-neighbour indices, sorted by distance, self first.
         spacing: median nearest-neighbour distance after downsampling [m] (the voxel on a
             dense cloud; larger on a cloud sparser than the voxel).
+        raw_points: (R, 3) the finite input points [m] (not copied), or None.
+        raw_owner: (R,) int64 index of the point each input point was averaged into (-1:
+            dropped as an outlier), or None.
     """
 
     points: np.ndarray
@@ -52,6 +55,8 @@ class Cloud:
     tree: cKDTree
     neighbors: np.ndarray
     spacing: float = 0.0
+    raw_points: np.ndarray | None = None
+    raw_owner: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.points.shape[0])
@@ -67,6 +72,58 @@ class Cloud:
         return float(np.sqrt(((self.points - self.com) ** 2).sum(axis=1).max()))
 
 
+#: A gap along the normal of at least this much [m], and this many times the typical gap
+#: between consecutive samples, separates two layers of a thin wall (noise fills gaps).
+LAYER_GAP = 0.0004
+LAYER_GAP_RATIO = 10.0
+
+
+def outer_face(cloud: Cloud, index: np.ndarray, outward: np.ndarray) -> np.ndarray:
+    """How far the outer face at each contact lies beyond the contact, along the outward
+    normal [m] (0 when the contact is on it).
+
+    A wall thinner than a voxel (a 1 mm cup) is averaged to its middle, or to its inner
+    face; a closing pad meets the outer face. The input points averaged into the contact
+    and its 8 nearest neighbours, within one voxel of the normal line, are sorted by their
+    offset along the normal: when a clear gap (``LAYER_GAP``, and ``LAYER_GAP_RATIO``
+    times the median gap, with a fifth of the points or more on each side) splits them
+    into two layers, the outer layer's mean offset is
+    returned; a single layer (one face, noisy or not) gives 0: its average is the surface.
+
+    Args:
+        index: (M,) int64 cloud point indices; outward: (M, 3) unit outward normals.
+
+    Returns:
+        (M,) float64 offsets >= 0 [m].
+    """
+    out = np.zeros(len(index))
+    if cloud.raw_points is None or cloud.raw_owner is None or len(index) == 0:
+        return out
+    near = cloud.neighbors[index, :min(9, cloud.neighbors.shape[1])]         # (M, 9) self first
+    member = np.isin(cloud.raw_owner, np.unique(near), kind="table")
+    raw = cloud.raw_points[member]
+    owner = cloud.raw_owner[member]
+    base = cloud.points[index]
+    reach = max(cloud.voxel, cloud.spacing)
+    for m in range(len(index)):
+        rel = raw[np.isin(owner, near[m])] - base[m]
+        d = rel @ outward[m]
+        lateral = np.linalg.norm(rel - d[:, None] * outward[m], axis=1)
+        d = np.sort(d[(lateral < reach) & (d > -reach)])
+        if len(d) < 4:
+            continue
+        gaps = np.diff(d)
+        # Layers, not stragglers: both sides of the gap hold at least a fifth of the points.
+        lo = max(1, len(d) // 5)
+        inner = gaps[lo - 1:len(d) - lo]
+        if len(inner) == 0:
+            continue
+        cut = lo - 1 + int(np.argmax(inner))
+        if gaps[cut] >= max(LAYER_GAP, LAYER_GAP_RATIO * float(np.median(gaps))) and d[cut + 1] > 0:
+            out[m] = float(d[cut + 1:].mean())
+    return out
+
+
 def _check_array(name: str, value: npt.ArrayLike | None, n: int, width: int | None) -> np.ndarray | None:
     if value is None:
         return None
@@ -78,7 +135,8 @@ def _check_array(name: str, value: npt.ArrayLike | None, n: int, width: int | No
 
 
 #: Occupied voxels per (voxel edge)^2 of the box-proxy area (:func:`voxel_for`): a surface
-#: crosses more cells than its area covers and the proxy overestimates it: calibrated so the YCB objects keep 1 500-2 400 points).
+#: crosses more cells than its area covers, and the proxy overestimates the area; calibrated
+#: so that 30 000-point samples of the YCB objects keep 1 500 - 2 400 points.
 VOXEL_AREA_FACTOR = 0.7
 
 
@@ -146,7 +204,8 @@ def _voxel_count(points: np.ndarray, voxel: float, frame: tuple[np.ndarray, np.n
 
 
 def voxel_downsample(points: np.ndarray, voxel: float, *extra: np.ndarray | None,
-                     frame: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, ...]:
+                     frame: tuple[np.ndarray, np.ndarray] | None = None,
+                     inverse: bool = False) -> tuple[np.ndarray, ...]:
     """Average the points (and per-point extras) falling in each voxel.
 
     Deterministic: voxels are ordered by their integer coordinates.
@@ -154,22 +213,25 @@ def voxel_downsample(points: np.ndarray, voxel: float, *extra: np.ndarray | None
     Args:
         frame: optional grid (origin (3,), axes (3, 3)), e.g. :func:`grid_frame`; default
             the axis-aligned grid at the points' lower corner.
+        inverse: also return, last, the (N,) int64 voxel index of every input point.
 
     Returns:
         (points (M, 3), *extras) with extras that were None passed through as None.
     """
     keys = _voxel_keys(points, voxel, frame)            # one int64 per voxel, sortable
-    _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    _, owner, counts = np.unique(keys, return_inverse=True, return_counts=True)
     m = counts.shape[0]
 
     def mean(values: np.ndarray) -> np.ndarray:
         flat = values.reshape(len(values), -1)
-        out = np.stack([np.bincount(inverse, weights=flat[:, j], minlength=m) for j in range(flat.shape[1])], axis=1)
+        out = np.stack([np.bincount(owner, weights=flat[:, j], minlength=m) for j in range(flat.shape[1])], axis=1)
         return (out / counts[:, None]).reshape((m,) + values.shape[1:])
 
     result = [mean(points)]
     for e in extra:
         result.append(None if e is None else mean(e))
+    if inverse:
+        result.append(owner.astype(np.int64))
     return tuple(result)
 
 
@@ -382,7 +444,7 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
     frame = (origin, axes)
     voxel = _voxel_from_variances(variances, config)
     for _ in range(8):
-        pts_d, nrm_d, conf_d = voxel_downsample(pts, voxel, nrm, conf, frame=frame)
+        pts_d, nrm_d, conf_d, owner = voxel_downsample(pts, voxel, nrm, conf, frame=frame, inverse=True)
         count = len(pts_d)
         if count <= 3 * config.max_points:
             break
@@ -401,6 +463,7 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
         if not keep.all():
             log.info("removed %d outliers", int((~keep).sum()))
             pts_d = pts_d[keep]
+            owner = np.where(keep, np.cumsum(keep) - 1, -1)[owner]
             nrm_d = None if nrm_d is None else nrm_d[keep]
             conf_d = None if conf_d is None else conf_d[keep]
             tree = cKDTree(pts_d)
@@ -448,4 +511,4 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
     confidence_out = np.ones(len(pts_d)) if conf_d is None else np.clip(conf_d, 0.0, 1.0)
     return Cloud(points=pts_d, normals=normals_out, curvature=curvature, confidence=confidence_out,
                  com=com_out, voxel=float(voxel), n_input=n_input, tree=tree, neighbors=nbrs,
-                 spacing=spacing)
+                 spacing=spacing, raw_points=pts, raw_owner=owner)

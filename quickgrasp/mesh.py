@@ -11,7 +11,8 @@ import numpy as np
 
 from quickgrasp.errors import InputError
 
-__all__ = ["TriangleMesh", "load_mesh", "sample_surface", "ycb_root", "ycb_objects", "ycb_mesh_path", "ycb_metadata"]
+__all__ = ["TriangleMesh", "load_mesh", "sample_surface", "cup_mesh", "ycb_root", "ycb_objects", "ycb_mesh_path",
+           "ycb_metadata"]
 
 
 @dataclass(frozen=True)
@@ -88,6 +89,33 @@ def sample_surface(mesh: TriangleMesh, n: int, rng: np.random.Generator) -> tupl
     tri = mesh.vertices[mesh.faces[faces]]
     points = tri[:, 0] + u[:, None] * (tri[:, 1] - tri[:, 0]) + v[:, None] * (tri[:, 2] - tri[:, 0])
     return points, mesh.face_normals[faces], faces.astype(np.int64)
+
+
+def cup_mesh(radius: float = 0.03, height: float = 0.1, wall: float = 0.001, segments: int = 96) -> TriangleMesh:
+    """A thin-walled open cup (an analytic test object): outer and inner cylinder walls
+    ``wall`` apart, a rim, and a solid base ``wall`` thick; faces wound outward.
+
+    Args:
+        radius: outer radius [m]; height [m]; wall thickness [m]; segments around the axis.
+    """
+    n = segments
+    phi = 2 * np.pi * np.arange(n) / n
+
+    def ring(r: float, z: float) -> np.ndarray:
+        return np.stack([r * np.cos(phi), r * np.sin(phi), np.full(n, z)], axis=1)
+
+    rin = radius - wall
+    v = np.concatenate([ring(radius, 0), ring(radius, height), ring(rin, height), ring(rin, wall),
+                        [[0, 0, 0], [0, 0, wall]]])
+    o0, o1, i1, i0, c0, c1 = 0, n, 2 * n, 3 * n, 4 * n, 4 * n + 1
+    faces = []
+    for a in range(n):
+        b = (a + 1) % n
+        faces += [[o0 + a, o0 + b, o1 + b], [o0 + a, o1 + b, o1 + a]]      # outer wall, facing out
+        faces += [[i0 + a, i1 + b, i0 + b], [i0 + a, i1 + a, i1 + b]]      # inner wall, facing the axis
+        faces += [[o1 + a, o1 + b, i1 + b], [o1 + a, i1 + b, i1 + a]]      # rim
+        faces += [[c0, o0 + b, o0 + a], [c1, i0 + a, i0 + b]]              # base, below and inside
+    return TriangleMesh(v.astype(float), np.asarray(faces, dtype=np.int64))
 
 
 def ycb_root() -> Path:

@@ -12,7 +12,7 @@ import numpy.typing as npt
 
 from quickgrasp import closure
 from quickgrasp.candidates import Candidates, find_candidates
-from quickgrasp.cloud import Cloud, prepare_cloud
+from quickgrasp.cloud import Cloud, outer_face, prepare_cloud
 from quickgrasp.config import PlannerConfig
 from quickgrasp.contact import pinch3_contacts
 from quickgrasp.gripper import GripperSpec, get_gripper
@@ -222,7 +222,7 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     fc_kwargs = dict(com=cloud.com, model=fc_model, friction=config.friction, torsion=config.torsion,
                      facets=config.cone_facets, torque_length=torque_length)
     poses: dict[int, np.ndarray] = {}
-    contact_sets: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    contact_sets: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     rejections["collision"] = 0
     rejections["support_plane"] = 0
     if model == "pinch3":
@@ -261,10 +261,10 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
                         blocked.add(o)  # decided before the patch filter: the relaxed pass fails too
                 continue
             if model == "pinch3":
-                p3, n3, _ = _pinch_contacts(c_pts[o], c_nrm[o], pose[:3, 1], spec, cloud)
-                contact_sets[o] = (p3, n3)
+                p3, n3, near = _pinch_contacts(c_pts[o], c_nrm[o], pose[:3, 1], spec, cloud)
+                contact_sets[o] = (p3, n3, np.concatenate([cands.point_index[idx[o], :1], near]))
             poses[o] = pose
-            ok = model != "pinch3" or bool(closure.hull(*contact_sets[o], **margin_kwargs))
+            ok = model != "pinch3" or bool(closure.hull(*contact_sets[o][:2], **margin_kwargs))
             if strict and not ok:
                 rejections["pinch_not_closure"] += 1
             tier = (0 if ok else 2) if strict else (1 if ok else 3)
@@ -289,15 +289,29 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     if model == "pinch3":
         g_pts = np.stack([contact_sets[o][0] for o in chosen])
         g_nrm = np.stack([contact_sets[o][1] for o in chosen])
+        g_idx = np.stack([contact_sets[o][2] for o in chosen])
     else:
         g_pts, g_nrm = c_pts[sel], c_nrm[sel]
+        g_idx = cands.point_index[idx[sel]]
+    # Where the closing pads first meet the surface: the outer face of a wall thinner than
+    # the voxel, not its averaged middle. The TCP moves with the midpoint along the closing axis.
+    x_axis = pose_arr[:, :3, 0]
+    offset = outer_face(cloud, g_idx.ravel(), -g_nrm.reshape(-1, 3)).reshape(g_idx.shape)   # (M, k)
+    # Each pad travels along the closing axis (finger 1 / A along +x, the others along -x):
+    # it meets the outer face offset / cos(normal, axis) earlier.
+    cos = np.abs(np.einsum("mkj,mj->mk", g_nrm, x_axis))
+    along = offset / np.maximum(cos, 0.5) * np.where(np.arange(g_idx.shape[1]) == 0, -1.0, 1.0)
+    g_pts = g_pts + along[..., None] * x_axis[:, None, :]
+    pose_arr[:, :3, 3] += (0.5 * (along[:, 0] + along[:, 1:].mean(axis=1)))[:, None] * x_axis
+    # Finger 1 (or A) moved along -x and the others along +x widen the grasp.
+    widen = along[:, 1:].mean(axis=1) - along[:, 0]
     closure_flags = {
         "nguyen": closure.nguyen(c_pts[sel], c_nrm[sel], friction=config.friction),
         "hull": closure.hull(g_pts, g_nrm, **fc_kwargs),
         "svd": closure.svd_rule(g_pts, g_nrm, com=cloud.com, model=fc_model,
                                 threshold=config.svd_threshold),
     }
-    widths = np.linalg.norm(c_pts[sel, 1] - c_pts[sel, 0], axis=1)
+    widths = np.linalg.norm(c_pts[sel, 1] - c_pts[sel, 0], axis=1) + widen
     grasps = Grasps(contacts=g_pts, normals=g_nrm, widths=widths, poses=pose_arr, costs=g_cost,
                     scores=score[sel],
                     residuals=g_res, closure=closure_flags, confidence=conf[sel],

@@ -7,7 +7,7 @@ import pytest
 
 from quickgrasp.errors import ConfigError, InputError
 from quickgrasp.evaluation import ClosureTest, ReferenceSurface, reference_surface, robust_force_closure
-from quickgrasp.mesh import TriangleMesh
+from quickgrasp.mesh import TriangleMesh, cup_mesh
 
 # Box 40 (x) x 60 (y) x 30 (z) mm centred at the origin.
 HALF = np.array([0.020, 0.030, 0.015])
@@ -176,31 +176,11 @@ def test_flat_face_grasp_matches_the_analytic_tilt_probability() -> None:
     assert r.fraction == pytest.approx(expected, abs=0.025)   # 4.5 standard errors of 4000 trials
 
 
-def _cup(radius: float = 0.03, height: float = 0.1, wall: float = 0.001, n: int = 96) -> "TriangleMesh":
-    """An open cup: outer and inner cylinder walls ``wall`` apart, a rim, a solid base."""
-    from quickgrasp.mesh import TriangleMesh
-
-    phi = 2 * np.pi * np.arange(n) / n
-    ring = lambda r, z: np.stack([r * np.cos(phi), r * np.sin(phi), np.full(n, z)], axis=1)  # noqa: E731
-    rin = radius - wall
-    v = np.concatenate([ring(radius, 0), ring(radius, height), ring(rin, height), ring(rin, wall),
-                        [[0, 0, 0], [0, 0, wall]]])
-    o0, o1, i1, i0, c0, c1 = 0, n, 2 * n, 3 * n, 4 * n, 4 * n + 1
-    faces = []
-    for a in range(n):
-        b = (a + 1) % n
-        faces += [[o0 + a, o0 + b, o1 + b], [o0 + a, o1 + b, o1 + a]]      # outer wall, facing out
-        faces += [[i0 + a, i1 + b, i0 + b], [i0 + a, i1 + a, i1 + b]]      # inner wall, facing the axis
-        faces += [[o1 + a, o1 + b, i1 + b], [o1 + a, i1 + b, i1 + a]]      # rim
-        faces += [[c0, o0 + b, o0 + a], [c1, i0 + a, i0 + b]]              # base, below and inside
-    return TriangleMesh(v.astype(float), np.asarray(faces, dtype=np.int64))
-
-
 def test_jaw_closing_finds_the_outer_face_of_a_thin_wall() -> None:
     """On a 1 mm-walled cup, contacts planned on the INNER face of the wall: the nearest-point
     snap lands on either face and scores about half, the jaws close from outside, meet the outer
     face first and keep force closure; contacts on the outer face score 1 under both rules."""
-    cup = reference_surface(_cup(), rng=np.random.default_rng(0), n=200_000)
+    cup = reference_surface(cup_mesh(), rng=np.random.default_rng(0), n=200_000)
     inner = np.array([[-0.0295, 0.0, 0.05], [0.0295, 0.0, 0.05]])
     outer = np.array([[-0.03, 0.0, 0.05], [0.03, 0.0, 0.05]])
     test = ClosureTest(test="nguyen")
@@ -219,7 +199,7 @@ def test_jaw_closing_finds_the_outer_face_of_a_thin_wall() -> None:
 
 def test_jaws_wider_than_the_object_opening_fail() -> None:
     """Jaws that open less than the object is wide start inside it: the trial fails."""
-    cup = reference_surface(_cup(), rng=np.random.default_rng(0), n=50_000)
+    cup = reference_surface(cup_mesh(), rng=np.random.default_rng(0), n=50_000)
     _, valid = cup.jaw_contacts(np.array([[[-0.03, 0, 0.05], [0.03, 0, 0.05]]]), 0.05)
     assert not valid[0]
 

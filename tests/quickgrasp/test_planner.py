@@ -187,3 +187,19 @@ def test_predicted_loss_matches_the_tilt_law_mid_face_and_grows_at_an_edge():
     assert loss == pytest.approx(tilt, abs=0.01)
     edge = np.array([[[-0.01, 0.0, 0.039], [0.01, 0.0, 0.039]]])
     assert predicted_loss(cloud, edge, line, config)[0] > loss + 0.3
+
+
+def test_contacts_lie_on_the_outer_face_of_a_thin_wall():
+    """A cup with a 1 mm wall (30 mm outer radius): the voxel averages the wall's two faces,
+    but the returned contacts are where the pads meet it, on the outer face (within 0.2 mm of
+    the faceted radius), and the width spans the outer faces."""
+    from quickgrasp.mesh import cup_mesh, sample_surface
+
+    pts = sample_surface(cup_mesh(), 30000, np.random.default_rng(0))[0]
+    plan = qg.plan(pts, config=qg.PlannerConfig(support_plane="none"))
+    assert plan.ok
+    radius = np.linalg.norm(plan.grasps.contacts[:, :, :2], axis=2)          # (M, 2)
+    on_wall = plan.grasps.contacts[:, :, 2] > 0.005
+    outer = 0.03 * np.cos(np.pi / 96)                                          # mid-facet radius
+    assert np.all(np.abs(radius[on_wall] - outer) < 0.0002)
+    assert plan.grasps.widths[0] == pytest.approx(np.linalg.norm(np.diff(plan.grasps.contacts[0], axis=0)), abs=1e-9)
