@@ -18,6 +18,9 @@ __all__ = ["Candidates", "find_candidates"]
 
 #: Normal shooting looks at this many cloud points around where the line meets the partner.
 SHOOT_NEIGHBOURS = 12
+#: Level pairs (objects on a support plane) start where a patch's normal is within this
+#: many degrees of horizontal.
+LEVEL_TILT = 30.0
 
 
 @dataclass(frozen=True)
@@ -148,14 +151,16 @@ def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
                 out_idx.append((int(mi[c]), int(mj[near_j[c]])))
                 out_pairs.append((i, j))
                 out_area.append(area)
-    if not out_idx:
+    level = (_level_pairs(cloud, patches, config, max_width, gripper.min_opening)
+             if config.support_plane == "auto" else np.zeros((0, 2), np.int64))
+    if not out_idx and not len(level):
         return Candidates(empty.points, empty.normals, empty.point_index, empty.pairs,
                           empty.overlap_area, empty.confidence, 0, rejections)
-    index = np.asarray(out_idx, dtype=np.int64)
-    pairs = np.asarray(out_pairs, dtype=np.int64)
-    area = np.asarray(out_area)
+    index = np.asarray(out_idx, dtype=np.int64).reshape(-1, 2)
+    pairs = np.asarray(out_pairs, dtype=np.int64).reshape(-1, 2)
+    area = np.asarray(out_area, dtype=float)
     local_conf, smooth = _neighbourhood(cloud, patches, index)
-    if config.normal_shooting:
+    if config.normal_shooting and len(index):
         extra = _shoot(cloud, patches, index, pairs, smooth, max_width, gripper.min_opening)
         if len(extra):
             # Keep the first of duplicates: the originals, then the refined in order.
@@ -165,6 +170,18 @@ def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
             src = np.concatenate([np.arange(len(index)), extra[:, 0]])[first]
             index, pairs, area = both[first], pairs[src], area[src]
             local_conf, smooth = _neighbourhood(cloud, patches, index)
+    if len(level):
+        # Level grasps go after the others (first of duplicates kept); their "area" is the
+        # smaller patch's, a proxy for the overlap they were not measured with.
+        both = np.concatenate([index, level])
+        _, first = np.unique(both, axis=0, return_index=True)
+        first = np.sort(first)
+        lab = patches.labels[level]
+        lvl_area = np.minimum(patches.sizes[lab[:, 0]], patches.sizes[lab[:, 1]]) * cell
+        index = both[first]
+        pairs = np.concatenate([pairs, lab])[first]
+        area = np.concatenate([area, lvl_area])[first]
+        local_conf, smooth = _neighbourhood(cloud, patches, index)
     return Candidates(
         points=pts[index],
         normals=-smooth,
@@ -175,6 +192,50 @@ def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
         n_pairs=n_pairs,
         rejections=rejections,
     )
+
+
+def _level_pairs(cloud: Cloud, patches: Patches, config: PlannerConfig, max_width: float,
+                 min_width: float) -> np.ndarray:
+    """Level contact pairs for an object on a support plane: from the member of each patch
+    whose normal is most nearly horizontal (within ``LEVEL_TILT``), shoot along that normal
+    made horizontal through the cloud; the far contact is the last surface point on the line
+    within the opening (where the other pad, closing from outside, meets it).
+
+    On curved objects a patch pair's common normal is an average that is rarely level,
+    and a tilted closing line puts the lower finger below the plane; these level pairs are
+    what a gripper coming from above can close on.
+
+    Returns:
+        (L, 2) int64 cloud indices (near contact, far contact).
+    """
+    up = np.asarray(config.up)
+    pts, nrm = cloud.points, cloud.normals
+    seeds = []
+    for members in patches.members:
+        h = np.abs(nrm[members] @ up)
+        best = int(np.lexsort((members, np.round(h, 12)))[0])
+        if h[best] < np.sin(np.radians(LEVEL_TILT)):
+            seeds.append(int(members[best]))
+    if not seeds:
+        return np.zeros((0, 2), np.int64)
+    seeds = np.asarray(seeds, dtype=np.int64)
+    inward = -(nrm[seeds] - (nrm[seeds] @ up)[:, None] * up)
+    inward /= np.linalg.norm(inward, axis=1, keepdims=True)
+    step = 0.5 * max(cloud.voxel, cloud.spacing)
+    t = np.arange(2 * step, max_width + 4 * step, step)                       # (M,)
+    line = pts[seeds][:, None] + t[None, :, None] * inward[:, None]            # (S, M, 3)
+    dist, near = cloud.tree.query(line.reshape(-1, 3), distance_upper_bound=3 * step)
+    hit = np.isfinite(dist).reshape(line.shape[:2])
+    near = np.where(np.isfinite(dist), near, 0).reshape(line.shape[:2])
+    m = len(t)
+    last = np.where(hit.any(axis=1), m - 1 - np.argmax(hit[:, ::-1], axis=1), -1)
+    ok = (last >= 0) & (last < m - 1)
+    far = near[np.arange(len(seeds)), np.clip(last, 0, m - 1)]
+    ok &= np.sum(nrm[far] * inward, axis=1) > 0                                # faces the far pad
+    width = np.linalg.norm(pts[far] - pts[seeds], axis=1)
+    ok &= (width <= max_width) & (width >= max(min_width, 2 * step)) & (far != seeds)
+    ok &= patches.labels[far] >= 0
+    return np.column_stack([seeds[ok], far[ok]]).astype(np.int64)
 
 
 def _neighbourhood(cloud: Cloud, patches: Patches, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -69,11 +69,13 @@ def test_box_grasp_is_stable_under_resampling_and_reframing(case):
 
 
 def test_a_one_sided_view_says_what_is_missing():
-    """The visible half of a sphere, planned with its viewpoint: no grasp, cause
-    ``one_sided`` and a reason that names the fix; the complete sphere is not one-sided."""
+    """A view of a sphere (the cap facing the sensor, without its rim, whose opposite points
+    would be a real diameter), planned with its viewpoint: no grasp, cause ``one_sided`` and a
+    reason that names the fix; the complete sphere is not one-sided."""
     shape = shapes.sphere(0.03, n=6000, rng=np.random.default_rng(0))
     viewpoint = np.array([0.3, 0.1, 0.4])
-    seen = np.sum(shape.normals * (viewpoint - shape.points), axis=1) > 0
+    toward = (viewpoint - shape.points) / np.linalg.norm(viewpoint - shape.points, axis=1, keepdims=True)
+    seen = np.sum(shape.normals * toward, axis=1) > 0.3
     plan = qg.plan(shape.points[seen], viewpoint=viewpoint)
     assert plan.status is qg.Status.NO_GRASP
     assert plan.cause is qg.Cause.ONE_SIDED
