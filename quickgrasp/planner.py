@@ -208,7 +208,8 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     score = (cost + config.confidence_weight * (1.0 - conf)
              + config.alignment_weight * (angle / np.arctan(config.friction)) ** 2)
     if config.robustness_weight > 0 and config.robustness_sigma > 0:
-        score = score + config.robustness_weight * predicted_loss(cloud, c_pts, line, config)
+        score = score + config.robustness_weight * predicted_loss(
+            cloud, c_pts, line, config, spec.pinch_spacing if model == "pinch3" else 0.0)
     order = rank(score, cands.overlap_area[idx], np.linalg.norm(c_pts.mean(axis=1) - cloud.com, axis=1),
                  2.0 - cos1 - cos2, config.rank_tolerance)
     clock.lap("quality")
@@ -353,7 +354,8 @@ def rank(score: np.ndarray, area: np.ndarray, offset: np.ndarray, misalign: np.n
     return np.concatenate(out)
 
 
-def predicted_loss(cloud: Cloud, contacts: np.ndarray, line: np.ndarray, config: PlannerConfig) -> np.ndarray:
+def predicted_loss(cloud: Cloud, contacts: np.ndarray, line: np.ndarray, config: PlannerConfig,
+                   spacing: float = 0.0) -> np.ndarray:
     """Predicted probability that a grasp loses force closure when each contact moves by
     ``N(0, s^2 I)``, ``s = config.robustness_sigma`` (what robust force closure measures).
 
@@ -366,6 +368,8 @@ def predicted_loss(cloud: Cloud, contacts: np.ndarray, line: np.ndarray, config:
 
     Args:
         contacts: (C, 2, 3) contact points [m]; line: (C, 3) unit closing directions.
+        spacing: a pinch's B-C spacing [m]: its closing lines run from A to B and C, so the
+            tilt term uses ``sqrt(w^2 + (spacing / 2)^2)`` for the width.
 
     Returns:
         (C,) float64 in [0, 1].
@@ -386,6 +390,8 @@ def predicted_loss(cloud: Cloud, contacts: np.ndarray, line: np.ndarray, config:
     total = np.bincount(owner, weights=weight, minlength=len(flat))
     face = (bad / np.maximum(total, 1e-300)).reshape(-1, 2)
     width = np.linalg.norm(contacts[:, 1] - contacts[:, 0], axis=1)
+    # A pinch's closing lines run from A to B and to C, half the spacing beside contact 2.
+    width = np.sqrt(width * width + (0.5 * spacing) ** 2)
     tilt = np.exp(-((config.friction * width) ** 2) / (4.0 * s * s))
     return 1.0 - (1.0 - face[:, 0]) * (1.0 - face[:, 1]) * (1.0 - tilt)
 
