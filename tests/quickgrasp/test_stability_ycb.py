@@ -1,0 +1,89 @@
+"""Every Table I object, resampled: the same answer (grasp or no grasp) on six 30 000-point
+surface samples (seeds 0-5), floating and on a table, and the top grasp's squeeze-line
+midpoint within 10 mm, except the cases listed below with their reason (open work)."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+
+import quickgrasp as qg
+from quickgrasp.gripper import get_gripper
+from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path, ycb_metadata, ycb_objects
+from quickgrasp.table1 import PAPER_TABLE1, gripper_contacts, midpoint_spread
+
+pytestmark = pytest.mark.ycb
+
+SEEDS = range(6)
+#: (object, gripper, support) -> why the spread exceeds 10 mm (measured, not yet fixed).
+SPREAD_OPEN = {
+    ("035_power_drill", "2f85", "auto"): "drill: body and handle grasps within the score band",
+    ("035_power_drill", "2f85", "none"): "drill: body and handle grasps within the score band",
+    ("035_power_drill", "3f-pinch", "auto"): "drill: body and handle grasps within the score band",
+    ("035_power_drill", "3f-pinch", "none"): "drill: body and handle grasps within the score band",
+    ("003_cracker_box", "2f85", "auto"): "symmetric: the top and bottom ends of the 60 mm sides",
+    ("003_cracker_box", "2f85", "none"): "symmetric: the top and bottom ends of the 60 mm sides",
+    ("011_banana", "2f85", "auto"): "curved: many near-equal double normals along the banana",
+    ("011_banana", "2f85", "none"): "curved: many near-equal double normals along the banana",
+    ("011_banana", "3f-pinch", "auto"): "curved: many near-equal double normals along the banana",
+    ("011_banana", "3f-pinch", "none"): "curved: many near-equal double normals along the banana",
+    ("048_hammer", "2f85", "auto"): "handle grasps 15-20 mm apart within the score band",
+    ("048_hammer", "2f85", "none"): "handle grasps 15-20 mm apart within the score band",
+    ("048_hammer", "3f-pinch", "auto"): "handle grasps 15-20 mm apart within the score band",
+    ("048_hammer", "3f-pinch", "none"): "handle grasps 15-20 mm apart within the score band",
+    ("037_scissors", "2f85", "none"): "thin blades and rings: patches change with the sample",
+    ("037_scissors", "3f-pinch", "none"): "thin blades and rings: patches change with the sample",
+    ("050_medium_clamp", "2f85", "none"): "thin jaws: patches change with the sample",
+    ("050_medium_clamp", "3f-pinch", "none"): "thin jaws: patches change with the sample",
+    ("016_pear", "3f-pinch", "none"): "curved: B and C placements within the score band",
+    ("002_master_chef_can", "3f-pinch", "auto"): "symmetric can: equal grasps around the axis",
+    ("005_tomato_soup_can", "3f-pinch", "auto"): "symmetric can: equal grasps around the axis",
+    ("005_tomato_soup_can", "3f-pinch", "none"): "symmetric can: equal grasps around the axis",
+}
+#: (object, gripper, support) -> why grasp existence depends on the sample.
+EXISTENCE_OPEN = {
+    ("048_hammer", "2f85", "auto"): "on a table: 4/6, the handle's level pairs sit at the plane's limit",
+    ("048_hammer", "3f-pinch", "auto"): "on a table: 4/6, the handle's level pairs sit at the plane's limit",
+}
+OBJECTS = [o for o in PAPER_TABLE1 if o in ycb_objects()]
+CASES = [(o, g, s) for o in OBJECTS for g in ("2f85", "3f-pinch") for s in ("none", "auto")]
+
+
+@functools.lru_cache(maxsize=None)
+def _clouds(object_id: str) -> tuple[np.ndarray, ...]:
+    mesh = load_mesh(ycb_mesh_path(object_id))
+    return tuple(sample_surface(mesh, 30000, np.random.default_rng(s))[0] for s in SEEDS)
+
+
+def _tops(object_id: str, gripper: str, support: str) -> list[np.ndarray | None]:
+    com = ycb_metadata().get(object_id, {}).get("center_mass_m")
+    spec = get_gripper(gripper)
+    config = qg.PlannerConfig(support_plane=support)
+    tops = []
+    for pts in _clouds(object_id):
+        plan = qg.plan(pts, com=com, gripper=gripper, config=config)
+        if not plan.ok:
+            tops.append(None)
+            continue
+        g = plan.grasps
+        c, _ = gripper_contacts(g.contacts[:1], g.normals[:1], g.poses[:1], spec)
+        tops.append(c[0])
+    return tops
+
+
+def _mark(case, table, what):
+    return pytest.param(*case, marks=pytest.mark.xfail(reason=f"open ({what}): {table[case]}", strict=False)) \
+        if case in table else case
+
+
+@pytest.mark.parametrize("object_id, gripper, support", [_mark(c, {**EXISTENCE_OPEN, **SPREAD_OPEN}, "resampling")
+                                                         for c in CASES])
+def test_resampled_clouds_give_the_same_grasp(object_id, gripper, support):
+    """Grasp on all six samples or on none; with a grasp, the midpoints within 10 mm."""
+    tops = _tops(object_id, gripper, support)
+    found = [t is not None for t in tops]
+    assert all(found) or not any(found), f"grasp on {sum(found)}/6 samples"
+    if all(found):
+        assert midpoint_spread(tops) <= 0.010
