@@ -151,14 +151,21 @@ def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
                 out_idx.append((int(mi[c]), int(mj[near_j[c]])))
                 out_pairs.append((i, j))
                 out_area.append(area)
-    level = (_level_pairs(cloud, patches, config, max_width, gripper.min_opening)
+    level = (_ray_pairs(cloud, patches, config, max_width, gripper.min_opening, level=True)
              if config.support_plane == "auto" else np.zeros((0, 2), np.int64))
-    if not out_idx and not len(level):
+    rays = _ray_pairs(cloud, patches, config, max_width, gripper.min_opening, level=False)
+    if not out_idx and not len(level) and not len(rays):
         return Candidates(empty.points, empty.normals, empty.point_index, empty.pairs,
                           empty.overlap_area, empty.confidence, 0, rejections)
     index = np.asarray(out_idx, dtype=np.int64).reshape(-1, 2)
     pairs = np.asarray(out_pairs, dtype=np.int64).reshape(-1, 2)
     area = np.asarray(out_area, dtype=float)
+    if len(rays):
+        # Normal-ray pairs join the patch pairs (and their refinement); "area": the smaller patch's.
+        lab = patches.labels[rays]
+        index = np.concatenate([index, rays])
+        pairs = np.concatenate([pairs, lab])
+        area = np.concatenate([area, np.minimum(patches.sizes[lab[:, 0]], patches.sizes[lab[:, 1]]) * cell])
     local_conf, smooth = _neighbourhood(cloud, patches, index)
     if config.normal_shooting and len(index):
         extra = _shoot(cloud, patches, index, pairs, smooth, max_width, gripper.min_opening)
@@ -194,16 +201,17 @@ def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
     )
 
 
-def _level_pairs(cloud: Cloud, patches: Patches, config: PlannerConfig, max_width: float,
-                 min_width: float) -> np.ndarray:
-    """Level contact pairs for an object on a support plane: from the member of each patch
-    whose normal is most nearly horizontal (within ``LEVEL_TILT``), shoot along that normal
-    made horizontal through the cloud; the far contact is the last surface point on the line
+def _ray_pairs(cloud: Cloud, patches: Patches, config: PlannerConfig, max_width: float,
+               min_width: float, level: bool) -> np.ndarray:
+    """Contact pairs shot along surface normals: from one member of each patch, follow the
+    inward normal through the cloud; the far contact is the last surface point on the line
     within the opening (where the other pad, closing from outside, meets it).
 
-    On curved objects a patch pair's common normal is an average that is rarely level,
-    and a tilted closing line puts the lower finger below the plane; these level pairs are
-    what a gripper coming from above can close on.
+    ``level=False``: from the member nearest the patch's centroid, along its own normal (a
+    pair the patch pairing can miss on curved objects, where few patches are anti-parallel).
+    ``level=True`` (an object on a support plane): from the member whose normal is most
+    nearly horizontal (within ``LEVEL_TILT``), along that normal made horizontal; a tilted
+    closing line puts the lower finger below the plane.
 
     Returns:
         (L, 2) int64 cloud indices (near contact, far contact).
@@ -211,15 +219,20 @@ def _level_pairs(cloud: Cloud, patches: Patches, config: PlannerConfig, max_widt
     up = np.asarray(config.up)
     pts, nrm = cloud.points, cloud.normals
     seeds = []
-    for members in patches.members:
-        h = np.abs(nrm[members] @ up)
-        best = int(np.lexsort((members, np.round(h, 12)))[0])
-        if h[best] < np.sin(np.radians(LEVEL_TILT)):
+    for p, members in enumerate(patches.members):
+        if level:
+            key = np.abs(nrm[members] @ up)
+        else:
+            key = np.linalg.norm(pts[members] - patches.centroids[p], axis=1)
+        best = int(np.lexsort((members, np.round(key, 12)))[0])
+        if not level or key[best] < np.sin(np.radians(LEVEL_TILT)):
             seeds.append(int(members[best]))
     if not seeds:
         return np.zeros((0, 2), np.int64)
     seeds = np.asarray(seeds, dtype=np.int64)
-    inward = -(nrm[seeds] - (nrm[seeds] @ up)[:, None] * up)
+    inward = -nrm[seeds]
+    if level:
+        inward = inward - (inward @ up)[:, None] * up
     inward /= np.linalg.norm(inward, axis=1, keepdims=True)
     step = 0.5 * max(cloud.voxel, cloud.spacing)
     t = np.arange(2 * step, max_width + 4 * step, step)                       # (M,)

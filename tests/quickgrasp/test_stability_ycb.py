@@ -33,19 +33,20 @@ SPREAD_OPEN = {
     ("048_hammer", "2f85", "none"): "handle grasps 15-20 mm apart within the score band",
     ("048_hammer", "3f-pinch", "auto"): "handle grasps 15-20 mm apart within the score band",
     ("048_hammer", "3f-pinch", "none"): "handle grasps 15-20 mm apart within the score band",
-    ("037_scissors", "2f85", "none"): "thin blades and rings: patches change with the sample",
     ("037_scissors", "3f-pinch", "none"): "thin blades and rings: patches change with the sample",
-    ("050_medium_clamp", "2f85", "none"): "thin jaws: patches change with the sample",
-    ("050_medium_clamp", "3f-pinch", "none"): "thin jaws: patches change with the sample",
     ("016_pear", "3f-pinch", "none"): "curved: B and C placements within the score band",
     ("002_master_chef_can", "3f-pinch", "auto"): "symmetric can: equal grasps around the axis",
-    ("005_tomato_soup_can", "3f-pinch", "auto"): "symmetric can: equal grasps around the axis",
     ("005_tomato_soup_can", "3f-pinch", "none"): "symmetric can: equal grasps around the axis",
+    ("001_chips_can", "2f85", "auto"): "symmetric can: equal grasps around the axis (14 mm)",
+    ("001_chips_can", "2f85", "none"): "symmetric can: equal grasps around the axis (14 mm)",
+    ("001_chips_can", "3f-pinch", "auto"): "symmetric can: equal grasps around the axis (14 mm)",
+    ("001_chips_can", "3f-pinch", "none"): "symmetric can: equal grasps around the axis (14 mm)",
 }
 #: (object, gripper, support) -> why grasp existence depends on the sample.
 EXISTENCE_OPEN = {
     ("048_hammer", "2f85", "auto"): "on a table: 4/6, the handle's level pairs sit at the plane's limit",
     ("048_hammer", "3f-pinch", "auto"): "on a table: 4/6, the handle's level pairs sit at the plane's limit",
+    ("050_medium_clamp", "3f-pinch", "auto"): "on a table: thin jaws, B and C at the patch's edge",
 }
 OBJECTS = [o for o in PAPER_TABLE1 if o in ycb_objects()]
 CASES = [(o, g, s) for o in OBJECTS for g in ("2f85", "3f-pinch") for s in ("none", "auto")]
