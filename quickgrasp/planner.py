@@ -16,7 +16,7 @@ from quickgrasp.cloud import Cloud, outer_face, prepare_cloud
 from quickgrasp.config import PlannerConfig
 from quickgrasp.contact import pinch3_contacts
 from quickgrasp.gripper import GripperSpec, get_gripper
-from quickgrasp.pose import find_pose, support_height
+from quickgrasp.pose import approach_frames, find_pose, support_height
 from quickgrasp.quality import residuals, stability_cost
 from quickgrasp.result import Cause, GraspPlan, Grasps, Status
 from quickgrasp.segment import Patches, soft_region_growing
@@ -240,6 +240,8 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     # SEARCH_FACTOR * max_grasps candidates (the rest rank lower anyway).
     budget = SEARCH_FACTOR * config.max_grasps
     blocked: set[int] = set()
+    # Approach rotations of every candidate at once (one batch instead of one call each).
+    all_frames = approach_frames(line, up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir)
     for strict in ((True, False) if model == "pinch3" else (True,)):
         examined = 0
         for o in order:
@@ -254,7 +256,7 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
                 allow = _on_patch(c_pts[o][1], int(patches.labels[cands.point_index[idx[o], 1]]),
                                   spec, cloud, patches)
             pose, why = find_pose(cloud, c_pts[o], spec, config, sensor_dir=sensor_dir,
-                                  plane_height=plane, allow=allow)
+                                  plane_height=plane, allow=allow, frames=all_frames[o])
             if pose is None:
                 if strict:
                     rejections["pinch_off_patch" if why == "refused" else why] += 1

@@ -47,38 +47,43 @@ def gripper_boxes(gripper: GripperSpec, width: float, sweep_gap: float = 0.004) 
 
 def approach_frames(closing: npt.ArrayLike, *, up: npt.ArrayLike, steps: int,
                     sensor_dir: npt.ArrayLike | None = None) -> np.ndarray:
-    """Candidate TCP rotations for one closing axis, most preferred first.
+    """Candidate TCP rotations for one closing axis (or a batch), most preferred first.
 
     Approach directions z are ``steps`` evenly spaced directions orthogonal to the closing
     axis x. They are ordered by ``-z . up + 0.5 z . sensor_dir`` (from above first, then
     from the sensor's side), ties by angle, so the order is fixed for a given input.
 
     Args:
-        closing: (3,) unit closing axis (finger 1 -> finger 2).
+        closing: (3,) unit closing axis (finger 1 -> finger 2), or (C, 3) of them.
         up: (3,) unit world up in the cloud frame.
         steps: number of directions.
         sensor_dir: (3,) unit direction from the sensor toward the object, optional.
 
     Returns:
-        (steps, 3, 3) rotations ``R_cloud_tcp`` (columns x, y, z).
+        (steps, 3, 3) rotations ``R_cloud_tcp`` (columns x, y, z), or (C, steps, 3, 3).
     """
     x = np.asarray(closing, dtype=float)
+    single = x.ndim == 1
+    x = x.reshape(-1, 3)
     up = np.asarray(up, dtype=float)
-    down = -up - np.dot(-up, x) * x
-    if np.linalg.norm(down) < 1e-6:  # closing along up: start from a fixed horizontal axis
-        helper = np.array([1.0, 0.0, 0.0]) if abs(x[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        down = helper - np.dot(helper, x) * x
-    down /= np.linalg.norm(down)
+    down = -up[None] - (x @ -up)[:, None] * x
+    flat = np.linalg.norm(down, axis=1) < 1e-6
+    if flat.any():  # closing along up: start from a fixed horizontal axis
+        helper = np.where(np.abs(x[flat, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+        down[flat] = helper - np.sum(helper * x[flat], axis=1, keepdims=True) * x[flat]
+    down /= np.linalg.norm(down, axis=1, keepdims=True)
     side = np.cross(x, down)
     phi = 2.0 * np.pi * np.arange(steps) / steps
-    z = np.cos(phi)[:, None] * down + np.sin(phi)[:, None] * side
+    z = np.cos(phi)[None, :, None] * down[:, None] + np.sin(phi)[None, :, None] * side[:, None]  # (C, S, 3)
     score = -(z @ up)
     if sensor_dir is not None:
         score = score + 0.5 * (z @ np.asarray(sensor_dir, dtype=float))
-    order = np.lexsort((np.arange(steps), -np.round(score, 12)))
-    z = z[order]
-    y = np.cross(z, x)
-    return np.stack([np.broadcast_to(x, z.shape), y, z], axis=-1)
+    order = np.lexsort((np.broadcast_to(np.arange(steps), score.shape), -np.round(score, 12)), axis=-1)
+    z = np.take_along_axis(z, order[..., None], axis=1)
+    xb = np.broadcast_to(x[:, None], z.shape)
+    y = np.cross(z, xb)
+    frames = np.stack([xb, y, z], axis=-1)
+    return frames[0] if single else frames
 
 
 def support_height(cloud: Cloud, config: PlannerConfig) -> float | None:
@@ -90,7 +95,8 @@ def support_height(cloud: Cloud, config: PlannerConfig) -> float | None:
 
 def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: PlannerConfig, *,
               sensor_dir: np.ndarray | None = None, plane_height: float | None = None,
-              allow: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[np.ndarray | None, str]:
+              allow: Callable[[np.ndarray], np.ndarray] | None = None,
+              frames: np.ndarray | None = None) -> tuple[np.ndarray | None, str]:
     """First collision-free TCP pose for a contact pair.
 
     The TCP is the pad centre midway between the fingers; it sits at the contacts'
@@ -103,6 +109,8 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
         allow: optional test of the candidate rotations, (S, 3, 3) -> (S,) bool (e.g. where
             a pinch's fingers B and C land); refused approaches are skipped before any
             collision work (reason ``"refused"`` when it refused all the others).
+        frames: optional (S, 3, 3) rotations from :func:`approach_frames` for this closing
+            axis (precomputed for a batch of candidates).
 
     Returns:
         (4, 4) ``T_cloud_tcp`` or None, and why not: ``"collision"`` when the cloud
@@ -114,7 +122,8 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
     x = line / width
     origin = 0.5 * (c1 + c2)
     boxes = gripper_boxes(gripper, width, sweep_gap=max(0.004, 1.5 * cloud.voxel))
-    frames = approach_frames(x, up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir)
+    if frames is None:
+        frames = approach_frames(x, up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir)
     corners = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)])
     box_corners = np.stack([np.where(corners == 0, boxes[b, 0], boxes[b, 1]) for b in range(3)])
     box_corners = box_corners.reshape(-1, 3)                       # (24, 3) fingers + palm, TCP frame
