@@ -29,6 +29,7 @@ _PUBLIC = {
     "PlanDetails": "quickgrasp.planner",
     "plan": "quickgrasp.planner",
     "plan_with_details": "quickgrasp.planner",
+    "Cause": "quickgrasp.result",
     "GraspPlan": "quickgrasp.result",
     "Grasps": "quickgrasp.result",
     "Status": "quickgrasp.result",

@@ -16,7 +16,7 @@ from quickgrasp.checks import real_array
 from quickgrasp.config import PlannerConfig
 from quickgrasp.errors import ConfigTypeError, InputError
 
-__all__ = ["Cloud", "prepare_cloud", "voxel_downsample", "estimate_normals"]
+__all__ = ["Cloud", "prepare_cloud", "voxel_downsample", "estimate_normals", "grid_frame", "voxel_for"]
 
 log = logging.getLogger(__name__)
 
@@ -39,6 +39,11 @@ class Cloud:
         n_input: points given (finite or not).
         tree: k-d tree over ``points``.
         neighbors: (N, K) int64 nearest-neighbour indices, sorted by distance, self first.
+        spacing: median nearest-neighbour distance after downsampling [m] (the voxel on a
+            dense cloud; larger on a cloud sparser than the voxel).
+        raw_points: (R, 3) the finite input points [m] (not copied), or None.
+        raw_owner: (R,) int64 index of the point each input point was averaged into (-1:
+            dropped as an outlier), or None.
     """
 
     points: np.ndarray
@@ -50,6 +55,9 @@ class Cloud:
     n_input: int
     tree: cKDTree
     neighbors: np.ndarray
+    spacing: float = 0.0
+    raw_points: np.ndarray | None = None
+    raw_owner: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.points.shape[0])
@@ -63,6 +71,58 @@ class Cloud:
     def radius(self) -> float:
         """Largest distance of a point from the centre of mass [m]."""
         return float(np.sqrt(((self.points - self.com) ** 2).sum(axis=1).max()))
+
+
+#: A gap along the normal of at least this much [m], and this many times the typical gap
+#: between consecutive samples, separates two layers of a thin wall (noise fills gaps).
+LAYER_GAP = 0.0004
+LAYER_GAP_RATIO = 10.0
+
+
+def outer_face(cloud: Cloud, index: np.ndarray, outward: np.ndarray) -> np.ndarray:
+    """How far the outer face at each contact lies beyond the contact, along the outward
+    normal [m] (0 when the contact is on it).
+
+    A wall thinner than a voxel (a 1 mm cup) is averaged to its middle, or to its inner
+    face; a closing pad meets the outer face. The input points averaged into the contact
+    and its 8 nearest neighbours, within one voxel of the normal line, are sorted by their
+    offset along the normal: when a clear gap (``LAYER_GAP``, and ``LAYER_GAP_RATIO``
+    times the median gap, with a fifth of the points or more on each side) splits them
+    into two layers, the outer layer's mean offset is
+    returned; a single layer (one face, noisy or not) gives 0: its average is the surface.
+
+    Args:
+        index: (M,) int64 cloud point indices; outward: (M, 3) unit outward normals.
+
+    Returns:
+        (M,) float64 offsets >= 0 [m].
+    """
+    out = np.zeros(len(index))
+    if cloud.raw_points is None or cloud.raw_owner is None or len(index) == 0:
+        return out
+    near = cloud.neighbors[index, :min(9, cloud.neighbors.shape[1])]         # (M, 9) self first
+    member = np.isin(cloud.raw_owner, np.unique(near), kind="table")
+    raw = cloud.raw_points[member]
+    owner = cloud.raw_owner[member]
+    base = cloud.points[index]
+    reach = max(cloud.voxel, cloud.spacing)
+    for m in range(len(index)):
+        rel = raw[np.isin(owner, near[m])] - base[m]
+        d = rel @ outward[m]
+        lateral = np.linalg.norm(rel - d[:, None] * outward[m], axis=1)
+        d = np.sort(d[(lateral < reach) & (d > -reach)])
+        if len(d) < 4:
+            continue
+        gaps = np.diff(d)
+        # Layers, not stragglers: both sides of the gap hold at least a fifth of the points.
+        lo = max(1, len(d) // 5)
+        inner = gaps[lo - 1:len(d) - lo]
+        if len(inner) == 0:
+            continue
+        cut = lo - 1 + int(np.argmax(inner))
+        if gaps[cut] >= max(LAYER_GAP, LAYER_GAP_RATIO * float(np.median(gaps))) and d[cut + 1] > 0:
+            out[m] = float(d[cut + 1:].mean())
+    return out
 
 
 def _check_array(name: str, value: npt.ArrayLike | None, n: int, width: int | None) -> np.ndarray | None:
@@ -95,37 +155,104 @@ def _far_points(pts: np.ndarray) -> np.ndarray:
     return ~(d <= max(10.0 * bulk, MAX_OBJECT_SIZE))
 
 
-def _voxel_keys(points: np.ndarray, voxel: float) -> np.ndarray:
-    cells = np.floor((points - points.min(axis=0)) / voxel).astype(np.int64)
+#: Occupied voxels per (voxel edge)^2 of the box-proxy area (:func:`voxel_for`): a surface
+#: crosses more cells than its area covers, and the proxy overestimates the area; calibrated
+#: so that 30 000-point samples of the YCB objects keep 1 500 - 2 400 points.
+VOXEL_AREA_FACTOR = 0.7
+
+
+def _principal(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centroid (3,), principal variances (3,) largest first and axes (3, 3) as columns,
+    each axis signed so that the third moment along it is positive (its largest component
+    positive when that moment is ~0), right-handed."""
+    n = len(points)
+    ones = np.ones(n)
+    origin = ones @ points / n                          # BLAS sums: a strided mean is slower
+    centred = points - origin
+    evals, axes = np.linalg.eigh(centred.T @ centred / n)
+    evals, axes = np.maximum(evals[::-1], 0.0), axes[:, ::-1].copy()
+    proj = centred @ axes
+    third = ones @ (proj * proj * proj) / n             # products: float ** is ~30x slower
+    skew = third / np.maximum(evals, 1e-30) ** 1.5
+    for j in range(3):
+        sign = np.sign(skew[j]) if abs(skew[j]) > 1e-3 else np.sign(axes[np.argmax(np.abs(axes[:, j])), j])
+        axes[:, j] *= sign if sign != 0 else 1.0
+    if np.linalg.det(axes) < 0:
+        axes[:, 2] = -axes[:, 2]
+    return origin, evals, axes
+
+
+def grid_frame(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The voxel grid's frame: origin at the centroid, axes the principal axes, each signed
+    so that the third moment along it is positive (largest component positive when it is
+    ~0). Moves and turns with the object, so a rigid motion of the input moves the grid
+    with it, and it varies continuously under resampling.
+
+    Returns:
+        origin (3,), rotation (3, 3) with the axes as columns.
+    """
+    origin, _, axes = _principal(points)
+    return origin, axes
+
+
+def _voxel_from_variances(variances: np.ndarray, config: PlannerConfig) -> float:
+    a, b, c = np.sqrt(12.0 * variances)
+    area = 2.0 * (a * b + b * c + c * a)
+    return float(max(config.voxel_size, np.sqrt(VOXEL_AREA_FACTOR * area / config.max_points)))
+
+
+def voxel_for(points: np.ndarray, config: PlannerConfig) -> float:
+    """Voxel edge [m]: ``config.voxel_size``, or coarser so that a surface of the object's
+    size keeps about ``max_points`` voxels. The size is a box proxy of the surface area from
+    the principal spreads (``A = 2 (ab + bc + ca)``, ``a = sqrt(12 var)`` per axis), a
+    continuous function of the object's extent that does not depend on the number of
+    samples, their order, their frame or their precision.
+    """
+    return _voxel_from_variances(_principal(points)[1], config)
+
+
+def _voxel_keys(points: np.ndarray, voxel: float, frame: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
+    local = points - points.min(axis=0) if frame is None else (points - frame[0]) @ frame[1]
+    cells = np.floor(local / voxel).astype(np.int64)
+    cells -= cells.min(axis=0)
     return np.ravel_multi_index(cells.T, cells.max(axis=0) + 1)
 
 
-def _voxel_count(points: np.ndarray, voxel: float) -> int:
+def _voxel_count(points: np.ndarray, voxel: float, frame: tuple[np.ndarray, np.ndarray] | None = None) -> int:
     """Number of occupied voxels (what :func:`voxel_downsample` would return)."""
-    keys = np.sort(_voxel_keys(points, voxel))
+    keys = np.sort(_voxel_keys(points, voxel, frame))
     return int(np.count_nonzero(np.diff(keys))) + 1
 
 
-def voxel_downsample(points: np.ndarray, voxel: float, *extra: np.ndarray | None) -> tuple[np.ndarray, ...]:
+def voxel_downsample(points: np.ndarray, voxel: float, *extra: np.ndarray | None,
+                     frame: tuple[np.ndarray, np.ndarray] | None = None,
+                     inverse: bool = False) -> tuple[np.ndarray, ...]:
     """Average the points (and per-point extras) falling in each voxel.
 
     Deterministic: voxels are ordered by their integer coordinates.
 
+    Args:
+        frame: optional grid (origin (3,), axes (3, 3)), e.g. :func:`grid_frame`; default
+            the axis-aligned grid at the points' lower corner.
+        inverse: also return, last, the (N,) int64 voxel index of every input point.
+
     Returns:
         (points (M, 3), *extras) with extras that were None passed through as None.
     """
-    keys = _voxel_keys(points, voxel)                    # one int64 per voxel, sortable
-    _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    keys = _voxel_keys(points, voxel, frame)            # one int64 per voxel, sortable
+    _, owner, counts = np.unique(keys, return_inverse=True, return_counts=True)
     m = counts.shape[0]
 
     def mean(values: np.ndarray) -> np.ndarray:
         flat = values.reshape(len(values), -1)
-        out = np.stack([np.bincount(inverse, weights=flat[:, j], minlength=m) for j in range(flat.shape[1])], axis=1)
+        out = np.stack([np.bincount(owner, weights=flat[:, j], minlength=m) for j in range(flat.shape[1])], axis=1)
         return (out / counts[:, None]).reshape((m,) + values.shape[1:])
 
     result = [mean(points)]
     for e in extra:
         result.append(None if e is None else mean(e))
+    if inverse:
+        result.append(owner.astype(np.int64))
     return tuple(result)
 
 
@@ -345,8 +472,8 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
         raise InputError(
             f"the object is {size:.3g} m across, smaller than {MIN_OBJECT_SIZE * 1000:.0f} mm; "
             "points must be in metres (is this a scaled or degenerate cloud?)")
-    centred = pts - pts.mean(axis=0)
-    spread = np.sqrt(np.maximum(np.linalg.eigvalsh(centred.T @ centred / len(pts))[::-1], 0.0))
+    origin, variances, axes = _principal(pts)
+    spread = np.sqrt(variances)
     if spread[1] < 1e-4 * spread[0] + 1e-7:
         raise InputError("all points lie on a line: a grasp needs a surface with two sides")
     if spread[2] < 1e-3 * spread[0] + 1e-6:
@@ -354,34 +481,48 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
             "all points lie on one plane: a grasp needs two opposite surfaces "
             "(give the complete object cloud, or a partial one with its far side completed)")
 
-    # Downsample: the configured voxel, coarsened until at most max_points remain.
-    voxel = config.voxel_size
-    count = _voxel_count(pts, voxel)
+    # Downsample on a grid that moves with the object, with a voxel set by the object's
+    # size (not by the point count, which jumps with density). A safety net coarsens
+    # further only for surfaces far larger than their box proxy (bounds the time).
+    frame = (origin, axes)
+    voxel = _voxel_from_variances(variances, config)
     for _ in range(8):
-        if count > config.max_points:
-            # Surface samples: the count falls with the square of the voxel edge.
-            voxel *= 1.05 * np.sqrt(count / config.max_points)
-        pts_d, nrm_d, conf_d = voxel_downsample(pts, voxel, nrm, conf)
+        pts_d, nrm_d, conf_d, owner = voxel_downsample(pts, voxel, nrm, conf, frame=frame, inverse=True)
         count = len(pts_d)
-        if count <= config.max_points:
+        if count <= 3 * config.max_points:
             break
+        voxel *= 1.05 * np.sqrt(count / config.max_points)
 
-    # One k-NN query serves outlier removal, normals, orientation and region growing.
+    # One k-NN query serves outlier removal, normals, orientation and region growing. It
+    # fetches a few spare neighbours so that dropping outliers rarely needs a second query.
     k_all = min(max(config.outlier_neighbors + 1, config.normal_neighbors, config.region_neighbors + 1),
                 len(pts_d))
+    spare = 4
     tree = cKDTree(pts_d)
-    dist, nbrs = tree.query(pts_d, k=k_all)
+    dist, nbrs = tree.query(pts_d, k=min(k_all + spare, len(pts_d)))
     if config.outlier_std > 0 and config.outlier_neighbors > 0 and len(pts_d) > config.outlier_neighbors + 1:
         mean_d = dist[:, 1:config.outlier_neighbors + 1].mean(axis=1)
         keep = mean_d <= mean_d.mean() + config.outlier_std * mean_d.std()
         if not keep.all():
             log.info("removed %d outliers", int((~keep).sum()))
             pts_d = pts_d[keep]
+            owner = np.where(keep, np.cumsum(keep) - 1, -1)[owner]
             nrm_d = None if nrm_d is None else nrm_d[keep]
             conf_d = None if conf_d is None else conf_d[keep]
             tree = cKDTree(pts_d)
             k_all = min(k_all, len(pts_d))
-            dist, nbrs = tree.query(pts_d, k=k_all)
+            # Renumber the kept neighbours (order by distance is unchanged); re-query only
+            # when some row lost more than its spares.
+            new_index = np.cumsum(keep) - 1
+            rows_d, rows_n = dist[keep], nbrs[keep]
+            valid = keep[rows_n]
+            if np.all(valid.sum(axis=1) >= k_all):
+                order = np.argsort(~valid, axis=1, kind="stable")[:, :k_all]
+                dist = np.take_along_axis(rows_d, order, axis=1)
+                nbrs = new_index[np.take_along_axis(rows_n, order, axis=1)]
+            else:
+                dist, nbrs = tree.query(pts_d, k=k_all)
+    dist, nbrs = dist[:, :k_all], nbrs[:, :k_all]
     if len(pts_d) < config.min_points:
         raise InputError(
             f"only {len(pts_d)} points remain after downsampling to {voxel * 1000:.1f} mm voxels; "
@@ -407,4 +548,5 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
             f"{lo.round(4).tolist()}..{hi.round(4).tolist()}; give it in the cloud's frame, in metres")
     confidence_out = np.ones(len(pts_d)) if conf_d is None else np.clip(conf_d, 0.0, 1.0)
     return Cloud(points=pts_d, normals=normals_out, curvature=curvature, confidence=confidence_out,
-                 com=com_out, voxel=float(voxel), n_input=n_input, tree=tree, neighbors=nbrs)
+                 com=com_out, voxel=float(voxel), n_input=n_input, tree=tree, neighbors=nbrs,
+                 spacing=spacing, raw_points=pts, raw_owner=owner)

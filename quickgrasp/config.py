@@ -42,6 +42,9 @@ class PlannerConfig:
         antiparallel_angle: largest deviation of two patch normals from anti-parallel [deg].
         min_overlap_area: smallest projected overlap of a patch pair [m^2].
         contacts_per_pair: grid size of contact samples inside one overlap region.
+        normal_shooting: also offer each contact pair refined by following the contact
+            normals across to the partner patch (twice each way): a double normal, the
+            robust grasp on curved surfaces.
     Contacts and quality (paper §II-C, §II-D):
         friction: Coulomb coefficient mu.
         torsion: soft-finger torsional coefficient [m] (torque limit = torsion * f_n).
@@ -62,6 +65,9 @@ class PlannerConfig:
         alignment_weight: cost added for the squared ratio of the larger angle between a
             contact normal and the contact line to the cone half-angle ``atan(mu)``: a grasp
             at the edge of its friction cones loses force closure under the smallest error.
+        rank_tolerance: scores within this band of the best remaining one count as equal
+            (their differences are at the level of the sampling noise); among them the
+            larger patch-pair overlap wins, then the squeeze line's midpoint nearer the COM.
         svd_threshold: the paper's force-closure rule: all singular values of G above it.
     Pose:
         up: world up in the cloud frame; approaches from above are preferred.
@@ -85,6 +91,7 @@ class PlannerConfig:
     antiparallel_angle: float = 15.0
     min_overlap_area: float = 2.0e-5
     contacts_per_pair: int = 9
+    normal_shooting: bool = True
     friction: float = 0.5
     torsion: float = 0.005
     cone_facets: int = 8
@@ -97,6 +104,7 @@ class PlannerConfig:
     alignment_weight: float = 0.5
     robustness_sigma: float = 0.004
     robustness_weight: float = 1.0
+    rank_tolerance: float = 0.02
     svd_threshold: float = 0.01
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
     support_plane: str = "auto"
@@ -119,6 +127,9 @@ class PlannerConfig:
             if value not in choices:
                 raise ConfigError(f"PlannerConfig.{name} {value!r} is unknown; use one of {choices}")
         object.__setattr__(self, "up", _unit_up(self.up))
+        if not isinstance(self.normal_shooting, bool):
+            raise ConfigTypeError(f"PlannerConfig.normal_shooting must be true or false; got "
+                                  f"{self.normal_shooting!r} ({type(self.normal_shooting).__name__})")
 
     def replace(self, **changes: Any) -> "PlannerConfig":
         """A copy with some fields changed (validated again)."""
@@ -154,6 +165,7 @@ _RANGES: dict[str, tuple[type, float, float, bool, bool, str]] = {
     "robustness_sigma": (float, 0.0, 0.02, False, False,
                          "metres, 0 disables; the neighbourhood search grows with its cube"),
     "robustness_weight": (float, 0.0, 1e3, False, False, ""),
+    "rank_tolerance": (float, 0.0, 1.0, False, False, "a band of the ranking score, which lies in [0, ~3]"),
     "svd_threshold": (float, 0.0, 10.0, False, False, "a singular value of the grasp matrix G"),
     "support_margin": (float, 0.0, 0.1, False, False, "metres"),
     "approach_steps": (int, 1, 360, False, False, "360 is 1 degree apart; more only cost time"),

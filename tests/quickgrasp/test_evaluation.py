@@ -7,7 +7,7 @@ import pytest
 
 from quickgrasp.errors import ConfigError, InputError
 from quickgrasp.evaluation import ClosureTest, ReferenceSurface, reference_surface, robust_force_closure
-from quickgrasp.mesh import TriangleMesh
+from quickgrasp.mesh import TriangleMesh, cup_mesh
 
 # Box 40 (x) x 60 (y) x 30 (z) mm centred at the origin.
 HALF = np.array([0.020, 0.030, 0.015])
@@ -174,3 +174,52 @@ def test_flat_face_grasp_matches_the_analytic_tilt_probability() -> None:
     expected = (1 - np.exp(-(mu * w) ** 2 / (4 * sigma**2))) * (1 - 2 * norm.cdf(-w / (2 * sigma))) ** 2
     assert expected == pytest.approx(0.857, abs=0.001)
     assert r.fraction == pytest.approx(expected, abs=0.025)   # 4.5 standard errors of 4000 trials
+
+
+def test_jaw_closing_finds_the_outer_face_of_a_thin_wall() -> None:
+    """On a 1 mm-walled cup, contacts planned on the INNER face of the wall: the nearest-point
+    snap lands on either face and scores about half, the jaws close from outside, meet the outer
+    face first and keep force closure; contacts on the outer face score 1 under both rules."""
+    cup = reference_surface(cup_mesh(), rng=np.random.default_rng(0), n=200_000)
+    inner = np.array([[-0.0295, 0.0, 0.05], [0.0295, 0.0, 0.05]])
+    outer = np.array([[-0.03, 0.0, 0.05], [0.03, 0.0, 0.05]])
+    test = ClosureTest(test="nguyen")
+    kw = dict(sigma=0.002, trials=200, closure=test)
+    snap_inner = robust_force_closure(inner, cup, rng=np.random.default_rng(1), **kw).fraction
+    jaw_inner = robust_force_closure(inner, cup, rng=np.random.default_rng(1), contact_rule="jaw",
+                                     opening=0.085, **kw).fraction
+    jaw_outer = robust_force_closure(outer, cup, rng=np.random.default_rng(1), contact_rule="jaw",
+                                     opening=0.085, **kw).fraction
+    assert snap_inner < 0.8
+    assert jaw_inner > 0.95 and jaw_outer > 0.95
+    idx, valid = cup.jaw_contacts(inner[None], 0.085)
+    assert valid[0]
+    np.testing.assert_allclose(np.abs(cup.points[idx[0], 0]), 0.03, atol=0.0011)
+
+
+def test_jaws_wider_than_the_object_opening_fail() -> None:
+    """Jaws that open less than the object is wide start inside it: the trial fails."""
+    cup = reference_surface(cup_mesh(), rng=np.random.default_rng(0), n=50_000)
+    _, valid = cup.jaw_contacts(np.array([[[-0.03, 0, 0.05], [0.03, 0, 0.05]]]), 0.05)
+    assert not valid[0]
+
+
+def test_best_achievable_bounds_an_exact_face_grasp_and_is_seeded(box: ReferenceSurface) -> None:
+    """The ceiling estimator is seeded (same seed, same answer), finds candidates on a box
+    and is at least about as good as a centred face grasp (within the trials' noise)."""
+    from quickgrasp.evaluation import best_achievable
+
+    test = ClosureTest(test="nguyen")
+    a = best_achievable(box, sigma=0.005, rng=np.random.default_rng(3), max_width=0.08, closure=test,
+                        samples=300)
+    b = best_achievable(box, sigma=0.005, rng=np.random.default_rng(3), max_width=0.08, closure=test,
+                        samples=300)
+    assert a.fraction == b.fraction and np.array_equal(a.contacts, b.contacts)
+    assert a.candidates > 10
+    extent = box.points.max(axis=0) - box.points.min(axis=0)
+    axis = int(np.argmin(extent))
+    centred = np.zeros((2, 3))
+    centred[:, axis] = [box.points[:, axis].min(), box.points[:, axis].max()]
+    ours = robust_force_closure(centred, box, sigma=0.005, rng=np.random.default_rng(4), trials=100,
+                                closure=test).fraction
+    assert a.fraction >= ours - 0.15
