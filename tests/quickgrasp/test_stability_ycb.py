@@ -41,6 +41,11 @@ SPREAD_OPEN = {
     ("001_chips_can", "2f85", "none"): "symmetric can: equal grasps around the axis (14 mm)",
     ("001_chips_can", "3f-pinch", "auto"): "symmetric can: equal grasps around the axis (14 mm)",
     ("001_chips_can", "3f-pinch", "none"): "symmetric can: equal grasps around the axis (14 mm)",
+    # Since the 2F-85's usable finger depth is 32 mm (the Menagerie linkage, measured in the testbed), not
+    # 55 mm, grasps at both ends of these objects fall within the score band:
+    ("006_mustard_bottle", "2f85", "none"): "shoulder and base grasps within the score band (124 mm)",
+    ("006_mustard_bottle", "2f85", "auto"): "shoulder and base grasps within the score band (71 mm)",
+    ("010_potted_meat_can", "2f85", "auto"): "grasps at both ends of the tin within the score band (30 mm)",
 }
 #: (object, gripper, support) -> why grasp existence depends on the sample.
 EXISTENCE_OPEN = {
