@@ -72,7 +72,8 @@ def test_plan_png_is_valid_sized_and_not_blank(tmp_path, box_plan):
     assert _has_colour(image, "#d62728")  # finger 1 contact and arrow
     assert _has_colour(image, "#1f77b4")  # finger 2 contact and arrow
     # at least three patch colours are visible (the box has six faces)
-    seen = sum(_has_colour(image, "#%02x%02x%02x" % tuple(c), tol=0.02, min_pixels=50) for c in PALETTE)
+    # (tol 0.04: the patch colours are drawn with a depth fade and partly under the gripper outline)
+    seen = sum(_has_colour(image, "#%02x%02x%02x" % tuple(c), tol=0.04, min_pixels=50) for c in PALETTE)
     assert seen >= 3
 
 
