@@ -71,6 +71,10 @@ class PlannerConfig:
         svd_threshold: the paper's force-closure rule: all singular values of G above it.
     Pose:
         up: world up in the cloud frame; approaches from above are preferred.
+        approach_from: optional direction the gripper should preferably travel along when it
+            approaches, in the cloud frame (e.g. from a robot's base toward the object): after
+            "from above", approaches along it rank first, so a planner ignorant of the arm still
+            offers grasps the arm can reach. None: no preference (ties go by angle).
         support_plane: "auto" (a plane under the lowest point along ``up``), "none".
         support_margin: fingers must stay this far above the support plane [m].
         approach_steps: approach directions tried around the closing axis.
@@ -107,6 +111,7 @@ class PlannerConfig:
     rank_tolerance: float = 0.02
     svd_threshold: float = 0.01
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    approach_from: tuple[float, float, float] | None = None
     support_plane: str = "auto"
     support_margin: float = 0.002
     approach_steps: int = 12
@@ -127,6 +132,8 @@ class PlannerConfig:
             if value not in choices:
                 raise ConfigError(f"PlannerConfig.{name} {value!r} is unknown; use one of {choices}")
         object.__setattr__(self, "up", _unit_up(self.up))
+        if self.approach_from is not None:
+            object.__setattr__(self, "approach_from", _unit_up(self.approach_from, "approach_from"))
         if not isinstance(self.normal_shooting, bool):
             raise ConfigTypeError(f"PlannerConfig.normal_shooting must be true or false; got "
                                   f"{self.normal_shooting!r} ({type(self.normal_shooting).__name__})")
@@ -213,18 +220,19 @@ def _checked(name: str, value: Any, kind: type, low: float, high: float, open_lo
     return value
 
 
-def _unit_up(up: Any) -> tuple[float, float, float]:
+def _unit_up(up: Any, name: str = "up") -> tuple[float, float, float]:
+    """``up`` (or another direction field ``name``) as a unit 3-vector; a ConfigError naming it otherwise."""
     if isinstance(up, (str, bytes)) or not isinstance(up, (tuple, list)) and not hasattr(up, "__len__"):
-        raise ConfigTypeError(f"PlannerConfig.up must be a 3-vector of numbers (e.g. [0, 0, 1]); got {up!r}")
+        raise ConfigTypeError(f"PlannerConfig.{name} must be a 3-vector of numbers (e.g. [0, 0, 1]); got {up!r}")
     values = list(up)
     if len(values) != 3 or not all(_is_number(u) for u in values):
-        raise ConfigTypeError(f"PlannerConfig.up must be a 3-vector of numbers (e.g. [0, 0, 1]); got {up!r}")
+        raise ConfigTypeError(f"PlannerConfig.{name} must be a 3-vector of numbers (e.g. [0, 0, 1]); got {up!r}")
     vec = [float(u) for u in values]
     if not all(math.isfinite(u) for u in vec):
-        raise ConfigError(f"PlannerConfig.up must be finite; got {up!r}")
+        raise ConfigError(f"PlannerConfig.{name} must be finite; got {up!r}")
     scale = max(abs(u) for u in vec)
     if not scale > 0:
-        raise ConfigError(f"PlannerConfig.up must be a non-zero 3-vector; got {up!r}")
+        raise ConfigError(f"PlannerConfig.{name} must be a non-zero 3-vector; got {up!r}")
     vec = [u / scale for u in vec]  # no overflow in the norm of a huge vector
     norm = math.sqrt(sum(u * u for u in vec))
     return (vec[0] / norm, vec[1] / norm, vec[2] / norm)

@@ -223,6 +223,9 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     if viewpoint is not None:
         d = cloud.com - np.asarray(viewpoint, dtype=float)
         sensor_dir = d / max(np.linalg.norm(d), 1e-12)
+    if config.approach_from is not None:  # a preferred direction of travel adds to the sensor's
+        prefer = np.asarray(config.approach_from, dtype=float)
+        sensor_dir = prefer if sensor_dir is None else sensor_dir + prefer
     fc_model = "point" if model == "pinch3" else model
     fc_kwargs = dict(com=cloud.com, model=fc_model, friction=config.friction, torsion=config.torsion,
                      facets=config.cone_facets, torque_length=torque_length)

@@ -57,7 +57,8 @@ def approach_frames(closing: npt.ArrayLike, *, up: npt.ArrayLike, steps: int,
         closing: (3,) unit closing axis (finger 1 -> finger 2), or (C, 3) of them.
         up: (3,) unit world up in the cloud frame.
         steps: number of directions.
-        sensor_dir: (3,) unit direction from the sensor toward the object, optional.
+        sensor_dir: (3,) preferred direction of travel, optional: from the sensor toward the object,
+            plus ``PlannerConfig.approach_from`` when set.
 
     Returns:
         (steps, 3, 3) rotations ``R_cloud_tcp`` (columns x, y, z), or (C, steps, 3, 3).

@@ -415,6 +415,9 @@ class _Run:
         self.right = {m.geom(n).id for n in C.GRIPPER_PAD_GEOMS[:2]}
         self.left = {m.geom(n).id for n in C.GRIPPER_PAD_GEOMS[2:]}
         self.obj = set(int(g) for g in scene.object_geom_ids)
+        self._obj_ids = np.array(sorted(self.obj), dtype=np.int32)
+        self._right_ids = np.array(sorted(self.right), dtype=np.int32)
+        self._left_ids = np.array(sorted(self.left), dtype=np.int32)
         self.every = max(1, int(round(1.0 / (RECORD_RATE_HZ * m.opt.timestep))))
         self.rec = Recording()
         self.steps = 0
@@ -428,25 +431,36 @@ class _Run:
     def object_pose(self) -> np.ndarray:
         return self.scene.object_pose()
 
+    def _pad_contacts(self) -> tuple[np.ndarray, np.ndarray]:
+        """(right, left): boolean masks over the active contacts between that pad and the object.
+
+        Vectorised over ``data.contact.geom``: this runs every physics step (first contact), and a Python
+        loop over the contact structs cost more than the physics itself.
+        """
+        geom = self.d.contact.geom[: self.d.ncon]
+        on_obj = np.isin(geom, self._obj_ids)
+        right = np.isin(geom, self._right_ids)
+        left = np.isin(geom, self._left_ids)
+        r = (on_obj[:, 0] & right[:, 1]) | (on_obj[:, 1] & right[:, 0])
+        l_ = (on_obj[:, 0] & left[:, 1]) | (on_obj[:, 1] & left[:, 0])
+        return r, l_
+
     def pads_touching(self) -> tuple[bool, bool]:
-        right = left = False
-        for i in range(self.d.ncon):
-            c = self.d.contact[i]
-            pair = {int(c.geom1), int(c.geom2)}
-            if pair & self.obj:
-                right = right or bool(pair & self.right)
-                left = left or bool(pair & self.left)
-        return right, left
+        if self.d.ncon == 0:
+            return False, False
+        r, l_ = self._pad_contacts()
+        return bool(r.any()), bool(l_.any())
 
     def pad_force(self) -> float:
+        """Total normal force of both pads on the object [N]."""
+        if self.d.ncon == 0:
+            return 0.0
+        r, l_ = self._pad_contacts()
         total = 0.0
         f = np.zeros(6)
-        for i in range(self.d.ncon):
-            c = self.d.contact[i]
-            pair = {int(c.geom1), int(c.geom2)}
-            if pair & self.obj and pair & (self.right | self.left):
-                mujoco.mj_contactForce(self.m, self.d, i, f)
-                total += abs(f[0])
+        for i in np.flatnonzero(r | l_):
+            mujoco.mj_contactForce(self.m, self.d, int(i), f)
+            total += abs(f[0])
         return total
 
     def pad_points(self) -> list[np.ndarray | None]:

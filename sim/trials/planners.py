@@ -48,8 +48,13 @@ class Planner(Protocol):
 
     name: str
 
-    def plan(self, cloud: CompletedCloud, rng: np.random.Generator) -> PlannerOutput:
-        """Ranked grasps on ``cloud``; ``rng`` is the trial's planner stream (deterministic planners ignore it)."""
+    def plan(self, cloud: CompletedCloud, rng: np.random.Generator, *,
+             approach_from: np.ndarray | None = None) -> PlannerOutput:
+        """Ranked grasps on ``cloud``; ``rng`` is the trial's planner stream (deterministic planners ignore it).
+
+        approach_from: (3,) unit direction from the robot toward the object, world: a reachability hint
+        (grasps approached along it are the ones an arm standing there can reach); a planner may rank by it.
+        """
         ...
 
 
@@ -58,11 +63,13 @@ class QuickGraspPlanner:
 
     name = "quickgrasp"
 
-    def plan(self, cloud: CompletedCloud, rng: np.random.Generator) -> PlannerOutput:
+    def plan(self, cloud: CompletedCloud, rng: np.random.Generator, *,
+             approach_from: np.ndarray | None = None) -> PlannerOutput:
         import quickgrasp
 
+        config = quickgrasp.PlannerConfig(approach_from=None if approach_from is None else tuple(approach_from))
         t0 = time.perf_counter()
-        result = quickgrasp.plan(cloud.points, gripper=GRIPPER, confidence=cloud.confidence)
+        result = quickgrasp.plan(cloud.points, gripper=GRIPPER, confidence=cloud.confidence, config=config)
         ms = 1000 * (time.perf_counter() - t0)
         g = result.grasps
         grasps = tuple(PlannedGrasp(g.poses[i], float(g.widths[i]), g.contacts[i], g.normals[i], float(g.scores[i]))
@@ -75,14 +82,20 @@ class SamplerPlanner:
 
     name = "sampler"
 
-    def plan(self, cloud: CompletedCloud, rng: np.random.Generator) -> PlannerOutput:
+    def plan(self, cloud: CompletedCloud, rng: np.random.Generator, *,
+             approach_from: np.ndarray | None = None) -> PlannerOutput:
         from quickgrasp.baselines import sample_grasps
 
         t0 = time.perf_counter()
         result = sample_grasps(cloud.points, rng=rng, gripper=GRIPPER)
         ms = 1000 * (time.perf_counter() - t0)
         g = result.grasps
-        order = range(len(g))  # already ranked: antipodal hands first, then by antipodal score
+        order = np.arange(len(g))  # already ranked: antipodal hands first, then by antipodal score
+        if approach_from is not None and len(g):
+            # GPD's approach-direction filter, as a ranking: hands whose approach has a component along the
+            # robot's direction go first, the sampler's own order kept within each group.
+            toward = g.poses[:, :3, 2] @ np.asarray(approach_from, dtype=float) > 0
+            order = np.concatenate([order[toward], order[~toward]])
         grasps = tuple(PlannedGrasp(g.poses[i], float(g.widths[i]), g.contacts[i], g.normals[i], float(g.scores[i]))
                        for i in order)  # fmt: skip
         reason = (f"{len(g)} sampled hands, {int(np.sum(g.antipodal))} antipodal" if len(g)

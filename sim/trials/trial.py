@@ -56,6 +56,15 @@ def _r(value: float | None, digits: int = 4) -> float | None:
     return round(float(value), digits)
 
 
+def _approach_hint(scenario: Scenario, points: np.ndarray) -> np.ndarray | None:
+    """Unit horizontal direction from the robot's base toward the cloud's centroid (the planners' reachability
+    hint: an arm reaches an object most easily along this line), or None when the object sits over the base."""
+    base = np.asarray(scenario.scene.robot_base_xy, dtype=np.float64)
+    d = np.asarray(points, dtype=np.float64).mean(axis=0)[:2] - base
+    n = float(np.linalg.norm(d))
+    return None if n < 1e-6 else np.array([d[0] / n, d[1] / n, 0.0])
+
+
 def _contact_error(outcome: RolloutOutcome, planned: np.ndarray) -> float | None:
     """Mean distance [mm] between the planned contacts (carried with the object from its settled pose to its
     pose at closure) and the centres of the pads' inner faces, pads matched to contacts optimally."""
@@ -110,7 +119,7 @@ def run_trial_detailed(scenario: Scenario, trial: int, *, planner: str = "quickg
     snap = take_snapshot(scenario, trial=trial, status=say)
     perception_s = float(sum(snap.timings.values()))
     say(f"planning with {adapter.name} on {len(snap.cloud.points)} points ({snap.cloud.method})")
-    planned = adapter.plan(snap.cloud, rng.planner)
+    planned = adapter.plan(snap.cloud, rng.planner, approach_from=_approach_hint(scenario, snap.cloud.points))
     common = dict(base, grasps_planned=len(planned.grasps), plan_ms=_r(planned.plan_ms, 2),
                   perception_s=_r(perception_s, 3))  # fmt: skip
     if not planned.grasps:

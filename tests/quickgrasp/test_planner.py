@@ -206,3 +206,16 @@ def test_contacts_lie_on_the_outer_face_of_a_thin_wall():
     assert np.all(np.abs(radius[0] - outer) < 0.0002)                          # the best grasp
     assert np.mean(miss < 0.0002) >= 0.9 and np.all(miss < 0.0005)
     assert plan.grasps.widths[0] == pytest.approx(np.linalg.norm(np.diff(plan.grasps.contacts[0], axis=0)), abs=1e-9)
+
+
+def test_approach_from_ranks_the_approaches_along_it_first():
+    """A tall box cannot be grasped from above: of the side approaches, the one along ``approach_from``
+    comes first, and reversing the hint reverses the approach (same contacts, same closing axis)."""
+    pts = shapes.box((0.06, 0.05, 0.25), n=8000, rng=np.random.default_rng(0)).points
+    plus = qg.plan(pts, config=qg.PlannerConfig(approach_from=(1.0, 0.0, 0.0)))
+    minus = qg.plan(pts, config=qg.PlannerConfig(approach_from=(-2.0, 0.0, 0.0)))  # any length
+    assert plus.ok and minus.ok
+    assert plus.grasps.poses[0][0, 2] > 0.99 and minus.grasps.poses[0][0, 2] < -0.99
+    np.testing.assert_allclose(np.abs(plus.grasps.poses[0][:3, 0]), np.abs(minus.grasps.poses[0][:3, 0]), atol=1e-9)
+    with pytest.raises(qg.ConfigError, match="approach_from"):
+        qg.PlannerConfig(approach_from=(0.0, 0.0, 0.0))
