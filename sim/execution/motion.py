@@ -56,6 +56,9 @@ class JointPath:
     waypoints: np.ndarray
     duration: float
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_arc_cache", self._arc())
+
     @classmethod
     def through(cls, waypoints: np.ndarray, limits: MotionLimits = MotionLimits(),
                 max_duration: float | None = None) -> JointPath:
@@ -82,7 +85,7 @@ class JointPath:
         if len(w) == 1:
             return w[0].copy()
         s = float(min_jerk(t / self.duration if self.duration > 0 else 1.0))
-        arc = self._arc()
+        arc = self._arc_cache
         i = int(np.clip(np.searchsorted(arc, s, side="right") - 1, 0, len(w) - 2))
         span = arc[i + 1] - arc[i]
         u = 0.0 if span <= 0 else (s - arc[i]) / span

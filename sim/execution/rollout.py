@@ -415,9 +415,10 @@ class _Run:
         self.right = {m.geom(n).id for n in C.GRIPPER_PAD_GEOMS[:2]}
         self.left = {m.geom(n).id for n in C.GRIPPER_PAD_GEOMS[2:]}
         self.obj = set(int(g) for g in scene.object_geom_ids)
-        self._obj_ids = np.array(sorted(self.obj), dtype=np.int32)
-        self._right_ids = np.array(sorted(self.right), dtype=np.int32)
-        self._left_ids = np.array(sorted(self.left), dtype=np.int32)
+        self._role = np.zeros(m.ngeom, dtype=np.int8)  # 1 object, 2 right pad, 3 left pad
+        self._role[sorted(self.obj)] = 1
+        self._role[sorted(self.right)] = 2
+        self._role[sorted(self.left)] = 3
         self.every = max(1, int(round(1.0 / (RECORD_RATE_HZ * m.opt.timestep))))
         self.rec = Recording()
         self.steps = 0
@@ -434,15 +435,14 @@ class _Run:
     def _pad_contacts(self) -> tuple[np.ndarray, np.ndarray]:
         """(right, left): boolean masks over the active contacts between that pad and the object.
 
-        Vectorised over ``data.contact.geom``: this runs every physics step (first contact), and a Python
-        loop over the contact structs cost more than the physics itself.
+        A lookup table from geom id to its role (object, right pad, left pad) over ``data.contact.geom``:
+        this runs every physics step until first contact, and a Python loop over the contact structs (or
+        ``np.isin``) cost more than the physics itself.
         """
-        geom = self.d.contact.geom[: self.d.ncon]
-        on_obj = np.isin(geom, self._obj_ids)
-        right = np.isin(geom, self._right_ids)
-        left = np.isin(geom, self._left_ids)
-        r = (on_obj[:, 0] & right[:, 1]) | (on_obj[:, 1] & right[:, 0])
-        l_ = (on_obj[:, 0] & left[:, 1]) | (on_obj[:, 1] & left[:, 0])
+        role = self._role[self.d.contact.geom[: self.d.ncon]]
+        a, b = role[:, 0], role[:, 1]
+        r = ((a == 1) & (b == 2)) | ((a == 2) & (b == 1))
+        l_ = ((a == 1) & (b == 3)) | ((a == 3) & (b == 1))
         return r, l_
 
     def pads_touching(self) -> tuple[bool, bool]:
