@@ -1,6 +1,7 @@
 # QuickGrasp: two set-up commands on a fresh machine.
 #   make demo   install, then run the bottle scenario in physics (plan, IK, close, lift) with a video
 #   make test   install, then run the test suite
+#   make lint   ruff (lint + format check) and mypy, as CI runs them before the tests
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
@@ -11,7 +12,7 @@ PYTEST_ARGS ?=
 export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 
-.PHONY: install demo demo-planner test test-all bench experiments clean system-deps
+.PHONY: install demo demo-planner lint test test-all bench experiments clean system-deps
 
 system-deps:
 	@bash scripts/install_system_deps.sh
@@ -33,6 +34,12 @@ demo: $(STAMP)
 # The planner alone on the embedded box: cloud, plan JSON and the 3-panel picture.
 demo-planner: $(STAMP)
 	$(VENV)/bin/quickgrasp demo --out out/demo-planner
+
+# Lint (ruff rules and formatting) and types (mypy on quickgrasp and sim); settings in pyproject.toml.
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/mypy
 
 # CI and `make test`: everything but the long physics runs, plus the few slow
 # ones tagged `ci` (see tests/conftest.py).
