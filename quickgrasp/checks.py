@@ -31,8 +31,10 @@ def real_array(name: str, value: Any, shape: tuple[int | None, ...] | None = Non
     except (TypeError, ValueError) as exc:  # ragged nesting and the like
         raise InputError(f"{name} must be a numeric array{_shape_text(shape)}: {exc}") from None
     if arr.dtype.kind == "c":
-        raise InputTypeError(f"{name} holds complex numbers; give real coordinates "
-                             "(take .real only if the imaginary part is known to be 0)")
+        raise InputTypeError(
+            f"{name} holds complex numbers; give real coordinates "
+            "(take .real only if the imaginary part is known to be 0)"
+        )
     if arr.dtype.kind == "b":
         raise InputTypeError(f"{name} holds booleans; give real numbers")
     if arr.dtype.kind not in "iuf":

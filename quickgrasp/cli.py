@@ -77,7 +77,8 @@ def _mesh_points(text: str) -> int:
     if not low <= value <= high:
         raise argparse.ArgumentTypeError(
             f"{value} is outside {low}..{high} (the planner downsamples to "
-            f"{PlannerConfig().max_points} points; more samples only cost time)")
+            f"{PlannerConfig().max_points} points; more samples only cost time)"
+        )
     return value
 
 
@@ -96,48 +97,79 @@ def _parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="quickgrasp",
         description="Deterministic antipodal grasp planning on object point clouds (metres).",
-        epilog="Exit status: 0 a grasp was found, 3 no grasp exists (the JSON says why), 2 bad input.")
+        epilog="Exit status: 0 a grasp was found, 3 no grasp exists (the JSON says why), 2 bad input.",
+    )
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log the planner's steps to stderr")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("plan", help="plan ranked grasps on a cloud file",
-                       description="Plan ranked antipodal grasps on CLOUD (.ply, .pcd, .xyz, .txt, .npy, "
-                                   ".npz; metres) or on a mesh (.obj, .stl, .ply with faces; its surface "
-                                   "is sampled) and print a summary.")
+    p = sub.add_parser(
+        "plan",
+        help="plan ranked grasps on a cloud file",
+        description="Plan ranked antipodal grasps on CLOUD (.ply, .pcd, .xyz, .txt, .npy, "
+        ".npz; metres) or on a mesh (.obj, .stl, .ply with faces; its surface "
+        "is sampled) and print a summary.",
+    )
     p.add_argument("cloud", type=_path, metavar="CLOUD", help="object point cloud or mesh file")
     p.add_argument("--out", type=_path, metavar="JSON", help="write the plan as JSON here")
     p.add_argument("--config", type=_path, metavar="TOML", help="planner parameters (PlannerConfig fields)")
     p.add_argument("--gripper", default="2f85", choices=sorted(GRIPPERS), help="gripper preset (default 2f85)")
     p.add_argument("--png", type=_path, metavar="PNG", help="draw the plan into this picture")
-    p.add_argument("--com", type=_finite, nargs=3, metavar=("X", "Y", "Z"),
-                   help="centre of mass in the cloud frame [m] (default: the cloud's centroid)")
-    p.add_argument("--viewpoint", type=_finite, nargs=3, metavar=("X", "Y", "Z"),
-                   help="sensor position [m] for a partial cloud: normals are oriented toward it")
-    p.add_argument("--mesh-points", type=_mesh_points, default=DEFAULT_MESH_POINTS, metavar="N",
-                   help=f"surface samples drawn from a mesh CLOUD, area-uniform, fixed seed "
-                        f"(default {DEFAULT_MESH_POINTS})")
+    p.add_argument(
+        "--com",
+        type=_finite,
+        nargs=3,
+        metavar=("X", "Y", "Z"),
+        help="centre of mass in the cloud frame [m] (default: the cloud's centroid)",
+    )
+    p.add_argument(
+        "--viewpoint",
+        type=_finite,
+        nargs=3,
+        metavar=("X", "Y", "Z"),
+        help="sensor position [m] for a partial cloud: normals are oriented toward it",
+    )
+    p.add_argument(
+        "--mesh-points",
+        type=_mesh_points,
+        default=DEFAULT_MESH_POINTS,
+        metavar="N",
+        help=f"surface samples drawn from a mesh CLOUD, area-uniform, fixed seed (default {DEFAULT_MESH_POINTS})",
+    )
     p.set_defaults(run=_run_plan)
 
-    s = sub.add_parser("segment", help="soft region growing: write the cloud coloured by patch",
-                       description="Preprocess CLOUD and split it into planar patches (the paper's soft "
-                                   "region growing); write a PLY coloured by patch with a 'patch' property.")
+    s = sub.add_parser(
+        "segment",
+        help="soft region growing: write the cloud coloured by patch",
+        description="Preprocess CLOUD and split it into planar patches (the paper's soft "
+        "region growing); write a PLY coloured by patch with a 'patch' property.",
+    )
     s.add_argument("cloud", type=_path, metavar="CLOUD", help="object point cloud or mesh file")
     s.add_argument("--out", type=_path, required=True, metavar="PLY", help="coloured patches PLY to write")
     s.add_argument("--png", type=_path, metavar="PNG", help="also draw the patches into this picture")
     s.add_argument("--config", type=_path, metavar="TOML", help="planner parameters (PlannerConfig fields)")
-    s.add_argument("--viewpoint", type=_finite, nargs=3, metavar=("X", "Y", "Z"),
-                   help="sensor position [m] for a partial cloud")
-    s.add_argument("--mesh-points", type=_mesh_points, default=DEFAULT_MESH_POINTS, metavar="N",
-                   help=f"surface samples drawn from a mesh CLOUD (default {DEFAULT_MESH_POINTS})")
+    s.add_argument(
+        "--viewpoint", type=_finite, nargs=3, metavar=("X", "Y", "Z"), help="sensor position [m] for a partial cloud"
+    )
+    s.add_argument(
+        "--mesh-points",
+        type=_mesh_points,
+        default=DEFAULT_MESH_POINTS,
+        metavar="N",
+        help=f"surface samples drawn from a mesh CLOUD (default {DEFAULT_MESH_POINTS})",
+    )
     s.set_defaults(run=_run_segment)
 
-    d = sub.add_parser("demo", help="plan on the embedded default object and write all outputs",
-                       description="Generate the default object (a 60 x 50 x 120 mm box cloud, fixed seed), "
-                                   "plan with the Robotiq 2F-85 and write cloud.ply, plan.json, plan.png, "
-                                   "patches.ply and patches.png into DIR.")
-    d.add_argument("--out", type=_path, default=Path("out/demo"), metavar="DIR",
-                   help="output folder (default out/demo)")
+    d = sub.add_parser(
+        "demo",
+        help="plan on the embedded default object and write all outputs",
+        description="Generate the default object (a 60 x 50 x 120 mm box cloud, fixed seed), "
+        "plan with the Robotiq 2F-85 and write cloud.ply, plan.json, plan.png, "
+        "patches.ply and patches.png into DIR.",
+    )
+    d.add_argument(
+        "--out", type=_path, default=Path("out/demo"), metavar="DIR", help="output folder (default out/demo)"
+    )
     d.set_defaults(run=_run_demo)
     return parser
 
@@ -245,29 +277,57 @@ def _config(path: Path | None) -> PlannerConfig:
 def _run_plan(ns: argparse.Namespace) -> int:
     from quickgrasp.io import load_cloud
 
-    args = _PlanArgs(ns.cloud, ns.out, ns.config, ns.gripper, ns.png,
-                     None if ns.com is None else tuple(ns.com),
-                     None if ns.viewpoint is None else tuple(ns.viewpoint), ns.mesh_points)
+    args = _PlanArgs(
+        ns.cloud,
+        ns.out,
+        ns.config,
+        ns.gripper,
+        ns.png,
+        None if ns.com is None else tuple(ns.com),
+        None if ns.viewpoint is None else tuple(ns.viewpoint),
+        ns.mesh_points,
+    )
     config = _config(args.config)  # read before the cloud: a bad config fails fast
     check_input_path(args.cloud, what="cloud file")
     _check_outputs([(args.out, "--out"), (args.png, "--png")], [args.cloud, args.config])
     cloud = load_cloud(args.cloud, mesh_points=args.mesh_points)
-    print(f"cloud: {args.cloud} ({len(cloud)} points"
-          f"{', normals' if cloud.normals is not None else ''}"
-          f"{', confidence' if cloud.confidence is not None else ''})")
-    return _plan_and_write(cloud.points, normals=cloud.normals, confidence=cloud.confidence,
-                           config=config, gripper=args.gripper, com=args.com, viewpoint=args.viewpoint,
-                           out=args.out, png=args.png)
+    print(
+        f"cloud: {args.cloud} ({len(cloud)} points"
+        f"{', normals' if cloud.normals is not None else ''}"
+        f"{', confidence' if cloud.confidence is not None else ''})"
+    )
+    return _plan_and_write(
+        cloud.points,
+        normals=cloud.normals,
+        confidence=cloud.confidence,
+        config=config,
+        gripper=args.gripper,
+        com=args.com,
+        viewpoint=args.viewpoint,
+        out=args.out,
+        png=args.png,
+    )
 
 
-def _plan_and_write(points: np.ndarray, *, normals: np.ndarray | None, confidence: np.ndarray | None,
-                    config: PlannerConfig, gripper: str, com, viewpoint, out: Path | None,
-                    png: Path | None, patches_ply: Path | None = None,
-                    patches_png: Path | None = None) -> int:
+def _plan_and_write(
+    points: np.ndarray,
+    *,
+    normals: np.ndarray | None,
+    confidence: np.ndarray | None,
+    config: PlannerConfig,
+    gripper: str,
+    com,
+    viewpoint,
+    out: Path | None,
+    png: Path | None,
+    patches_ply: Path | None = None,
+    patches_png: Path | None = None,
+) -> int:
     from quickgrasp.planner import plan_with_details
 
-    result, details = plan_with_details(points, config=config, gripper=gripper, normals=normals,
-                                        confidence=confidence, com=com, viewpoint=viewpoint)
+    result, details = plan_with_details(
+        points, config=config, gripper=gripper, normals=normals, confidence=confidence, com=com, viewpoint=viewpoint
+    )
     _print_summary(result)
     written: list[Path] = []
     if out is not None:
@@ -290,9 +350,11 @@ def _plan_and_write(points: np.ndarray, *, normals: np.ndarray | None, confidenc
 def _print_summary(result: GraspPlan) -> None:
     stats = result.stats
     if stats:
-        print(f"prepared: {stats.get('points')} points after downsampling "
-              f"(voxel {1e3 * float(stats.get('voxel', 0.0)):.1f} mm), {stats.get('patches')} patches, "
-              f"{stats.get('candidates')} candidate contact pairs")
+        print(
+            f"prepared: {stats.get('points')} points after downsampling "
+            f"(voxel {1e3 * float(stats.get('voxel', 0.0)):.1f} mm), {stats.get('patches')} patches, "
+            f"{stats.get('candidates')} candidate contact pairs"
+        )
     if result.ok:
         best = result.grasp(0)
         flags = ", ".join(f"{k} {'yes' if v else 'no'}" for k, v in best["force_closure"].items())
@@ -310,8 +372,14 @@ def _write_patches(path: Path, cloud, patches) -> Path:
     from quickgrasp.io import save_ply
     from quickgrasp.viz import segment_colors
 
-    return save_ply(path, cloud.points, normals=cloud.normals, colors=segment_colors(patches.labels),
-                    confidence=cloud.confidence, patch=patches.labels)
+    return save_ply(
+        path,
+        cloud.points,
+        normals=cloud.normals,
+        colors=segment_colors(patches.labels),
+        confidence=cloud.confidence,
+        patch=patches.labels,
+    )
 
 
 def _run_segment(ns: argparse.Namespace) -> int:
@@ -323,14 +391,21 @@ def _run_segment(ns: argparse.Namespace) -> int:
     check_input_path(ns.cloud, what="cloud file")
     _check_outputs([(ns.out, "--out"), (ns.png, "--png")], [ns.cloud, ns.config])
     cloud_file = load_cloud(ns.cloud, mesh_points=ns.mesh_points)
-    cloud = prepare_cloud(cloud_file.points, normals=cloud_file.normals, confidence=cloud_file.confidence,
-                          viewpoint=ns.viewpoint, config=config)
+    cloud = prepare_cloud(
+        cloud_file.points,
+        normals=cloud_file.normals,
+        confidence=cloud_file.confidence,
+        viewpoint=ns.viewpoint,
+        config=config,
+    )
     patches = soft_region_growing(cloud, config)
     labels = np.asarray(patches.labels)
     sizes = np.sort(np.asarray(patches.sizes))[::-1]
     print(f"cloud: {ns.cloud} ({len(cloud_file)} points -> {len(cloud)} after downsampling)")
-    print(f"patches: {len(patches)} (largest: {', '.join(str(int(s)) for s in sizes[:8])}"
-          f"{', ...' if len(sizes) > 8 else ''} points); {int((labels < 0).sum())} points in no patch (grey)")
+    print(
+        f"patches: {len(patches)} (largest: {', '.join(str(int(s)) for s in sizes[:8])}"
+        f"{', ...' if len(sizes) > 8 else ''} points); {int((labels < 0).sum())} points in no patch (grey)"
+    )
     written = [_write_patches(ns.out, cloud, patches)]
     if ns.png is not None:
         from quickgrasp.viz import plot_patches
@@ -352,12 +427,23 @@ def _run_demo(ns: argparse.Namespace) -> int:
     # Plan on exactly what cloud.ply holds (positions only, normals estimated), so
     # `quickgrasp plan DIR/cloud.ply` reproduces plan.json.
     cloud_ply = save_ply(out / "cloud.ply", shape.points)
-    print(f"demo object: box {' x '.join(f'{1e3 * s:.0f}' for s in DEMO_BOX_SIZE)} mm, "
-          f"{DEMO_POINTS} points (seed {DEMO_SEED}) -> {cloud_ply}")
-    return _plan_and_write(shape.points, normals=None, confidence=None, config=PlannerConfig(),
-                           gripper="2f85", com=None, viewpoint=None, out=out / "plan.json",
-                           png=out / "plan.png", patches_ply=out / "patches.ply",
-                           patches_png=out / "patches.png")
+    print(
+        f"demo object: box {' x '.join(f'{1e3 * s:.0f}' for s in DEMO_BOX_SIZE)} mm, "
+        f"{DEMO_POINTS} points (seed {DEMO_SEED}) -> {cloud_ply}"
+    )
+    return _plan_and_write(
+        shape.points,
+        normals=None,
+        confidence=None,
+        config=PlannerConfig(),
+        gripper="2f85",
+        com=None,
+        viewpoint=None,
+        out=out / "plan.json",
+        png=out / "plan.png",
+        patches_ply=out / "patches.ply",
+        patches_png=out / "patches.png",
+    )
 
 
 if __name__ == "__main__":  # pragma: no cover

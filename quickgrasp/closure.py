@@ -66,17 +66,26 @@ def hull_margin(wrenches: npt.ArrayLike) -> float:
     a_eq[6, :e] = 1.0
     b_eq = np.zeros(7)
     b_eq[6] = 1.0
-    a_ub = np.hstack([-np.eye(e), np.ones((e, 1))])   # t - lam_i <= 0
-    res = linprog(c, A_ub=a_ub, b_ub=np.zeros(e), A_eq=a_eq, b_eq=b_eq,
-                  bounds=[(0, None)] * e + [(None, None)], method="highs")
+    a_ub = np.hstack([-np.eye(e), np.ones((e, 1))])  # t - lam_i <= 0
+    res = linprog(
+        c, A_ub=a_ub, b_ub=np.zeros(e), A_eq=a_eq, b_eq=b_eq, bounds=[(0, None)] * e + [(None, None)], method="highs"
+    )
     if res.status != 0:
         return -np.inf
     return float(res.x[-1])
 
 
-def hull(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.ArrayLike = (0, 0, 0),
-         model: str = "point", friction: float = 0.5, torsion: float = 0.005, facets: int = 8,
-         torque_length: float = 1.0) -> np.ndarray:
+def hull(
+    points: npt.ArrayLike,
+    inward_normals: npt.ArrayLike,
+    *,
+    com: npt.ArrayLike = (0, 0, 0),
+    model: str = "point",
+    friction: float = 0.5,
+    torsion: float = 0.005,
+    facets: int = 8,
+    torque_length: float = 1.0,
+) -> np.ndarray:
     """General test: the origin lies strictly inside the convex hull of the linearised
     contact wrenches (any number of contacts, point or soft-finger).
 
@@ -86,15 +95,29 @@ def hull(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.Array
     Returns:
         (...,) bool.
     """
-    w = primitive_wrenches(points, inward_normals, com=com, model=model, friction=friction,
-                           torsion=torsion, facets=facets, torque_length=torque_length)
+    w = primitive_wrenches(
+        points,
+        inward_normals,
+        com=com,
+        model=model,
+        friction=friction,
+        torsion=torsion,
+        facets=facets,
+        torque_length=torque_length,
+    )
     flat = w.reshape((-1,) + w.shape[-2:])
     out = np.array([positively_spans(m) for m in flat], dtype=bool)
     return out.reshape(w.shape[:-2])
 
 
-def svd_rule(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.ArrayLike = (0, 0, 0),
-             model: str = "point", threshold: float = 0.01) -> np.ndarray:
+def svd_rule(
+    points: npt.ArrayLike,
+    inward_normals: npt.ArrayLike,
+    *,
+    com: npt.ArrayLike = (0, 0, 0),
+    model: str = "point",
+    threshold: float = 0.01,
+) -> np.ndarray:
     """The paper's rule (§III-A): all six singular values of G (paper units, metres)
     exceed ``threshold``. It ignores friction, so it is a rank test, not force closure:
     with two hard point contacts G has rank 5 and the rule never passes.

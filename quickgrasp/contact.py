@@ -65,8 +65,9 @@ def wrench_basis(model: str) -> np.ndarray:
     raise ConfigError(f"unknown per-contact model {model!r}; use 'point' or 'soft'")
 
 
-def _as_contacts(points: npt.ArrayLike, inward_normals: npt.ArrayLike,
-                 com: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+def _as_contacts(
+    points: npt.ArrayLike, inward_normals: npt.ArrayLike, com: npt.ArrayLike
+) -> tuple[np.ndarray, np.ndarray]:
     p = np.asarray(points, dtype=float) - np.asarray(com, dtype=float)
     n = np.asarray(inward_normals, dtype=float)
     if p.shape != n.shape or p.shape[-1] != 3:
@@ -74,8 +75,14 @@ def _as_contacts(points: npt.ArrayLike, inward_normals: npt.ArrayLike,
     return p, n
 
 
-def grasp_matrix(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.ArrayLike = (0, 0, 0),
-                 model: str = "point", torque_length: float = 1.0) -> np.ndarray:
+def grasp_matrix(
+    points: npt.ArrayLike,
+    inward_normals: npt.ArrayLike,
+    *,
+    com: npt.ArrayLike = (0, 0, 0),
+    model: str = "point",
+    torque_length: float = 1.0,
+) -> np.ndarray:
     """Grasp matrix ``G = [Ad_1^T B_1 ... Ad_k^T B_k]`` in the object frame.
 
     ``Ad^T = [[R, 0], [p^ R, R]]`` maps a contact wrench to the object wrench at the
@@ -94,19 +101,27 @@ def grasp_matrix(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: n
     """
     p, n = _as_contacts(points, inward_normals, com)
     basis = wrench_basis(model)
-    rot = contact_frames(n)                                   # (..., k, 3, 3)
+    rot = contact_frames(n)  # (..., k, 3, 3)
     top = np.concatenate([rot, np.zeros_like(rot)], axis=-1)  # [R, 0]
-    bottom = np.concatenate([skew(p) @ rot, rot], axis=-1)    # [p^ R, R]
-    adjoint_t = np.concatenate([top, bottom], axis=-2)        # (..., k, 6, 6)
-    g = adjoint_t @ basis                                     # (..., k, 6, m)
+    bottom = np.concatenate([skew(p) @ rot, rot], axis=-1)  # [p^ R, R]
+    adjoint_t = np.concatenate([top, bottom], axis=-2)  # (..., k, 6, 6)
+    g = adjoint_t @ basis  # (..., k, 6, m)
     g[..., 3:, :] /= torque_length
     k, m = g.shape[-3], g.shape[-1]
     return np.moveaxis(g, -3, -2).reshape(g.shape[:-3] + (6, k * m))
 
 
-def primitive_wrenches(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.ArrayLike = (0, 0, 0),
-                       model: str = "point", friction: float = 0.5, torsion: float = 0.005,
-                       facets: int = 8, torque_length: float = 1.0) -> np.ndarray:
+def primitive_wrenches(
+    points: npt.ArrayLike,
+    inward_normals: npt.ArrayLike,
+    *,
+    com: npt.ArrayLike = (0, 0, 0),
+    model: str = "point",
+    friction: float = 0.5,
+    torsion: float = 0.005,
+    facets: int = 8,
+    torque_length: float = 1.0,
+) -> np.ndarray:
     """Wrenches that positively span the linearised contact set, object frame.
 
     Each friction cone is replaced by ``facets`` edges ``n + mu (cos a t1 + sin a t2)``
@@ -124,11 +139,11 @@ def primitive_wrenches(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, 
     rot = contact_frames(n)
     angles = 2.0 * np.pi * np.arange(facets) / facets
     local = np.stack([friction * np.cos(angles), friction * np.sin(angles), np.ones(facets)], axis=0)
-    forces = rot @ local                                        # (..., k, 3, E)
+    forces = rot @ local  # (..., k, 3, E)
     torques = np.cross(p[..., :, None, :], np.moveaxis(forces, -1, -2))  # (..., k, E, 3)
     torques = np.moveaxis(torques, -1, -2)
     if model == "soft":
-        spin = torsion * n[..., :, :, None] * np.ones(facets)   # (..., k, 3, E)
+        spin = torsion * n[..., :, :, None] * np.ones(facets)  # (..., k, 3, E)
         forces = np.concatenate([forces, forces], axis=-1)
         torques = np.concatenate([torques + spin, torques - spin], axis=-1)
     elif model != "point":
@@ -138,8 +153,9 @@ def primitive_wrenches(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, 
     return np.moveaxis(w, -3, -2).reshape(w.shape[:-3] + (6, k * e))
 
 
-def pinch3_contacts(points: npt.ArrayLike, inward_normals: npt.ArrayLike, lateral: npt.ArrayLike,
-                    spacing: float) -> tuple[np.ndarray, np.ndarray]:
+def pinch3_contacts(
+    points: npt.ArrayLike, inward_normals: npt.ArrayLike, lateral: npt.ArrayLike, spacing: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Expand two antipodal contacts to the 3-finger pinch: finger A at contact 0,
     fingers B and C side by side at contact 1, ``spacing`` apart along ``lateral``.
 

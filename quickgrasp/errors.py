@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["QuickGraspError", "InputError", "InputTypeError", "OutputError", "ConfigError",
-           "ConfigTypeError"]
+__all__ = ["QuickGraspError", "InputError", "InputTypeError", "OutputError", "ConfigError", "ConfigTypeError"]
 
 
 class QuickGraspError(Exception):

@@ -20,8 +20,14 @@ from typing import IO
 
 from quickgrasp.errors import InputError, OutputError
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_open", "atomic_path",
-           "check_output_path", "check_input_path"]
+__all__ = [
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "atomic_open",
+    "atomic_path",
+    "check_output_path",
+    "check_input_path",
+]
 
 #: Length of the target's name kept in a temporary file's name (``NAME_MAX`` is 255).
 _TEMP_NAME_KEEP = 64
@@ -74,8 +80,9 @@ def atomic_path(path: str | os.PathLike[str], *, fsync: bool = False) -> Iterato
         mode = stat.S_IMODE(os.stat(target).st_mode)
     except OSError:
         mode = _default_mode()
-    fd, temp_name = tempfile.mkstemp(prefix=f".{target.name[:_TEMP_NAME_KEEP]}.",
-                                     suffix=f".tmp{target.suffix[:16]}", dir=folder)
+    fd, temp_name = tempfile.mkstemp(
+        prefix=f".{target.name[:_TEMP_NAME_KEEP]}.", suffix=f".tmp{target.suffix[:16]}", dir=folder
+    )
     os.close(fd)
     temp = Path(temp_name)
     try:
@@ -94,8 +101,9 @@ def atomic_path(path: str | os.PathLike[str], *, fsync: bool = False) -> Iterato
 
 
 @contextlib.contextmanager
-def atomic_open(path: str | os.PathLike[str], mode: str = "wb", *, fsync: bool = False,
-                encoding: str | None = None) -> Iterator[IO]:
+def atomic_open(
+    path: str | os.PathLike[str], mode: str = "wb", *, fsync: bool = False, encoding: str | None = None
+) -> Iterator[IO]:
     """Open a temporary file beside ``path`` for writing; on success it replaces ``path``.
 
     Args:
@@ -130,8 +138,7 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes, *, fsync: bool
     return Path(path)
 
 
-def atomic_write_text(path: str | os.PathLike[str], text: str, *, encoding: str = "utf-8",
-                      fsync: bool = False) -> Path:
+def atomic_write_text(path: str | os.PathLike[str], text: str, *, encoding: str = "utf-8", fsync: bool = False) -> Path:
     """Write ``text`` to ``path`` atomically (see :func:`atomic_write_bytes`)."""
     return atomic_write_bytes(path, text.encode(encoding), fsync=fsync)
 
@@ -191,8 +198,13 @@ def _as_path(path: str | os.PathLike[str], what: str, error: type[Exception]) ->
     return Path(text)
 
 
-def check_output_path(path: str | os.PathLike[str], *, inputs: Iterable[str | os.PathLike[str]] = (),
-                      folder: bool = False, what: str = "output") -> Path:
+def check_output_path(
+    path: str | os.PathLike[str],
+    *,
+    inputs: Iterable[str | os.PathLike[str]] = (),
+    folder: bool = False,
+    what: str = "output",
+) -> Path:
     """Check, before any work, that ``path`` can be written; never let it be an input.
 
     Refused, with a message naming the problem and the fix: a folder where a file is
@@ -253,8 +265,8 @@ def _check_existing(p: Path, st: os.stat_result | None, *, inputs, folder: bool,
                 same = False
             if same:
                 raise OutputError(
-                    f"{what} {p} is the input file {source}; choose another output name "
-                    "(an input is never overwritten)")
+                    f"{what} {p} is the input file {source}; choose another output name (an input is never overwritten)"
+                )
     if len(p.name.encode(errors="surrogateescape")) > name_max:
         raise OutputError(f"{what} {p}: the name is longer than {name_max} bytes")
     # The first existing folder above the file must be a writable folder (the rest is created).
@@ -274,7 +286,8 @@ def _check_existing(p: Path, st: os.stat_result | None, *, inputs, folder: bool,
         if not stat.S_ISDIR(pst.st_mode):
             raise OutputError(
                 f"{what} {p}: {parent} is a file, so no folder can be made under it; "
-                "choose an output path whose folders are folders")
+                "choose an output path whose folders are folders"
+            )
         if not os.access(parent, os.W_OK | os.X_OK):
             raise OutputError(f"{what} {p}: no write permission in the folder {parent}")
         break

@@ -49,24 +49,31 @@ class GripperSpec:
     pinch_spacing: float = 0.0
 
     def __post_init__(self) -> None:
-        for field in ("max_opening", "pad_width", "pad_height", "finger_thickness",
-                      "finger_length", "palm_width", "palm_depth", "palm_height"):
+        for field in (
+            "max_opening",
+            "pad_width",
+            "pad_height",
+            "finger_thickness",
+            "finger_length",
+            "palm_width",
+            "palm_depth",
+            "palm_height",
+        ):
             value = getattr(self, field)
             if not value > 0:
                 raise ConfigError(f"GripperSpec.{field} must be > 0 metres, got {value!r}")
         if not 0 <= self.min_opening < self.max_opening:
             raise ConfigError(
-                f"GripperSpec needs 0 <= min_opening < max_opening, got "
-                f"{self.min_opening!r} and {self.max_opening!r}")
+                f"GripperSpec needs 0 <= min_opening < max_opening, got {self.min_opening!r} and {self.max_opening!r}"
+            )
         if self.contact_model not in ("point", "soft", "pinch3"):
             raise ConfigError(
-                f"GripperSpec.contact_model {self.contact_model!r} is unknown; "
-                "use 'point', 'soft' or 'pinch3'")
+                f"GripperSpec.contact_model {self.contact_model!r} is unknown; use 'point', 'soft' or 'pinch3'"
+            )
         if self.contact_model == "pinch3" and not self.pinch_spacing > 0:
             raise ConfigError("a pinch3 gripper needs pinch_spacing > 0 (distance between fingers B and C)")
         if self.max_opening > 0.5:
-            raise ConfigError(
-                f"GripperSpec.max_opening {self.max_opening} m is implausible; lengths are metres")
+            raise ConfigError(f"GripperSpec.max_opening {self.max_opening} m is implausible; lengths are metres")
 
 
 # Robotiq 2F-85 datasheet: 85 mm stroke, pads 22 mm wide x 37.5 mm tall (silicone
@@ -117,10 +124,10 @@ def get_gripper(name: str | GripperSpec) -> GripperSpec:
     if isinstance(name, GripperSpec):
         return name
     if not isinstance(name, str):
-        raise ConfigTypeError(f"gripper must be a preset name ({', '.join(sorted(GRIPPERS))}) or a "
-                              f"GripperSpec, got {type(name).__name__}")
+        raise ConfigTypeError(
+            f"gripper must be a preset name ({', '.join(sorted(GRIPPERS))}) or a GripperSpec, got {type(name).__name__}"
+        )
     try:
         return GRIPPERS[name]
     except KeyError:
-        raise ConfigError(
-            f"unknown gripper {name!r}; available presets: {', '.join(sorted(GRIPPERS))}") from None
+        raise ConfigError(f"unknown gripper {name!r}; available presets: {', '.join(sorted(GRIPPERS))}") from None

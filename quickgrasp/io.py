@@ -15,8 +15,7 @@ from quickgrasp.errors import InputError
 from quickgrasp.fileio import atomic_write_bytes, check_input_path
 from quickgrasp.limits import MAX_FILE_BYTES
 
-__all__ = ["CloudFile", "load_cloud", "save_ply", "SUPPORTED_SUFFIXES", "MESH_SUFFIXES",
-           "DEFAULT_MESH_POINTS"]
+__all__ = ["CloudFile", "load_cloud", "save_ply", "SUPPORTED_SUFFIXES", "MESH_SUFFIXES", "DEFAULT_MESH_POINTS"]
 
 log = logging.getLogger(__name__)
 
@@ -96,7 +95,8 @@ def load_cloud(path: str | Path, *, mesh_points: int = DEFAULT_MESH_POINTS) -> C
     if suffix not in SUPPORTED_SUFFIXES:
         raise InputError(
             f"{path}: unknown point-cloud format {path.suffix or '(no suffix)'!r}; "
-            f"supported: {', '.join(SUPPORTED_SUFFIXES)}")
+            f"supported: {', '.join(SUPPORTED_SUFFIXES)}"
+        )
     if isinstance(mesh_points, bool) or not isinstance(mesh_points, int) or mesh_points < 1:
         raise InputError(f"mesh_points must be a positive integer, got {mesh_points!r}")
     path = check_input_path(path, what="cloud file")
@@ -105,22 +105,37 @@ def load_cloud(path: str | Path, *, mesh_points: int = DEFAULT_MESH_POINTS) -> C
         if size == 0:
             raise InputError("the file is empty (0 bytes)")
         if size > MAX_FILE_BYTES:
-            raise InputError(f"the file is {size} bytes, more than the {MAX_FILE_BYTES} read; "
-                             "downsample the cloud first")
+            raise InputError(
+                f"the file is {size} bytes, more than the {MAX_FILE_BYTES} read; downsample the cloud first"
+            )
         data = path.read_bytes()
-        reader = {".ply": _read_ply, ".pcd": _read_pcd, ".xyz": _read_xyz, ".txt": _read_xyz,
-                  ".npy": _read_npy, ".npz": _read_npz, ".obj": _read_obj, ".stl": _read_stl}[suffix]
+        reader = {
+            ".ply": _read_ply,
+            ".pcd": _read_pcd,
+            ".xyz": _read_xyz,
+            ".txt": _read_xyz,
+            ".npy": _read_npy,
+            ".npz": _read_npz,
+            ".obj": _read_obj,
+            ".stl": _read_stl,
+        }[suffix]
         cloud = reader(data, mesh_points)
     except InputError as exc:  # readers name the problem; add which file
         raise InputError(f"{path}: {exc}") from None
     except OSError as exc:
         raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
-    log.debug("read %d points from %s (normals: %s, confidence: %s)", len(cloud), path,
-              cloud.normals is not None, cloud.confidence is not None)
+    log.debug(
+        "read %d points from %s (normals: %s, confidence: %s)",
+        len(cloud),
+        path,
+        cloud.normals is not None,
+        cloud.confidence is not None,
+    )
     return cloud
 
 
 # ---------------------------------------------------------------- PLY and meshes
+
 
 def _mesh_cloud(vertices: np.ndarray, faces: np.ndarray, mesh_points: int) -> CloudFile:
     from quickgrasp.meshfile import mesh_to_points
@@ -156,9 +171,15 @@ def _read_stl(data: bytes, mesh_points: int) -> CloudFile:
     return _mesh_cloud(*read_stl(data), mesh_points)
 
 
-def save_ply(path: str | Path, points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None,
-             colors: npt.ArrayLike | None = None, confidence: npt.ArrayLike | None = None,
-             patch: npt.ArrayLike | None = None) -> Path:
+def save_ply(
+    path: str | Path,
+    points: npt.ArrayLike,
+    *,
+    normals: npt.ArrayLike | None = None,
+    colors: npt.ArrayLike | None = None,
+    confidence: npt.ArrayLike | None = None,
+    patch: npt.ArrayLike | None = None,
+) -> Path:
     """Write a binary little-endian PLY; the same arrays always give the same bytes.
 
     Args:
@@ -175,7 +196,10 @@ def save_ply(path: str | Path, points: npt.ArrayLike, *, normals: npt.ArrayLike 
     cloud = CloudFile(points, normals, confidence)
     n = len(cloud)
     fields: list[tuple[str, str, np.ndarray]] = [
-        ("x", "<f8", cloud.points[:, 0]), ("y", "<f8", cloud.points[:, 1]), ("z", "<f8", cloud.points[:, 2])]
+        ("x", "<f8", cloud.points[:, 0]),
+        ("y", "<f8", cloud.points[:, 1]),
+        ("z", "<f8", cloud.points[:, 2]),
+    ]
     if cloud.normals is not None:
         fields += [(name, "<f8", cloud.normals[:, i]) for i, name in enumerate(_NORMAL_NAMES)]
     if colors is not None:
@@ -192,11 +216,12 @@ def save_ply(path: str | Path, points: npt.ArrayLike, *, normals: npt.ArrayLike 
     if patch is not None:
         labels = np.asarray(patch)
         if labels.shape != (n,) or not np.issubdtype(labels.dtype, np.integer):
-            raise InputError(f"patch labels must be an integer array of shape ({n},), got {labels.dtype} {labels.shape}")
+            raise InputError(
+                f"patch labels must be an integer array of shape ({n},), got {labels.dtype} {labels.shape}"
+            )
         fields.append(("patch", "<i4", labels))
     type_names = {"<f8": "double", "u1": "uchar", "<i4": "int"}
-    header = ["ply", "format binary_little_endian 1.0", "comment written by quickgrasp",
-              f"element vertex {n}"]
+    header = ["ply", "format binary_little_endian 1.0", "comment written by quickgrasp", f"element vertex {n}"]
     header += [f"property {type_names[t]} {name}" for name, t, _ in fields]
     header.append("end_header")
     table = np.empty(n, dtype=np.dtype([(name, t) for name, t, _ in fields]))
@@ -206,6 +231,7 @@ def save_ply(path: str | Path, points: npt.ArrayLike, *, normals: npt.ArrayLike 
 
 
 # ---------------------------------------------------------------- other formats
+
 
 def _read_pcd(data: bytes, _mesh_points: int) -> CloudFile:
     from quickgrasp.pcdfile import read_pcd
@@ -230,15 +256,17 @@ def _read_xyz(data: bytes, _mesh_points: int) -> CloudFile:
         except ValueError as exc:
             first = str(exc).split(";")[0].rstrip(".")  # drop numpy's `usecols` advice
             if "number of columns changed" in first:
-                raise InputError(f"lines hold different numbers of columns ({first}); use 3 (x y z), "
-                                 "6 (+ nx ny nz) or 7 (+ confidence) on every line") from None
-            raise InputError(f"a line holds something that is not a number ({first[:120]}); "
-                             "separate values by spaces or tabs") from None
+                raise InputError(
+                    f"lines hold different numbers of columns ({first}); use 3 (x y z), "
+                    "6 (+ nx ny nz) or 7 (+ confidence) on every line"
+                ) from None
+            raise InputError(
+                f"a line holds something that is not a number ({first[:120]}); separate values by spaces or tabs"
+            ) from None
     if values.size == 0:
         raise InputError("holds no points (only blank or comment lines)")
     if values.shape[1] not in (3, 6, 7):
-        raise InputError(f"lines hold {values.shape[1]} columns; use 3 (x y z), 6 (+ nx ny nz) "
-                         "or 7 (+ confidence)")
+        raise InputError(f"lines hold {values.shape[1]} columns; use 3 (x y z), 6 (+ nx ny nz) or 7 (+ confidence)")
     return _split_columns(values)
 
 

@@ -19,6 +19,8 @@ def check_count(count: int, what: str, limit: int = MAX_FILE_POINTS) -> int:
     if count < 0:
         raise InputError(f"the header declares a negative number of {what} ({count})")
     if count > limit:
-        raise InputError(f"the header declares {count} {what}, more than the {limit} a file may hold; "
-                         "downsample it first (the planner keeps 2000 points)")
+        raise InputError(
+            f"the header declares {count} {what}, more than the {limit} a file may hold; "
+            "downsample it first (the planner keeps 2000 points)"
+        )
     return count

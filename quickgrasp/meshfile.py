@@ -39,8 +39,10 @@ def read_obj(data: bytes) -> tuple[np.ndarray, np.ndarray]:
             # OBJ numbers vertices from 1; negative numbers count back from the last vertex read.
             idx = [i - 1 if i > 0 else count + i for i in idx]
             if min(idx) < 0 or max(idx) >= count:
-                raise InputError(f"line {number}: a face names a vertex that does not exist "
-                                 f"({line.strip()[:60]!r}; {count} vertices so far)")
+                raise InputError(
+                    f"line {number}: a face names a vertex that does not exist "
+                    f"({line.strip()[:60]!r}; {count} vertices so far)"
+                )
             polygons.append(idx)
             if len(polygons) > MAX_MESH_FACES:
                 check_count(len(polygons), "faces", MAX_MESH_FACES)
@@ -72,13 +74,19 @@ def read_stl(data: bytes) -> tuple[np.ndarray, np.ndarray]:
             check_count(count, "triangles", MAX_MESH_FACES)
             if count == 0:
                 raise InputError("the binary STL holds no triangles")
-            rows = np.frombuffer(data, dtype=np.dtype([("n", "<f4", (3,)), ("v", "<f4", (3, 3)),
-                                                       ("attr", "<u2")]), count=count, offset=84)
+            rows = np.frombuffer(
+                data,
+                dtype=np.dtype([("n", "<f4", (3,)), ("v", "<f4", (3, 3)), ("attr", "<u2")]),
+                count=count,
+                offset=84,
+            )
             vertices = rows["v"].reshape(-1, 3).astype(np.float64)
             return vertices, np.arange(3 * count, dtype=np.int64).reshape(-1, 3)
         if not data.lstrip().startswith(b"solid"):
-            raise InputError(f"corrupt binary STL: it declares {count} triangles ({84 + 50 * count} bytes), "
-                             f"the file holds {len(data)} bytes")
+            raise InputError(
+                f"corrupt binary STL: it declares {count} triangles ({84 + 50 * count} bytes), "
+                f"the file holds {len(data)} bytes"
+            )
     if not data.lstrip().startswith(b"solid"):
         raise InputError("not an STL file (binary: 84-byte header; ascii: starts with 'solid')")
     try:
@@ -86,7 +94,7 @@ def read_stl(data: bytes) -> tuple[np.ndarray, np.ndarray]:
     except UnicodeDecodeError:
         raise InputError("corrupt ascii STL: it holds bytes that are not text") from None
     words = text.split()
-    values = [words[k + 1:k + 4] for k, w in enumerate(words) if w == "vertex"]
+    values = [words[k + 1 : k + 4] for k, w in enumerate(words) if w == "vertex"]
     if not values:
         raise InputError("the ascii STL holds no 'vertex' lines")
     if len(values) % 3 or any(len(v) != 3 for v in values):

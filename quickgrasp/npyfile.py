@@ -16,8 +16,19 @@ __all__ = ["read_npy", "read_npz"]
 _MAGIC = b"\x93NUMPY"
 _MAX_HEADER = 1 << 16
 #: Errors zipfile and zlib raise on damaged archives.
-_ZIP_ERRORS = (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, OSError, ValueError,
-               NotImplementedError, RuntimeError, OverflowError, KeyError, IndexError)
+_ZIP_ERRORS = (
+    zipfile.BadZipFile,
+    zipfile.LargeZipFile,
+    zlib.error,
+    EOFError,
+    OSError,
+    ValueError,
+    NotImplementedError,
+    RuntimeError,
+    OverflowError,
+    KeyError,
+    IndexError,
+)
 
 
 def _header(stream: io.BufferedIOBase, what: str) -> tuple[tuple[int, ...], np.dtype, bool]:
@@ -49,11 +60,15 @@ def _header(stream: io.BufferedIOBase, what: str) -> tuple[tuple[int, ...], np.d
             raise ValueError("fortran_order")
         dtype = np.lib.format.descr_to_dtype(descr)
     except Exception:  # any damage to the header text: a SyntaxError, KeyError, TypeError, ...
-        raise InputError(f"{what}: the .npy header is damaged (not a valid dict of descr, "
-                         "fortran_order, shape); save the array again with numpy.save") from None
+        raise InputError(
+            f"{what}: the .npy header is damaged (not a valid dict of descr, "
+            "fortran_order, shape); save the array again with numpy.save"
+        ) from None
     if dtype.hasobject:
-        raise InputError(f"{what}: it holds Python objects (dtype {dtype}); save a plain float array "
-                         "(numpy.save(path, points.astype(float)))")
+        raise InputError(
+            f"{what}: it holds Python objects (dtype {dtype}); save a plain float array "
+            "(numpy.save(path, points.astype(float)))"
+        )
     if dtype.names is not None or dtype.subdtype is not None:
         raise InputError(f"{what}: it has a structured dtype {dtype}; save a plain (N, 3) float array")
     if dtype.kind not in "iuf":
@@ -72,8 +87,10 @@ def _array(stream: io.BufferedIOBase, available: int, what: str) -> np.ndarray:
     need = count * dtype.itemsize
     have = available - (stream.tell() - start)
     if need != have:
-        raise InputError(f"{what}: the header claims shape {shape} ({need} bytes), the file holds {have} "
-                         "bytes of data; the file is damaged or truncated")
+        raise InputError(
+            f"{what}: the header claims shape {shape} ({need} bytes), the file holds {have} "
+            "bytes of data; the file is damaged or truncated"
+        )
     if need > MAX_FILE_BYTES:
         raise InputError(f"{what}: it holds {need} bytes, more than {MAX_FILE_BYTES}; downsample it first")
     data = stream.read(need)
@@ -98,8 +115,9 @@ def read_npz(data: bytes, wanted: tuple[str, ...]) -> tuple[dict[str, np.ndarray
     if data.startswith(_MAGIC):
         raise InputError("is a .npy array, not a .npz archive; rename it to .npy")
     if not data.startswith(b"PK"):
-        raise InputError("not a valid .npz archive (a zip of .npy arrays, as numpy.savez writes): "
-                         "the file does not start like a zip")
+        raise InputError(
+            "not a valid .npz archive (a zip of .npy arrays, as numpy.savez writes): the file does not start like a zip"
+        )
     try:
         archive = zipfile.ZipFile(io.BytesIO(data))
     except _ZIP_ERRORS as exc:
@@ -118,17 +136,22 @@ def read_npz(data: bytes, wanted: tuple[str, ...]) -> tuple[dict[str, np.ndarray
             if info.file_size > MAX_FILE_BYTES:
                 raise InputError(f"array {key!r} claims {info.file_size} bytes; at most {MAX_FILE_BYTES} are read")
             if info.compress_type != zipfile.ZIP_STORED and info.file_size > 1100 * max(info.compress_size, 1):
-                raise InputError(f"array {key!r}: {info.compress_size} compressed bytes cannot hold "
-                                 f"{info.file_size}; the archive is damaged")
+                raise InputError(
+                    f"array {key!r}: {info.compress_size} compressed bytes cannot hold "
+                    f"{info.file_size}; the archive is damaged"
+                )
             try:
                 with archive.open(info) as member:
                     # Read the member whole (its CRC is checked at the end), then parse it.
                     raw = member.read(info.file_size + 1)
             except _ZIP_ERRORS as exc:
-                raise InputError(f"array {key!r} is unreadable (a damaged or unsupported zip member: "
-                                 f"{exc}); save the archive again with numpy.savez") from None
+                raise InputError(
+                    f"array {key!r} is unreadable (a damaged or unsupported zip member: "
+                    f"{exc}); save the archive again with numpy.savez"
+                ) from None
             if len(raw) != info.file_size:
-                raise InputError(f"array {key!r} is unreadable: the zip says {info.file_size} bytes, "
-                                 f"it unpacks to {len(raw)}")
+                raise InputError(
+                    f"array {key!r} is unreadable: the zip says {info.file_size} bytes, it unpacks to {len(raw)}"
+                )
             arrays[key] = _array(io.BytesIO(raw), len(raw), f"array {key!r} is unreadable")
     return arrays, names

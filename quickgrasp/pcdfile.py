@@ -9,8 +9,18 @@ from quickgrasp.limits import MAX_FILE_POINTS, check_count
 
 __all__ = ["read_pcd", "lzf_decompress"]
 
-_TYPES = {("F", 4): "f4", ("F", 8): "f8", ("I", 1): "i1", ("I", 2): "i2", ("I", 4): "i4",
-          ("I", 8): "i8", ("U", 1): "u1", ("U", 2): "u2", ("U", 4): "u4", ("U", 8): "u8"}
+_TYPES = {
+    ("F", 4): "f4",
+    ("F", 8): "f8",
+    ("I", 1): "i1",
+    ("I", 2): "i2",
+    ("I", 4): "i4",
+    ("I", 8): "i8",
+    ("U", 1): "u1",
+    ("U", 2): "u2",
+    ("U", 4): "u4",
+    ("U", 8): "u8",
+}
 _KEYS = ("VERSION", "FIELDS", "SIZE", "TYPE", "COUNT", "WIDTH", "HEIGHT", "VIEWPOINT", "POINTS", "DATA")
 #: Fields read as one value per point (COUNT must be 1).
 SCALAR_FIELDS = ("x", "y", "z", "normal_x", "normal_y", "normal_z", "confidence", "scalar_confidence")
@@ -35,8 +45,9 @@ def _header(data: bytes) -> tuple[dict[str, list[str]], int]:
         if key not in _KEYS:
             if "FIELDS" not in header:
                 raise InputError("not a PCD file (no FIELDS/DATA header)")
-            raise InputError(f"corrupt PCD header: unexpected line {words[0][:40]!r}; "
-                             f"a header holds {', '.join(_KEYS)}")
+            raise InputError(
+                f"corrupt PCD header: unexpected line {words[0][:40]!r}; a header holds {', '.join(_KEYS)}"
+            )
         if key in header:
             raise InputError(f"corrupt PCD header: {key} is given twice")
         header[key] = words[1:]
@@ -81,16 +92,18 @@ def read_pcd(data: bytes) -> dict[str, np.ndarray]:
         counts = [int(c) for c in header.get("COUNT", ["1"] * len(fields))]
         types = [_TYPES[(t.upper(), z)] for t, z in zip(header["TYPE"], sizes)]
     except (KeyError, ValueError):
-        raise InputError("corrupt PCD header: SIZE/TYPE/COUNT/POINTS missing or invalid "
-                         "(TYPE F/I/U with SIZE 1, 2, 4 or 8)") from None
+        raise InputError(
+            "corrupt PCD header: SIZE/TYPE/COUNT/POINTS missing or invalid (TYPE F/I/U with SIZE 1, 2, 4 or 8)"
+        ) from None
     if not len(fields) == len(counts) == len(sizes) == len(header["TYPE"]):
         raise InputError("corrupt PCD header: FIELDS, SIZE, TYPE and COUNT differ in length")
     for name, c in zip(fields, counts):
         if c < 1:
             raise InputError(f"corrupt PCD header: field {name!r} has COUNT {c}; it must be >= 1")
         if name in SCALAR_FIELDS and c != 1:
-            raise InputError(f"corrupt PCD header: field {name!r} has COUNT {c}; "
-                             f"{', '.join(SCALAR_FIELDS[:6])} must have COUNT 1")
+            raise InputError(
+                f"corrupt PCD header: field {name!r} has COUNT {c}; {', '.join(SCALAR_FIELDS[:6])} must have COUNT 1"
+            )
     for axis in ("x", "y", "z"):
         if axis not in fields:
             raise InputError(f"PCD file lacks field {axis!r} (has {', '.join(fields)})")
@@ -98,8 +111,9 @@ def read_pcd(data: bytes) -> dict[str, np.ndarray]:
     if "POINTS" in header:
         n = _int(header, "POINTS")
         if width >= 0 and width * height != n:
-            raise InputError(f"corrupt PCD header: POINTS {n} differs from WIDTH x HEIGHT = "
-                             f"{width} x {height} = {width * height}")
+            raise InputError(
+                f"corrupt PCD header: POINTS {n} differs from WIDTH x HEIGHT = {width} x {height} = {width * height}"
+            )
     elif width >= 0:
         n = width * height
     else:
@@ -118,13 +132,16 @@ def read_pcd(data: bytes) -> dict[str, np.ndarray]:
         return _ascii(body, fields, counts, n)
     if mode == "binary":
         if n * row_bytes > len(body):
-            raise InputError(f"corrupt PCD: truncated; {n} points need {n * row_bytes} bytes, "
-                             f"{len(body)} present (fix POINTS or the file)")
+            raise InputError(
+                f"corrupt PCD: truncated; {n} points need {n * row_bytes} bytes, "
+                f"{len(body)} present (fix POINTS or the file)"
+            )
         if len(body) - n * row_bytes >= row_bytes:
-            raise InputError(f"corrupt PCD: {len(body) - n * row_bytes} bytes follow the {n} points the header "
-                             "declares; fix POINTS (a count smaller than the data drops points)")
-        dtype = np.dtype([(f, "<" + t) if c == 1 else (f, "<" + t, (c,))
-                          for f, t, c in zip(fields, types, counts)])
+            raise InputError(
+                f"corrupt PCD: {len(body) - n * row_bytes} bytes follow the {n} points the header "
+                "declares; fix POINTS (a count smaller than the data drops points)"
+            )
+        dtype = np.dtype([(f, "<" + t) if c == 1 else (f, "<" + t, (c,)) for f, t, c in zip(fields, types, counts)])
         rows = np.frombuffer(body, dtype=dtype, count=n)
         return {f: rows[f].astype(np.float64) for f, c in zip(fields, counts) if c == 1}
     if mode == "binary_compressed":
@@ -132,14 +149,17 @@ def read_pcd(data: bytes) -> dict[str, np.ndarray]:
             raise InputError("corrupt PCD: binary_compressed data lacks its 8-byte size header")
         packed, unpacked = (int(v) for v in np.frombuffer(body, dtype="<u4", count=2))
         if unpacked != n * row_bytes:
-            raise InputError(f"corrupt PCD: the compressed block unpacks to {unpacked} bytes, "
-                             f"{n} points need {n * row_bytes} (fix POINTS or the file)")
+            raise InputError(
+                f"corrupt PCD: the compressed block unpacks to {unpacked} bytes, "
+                f"{n} points need {n * row_bytes} (fix POINTS or the file)"
+            )
         if packed > len(body) - 8:
-            raise InputError(f"corrupt PCD: truncated; the compressed block needs {packed} bytes, "
-                             f"{len(body) - 8} present")
+            raise InputError(
+                f"corrupt PCD: truncated; the compressed block needs {packed} bytes, {len(body) - 8} present"
+            )
         if unpacked > _LZF_MAX_RATIO * packed:
             raise InputError(f"corrupt PCD: {packed} compressed bytes cannot unpack to {unpacked}")
-        raw = lzf_decompress(body[8:8 + packed], unpacked)
+        raw = lzf_decompress(body[8 : 8 + packed], unpacked)
         # Compressed PCD is stored field by field (all x, then all y, ...).
         out, at = {}, 0
         for f, t, s, c in zip(fields, types, sizes, counts):
@@ -158,13 +178,16 @@ def _ascii(body: bytes, fields: list[str], counts: list[int], n: int) -> dict[st
         raise InputError("corrupt PCD: a data line holds a non-number") from None
     rows = [line for line in text.splitlines() if line.strip()]
     if len(rows) != n:
-        raise InputError(f"corrupt PCD: POINTS {n} x {width} values expected, {len(rows)} rows found "
-                         "(fix POINTS or the file)")
+        raise InputError(
+            f"corrupt PCD: POINTS {n} x {width} values expected, {len(rows)} rows found (fix POINTS or the file)"
+        )
     lengths = np.fromiter((len(r.split()) for r in rows), dtype=np.int64, count=n)
     bad = np.flatnonzero(lengths != width)
     if len(bad):
-        raise InputError(f"corrupt PCD: POINTS {n} x {width} values expected; row {int(bad[0])} holds "
-                         f"{int(lengths[bad[0]])} (every row must hold every field)")
+        raise InputError(
+            f"corrupt PCD: POINTS {n} x {width} values expected; row {int(bad[0])} holds "
+            f"{int(lengths[bad[0]])} (every row must hold every field)"
+        )
     try:
         values = np.array(" ".join(rows).split(), dtype=np.float64).reshape(n, width)
     except ValueError:
@@ -193,7 +216,7 @@ def lzf_decompress(src: bytes, size: int) -> bytes:
             run = ctrl + 1
             if i + run > end or len(out) + run > size:
                 raise InputError("corrupt PCD: the compressed block is damaged (literal overruns)")
-            out += src[i:i + run]
+            out += src[i : i + run]
             i += run
             continue
         length = ctrl >> 5
@@ -210,7 +233,7 @@ def lzf_decompress(src: bytes, size: int) -> bytes:
         if ref < 0 or len(out) + length > size:
             raise InputError("corrupt PCD: the compressed block is damaged (bad back-reference)")
         if ref + length <= len(out):
-            out += out[ref:ref + length]
+            out += out[ref : ref + length]
         else:  # overlapping copy repeats the last bytes
             for k in range(length):
                 out.append(out[ref + k])

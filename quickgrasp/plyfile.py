@@ -14,10 +14,22 @@ __all__ = ["PlyData", "read_ply", "PLY_TYPES"]
 
 # PLY scalar type names (both spellings of the spec) -> numpy base types.
 PLY_TYPES = {
-    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
-    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
-    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
-    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+    "char": "i1",
+    "int8": "i1",
+    "uchar": "u1",
+    "uint8": "u1",
+    "short": "i2",
+    "int16": "i2",
+    "ushort": "u2",
+    "uint16": "u2",
+    "int": "i4",
+    "int32": "i4",
+    "uint": "u4",
+    "uint32": "u4",
+    "float": "f4",
+    "float32": "f4",
+    "double": "f8",
+    "float64": "f8",
 }
 _FACE_LISTS = ("vertex_indices", "vertex_index")
 _MAX_HEADER = 1 << 20
@@ -31,8 +43,8 @@ _MAX_RAGGED_ROWS = 1_000_000
 @dataclass(frozen=True)
 class _Property:
     name: str
-    base: str               # numpy base type of the value (of each list item)
-    count: str | None       # numpy type of the list length, or None for a scalar
+    base: str  # numpy base type of the value (of each list item)
+    count: str | None  # numpy type of the list length, or None for a scalar
 
 
 @dataclass(frozen=True)
@@ -62,7 +74,7 @@ def _parse_header(data: bytes) -> tuple[str, list[_Element], int]:
     match = re.search(rb"end_header[ \t]*\r?\n", data[:_MAX_HEADER])
     if match is None:
         raise InputError("corrupt PLY: no 'end_header' line (in the first MiB)")
-    lines = data[:match.start()].decode("ascii", errors="replace").splitlines()
+    lines = data[: match.start()].decode("ascii", errors="replace").splitlines()
     if not lines or lines[0].strip() != "ply":
         raise InputError("not a PLY file (its first line must be 'ply')")
     fmt = ""
@@ -108,8 +120,9 @@ def _parse_header(data: bytes) -> tuple[str, list[_Element], int]:
             else:
                 raise InputError(f"corrupt PLY header: cannot parse {raw.strip()!r}")
             if any(p.name == prop.name for p in props):
-                raise InputError(f"corrupt PLY header: property {prop.name!r} of element "
-                                 f"{elements[-1].name!r} is declared twice")
+                raise InputError(
+                    f"corrupt PLY header: property {prop.name!r} of element {elements[-1].name!r} is declared twice"
+                )
             if len(props) == _MAX_PROPERTIES:
                 raise InputError(f"corrupt PLY header: more than {_MAX_PROPERTIES} properties in one element")
             props.append(prop)
@@ -117,8 +130,9 @@ def _parse_header(data: bytes) -> tuple[str, list[_Element], int]:
             raise InputError(f"corrupt PLY header: unexpected line {raw.strip()[:80]!r}")
     close()
     if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
-        raise InputError(f"PLY format {fmt or '(missing)'!r} is unknown; "
-                         "expected ascii, binary_little_endian or binary_big_endian")
+        raise InputError(
+            f"PLY format {fmt or '(missing)'!r} is unknown; expected ascii, binary_little_endian or binary_big_endian"
+        )
     return fmt, elements, match.end()
 
 
@@ -160,40 +174,47 @@ def read_ply(data: bytes) -> PlyData:
     if fmt == "ascii":
         table, faces = _read_ascii(data[offset:], elements, vertex, face)
     else:
-        table, faces = _read_binary(data, offset, elements, vertex, face,
-                                    "<" if fmt == "binary_little_endian" else ">")
+        table, faces = _read_binary(data, offset, elements, vertex, face, "<" if fmt == "binary_little_endian" else ">")
     if faces is not None and len(faces) and (faces.min() < 0 or faces.max() >= vertex.count):
-        raise InputError(f"corrupt PLY: a face names vertex {int(faces.min() if faces.min() < 0 else faces.max())}, "
-                         f"the file has vertices 0..{vertex.count - 1}")
+        raise InputError(
+            f"corrupt PLY: a face names vertex {int(faces.min() if faces.min() < 0 else faces.max())}, "
+            f"the file has vertices 0..{vertex.count - 1}"
+        )
     return PlyData(table, faces)
 
 
 # ---------------------------------------------------------------- ascii
 
-def _read_ascii(body: bytes, elements: list[_Element], vertex: _Element,
-                face: _Element | None) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
+
+def _read_ascii(
+    body: bytes, elements: list[_Element], vertex: _Element, face: _Element | None
+) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
     rows = [line for line in body.decode("ascii", errors="replace").splitlines() if line.strip()]
     declared = sum(e.count for e in elements)
     if len(rows) < declared:
-        have = len(rows) - sum(e.count for e in elements[:elements.index(vertex)])
+        have = len(rows) - sum(e.count for e in elements[: elements.index(vertex)])
         if have < vertex.count:
-            raise InputError(f"corrupt PLY: the header promises {vertex.count} vertices, "
-                             f"the file holds {max(have, 0)}; fix the 'element vertex' count")
+            raise InputError(
+                f"corrupt PLY: the header promises {vertex.count} vertices, "
+                f"the file holds {max(have, 0)}; fix the 'element vertex' count"
+            )
         raise InputError(f"corrupt PLY: the header declares {declared} rows in all, the file holds {len(rows)}")
     if len(rows) > declared:
-        raise InputError(f"corrupt PLY: the file holds {len(rows)} rows, more than the {declared} the header "
-                         "declares; fix the element counts (a count smaller than the data drops points)")
+        raise InputError(
+            f"corrupt PLY: the file holds {len(rows)} rows, more than the {declared} the header "
+            "declares; fix the element counts (a count smaller than the data drops points)"
+        )
     start = {}
     at = 0
     for e in elements:
         start[e.name] = at
         at += e.count
-    v_rows = rows[start["vertex"]:start["vertex"] + vertex.count]
+    v_rows = rows[start["vertex"] : start["vertex"] + vertex.count]
     values = _ascii_table(v_rows, len(vertex.properties), "vertex", [p.name for p in vertex.properties])
     table = {p.name: values[:, k] for k, p in enumerate(vertex.properties)}
     faces = None
     if face is not None:
-        faces = _ascii_faces(rows[start["face"]:start["face"] + face.count], face)
+        faces = _ascii_faces(rows[start["face"] : start["face"] + face.count], face)
     return table, faces
 
 
@@ -203,8 +224,10 @@ def _ascii_table(rows: list[str], width: int, what: str, names: list[str]) -> np
     bad = np.flatnonzero(counts != width)
     if len(bad):
         k = int(bad[0])
-        raise InputError(f"corrupt PLY: {what} row {k} holds {int(counts[k])} values, the header declares "
-                         f"{width} ({' '.join(names)}); every row must hold every property")
+        raise InputError(
+            f"corrupt PLY: {what} row {k} holds {int(counts[k])} values, the header declares "
+            f"{width} ({' '.join(names)}); every row must hold every property"
+        )
     try:
         return np.array(" ".join(rows).split(), dtype=np.float64).reshape(len(rows), width)
     except ValueError:
@@ -220,12 +243,13 @@ def _ascii_faces(rows: list[str], face: _Element) -> np.ndarray:
         words = row.split()
         try:
             n = int(words[k_list])
-            polygon = [int(w) for w in words[k_list + 1:k_list + 1 + n]]
+            polygon = [int(w) for w in words[k_list + 1 : k_list + 1 + n]]
         except (ValueError, IndexError):
             raise InputError(f"corrupt PLY: face row {r} is not a list of vertex indices") from None
         if n < 3 or len(polygon) != n:
-            raise InputError(f"corrupt PLY: face row {r} declares {n} vertices and holds {len(polygon)}; "
-                             "a face needs at least 3")
+            raise InputError(
+                f"corrupt PLY: face row {r} declares {n} vertices and holds {len(polygon)}; a face needs at least 3"
+            )
         polygons.append(polygon)
     return triangulate(polygons)
 
@@ -242,13 +266,17 @@ def triangulate(polygons: list[list[int]] | np.ndarray) -> np.ndarray:
 
 # ---------------------------------------------------------------- binary
 
+
 def _truncated(what: str, need: int, have: int) -> InputError:
-    return InputError(f"corrupt PLY: truncated; the {what} need {need} bytes, {max(have, 0)} present "
-                      "(fix the element count or the file)")
+    return InputError(
+        f"corrupt PLY: truncated; the {what} need {need} bytes, {max(have, 0)} present "
+        "(fix the element count or the file)"
+    )
 
 
-def _read_binary(data: bytes, offset: int, elements: list[_Element], vertex: _Element,
-                 face: _Element | None, endian: str) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
+def _read_binary(
+    data: bytes, offset: int, elements: list[_Element], vertex: _Element, face: _Element | None, endian: str
+) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
     table: dict[str, np.ndarray] = {}
     faces = None
     for e in elements:
@@ -267,13 +295,14 @@ def _read_binary(data: bytes, offset: int, elements: list[_Element], vertex: _El
                 faces = polys
     left = data[offset:]
     if left.strip(b" \t\r\n\x00"):
-        raise InputError(f"corrupt PLY: {len(left)} bytes follow the elements the header declares; "
-                         "fix the element counts (a count smaller than the data drops points)")
+        raise InputError(
+            f"corrupt PLY: {len(left)} bytes follow the elements the header declares; "
+            "fix the element counts (a count smaller than the data drops points)"
+        )
     return table, faces
 
 
-def _list_element(data: bytes, offset: int, e: _Element, endian: str,
-                  want: bool) -> tuple[int, np.ndarray | None]:
+def _list_element(data: bytes, offset: int, e: _Element, endian: str, want: bool) -> tuple[int, np.ndarray | None]:
     """Walk an element with list properties: the end offset, and its triangles if ``want``."""
     if e.count == 0:
         return offset, (np.zeros((0, 3), np.int64) if want else None)
@@ -321,8 +350,10 @@ def _list_element(data: bytes, offset: int, e: _Element, endian: str,
             return offset + e.count * dtype.itemsize, polys
     # Rows of different lengths: walk them one by one (bounded).
     if e.count > _MAX_RAGGED_ROWS:
-        raise InputError(f"PLY element {e.name!r} has {e.count} rows of different list lengths; "
-                         f"at most {_MAX_RAGGED_ROWS} are read (triangulate the mesh)")
+        raise InputError(
+            f"PLY element {e.name!r} has {e.count} rows of different list lengths; "
+            f"at most {_MAX_RAGGED_ROWS} are read (triangulate the mesh)"
+        )
     polygons: list[list[int]] = []
     k_list = _face_list(e) if want else -1
     for _ in range(e.count):
@@ -340,7 +371,8 @@ def _list_element(data: bytes, offset: int, e: _Element, endian: str,
             if k == k_list:
                 if n < 3:
                     raise InputError(f"corrupt PLY: a face of {n} vertices; a face needs at least 3")
-                polygons.append(np.frombuffer(data, dtype=endian + p.base, count=n,
-                                              offset=offset + size).astype(np.int64).tolist())
+                polygons.append(
+                    np.frombuffer(data, dtype=endian + p.base, count=n, offset=offset + size).astype(np.int64).tolist()
+                )
             offset += size + n * item
     return offset, (triangulate(polygons) if want else None)

@@ -25,8 +25,12 @@ __all__ = [
 #: The six signed unit axes; every octant is spanned by three of them.
 AXES = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
 #: (8, 3) indices into AXES: octant (sx, sy, sz) uses axes sx*x, sy*y, sz*z.
-OCTANTS = np.array([[0 if sx > 0 else 1, 2 if sy > 0 else 3, 4 if sz > 0 else 5]
-                    for sx, sy, sz in itertools.product((1, -1), repeat=3)])
+OCTANTS = np.array(
+    [
+        [0 if sx > 0 else 1, 2 if sy > 0 else 3, 4 if sz > 0 else 5]
+        for sx, sy, sz in itertools.product((1, -1), repeat=3)
+    ]
+)
 
 
 def residuals_nnls(wrenches: npt.ArrayLike, *, magnitude: float = 1.0) -> np.ndarray:
@@ -61,9 +65,17 @@ def residuals_nnls(wrenches: npt.ArrayLike, *, magnitude: float = 1.0) -> np.nda
     return out.reshape(batch + (len(AXES),))
 
 
-def residual_exact(points: npt.ArrayLike, inward_normals: npt.ArrayLike, force: npt.ArrayLike, *,
-                   com: npt.ArrayLike = (0, 0, 0), model: str = "point", friction: float = 0.5,
-                   torsion: float = 0.005, torque_length: float = 1.0) -> float:
+def residual_exact(
+    points: npt.ArrayLike,
+    inward_normals: npt.ArrayLike,
+    force: npt.ArrayLike,
+    *,
+    com: npt.ArrayLike = (0, 0, 0),
+    model: str = "point",
+    friction: float = 0.5,
+    torsion: float = 0.005,
+    torque_length: float = 1.0,
+) -> float:
     """Reference residual on the exact (quadratic) friction cone, solved with SLSQP.
 
     Slow; used to check :func:`residuals_nnls`. Same normalisation: ``||G f + F||^2 / ||F||^2``.
@@ -101,25 +113,34 @@ def residual_exact(points: npt.ArrayLike, inward_normals: npt.ArrayLike, force: 
     facets = 16
     angles = 2.0 * np.pi * np.arange(facets) / facets
     edges = np.stack([friction * np.cos(angles), friction * np.sin(angles), np.ones(facets)])
-    w = primitive_wrenches(points, inward_normals, com=com, model=model, friction=friction,
-                           torsion=torsion, facets=facets, torque_length=torque_length)
+    w = primitive_wrenches(
+        points,
+        inward_normals,
+        com=com,
+        model=model,
+        friction=friction,
+        torsion=torsion,
+        facets=facets,
+        torque_length=torque_length,
+    )
     lam, _ = nnls(w, -target)
     warm = np.zeros(g.shape[1])
     per = facets * (2 if model == "soft" else 1)
     for c in range(k):
-        lc = lam[c * per:(c + 1) * per]
+        lc = lam[c * per : (c + 1) * per]
         if model == "soft":
-            warm[c * m:c * m + 3] = edges @ (lc[:facets] + lc[facets:])
+            warm[c * m : c * m + 3] = edges @ (lc[:facets] + lc[facets:])
             warm[c * m + 3] = torsion * (lc[:facets].sum() - lc[facets:].sum())
         else:
-            warm[c * m:c * m + 3] = edges @ lc
+            warm[c * m : c * m + 3] = edges @ lc
     starts = [np.zeros(g.shape[1]), warm]
     squeeze = np.zeros(g.shape[1])
     squeeze[2::m] = np.sqrt(norm2)
     starts.append(squeeze)
     for x0 in starts:
-        res = minimize(objective, x0, jac=gradient, constraints=cons, method="SLSQP",
-                       options={"ftol": 1e-12, "maxiter": 500})
+        res = minimize(
+            objective, x0, jac=gradient, constraints=cons, method="SLSQP", options={"ftol": 1e-12, "maxiter": 500}
+        )
         if res.success or res.status == 9:
             f = res.x.copy()
             f[2::m] = np.maximum(f[2::m], 0.0)
@@ -153,12 +174,12 @@ def stability_cost(residuals: npt.ArrayLike, cost: str = "sum") -> np.ndarray:
 def _span_residuals(w: np.ndarray, magnitude: float) -> np.ndarray:
     """Residuals when the contact set reaches every wrench in the span of ``w``:
     the squared distance of each pseudo-force to that span (batched SVD)."""
-    u, s, _ = np.linalg.svd(w, full_matrices=False)           # (B, 6, r)
+    u, s, _ = np.linalg.svd(w, full_matrices=False)  # (B, 6, r)
     tol = s[..., :1] * 1e-9 + 1e-12
     u = u * (s[..., None, :] > tol[..., None, :])
     forces = np.zeros((6, len(AXES)))
-    forces[:3] = AXES.T * magnitude                           # (6, 6) columns are F_w
-    proj = u @ (np.swapaxes(u, -1, -2) @ forces)              # (B, 6, 6)
+    forces[:3] = AXES.T * magnitude  # (6, 6) columns are F_w
+    proj = u @ (np.swapaxes(u, -1, -2) @ forces)  # (B, 6, 6)
     diff = forces - proj
     return np.einsum("bij,bij->bj", diff, diff) / magnitude**2
 
@@ -181,9 +202,18 @@ def antipodal_inside(points: npt.ArrayLike, inward_normals: npt.ArrayLike, half_
     return (np.sum(n[..., 0, :] * line, axis=-1) > cos) & (np.sum(-n[..., 1, :] * line, axis=-1) > cos)
 
 
-def residuals(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.ArrayLike,
-              model: str = "point", friction: float = 0.5, torsion: float = 0.005, facets: int = 8,
-              torque_length: float = 1.0, magnitude: float = 1.0) -> np.ndarray:
+def residuals(
+    points: npt.ArrayLike,
+    inward_normals: npt.ArrayLike,
+    *,
+    com: npt.ArrayLike,
+    model: str = "point",
+    friction: float = 0.5,
+    torsion: float = 0.005,
+    facets: int = 8,
+    torque_length: float = 1.0,
+    magnitude: float = 1.0,
+) -> np.ndarray:
     """Axis residuals (..., 6) of two- or three-contact grasps, vectorised.
 
     Same numbers as :func:`residuals_nnls` on the linearised cone. Where the contact
@@ -200,8 +230,9 @@ def residuals(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.
     batch = p.shape[:-2]
     p = p.reshape((-1,) + p.shape[-2:])
     n = n.reshape((-1,) + n.shape[-2:])
-    w = primitive_wrenches(p, n, com=com, model=model, friction=friction, torsion=torsion,
-                           facets=facets, torque_length=torque_length)
+    w = primitive_wrenches(
+        p, n, com=com, model=model, friction=friction, torsion=torsion, facets=facets, torque_length=torque_length
+    )
     out = np.empty((p.shape[0], len(AXES)))
     # Inscribed pyramid: its smallest angular radius is atan(mu cos(pi / facets)).
     half = np.arctan(friction * np.cos(np.pi / facets)) - 1e-6
@@ -213,8 +244,7 @@ def residuals(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.
         # Pinch: finger A squeezes B and C. When both lines A-B and A-C lie strictly
         # inside the cones, each squeeze reaches a 5-D wrench subspace; two different
         # ones add up to all of R^6, so every pseudo-force is balanced.
-        inside = antipodal_inside(p[:, [0, 1]], n[:, [0, 1]], half) & \
-            antipodal_inside(p[:, [0, 2]], n[:, [0, 2]], half)
+        inside = antipodal_inside(p[:, [0, 1]], n[:, [0, 1]], half) & antipodal_inside(p[:, [0, 2]], n[:, [0, 2]], half)
         inside &= np.linalg.matrix_rank(w) == 6
         out[inside] = 0.0
     else:

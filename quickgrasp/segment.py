@@ -58,12 +58,13 @@ def soft_region_growing(cloud: Cloud, config: PlannerConfig = PlannerConfig()) -
     pts = cloud.points
     n = len(pts)
     if cloud.neighbors.shape[1] >= min(config.region_neighbors + 1, n):
-        idx = cloud.neighbors[:, 1:config.region_neighbors + 1]
+        idx = cloud.neighbors[:, 1 : config.region_neighbors + 1]
     else:
         idx = cloud.tree.query(pts, k=min(config.region_neighbors + 1, n))[1][:, 1:]
     # Pairwise normal test is independent of the region: vectorise it once.
     cos_ok = np.sum(cloud.normals[:, None, :] * cloud.normals[idx], axis=2) >= math.cos(
-        math.radians(config.angle_threshold))
+        math.radians(config.angle_threshold)
+    )
     neighbours = [row[ok].tolist() for row, ok in zip(idx, cos_ok)]
     grows = (cloud.curvature < config.curvature_threshold).tolist()
     px, py, pz = pts[:, 0].tolist(), pts[:, 1].tolist(), pts[:, 2].tolist()

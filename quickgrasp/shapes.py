@@ -55,8 +55,13 @@ def _noisy(points: np.ndarray, normals: np.ndarray, noise: float, rng: np.random
     return points
 
 
-def box(size: tuple[float, float, float] = (0.06, 0.05, 0.12), *, n: int = 6000, noise: float = 0.0,
-        rng: np.random.Generator | None = None) -> ShapeCloud:
+def box(
+    size: tuple[float, float, float] = (0.06, 0.05, 0.12),
+    *,
+    n: int = 6000,
+    noise: float = 0.0,
+    rng: np.random.Generator | None = None,
+) -> ShapeCloud:
     """Uniform samples of a box's six faces; ``size`` = full edge lengths (x, y, z) [m]."""
     size = tuple(float(s) for s in size)
     _check("box", size)
@@ -78,8 +83,14 @@ def box(size: tuple[float, float, float] = (0.06, 0.05, 0.12), *, n: int = 6000,
     return ShapeCloud("box", size, _noisy(pts, nrm, noise, rng), nrm)
 
 
-def cylinder(radius: float = 0.033, height: float = 0.2, *, n: int = 6000, noise: float = 0.0,
-             rng: np.random.Generator | None = None) -> ShapeCloud:
+def cylinder(
+    radius: float = 0.033,
+    height: float = 0.2,
+    *,
+    n: int = 6000,
+    noise: float = 0.0,
+    rng: np.random.Generator | None = None,
+) -> ShapeCloud:
     """Uniform samples of a closed cylinder along z [m]."""
     _check("cylinder", (radius, height))
     rng = rng if rng is not None else np.random.default_rng(0)
@@ -99,8 +110,9 @@ def cylinder(radius: float = 0.033, height: float = 0.2, *, n: int = 6000, noise
     return ShapeCloud("cylinder", (float(radius), float(height)), _noisy(pts, nrm, noise, rng), nrm)
 
 
-def sphere(radius: float = 0.033, *, n: int = 6000, noise: float = 0.0,
-           rng: np.random.Generator | None = None) -> ShapeCloud:
+def sphere(
+    radius: float = 0.033, *, n: int = 6000, noise: float = 0.0, rng: np.random.Generator | None = None
+) -> ShapeCloud:
     """Uniform samples of a sphere [m]."""
     _check("sphere", (radius,))
     rng = rng if rng is not None else np.random.default_rng(0)
@@ -109,8 +121,13 @@ def sphere(radius: float = 0.033, *, n: int = 6000, noise: float = 0.0,
     return ShapeCloud("sphere", (float(radius),), _noisy(radius * v, v, noise, rng), v)
 
 
-def ellipsoid(semi_axes: tuple[float, float, float] = (0.035, 0.025, 0.045), *, n: int = 6000,
-              noise: float = 0.0, rng: np.random.Generator | None = None) -> ShapeCloud:
+def ellipsoid(
+    semi_axes: tuple[float, float, float] = (0.035, 0.025, 0.045),
+    *,
+    n: int = 6000,
+    noise: float = 0.0,
+    rng: np.random.Generator | None = None,
+) -> ShapeCloud:
     """Area-uniform samples of an ellipsoid (rejection on the surface-area element) [m]."""
     a = np.asarray(semi_axes, dtype=float)
     _check("ellipsoid", tuple(a))

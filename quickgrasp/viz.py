@@ -21,13 +21,30 @@ log = logging.getLogger(__name__)
 
 #: Patch colours, RGB uint8: Kelly's colours of maximum contrast without the greys,
 #: ordered so neighbouring labels differ strongly. Label i gets ``PALETTE[i % len]``.
-PALETTE = np.array([
-    (0xFF, 0xB3, 0x00), (0x80, 0x3E, 0x75), (0xFF, 0x68, 0x00), (0xA6, 0xBD, 0xD7),
-    (0xC1, 0x00, 0x20), (0xCE, 0xA2, 0x62), (0x00, 0x7D, 0x34), (0xF6, 0x76, 0x8E),
-    (0x00, 0x53, 0x8A), (0xFF, 0x7A, 0x5C), (0x53, 0x37, 0x7A), (0xFF, 0x8E, 0x00),
-    (0xB3, 0x28, 0x51), (0xF4, 0xC8, 0x00), (0x7F, 0x18, 0x0D), (0x93, 0xAA, 0x00),
-    (0x59, 0x33, 0x15), (0xF1, 0x3A, 0x13), (0x23, 0x2C, 0x16),
-], dtype=np.uint8)
+PALETTE = np.array(
+    [
+        (0xFF, 0xB3, 0x00),
+        (0x80, 0x3E, 0x75),
+        (0xFF, 0x68, 0x00),
+        (0xA6, 0xBD, 0xD7),
+        (0xC1, 0x00, 0x20),
+        (0xCE, 0xA2, 0x62),
+        (0x00, 0x7D, 0x34),
+        (0xF6, 0x76, 0x8E),
+        (0x00, 0x53, 0x8A),
+        (0xFF, 0x7A, 0x5C),
+        (0x53, 0x37, 0x7A),
+        (0xFF, 0x8E, 0x00),
+        (0xB3, 0x28, 0x51),
+        (0xF4, 0xC8, 0x00),
+        (0x7F, 0x18, 0x0D),
+        (0x93, 0xAA, 0x00),
+        (0x59, 0x33, 0x15),
+        (0xF1, 0x3A, 0x13),
+        (0x23, 0x2C, 0x16),
+    ],
+    dtype=np.uint8,
+)
 #: Colour of points in no patch (label -1).
 UNPATCHED = np.array((185, 185, 185), dtype=np.uint8)
 
@@ -63,7 +80,7 @@ def _gripper_wireframe(spec: GripperSpec, width: float) -> tuple[np.ndarray, tup
     model = gripper_boxes(spec, width)
     open1, open2, palm = model[0], model[1], model[2]
     shift1 = -0.5 * width - open1[1, 0]  # finger 1's inner face to x = -width/2
-    shift2 = 0.5 * width - open2[0, 0]   # finger 2's inner face to x = +width/2
+    shift2 = 0.5 * width - open2[0, 0]  # finger 2's inner face to x = +width/2
     closed1 = open1 + np.array([shift1, 0.0, 0.0])
     closed2 = open2 + np.array([shift2, 0.0, 0.0])
     boxes = [open1, open2, palm, closed1, closed2]  # open first: the closed fingers draw over them
@@ -102,15 +119,19 @@ def _title(plan: GraspPlan, gripper: GripperSpec, n_points: int, n_patches: int 
     timing = plan.timing_ms or {}
     total = timing.get("total")
     stages = [(k, v) for k, v in timing.items() if k != "total"]
-    line1 = f"QuickGrasp  ·  status: {plan.status.value}  ·  gripper {gripper.name} " \
-            f"(opening {gripper.max_opening * 1e3:.0f} mm)  ·  {n_points} points"
+    line1 = (
+        f"QuickGrasp  ·  status: {plan.status.value}  ·  gripper {gripper.name} "
+        f"(opening {gripper.max_opening * 1e3:.0f} mm)  ·  {n_points} points"
+    )
     if n_patches is not None:
         line1 += f", {n_patches} patches"
     if plan.ok:
         best = plan.grasp(0)
         flags = "  ".join(f"{k} {'yes' if v else 'no'}" for k, v in best["force_closure"].items())
-        line2 = (f"best of {len(plan.grasps)}: width {best['width'] * 1e3:.1f} mm  ·  cost {best['cost']:.4g}  ·  "
-                 f"force closure: {flags}")
+        line2 = (
+            f"best of {len(plan.grasps)}: width {best['width'] * 1e3:.1f} mm  ·  cost {best['cost']:.4g}  ·  "
+            f"force closure: {flags}"
+        )
         if best["confidence"] < 1.0:
             line2 += f"  ·  contact confidence {best['confidence']:.2f}"
     else:
@@ -123,8 +144,9 @@ def _title(plan: GraspPlan, gripper: GripperSpec, n_points: int, n_patches: int 
     return "\n".join(x for x in (line1, line2, line3) if x)
 
 
-def plot_plan(plan: GraspPlan, cloud: Any, patches: Any, path: str | Path, *,
-              gripper: str | GripperSpec = "2f85", dpi: int = 100) -> Path:
+def plot_plan(
+    plan: GraspPlan, cloud: Any, patches: Any, path: str | Path, *, gripper: str | GripperSpec = "2f85", dpi: int = 100
+) -> Path:
     """Draw ``plan`` on its cloud and write a PNG (matplotlib, Agg backend).
 
     Three panels: a perspective view, the view along the top grasp's approach axis
@@ -157,14 +179,14 @@ def plot_plan(plan: GraspPlan, cloud: Any, patches: Any, path: str | Path, *,
     others = np.asarray(plan.grasps.contacts[1:6]) if plan.ok else np.zeros((0, 2, 3))
     scene = _scene(pts, colors, belief, grasp, others, spec)
     if scene.ok:
-        who = ("red finger 1, blue finger 2" if len(scene.contacts) == 2
-               else "red finger A, blue B, green C")
+        who = "red finger 1, blue finger 2" if len(scene.contacts) == 2 else "red finger A, blue B, green C"
         small = "; small dots: low-confidence (reconstructed) points" if scene.size.min() < 1 else ""
-        footer = (f"big dots: contacts ({who}); arrows: inward normals; black: fingers closed on the "
-                  f"contacts, palm dashed; grey: fingers open on approach; dashed lines: next grasps{small}")
+        footer = (
+            f"big dots: contacts ({who}); arrows: inward normals; black: fingers closed on the "
+            f"contacts, palm dashed; grey: fingers open on approach; dashed lines: next grasps{small}"
+        )
         return _figure(scene, _title(plan, spec, len(pts), n_patches), footer, None, path, dpi)
-    return _figure(scene, _title(plan, spec, len(pts), n_patches), f"NO GRASP: {plan.reason}",
-                   "#b00000", path, dpi)
+    return _figure(scene, _title(plan, spec, len(pts), n_patches), f"NO GRASP: {plan.reason}", "#b00000", path, dpi)
 
 
 def plot_patches(cloud: Any, patches: Any, path: str | Path, *, dpi: int = 100) -> Path:
@@ -185,9 +207,11 @@ def plot_patches(cloud: Any, patches: Any, path: str | Path, *, dpi: int = 100) 
     labels = np.asarray(patches.labels)
     sizes = np.bincount(labels[labels >= 0]) if (labels >= 0).any() else np.zeros(0, dtype=int)
     largest = ", ".join(str(int(x)) for x in np.sort(sizes[sizes > 0])[::-1][:8])
-    title = (f"QuickGrasp soft region growing  ·  {len(pts)} points  ·  {n_patches} patches"
-             f"{f' (largest: {largest} points)' if largest else ''}  ·  "
-             f"{int((labels < 0).sum())} points in no patch (grey)")
+    title = (
+        f"QuickGrasp soft region growing  ·  {len(pts)} points  ·  {n_patches} patches"
+        f"{f' (largest: {largest} points)' if largest else ''}  ·  "
+        f"{int((labels < 0).sum())} points in no patch (grey)"
+    )
     footer = "one colour per planar patch (fixed palette); grey: in no patch"
     if belief is not None:
         footer += "; small dots: low-confidence (reconstructed) points"
@@ -201,8 +225,9 @@ def _cloud_inputs(cloud: Any, patches: Any) -> tuple[np.ndarray, np.ndarray, np.
     labels = None if patches is None else np.asarray(patches.labels)
     if labels is not None and labels.shape != (len(pts),):
         raise InputError(f"patch labels {labels.shape} do not match the cloud's {len(pts)} points")
-    colors = (segment_colors(labels) if labels is not None
-              else np.tile(UNPATCHED, (len(pts), 1))).astype(np.float64) / 255.0
+    colors = (segment_colors(labels) if labels is not None else np.tile(UNPATCHED, (len(pts), 1))).astype(
+        np.float64
+    ) / 255.0
     n_patches = None if labels is None else int(len(np.unique(labels[labels >= 0])))
     belief = getattr(cloud, "confidence", None)
     belief = None if belief is None else np.asarray(belief, dtype=np.float64)
@@ -225,13 +250,22 @@ def _figure(scene: "_Scene", title: str, footer: str, alert: str | None, path: s
     # True (unmirrored) orthographic views: each looks along +axis d of the drawing
     # frame; screen right = axis a, screen up = -axis b (right x up = -forward).
     if scene.ok:
-        views = ((0, 1, 2, "view along the approach axis, from behind the palm",
-                  "TCP x, closing axis [mm]", "TCP -y [mm]"),
-                 (1, 2, 0, "view along the closing axis, from finger 1 (palm on top)",
-                  "TCP y [mm]", "TCP -z, toward the palm [mm]"))
+        views = (
+            (0, 1, 2, "view along the approach axis, from behind the palm", "TCP x, closing axis [mm]", "TCP -y [mm]"),
+            (
+                1,
+                2,
+                0,
+                "view along the closing axis, from finger 1 (palm on top)",
+                "TCP y [mm]",
+                "TCP -z, toward the palm [mm]",
+            ),
+        )
     else:
-        views = ((0, 1, 2, "view from above", "x [mm]", "y [mm]"),
-                 (1, 2, 0, "view from -x (side)", "-y [mm]", "z [mm]"))
+        views = (
+            (0, 1, 2, "view from above", "x [mm]", "y [mm]"),
+            (1, 2, 0, "view from -x (side)", "-y [mm]", "z [mm]"),
+        )
     for k, view in enumerate(views):
         _ortho_panel(fig, fig.add_subplot(1, 3, 2 + k), scene, *view)
     if alert is not None:
@@ -253,22 +287,28 @@ class _Scene:
     (the top grasp's TCP, or the centroid looking down); ``local`` are the points in it."""
 
     ok: bool
-    T: np.ndarray               # (4, 4), metres
-    points: np.ndarray          # (N, 3) cloud frame [mm]
-    local: np.ndarray           # (N, 3) drawing frame [mm]
-    colors: np.ndarray          # (N, 3) RGB in [0, 1]
-    spacing: float              # typical point spacing [mm]
-    size: np.ndarray            # (N,) dot scale in [0.35, 1]: low-confidence points are smaller
-    contacts: np.ndarray        # (k, 3) drawing frame [mm] (empty without a grasp)
-    normals: np.ndarray         # (k, 3) unit, drawing frame
-    boxes: np.ndarray           # (B, 8, 3) gripper box corners, drawing frame [mm]
-    styles: tuple               # B (colour, line style) pairs
-    arrow: float                # normal arrow length [mm]
-    others: np.ndarray          # (M-1, k, 3) contacts of the lower-ranked grasps, cloud frame [mm]
+    T: np.ndarray  # (4, 4), metres
+    points: np.ndarray  # (N, 3) cloud frame [mm]
+    local: np.ndarray  # (N, 3) drawing frame [mm]
+    colors: np.ndarray  # (N, 3) RGB in [0, 1]
+    spacing: float  # typical point spacing [mm]
+    size: np.ndarray  # (N,) dot scale in [0.35, 1]: low-confidence points are smaller
+    contacts: np.ndarray  # (k, 3) drawing frame [mm] (empty without a grasp)
+    normals: np.ndarray  # (k, 3) unit, drawing frame
+    boxes: np.ndarray  # (B, 8, 3) gripper box corners, drawing frame [mm]
+    styles: tuple  # B (colour, line style) pairs
+    arrow: float  # normal arrow length [mm]
+    others: np.ndarray  # (M-1, k, 3) contacts of the lower-ranked grasps, cloud frame [mm]
 
 
-def _scene(pts: np.ndarray, colors: np.ndarray, belief: np.ndarray | None, grasp: dict | None,
-           others: np.ndarray, spec: GripperSpec | None) -> _Scene:
+def _scene(
+    pts: np.ndarray,
+    colors: np.ndarray,
+    belief: np.ndarray | None,
+    grasp: dict | None,
+    others: np.ndarray,
+    spec: GripperSpec | None,
+) -> _Scene:
     T = _frame(None if grasp is None else np.asarray(grasp["pose"], dtype=np.float64))
     R, t = T[:3, :3], T[:3, 3]
     mm = 1e3
@@ -282,11 +322,21 @@ def _scene(pts: np.ndarray, colors: np.ndarray, belief: np.ndarray | None, grasp
     else:
         contacts = normals = np.zeros((0, 3))
         boxes, styles = np.zeros((0, 8, 3)), ()
-    return _Scene(ok=grasp is not None, T=T, points=pts * mm, local=(pts - t) @ R * mm, colors=colors,
-                  spacing=_spacing(pts) * mm,
-                  size=np.ones(len(pts)) if belief is None else 0.35 + 0.65 * np.clip(belief, 0.0, 1.0),
-                  contacts=contacts, normals=normals, boxes=boxes, styles=styles,
-                  arrow=0.35 * float(np.ptp(pts, axis=0).max()) * mm, others=others)
+    return _Scene(
+        ok=grasp is not None,
+        T=T,
+        points=pts * mm,
+        local=(pts - t) @ R * mm,
+        colors=colors,
+        spacing=_spacing(pts) * mm,
+        size=np.ones(len(pts)) if belief is None else 0.35 + 0.65 * np.clip(belief, 0.0, 1.0),
+        contacts=contacts,
+        normals=normals,
+        boxes=boxes,
+        styles=styles,
+        arrow=0.35 * float(np.ptp(pts, axis=0).max()) * mm,
+        others=others,
+    )
 
 
 def _perspective_panel(fig, ax, scene: _Scene) -> None:
@@ -295,8 +345,9 @@ def _perspective_panel(fig, ax, scene: _Scene) -> None:
     ax.computed_zorder = False  # draw in call order: cloud, then gripper and contacts on top
     ax.set_proj_type("persp")
     view = _view_direction(scene.T if scene.ok else None)
-    ax.view_init(elev=float(np.degrees(np.arcsin(np.clip(view[2], -1, 1)))),
-                 azim=float(np.degrees(np.arctan2(view[1], view[0]))))
+    ax.view_init(
+        elev=float(np.degrees(np.arcsin(np.clip(view[2], -1, 1)))), azim=float(np.degrees(np.arctan2(view[1], view[0])))
+    )
     P = scene.points
     boxes = scene.boxes @ R.T + t  # (B, 8, 3) cloud frame [mm]
     span = np.vstack([P, boxes.reshape(-1, 3)])
@@ -306,9 +357,15 @@ def _perspective_panel(fig, ax, scene: _Scene) -> None:
     px_per_mm = 0.6 * fig.get_figwidth() * fig.dpi / 3 / (2 * half)
     depth = P @ view
     order = np.argsort(depth, kind="stable")  # far first: nearer points paint over
-    ax.scatter(P[order, 0], P[order, 1], P[order, 2], c=_fade(scene.colors, -depth)[order],
-               s=_marker_area(scene.spacing * px_per_mm, fig.dpi) * scene.size[order] ** 2,
-               depthshade=False, linewidths=0)
+    ax.scatter(
+        P[order, 0],
+        P[order, 1],
+        P[order, 2],
+        c=_fade(scene.colors, -depth)[order],
+        s=_marker_area(scene.spacing * px_per_mm, fig.dpi) * scene.size[order] ** 2,
+        depthshade=False,
+        linewidths=0,
+    )
     for box, (colour, style) in zip(boxes, scene.styles):
         for a, b in _EDGES:
             ax.plot(*np.c_[box[a], box[b]], color=colour, lw=1.0, ls=style)
@@ -332,8 +389,7 @@ def _perspective_panel(fig, ax, scene: _Scene) -> None:
     ax.set_title("perspective (cloud frame)", fontsize=9)
 
 
-def _ortho_panel(fig, ax, scene: _Scene, a: int, b: int, d: int, title: str, xlabel: str,
-                 ylabel: str) -> None:
+def _ortho_panel(fig, ax, scene: _Scene, a: int, b: int, d: int, title: str, xlabel: str, ylabel: str) -> None:
     """An orthographic panel: screen (u, v) = (local[a], -local[b]), viewer on the -d side."""
     from matplotlib.patches import Rectangle
 
@@ -353,8 +409,13 @@ def _ortho_panel(fig, ax, scene: _Scene, a: int, b: int, d: int, title: str, xla
     ax.set_xlim(mid[0] - half_u, mid[0] + half_u)
     ax.set_ylim(mid[1] - half_v, mid[1] + half_v)
     order = np.argsort(-scene.local[:, d], kind="stable")  # far (large d) first
-    ax.scatter(pts[order, 0], pts[order, 1], c=_fade(scene.colors, scene.local[:, d])[order],
-               linewidths=0, s=_marker_area(scene.spacing * w_px / (2 * half_u), fig.dpi) * scene.size[order] ** 2)
+    ax.scatter(
+        pts[order, 0],
+        pts[order, 1],
+        c=_fade(scene.colors, scene.local[:, d])[order],
+        linewidths=0,
+        s=_marker_area(scene.spacing * w_px / (2 * half_u), fig.dpi) * scene.size[order] ** 2,
+    )
     for corners, (colour, style) in zip(scene.boxes, scene.styles):
         q = uv(corners)
         qlo, qhi = q.min(axis=0), q.max(axis=0)
@@ -362,8 +423,12 @@ def _ortho_panel(fig, ax, scene: _Scene, a: int, b: int, d: int, title: str, xla
     for i in np.argsort(-scene.contacts[:, d], kind="stable"):  # nearest contact drawn last
         head = uv(scene.contacts[i])[0]
         tail = uv(scene.contacts[i] - scene.normals[i] * scene.arrow)[0]
-        ax.annotate("", xy=tuple(head), xytext=tuple(tail),
-                    arrowprops=dict(arrowstyle="-|>", color=_FINGER_COLORS[i % 3], lw=2.0))
+        ax.annotate(
+            "",
+            xy=tuple(head),
+            xytext=tuple(tail),
+            arrowprops=dict(arrowstyle="-|>", color=_FINGER_COLORS[i % 3], lw=2.0),
+        )
         ax.scatter([head[0]], [head[1]], color=_FINGER_COLORS[i % 3], s=60, edgecolors="black", zorder=5)
     ax.set_title(title, fontsize=9)
     ax.set_xlabel(xlabel, fontsize=8)

@@ -43,6 +43,7 @@ def _median(values: list[float]) -> float | None:
 
 def _phases(results: list) -> dict[str, float | None]:
     """Median seconds per phase of a trial (TrialResult timings) and the runner's wall per trial."""
+
     def med(get):
         return _median([v for v in map(get, results) if v is not None])
 
@@ -55,8 +56,12 @@ def _phases(results: list) -> dict[str, float | None]:
         "runner_wall_s": med(lambda r: r.extra.get("batch", {}).get("wall_s")),
         "worker_cpu_s": med(lambda r: r.extra.get("batch", {}).get("cpu_s")),
     }
-    rest = [r.total_s - sum(x or 0.0 for x in (r.perception_s, (r.plan_ms or 0) / 1000, (r.ik_ms or 0) / 1000,
-                                             r.sim_wall_s)) for r in results if r.total_s is not None]
+    rest = [
+        r.total_s
+        - sum(x or 0.0 for x in (r.perception_s, (r.plan_ms or 0) / 1000, (r.ik_ms or 0) / 1000, r.sim_wall_s))
+        for r in results
+        if r.total_s is not None
+    ]
     out["other_s"] = _median(rest)  # video, metrics, planner adapter overhead
     return out
 
@@ -92,9 +97,15 @@ def _write_cost(results: list, repeats: int = 50) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", type=Path, default=Path("out/bench"),
-                        help="JSON file, or a folder to write bench_batch.json into (default out/bench)")
-    parser.add_argument("--batch", type=Path, default=Path(__file__).resolve().parents[1] / "scenarios" / "trio_batch.toml")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("out/bench"),
+        help="JSON file, or a folder to write bench_batch.json into (default out/bench)",
+    )
+    parser.add_argument(
+        "--batch", type=Path, default=Path(__file__).resolve().parents[1] / "scenarios" / "trio_batch.toml"
+    )
     parser.add_argument("--trials", type=int, default=16, help="trials per run (default 16)")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="worker counts (default 1 2)")
     ns = parser.parse_args(argv)
@@ -117,12 +128,18 @@ def main(argv: list[str] | None = None) -> int:
             store.close()
             results_by_workers[workers] = results
             runs[workers] = {
-                "trials": summary.ran, "wall_s": round(wall, 2), "trials_per_min": round(60 * summary.ran / wall, 2),
-                "trials_per_s": round(summary.ran / wall, 3), "outcomes": summary.failures,
+                "trials": summary.ran,
+                "wall_s": round(wall, 2),
+                "trials_per_min": round(60 * summary.ran / wall, 2),
+                "trials_per_s": round(summary.ran / wall, 3),
+                "outcomes": summary.failures,
                 "phases_median_s": {k: None if v is None else round(v, 4) for k, v in _phases(results).items()},
             }
-            print(f"{workers} worker(s): {summary.ran} trials in {wall:.1f} s = {60 * summary.ran / wall:.1f} "
-                  f"trials/min ({summary.ran / wall:.2f} trials/s)", flush=True)
+            print(
+                f"{workers} worker(s): {summary.ran} trials in {wall:.1f} s = {60 * summary.ran / wall:.1f} "
+                f"trials/min ({summary.ran / wall:.2f} trials/s)",
+                flush=True,
+            )
 
     def det(results):
         return {r.key: {k: v for k, v in r.to_dict().items() if k not in _VOLATILE} for r in results}
@@ -136,18 +153,31 @@ def main(argv: list[str] | None = None) -> int:
     print(f"speed-up over {base} worker: " + ", ".join(f"{w}: {s:.2f}x" for w, s in speedup.items()))
     load = os.getloadavg()
     cpu = {w: runs[w]["phases_median_s"]["worker_cpu_s"] for w in ns.workers}
-    print("worker CPU per trial (median): " + ", ".join(f"{w} workers {c:.3f} s" for w, c in cpu.items() if c)
-          + f"; load average at the end {load[0]:.2f} on {os.cpu_count()} CPUs (other processes count too)")
+    print(
+        "worker CPU per trial (median): "
+        + ", ".join(f"{w} workers {c:.3f} s" for w, c in cpu.items() if c)
+        + f"; load average at the end {load[0]:.2f} on {os.cpu_count()} CPUs (other processes count too)"
+    )
     print(f"identical results across worker counts: {'yes' if identical else 'NO'}")
-    print("median time per trial (" + f"{ns.workers[-1]} workers): " + ", ".join(
-        f"{k.removesuffix('_s')} {v:.3f} s" for k, v in phases.items() if v is not None)
-        + f", write (append + fsync) {1000 * write_s:.2f} ms")
-    print("perception split (first trial per object, one process, cold caches): "
-          + ", ".join(f"{k} {v:.3f} s" for k, v in split.items()))
+    print(
+        "median time per trial ("
+        + f"{ns.workers[-1]} workers): "
+        + ", ".join(f"{k.removesuffix('_s')} {v:.3f} s" for k, v in phases.items() if v is not None)
+        + f", write (append + fsync) {1000 * write_s:.2f} ms"
+    )
+    print(
+        "perception split (first trial per object, one process, cold caches): "
+        + ", ".join(f"{k} {v:.3f} s" for k, v in split.items())
+    )
     report = {
-        "batch": str(ns.batch), "trials": len(units), "runs": {str(w): r for w, r in runs.items()},
-        "speedup": {str(w): s for w, s in speedup.items()}, "identical_results": identical,
-        "write_ms": round(1000 * write_s, 3), "perception_split_s": split, "cpus": os.cpu_count(),
+        "batch": str(ns.batch),
+        "trials": len(units),
+        "runs": {str(w): r for w, r in runs.items()},
+        "speedup": {str(w): s for w, s in speedup.items()},
+        "identical_results": identical,
+        "write_ms": round(1000 * write_s, 3),
+        "perception_split_s": split,
+        "cpus": os.cpu_count(),
         "load_avg_at_end": os.getloadavg(),
     }
     out.parent.mkdir(parents=True, exist_ok=True)

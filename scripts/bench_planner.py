@@ -25,14 +25,25 @@ def main() -> int:
     args = parser.parse_args()
     root = args.ycb or ycb_root()
     if not ycb_objects(root):
-        print(f"bench_planner: error: no YCB meshes under {root}; run scripts/fetch_ycb.py or set QUICKGRASP_YCB",
-              file=sys.stderr)
+        print(
+            f"bench_planner: error: no YCB meshes under {root}; run scripts/fetch_ycb.py or set QUICKGRASP_YCB",
+            file=sys.stderr,
+        )
         return 2
-    rows, summary = bench_planner(root=root, objects=args.objects, repeats=args.repeats,
-                                  grippers=tuple(args.grippers), progress=lambda x: tqdm(x, desc="objects"))
+    rows, summary = bench_planner(
+        root=root,
+        objects=args.objects,
+        repeats=args.repeats,
+        grippers=tuple(args.grippers),
+        progress=lambda x: tqdm(x, desc="objects"),
+    )
     print(format_table(rows, summary))
-    machine = {"platform": platform.platform(), "python": platform.python_version(),
-               "cpus": os.cpu_count(), "processor": platform.processor()}
+    machine = {
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "cpus": os.cpu_count(),
+        "processor": platform.processor(),
+    }
     write_json(args.out / "bench_planner.json", rows, summary, machine)
     print(f"wrote {args.out / 'bench_planner.json'}")
     return 0

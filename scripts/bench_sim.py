@@ -27,8 +27,12 @@ class Args:
 
 def parse_args(argv: list[str] | None = None) -> Args:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", type=Path, default=Path("out/bench"),
-                        help="JSON file, or a folder to write bench_sim.json into (default out/bench)")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("out/bench"),
+        help="JSON file, or a folder to write bench_sim.json into (default out/bench)",
+    )
     parser.add_argument("--steps", type=int, default=2000, help="physics steps per timing")
     parser.add_argument("--repeats", type=int, default=3, help="timings per number (median reported)")
     parser.add_argument("--frames", type=int, default=20, help="renders per timing")
@@ -55,7 +59,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"machine: {m['cpu']} ({m['cores']} cores), mujoco {m['mujoco']}, MUJOCO_GL={m['MUJOCO_GL']}")
     rows = [(f"compile {k}", v, "s") for k, v in result.compile_s.items()]
     rows += [(f"physics {k}", v, "us/step") for k, v in result.physics_us_per_step.items()]
-    rows += [(f"render {k} {args.config.width}x{args.config.height}", v, "ms/frame") for k, v in result.render_ms_per_frame.items()]
+    rows += [
+        (f"render {k} {args.config.width}x{args.config.height}", v, "ms/frame")
+        for k, v in result.render_ms_per_frame.items()
+    ]
     rows += [(f"grasp {k}", v, "") for k, v in result.grasp.items()]
     width = max(len(r[0]) for r in rows)
     for name, value, unit in rows:

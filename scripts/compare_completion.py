@@ -75,15 +75,26 @@ def _cell(scenario, args: Args) -> dict:
             reasons[planned.reason] = reasons.get(planned.reason, 0) + 1
         completion_s.append(snap.timings["completion"])
         points.append(len(snap.cloud.points))
-        print(f"  {scenario.name:9s} {scenario.completion.method:12s} trial {trial:2d}: "
-              f"{'grasp' if planned.grasps else 'no grasp':8s}"
-              + (f" | {'lifted' if lifts[-1] else r.failure.value}" if trial < args.lifts else ""),
-              file=sys.stderr, flush=True)
-    return {"object": scenario.name, "completion": scenario.completion.method, "renders": args.renders,
-            "grasps_found": sum(found), "found": found, "lift_trials": len(lifts), "lifted": sum(lifts),
-            "lift_failures": failures, "no_grasp_reasons": reasons,
-            "completion_ms_median": 1000 * statistics.median(completion_s),
-            "points_median": statistics.median(points)}
+        print(
+            f"  {scenario.name:9s} {scenario.completion.method:12s} trial {trial:2d}: "
+            f"{'grasp' if planned.grasps else 'no grasp':8s}"
+            + (f" | {'lifted' if lifts[-1] else r.failure.value}" if trial < args.lifts else ""),
+            file=sys.stderr,
+            flush=True,
+        )
+    return {
+        "object": scenario.name,
+        "completion": scenario.completion.method,
+        "renders": args.renders,
+        "grasps_found": sum(found),
+        "found": found,
+        "lift_trials": len(lifts),
+        "lifted": sum(lifts),
+        "lift_failures": failures,
+        "no_grasp_reasons": reasons,
+        "completion_ms_median": 1000 * statistics.median(completion_s),
+        "points_median": statistics.median(points),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -114,15 +125,19 @@ def main(argv: list[str] | None = None) -> int:
     command = f"python scripts/compare_completion.py --out {args.out}"
     if (args.renders, args.lifts) != (20, 5):
         command += f" --renders {args.renders} --lifts {args.lifts}"
-    table = ["| object | completion | grasp found (renders) | lifted (physics) | lift failures | "
-             "completion ms (median) | cloud points (median) |",
-             "|---|---|---|---|---|---|---|"]
+    table = [
+        "| object | completion | grasp found (renders) | lifted (physics) | lift failures | "
+        "completion ms (median) | cloud points (median) |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for row in rows:
         fails = ", ".join(f"{k} {v}" for k, v in sorted(row["lift_failures"].items())) or "–"
         method = f"**{row['completion']}**" if row["default"] else row["completion"]
-        table.append(f"| {row['object']} | {method} | {row['grasps_found']}/{row['renders']} | "
-                     f"{row['lifted']}/{row['lift_trials']} | {fails} | {row['completion_ms_median']:.0f} | "
-                     f"{row['points_median']:.0f} |")
+        table.append(
+            f"| {row['object']} | {method} | {row['grasps_found']}/{row['renders']} | "
+            f"{row['lifted']}/{row['lift_trials']} | {fails} | {row['completion_ms_median']:.0f} | "
+            f"{row['points_median']:.0f} |"
+        )
     reasons = []
     for row in rows:
         for reason, k in sorted(row["no_grasp_reasons"].items(), key=lambda kv: -kv[1]):
@@ -145,8 +160,7 @@ def main(argv: list[str] | None = None) -> int:
         "",
     ]
     atomic_write_text(args.out / "completion.md", "\n".join(lines))
-    payload = {"command": command, "renders": args.renders, "lifts": args.lifts, "elapsed_s": elapsed,
-               "rows": rows}
+    payload = {"command": command, "renders": args.renders, "lifts": args.lifts, "elapsed_s": elapsed, "rows": rows}
     atomic_write_text(args.out / "completion.json", json.dumps(payload, indent=1, allow_nan=False) + "\n")
     print("\n".join(table))
     print(f"wrote {args.out / 'completion.md'} and completion.json in {elapsed:.0f} s")

@@ -34,7 +34,9 @@ class Args:
 def parse_args(argv: list[str] | None = None) -> Args:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("object_ids", nargs="*", help="YCB ids, e.g. 006_mustard_bottle (default: the paper's set)")
-    parser.add_argument("--out", type=Path, default=None, help="destination folder (default: QUICKGRASP_YCB or ../shared/ycb)")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="destination folder (default: QUICKGRASP_YCB or ../shared/ycb)"
+    )
     parser.add_argument("--base-url", default=DEFAULT_BASE_URL, help=f"YCB data root (default {DEFAULT_BASE_URL})")
     parser.add_argument("--type", dest="mesh_type", default="google_16k", choices=MESH_TYPES)
     parser.add_argument("--retries", type=int, default=2, help="resume attempts after a dropped connection")

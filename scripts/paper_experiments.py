@@ -82,9 +82,12 @@ def main(argv: list[str] | None = None) -> int:
                 run = run_trial_detailed(scenario, i, planner=planner)
                 r = run.result
                 trials.append(r)
-                print(f"{name:9s} {planner:10s} trial {i}: {'lifted' if r.lifted else r.failure.value:12s} "
-                      f"closing {_fmt(r.closing_displacement_mm)} mm, slip {_fmt(r.slip_total_mm, 2)} mm — {r.detail}",
-                      file=sys.stderr, flush=True)
+                print(
+                    f"{name:9s} {planner:10s} trial {i}: {'lifted' if r.lifted else r.failure.value:12s} "
+                    f"closing {_fmt(r.closing_displacement_mm)} mm, slip {_fmt(r.slip_total_mm, 2)} mm — {r.detail}",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 if i == 0:
                     pictures[(name, planner)] = (_picture(run), r)
             results[(name, planner)] = trials
@@ -122,8 +125,11 @@ def main(argv: list[str] | None = None) -> int:
             ax.set_xticks([])
             ax.set_yticks([])
             outcome = "lifted" if r.lifted else (r.failure.value if r.failure else "")
-            ax.set_title(f"{name} · {planner} · trial 0: {outcome}\nclosing {_fmt(r.closing_displacement_mm)} mm / "
-                         f"{_fmt(r.closing_rotation_deg)}°, slip {_fmt(r.slip_total_mm, 2)} mm", fontsize=9)
+            ax.set_title(
+                f"{name} · {planner} · trial 0: {outcome}\nclosing {_fmt(r.closing_displacement_mm)} mm / "
+                f"{_fmt(r.closing_rotation_deg)}°, slip {_fmt(r.slip_total_mm, 2)} mm",
+                fontsize=9,
+            )
     fig.tight_layout()
     with atomic_path(args.out / "grasps.png") as tmp:
         fig.savefig(tmp, dpi=100)
@@ -153,15 +159,25 @@ def main(argv: list[str] | None = None) -> int:
             f"{_fmt(row['closing_mm_median'])} / {_fmt(row['closing_mm_max'])} | "
             f"{_fmt(row['closing_deg_median'])} / {_fmt(row['closing_deg_max'])} | "
             f"{_fmt(row['slip_mm_median'], 2)} / {_fmt(row['slip_mm_max'], 2)} | "
-            f"{_fmt(row['contact_error_mm_median'])} | {_fmt(row['plan_ms_median'], 0)} | {fails} |")
-    lines += ["", "![executed grasps](grasps.png)", "",
-              "Each row of the picture: one object; left QuickGrasp, right the sampler; trial 0, at the end of the hold.",
-              ""]
+            f"{_fmt(row['contact_error_mm_median'])} | {_fmt(row['plan_ms_median'], 0)} | {fails} |"
+        )
+    lines += [
+        "",
+        "![executed grasps](grasps.png)",
+        "",
+        "Each row of the picture: one object; left QuickGrasp, right the sampler; trial 0, at the end of the hold.",
+        "",
+    ]
     atomic_write_text(args.out / "experiments.md", "\n".join(lines))
-    payload = {"command": command, "trials_per_cell": args.trials, "elapsed_s": elapsed, "rows": rows,
-               "trials": {f"{o}/{p}": [r.to_dict() for r in rs] for (o, p), rs in results.items()}}
+    payload = {
+        "command": command,
+        "trials_per_cell": args.trials,
+        "elapsed_s": elapsed,
+        "rows": rows,
+        "trials": {f"{o}/{p}": [r.to_dict() for r in rs] for (o, p), rs in results.items()},
+    }
     atomic_write_text(args.out / "experiments.json", json.dumps(payload, indent=1, allow_nan=False) + "\n")
-    print("\n".join(lines[7:7 + 2 + len(rows)]))
+    print("\n".join(lines[7 : 7 + 2 + len(rows)]))
     print(f"wrote {args.out / 'experiments.md'}, experiments.json and grasps.png in {elapsed:.0f} s")
     return 0
 

@@ -29,26 +29,31 @@ class RenderArgs:
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="quickgrasp-sim",
-        description="QuickGrasp MuJoCo testbed: UR5e + Robotiq 2F-85, a table, one object and a virtual D455.")
+        description="QuickGrasp MuJoCo testbed: UR5e + Robotiq 2F-85, a table, one object and a virtual D455.",
+    )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     render = sub.add_parser(
-        "render", help="build a scenario's scene and write the D455 frame and the object cloud",
+        "render",
+        help="build a scenario's scene and write the D455 frame and the object cloud",
         description="Build the scene of SCENARIO (trial TRIAL), settle it, render the virtual D455 and write "
-                    "rgb.png, depth.png (colour-mapped, invalid black), depth.npy (metres), seg.png (object "
-                    "white), cloud.ply (completed object cloud, world frame, with per-point confidence), "
-                    "observed.ply (the object pixels alone, no completion) and camera.json (intrinsics, "
-                    "T_world_cam, viewpoint_world: the camera position) into DIR, and print the quickgrasp "
-                    "plan command for each cloud.")
+        "rgb.png, depth.png (colour-mapped, invalid black), depth.npy (metres), seg.png (object "
+        "white), cloud.ply (completed object cloud, world frame, with per-point confidence), "
+        "observed.ply (the object pixels alone, no completion) and camera.json (intrinsics, "
+        "T_world_cam, viewpoint_world: the camera position) into DIR, and print the quickgrasp "
+        "plan command for each cloud.",
+    )
     render.add_argument("scenario", type=Path, help="scenario TOML file, e.g. scenarios/box.toml")
     render.add_argument("--out", type=Path, required=True, help="output folder (created)")
     render.add_argument("--trial", type=int, default=0, help="trial index: selects the random streams (default 0)")
     render.add_argument("--overwrite", action="store_true", help="replace output files that already exist")
     run = sub.add_parser(
-        "run", help="run grasp trials in physics: plan on what the D455 saw, execute with the UR5e + 2F-85",
+        "run",
+        help="run grasp trials in physics: plan on what the D455 saw, execute with the UR5e + 2F-85",
         description="Run N trials of SCENARIO (trial indices 0..N-1, or from --first): build the scene, render "
-                    "the D455, complete the cloud, plan, solve IK, close, lift, hold (and disturb). Writes "
-                    "trials.jsonl (one line per trial, as each ends), summary.json and, with --video, "
-                    "trial_NNN.mp4 into DIR.")
+        "the D455, complete the cloud, plan, solve IK, close, lift, hold (and disturb). Writes "
+        "trials.jsonl (one line per trial, as each ends), summary.json and, with --video, "
+        "trial_NNN.mp4 into DIR.",
+    )
     run.add_argument("scenario", type=Path, help="scenario TOML file, e.g. scenarios/bottle.toml")
     run.add_argument("--out", type=Path, required=True, help="output folder (created)")
     run.add_argument("--planner", default="quickgrasp", help="quickgrasp (default) or sampler")
@@ -79,14 +84,17 @@ def _render(args: RenderArgs) -> int:
         raise ScenarioError(f"{args.out} already holds {', '.join(existing)}; pass --overwrite or choose another --out")
     scenario = load_scenario(args.scenario)
     t0 = time.perf_counter()
-    print(f"quickgrasp-sim render: scenario {scenario.name} (seed {scenario.seed}, trial {args.trial})",
-          file=sys.stderr)
+    print(
+        f"quickgrasp-sim render: scenario {scenario.name} (seed {scenario.seed}, trial {args.trial})", file=sys.stderr
+    )
     snap = take_snapshot(scenario, trial=args.trial, status=_status)
     _status("writing files")
     paths = write_snapshot(snap, args.out)
     cloud = snap.cloud
-    print(f"wrote {', '.join(paths)} to {args.out} in {time.perf_counter() - t0:.1f} s "
-          f"({cloud.method} cloud: {len(cloud.points)} points, {cloud.n_observed} observed)")
+    print(
+        f"wrote {', '.join(paths)} to {args.out} in {time.perf_counter() - t0:.1f} s "
+        f"({cloud.method} cloud: {len(cloud.points)} points, {cloud.n_observed} observed)"
+    )
     completed, observed = plan_commands(snap, args.out)
     print(f"plan on the completed cloud:   {completed}")
     print(f"plan on what the D455 saw:     {observed}")
@@ -106,11 +114,21 @@ def _run(ns: argparse.Namespace) -> int:
     if ns.first < 0:
         raise ScenarioError(f"--first must be >= 0, got {ns.first}")
     scenario = load_scenario(ns.scenario)
-    summary = run_trials(scenario, range(ns.first, ns.first + ns.trials), out=ns.out, planner=ns.planner,
-                         video=ns.video, overwrite=ns.overwrite, status=_status, scenario_path=ns.scenario)
+    summary = run_trials(
+        scenario,
+        range(ns.first, ns.first + ns.trials),
+        out=ns.out,
+        planner=ns.planner,
+        video=ns.video,
+        overwrite=ns.overwrite,
+        status=_status,
+        scenario_path=ns.scenario,
+    )
     print(summary.table())
-    print(f"wrote {ns.out / 'trials.jsonl'}, {ns.out / 'summary.json'}"
-          + (f" and {len(summary.videos)} video(s) ({summary.videos[0]} ...)" if summary.videos else ""))
+    print(
+        f"wrote {ns.out / 'trials.jsonl'}, {ns.out / 'summary.json'}"
+        + (f" and {len(summary.videos)} video(s) ({summary.videos[0]} ...)" if summary.videos else "")
+    )
     return EXIT_OK
 
 

@@ -127,12 +127,18 @@ def build_dataclass(cls: type, table: dict[str, Any], where: str = "") -> Any:
             shown = f"[{key}]" if not where and isinstance(value, dict) else f"{where}{key}"
             raise ScenarioError(f"unknown key {shown}; allowed: {', '.join(names)}")
     kwargs = {key: _coerce(value, hints.get(key, Any), key, where) for key, value in table.items()}
-    missing = [f.name for f in dataclasses.fields(cls)
-               if f.name not in kwargs and f.default is dataclasses.MISSING
-               and f.default_factory is dataclasses.MISSING]
+    missing = [
+        f.name
+        for f in dataclasses.fields(cls)
+        if f.name not in kwargs and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+    ]
     if missing:
         name = missing[0]
-        shown = f"table {_subtable(where, name)[:-1]}" if dataclasses.is_dataclass(hints.get(name)) else f"key {where}{name}"
+        shown = (
+            f"table {_subtable(where, name)[:-1]}"
+            if dataclasses.is_dataclass(hints.get(name))
+            else f"key {where}{name}"
+        )
         raise ScenarioError(f"missing {shown} (required)")
     try:
         return cls(**kwargs)

@@ -48,8 +48,18 @@ if TYPE_CHECKING:
     from sim.world.objects import SimObject
 
 __all__ = [
-    "ScenarioError", "PoseSampling", "CameraConfig", "Scenario", "Streams", "STREAM_NAMES",
-    "load_scenario", "parse_scenario", "scenario_digest", "streams", "sample_object_pose", "camera_mount",
+    "ScenarioError",
+    "PoseSampling",
+    "CameraConfig",
+    "Scenario",
+    "Streams",
+    "STREAM_NAMES",
+    "load_scenario",
+    "parse_scenario",
+    "scenario_digest",
+    "streams",
+    "sample_object_pose",
+    "camera_mount",
 ]
 
 log = logging.getLogger(__name__)
@@ -141,7 +151,8 @@ class Scenario:
             if lo < -half[axis] or hi > half[axis]:
                 raise ScenarioError(
                     f"[pose].{name} = [{lo}, {hi}] leaves the table (offsets from its centre must lie in "
-                    f"[{-half[axis]:g}, {half[axis]:g}] m for [scene].table_size = {list(self.scene.table_size)})")
+                    f"[{-half[axis]:g}, {half[axis]:g}] m for [scene].table_size = {list(self.scene.table_size)})"
+                )
 
 
 def parse_scenario(data: dict[str, Any], *, label: str = "<string>") -> Scenario:
@@ -255,8 +266,13 @@ def camera_mount(scenario: Scenario) -> CameraMount:
     else:
         cx, cy = scenario.scene.table_center
         p = scenario.pose
-        target = np.array([cx + 0.5 * (p.x[0] + p.x[1]), cy + 0.5 * (p.y[0] + p.y[1]),
-                           scenario.scene.table_top_z + DEFAULT_TARGET_HEIGHT])
+        target = np.array(
+            [
+                cx + 0.5 * (p.x[0] + p.x[1]),
+                cy + 0.5 * (p.y[0] + p.y[1]),
+                scenario.scene.table_top_z + DEFAULT_TARGET_HEIGHT,
+            ]
+        )
     eye = np.asarray(cfg.eye, dtype=np.float64) if cfg.eye is not None else target + DEFAULT_EYE_OFFSET
     pos, quat = look_at(eye, target)
     intr = d455_intrinsics(cfg.preset)

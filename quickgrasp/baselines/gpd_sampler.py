@@ -75,8 +75,15 @@ class GPDSamplerConfig:
     preprocess: PlannerConfig = field(default_factory=PlannerConfig)
 
     def __post_init__(self) -> None:
-        ints = {"num_samples": 1, "rotations": 1, "depths": 1, "offsets": 1, "frame_neighbors": 3,
-                "max_grasps": 1, "viable_points": 1}
+        ints = {
+            "num_samples": 1,
+            "rotations": 1,
+            "depths": 1,
+            "offsets": 1,
+            "frame_neighbors": 3,
+            "max_grasps": 1,
+            "viable_points": 1,
+        }
         for name, low in ints.items():
             value = getattr(self, name)
             if not isinstance(value, int) or value < low:
@@ -143,13 +150,14 @@ def finger_layout(gripper: GripperSpec) -> tuple[np.ndarray, np.ndarray]:
     return np.array([-1.0, 1.0]), np.array([0.0, 0.0])
 
 
-def _local_frames(points: np.ndarray, normals: np.ndarray, tree: Any, seeds: np.ndarray,
-                  k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _local_frames(
+    points: np.ndarray, normals: np.ndarray, tree: Any, seeds: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """GPD's local reference frame at each seed: averaged normal (largest eigenvector of
     sum n n^T over the neighbours), curvature axis (smallest: the direction along which
     the normals vary least), binormal = normal x curvature axis. Returns three (S, 3)."""
     _, idx = tree.query(points[seeds], k=min(k, len(points)))
-    nb = normals[idx]                                     # (S, k, 3)
+    nb = normals[idx]  # (S, k, 3)
     m = np.einsum("ski,skj->sij", nb, nb)
     _, vecs = np.linalg.eigh(m)
     normal = vecs[:, :, 2]
@@ -159,9 +167,14 @@ def _local_frames(points: np.ndarray, normals: np.ndarray, tree: Any, seeds: np.
     return normal, axis, binormal
 
 
-def sample_grasps(points: npt.ArrayLike, *, rng: np.random.Generator,
-                  gripper: str | GripperSpec = "2f85", config: GPDSamplerConfig = GPDSamplerConfig(),
-                  normals: npt.ArrayLike | None = None) -> BaselinePlan:
+def sample_grasps(
+    points: npt.ArrayLike,
+    *,
+    rng: np.random.Generator,
+    gripper: str | GripperSpec = "2f85",
+    config: GPDSamplerConfig = GPDSamplerConfig(),
+    normals: npt.ArrayLike | None = None,
+) -> BaselinePlan:
     """Sample and rank grasps GPD-style (see the module docstring for what it is and is not).
 
     Args:
@@ -187,11 +200,12 @@ def sample_grasps(points: npt.ArrayLike, *, rng: np.random.Generator,
 
     # Hands: approach a = -normal, closing x rotated about the normal from the binormal.
     theta = np.pi * np.arange(config.rotations) / config.rotations
-    xs = (np.cos(theta)[None, :, None] * binormal[:, None, :]
-          + np.sin(theta)[None, :, None] * axis[:, None, :]).reshape(-1, 3)
+    xs = (
+        np.cos(theta)[None, :, None] * binormal[:, None, :] + np.sin(theta)[None, :, None] * axis[:, None, :]
+    ).reshape(-1, 3)
     az = np.repeat(-normal, config.rotations, axis=0)
     ys = np.cross(az, xs)
-    rot = np.stack([xs, ys, az], axis=-1)                 # (H, 3, 3) columns x, y, z
+    rot = np.stack([xs, ys, az], axis=-1)  # (H, 3, 3) columns x, y, z
     origin = np.repeat(pts[seeds], config.rotations, axis=0)
     n_hands = rot.shape[0]
 
@@ -218,7 +232,7 @@ def sample_grasps(points: npt.ArrayLike, *, rng: np.random.Generator,
     n_free = 0
     for start in range(0, n_hands, chunk):
         sl = slice(start, min(start + chunk, n_hands))
-        q = (pts[None, :, :] - origin[sl, None, :]) @ rot[sl]                      # (h, N, 3)
+        q = (pts[None, :, :] - origin[sl, None, :]) @ rot[sl]  # (h, N, 3)
         h = q.shape[0]
         qx, qy, qz = q[..., 0], q[..., 1], q[..., 2]
         bins = to_bin(qx)
@@ -226,11 +240,12 @@ def sample_grasps(points: npt.ArrayLike, *, rng: np.random.Generator,
         bins = np.clip(bins, 0, nb - 1)
         # Flat bin index of every (hand, depth, point); masked-out entries go to a spare bin.
         spare = h * config.depths * nb
-        flat_all = ((np.arange(h, dtype=np.int32)[:, None, None] * config.depths
-                     + np.arange(config.depths, dtype=np.int32)[None, :, None]) * nb
-                    + bins.astype(np.int32)[:, None, :])
+        flat_all = (
+            np.arange(h, dtype=np.int32)[:, None, None] * config.depths
+            + np.arange(config.depths, dtype=np.int32)[None, :, None]
+        ) * nb + bins.astype(np.int32)[:, None, :]
         flat_all = np.where(in_range[:, None, :], flat_all, np.int32(spare))
-        zrel = qz[:, None, :] - depth[None, :, None]                                # (h, D, N)
+        zrel = qz[:, None, :] - depth[None, :, None]  # (h, D, N)
         finger_z = (zrel > -length + m) & (zrel < 0.5 * pad_h - m)
         pad_z = np.abs(zrel) <= 0.5 * pad_h
         palm_z = (zrel > -length - spec.palm_height + m) & (zrel < -length - m)
@@ -266,31 +281,52 @@ def sample_grasps(points: npt.ArrayLike, *, rng: np.random.Generator,
         palm = occupancy(palm_z & palm_y[:, None, :])
         free &= count(palm, offset - 0.5 * spec.palm_width + m, offset + 0.5 * spec.palm_width - m) == 0
         if plane is not None:
-            free &= _above_plane(spec, rot[sl], origin[sl], depth, offset, sides, ycentres, up,
-                                 plane + pre.support_margin)
+            free &= _above_plane(
+                spec, rot[sl], origin[sl], depth, offset, sides, ycentres, up, plane + pre.support_margin
+            )
         n_free += int(free.sum())
-        ok = free & has_contact                                                     # (h, D, O)
+        ok = free & has_contact  # (h, D, O)
         any_d = ok.any(axis=2)
         deepest = np.where(any_d.any(axis=1), config.depths - 1 - np.argmax(any_d[:, ::-1], axis=1), -1)
         for i in np.flatnonzero(deepest >= 0):
             valid = np.flatnonzero(ok[i, deepest[i]])
-            best_o[start + i] = valid[(len(valid) - 1) // 2]   # the middle collision-free placement
+            best_o[start + i] = valid[(len(valid) - 1) // 2]  # the middle collision-free placement
             best_d[start + i] = deepest[i]
     t_hands = time.perf_counter()
 
     grasps = _contacts(pts, nrm, rot, origin, best_d, best_o, depth, offset, sides, ycentres, spec, config)
     t_end = time.perf_counter()
-    stats = {"points": n_pts, "voxel": cloud.voxel, "samples": n_seed, "hands": n_hands,
-             "placements_collision_free": n_free, "hands_kept": int((best_d >= 0).sum()),
-             "grasps": len(grasps), "gripper": spec.name}
-    timing = {"preprocess": 1e3 * (t_pre - t0), "hands": 1e3 * (t_hands - t_pre),
-              "contacts": 1e3 * (t_end - t_hands), "total": 1e3 * (t_end - t0)}
+    stats = {
+        "points": n_pts,
+        "voxel": cloud.voxel,
+        "samples": n_seed,
+        "hands": n_hands,
+        "placements_collision_free": n_free,
+        "hands_kept": int((best_d >= 0).sum()),
+        "grasps": len(grasps),
+        "gripper": spec.name,
+    }
+    timing = {
+        "preprocess": 1e3 * (t_pre - t0),
+        "hands": 1e3 * (t_hands - t_pre),
+        "contacts": 1e3 * (t_end - t_hands),
+        "total": 1e3 * (t_end - t0),
+    }
     log.debug("gpd sampler: %s", stats)
     return BaselinePlan(grasps=grasps, timing_ms=timing, stats=stats)
 
 
-def _above_plane(spec: GripperSpec, rot: np.ndarray, origin: np.ndarray, depth: np.ndarray,
-                 offset: np.ndarray, sides: np.ndarray, ycentres: np.ndarray, up: np.ndarray, level: float) -> np.ndarray:
+def _above_plane(
+    spec: GripperSpec,
+    rot: np.ndarray,
+    origin: np.ndarray,
+    depth: np.ndarray,
+    offset: np.ndarray,
+    sides: np.ndarray,
+    ycentres: np.ndarray,
+    up: np.ndarray,
+    level: float,
+) -> np.ndarray:
     """(h, D, O) bool: every gripper box of each placement stays above ``level`` along ``up``."""
     half_open = 0.5 * spec.max_opening
     length, t_f = spec.finger_length, spec.finger_thickness
@@ -303,21 +339,35 @@ def _above_plane(spec: GripperSpec, rot: np.ndarray, origin: np.ndarray, depth: 
         halves.append([0.5 * t_f, 0.5 * spec.pad_width, fh])
     centres.append([0.0, 0.0, -length - 0.5 * spec.palm_height])
     halves.append([0.5 * spec.palm_width, 0.5 * spec.palm_depth, 0.5 * spec.palm_height])
-    centres, halves = np.array(centres), np.array(halves)                  # (B, 3)
-    axis_up = np.einsum("hij,i->hj", rot, up)                               # (h, 3): x.up, y.up, z.up
-    spread = np.abs(axis_up) @ halves.T                                     # (h, B)
-    base = origin @ up                                                      # (h,)
-    c = (centres @ axis_up.T).T                                             # (h, B)
-    low = (base[:, None, None, None] + c[:, None, None, :]
-           + offset[None, None, :, None] * axis_up[:, None, None, 0:1]
-           + depth[None, :, None, None] * axis_up[:, None, None, 2:3]
-           - spread[:, None, None, :])                                      # (h, D, O, B)
+    centres, halves = np.array(centres), np.array(halves)  # (B, 3)
+    axis_up = np.einsum("hij,i->hj", rot, up)  # (h, 3): x.up, y.up, z.up
+    spread = np.abs(axis_up) @ halves.T  # (h, B)
+    base = origin @ up  # (h,)
+    c = (centres @ axis_up.T).T  # (h, B)
+    low = (
+        base[:, None, None, None]
+        + c[:, None, None, :]
+        + offset[None, None, :, None] * axis_up[:, None, None, 0:1]
+        + depth[None, :, None, None] * axis_up[:, None, None, 2:3]
+        - spread[:, None, None, :]
+    )  # (h, D, O, B)
     return np.all(low >= level, axis=-1)
 
 
-def _contacts(pts: np.ndarray, nrm: np.ndarray, rot: np.ndarray, origin: np.ndarray, best_d: np.ndarray,
-              best_o: np.ndarray, depth: np.ndarray, offset: np.ndarray, sides: np.ndarray,
-              ycentres: np.ndarray, spec: GripperSpec, config: GPDSamplerConfig) -> SampledGrasps:
+def _contacts(
+    pts: np.ndarray,
+    nrm: np.ndarray,
+    rot: np.ndarray,
+    origin: np.ndarray,
+    best_d: np.ndarray,
+    best_o: np.ndarray,
+    depth: np.ndarray,
+    offset: np.ndarray,
+    sides: np.ndarray,
+    ycentres: np.ndarray,
+    spec: GripperSpec,
+    config: GPDSamplerConfig,
+) -> SampledGrasps:
     """Exact first-touch contacts, antipodal scores and poses of the kept hands, ranked."""
     kept = np.flatnonzero(best_d >= 0)
     k = len(sides)
@@ -327,8 +377,8 @@ def _contacts(pts: np.ndarray, nrm: np.ndarray, rot: np.ndarray, origin: np.ndar
     cos_cone = np.cos(np.arctan(config.friction))
     idx_all, xlo_all, xhi_all, region_all, ok_all, viable_all = [], [], [], [], [], []
     for start in range(0, len(kept), chunk):
-        hands = kept[start:start + chunk]
-        q = (pts[None, :, :] - origin[hands, None, :]) @ rot[hands]                      # (h, N, 3)
+        hands = kept[start : start + chunk]
+        q = (pts[None, :, :] - origin[hands, None, :]) @ rot[hands]  # (h, N, 3)
         o = offset[best_o[hands]][:, None]
         d = depth[best_d[hands]][:, None]
         qx = q[..., 0]
@@ -348,7 +398,7 @@ def _contacts(pts: np.ndarray, nrm: np.ndarray, rot: np.ndarray, origin: np.ndar
             idx[:, f] = np.argmin(key, axis=1)
             # GPD's antipodal test: surface points near the finger whose inward normal lies in
             # the friction cone around the closing direction (toward the other finger(s)).
-            first = np.take_along_axis(key, idx[:, f:f + 1], axis=1)
+            first = np.take_along_axis(key, idx[:, f : f + 1], axis=1)
             near = cand & (key - first <= config.contact_band)
             aligned = (-side * -nx) >= cos_cone
             viable = np.minimum(viable, np.count_nonzero(near & aligned, axis=1))
@@ -358,12 +408,24 @@ def _contacts(pts: np.ndarray, nrm: np.ndarray, rot: np.ndarray, origin: np.ndar
         width = x_hi - x_lo
         found &= (width >= max(config.min_width, spec.min_opening)) & (width <= spec.max_opening)
         region = np.count_nonzero(in_gap & (np.abs(q[..., 1]) <= reach_y), axis=1)
-        idx_all.append(idx); xlo_all.append(x_lo); xhi_all.append(x_hi)
-        region_all.append(region); ok_all.append(found); viable_all.append(viable)
+        idx_all.append(idx)
+        xlo_all.append(x_lo)
+        xhi_all.append(x_hi)
+        region_all.append(region)
+        ok_all.append(found)
+        viable_all.append(viable)
     if not kept.size or not np.concatenate(ok_all).any():
         empty = np.zeros((0, k, 3))
-        return SampledGrasps(empty, empty.copy(), np.zeros(0), np.zeros((0, 4, 4)), np.zeros(0),
-                             np.zeros(0, bool), np.zeros(0, np.int64), np.zeros(0, np.int64))
+        return SampledGrasps(
+            empty,
+            empty.copy(),
+            np.zeros(0),
+            np.zeros((0, 4, 4)),
+            np.zeros(0),
+            np.zeros(0, bool),
+            np.zeros(0, np.int64),
+            np.zeros(0, np.int64),
+        )
     ok = np.concatenate(ok_all)
     hands = kept[ok]
     idx = np.concatenate(idx_all)[ok]
@@ -382,9 +444,15 @@ def _contacts(pts: np.ndarray, nrm: np.ndarray, rot: np.ndarray, origin: np.ndar
     poses[:, :3, :3] = rot[hands]
     poses[:, :3, 3] = origin[hands] + np.einsum("hij,hj->hi", rot[hands], local_tcp)
     return SampledGrasps(
-        contacts=contacts[order], normals=inward[order], widths=(x_hi - x_lo)[order], poses=poses,
-        scores=scores[order], antipodal=antipodal[order], viable_points=viable[order],
-        points_in_region=region[order])
+        contacts=contacts[order],
+        normals=inward[order],
+        widths=(x_hi - x_lo)[order],
+        poses=poses,
+        scores=scores[order],
+        antipodal=antipodal[order],
+        viable_points=viable[order],
+        points_in_region=region[order],
+    )
 
 
 def _antipodal_score(contacts: np.ndarray, inward: np.ndarray, sides: np.ndarray) -> np.ndarray:

@@ -129,8 +129,9 @@ def pad_frames(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, 
     return centres, np.array([across, -across])
 
 
-def calibrate(model: mujoco.MjModel, data: mujoco.MjData, ctrls: np.ndarray | None = None,
-              settle_s: float = 2.0) -> GripperCalibration:
+def calibrate(
+    model: mujoco.MjModel, data: mujoco.MjData, ctrls: np.ndarray | None = None, settle_s: float = 2.0
+) -> GripperCalibration:
     """Measure gap and pad offset for each ctrl by holding it until the fingers rest (no object in reach).
 
     ``data`` is stepped (use a scratch copy); the arm is held by its servos at its current ctrl.

@@ -91,8 +91,11 @@ class ArmIK:
         frozen = [d for d in range(model.nv) if d not in arm_dofs]
         # Frozen limited joints (the gripper linkage) are clipped into their ranges for the IK's copy of the
         # state: a linkage resting a hair past a limit would make the frozen-DOF QP infeasible.
-        limited = [j for j in range(model.njnt) if model.jnt_limited[j] and model.jnt_type[j] in (2, 3)
-                   and int(model.jnt_dofadr[j]) not in arm_dofs]
+        limited = [
+            j
+            for j in range(model.njnt)
+            if model.jnt_limited[j] and model.jnt_type[j] in (2, 3) and int(model.jnt_dofadr[j]) not in arm_dofs
+        ]
         self._clip_adr = np.array([model.jnt_qposadr[j] for j in limited], dtype=int)
         self._clip_lo = np.array([model.jnt_range[j][0] for j in limited])
         self._clip_hi = np.array([model.jnt_range[j][1] for j in limited])
@@ -104,8 +107,10 @@ class ArmIK:
             mink.ConfigurationLimit(model),
             mink.VelocityLimit(model, {j: config.velocity_limit for j in C.ARM_JOINTS}),
             mink.CollisionAvoidanceLimit(
-                model, geom_pairs=[(robot_geoms(model), table)],
-                minimum_distance_from_collisions=config.table_clearance, collision_detection_distance=0.03,
+                model,
+                geom_pairs=[(robot_geoms(model), table)],
+                minimum_distance_from_collisions=config.table_clearance,
+                collision_detection_distance=0.03,
             ),
         ]
 
@@ -134,8 +139,15 @@ class ArmIK:
         it = 0
         history: list[tuple[float, float]] = []
         while it < cfg.max_iterations and not (dp <= cfg.position_tol and dr <= cfg.rotation_tol_deg):
-            vel = mink.solve_ik(self.configuration, [self.frame, self.posture], cfg.step, "daqp",
-                                damping=cfg.damping, limits=self.limits, constraints=self.constraints)
+            vel = mink.solve_ik(
+                self.configuration,
+                [self.frame, self.posture],
+                cfg.step,
+                "daqp",
+                damping=cfg.damping,
+                limits=self.limits,
+                constraints=self.constraints,
+            )
             self.configuration.integrate_inplace(vel, cfg.step)
             dp, dr = self.error(T)
             it += 1

@@ -57,16 +57,20 @@ class JointPath:
     duration: float
 
     @classmethod
-    def through(cls, waypoints: np.ndarray, limits: MotionLimits = MotionLimits(),
-                max_duration: float | None = None) -> JointPath:
+    def through(
+        cls, waypoints: np.ndarray, limits: MotionLimits = MotionLimits(), max_duration: float | None = None
+    ) -> JointPath:
         """The fastest path through ``waypoints`` that respects ``limits`` (optionally no shorter than needed
         to keep a Cartesian speed: pass ``max_duration`` as a lower bound from the caller)."""
         w = np.asarray(waypoints, dtype=np.float64)
         if w.ndim != 2 or len(w) < 1 or not np.all(np.isfinite(w)):
             raise SimError(f"JointPath needs (K, n) finite waypoints, got shape {w.shape}")
         travel = float(np.abs(np.diff(w, axis=0)).sum(axis=0).max()) if len(w) > 1 else 0.0
-        duration = max(limits.min_duration, _PEAK_SPEED * travel / limits.max_speed,
-                       math.sqrt(_PEAK_ACCEL * travel / limits.max_accel))
+        duration = max(
+            limits.min_duration,
+            _PEAK_SPEED * travel / limits.max_speed,
+            math.sqrt(_PEAK_ACCEL * travel / limits.max_accel),
+        )
         if max_duration is not None:
             duration = max(duration, float(max_duration))
         return cls(w, float(duration))

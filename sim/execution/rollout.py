@@ -71,8 +71,13 @@ class Disturbance:
     def __post_init__(self) -> None:
         if self.kind not in DISTURBANCES:
             raise SimError(f"disturbance kind {self.kind!r} is unknown; allowed: {', '.join(DISTURBANCES)}")
-        bounds = {"shake_amplitude": (0.0, 0.1), "shake_frequency": (0.1, 5.0), "shake_duration": (0.0, 10.0),
-                  "tug_multiple": (0.0, 10.0), "tug_duration": (0.05, 5.0)}
+        bounds = {
+            "shake_amplitude": (0.0, 0.1),
+            "shake_frequency": (0.1, 5.0),
+            "shake_duration": (0.0, 10.0),
+            "tug_multiple": (0.0, 10.0),
+            "tug_duration": (0.05, 5.0),
+        }
         for name, (lo, hi) in bounds.items():
             value = getattr(self, name)
             if not (math.isfinite(value) and lo <= value <= hi):
@@ -121,11 +126,21 @@ class RolloutConfig:
     disturbance: Disturbance = field(default_factory=Disturbance)
 
     def __post_init__(self) -> None:
-        bounds = {"pregrasp_distance": (0.0, 0.3), "hover_clearance": (0.0, 0.5), "reach_speed": (0.005, 0.5),
-                  "lift_height": (0.0, 0.4), "lift_speed": (0.005, 0.5), "settle_time": (0.0, 5.0),
-                  "close_timeout": (0.2, 10.0), "close_ramp": (0.0, 5.0), "hold_time": (0.0, 30.0), "lift_threshold": (0.0, 0.4),
-                  "slip_threshold": (0.0, 0.2), "cartesian_step": (0.001, 0.05),
-                  "preshape_clearance": (0.0, 0.085)}
+        bounds = {
+            "pregrasp_distance": (0.0, 0.3),
+            "hover_clearance": (0.0, 0.5),
+            "reach_speed": (0.005, 0.5),
+            "lift_height": (0.0, 0.4),
+            "lift_speed": (0.005, 0.5),
+            "settle_time": (0.0, 5.0),
+            "close_timeout": (0.2, 10.0),
+            "close_ramp": (0.0, 5.0),
+            "hold_time": (0.0, 30.0),
+            "lift_threshold": (0.0, 0.4),
+            "slip_threshold": (0.0, 0.2),
+            "cartesian_step": (0.001, 0.05),
+            "preshape_clearance": (0.0, 0.085),
+        }
         for name, (lo, hi) in bounds.items():
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
@@ -133,8 +148,10 @@ class RolloutConfig:
         if not 1 <= int(self.max_grasps) <= 100:
             raise SimError(f"[rollout].max_grasps must be in [1, 100], got {self.max_grasps!r}")
         if self.lift_threshold > self.lift_height:
-            raise SimError(f"[rollout].lift_threshold ({self.lift_threshold}) must not exceed lift_height "
-                           f"({self.lift_height}): the object could never count as lifted")
+            raise SimError(
+                f"[rollout].lift_threshold ({self.lift_threshold}) must not exceed lift_height "
+                f"({self.lift_height}): the object could never count as lifted"
+            )
 
 
 @dataclass(frozen=True)
@@ -241,8 +258,15 @@ class _Checker:
                 return "object"
         return None
 
-    def path_hits(self, q_full: np.ndarray, arm_adr: np.ndarray, waypoints: np.ndarray, *, with_object: bool,
-                  max_joint_step: float = 0.02) -> str | None:
+    def path_hits(
+        self,
+        q_full: np.ndarray,
+        arm_adr: np.ndarray,
+        waypoints: np.ndarray,
+        *,
+        with_object: bool,
+        max_joint_step: float = 0.02,
+    ) -> str | None:
         """First collision along the joint polyline ``waypoints`` (arm only), sampled every ``max_joint_step`` rad."""
         q = np.array(q_full, dtype=np.float64)
         for a, b in zip(waypoints[:-1], waypoints[1:]):
@@ -264,16 +288,19 @@ def _object_top(scene: Scene) -> float:
     return float(max((h.vertices @ R.T + p)[:, 2].max() for h in scene.obj.hulls))
 
 
-def _solve_line(ik: ArmIK, q_full: np.ndarray, poses: list[np.ndarray], width: float,
-                posture: np.ndarray) -> tuple[np.ndarray | None, str]:
+def _solve_line(
+    ik: ArmIK, q_full: np.ndarray, poses: list[np.ndarray], width: float, posture: np.ndarray
+) -> tuple[np.ndarray | None, str]:
     """IK for each pose in turn, warm-started; (K+1, 6) waypoints including the start, or None and why."""
     q = np.array(q_full, dtype=np.float64)
     out = [q[ik.arm_qpos].copy()]
     for T in poses:
         sol = ik.solve(pinch_target(T, width), q, posture=posture)
         if not sol.converged:
-            return None, (f"IK did not converge ({1000 * sol.position_error:.1f} mm, {sol.rotation_error_deg:.1f} deg "
-                          f"off after {sol.iterations} iterations)")
+            return None, (
+                f"IK did not converge ({1000 * sol.position_error:.1f} mm, {sol.rotation_error_deg:.1f} deg "
+                f"off after {sol.iterations} iterations)"
+            )
         q = ik.full_q(q, sol.q)
         out.append(sol.q)
     return np.array(out), ""
@@ -331,6 +358,7 @@ def check_grasp(scene: Scene, target: GraspTarget, config: RolloutConfig, ik: Ar
                 reasons.append(("ik", "the shake around the lifted pose is out of reach"))
                 return None
         return MotionPlan(target, T, approach_path, descend_path, reach_path, lift_path, shake)
+
     # Try the finger assignment whose grasp configuration is nearer the current arm first; the other only
     # if the first fails (each full check is ~30 IK solves).
     flips = [np.asarray(target.pose, dtype=np.float64), _flip(np.asarray(target.pose, dtype=np.float64))]
@@ -348,8 +376,13 @@ def check_grasp(scene: Scene, target: GraspTarget, config: RolloutConfig, ik: Ar
         T_hover = _translate(T_pre, np.array([0.0, 0.0, rise]))
         sol = ik.solve(pinch_target(T_hover, open_width), q_start, posture=home)
         if not sol.converged:
-            reasons.append(("ik", f"the hover pose is out of reach: IK {1000 * sol.position_error:.1f} mm / "
-                                  f"{sol.rotation_error_deg:.1f} deg off"))
+            reasons.append(
+                (
+                    "ik",
+                    f"the hover pose is out of reach: IK {1000 * sol.position_error:.1f} mm / "
+                    f"{sol.rotation_error_deg:.1f} deg off",
+                )
+            )
             continue
         q_hover = ik.full_q(q_start, sol.q)
         descend = None
@@ -380,8 +413,9 @@ def check_grasp(scene: Scene, target: GraspTarget, config: RolloutConfig, ik: Ar
     return PlanCheck(None, failure, detail, ik_ms)
 
 
-def _shake_path(ik: ArmIK, q_full: np.ndarray, T_lift: np.ndarray, width: float, dist: Disturbance,
-                posture: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+def _shake_path(
+    ik: ArmIK, q_full: np.ndarray, T_lift: np.ndarray, width: float, dist: Disturbance, posture: np.ndarray
+) -> tuple[np.ndarray, np.ndarray] | None:
     """Timed IK samples of the TCP oscillating along world y: (times (S,), q (S, 6)), or None if unreachable."""
     rate = 50.0
     times = np.arange(0.0, dist.shake_duration + 1e-9, 1.0 / rate)
@@ -640,4 +674,3 @@ def world_motion(outcome: RolloutOutcome, start: str, end: str) -> tuple[float, 
     if start not in outcome.phases or end not in outcome.phases:
         return None
     return relative_motion(pose_to_matrix(outcome.phases[start]), pose_to_matrix(outcome.phases[end]))
-

@@ -34,8 +34,20 @@ if TYPE_CHECKING:
     from sim.world.scene import CameraMount, Scene
 
 __all__ = [
-    "Intrinsics", "D455_PRESETS", "D455_FOVY", "D455_HFOV", "d455_intrinsics", "intrinsics_of", "look_at",
-    "d455_mount", "Frame", "CameraRenderer", "render", "backproject", "project", "object_mask",
+    "Intrinsics",
+    "D455_PRESETS",
+    "D455_FOVY",
+    "D455_HFOV",
+    "d455_intrinsics",
+    "intrinsics_of",
+    "look_at",
+    "d455_mount",
+    "Frame",
+    "CameraRenderer",
+    "render",
+    "backproject",
+    "project",
+    "object_mask",
     "optical_pose",
 ]
 
@@ -70,14 +82,16 @@ class CameraRenderer:
     3-7x slower (DESIGN §4) and a depth sensor sees neither.
     """
 
-    def __init__(self, model: mujoco.MjModel, width: int, height: int, *,
-                 shadows: bool = False, msaa: bool = False) -> None:
+    def __init__(
+        self, model: mujoco.MjModel, width: int, height: int, *, shadows: bool = False, msaa: bool = False
+    ) -> None:
         if width > model.vis.global_.offwidth or height > model.vis.global_.offheight:
             raise SimError(
                 f"frame {width}x{height} exceeds the model's offscreen buffer "
                 f"{model.vis.global_.offwidth}x{model.vis.global_.offheight}; set "
                 f'<visual><global offwidth="{width}" offheight="{height}"/></visual> '
-                "(build_scene does this for the cameras it is given)")
+                "(build_scene does this for the cameras it is given)"
+            )
         self.model = model
         self.width, self.height = int(width), int(height)
         self.shadows = shadows
@@ -87,8 +101,10 @@ class CameraRenderer:
         try:
             self._renderer = mujoco.Renderer(model, height=self.height, width=self.width)
         except mujoco.FatalError as exc:
-            raise SimError(f"no off-screen OpenGL context ({exc}); set MUJOCO_GL=osmesa (CPU) or egl in the "
-                           "environment before Python imports mujoco") from exc
+            raise SimError(
+                f"no off-screen OpenGL context ({exc}); set MUJOCO_GL=osmesa (CPU) or egl in the "
+                "environment before Python imports mujoco"
+            ) from exc
         finally:
             model.vis.quality.offsamples = samples
         self._option = mujoco.MjvOption()
@@ -125,8 +141,15 @@ class CameraRenderer:
             glcam.frustum_top = near * (intr.cy + 0.5) / intr.fy
             glcam.frustum_bottom = -near * (intr.height - 0.5 - intr.cy) / intr.fy
 
-    def render(self, data: mujoco.MjData, camera: CameraMount, *, rng: np.random.Generator | None = None,
-               noise: DepthNoise = D455_NOISE, intrinsics: Intrinsics | None = None) -> Frame:
+    def render(
+        self,
+        data: mujoco.MjData,
+        camera: CameraMount,
+        *,
+        rng: np.random.Generator | None = None,
+        noise: DepthNoise = D455_NOISE,
+        intrinsics: Intrinsics | None = None,
+    ) -> Frame:
         """Render RGB, depth and segmentation from ``camera``'s pose (the model need not contain it).
 
         Args:
@@ -144,8 +167,10 @@ class CameraRenderer:
             raise SimError("CameraRenderer.render called after close(); open a new renderer")
         intr = intrinsics or intrinsics_of(camera)
         if (intr.width, intr.height) != (self.width, self.height):
-            raise SimError(f"camera {camera.name!r} is {intr.width}x{intr.height} but this renderer "
-                           f"is {self.width}x{self.height}; open a renderer of that size")
+            raise SimError(
+                f"camera {camera.name!r} is {intr.width}x{intr.height} but this renderer "
+                f"is {self.width}x{self.height}; open a renderer of that size"
+            )
         T = optical_pose(camera.pos, camera.quat)
         r = self._renderer
         r.update_scene(data, camera=-1, scene_option=self._option)
@@ -166,8 +191,15 @@ class CameraRenderer:
         return Frame(rgb=rgb, depth=depth, seg=seg, intrinsics=intr, T_world_cam=T, camera=camera.name)
 
 
-def render(scene: Scene, camera: CameraMount, *, rng: np.random.Generator | None = None,
-           noise: DepthNoise = D455_NOISE, shadows: bool = False, msaa: bool = False) -> Frame:
+def render(
+    scene: Scene,
+    camera: CameraMount,
+    *,
+    rng: np.random.Generator | None = None,
+    noise: DepthNoise = D455_NOISE,
+    shadows: bool = False,
+    msaa: bool = False,
+) -> Frame:
     """One frame of ``scene`` from ``camera`` (opens and closes a renderer; see ``CameraRenderer``)."""
     with CameraRenderer(scene.model, camera.width, camera.height, shadows=shadows, msaa=msaa) as cam:
         return cam.render(scene.data, camera, rng=rng, noise=noise)

@@ -37,8 +37,17 @@ if TYPE_CHECKING:
     from sim.world.scene import CameraMount
 
 __all__ = [
-    "Intrinsics", "D455_PRESETS", "D455_FOVY", "D455_HFOV", "MJ_TO_OPTICAL", "d455_intrinsics", "intrinsics_of",
-    "look_at", "d455_mount", "optical_pose", "project",
+    "Intrinsics",
+    "D455_PRESETS",
+    "D455_FOVY",
+    "D455_HFOV",
+    "MJ_TO_OPTICAL",
+    "d455_intrinsics",
+    "intrinsics_of",
+    "look_at",
+    "d455_mount",
+    "optical_pose",
+    "project",
 ]
 
 D455_FOVY = 58.0  # deg, datasheet vertical FOV of the depth imagers (DESIGN §4)
@@ -84,8 +93,7 @@ class Intrinsics:
         if not 0 < fovy < 180:
             raise SimError(f"fovy must be in (0, 180) degrees, got {fovy!r}")
         f = 0.5 * height / math.tan(math.radians(fovy) / 2)
-        return cls(width=int(width), height=int(height), fx=f, fy=f,
-                   cx=(width - 1) / 2.0, cy=(height - 1) / 2.0)
+        return cls(width=int(width), height=int(height), fx=f, fy=f, cx=(width - 1) / 2.0, cy=(height - 1) / 2.0)
 
     @property
     def K(self) -> np.ndarray:
@@ -101,8 +109,7 @@ class Intrinsics:
 
     def to_dict(self) -> dict[str, float | int]:
         """JSON-ready dict of the six parameters."""
-        return {"width": self.width, "height": self.height, "fx": self.fx, "fy": self.fy,
-                "cx": self.cx, "cy": self.cy}
+        return {"width": self.width, "height": self.height, "fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy}
 
 
 D455_PRESETS: dict[str, tuple[int, int]] = {"848x480": (848, 480), "1280x720": (1280, 720)}
@@ -121,16 +128,18 @@ def intrinsics_of(camera: CameraMount) -> Intrinsics:
     return Intrinsics.from_fovy(camera.width, camera.height, camera.fovy)
 
 
-def d455_mount(eye: npt.ArrayLike, target: npt.ArrayLike, *, preset: str = "848x480",
-               name: str | None = None) -> CameraMount:
+def d455_mount(
+    eye: npt.ArrayLike, target: npt.ArrayLike, *, preset: str = "848x480", name: str | None = None
+) -> CameraMount:
     """A ``CameraMount`` for the D455 depth imager at ``eye`` looking at ``target`` (world [m])."""
     from sim import constants
     from sim.world.scene import CameraMount
 
     pos, quat = look_at(eye, target)
     width, height = d455_intrinsics(preset).width, d455_intrinsics(preset).height
-    return CameraMount(name=name or constants.D455_CAMERA, pos=pos, quat=quat, fovy=D455_FOVY,
-                       width=width, height=height)
+    return CameraMount(
+        name=name or constants.D455_CAMERA, pos=pos, quat=quat, fovy=D455_FOVY, width=width, height=height
+    )
 
 
 def optical_pose(pos: npt.ArrayLike, quat: npt.ArrayLike) -> np.ndarray:
@@ -156,6 +165,7 @@ def project(points: npt.ArrayLike, intrinsics: Intrinsics, T_world_cam: np.ndarr
     pc = (p - T[:3, 3]) @ T[:3, :3]
     z = pc[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
-        uv = np.column_stack([intrinsics.fx * pc[:, 0] / z + intrinsics.cx,
-                              intrinsics.fy * pc[:, 1] / z + intrinsics.cy])
+        uv = np.column_stack(
+            [intrinsics.fx * pc[:, 0] / z + intrinsics.cx, intrinsics.fy * pc[:, 1] / z + intrinsics.cy]
+        )
     return uv, z

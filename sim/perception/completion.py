@@ -22,8 +22,17 @@ if TYPE_CHECKING:
     from sim.world.scene import CameraMount, Scene
 
 __all__ = [
-    "COMPLETION_METHODS", "CompletionConfig", "CompletedCloud", "complete", "oracle_cloud",
-    "partial_cloud", "mirror_cloud", "MIRROR_MODES", "multiview_cloud", "voxel_merge", "superquadric_cloud",
+    "COMPLETION_METHODS",
+    "CompletionConfig",
+    "CompletedCloud",
+    "complete",
+    "oracle_cloud",
+    "partial_cloud",
+    "mirror_cloud",
+    "MIRROR_MODES",
+    "multiview_cloud",
+    "voxel_merge",
+    "superquadric_cloud",
 ]
 
 log = logging.getLogger(__name__)
@@ -77,12 +86,15 @@ class CompletionConfig:
         if not 0 <= self.mirror_confidence <= 1:
             raise SimError(f"CompletionConfig.mirror_confidence must be in [0, 1], got {self.mirror_confidence!r}")
         if not 0 <= self.reconstructed_confidence <= 1:
-            raise SimError("CompletionConfig.reconstructed_confidence must be in [0, 1], got "
-                           f"{self.reconstructed_confidence!r}")
+            raise SimError(
+                f"CompletionConfig.reconstructed_confidence must be in [0, 1], got {self.reconstructed_confidence!r}"
+            )
         if not (math.isfinite(self.spacing) and 0.0005 <= self.spacing <= 0.02):
             raise SimError(f"CompletionConfig.spacing must be in [0.0005, 0.02] metres, got {self.spacing!r}")
         if self.mirror_mode not in MIRROR_MODES:
-            raise SimError(f"CompletionConfig.mirror_mode {self.mirror_mode!r} is unknown; allowed: {', '.join(MIRROR_MODES)}")
+            raise SimError(
+                f"CompletionConfig.mirror_mode {self.mirror_mode!r} is unknown; allowed: {', '.join(MIRROR_MODES)}"
+            )
 
 
 @dataclass(frozen=True)
@@ -113,7 +125,9 @@ def partial_cloud(frame: Frame, geom_ids: npt.ArrayLike) -> np.ndarray:
     return backproject(frame, object_mask(frame, np.asarray(geom_ids)))
 
 
-def voxel_merge(points: np.ndarray, voxel: float, confidence: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def voxel_merge(
+    points: np.ndarray, voxel: float, confidence: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Mean point (and mean confidence) per occupied voxel of edge ``voxel`` [m]; deterministic order."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     conf = np.ones(len(points)) if confidence is None else np.asarray(confidence, dtype=np.float64)
@@ -149,8 +163,15 @@ def _free_space_violations(points: np.ndarray, frame: Frame, tol: float) -> int:
     return int(np.count_nonzero((observed > 0) & (z[inside] < observed - tol)))
 
 
-def mirror_cloud(points: np.ndarray, frame: Frame, *, confidence: float = 0.5, mode: str = "axis",
-                 step: float = 0.001, tol: float = 0.004) -> tuple[np.ndarray, np.ndarray]:
+def mirror_cloud(
+    points: np.ndarray,
+    frame: Frame,
+    *,
+    confidence: float = 0.5,
+    mode: str = "axis",
+    step: float = 0.001,
+    tol: float = 0.004,
+) -> tuple[np.ndarray, np.ndarray]:
     """Symmetry completion of a single-view partial cloud of an object standing on a table.
 
     The hidden half is the observed half turned 180 deg about the object's vertical axis
@@ -183,8 +204,10 @@ def mirror_cloud(points: np.ndarray, frame: Frame, *, confidence: float = 0.5, m
     view = p.mean(axis=0) - frame.T_world_cam[:3, 3]
     n = np.array([view[0], view[1], 0.0])
     if np.linalg.norm(n) < 1e-6:
-        raise SimError("mirror completion needs an oblique view: the camera looks straight down at the "
-                       "object, so no vertical symmetry axis can be placed; move the camera or use 'multiview'")
+        raise SimError(
+            "mirror completion needs an oblique view: the camera looks straight down at the "
+            "object, so no vertical symmetry axis can be placed; move the camera or use 'multiview'"
+        )
     n /= np.linalg.norm(n)
     m = np.array([-n[1], n[0], 0.0])
     along, across = p @ n, p @ m
@@ -192,15 +215,19 @@ def mirror_cloud(points: np.ndarray, frame: Frame, *, confidence: float = 0.5, m
     width = across.max() - across.min()
     candidates = np.arange(along.min(), along.max() + width + step, step)
     allowed = max(3, int(0.005 * len(p)))
-    violations = np.array([
-        _free_space_violations(_mirror(p, c_n * n + c_m * m, n, mode), frame, tol) for c_n in candidates])
+    violations = np.array(
+        [_free_space_violations(_mirror(p, c_n * n + c_m * m, n, mode), frame, tol) for c_n in candidates]
+    )
     feasible = candidates[violations <= allowed]
     if len(feasible):
         c_n = float(0.5 * (feasible.min() + feasible.max()))
     else:
         c_n = float(candidates[np.argmin(violations)])
-        log.warning("mirror: no axis position is free of contradictions (best %d of %d points); using it anyway",
-                    violations.min(), len(p))
+        log.warning(
+            "mirror: no axis position is free of contradictions (best %d of %d points); using it anyway",
+            violations.min(),
+            len(p),
+        )
     centre = c_n * n + c_m * m
     log.debug("mirror axis at %s (accepted %d of %d positions)", centre[:2], len(feasible), len(candidates))
     mirrored = _mirror(p, centre, n, mode)
@@ -208,9 +235,18 @@ def mirror_cloud(points: np.ndarray, frame: Frame, *, confidence: float = 0.5, m
     return np.vstack([p, mirrored]), conf
 
 
-def superquadric_cloud(points: np.ndarray, frame: Frame, table_z: float, rng: np.random.Generator, *,
-                       mask: np.ndarray | None = None, confidence: float = 0.5, spacing: float = 0.002, seen_radius: float = 0.004,
-                       tol: float = 0.004) -> tuple[np.ndarray, np.ndarray, Superquadric]:
+def superquadric_cloud(
+    points: np.ndarray,
+    frame: Frame,
+    table_z: float,
+    rng: np.random.Generator,
+    *,
+    mask: np.ndarray | None = None,
+    confidence: float = 0.5,
+    spacing: float = 0.002,
+    seen_radius: float = 0.004,
+    tol: float = 0.004,
+) -> tuple[np.ndarray, np.ndarray, Superquadric]:
     """Shape completion of a single-view partial cloud of an object resting on a table.
 
     A superquadric standing on the table (``sim.perception.superquadric``) is fitted to the observed
@@ -247,8 +283,12 @@ def superquadric_cloud(points: np.ndarray, frame: Frame, table_z: float, rng: np
     samples = samples[hidden]
     free = free_space.violation(samples) > 0
     recon = samples[~free]
-    log.debug("superquadric: %d observed + %d reconstructed points (%d carved by free space)",
-              len(p), len(recon), int(free.sum()))
+    log.debug(
+        "superquadric: %d observed + %d reconstructed points (%d carved by free space)",
+        len(p),
+        len(recon),
+        int(free.sum()),
+    )
     conf = np.concatenate([np.ones(len(p)), np.full(len(recon), float(confidence))])
     return np.vstack([p, recon]), conf, sq
 
@@ -264,8 +304,16 @@ def _orbit(camera: CameraMount, pivot: np.ndarray, angle: float) -> CameraMount:
     return replace(camera, name=f"{camera.name}_view{int(round(math.degrees(angle)))}", pos=pos, quat=quat)
 
 
-def multiview_cloud(scene: Scene, camera: CameraMount, views: int, *, rng: np.random.Generator | None,
-                    noise: DepthNoise = D455_NOISE, first: Frame | None = None, voxel: float = 0.002) -> np.ndarray:
+def multiview_cloud(
+    scene: Scene,
+    camera: CameraMount,
+    views: int,
+    *,
+    rng: np.random.Generator | None,
+    noise: DepthNoise = D455_NOISE,
+    first: Frame | None = None,
+    voxel: float = 0.002,
+) -> np.ndarray:
     """Fused object cloud of ``views`` D455 views on the scene camera's orbit around the object.
 
     Args:
@@ -296,9 +344,17 @@ def multiview_cloud(scene: Scene, camera: CameraMount, views: int, *, rng: np.ra
     return merged
 
 
-def complete(config: CompletionConfig, *, scene: Scene, frame: Frame, camera: CameraMount,
-             obj: SimObject | None = None, rng: np.random.Generator | None = None,
-             camera_rng: np.random.Generator | None = None, noise: DepthNoise = D455_NOISE) -> CompletedCloud:
+def complete(
+    config: CompletionConfig,
+    *,
+    scene: Scene,
+    frame: Frame,
+    camera: CameraMount,
+    obj: SimObject | None = None,
+    rng: np.random.Generator | None = None,
+    camera_rng: np.random.Generator | None = None,
+    noise: DepthNoise = D455_NOISE,
+) -> CompletedCloud:
     """The planner's cloud for the object in ``scene`` seen in ``frame`` from ``camera``.
 
     Args:
@@ -318,14 +374,17 @@ def complete(config: CompletionConfig, *, scene: Scene, frame: Frame, camera: Ca
     if method == "oracle":
         obj = obj if obj is not None else getattr(scene, "obj", None)
         if obj is None or rng is None:
-            raise SimError("completion 'oracle' needs the SimObject (obj= or scene.obj) and the completion "
-                           "stream (rng=)")
+            raise SimError(
+                "completion 'oracle' needs the SimObject (obj= or scene.obj) and the completion stream (rng=)"
+            )
         pts = oracle_cloud(obj, scene.object_pose(), config.oracle_points, rng)
         return CompletedCloud(pts, np.ones(len(pts)), method, len(pts))
     observed = partial_cloud(frame, scene.object_geom_ids)
     if len(observed) == 0:
-        raise SimError(f"the object is not visible from camera {frame.camera!r} (no valid object pixel); "
-                       "aim the camera at the object or move it beyond the minimum range")
+        raise SimError(
+            f"the object is not visible from camera {frame.camera!r} (no valid object pixel); "
+            "aim the camera at the object or move it beyond the minimum range"
+        )
     if method == "none":
         return CompletedCloud(observed, np.ones(len(observed)), method, len(observed))
     if method == "mirror":
@@ -334,8 +393,15 @@ def complete(config: CompletionConfig, *, scene: Scene, frame: Frame, camera: Ca
     if method == "superquadric":
         if rng is None:
             raise SimError("completion 'superquadric' needs the completion stream (rng=) for its surface samples")
-        pts, conf, _ = superquadric_cloud(observed, frame, scene.table_top_z, rng,
-                                          mask=object_mask(frame, scene.object_geom_ids), confidence=config.reconstructed_confidence, spacing=config.spacing)
+        pts, conf, _ = superquadric_cloud(
+            observed,
+            frame,
+            scene.table_top_z,
+            rng,
+            mask=object_mask(frame, scene.object_geom_ids),
+            confidence=config.reconstructed_confidence,
+            spacing=config.spacing,
+        )
         return CompletedCloud(pts, conf, method, len(observed))
     pts = multiview_cloud(scene, camera, config.views, rng=camera_rng, noise=noise, first=frame, voxel=config.voxel)
     return CompletedCloud(pts, np.ones(len(pts)), method, len(pts))

@@ -63,14 +63,13 @@ class DepthNoise:
             if not (np.isfinite(value) and value > 0):
                 raise SimError(f"DepthNoise.{name} must be > 0 metres, got {value!r}")
         if self.baseline > 1.0:
-            raise SimError(f"DepthNoise.baseline {self.baseline} m is implausible; lengths are metres "
-                           "(the D455 has 0.095)")
+            raise SimError(
+                f"DepthNoise.baseline {self.baseline} m is implausible; lengths are metres (the D455 has 0.095)"
+            )
         if not self.min_range < self.max_range:
-            raise SimError(f"DepthNoise needs min_range < max_range, got {self.min_range} and "
-                           f"{self.max_range}")
+            raise SimError(f"DepthNoise needs min_range < max_range, got {self.min_range} and {self.max_range}")
         if int(self.reference_width) != self.reference_width or self.reference_width < 1:
-            raise SimError(f"DepthNoise.reference_width must be a positive integer [px], got "
-                           f"{self.reference_width!r}")
+            raise SimError(f"DepthNoise.reference_width must be a positive integer [px], got {self.reference_width!r}")
         if int(self.edge_width) != self.edge_width or self.edge_width < 0:
             raise SimError(f"DepthNoise.edge_width must be an integer >= 0 [px], got {self.edge_width!r}")
 
@@ -109,8 +108,9 @@ def stereo_shadow(depth: np.ndarray, f_px: float, baseline: float) -> np.ndarray
     return u_right > covered + 0.5
 
 
-def invalid_mask(depth: np.ndarray, width: int, noise: DepthNoise = D455_NOISE,
-                 f_px: float | None = None) -> np.ndarray:
+def invalid_mask(
+    depth: np.ndarray, width: int, noise: DepthNoise = D455_NOISE, f_px: float | None = None
+) -> np.ndarray:
     """Pixels a D455 reports as 0: out of range, on a depth discontinuity, or in the stereo shadow.
 
     Args:
@@ -143,8 +143,9 @@ def invalid_mask(depth: np.ndarray, width: int, noise: DepthNoise = D455_NOISE,
     return bad
 
 
-def apply_depth_noise(depth: np.ndarray, f_px: float, rng: np.random.Generator,
-                      noise: DepthNoise = D455_NOISE) -> np.ndarray:
+def apply_depth_noise(
+    depth: np.ndarray, f_px: float, rng: np.random.Generator, noise: DepthNoise = D455_NOISE
+) -> np.ndarray:
     """A noisy D455 depth image from an ideal one.
 
     Draws exactly H*W standard normals from ``rng`` (whatever the scene), so the camera

@@ -96,8 +96,9 @@ def _cube_directions(n: int) -> np.ndarray:
     t = np.linspace(-1.0, 1.0, n)
     A, B = (g.ravel() for g in np.meshgrid(t, t, indexing="ij"))
     one = np.ones_like(A)
-    faces = [np.column_stack(c) for c in ((one, A, B), (-one, A, B), (A, one, B), (A, -one, B), (A, B, one),
-                                         (A, B, -one))]
+    faces = [
+        np.column_stack(c) for c in ((one, A, B), (-one, A, B), (A, one, B), (A, -one, B), (A, B, one), (A, B, -one))
+    ]
     return np.vstack(faces)
 
 
@@ -110,8 +111,9 @@ def _surface_grid(x: np.ndarray, table_z: float, cube: np.ndarray) -> np.ndarray
     local = cube * axes
     local = local * (_inside_outside(local, axes, e1, e2) ** (-e1 / 2.0))[:, None]
     c, s = math.cos(yaw), math.sin(yaw)
-    return np.column_stack([cx + c * local[:, 0] - s * local[:, 1], cy + s * local[:, 0] + c * local[:, 1],
-                            table_z + a3 + local[:, 2]])
+    return np.column_stack(
+        [cx + c * local[:, 0] - s * local[:, 1], cy + s * local[:, 0] + c * local[:, 1], table_z + a3 + local[:, 2]]
+    )
 
 
 @dataclass(frozen=True)
@@ -142,8 +144,9 @@ class FreeSpace:
     edge_px: float = 1.0
 
     @staticmethod
-    def from_mask(depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, mask: np.ndarray | None,
-                  tol: float = 0.004) -> FreeSpace:
+    def from_mask(
+        depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, mask: np.ndarray | None, tol: float = 0.004
+    ) -> FreeSpace:
         """``FreeSpace`` with the silhouette distance computed from the (H, W) bool object ``mask``."""
         outside = None
         if mask is not None and mask.any():
@@ -183,8 +186,7 @@ class FreeSpace:
         return out
 
 
-def _residuals(x: np.ndarray, pts: np.ndarray, table_z: float, free: FreeSpace | None,
-               cube: np.ndarray) -> np.ndarray:
+def _residuals(x: np.ndarray, pts: np.ndarray, table_z: float, free: FreeSpace | None, cube: np.ndarray) -> np.ndarray:
     a1, a2, a3, e1, e2 = x[:5]
     local = _local(x, pts, table_z)
     F = _inside_outside(local, np.array([a1, a2, a3]), e1, e2)
@@ -194,9 +196,15 @@ def _residuals(x: np.ndarray, pts: np.ndarray, table_z: float, free: FreeSpace |
     return np.concatenate([r, free.violation(_surface_grid(x, table_z, cube))])
 
 
-def fit_superquadric(points: npt.ArrayLike, table_z: float, *, view_dir: npt.ArrayLike | None = None,
-                     free_space: FreeSpace | None = None, f_scale: float = 0.002,
-                     grid: int = 9) -> Superquadric:
+def fit_superquadric(
+    points: npt.ArrayLike,
+    table_z: float,
+    *,
+    view_dir: npt.ArrayLike | None = None,
+    free_space: FreeSpace | None = None,
+    f_scale: float = 0.002,
+    grid: int = 9,
+) -> Superquadric:
     """The superquadric on the plane z = ``table_z`` that best fits the observed ``points``.
 
     The cost is the robust (soft-L1) sum of the points' radial distances plus, with ``free_space``, how
@@ -256,11 +264,21 @@ def fit_superquadric(points: npt.ArrayLike, table_z: float, *, view_dir: npt.Arr
     first = trials[int(np.argmin(costs))]
     best = least_squares(_residuals, first.x, max_nfev=100, **kw)
     a1, a2, a3, e1, e2, cx, cy, yaw = best.x
-    sq = Superquadric(np.array([a1, a2, a3]), (float(e1), float(e2)), np.array([cx, cy, table_z + a3]),
-                      float(math.remainder(yaw, math.pi)))
+    sq = Superquadric(
+        np.array([a1, a2, a3]),
+        (float(e1), float(e2)),
+        np.array([cx, cy, table_z + a3]),
+        float(math.remainder(yaw, math.pi)),
+    )
     rms = float(np.sqrt(np.mean(radial_distance(sq, pts) ** 2)))
-    log.debug("superquadric: axes %s mm, exponents %.2f %.2f, yaw %.1f deg, rms %.2f mm", np.round(1000 * sq.axes, 1),
-              e1, e2, math.degrees(sq.yaw), 1000 * rms)
+    log.debug(
+        "superquadric: axes %s mm, exponents %.2f %.2f, yaw %.1f deg, rms %.2f mm",
+        np.round(1000 * sq.axes, 1),
+        e1,
+        e2,
+        math.degrees(sq.yaw),
+        1000 * rms,
+    )
     return Superquadric(sq.axes, sq.exponents, sq.centre, sq.yaw, rms)
 
 
@@ -268,8 +286,9 @@ def _spow(x: np.ndarray, e: float) -> np.ndarray:
     return np.sign(x) * np.abs(x) ** e
 
 
-def sample_superquadric(sq: Superquadric, spacing: float, rng: np.random.Generator, *,
-                        grid: tuple[int, int] = (96, 192)) -> np.ndarray:
+def sample_superquadric(
+    sq: Superquadric, spacing: float, rng: np.random.Generator, *, grid: tuple[int, int] = (96, 192)
+) -> np.ndarray:
     """World points spread area-uniformly over the superquadric's surface, about one per ``spacing``² [m²].
 
     The surface is tessellated on the (eta, omega) parameter grid, triangles are drawn by area and points
@@ -288,8 +307,12 @@ def sample_superquadric(sq: Superquadric, spacing: float, rng: np.random.Generat
     verts = np.stack([a[0] * ce * _spow(np.cos(W), e2), a[1] * ce * _spow(np.sin(W), e2), a[2] * se], axis=-1)
     i, j = np.meshgrid(np.arange(grid[0] - 1), np.arange(grid[1] - 1), indexing="ij")
     idx = lambda r, c: (r * grid[1] + c).ravel()  # noqa: E731
-    tris = np.concatenate([np.stack([idx(i, j), idx(i + 1, j), idx(i + 1, j + 1)], axis=1),
-                           np.stack([idx(i, j), idx(i + 1, j + 1), idx(i, j + 1)], axis=1)])
+    tris = np.concatenate(
+        [
+            np.stack([idx(i, j), idx(i + 1, j), idx(i + 1, j + 1)], axis=1),
+            np.stack([idx(i, j), idx(i + 1, j + 1), idx(i, j + 1)], axis=1),
+        ]
+    )
     v = verts.reshape(-1, 3)
     A, B, C = v[tris[:, 0]], v[tris[:, 1]], v[tris[:, 2]]
     area = 0.5 * np.linalg.norm(np.cross(B - A, C - A), axis=1)

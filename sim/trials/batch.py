@@ -50,8 +50,18 @@ from sim.config_parse import _coerce, allowed_keys
 from sim.errors import ScenarioError, SimError
 from sim.scenario import Scenario, parse_scenario, scenario_digest
 
-__all__ = ["PLANNERS", "ObjectEntry", "Batch", "TrialUnit", "load_batch", "parse_batch", "expand",
-           "object_seed", "batch_digest", "DEFAULT_TIMEOUT_S"]
+__all__ = [
+    "PLANNERS",
+    "ObjectEntry",
+    "Batch",
+    "TrialUnit",
+    "load_batch",
+    "parse_batch",
+    "expand",
+    "object_seed",
+    "batch_digest",
+    "DEFAULT_TIMEOUT_S",
+]
 
 # Planners a trial can run (``sim.trials.trial.run_trial(..., planner=)``).
 PLANNERS: tuple[str, ...] = ("quickgrasp", "sampler")
@@ -164,11 +174,12 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _object_entry(i: int, entry: Any, defaults: dict[str, Any], root: Path | None, root_seed: int,
-                  label_of: str) -> ObjectEntry:
+def _object_entry(
+    i: int, entry: Any, defaults: dict[str, Any], root: Path | None, root_seed: int, label_of: str
+) -> ObjectEntry:
     where = f"objects[{i}]"
     if not isinstance(entry, dict):
-        raise ScenarioError(f"{where} must be a table ({{ kind = ..., ... }} or {{ scenario = \"box.toml\" }})")
+        raise ScenarioError(f'{where} must be a table ({{ kind = ..., ... }} or {{ scenario = "box.toml" }})')
     from sim.world.objects import ObjectSpec
 
     object_keys = allowed_keys(ObjectSpec)
@@ -180,7 +191,7 @@ def _object_entry(i: int, entry: Any, defaults: dict[str, Any], root: Path | Non
     if "scenario" in entry:
         ref = entry["scenario"]
         if not isinstance(ref, str):
-            raise ScenarioError(f"{where}.scenario = {ref!r} is not a string (a scenario file, e.g. \"box.toml\")")
+            raise ScenarioError(f'{where}.scenario = {ref!r} is not a string (a scenario file, e.g. "box.toml")')
         path = Path(ref) if root is None or Path(ref).is_absolute() else root / ref
         if not path.is_file():
             raise ScenarioError(f"{where}.scenario: file {path} not found (relative paths start at the batch file)")
@@ -191,8 +202,10 @@ def _object_entry(i: int, entry: Any, defaults: dict[str, Any], root: Path | Non
         name = str(ref_data.get("name") or path.stem)
         data = _merge(data, {k: v for k, v in ref_data.items() if k not in ("seed", "name", "description")})
         if any(k in entry for k in object_keys):
-            raise ScenarioError(f"{where} has both scenario and object keys; put object overrides in the grid "
-                                f"or copy the scenario's [object] inline")
+            raise ScenarioError(
+                f"{where} has both scenario and object keys; put object overrides in the grid "
+                f"or copy the scenario's [object] inline"
+            )
     obj = {k: v for k, v in entry.items() if k in object_keys}
     if obj:
         data["object"] = obj
@@ -241,28 +254,27 @@ def _replace_path(obj: Any, path: tuple[str, ...], value: Any) -> Any:
 
 def _grid(table: Any) -> tuple[tuple[str, tuple[Any, ...]], ...]:
     if not isinstance(table, dict):
-        raise ScenarioError("grid must be a table of \"dotted.path\" = [values, ...]")
+        raise ScenarioError('grid must be a table of "dotted.path" = [values, ...]')
     paths = _grid_paths()
     out = []
     for key, values in table.items():
-        where = f"grid.\"{key}\""
+        where = f'grid."{key}"'
         if isinstance(values, dict):
-            raise ScenarioError(f"{where}: write grid keys quoted, e.g. \"object.friction\" = [0.5, 1.0]")
+            raise ScenarioError(f'{where}: write grid keys quoted, e.g. "object.friction" = [0.5, 1.0]')
         if key not in paths:
             raise ScenarioError(f"unknown key {where}; allowed: {', '.join(paths)}")
         if key.endswith(".seed") or key == "object.kind":
             raise ScenarioError(f"{where} cannot be swept (seeds come from the root seed; objects are [[objects]])")
         if not isinstance(values, list) or not values:
             raise ScenarioError(f"{where} = {values!r} must be a non-empty array of values")
-        coerced = tuple(_coerce(v, paths[key], f"\"{key}\"", "grid.") for v in values)
+        coerced = tuple(_coerce(v, paths[key], f'"{key}"', "grid.") for v in values)
         if len(set(map(repr, coerced))) != len(coerced):
             raise ScenarioError(f"{where} repeats a value")
         out.append((key, coerced))
     return tuple(out)
 
 
-def parse_batch(data: dict[str, Any], *, label: str = "<string>", root: Path | None = None,
-                source: str = "") -> Batch:
+def parse_batch(data: dict[str, Any], *, label: str = "<string>", root: Path | None = None, source: str = "") -> Batch:
     """A ``Batch`` from a parsed TOML document.
 
     Args:
@@ -321,8 +333,17 @@ def _parse_batch(data: dict[str, Any], label: str, root: Path | None, source: st
     if dupes:
         raise ScenarioError(f"objects: label {dupes[0]!r} is used twice; give one a different name = ...")
     grid = _grid(data.get("grid", {}))
-    batch = Batch(name=name, seed=seed, objects=tuple(entries), poses=poses, planners=tuple(planners),
-                  timeout_s=float(timeout), description=data.get("description", ""), grid=grid, source=source)
+    batch = Batch(
+        name=name,
+        seed=seed,
+        objects=tuple(entries),
+        poses=poses,
+        planners=tuple(planners),
+        timeout_s=float(timeout),
+        description=data.get("description", ""),
+        grid=grid,
+        source=source,
+    )
     for e in entries:  # every grid point must resolve for every object: fail now, not mid-batch
         for point in _points(batch):
             _resolve(e, point)
@@ -342,10 +363,9 @@ def _resolve(entry: ObjectEntry, point: tuple[tuple[str, Any], ...]) -> Scenario
         try:
             scenario = _replace_path(scenario, tuple(key.split(".")), value)
         except (SimError, ValueError, TypeError) as exc:
-            raise ScenarioError(f"grid.\"{key}\" = {value!r} is not valid for object {entry.label!r}: {exc}") from None
+            raise ScenarioError(f'grid."{key}" = {value!r} is not valid for object {entry.label!r}: {exc}') from None
     if point:
-        scenario = dataclasses.replace(
-            scenario, name=f"{entry.label}[" + ",".join(f"{k}={v}" for k, v in point) + "]")
+        scenario = dataclasses.replace(scenario, name=f"{entry.label}[" + ",".join(f"{k}={v}" for k, v in point) + "]")
     return scenario
 
 
@@ -365,8 +385,9 @@ def expand(batch: Batch) -> list[TrialUnit]:
 def batch_digest(batch: Batch) -> str:
     """sha256 (16 hex) of what the batch's results depend on: root seed, poses, planners, scenarios."""
     units = expand(batch)
-    text = json.dumps({"seed": batch.seed, "keys": sorted(map(list, {u.key for u in units}))},
-                      sort_keys=True, separators=(",", ":"))
+    text = json.dumps(
+        {"seed": batch.seed, "keys": sorted(map(list, {u.key for u in units}))}, sort_keys=True, separators=(",", ":")
+    )
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
 

@@ -47,31 +47,59 @@ def _default_workers() -> int:
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Add ``batch`` and ``report`` to the ``quickgrasp-sim`` sub-command parsers."""
     batch = subparsers.add_parser(
-        "batch", help="run a batch of trials (objects x poses x planners), resumable, in parallel",
+        "batch",
+        help="run a batch of trials (objects x poses x planners), resumable, in parallel",
         description="Run every trial of the batch file SCENARIO (e.g. scenarios/trio_batch.toml) on local worker "
-                    "processes or Ray, appending each result to DIR/trials.jsonl as it ends. Rerunning the same "
-                    "command resumes: finished trials are never repeated. A trial that raises, runs past the time "
-                    "limit or kills its worker is recorded with its reason. Ctrl-C stops cleanly.")
+        "processes or Ray, appending each result to DIR/trials.jsonl as it ends. Rerunning the same "
+        "command resumes: finished trials are never repeated. A trial that raises, runs past the time "
+        "limit or kills its worker is recorded with its reason. Ctrl-C stops cleanly.",
+    )
     batch.add_argument("scenario", type=Path, help="batch TOML file, e.g. scenarios/trio_batch.toml")
     batch.add_argument("--out", type=Path, required=True, help="results folder (created; reused to resume)")
-    batch.add_argument("--workers", type=int, default=_default_workers(),
-                       help="parallel trials: worker processes, or CPUs of a Ray instance started here "
-                            "(default: the CPUs available, %(default)s)")
-    batch.add_argument("--backend", choices=("local", "ray"), default="local",
-                       help="local worker processes (default) or Ray tasks (pip install 'quickgrasp[ray]')")
-    batch.add_argument("--ray-address", default=None,
-                       help="an existing Ray cluster (e.g. auto or ray://HOST:10001); default: start a local one")
-    batch.add_argument("--video-every", type=int, default=0, metavar="K",
-                       help="write an mp4 of every K-th trial to DIR/videos (default 0: none)")
-    batch.add_argument("--timeout", type=float, default=None, metavar="S",
-                       help="per-trial wall-time limit in seconds (default: the batch file's timeout_s)")
-    batch.set_defaults(handler=lambda ns: batch_command(BatchArgs(
-        ns.scenario, ns.out, ns.workers, ns.backend, ns.ray_address, ns.video_every, ns.timeout)))
+    batch.add_argument(
+        "--workers",
+        type=int,
+        default=_default_workers(),
+        help="parallel trials: worker processes, or CPUs of a Ray instance started here "
+        "(default: the CPUs available, %(default)s)",
+    )
+    batch.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local worker processes (default) or Ray tasks (pip install 'quickgrasp[ray]')",
+    )
+    batch.add_argument(
+        "--ray-address",
+        default=None,
+        help="an existing Ray cluster (e.g. auto or ray://HOST:10001); default: start a local one",
+    )
+    batch.add_argument(
+        "--video-every",
+        type=int,
+        default=0,
+        metavar="K",
+        help="write an mp4 of every K-th trial to DIR/videos (default 0: none)",
+    )
+    batch.add_argument(
+        "--timeout",
+        type=float,
+        default=None,
+        metavar="S",
+        help="per-trial wall-time limit in seconds (default: the batch file's timeout_s)",
+    )
+    batch.set_defaults(
+        handler=lambda ns: batch_command(
+            BatchArgs(ns.scenario, ns.out, ns.workers, ns.backend, ns.ray_address, ns.video_every, ns.timeout)
+        )
+    )
 
     report = subparsers.add_parser(
-        "report", help="write report.md, report.html and trials.csv for a batch's results folder",
+        "report",
+        help="write report.md, report.html and trials.csv for a batch's results folder",
         description="Summarise DIR/trials.jsonl: lift success per object and planner (Wilson 95 %% intervals), "
-                    "closing displacement, slip, timings, failure reasons, the worst trials and how to re-run them.")
+        "closing displacement, slip, timings, failure reasons, the worst trials and how to re-run them.",
+    )
     report.add_argument("folder", type=Path, metavar="DIR", help="a batch's --out folder")
     report.add_argument("--out", type=Path, default=None, help="where to write the report (default: DIR)")
     report.set_defaults(handler=lambda ns: report_command(ReportArgs(ns.folder, ns.out)))
@@ -103,25 +131,41 @@ def batch_command(args: BatchArgs) -> int:
     store.write_meta(batch, command=["quickgrasp-sim", "batch", *sys.argv[2:]] if len(sys.argv) > 1 else None)
     units = expand(batch)
     done = sum(u.key in store for u in units)
-    print(f"quickgrasp-sim batch: {batch.name}: {len(units)} trials ({len(batch.objects)} objects x "
-          f"{batch.poses} poses x {len(batch.planners)} planners"
-          + (f" x {len(units) // (len(batch.objects) * batch.poses * len(batch.planners))} grid points" if batch.grid else "")
-          + f"), {done} already in {args.out}; {args.backend} backend, {args.workers} workers", file=sys.stderr)
+    print(
+        f"quickgrasp-sim batch: {batch.name}: {len(units)} trials ({len(batch.objects)} objects x "
+        f"{batch.poses} poses x {len(batch.planners)} planners"
+        + (
+            f" x {len(units) // (len(batch.objects) * batch.poses * len(batch.planners))} grid points"
+            if batch.grid
+            else ""
+        )
+        + f"), {done} already in {args.out}; {args.backend} backend, {args.workers} workers",
+        file=sys.stderr,
+    )
     if store.discarded:
         print(f"  discarded a half-written last line ({store.discarded} bytes) of {store.path}", file=sys.stderr)
     progress = Progress(len(units), done, name=batch.name)
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)  # `kill` stops as cleanly as Ctrl-C
     try:
-        summary = run_batch(units, store, workers=args.workers, backend=args.backend,
-                            timeout_s=args.timeout if args.timeout is not None else batch.timeout_s,
-                            video_every=args.video_every, ray_address=args.ray_address, progress=progress)
+        summary = run_batch(
+            units,
+            store,
+            workers=args.workers,
+            backend=args.backend,
+            timeout_s=args.timeout if args.timeout is not None else batch.timeout_s,
+            video_every=args.video_every,
+            ray_address=args.ray_address,
+            progress=progress,
+        )
     finally:
         signal.signal(signal.SIGTERM, previous)
         progress.close()
         store.close()
     outcomes = ", ".join(f"{k} {v}" for k, v in sorted(summary.failures.items(), key=lambda kv: -kv[1])) or "none"
-    print(f"ran {summary.ran} trials in {summary.wall_s:.1f} s ({60 * summary.ran / max(summary.wall_s, 1e-9):.1f} "
-          f"trials/min): {outcomes}; {len(store)}/{len(units)} stored in {store.path}")
+    print(
+        f"ran {summary.ran} trials in {summary.wall_s:.1f} s ({60 * summary.ran / max(summary.wall_s, 1e-9):.1f} "
+        f"trials/min): {outcomes}; {len(store)}/{len(units)} stored in {store.path}"
+    )
     if summary.interrupted:
         print(f"interrupted: {summary.remaining} trials left; rerun the same command to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -136,11 +180,15 @@ def report_command(args: ReportArgs) -> int:
     from sim.trials.store import TRIALS_FILE
 
     if not (args.folder / TRIALS_FILE).is_file():  # bad input (exit 2), not a failure of the testbed
-        raise ScenarioError(f"{args.folder} has no {TRIALS_FILE}; run `quickgrasp-sim batch SCENARIO --out "
-                            f"{args.folder}` first")
+        raise ScenarioError(
+            f"{args.folder} has no {TRIALS_FILE}; run `quickgrasp-sim batch SCENARIO --out {args.folder}` first"
+        )
     paths = write_report(args.folder, out=args.out)
-    print("wrote " + ", ".join(str(paths[n]) for n in ("report.md", "report.html", "trials.csv"))
-          + f" and {sum(1 for n in paths if n.endswith('.png'))} figures")
+    print(
+        "wrote "
+        + ", ".join(str(paths[n]) for n in ("report.md", "report.html", "trials.csv"))
+        + f" and {sum(1 for n in paths if n.endswith('.png'))} figures"
+    )
     return EXIT_OK
 
 

@@ -151,7 +151,11 @@ def _render_times(scene: Scene, config: BenchConfig) -> dict[str, float]:
         finally:
             model.vis.quality.offsamples = samples
         with renderer:
-            modes = (("rgb", False, False), ("depth", True, False), ("seg", False, True)) if not label else (("rgb", False, False),)
+            modes = (
+                (("rgb", False, False), ("depth", True, False), ("seg", False, True))
+                if not label
+                else (("rgb", False, False),)
+            )
             for mode, depth, seg in modes:
                 renderer.enable_depth_rendering() if depth else renderer.disable_depth_rendering()
                 renderer.enable_segmentation_rendering() if seg else renderer.disable_segmentation_rendering()
@@ -162,7 +166,9 @@ def _render_times(scene: Scene, config: BenchConfig) -> dict[str, float]:
                     renderer.render()
 
                 frame()  # warm-up: first render compiles shaders and uploads textures
-                out[mode + label] = _median_time(lambda: [frame() for _ in range(config.frames)], config.repeats) / config.frames * 1e3
+                out[mode + label] = (
+                    _median_time(lambda: [frame() for _ in range(config.frames)], config.repeats) / config.frames * 1e3
+                )
     from sim.perception.camera import CameraRenderer
 
     rng = np.random.default_rng(0)

@@ -16,8 +16,7 @@ import numpy as np
 from sim.errors import ScenarioError
 from sim.perception.completion import CompletedCloud
 
-__all__ = ["PlannedGrasp", "PlannerOutput", "Planner", "QuickGraspPlanner", "SamplerPlanner", "PLANNERS",
-           "get_planner"]
+__all__ = ["PlannedGrasp", "PlannerOutput", "Planner", "QuickGraspPlanner", "SamplerPlanner", "PLANNERS", "get_planner"]
 
 GRIPPER = "2f85"  # the testbed's gripper is the Robotiq 2F-85
 
@@ -85,8 +84,11 @@ class SamplerPlanner:
         order = range(len(g))  # already ranked: antipodal hands first, then by antipodal score
         grasps = tuple(PlannedGrasp(g.poses[i], float(g.widths[i]), g.contacts[i], g.normals[i], float(g.scores[i]))
                        for i in order)  # fmt: skip
-        reason = (f"{len(g)} sampled hands, {int(np.sum(g.antipodal))} antipodal" if len(g)
-                  else "no sampled hand survived the collision and closing-region tests")
+        reason = (
+            f"{len(g)} sampled hands, {int(np.sum(g.antipodal))} antipodal"
+            if len(g)
+            else "no sampled hand survived the collision and closing-region tests"
+        )
         return PlannerOutput(grasps, reason, ms, dict(result.stats))
 
 

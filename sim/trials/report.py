@@ -111,8 +111,12 @@ def group_results(results: Sequence[TrialResult]) -> list[Group]:
             order.append(label)
         cells[(label, r.planner)].append(r)
     planners = sorted({p for _, p in cells})
-    return [Group(label, p, tuple(sorted(cells[(label, p)], key=lambda r: r.trial)))
-            for label in order for p in planners if (label, p) in cells]
+    return [
+        Group(label, p, tuple(sorted(cells[(label, p)], key=lambda r: r.trial)))
+        for label in order
+        for p in planners
+        if (label, p) in cells
+    ]
 
 
 def _by_planner(results: Sequence[TrialResult]) -> dict[str, list[TrialResult]]:
@@ -130,15 +134,27 @@ def _wall_s(r: TrialResult) -> float | None:
 
 # -- figures ----------------------------------------------------------------------------------------
 
+
 def _plt():
     import matplotlib
 
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 
-    plt.rcParams.update({"font.size": 9, "axes.titlesize": 10, "axes.labelsize": 9, "legend.fontsize": 8,
-                         "figure.dpi": 100, "savefig.dpi": 200, "axes.grid": True, "grid.alpha": 0.3,
-                         "axes.spines.top": False, "axes.spines.right": False})
+    plt.rcParams.update(
+        {
+            "font.size": 9,
+            "axes.titlesize": 10,
+            "axes.labelsize": 9,
+            "legend.fontsize": 8,
+            "figure.dpi": 100,
+            "savefig.dpi": 200,
+            "axes.grid": True,
+            "grid.alpha": 0.3,
+            "axes.spines.top": False,
+            "axes.spines.right": False,
+        }
+    )
     return plt
 
 
@@ -172,9 +188,19 @@ def _fig_lift(groups: list[Group], planners: list[str]) -> bytes:
             ys.append(p)
             lo.append(max(0.0, p - a))
             hi.append(max(0.0, b - p))
-        ax.bar(xs, ys, width * 0.95, yerr=[lo, hi], capsize=2, label=planner, color=_COLOURS[j % len(_COLOURS)],
-               error_kw={"elinewidth": 0.8})
-    ax.set_xticks(range(len(labels)), labels, rotation=40 if len(labels) > 4 else 0, ha="right" if len(labels) > 4 else "center")
+        ax.bar(
+            xs,
+            ys,
+            width * 0.95,
+            yerr=[lo, hi],
+            capsize=2,
+            label=planner,
+            color=_COLOURS[j % len(_COLOURS)],
+            error_kw={"elinewidth": 0.8},
+        )
+    ax.set_xticks(
+        range(len(labels)), labels, rotation=40 if len(labels) > 4 else 0, ha="right" if len(labels) > 4 else "center"
+    )
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("lift success (Wilson 95 %)")
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
@@ -190,10 +216,23 @@ def _boxes(ax, data: list[list[float]], names: list[str], ylabel: str, title: st
     rng = np.random.default_rng(0)  # fixed jitter: the figure is byte-stable
     for i, d in enumerate(data):
         if d:
-            ax.scatter(i + 1 + rng.uniform(-0.12, 0.12, len(d)), d, s=6, alpha=0.5,
-                       color=_COLOURS[i % len(_COLOURS)], linewidths=0)
-        ax.annotate(f"n={len(d)}", (i + 1, 0), xycoords=("data", "axes fraction"), xytext=(0, 2),
-                    textcoords="offset points", ha="center", fontsize=7)
+            ax.scatter(
+                i + 1 + rng.uniform(-0.12, 0.12, len(d)),
+                d,
+                s=6,
+                alpha=0.5,
+                color=_COLOURS[i % len(_COLOURS)],
+                linewidths=0,
+            )
+        ax.annotate(
+            f"n={len(d)}",
+            (i + 1, 0),
+            xycoords=("data", "axes fraction"),
+            xytext=(0, 2),
+            textcoords="offset points",
+            ha="center",
+            fontsize=7,
+        )
     ax.set_ylabel(ylabel)
     ax.set_title(title)
 
@@ -211,9 +250,17 @@ def _fig_pairs(per: dict[str, list[TrialResult]], specs: list[tuple[Any, str, st
 
 # One fixed colour per outcome, the same in every report.
 _OUTCOME_COLOURS = {
-    "lifted": "#2ca02c", "no_grasp": "#7f7f7f", "ik_unreachable": "#bcbd22", "collision": "#8c564b",
-    "missed": "#ff7f0e", "dropped": "#d62728", "slipped": "#e377c2", "sim_unstable": "#9467bd",
-    "error": "#000000", "timeout": "#17becf", "crashed": "#1f1f5f",
+    "lifted": "#2ca02c",
+    "no_grasp": "#7f7f7f",
+    "ik_unreachable": "#bcbd22",
+    "collision": "#8c564b",
+    "missed": "#ff7f0e",
+    "dropped": "#d62728",
+    "slipped": "#e377c2",
+    "sim_unstable": "#9467bd",
+    "error": "#000000",
+    "timeout": "#17becf",
+    "crashed": "#1f1f5f",
 }
 
 
@@ -236,6 +283,7 @@ def _fig_failures(per: dict[str, list[TrialResult]]) -> bytes:
 
 # -- tables -----------------------------------------------------------------------------------------
 
+
 def _f(value: float | None, fmt: str = ".1f") -> str:
     return "–" if value is None else format(value, fmt)
 
@@ -255,22 +303,53 @@ def _planner_rows(per: dict[str, list[TrialResult]]) -> list[list[str]]:
     rows = []
     for planner, rs in per.items():
         g = Group("", planner, tuple(rs))
-        rows.append([planner, str(g.n), _rate(g.lifted, g.n), _rate(g.held, g.n),
-                     _f(g.median("closing_displacement_mm"), ".2f"), _f(g.median("slip_total_mm"), ".2f"),
-                     _f(g.median("plan_ms"), ".0f"), _f(_median([w for w in map(_wall_s, rs) if w is not None]), ".2f")])
+        rows.append(
+            [
+                planner,
+                str(g.n),
+                _rate(g.lifted, g.n),
+                _rate(g.held, g.n),
+                _f(g.median("closing_displacement_mm"), ".2f"),
+                _f(g.median("slip_total_mm"), ".2f"),
+                _f(g.median("plan_ms"), ".0f"),
+                _f(_median([w for w in map(_wall_s, rs) if w is not None]), ".2f"),
+            ]
+        )
     return rows
 
 
-_PLANNER_HEAD = ["planner", "trials", "lifted [Wilson 95 %]", "held, slip within threshold",
-                 "median closing displacement [mm]", "median slip [mm]", "median plan [ms]", "median trial wall [s]"]
-_OBJECT_HEAD = ["object", "planner", "lifted [Wilson 95 %]", "median closing disp. [mm]", "median slip [mm]",
-                "failures"]
+_PLANNER_HEAD = [
+    "planner",
+    "trials",
+    "lifted [Wilson 95 %]",
+    "held, slip within threshold",
+    "median closing displacement [mm]",
+    "median slip [mm]",
+    "median plan [ms]",
+    "median trial wall [s]",
+]
+_OBJECT_HEAD = [
+    "object",
+    "planner",
+    "lifted [Wilson 95 %]",
+    "median closing disp. [mm]",
+    "median slip [mm]",
+    "failures",
+]
 
 
 def _object_rows(groups: list[Group]) -> list[list[str]]:
-    return [[g.label, g.planner, _rate(g.lifted, g.n), _f(g.median("closing_displacement_mm"), ".2f"),
-             _f(g.median("slip_total_mm"), ".2f"),
-             ", ".join(f"{k} {v}" for k, v in g.failures.most_common()) or "–"] for g in groups]
+    return [
+        [
+            g.label,
+            g.planner,
+            _rate(g.lifted, g.n),
+            _f(g.median("closing_displacement_mm"), ".2f"),
+            _f(g.median("slip_total_mm"), ".2f"),
+            ", ".join(f"{k} {v}" for k, v in g.failures.most_common()) or "–",
+        ]
+        for g in groups
+    ]
 
 
 def _failure_rows(per: dict[str, list[TrialResult]]) -> tuple[list[str], list[list[str]]]:
@@ -290,19 +369,41 @@ def _rerun(r: TrialResult, meta: dict[str, Any] | None, root: Path) -> str:
     entry = (meta or {}).get("scenarios", {}).get(r.scenario_digest, {})
     scenario = root / entry["file"] if "file" in entry else Path(f"<scenario {r.scenario}>")
     name = re.sub(r"[^A-Za-z0-9_.-]+", "_", f"{r.scenario}_{r.planner}_trial{r.trial}")
-    return (f"quickgrasp-sim run {scenario} --out {root / 'rerun' / name} --planner {r.planner} "
-            f"--first {r.trial} --trials 1 --video")
+    return (
+        f"quickgrasp-sim run {scenario} --out {root / 'rerun' / name} --planner {r.planner} "
+        f"--first {r.trial} --trials 1 --video"
+    )
 
 
 def _worst_rows(results: Sequence[TrialResult], meta: dict[str, Any] | None, root: Path) -> list[list[str]]:
     worst = sorted(results, key=_badness)[:_WORST]
-    return [[_label(r), r.planner, str(r.trial), str(r.seed), r.failure.value if r.failure else "ok",
-             _f(r.closing_displacement_mm, ".2f"), _f(r.slip_total_mm, ".2f"), r.detail[:80],
-             f"`{_rerun(r, meta, root)}`"] for r in worst]
+    return [
+        [
+            _label(r),
+            r.planner,
+            str(r.trial),
+            str(r.seed),
+            r.failure.value if r.failure else "ok",
+            _f(r.closing_displacement_mm, ".2f"),
+            _f(r.slip_total_mm, ".2f"),
+            r.detail[:80],
+            f"`{_rerun(r, meta, root)}`",
+        ]
+        for r in worst
+    ]
 
 
-_WORST_HEAD = ["object", "planner", "trial", "seed", "outcome", "closing disp. [mm]", "slip [mm]", "detail",
-               "re-run with a video"]
+_WORST_HEAD = [
+    "object",
+    "planner",
+    "trial",
+    "seed",
+    "outcome",
+    "closing disp. [mm]",
+    "slip [mm]",
+    "detail",
+    "re-run with a video",
+]
 
 
 def _md_table(head: list[str], rows: list[list[str]]) -> str:
@@ -338,11 +439,19 @@ def _write_csv(path: Path, results: Sequence[TrialResult]) -> None:
         for r in results:
             d = r.to_dict()
             batch = r.extra.get("batch", {})
-            w.writerow([_label(r), *("" if d[n] is None else d[n] for n in names), batch.get("unit", ""),
-                        batch.get("wall_s", ""), json.dumps(batch.get("grid", {}), sort_keys=True)])
+            w.writerow(
+                [
+                    _label(r),
+                    *("" if d[n] is None else d[n] for n in names),
+                    batch.get("unit", ""),
+                    batch.get("wall_s", ""),
+                    json.dumps(batch.get("grid", {}), sort_keys=True),
+                ]
+            )
 
 
 # -- the report -------------------------------------------------------------------------------------
+
 
 def write_report(root: str | Path, *, out: str | Path | None = None) -> dict[str, Path]:
     """Write ``report.md``, ``report.html``, ``trials.csv`` and ``figures/*.png`` for results folder ``root``.
@@ -374,12 +483,14 @@ def write_report(root: str | Path, *, out: str | Path | None = None) -> dict[str
     planners = list(per)
     figures = {
         "lift_success.png": _fig_lift(groups, planners),
-        "displacement_slip.png": _fig_pairs(per, [
-            (lambda r: r.closing_displacement_mm, "mm", "Closing displacement"),
-            (lambda r: r.slip_total_mm, "mm", "Slip (closed to end)")]),
-        "timing.png": _fig_pairs(per, [
-            (lambda r: r.plan_ms, "ms", "Plan time"),
-            (_wall_s, "s", "Trial wall time")]),
+        "displacement_slip.png": _fig_pairs(
+            per,
+            [
+                (lambda r: r.closing_displacement_mm, "mm", "Closing displacement"),
+                (lambda r: r.slip_total_mm, "mm", "Slip (closed to end)"),
+            ],
+        ),
+        "timing.png": _fig_pairs(per, [(lambda r: r.plan_ms, "ms", "Plan time"), (_wall_s, "s", "Trial wall time")]),
         "failures.png": _fig_failures(per),
     }
     paths: dict[str, Path] = {}
@@ -396,8 +507,12 @@ def write_report(root: str | Path, *, out: str | Path | None = None) -> dict[str
         commit += " (with local changes)"
     about = [
         ("batch", f"{b.get('name', '?')} ({b.get('description', '')})".strip()),
-        ("trials", f"{len(results)} finished" + (f" of {total}" if total else "")
-         + ("" if not total or len(results) >= total else " (incomplete: rerun the batch command to resume)")),
+        (
+            "trials",
+            f"{len(results)} finished"
+            + (f" of {total}" if total else "")
+            + ("" if not total or len(results) >= total else " (incomplete: rerun the batch command to resume)"),
+        ),
         ("root seed", str(b.get("seed", "?"))),
         ("planners", ", ".join(b.get("planners", planners))),
         ("poses per object", str(b.get("poses", "?"))),
@@ -419,11 +534,11 @@ def write_report(root: str | Path, *, out: str | Path | None = None) -> dict[str
     ]
     captions = {
         "lift_success.png": "Lift success per object and planner; bars are the fraction of trials lifted "
-                            "(object ≥ the lift threshold above its start and between both pads at the end), "
-                            "whiskers the Wilson 95 % interval.",
+        "(object ≥ the lift threshold above its start and between both pads at the end), "
+        "whiskers the Wilson 95 % interval.",
         "displacement_slip.png": "Closing displacement (object translation from first pad contact to closed) and "
-                                 "slip (object motion in the TCP frame from closed to the end) per planner; boxes are "
-                                 "quartiles, points individual trials.",
+        "slip (object motion in the TCP frame from closed to the end) per planner; boxes are "
+        "quartiles, points individual trials.",
         "timing.png": "Plan time and wall time per trial.",
         "failures.png": "Outcome of every trial per planner.",
     }
@@ -431,9 +546,12 @@ def write_report(root: str | Path, *, out: str | Path | None = None) -> dict[str
 
     md = [f"# {title}", ""]
     md += [f"- **{k}**: {v}" for k, v in about] + [""]
-    md += ["Lift success is the fraction of trials whose object was lifted and still between both pads at the end; "
-           "intervals are Wilson 95 %. Error, timeout and crashed trials (the testbed, not the planner, failed) "
-           "are counted as not lifted.", ""]
+    md += [
+        "Lift success is the fraction of trials whose object was lifted and still between both pads at the end; "
+        "intervals are Wilson 95 %. Error, timeout and crashed trials (the testbed, not the planner, failed) "
+        "are counted as not lifted.",
+        "",
+    ]
     for heading, head, rows in sections[:1]:
         md += [f"## {heading}", "", _md_table(head, rows), ""]
     for name in FIGURES:
@@ -443,22 +561,28 @@ def write_report(root: str | Path, *, out: str | Path | None = None) -> dict[str
     paths["report.md"] = out / "report.md"
     paths["report.md"].write_text("\n".join(md), encoding="utf-8")
 
-    css = ("body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
-           "table{border-collapse:collapse;margin:1em 0;font-size:0.9em}th,td{border:1px solid #ccc;padding:3px 6px;"
-           "text-align:left;vertical-align:top}th{background:#f3f3f3}img{max-width:100%}code{font-size:0.85em}"
-           "figure{margin:1.5em 0}figcaption{font-size:0.9em;color:#555}")
+    css = (
+        "body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
+        "table{border-collapse:collapse;margin:1em 0;font-size:0.9em}th,td{border:1px solid #ccc;padding:3px 6px;"
+        "text-align:left;vertical-align:top}th{background:#f3f3f3}img{max-width:100%}code{font-size:0.85em}"
+        "figure{margin:1.5em 0}figcaption{font-size:0.9em;color:#555}"
+    )
     body = [f"<h1>{html.escape(title)}</h1>", "<ul>"]
     body += [f"<li><b>{html.escape(k)}</b>: {html.escape(v)}</li>" for k, v in about] + ["</ul>"]
     for heading, head, rows in sections[:1]:
         body += [f"<h2>{html.escape(heading)}</h2>", _html_table(head, rows)]
     for name in FIGURES:
         data = base64.b64encode(figures[name]).decode("ascii")
-        body += [f'<figure><img alt="{name}" src="data:image/png;base64,{data}">'
-                 f"<figcaption>{html.escape(captions[name])}</figcaption></figure>"]
+        body += [
+            f'<figure><img alt="{name}" src="data:image/png;base64,{data}">'
+            f"<figcaption>{html.escape(captions[name])}</figcaption></figure>"
+        ]
     for heading, head, rows in sections[1:]:
         body += [f"<h2>{html.escape(heading)}</h2>", _html_table(head, rows) if rows else "<p>none</p>"]
-    page = (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>'
-            f"<style>{css}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+    page = (
+        f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>'
+        f"<style>{css}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n"
+    )
     paths["report.html"] = out / "report.html"
     paths["report.html"].write_text(page, encoding="utf-8")
 

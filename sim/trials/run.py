@@ -88,7 +88,9 @@ def summarize(results: list[TrialResult], videos: Iterable[str] = ()) -> RunSumm
         failures=dict(Counter(r.failure.value for r in results if r.failure is not None)),
         median_closing_displacement_mm=_median(closing),
         max_closing_displacement_mm=max(closing) if closing else None,
-        median_closing_rotation_deg=_median([r.closing_rotation_deg for r in results if r.closing_rotation_deg is not None]),
+        median_closing_rotation_deg=_median(
+            [r.closing_rotation_deg for r in results if r.closing_rotation_deg is not None]
+        ),
         median_slip_mm=_median([r.slip_total_mm for r in results if r.slip_total_mm is not None]),
         median_contact_error_mm=_median([r.contact_error_mm for r in results if r.contact_error_mm is not None]),
         median_plan_ms=_median([r.plan_ms for r in results if r.plan_ms is not None]),
@@ -107,9 +109,17 @@ def _write_json(path: Path, data: dict) -> None:
     atomic_write_text(path, json.dumps(data, indent=2, allow_nan=False) + "\n", fsync=True)
 
 
-def run_trials(scenario: Scenario, trials: Iterable[int], *, out: Path, planner: str = "quickgrasp",
-               video: bool = False, overwrite: bool = False, status: Callable[[str], None] | None = None,
-               scenario_path: Path | None = None) -> RunSummary:
+def run_trials(
+    scenario: Scenario,
+    trials: Iterable[int],
+    *,
+    out: Path,
+    planner: str = "quickgrasp",
+    video: bool = False,
+    overwrite: bool = False,
+    status: Callable[[str], None] | None = None,
+    scenario_path: Path | None = None,
+) -> RunSummary:
     """Run ``trials`` of ``scenario`` one after another; append each result to ``out/trials.jsonl`` as it ends
     (flushed and fsynced), then write ``out/summary.json``.
 
@@ -149,8 +159,12 @@ def run_trials(scenario: Scenario, trials: Iterable[int], *, out: Path, planner:
             if path is not None:
                 videos.append(str(path))
             outcome = "lifted" if result.lifted else f"failed: {result.failure.value if result.failure else ''}"
-            print(f"[{n + 1}/{len(indices)}] trial {index}: {outcome} — {result.detail} "
-                  f"({time.perf_counter() - t0:.1f} s)", file=sys.stderr, flush=True)
+            print(
+                f"[{n + 1}/{len(indices)}] trial {index}: {outcome} — {result.detail} "
+                f"({time.perf_counter() - t0:.1f} s)",
+                file=sys.stderr,
+                flush=True,
+            )
     summary = summarize(results, videos)
     data = summary.to_dict()
     data["scenario_file"] = str(scenario_path) if scenario_path else None

@@ -33,8 +33,16 @@ from sim.trials.batch import Batch, TrialUnit, expand
 from sim.trials.result import FailureReason, TrialResult
 from sim.trials.store import ResultStore
 
-__all__ = ["BACKENDS", "TrialFn", "BatchSummary", "Progress", "run_batch", "failure_result", "video_path",
-           "worker_threads"]
+__all__ = [
+    "BACKENDS",
+    "TrialFn",
+    "BatchSummary",
+    "Progress",
+    "run_batch",
+    "failure_result",
+    "video_path",
+    "worker_threads",
+]
 
 log = logging.getLogger(__name__)
 
@@ -80,9 +88,18 @@ def failure_result(unit: TrialUnit, reason: FailureReason, detail: str) -> Trial
     """The result recorded for a unit whose trial produced none (it raised, timed out or crashed)."""
     s = unit.scenario
     return TrialResult(
-        scenario=s.name, seed=s.seed, trial=unit.trial, planner=unit.planner, object=s.object.name,
-        lifted=False, failure=reason, detail=detail, scenario_digest=unit.digest,
-        completion=s.completion.method, oracle=s.completion.method == "oracle")
+        scenario=s.name,
+        seed=s.seed,
+        trial=unit.trial,
+        planner=unit.planner,
+        object=s.object.name,
+        lifted=False,
+        failure=reason,
+        detail=detail,
+        scenario_digest=unit.digest,
+        completion=s.completion.method,
+        oracle=s.completion.method == "oracle",
+    )
 
 
 def video_path(root: Path, unit: TrialUnit, video_every: int) -> Path | None:
@@ -98,8 +115,9 @@ def _finish(unit: TrialUnit, result: TrialResult, wall_s: float, cpu_s: float | 
     if not result.scenario_digest:
         result = dataclasses.replace(result, scenario_digest=unit.digest)
     if result.key != unit.key:
-        return failure_result(unit, FailureReason.ERROR,
-                              f"the trial function returned trial {result.key}, not {unit.key}")
+        return failure_result(
+            unit, FailureReason.ERROR, f"the trial function returned trial {result.key}, not {unit.key}"
+        )
     extra = dict(result.extra)
     extra["batch"] = {**unit.batch_info(), "wall_s": round(wall_s, 4)}
     if cpu_s is not None:  # CPU time of the worker process (all its threads) during the trial
@@ -109,8 +127,7 @@ def _finish(unit: TrialUnit, result: TrialResult, wall_s: float, cpu_s: float | 
 
 def _error_result(unit: TrialUnit, tb: str) -> TrialResult:
     """ERROR result of a trial that raised: the exception in ``detail``, the traceback in ``extra``."""
-    log.warning("trial %d (%s, %s, pose %d) raised %s", unit.index, unit.label, unit.planner, unit.pose,
-                _last_line(tb))
+    log.warning("trial %d (%s, %s, pose %d) raised %s", unit.index, unit.label, unit.planner, unit.pose, _last_line(tb))
     result = failure_result(unit, FailureReason.ERROR, _last_line(tb))
     return dataclasses.replace(result, extra={"traceback": tb})
 
@@ -130,8 +147,9 @@ class Progress:
         name: the batch's name, printed first.
     """
 
-    def __init__(self, total: int, done: int = 0, *, stream: TextIO | None = None, every: int | None = None,
-                 name: str = "batch") -> None:
+    def __init__(
+        self, total: int, done: int = 0, *, stream: TextIO | None = None, every: int | None = None, name: str = "batch"
+    ) -> None:
         self.stream = stream if stream is not None else sys.stderr
         self.total, self.done, self.name = total, done, name
         self.start_done = done
@@ -143,8 +161,9 @@ class Progress:
         if isatty is not None and isatty():
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, initial=done, file=self.stream, unit="trial", desc=name,
-                            dynamic_ncols=True, smoothing=0.05)
+            self.bar = tqdm(
+                total=total, initial=done, file=self.stream, unit="trial", desc=name, dynamic_ncols=True, smoothing=0.05
+            )
         self.every = every if every is not None else max(1, (total - done) // 20)
 
     def __call__(self, result: TrialResult) -> None:
@@ -163,19 +182,31 @@ class Progress:
             rate = ran / elapsed if elapsed > 0 else 0.0
             eta = (self.total - self.done) / rate if rate > 0 else math.inf
             eta_text = "?" if not math.isfinite(eta) else time.strftime("%H:%M:%S", time.gmtime(eta))
-            print(f"{self.name}: {self.done}/{self.total} trials ({100 * self.done / max(self.total, 1):.0f} %), "
-                  f"{60 * rate:.1f} trials/min, ETA {eta_text}; {self.ok} ok, {self.failed} failed this run",
-                  file=self.stream, flush=True)
+            print(
+                f"{self.name}: {self.done}/{self.total} trials ({100 * self.done / max(self.total, 1):.0f} %), "
+                f"{60 * rate:.1f} trials/min, ETA {eta_text}; {self.ok} ok, {self.failed} failed this run",
+                file=self.stream,
+                flush=True,
+            )
 
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
 
 
-def run_batch(batch: Batch | Sequence[TrialUnit], store: ResultStore, *, trial_fn: TrialFn | None = None,
-              workers: int = 1, backend: str = "local", timeout_s: float | None = None, video_every: int = 0,
-              ray_address: str | None = None, progress: Callable[[TrialResult], None] | None = None,
-              mp_context: str = "spawn") -> BatchSummary:
+def run_batch(
+    batch: Batch | Sequence[TrialUnit],
+    store: ResultStore,
+    *,
+    trial_fn: TrialFn | None = None,
+    workers: int = 1,
+    backend: str = "local",
+    timeout_s: float | None = None,
+    video_every: int = 0,
+    ray_address: str | None = None,
+    progress: Callable[[TrialResult], None] | None = None,
+    mp_context: str = "spawn",
+) -> BatchSummary:
     """Run every unit of ``batch`` that ``store`` does not hold yet; append each result as it lands.
 
     Args:
@@ -221,12 +252,25 @@ def run_batch(batch: Batch | Sequence[TrialUnit], store: ResultStore, *, trial_f
     if any(v is not None for v in videos.values()):
         (store.root / "videos").mkdir(parents=True, exist_ok=True)
     if todo:
-        log.info("batch: %d trials to run (%d already stored), backend %s, %d workers",
-                 len(todo), summary.skipped, backend, workers)
+        log.info(
+            "batch: %d trials to run (%d already stored), backend %s, %d workers",
+            len(todo),
+            summary.skipped,
+            backend,
+            workers,
+        )
         run = _run_local if backend == "local" else _run_ray
         try:
-            run(todo, trial_fn, workers=workers, timeout_s=timeout_s, videos=videos, on_result=on_result,
-                ray_address=ray_address, mp_context=mp_context)
+            run(
+                todo,
+                trial_fn,
+                workers=workers,
+                timeout_s=timeout_s,
+                videos=videos,
+                on_result=on_result,
+                ray_address=ray_address,
+                mp_context=mp_context,
+            )
         except KeyboardInterrupt:
             summary.interrupted = True
             log.warning("batch interrupted: %d trials finished this run, %d left", summary.ran, summary.remaining)
@@ -235,6 +279,7 @@ def run_batch(batch: Batch | Sequence[TrialUnit], store: ResultStore, *, trial_f
 
 
 # -- local backend --------------------------------------------------------------------------------
+
 
 def _set_parent_death_signal() -> None:
     """Linux: die with the parent (a SIGKILLed batch leaves no orphaned workers running trials)."""
@@ -280,8 +325,7 @@ def _worker_main(conn: multiprocessing.connection.Connection, trial_fn: TrialFn,
 
 
 # Thread pools a trial's libraries start (OpenMP in Open3D and CoACD, BLAS, Mesa's llvmpipe renderer).
-_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS",
-                "LP_NUM_THREADS")
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS", "LP_NUM_THREADS")
 
 
 def worker_threads(workers: int) -> int:
@@ -298,8 +342,9 @@ def _worker_env(threads: int) -> dict[str, str]:
 class _Worker:
     def __init__(self, ctx: Any, trial_fn: TrialFn, env: dict[str, str] | None = None) -> None:
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_worker_main, args=(child, trial_fn, os.getpid()), daemon=True,
-                                name="quickgrasp-trial-worker")
+        self.proc = ctx.Process(
+            target=_worker_main, args=(child, trial_fn, os.getpid()), daemon=True, name="quickgrasp-trial-worker"
+        )
         # A spawned child starts from os.environ as it is now, so the caps apply before any library loads
         # (two workers each running a 2-thread renderer on 2 cores would only slow each other down).
         saved = {k: os.environ.get(k) for k in (env or {})}
@@ -351,9 +396,17 @@ def _exit_text(code: int | None) -> str:
     return f"exit status {code}"
 
 
-def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeout_s: float,
-               videos: dict[int, Path | None], on_result: Callable[[TrialUnit, TrialResult, float], None],
-               mp_context: str, **_: Any) -> None:
+def _run_local(
+    todo: list[TrialUnit],
+    trial_fn: TrialFn,
+    *,
+    workers: int,
+    timeout_s: float,
+    videos: dict[int, Path | None],
+    on_result: Callable[[TrialUnit, TrialResult, float], None],
+    mp_context: str,
+    **_: Any,
+) -> None:
     ctx = multiprocessing.get_context(mp_context)
     pending = collections.deque(todo)
     env = _worker_env(worker_threads(workers))
@@ -380,8 +433,9 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
             busy = [w for w in live if w.unit is not None]
             now = time.monotonic()
             wait = min([_POLL_S] + [max(0.0, w.started + timeout_s - now) for w in busy if w.started is not None])
-            ready = set(multiprocessing.connection.wait(
-                [w.conn for w in busy] + [w.proc.sentinel for w in live], timeout=wait))
+            ready = set(
+                multiprocessing.connection.wait([w.conn for w in busy] + [w.proc.sentinel for w in live], timeout=wait)
+            )
             for i, w in enumerate(pool):
                 if w is None:
                     continue
@@ -408,22 +462,29 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
                     code = w.proc.exitcode
                     if w.unit is not None and w.started is None:  # died before the trial began: retry it
                         startup_failures += 1
-                        log.warning("worker %d died (%s) before starting trial %d", w.proc.pid, _exit_text(code),
-                                    w.unit.index)
+                        log.warning(
+                            "worker %d died (%s) before starting trial %d", w.proc.pid, _exit_text(code), w.unit.index
+                        )
                         pending.appendleft(w.unit)
                         w.unit = None
                         if startup_failures >= _STARTUP_FAILURES:
                             raise SimError(
                                 f"{startup_failures} worker processes in a row died ({_exit_text(code)}) before "
                                 f"starting a trial; their stderr above says why (a script that runs a batch "
-                                f"must guard its code with `if __name__ == \"__main__\":`)")
+                                f'must guard its code with `if __name__ == "__main__":`)'
+                            )
                     elif w.unit is not None:
                         wall = time.monotonic() - w.started
-                        log.warning("worker %d died (%s) running trial %d", w.proc.pid, _exit_text(code),
-                                    w.unit.index)
-                        on_result(w.unit, failure_result(
-                            w.unit, FailureReason.CRASHED,
-                            f"the worker process died ({_exit_text(code)}) during the trial"), wall)
+                        log.warning("worker %d died (%s) running trial %d", w.proc.pid, _exit_text(code), w.unit.index)
+                        on_result(
+                            w.unit,
+                            failure_result(
+                                w.unit,
+                                FailureReason.CRASHED,
+                                f"the worker process died ({_exit_text(code)}) during the trial",
+                            ),
+                            wall,
+                        )
                         w.unit = None
                     w.kill()
                     pool[i] = None
@@ -432,11 +493,14 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
                 if w is None or w.unit is None:
                     continue
                 if w.started is not None and now - w.started > timeout_s:
-                    result = failure_result(w.unit, FailureReason.TIMEOUT,
-                                            f"ran past the {timeout_s:g} s time limit; worker killed")
+                    result = failure_result(
+                        w.unit, FailureReason.TIMEOUT, f"ran past the {timeout_s:g} s time limit; worker killed"
+                    )
                 elif w.started is None and now - w.assigned > _STARTUP_S:
-                    raise SimError(f"a worker process did not start its trial within {_STARTUP_S:g} s of "
-                                   f"being spawned; the machine is overloaded or the worker hangs on import")
+                    raise SimError(
+                        f"a worker process did not start its trial within {_STARTUP_S:g} s of "
+                        f"being spawned; the machine is overloaded or the worker hangs on import"
+                    )
                 else:
                     continue
                 unit, w.unit = w.unit, None
@@ -455,6 +519,7 @@ def _run_local(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeou
 
 # -- Ray backend ----------------------------------------------------------------------------------
 
+
 def _ray_trial(trial_fn: TrialFn, scenario: Any, trial: int, planner: str, video: Path | None) -> tuple:
     """The Ray task: the same trial function, its result as JSON (or the traceback)."""
     t0, c0 = time.perf_counter(), time.process_time()
@@ -465,9 +530,17 @@ def _ray_trial(trial_fn: TrialFn, scenario: Any, trial: int, planner: str, video
         return ("error", traceback.format_exc(), time.perf_counter() - t0, time.process_time() - c0)
 
 
-def _run_ray(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeout_s: float,
-             videos: dict[int, Path | None], on_result: Callable[[TrialUnit, TrialResult, float], None],
-             ray_address: str | None, **_: Any) -> None:
+def _run_ray(
+    todo: list[TrialUnit],
+    trial_fn: TrialFn,
+    *,
+    workers: int,
+    timeout_s: float,
+    videos: dict[int, Path | None],
+    on_result: Callable[[TrialUnit, TrialResult, float], None],
+    ray_address: str | None,
+    **_: Any,
+) -> None:
     try:
         import ray
     except ImportError:
@@ -478,9 +551,14 @@ def _run_ray(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeout_
             ray.init(address=ray_address, include_dashboard=False, log_to_driver=False)
         else:
             # A private local instance; the dashboard stays off (and would bind to 127.0.0.1 only).
-            ray.init(num_cpus=workers, include_dashboard=False, dashboard_host="127.0.0.1",
-                     log_to_driver=False, configure_logging=False,
-                     runtime_env={"env_vars": _worker_env(1)})  # one CPU per task: one thread each
+            ray.init(
+                num_cpus=workers,
+                include_dashboard=False,
+                dashboard_host="127.0.0.1",
+                log_to_driver=False,
+                configure_logging=False,
+                runtime_env={"env_vars": _worker_env(1)},
+            )  # one CPU per task: one thread each
         owned = True
     try:
         slots = max(1, int(ray.cluster_resources().get("CPU", workers))) if ray_address else workers
@@ -505,9 +583,11 @@ def _run_ray(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeout_
                         status, payload, wall, cpu = ray.get(ref)
                     except ray.exceptions.RayError as exc:
                         wall = time.monotonic() - started
-                        on_result(unit, failure_result(unit, FailureReason.CRASHED,
-                                                       f"the Ray task failed ({type(exc).__name__})"),
-                                  wall)
+                        on_result(
+                            unit,
+                            failure_result(unit, FailureReason.CRASHED, f"the Ray task failed ({type(exc).__name__})"),
+                            wall,
+                        )
                         continue
                     if status == "ok":
                         on_result(unit, TrialResult.from_json(payload), wall, cpu)
@@ -518,9 +598,13 @@ def _run_ray(todo: list[TrialUnit], trial_fn: TrialFn, *, workers: int, timeout_
                     if now - started > timeout_s:
                         ray.cancel(ref, force=True)
                         del inflight[ref]
-                        on_result(unit, failure_result(
-                            unit, FailureReason.TIMEOUT, f"ran past the {timeout_s:g} s time limit; task cancelled"),
-                            now - started)
+                        on_result(
+                            unit,
+                            failure_result(
+                                unit, FailureReason.TIMEOUT, f"ran past the {timeout_s:g} s time limit; task cancelled"
+                            ),
+                            now - started,
+                        )
         finally:
             for ref in inflight:
                 ray.cancel(ref, force=True)

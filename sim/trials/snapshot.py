@@ -22,13 +22,30 @@ from sim.scenario import Scenario, camera_mount, sample_object_pose, streams
 from sim.execution.stepping import settle
 from sim.world.scene import CameraMount, Scene, build_scene, place_object
 
-__all__ = ["Snapshot", "take_snapshot", "clear_scene_cache", "write_snapshot", "write_ply", "viewpoint",
-           "plan_commands", "depth_colormap", "seg_colormap", "SNAPSHOT_FILES"]
+__all__ = [
+    "Snapshot",
+    "take_snapshot",
+    "clear_scene_cache",
+    "write_snapshot",
+    "write_ply",
+    "viewpoint",
+    "plan_commands",
+    "depth_colormap",
+    "seg_colormap",
+    "SNAPSHOT_FILES",
+]
 
 log = logging.getLogger(__name__)
 
-SNAPSHOT_FILES: tuple[str, ...] = ("rgb.png", "depth.png", "depth.npy", "seg.png", "cloud.ply", "observed.ply",
-                                   "camera.json")
+SNAPSHOT_FILES: tuple[str, ...] = (
+    "rgb.png",
+    "depth.png",
+    "depth.npy",
+    "seg.png",
+    "cloud.ply",
+    "observed.ply",
+    "camera.json",
+)
 
 
 @dataclass(frozen=True)
@@ -52,8 +69,7 @@ class Snapshot:
     timings: dict[str, float]
 
 
-def take_snapshot(scenario: Scenario, *, trial: int = 0,
-                  status: Callable[[str], None] | None = None) -> Snapshot:
+def take_snapshot(scenario: Scenario, *, trial: int = 0, status: Callable[[str], None] | None = None) -> Snapshot:
     """Build the scenario's scene for ``trial``, settle it, render the D455 and complete the cloud.
 
     Args:
@@ -85,20 +101,38 @@ def take_snapshot(scenario: Scenario, *, trial: int = 0,
         obj = step("object", f"object {scenario.object.name}", lambda: make_object(scenario.object))
         pose = sample_object_pose(scenario, obj, rng.pose)
         mount = camera_mount(scenario)
-        scene = step("scene", "composing the scene",
-                     lambda: build_scene(obj, object_pose=pose, cameras=[mount], spec=scenario.scene))
+        scene = step(
+            "scene",
+            "composing the scene",
+            lambda: build_scene(obj, object_pose=pose, cameras=[mount], spec=scenario.scene),
+        )
         renderer = CameraRenderer(scene.model, mount.width, mount.height)
         _cache_put(scenario, obj, scene, renderer)
     step("settle", "settling the object", lambda: settle(scene))
     noise = scenario.camera.noise
     cam_rng = rng.camera if noise.enabled else None
-    frame = step("render", f"rendering the D455 ({mount.width}x{mount.height})",
-                 lambda: renderer.render(scene.data, mount, rng=cam_rng, noise=noise))
-    cloud = step("completion", f"completing the cloud ({scenario.completion.method})",
-                 lambda: complete(scenario.completion, scene=scene, frame=frame, camera=mount, obj=obj,
-                                  rng=rng.completion, camera_rng=cam_rng, noise=noise))
-    log.info("snapshot %s trial %d: %d cloud points (%d observed)", scenario.name, trial,
-             len(cloud.points), cloud.n_observed)
+    frame = step(
+        "render",
+        f"rendering the D455 ({mount.width}x{mount.height})",
+        lambda: renderer.render(scene.data, mount, rng=cam_rng, noise=noise),
+    )
+    cloud = step(
+        "completion",
+        f"completing the cloud ({scenario.completion.method})",
+        lambda: complete(
+            scenario.completion,
+            scene=scene,
+            frame=frame,
+            camera=mount,
+            obj=obj,
+            rng=rng.completion,
+            camera_rng=cam_rng,
+            noise=noise,
+        ),
+    )
+    log.info(
+        "snapshot %s trial %d: %d cloud points (%d observed)", scenario.name, trial, len(cloud.points), cloud.n_observed
+    )
     return Snapshot(scenario, trial, obj, scene, mount, frame, cloud, timings)
 
 
@@ -146,8 +180,12 @@ def write_ply(path: str | Path, points: np.ndarray, confidence: np.ndarray | Non
     rec["x"], rec["y"], rec["z"] = pts[:, 0], pts[:, 1], pts[:, 2]
     if confidence is not None:
         rec["confidence"] = np.asarray(confidence, dtype=np.float64).reshape(-1)
-    header = ["ply", "format binary_little_endian 1.0", "comment QuickGrasp object cloud, world frame [m]",
-              f"element vertex {len(pts)}"]
+    header = [
+        "ply",
+        "format binary_little_endian 1.0",
+        "comment QuickGrasp object cloud, world frame [m]",
+        f"element vertex {len(pts)}",
+    ]
     header += [f"property float {name}" for name, _ in fields]
     header.append("end_header")
     from quickgrasp.fileio import atomic_write_bytes
@@ -181,8 +219,12 @@ def _depth_figure(depth: np.ndarray, lo: float, hi: float, path: Path) -> None:
     ax.imshow(depth_colormap(depth, lo, hi), interpolation="nearest")
     ax.set_axis_off()
     cax = fig.add_axes((0.08, 46 / (h + bar_px), 0.84, 14 / (h + bar_px)))
-    fig.colorbar(ScalarMappable(norm=Normalize(lo, hi), cmap=colormaps["turbo"]), cax=cax, orientation="horizontal",
-                 label="depth along the optical axis [m]  (black: invalid)")
+    fig.colorbar(
+        ScalarMappable(norm=Normalize(lo, hi), cmap=colormaps["turbo"]),
+        cax=cax,
+        orientation="horizontal",
+        label="depth along the optical axis [m]  (black: invalid)",
+    )
     fig.savefig(path, dpi=100)
 
 
@@ -212,8 +254,10 @@ def plan_commands(snap: Snapshot, out: str | Path) -> list[str]:
 
     out = Path(out)
     eye = " ".join(f"{v:.6f}" for v in viewpoint(snap))
-    return [f"quickgrasp plan {shlex.quote(str(out / 'cloud.ply'))}",
-            f"quickgrasp plan {shlex.quote(str(out / 'observed.ply'))} --viewpoint {eye}"]
+    return [
+        f"quickgrasp plan {shlex.quote(str(out / 'cloud.ply'))}",
+        f"quickgrasp plan {shlex.quote(str(out / 'observed.ply'))} --viewpoint {eye}",
+    ]
 
 
 def write_snapshot(snap: Snapshot, out: str | Path) -> dict[str, Path]:
@@ -262,20 +306,32 @@ def write_snapshot(snap: Snapshot, out: str | Path) -> dict[str, Path]:
         "viewpoint": "camera position, world [m]: quickgrasp plan observed.ply --viewpoint X Y Z",
         "depth": "along the optical axis [m], 0 = invalid; depth.npy holds the float32 image",
         "depth_png_range_m": [lo, hi],
-        "mujoco_camera": {"pos": list(snap.camera.pos), "quat_wxyz": list(snap.camera.quat),
-                          "fovy_deg": snap.camera.fovy},
-        "object": {"name": snap.obj.name, "pose_world": snap.scene.object_pose().tolist(),
-                   "geom_ids": snap.scene.object_geom_ids.tolist(),
-                   "mask_pixels": int(mask.sum()), "valid_mask_pixels": int((mask & (frame.depth > 0)).sum())},
-        "cloud": {"method": snap.cloud.method, "points": len(snap.cloud.points),
-                  "observed": snap.cloud.n_observed},
-        "observed_cloud": {"file": "observed.ply", "points": len(observed),
-                           "what": "the D455's object pixels only (no completion), world frame [m]"},
+        "mujoco_camera": {
+            "pos": list(snap.camera.pos),
+            "quat_wxyz": list(snap.camera.quat),
+            "fovy_deg": snap.camera.fovy,
+        },
+        "object": {
+            "name": snap.obj.name,
+            "pose_world": snap.scene.object_pose().tolist(),
+            "geom_ids": snap.scene.object_geom_ids.tolist(),
+            "mask_pixels": int(mask.sum()),
+            "valid_mask_pixels": int((mask & (frame.depth > 0)).sum()),
+        },
+        "cloud": {"method": snap.cloud.method, "points": len(snap.cloud.points), "observed": snap.cloud.n_observed},
+        "observed_cloud": {
+            "file": "observed.ply",
+            "points": len(observed),
+            "what": "the D455's object pixels only (no completion), world frame [m]",
+        },
         "timings_s": snap.timings,
     }
     text = json.dumps(info, indent=2)
     # One line per innermost list of numbers (matrix rows, vectors) keeps the file readable.
-    text = re.sub(r"\[\s+([-+0-9.eE,\s]+?)\s+\]",
-                  lambda mt: "[" + ", ".join(x.strip() for x in mt.group(1).split(",")) + "]", text)
+    text = re.sub(
+        r"\[\s+([-+0-9.eE,\s]+?)\s+\]",
+        lambda mt: "[" + ", ".join(x.strip() for x in mt.group(1).split(",")) + "]",
+        text,
+    )
     atomic_write_text(paths["camera.json"], text + "\n")
     return paths

@@ -34,8 +34,16 @@ from typing import Any
 from sim.errors import SimError
 from sim.trials.result import TrialResult
 
-__all__ = ["StoreError", "ResultStore", "provenance", "scenario_toml", "TRIALS_FILE", "META_FILE", "SOURCE_FILE",
-           "SCENARIO_DIR"]
+__all__ = [
+    "StoreError",
+    "ResultStore",
+    "provenance",
+    "scenario_toml",
+    "TRIALS_FILE",
+    "META_FILE",
+    "SOURCE_FILE",
+    "SCENARIO_DIR",
+]
 
 log = logging.getLogger(__name__)
 
@@ -44,8 +52,21 @@ META_FILE = "batch.json"
 SOURCE_FILE = "batch.toml"
 SCENARIO_DIR = "scenarios"
 # Packages whose versions change results or timings.
-_PACKAGES = ("quickgrasp", "numpy", "scipy", "open3d-cpu", "open3d", "mujoco", "mink", "daqp", "trimesh",
-             "coacd", "manifold3d", "matplotlib", "ray")
+_PACKAGES = (
+    "quickgrasp",
+    "numpy",
+    "scipy",
+    "open3d-cpu",
+    "open3d",
+    "mujoco",
+    "mink",
+    "daqp",
+    "trimesh",
+    "coacd",
+    "manifold3d",
+    "matplotlib",
+    "ray",
+)
 
 
 class StoreError(SimError):
@@ -134,11 +155,14 @@ class ResultStore:
             except (ValueError, TypeError, SimError, UnicodeDecodeError) as exc:
                 if last or (i == len(lines) - 2 and not lines[-1]):
                     self.discarded = len(data) - good
-                    log.warning("%s: discarding a half-written last line (%d bytes): %s",
-                                self.path, self.discarded, exc)
+                    log.warning(
+                        "%s: discarding a half-written last line (%d bytes): %s", self.path, self.discarded, exc
+                    )
                     break
-                raise StoreError(f"{self.path}: line {i + 1} is not a trial result ({exc}); "
-                                 f"the file is corrupt, move it away to start over") from None
+                raise StoreError(
+                    f"{self.path}: line {i + 1} is not a trial result ({exc}); "
+                    f"the file is corrupt, move it away to start over"
+                ) from None
             good += len(raw) + 1
             self._add(result)
         if self.discarded:
@@ -223,7 +247,8 @@ class ResultStore:
             if existing.get("batch", {}).get("digest") != digest:
                 raise StoreError(
                     f"{self.root} holds results of another batch ({existing.get('batch', {}).get('name')!r}, "
-                    f"digest {existing.get('batch', {}).get('digest')}, this one {digest}); choose another --out")
+                    f"digest {existing.get('batch', {}).get('digest')}, this one {digest}); choose another --out"
+                )
             return existing
         if self._results:
             raise StoreError(f"{self.root} has {TRIALS_FILE} but no {META_FILE}; choose another --out")
@@ -238,16 +263,36 @@ class ResultStore:
                 stem = f"{stem}-{unit.digest[:8]}"
             used.add(stem)
             rel = f"{SCENARIO_DIR}/{stem}.toml"
-            _atomic_write(self.root / rel, scenario_toml(unit.scenario, comment=(
-                f"Resolved scenario of batch {batch.name!r}, object {unit.label!r}"
-                + (f", grid {unit.grid_label}" if unit.grid else "") + f"; digest {unit.digest}.")))
-            scenarios[unit.digest] = {"label": unit.label, "grid": dict(unit.grid), "file": rel,
-                                      "scenario": _plain(unit.scenario)}
+            _atomic_write(
+                self.root / rel,
+                scenario_toml(
+                    unit.scenario,
+                    comment=(
+                        f"Resolved scenario of batch {batch.name!r}, object {unit.label!r}"
+                        + (f", grid {unit.grid_label}" if unit.grid else "")
+                        + f"; digest {unit.digest}."
+                    ),
+                ),
+            )
+            scenarios[unit.digest] = {
+                "label": unit.label,
+                "grid": dict(unit.grid),
+                "file": rel,
+                "scenario": _plain(unit.scenario),
+            }
         meta = {
-            "batch": {"name": batch.name, "description": batch.description, "digest": digest,
-                      "seed": batch.seed, "poses": batch.poses, "planners": list(batch.planners),
-                      "timeout_s": batch.timeout_s, "grid": {k: list(v) for k, v in batch.grid},
-                      "objects": [e.label for e in batch.objects], "n_trials": batch.n_trials},
+            "batch": {
+                "name": batch.name,
+                "description": batch.description,
+                "digest": digest,
+                "seed": batch.seed,
+                "poses": batch.poses,
+                "planners": list(batch.planners),
+                "timeout_s": batch.timeout_s,
+                "grid": {k: list(v) for k, v in batch.grid},
+                "objects": [e.label for e in batch.objects],
+                "n_trials": batch.n_trials,
+            },
             "scenarios": scenarios,
             "provenance": provenance(),
             "command": list(sys.argv if command is None else command),

@@ -84,17 +84,29 @@ def _classify(outcome: RolloutOutcome, scenario: Scenario) -> tuple[bool, Failur
     if rise < 1000 * cfg.lift_threshold or not held:
         where = "between both pads" if held else "out of the pads"
         height = f"{rise:.0f} mm above" if rise >= 0 else f"{-rise:.0f} mm below"
-        return False, FailureReason.DROPPED, (f"the object ended {height} its start, {where} "
-                                              f"(a lift needs >= {1000 * cfg.lift_threshold:.0f} mm between both pads)"), rise
+        return (
+            False,
+            FailureReason.DROPPED,
+            (
+                f"the object ended {height} its start, {where} "
+                f"(a lift needs >= {1000 * cfg.lift_threshold:.0f} mm between both pads)"
+            ),
+            rise,
+        )
     total = slip(outcome, "closed", last)
     if total is not None and total[0] > 1000 * cfg.slip_threshold:
-        return True, FailureReason.SLIPPED, (f"lifted, but it slipped {total[0]:.1f} mm in the gripper "
-                                             f"(threshold {1000 * cfg.slip_threshold:.0f} mm)"), rise
+        return (
+            True,
+            FailureReason.SLIPPED,
+            (f"lifted, but it slipped {total[0]:.1f} mm in the gripper (threshold {1000 * cfg.slip_threshold:.0f} mm)"),
+            rise,
+        )
     return True, None, f"lifted {rise:.0f} mm and held", rise
 
 
-def run_trial_detailed(scenario: Scenario, trial: int, *, planner: str = "quickgrasp",
-                       status: Callable[[str], None] | None = None) -> TrialRun:
+def run_trial_detailed(
+    scenario: Scenario, trial: int, *, planner: str = "quickgrasp", status: Callable[[str], None] | None = None
+) -> TrialRun:
     """``run_trial`` that also returns the snapshot, the plan, the motion and the rollout (for videos)."""
     say = status or (lambda msg: None)
     t_start = time.perf_counter()
@@ -114,8 +126,13 @@ def run_trial_detailed(scenario: Scenario, trial: int, *, planner: str = "quickg
     common = dict(base, grasps_planned=len(planned.grasps), plan_ms=_r(planned.plan_ms, 2),
                   perception_s=_r(perception_s, 3))  # fmt: skip
     if not planned.grasps:
-        result = TrialResult(**common, lifted=False, failure=FailureReason.NO_GRASP, detail=planned.reason,
-                             total_s=_r(time.perf_counter() - t_start, 3))
+        result = TrialResult(
+            **common,
+            lifted=False,
+            failure=FailureReason.NO_GRASP,
+            detail=planned.reason,
+            total_s=_r(time.perf_counter() - t_start, 3),
+        )
         return TrialRun(result, snap, planned, None, None)
 
     say("solving IK and checking paths")
@@ -126,8 +143,7 @@ def run_trial_detailed(scenario: Scenario, trial: int, *, planner: str = "quickg
     failures: list[tuple[str, str]] = []
     for rank, g in enumerate(planned.grasps[: scenario.rollout.max_grasps]):
         tried += 1
-        check = check_grasp(snap.scene, GraspTarget(g.pose, g.width, g.contacts, g.normals, rank),
-                            scenario.rollout, ik)
+        check = check_grasp(snap.scene, GraspTarget(g.pose, g.width, g.contacts, g.normals, rank), scenario.rollout, ik)
         ik_ms += check.ik_ms
         if check.plan is not None:
             motion = check.plan
@@ -136,9 +152,15 @@ def run_trial_detailed(scenario: Scenario, trial: int, *, planner: str = "quickg
     if motion is None:
         kind = FailureReason.COLLISION if any(k == "collision" for k, _ in failures) else FailureReason.IK_UNREACHABLE
         detail = next(d for k, d in failures if (k == "collision") == (kind is FailureReason.COLLISION))
-        result = TrialResult(**common, lifted=False, failure=kind, grasps_tried=tried, ik_ms=_r(ik_ms, 2),
-                             detail=f"none of the {tried} best grasps is executable; first: {detail}",
-                             total_s=_r(time.perf_counter() - t_start, 3))
+        result = TrialResult(
+            **common,
+            lifted=False,
+            failure=kind,
+            grasps_tried=tried,
+            ik_ms=_r(ik_ms, 2),
+            detail=f"none of the {tried} best grasps is executable; first: {detail}",
+            total_s=_r(time.perf_counter() - t_start, 3),
+        )
         return TrialRun(result, snap, planned, None, None)
 
     say(f"executing grasp {motion.target.rank} (width {1000 * motion.target.width:.1f} mm)")
@@ -182,8 +204,14 @@ def run_trial_detailed(scenario: Scenario, trial: int, *, planner: str = "quickg
     return TrialRun(result, snap, planned, motion, outcome)
 
 
-def run_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp", video: Path | None = None,
-              status: Callable[[str], None] | None = None) -> TrialResult:
+def run_trial(
+    scenario: Scenario,
+    trial: int,
+    *,
+    planner: str = "quickgrasp",
+    video: Path | None = None,
+    status: Callable[[str], None] | None = None,
+) -> TrialResult:
     """Run trial ``trial`` of ``scenario`` with ``planner``; with ``video``, also write an mp4 there.
 
     Raises:

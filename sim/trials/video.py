@@ -32,8 +32,15 @@ from sim.errors import SimError
 from sim.execution.recording import Recording
 from sim.world.scene import CameraMount, Scene
 
-__all__ = ["PlannedGraspOverlay", "VideoInfo", "render_trial_video", "contact_sheet", "render_frame",
-           "key_frame_times", "OVERLAY_COLORS"]
+__all__ = [
+    "PlannedGraspOverlay",
+    "VideoInfo",
+    "render_trial_video",
+    "contact_sheet",
+    "render_frame",
+    "key_frame_times",
+    "OVERLAY_COLORS",
+]
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +59,12 @@ FRAME_WIDTH = 0.002  # [m]: the ghost gripper's capsules and the closing axis
 PAD_THICKNESS = 0.006  # [m]: ghost pad extent along the closing axis (the 2F-85 silicone pad is ~ 5 mm)
 INSET_FRACTION = 1.0 / 3.0  # inset width / frame width
 PHASE_COLORS: tuple[tuple[int, int, int], ...] = (
-    (90, 160, 230), (120, 200, 120), (240, 170, 60), (220, 90, 90), (170, 120, 220), (90, 200, 200),
+    (90, 160, 230),
+    (120, 200, 120),
+    (240, 170, 60),
+    (220, 90, 90),
+    (170, 120, 220),
+    (90, 200, 200),
 )
 
 
@@ -79,10 +91,14 @@ class PlannedGraspOverlay:
         contacts = np.array(self.contacts, dtype=np.float64)
         normals = np.array(self.normals, dtype=np.float64)
         if contacts.ndim != 2 or contacts.shape[1] != 3 or len(contacts) == 0 or not np.all(np.isfinite(contacts)):
-            raise SimError(f"PlannedGraspOverlay.contacts must be a finite (k, 3) array [m], got shape {contacts.shape}.")
+            raise SimError(
+                f"PlannedGraspOverlay.contacts must be a finite (k, 3) array [m], got shape {contacts.shape}."
+            )
         if normals.shape != contacts.shape or not np.all(np.isfinite(normals)):
-            raise SimError(f"PlannedGraspOverlay.normals must be finite and shaped like contacts {contacts.shape}, "
-                           f"got {normals.shape}.")
+            raise SimError(
+                f"PlannedGraspOverlay.normals must be finite and shaped like contacts {contacts.shape}, "
+                f"got {normals.shape}."
+            )
         norms = np.linalg.norm(normals, axis=1)
         if np.any(norms < 1e-9):
             raise SimError("PlannedGraspOverlay.normals must be non-zero (inward unit normals).")
@@ -95,7 +111,11 @@ class PlannedGraspOverlay:
         width = float(self.width)
         if not (np.isfinite(width) and width >= 0.0):
             raise SimError(f"PlannedGraspOverlay.width must be a finite opening >= 0 [m], got {self.width!r}.")
-        for name, value in (("contacts", contacts), ("normals", normals / norms[:, None]), ("transform_tcp_to_world", T)):
+        for name, value in (
+            ("contacts", contacts),
+            ("normals", normals / norms[:, None]),
+            ("transform_tcp_to_world", T),
+        ):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
         object.__setattr__(self, "width", width)
@@ -104,9 +124,13 @@ class PlannedGraspOverlay:
         """The overlay moved by the rigid transform ``T`` (4, 4), world -> world."""
         T = np.asarray(T, dtype=np.float64)
         R = T[:3, :3]
-        return PlannedGraspOverlay(contacts=self.contacts @ R.T + T[:3, 3], normals=self.normals @ R.T,
-                                   transform_tcp_to_world=T @ self.transform_tcp_to_world, width=self.width,
-                                   gripper=self.gripper)
+        return PlannedGraspOverlay(
+            contacts=self.contacts @ R.T + T[:3, 3],
+            normals=self.normals @ R.T,
+            transform_tcp_to_world=T @ self.transform_tcp_to_world,
+            width=self.width,
+            gripper=self.gripper,
+        )
 
     @classmethod
     def from_grasp(cls, grasp: dict, *, gripper: GripperSpec = ROBOTIQ_2F85) -> PlannedGraspOverlay:
@@ -114,8 +138,13 @@ class PlannedGraspOverlay:
 
         The plan must have been made on a world-frame cloud (as ``sim.trials.snapshot`` makes it).
         """
-        return cls(contacts=grasp["contacts"], normals=grasp["normals"], transform_tcp_to_world=grasp["pose"],
-                   width=grasp["width"], gripper=gripper)
+        return cls(
+            contacts=grasp["contacts"],
+            normals=grasp["normals"],
+            transform_tcp_to_world=grasp["pose"],
+            width=grasp["width"],
+            gripper=gripper,
+        )
 
 
 @dataclass(frozen=True)
@@ -155,8 +184,14 @@ def _add_geom(scn: mujoco.MjvScene, rgba: Sequence[float]) -> mujoco.MjvGeom | N
         log.warning("mjvScene is full (%d geoms): overlay truncated", scn.maxgeom)
         return None
     g = scn.geoms[scn.ngeom]
-    mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_SPHERE, np.zeros(3), np.zeros(3), np.eye(3).reshape(-1),
-                        np.asarray(rgba, dtype=np.float32))
+    mujoco.mjv_initGeom(
+        g,
+        mujoco.mjtGeom.mjGEOM_SPHERE,
+        np.zeros(3),
+        np.zeros(3),
+        np.eye(3).reshape(-1),
+        np.asarray(rgba, dtype=np.float32),
+    )
     g.category = mujoco.mjtCatBit.mjCAT_DECOR
     g.emission = 0.5  # lit or not, the overlay keeps its colour
     g.transparent = int(rgba[3] < 1.0)
@@ -164,8 +199,9 @@ def _add_geom(scn: mujoco.MjvScene, rgba: Sequence[float]) -> mujoco.MjvGeom | N
     return g
 
 
-def _connector(scn: mujoco.MjvScene, kind: int, width: float, a: np.ndarray, b: np.ndarray,
-               rgba: Sequence[float]) -> None:
+def _connector(
+    scn: mujoco.MjvScene, kind: int, width: float, a: np.ndarray, b: np.ndarray, rgba: Sequence[float]
+) -> None:
     g = _add_geom(scn, rgba)
     if g is not None:
         mujoco.mjv_connector(g, kind, width, np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
@@ -194,26 +230,41 @@ def add_overlay(scn: mujoco.MjvScene, overlay: PlannedGraspOverlay) -> None:
     for p in _ghost_pads(overlay):
         # Each pad as the outline of its back face: a filled box would hide the contact sphere inside it.
         xb = p[0] + np.sign(p[0]) * PAD_THICKNESS / 2
-        rim = [o + R @ np.array([xb, p[1] + sy * hy, p[2] + sz * hz]) for sy, sz in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+        rim = [
+            o + R @ np.array([xb, p[1] + sy * hy, p[2] + sz * hz]) for sy, sz in ((-1, -1), (1, -1), (1, 1), (-1, 1))
+        ]
         for a, b in zip(rim, rim[1:] + rim[:1]):
             _connector(scn, mujoco.mjtGeom.mjGEOM_CAPSULE, FRAME_WIDTH / 2, a, b, col["ghost_frame"])
     xf = overlay.width / 2 + PAD_THICKNESS
     corners = [o + R @ np.array([sx * xf, 0.0, -back]) for sx in (-1.0, 1.0)]
     for sx, corner in zip((-1.0, 1.0), corners):
-        _connector(scn, mujoco.mjtGeom.mjGEOM_CAPSULE, FRAME_WIDTH, o + R @ np.array([sx * xf, 0.0, 0.0]), corner,
-                   col["ghost_frame"])
+        _connector(
+            scn,
+            mujoco.mjtGeom.mjGEOM_CAPSULE,
+            FRAME_WIDTH,
+            o + R @ np.array([sx * xf, 0.0, 0.0]),
+            corner,
+            col["ghost_frame"],
+        )
     _connector(scn, mujoco.mjtGeom.mjGEOM_CAPSULE, FRAME_WIDTH, corners[0], corners[1], col["ghost_frame"])
     # Approach: from the palm bar's middle to the TCP; closing axis: through the TCP between the pads.
     _connector(scn, mujoco.mjtGeom.mjGEOM_ARROW, FRAME_WIDTH, o + R @ np.array([0.0, 0.0, -back]), o, col["axis"])
     _connector(scn, mujoco.mjtGeom.mjGEOM_CAPSULE, FRAME_WIDTH / 2, o - R[:, 0] * xf, o + R[:, 0] * xf, col["axis"])
     # Contacts and their inward normals: each arrow starts outside the surface and ends at its contact.
     for c, n in zip(overlay.contacts, overlay.normals):
-        _connector(scn, mujoco.mjtGeom.mjGEOM_ARROW, NORMAL_WIDTH, c - NORMAL_LENGTH * n, c - CONTACT_RADIUS * n,
-                   col["normal"])
+        _connector(
+            scn, mujoco.mjtGeom.mjGEOM_ARROW, NORMAL_WIDTH, c - NORMAL_LENGTH * n, c - CONTACT_RADIUS * n, col["normal"]
+        )
         g = _add_geom(scn, col["contact"])
         if g is not None:
-            mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_SPHERE, np.array([CONTACT_RADIUS, 0.0, 0.0]), c,
-                                np.eye(3).reshape(-1), np.asarray(col["contact"], dtype=np.float32))
+            mujoco.mjv_initGeom(
+                g,
+                mujoco.mjtGeom.mjGEOM_SPHERE,
+                np.array([CONTACT_RADIUS, 0.0, 0.0]),
+                c,
+                np.eye(3).reshape(-1),
+                np.asarray(col["contact"], dtype=np.float32),
+            )
             g.category, g.emission = mujoco.mjtCatBit.mjCAT_DECOR, 0.5
 
 
@@ -227,8 +278,10 @@ def _even(n: float) -> int:
 def _check_size(size: Sequence[int], what: str) -> tuple[int, int]:
     w, h = (int(v) for v in size)
     if w < 16 or h < 16 or w % 2 or h % 2:
-        raise SimError(f"{what} must be even and at least 16 x 16 px (H.264 yuv420p halves the chroma), "
-                       f"got {size!r}; e.g. (960, 540).")
+        raise SimError(
+            f"{what} must be even and at least 16 x 16 px (H.264 yuv420p halves the chroma), "
+            f"got {size!r}; e.g. (960, 540)."
+        )
     return w, h
 
 
@@ -250,8 +303,9 @@ def _object_pose(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
     return T
 
 
-def _main_camera(model: mujoco.MjModel, data: mujoco.MjData, camera: str | CameraMount,
-                 zoom: float) -> int | mujoco.MjvCamera:
+def _main_camera(
+    model: mujoco.MjModel, data: mujoco.MjData, camera: str | CameraMount, zoom: float
+) -> int | mujoco.MjvCamera:
     """The fixed camera itself (zoom 1), or a free camera on its line of sight, ``zoom`` times closer to
     the object's centre of mass (``data`` at the first frame)."""
     cam = _camera_id(model, camera)
@@ -278,15 +332,17 @@ class _View:
         if width > model.vis.global_.offwidth or height > model.vis.global_.offheight:
             raise SimError(
                 f"frame {width}x{height} exceeds the model's offscreen buffer {model.vis.global_.offwidth}x"
-                f"{model.vis.global_.offheight}; build the scene with a larger SceneSpec.overview_size")
+                f"{model.vis.global_.offheight}; build the scene with a larger SceneSpec.overview_size"
+            )
         self.camera = camera
         samples = model.vis.quality.offsamples
         model.vis.quality.offsamples = 0  # MSAA off: read once when the GL context is made
         try:
             self.renderer = mujoco.Renderer(model, height=height, width=width)
         except mujoco.FatalError as exc:
-            raise SimError(f"no off-screen OpenGL context ({exc}); set MUJOCO_GL=osmesa (CPU) or egl before "
-                           "Python imports mujoco") from exc
+            raise SimError(
+                f"no off-screen OpenGL context ({exc}); set MUJOCO_GL=osmesa (CPU) or egl before Python imports mujoco"
+            ) from exc
         finally:
             model.vis.quality.offsamples = samples
         self.option = mujoco.MjvOption()
@@ -320,8 +376,18 @@ class _Compositor:
     contacts stay on the object's surface if it is pushed or lifted); otherwise it stays where planned.
     """
 
-    def __init__(self, scene: Scene, recording: Recording, size: tuple[int, int], *, d455: CameraMount | None,
-                 grasp: PlannedGraspOverlay | None, title: str, zoom: float, carry: bool) -> None:
+    def __init__(
+        self,
+        scene: Scene,
+        recording: Recording,
+        size: tuple[int, int],
+        *,
+        d455: CameraMount | None,
+        grasp: PlannedGraspOverlay | None,
+        title: str,
+        zoom: float,
+        carry: bool,
+    ) -> None:
         if not (np.isfinite(zoom) and zoom > 0):
             raise SimError(f"zoom must be a positive factor (1 = the overview camera itself), got {zoom!r}.")
         times, qpos = _samples(recording)
@@ -422,9 +488,15 @@ def _phase_at(phases: Sequence[tuple[str, float]], t: float) -> str:
     return name
 
 
-def render_frame(scene: Scene, qpos: npt.ArrayLike, camera: str | CameraMount = C.OVERVIEW_CAMERA,
-                 size: tuple[int, int] = (960, 540), overlay: PlannedGraspOverlay | None = None, *,
-                 zoom: float = 1.0) -> np.ndarray:
+def render_frame(
+    scene: Scene,
+    qpos: npt.ArrayLike,
+    camera: str | CameraMount = C.OVERVIEW_CAMERA,
+    size: tuple[int, int] = (960, 540),
+    overlay: PlannedGraspOverlay | None = None,
+    *,
+    zoom: float = 1.0,
+) -> np.ndarray:
     """One plain view of state ``qpos`` (no inset, no text), e.g. for a paper's picture grid.
 
     Args:
@@ -515,14 +587,19 @@ def render_trial_video(
     part = out.with_name(out.name + ".part.mp4")
     t_start = time.perf_counter()
     writer = imageio_ffmpeg.write_frames(
-        str(part), (w, h), fps=float(fps), codec="libx264", pix_fmt_out="yuv420p", quality=None,
-        macro_block_size=2, ffmpeg_log_level="error",
+        str(part),
+        (w, h),
+        fps=float(fps),
+        codec="libx264",
+        pix_fmt_out="yuv420p",
+        quality=None,
+        macro_block_size=2,
+        ffmpeg_log_level="error",
         output_params=["-crf", str(int(crf)), "-preset", "veryfast", "-movflags", "+faststart"],
     )
     try:
         writer.send(None)
-        with _Compositor(scene, recording, (w, h), d455=d455, grasp=grasp, title=title, zoom=zoom,
-                         carry=carry) as comp:
+        with _Compositor(scene, recording, (w, h), d455=d455, grasp=grasp, title=title, zoom=zoom, carry=carry) as comp:
             for t, q in zip(frame_times, frame_qpos):
                 writer.send(np.ascontiguousarray(comp.frame(q, float(t))))
         writer.close()
@@ -531,8 +608,15 @@ def render_trial_video(
         part.unlink(missing_ok=True)
         raise
     part.replace(out)
-    info = VideoInfo(path=out, frames=len(frame_times), fps=float(fps), size=(w, h), speed=float(speed),
-                     sim_span=(float(frame_times[0]), float(frame_times[-1])), render_s=time.perf_counter() - t_start)
+    info = VideoInfo(
+        path=out,
+        frames=len(frame_times),
+        fps=float(fps),
+        size=(w, h),
+        speed=float(speed),
+        sim_span=(float(frame_times[0]), float(frame_times[-1])),
+        render_s=time.perf_counter() - t_start,
+    )
     log.info("video %s: %d frames %dx%d, %.1f ms/frame", out, info.frames, w, h, info.ms_per_frame)
     return info
 
@@ -581,20 +665,22 @@ def contact_sheet(
     rows = -(-len(keys) // cols)
     gap = 4
     sheet = np.full((rows * h + (rows - 1) * gap, cols * w + (cols - 1) * gap, 3), 255, dtype=np.uint8)
-    with _Compositor(scene, recording, (w, h), d455=d455, grasp=grasp, title=title, zoom=zoom,
-                     carry=carry) as comp:
+    with _Compositor(scene, recording, (w, h), d455=d455, grasp=grasp, title=title, zoom=zoom, carry=carry) as comp:
         for i, (_, t) in enumerate(keys):
             idx = int(np.clip(np.searchsorted(times, t + 1e-9, side="right") - 1, 0, len(times) - 1))
             r, c = divmod(i, cols)
-            sheet[r * (h + gap): r * (h + gap) + h, c * (w + gap): c * (w + gap) + w] = comp.frame(qpos[idx], float(t))
+            sheet[r * (h + gap) : r * (h + gap) + h, c * (w + gap) : c * (w + gap) + w] = comp.frame(
+                qpos[idx], float(t)
+            )
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     iio.imwrite(out, sheet)
     return sheet
 
 
-def write_trial_video(run, path: str | Path, *, fps: float = 30.0, size: tuple[int, int] = (960, 540),
-                      speed: float = 2.0) -> VideoInfo:
+def write_trial_video(
+    run, path: str | Path, *, fps: float = 30.0, size: tuple[int, int] = (960, 540), speed: float = 2.0
+) -> VideoInfo:
     """The mp4 of a finished trial (``sim.trials.trial.TrialRun``): its rollout replayed, or the settled scene
     with the planned grasp when nothing was executed, at ``speed`` x real time (a 10 s trial: a 5 s clip).
     The title names the scenario, planner and outcome."""
@@ -607,8 +693,9 @@ def write_trial_video(run, path: str | Path, *, fps: float = 30.0, size: tuple[i
     grasp = None
     if run.motion is not None:
         t = run.motion.target
-        grasp = PlannedGraspOverlay(t.contacts, t.normals if t.normals is not None else np.zeros_like(t.contacts),
-                                    run.motion.T_grasp, t.width)
+        grasp = PlannedGraspOverlay(
+            t.contacts, t.normals if t.normals is not None else np.zeros_like(t.contacts), run.motion.T_grasp, t.width
+        )
     elif run.planned is not None and run.planned.grasps:
         g = run.planned.grasps[0]
         grasp = PlannedGraspOverlay(g.contacts, g.normals, g.pose, g.width)
@@ -624,5 +711,6 @@ def write_trial_video(run, path: str | Path, *, fps: float = 30.0, size: tuple[i
     outcome = "lifted" if r.lifted else f"failed: {r.failure.value if r.failure else ''}"
     oracle = " [ORACLE cloud]" if r.oracle else ""
     title = f"{r.scenario} #{r.trial} | {r.planner} on {r.completion}{oracle} | {outcome}"
-    return render_trial_video(snap.scene, recording, path, d455=snap.camera, grasp=grasp, fps=fps, size=size,
-                              speed=speed, title=title)
+    return render_trial_video(
+        snap.scene, recording, path, d455=snap.camera, grasp=grasp, fps=fps, size=size, speed=speed, title=title
+    )

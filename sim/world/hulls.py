@@ -62,7 +62,9 @@ class CoacdParams:
         if self.max_convex_hull == 0 or self.max_convex_hull < -1:
             raise AssetError(f"CoacdParams.max_convex_hull must be -1 (no cap) or >= 1, got {self.max_convex_hull}.")
         if self.preprocess_mode not in ("auto", "on", "off"):
-            raise AssetError(f"CoacdParams.preprocess_mode must be 'auto', 'on' or 'off', got {self.preprocess_mode!r}.")
+            raise AssetError(
+                f"CoacdParams.preprocess_mode must be 'auto', 'on' or 'off', got {self.preprocess_mode!r}."
+            )
         for name in ("preprocess_resolution", "resolution", "mcts_nodes", "mcts_iterations", "mcts_max_depth"):
             if getattr(self, name) < 1:
                 raise AssetError(f"CoacdParams.{name} must be >= 1, got {getattr(self, name)}.")
@@ -238,8 +240,12 @@ def load_shipped_hulls(folder: Path) -> tuple[trimesh.Trimesh, ...]:
         try:
             mesh = trimesh.load_mesh(path, process=True)
         except Exception as exc:
-            raise AssetError(f"Collision piece {path} cannot be read ({exc}); delete it or re-fetch the object.") from exc
+            raise AssetError(
+                f"Collision piece {path} cannot be read ({exc}); delete it or re-fetch the object."
+            ) from exc
         if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) < 4:
-            raise AssetError(f"Collision piece {path} is empty or not a triangle mesh; delete it or re-fetch the object.")
+            raise AssetError(
+                f"Collision piece {path} is empty or not a triangle mesh; delete it or re-fetch the object."
+            )
         pieces.append(mesh)
     return tuple(pieces)

@@ -172,8 +172,11 @@ def _ycb(spec: ObjectSpec, root: Path | None, cache_dir: Path | None) -> SimObje
     closed = _is_closed(mesh)
     hulls = load_shipped_hulls(entry.folder)
     if hulls and not _hulls_cover(mesh, hulls):
-        log.warning("The collision_*.stl pieces beside %s do not cover its visual mesh (missing pieces?); "
-                    "decomposing it with CoACD instead.", entry.visual)
+        log.warning(
+            "The collision_*.stl pieces beside %s do not cover its visual mesh (missing pieces?); "
+            "decomposing it with CoACD instead.",
+            entry.visual,
+        )
         hulls = ()
     if not hulls:
         log.info("No collision_*.stl beside %s; decomposing it with CoACD.", entry.visual)

@@ -59,7 +59,9 @@ class CameraMount:
 
     def __post_init__(self) -> None:
         if not self.name or self.name == C.OVERVIEW_CAMERA:
-            raise SceneError(f"CameraMount.name must be non-empty and not {C.OVERVIEW_CAMERA!r} (reserved), got {self.name!r}.")
+            raise SceneError(
+                f"CameraMount.name must be non-empty and not {C.OVERVIEW_CAMERA!r} (reserved), got {self.name!r}."
+            )
         pos = tuple(float(v) for v in self.pos)
         if len(pos) != 3 or not all(math.isfinite(v) for v in pos):
             raise SceneError(f"CameraMount {self.name}: pos must be 3 finite numbers [m], got {self.pos!r}.")
@@ -68,7 +70,9 @@ class CameraMount:
         if not 0.0 < self.fovy < 180.0:
             raise SceneError(f"CameraMount {self.name}: fovy must be in (0, 180) degrees, got {self.fovy}.")
         if int(self.width) < 1 or int(self.height) < 1:
-            raise SceneError(f"CameraMount {self.name}: width and height must be >= 1 px, got {self.width}x{self.height}.")
+            raise SceneError(
+                f"CameraMount {self.name}: width and height must be >= 1 px, got {self.width}x{self.height}."
+            )
 
 
 @dataclass(frozen=True)
@@ -104,7 +108,9 @@ class SceneSpec:
             )
         # Pads use solref timeconst 0.004 s; MuJoCo needs timeconst >= 2 * timestep for it to act as set.
         if not 0.0 < self.timestep <= 0.002:
-            raise SceneError(f"SceneSpec.timestep must be in (0, 0.002] s for the stiff pad contacts, got {self.timestep}.")
+            raise SceneError(
+                f"SceneSpec.timestep must be in (0, 0.002] s for the stiff pad contacts, got {self.timestep}."
+            )
         if not 0.0 < self.table_friction <= 5.0:
             raise SceneError(f"SceneSpec.table_friction must be in (0, 5], got {self.table_friction}.")
         if min(self.overview_size) < 1:

@@ -128,7 +128,9 @@ def _ellipsoid(a: float, b: float, c: float) -> ProceduralShape:
 def _bottle(radius: float, height: float, neck_r: float, neck_h: float, shoulder_h: float) -> ProceduralShape:
     z_shoulder = height - neck_h - shoulder_h
     z_neck = height - neck_h
-    mesh = _revolve([(0.0, 0.0), (radius, 0.0), (radius, z_shoulder), (neck_r, z_neck), (neck_r, height), (0.0, height)])
+    mesh = _revolve(
+        [(0.0, 0.0), (radius, 0.0), (radius, z_shoulder), (neck_r, z_neck), (neck_r, height), (0.0, height)]
+    )
     # Exact convex decomposition: body + shoulder (a cylinder capped by a narrowing frustum is convex)
     # and the neck cylinder; their union is the bottle, so no CoACD approximation is needed.
     body = _revolve([(0.0, 0.0), (radius, 0.0), (radius, z_shoulder), (neck_r, z_neck), (0.0, z_neck)])

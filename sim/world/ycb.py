@@ -42,9 +42,7 @@ def _check_root(root: Path) -> Path:
 def ycb_ids(root: Path | None = None) -> tuple[str, ...]:
     """Sorted ids (e.g. ``"006_mustard_bottle"``) of the object folders in ``root`` holding a visual mesh."""
     root = _check_root(root if root is not None else ycb_dir())
-    return tuple(
-        sorted(p.name for p in root.iterdir() if p.is_dir() and any((p / f).is_file() for f in VISUAL_FILES))
-    )
+    return tuple(sorted(p.name for p in root.iterdir() if p.is_dir() and any((p / f).is_file() for f in VISUAL_FILES)))
 
 
 def _metadata(root: Path) -> dict:
@@ -54,7 +52,9 @@ def _metadata(root: Path) -> dict:
     try:
         return json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
-        raise AssetError(f"{path} is not valid JSON ({exc}); restore it or delete it (masses then come from density).") from exc
+        raise AssetError(
+            f"{path} is not valid JSON ({exc}); restore it or delete it (masses then come from density)."
+        ) from exc
 
 
 @dataclass(frozen=True)

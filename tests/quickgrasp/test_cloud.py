@@ -14,12 +14,16 @@ def _wrong_normals(shape) -> float:
     return float(np.mean(np.sum(cloud.normals * shape.normals[i], axis=1) < 0))
 
 
-@pytest.mark.parametrize("make", [
-    lambda: shapes.box(n=20000, rng=np.random.default_rng(1)),
-    lambda: shapes.cylinder(n=20000, rng=np.random.default_rng(2)),
-    lambda: shapes.sphere(n=12000, rng=np.random.default_rng(3)),
-    lambda: shapes.ellipsoid(n=12000, rng=np.random.default_rng(4)),
-], ids=["box", "cylinder", "sphere", "ellipsoid"])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: shapes.box(n=20000, rng=np.random.default_rng(1)),
+        lambda: shapes.cylinder(n=20000, rng=np.random.default_rng(2)),
+        lambda: shapes.sphere(n=12000, rng=np.random.default_rng(3)),
+        lambda: shapes.ellipsoid(n=12000, rng=np.random.default_rng(4)),
+    ],
+    ids=["box", "cylinder", "sphere", "ellipsoid"],
+)
 def test_normals_of_a_complete_cloud_point_outward(make):
     """Every estimated normal of a closed analytic surface points outward."""
     assert _wrong_normals(make()) == 0.0

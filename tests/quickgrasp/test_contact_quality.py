@@ -5,8 +5,7 @@ import pytest
 
 from quickgrasp import closure
 from quickgrasp.contact import contact_frames, grasp_matrix, pinch3_contacts, primitive_wrenches
-from quickgrasp.quality import (AXES, OCTANTS, residual_exact, residuals, residuals_nnls,
-                                stability_cost)
+from quickgrasp.quality import AXES, OCTANTS, residual_exact, residuals, residuals_nnls, stability_cost
 
 ANTIPODAL = np.array([[-0.03, 0.0, 0.0], [0.03, 0.0, 0.0]])
 INWARD = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
@@ -14,8 +13,10 @@ INWARD = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
 
 def random_grasps(n, seed=0, tilt=0.2):
     rng = np.random.default_rng(seed)
-    p = np.stack([np.c_[np.full(n, -0.03), rng.normal(0, 0.01, (n, 2))],
-                  np.c_[np.full(n, 0.03), rng.normal(0, 0.01, (n, 2))]], axis=1)
+    p = np.stack(
+        [np.c_[np.full(n, -0.03), rng.normal(0, 0.01, (n, 2))], np.c_[np.full(n, 0.03), rng.normal(0, 0.01, (n, 2))]],
+        axis=1,
+    )
     nrm = INWARD[None] + rng.normal(0, tilt, (n, 2, 3))
     return p, nrm / np.linalg.norm(nrm, axis=-1, keepdims=True)
 
@@ -66,8 +67,9 @@ def test_fast_residuals_equal_nnls_on_the_linearised_cone():
     for model in ("point", "soft"):
         p, n = random_grasps(80, seed=3)
         w = primitive_wrenches(p, n, model=model, torque_length=0.05)
-        np.testing.assert_allclose(residuals(p, n, com=np.zeros(3), model=model, torque_length=0.05),
-                                   residuals_nnls(w), atol=1e-10)
+        np.testing.assert_allclose(
+            residuals(p, n, com=np.zeros(3), model=model, torque_length=0.05), residuals_nnls(w), atol=1e-10
+        )
 
 
 @pytest.mark.parametrize("model", ["point", "soft"])
@@ -121,8 +123,7 @@ def test_paper_cost_cannot_see_a_com_offset_that_the_sum_cost_grows_with():
     product is 0 for every offset (each octant holds a balanced axis); 'sum' grows."""
     paper, total = [], []
     for d in (0.0, 0.01, 0.02, 0.03):
-        r = residuals(ANTIPODAL + [0.0, 0.0, d], INWARD, com=np.zeros(3), model="point",
-                      torque_length=0.05)
+        r = residuals(ANTIPODAL + [0.0, 0.0, d], INWARD, com=np.zeros(3), model="point", torque_length=0.05)
         paper.append(stability_cost(r, "paper"))
         total.append(stability_cost(r, "sum"))
     np.testing.assert_array_equal(paper, 0.0)

@@ -16,8 +16,7 @@ import pytest
 from quickgrasp import shapes
 from quickgrasp.cli import EXIT_BAD_INPUT, main
 from quickgrasp.errors import OutputError
-from quickgrasp.fileio import (atomic_open, atomic_path, atomic_write_bytes, atomic_write_text,
-                               check_output_path)
+from quickgrasp.fileio import atomic_open, atomic_path, atomic_write_bytes, atomic_write_text, check_output_path
 from quickgrasp.io import save_ply
 
 REPO = Path(__file__).resolve().parents[2]
@@ -64,15 +63,18 @@ def _touch(path: Path) -> None:
     path.write_text("")
 
 
-@pytest.mark.parametrize("make, kwargs, match", [
-    (lambda d: (_touch(d / "f"), d / "f" / "plan.json")[1], {}, "is a file, so no folder"),
-    (lambda d: (_touch(d / "f"), d / "f" / "a" / "b.json")[1], {}, "is a file, so no folder"),
-    (lambda d: d, {}, "is a folder; give a file name"),
-    (lambda d: (_touch(d / "f"), d / "f")[1], {"folder": True}, "a folder is wanted"),
-    (lambda d: "", {}, "empty path"),
-    (lambda d: d / ("x" * 300 + ".json"), {}, "too long"),
-], ids=["folder-under-a-file", "deep-under-a-file", "folder-for-a-file", "file-for-a-folder", "empty",
-        "long-name"])
+@pytest.mark.parametrize(
+    "make, kwargs, match",
+    [
+        (lambda d: (_touch(d / "f"), d / "f" / "plan.json")[1], {}, "is a file, so no folder"),
+        (lambda d: (_touch(d / "f"), d / "f" / "a" / "b.json")[1], {}, "is a file, so no folder"),
+        (lambda d: d, {}, "is a folder; give a file name"),
+        (lambda d: (_touch(d / "f"), d / "f")[1], {"folder": True}, "a folder is wanted"),
+        (lambda d: "", {}, "empty path"),
+        (lambda d: d / ("x" * 300 + ".json"), {}, "too long"),
+    ],
+    ids=["folder-under-a-file", "deep-under-a-file", "folder-for-a-file", "file-for-a-folder", "empty", "long-name"],
+)
 def test_unusable_output_paths_are_refused_with_the_reason(tmp_path, make, kwargs, match):
     with pytest.raises(OutputError, match=match):
         check_output_path(make(tmp_path), **kwargs)
@@ -133,10 +135,12 @@ def test_output_paths_are_checked_before_any_planning(box_ply, tmp_path, capsys,
     monkeypatch.setattr(quickgrasp.planner, "plan_with_details", never)
     (tmp_path / "file").write_text("")
     (tmp_path / "dir").mkdir()
-    args = {"file/plan.json": ["--out", str(tmp_path / "file" / "plan.json")],
-            "dir": ["--out", str(tmp_path / "dir")],
-            "box": ["--out", str(box_ply)],
-            "same-as-png": ["--out", str(tmp_path / "p"), "--png", str(tmp_path / "p")]}[out]
+    args = {
+        "file/plan.json": ["--out", str(tmp_path / "file" / "plan.json")],
+        "dir": ["--out", str(tmp_path / "dir")],
+        "box": ["--out", str(box_ply)],
+        "same-as-png": ["--out", str(tmp_path / "p"), "--png", str(tmp_path / "p")],
+    }[out]
     before = box_ply.read_bytes()
     assert main(["plan", str(box_ply), *args]) == EXIT_BAD_INPUT
     err = capsys.readouterr().err
@@ -169,9 +173,12 @@ def test_two_writers_of_one_out_always_leave_one_complete_plan(box_ply, tmp_path
     is a whole, parseable plan from one of the two writers (never empty, never mixed)."""
     out = tmp_path / "plan.json"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
-    writers = [subprocess.Popen([sys.executable, "-c", _WRITER, str(box_ply), str(out), "25", g], env=env,
-                                stderr=subprocess.PIPE)
-               for g in ("2f85", "3f-pinch")]
+    writers = [
+        subprocess.Popen(
+            [sys.executable, "-c", _WRITER, str(box_ply), str(out), "25", g], env=env, stderr=subprocess.PIPE
+        )
+        for g in ("2f85", "3f-pinch")
+    ]
     reads, grippers = 0, set()
     deadline = time.monotonic() + 120
     while any(w.poll() is None for w in writers) and time.monotonic() < deadline:

@@ -26,11 +26,44 @@ SEED = 20240610
 CAMPAIGN_SECONDS = 45.0
 CASE_SECONDS = 3.0
 
-TOML_VALUES = ["nan", "inf", "-inf", "-1", "0", "1e308", "-1e308", "2e5", "1000000", '"x"', "true",
-               "[1, 2]", "[0, 0, 0]", "{a = 1}", "1979-05-27", "5", "0.5"]
-TOML_KEYS = ["friction", "torsion", "svd_threshold", "support_margin", "min_overlap_area", "cone_facets",
-             "approach_steps", "min_patch_points", "up", "max_grasps", "confidence_weight", "voxel_size",
-             "torque_length", "planner", "frction", "cost", "max_points"]
+TOML_VALUES = [
+    "nan",
+    "inf",
+    "-inf",
+    "-1",
+    "0",
+    "1e308",
+    "-1e308",
+    "2e5",
+    "1000000",
+    '"x"',
+    "true",
+    "[1, 2]",
+    "[0, 0, 0]",
+    "{a = 1}",
+    "1979-05-27",
+    "5",
+    "0.5",
+]
+TOML_KEYS = [
+    "friction",
+    "torsion",
+    "svd_threshold",
+    "support_margin",
+    "min_overlap_area",
+    "cone_facets",
+    "approach_steps",
+    "min_patch_points",
+    "up",
+    "max_grasps",
+    "confidence_weight",
+    "voxel_size",
+    "torque_length",
+    "planner",
+    "frction",
+    "cost",
+    "max_points",
+]
 
 
 def _base_files(folder: Path) -> dict[str, bytes]:
@@ -42,12 +75,17 @@ def _base_files(folder: Path) -> dict[str, bytes]:
     out: dict[str, bytes] = {}
     out["bin.ply"] = save_ply(folder / "b.ply", pts, normals=nrm, confidence=np.ones(len(pts))).read_bytes()
     body = "\n".join(" ".join(f"{v:.6g}" for v in row) for row in pts)
-    out["ascii.ply"] = (f"ply\nformat ascii 1.0\nelement vertex {len(pts)}\nproperty float x\n"
-                        f"property float y\nproperty float z\nend_header\n{body}\n").encode()
+    out["ascii.ply"] = (
+        f"ply\nformat ascii 1.0\nelement vertex {len(pts)}\nproperty float x\n"
+        f"property float y\nproperty float z\nend_header\n{body}\n"
+    ).encode()
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
     pcd.normals = o3d.utility.Vector3dVector(nrm)
-    for name, kwargs in (("ascii.pcd", dict(write_ascii=True)), ("bin.pcd", dict(write_ascii=False)),
-                         ("comp.pcd", dict(compressed=True))):
+    for name, kwargs in (
+        ("ascii.pcd", dict(write_ascii=True)),
+        ("bin.pcd", dict(write_ascii=False)),
+        ("comp.pcd", dict(compressed=True)),
+    ):
         o3d.io.write_point_cloud(str(folder / name), pcd, **kwargs)
         out[name] = (folder / name).read_bytes()
     np.save(folder / "a.npy", np.c_[pts, nrm])
@@ -59,8 +97,10 @@ def _base_files(folder: Path) -> dict[str, bytes]:
     out["a.xyz"] = body.encode() + b"\n"
     corners = np.array([[x, y, z] for x in (0, 0.06) for y in (0, 0.05) for z in (0, 0.12)])
     quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-    out["box.obj"] = ("".join(f"v {x} {y} {z}\n" for x, y, z in corners)
-                      + "".join("f " + " ".join(str(i + 1) for i in q) + "\n" for q in quads)).encode()
+    out["box.obj"] = (
+        "".join(f"v {x} {y} {z}\n" for x, y, z in corners)
+        + "".join("f " + " ".join(str(i + 1) for i in q) + "\n" for q in quads)
+    ).encode()
     tris = np.array([(q[0], q[k], q[k + 1]) for q in quads for k in (1, 2)])
     rows = np.zeros(len(tris), dtype=[("n", "<f4", (3,)), ("v", "<f4", (3, 3)), ("a", "<u2")])
     rows["v"] = corners[tris]
@@ -77,7 +117,7 @@ def _mutate(data: bytes, rng: np.random.Generator, toml: bool) -> bytes:
             buf[i] ^= 1 << int(rng.integers(0, 8))
         return bytes(buf)
     if kind == 1:  # truncate
-        return bytes(buf[:int(rng.integers(0, max(len(buf), 1)))])
+        return bytes(buf[: int(rng.integers(0, max(len(buf), 1)))])
     if kind == 2:  # edit a number in the header (huge, negative, zero, off by one)
         head_end = min(len(buf), 400)
         head = bytes(buf[:head_end])
@@ -85,23 +125,26 @@ def _mutate(data: bytes, rng: np.random.Generator, toml: bool) -> bytes:
         if numbers:
             m = numbers[int(rng.integers(0, len(numbers)))]
             old = int(m.group())
-            new = [10 ** 12, 10 ** 8, -1, 0, old + 1, max(old - 1, 0), 2 ** 32 - 1, 2 ** 63][int(rng.integers(0, 8))]
-            return head[:m.start()] + str(new).encode() + head[m.end():] + bytes(buf[head_end:])
+            new = [10**12, 10**8, -1, 0, old + 1, max(old - 1, 0), 2**32 - 1, 2**63][int(rng.integers(0, 8))]
+            return head[: m.start()] + str(new).encode() + head[m.end() :] + bytes(buf[head_end:])
         return bytes(buf)
     if kind == 3:  # append garbage
         return bytes(buf) + rng.integers(0, 256, size=int(rng.integers(1, 2000)), dtype=np.uint8).tobytes()
     if kind == 4:  # duplicate or drop a line
         lines = bytes(buf).split(b"\n")
         k = int(rng.integers(0, min(len(lines), 15)))
-        lines = lines[:k] + ([lines[k]] if rng.random() < 0.5 else []) + lines[k:] if rng.random() < 0.5 \
-            else lines[:k] + lines[k + 1:]
+        lines = (
+            lines[:k] + ([lines[k]] if rng.random() < 0.5 else []) + lines[k:]
+            if rng.random() < 0.5
+            else lines[:k] + lines[k + 1 :]
+        )
         return b"\n".join(lines)
     if kind == 5:  # random bytes of the same length
         return rng.integers(0, 256, size=max(len(buf), 1), dtype=np.uint8).tobytes()
     if kind == 6:  # overwrite a block in the middle
         if len(buf) > 16:
             i = int(rng.integers(0, len(buf) - 8))
-            buf[i:i + 8] = rng.integers(0, 256, size=8, dtype=np.uint8).tobytes()
+            buf[i : i + 8] = rng.integers(0, 256, size=8, dtype=np.uint8).tobytes()
         return bytes(buf)
     key = TOML_KEYS[int(rng.integers(0, len(TOML_KEYS)))]
     value = TOML_VALUES[int(rng.integers(0, len(TOML_VALUES)))]
@@ -188,10 +231,10 @@ def test_a_sample_of_mutated_files_through_a_real_process_with_a_memory_cap(tmp_
     cases = _cases(tmp_path, 320)[::40]
     huge = {
         "count.pcd": b"VERSION 0.7\nFIELDS x y z rgb\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 100000000\n"
-                     b"WIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA binary\n" + b"\0" * 72_000,
+        b"WIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA binary\n" + b"\0" * 72_000,
         "rows.npy": None,
         "verts.ply": b"ply\nformat binary_little_endian 1.0\nelement vertex 1000000000\nproperty float x\n"
-                     b"property float y\nproperty float z\nend_header\n" + b"\0" * 1200,
+        b"property float y\nproperty float z\nend_header\n" + b"\0" * 1200,
     }
     header = "{'descr': '<f8', 'fortran_order': False, 'shape': (1000000000000, 3), }"
     header += " " * (117 - len(header)) + "\n"
@@ -202,8 +245,9 @@ def test_a_sample_of_mutated_files_through_a_real_process_with_a_memory_cap(tmp_
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
     for case, _path, argv in cases:
         t0 = time.monotonic()
-        run = subprocess.run([sys.executable, "-c", _LIMITED, *argv], capture_output=True, text=True,
-                             env=env, timeout=120)
+        run = subprocess.run(
+            [sys.executable, "-c", _LIMITED, *argv], capture_output=True, text=True, env=env, timeout=120
+        )
         _check(case, run.returncode, run.stderr)
         if case in huge:
             assert run.returncode == 2 and time.monotonic() - t0 < 20, (case, run.stderr)
@@ -213,9 +257,9 @@ def test_a_sample_of_mutated_files_through_a_real_process_with_a_memory_cap(tmp_
 def test_files_claiming_huge_sizes_are_refused_in_under_a_second(tmp_path, name):
     data = {
         "count.pcd": b"VERSION 0.7\nFIELDS x y z rgb\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 100000000\n"
-                     b"WIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA binary\n" + b"\0" * 72_000,
+        b"WIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA binary\n" + b"\0" * 72_000,
         "verts.ply": b"ply\nformat binary_little_endian 1.0\nelement vertex 1000000000\nproperty float x\n"
-                     b"property float y\nproperty float z\nend_header\n" + b"\0" * 1200,
+        b"property float y\nproperty float z\nend_header\n" + b"\0" * 1200,
     }.get(name)
     if data is None:
         header = "{'descr': '<f8', 'fortran_order': False, 'shape': (1000000000000, 3), }"

@@ -52,32 +52,55 @@ def _npz_bytes(tmp_path, **arrays) -> bytes:
 PCD = "VERSION 0.7\nFIELDS {f}\nSIZE {s}\nTYPE {t}\nCOUNT {c}\nWIDTH {n}\nHEIGHT 1\nPOINTS {n}\nDATA ascii\n"
 
 FILES = {
-    "pcd-count-on-x.pcd": (PCD.format(f="x y z", s="4 4 4", t="F F F", c="3 1 1", n=1) + "0 0 0 0 0\n",
-                           "COUNT 3"),
-    "pcd-repeated-field.pcd": (PCD.format(f="x y z x", s="4 4 4 4", t="F F F F", c="1 1 1 1", n=1) + "0 0 0 0\n",
-                               "given twice"),
-    "pcd-points-vs-width.pcd": ("VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 5\n"
-                                "HEIGHT 1\nPOINTS 1\nDATA ascii\n0 0 0\n", "WIDTH x HEIGHT"),
-    "pcd-missing-value.pcd": (PCD.format(f="x y z", s="4 4 4", t="F F F", c="1 1 1", n=2) + "0 0\n0 0 0 1\n",
-                              "row 0 holds 2"),
+    "pcd-count-on-x.pcd": (PCD.format(f="x y z", s="4 4 4", t="F F F", c="3 1 1", n=1) + "0 0 0 0 0\n", "COUNT 3"),
+    "pcd-repeated-field.pcd": (
+        PCD.format(f="x y z x", s="4 4 4 4", t="F F F F", c="1 1 1 1", n=1) + "0 0 0 0\n",
+        "given twice",
+    ),
+    "pcd-points-vs-width.pcd": (
+        "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 5\n"
+        "HEIGHT 1\nPOINTS 1\nDATA ascii\n0 0 0\n",
+        "WIDTH x HEIGHT",
+    ),
+    "pcd-missing-value.pcd": (
+        PCD.format(f="x y z", s="4 4 4", t="F F F", c="1 1 1", n=2) + "0 0\n0 0 0 1\n",
+        "row 0 holds 2",
+    ),
     "ply-negative.ply": ("ply\nformat ascii 1.0\nelement vertex -5\n" + XYZ + "end_header\n0 0 0\n", "negative"),
-    "ply-smaller.ply": ("ply\nformat ascii 1.0\nelement vertex 2\n" + XYZ + "end_header\n0 0 0\n1 1 1\n2 2 2\n",
-                        "more than the 2"),
-    "ply-larger.ply": ("ply\nformat ascii 1.0\nelement vertex 4\n" + XYZ + "end_header\n0 0 0\n1 1 1\n",
-                       "promises 4 vertices"),
-    "ply-missing-value.ply": ("ply\nformat ascii 1.0\nelement vertex 2\n" + XYZ + "end_header\n0 0\n1 1 1 1\n",
-                              "row 0 holds 2 values"),
-    "ply-binary-smaller.ply": (b"ply\nformat binary_little_endian 1.0\nelement vertex 1\n" + XYZ.encode()
-                               + b"end_header\n" + np.ones(6, "<f4").tobytes(), "bytes follow"),
-    "ply-duplicate-x.ply": ("ply\nformat ascii 1.0\nelement vertex 1\n" + XYZ + "property float x\nend_header\n"
-                            "0 0 0 0\n", "declared twice"),
-    "npy-huge.npy": (_npy("{'descr': '<f8', 'fortran_order': False, 'shape': (1000000000000, 3), }", b"\0" * 96),
-                     "claims shape"),
+    "ply-smaller.ply": (
+        "ply\nformat ascii 1.0\nelement vertex 2\n" + XYZ + "end_header\n0 0 0\n1 1 1\n2 2 2\n",
+        "more than the 2",
+    ),
+    "ply-larger.ply": (
+        "ply\nformat ascii 1.0\nelement vertex 4\n" + XYZ + "end_header\n0 0 0\n1 1 1\n",
+        "promises 4 vertices",
+    ),
+    "ply-missing-value.ply": (
+        "ply\nformat ascii 1.0\nelement vertex 2\n" + XYZ + "end_header\n0 0\n1 1 1 1\n",
+        "row 0 holds 2 values",
+    ),
+    "ply-binary-smaller.ply": (
+        b"ply\nformat binary_little_endian 1.0\nelement vertex 1\n"
+        + XYZ.encode()
+        + b"end_header\n"
+        + np.ones(6, "<f4").tobytes(),
+        "bytes follow",
+    ),
+    "ply-duplicate-x.ply": (
+        "ply\nformat ascii 1.0\nelement vertex 1\n" + XYZ + "property float x\nend_header\n0 0 0 0\n",
+        "declared twice",
+    ),
+    "npy-huge.npy": (
+        _npy("{'descr': '<f8', 'fortran_order': False, 'shape': (1000000000000, 3), }", b"\0" * 96),
+        "claims shape",
+    ),
     "npy-damaged.npy": (_npy("{'descr': '<f8', 'fortran_order': False, 'shape': (4, 3", b"\0" * 96), "damaged"),
-    "npy-objects.npy": (_npy("{'descr': '|O', 'fortran_order': False, 'shape': (4, 3), }", b"\0" * 96),
-                        "Python objects"),
+    "npy-objects.npy": (
+        _npy("{'descr': '|O', 'fortran_order': False, 'shape': (4, 3), }", b"\0" * 96),
+        "Python objects",
+    ),
     "random.npz": (bytes(np.random.default_rng(0).integers(0, 256, 4000, dtype=np.uint8)), "not a valid .npz"),
-    "stl-count.stl": (b"\0" * 80 + np.uint32(10 ** 6).tobytes() + b"\0" * 100, "declares 1000000 triangles"),
+    "stl-count.stl": (b"\0" * 80 + np.uint32(10**6).tobytes() + b"\0" * 100, "declares 1000000 triangles"),
     "obj-bad-index.obj": ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", "does not exist"),
 }
 
@@ -94,12 +117,12 @@ def test_files_that_lie_exit_2_with_one_line(tmp_path, name):
 def test_a_corrupt_compressed_npz_member_and_a_broken_zip_header_exit_2(tmp_path):
     data = bytearray(_npz_bytes(tmp_path, points=np.random.default_rng(0).random((500, 3))))
     member = data.index(b"points.npy") + 40
-    data[member:member + 20] = b"\xff" * 20
+    data[member : member + 20] = b"\xff" * 20
     (tmp_path / "member.npz").write_bytes(bytes(data))
     _refused(["plan", tmp_path / "member.npz"], "unreadable")
     data = bytearray(_npz_bytes(tmp_path, points=np.zeros((5, 3))))
     central = data.rindex(b"PK\x01\x02")
-    data[central:central + 30] = b"\0" * 30
+    data[central : central + 30] = b"\0" * 30
     (tmp_path / "dir.npz").write_bytes(bytes(data))
     _refused(["plan", tmp_path / "dir.npz"], ".npz")
 
@@ -110,26 +133,29 @@ def test_a_npy_file_named_npz_says_to_rename_it(tmp_path):
     _refused(["plan", tmp_path / "a.npz"], "rename it to .npy")
 
 
-@pytest.mark.parametrize("toml, match", [
-    ("up = 5\n", "PlannerConfig.up"),
-    ("planner = 5\n", "must be a table"),
-    ("friction = inf\n", "friction"),
-    ("torsion = nan\n", "torsion"),
-    ("torque_length = nan\n", "torque_length"),
-    ("confidence_weight = nan\n", "confidence_weight"),
-    ("force_magnitude = 1e308\n", "force_magnitude"),
-    ("svd_threshold = -0.1\n", "svd_threshold"),
-    ("support_margin = -0.001\n", "support_margin"),
-    ("min_overlap_area = -1e-5\n", "min_overlap_area"),
-    ("cone_facets = 200000\n", "cone_facets"),
-    ("approach_steps = 1000000\n", "approach_steps"),
-    ("min_patch_points = 1\n", "min_patch_points"),
-    ("max_grasps = 2.5\n", "max_grasps must be an integer"),
-    ("friction = \"high\"\n", "friction must be a number"),
-    ("cost = 3\n", "cost must be a string"),
-    ("frction = 0.4\n[planner]\nfriction = 0.4\n", "outside the [planner] table"),
-    ("[planner]\nfrction = 0.4\n", "did you mean friction"),
-])
+@pytest.mark.parametrize(
+    "toml, match",
+    [
+        ("up = 5\n", "PlannerConfig.up"),
+        ("planner = 5\n", "must be a table"),
+        ("friction = inf\n", "friction"),
+        ("torsion = nan\n", "torsion"),
+        ("torque_length = nan\n", "torque_length"),
+        ("confidence_weight = nan\n", "confidence_weight"),
+        ("force_magnitude = 1e308\n", "force_magnitude"),
+        ("svd_threshold = -0.1\n", "svd_threshold"),
+        ("support_margin = -0.001\n", "support_margin"),
+        ("min_overlap_area = -1e-5\n", "min_overlap_area"),
+        ("cone_facets = 200000\n", "cone_facets"),
+        ("approach_steps = 1000000\n", "approach_steps"),
+        ("min_patch_points = 1\n", "min_patch_points"),
+        ("max_grasps = 2.5\n", "max_grasps must be an integer"),
+        ('friction = "high"\n', "friction must be a number"),
+        ("cost = 3\n", "cost must be a string"),
+        ("frction = 0.4\n[planner]\nfriction = 0.4\n", "outside the [planner] table"),
+        ("[planner]\nfrction = 0.4\n", "did you mean friction"),
+    ],
+)
 def test_configs_that_lie_exit_2_naming_the_key(box, tmp_path, toml, match):
     (tmp_path / "c.toml").write_text(toml)
     _refused(["plan", box, "--config", tmp_path / "c.toml"], match)
@@ -160,13 +186,15 @@ def test_bounded_work_settings_finish_quickly_on_a_noisy_cloud():
     pts = shapes.box((0.06, 0.05, 0.12), n=30000, rng=rng).points
     noisy = pts + rng.normal(0, 0.002, pts.shape)
     t0 = time.perf_counter()
-    plan = qg.plan(noisy, config=qg.PlannerConfig(min_patch_points=3, contacts_per_pair=100, cone_facets=256,
-                                                  approach_steps=360))
+    plan = qg.plan(
+        noisy, config=qg.PlannerConfig(min_patch_points=3, contacts_per_pair=100, cone_facets=256, approach_steps=360)
+    )
     assert time.perf_counter() - t0 < 10.0
     assert plan.status in (qg.Status.OK, qg.Status.NO_GRASP)
 
 
 # ---------------------------------------------------------------- messages that mislead
+
 
 def test_nan_normals_are_reported_as_normals_not_points():
     pts = shapes.box(n=3000).points
@@ -193,16 +221,19 @@ def test_a_symlink_loop_and_a_dangling_symlink_say_what_they_are(tmp_path):
     _refused(["plan", tmp_path / "d.ply", "--config", tmp_path / "c.toml"], "symlink loop")
 
 
-@pytest.mark.parametrize("argv, match", [
-    (["plan"], "required: CLOUD"),
-    (["plan", "x.ply", "--gripper", "2f140"], "invalid choice"),
-    (["plan", "x.ply", "--com", "1", "2"], "expected 3 arguments"),
-    (["plan", "x.ply", "--bogus"], "unrecognized arguments"),
-    (["fly"], "invalid choice"),
-    ([], "required"),
-    (["plan", ""], "empty path"),
-    (["plan", "x.ply", "--mesh-points", "10"], "outside 100..1000000"),
-])
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["plan"], "required: CLOUD"),
+        (["plan", "x.ply", "--gripper", "2f140"], "invalid choice"),
+        (["plan", "x.ply", "--com", "1", "2"], "expected 3 arguments"),
+        (["plan", "x.ply", "--bogus"], "unrecognized arguments"),
+        (["fly"], "invalid choice"),
+        ([], "required"),
+        (["plan", ""], "empty path"),
+        (["plan", "x.ply", "--mesh-points", "10"], "outside 100..1000000"),
+    ],
+)
 def test_usage_errors_are_one_line(argv, match):
     _refused(argv, match)
 
@@ -217,16 +248,21 @@ def test_no_warning_or_progress_line_precedes_the_error(tmp_path, caplog):
 
 # ---------------------------------------------------------------- the Python API's own errors
 
-@pytest.mark.parametrize("call, error", [
-    (lambda p: qg.plan(p, com=[0, 0]), qg.InputError),
-    (lambda p: qg.plan(p, config=None), qg.ConfigError),
-    (lambda p: qg.plan(p, gripper=5), qg.ConfigError),
-    (lambda p: qg.PlannerConfig(up=5), qg.ConfigError),
-    (lambda p: qg.plan(p.astype(complex)), qg.InputError),
-    (lambda p: qg.plan(p.astype(str)), qg.InputError),
-    (lambda p: qg.plan(None), qg.InputError),
-    (lambda p: qg.plan(p, normals=np.ones(p.shape, complex)), qg.InputError),
-], ids=["com-2", "config-None", "gripper-int", "up-5", "complex", "strings", "None", "complex-normals"])
+
+@pytest.mark.parametrize(
+    "call, error",
+    [
+        (lambda p: qg.plan(p, com=[0, 0]), qg.InputError),
+        (lambda p: qg.plan(p, config=None), qg.ConfigError),
+        (lambda p: qg.plan(p, gripper=5), qg.ConfigError),
+        (lambda p: qg.PlannerConfig(up=5), qg.ConfigError),
+        (lambda p: qg.plan(p.astype(complex)), qg.InputError),
+        (lambda p: qg.plan(p.astype(str)), qg.InputError),
+        (lambda p: qg.plan(None), qg.InputError),
+        (lambda p: qg.plan(p, normals=np.ones(p.shape, complex)), qg.InputError),
+    ],
+    ids=["com-2", "config-None", "gripper-int", "up-5", "complex", "strings", "None", "complex-normals"],
+)
 def test_wrong_argument_types_raise_the_packages_errors(call, error):
     pts = shapes.box(n=3000).points
     with pytest.raises(error) as info:
@@ -244,6 +280,7 @@ def test_type_errors_are_also_type_errors():
 
 # ---------------------------------------------------------------- meshes
 
+
 def _box_mesh():
     corners = np.array([[x, y, z] for x in (0, 0.06) for y in (0, 0.05) for z in (0, 0.12)])
     quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
@@ -253,19 +290,27 @@ def _box_mesh():
 
 def test_meshes_are_sampled_and_planned_deterministically(tmp_path):
     corners, quads, tris = _box_mesh()
-    (tmp_path / "box.obj").write_text("".join(f"v {x} {y} {z}\n" for x, y, z in corners)
-                                      + "".join("f " + " ".join(f"{i + 1}/1" for i in q) + "\n" for q in quads))
+    (tmp_path / "box.obj").write_text(
+        "".join(f"v {x} {y} {z}\n" for x, y, z in corners)
+        + "".join("f " + " ".join(f"{i + 1}/1" for i in q) + "\n" for q in quads)
+    )
     rows = np.zeros(len(tris), dtype=[("n", "<f4", (3,)), ("v", "<f4", (3, 3)), ("a", "<u2")])
     rows["v"] = corners[tris]
     (tmp_path / "box.stl").write_bytes(b"\0" * 80 + np.uint32(len(tris)).tobytes() + rows.tobytes())
-    facets = "".join("facet normal 0 0 0\nouter loop\n" + "".join(f"vertex {x} {y} {z}\n" for x, y, z in corners[t])
-                     + "endloop\nendfacet\n" for t in tris)
+    facets = "".join(
+        "facet normal 0 0 0\nouter loop\n"
+        + "".join(f"vertex {x} {y} {z}\n" for x, y, z in corners[t])
+        + "endloop\nendfacet\n"
+        for t in tris
+    )
     (tmp_path / "ascii.stl").write_text(f"solid box\n{facets}endsolid box\n")
     faces = "".join(f"3 {a} {b} {c}\n" for a, b, c in tris)
     (tmp_path / "box.ply").write_text(
         f"ply\nformat ascii 1.0\nelement vertex 8\n{XYZ}element face {len(tris)}\n"
         "property list uchar int vertex_indices\nend_header\n"
-        + "".join(f"{x} {y} {z}\n" for x, y, z in corners) + faces)
+        + "".join(f"{x} {y} {z}\n" for x, y, z in corners)
+        + faces
+    )
     clouds = {}
     for name in ("box.obj", "box.stl", "ascii.stl", "box.ply"):
         cloud = load_cloud(tmp_path / name, mesh_points=4000)

@@ -29,6 +29,7 @@ def _header_and_body(path):
 
 # ---------------------------------------------------------------- binary PLY writer
 
+
 def test_binary_ply_round_trip_is_exact(tmp_path, arrays):
     """Positions, normals and confidence come back bit for bit (stored as double)."""
     points, normals, confidence, colors = arrays
@@ -43,17 +44,34 @@ def test_binary_ply_bytes_are_deterministic_and_laid_out_as_declared(tmp_path, a
     """Same arrays -> same bytes; header declares little-endian doubles, body is N records."""
     points, normals, confidence, colors = arrays
     a = save_ply(tmp_path / "a.ply", points, normals=normals, colors=colors, confidence=confidence)
-    b = save_ply(tmp_path / "sub" / "b.ply", points.copy(), normals=normals.copy(),
-                 colors=colors.copy(), confidence=confidence.copy())
+    b = save_ply(
+        tmp_path / "sub" / "b.ply",
+        points.copy(),
+        normals=normals.copy(),
+        colors=colors.copy(),
+        confidence=confidence.copy(),
+    )
     assert hashlib.sha256(a.read_bytes()).digest() == hashlib.sha256(b.read_bytes()).digest()
     header, body = _header_and_body(a)
     assert header.startswith("ply\nformat binary_little_endian 1.0\n")
     assert "element vertex 257\n" in header
     assert header.count("property double") == 7 and header.count("property uchar") == 3
     assert len(body) == 257 * (7 * 8 + 3)
-    record = np.frombuffer(body, dtype=[("x", "<f8"), ("y", "<f8"), ("z", "<f8"), ("nx", "<f8"),
-                                        ("ny", "<f8"), ("nz", "<f8"), ("red", "u1"), ("green", "u1"),
-                                        ("blue", "u1"), ("confidence", "<f8")])
+    record = np.frombuffer(
+        body,
+        dtype=[
+            ("x", "<f8"),
+            ("y", "<f8"),
+            ("z", "<f8"),
+            ("nx", "<f8"),
+            ("ny", "<f8"),
+            ("nz", "<f8"),
+            ("red", "u1"),
+            ("green", "u1"),
+            ("blue", "u1"),
+            ("confidence", "<f8"),
+        ],
+    )
     np.testing.assert_array_equal(record["y"], points[:, 1])
     np.testing.assert_array_equal(record["green"], colors[:, 1])
 
@@ -79,13 +97,16 @@ def test_save_ply_patch_labels_are_int_properties(tmp_path, arrays):
     np.testing.assert_array_equal(record["patch"], labels)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"normals": np.zeros((3, 3))}, "normals"),
-    ({"colors": np.zeros((10, 4))}, "colors"),
-    ({"colors": np.full((10, 3), 300.0)}, "0..255"),
-    ({"confidence": np.zeros(9)}, "confidence"),
-    ({"patch": np.zeros(10)}, "patch"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"normals": np.zeros((3, 3))}, "normals"),
+        ({"colors": np.zeros((10, 4))}, "colors"),
+        ({"colors": np.full((10, 3), 300.0)}, "0..255"),
+        ({"confidence": np.zeros(9)}, "confidence"),
+        ({"patch": np.zeros(10)}, "patch"),
+    ],
+)
 def test_save_ply_rejects_mismatched_arrays(tmp_path, kwargs, match):
     with pytest.raises(InputError, match=match):
         save_ply(tmp_path / "x.ply", np.zeros((10, 3)), **kwargs)
@@ -93,14 +114,17 @@ def test_save_ply_rejects_mismatched_arrays(tmp_path, kwargs, match):
 
 # ---------------------------------------------------------------- PLY reader
 
+
 def test_ascii_ply_with_confidence_property_is_read(tmp_path):
     """A hand-written ascii PLY: float/int properties, a `scalar_confidence` field, an empty face
     element and a list element after (a PLY with faces is a mesh: see the mesh tests)."""
-    text = ("ply\nformat ascii 1.0\ncomment hand written\nelement vertex 3\n"
-            "property float x\nproperty float y\nproperty float z\nproperty uchar red\n"
-            "property float scalar_confidence\nelement face 0\nproperty list uchar int vertex_indices\n"
-            "element range_grid 1\nproperty list uchar int vertex_indices\n"
-            "end_header\n0.5 0 0 255 1\n0 0.25 0 0 0.5\n0 0 -0.125 9 0\n3 0 1 2\n")
+    text = (
+        "ply\nformat ascii 1.0\ncomment hand written\nelement vertex 3\n"
+        "property float x\nproperty float y\nproperty float z\nproperty uchar red\n"
+        "property float scalar_confidence\nelement face 0\nproperty list uchar int vertex_indices\n"
+        "element range_grid 1\nproperty list uchar int vertex_indices\n"
+        "end_header\n0.5 0 0 255 1\n0 0.25 0 0 0.5\n0 0 -0.125 9 0\n3 0 1 2\n"
+    )
     path = tmp_path / "a.ply"
     path.write_text(text)
     cloud = load_cloud(path)
@@ -111,8 +135,10 @@ def test_ascii_ply_with_confidence_property_is_read(tmp_path):
 
 def test_a_mesh_ply_is_sampled_on_its_surface_from_a_fixed_seed(tmp_path):
     """A PLY with faces is a mesh: mesh_points samples on its triangles, the same every time."""
-    text = ("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
-            "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+    text = (
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+        "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"
+    )
     (tmp_path / "m.ply").write_text(text)
     cloud = load_cloud(tmp_path / "m.ply", mesh_points=500)
     assert len(cloud) == 500 and cloud.normals is None
@@ -124,10 +150,16 @@ def test_a_mesh_ply_is_sampled_on_its_surface_from_a_fixed_seed(tmp_path):
 def test_big_endian_ply_after_a_face_element_is_read(tmp_path):
     """Binary big-endian float32 vertices stored after an element with list properties of two lengths."""
     pts = np.array([[0.1, 0.2, 0.3], [-0.1, 0.0, 0.05]], dtype=">f4")
-    header = ("ply\nformat binary_big_endian 1.0\nelement range_grid 2\nproperty list uchar int vertex_indices\n"
-              "element vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n")
-    faces = (np.array([3], ">u1").tobytes() + np.array([0, 1, 1], ">i4").tobytes()
-             + np.array([4], ">u1").tobytes() + np.array([1, 0, 1, 0], ">i4").tobytes())
+    header = (
+        "ply\nformat binary_big_endian 1.0\nelement range_grid 2\nproperty list uchar int vertex_indices\n"
+        "element vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n"
+    )
+    faces = (
+        np.array([3], ">u1").tobytes()
+        + np.array([0, 1, 1], ">i4").tobytes()
+        + np.array([4], ">u1").tobytes()
+        + np.array([1, 0, 1, 0], ">i4").tobytes()
+    )
     path = tmp_path / "be.ply"
     path.write_bytes(header.encode() + faces + pts.tobytes())
     np.testing.assert_array_equal(load_cloud(path).points, pts.astype(np.float64))
@@ -140,9 +172,13 @@ def test_open3d_written_ply_and_pcd_files_are_read(tmp_path, arrays):
     points, normals = arrays[0], arrays[1]
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     pcd.normals = o3d.utility.Vector3dVector(normals)
-    cases = [("a.ply", dict(write_ascii=True), 1e-5), ("b.ply", dict(write_ascii=False), 0.0),
-             ("a.pcd", dict(write_ascii=True), 1e-6), ("b.pcd", dict(write_ascii=False), 1e-6),
-             ("c.pcd", dict(compressed=True), 1e-6)]
+    cases = [
+        ("a.ply", dict(write_ascii=True), 1e-5),
+        ("b.ply", dict(write_ascii=False), 0.0),
+        ("a.pcd", dict(write_ascii=True), 1e-6),
+        ("b.pcd", dict(write_ascii=False), 1e-6),
+        ("c.pcd", dict(compressed=True), 1e-6),
+    ]
     for name, kwargs, tol in cases:
         o3d.io.write_point_cloud(str(tmp_path / name), pcd, **kwargs)
         cloud = load_cloud(tmp_path / name)
@@ -152,33 +188,50 @@ def test_open3d_written_ply_and_pcd_files_are_read(tmp_path, arrays):
 
 def test_hand_written_pcd_files_keep_confidence_and_nan(tmp_path):
     """ascii PCD with an rgb field, a confidence field and a NaN point; binary PCD with mixed types."""
-    head = ("# .PCD v0.7\nVERSION 0.7\nFIELDS x y z rgb confidence\nSIZE 4 4 4 4 4\nTYPE F F F U F\n"
-            "COUNT 1 1 1 1 1\nWIDTH 3\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 3\nDATA ascii\n")
+    head = (
+        "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z rgb confidence\nSIZE 4 4 4 4 4\nTYPE F F F U F\n"
+        "COUNT 1 1 1 1 1\nWIDTH 3\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 3\nDATA ascii\n"
+    )
     (tmp_path / "a.pcd").write_text(head + "0.5 0 0 4278190080 1\nnan nan nan 0 0.25\n0 0 -0.125 7 0\n")
     cloud = load_cloud(tmp_path / "a.pcd")
     np.testing.assert_array_equal(cloud.points, [[0.5, 0, 0], [np.nan] * 3, [0, 0, -0.125]])
     np.testing.assert_array_equal(cloud.confidence, [1.0, 0.25, 0.0])
-    rows = np.zeros(2, dtype=[("x", "<f8"), ("y", "<f4"), ("z", "<f4"), ("h", "<u1", (3,)),
-                              ("normal_x", "<f4"), ("normal_y", "<f4"), ("normal_z", "<f4")])
+    rows = np.zeros(
+        2,
+        dtype=[
+            ("x", "<f8"),
+            ("y", "<f4"),
+            ("z", "<f4"),
+            ("h", "<u1", (3,)),
+            ("normal_x", "<f4"),
+            ("normal_y", "<f4"),
+            ("normal_z", "<f4"),
+        ],
+    )
     rows["x"], rows["y"], rows["z"] = [0.1, -0.2], [0.25, 0.5], [1.0, 2.0]
     rows["normal_z"] = 1.0
-    head = ("VERSION 0.7\nFIELDS x y z h normal_x normal_y normal_z\nSIZE 8 4 4 1 4 4 4\nTYPE F F F U F F F\n"
-            "COUNT 1 1 1 3 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA binary\n")
+    head = (
+        "VERSION 0.7\nFIELDS x y z h normal_x normal_y normal_z\nSIZE 8 4 4 1 4 4 4\nTYPE F F F U F F F\n"
+        "COUNT 1 1 1 3 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA binary\n"
+    )
     (tmp_path / "b.pcd").write_bytes(head.encode() + rows.tobytes())
     cloud = load_cloud(tmp_path / "b.pcd")
     np.testing.assert_array_equal(cloud.points, [[0.1, 0.25, 1.0], [-0.2, 0.5, 2.0]])
     np.testing.assert_array_equal(cloud.normals, [[0, 0, 1.0], [0, 0, 1.0]])
 
 
-@pytest.mark.parametrize("header, body, match", [
-    ("FIELDS x y\nSIZE 4 4\nTYPE F F\nCOUNT 1 1\nPOINTS 1\nDATA ascii\n", "0 0\n", "lacks field 'z'"),
-    ("FIELDS x y z\nSIZE 4 4 4\nTYPE F F Q\nCOUNT 1 1 1\nPOINTS 1\nDATA ascii\n", "0 0 0\n", "corrupt PCD header"),
-    ("FIELDS x y z\nSIZE 4 4\nTYPE F F\nCOUNT 1 1 1\nPOINTS 1\nDATA ascii\n", "0 0 0\n", "differ in length"),
-    ("FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 2\nDATA ascii\n", "0 0 0\n", "POINTS 2"),
-    ("FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 2\nDATA binary\n", "\0" * 12, "truncated"),
-    ("FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 1\nDATA zipped\n", "", "DATA 'zipped'"),
-    ("FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 0\nDATA ascii\n", "", "no points"),
-])
+@pytest.mark.parametrize(
+    "header, body, match",
+    [
+        ("FIELDS x y\nSIZE 4 4\nTYPE F F\nCOUNT 1 1\nPOINTS 1\nDATA ascii\n", "0 0\n", "lacks field 'z'"),
+        ("FIELDS x y z\nSIZE 4 4 4\nTYPE F F Q\nCOUNT 1 1 1\nPOINTS 1\nDATA ascii\n", "0 0 0\n", "corrupt PCD header"),
+        ("FIELDS x y z\nSIZE 4 4\nTYPE F F\nCOUNT 1 1 1\nPOINTS 1\nDATA ascii\n", "0 0 0\n", "differ in length"),
+        ("FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 2\nDATA ascii\n", "0 0 0\n", "POINTS 2"),
+        ("FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 2\nDATA binary\n", "\0" * 12, "truncated"),
+        ("FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 1\nDATA zipped\n", "", "DATA 'zipped'"),
+        ("FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 0\nDATA ascii\n", "", "no points"),
+    ],
+)
 def test_corrupt_pcd_files_are_rejected(tmp_path, header, body, match):
     (tmp_path / "c.pcd").write_text("VERSION 0.7\n" + header + body)
     with pytest.raises(InputError, match=match):
@@ -186,6 +239,7 @@ def test_corrupt_pcd_files_are_rejected(tmp_path, header, body, match):
 
 
 # ---------------------------------------------------------------- text and numpy formats
+
 
 def test_xyz_files_with_3_6_and_7_columns(tmp_path, arrays):
     points, normals, confidence, _ = arrays
@@ -221,6 +275,7 @@ def test_non_finite_values_are_kept_for_the_planner_to_drop(tmp_path):
 
 # ---------------------------------------------------------------- bad files
 
+
 def _write(tmp_path, name, content):
     path = tmp_path / name
     path.write_bytes(content if isinstance(content, bytes) else content.encode())
@@ -241,12 +296,23 @@ BAD_FILES = [
     ("type.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty quad x\nend_header\n", "cannot parse"),
     ("novertex.ply", "ply\nformat ascii 1.0\nelement face 0\nend_header\n", "no 'vertex'"),
     ("noxyz.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n1\n", "lacks property 'y'"),
-    ("zero.ply", "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\n"
-                 "property float z\nend_header\n", "no vertices"),
-    ("short.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
-                  "property float z\nend_header\n1 2 3\n", "promises 3 vertices"),
-    ("trunc.ply", b"ply\nformat binary_little_endian 1.0\nelement vertex 10\nproperty double x\n"
-                  b"property double y\nproperty double z\nend_header\n" + b"\0" * 100, "truncated"),
+    (
+        "zero.ply",
+        "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nend_header\n",
+        "no vertices",
+    ),
+    (
+        "short.ply",
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+        "property float z\nend_header\n1 2 3\n",
+        "promises 3 vertices",
+    ),
+    (
+        "trunc.ply",
+        b"ply\nformat binary_little_endian 1.0\nelement vertex 10\nproperty double x\n"
+        b"property double y\nproperty double z\nend_header\n" + b"\0" * 100,
+        "truncated",
+    ),
     ("garbage.pcd", "not a pcd\n", "not a PCD"),
     ("garbage.npy", "not numpy at all", "cannot read"),
     ("garbage.npz", "not a zip", "not a valid .npz"),
@@ -262,12 +328,15 @@ def test_bad_files_raise_input_error_naming_the_file(tmp_path, name, content, ma
     assert isinstance(info.value, QuickGraspError)
 
 
-@pytest.mark.parametrize("array, match", [
-    (np.zeros((10, 4)), r"\(N, 3\) or \(N, 6\)"),
-    (np.zeros(30), r"\(N, 3\) or \(N, 6\)"),
-    (np.zeros((0, 3)), "N > 0"),
-    (np.array([["a", "b", "c"]]), "real numbers"),
-])
+@pytest.mark.parametrize(
+    "array, match",
+    [
+        (np.zeros((10, 4)), r"\(N, 3\) or \(N, 6\)"),
+        (np.zeros(30), r"\(N, 3\) or \(N, 6\)"),
+        (np.zeros((0, 3)), "N > 0"),
+        (np.array([["a", "b", "c"]]), "real numbers"),
+    ],
+)
 def test_npy_arrays_of_the_wrong_shape_or_type_are_rejected(tmp_path, array, match):
     np.save(tmp_path / "w.npy", array)
     with pytest.raises(InputError, match=match):

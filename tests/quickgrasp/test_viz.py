@@ -35,7 +35,7 @@ def _read_png(path):
 
 
 def _has_colour(image, hex_colour, tol=0.03, min_pixels=20):
-    rgb = np.array([int(hex_colour[i:i + 2], 16) for i in (1, 3, 5)]) / 255.0
+    rgb = np.array([int(hex_colour[i : i + 2], 16) for i in (1, 3, 5)]) / 255.0
     close = np.all(np.abs(image[..., :3] - rgb) < tol, axis=-1)
     return int(close.sum()) >= min_pixels
 
@@ -136,8 +136,9 @@ def test_patches_png_shows_the_patch_colours(tmp_path, box_plan):
     assert len(big) >= 4
     # -x, -y and +z face the cameras (perspective from -x -y +z, top view, view from -x);
     # the other faces are behind or edge-on.
-    shown = [_has_colour(image, "#%02x%02x%02x" % tuple(PALETTE[i % len(PALETTE)]), tol=0.06, min_pixels=200)
-             for i in big]
+    shown = [
+        _has_colour(image, "#%02x%02x%02x" % tuple(PALETTE[i % len(PALETTE)]), tol=0.06, min_pixels=200) for i in big
+    ]
     assert sum(shown) >= 3
     with pytest.raises(InputError, match="needs patches"):
         plot_patches(details.cloud, None, tmp_path / "x.png")

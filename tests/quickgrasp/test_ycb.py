@@ -25,5 +25,6 @@ def test_every_ycb_object_gets_a_force_closure_grasp(object_id):
     assert plan.grasps.closure["nguyen"][0]
     ref, _, _ = sample_surface(mesh, 200000, np.random.default_rng(1))
     from scipy.spatial import cKDTree
+
     d, _ = cKDTree(ref).query(plan.grasps.contacts[0])
     assert d.max() < 0.004

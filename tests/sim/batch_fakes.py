@@ -31,14 +31,28 @@ def fake_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp", v
     failure = None if lifted else FailureReason(rng.choice(["dropped", "missed", "ik_unreachable"]))
     pose = streams(scenario.seed, trial).pose.uniform(-0.05, 0.05, size=3)
     return TrialResult(
-        scenario=scenario.name, seed=scenario.seed, trial=trial, planner=planner, object=scenario.object.name,
-        lifted=lifted, failure=failure, detail="fake trial", scenario_digest=scenario_digest(scenario),
-        completion=scenario.completion.method, oracle=scenario.completion.method == "oracle",
+        scenario=scenario.name,
+        seed=scenario.seed,
+        trial=trial,
+        planner=planner,
+        object=scenario.object.name,
+        lifted=lifted,
+        failure=failure,
+        detail="fake trial",
+        scenario_digest=scenario_digest(scenario),
+        completion=scenario.completion.method,
+        oracle=scenario.completion.method == "oracle",
         closing_displacement_mm=float(rng.gamma(2.0, 1.0 if planner == "quickgrasp" else 3.0)),
-        slip_total_mm=float(rng.gamma(1.5, 0.5)), lift_height_mm=100.0 + float(rng.uniform(0, 5)) if lifted else 2.0,
-        plan_ms=float(rng.uniform(30, 80)), ik_ms=float(rng.uniform(2, 10)), perception_s=0.2, sim_wall_s=0.3,
-        total_s=0.6, phases={"settled": [float(v) for v in pose] + [1.0, 0.0, 0.0, 0.0]},
-        extra={"pid": os.getpid(), "video": str(video) if video else None})
+        slip_total_mm=float(rng.gamma(1.5, 0.5)),
+        lift_height_mm=100.0 + float(rng.uniform(0, 5)) if lifted else 2.0,
+        plan_ms=float(rng.uniform(30, 80)),
+        ik_ms=float(rng.uniform(2, 10)),
+        perception_s=0.2,
+        sim_wall_s=0.3,
+        total_s=0.6,
+        phases={"settled": [float(v) for v in pose] + [1.0, 0.0, 0.0, 0.0]},
+        extra={"pid": os.getpid(), "video": str(video) if video else None},
+    )
 
 
 def raising_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp", video=None) -> TrialResult:
@@ -72,5 +86,9 @@ def wrong_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp", 
 def env_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp", video=None) -> TrialResult:
     """``fake_trial`` that records the worker's thread caps in ``extra["threads"]``."""
     result = fake_trial(scenario, trial, planner=planner, video=video)
-    return TrialResult.from_dict({**result.to_dict(), "extra": {
-        **result.extra, "threads": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "LP_NUM_THREADS")}}})
+    return TrialResult.from_dict(
+        {
+            **result.to_dict(),
+            "extra": {**result.extra, "threads": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "LP_NUM_THREADS")}},
+        }
+    )

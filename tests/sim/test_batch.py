@@ -27,10 +27,16 @@ HERE = Path(__file__).resolve().parent
 
 # Two cheap procedural objects x 2 poses x 2 planners = 8 trials (nothing is built until a trial runs).
 SMALL = {
-    "name": "small", "seed": 11, "poses": 2, "planners": ["quickgrasp", "sampler"], "timeout_s": 60.0,
+    "name": "small",
+    "seed": 11,
+    "poses": 2,
+    "planners": ["quickgrasp", "sampler"],
+    "timeout_s": 60.0,
     "defaults": {"completion": {"method": "oracle", "oracle_points": 1024}},
-    "objects": [{"name": "carton", "kind": "box", "size": [0.06, 0.05, 0.12], "density": 300.0},
-                {"name": "can", "kind": "cylinder", "size": [0.033, 0.1]}],
+    "objects": [
+        {"name": "carton", "kind": "box", "size": [0.06, 0.05, 0.12], "density": 300.0},
+        {"name": "can", "kind": "cylinder", "size": [0.033, 0.1]},
+    ],
 }
 
 # Fields a rerun must reproduce exactly (timings and the worker's pid differ).
@@ -53,13 +59,18 @@ def small(**over) -> object:
 
 # -- batch files ------------------------------------------------------------------------------------
 
+
 def test_batch_expands_objects_poses_planners_and_grid_in_order() -> None:
     """8 units for 2 objects x 2 poses x 2 planners; a 2 x 2 grid makes 32; every key is unique."""
     batch = small()
     units = expand(batch)
     assert len(units) == batch.n_trials == 8
     assert [(u.label, u.pose, u.planner) for u in units[:4]] == [
-        ("carton", 0, "quickgrasp"), ("carton", 0, "sampler"), ("carton", 1, "quickgrasp"), ("carton", 1, "sampler")]
+        ("carton", 0, "quickgrasp"),
+        ("carton", 0, "sampler"),
+        ("carton", 1, "quickgrasp"),
+        ("carton", 1, "sampler"),
+    ]
     assert [u.index for u in units] == list(range(8))
     assert len({u.key for u in units}) == 8
     grid = small(grid={"object.friction": [0.5, 1.0], "completion.method": ["oracle", "none"]})
@@ -97,28 +108,38 @@ def test_shipped_batch_files_parse_to_the_sizes_the_issue_asks_for() -> None:
     assert all(e.scenario.object.kind == "ycb" and e.scenario.completion.method == "oracle" for e in ycb.objects)
 
 
-@pytest.mark.parametrize(("change", "names"), [
-    ({"sed": 1}, "unknown key sed"),
-    ({"seed": None}, "missing key seed"),
-    ({"seed": -1}, "seed = -1"),
-    ({"poses": 0}, "poses = 0"),
-    ({"planners": ["quickgrasp", "gpd"]}, "planners: 'gpd' is unknown; allowed: quickgrasp, sampler"),
-    ({"timeout_s": 0}, "timeout_s"),
-    ({"objects": []}, "missing key objects"),
-    ({"objects": [{"kind": "box", "size": [0.1, 0.1, 0.1], "colour": "red"}]}, "unknown key objects[0].colour"),
-    ({"objects": [{"kind": "boxx"}]}, "objects[0]"),
-    ({"objects": [{"kind": "box", "size": [0.1, 0.1, 0.1], "pose": {"yaw": [0, 1]}}]}, "[pose].yaw"),
-    ({"objects": [{"scenario": "nope.toml"}]}, "objects[0].scenario"),
-    ({"objects": [{"name": "a", "kind": "box", "size": [0.1] * 3}, {"name": "a", "kind": "cylinder",
-                                                                  "size": [0.03, 0.1]}]}, "label 'a' is used twice"),
-    ({"defaults": {"camera": {"preset": "640x480"}}}, "[camera].preset"),
-    ({"defaults": {"robot": {}}}, "unknown key [defaults.robot]"),
-    ({"grid": {"object.fricton": [0.5]}}, 'unknown key grid."object.fricton"'),
-    ({"grid": {"object.friction": []}}, 'grid."object.friction"'),
-    ({"grid": {"object.friction": ["high"]}}, "object.friction"),
-    ({"grid": {"object.friction": [9.0]}}, 'grid."object.friction" = 9.0'),
-    ({"grid": {"completion.method": ["magic"]}}, 'grid."completion.method"'),
-])
+@pytest.mark.parametrize(
+    ("change", "names"),
+    [
+        ({"sed": 1}, "unknown key sed"),
+        ({"seed": None}, "missing key seed"),
+        ({"seed": -1}, "seed = -1"),
+        ({"poses": 0}, "poses = 0"),
+        ({"planners": ["quickgrasp", "gpd"]}, "planners: 'gpd' is unknown; allowed: quickgrasp, sampler"),
+        ({"timeout_s": 0}, "timeout_s"),
+        ({"objects": []}, "missing key objects"),
+        ({"objects": [{"kind": "box", "size": [0.1, 0.1, 0.1], "colour": "red"}]}, "unknown key objects[0].colour"),
+        ({"objects": [{"kind": "boxx"}]}, "objects[0]"),
+        ({"objects": [{"kind": "box", "size": [0.1, 0.1, 0.1], "pose": {"yaw": [0, 1]}}]}, "[pose].yaw"),
+        ({"objects": [{"scenario": "nope.toml"}]}, "objects[0].scenario"),
+        (
+            {
+                "objects": [
+                    {"name": "a", "kind": "box", "size": [0.1] * 3},
+                    {"name": "a", "kind": "cylinder", "size": [0.03, 0.1]},
+                ]
+            },
+            "label 'a' is used twice",
+        ),
+        ({"defaults": {"camera": {"preset": "640x480"}}}, "[camera].preset"),
+        ({"defaults": {"robot": {}}}, "unknown key [defaults.robot]"),
+        ({"grid": {"object.fricton": [0.5]}}, 'unknown key grid."object.fricton"'),
+        ({"grid": {"object.friction": []}}, 'grid."object.friction"'),
+        ({"grid": {"object.friction": ["high"]}}, "object.friction"),
+        ({"grid": {"object.friction": [9.0]}}, 'grid."object.friction" = 9.0'),
+        ({"grid": {"completion.method": ["magic"]}}, 'grid."completion.method"'),
+    ],
+)
 def test_malformed_batch_files_give_one_line_errors_naming_the_key(change: dict, names: str) -> None:
     data = {**SMALL, **change}
     data = {k: v for k, v in data.items() if v is not None}
@@ -138,6 +159,7 @@ def test_batch_file_that_is_not_toml_is_one_line(tmp_path: Path) -> None:
 
 
 # -- store ------------------------------------------------------------------------------------------
+
 
 def _results(n: int = 3) -> list[TrialResult]:
     return [_finish_like(u) for u in expand(small())[:n]]
@@ -183,6 +205,7 @@ def test_store_refuses_a_corrupt_middle_line_and_another_batch(tmp_path: Path) -
 
 # -- runner -----------------------------------------------------------------------------------------
 
+
 def test_batch_of_8_on_2_workers_runs_each_trial_once_reusing_workers(tmp_path: Path) -> None:
     """Every unit lands once; a rerun runs nothing; 2 worker processes served all 8 trials."""
     store = ResultStore(tmp_path)
@@ -197,7 +220,8 @@ def test_batch_of_8_on_2_workers_runs_each_trial_once_reusing_workers(tmp_path: 
 
 
 def test_workers_share_the_cpus_out_and_the_parent_environment_is_untouched(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """Each of N workers caps its libraries' threads at cpus // N; the parent's own variables are unchanged."""
     from sim.trials.runner import worker_threads
 
@@ -216,7 +240,8 @@ def test_trial_that_raises_is_recorded_and_the_others_finish(tmp_path: Path) -> 
     assert len(store) == 8
     errors = [r for r in store if r.failure is FailureReason.ERROR]
     assert {(r.object, r.trial, r.planner) for r in errors} == {
-        (u.scenario.object.name, 1, "quickgrasp") for u in expand(small())}
+        (u.scenario.object.name, 1, "quickgrasp") for u in expand(small())
+    }
     assert all("ValueError: boom" in r.detail for r in errors)
     assert sum(r.detail == "fake trial" for r in store) == 6
 
@@ -246,7 +271,8 @@ def test_worker_killed_mid_trial_is_recorded_as_crashed_and_the_pool_recovers(tm
 
 
 def test_workers_that_die_before_starting_a_trial_stop_the_batch_without_blaming_a_trial(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """A worker that cannot even load the trial function is not a CRASHED trial: after 3 such deaths in a
     row the batch stops with an error, and nothing is recorded."""
     from sim.errors import SimError
@@ -279,14 +305,23 @@ run_batch(batch, store, trial_fn=batch_fakes.fake_trial, workers=2)
 
 
 def test_batch_killed_with_sigkill_and_resumed_ends_with_each_trial_once_and_the_same_results(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """SIGKILL the batch's whole process group mid-run (plus a torn last line), resume: 8 trials, each
     once, deterministic fields equal to an uninterrupted run's."""
     killed = tmp_path / "killed"
-    env = {**os.environ, "QG_FAKE_SLEEP": "0.4",
-           "PYTHONPATH": os.pathsep.join([str(REPO), str(HERE), os.environ.get("PYTHONPATH", "")])}
-    proc = subprocess.Popen([sys.executable, "-c", _KILLED_SCRIPT, str(killed), json.dumps(SMALL)], env=env,
-                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    env = {
+        **os.environ,
+        "QG_FAKE_SLEEP": "0.4",
+        "PYTHONPATH": os.pathsep.join([str(REPO), str(HERE), os.environ.get("PYTHONPATH", "")]),
+    }
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _KILLED_SCRIPT, str(killed), json.dumps(SMALL)],
+        env=env,
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
     trials = killed / "trials.jsonl"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
@@ -318,17 +353,27 @@ def test_batch_killed_with_sigkill_and_resumed_ends_with_each_trial_once_and_the
 
 _INTERRUPTED_SCRIPT = _KILLED_SCRIPT.replace(
     "run_batch(batch, store, trial_fn=batch_fakes.fake_trial, workers=2)",
-    "s = run_batch(batch, store, trial_fn=batch_fakes.fake_trial, workers=2)\nprint(s.interrupted, s.ran, flush=True)")
+    "s = run_batch(batch, store, trial_fn=batch_fakes.fake_trial, workers=2)\nprint(s.interrupted, s.ran, flush=True)",
+)
 
 
 def test_ctrl_c_stops_the_batch_cleanly_keeping_finished_trials(tmp_path: Path) -> None:
     """SIGINT to the whole process group (as a terminal sends it): the batch returns promptly, reports the
     interruption, leaves no worker behind and a store whose every line is whole."""
     out = tmp_path / "b"
-    env = {**os.environ, "QG_FAKE_SLEEP": "0.5",
-           "PYTHONPATH": os.pathsep.join([str(REPO), str(HERE), os.environ.get("PYTHONPATH", "")])}
-    proc = subprocess.Popen([sys.executable, "-c", _INTERRUPTED_SCRIPT, str(out), json.dumps(SMALL)], env=env,
-                            start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    env = {
+        **os.environ,
+        "QG_FAKE_SLEEP": "0.5",
+        "PYTHONPATH": os.pathsep.join([str(REPO), str(HERE), os.environ.get("PYTHONPATH", "")]),
+    }
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _INTERRUPTED_SCRIPT, str(out), json.dumps(SMALL)],
+        env=env,
+        start_new_session=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     trials = out / "trials.jsonl"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not (trials.exists() and trials.read_bytes().count(b"\n") >= 2):
@@ -389,8 +434,10 @@ def test_video_every_k_passes_a_path_to_every_kth_unit(tmp_path: Path) -> None:
 
 # -- Ray --------------------------------------------------------------------------------------------
 
-def test_ray_backend_gives_the_same_results_as_the_local_backend(tmp_path: Path,
-                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+
+def test_ray_backend_gives_the_same_results_as_the_local_backend(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """A local Ray instance with 2 CPUs runs the same trial function into the same kind of store, and resumes
     a store the local backend started: only the missing trials run, and all equal the local run's."""
     pytest.importorskip("ray")
@@ -417,7 +464,11 @@ def test_batch_planners_are_the_trial_layers_planners() -> None:
 # -- real trials (sim.trials.trial.run_trial) -----------------------------------------------------------
 
 BOXES = {
-    "name": "boxes", "seed": 21, "poses": 2, "planners": ["quickgrasp", "sampler"], "timeout_s": 300.0,
+    "name": "boxes",
+    "seed": 21,
+    "poses": 2,
+    "planners": ["quickgrasp", "sampler"],
+    "timeout_s": 300.0,
     "objects": [{"scenario": "box.toml"}],
 }
 
@@ -439,8 +490,9 @@ def test_real_box_trials_on_2_workers_match_the_same_trials_run_in_process(tmp_p
     for unit in expand(batch)[:2]:
         direct = run_trial(unit.scenario, unit.trial, planner=unit.planner)
         stored = next(r for r in store if r.key == unit.key)
-        assert {k: v for k, v in direct.to_dict().items() if k not in _VOLATILE} == \
-               {k: v for k, v in stored.to_dict().items() if k not in _VOLATILE}
+        assert {k: v for k, v in direct.to_dict().items() if k not in _VOLATILE} == {
+            k: v for k, v in stored.to_dict().items() if k not in _VOLATILE
+        }
     from sim.trials.report import write_report
 
     paths = write_report(tmp_path)
@@ -453,19 +505,22 @@ def test_real_batch_sigkilled_and_resumed_equals_an_uninterrupted_run(tmp_path: 
     equal to an uninterrupted run; the Ray backend on the same batch gives the same results too."""
     pytest.importorskip("ray")
     path = tmp_path / "boxes.toml"
-    path.write_text(textwrap.dedent(f"""
+    path.write_text(
+        textwrap.dedent(f"""
         name = "boxes"
         seed = 21
         poses = 4
         planners = ["quickgrasp", "sampler"]
         [[objects]]
-        scenario = "{REPO / 'scenarios' / 'box.toml'}"
-    """))
+        scenario = "{REPO / "scenarios" / "box.toml"}"
+    """)
+    )
     killed = tmp_path / "killed"
     command = [sys.executable, "-m", "sim.cli", "batch", str(path), "--out", str(killed), "--workers", "2"]
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    proc = subprocess.Popen(command, env=env, start_new_session=True, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        command, env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     trials = killed / "trials.jsonl"
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:

@@ -80,7 +80,7 @@ def cam848(world):
 def rays_world(frame):
     """(H, W, 3) ray directions (optical z = 1) in the world and (H, W) their length."""
     K = frame.intrinsics
-    v, u = np.mgrid[0:K.height, 0:K.width]
+    v, u = np.mgrid[0 : K.height, 0 : K.width]
     rc = np.stack([(u - K.cx) / K.fx, (v - K.cy) / K.fy, np.ones(u.shape)], axis=-1)
     return rc @ frame.T_world_cam[:3, :3].T, np.linalg.norm(rc, axis=-1)
 
@@ -293,7 +293,7 @@ def test_stereo_shadow_blanks_a_band_left_of_a_nearer_object_as_wide_as_the_disp
     left_edge, right_edge = cols.min(), cols.max()
     invalid = noisy.depth[row] == 0
     left_run = np.flatnonzero(~invalid[:left_edge])[-1]  # last valid floor pixel left of the block
-    right_run = right_edge + 1 + np.flatnonzero(~invalid[right_edge + 1:])[0]
+    right_run = right_edge + 1 + np.flatnonzero(~invalid[right_edge + 1 :])[0]
     assert left_edge - 1 - left_run == pytest.approx(band, abs=1.5)
     assert right_run - right_edge - 1 <= 3  # only the discontinuity band on the right
     no_shadow = cam848.render(world[1], mount, rng=np.random.default_rng(4), noise=DepthNoise(stereo_shadow=False))

@@ -135,8 +135,10 @@ def test_render_is_deterministic_per_seed(box_run, tmp_path):
     ("toml", "expected"),
     [
         (None, "not found"),
-        ('seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\ncolour = "red"\n',
-         "unknown key [object].colour; allowed: kind, size"),
+        (
+            'seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\ncolour = "red"\n',
+            "unknown key [object].colour; allowed: kind, size",
+        ),
         ('seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, -0.1]\n', "size z must be a positive"),
         ('seed = 1\n[object]\nkind = "box"\nsize = [1.5, 0.05, 0.1]\n', "larger than the table"),
         ('seed = 1\n[object]\nkind = "ycb"\nycb_id = "999_unicorn"\n', "999_unicorn"),
@@ -167,8 +169,12 @@ def test_existing_outputs_need_overwrite(box_run, tmp_path, capsys):
 
 def test_console_script_runs_without_a_traceback_on_bad_input(tmp_path):
     """The installed entry point (python -m sim.cli) exits 2 with one error line for a missing scenario."""
-    proc = subprocess.run([sys.executable, "-m", "sim.cli", "render", str(tmp_path / "nope.toml"), "--out",
-                           str(tmp_path)], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "render", str(tmp_path / "nope.toml"), "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert proc.stderr.strip().startswith("quickgrasp-sim: error: scenario file")
     assert "Traceback" not in proc.stderr

@@ -102,8 +102,7 @@ def test_mirror_completion_nearly_doubles_coverage_with_lower_confidence(world):
     """Mirroring adds one point per observed point at confidence 0.5, on the hidden faces (mean < 3 mm off)."""
     scene, obj, mount, frame = world
     none = complete(CompletionConfig(method="none"), scene=scene, frame=frame, camera=mount)
-    mirror = complete(CompletionConfig(method="mirror", mirror_confidence=0.5), scene=scene, frame=frame,
-                      camera=mount)
+    mirror = complete(CompletionConfig(method="mirror", mirror_confidence=0.5), scene=scene, frame=frame, camera=mount)
     n = mirror.n_observed
     assert n == len(none.points) and len(mirror.points) == 2 * n
     np.testing.assert_array_equal(mirror.points[:n], none.points)
@@ -136,8 +135,13 @@ def test_multiview_fusion_covers_more_of_the_object_than_one_view(world):
     """Four views around the box cover > 90 % of its surface (one view ~ half), all points on the box."""
     scene, obj, mount, frame = world
     none = complete(CompletionConfig(method="none"), scene=scene, frame=frame, camera=mount)
-    multi = complete(CompletionConfig(method="multiview", views=4, voxel=0.002), scene=scene, frame=frame,
-                     camera=mount, camera_rng=np.random.default_rng(2))
+    multi = complete(
+        CompletionConfig(method="multiview", views=4, voxel=0.002),
+        scene=scene,
+        frame=frame,
+        camera=mount,
+        camera_rng=np.random.default_rng(2),
+    )
     c_none, c_multi = coverage(none.points, scene, obj), coverage(multi.points, scene, obj)
     assert c_multi > 0.9 and c_multi > c_none + 0.3
     assert box_distance(multi.points, scene).mean() < 0.002
@@ -287,8 +291,7 @@ def test_superquadric_completion_repeats_bit_for_bit_per_seed_and_changes_with_i
     """The same completion stream gives identical cloud bytes; another seed moves the surface samples only."""
     scene, obj, mount, frame = ellipsoid_world
     cfg = CompletionConfig(method="superquadric")
-    a, b, c = (complete(cfg, scene=scene, frame=frame, camera=mount, rng=np.random.default_rng(s))
-               for s in (5, 5, 6))
+    a, b, c = (complete(cfg, scene=scene, frame=frame, camera=mount, rng=np.random.default_rng(s)) for s in (5, 5, 6))
     assert a.points.tobytes() == b.points.tobytes() and a.confidence.tobytes() == b.confidence.tobytes()
     n = a.n_observed
     np.testing.assert_array_equal(c.points[:n], a.points[:n])

@@ -89,7 +89,7 @@ def test_nothing_of_the_gripper_reaches_between_the_pads_closer_than_the_spec_fi
             if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH:
                 continue
             mid = model.geom_dataid[g]
-            v = model.mesh_vert[model.mesh_vertadr[mid]: model.mesh_vertadr[mid] + model.mesh_vertnum[mid]]
+            v = model.mesh_vert[model.mesh_vertadr[mid] : model.mesh_vertadr[mid] + model.mesh_vertnum[mid]]
             p = (v @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]) @ Ti[:3, :3].T + Ti[:3, 3]
             inner = p[(np.abs(p[:, 0]) < width / 2 - 1e-3) & (np.abs(p[:, 1]) < ROBOTIQ_2F85.pad_width / 2)]
             if len(inner):

@@ -144,7 +144,9 @@ def _decompose_in_child(cache: str, out: str, log_path: str, barrier) -> None:
     mesh = _l_shape()
     barrier.wait()
     hulls = coacd_hulls(mesh, CHEAP, cache=Path(cache))
-    np.savez(out, **{f"v{i}": h.vertices for i, h in enumerate(hulls)}, **{f"f{i}": h.faces for i, h in enumerate(hulls)})
+    np.savez(
+        out, **{f"v{i}": h.vertices for i, h in enumerate(hulls)}, **{f"f{i}": h.faces for i, h in enumerate(hulls)}
+    )
 
 
 def test_two_processes_decomposing_the_same_mesh_at_once_share_one_valid_cache_entry(tmp_path: Path) -> None:
@@ -154,9 +156,13 @@ def test_two_processes_decomposing_the_same_mesh_at_once_share_one_valid_cache_e
 
     ctx = multiprocessing.get_context("spawn")
     barrier = ctx.Barrier(2)
-    procs = [ctx.Process(target=_decompose_in_child,
-                         args=(str(tmp_path / "cache"), str(tmp_path / f"out{i}.npz"), str(tmp_path / f"log{i}"), barrier))
-             for i in range(2)]
+    procs = [
+        ctx.Process(
+            target=_decompose_in_child,
+            args=(str(tmp_path / "cache"), str(tmp_path / f"out{i}.npz"), str(tmp_path / f"log{i}"), barrier),
+        )
+        for i in range(2)
+    ]
     for p in procs:
         p.start()
     for p in procs:

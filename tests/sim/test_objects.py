@@ -27,7 +27,9 @@ CONVEX_SPECS = [
 ]
 
 
-@pytest.mark.parametrize(("kind", "size"), CONVEX_SPECS + [("bottle", (0.033, 0.21)), ("bottle", (0.04, 0.2, 0.012, 0.03, 0.05))])
+@pytest.mark.parametrize(
+    ("kind", "size"), CONVEX_SPECS + [("bottle", (0.033, 0.21)), ("bottle", (0.04, 0.2, 0.012, 0.03, 0.05))]
+)
 def test_procedural_volume_and_mass_match_the_formula(kind: str, size: tuple[float, ...]) -> None:
     """Mesh volume is within 0.3 % of the analytic solid (tessellation error) and mass = density * volume."""
     obj = make_object(ObjectSpec(kind, size, density=700.0))
@@ -72,7 +74,13 @@ def test_mug_is_a_watertight_cup_with_an_open_cavity_and_a_handle() -> None:
     cup = analytic_volume("mug", (r, h, wall))
     assert cup < mesh.volume < cup + 2 * math.pi**2 * (0.3 * h) * max(0.75 * wall, 0.004) ** 2
     inside = mesh.contains(
-        [[0.0, 0.0, h / 2], [0.0, 0.0, wall / 2], [r - wall / 2, 0.0, h / 2], [r + 0.45 * h - wall, 0.0, h / 2], [r + 0.01, 0.0, h / 2]]
+        [
+            [0.0, 0.0, h / 2],
+            [0.0, 0.0, wall / 2],
+            [r - wall / 2, 0.0, h / 2],
+            [r + 0.45 * h - wall, 0.0, h / 2],
+            [r + 0.01, 0.0, h / 2],
+        ]
     )
     assert inside.tolist() == [False, True, True, True, False]  # cavity, bottom, wall, handle tube, handle hole
 

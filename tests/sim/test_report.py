@@ -21,10 +21,16 @@ from sim.trials.runner import run_batch
 from sim.trials.store import ResultStore
 
 FIXTURE = {
-    "name": "fixture", "description": "report test", "seed": 5, "poses": 3, "planners": ["quickgrasp", "sampler"],
-    "objects": [{"name": "carton", "kind": "box", "size": [0.06, 0.05, 0.12]},
-                {"name": "can", "kind": "cylinder", "size": [0.033, 0.1]},
-                {"name": "egg", "kind": "ellipsoid", "size": [0.045, 0.035, 0.025]}],
+    "name": "fixture",
+    "description": "report test",
+    "seed": 5,
+    "poses": 3,
+    "planners": ["quickgrasp", "sampler"],
+    "objects": [
+        {"name": "carton", "kind": "box", "size": [0.06, 0.05, 0.12]},
+        {"name": "can", "kind": "cylinder", "size": [0.033, 0.1]},
+        {"name": "egg", "kind": "ellipsoid", "size": [0.045, 0.035, 0.025]},
+    ],
     "grid": {"object.friction": [0.6, 1.0]},
 }
 
@@ -81,7 +87,8 @@ def test_report_images_are_valid_pngs_and_the_html_is_self_contained(batch_dir: 
         image = _decode_png((batch_dir / "figures" / name).read_bytes())
         assert image.std() > 0.01  # not blank
     assert re.findall(r"!\[[^]]*\]\(([^)]+)\)", (batch_dir / "report.md").read_text()) == [
-        f"figures/{n}" for n in FIGURES]
+        f"figures/{n}" for n in FIGURES
+    ]
 
 
 def test_csv_has_one_row_per_trial(batch_dir: Path) -> None:

@@ -72,8 +72,7 @@ def test_the_real_world_trio_has_the_papers_sizes():
 
 def test_unknown_key_names_the_file_the_key_and_the_allowed_keys(tmp_path):
     """The message reads 'scenario box.toml: unknown key [object].colour; allowed: kind, size, ...'."""
-    path = write(tmp_path, 'seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\ncolour = "red"\n',
-                 "box.toml")
+    path = write(tmp_path, 'seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\ncolour = "red"\n', "box.toml")
     with pytest.raises(ScenarioError) as info:
         load_scenario(path)
     assert str(info.value).startswith("scenario box.toml: unknown key [object].colour; allowed: kind, size, ycb_id,")
@@ -82,30 +81,48 @@ def test_unknown_key_names_the_file_the_key_and_the_allowed_keys(tmp_path):
 @pytest.mark.parametrize(
     ("text", "expected"),
     [
-        ('seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n[trial]\nn = 3\n',
-         "unknown key [trial]; allowed: seed, object, name, description, scene, pose, camera, completion"),
-        ('seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n[camera.noise]\nsigma = 0.1\n',
-         "unknown key [camera.noise].sigma; allowed: enabled, subpixel, baseline"),
+        (
+            'seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n[trial]\nn = 3\n',
+            "unknown key [trial]; allowed: seed, object, name, description, scene, pose, camera, completion",
+        ),
+        (
+            'seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n[camera.noise]\nsigma = 0.1\n',
+            "unknown key [camera.noise].sigma; allowed: enabled, subpixel, baseline",
+        ),
         ('[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n', "missing key seed"),
-        ('seed = "one"\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n', "seed = \"one\" is not an integer"),
+        ('seed = "one"\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n', 'seed = "one" is not an integer'),
         ('seed = -1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n', "seed must be an integer in [0"),
-        ('seed = 1\n[object]\nsize = [0.05, 0.05, 0.1]\n', "missing key [object].kind"),
+        ("seed = 1\n[object]\nsize = [0.05, 0.05, 0.1]\n", "missing key [object].kind"),
         ('seed = 1\n[object]\nkind = "pyramid"\n', "use one of box, cylinder, ellipsoid, bottle, mug, ycb"),
         ('seed = 1\n[object]\nkind = "box"\nsize = 0.05\n', "[object].size = 0.05 is not an array of numbers"),
-        ('seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n[camera]\npreset = "640x480"\n',
-         "[camera].preset = '640x480' is unknown; allowed: 848x480, 1280x720"),
-        ('seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n[camera]\neye = [1.0, 2.0]\n',
-         "[camera].eye = [1.0, 2.0] is not an array of 3 numbers"),
-        ('seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n[completion]\nmethod = "mcc"\n',
-         "completion method 'mcc' is unknown; allowed: none, oracle, multiview, mirror"),
-        ('seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n[pose]\nx = [0.1, -0.1]\n',
-         "[pose].x = [0.1, -0.1] must be two finite numbers with low <= high"),
-        ('seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n[pose]\ny = [-0.1, 0.9]\n',
-         "[pose].y = [-0.1, 0.9] leaves the table"),
-        ('seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n[scene]\ntimestep = 0.01\n',
-         "[scene]: SceneSpec.timestep must be in (0, 0.002]"),
-        ('seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n[camera.noise]\nbaseline = true\n',
-         "[camera.noise].baseline = true is not a number"),
+        (
+            'seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n[camera]\npreset = "640x480"\n',
+            "[camera].preset = '640x480' is unknown; allowed: 848x480, 1280x720",
+        ),
+        (
+            'seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n[camera]\neye = [1.0, 2.0]\n',
+            "[camera].eye = [1.0, 2.0] is not an array of 3 numbers",
+        ),
+        (
+            'seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n[completion]\nmethod = "mcc"\n',
+            "completion method 'mcc' is unknown; allowed: none, oracle, multiview, mirror",
+        ),
+        (
+            'seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n[pose]\nx = [0.1, -0.1]\n',
+            "[pose].x = [0.1, -0.1] must be two finite numbers with low <= high",
+        ),
+        (
+            'seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n[pose]\ny = [-0.1, 0.9]\n',
+            "[pose].y = [-0.1, 0.9] leaves the table",
+        ),
+        (
+            'seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n[scene]\ntimestep = 0.01\n',
+            "[scene]: SceneSpec.timestep must be in (0, 0.002]",
+        ),
+        (
+            'seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n[camera.noise]\nbaseline = true\n',
+            "[camera.noise].baseline = true is not a number",
+        ),
         ('seed = 1\n[object\nkind = "box"\n', "not valid TOML"),
     ],
 )
@@ -154,16 +171,22 @@ def test_sampled_poses_stay_in_range_and_rest_on_the_table():
         assert pose[2] == pytest.approx(sc.scene.table_top_z + sc.pose.clearance, abs=1e-9)
         yaw = math.degrees(2 * math.atan2(pose[6], pose[3]))
         assert sc.pose.yaw_deg[0] - 1e-9 <= yaw <= sc.pose.yaw_deg[1] + 1e-9
-    np.testing.assert_array_equal(sample_object_pose(sc, obj, np.random.default_rng(3)),
-                                  sample_object_pose(sc, obj, np.random.default_rng(3)))
+    np.testing.assert_array_equal(
+        sample_object_pose(sc, obj, np.random.default_rng(3)), sample_object_pose(sc, obj, np.random.default_rng(3))
+    )
 
 
 @pytest.mark.ycb
 def test_ycb_poses_place_the_bounding_box_centre_not_the_mesh_origin():
     """The mustard mesh origin is off-centre; a fixed zero offset puts its bounding-box centre at the table centre."""
     sc = load_scenario(SCENARIOS / "ycb_mustard.toml")
-    fixed = parse_scenario({"seed": 1, "object": {"kind": "ycb", "ycb_id": "006_mustard_bottle"},
-                            "pose": {"x": [0.0, 0.0], "y": [0.0, 0.0], "yaw_deg": [90.0, 90.0]}})
+    fixed = parse_scenario(
+        {
+            "seed": 1,
+            "object": {"kind": "ycb", "ycb_id": "006_mustard_bottle"},
+            "pose": {"x": [0.0, 0.0], "y": [0.0, 0.0], "yaw_deg": [90.0, 90.0]},
+        }
+    )
     obj = make_object(sc.object)
     pose = sample_object_pose(fixed, obj, np.random.default_rng(0))
     lo, hi = obj.visual.bounds
@@ -182,8 +205,13 @@ def test_camera_mount_defaults_to_the_documented_mount_and_honours_eye_and_targe
     np.testing.assert_allclose(axis, (target - mount.pos) / np.linalg.norm(target - mount.pos), atol=1e-12)
     assert (mount.width, mount.height, mount.fovy) == (848, 480, 58.0)
     assert np.linalg.norm(target - mount.pos) > DepthNoise().min_range_for(1280) + 0.1
-    hd = parse_scenario({"seed": 1, "object": {"kind": "box", "size": [0.05, 0.05, 0.1]},
-                         "camera": {"preset": "1280x720", "eye": [1.0, -0.5, 1.2], "target": [0.5, 0.0, 0.8]}})
+    hd = parse_scenario(
+        {
+            "seed": 1,
+            "object": {"kind": "box", "size": [0.05, 0.05, 0.1]},
+            "camera": {"preset": "1280x720", "eye": [1.0, -0.5, 1.2], "target": [0.5, 0.0, 0.8]},
+        }
+    )
     m2 = camera_mount(hd)
     assert m2.pos == (1.0, -0.5, 1.2)
     assert (m2.width, m2.height) == (d455_intrinsics("1280x720").width, 720)

@@ -76,8 +76,9 @@ def test_slip_is_zero_for_an_object_rigidly_carried_by_the_gripper_and_exact_for
     shifted = offset.copy()
     shifted[:3, 3] += [0.0, 0.005, 0.0]
     phases["held"] = matrix_to_pose(tcp["held"] @ shifted)
-    outcome = RolloutOutcome(Recording(), phases, tcp, None, None, (True, True), (True, True), [None, None],
-                             0.05, None, None, 0.0, 0.0, 0)
+    outcome = RolloutOutcome(
+        Recording(), phases, tcp, None, None, (True, True), (True, True), [None, None], 0.05, None, None, 0.0, 0.0, 0
+    )
     d, r = slip(outcome, "closed", "lifted")
     assert d == pytest.approx(0.0, abs=1e-9) and r == pytest.approx(0.0, abs=1e-5)
     d, r = slip(outcome, "lifted", "held")
@@ -143,9 +144,27 @@ def test_cli_run_writes_one_line_per_trial_a_summary_and_decodable_videos(tmp_pa
 
     env = {k: v for k, v in __import__("os").environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
     out = tmp_path / "run"
-    proc = subprocess.run([sys.executable, "-m", "sim.cli", "run", str(ROOT / "scenarios" / "box.toml"),
-                           "--out", str(out), "--trials", "1", "--first", "1", "--video"],
-                          capture_output=True, text=True, timeout=600, env=env, cwd=ROOT)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sim.cli",
+            "run",
+            str(ROOT / "scenarios" / "box.toml"),
+            "--out",
+            str(out),
+            "--trials",
+            "1",
+            "--first",
+            "1",
+            "--video",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
+        cwd=ROOT,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "lifted" in proc.stdout and "1/1" in proc.stdout
     lines = (out / "trials.jsonl").read_text().splitlines()

@@ -72,8 +72,9 @@ def test_the_video_decodes_with_the_expected_frames_and_size(trial, tmp_path) ->
     scene, mount, rec, overlay = trial
     qpos_before = scene.data.qpos.copy()
     # zoom 1: the overview camera itself, which sees the gripper at `home` (zoom 2 frames the object).
-    info = render_trial_video(scene, rec, tmp_path / "trial.mp4", d455=mount, grasp=overlay, fps=30, size=SIZE,
-                              title="box - test", zoom=1.0)
+    info = render_trial_video(
+        scene, rec, tmp_path / "trial.mp4", d455=mount, grasp=overlay, fps=30, size=SIZE, title="box - test", zoom=1.0
+    )
     expected = len(rec.resample(30)[0])
     assert info.frames == expected == 30
     assert info.size == SIZE and info.path.exists() and not list(tmp_path.glob("*.part.mp4"))
@@ -107,7 +108,7 @@ def test_the_planned_contacts_show_where_they_project(trial) -> None:
     pc = (near - eye) @ R
     u, v = size[0] / 2 + f * pc[0] / -pc[2], size[1] / 2 - f * pc[1] / -pc[2]
     r = 6
-    window = mask[int(v) - r: int(v) + r + 1, int(u) - r: int(u) + r + 1]
+    window = mask[int(v) - r : int(v) + r + 1, int(u) - r : int(u) + r + 1]
     assert window.sum() >= 3, f"no contact-green pixels near ({u:.0f}, {v:.0f}); {mask.sum()} in the frame"
 
 
