@@ -120,12 +120,11 @@ def atomic_open(
         raise ValueError(f"atomic_open writes a whole new file: mode must be 'w' or 'wb', got {mode!r}")
     if "b" not in mode and encoding is None:
         encoding = "utf-8"
-    with atomic_path(path, fsync=False) as temp:
-        with open(temp, mode, encoding=encoding) as handle:
-            yield handle
-            if fsync:
-                handle.flush()
-                os.fsync(handle.fileno())
+    with atomic_path(path, fsync=False) as temp, open(temp, mode, encoding=encoding) as handle:
+        yield handle
+        if fsync:
+            handle.flush()
+            os.fsync(handle.fileno())
     if fsync:
         _fsync_dir(Path(os.path.realpath(os.fspath(path))).parent)
 

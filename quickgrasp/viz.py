@@ -236,7 +236,7 @@ def _cloud_inputs(cloud: Any, patches: Any) -> tuple[np.ndarray, np.ndarray, np.
     return pts, colors, belief, n_patches
 
 
-def _figure(scene: "_Scene", title: str, footer: str, alert: str | None, path: str | Path, dpi: int) -> Path:
+def _figure(scene: _Scene, title: str, footer: str, alert: str | None, path: str | Path, dpi: int) -> Path:
     """Lay out the three panels, the title and a footer line (in colour ``alert`` if given)."""
     # Figure + the Agg canvas directly: no pyplot state, no display needed.
     from matplotlib.backends.backend_agg import FigureCanvasAgg

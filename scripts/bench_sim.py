@@ -15,8 +15,8 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")  # must precede the first `import mujoco` (CPU rendering)
 
-from sim.trials.benchmark import BenchConfig, run_benchmark  # noqa: E402
 from sim.errors import SimError  # noqa: E402
+from sim.trials.benchmark import BenchConfig, run_benchmark  # noqa: E402
 
 
 @dataclass(frozen=True)

@@ -53,9 +53,9 @@ def _parse(argv: list[str] | None) -> Args:
 
 def _cell(scenario, args: Args) -> dict:
     """Plan on ``args.renders`` renders of ``scenario``, execute the first ``args.lifts``; one table row."""
+    from sim.scenario import streams
     from sim.trials.planners import get_planner
     from sim.trials.snapshot import take_snapshot
-    from sim.scenario import streams
     from sim.trials.trial import run_trial_detailed
 
     planner = get_planner("quickgrasp")
@@ -116,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     rows = []
-    for name, base in scenarios.items():
+    for base in scenarios.values():
         for method in args.methods:
             scenario = replace(base, completion=replace(base.completion, method=method))
             rows.append(_cell(scenario, args) | {"default": method == base.completion.method})

@@ -70,11 +70,10 @@ def _status(msg: str) -> None:
 
 
 def _render(args: RenderArgs) -> int:
+    from quickgrasp.fileio import check_output_path
     from sim.errors import ScenarioError
     from sim.scenario import load_scenario
     from sim.trials.snapshot import SNAPSHOT_FILES, plan_commands, take_snapshot, write_snapshot
-
-    from quickgrasp.fileio import check_output_path
 
     if args.trial < 0:
         raise ScenarioError(f"--trial must be >= 0, got {args.trial}")
@@ -102,11 +101,10 @@ def _render(args: RenderArgs) -> int:
 
 
 def _run(ns: argparse.Namespace) -> int:
+    from quickgrasp.fileio import check_output_path
     from sim.errors import ScenarioError
     from sim.scenario import load_scenario
     from sim.trials.run import run_trials
-
-    from quickgrasp.fileio import check_output_path
 
     check_output_path(ns.out, folder=True, what="--out", inputs=(ns.scenario,))
     if ns.trials < 1:

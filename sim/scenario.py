@@ -33,14 +33,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sim.perception.camera import D455_FOVY, D455_PRESETS, d455_intrinsics, look_at
-from sim.execution.rollout import RolloutConfig
-from sim.perception.completion import CompletionConfig
 from sim.config_parse import build_dataclass
-from sim.errors import ScenarioError
-from sim.transforms import yaw_quat
 from sim.constants import D455_CAMERA
+from sim.errors import ScenarioError
+from sim.execution.rollout import RolloutConfig
+from sim.perception.camera import D455_FOVY, D455_PRESETS, d455_intrinsics, look_at
+from sim.perception.completion import CompletionConfig
 from sim.perception.depth_noise import DepthNoise
+from sim.transforms import yaw_quat
 from sim.world.objects import ObjectSpec
 from sim.world.scene import CameraMount, SceneSpec
 

@@ -524,10 +524,7 @@ class _Run:
         self.rec.mark(phase, self.d.time)
         dt = self.m.opt.timestep
         n = int(math.ceil((path.duration + hold) / dt))
-        for k in range(n):
-            if not self.step(path.at((k + 1) * dt)):
-                return False
-        return True
+        return all(self.step(path.at((k + 1) * dt)) for k in range(n))
 
     def timed(self, times: np.ndarray, q: np.ndarray, phase: str) -> bool:
         self.rec.mark(phase, self.d.time)

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
+from sim.errors import SimError
 from sim.perception.camera_model import (
     D455_FOVY,
     D455_HFOV,
@@ -28,7 +29,6 @@ from sim.perception.camera_model import (
     project,
 )
 from sim.perception.depth_noise import D455_NOISE, DepthNoise, apply_depth_noise
-from sim.errors import SimError
 
 if TYPE_CHECKING:
     from sim.world.scene import CameraMount, Scene

@@ -7,14 +7,13 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 import numpy.typing as npt
 
+from sim.errors import SimError
 from sim.perception.camera import CameraRenderer, Frame, backproject, look_at, object_mask, project
 from sim.perception.depth_noise import D455_NOISE, DepthNoise
 from sim.perception.superquadric import FreeSpace, Superquadric, fit_superquadric, sample_superquadric
-from sim.errors import SimError
 from sim.transforms import transform_points
 
 if TYPE_CHECKING:

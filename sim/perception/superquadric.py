@@ -1,4 +1,4 @@
-"""Superquadric shape completion: fit a superquadric resting on the support plane to a partial cloud, sample its hidden side.
+"""Superquadric completion: fit a superquadric resting on the support plane to a partial cloud, sample its hidden side.
 
 A superquadric (Barr 1981; fitted to range data by Solina & Bajcsy, PAMI 1990, and used to complete
 single-view clouds for grasping by Vezzani et al., ICRA 2017, and Makhal et al., IRC 2018) has the
@@ -210,8 +210,8 @@ def fit_superquadric(
     The cost is the robust (soft-L1) sum of the points' radial distances plus, with ``free_space``, how
     far each of ``grid`` surface samples of the superquadric lies where the camera saw empty space: the
     points alone say nothing about the extent of a box top or a can's far side (any larger shape also
-    passes through them), the table seen behind the object and the silhouette do. Deterministic: six starts (the principal
-    horizontal direction of the points and 45 deg off it, each with a round, a cylindrical and a box-like
+    passes through them), the table seen behind the object and the silhouette do. Deterministic: six starts (the
+    principal horizontal direction of the points and 45 deg off it, each with a round, a cylindrical and a box-like
     shape) are improved briefly, and the best is refined to convergence.
 
     Args:

@@ -199,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="quickgrasp-sim")
     add_commands(parser.add_subparsers(dest="command", required=True, metavar="COMMAND"))
     ns = parser.parse_args(argv)
-    from sim.errors import AssetError, SceneError, ScenarioError, SimError
+    from sim.errors import AssetError, ScenarioError, SceneError, SimError
 
     try:
         return ns.handler(ns)

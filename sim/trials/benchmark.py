@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
 import platform
@@ -14,9 +15,9 @@ import numpy as np
 
 from sim import constants as C
 from sim.errors import SimError
-from sim.world.objects import ObjectSpec, make_object
 from sim.execution.stepping import check_warnings
 from sim.transforms import look_at
+from sim.world.objects import ObjectSpec, make_object
 from sim.world.scene import CameraMount, Scene, build_scene, resting_pose
 
 __all__ = ["BenchConfig", "BenchResult", "run_benchmark"]
@@ -61,10 +62,11 @@ class BenchResult:
 def _machine() -> dict[str, str]:
     cpu = platform.processor() or "unknown"
     try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
     except OSError:
         pass
     return {
@@ -136,6 +138,12 @@ def _d455(config: BenchConfig) -> CameraMount:
     return CameraMount(C.D455_CAMERA, eye, look_at(eye, (0.55, 0.0, 0.78))[1], 58.0, config.width, config.height)
 
 
+def _render_frame(renderer: mujoco.Renderer, data: mujoco.MjData, shadows: bool) -> None:
+    renderer.update_scene(data, camera=C.D455_CAMERA)
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
+    renderer.render()
+
+
 def _render_times(scene: Scene, config: BenchConfig) -> dict[str, float]:
     """RGB / depth / seg each with mujoco.Renderer (shadows, MSAA off; RGB also with both on), and a full
     sim.perception.camera D455 frame (RGB + depth + seg + noise) when that module is present."""
@@ -160,14 +168,12 @@ def _render_times(scene: Scene, config: BenchConfig) -> dict[str, float]:
                 renderer.enable_depth_rendering() if depth else renderer.disable_depth_rendering()
                 renderer.enable_segmentation_rendering() if seg else renderer.disable_segmentation_rendering()
 
-                def frame() -> None:
-                    renderer.update_scene(data, camera=C.D455_CAMERA)
-                    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
-                    renderer.render()
-
+                frame = functools.partial(_render_frame, renderer, data, shadows)
                 frame()  # warm-up: first render compiles shaders and uploads textures
                 out[mode + label] = (
-                    _median_time(lambda: [frame() for _ in range(config.frames)], config.repeats) / config.frames * 1e3
+                    _median_time(lambda f=frame: [f() for _ in range(config.frames)], config.repeats)
+                    / config.frames
+                    * 1e3
                 )
     from sim.perception.camera import CameraRenderer
 

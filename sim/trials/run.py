@@ -63,7 +63,8 @@ class RunSummary:
             f"scenario {self.scenario}, planner {self.planner}, completion {self.completion}{oracle}",
             f"  lifted                      {self.lifted}/{self.trials}  (held within the slip threshold: {self.held})",
             f"  closing displacement        median {f(self.median_closing_displacement_mm, 'mm')}, "
-            f"max {f(self.max_closing_displacement_mm, 'mm')}; rotation median {f(self.median_closing_rotation_deg, 'deg')}",
+            f"max {f(self.max_closing_displacement_mm, 'mm')}; "
+            f"rotation median {f(self.median_closing_rotation_deg, 'deg')}",
             f"  slip (closed -> end)        median {f(self.median_slip_mm, 'mm', 2)}",
             f"  planned vs executed contact median {f(self.median_contact_error_mm, 'mm')}",
             f"  plan time                   median {f(self.median_plan_ms, 'ms')}",

@@ -6,20 +6,20 @@ import atexit
 import json
 import logging
 import re
-from collections import OrderedDict
 import time
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from sim.errors import SimError
+from sim.execution.stepping import settle
 from sim.perception.camera import CameraRenderer, Frame, object_mask
 from sim.perception.completion import CompletedCloud, complete, partial_cloud
-from sim.errors import SimError
-from sim.world.objects import SimObject, make_object
 from sim.scenario import Scenario, camera_mount, sample_object_pose, streams
-from sim.execution.stepping import settle
+from sim.world.objects import SimObject, make_object
 from sim.world.scene import CameraMount, Scene, build_scene, place_object
 
 __all__ = [

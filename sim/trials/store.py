@@ -203,7 +203,7 @@ class ResultStore:
             log.warning("trial %s is already stored; not writing it again", result.key)
             return
         if self._fh is None:
-            self._fh = open(self.path, "ab")
+            self._fh = open(self.path, "ab")  # noqa: SIM115 (kept open across appends; closed by close())
         self._fh.write((result.to_json() + "\n").encode("utf-8"))
         self._fh.flush()
         os.fsync(self._fh.fileno())
@@ -296,7 +296,7 @@ class ResultStore:
             "scenarios": scenarios,
             "provenance": provenance(),
             "command": list(sys.argv if command is None else command),
-            "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         }
         _atomic_write(self.root / META_FILE, json.dumps(meta, indent=1, allow_nan=False) + "\n")
         if batch.source:

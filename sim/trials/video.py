@@ -472,7 +472,7 @@ class _Compositor:
             return x_lo + (x_hi - x_lo) * (min(max(s, t0), t1) - t0) / (t1 - t0)
 
         draw.rectangle([x_lo, y, x_hi, y + bar_h], fill=(80, 80, 80, 255))
-        for i, (name, start) in enumerate(self.phases):
+        for i, (_name, start) in enumerate(self.phases):
             end = self.phases[i + 1][1] if i + 1 < len(self.phases) else t1
             color = PHASE_COLORS[i % len(PHASE_COLORS)]
             draw.rectangle([x_of(start), y, x_of(end), y + bar_h], fill=(*color, 255))

@@ -13,8 +13,8 @@ import numpy.typing as npt
 
 from sim import constants as C
 from sim.errors import SceneError
-from sim.world.objects import SimObject
 from sim.transforms import look_at, quat_mul, quat_to_mat, yaw_quat
+from sim.world.objects import SimObject
 from sim.world.robots import robotiq_2f85_xml, ur5e_xml
 
 __all__ = [

@@ -36,10 +36,9 @@ def test_atomic_write_replaces_the_file_and_leaves_no_temporary(tmp_path):
 def test_a_failed_write_keeps_the_old_file_and_removes_the_temporary(tmp_path):
     target = tmp_path / "a.txt"
     target.write_text("old")
-    with pytest.raises(RuntimeError):
-        with atomic_open(target, "w") as handle:
-            handle.write("half")
-            raise RuntimeError("writer died")
+    with pytest.raises(RuntimeError), atomic_open(target, "w") as handle:
+        handle.write("half")
+        raise RuntimeError("writer died")
     assert target.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
 

@@ -72,7 +72,7 @@ def test_plan_png_is_valid_sized_and_not_blank(tmp_path, box_plan):
     assert _has_colour(image, "#d62728")  # finger 1 contact and arrow
     assert _has_colour(image, "#1f77b4")  # finger 2 contact and arrow
     # at least three patch colours are visible (the box has six faces)
-    seen = sum(_has_colour(image, "#%02x%02x%02x" % tuple(c), tol=0.02, min_pixels=50) for c in PALETTE)
+    seen = sum(_has_colour(image, "#{:02x}{:02x}{:02x}".format(*c), tol=0.02, min_pixels=50) for c in PALETTE)
     assert seen >= 3
 
 
@@ -137,7 +137,8 @@ def test_patches_png_shows_the_patch_colours(tmp_path, box_plan):
     # -x, -y and +z face the cameras (perspective from -x -y +z, top view, view from -x);
     # the other faces are behind or edge-on.
     shown = [
-        _has_colour(image, "#%02x%02x%02x" % tuple(PALETTE[i % len(PALETTE)]), tol=0.06, min_pixels=200) for i in big
+        _has_colour(image, "#{:02x}{:02x}{:02x}".format(*PALETTE[i % len(PALETTE)]), tol=0.06, min_pixels=200)
+        for i in big
     ]
     assert sum(shown) >= 3
     with pytest.raises(InputError, match="needs patches"):

@@ -13,9 +13,9 @@ import time
 import tomllib
 from pathlib import Path
 
+import batch_fakes
 import pytest
 
-import batch_fakes
 from sim.errors import ScenarioError
 from sim.trials.batch import expand, load_batch, object_seed, parse_batch
 from sim.trials.result import FailureReason, TrialResult

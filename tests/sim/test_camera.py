@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
+from sim.errors import SimError
 from sim.perception.camera import (
     CameraRenderer,
     Intrinsics,
@@ -20,7 +21,6 @@ from sim.perception.camera import (
     project,
 )
 from sim.perception.depth_noise import D455_NOISE, DepthNoise, depth_sigma
-from sim.errors import SimError
 
 SPHERE_C = np.array([0.10, 0.05, 0.05])
 SPHERE_R = 0.05

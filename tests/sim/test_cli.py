@@ -14,11 +14,11 @@ import open3d as o3d
 import pytest
 from scipy.spatial import cKDTree
 
-from sim.perception.camera import d455_intrinsics, project
 from sim.cli import main
+from sim.perception.camera import d455_intrinsics, project
+from sim.scenario import load_scenario
 from sim.transforms import transform_points
 from sim.world.objects import make_object
-from sim.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 

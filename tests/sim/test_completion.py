@@ -4,12 +4,15 @@ superquadric clouds."""
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from sim.errors import SimError
+from sim.execution.stepping import settle
 from sim.perception.camera import CameraRenderer, d455_mount, object_mask, render
 from sim.perception.completion import (
     CompletionConfig,
@@ -21,15 +24,12 @@ from sim.perception.completion import (
     voxel_merge,
 )
 from sim.perception.superquadric import Superquadric, fit_superquadric, radial_distance, sample_superquadric
-from sim.errors import SimError
-from sim.world.objects import ObjectSpec, make_object
-from sim.execution.stepping import settle
-from sim.transforms import transform_points
-from sim.world.scene import SceneSpec, build_scene, resting_pose
 from sim.scenario import load_scenario
+from sim.transforms import transform_points
 from sim.trials.planners import get_planner
 from sim.trials.snapshot import take_snapshot
-from pathlib import Path
+from sim.world.objects import ObjectSpec, make_object
+from sim.world.scene import SceneSpec, build_scene, resting_pose
 
 BOX = (0.06, 0.05, 0.12)
 YAW = 0.6  # rad: the box is turned, so no face looks straight at the camera
@@ -242,8 +242,8 @@ def test_superquadric_recovers_the_hidden_half_of_a_lying_ellipsoid_within_2_mm(
 
 
 def test_superquadric_recovers_the_hidden_faces_of_a_turned_box(world):
-    """The box's far faces and underside, never seen, are > 90 % covered (within 8 mm) by the completed cloud; the fit is
-    box-like (exponents < 0.35), its height within 1 mm, its two horizontal edges within 8 mm (measured
+    """The box's far faces and underside, never seen, are > 90 % covered (within 8 mm) by the completed cloud; the fit
+    is box-like (exponents < 0.35), its height within 1 mm, its two horizontal edges within 8 mm (measured
     6.4 and 3.9 mm too long: the far edges are bounded only by the silhouette, the depth behind them is
     the stereo shadow), so 95 % of the reconstructed points lie within 8 mm of the true faces."""
     scene, obj, mount, frame = world

@@ -9,10 +9,10 @@ import io
 import re
 from pathlib import Path
 
+import batch_fakes
 import numpy as np
 import pytest
 
-import batch_fakes
 from sim.errors import SimError
 from sim.scenario import load_scenario, scenario_digest
 from sim.trials.batch import parse_batch

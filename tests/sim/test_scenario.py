@@ -11,7 +11,6 @@ import pytest
 from sim.perception.camera import d455_intrinsics, optical_pose
 from sim.perception.completion import CompletionConfig
 from sim.perception.depth_noise import DepthNoise
-from sim.world.objects import make_object
 from sim.scenario import (
     DEFAULT_EYE_OFFSET,
     STREAM_NAMES,
@@ -23,6 +22,7 @@ from sim.scenario import (
     sample_object_pose,
     streams,
 )
+from sim.world.objects import make_object
 from sim.world.scene import SceneSpec
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"

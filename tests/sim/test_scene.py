@@ -11,6 +11,8 @@ import pytest
 
 from sim import constants as C
 from sim.errors import SceneError
+from sim.execution.stepping import check_warnings, settle
+from sim.transforms import look_at
 from sim.world.objects import ObjectSpec, SimObject, make_object
 from sim.world.scene import (
     CameraMount,
@@ -19,8 +21,6 @@ from sim.world.scene import (
     build_scene,
     resting_pose,
 )
-from sim.execution.stepping import check_warnings, settle
-from sim.transforms import look_at
 from sim.world.ycb import ycb_dir, ycb_ids
 
 PROCEDURAL = [

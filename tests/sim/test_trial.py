@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import subprocess
 import sys
@@ -12,12 +11,12 @@ import numpy as np
 import pytest
 
 import sim  # noqa: F401  (headless GL before mujoco)
-from sim.execution.rollout import RolloutOutcome, slip
 from sim.execution.recording import Recording
+from sim.execution.rollout import RolloutOutcome, slip
 from sim.scenario import load_scenario, parse_scenario
 from sim.transforms import matrix_to_pose, pose_to_matrix, yaw_quat
 from sim.trials.result import FailureReason, TrialResult
-from sim.trials.trial import run_trial, run_trial_detailed
+from sim.trials.trial import run_trial
 
 ROOT = Path(__file__).resolve().parents[2]
 TIMING_FIELDS = {"plan_ms", "ik_ms", "perception_s", "sim_wall_s", "realtime_factor", "total_s"}

@@ -2,19 +2,17 @@
 
 from __future__ import annotations
 
-import sim  # noqa: F401  (selects the headless GL backend before mujoco is imported)
-
 import imageio.v3 as iio
 import mujoco
 import numpy as np
 import pytest
 
+import sim  # noqa: F401  (selects the headless GL backend before mujoco is imported)
 from sim import constants as C
 from sim.errors import SimError
 from sim.execution.recording import RECORD_RATE_HZ, Recording
 from sim.perception.camera import d455_mount
 from sim.trials.video import (
-    OVERLAY_COLORS,
     PlannedGraspOverlay,
     contact_sheet,
     key_frame_times,
