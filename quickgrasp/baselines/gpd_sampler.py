@@ -167,6 +167,150 @@ def _local_frames(
     return normal, axis, binormal
 
 
+def _hands(
+    seed_points: np.ndarray, normal: np.ndarray, axis: np.ndarray, binormal: np.ndarray, rotations: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Hand frames: approach z = -normal, closing x rotated about the normal from the binormal.
+
+    Returns rot (S * rotations, 3, 3), columns x, y, z, and origin (S * rotations, 3) [m], seed-major.
+    """
+    theta = np.pi * np.arange(rotations) / rotations
+    xs = (
+        np.cos(theta)[None, :, None] * binormal[:, None, :] + np.sin(theta)[None, :, None] * axis[:, None, :]
+    ).reshape(-1, 3)
+    az = np.repeat(-normal, rotations, axis=0)
+    ys = np.cross(az, xs)
+    rot = np.stack([xs, ys, az], axis=-1)
+    return rot, np.repeat(seed_points, rotations, axis=0)
+
+
+@dataclass(frozen=True)
+class _Bins:
+    """Bins along a hand's closing axis x: [-reach, reach] [m] in steps of ``size`` [m], ``n`` of them."""
+
+    reach: float
+    size: float
+    n: int
+
+    def of(self, x: np.ndarray) -> np.ndarray:
+        return np.floor((x + self.reach) / self.size).astype(np.int64)
+
+
+class _Occupancy:
+    """Point counts per x bin for h hands x D depths, as cumulative sums so a box's count is two lookups.
+
+    Every (hand, depth, point) gets a flat bin index once; a mask selects the points of one box
+    (masked-out points and points outside the bins go to a spare bin) and one bincount counts them.
+    """
+
+    def __init__(self, bins: _Bins, qx: np.ndarray, depths: int) -> None:
+        h = qx.shape[0]
+        b = bins.of(qx)
+        in_range = (b >= 0) & (b < bins.n)
+        b = np.clip(b, 0, bins.n - 1)
+        self.bins, self.shape = bins, (h, depths, bins.n)
+        self.spare = h * depths * bins.n
+        flat = (
+            np.arange(h, dtype=np.int32)[:, None, None] * depths + np.arange(depths, dtype=np.int32)[None, :, None]
+        ) * bins.n + b.astype(np.int32)[:, None, :]
+        self.flat = np.where(in_range[:, None, :], flat, np.int32(self.spare))
+
+    def cumulative(self, mask: np.ndarray) -> np.ndarray:
+        """(h, D, N) bool -> (h, D, nb + 1) cumulative counts along the x bins."""
+        flat = np.where(mask, self.flat, np.int32(self.spare)).ravel()
+        occ = np.bincount(flat, minlength=self.spare + 1)[: self.spare].reshape(self.shape)
+        h, d, nb = self.shape
+        out = np.zeros((h, d, nb + 1), dtype=np.int64)
+        np.cumsum(occ, axis=2, out=out[:, :, 1:])
+        return out
+
+    def count(self, cum: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Points with x in [lo, hi] per offset: cum (h, D, nb+1), lo/hi (O,) [m] -> (h, D, O)."""
+        b0 = np.clip(self.bins.of(lo), 0, self.bins.n)
+        b1 = np.clip(self.bins.of(hi) + 1, 0, self.bins.n)
+        return cum[:, :, b1] - cum[:, :, b0]
+
+
+@dataclass(frozen=True)
+class _Placement:
+    """The gripper's boxes at every (depth, offset) placement of a hand, tested against the cloud."""
+
+    spec: GripperSpec
+    config: GPDSamplerConfig
+    depth: np.ndarray  # (D,) TCP depth along the approach from the seed [m]
+    offset: np.ndarray  # (O,) hand offset along the closing axis [m]
+    sides: np.ndarray
+    ycentres: np.ndarray
+    bins: _Bins
+    up: np.ndarray
+    plane: float | None  # support plane level along ``up`` [m], None: no plane
+    support_margin: float
+
+    def test(self, pts: np.ndarray, rot: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(free, has_contact), each (h, D, O) bool, for hands rot (h, 3, 3) at origin (h, 3) [m].
+
+        free: no point inside a finger or the palm (and above the support plane); has_contact:
+        points between every pad pair's inner faces.
+        """
+        spec, config, offset = self.spec, self.config, self.offset
+        half_open = 0.5 * spec.max_opening
+        t_f, pad_h, pad_w = spec.finger_thickness, spec.pad_height, spec.pad_width
+        length, m = spec.finger_length, config.collision_margin
+        q = (pts[None, :, :] - origin[:, None, :]) @ rot  # (h, N, 3)
+        h = q.shape[0]
+        qx, qy, qz = q[..., 0], q[..., 1], q[..., 2]
+        occ = _Occupancy(self.bins, qx, config.depths)
+        zrel = qz[:, None, :] - self.depth[None, :, None]  # (h, D, N)
+        finger_z = (zrel > -length + m) & (zrel < 0.5 * pad_h - m)
+        pad_z = np.abs(zrel) <= 0.5 * pad_h
+        palm_z = (zrel > -length - spec.palm_height + m) & (zrel < -length - m)
+        palm_y = np.abs(qy) < 0.5 * spec.palm_depth - m
+
+        free = np.ones((h, config.depths, len(offset)), dtype=bool)
+        has_contact = np.ones_like(free)
+        inner = offset - half_open
+        outer = offset + half_open
+        for side, yc in zip(self.sides, self.ycentres):
+            fy = np.abs(qy - yc) < 0.5 * pad_w - m
+            body = occ.cumulative(finger_z & fy[:, None, :])
+            if side < 0:
+                free &= occ.count(body, inner - t_f + m, inner - m) == 0
+            else:
+                free &= occ.count(body, outer + m, outer + t_f - m) == 0
+            pad = occ.cumulative(pad_z & (np.abs(qy - yc) <= 0.5 * pad_w)[:, None, :])
+            has_contact &= occ.count(pad, inner + config.bin_size, outer - config.bin_size) > 0
+        palm = occ.cumulative(palm_z & palm_y[:, None, :])
+        free &= occ.count(palm, offset - 0.5 * spec.palm_width + m, offset + 0.5 * spec.palm_width - m) == 0
+        if self.plane is not None:
+            free &= _above_plane(
+                spec,
+                rot,
+                origin,
+                self.depth,
+                offset,
+                self.sides,
+                self.ycentres,
+                self.up,
+                self.plane + self.support_margin,
+            )
+        return free, has_contact
+
+
+def _deepest_middle(ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per hand, the deepest depth with a valid placement and the middle valid offset there.
+
+    ok: (h, D, O) bool. Returns (depth index, offset index), each (h,) int64; depth -1 where none.
+    """
+    h, depths, _ = ok.shape
+    any_d = ok.any(axis=2)
+    deepest = np.where(any_d.any(axis=1), depths - 1 - np.argmax(any_d[:, ::-1], axis=1), -1)
+    best_o = np.zeros(h, dtype=np.int64)
+    for i in np.flatnonzero(deepest >= 0):
+        valid = np.flatnonzero(ok[i, deepest[i]])
+        best_o[i] = valid[(len(valid) - 1) // 2]  # the middle collision-free placement
+    return deepest.astype(np.int64), best_o
+
+
 def sample_grasps(
     points: npt.ArrayLike,
     *,
@@ -198,33 +342,21 @@ def sample_grasps(
     seeds = np.sort(rng.choice(n_pts, size=n_seed, replace=False))
     normal, axis, binormal = _local_frames(pts, nrm, cloud.tree, seeds, config.frame_neighbors)
 
-    # Hands: approach a = -normal, closing x rotated about the normal from the binormal.
-    theta = np.pi * np.arange(config.rotations) / config.rotations
-    xs = (
-        np.cos(theta)[None, :, None] * binormal[:, None, :] + np.sin(theta)[None, :, None] * axis[:, None, :]
-    ).reshape(-1, 3)
-    az = np.repeat(-normal, config.rotations, axis=0)
-    ys = np.cross(az, xs)
-    rot = np.stack([xs, ys, az], axis=-1)  # (H, 3, 3) columns x, y, z
-    origin = np.repeat(pts[seeds], config.rotations, axis=0)
+    rot, origin = _hands(pts[seeds], normal, axis, binormal, config.rotations)
     n_hands = rot.shape[0]
 
     sides, ycentres = finger_layout(spec)
     half_open = 0.5 * spec.max_opening
-    t_f, pad_h, pad_w = spec.finger_thickness, spec.pad_height, spec.pad_width
-    length = spec.finger_length
-    m = config.collision_margin
+    t_f, pad_h = spec.finger_thickness, spec.pad_height
     # TCP depth along the approach, measured from the seed (positive: into the object).
-    depth = np.linspace(0.010 - 0.5 * pad_h, length, config.depths)
+    depth = np.linspace(0.010 - 0.5 * pad_h, spec.finger_length, config.depths)
     offset = half_open * np.linspace(-0.75, 0.75, config.offsets) if config.offsets > 1 else np.zeros(1)
     reach = max(half_open * 0.75 + half_open + t_f, half_open * 0.75 + 0.5 * spec.palm_width) + 0.01
-    nb = int(np.ceil(2 * reach / config.bin_size)) + 1
-
-    def to_bin(x: np.ndarray) -> np.ndarray:
-        return np.floor((x + reach) / config.bin_size).astype(np.int64)
+    bins = _Bins(reach=reach, size=config.bin_size, n=int(np.ceil(2 * reach / config.bin_size)) + 1)
 
     up = np.asarray(pre.up, dtype=float)
     plane = None if pre.support_plane == "none" else float(np.min(pts @ up))
+    placement = _Placement(spec, config, depth, offset, sides, ycentres, bins, up, plane, pre.support_margin)
 
     best_d = np.full(n_hands, -1, dtype=np.int64)
     best_o = np.zeros(n_hands, dtype=np.int64)
@@ -232,66 +364,9 @@ def sample_grasps(
     n_free = 0
     for start in range(0, n_hands, chunk):
         sl = slice(start, min(start + chunk, n_hands))
-        q = (pts[None, :, :] - origin[sl, None, :]) @ rot[sl]  # (h, N, 3)
-        h = q.shape[0]
-        qx, qy, qz = q[..., 0], q[..., 1], q[..., 2]
-        bins = to_bin(qx)
-        in_range = (bins >= 0) & (bins < nb)
-        bins = np.clip(bins, 0, nb - 1)
-        # Flat bin index of every (hand, depth, point); masked-out entries go to a spare bin.
-        spare = h * config.depths * nb
-        flat_all = (
-            np.arange(h, dtype=np.int32)[:, None, None] * config.depths
-            + np.arange(config.depths, dtype=np.int32)[None, :, None]
-        ) * nb + bins.astype(np.int32)[:, None, :]
-        flat_all = np.where(in_range[:, None, :], flat_all, np.int32(spare))
-        zrel = qz[:, None, :] - depth[None, :, None]  # (h, D, N)
-        finger_z = (zrel > -length + m) & (zrel < 0.5 * pad_h - m)
-        pad_z = np.abs(zrel) <= 0.5 * pad_h
-        palm_z = (zrel > -length - spec.palm_height + m) & (zrel < -length - m)
-        palm_y = np.abs(qy) < 0.5 * spec.palm_depth - m
-
-        def occupancy(mask: np.ndarray) -> np.ndarray:
-            """(h, D, N) bool -> (h, D, nb + 1) cumulative counts along the x bins."""
-            flat = np.where(mask, flat_all, np.int32(spare)).ravel()
-            occ = np.bincount(flat, minlength=spare + 1)[:spare].reshape(h, config.depths, nb)
-            out = np.zeros((h, config.depths, nb + 1), dtype=np.int64)
-            np.cumsum(occ, axis=2, out=out[:, :, 1:])
-            return out
-
-        def count(cum: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-            """Points with x in [lo, hi] per offset: cum (h, D, nb+1), lo/hi (O,) [m] -> (h, D, O)."""
-            b0 = np.clip(to_bin(lo), 0, nb)
-            b1 = np.clip(to_bin(hi) + 1, 0, nb)
-            return cum[:, :, b1] - cum[:, :, b0]
-
-        free = np.ones((h, config.depths, len(offset)), dtype=bool)
-        has_contact = np.ones_like(free)
-        inner = offset - half_open
-        outer = offset + half_open
-        for side, yc in zip(sides, ycentres):
-            fy = np.abs(qy - yc) < 0.5 * pad_w - m
-            body = occupancy(finger_z & fy[:, None, :])
-            if side < 0:
-                free &= count(body, inner - t_f + m, inner - m) == 0
-            else:
-                free &= count(body, outer + m, outer + t_f - m) == 0
-            pad = occupancy(pad_z & (np.abs(qy - yc) <= 0.5 * pad_w)[:, None, :])
-            has_contact &= count(pad, inner + config.bin_size, outer - config.bin_size) > 0
-        palm = occupancy(palm_z & palm_y[:, None, :])
-        free &= count(palm, offset - 0.5 * spec.palm_width + m, offset + 0.5 * spec.palm_width - m) == 0
-        if plane is not None:
-            free &= _above_plane(
-                spec, rot[sl], origin[sl], depth, offset, sides, ycentres, up, plane + pre.support_margin
-            )
+        free, has_contact = placement.test(pts, rot[sl], origin[sl])
         n_free += int(free.sum())
-        ok = free & has_contact  # (h, D, O)
-        any_d = ok.any(axis=2)
-        deepest = np.where(any_d.any(axis=1), config.depths - 1 - np.argmax(any_d[:, ::-1], axis=1), -1)
-        for i in np.flatnonzero(deepest >= 0):
-            valid = np.flatnonzero(ok[i, deepest[i]])
-            best_o[start + i] = valid[(len(valid) - 1) // 2]  # the middle collision-free placement
-            best_d[start + i] = deepest[i]
+        best_d[sl], best_o[sl] = _deepest_middle(free & has_contact)
     t_hands = time.perf_counter()
 
     grasps = _contacts(pts, nrm, rot, origin, best_d, best_o, depth, offset, sides, ycentres, spec, config)
