@@ -8,7 +8,7 @@ import numpy as np
 
 from quickgrasp.errors import InputError
 
-__all__ = ["ShapeCloud", "box", "cylinder", "sphere", "ellipsoid", "make_shape", "SHAPES"]
+__all__ = ["ShapeCloud", "box", "cylinder", "sphere", "ellipsoid"]
 
 
 @dataclass(frozen=True)
@@ -63,10 +63,10 @@ def box(
     rng: np.random.Generator | None = None,
 ) -> ShapeCloud:
     """Uniform samples of a box's six faces; ``size`` = full edge lengths (x, y, z) [m]."""
-    size = tuple(float(s) for s in size)
-    _check("box", size)
+    edges = tuple(float(s) for s in size)
+    _check("box", edges)
     rng = rng if rng is not None else np.random.default_rng(0)
-    sx, sy, sz = size
+    sx, sy, sz = edges
     areas = np.array([sy * sz, sy * sz, sx * sz, sx * sz, sx * sy, sx * sy])
     face = rng.choice(6, size=n, p=areas / areas.sum())
     u = rng.random((n, 2)) - 0.5
@@ -76,11 +76,11 @@ def box(
         m = face == f
         axis, sign = f // 2, 1.0 if f % 2 == 0 else -1.0
         others = [a for a in range(3) if a != axis]
-        pts[m, axis] = sign * size[axis] / 2
-        pts[m, others[0]] = u[m, 0] * size[others[0]]
-        pts[m, others[1]] = u[m, 1] * size[others[1]]
+        pts[m, axis] = sign * edges[axis] / 2
+        pts[m, others[0]] = u[m, 0] * edges[others[0]]
+        pts[m, others[1]] = u[m, 1] * edges[others[1]]
         nrm[m, axis] = sign
-    return ShapeCloud("box", size, _noisy(pts, nrm, noise, rng), nrm)
+    return ShapeCloud("box", edges, _noisy(pts, nrm, noise, rng), nrm)
 
 
 def cylinder(
@@ -148,15 +148,3 @@ def ellipsoid(
     nrm = pts / a**2
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
     return ShapeCloud("ellipsoid", tuple(float(x) for x in a), _noisy(pts, nrm, noise, rng), nrm)
-
-
-SHAPES = {"box": box, "cylinder": cylinder, "sphere": sphere, "ellipsoid": ellipsoid}
-
-
-def make_shape(name: str, *args: float, **kwargs) -> ShapeCloud:
-    """Build a shape by name (``box``, ``cylinder``, ``sphere``, ``ellipsoid``)."""
-    try:
-        fn = SHAPES[name]
-    except KeyError:
-        raise InputError(f"unknown shape {name!r}; use one of {', '.join(SHAPES)}") from None
-    return fn(*args, **kwargs)
