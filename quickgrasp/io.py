@@ -6,6 +6,7 @@ import logging
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -193,7 +194,8 @@ def save_ply(
     Returns:
         The path written.
     """
-    cloud = CloudFile(points, normals, confidence)
+    # CloudFile coerces and checks array-likes in __post_init__.
+    cloud = CloudFile(cast(np.ndarray, points), cast(np.ndarray | None, normals), cast(np.ndarray | None, confidence))
     n = len(cloud)
     fields: list[tuple[str, str, np.ndarray]] = [
         ("x", "<f8", cloud.points[:, 0]),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -287,7 +288,7 @@ def _read_binary(
                 raise _truncated(f"{e.count} {e.name} rows", need, len(data) - offset)
             if e is vertex:
                 rows = np.frombuffer(data, dtype=dtype, count=e.count, offset=offset)
-                table = {name: rows[name].astype(np.float64) for name in dtype.names}
+                table = {name: rows[name].astype(np.float64) for name in dtype.names or ()}
             offset += need
         else:
             offset, polys = _list_element(data, offset, e, endian, want=e is face)
@@ -321,7 +322,8 @@ def _list_element(data: bytes, offset: int, e: _Element, endian: str, want: bool
             raise InputError(f"corrupt PLY: a {e.name} row declares a list of {n} items")
         lengths.append(n)
         at += size + n * np.dtype(p.base).itemsize
-    fields, k = [], 0
+    fields: list[tuple[Any, ...]] = []
+    k = 0
     for p in e.properties:
         if p.count is None:
             fields.append((p.name, endian + p.base))

@@ -69,8 +69,7 @@ def _coerce(value: Any, tp: Any, key: str, where: str) -> Any:
     origin = typing.get_origin(tp)
     bad = ScenarioError(f"{where}{key} = {_toml(value)} is not {_type_name(tp)}")
     if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(tp) if a is not type(None)]
-        for arg in args:
+        for arg in [a for a in typing.get_args(tp) if a is not type(None)]:
             try:
                 return _coerce(value, arg, key, where)
             except ScenarioError:
@@ -79,7 +78,7 @@ def _coerce(value: Any, tp: Any, key: str, where: str) -> Any:
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise bad
-        return build_dataclass(tp, value, _subtable(where, key))
+        return build_dataclass(typing.cast(type, tp), value, _subtable(where, key))
     if origin is tuple:
         args = typing.get_args(tp)
         if not isinstance(value, list):

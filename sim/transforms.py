@@ -157,4 +157,5 @@ def look_at(
     right /= np.linalg.norm(right)
     cam_up = np.cross(right, forward)
     R = np.column_stack([right, cam_up, -forward])  # columns: camera x, y, z in world
-    return tuple(float(x) for x in eye), tuple(float(q) for q in mat_to_quat(R))
+    e, q = [float(x) for x in eye], [float(v) for v in mat_to_quat(R)]
+    return (e[0], e[1], e[2]), (q[0], q[1], q[2], q[3])

@@ -302,7 +302,7 @@ def _deepest_middle(ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     ok: (h, D, O) bool. Returns (depth index, offset index), each (h,) int64; depth -1 where none.
     """
     h, depths, _ = ok.shape
-    any_d = ok.any(axis=2)
+    any_d = np.any(ok, axis=2)
     deepest = np.where(any_d.any(axis=1), depths - 1 - np.argmax(any_d[:, ::-1], axis=1), -1)
     best_o = np.zeros(h, dtype=np.int64)
     for i in np.flatnonzero(deepest >= 0):
@@ -406,15 +406,16 @@ def _above_plane(
     half_open = 0.5 * spec.max_opening
     length, t_f = spec.finger_length, spec.finger_thickness
     # Boxes in the hand frame relative to (offset, depth): centre and half extents.
-    centres, halves = [], []
+    centre_rows: list[list[float]] = []
+    half_rows: list[list[float]] = []
     fz = 0.5 * (-length + 0.5 * spec.pad_height)
     fh = 0.5 * (length + 0.5 * spec.pad_height)
     for side, yc in zip(sides, ycentres):
-        centres.append([side * (half_open + 0.5 * t_f), yc, fz])
-        halves.append([0.5 * t_f, 0.5 * spec.pad_width, fh])
-    centres.append([0.0, 0.0, -length - 0.5 * spec.palm_height])
-    halves.append([0.5 * spec.palm_width, 0.5 * spec.palm_depth, 0.5 * spec.palm_height])
-    centres, halves = np.array(centres), np.array(halves)  # (B, 3)
+        centre_rows.append([side * (half_open + 0.5 * t_f), yc, fz])
+        half_rows.append([0.5 * t_f, 0.5 * spec.pad_width, fh])
+    centre_rows.append([0.0, 0.0, -length - 0.5 * spec.palm_height])
+    half_rows.append([0.5 * spec.palm_width, 0.5 * spec.palm_depth, 0.5 * spec.palm_height])
+    centres, halves = np.array(centre_rows), np.array(half_rows)  # (B, 3)
     axis_up = np.einsum("hij,i->hj", rot, up)  # (h, 3): x.up, y.up, z.up
     spread = np.abs(axis_up) @ halves.T  # (h, B)
     base = origin @ up  # (h,)

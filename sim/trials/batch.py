@@ -234,7 +234,7 @@ def _grid_paths() -> dict[str, Any]:
         for f in dataclasses.fields(cls):
             tp = hints[f.name]
             if dataclasses.is_dataclass(tp):
-                walk(tp, f"{prefix}{f.name}.")
+                walk(typing.cast(type, tp), f"{prefix}{f.name}.")
             else:
                 out[f"{prefix}{f.name}"] = tp
 

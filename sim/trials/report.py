@@ -572,9 +572,9 @@ def write_report(root: str | Path, *, out: str | Path | None = None) -> dict[str
     for heading, head, rows in sections[:1]:
         body += [f"<h2>{html.escape(heading)}</h2>", _html_table(head, rows)]
     for name in FIGURES:
-        data = base64.b64encode(figures[name]).decode("ascii")
+        b64 = base64.b64encode(figures[name]).decode("ascii")
         body += [
-            f'<figure><img alt="{name}" src="data:image/png;base64,{data}">'
+            f'<figure><img alt="{name}" src="data:image/png;base64,{b64}">'
             f"<figcaption>{html.escape(captions[name])}</figcaption></figure>"
         ]
     for heading, head, rows in sections[1:]:

@@ -27,7 +27,7 @@ import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, Protocol, TextIO
 
 from sim.errors import SimError
 from sim.trials.batch import Batch, TrialUnit, expand
@@ -49,6 +49,14 @@ log = logging.getLogger(__name__)
 
 BACKENDS: tuple[str, ...] = ("local", "ray")
 TrialFn = Callable[..., TrialResult]
+
+
+class _OnResult(Protocol):
+    """Receives each finished trial with its wall time and, when the worker measured it, its CPU time [s]."""
+
+    def __call__(self, unit: TrialUnit, result: TrialResult, wall_s: float, cpu_s: float | None = None) -> None: ...
+
+
 # How often the parent wakes to check time limits when nothing else happens [s].
 _POLL_S = 0.5
 # A new worker must start its first trial within this long (imports, on a loaded machine) [s].
@@ -402,7 +410,7 @@ def _run_local(
     workers: int,
     timeout_s: float,
     videos: dict[int, Path | None],
-    on_result: Callable[[TrialUnit, TrialResult, float], None],
+    on_result: _OnResult,
     mp_context: str,
     **_: Any,
 ) -> None:
@@ -472,7 +480,7 @@ def _run_local(
                                 f"starting a trial; their stderr above says why (a script that runs a batch "
                                 f'must guard its code with `if __name__ == "__main__":`)'
                             )
-                    elif w.unit is not None:
+                    elif w.unit is not None and w.started is not None:
                         wall = time.monotonic() - w.started
                         log.warning("worker %d died (%s) running trial %d", w.proc.pid, _exit_text(code), w.unit.index)
                         on_result(
@@ -536,7 +544,7 @@ def _run_ray(
     workers: int,
     timeout_s: float,
     videos: dict[int, Path | None],
-    on_result: Callable[[TrialUnit, TrialResult, float], None],
+    on_result: _OnResult,
     ray_address: str | None,
     **_: Any,
 ) -> None:
@@ -575,8 +583,8 @@ def _run_ray(
                     inflight[ref] = (unit, time.monotonic())
                 now = time.monotonic()
                 wait = min([_POLL_S] + [max(0.0, t + timeout_s - now) for _, t in inflight.values()])
-                ready, _ = ray.wait(list(inflight), num_returns=1, timeout=wait)
-                for ref in ready:
+                done = ray.wait(list(inflight), num_returns=1, timeout=wait)[0]
+                for ref in done:
                     unit, started = inflight.pop(ref)
                     try:
                         status, payload, wall, cpu = ray.get(ref)

@@ -29,7 +29,7 @@ import subprocess
 import sys
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 from sim.errors import SimError
 from sim.trials.result import TrialResult
@@ -135,7 +135,7 @@ class ResultStore:
         self._keys: set[tuple[str, str, int, int]] = set()
         self.discarded = 0  # bytes of a half-written last line cut off on open
         self._load()
-        self._fh = None
+        self._fh: BinaryIO | None = None
 
     # -- reading -------------------------------------------------------------------------------
     def _load(self) -> None:

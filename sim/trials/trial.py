@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -113,7 +114,7 @@ def run_trial_detailed(
     adapter = get_planner(planner)
     digest = scenario_digest(scenario)
     rng = streams(scenario.seed, trial)
-    base = dict(scenario=scenario.name, seed=scenario.seed, trial=trial, planner=adapter.name,
+    base: dict[str, Any] = dict(scenario=scenario.name, seed=scenario.seed, trial=trial, planner=adapter.name,
                 object=scenario.object.name, scenario_digest=digest, completion=scenario.completion.method,
                 oracle=scenario.completion.method == "oracle", disturbance=scenario.rollout.disturbance.kind,
                 lift_threshold_mm=1000 * scenario.rollout.lift_threshold,
@@ -123,7 +124,7 @@ def run_trial_detailed(
     perception_s = float(sum(snap.timings.values()))
     say(f"planning with {adapter.name} on {len(snap.cloud.points)} points ({snap.cloud.method})")
     planned = adapter.plan(snap.cloud, rng.planner)
-    common = dict(base, grasps_planned=len(planned.grasps), plan_ms=_r(planned.plan_ms, 2),
+    common: dict[str, Any] = dict(base, grasps_planned=len(planned.grasps), plan_ms=_r(planned.plan_ms, 2),
                   perception_s=_r(perception_s, 3))  # fmt: skip
     if not planned.grasps:
         result = TrialResult(
@@ -168,7 +169,7 @@ def run_trial_detailed(
     lifted, failure, detail, rise = _classify(outcome, scenario)
     closing = world_motion(outcome, "contact", "closed")
     pre = world_motion(outcome, "settled", "contact" if "contact" in outcome.phases else "closed")
-    metrics = {}
+    metrics: dict[str, Any] = {}
     for name, (a, b) in {"lift": ("closed", "lifted"), "hold": ("lifted", "held"),
                          "disturbance": ("held", "disturbed")}.items():  # fmt: skip
         s = slip(outcome, a, b)

@@ -125,7 +125,7 @@ def _save(path: Path, hulls: list[tuple[np.ndarray, np.ndarray]]) -> None:
     fd, tmp = tempfile.mkstemp(prefix=path.stem, suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, count=np.array(len(hulls)), **arrays)
+            np.savez(fh, count=np.array(len(hulls)), **arrays)  # type: ignore[arg-type]  # numpy stubs type **kwds as allow_pickle
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)

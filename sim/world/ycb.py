@@ -87,7 +87,7 @@ class YcbEntry:
             )
         uv = None
         visual = getattr(loaded, "visual", None)
-        if self.texture is not None and getattr(visual, "kind", None) == "texture" and visual.uv is not None:
+        if self.texture is not None and visual is not None and visual.kind == "texture" and visual.uv is not None:
             uv = np.asarray(visual.uv, dtype=np.float64)
             if uv.shape != (len(loaded.vertices), 2):
                 uv = None
