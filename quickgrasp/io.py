@@ -6,7 +6,7 @@ import logging
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import cast
+from typing import Literal, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -180,16 +180,22 @@ def save_ply(
     colors: npt.ArrayLike | None = None,
     confidence: npt.ArrayLike | None = None,
     patch: npt.ArrayLike | None = None,
+    precision: Literal["double", "float"] = "double",
+    comment: str = "written by quickgrasp",
 ) -> Path:
-    """Write a binary little-endian PLY; the same arrays always give the same bytes.
+    """Write a binary little-endian PLY atomically; the same arrays always give the same bytes.
+
+    The one PLY writer of both packages (the testbed writes its clouds with it).
 
     Args:
         path: output file (parent folders are created).
-        points: (N, 3) positions [m], stored as double (exact round trip).
-        normals: optional (N, 3) normals, stored as double ``nx ny nz``.
+        points: (N, 3) positions [m], stored as ``precision`` (double: an exact round trip).
+        normals: optional (N, 3) normals, stored as ``precision`` ``nx ny nz``.
         colors: optional (N, 3) uint8 RGB, stored as ``red green blue`` uchar.
-        confidence: optional (N,) values, stored as double ``confidence``.
+        confidence: optional (N,) values, stored as ``precision`` ``confidence``.
         patch: optional (N,) integer patch labels (-1 = none), stored as int ``patch``.
+        precision: "double" (float64) or "float" (float32, half the size) for the real-valued properties.
+        comment: the header's comment line (one line of ASCII).
 
     Returns:
         The path written.
@@ -197,13 +203,18 @@ def save_ply(
     # CloudFile coerces and checks array-likes in __post_init__.
     cloud = CloudFile(cast(np.ndarray, points), cast(np.ndarray | None, normals), cast(np.ndarray | None, confidence))
     n = len(cloud)
+    if precision not in ("double", "float"):
+        raise InputError(f"precision must be 'double' or 'float', got {precision!r}")
+    if not comment.isascii() or "\n" in comment or "\r" in comment:
+        raise InputError(f"the PLY comment must be one line of ASCII, got {comment!r}")
+    real = "<f8" if precision == "double" else "<f4"
     fields: list[tuple[str, str, np.ndarray]] = [
-        ("x", "<f8", cloud.points[:, 0]),
-        ("y", "<f8", cloud.points[:, 1]),
-        ("z", "<f8", cloud.points[:, 2]),
+        ("x", real, cloud.points[:, 0]),
+        ("y", real, cloud.points[:, 1]),
+        ("z", real, cloud.points[:, 2]),
     ]
     if cloud.normals is not None:
-        fields += [(name, "<f8", cloud.normals[:, i]) for i, name in enumerate(_NORMAL_NAMES)]
+        fields += [(name, real, cloud.normals[:, i]) for i, name in enumerate(_NORMAL_NAMES)]
     if colors is not None:
         rgb = np.asarray(colors)
         if rgb.shape != (n, 3):
@@ -214,7 +225,7 @@ def save_ply(
             rgb = rgb.astype(np.uint8)
         fields += [(name, "u1", rgb[:, i]) for i, name in enumerate(("red", "green", "blue"))]
     if cloud.confidence is not None:
-        fields.append(("confidence", "<f8", cloud.confidence))
+        fields.append(("confidence", real, cloud.confidence))
     if patch is not None:
         labels = np.asarray(patch)
         if labels.shape != (n,) or not np.issubdtype(labels.dtype, np.integer):
@@ -222,8 +233,8 @@ def save_ply(
                 f"patch labels must be an integer array of shape ({n},), got {labels.dtype} {labels.shape}"
             )
         fields.append(("patch", "<i4", labels))
-    type_names = {"<f8": "double", "u1": "uchar", "<i4": "int"}
-    header = ["ply", "format binary_little_endian 1.0", "comment written by quickgrasp", f"element vertex {n}"]
+    type_names = {"<f8": "double", "<f4": "float", "u1": "uchar", "<i4": "int"}
+    header = ["ply", "format binary_little_endian 1.0", f"comment {comment}", f"element vertex {n}"]
     header += [f"property {type_names[t]} {name}" for name, t, _ in fields]
     header.append("end_header")
     table = np.empty(n, dtype=np.dtype([(name, t) for name, t, _ in fields]))

@@ -27,7 +27,6 @@ __all__ = [
     "take_snapshot",
     "clear_scene_cache",
     "write_snapshot",
-    "write_ply",
     "viewpoint",
     "plan_commands",
     "depth_colormap",
@@ -170,29 +169,6 @@ def clear_scene_cache() -> None:
         renderer.close()
 
 
-def write_ply(path: str | Path, points: np.ndarray, confidence: np.ndarray | None = None) -> None:
-    """Binary little-endian PLY of (N, 3) points (float32 x, y, z) and optional (N,) float32 ``confidence``."""
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
-    if confidence is not None:
-        fields.append(("confidence", "<f4"))
-    rec = np.empty(len(pts), dtype=fields)
-    rec["x"], rec["y"], rec["z"] = pts[:, 0], pts[:, 1], pts[:, 2]
-    if confidence is not None:
-        rec["confidence"] = np.asarray(confidence, dtype=np.float64).reshape(-1)
-    header = [
-        "ply",
-        "format binary_little_endian 1.0",
-        "comment QuickGrasp object cloud, world frame [m]",
-        f"element vertex {len(pts)}",
-    ]
-    header += [f"property float {name}" for name, _ in fields]
-    header.append("end_header")
-    from quickgrasp.fileio import atomic_write_bytes
-
-    atomic_write_bytes(path, ("\n".join(header) + "\n").encode("ascii") + rec.tobytes())
-
-
 def depth_colormap(depth: np.ndarray, lo: float, hi: float) -> np.ndarray:
     """(H, W, 3) uint8 turbo colour map of ``depth`` [m] over [lo, hi]; invalid (0) pixels black."""
     from matplotlib import colormaps
@@ -269,6 +245,7 @@ def write_snapshot(snap: Snapshot, out: str | Path) -> dict[str, Path]:
     import imageio.v3 as iio
 
     from quickgrasp.fileio import atomic_path, atomic_write_text
+    from quickgrasp.io import save_ply
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -290,9 +267,12 @@ def write_snapshot(snap: Snapshot, out: str | Path) -> dict[str, Path]:
         np.save(tmp, frame.depth)
     with atomic_path(paths["seg.png"]) as tmp:
         iio.imwrite(tmp, seg_colormap(frame.seg, snap.scene.object_geom_ids))
-    write_ply(paths["cloud.ply"], snap.cloud.points, snap.cloud.confidence)
+    comment = "QuickGrasp object cloud, world frame [m]"
+    save_ply(
+        paths["cloud.ply"], snap.cloud.points, confidence=snap.cloud.confidence, precision="float", comment=comment
+    )
     observed = partial_cloud(frame, snap.scene.object_geom_ids)
-    write_ply(paths["observed.ply"], observed)
+    save_ply(paths["observed.ply"], observed, precision="float", comment=comment)
     info = {
         "scenario": snap.scenario.name,
         "trial": snap.trial,
