@@ -113,18 +113,13 @@ class SimObject:
             raise AssetError(f"sample_surface needs n >= 0, got {n}.")
         if not isinstance(rng, np.random.Generator):
             raise TypeError("sample_surface needs an explicit numpy.random.Generator")
-        mesh = self.visual
-        areas = mesh.area_faces
-        cdf = np.cumsum(areas)
-        face = np.searchsorted(cdf, rng.random(n) * cdf[-1], side="right")
-        face = np.minimum(face, len(areas) - 1)
-        r = rng.random((n, 2))
-        flip = r.sum(axis=1) > 1.0
-        r[flip] = 1.0 - r[flip]
-        tri = mesh.triangles[face]
-        points = tri[:, 0] + r[:, :1] * (tri[:, 1] - tri[:, 0]) + r[:, 1:] * (tri[:, 2] - tri[:, 0])
-        normals = mesh.face_normals[face]
-        return points.astype(np.float64), np.asarray(normals, dtype=np.float64)
+        from quickgrasp.mesh import TriangleMesh, sample_surface  # the one area-weighted sampler
+
+        mesh = TriangleMesh(
+            np.asarray(self.visual.vertices, dtype=np.float64), np.asarray(self.visual.faces, dtype=np.int64)
+        )
+        points, normals, _ = sample_surface(mesh, n, rng)
+        return points, normals
 
 
 def _mass_properties(solid: trimesh.Trimesh) -> tuple[float, np.ndarray, np.ndarray]:
