@@ -17,7 +17,7 @@ from pathlib import Path
 
 from sim.errors import SimError
 from sim.world.ycb import ycb_dir
-from sim.world.ycb_fetch import DEFAULT_BASE_URL, MESH_TYPES, PAPER_OBJECTS, fetch_objects
+from sim.world.ycb_fetch import DEFAULT_BASE_URL, FETCH_OBJECTS, MESH_TYPES, fetch_objects
 
 
 @dataclass(frozen=True)
@@ -46,7 +46,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
     if ns.retries < 0 or ns.timeout <= 0:
         parser.error("--retries must be >= 0 and --timeout > 0")
     return Args(
-        object_ids=tuple(ns.object_ids) or tuple(PAPER_OBJECTS),
+        object_ids=tuple(ns.object_ids) or FETCH_OBJECTS,
         out=(ns.out if ns.out is not None else ycb_dir()).expanduser(),
         base_url=ns.base_url,
         mesh_type=ns.mesh_type,

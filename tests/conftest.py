@@ -20,7 +20,7 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 def _ycb_available() -> bool:
-    from quickgrasp.mesh import ycb_objects
+    from quickgrasp.ycb import ycb_objects
 
     return bool(ycb_objects())
 

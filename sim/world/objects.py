@@ -165,7 +165,7 @@ def _ycb(spec: ObjectSpec, root: Path | None, cache_dir: Path | None) -> SimObje
     entry = ycb_entry(str(spec.ycb_id), root)
     mesh, uv = entry.load_visual()
     closed = _is_closed(mesh)
-    hulls = load_shipped_hulls(entry.folder)
+    hulls = load_shipped_hulls(entry.visual.parent)
     if hulls and not _hulls_cover(mesh, hulls):
         log.warning(
             "The collision_*.stl pieces beside %s do not cover its visual mesh (missing pieces?); "

@@ -10,18 +10,24 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from quickgrasp.mesh import ycb_root
+from quickgrasp.ycb import (
+    METADATA_FILE,
+    TEXTURE_FILE,
+    VISUAL_FILES,
+    YCB_ENV,
+    visual_file,
+    ycb_metadata,
+    ycb_objects,
+    ycb_root,
+)
 from sim.errors import AssetError
 
 __all__ = ["YCB_ENV", "YcbEntry", "ycb_dir", "ycb_entry", "ycb_ids"]
 
 log = logging.getLogger(__name__)
 
-YCB_ENV = "QUICKGRASP_YCB"
-METADATA_FILE = "objects.json"
-# Visual files the loader accepts, in order of preference (google_16k OBJ first, the chips-can STL last).
-VISUAL_FILES: tuple[str, ...] = ("textured.obj", "nontextured.stl", "nontextured.ply")
-TEXTURE_FILE = "texture_map.png"
+# The folder layout (YCB_ENV, METADATA_FILE, VISUAL_FILES, TEXTURE_FILE) is quickgrasp.ycb's; this module
+# turns it into assets for the testbed and AssetErrors.
 
 
 def ycb_dir() -> Path:
@@ -42,18 +48,16 @@ def _check_root(root: Path) -> Path:
 def ycb_ids(root: Path | None = None) -> tuple[str, ...]:
     """Sorted ids (e.g. ``"006_mustard_bottle"``) of the object folders in ``root`` holding a visual mesh."""
     root = _check_root(root if root is not None else ycb_dir())
-    return tuple(sorted(p.name for p in root.iterdir() if p.is_dir() and any((p / f).is_file() for f in VISUAL_FILES)))
+    return tuple(ycb_objects(root))
 
 
 def _metadata(root: Path) -> dict:
-    path = root / METADATA_FILE
-    if not path.is_file():
-        return {}
     try:
-        return json.loads(path.read_text())
+        return ycb_metadata(root)
     except (OSError, json.JSONDecodeError) as exc:
         raise AssetError(
-            f"{path} is not valid JSON ({exc}); restore it or delete it (masses then come from density)."
+            f"{root / METADATA_FILE} is not valid JSON ({exc}); restore it or delete it "
+            "(masses then come from density)."
         ) from exc
 
 
@@ -62,7 +66,8 @@ class YcbEntry:
     """One YCB object on disk.
 
     folder: the object's folder; visual: its visual mesh file; texture: its PNG or None;
-    mass: kg from objects.json, or None when unknown.
+    mass: kg from objects.json, or None when unknown. Texture and collision pieces are read
+    beside ``visual`` (the object's folder, or its google_16k folder for an archive unpacked as it comes).
     """
 
     object_id: str
@@ -106,13 +111,14 @@ def ycb_entry(object_id: str, root: Path | None = None) -> YcbEntry:
             f"YCB object {object_id!r} is not in {root}. Available: {', '.join(known) or 'none'}. "
             f"Fetch it with `python scripts/fetch_ycb.py {object_id} --out {root}`."
         )
-    visual = next((folder / f for f in VISUAL_FILES if (folder / f).is_file()), None)
+    visual = visual_file(folder)
     if visual is None:
         raise AssetError(
             f"YCB object folder {folder} has no visual mesh (expected one of {', '.join(VISUAL_FILES)}). "
             f"Re-fetch it with `python scripts/fetch_ycb.py {object_id} --out {root}`."
         )
-    texture = folder / TEXTURE_FILE if visual.suffix == ".obj" and (folder / TEXTURE_FILE).is_file() else None
+    texture = visual.parent / TEXTURE_FILE
+    texture = texture if visual.suffix == ".obj" and texture.is_file() else None
     meta = _metadata(root).get(object_id, {})
     mass = meta.get("mass_kg")
     return YcbEntry(object_id, folder, visual, texture, float(mass) if mass is not None else None)

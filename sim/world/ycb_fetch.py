@@ -18,12 +18,14 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from quickgrasp.ycb import METADATA_FILE, PAPER_OBJECTS
 from sim.errors import DownloadError
 
 __all__ = [
     "DEFAULT_BASE_URL",
     "LOADER_FILES",
-    "PAPER_OBJECTS",
+    "FETCH_OBJECTS",
+    "MASSES_KG",
     "FetchResult",
     "archive_url",
     "fetch_object",
@@ -40,9 +42,11 @@ LOADER_FILES = ("textured.obj", "textured.mtl", "texture_map.png")
 MARKER = ".fetched.json"
 _CHUNK = 1 << 16
 
-# The paper's objects that have a google_16k model (001 chips can has none), with their masses [kg] from the YCB
-# object list as transcribed in ../shared/ycb/objects.json (elpis-lab/YCB_Dataset scripts/ycb_mass.json).
-PAPER_OBJECTS: dict[str, float] = {
+# The paper's objects (quickgrasp.ycb.PAPER_OBJECTS) that have a google_16k model: the chips can has none.
+FETCH_OBJECTS: tuple[str, ...] = tuple(sorted(o for o in PAPER_OBJECTS if o != "001_chips_can"))
+# Their masses [kg] from the YCB object list as transcribed in ../shared/ycb/objects.json
+# (elpis-lab/YCB_Dataset scripts/ycb_mass.json).
+MASSES_KG: dict[str, float] = {
     "002_master_chef_can": 0.414,
     "003_cracker_box": 0.411,
     "005_tomato_soup_can": 0.349,
@@ -215,15 +219,15 @@ def _verify_and_unpack(archive: Path, object_id: str, mesh_type: str, dest: Path
 
 def _record_mass(out_dir: Path, object_id: str) -> None:
     """Add the YCB table mass to <out>/objects.json (read by the loader) when we know it and it is absent."""
-    mass = PAPER_OBJECTS.get(object_id)
+    mass = MASSES_KG.get(object_id)
     if mass is None:
         return
-    path = out_dir / "objects.json"
+    path = out_dir / METADATA_FILE
     table = json.loads(path.read_text()) if path.is_file() else {}
     if "mass_kg" in table.get(object_id, {}):
         return
     table.setdefault(object_id, {})["mass_kg"] = mass
-    table[object_id].setdefault("mass_source", "YCB object list (as in quickgrasp sim.world.ycb_fetch.PAPER_OBJECTS)")
+    table[object_id].setdefault("mass_source", "YCB object list (as in quickgrasp sim.world.ycb_fetch.MASSES_KG)")
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(table, indent=1, sort_keys=True))
     os.replace(tmp, path)
