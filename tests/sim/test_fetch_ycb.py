@@ -5,10 +5,12 @@ from __future__ import annotations
 import io
 import json
 import socket
+import struct
 import subprocess
 import sys
 import tarfile
 import threading
+import zlib
 from collections.abc import Iterator
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
@@ -16,14 +18,47 @@ from pathlib import Path
 import pytest
 
 from sim.errors import DownloadError
-from sim.world.ycb import ycb_dir, ycb_entry
-from sim.world.ycb_fetch import LOADER_FILES, archive_url, fetch_object
-
-pytestmark = pytest.mark.ycb  # builds its test archive from a shipped YCB object
+from sim.world.ycb import ycb_entry
+from sim.world.ycb_fetch import FETCH_OBJECTS, LOADER_FILES, MASSES_KG, archive_url, fetch_object
 
 OBJECT = "061_foam_brick"
-SOURCE = ycb_dir() / OBJECT
 REPO = Path(__file__).resolve().parents[2]
+
+
+def _png(width: int, height: int) -> bytes:
+    """A valid RGB PNG of a colour gradient (no image library needed)."""
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    rows = b"".join(b"\x00" + bytes(v for x in range(width) for v in (16 * x, 16 * y, 128)) for y in range(height))
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(rows)) + chunk(b"IEND", b"")
+
+
+def _textured_cube_obj(edge: float = 0.05) -> bytes:
+    """A textured OBJ as the google_16k archives hold it: a cube [m], one UV per vertex, 12 triangles."""
+    h = edge / 2
+    corners = [(x, y, z) for x in (-h, h) for y in (-h, h) for z in (-h, h)]
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    lines = ["mtllib textured.mtl", "usemtl material_0"]
+    lines += [f"v {x} {y} {z}" for x, y, z in corners]
+    lines += [f"vt {(i % 4) / 3:.4f} {(i // 4):.4f}" for i in range(8)]
+    for a, b, c, d in quads:
+        lines += [
+            f"f {a + 1}/{a + 1} {b + 1}/{b + 1} {c + 1}/{c + 1}",
+            f"f {a + 1}/{a + 1} {c + 1}/{c + 1} {d + 1}/{d + 1}",
+        ]
+    return ("\n".join(lines) + "\n").encode()
+
+
+# A synthetic object in the archive's layout, so the suite needs no YCB download.
+SOURCE = {
+    "textured.obj": _textured_cube_obj(),
+    "textured.mtl": b"newmtl material_0\nKa 1 1 1\nKd 1 1 1\nmap_Kd texture_map.png\n",
+    "texture_map.png": _png(8, 8),
+}
+SOURCE_FACES = 12
 
 
 def _tarball(files: dict[str, bytes]) -> bytes:
@@ -39,12 +74,12 @@ def _tarball(files: dict[str, bytes]) -> bytes:
 
 @pytest.fixture(scope="module")
 def archive() -> bytes:
-    """A google_16k-style archive of the foam brick, its .mtl with the trailing space of the real release."""
-    mtl = (SOURCE / "textured.mtl").read_text().replace("map_Kd texture_map.png", "map_Kd texture_map.png ")
+    """A google_16k-style archive of a synthetic object, its .mtl with the trailing space of the real release."""
+    mtl = SOURCE["textured.mtl"].decode().replace("map_Kd texture_map.png", "map_Kd texture_map.png ")
     files = {
-        f"{OBJECT}/google_16k/textured.obj": (SOURCE / "textured.obj").read_bytes(),
+        f"{OBJECT}/google_16k/textured.obj": SOURCE["textured.obj"],
         f"{OBJECT}/google_16k/textured.mtl": mtl.encode(),
-        f"{OBJECT}/google_16k/texture_map.png": (SOURCE / "texture_map.png").read_bytes(),
+        f"{OBJECT}/google_16k/texture_map.png": SOURCE["texture_map.png"],
         f"{OBJECT}/google_16k/kinbody.xml": b"<KinBody/>",
     }
     return _tarball(files)
@@ -113,14 +148,14 @@ def server(archive: bytes) -> Iterator[_Server]:
 
 def _assert_unpacked(out: Path) -> None:
     folder = out / OBJECT
-    assert (folder / "textured.obj").read_bytes() == (SOURCE / "textured.obj").read_bytes()
-    assert (folder / "texture_map.png").read_bytes() == (SOURCE / "texture_map.png").read_bytes()
+    assert (folder / "textured.obj").read_bytes() == SOURCE["textured.obj"]
+    assert (folder / "texture_map.png").read_bytes() == SOURCE["texture_map.png"]
     assert "map_Kd texture_map.png\n" in (folder / "textured.mtl").read_text()  # trailing space stripped
     assert sorted(p.name for p in folder.iterdir() if not p.name.startswith(".")) == sorted(LOADER_FILES)
     entry = ycb_entry(OBJECT, out)  # the loader finds mesh, texture and the table mass
-    assert entry.texture == folder / "texture_map.png" and entry.mass == pytest.approx(0.028)
+    assert entry.texture == folder / "texture_map.png" and entry.mass == MASSES_KG[OBJECT]
     mesh, uv = entry.load_visual()
-    assert len(mesh.faces) == 16384 and uv is not None
+    assert len(mesh.faces) == SOURCE_FACES and uv is not None and uv.shape == (len(mesh.vertices), 2)
     assert not (out / ".downloads" / f"{OBJECT}_google_16k.tgz.part").exists()
 
 
@@ -157,20 +192,22 @@ def test_truncated_download_resumes_with_a_range_request(server: _Server, archiv
 
 
 def test_dropped_connection_is_retried_in_the_same_run(server: _Server, archive: bytes, tmp_path: Path) -> None:
-    server.truncate = [1000]
+    cut = len(archive) // 3
+    server.truncate = [cut]
     result = fetch_object(OBJECT, tmp_path, base_url=server.base_url, retries=1)
-    assert [r for _, r in server.log] == [None, "bytes=1000-"]
+    assert [r for _, r in server.log] == [None, f"bytes={cut}-"]
     assert result.bytes_downloaded == len(archive)
     _assert_unpacked(tmp_path)
 
 
-def test_server_ignoring_range_restarts_the_file_cleanly(server: _Server, tmp_path: Path) -> None:
-    server.truncate = [5000]
+def test_server_ignoring_range_restarts_the_file_cleanly(server: _Server, archive: bytes, tmp_path: Path) -> None:
+    cut = len(archive) // 2
+    server.truncate = [cut]
     with pytest.raises(DownloadError):
         fetch_object(OBJECT, tmp_path, base_url=server.base_url, retries=0)
     server.ignore_range = True
     fetch_object(OBJECT, tmp_path, base_url=server.base_url)
-    assert server.log[-1][1] == "bytes=5000-"
+    assert server.log[-1][1] == f"bytes={cut}-"
     _assert_unpacked(tmp_path)
 
 
@@ -224,3 +261,8 @@ def test_cli_error_exits_non_zero_without_a_traceback(server: _Server, tmp_path:
     assert "fetch_ycb: error: could not fetch 999_nothing" in done.stderr and "HTTP 404" in done.stderr
     assert "1 downloaded, 0 already present, 1 failed" in done.stdout
     assert "Traceback" not in done.stderr
+
+
+def test_every_object_fetched_by_default_has_a_mass() -> None:
+    """The default download set (the paper's objects with a google_16k model) and the mass table agree."""
+    assert set(FETCH_OBJECTS) == set(MASSES_KG) and "001_chips_can" not in FETCH_OBJECTS
