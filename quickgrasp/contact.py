@@ -8,7 +8,8 @@ import numpy.typing as npt
 from quickgrasp.errors import ConfigError
 
 __all__ = [
-    "MODELS",
+    "GRIPPER_CONTACT_MODELS",
+    "PER_CONTACT_MODELS",
     "contact_frames",
     "skew",
     "wrench_basis",
@@ -17,7 +18,12 @@ __all__ = [
     "pinch3_contacts",
 ]
 
-MODELS = ("point", "soft", "pinch3")
+#: Models of one contact (the paper's Sec. II-C): a hard point contact with Coulomb friction, or a soft
+#: finger (adds torsion about the normal). The one list of contact-model names; the others derive from it.
+PER_CONTACT_MODELS: tuple[str, ...] = ("point", "soft")
+#: What a gripper realises: one per-contact model at every finger, or "pinch3" (three point contacts:
+#: finger A against B and C side by side).
+GRIPPER_CONTACT_MODELS: tuple[str, ...] = (*PER_CONTACT_MODELS, "pinch3")
 
 
 def skew(v: npt.ArrayLike) -> np.ndarray:
@@ -62,7 +68,7 @@ def wrench_basis(model: str) -> np.ndarray:
         basis[:3, :3] = np.eye(3)
         basis[5, 3] = 1.0  # torsion about the contact normal
         return basis
-    raise ConfigError(f"unknown per-contact model {model!r}; use 'point' or 'soft'")
+    raise ConfigError(f"unknown per-contact model {model!r}; use one of {', '.join(PER_CONTACT_MODELS)}")
 
 
 def _as_contacts(
@@ -147,7 +153,7 @@ def primitive_wrenches(
         forces = np.concatenate([forces, forces], axis=-1)
         torques = np.concatenate([torques + spin, torques - spin], axis=-1)
     elif model != "point":
-        raise ConfigError(f"unknown per-contact model {model!r}; use 'point' or 'soft'")
+        raise ConfigError(f"unknown per-contact model {model!r}; use one of {', '.join(PER_CONTACT_MODELS)}")
     w = np.concatenate([forces, torques / torque_length], axis=-2)  # (..., k, 6, E)
     k, e = w.shape[-3], w.shape[-1]
     return np.moveaxis(w, -3, -2).reshape(w.shape[:-3] + (6, k * e))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from quickgrasp.contact import GRIPPER_CONTACT_MODELS
 from quickgrasp.errors import ConfigError, ConfigTypeError
 
 __all__ = ["GripperSpec", "ROBOTIQ_2F85", "ROBOTIQ_3F_PINCH", "GRIPPERS", "get_gripper"]
@@ -66,9 +67,10 @@ class GripperSpec:
             raise ConfigError(
                 f"GripperSpec needs 0 <= min_opening < max_opening, got {self.min_opening!r} and {self.max_opening!r}"
             )
-        if self.contact_model not in ("point", "soft", "pinch3"):
+        if self.contact_model not in GRIPPER_CONTACT_MODELS:
             raise ConfigError(
-                f"GripperSpec.contact_model {self.contact_model!r} is unknown; use 'point', 'soft' or 'pinch3'"
+                f"GripperSpec.contact_model {self.contact_model!r} is unknown; "
+                f"use one of {', '.join(GRIPPER_CONTACT_MODELS)}"
             )
         if self.contact_model == "pinch3" and not self.pinch_spacing > 0:
             raise ConfigError("a pinch3 gripper needs pinch_spacing > 0 (distance between fingers B and C)")
