@@ -16,15 +16,13 @@ import numpy as np
 
 from quickgrasp.config import PlannerConfig, load_config
 from quickgrasp.errors import OutputError, QuickGraspError
+from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_NO_GRASP, EXIT_OK
 from quickgrasp.fileio import atomic_write_text, check_input_path, check_output_path
 from quickgrasp.gripper import GRIPPERS
 from quickgrasp.result import GraspPlan
 
 __all__ = ["main", "EXIT_OK", "EXIT_BAD_INPUT", "EXIT_NO_GRASP"]
 
-EXIT_OK = 0
-EXIT_BAD_INPUT = 2
-EXIT_NO_GRASP = 3
 
 #: The embedded default object of ``quickgrasp demo``: a 60 x 50 x 120 mm box, 6000
 #: surface samples from a fixed seed.

@@ -21,7 +21,8 @@ import time
 from pathlib import Path
 
 import sim  # noqa: F401  (selects the headless OpenGL backend before anything imports mujoco)
-from sim.errors import SimError
+from quickgrasp.exitcodes import EXIT_FAILURE, EXIT_OK
+from sim.errors import SimError, exit_code
 from sim.trials.batch import expand, load_batch
 from sim.trials.runner import run_batch
 from sim.trials.store import ResultStore
@@ -114,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
         batch = load_batch(ns.batch)
     except SimError as exc:
         print(f"bench_batch: error: {exc}", file=sys.stderr)
-        return 2
+        return exit_code(exc)
     units = _pick(expand(batch), ns.trials)
     runs = {}
     results_by_workers = {}
@@ -183,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(report, indent=1) + "\n")
     print(f"wrote {out}")
-    return 0 if identical else 1
+    return EXIT_OK if identical else EXIT_FAILURE
 
 
 if __name__ == "__main__":

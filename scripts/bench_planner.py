@@ -12,7 +12,8 @@ from pathlib import Path
 from tqdm import tqdm
 
 from quickgrasp.bench import bench_planner, format_table, write_json
-from quickgrasp.mesh import ycb_objects, ycb_root
+from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK
+from quickgrasp.ycb import ycb_objects, ycb_root
 
 
 def main() -> int:
@@ -29,7 +30,7 @@ def main() -> int:
             f"bench_planner: error: no YCB meshes under {root}; run scripts/fetch_ycb.py or set QUICKGRASP_YCB",
             file=sys.stderr,
         )
-        return 2
+        return EXIT_BAD_INPUT
     rows, summary = bench_planner(
         root=root,
         objects=args.objects,
@@ -46,7 +47,7 @@ def main() -> int:
     }
     write_json(args.out / "bench_planner.json", rows, summary, machine)
     print(f"wrote {args.out / 'bench_planner.json'}")
-    return 0
+    return EXIT_OK
 
 
 if __name__ == "__main__":

@@ -15,7 +15,8 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")  # must precede the first `import mujoco` (CPU rendering)
 
-from sim.errors import SimError  # noqa: E402
+from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK  # noqa: E402
+from sim.errors import SimError, exit_code  # noqa: E402
 from sim.trials.benchmark import BenchConfig, run_benchmark  # noqa: E402
 
 
@@ -53,8 +54,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         result = run_benchmark(args.config)
     except SimError as exc:
-        print(f"bench_sim: error: {exc}", file=sys.stderr)
-        return 1
+        code = exit_code(exc)
+        print(f"bench_sim: {'error' if code == EXIT_BAD_INPUT else 'failed'}: {exc}", file=sys.stderr)
+        return code
     m = result.machine
     print(f"machine: {m['cpu']} ({m['cores']} cores), mujoco {m['mujoco']}, MUJOCO_GL={m['MUJOCO_GL']}")
     rows = [(f"compile {k}", v, "s") for k, v in result.compile_s.items()]
@@ -70,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result.to_dict(), indent=2))
     print(f"wrote {args.out}")
-    return 0
+    return EXIT_OK
 
 
 if __name__ == "__main__":

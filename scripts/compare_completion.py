@@ -22,6 +22,8 @@ import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK
+
 ROOT = Path(__file__).resolve().parents[1]
 OBJECTS = ("box", "bottle", "ellipsoid")
 METHODS = ("oracle", "mirror", "multiview", "none", "superquadric")
@@ -112,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
             CompletionConfig(method=method)
     except Exception as exc:  # one line, exit 2, as the CLIs do
         print(f"compare_completion: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     args.out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     rows = []
@@ -164,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     atomic_write_text(args.out / "completion.json", json.dumps(payload, indent=1, allow_nan=False) + "\n")
     print("\n".join(table))
     print(f"wrote {args.out / 'completion.md'} and completion.json in {elapsed:.0f} s")
-    return 0
+    return EXIT_OK
 
 
 if __name__ == "__main__":

@@ -15,7 +15,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from sim.errors import SimError
+from quickgrasp.exitcodes import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK
+from sim.errors import SimError, exit_code
 from sim.world.ycb import ycb_dir
 from sim.world.ycb_fetch import DEFAULT_BASE_URL, FETCH_OBJECTS, MESH_TYPES, fetch_objects
 
@@ -79,10 +80,10 @@ def main(argv: list[str] | None = None) -> int:
         )  # fmt: skip
     except SimError as exc:
         print(f"fetch_ycb: error: {exc}", file=sys.stderr)
-        return 1
+        return exit_code(exc)
     except KeyboardInterrupt:
         print("fetch_ycb: interrupted; partial downloads are kept, run again to resume.", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     for r in results:
         if r.status == "failed":
             print(f"{r.object_id:24s} failed     {r.error}", file=sys.stderr)
@@ -95,8 +96,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{got} downloaded, {present} already present, {len(failed)} failed, in {args.out}")
     if failed:
         print(f"fetch_ycb: error: could not fetch {', '.join(failed)} (see above); rerun to resume.", file=sys.stderr)
-        return 1
-    return 0
+        return EXIT_FAILURE
+    return EXIT_OK
 
 
 if __name__ == "__main__":

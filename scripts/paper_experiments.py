@@ -20,6 +20,8 @@ import sys
 import time
 from pathlib import Path
 
+from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK
+
 ROOT = Path(__file__).resolve().parents[1]
 OBJECTS = ("box", "bottle", "ellipsoid")
 PLANNERS = ("quickgrasp", "sampler")
@@ -70,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         check_output_path(args.out, folder=True, what="--out")
     except Exception as exc:  # one line, exit 2, as the CLIs do
         print(f"paper_experiments: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     args.out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     rows, pictures, results = [], {}, {}
@@ -179,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     atomic_write_text(args.out / "experiments.json", json.dumps(payload, indent=1, allow_nan=False) + "\n")
     print("\n".join(lines[7 : 7 + 2 + len(rows)]))
     print(f"wrote {args.out / 'experiments.md'}, experiments.json and grasps.png in {elapsed:.0f} s")
-    return 0
+    return EXIT_OK
 
 
 if __name__ == "__main__":

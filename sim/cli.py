@@ -9,11 +9,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["main", "RenderArgs"]
+from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK
 
-EXIT_OK = 0
-EXIT_FAILURE = 1
-EXIT_BAD_INPUT = 2
+__all__ = ["main", "RenderArgs"]
 
 
 @dataclass(frozen=True)
@@ -141,7 +139,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     ns = _parser().parse_args(argv)
     from quickgrasp.errors import QuickGraspError
-    from sim.errors import AssetError, ScenarioError, SceneError, SimError
+    from sim.errors import SimError, exit_code
 
     try:
         if ns.command == "render":
@@ -150,12 +148,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _run(ns)
         if hasattr(ns, "handler"):  # batch, report (sim.trials.batch_cli)
             return ns.handler(ns)
-    except (ScenarioError, AssetError, SceneError, QuickGraspError) as exc:
-        print(f"quickgrasp-sim: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except SimError as exc:
-        print(f"quickgrasp-sim: failed: {exc}", file=sys.stderr)
-        return EXIT_FAILURE
+    except (SimError, QuickGraspError) as exc:
+        code = exit_code(exc)
+        print(f"quickgrasp-sim: {'error' if code == EXIT_BAD_INPUT else 'failed'}: {exc}", file=sys.stderr)
+        return code
     raise AssertionError(f"unhandled command {ns.command!r}")
 
 

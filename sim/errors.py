@@ -25,3 +25,17 @@ class UnstableError(SceneError):
 
 class ScenarioError(SimError):
     """A scenario file is missing, unreadable, or has an unknown key or a bad value."""
+
+
+def exit_code(exc: BaseException) -> int:
+    """The exit code of a command or script that stopped on ``exc`` (quickgrasp.exitcodes).
+
+    Bad input (a scenario, an asset, a scene that cannot be built as asked, or the planner's
+    QuickGraspError) is EXIT_BAD_INPUT; any other SimError is a failure of the run, EXIT_FAILURE.
+    """
+    from quickgrasp.errors import QuickGraspError
+    from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_FAILURE
+
+    if isinstance(exc, (ScenarioError, AssetError, SceneError, QuickGraspError)):
+        return EXIT_BAD_INPUT
+    return EXIT_FAILURE

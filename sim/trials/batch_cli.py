@@ -13,10 +13,9 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["BatchArgs", "ReportArgs", "add_commands", "batch_command", "report_command", "EXIT_INTERRUPTED"]
+from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK
 
-EXIT_OK = 0
-EXIT_INTERRUPTED = 130  # the shell's code for "stopped by SIGINT"
+__all__ = ["BatchArgs", "ReportArgs", "add_commands", "batch_command", "report_command", "EXIT_INTERRUPTED"]
 
 
 @dataclass(frozen=True)
@@ -199,16 +198,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="quickgrasp-sim")
     add_commands(parser.add_subparsers(dest="command", required=True, metavar="COMMAND"))
     ns = parser.parse_args(argv)
-    from sim.errors import AssetError, ScenarioError, SceneError, SimError
+    from quickgrasp.errors import QuickGraspError
+    from sim.errors import SimError, exit_code
 
     try:
         return ns.handler(ns)
-    except (ScenarioError, AssetError, SceneError) as exc:
-        print(f"quickgrasp-sim: error: {exc}", file=sys.stderr)
-        return 2
-    except SimError as exc:
-        print(f"quickgrasp-sim: failed: {exc}", file=sys.stderr)
-        return 1
+    except (SimError, QuickGraspError) as exc:
+        code = exit_code(exc)
+        print(f"quickgrasp-sim: {'error' if code == EXIT_BAD_INPUT else 'failed'}: {exc}", file=sys.stderr)
+        return code
 
 
 if __name__ == "__main__":
