@@ -20,7 +20,14 @@ ALLOWED = {
     "trials": {"world", "perception", "execution", "trials"},
 }
 # quickgrasp modules that are data or paths, not the planner: any stage may use them.
-QUICKGRASP_OK = {"quickgrasp.mesh", "quickgrasp.gripper", "quickgrasp.errors", "quickgrasp.fileio"}
+QUICKGRASP_OK = {
+    "quickgrasp.mesh",
+    "quickgrasp.gripper",
+    "quickgrasp.errors",
+    "quickgrasp.exitcodes",
+    "quickgrasp.fileio",
+    "quickgrasp.ycb",
+}
 
 
 def _imports(path: Path) -> set[str]:
