@@ -22,9 +22,12 @@ os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
 _PUBLIC = {
     "AssetError": "sim.errors",
+    "ConfigError": "sim.errors",
+    "OutputError": "sim.errors",
     "SceneError": "sim.errors",
     "ScenarioError": "sim.errors",
     "SimError": "sim.errors",
+    "SimTypeError": "sim.errors",
     "UnstableError": "sim.errors",
     "CameraMount": "sim.world.scene",
     "Scene": "sim.world.scene",

@@ -69,7 +69,7 @@ def _status(msg: str) -> None:
 
 def _render(args: RenderArgs) -> int:
     from quickgrasp.fileio import check_output_path
-    from sim.errors import ScenarioError
+    from sim.errors import OutputError, ScenarioError
     from sim.scenario import load_scenario
     from sim.trials.snapshot import SNAPSHOT_FILES, plan_commands, take_snapshot, write_snapshot
 
@@ -78,7 +78,7 @@ def _render(args: RenderArgs) -> int:
     check_output_path(args.out, folder=True, what="--out", inputs=(args.scenario,))
     existing = [name for name in SNAPSHOT_FILES if (args.out / name).exists()]
     if existing and not args.overwrite:
-        raise ScenarioError(f"{args.out} already holds {', '.join(existing)}; pass --overwrite or choose another --out")
+        raise OutputError(f"{args.out} already holds {', '.join(existing)}; pass --overwrite or choose another --out")
     scenario = load_scenario(args.scenario)
     t0 = time.perf_counter()
     print(

@@ -8,7 +8,7 @@ import types
 import typing
 from typing import Any
 
-from sim.errors import ScenarioError, SimError
+from sim.errors import ConfigError, ScenarioError, SimError
 
 __all__ = ["ScenarioError", "build_dataclass", "allowed_keys"]
 
@@ -141,6 +141,8 @@ def build_dataclass(cls: type, table: dict[str, Any], where: str = "") -> Any:
         raise ScenarioError(f"missing {shown} (required)")
     try:
         return cls(**kwargs)
+    except ConfigError as exc:  # the dataclass's own check: name the table
+        raise ScenarioError(f"{where.rstrip('.') or cls.__name__}: {exc}") from exc
     except ScenarioError:
         raise
     except (SimError, ValueError, TypeError) as exc:

@@ -35,7 +35,7 @@ import numpy as np
 
 from sim.config_parse import build_dataclass
 from sim.constants import D455_CAMERA
-from sim.errors import ScenarioError
+from sim.errors import ScenarioError, check_generator
 from sim.execution.rollout import RolloutConfig
 from sim.perception.camera import D455_FOVY, D455_PRESETS, d455_intrinsics, look_at
 from sim.perception.completion import CompletionConfig
@@ -244,6 +244,7 @@ def sample_object_pose(scenario: Scenario, obj: SimObject, rng: np.random.Genera
     """
     from sim.world.scene import resting_pose
 
+    check_generator(rng, "sample_object_pose")
     p = scenario.pose
     dx, dy, yaw_deg = rng.uniform((p.x[0], p.y[0], p.yaw_deg[0]), (p.x[1], p.y[1], p.yaw_deg[1]))
     yaw = math.radians(yaw_deg)

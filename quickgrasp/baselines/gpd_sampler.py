@@ -23,7 +23,7 @@ import numpy.typing as npt
 
 from quickgrasp.cloud import prepare_cloud
 from quickgrasp.config import PlannerConfig
-from quickgrasp.errors import ConfigError
+from quickgrasp.errors import ConfigError, InputTypeError
 from quickgrasp.gripper import GripperSpec, get_gripper
 
 __all__ = ["GPDSamplerConfig", "SampledGrasps", "BaselinePlan", "sample_grasps", "finger_layout"]
@@ -331,6 +331,11 @@ def sample_grasps(
     Returns:
         :class:`BaselinePlan`; its grasps are empty when no hand survives.
     """
+    if not isinstance(rng, np.random.Generator):
+        raise InputTypeError(
+            f"sample_grasps needs an explicit numpy.random.Generator (e.g. np.random.default_rng(seed)), "
+            f"got {type(rng).__name__}"
+        )
     t0 = time.perf_counter()
     spec = get_gripper(gripper)
     pre = config.preprocess

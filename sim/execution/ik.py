@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from sim import constants as C
-from sim.errors import SimError
+from sim.errors import ConfigError
 from sim.transforms import matrix_to_pose, rotation_angle
 
 __all__ = ["IKConfig", "IKSolution", "ArmIK", "robot_geoms", "STALL_WINDOW"]
@@ -50,9 +50,9 @@ class IKConfig:
         for name in ("position_tol", "rotation_tol_deg", "step", "velocity_limit"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise SimError(f"IKConfig.{name} must be a positive number, got {value!r}")
+                raise ConfigError(f"IKConfig.{name} must be a positive number, got {value!r}")
         if not 1 <= int(self.max_iterations) <= 100_000:
-            raise SimError(f"IKConfig.max_iterations must be in [1, 100000], got {self.max_iterations!r}")
+            raise ConfigError(f"IKConfig.max_iterations must be in [1, 100000], got {self.max_iterations!r}")
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.errors import SimError
+from sim.errors import ConfigError, SimError
 
 __all__ = ["MotionLimits", "JointPath", "min_jerk"]
 
@@ -38,9 +38,9 @@ class MotionLimits:
         for name in ("max_speed", "max_accel"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise SimError(f"MotionLimits.{name} must be positive, got {value!r}")
+                raise ConfigError(f"MotionLimits.{name} must be positive, got {value!r}")
         if not (math.isfinite(self.min_duration) and self.min_duration >= 0):
-            raise SimError(f"MotionLimits.min_duration must be >= 0 s, got {self.min_duration!r}")
+            raise ConfigError(f"MotionLimits.min_duration must be >= 0 s, got {self.min_duration!r}")
 
 
 def min_jerk(tau: np.ndarray | float) -> np.ndarray:

@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 
 from sim import constants as C
-from sim.errors import SimError
+from sim.errors import ConfigError
 from sim.execution.gripper import MAX_OPENING, T_pinch_tcp, ctrl_for_width, pad_frames, pinch_target
 from sim.execution.ik import ArmIK, IKConfig, robot_geoms
 from sim.execution.motion import JointPath, MotionLimits
@@ -70,7 +70,7 @@ class Disturbance:
 
     def __post_init__(self) -> None:
         if self.kind not in DISTURBANCES:
-            raise SimError(f"disturbance kind {self.kind!r} is unknown; allowed: {', '.join(DISTURBANCES)}")
+            raise ConfigError(f"disturbance kind {self.kind!r} is unknown; allowed: {', '.join(DISTURBANCES)}")
         bounds = {
             "shake_amplitude": (0.0, 0.1),
             "shake_frequency": (0.1, 5.0),
@@ -81,7 +81,7 @@ class Disturbance:
         for name, (lo, hi) in bounds.items():
             value = getattr(self, name)
             if not (math.isfinite(value) and lo <= value <= hi):
-                raise SimError(f"[rollout.disturbance].{name} must be in [{lo}, {hi}], got {value!r}")
+                raise ConfigError(f"[rollout.disturbance].{name} must be in [{lo}, {hi}], got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -144,11 +144,11 @@ class RolloutConfig:
         for name, (lo, hi) in bounds.items():
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
-                raise SimError(f"[rollout].{name} must be in [{lo}, {hi}], got {value!r}")
+                raise ConfigError(f"[rollout].{name} must be in [{lo}, {hi}], got {value!r}")
         if not 1 <= int(self.max_grasps) <= 100:
-            raise SimError(f"[rollout].max_grasps must be in [1, 100], got {self.max_grasps!r}")
+            raise ConfigError(f"[rollout].max_grasps must be in [1, 100], got {self.max_grasps!r}")
         if self.lift_threshold > self.lift_height:
-            raise SimError(
+            raise ConfigError(
                 f"[rollout].lift_threshold ({self.lift_threshold}) must not exceed lift_height "
                 f"({self.lift_height}): the object could never count as lifted"
             )

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
-from sim.errors import SimError
+from sim.errors import ConfigError, SimError
 from sim.perception.camera import CameraRenderer, Frame, backproject, look_at, object_mask, project
 from sim.perception.depth_noise import D455_NOISE, DepthNoise
 from sim.perception.superquadric import FreeSpace, Superquadric, fit_superquadric, sample_superquadric
@@ -75,23 +75,23 @@ class CompletionConfig:
 
     def __post_init__(self) -> None:
         if self.method not in COMPLETION_METHODS:
-            raise SimError(f"completion method {self.method!r} is unknown; allowed: {', '.join(COMPLETION_METHODS)}")
+            raise ConfigError(f"completion method {self.method!r} is unknown; allowed: {', '.join(COMPLETION_METHODS)}")
         if int(self.oracle_points) != self.oracle_points or self.oracle_points < 1:
-            raise SimError(f"CompletionConfig.oracle_points must be a positive integer, got {self.oracle_points!r}")
+            raise ConfigError(f"CompletionConfig.oracle_points must be a positive integer, got {self.oracle_points!r}")
         if int(self.views) != self.views or self.views < 2:
-            raise SimError(f"CompletionConfig.views must be an integer >= 2, got {self.views!r}")
+            raise ConfigError(f"CompletionConfig.views must be an integer >= 2, got {self.views!r}")
         if not (math.isfinite(self.voxel) and 0 <= self.voxel <= 0.05):
-            raise SimError(f"CompletionConfig.voxel must be in [0, 0.05] metres, got {self.voxel!r}")
+            raise ConfigError(f"CompletionConfig.voxel must be in [0, 0.05] metres, got {self.voxel!r}")
         if not 0 <= self.mirror_confidence <= 1:
-            raise SimError(f"CompletionConfig.mirror_confidence must be in [0, 1], got {self.mirror_confidence!r}")
+            raise ConfigError(f"CompletionConfig.mirror_confidence must be in [0, 1], got {self.mirror_confidence!r}")
         if not 0 <= self.reconstructed_confidence <= 1:
-            raise SimError(
+            raise ConfigError(
                 f"CompletionConfig.reconstructed_confidence must be in [0, 1], got {self.reconstructed_confidence!r}"
             )
         if not (math.isfinite(self.spacing) and 0.0005 <= self.spacing <= 0.02):
-            raise SimError(f"CompletionConfig.spacing must be in [0.0005, 0.02] metres, got {self.spacing!r}")
+            raise ConfigError(f"CompletionConfig.spacing must be in [0.0005, 0.02] metres, got {self.spacing!r}")
         if self.mirror_mode not in MIRROR_MODES:
-            raise SimError(
+            raise ConfigError(
                 f"CompletionConfig.mirror_mode {self.mirror_mode!r} is unknown; allowed: {', '.join(MIRROR_MODES)}"
             )
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from sim.errors import SimError
+from sim.errors import ConfigError, SimError, check_generator
 
 __all__ = ["DepthNoise", "D455_NOISE", "depth_sigma", "invalid_mask", "stereo_shadow", "apply_depth_noise"]
 
@@ -57,21 +57,23 @@ class DepthNoise:
         for name in ("subpixel", "edge_threshold"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
-                raise SimError(f"DepthNoise.{name} must be >= 0, got {value!r}")
+                raise ConfigError(f"DepthNoise.{name} must be >= 0, got {value!r}")
         for name in ("baseline", "min_range", "max_range"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
-                raise SimError(f"DepthNoise.{name} must be > 0 metres, got {value!r}")
+                raise ConfigError(f"DepthNoise.{name} must be > 0 metres, got {value!r}")
         if self.baseline > 1.0:
-            raise SimError(
+            raise ConfigError(
                 f"DepthNoise.baseline {self.baseline} m is implausible; lengths are metres (the D455 has 0.095)"
             )
         if not self.min_range < self.max_range:
-            raise SimError(f"DepthNoise needs min_range < max_range, got {self.min_range} and {self.max_range}")
+            raise ConfigError(f"DepthNoise needs min_range < max_range, got {self.min_range} and {self.max_range}")
         if int(self.reference_width) != self.reference_width or self.reference_width < 1:
-            raise SimError(f"DepthNoise.reference_width must be a positive integer [px], got {self.reference_width!r}")
+            raise ConfigError(
+                f"DepthNoise.reference_width must be a positive integer [px], got {self.reference_width!r}"
+            )
         if int(self.edge_width) != self.edge_width or self.edge_width < 0:
-            raise SimError(f"DepthNoise.edge_width must be an integer >= 0 [px], got {self.edge_width!r}")
+            raise ConfigError(f"DepthNoise.edge_width must be an integer >= 0 [px], got {self.edge_width!r}")
 
     def min_range_for(self, width: int) -> float:
         """Minimum valid depth [m] for an image ``width`` pixels wide (same field of view)."""
@@ -160,8 +162,7 @@ def apply_depth_noise(
     Returns:
         (H, W) float32 depth [m], 0 where invalid.
     """
-    if not isinstance(rng, np.random.Generator):
-        raise SimError(f"apply_depth_noise needs a numpy.random.Generator, got {type(rng).__name__}")
+    check_generator(rng, "apply_depth_noise")
     z = np.asarray(depth, dtype=np.float64)
     if z.ndim != 2:
         raise SimError(f"depth must be an (H, W) image, got shape {z.shape}")

@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from sim.errors import ScenarioError
+from sim.errors import OutputError, ScenarioError
 from sim.scenario import Scenario
 from sim.trials.result import TrialResult
 
@@ -125,7 +125,7 @@ def run_trials(
     (flushed and fsynced), then write ``out/summary.json``.
 
     Raises:
-        ScenarioError: ``out`` is unusable or already holds results (pass ``overwrite``).
+        OutputError: ``out`` is unusable or already holds results (pass ``overwrite``).
     """
     from sim.trials.planners import get_planner
     from sim.trials.trial import run_trial
@@ -133,17 +133,17 @@ def run_trials(
     get_planner(planner)  # an unknown planner is an error before any work
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise ScenarioError(f"--out {out} is a file; give a folder")
+        raise OutputError(f"--out {out} is a file; give a folder")
     jsonl = out / "trials.jsonl"
     if jsonl.exists() and not overwrite:
-        raise ScenarioError(f"{jsonl} already exists; pass --overwrite or choose another --out")
+        raise OutputError(f"{jsonl} already exists; pass --overwrite or choose another --out")
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / f".write-test-{os.getpid()}"
         probe.write_bytes(b"")
         probe.unlink()
     except OSError as exc:
-        raise ScenarioError(f"cannot write into --out {out}: {exc.strerror or exc}") from None
+        raise OutputError(f"cannot write into --out {out}: {exc.strerror or exc}") from None
     indices = list(trials)
     results: list[TrialResult] = []
     videos: list[str] = []

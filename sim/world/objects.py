@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from sim.errors import AssetError
+from sim.errors import AssetError, ConfigError, check_generator
 from sim.world.hulls import CoacdParams, coacd_hulls, load_shipped_hulls
 from sim.world.shapes import PROCEDURAL_KINDS, procedural_shape
 from sim.world.ycb import ycb_dir, ycb_entry
@@ -47,21 +47,21 @@ class ObjectSpec:
 
     def __post_init__(self) -> None:
         if self.kind not in OBJECT_KINDS:
-            raise AssetError(f"ObjectSpec.kind {self.kind!r} is unknown; use one of {', '.join(OBJECT_KINDS)}.")
+            raise ConfigError(f"ObjectSpec.kind {self.kind!r} is unknown; use one of {', '.join(OBJECT_KINDS)}.")
         object.__setattr__(self, "size", tuple(float(v) for v in self.size))
         if self.kind == "ycb":
             if not self.ycb_id:
-                raise AssetError('ObjectSpec(kind="ycb") needs ycb_id, e.g. "006_mustard_bottle".')
+                raise ConfigError('ObjectSpec(kind="ycb") needs ycb_id, e.g. "006_mustard_bottle".')
             if self.size:
-                raise AssetError("ObjectSpec.size must be empty for a YCB object (its mesh is metric already).")
+                raise ConfigError("ObjectSpec.size must be empty for a YCB object (its mesh is metric already).")
         elif self.ycb_id is not None:
-            raise AssetError(f"ObjectSpec.ycb_id is only for kind='ycb', not {self.kind!r}.")
+            raise ConfigError(f"ObjectSpec.ycb_id is only for kind='ycb', not {self.kind!r}.")
         if self.mass is not None and not (math.isfinite(self.mass) and self.mass > 0):
-            raise AssetError(f"ObjectSpec.mass must be a positive number of kg or None, got {self.mass}.")
+            raise ConfigError(f"ObjectSpec.mass must be a positive number of kg or None, got {self.mass}.")
         if not (math.isfinite(self.density) and self.density > 0):
-            raise AssetError(f"ObjectSpec.density must be positive [kg/m^3], got {self.density}.")
+            raise ConfigError(f"ObjectSpec.density must be positive [kg/m^3], got {self.density}.")
         if not (math.isfinite(self.friction) and 0 < self.friction <= 5):
-            raise AssetError(f"ObjectSpec.friction must be in (0, 5], got {self.friction}.")
+            raise ConfigError(f"ObjectSpec.friction must be in (0, 5], got {self.friction}.")
 
     @property
     def name(self) -> str:
@@ -111,8 +111,7 @@ class SimObject:
         """(n, 3) points and (n, 3) outward unit normals, area-uniform on the visual surface, object frame [m]."""
         if n < 0:
             raise AssetError(f"sample_surface needs n >= 0, got {n}.")
-        if not isinstance(rng, np.random.Generator):
-            raise TypeError("sample_surface needs an explicit numpy.random.Generator")
+        check_generator(rng, "sample_surface")
         from quickgrasp.mesh import TriangleMesh, sample_surface  # the one area-weighted sampler
 
         mesh = TriangleMesh(

@@ -12,7 +12,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sim import constants as C
-from sim.errors import SceneError
+from sim.errors import ConfigError, SceneError
 from sim.transforms import look_at, quat_mul, quat_to_mat, yaw_quat
 from sim.world.objects import SimObject
 from sim.world.robots import robotiq_2f85_xml, ur5e_xml
@@ -59,18 +59,18 @@ class CameraMount:
 
     def __post_init__(self) -> None:
         if not self.name or self.name == C.OVERVIEW_CAMERA:
-            raise SceneError(
+            raise ConfigError(
                 f"CameraMount.name must be non-empty and not {C.OVERVIEW_CAMERA!r} (reserved), got {self.name!r}."
             )
         pos = tuple(float(v) for v in self.pos)
         if len(pos) != 3 or not all(math.isfinite(v) for v in pos):
-            raise SceneError(f"CameraMount {self.name}: pos must be 3 finite numbers [m], got {self.pos!r}.")
+            raise ConfigError(f"CameraMount {self.name}: pos must be 3 finite numbers [m], got {self.pos!r}.")
         object.__setattr__(self, "pos", pos)
         object.__setattr__(self, "quat", tuple(_unit_quat(self.quat, f"CameraMount {self.name} quat").tolist()))
         if not 0.0 < self.fovy < 180.0:
-            raise SceneError(f"CameraMount {self.name}: fovy must be in (0, 180) degrees, got {self.fovy}.")
+            raise ConfigError(f"CameraMount {self.name}: fovy must be in (0, 180) degrees, got {self.fovy}.")
         if int(self.width) < 1 or int(self.height) < 1:
-            raise SceneError(
+            raise ConfigError(
                 f"CameraMount {self.name}: width and height must be >= 1 px, got {self.width}x{self.height}."
             )
 
@@ -101,20 +101,20 @@ class SceneSpec:
 
     def __post_init__(self) -> None:
         if len(self.table_size) != 2 or min(self.table_size) <= 0:
-            raise SceneError(f"SceneSpec.table_size must be two positive lengths (x, y) [m], got {self.table_size}.")
+            raise ConfigError(f"SceneSpec.table_size must be two positive lengths (x, y) [m], got {self.table_size}.")
         if self.table_thickness <= 0 or self.table_height <= self.table_thickness:
-            raise SceneError(
+            raise ConfigError(
                 f"SceneSpec needs 0 < table_thickness < table_height, got {self.table_thickness}, {self.table_height}."
             )
         # Pads use solref timeconst 0.004 s; MuJoCo needs timeconst >= 2 * timestep for it to act as set.
         if not 0.0 < self.timestep <= 0.002:
-            raise SceneError(
+            raise ConfigError(
                 f"SceneSpec.timestep must be in (0, 0.002] s for the stiff pad contacts, got {self.timestep}."
             )
         if not 0.0 < self.table_friction <= 5.0:
-            raise SceneError(f"SceneSpec.table_friction must be in (0, 5], got {self.table_friction}.")
+            raise ConfigError(f"SceneSpec.table_friction must be in (0, 5], got {self.table_friction}.")
         if min(self.overview_size) < 1:
-            raise SceneError(f"SceneSpec.overview_size must be positive pixels, got {self.overview_size}.")
+            raise ConfigError(f"SceneSpec.overview_size must be positive pixels, got {self.overview_size}.")
 
     @property
     def table_top_z(self) -> float:

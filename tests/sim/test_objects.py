@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim.errors import AssetError
+from sim.errors import AssetError, ConfigError
 from sim.world.objects import ObjectSpec, make_object
 from sim.world.shapes import analytic_volume, procedural_shape
 from sim.world.ycb import ycb_dir, ycb_ids
@@ -179,5 +179,6 @@ def test_broken_mesh_is_an_asset_error_naming_the_file(tmp_path: Path, content: 
     ],
 )
 def test_bad_object_specs_are_rejected_with_the_reason(kwargs: dict, message: str) -> None:
-    with pytest.raises(AssetError, match=message):
+    # ObjectSpec's own checks are ConfigErrors; the shape builders' checks of the sizes are AssetErrors.
+    with pytest.raises((ConfigError, AssetError), match=message):
         make_object(ObjectSpec(**kwargs))

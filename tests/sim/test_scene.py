@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from sim import constants as C
-from sim.errors import SceneError
+from sim.errors import ConfigError, SceneError
 from sim.execution.stepping import check_warnings, settle
 from sim.transforms import look_at
 from sim.world.objects import ObjectSpec, SimObject, make_object
@@ -248,11 +248,11 @@ def test_bad_object_pose_is_a_scene_error(pose: list[float], message: str) -> No
 
 
 def test_bad_camera_and_scene_specs_are_rejected() -> None:
-    with pytest.raises(SceneError, match="reserved"):
+    with pytest.raises(ConfigError, match="reserved"):
         CameraMount(C.OVERVIEW_CAMERA, (0, 0, 1), (1, 0, 0, 0), 58.0, 848, 480)
-    with pytest.raises(SceneError, match="fovy"):
+    with pytest.raises(ConfigError, match="fovy"):
         CameraMount("c", (0, 0, 1), (1, 0, 0, 0), 190.0, 848, 480)
-    with pytest.raises(SceneError, match="timestep"):
+    with pytest.raises(ConfigError, match="timestep"):
         SceneSpec(timestep=0.01)
 
 
