@@ -90,8 +90,19 @@ def test_cache_dir_honours_the_environment(tmp_path: Path, monkeypatch: pytest.M
     assert cache_dir().name == "quickgrasp"
 
 
+def test_shipped_collision_pieces_are_loaded_in_name_order(tmp_path: Path) -> None:
+    """collision_*.stl pieces are returned sorted by file name, whatever order the files were written in."""
+    edges = {"collision_02.stl": 0.03, "collision_00.stl": 0.01, "collision_01.stl": 0.02}
+    for name, edge in edges.items():  # written out of order
+        trimesh.creation.box(extents=(edge, edge, edge)).export(tmp_path / name)
+    (tmp_path / "notes_collision_99.stl").write_text("not a piece")  # the prefix must start the name
+    hulls = load_shipped_hulls(tmp_path)
+    assert [round(float(h.extents[0]), 6) for h in hulls] == [edges[n] for n in sorted(edges)]
+    assert all(h.is_convex and h.is_watertight for h in hulls)
+
+
 @pytest.mark.ycb
-def test_shipped_collision_pieces_are_loaded_in_name_order() -> None:
+def test_shipped_ycb_collision_pieces_match_objects_json() -> None:
     """The pieces beside a YCB mesh are read as closed convex meshes, as many as objects.json lists."""
     folder = ycb_dir() / "006_mustard_bottle"
     meta = json.loads((ycb_dir() / "objects.json").read_text())["006_mustard_bottle"]["collision"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -14,12 +15,12 @@ from sim.perception.depth_noise import DepthNoise
 from sim.scenario import (
     DEFAULT_EYE_OFFSET,
     STREAM_NAMES,
-    Scenario,
     ScenarioError,
     camera_mount,
     load_scenario,
     parse_scenario,
     sample_object_pose,
+    scenario_digest,
     streams,
 )
 from sim.world.objects import make_object
@@ -217,9 +218,16 @@ def test_camera_mount_defaults_to_the_documented_mount_and_honours_eye_and_targe
     assert (m2.width, m2.height) == (d455_intrinsics("1280x720").width, 720)
 
 
-def test_scenario_is_frozen():
-    """A parsed scenario cannot be modified in place."""
-    sc = parse_scenario({"seed": 1, "object": {"kind": "box", "size": [0.05, 0.05, 0.1]}})
-    with pytest.raises(AttributeError):
-        sc.seed = 2  # type: ignore[misc]
-    assert isinstance(sc, Scenario)
+def test_digest_ignores_comments_key_order_and_written_out_defaults():
+    """Two files that resolve to the same scenario have one digest; a changed value changes it."""
+    plain = 'seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\n'
+    same = (
+        "# the same box, written differently\n"
+        f"seed = 1\n[scene]\ntimestep = {SceneSpec().timestep!r}  # the default, written out\n"
+        '[object]\nsize = [0.05, 0.05, 0.1]\nkind = "box"\n'
+    )
+    other = plain.replace("seed = 1", "seed = 2")
+    digest = {name: scenario_digest(parse_scenario(tomllib.loads(text))) for name, text in
+              {"plain": plain, "same": same, "other": other}.items()}  # fmt: skip
+    assert digest["plain"] == digest["same"] != digest["other"]
+    assert len(digest["plain"]) == 16 and int(digest["plain"], 16) >= 0
