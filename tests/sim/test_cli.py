@@ -141,10 +141,11 @@ def test_render_is_deterministic_per_seed(box_run, tmp_path):
         ),
         ('seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, -0.1]\n', "size z must be a positive"),
         ('seed = 1\n[object]\nkind = "box"\nsize = [1.5, 0.05, 0.1]\n', "larger than the table"),
-        ('seed = 1\n[object]\nkind = "ycb"\nycb_id = "999_unicorn"\n', "999_unicorn"),
+        pytest.param(
+            'seed = 1\n[object]\nkind = "ycb"\nycb_id = "999_unicorn"\n', "999_unicorn", marks=pytest.mark.ycb
+        ),
     ],
 )
-@pytest.mark.ycb
 def test_bad_input_prints_one_line_and_exits_2(tmp_path, capsys, toml, expected):
     """Missing file, unknown key, bad value, oversized object, unknown YCB id: one stderr line, exit 2."""
     path = tmp_path / "bad.toml"

@@ -16,8 +16,7 @@ from sim.trials.snapshot import take_snapshot
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
 
-@pytest.mark.ycb
-@pytest.mark.parametrize("name", ["box", "bottle", "ellipsoid", "ycb_mustard"])
+@pytest.mark.parametrize("name", ["box", "bottle", "ellipsoid", pytest.param("ycb_mustard", marks=pytest.mark.ycb)])
 def test_shipped_scenario_sees_the_whole_object_and_its_cloud_lies_on_it(name):
     """The object mask is large, clear of the image border, mostly valid depth; cloud points sit on the mesh."""
     snap = take_snapshot(load_scenario(SCENARIOS / f"{name}.toml"))
