@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from quickgrasp.gripper import get_gripper
 from sim.perception.camera import d455_intrinsics, optical_pose
 from sim.perception.completion import CompletionConfig
 from sim.perception.depth_noise import DepthNoise
@@ -28,7 +29,7 @@ from sim.world.scene import SceneSpec
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 SHIPPED = ("box", "bottle", "ellipsoid", "ycb_mustard")
-GRIPPER_OPENING = 0.085  # Robotiq 2F-85 stroke [m]
+GRIPPER_OPENING = get_gripper("2f85").max_opening  # the planner's 2F-85 stroke [m]
 
 
 def write(tmp_path: Path, text: str, name: str = "case.toml") -> Path:
@@ -47,8 +48,9 @@ def test_a_minimal_scenario_takes_every_default_from_code():
     assert sc.object.size == (0.05, 0.05, 0.1)
 
 
-@pytest.mark.ycb
-@pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.parametrize(
+    "name", [pytest.param(n, marks=pytest.mark.ycb) if n.startswith("ycb") else n for n in SHIPPED]
+)
 def test_shipped_scenarios_load_and_their_objects_fit_the_2f85(name):
     """Each shipped scenario parses, names itself, and its object is narrower than 85 mm across some horizontal axis."""
     sc = load_scenario(SCENARIOS / f"{name}.toml")
