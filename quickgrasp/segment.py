@@ -48,7 +48,7 @@ def _fit_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
 def soft_region_growing(cloud: Cloud, config: PlannerConfig = PlannerConfig()) -> Patches:
     """Segment ``cloud`` into planar patches, deterministically.
 
-    The paper's algorithm with the "soft" plane tolerance of DESIGN §3: the available
+    The paper's algorithm (§II-A) with a "soft" plane tolerance (README, Method step 2): the available
     point of least curvature (ties: lowest index) seeds a region; a k-NN neighbour
     joins when it is available, its normal is within ``angle_threshold`` of the
     current point's normal, and it lies within ``plane_tolerance`` of the region's
@@ -65,6 +65,9 @@ def soft_region_growing(cloud: Cloud, config: PlannerConfig = PlannerConfig()) -
     cos_ok = np.sum(cloud.normals[:, None, :] * cloud.normals[idx], axis=2) >= math.cos(
         math.radians(config.angle_threshold)
     )
+    # The growing loop below is inherently sequential (each acceptance changes what is available) and
+    # touches one point at a time, so it runs on plain Python lists and floats: indexing a list is ~3x
+    # faster than indexing a NumPy array element by element (measured here). Keep it so for speed.
     neighbours = [row[ok].tolist() for row, ok in zip(idx, cos_ok)]
     grows = (cloud.curvature < config.curvature_threshold).tolist()
     px, py, pz = pts[:, 0].tolist(), pts[:, 1].tolist(), pts[:, 2].tolist()

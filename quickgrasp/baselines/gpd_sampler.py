@@ -36,8 +36,7 @@ class GPDSamplerConfig:
     """Parameters of the sampler (lengths in metres).
 
     Attributes:
-        num_samples: surface points sampled as hand seeds (GPD's ``num_samples``; 100
-            is the setting DESIGN §3 timed GPD with).
+        num_samples: surface points sampled as hand seeds (GPD's ``num_samples``).
         rotations: hand orientations per seed, rotated about the normal over [0, pi).
         depths: TCP depths per hand, from fingertips 10 mm past the seed (GPD's
             ``init_bite``) to the palm at the seed; the deepest collision-free one wins.

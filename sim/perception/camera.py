@@ -79,7 +79,7 @@ class CameraRenderer:
     """An off-screen renderer for frames of one size; use as a context manager (frees the GL context).
 
     Shadows and MSAA are off by default: on CPU (osmesa/llvmpipe) they make rendering
-    3-7x slower (DESIGN §4) and a depth sensor sees neither.
+    3-7x slower (``scripts/bench_sim.py`` measures both; README, Benchmarks) and a depth sensor sees neither.
     """
 
     def __init__(

@@ -50,7 +50,7 @@ __all__ = [
     "project",
 ]
 
-D455_FOVY = 58.0  # deg, datasheet vertical FOV of the depth imagers (DESIGN §4)
+D455_FOVY = 58.0  # deg, datasheet vertical FOV of the depth imagers (the module docstring)
 D455_HFOV = 87.0  # deg, datasheet horizontal FOV (see the module docstring for 88.8 here)
 
 # MuJoCo camera frame (x right, y up, -z forward) -> optical frame (x right, y down, z forward).

@@ -1,4 +1,4 @@
-"""Stereo depth-noise model of the Intel RealSense D455 (DESIGN §4): Gaussian range noise and invalid pixels."""
+"""Stereo depth-noise model of the Intel RealSense D455 (its datasheet): Gaussian range noise and invalid pixels."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ class DepthNoise:
 
     The range noise follows from a disparity error of ``subpixel`` pixels:
     ``sigma_z = z**2 * subpixel / (f_px * baseline)`` (Intel's depth-RMS formula for
-    RealSense stereo; DESIGN §4).
+    RealSense stereo, in the D400-series datasheet).
 
     Attributes:
         enabled: False turns the whole model off (ideal depth, only background invalid).

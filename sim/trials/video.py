@@ -7,7 +7,7 @@ scenes as user geoms (contact spheres, inward-normal arrows ending at the contac
 and a ghost gripper: pad outlines on a U-shaped finger/palm frame), and a text strip on top
 names the trial, the phase and the simulated time above a phase timeline.
 
-Rendering is CPU-bound under OSMesa: shadows and MSAA are off (DESIGN §4). Videos are H.264
+Rendering is CPU-bound under OSMesa: shadows and MSAA are off (3-7x slower; ``scripts/bench_sim.py``). Videos are H.264
 (libx264, yuv420p) through the ffmpeg binary that ``imageio-ffmpeg`` ships.
 """
 
