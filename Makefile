@@ -46,6 +46,8 @@ lint: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q $(PYTEST_ARGS)
 
+# Everything, with the slow tier: whole trials of every shipped scenario with both planners (each
+# repeated exactly) and a real batch SIGKILLed and resumed (local and Ray backends).
 test-all: $(STAMP)
 	$(PY) -m pytest -q --runslow $(PYTEST_ARGS)
 

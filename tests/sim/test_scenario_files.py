@@ -10,11 +10,13 @@ import numpy as np
 import pytest
 
 import sim  # noqa: F401  (headless GL before mujoco)
-from quickgrasp.mesh import ycb_objects
+from quickgrasp.ycb import ycb_objects
 from sim.execution.stepping import check_warnings, settle
 from sim.perception.camera import object_mask, render
 from sim.scenario import camera_mount, load_scenario, sample_object_pose, streams
 from sim.trials.batch import expand, load_batch
+from sim.trials.result import FailureReason
+from sim.trials.trial import run_trial
 from sim.world.objects import make_object
 from sim.world.scene import build_scene
 
@@ -69,3 +71,25 @@ def test_batch_file_expands_into_distinct_trials(path: Path) -> None:
     keys = [(u.digest, u.planner, u.pose) for u in units]
     assert len(set(keys)) == len(keys)
     assert np.all([u.planner in ("quickgrasp", "sampler") for u in units])
+
+
+# Wall-clock fields of a TrialResult; everything else must repeat exactly.
+_TIMINGS = {"plan_ms", "ik_ms", "perception_s", "sim_wall_s", "realtime_factor", "total_s"}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("planner", ["quickgrasp", "sampler"])
+@pytest.mark.parametrize("path", [p for p in SCENARIOS if not _is_batch(p)], ids=lambda p: p.stem)
+def test_scenario_runs_whole_trials_that_repeat_exactly(path: Path, planner: str) -> None:
+    """`make test-all`: two whole trials (render, complete, plan, IK, close, lift, hold) of every shipped
+    scenario with each planner end in a classified outcome, never a crash or a physics blow-up, and running
+    a trial again gives the same result (timings aside)."""
+    if _needs_ycb(path):
+        pytest.skip("no YCB meshes: set QUICKGRASP_YCB or run scripts/fetch_ycb.py")
+    scenario = load_scenario(path)
+    results = [run_trial(scenario, trial, planner=planner) for trial in (0, 1)]
+    for r in results:
+        assert r.failure not in (FailureReason.SIM_UNSTABLE, FailureReason.ERROR, FailureReason.CRASHED), r.detail
+    again = run_trial(scenario, 0, planner=planner)
+    plain = [{k: v for k, v in r.to_dict().items() if k not in _TIMINGS} for r in (results[0], again)]
+    assert plain[0] == plain[1]
