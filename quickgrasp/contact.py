@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from quickgrasp.contact_models import GRIPPER_CONTACT_MODELS, PER_CONTACT_MODELS
 from quickgrasp.errors import ConfigError
 
 __all__ = [
@@ -18,12 +19,6 @@ __all__ = [
     "pinch3_contacts",
 ]
 
-#: Models of one contact (the paper's Sec. II-C): a hard point contact with Coulomb friction, or a soft
-#: finger (adds torsion about the normal). The one list of contact-model names; the others derive from it.
-PER_CONTACT_MODELS: tuple[str, ...] = ("point", "soft")
-#: What a gripper realises: one per-contact model at every finger, or "pinch3" (three point contacts:
-#: finger A against B and C side by side).
-GRIPPER_CONTACT_MODELS: tuple[str, ...] = (*PER_CONTACT_MODELS, "pinch3")
 
 
 def skew(v: npt.ArrayLike) -> np.ndarray:

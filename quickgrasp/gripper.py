@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from quickgrasp.contact import GRIPPER_CONTACT_MODELS
+from quickgrasp.contact_models import GRIPPER_CONTACT_MODELS
 from quickgrasp.errors import ConfigError, ConfigTypeError
 
 __all__ = ["GripperSpec", "ROBOTIQ_2F85", "ROBOTIQ_3F_PINCH", "GRIPPERS", "get_gripper"]
