@@ -4,22 +4,25 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import os
 import sys
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import NoReturn
-
-import numpy as np
+from typing import TYPE_CHECKING, NoReturn
 
 from quickgrasp.config import PlannerConfig, load_config
 from quickgrasp.errors import OutputError, QuickGraspError
 from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_NO_GRASP, EXIT_OK
 from quickgrasp.fileio import atomic_write_text, check_input_path, check_output_path
 from quickgrasp.gripper import GRIPPERS
-from quickgrasp.result import GraspPlan
+
+if TYPE_CHECKING:  # NumPy and the result type load when a command runs, not for --version or --help
+    import numpy as np
+
+    from quickgrasp.result import GraspPlan
 
 __all__ = ["main", "EXIT_OK", "EXIT_BAD_INPUT", "EXIT_NO_GRASP"]
 
@@ -87,7 +90,7 @@ def _finite(text: str) -> float:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not np.isfinite(value):
+    if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
     return value
 
@@ -221,6 +224,8 @@ class _HeldDiagnostics(logging.Handler):
         self._warnings = warnings.catch_warnings(record=True)
         self.caught = self._warnings.__enter__()
         warnings.simplefilter("default")
+        import numpy as np
+
         self._np = np.seterr(all="ignore")  # overflow/invalid warnings are not the user's business
         if self.keep_logs:
             logging.getLogger().addHandler(self)
@@ -229,6 +234,8 @@ class _HeldDiagnostics(logging.Handler):
     def __exit__(self, *exc) -> None:
         if self.keep_logs:
             logging.getLogger().removeHandler(self)
+        import numpy as np
+
         np.seterr(**self._np)
         assert self._warnings is not None
         self._warnings.__exit__(*exc)
@@ -397,6 +404,8 @@ def _run_segment(ns: argparse.Namespace) -> int:
         viewpoint=ns.viewpoint,
         config=config,
     )
+    import numpy as np
+
     patches = soft_region_growing(cloud, config)
     labels = np.asarray(patches.labels)
     sizes = np.sort(np.asarray(patches.sizes))[::-1]
@@ -415,6 +424,8 @@ def _run_segment(ns: argparse.Namespace) -> int:
 
 
 def _run_demo(ns: argparse.Namespace) -> int:
+    import numpy as np
+
     from quickgrasp.io import save_ply
     from quickgrasp.shapes import box
 
