@@ -1,19 +1,82 @@
 #!/usr/bin/env python3
-"""Benchmark the planner on every YCB object: prints a table and writes bench_planner.json."""
+"""Benchmark the planner on every YCB object: plan() per object and gripper, and what a user calling the CLI
+per object waits for (import time, a whole `quickgrasp plan` process). Prints tables, writes bench_planner.json."""
 
 from __future__ import annotations
 
 import argparse
 import os
 import platform
+import statistics
+import subprocess
 import sys
+import tempfile
+import time
 from pathlib import Path
 
 from tqdm import tqdm
 
-from quickgrasp.bench import bench_planner, format_table, write_json
+from quickgrasp.bench import BenchRow, bench_planner, format_table, write_json
 from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK
 from quickgrasp.ycb import ycb_objects, ycb_root
+
+
+def per_gripper(rows: list[BenchRow]) -> dict[str, dict[str, object]]:
+    """Per gripper, over the objects where it found a grasp: median of the median plan() times, the slowest object.
+
+    No-grasp rows are counted apart (they stop early and would flatter the timings).
+    """
+    out: dict[str, dict[str, object]] = {}
+    for gripper in dict.fromkeys(r.gripper for r in rows):
+        ok = [r for r in rows if r.gripper == gripper and r.status == "ok"]
+        slowest = max(ok, key=lambda r: r.median_ms) if ok else None
+        out[gripper] = {
+            "objects_with_grasp": len(ok),
+            "objects_without_grasp": sum(r.gripper == gripper and r.status != "ok" for r in rows),
+            "median_of_medians_ms": statistics.median(r.median_ms for r in ok) if ok else None,
+            "slowest_object": slowest.object_id if slowest else None,
+            "slowest_median_ms": slowest.median_ms if slowest else None,
+        }
+    return out
+
+
+def _process_s(argv: list[str], repeats: int) -> float:
+    """Median wall time [s] of a fresh process running ``argv`` (stdout and stderr discarded)."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run(argv, check=False, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def startup(object_id: str, root: Path, repeats: int, n_points: int = 30000, seed: int = 0) -> dict[str, object]:
+    """Fresh-process times [ms]: Python alone, `import quickgrasp.planner`, `quickgrasp --version` and a whole
+    `quickgrasp plan` of one object's seeded cloud (the plan() call inside it is timed by the JSON's total)."""
+    import json
+
+    import numpy as np
+
+    from quickgrasp.io import save_ply
+    from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path
+
+    py = sys.executable
+    cli = [py, "-m", "quickgrasp.cli"]
+    with tempfile.TemporaryDirectory() as tmp:
+        cloud = Path(tmp) / f"{object_id}.ply"
+        pts, _, _ = sample_surface(load_mesh(ycb_mesh_path(object_id, root)), n_points, np.random.default_rng(seed))
+        save_ply(cloud, pts)
+        out = Path(tmp) / "plan.json"
+        python_s = _process_s([py, "-c", "pass"], repeats)
+        result = {
+            "object": object_id,
+            "python_ms": 1e3 * python_s,
+            "import_planner_ms": 1e3 * (_process_s([py, "-c", "import quickgrasp.planner"], repeats) - python_s),
+            "cli_version_ms": 1e3 * _process_s([*cli, "--version"], repeats),
+            "cli_plan_process_ms": 1e3 * _process_s([*cli, "plan", str(cloud), "--out", str(out)], repeats),
+        }
+        result["plan_call_ms"] = json.loads(out.read_text())["timing_ms"]["total"]
+    return result
 
 
 def main() -> int:
@@ -23,6 +86,7 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--objects", nargs="*", default=None)
     parser.add_argument("--grippers", nargs="*", default=["2f85", "3f-pinch"])
+    parser.add_argument("--startup-object", default="006_mustard_bottle", help="object of the whole-process timing")
     args = parser.parse_args()
     root = args.ycb or ycb_root()
     if not ycb_objects(root):
@@ -39,11 +103,30 @@ def main() -> int:
         progress=lambda x: tqdm(x, desc="objects"),
     )
     print(format_table(rows, summary))
+    summary["per_gripper"] = per_gripper(rows)
+    for gripper, s in summary["per_gripper"].items():
+        if s["median_of_medians_ms"] is None:
+            print(f"{gripper}: no grasp on any object")
+            continue
+        print(
+            f"{gripper}: median of the median plan() times {s['median_of_medians_ms']:.1f} ms over the "
+            f"{s['objects_with_grasp']} objects with a grasp ({s['objects_without_grasp']} without); slowest "
+            f"{s['slowest_object']} {s['slowest_median_ms']:.1f} ms"
+        )
+    startup_object = args.startup_object if args.startup_object in ycb_objects(root) else rows[0].object_id
+    summary["startup"] = s = startup(startup_object, root, args.repeats)
+    print(
+        f"start-up ({s['object']}, median of {args.repeats} fresh processes): python {s['python_ms']:.0f} ms; "
+        f"import quickgrasp.planner +{s['import_planner_ms']:.0f} ms; "
+        f"quickgrasp --version {s['cli_version_ms']:.0f} ms; "
+        f"whole `quickgrasp plan` {s['cli_plan_process_ms']:.0f} ms, of which plan() {s['plan_call_ms']:.0f} ms"
+    )
     machine = {
         "platform": platform.platform(),
         "python": platform.python_version(),
         "cpus": os.cpu_count(),
         "processor": platform.processor(),
+        "loadavg_at_end": os.getloadavg(),
     }
     write_json(args.out / "bench_planner.json", rows, summary, machine)
     print(f"wrote {args.out / 'bench_planner.json'}")
