@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 from quickgrasp.config import PlannerConfig, load_config
-from quickgrasp.errors import OutputError, QuickGraspError
+from quickgrasp.errors import MissingDependencyError, OutputError, QuickGraspError
 from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_NO_GRASP, EXIT_OK
 from quickgrasp.fileio import atomic_write_text, check_input_path, check_output_path
 from quickgrasp.gripper import GRIPPERS
@@ -256,6 +256,16 @@ def _fail(message: str) -> int:
     return EXIT_BAD_INPUT
 
 
+def _require_pictures(what: str) -> None:
+    """Pictures need Matplotlib (the ``viz`` extra): say so before any work, not after the plan."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise MissingDependencyError(
+            f"{what} needs Matplotlib, which is not installed; pip install 'quickgrasp[viz]' (or drop {what})"
+        ) from None
+
+
 def _check_outputs(outputs: Sequence[tuple[Path | None, str]], inputs: Sequence[Path | None]) -> None:
     """Every output writable, none an input, no two the same file: checked before any work."""
     sources = [p for p in inputs if p is not None]
@@ -296,6 +306,8 @@ def _run_plan(ns: argparse.Namespace) -> int:
     config = _config(args.config)  # read before the cloud: a bad config fails fast
     check_input_path(args.cloud, what="cloud file")
     _check_outputs([(args.out, "--out"), (args.png, "--png")], [args.cloud, args.config])
+    if args.png is not None:
+        _require_pictures("--png")
     cloud = load_cloud(args.cloud, mesh_points=args.mesh_points)
     print(
         f"cloud: {args.cloud} ({len(cloud)} points"
@@ -396,6 +408,8 @@ def _run_segment(ns: argparse.Namespace) -> int:
     config = _config(ns.config)
     check_input_path(ns.cloud, what="cloud file")
     _check_outputs([(ns.out, "--out"), (ns.png, "--png")], [ns.cloud, ns.config])
+    if ns.png is not None:
+        _require_pictures("--png")
     cloud_file = load_cloud(ns.cloud, mesh_points=ns.mesh_points)
     cloud = prepare_cloud(
         cloud_file.points,
@@ -433,6 +447,7 @@ def _run_demo(ns: argparse.Namespace) -> int:
     check_output_path(out, folder=True, what="--out")
     names = ("cloud.ply", "plan.json", "plan.png", "patches.ply", "patches.png")
     _check_outputs([(out / name, f"--out {out}: {name}") for name in names], [])
+    _require_pictures("quickgrasp demo (plan.png, patches.png)")
     shape = box(DEMO_BOX_SIZE, n=DEMO_POINTS, rng=np.random.default_rng(DEMO_SEED))
     # Plan on exactly what cloud.ply holds (positions only, normals estimated), so
     # `quickgrasp plan DIR/cloud.ply` reproduces plan.json.

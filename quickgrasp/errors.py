@@ -2,7 +2,15 @@
 
 from __future__ import annotations
 
-__all__ = ["QuickGraspError", "InputError", "InputTypeError", "OutputError", "ConfigError", "ConfigTypeError"]
+__all__ = [
+    "QuickGraspError",
+    "InputError",
+    "InputTypeError",
+    "OutputError",
+    "ConfigError",
+    "ConfigTypeError",
+    "MissingDependencyError",
+]
 
 
 class QuickGraspError(Exception):
@@ -28,3 +36,7 @@ class ConfigError(QuickGraspError, ValueError):
 
 class ConfigTypeError(ConfigError, TypeError):
     """A configuration value of the wrong type (``up = 5``, ``friction = "high"``)."""
+
+
+class MissingDependencyError(QuickGraspError, ImportError):
+    """An optional dependency a feature needs is not installed (the message names the extra to install)."""

@@ -37,3 +37,23 @@ def test_cli_version_and_help_load_neither_numpy_nor_scipy():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
+
+
+def test_the_planner_runs_without_matplotlib_and_a_picture_asks_for_the_viz_extra(tmp_path):
+    """Matplotlib is not core: `plan` works without it; `--png` is refused before any work, in one line, exit 2."""
+    from quickgrasp.io import save_ply
+    from quickgrasp.shapes import box
+
+    cloud = save_ply(tmp_path / "box.ply", box(n=4000).points)
+    code = (
+        "import sys\n"
+        "sys.modules['matplotlib'] = None\n"
+        "from quickgrasp.cli import main\n"
+        f"assert main(['plan', {str(cloud)!r}, '--out', {str(tmp_path / 'p.json')!r}]) == 0\n"
+        f"sys.exit(main(['plan', {str(cloud)!r}, '--png', {str(tmp_path / 'p.png')!r}]))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2, out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "quickgrasp[viz]" in lines[0] and lines[0].startswith("quickgrasp: error:")
+    assert not (tmp_path / "p.png").exists()
