@@ -20,7 +20,6 @@ __all__ = [
 ]
 
 
-
 def skew(v: npt.ArrayLike) -> np.ndarray:
     """Cross-product matrices: (..., 3) -> (..., 3, 3) with ``skew(a) @ b == a x b``."""
     v = np.asarray(v, dtype=float)

@@ -117,8 +117,8 @@ def ycb_entry(object_id: str, root: Path | None = None) -> YcbEntry:
             f"YCB object folder {folder} has no visual mesh (expected one of {', '.join(VISUAL_FILES)}). "
             f"Re-fetch it with `python scripts/fetch_ycb.py {object_id} --out {root}`."
         )
-    texture = visual.parent / TEXTURE_FILE
-    texture = texture if visual.suffix == ".obj" and texture.is_file() else None
+    beside = visual.parent / TEXTURE_FILE
+    texture = beside if visual.suffix == ".obj" and beside.is_file() else None
     meta = _metadata(root).get(object_id, {})
     mass = meta.get("mass_kg")
     return YcbEntry(object_id, folder, visual, texture, float(mass) if mass is not None else None)

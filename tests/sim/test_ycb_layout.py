@@ -47,4 +47,3 @@ def test_an_archive_unpacked_as_it_comes_is_loaded_with_its_texture(tmp_path: Pa
     assert len(mesh.faces) == 12
     with pytest.raises(AssetError, match="no visual mesh"):
         ycb_entry("999_empty", root)
-
