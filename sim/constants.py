@@ -35,7 +35,6 @@ ARM_HOME_QPOS: tuple[float, ...] = (-1.5708, -1.5708, 1.5708, -1.5708, -1.5708, 
 
 # --- Gripper: Menagerie Robotiq 2F-85, attached at the flange with this prefix ---------------------
 GRIPPER_PREFIX = "gripper/"
-GRIPPER_BASE_BODY = GRIPPER_PREFIX + "base"
 GRIPPER_ACTUATOR = GRIPPER_PREFIX + "fingers_actuator"
 # ctrl 0 = fully open, 255 = fully closed (2f85.xml maps 0..255 onto the driver range 0..0.8 rad).
 GRIPPER_CTRL_OPEN = 0.0
