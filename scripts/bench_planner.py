@@ -103,8 +103,8 @@ def main() -> int:
         progress=lambda x: tqdm(x, desc="objects"),
     )
     print(format_table(rows, summary))
-    summary["per_gripper"] = per_gripper(rows)
-    for gripper, s in summary["per_gripper"].items():
+    summary["per_gripper_with_grasp"] = per_gripper(rows)
+    for gripper, s in summary["per_gripper_with_grasp"].items():
         if s["median_of_medians_ms"] is None:
             print(f"{gripper}: no grasp on any object")
             continue
