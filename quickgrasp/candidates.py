@@ -21,6 +21,12 @@ __all__ = ["Candidates", "find_candidates", "MAX_PATCH_PAIRS"]
 #: a noisy cloud with tiny patches (``min_patch_points = 3``) would otherwise run for minutes.
 MAX_PATCH_PAIRS = 1000
 
+#: Normal shooting looks at this many cloud points around where the line meets the partner.
+SHOOT_NEIGHBOURS = 12
+#: Level pairs (objects on a support plane) start where a patch's normal is within this
+#: many degrees of horizontal.
+LEVEL_TILT = 30.0
+
 
 @dataclass(frozen=True)
 class Candidates:
@@ -109,9 +115,11 @@ def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
         rejections["pair_budget"] = len(ii) - MAX_PATCH_PAIRS
         ii, jj, common = ii[kept], jj[kept], common[kept]
 
-    pts, normals, conf = cloud.points, cloud.normals, cloud.confidence
-    radius = 1.5 * cloud.voxel
-    cell = cloud.voxel * cloud.voxel
+    pts = cloud.points
+    # A cloud sparser than the voxel (a 2 000-point sample) has gaps of its own spacing.
+    step = max(cloud.voxel, cloud.spacing)
+    radius = 1.5 * step
+    cell = step * step
     out_idx: list[tuple[int, int]] = []
     out_pairs: list[tuple[int, int]] = []
     out_area: list[float] = []
@@ -154,27 +162,162 @@ def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
                 out_idx.append((int(mi[c]), int(mj[near_j[c]])))
                 out_pairs.append((i, j))
                 out_area.append(area)
-    if not out_idx:
+    level = (_ray_pairs(cloud, patches, config, max_width, gripper.min_opening, level=True)
+             if config.support_plane == "auto" else np.zeros((0, 2), np.int64))
+    rays = _ray_pairs(cloud, patches, config, max_width, gripper.min_opening, level=False)
+    if not out_idx and not len(level) and not len(rays):
         return Candidates(empty.points, empty.normals, empty.point_index, empty.pairs,
                           empty.overlap_area, empty.confidence, 0, rejections)
-    index = np.asarray(out_idx, dtype=np.int64)
-    # Contact confidence: the belief of the contact's neighbourhood on its own patch (a
-    # pad touches more than one point; points of an adjacent face must not lend it theirs).
-    flat = index.ravel()
-    nb = cloud.neighbors[flat, :min(8, cloud.neighbors.shape[1])]
-    same = patches.labels[nb] == patches.labels[flat][:, None]
-    local_conf = ((conf[nb] * same).sum(axis=1) / same.sum(axis=1)).reshape(-1, 2)
-    # Contact normal: the mean of the contact's same-patch neighbours' normals. A pad
-    # presses on a neighbourhood, and one point's PCA normal is noisy near edges and thin parts.
-    smooth = np.einsum("ck,ckj->cj", same.astype(float), normals[nb])
-    smooth /= np.linalg.norm(smooth, axis=1, keepdims=True)
+    index = np.asarray(out_idx, dtype=np.int64).reshape(-1, 2)
+    pairs = np.asarray(out_pairs, dtype=np.int64).reshape(-1, 2)
+    area = np.asarray(out_area, dtype=float)
+    if len(rays):
+        # Normal-ray pairs join the patch pairs (and their refinement); "area": the smaller patch's.
+        lab = patches.labels[rays]
+        index = np.concatenate([index, rays])
+        pairs = np.concatenate([pairs, lab])
+        area = np.concatenate([area, np.minimum(patches.sizes[lab[:, 0]], patches.sizes[lab[:, 1]]) * cell])
+    local_conf, smooth = _neighbourhood(cloud, patches, index)
+    if config.normal_shooting and len(index):
+        extra = _shoot(cloud, patches, index, pairs, smooth, max_width, gripper.min_opening)
+        if len(extra):
+            # Keep the first of duplicates: the originals, then the refined in order.
+            both = np.concatenate([index, extra[:, 1:]])
+            _, first = np.unique(both, axis=0, return_index=True)
+            first = np.sort(first)
+            src = np.concatenate([np.arange(len(index)), extra[:, 0]])[first]
+            index, pairs, area = both[first], pairs[src], area[src]
+            local_conf, smooth = _neighbourhood(cloud, patches, index)
+    if len(level):
+        # Level grasps go after the others (first of duplicates kept); their "area" is the
+        # smaller patch's, a proxy for the overlap they were not measured with.
+        both = np.concatenate([index, level])
+        _, first = np.unique(both, axis=0, return_index=True)
+        first = np.sort(first)
+        lab = patches.labels[level]
+        lvl_area = np.minimum(patches.sizes[lab[:, 0]], patches.sizes[lab[:, 1]]) * cell
+        index = both[first]
+        pairs = np.concatenate([pairs, lab])[first]
+        area = np.concatenate([area, lvl_area])[first]
+        local_conf, smooth = _neighbourhood(cloud, patches, index)
     return Candidates(
         points=pts[index],
-        normals=-smooth.reshape(-1, 2, 3),
+        normals=-smooth,
         point_index=index,
-        pairs=np.asarray(out_pairs, dtype=np.int64),
-        overlap_area=np.asarray(out_area),
+        pairs=pairs,
+        overlap_area=area,
         confidence=local_conf.mean(axis=1),
         n_pairs=n_pairs,
         rejections=rejections,
     )
+
+
+def _ray_pairs(cloud: Cloud, patches: Patches, config: PlannerConfig, max_width: float,
+               min_width: float, level: bool) -> np.ndarray:
+    """Contact pairs shot along surface normals: from one member of each patch, follow the
+    inward normal through the cloud; the far contact is the last surface point on the line
+    within the opening (where the other pad, closing from outside, meets it).
+
+    ``level=False``: from the member nearest the patch's centroid, along its own normal (a
+    pair the patch pairing can miss on curved objects, where few patches are anti-parallel).
+    ``level=True`` (an object on a support plane): from the member whose normal is most
+    nearly horizontal (within ``LEVEL_TILT``), along that normal made horizontal; a tilted
+    closing line puts the lower finger below the plane.
+
+    Returns:
+        (L, 2) int64 cloud indices (near contact, far contact).
+    """
+    up = np.asarray(config.up)
+    pts, nrm = cloud.points, cloud.normals
+    seeds = []
+    for p, members in enumerate(patches.members):
+        if level:
+            key = np.abs(nrm[members] @ up)
+        else:
+            key = np.linalg.norm(pts[members] - patches.centroids[p], axis=1)
+        best = int(np.lexsort((members, np.round(key, 12)))[0])
+        if not level or key[best] < np.sin(np.radians(LEVEL_TILT)):
+            seeds.append(int(members[best]))
+    if not seeds:
+        return np.zeros((0, 2), np.int64)
+    seeds = np.asarray(seeds, dtype=np.int64)
+    inward = -nrm[seeds]
+    if level:
+        inward = inward - (inward @ up)[:, None] * up
+    inward /= np.linalg.norm(inward, axis=1, keepdims=True)
+    step = 0.5 * max(cloud.voxel, cloud.spacing)
+    t = np.arange(2 * step, max_width + 4 * step, step)                       # (M,)
+    line = pts[seeds][:, None] + t[None, :, None] * inward[:, None]            # (S, M, 3)
+    dist, near = cloud.tree.query(line.reshape(-1, 3), distance_upper_bound=3 * step)
+    hit = np.isfinite(dist).reshape(line.shape[:2])
+    near = np.where(np.isfinite(dist), near, 0).reshape(line.shape[:2])
+    m = len(t)
+    last = np.where(hit.any(axis=1), m - 1 - np.argmax(hit[:, ::-1], axis=1), -1)
+    ok = (last >= 0) & (last < m - 1)
+    far = near[np.arange(len(seeds)), np.clip(last, 0, m - 1)]
+    ok &= np.sum(nrm[far] * inward, axis=1) > 0                                # faces the far pad
+    width = np.linalg.norm(pts[far] - pts[seeds], axis=1)
+    ok &= (width <= max_width) & (width >= max(min_width, 2 * step)) & (far != seeds)
+    ok &= patches.labels[far] >= 0
+    return np.column_stack([seeds[ok], far[ok]]).astype(np.int64)
+
+
+def _neighbourhood(cloud: Cloud, patches: Patches, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(C, 2) contact confidence and (C, 2, 3) unit OUTWARD contact normals.
+
+    Confidence: the belief of the contact's neighbourhood on its own patch (a pad touches
+    more than one point; points of an adjacent face must not lend it theirs). Normal: the
+    mean of the same-patch neighbours' normals (a pad presses on a neighbourhood, and one
+    point's PCA normal is noisy near edges and thin parts).
+    """
+    flat = index.ravel()
+    nb = cloud.neighbors[flat, :min(8, cloud.neighbors.shape[1])]
+    same = patches.labels[nb] == patches.labels[flat][:, None]
+    local_conf = ((cloud.confidence[nb] * same).sum(axis=1) / same.sum(axis=1)).reshape(-1, 2)
+    smooth = np.einsum("ck,ckj->cj", same.astype(float), cloud.normals[nb])
+    smooth /= np.linalg.norm(smooth, axis=1, keepdims=True)
+    return local_conf, smooth.reshape(-1, 2, 3)
+
+
+def _shoot(cloud: Cloud, patches: Patches, index: np.ndarray, pairs: np.ndarray, outward: np.ndarray,
+           max_width: float, min_width: float, rounds: int = 2) -> np.ndarray:
+    """Normal shooting: from each contact, follow its inward normal to where the line meets
+    the partner's patch (the point of that patch nearest the line, near the current
+    partner), then back along the new contact's normal, ``rounds`` times. Converges to a
+    double normal (both normals along the contact line: on a sphere, a diameter), the grasp
+    that tolerates contact errors best on curved surfaces, where a patch pair's common
+    normal is only an average.
+
+    Returns:
+        (E, 3) int64 rows (source candidate, index 1, index 2) of refined pairs that differ
+        from their source and fit ``min_width`` .. ``max_width``.
+    """
+    pts = cloud.points
+    labels = patches.labels
+    reach = 3.0 * max(cloud.voxel, cloud.spacing)
+    cur = index.copy()
+    nrm = outward.copy()
+    for _ in range(rounds):
+        for side in (0, 1):
+            src, dst = cur[:, side], cur[:, 1 - side]
+            inward = -nrm[:, side]
+            t = np.sum((pts[dst] - pts[src]) * inward, axis=1)
+            guess = pts[src] + np.maximum(t, 0.0)[:, None] * inward
+            dist, near = cloud.tree.query(guess, k=min(SHOOT_NEIGHBOURS, len(pts)), distance_upper_bound=reach)
+            found = np.isfinite(dist)
+            near = np.where(found, near, 0)
+            found &= labels[near] == labels[dst][:, None]
+            rel = pts[near] - pts[src][:, None]                                  # (C, K, 3)
+            along = np.einsum("ckj,cj->ck", rel, inward)
+            perp = np.linalg.norm(rel - along[..., None] * inward[:, None], axis=2)
+            # Nearest the line; ties by index, so the tree's order does not matter.
+            key = np.where(found, np.round(perp, 12), np.inf)
+            best = np.lexsort((near, key), axis=1)[:, 0] if key.size else np.zeros(0, np.int64)
+            rows = np.arange(len(cur))
+            hit = found[rows, best]
+            cur[hit, 1 - side] = near[rows, best][hit]
+            _, nrm = _neighbourhood(cloud, patches, cur)
+    width = np.linalg.norm(pts[cur[:, 1]] - pts[cur[:, 0]], axis=1)
+    changed = np.any(cur != index, axis=1) & (width <= max_width) & (width >= min_width)
+    src = np.flatnonzero(changed)
+    return np.column_stack([src, cur[src]]).astype(np.int64)

@@ -12,14 +12,14 @@ import numpy.typing as npt
 
 from quickgrasp import closure
 from quickgrasp.candidates import Candidates, find_candidates
-from quickgrasp.cloud import Cloud, prepare_cloud
+from quickgrasp.cloud import Cloud, outer_face, prepare_cloud
 from quickgrasp.config import PlannerConfig
 from quickgrasp.contact import pinch3_contacts
 from quickgrasp.errors import ConfigTypeError
 from quickgrasp.gripper import GripperSpec, get_gripper
-from quickgrasp.pose import find_pose, support_height
+from quickgrasp.pose import approach_frames, find_pose, support_height
 from quickgrasp.quality import residuals, stability_cost
-from quickgrasp.result import GraspPlan, Grasps, Status
+from quickgrasp.result import Cause, GraspPlan, Grasps, Status
 from quickgrasp.segment import Patches, soft_region_growing
 
 __all__ = ["plan", "plan_with_details", "PlanDetails"]
@@ -167,14 +167,19 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     }
     k = 3 if model == "pinch3" else 2
 
-    def finish(status: Status, reason: str, grasps: Grasps) -> tuple[GraspPlan, PlanDetails]:
+    def finish(status: Status, reason: str, grasps: Grasps,
+               cause: Cause | None = None) -> tuple[GraspPlan, PlanDetails]:
         clock.lap("pose")
+        if cause not in (None, Cause.ONE_SIDED, Cause.TOO_WIDE) and one_sided(cloud, viewpoint):
+            # Whatever filter removed the last candidate, the missing far side is the cause.
+            reason = f"{ONE_SIDED_REASON} ({reason})"
+            cause = Cause.ONE_SIDED
         return GraspPlan(status=status, reason=reason, grasps=grasps, rejections=rejections,
-                         timing_ms=clock.total(), stats=stats, gripper=spec.name), details
+                         timing_ms=clock.total(), stats=stats, gripper=spec.name, cause=cause), details
 
     if len(cands) == 0:
-        reason = _no_candidate_reason(cloud, patches, cands, spec)
-        return finish(Status.NO_GRASP, reason, Grasps.empty(k))
+        reason, cause = _no_candidate_reason(cloud, patches, cands, spec)
+        return finish(Status.NO_GRASP, reason, Grasps.empty(k), cause)
 
     # Force closure needs the contact line inside both friction cones (Nguyen): drop the rest.
     antipodal = closure.nguyen(cands.points, cands.normals, friction=config.friction)
@@ -183,7 +188,7 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     if len(idx) == 0:
         return finish(Status.NO_GRASP,
                       f"{len(cands)} candidate contact pairs, none with the contact line inside "
-                      f"both friction cones (mu = {config.friction})", Grasps.empty(k))
+                      f"both friction cones (mu = {config.friction})", Grasps.empty(k), Cause.FRICTION_CONE)
     c_pts, c_nrm = cands.points[idx], cands.normals[idx]
     kwargs = dict(com=cloud.com, friction=config.friction, torsion=config.torsion,
                   facets=config.cone_facets, torque_length=torque_length,
@@ -207,10 +212,10 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     score = (cost + config.confidence_weight * (1.0 - conf)
              + config.alignment_weight * (angle / np.arctan(config.friction)) ** 2)
     if config.robustness_weight > 0 and config.robustness_sigma > 0:
-        score = score + config.robustness_weight * predicted_loss(cloud, c_pts, line, config)
-    # Ties (equal scores) go to the smaller total misalignment, then the lower index.
-    misalign = 2.0 - cos1 - cos2
-    order = np.lexsort((np.arange(len(idx)), np.round(misalign, 12), np.round(score, 12)))
+        score = score + config.robustness_weight * predicted_loss(
+            cloud, c_pts, line, config, spec.pinch_spacing if model == "pinch3" else 0.0)
+    order = rank(score, cands.overlap_area[idx], np.linalg.norm(c_pts.mean(axis=1) - cloud.com, axis=1),
+                 2.0 - cos1 - cos2, config.rank_tolerance)
     clock.lap("quality")
 
     plane = support_height(cloud, config)
@@ -222,7 +227,7 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     fc_kwargs = dict(com=cloud.com, model=fc_model, friction=config.friction, torsion=config.torsion,
                      facets=config.cone_facets, torque_length=torque_length)
     poses: dict[int, np.ndarray] = {}
-    contact_sets: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    contact_sets: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     rejections["collision"] = 0
     rejections["support_plane"] = 0
     if model == "pinch3":
@@ -239,6 +244,8 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     # SEARCH_FACTOR * max_grasps candidates (the rest rank lower anyway).
     budget = SEARCH_FACTOR * config.max_grasps
     blocked: set[int] = set()
+    # Approach rotations of every candidate at once (one batch instead of one call each).
+    all_frames = approach_frames(line, up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir)
     for strict in ((True, False) if model == "pinch3" else (True,)):
         examined = 0
         for o in order:
@@ -253,7 +260,7 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
                 allow = _on_patch(c_pts[o][1], int(patches.labels[cands.point_index[idx[o], 1]]),
                                   spec, cloud, patches)
             pose, why = find_pose(cloud, c_pts[o], spec, config, sensor_dir=sensor_dir,
-                                  plane_height=plane, allow=allow)
+                                  plane_height=plane, allow=allow, frames=all_frames[o])
             if pose is None:
                 if strict:
                     rejections["pinch_off_patch" if why == "refused" else why] += 1
@@ -261,10 +268,10 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
                         blocked.add(o)  # decided before the patch filter: the relaxed pass fails too
                 continue
             if model == "pinch3":
-                p3, n3, _ = _pinch_contacts(c_pts[o], c_nrm[o], pose[:3, 1], spec, cloud)
-                contact_sets[o] = (p3, n3)
+                p3, n3, near = _pinch_contacts(c_pts[o], c_nrm[o], pose[:3, 1], spec, cloud)
+                contact_sets[o] = (p3, n3, np.concatenate([cands.point_index[idx[o], :1], near]))
             poses[o] = pose
-            ok = model != "pinch3" or bool(closure.hull(*contact_sets[o], **margin_kwargs))
+            ok = model != "pinch3" or bool(closure.hull(*contact_sets[o][:2], **margin_kwargs))
             if strict and not ok:
                 rejections["pinch_not_closure"] += 1
             tier = (0 if ok else 2) if strict else (1 if ok else 3)
@@ -280,7 +287,8 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
         return finish(Status.NO_GRASP,
                       f"{len(idx)} force-closure contact pairs, but the gripper collides with the "
                       f"cloud ({rejections['collision']}) or the support plane "
-                      f"({rejections['support_plane']}){off} at every approach", Grasps.empty(k))
+                      f"({rejections['support_plane']}){off} at every approach", Grasps.empty(k),
+                      _pose_cause(rejections))
 
     sel = np.asarray(chosen)
     pose_arr = np.stack([poses[o] for o in chosen])
@@ -288,15 +296,29 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     if model == "pinch3":
         g_pts = np.stack([contact_sets[o][0] for o in chosen])
         g_nrm = np.stack([contact_sets[o][1] for o in chosen])
+        g_idx = np.stack([contact_sets[o][2] for o in chosen])
     else:
         g_pts, g_nrm = c_pts[sel], c_nrm[sel]
+        g_idx = cands.point_index[idx[sel]]
+    # Where the closing pads first meet the surface: the outer face of a wall thinner than
+    # the voxel, not its averaged middle. The TCP moves with the midpoint along the closing axis.
+    x_axis = pose_arr[:, :3, 0]
+    offset = outer_face(cloud, g_idx.ravel(), -g_nrm.reshape(-1, 3)).reshape(g_idx.shape)   # (M, k)
+    # Each pad travels along the closing axis (finger 1 / A along +x, the others along -x):
+    # it meets the outer face offset / cos(normal, axis) earlier.
+    cos = np.abs(np.einsum("mkj,mj->mk", g_nrm, x_axis))
+    along = offset / np.maximum(cos, 0.5) * np.where(np.arange(g_idx.shape[1]) == 0, -1.0, 1.0)
+    g_pts = g_pts + along[..., None] * x_axis[:, None, :]
+    pose_arr[:, :3, 3] += (0.5 * (along[:, 0] + along[:, 1:].mean(axis=1)))[:, None] * x_axis
+    # Finger 1 (or A) moved along -x and the others along +x widen the grasp.
+    widen = along[:, 1:].mean(axis=1) - along[:, 0]
     closure_flags = {
         "nguyen": closure.nguyen(c_pts[sel], c_nrm[sel], friction=config.friction),
         "hull": closure.hull(g_pts, g_nrm, **fc_kwargs),
         "svd": closure.svd_rule(g_pts, g_nrm, com=cloud.com, model=fc_model,
                                 threshold=config.svd_threshold),
     }
-    widths = np.linalg.norm(c_pts[sel, 1] - c_pts[sel, 0], axis=1)
+    widths = np.linalg.norm(c_pts[sel, 1] - c_pts[sel, 0], axis=1) + widen
     grasps = Grasps(contacts=g_pts, normals=g_nrm, widths=widths, poses=pose_arr, costs=g_cost,
                     scores=score[sel],
                     residuals=g_res, closure=closure_flags, confidence=conf[sel],
@@ -306,7 +328,40 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     return finish(Status.OK, reason, grasps)
 
 
-def predicted_loss(cloud: Cloud, contacts: np.ndarray, line: np.ndarray, config: PlannerConfig) -> np.ndarray:
+def rank(score: np.ndarray, area: np.ndarray, offset: np.ndarray, misalign: np.ndarray,
+         tolerance: float) -> np.ndarray:
+    """Ranking with a tolerance band: repeatedly take the candidates whose score is within
+    ``tolerance`` of the best remaining one and order them by a geometric key, larger
+    overlap area first (a bigger face forgives contact errors), then the midpoint nearer
+    the COM, then the score, the misalignment and the index. Scores closer than the
+    sampling noise so no longer decide by index or by noise which face pair wins.
+
+    Args:
+        score, area [m^2], offset (midpoint to COM) [m], misalign: (C,) float64.
+
+    Returns:
+        (C,) int64 candidate indices, best first.
+    """
+    n = len(score)
+    s = np.round(score, 12)
+    by_score = np.lexsort((np.arange(n), np.round(misalign, 12), s))
+    if tolerance <= 0:
+        return by_score
+    # Area and offset quantised to 1 % / 0.1 mm so float noise cannot reorder equal ones.
+    key_area = -np.round(area / max(float(area.max()), 1e-300), 2)
+    key_offset = np.round(offset, 4)
+    out: list[np.ndarray] = []
+    rest = by_score
+    while len(rest):
+        band = rest[s[rest] <= s[rest[0]] + tolerance]
+        inner = np.lexsort((band, np.round(misalign[band], 12), s[band], key_offset[band], key_area[band]))
+        out.append(band[inner])
+        rest = rest[s[rest] > s[rest[0]] + tolerance]
+    return np.concatenate(out)
+
+
+def predicted_loss(cloud: Cloud, contacts: np.ndarray, line: np.ndarray, config: PlannerConfig,
+                   spacing: float = 0.0) -> np.ndarray:
     """Predicted probability that a grasp loses force closure when each contact moves by
     ``N(0, s^2 I)``, ``s = config.robustness_sigma`` (what robust force closure measures).
 
@@ -319,6 +374,8 @@ def predicted_loss(cloud: Cloud, contacts: np.ndarray, line: np.ndarray, config:
 
     Args:
         contacts: (C, 2, 3) contact points [m]; line: (C, 3) unit closing directions.
+        spacing: a pinch's B-C spacing [m]: its closing lines run from A to B and C, so the
+            tilt term uses ``sqrt(w^2 + (spacing / 2)^2)`` for the width.
 
     Returns:
         (C,) float64 in [0, 1].
@@ -339,18 +396,72 @@ def predicted_loss(cloud: Cloud, contacts: np.ndarray, line: np.ndarray, config:
     total = np.bincount(owner, weights=weight, minlength=len(flat))
     face = (bad / np.maximum(total, 1e-300)).reshape(-1, 2)
     width = np.linalg.norm(contacts[:, 1] - contacts[:, 0], axis=1)
+    # A pinch's closing lines run from A to B and to C, half the spacing beside contact 2.
+    width = np.sqrt(width * width + (0.5 * spacing) ** 2)
     tilt = np.exp(-((config.friction * width) ** 2) / (4.0 * s * s))
     return 1.0 - (1.0 - face[:, 0]) * (1.0 - face[:, 1]) * (1.0 - tilt)
 
 
-def _no_candidate_reason(cloud: Cloud, patches: Patches, cands: Candidates, gripper: GripperSpec) -> str:
+#: A cloud seen from a viewpoint is one-sided when fewer than this share of its view-ray
+#: bins hold two depth layers (a complete object: most bins; a single view: almost none).
+ONE_SIDED_LAYERS = 0.2
+ONE_SIDED_REASON = "only one side of the object was observed: complete the cloud or add a view"
+
+
+def one_sided(cloud: Cloud, viewpoint: npt.ArrayLike | None) -> bool:
+    """True when the cloud shows only one side of the object.
+
+    With a viewpoint: bin the points by their direction from the sensor (cells of two
+    voxels at the object's range) and sort each bin by depth. A ray through a complete
+    object meets its surface twice: the bin holds two depth layers with a gap between
+    them (more than ``3 voxels``); a single view gives one layer. One-sided when fewer
+    than ``ONE_SIDED_LAYERS`` of the bins hold two layers. Without a viewpoint: the mean
+    outward normal of a closed, evenly sampled surface is ~0, of a single view's shell
+    about 0.5 or more.
+    """
+    if viewpoint is None:
+        return bool(np.linalg.norm(cloud.normals.mean(axis=0)) > 0.4)
+    vp = np.asarray(viewpoint, dtype=float).reshape(3)
+    ray = cloud.points - vp
+    depth = np.linalg.norm(ray, axis=1)
+    axis = cloud.com - vp
+    axis /= max(float(np.linalg.norm(axis)), 1e-12)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(axis, helper)
+    u /= np.linalg.norm(u)
+    frame = np.stack([u, np.cross(axis, u)], axis=1)                     # image-plane axes
+    uv = (ray / depth[:, None]) @ frame * float(np.median(depth))        # [m] at the object's range
+    cells = np.floor((uv - uv.min(axis=0)) / (2.0 * cloud.voxel)).astype(np.int64)
+    key = cells[:, 0] * (int(cells[:, 1].max()) + 1) + cells[:, 1]
+    order = np.lexsort((depth, key))
+    key, depth = key[order], depth[order]
+    same = key[1:] == key[:-1]
+    gap = same & (np.diff(depth) > 3.0 * cloud.voxel)
+    bins = np.unique(key[1:][same])
+    if len(bins) == 0:
+        return True
+    layered = np.unique(key[1:][gap])
+    return bool(len(layered) < ONE_SIDED_LAYERS * len(bins))
+
+
+def _pose_cause(rejections: dict[str, int]) -> Cause:
+    """The filter that removed most candidates at the pose stage."""
+    counts = {Cause.COLLISION: rejections.get("collision", 0),
+              Cause.SUPPORT_PLANE: rejections.get("support_plane", 0),
+              Cause.PINCH_OFF_PATCH: rejections.get("pinch_off_patch", 0)}
+    return max(counts, key=lambda c: counts[c])  # first of equal counts: collision
+
+
+def _no_candidate_reason(cloud: Cloud, patches: Patches, cands: Candidates,
+                         gripper: GripperSpec) -> tuple[str, Cause]:
     r = cands.rejections
     if len(patches) < 2:
         return (f"soft region growing found {len(patches)} planar patch(es) on {len(cloud)} points; "
-                "a grasp needs two opposite patches (is the cloud complete?)")
+                "a grasp needs two opposite patches (is the cloud complete?)", Cause.TOO_FEW_PATCHES)
     extent = cloud.extent
     if r.get("too_wide", 0) and np.min(extent) > gripper.max_opening - gripper.clearance:
         return (f"the object is wider than the {gripper.name} opening everywhere: its smallest extent "
-                f"is {np.min(extent) * 1000:.0f} mm, the gripper opens {gripper.max_opening * 1000:.0f} mm")
+                f"is {np.min(extent) * 1000:.0f} mm, the gripper opens {gripper.max_opening * 1000:.0f} mm",
+                Cause.TOO_WIDE)
     parts = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in r.items() if v)
-    return f"no anti-parallel, overlapping patch pair fits the {gripper.name} ({parts})"
+    return f"no anti-parallel, overlapping patch pair fits the {gripper.name} ({parts})", Cause.NO_PATCH_PAIR
