@@ -35,9 +35,17 @@ class BenchRow:
     identical: bool
 
 
-def bench_planner(*, root: Path | None = None, objects: list[str] | None = None, repeats: int = 7,
-                  n_points: int = 30000, seed: int = 0, grippers: tuple[str, ...] = ("2f85", "3f-pinch"),
-                  config: PlannerConfig = PlannerConfig(), progress=None) -> tuple[list[BenchRow], dict]:
+def bench_planner(
+    *,
+    root: Path | None = None,
+    objects: list[str] | None = None,
+    repeats: int = 7,
+    n_points: int = 30000,
+    seed: int = 0,
+    grippers: tuple[str, ...] = ("2f85", "3f-pinch"),
+    config: PlannerConfig = PlannerConfig(),
+    progress=None,
+) -> tuple[list[BenchRow], dict]:
     """Plan ``repeats`` times on a seeded complete cloud of each object and time it.
 
     Returns:
@@ -63,12 +71,23 @@ def bench_planner(*, root: Path | None = None, objects: list[str] | None = None,
                 stages.append(result.timing_ms)
             assert result is not None
             stage_ms = {k: statistics.median(s[k] for s in stages) for k in stages[0]}
-            rows.append(BenchRow(
-                object_id=oid, gripper=gripper, status=result.status.value,
-                points_in=result.stats["points_in"], points=result.stats["points"],
-                patches=result.stats["patches"], pairs=result.stats["pairs"],
-                candidates=result.stats["candidates"], median_ms=statistics.median(times),
-                min_ms=min(times), cpu_ms=statistics.median(cpu), stage_ms=stage_ms, identical=len(set(jsons)) == 1))
+            rows.append(
+                BenchRow(
+                    object_id=oid,
+                    gripper=gripper,
+                    status=result.status.value,
+                    points_in=result.stats["points_in"],
+                    points=result.stats["points"],
+                    patches=result.stats["patches"],
+                    pairs=result.stats["pairs"],
+                    candidates=result.stats["candidates"],
+                    median_ms=statistics.median(times),
+                    min_ms=min(times),
+                    cpu_ms=statistics.median(cpu),
+                    stage_ms=stage_ms,
+                    identical=len(set(jsons)) == 1,
+                )
+            )
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     summary = {
         "median_of_medians_ms": statistics.median(r.median_ms for r in rows) if rows else float("nan"),
@@ -79,26 +98,36 @@ def bench_planner(*, root: Path | None = None, objects: list[str] | None = None,
         "rows": len(rows),
         # Per gripper: median over objects of the per-object median wall / CPU time [ms]. CPU
         # time (this process only) is what other load on a shared machine does not inflate.
-        "per_gripper": {g: {"median_ms": statistics.median(r.median_ms for r in rows if r.gripper == g),
-                            "cpu_ms": statistics.median(r.cpu_ms for r in rows if r.gripper == g)}
-                        for g in dict.fromkeys(r.gripper for r in rows)},
+        "per_gripper": {
+            g: {
+                "median_ms": statistics.median(r.median_ms for r in rows if r.gripper == g),
+                "cpu_ms": statistics.median(r.cpu_ms for r in rows if r.gripper == g),
+            }
+            for g in dict.fromkeys(r.gripper for r in rows)
+        },
     }
     return rows, summary
 
 
 def format_table(rows: list[BenchRow], summary: dict) -> str:
     """A fixed-width table of the rows and the summary line."""
-    head = (f"{'object':<22}{'gripper':<10}{'status':<10}{'pts in':>8}{'pts':>6}{'patch':>6}"
-            f"{'pairs':>6}{'cands':>6}{'med ms':>8}{'min ms':>8}{'cpu ms':>8}{'same':>6}")
+    head = (
+        f"{'object':<22}{'gripper':<10}{'status':<10}{'pts in':>8}{'pts':>6}{'patch':>6}"
+        f"{'pairs':>6}{'cands':>6}{'med ms':>8}{'min ms':>8}{'cpu ms':>8}{'same':>6}"
+    )
     lines = [head, "-" * len(head)]
     for r in rows:
-        lines.append(f"{r.object_id:<22}{r.gripper:<10}{r.status:<10}{r.points_in:>8}{r.points:>6}"
-                     f"{r.patches:>6}{r.pairs:>6}{r.candidates:>6}{r.median_ms:>8.1f}{r.min_ms:>8.1f}{r.cpu_ms:>8.1f}"
-                     f"{'yes' if r.identical else 'NO':>6}")
+        lines.append(
+            f"{r.object_id:<22}{r.gripper:<10}{r.status:<10}{r.points_in:>8}{r.points:>6}"
+            f"{r.patches:>6}{r.pairs:>6}{r.candidates:>6}{r.median_ms:>8.1f}{r.min_ms:>8.1f}{r.cpu_ms:>8.1f}"
+            f"{'yes' if r.identical else 'NO':>6}"
+        )
     lines.append("-" * len(head))
-    lines.append(f"median of medians {summary['median_of_medians_ms']:.1f} ms, worst median "
-                 f"{summary['max_median_ms']:.1f} ms, peak RSS {summary['peak_rss_mb']:.0f} MB, "
-                 f"bit-identical: {summary['bit_identical']}, grasps found {summary['found']}/{summary['rows']}")
+    lines.append(
+        f"median of medians {summary['median_of_medians_ms']:.1f} ms, worst median "
+        f"{summary['max_median_ms']:.1f} ms, peak RSS {summary['peak_rss_mb']:.0f} MB, "
+        f"bit-identical: {summary['bit_identical']}, grasps found {summary['found']}/{summary['rows']}"
+    )
     for g, v in summary.get("per_gripper", {}).items():
         lines.append(f"{g}: median plan time {v['median_ms']:.1f} ms wall, {v['cpu_ms']:.1f} ms CPU")
     return "\n".join(lines)
@@ -107,5 +136,9 @@ def format_table(rows: list[BenchRow], summary: dict) -> str:
 def write_json(path: Path, rows: list[BenchRow], summary: dict, machine: dict) -> None:
     from quickgrasp.fileio import atomic_write_text
 
-    atomic_write_text(path, json.dumps({"machine": machine, "summary": summary,
-                                        "rows": [r.__dict__ for r in rows]}, indent=2, allow_nan=False))
+    atomic_write_text(
+        path,
+        json.dumps(
+            {"machine": machine, "summary": summary, "rows": [r.__dict__ for r in rows]}, indent=2, allow_nan=False
+        ),
+    )

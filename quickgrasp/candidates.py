@@ -71,8 +71,9 @@ def _spread(order: np.ndarray, xy: np.ndarray, count: int) -> list[int]:
     return chosen
 
 
-def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
-                    config: PlannerConfig = PlannerConfig()) -> Candidates:
+def find_candidates(
+    cloud: Cloud, patches: Patches, gripper: GripperSpec, config: PlannerConfig = PlannerConfig()
+) -> Candidates:
     """Anti-parallel patch pairs that the gripper can span, and contacts inside their overlap.
 
     For patches i, j with outward normals ``n_i . n_j < -cos(antiparallel_angle)`` the
@@ -83,10 +84,25 @@ def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
     projection, then a farthest-point spread; each pairs with the overlap point of
     patch j nearest along the common normal.
     """
-    rejections = {"not_antiparallel": 0, "not_facing": 0, "too_wide": 0, "too_narrow": 0,
-                  "no_overlap": 0, "small_overlap": 0, "pair_budget": 0}
-    empty = Candidates(np.zeros((0, 2, 3)), np.zeros((0, 2, 3)), np.zeros((0, 2), np.int64),
-                       np.zeros((0, 2), np.int64), np.zeros(0), np.zeros(0), 0, rejections)
+    rejections = {
+        "not_antiparallel": 0,
+        "not_facing": 0,
+        "too_wide": 0,
+        "too_narrow": 0,
+        "no_overlap": 0,
+        "small_overlap": 0,
+        "pair_budget": 0,
+    }
+    empty = Candidates(
+        np.zeros((0, 2, 3)),
+        np.zeros((0, 2, 3)),
+        np.zeros((0, 2), np.int64),
+        np.zeros((0, 2), np.int64),
+        np.zeros(0),
+        np.zeros(0),
+        0,
+        rejections,
+    )
     p = len(patches)
     if p < 2:
         return empty
@@ -125,10 +141,10 @@ def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
     out_area: list[float] = []
     n_pairs = 0
     for i, j, n in zip(ii.tolist(), jj.tolist(), common):
-        frame = contact_frames(n)                      # columns t1, t2, n
+        frame = contact_frames(n)  # columns t1, t2, n
         basis = frame[:, :2]
         mi, mj = patches.members[i], patches.members[j]
-        xi, xj = pts[mi] @ basis, pts[mj] @ basis      # (., 2) projections on the common plane
+        xi, xj = pts[mi] @ basis, pts[mj] @ basis  # (., 2) projections on the common plane
         lo = np.maximum(xi.min(axis=0), xj.min(axis=0)) - radius
         hi = np.minimum(xi.max(axis=0), xj.max(axis=0)) + radius
         if np.any(lo >= hi):
@@ -162,12 +178,23 @@ def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
                 out_idx.append((int(mi[c]), int(mj[near_j[c]])))
                 out_pairs.append((i, j))
                 out_area.append(area)
-    level = (_ray_pairs(cloud, patches, config, max_width, gripper.min_opening, level=True)
-             if config.support_plane == "auto" else np.zeros((0, 2), np.int64))
+    level = (
+        _ray_pairs(cloud, patches, config, max_width, gripper.min_opening, level=True)
+        if config.support_plane == "auto"
+        else np.zeros((0, 2), np.int64)
+    )
     rays = _ray_pairs(cloud, patches, config, max_width, gripper.min_opening, level=False)
     if not out_idx and not len(level) and not len(rays):
-        return Candidates(empty.points, empty.normals, empty.point_index, empty.pairs,
-                          empty.overlap_area, empty.confidence, 0, rejections)
+        return Candidates(
+            empty.points,
+            empty.normals,
+            empty.point_index,
+            empty.pairs,
+            empty.overlap_area,
+            empty.confidence,
+            0,
+            rejections,
+        )
     index = np.asarray(out_idx, dtype=np.int64).reshape(-1, 2)
     pairs = np.asarray(out_pairs, dtype=np.int64).reshape(-1, 2)
     area = np.asarray(out_area, dtype=float)
@@ -212,8 +239,9 @@ def find_candidates(cloud: Cloud, patches: Patches, gripper: GripperSpec,
     )
 
 
-def _ray_pairs(cloud: Cloud, patches: Patches, config: PlannerConfig, max_width: float,
-               min_width: float, level: bool) -> np.ndarray:
+def _ray_pairs(
+    cloud: Cloud, patches: Patches, config: PlannerConfig, max_width: float, min_width: float, level: bool
+) -> np.ndarray:
     """Contact pairs shot along surface normals: from one member of each patch, follow the
     inward normal through the cloud; the far contact is the last surface point on the line
     within the opening (where the other pad, closing from outside, meets it).
@@ -246,8 +274,8 @@ def _ray_pairs(cloud: Cloud, patches: Patches, config: PlannerConfig, max_width:
         inward = inward - (inward @ up)[:, None] * up
     inward /= np.linalg.norm(inward, axis=1, keepdims=True)
     step = 0.5 * max(cloud.voxel, cloud.spacing)
-    t = np.arange(2 * step, max_width + 4 * step, step)                       # (M,)
-    line = pts[seeds][:, None] + t[None, :, None] * inward[:, None]            # (S, M, 3)
+    t = np.arange(2 * step, max_width + 4 * step, step)  # (M,)
+    line = pts[seeds][:, None] + t[None, :, None] * inward[:, None]  # (S, M, 3)
     dist, near = cloud.tree.query(line.reshape(-1, 3), distance_upper_bound=3 * step)
     hit = np.isfinite(dist).reshape(line.shape[:2])
     near = np.where(np.isfinite(dist), near, 0).reshape(line.shape[:2])
@@ -255,7 +283,7 @@ def _ray_pairs(cloud: Cloud, patches: Patches, config: PlannerConfig, max_width:
     last = np.where(hit.any(axis=1), m - 1 - np.argmax(hit[:, ::-1], axis=1), -1)
     ok = (last >= 0) & (last < m - 1)
     far = near[np.arange(len(seeds)), np.clip(last, 0, m - 1)]
-    ok &= np.sum(nrm[far] * inward, axis=1) > 0                                # faces the far pad
+    ok &= np.sum(nrm[far] * inward, axis=1) > 0  # faces the far pad
     width = np.linalg.norm(pts[far] - pts[seeds], axis=1)
     ok &= (width <= max_width) & (width >= max(min_width, 2 * step)) & (far != seeds)
     ok &= patches.labels[far] >= 0
@@ -271,7 +299,7 @@ def _neighbourhood(cloud: Cloud, patches: Patches, index: np.ndarray) -> tuple[n
     point's PCA normal is noisy near edges and thin parts).
     """
     flat = index.ravel()
-    nb = cloud.neighbors[flat, :min(8, cloud.neighbors.shape[1])]
+    nb = cloud.neighbors[flat, : min(8, cloud.neighbors.shape[1])]
     same = patches.labels[nb] == patches.labels[flat][:, None]
     local_conf = ((cloud.confidence[nb] * same).sum(axis=1) / same.sum(axis=1)).reshape(-1, 2)
     smooth = np.einsum("ck,ckj->cj", same.astype(float), cloud.normals[nb])
@@ -279,8 +307,16 @@ def _neighbourhood(cloud: Cloud, patches: Patches, index: np.ndarray) -> tuple[n
     return local_conf, smooth.reshape(-1, 2, 3)
 
 
-def _shoot(cloud: Cloud, patches: Patches, index: np.ndarray, pairs: np.ndarray, outward: np.ndarray,
-           max_width: float, min_width: float, rounds: int = 2) -> np.ndarray:
+def _shoot(
+    cloud: Cloud,
+    patches: Patches,
+    index: np.ndarray,
+    pairs: np.ndarray,
+    outward: np.ndarray,
+    max_width: float,
+    min_width: float,
+    rounds: int = 2,
+) -> np.ndarray:
     """Normal shooting: from each contact, follow its inward normal to where the line meets
     the partner's patch (the point of that patch nearest the line, near the current
     partner), then back along the new contact's normal, ``rounds`` times. Converges to a
@@ -307,7 +343,7 @@ def _shoot(cloud: Cloud, patches: Patches, index: np.ndarray, pairs: np.ndarray,
             found = np.isfinite(dist)
             near = np.where(found, near, 0)
             found &= labels[near] == labels[dst][:, None]
-            rel = pts[near] - pts[src][:, None]                                  # (C, K, 3)
+            rel = pts[near] - pts[src][:, None]  # (C, K, 3)
             along = np.einsum("ckj,cj->ck", rel, inward)
             perp = np.linalg.norm(rel - along[..., None] * inward[:, None], axis=2)
             # Nearest the line; ties by index, so the tree's order does not matter.

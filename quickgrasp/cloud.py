@@ -100,7 +100,7 @@ def outer_face(cloud: Cloud, index: np.ndarray, outward: np.ndarray) -> np.ndarr
     out = np.zeros(len(index))
     if cloud.raw_points is None or cloud.raw_owner is None or len(index) == 0:
         return out
-    near = cloud.neighbors[index, :min(9, cloud.neighbors.shape[1])]         # (M, 9) self first
+    near = cloud.neighbors[index, : min(9, cloud.neighbors.shape[1])]  # (M, 9) self first
     member = np.isin(cloud.raw_owner, np.unique(near), kind="table")
     raw = cloud.raw_points[member]
     owner = cloud.raw_owner[member]
@@ -116,12 +116,12 @@ def outer_face(cloud: Cloud, index: np.ndarray, outward: np.ndarray) -> np.ndarr
         gaps = np.diff(d)
         # Layers, not stragglers: both sides of the gap hold at least a fifth of the points.
         lo = max(1, len(d) // 5)
-        inner = gaps[lo - 1:len(d) - lo]
+        inner = gaps[lo - 1 : len(d) - lo]
         if len(inner) == 0:
             continue
         cut = lo - 1 + int(np.argmax(inner))
         if gaps[cut] >= max(LAYER_GAP, LAYER_GAP_RATIO * float(np.median(gaps))) and d[cut + 1] > 0:
-            out[m] = float(d[cut + 1:].mean())
+            out[m] = float(d[cut + 1 :].mean())
     return out
 
 
@@ -167,12 +167,12 @@ def _principal(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     positive when that moment is ~0), right-handed."""
     n = len(points)
     ones = np.ones(n)
-    origin = ones @ points / n                          # BLAS sums: a strided mean is slower
+    origin = ones @ points / n  # BLAS sums: a strided mean is slower
     centred = points - origin
     evals, axes = np.linalg.eigh(centred.T @ centred / n)
     evals, axes = np.maximum(evals[::-1], 0.0), axes[:, ::-1].copy()
     proj = centred @ axes
-    third = ones @ (proj * proj * proj) / n             # products: float ** is ~30x slower
+    third = ones @ (proj * proj * proj) / n  # products: float ** is ~30x slower
     skew = third / np.maximum(evals, 1e-30) ** 1.5
     for j in range(3):
         sign = np.sign(skew[j]) if abs(skew[j]) > 1e-3 else np.sign(axes[np.argmax(np.abs(axes[:, j])), j])
@@ -224,9 +224,13 @@ def _voxel_count(points: np.ndarray, voxel: float, frame: tuple[np.ndarray, np.n
     return int(np.count_nonzero(np.diff(keys))) + 1
 
 
-def voxel_downsample(points: np.ndarray, voxel: float, *extra: np.ndarray | None,
-                     frame: tuple[np.ndarray, np.ndarray] | None = None,
-                     inverse: bool = False) -> tuple[np.ndarray, ...]:
+def voxel_downsample(
+    points: np.ndarray,
+    voxel: float,
+    *extra: np.ndarray | None,
+    frame: tuple[np.ndarray, np.ndarray] | None = None,
+    inverse: bool = False,
+) -> tuple[np.ndarray, ...]:
     """Average the points (and per-point extras) falling in each voxel.
 
     Deterministic: voxels are ordered by their integer coordinates.
@@ -239,7 +243,7 @@ def voxel_downsample(points: np.ndarray, voxel: float, *extra: np.ndarray | None
     Returns:
         (points (M, 3), *extras) with extras that were None passed through as None.
     """
-    keys = _voxel_keys(points, voxel, frame)            # one int64 per voxel, sortable
+    keys = _voxel_keys(points, voxel, frame)  # one int64 per voxel, sortable
     _, owner, counts = np.unique(keys, return_inverse=True, return_counts=True)
     m = counts.shape[0]
 
@@ -262,18 +266,19 @@ def _pca(points: np.ndarray, neighbors: np.ndarray, k: int) -> tuple[np.ndarray,
     Args:
         neighbors: (N, >= k) neighbour indices sorted by distance (the point itself first).
     """
-    nb = points[neighbors[:, :k]]                     # (N, k, 3)
+    nb = points[neighbors[:, :k]]  # (N, k, 3)
     centred = nb - nb.mean(axis=1, keepdims=True)
     cov = np.swapaxes(centred, 1, 2) @ centred / k
-    evals, evecs = np.linalg.eigh(cov)               # ascending
+    evals, evecs = np.linalg.eigh(cov)  # ascending
     evals = np.maximum(evals, 0.0)
     total = evals.sum(axis=1)
     curvature = np.where(total > 0, evals[:, 0] / np.where(total > 0, total, 1.0), 0.0)
     return evecs[:, :, 0], curvature
 
 
-def _orient(points: np.ndarray, normals: np.ndarray, neighbors: np.ndarray, k: int,
-            viewpoint: np.ndarray | None, spacing: float) -> np.ndarray:
+def _orient(
+    points: np.ndarray, normals: np.ndarray, neighbors: np.ndarray, k: int, viewpoint: np.ndarray | None, spacing: float
+) -> np.ndarray:
     """Orient normals consistently outward.
 
     With a viewpoint (partial cloud): toward the sensor. Otherwise (complete cloud):
@@ -327,8 +332,9 @@ def _orient(points: np.ndarray, normals: np.ndarray, neighbors: np.ndarray, k: i
     return _orient_by_occupancy(points, out, spacing, neighbors[:, :k])
 
 
-def _orient_by_occupancy(points: np.ndarray, normals: np.ndarray, spacing: float,
-                         neighbors: np.ndarray | None = None) -> np.ndarray:
+def _orient_by_occupancy(
+    points: np.ndarray, normals: np.ndarray, spacing: float, neighbors: np.ndarray | None = None
+) -> np.ndarray:
     """Correct orientations where a coarse occupancy grid says which side is outside.
 
     The MST propagation can flip whole regions across sharp, thin features (a can's
@@ -372,8 +378,9 @@ def _orient_by_occupancy(points: np.ndarray, normals: np.ndarray, spacing: float
     return out
 
 
-def estimate_normals(points: np.ndarray, *, k: int = 16, viewpoint: npt.ArrayLike | None = None,
-                     tree: cKDTree | None = None) -> tuple[np.ndarray, np.ndarray]:
+def estimate_normals(
+    points: np.ndarray, *, k: int = 16, viewpoint: npt.ArrayLike | None = None, tree: cKDTree | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Outward unit normals and curvature by local PCA.
 
     Args:
@@ -392,9 +399,15 @@ def estimate_normals(points: np.ndarray, *, k: int = 16, viewpoint: npt.ArrayLik
     return _orient(points, normals, nb, k, vp, spacing), curvature
 
 
-def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None,
-                  confidence: npt.ArrayLike | None = None, com: npt.ArrayLike | None = None,
-                  viewpoint: npt.ArrayLike | None = None, config: PlannerConfig = PlannerConfig()) -> Cloud:
+def prepare_cloud(
+    points: npt.ArrayLike,
+    *,
+    normals: npt.ArrayLike | None = None,
+    confidence: npt.ArrayLike | None = None,
+    com: npt.ArrayLike | None = None,
+    viewpoint: npt.ArrayLike | None = None,
+    config: PlannerConfig = PlannerConfig(),
+) -> Cloud:
     """Validate and preprocess an object cloud (DESIGN §3, "Preprocess").
 
     Args:
@@ -427,8 +440,10 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
     if nrm is not None:
         good = np.isfinite(nrm).all(axis=1)
         if not (finite & good).any():
-            raise InputError("every normal is NaN or infinite (the points are finite); give finite "
-                             "normals, or none: they are then estimated")
+            raise InputError(
+                "every normal is NaN or infinite (the points are finite); give finite "
+                "normals, or none: they are then estimated"
+            )
         finite &= good
         # Unit length per point before voxel averaging (1e308-long normals would overflow).
         with np.errstate(all="ignore"):
@@ -449,7 +464,8 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
     if len(pts) < config.min_points:
         raise InputError(
             f"only {len(pts)} finite points; the planner needs at least {config.min_points} "
-            "(give a denser cloud or lower PlannerConfig.min_points)")
+            "(give a denser cloud or lower PlannerConfig.min_points)"
+        )
     with np.errstate(all="ignore"):
         size = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
     if not size <= MAX_OBJECT_SIZE:
@@ -462,16 +478,18 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
             raise InputError(
                 f"{int(far.sum())} of {len(pts)} points lie far from the rest (up to {worst:.3g} m away; "
                 f"the other points span {rest_size:.3g} m): outliers or stray returns. Remove them "
-                "(crop to the object, or a statistical outlier filter) and plan again")
+                "(crop to the object, or a statistical outlier filter) and plan again"
+            )
         size = rest_size if far.any() else size
         hint = " It looks like millimetres: divide by 1000." if 20 < size < 5000 else ""
         raise InputError(
-            f"the object is {size:.4g} units across, larger than {MAX_OBJECT_SIZE} m; "
-            f"points must be in metres.{hint}")
+            f"the object is {size:.4g} units across, larger than {MAX_OBJECT_SIZE} m; points must be in metres.{hint}"
+        )
     if size < MIN_OBJECT_SIZE:
         raise InputError(
             f"the object is {size:.3g} m across, smaller than {MIN_OBJECT_SIZE * 1000:.0f} mm; "
-            "points must be in metres (is this a scaled or degenerate cloud?)")
+            "points must be in metres (is this a scaled or degenerate cloud?)"
+        )
     origin, variances, axes = _principal(pts)
     spread = np.sqrt(variances)
     if spread[1] < 1e-4 * spread[0] + 1e-7:
@@ -479,7 +497,8 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
     if spread[2] < 1e-3 * spread[0] + 1e-6:
         raise InputError(
             "all points lie on one plane: a grasp needs two opposite surfaces "
-            "(give the complete object cloud, or a partial one with its far side completed)")
+            "(give the complete object cloud, or a partial one with its far side completed)"
+        )
 
     # Downsample on a grid that moves with the object, with a voxel set by the object's
     # size (not by the point count, which jumps with density). A safety net coarsens
@@ -495,13 +514,12 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
 
     # One k-NN query serves outlier removal, normals, orientation and region growing. It
     # fetches a few spare neighbours so that dropping outliers rarely needs a second query.
-    k_all = min(max(config.outlier_neighbors + 1, config.normal_neighbors, config.region_neighbors + 1),
-                len(pts_d))
+    k_all = min(max(config.outlier_neighbors + 1, config.normal_neighbors, config.region_neighbors + 1), len(pts_d))
     spare = 4
     tree = cKDTree(pts_d)
     dist, nbrs = tree.query(pts_d, k=min(k_all + spare, len(pts_d)))
     if config.outlier_std > 0 and config.outlier_neighbors > 0 and len(pts_d) > config.outlier_neighbors + 1:
-        mean_d = dist[:, 1:config.outlier_neighbors + 1].mean(axis=1)
+        mean_d = dist[:, 1 : config.outlier_neighbors + 1].mean(axis=1)
         keep = mean_d <= mean_d.mean() + config.outlier_std * mean_d.std()
         if not keep.all():
             log.info("removed %d outliers", int((~keep).sum()))
@@ -526,7 +544,8 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
     if len(pts_d) < config.min_points:
         raise InputError(
             f"only {len(pts_d)} points remain after downsampling to {voxel * 1000:.1f} mm voxels; "
-            f"the planner needs {config.min_points} (give a denser cloud or a smaller voxel_size)")
+            f"the planner needs {config.min_points} (give a denser cloud or a smaller voxel_size)"
+        )
 
     spacing = float(np.median(dist[:, 1]))
     k_n = config.normal_neighbors
@@ -545,8 +564,20 @@ def prepare_cloud(points: npt.ArrayLike, *, normals: npt.ArrayLike | None = None
     if np.any(com_out < lo - 0.5 * (hi - lo)) or np.any(com_out > hi + 0.5 * (hi - lo)):
         raise InputError(
             f"com {com_out.round(4).tolist()} lies far outside the object's bounding box "
-            f"{lo.round(4).tolist()}..{hi.round(4).tolist()}; give it in the cloud's frame, in metres")
+            f"{lo.round(4).tolist()}..{hi.round(4).tolist()}; give it in the cloud's frame, in metres"
+        )
     confidence_out = np.ones(len(pts_d)) if conf_d is None else np.clip(conf_d, 0.0, 1.0)
-    return Cloud(points=pts_d, normals=normals_out, curvature=curvature, confidence=confidence_out,
-                 com=com_out, voxel=float(voxel), n_input=n_input, tree=tree, neighbors=nbrs,
-                 spacing=spacing, raw_points=pts, raw_owner=owner)
+    return Cloud(
+        points=pts_d,
+        normals=normals_out,
+        curvature=curvature,
+        confidence=confidence_out,
+        com=com_out,
+        voxel=float(voxel),
+        n_input=n_input,
+        tree=tree,
+        neighbors=nbrs,
+        spacing=spacing,
+        raw_points=pts,
+        raw_owner=owner,
+    )

@@ -114,24 +114,29 @@ class PlannerConfig:
 
     def __post_init__(self) -> None:
         for name, (kind, low, high, open_low, open_high, why) in _RANGES.items():
-            object.__setattr__(self, name, _checked(name, getattr(self, name), kind, low, high,
-                                                    open_low, open_high, why))
+            object.__setattr__(
+                self, name, _checked(name, getattr(self, name), kind, low, high, open_low, open_high, why)
+            )
         if self.min_points > self.max_points:
-            raise ConfigError(f"PlannerConfig.min_points ({self.min_points}) must not exceed "
-                              f"max_points ({self.max_points})")
+            raise ConfigError(
+                f"PlannerConfig.min_points ({self.min_points}) must not exceed max_points ({self.max_points})"
+            )
         for name, choices in _CHOICES.items():
             value = getattr(self, name)
             if not isinstance(value, str):
-                raise ConfigTypeError(f"PlannerConfig.{name} must be a string, one of {choices}; "
-                                      f"got {value!r} ({type(value).__name__})")
+                raise ConfigTypeError(
+                    f"PlannerConfig.{name} must be a string, one of {choices}; got {value!r} ({type(value).__name__})"
+                )
             if value not in choices:
                 raise ConfigError(f"PlannerConfig.{name} {value!r} is unknown; use one of {choices}")
         object.__setattr__(self, "up", _unit_up(self.up))
         if not isinstance(self.normal_shooting, bool):
-            raise ConfigTypeError(f"PlannerConfig.normal_shooting must be true or false; got "
-                                  f"{self.normal_shooting!r} ({type(self.normal_shooting).__name__})")
+            raise ConfigTypeError(
+                f"PlannerConfig.normal_shooting must be true or false; got "
+                f"{self.normal_shooting!r} ({type(self.normal_shooting).__name__})"
+            )
 
-    def replace(self, **changes: Any) -> "PlannerConfig":
+    def replace(self, **changes: Any) -> PlannerConfig:
         """A copy with some fields changed (validated again)."""
         return replace(self, **changes)
 
@@ -156,14 +161,26 @@ _RANGES: dict[str, tuple[type, float, float, bool, bool, str]] = {
     "contacts_per_pair": (int, 1, 100, False, False, "more samples per patch pair only cost time"),
     "friction": (float, 0.0, 10.0, True, False, "a Coulomb coefficient"),
     "torsion": (float, 0.0, 1.0, False, False, "metres"),
-    "cone_facets": (int, 3, 256, False, False,
-                    "256 facets are within 0.01 % of the circular cone; more only cost time and memory"),
+    "cone_facets": (
+        int,
+        3,
+        256,
+        False,
+        False,
+        "256 facets are within 0.01 % of the circular cone; more only cost time and memory",
+    ),
     "force_magnitude": (float, 0.0, 1e4, True, False, "newtons"),
     "torque_length": (float, 0.0, 10.0, False, False, "metres; 0 uses the object's radius"),
     "confidence_weight": (float, 0.0, 1e3, False, False, ""),
     "alignment_weight": (float, 0.0, 1e3, False, False, ""),
-    "robustness_sigma": (float, 0.0, 0.02, False, False,
-                         "metres, 0 disables; the neighbourhood search grows with its cube"),
+    "robustness_sigma": (
+        float,
+        0.0,
+        0.02,
+        False,
+        False,
+        "metres, 0 disables; the neighbourhood search grows with its cube",
+    ),
     "robustness_weight": (float, 0.0, 1e3, False, False, ""),
     "rank_tolerance": (float, 0.0, 1.0, False, False, "a band of the ranking score, which lies in [0, ~3]"),
     "svd_threshold": (float, 0.0, 10.0, False, False, "a singular value of the grasp matrix G"),
@@ -172,7 +189,9 @@ _RANGES: dict[str, tuple[type, float, float, bool, bool, str]] = {
     "max_grasps": (int, 1, 1000, False, False, "the pose search grows with it"),
 }
 _CHOICES: dict[str, tuple[str, ...]] = {
-    "contact_model": CONTACT_MODELS, "cost": COSTS, "cost_contacts": ("point", "gripper"),
+    "contact_model": CONTACT_MODELS,
+    "cost": COSTS,
+    "cost_contacts": ("point", "gripper"),
     "support_plane": ("auto", "none"),
 }
 
@@ -189,20 +208,23 @@ def _np_bool_types() -> tuple[type, ...]:
     return (np.bool_,) if np is not None else ()
 
 
-def _checked(name: str, value: Any, kind: type, low: float, high: float, open_low: bool,
-             open_high: bool, why: str) -> int | float:
+def _checked(
+    name: str, value: Any, kind: type, low: float, high: float, open_low: bool, open_high: bool, why: str
+) -> int | float:
     """``value`` as ``kind`` if it is of the right type, finite and in range; else a ConfigError."""
     interval = f"{'(' if open_low else '['}{low:g}, {high:g}{')' if open_high else ']'}"
     note = f" ({why})" if why else ""
     if kind is int:
         if not isinstance(value, numbers.Integral) or isinstance(value, (bool, _np_bool_types())):
-            raise ConfigTypeError(f"PlannerConfig.{name} must be an integer in {interval}{note}; "
-                                  f"got {value!r} ({type(value).__name__})")
+            raise ConfigTypeError(
+                f"PlannerConfig.{name} must be an integer in {interval}{note}; got {value!r} ({type(value).__name__})"
+            )
         value = int(value)
     else:
         if not _is_number(value):
-            raise ConfigTypeError(f"PlannerConfig.{name} must be a number in {interval}{note}; "
-                                  f"got {value!r} ({type(value).__name__})")
+            raise ConfigTypeError(
+                f"PlannerConfig.{name} must be a number in {interval}{note}; got {value!r} ({type(value).__name__})"
+            )
         value = float(value)
         if not math.isfinite(value):
             raise ConfigError(f"PlannerConfig.{name} must be a finite number in {interval}{note}; got {value!r}")
@@ -260,8 +282,7 @@ def load_config(path: str | Path) -> PlannerConfig:
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ConfigError(f"config file {path} is not UTF-8 text (byte {exc.start}); "
-                          "save it as UTF-8 TOML") from None
+        raise ConfigError(f"config file {path} is not UTF-8 text (byte {exc.start}); save it as UTF-8 TOML") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -271,21 +292,27 @@ def load_config(path: str | Path) -> PlannerConfig:
     if "planner" in data:
         table = data["planner"]
         if not isinstance(table, dict):
-            raise ConfigError(f"config file {path}: 'planner' must be a table ([planner]) of "
-                              f"PlannerConfig fields; got planner = {table!r}")
+            raise ConfigError(
+                f"config file {path}: 'planner' must be a table ([planner]) of "
+                f"PlannerConfig fields; got planner = {table!r}"
+            )
         others = sorted(set(data) - {"planner"})
         if others:
             raise ConfigError(
                 f"config file {path}: key(s) {', '.join(others)} outside the [planner] table would be "
-                "ignored; move them under [planner]")
+                "ignored; move them under [planner]"
+            )
         data = table
     allowed = {f.name for f in fields(PlannerConfig)}
     unknown = sorted(set(data) - allowed)
     if unknown:
-        hints = [f"{k} (did you mean {close[0]}?)" if (close := difflib.get_close_matches(k, allowed, 1))
-                 else k for k in unknown]
+        hints = [
+            f"{k} (did you mean {close[0]}?)" if (close := difflib.get_close_matches(k, allowed, 1)) else k
+            for k in unknown
+        ]
         raise ConfigError(
-            f"config file {path}: unknown key(s) {', '.join(hints)}; allowed: {', '.join(sorted(allowed))}")
+            f"config file {path}: unknown key(s) {', '.join(hints)}; allowed: {', '.join(sorted(allowed))}"
+        )
     if isinstance(data.get("up"), list):
         data["up"] = tuple(data["up"])
     try:

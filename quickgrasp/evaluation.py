@@ -87,9 +87,7 @@ class ReferenceSurface:
         q = np.asarray(query, dtype=np.float64)
         dist, idx = self._tree.query(q.reshape(-1, 3))
         shape = q.shape[:-1]
-        return (self.points[idx].reshape(q.shape), -self.normals[idx].reshape(q.shape),
-                dist.reshape(shape))
-
+        return (self.points[idx].reshape(q.shape), -self.normals[idx].reshape(q.shape), dist.reshape(shape))
 
     def jaw_contacts(self, contacts: npt.ArrayLike, opening: float) -> tuple[np.ndarray, np.ndarray]:
         """Where closing jaws first meet the surface.
@@ -112,16 +110,16 @@ class ReferenceSurface:
         axis = c[:, 1:].mean(axis=1) - c[:, 0]
         axis /= np.maximum(np.linalg.norm(axis, axis=1, keepdims=True), 1e-12)
         centre = c.mean(axis=1)
-        t = np.arange(-0.5 * opening, 0.5 * opening + 0.5 * JAW_STEP, JAW_STEP)     # (M,)
-        along = np.einsum("tkj,tj->tk", centre[:, None] - c, axis)                  # (T, k)
+        t = np.arange(-0.5 * opening, 0.5 * opening + 0.5 * JAW_STEP, JAW_STEP)  # (M,)
+        along = np.einsum("tkj,tj->tk", centre[:, None] - c, axis)  # (T, k)
         path = c[:, :, None, :] + (along[:, :, None] + t[None, None, :])[..., None] * axis[:, None, None, :]
         dist, idx = self._tree.query(path.reshape(-1, 3), distance_upper_bound=JAW_HIT)
-        hit = np.isfinite(dist).reshape(path.shape[:3])                             # (T, k, M)
+        hit = np.isfinite(dist).reshape(path.shape[:3])  # (T, k, M)
         idx = np.where(np.isfinite(dist), idx, 0).reshape(path.shape[:3])
         m = len(t)
-        first = np.where(hit[:, :1].any(axis=2), np.argmax(hit[:, :1], axis=2), m)   # finger 0: from -end
+        first = np.where(hit[:, :1].any(axis=2), np.argmax(hit[:, :1], axis=2), m)  # finger 0: from -end
         last = np.where(hit[:, 1:].any(axis=2), m - 1 - np.argmax(hit[:, 1:, ::-1], axis=2), -1)
-        step = np.concatenate([first, last], axis=1)                                 # (T, k)
+        step = np.concatenate([first, last], axis=1)  # (T, k)
         valid = (first[:, 0] > 0) & (first[:, 0] < m) & np.all((last > first) & (last < m - 1), axis=1)
         chosen = np.take_along_axis(idx, np.clip(step, 0, m - 1)[..., None], axis=2)[..., 0]
         return chosen, valid
@@ -176,7 +174,8 @@ class ClosureTest:
         if self.model not in EVAL_MODELS:
             raise ConfigError(
                 f"ClosureTest.model {self.model!r} is unknown; use one of {EVAL_MODELS} "
-                "(for the 3-finger pinch pass its three contacts with model 'point')")
+                "(for the 3-finger pinch pass its three contacts with model 'point')"
+            )
         if not self.friction > 0:
             raise ConfigError(f"ClosureTest.friction must be > 0, got {self.friction!r}")
         if self.torsion < 0 or not self.svd_threshold > 0:
@@ -189,8 +188,9 @@ class ClosureTest:
         """Short name for tables, e.g. ``"hull/soft, mu=0.5"``."""
         return f"{self.test}/{self.model}, mu={self.friction:g}"
 
-    def __call__(self, points: npt.ArrayLike, inward_normals: npt.ArrayLike, *,
-                 com: npt.ArrayLike = (0.0, 0.0, 0.0)) -> np.ndarray:
+    def __call__(
+        self, points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, com: npt.ArrayLike = (0.0, 0.0, 0.0)
+    ) -> np.ndarray:
         """Apply the test to grasps of k contacts.
 
         Args:
@@ -209,8 +209,7 @@ class ClosureTest:
             return nguyen(p, n, friction=self.friction)
         if self.test == "svd":
             return svd_rule(p, n, com=com, model=self.model, threshold=self.svd_threshold)
-        return hull(p, n, com=com, model=self.model, friction=self.friction, torsion=self.torsion,
-                    facets=self.facets)
+        return hull(p, n, com=com, model=self.model, friction=self.friction, torsion=self.torsion, facets=self.facets)
 
 
 @dataclass(frozen=True)
@@ -237,11 +236,18 @@ class RobustFC:
         return int(self.success.shape[0])
 
 
-def robust_force_closure(contacts: npt.ArrayLike, surface: ReferenceSurface, *, sigma: float,
-                         rng: np.random.Generator, trials: int = 100,
-                         closure: ClosureTest = ClosureTest(),
-                         com: npt.ArrayLike = (0.0, 0.0, 0.0), contact_rule: str = "snap",
-                         opening: float | None = None) -> RobustFC:
+def robust_force_closure(
+    contacts: npt.ArrayLike,
+    surface: ReferenceSurface,
+    *,
+    sigma: float,
+    rng: np.random.Generator,
+    trials: int = 100,
+    closure: ClosureTest = ClosureTest(),
+    com: npt.ArrayLike = (0.0, 0.0, 0.0),
+    contact_rule: str = "snap",
+    opening: float | None = None,
+) -> RobustFC:
     """Probability of force closure under contact perturbations (DESIGN §3).
 
     Every trial adds independent ``N(0, sigma^2 I)`` noise to each of the k planned
@@ -297,8 +303,7 @@ def robust_force_closure(contacts: npt.ArrayLike, surface: ReferenceSurface, *, 
     verdict = np.asarray(closure(surface.points[unique], -surface.normals[unique], com=com), dtype=bool)
     success = verdict[inverse.reshape(-1)] & valid
     snapped = surface.points[idx]
-    return RobustFC(fraction=float(success.mean()), success=success, snapped=snapped,
-                    sigma=sigma, test=closure.label)
+    return RobustFC(fraction=float(success.mean()), success=success, snapped=snapped, sigma=sigma, test=closure.label)
 
 
 @dataclass(frozen=True)
@@ -319,12 +324,19 @@ class Ceiling:
     screened_best: float
 
 
-def _antipodal(surface: ReferenceSurface, pick: np.ndarray, axis: np.ndarray, lateral: np.ndarray,
-               max_width: float, closure: ClosureTest, pinch_spacing: float,
-               com: npt.ArrayLike) -> np.ndarray:
+def _antipodal(
+    surface: ReferenceSurface,
+    pick: np.ndarray,
+    axis: np.ndarray,
+    lateral: np.ndarray,
+    max_width: float,
+    closure: ClosureTest,
+    pinch_spacing: float,
+    com: npt.ArrayLike,
+) -> np.ndarray:
     """Grasps through the surface samples ``pick`` along ``axis`` (M, 3): (M', k, 3) contacts
     of those whose jaws meet the sample first, fit ``max_width`` and pass ``closure`` exactly."""
-    from quickgrasp.contact import pinch3_contacts   # local: evaluation stays light to import
+    from quickgrasp.contact import pinch3_contacts  # local: evaluation stays light to import
 
     pts, out_n = surface.points, surface.normals
     p = pts[pick]
@@ -347,8 +359,9 @@ def _antipodal(surface: ReferenceSurface, pick: np.ndarray, axis: np.ndarray, la
     return grasps[exact]
 
 
-def _cone_axes(inward: np.ndarray, friction: float, rng: np.random.Generator,
-               along: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _cone_axes(
+    inward: np.ndarray, friction: float, rng: np.random.Generator, along: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Closing axes (M, 3): the inward normal where ``along``, else uniform (in solid angle)
     inside the friction cone around it; and a random lateral unit axis (M, 3) across each."""
     m = len(inward)
@@ -359,7 +372,7 @@ def _cone_axes(inward: np.ndarray, friction: float, rng: np.random.Generator,
     cos_max = np.cos(np.arctan(friction))
     cos_t = np.where(along, 1.0, 1.0 - rng.random(m) * (1.0 - cos_max))
     phi = 2.0 * np.pi * rng.random(m)
-    sin_t = np.sqrt(np.maximum(1.0 - cos_t ** 2, 0.0))
+    sin_t = np.sqrt(np.maximum(1.0 - cos_t**2, 0.0))
     axis = cos_t[:, None] * inward + sin_t[:, None] * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
     psi = 2.0 * np.pi * rng.random(m)
     lateral = np.cos(psi)[:, None] * u + np.sin(psi)[:, None] * v
@@ -368,11 +381,22 @@ def _cone_axes(inward: np.ndarray, friction: float, rng: np.random.Generator,
     return axis, lateral
 
 
-def best_achievable(surface: ReferenceSurface, *, sigma: float, rng: np.random.Generator,
-                    max_width: float, closure: ClosureTest = ClosureTest(), pinch_spacing: float = 0.0,
-                    samples: int = 1000, screen_trials: int = 25, keep: int = 10, refine: int = 10,
-                    refine_radius: float = 0.008, trials: int = 100,
-                    com: npt.ArrayLike = (0.0, 0.0, 0.0)) -> Ceiling:
+def best_achievable(
+    surface: ReferenceSurface,
+    *,
+    sigma: float,
+    rng: np.random.Generator,
+    max_width: float,
+    closure: ClosureTest = ClosureTest(),
+    pinch_spacing: float = 0.0,
+    samples: int = 1000,
+    screen_trials: int = 25,
+    keep: int = 10,
+    refine: int = 10,
+    refine_radius: float = 0.008,
+    trials: int = 100,
+    com: npt.ArrayLike = (0.0, 0.0, 0.0),
+) -> Ceiling:
     """Estimate the best robust force closure any grasp within the opening reaches (an
     upper bound for a planner: collisions and reachability are ignored).
 
@@ -408,10 +432,13 @@ def best_achievable(surface: ReferenceSurface, *, sigma: float, rng: np.random.G
 
     def screen(batch: np.ndarray) -> np.ndarray:
         out = []
-        for g in batch:   # common random numbers: every candidate sees the same noise
+        for g in batch:  # common random numbers: every candidate sees the same noise
             streams[0].bit_generator.state = state
-            out.append(robust_force_closure(g, surface, sigma=sigma, rng=streams[0], trials=screen_trials,
-                                            closure=closure, com=com).fraction)
+            out.append(
+                robust_force_closure(
+                    g, surface, sigma=sigma, rng=streams[0], trials=screen_trials, closure=closure, com=com
+                ).fraction
+            )
         return np.asarray(out)
 
     scores = screen(grasps)
@@ -429,10 +456,13 @@ def best_achievable(surface: ReferenceSurface, *, sigma: float, rng: np.random.G
     second = []
     for o in order:
         streams[1].bit_generator.state = state2
-        second.append(robust_force_closure(grasps[o], surface, sigma=sigma, rng=streams[1], trials=trials,
-                                           closure=closure, com=com).fraction)
+        second.append(
+            robust_force_closure(
+                grasps[o], surface, sigma=sigma, rng=streams[1], trials=trials, closure=closure, com=com
+            ).fraction
+        )
     best = int(order[int(np.argmax(second))])
-    final = robust_force_closure(grasps[best], surface, sigma=sigma, rng=streams[2], trials=trials,
-                                 closure=closure, com=com).fraction
-    return Ceiling(fraction=final, contacts=grasps[best], candidates=len(grasps),
-                   screened_best=float(scores[best]))
+    final = robust_force_closure(
+        grasps[best], surface, sigma=sigma, rng=streams[2], trials=trials, closure=closure, com=com
+    ).fraction
+    return Ceiling(fraction=final, contacts=grasps[best], candidates=len(grasps), screened_best=float(scores[best]))

@@ -11,8 +11,16 @@ import numpy as np
 
 from quickgrasp.errors import InputError
 
-__all__ = ["TriangleMesh", "load_mesh", "sample_surface", "cup_mesh", "ycb_root", "ycb_objects", "ycb_mesh_path",
-           "ycb_metadata"]
+__all__ = [
+    "TriangleMesh",
+    "load_mesh",
+    "sample_surface",
+    "cup_mesh",
+    "ycb_root",
+    "ycb_objects",
+    "ycb_mesh_path",
+    "ycb_metadata",
+]
 
 
 @dataclass(frozen=True)
@@ -105,16 +113,17 @@ def cup_mesh(radius: float = 0.03, height: float = 0.1, wall: float = 0.001, seg
         return np.stack([r * np.cos(phi), r * np.sin(phi), np.full(n, z)], axis=1)
 
     rin = radius - wall
-    v = np.concatenate([ring(radius, 0), ring(radius, height), ring(rin, height), ring(rin, wall),
-                        [[0, 0, 0], [0, 0, wall]]])
+    v = np.concatenate(
+        [ring(radius, 0), ring(radius, height), ring(rin, height), ring(rin, wall), [[0, 0, 0], [0, 0, wall]]]
+    )
     o0, o1, i1, i0, c0, c1 = 0, n, 2 * n, 3 * n, 4 * n, 4 * n + 1
     faces = []
     for a in range(n):
         b = (a + 1) % n
-        faces += [[o0 + a, o0 + b, o1 + b], [o0 + a, o1 + b, o1 + a]]      # outer wall, facing out
-        faces += [[i0 + a, i1 + b, i0 + b], [i0 + a, i1 + a, i1 + b]]      # inner wall, facing the axis
-        faces += [[o1 + a, o1 + b, i1 + b], [o1 + a, i1 + b, i1 + a]]      # rim
-        faces += [[c0, o0 + b, o0 + a], [c1, i0 + a, i0 + b]]              # base, below and inside
+        faces += [[o0 + a, o0 + b, o1 + b], [o0 + a, o1 + b, o1 + a]]  # outer wall, facing out
+        faces += [[i0 + a, i1 + b, i0 + b], [i0 + a, i1 + a, i1 + b]]  # inner wall, facing the axis
+        faces += [[o1 + a, o1 + b, i1 + b], [o1 + a, i1 + b, i1 + a]]  # rim
+        faces += [[c0, o0 + b, o0 + a], [c1, i0 + a, i0 + b]]  # base, below and inside
     return TriangleMesh(v.astype(float), np.asarray(faces, dtype=np.int64))
 
 
@@ -149,7 +158,8 @@ def ycb_mesh_path(object_id: str, root: str | Path | None = None) -> Path:
         known = ycb_objects(root)
         raise InputError(
             f"YCB object {object_id!r} has no mesh under {root}; "
-            f"known: {', '.join(known) or 'none (set QUICKGRASP_YCB or run scripts/fetch_ycb.py)'}")
+            f"known: {', '.join(known) or 'none (set QUICKGRASP_YCB or run scripts/fetch_ycb.py)'}"
+        )
     return path
 
 

@@ -56,8 +56,9 @@ class _Clock:
         return {**self.times, "total": (time.perf_counter() - self.start) * 1e3}
 
 
-def _contact_set(points: np.ndarray, normals: np.ndarray, model: str, gripper: GripperSpec,
-                 lateral: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, str]:
+def _contact_set(
+    points: np.ndarray, normals: np.ndarray, model: str, gripper: GripperSpec, lateral: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray, str]:
     """Expand (C, 2, 3) contacts to the contact model: pinch3 -> 3 point contacts on the
     tangent plane of contact 2 (for costs before a pose is known)."""
     if model != "pinch3":
@@ -67,8 +68,9 @@ def _contact_set(points: np.ndarray, normals: np.ndarray, model: str, gripper: G
     return p, n, "point"
 
 
-def _pinch_contacts(points: np.ndarray, normals: np.ndarray, lateral: np.ndarray, gripper: GripperSpec,
-                    cloud: Cloud) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _pinch_contacts(
+    points: np.ndarray, normals: np.ndarray, lateral: np.ndarray, gripper: GripperSpec, cloud: Cloud
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Finger A at contact 1; B and C ``pinch_spacing`` apart along ``lateral`` around
     contact 2, snapped to the nearest cloud points (on a curved surface they touch it off
     the tangent plane), with the mean normal of each point's neighbourhood.
@@ -79,21 +81,22 @@ def _pinch_contacts(points: np.ndarray, normals: np.ndarray, lateral: np.ndarray
     p, n = pinch3_contacts(points[None], normals[None], lateral[None], gripper.pinch_spacing)
     p, n = p[0], n[0]
     _, near = cloud.tree.query(p[1:])
-    nb = cloud.neighbors[near, :min(8, cloud.neighbors.shape[1])]
+    nb = cloud.neighbors[near, : min(8, cloud.neighbors.shape[1])]
     smooth = cloud.normals[nb].sum(axis=1)
     p[1:] = cloud.points[near]
     n[1:] = -smooth / np.linalg.norm(smooth, axis=1, keepdims=True)
     return p, n, near
 
 
-def _on_patch(contact: np.ndarray, label: int, gripper: GripperSpec, cloud: Cloud,
-              patches: Patches) -> Callable[[np.ndarray], np.ndarray]:
+def _on_patch(
+    contact: np.ndarray, label: int, gripper: GripperSpec, cloud: Cloud, patches: Patches
+) -> Callable[[np.ndarray], np.ndarray]:
     """Approach filter for a pinch: (S, 3, 3) TCP rotations -> (S,) bool, True where both
     fingers B and C (``pinch_spacing`` apart along TCP y around ``contact``) land on the
     patch ``label``."""
 
     def allow(frames: np.ndarray) -> np.ndarray:
-        offset = 0.5 * gripper.pinch_spacing * frames[:, :, 1]          # (S, 3)
+        offset = 0.5 * gripper.pinch_spacing * frames[:, :, 1]  # (S, 3)
         _, near = cloud.tree.query(np.concatenate([contact + offset, contact - offset]))
         return np.all((patches.labels[near] == label).reshape(2, -1), axis=0)
 
@@ -112,10 +115,16 @@ def _default_lateral(points: np.ndarray, config: PlannerConfig) -> np.ndarray:
     return np.cross(z, x)
 
 
-def plan(points: npt.ArrayLike, *, config: PlannerConfig = PlannerConfig(),
-         gripper: str | GripperSpec = "2f85", normals: npt.ArrayLike | None = None,
-         confidence: npt.ArrayLike | None = None, com: npt.ArrayLike | None = None,
-         viewpoint: npt.ArrayLike | None = None) -> GraspPlan:
+def plan(
+    points: npt.ArrayLike,
+    *,
+    config: PlannerConfig = PlannerConfig(),
+    gripper: str | GripperSpec = "2f85",
+    normals: npt.ArrayLike | None = None,
+    confidence: npt.ArrayLike | None = None,
+    com: npt.ArrayLike | None = None,
+    viewpoint: npt.ArrayLike | None = None,
+) -> GraspPlan:
     """Plan ranked antipodal grasps on an object cloud. Deterministic: no randomness at all.
 
     Args:
@@ -134,23 +143,31 @@ def plan(points: npt.ArrayLike, *, config: PlannerConfig = PlannerConfig(),
     Raises:
         InputError: the cloud is unusable (the message names the problem and the fix).
     """
-    return plan_with_details(points, config=config, gripper=gripper, normals=normals,
-                             confidence=confidence, com=com, viewpoint=viewpoint)[0]
+    return plan_with_details(
+        points, config=config, gripper=gripper, normals=normals, confidence=confidence, com=com, viewpoint=viewpoint
+    )[0]
 
 
-def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerConfig(),
-                      gripper: str | GripperSpec = "2f85", normals: npt.ArrayLike | None = None,
-                      confidence: npt.ArrayLike | None = None, com: npt.ArrayLike | None = None,
-                      viewpoint: npt.ArrayLike | None = None) -> tuple[GraspPlan, PlanDetails]:
+def plan_with_details(
+    points: npt.ArrayLike,
+    *,
+    config: PlannerConfig = PlannerConfig(),
+    gripper: str | GripperSpec = "2f85",
+    normals: npt.ArrayLike | None = None,
+    confidence: npt.ArrayLike | None = None,
+    com: npt.ArrayLike | None = None,
+    viewpoint: npt.ArrayLike | None = None,
+) -> tuple[GraspPlan, PlanDetails]:
     """:func:`plan`, also returning the prepared cloud, the patches and the candidates."""
     clock = _Clock()
     if not isinstance(config, PlannerConfig):
-        raise ConfigTypeError(f"config must be a PlannerConfig (quickgrasp.PlannerConfig(...) or "
-                              f"load_config(path)), got {type(config).__name__}")
+        raise ConfigTypeError(
+            f"config must be a PlannerConfig (quickgrasp.PlannerConfig(...) or "
+            f"load_config(path)), got {type(config).__name__}"
+        )
     spec = get_gripper(gripper)
     model = spec.contact_model if config.contact_model == "auto" else config.contact_model
-    cloud = prepare_cloud(points, normals=normals, confidence=confidence, com=com,
-                          viewpoint=viewpoint, config=config)
+    cloud = prepare_cloud(points, normals=normals, confidence=confidence, com=com, viewpoint=viewpoint, config=config)
     clock.lap("preprocess")
     patches = soft_region_growing(cloud, config)
     clock.lap("segment")
@@ -160,22 +177,37 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     rejections = dict(cands.rejections)
     torque_length = config.torque_length or cloud.radius
     stats = {
-        "points_in": cloud.n_input, "points": len(cloud), "voxel": cloud.voxel,
-        "patches": len(patches), "pairs": cands.n_pairs, "candidates": len(cands),
-        "com": cloud.com, "contact_model": model, "cost": config.cost,
+        "points_in": cloud.n_input,
+        "points": len(cloud),
+        "voxel": cloud.voxel,
+        "patches": len(patches),
+        "pairs": cands.n_pairs,
+        "candidates": len(cands),
+        "com": cloud.com,
+        "contact_model": model,
+        "cost": config.cost,
         "torque_length": torque_length,
     }
     k = 3 if model == "pinch3" else 2
 
-    def finish(status: Status, reason: str, grasps: Grasps,
-               cause: Cause | None = None) -> tuple[GraspPlan, PlanDetails]:
+    def finish(
+        status: Status, reason: str, grasps: Grasps, cause: Cause | None = None
+    ) -> tuple[GraspPlan, PlanDetails]:
         clock.lap("pose")
         if cause not in (None, Cause.ONE_SIDED, Cause.TOO_WIDE) and one_sided(cloud, viewpoint):
             # Whatever filter removed the last candidate, the missing far side is the cause.
             reason = f"{ONE_SIDED_REASON} ({reason})"
             cause = Cause.ONE_SIDED
-        return GraspPlan(status=status, reason=reason, grasps=grasps, rejections=rejections,
-                         timing_ms=clock.total(), stats=stats, gripper=spec.name, cause=cause), details
+        return GraspPlan(
+            status=status,
+            reason=reason,
+            grasps=grasps,
+            rejections=rejections,
+            timing_ms=clock.total(),
+            stats=stats,
+            gripper=spec.name,
+            cause=cause,
+        ), details
 
     if len(cands) == 0:
         reason, cause = _no_candidate_reason(cloud, patches, cands, spec)
@@ -186,13 +218,22 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     rejections["outside_friction_cone"] = int((~antipodal).sum())
     idx = np.flatnonzero(antipodal)
     if len(idx) == 0:
-        return finish(Status.NO_GRASP,
-                      f"{len(cands)} candidate contact pairs, none with the contact line inside "
-                      f"both friction cones (mu = {config.friction})", Grasps.empty(k), Cause.FRICTION_CONE)
+        return finish(
+            Status.NO_GRASP,
+            f"{len(cands)} candidate contact pairs, none with the contact line inside "
+            f"both friction cones (mu = {config.friction})",
+            Grasps.empty(k),
+            Cause.FRICTION_CONE,
+        )
     c_pts, c_nrm = cands.points[idx], cands.normals[idx]
-    kwargs = dict(com=cloud.com, friction=config.friction, torsion=config.torsion,
-                  facets=config.cone_facets, torque_length=torque_length,
-                  magnitude=config.force_magnitude)
+    kwargs = dict(
+        com=cloud.com,
+        friction=config.friction,
+        torsion=config.torsion,
+        facets=config.cone_facets,
+        torque_length=torque_length,
+        magnitude=config.force_magnitude,
+    )
     # The stability cost discriminates only with two hard point contacts: with soft
     # fingers or the pinch every force-closure grasp balances every pure force at the COM
     # and all costs are 0. So the cost uses point contacts unless asked otherwise; the
@@ -209,13 +250,22 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     cos1, cos2 = np.sum(c_nrm[:, 0] * line, axis=1), np.sum(-c_nrm[:, 1] * line, axis=1)
     angle = np.arccos(np.clip(np.minimum(cos1, cos2), -1.0, 1.0))
     conf = cands.confidence[idx]
-    score = (cost + config.confidence_weight * (1.0 - conf)
-             + config.alignment_weight * (angle / np.arctan(config.friction)) ** 2)
+    score = (
+        cost
+        + config.confidence_weight * (1.0 - conf)
+        + config.alignment_weight * (angle / np.arctan(config.friction)) ** 2
+    )
     if config.robustness_weight > 0 and config.robustness_sigma > 0:
         score = score + config.robustness_weight * predicted_loss(
-            cloud, c_pts, line, config, spec.pinch_spacing if model == "pinch3" else 0.0)
-    order = rank(score, cands.overlap_area[idx], np.linalg.norm(c_pts.mean(axis=1) - cloud.com, axis=1),
-                 2.0 - cos1 - cos2, config.rank_tolerance)
+            cloud, c_pts, line, config, spec.pinch_spacing if model == "pinch3" else 0.0
+        )
+    order = rank(
+        score,
+        cands.overlap_area[idx],
+        np.linalg.norm(c_pts.mean(axis=1) - cloud.com, axis=1),
+        2.0 - cos1 - cos2,
+        config.rank_tolerance,
+    )
     clock.lap("quality")
 
     plane = support_height(cloud, config)
@@ -224,8 +274,14 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
         d = cloud.com - np.asarray(viewpoint, dtype=float)
         sensor_dir = d / max(np.linalg.norm(d), 1e-12)
     fc_model = "point" if model == "pinch3" else model
-    fc_kwargs = dict(com=cloud.com, model=fc_model, friction=config.friction, torsion=config.torsion,
-                     facets=config.cone_facets, torque_length=torque_length)
+    fc_kwargs = dict(
+        com=cloud.com,
+        model=fc_model,
+        friction=config.friction,
+        torsion=config.torsion,
+        facets=config.cone_facets,
+        torque_length=torque_length,
+    )
     poses: dict[int, np.ndarray] = {}
     contact_sets: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     rejections["collision"] = 0
@@ -246,7 +302,7 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     blocked: set[int] = set()
     # Approach rotations of every candidate at once (one batch instead of one call each).
     all_frames = approach_frames(line, up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir)
-    for strict in ((True, False) if model == "pinch3" else (True,)):
+    for strict in (True, False) if model == "pinch3" else (True,):
         examined = 0
         for o in order:
             o = int(o)
@@ -257,10 +313,17 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
             examined += 1
             allow = None
             if model == "pinch3" and strict:
-                allow = _on_patch(c_pts[o][1], int(patches.labels[cands.point_index[idx[o], 1]]),
-                                  spec, cloud, patches)
-            pose, why = find_pose(cloud, c_pts[o], spec, config, sensor_dir=sensor_dir,
-                                  plane_height=plane, allow=allow, frames=all_frames[o])
+                allow = _on_patch(c_pts[o][1], int(patches.labels[cands.point_index[idx[o], 1]]), spec, cloud, patches)
+            pose, why = find_pose(
+                cloud,
+                c_pts[o],
+                spec,
+                config,
+                sensor_dir=sensor_dir,
+                plane_height=plane,
+                allow=allow,
+                frames=all_frames[o],
+            )
             if pose is None:
                 if strict:
                     rejections["pinch_off_patch" if why == "refused" else why] += 1
@@ -280,15 +343,21 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
                 break
         if tiers[0]:
             break
-    chosen = [o for tier in tiers for o in tier][:config.max_grasps]
+    chosen = [o for tier in tiers for o in tier][: config.max_grasps]
     if not chosen:
-        off = (f", or fingers B and C leave the contact patch ({rejections['pinch_off_patch']})"
-               if model == "pinch3" else "")
-        return finish(Status.NO_GRASP,
-                      f"{len(idx)} force-closure contact pairs, but the gripper collides with the "
-                      f"cloud ({rejections['collision']}) or the support plane "
-                      f"({rejections['support_plane']}){off} at every approach", Grasps.empty(k),
-                      _pose_cause(rejections))
+        off = (
+            f", or fingers B and C leave the contact patch ({rejections['pinch_off_patch']})"
+            if model == "pinch3"
+            else ""
+        )
+        return finish(
+            Status.NO_GRASP,
+            f"{len(idx)} force-closure contact pairs, but the gripper collides with the "
+            f"cloud ({rejections['collision']}) or the support plane "
+            f"({rejections['support_plane']}){off} at every approach",
+            Grasps.empty(k),
+            _pose_cause(rejections),
+        )
 
     sel = np.asarray(chosen)
     pose_arr = np.stack([poses[o] for o in chosen])
@@ -303,7 +372,7 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     # Where the closing pads first meet the surface: the outer face of a wall thinner than
     # the voxel, not its averaged middle. The TCP moves with the midpoint along the closing axis.
     x_axis = pose_arr[:, :3, 0]
-    offset = outer_face(cloud, g_idx.ravel(), -g_nrm.reshape(-1, 3)).reshape(g_idx.shape)   # (M, k)
+    offset = outer_face(cloud, g_idx.ravel(), -g_nrm.reshape(-1, 3)).reshape(g_idx.shape)  # (M, k)
     # Each pad travels along the closing axis (finger 1 / A along +x, the others along -x):
     # it meets the outer face offset / cos(normal, axis) earlier.
     cos = np.abs(np.einsum("mkj,mj->mk", g_nrm, x_axis))
@@ -315,21 +384,29 @@ def plan_with_details(points: npt.ArrayLike, *, config: PlannerConfig = PlannerC
     closure_flags = {
         "nguyen": closure.nguyen(c_pts[sel], c_nrm[sel], friction=config.friction),
         "hull": closure.hull(g_pts, g_nrm, **fc_kwargs),
-        "svd": closure.svd_rule(g_pts, g_nrm, com=cloud.com, model=fc_model,
-                                threshold=config.svd_threshold),
+        "svd": closure.svd_rule(g_pts, g_nrm, com=cloud.com, model=fc_model, threshold=config.svd_threshold),
     }
     widths = np.linalg.norm(c_pts[sel, 1] - c_pts[sel, 0], axis=1) + widen
-    grasps = Grasps(contacts=g_pts, normals=g_nrm, widths=widths, poses=pose_arr, costs=g_cost,
-                    scores=score[sel],
-                    residuals=g_res, closure=closure_flags, confidence=conf[sel],
-                    patches=cands.pairs[idx[sel]])
-    reason = (f"best of {len(idx)} force-closure contact pairs from {cands.n_pairs} patch pairs: "
-              f"width {widths[0] * 1000:.1f} mm, cost {g_cost[0]:.3g}")
+    grasps = Grasps(
+        contacts=g_pts,
+        normals=g_nrm,
+        widths=widths,
+        poses=pose_arr,
+        costs=g_cost,
+        scores=score[sel],
+        residuals=g_res,
+        closure=closure_flags,
+        confidence=conf[sel],
+        patches=cands.pairs[idx[sel]],
+    )
+    reason = (
+        f"best of {len(idx)} force-closure contact pairs from {cands.n_pairs} patch pairs: "
+        f"width {widths[0] * 1000:.1f} mm, cost {g_cost[0]:.3g}"
+    )
     return finish(Status.OK, reason, grasps)
 
 
-def rank(score: np.ndarray, area: np.ndarray, offset: np.ndarray, misalign: np.ndarray,
-         tolerance: float) -> np.ndarray:
+def rank(score: np.ndarray, area: np.ndarray, offset: np.ndarray, misalign: np.ndarray, tolerance: float) -> np.ndarray:
     """Ranking with a tolerance band: repeatedly take the candidates whose score is within
     ``tolerance`` of the best remaining one and order them by a geometric key, larger
     overlap area first (a bigger face forgives contact errors), then the midpoint nearer
@@ -360,8 +437,9 @@ def rank(score: np.ndarray, area: np.ndarray, offset: np.ndarray, misalign: np.n
     return np.concatenate(out)
 
 
-def predicted_loss(cloud: Cloud, contacts: np.ndarray, line: np.ndarray, config: PlannerConfig,
-                   spacing: float = 0.0) -> np.ndarray:
+def predicted_loss(
+    cloud: Cloud, contacts: np.ndarray, line: np.ndarray, config: PlannerConfig, spacing: float = 0.0
+) -> np.ndarray:
     """Predicted probability that a grasp loses force closure when each contact moves by
     ``N(0, s^2 I)``, ``s = config.robustness_sigma`` (what robust force closure measures).
 
@@ -429,8 +507,8 @@ def one_sided(cloud: Cloud, viewpoint: npt.ArrayLike | None) -> bool:
     helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     u = np.cross(axis, helper)
     u /= np.linalg.norm(u)
-    frame = np.stack([u, np.cross(axis, u)], axis=1)                     # image-plane axes
-    uv = (ray / depth[:, None]) @ frame * float(np.median(depth))        # [m] at the object's range
+    frame = np.stack([u, np.cross(axis, u)], axis=1)  # image-plane axes
+    uv = (ray / depth[:, None]) @ frame * float(np.median(depth))  # [m] at the object's range
     cells = np.floor((uv - uv.min(axis=0)) / (2.0 * cloud.voxel)).astype(np.int64)
     key = cells[:, 0] * (int(cells[:, 1].max()) + 1) + cells[:, 1]
     order = np.lexsort((depth, key))
@@ -446,22 +524,28 @@ def one_sided(cloud: Cloud, viewpoint: npt.ArrayLike | None) -> bool:
 
 def _pose_cause(rejections: dict[str, int]) -> Cause:
     """The filter that removed most candidates at the pose stage."""
-    counts = {Cause.COLLISION: rejections.get("collision", 0),
-              Cause.SUPPORT_PLANE: rejections.get("support_plane", 0),
-              Cause.PINCH_OFF_PATCH: rejections.get("pinch_off_patch", 0)}
+    counts = {
+        Cause.COLLISION: rejections.get("collision", 0),
+        Cause.SUPPORT_PLANE: rejections.get("support_plane", 0),
+        Cause.PINCH_OFF_PATCH: rejections.get("pinch_off_patch", 0),
+    }
     return max(counts, key=lambda c: counts[c])  # first of equal counts: collision
 
 
-def _no_candidate_reason(cloud: Cloud, patches: Patches, cands: Candidates,
-                         gripper: GripperSpec) -> tuple[str, Cause]:
+def _no_candidate_reason(cloud: Cloud, patches: Patches, cands: Candidates, gripper: GripperSpec) -> tuple[str, Cause]:
     r = cands.rejections
     if len(patches) < 2:
-        return (f"soft region growing found {len(patches)} planar patch(es) on {len(cloud)} points; "
-                "a grasp needs two opposite patches (is the cloud complete?)", Cause.TOO_FEW_PATCHES)
+        return (
+            f"soft region growing found {len(patches)} planar patch(es) on {len(cloud)} points; "
+            "a grasp needs two opposite patches (is the cloud complete?)",
+            Cause.TOO_FEW_PATCHES,
+        )
     extent = cloud.extent
     if r.get("too_wide", 0) and np.min(extent) > gripper.max_opening - gripper.clearance:
-        return (f"the object is wider than the {gripper.name} opening everywhere: its smallest extent "
-                f"is {np.min(extent) * 1000:.0f} mm, the gripper opens {gripper.max_opening * 1000:.0f} mm",
-                Cause.TOO_WIDE)
+        return (
+            f"the object is wider than the {gripper.name} opening everywhere: its smallest extent "
+            f"is {np.min(extent) * 1000:.0f} mm, the gripper opens {gripper.max_opening * 1000:.0f} mm",
+            Cause.TOO_WIDE,
+        )
     parts = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in r.items() if v)
     return f"no anti-parallel, overlapping patch pair fits the {gripper.name} ({parts})", Cause.NO_PATCH_PAIR

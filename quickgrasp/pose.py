@@ -28,8 +28,12 @@ def gripper_boxes(gripper: GripperSpec, width: float, sweep_gap: float = 0.004) 
     hy = 0.5 * gripper.pad_width
     tip = 0.5 * gripper.pad_height
     back = -gripper.finger_length
-    palm = np.array([[-0.5 * gripper.palm_width, -0.5 * gripper.palm_depth, back - gripper.palm_height],
-                     [0.5 * gripper.palm_width, 0.5 * gripper.palm_depth, back]])
+    palm = np.array(
+        [
+            [-0.5 * gripper.palm_width, -0.5 * gripper.palm_depth, back - gripper.palm_height],
+            [0.5 * gripper.palm_width, 0.5 * gripper.palm_depth, back],
+        ]
+    )
     # In a pinch, fingers B and C sit side by side along y on the +x side.
     hy2 = 0.5 * (gripper.pad_width + gripper.pinch_spacing)
     left = np.array([[-outer, -hy, back], [-inner, hy, tip]])
@@ -45,8 +49,9 @@ def gripper_boxes(gripper: GripperSpec, width: float, sweep_gap: float = 0.004) 
     return np.stack(boxes)
 
 
-def approach_frames(closing: npt.ArrayLike, *, up: npt.ArrayLike, steps: int,
-                    sensor_dir: npt.ArrayLike | None = None) -> np.ndarray:
+def approach_frames(
+    closing: npt.ArrayLike, *, up: npt.ArrayLike, steps: int, sensor_dir: npt.ArrayLike | None = None
+) -> np.ndarray:
     """Candidate TCP rotations for one closing axis (or a batch), most preferred first.
 
     Approach directions z are ``steps`` evenly spaced directions orthogonal to the closing
@@ -93,10 +98,17 @@ def support_height(cloud: Cloud, config: PlannerConfig) -> float | None:
     return float(np.min(cloud.points @ np.asarray(config.up)))
 
 
-def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: PlannerConfig, *,
-              sensor_dir: np.ndarray | None = None, plane_height: float | None = None,
-              allow: Callable[[np.ndarray], np.ndarray] | None = None,
-              frames: np.ndarray | None = None) -> tuple[np.ndarray | None, str]:
+def find_pose(
+    cloud: Cloud,
+    contacts: np.ndarray,
+    gripper: GripperSpec,
+    config: PlannerConfig,
+    *,
+    sensor_dir: np.ndarray | None = None,
+    plane_height: float | None = None,
+    allow: Callable[[np.ndarray], np.ndarray] | None = None,
+    frames: np.ndarray | None = None,
+) -> tuple[np.ndarray | None, str]:
     """First collision-free TCP pose for a contact pair.
 
     The TCP is the pad centre midway between the fingers; it sits at the contacts'
@@ -126,7 +138,7 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
         frames = approach_frames(x, up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir)
     corners = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)])
     box_corners = np.stack([np.where(corners == 0, boxes[b, 0], boxes[b, 1]) for b in range(3)])
-    box_corners = box_corners.reshape(-1, 3)                       # (24, 3) fingers + palm, TCP frame
+    box_corners = box_corners.reshape(-1, 3)  # (24, 3) fingers + palm, TCP frame
     up = np.asarray(config.up)
     # The contact may sit between the pad centre and 2 mm from the fingertip, so a low
     # contact (a flat object on a table) lets the TCP back off along the approach.
@@ -135,9 +147,9 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
     # closings): the back-off each approach needs, or inf.
     shifts = np.zeros(len(frames))
     if plane_height is not None:
-        heights = np.einsum("kc,sjc,j->sk", box_corners, frames, up) + origin @ up   # (S, 24)
+        heights = np.einsum("kc,sjc,j->sk", box_corners, frames, up) + origin @ up  # (S, 24)
         need = plane_height + config.support_margin - heights.min(axis=1)
-        climb = -(frames[:, :, 2] @ up)                 # height gained per metre of back-off
+        climb = -(frames[:, :, 2] @ up)  # height gained per metre of back-off
         with np.errstate(divide="ignore", invalid="ignore"):
             shifts = np.where(need > 0, np.where(climb > 1e-6, need / climb, np.inf), 0.0)
     above = shifts <= max_shift
@@ -169,7 +181,7 @@ def find_pose(cloud: Cloud, contacts: np.ndarray, gripper: GripperSpec, config: 
         for b, members in enumerate(slabs):
             if len(members) == 0:
                 continue
-            yz = local_pts[members] @ rot[:, 1:]                    # TCP (y, z) of the slab's points
+            yz = local_pts[members] @ rot[:, 1:]  # TCP (y, z) of the slab's points
             zz = yz[:, 1] + shift
             if np.any((yz[:, 0] > lo[b, 1]) & (yz[:, 0] < hi[b, 1]) & (zz > lo[b, 2]) & (zz < hi[b, 2])):
                 hit = True

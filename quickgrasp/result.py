@@ -79,13 +79,20 @@ class Grasps:
         return int(self.widths.shape[0])
 
     @staticmethod
-    def empty(k: int = 2) -> "Grasps":
+    def empty(k: int = 2) -> Grasps:
         """No grasps (shapes kept, M = 0)."""
         return Grasps(
-            contacts=np.zeros((0, k, 3)), normals=np.zeros((0, k, 3)), widths=np.zeros(0),
-            poses=np.zeros((0, 4, 4)), costs=np.zeros(0), scores=np.zeros(0), residuals=np.zeros((0, 6)),
+            contacts=np.zeros((0, k, 3)),
+            normals=np.zeros((0, k, 3)),
+            widths=np.zeros(0),
+            poses=np.zeros((0, 4, 4)),
+            costs=np.zeros(0),
+            scores=np.zeros(0),
+            residuals=np.zeros((0, 6)),
             closure={"nguyen": np.zeros(0, bool), "hull": np.zeros(0, bool), "svd": np.zeros(0, bool)},
-            confidence=np.zeros(0), patches=np.zeros((0, 2), dtype=np.int64))
+            confidence=np.zeros(0),
+            patches=np.zeros((0, 2), dtype=np.int64),
+        )
 
 
 @dataclass(frozen=True)
@@ -125,11 +132,16 @@ class GraspPlan:
     def grasp(self, i: int) -> dict[str, Any]:
         g = self.grasps
         return {
-            "contacts": g.contacts[i], "normals": g.normals[i], "width": float(g.widths[i]),
-            "pose": g.poses[i], "cost": float(g.costs[i]), "score": float(g.scores[i]),
+            "contacts": g.contacts[i],
+            "normals": g.normals[i],
+            "width": float(g.widths[i]),
+            "pose": g.poses[i],
+            "cost": float(g.costs[i]),
+            "score": float(g.scores[i]),
             "residuals": g.residuals[i],
             "force_closure": {k: bool(v[i]) for k, v in g.closure.items()},
-            "confidence": float(g.confidence[i]), "patches": g.patches[i],
+            "confidence": float(g.confidence[i]),
+            "patches": g.patches[i],
         }
 
     def to_dict(self, *, timings: bool = True) -> dict[str, Any]:
@@ -137,19 +149,21 @@ class GraspPlan:
         grasps = []
         for i in range(len(self.grasps)):
             d = self.grasp(i)
-            grasps.append({
-                "rank": i,
-                "contacts": d["contacts"].tolist(),
-                "normals": d["normals"].tolist(),
-                "width": d["width"],
-                "pose": d["pose"].tolist(),
-                "cost": d["cost"],
-                "score": d["score"],
-                "residuals": d["residuals"].tolist(),
-                "force_closure": d["force_closure"],
-                "confidence": d["confidence"],
-                "patches": [int(x) for x in d["patches"]],
-            })
+            grasps.append(
+                {
+                    "rank": i,
+                    "contacts": d["contacts"].tolist(),
+                    "normals": d["normals"].tolist(),
+                    "width": d["width"],
+                    "pose": d["pose"].tolist(),
+                    "cost": d["cost"],
+                    "score": d["score"],
+                    "residuals": d["residuals"].tolist(),
+                    "force_closure": d["force_closure"],
+                    "confidence": d["confidence"],
+                    "patches": [int(x) for x in d["patches"]],
+                }
+            )
         out: dict[str, Any] = {
             "status": self.status.value,
             "reason": self.reason,

@@ -16,15 +16,32 @@ from quickgrasp.baselines import GPDSamplerConfig, sample_grasps
 from quickgrasp.config import PlannerConfig
 from quickgrasp.contact import pinch3_contacts
 from quickgrasp.errors import ConfigError, InputError, QuickGraspError
-from quickgrasp.evaluation import (ClosureTest, ReferenceSurface, best_achievable, reference_surface,
-                                   robust_force_closure)
+from quickgrasp.evaluation import (
+    ClosureTest,
+    ReferenceSurface,
+    best_achievable,
+    reference_surface,
+    robust_force_closure,
+)
 from quickgrasp.gripper import GripperSpec, get_gripper
 from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path, ycb_metadata, ycb_objects, ycb_root
 from quickgrasp.planner import plan
 
-__all__ = ["PAPER_TABLE1", "SIGMAS_MM", "SIGMAS_REL", "Variant", "Table1Config", "run_table1",
-           "table1_markdown", "summarize", "default_closure", "gripper_contacts", "contact_spread",
-           "midpoint_spread", "ceiling_summary"]
+__all__ = [
+    "PAPER_TABLE1",
+    "SIGMAS_MM",
+    "SIGMAS_REL",
+    "Variant",
+    "Table1Config",
+    "run_table1",
+    "table1_markdown",
+    "summarize",
+    "default_closure",
+    "gripper_contacts",
+    "contact_spread",
+    "midpoint_spread",
+    "ceiling_summary",
+]
 
 log = logging.getLogger(__name__)
 
@@ -131,8 +148,9 @@ class Table1Config:
             raise ConfigError("Table1Config sigmas must be >= 0")
 
 
-def gripper_contacts(contacts: np.ndarray, normals: np.ndarray, poses: np.ndarray,
-                     gripper: GripperSpec) -> tuple[np.ndarray, np.ndarray]:
+def gripper_contacts(
+    contacts: np.ndarray, normals: np.ndarray, poses: np.ndarray, gripper: GripperSpec
+) -> tuple[np.ndarray, np.ndarray]:
     """The contacts the gripper really makes: a pinch gripper given two contacts puts
     fingers B and C side by side along the TCP y axis at the second one.
 
@@ -186,22 +204,32 @@ def _object_seeds(seed: int, object_id: str) -> list[np.random.SeedSequence]:
     return root.spawn(6)
 
 
-def _score(contacts: np.ndarray, surface: ReferenceSurface, sigmas: Sequence[float],
-           trial_seqs: Sequence[np.random.SeedSequence], tests: dict[str, ClosureTest], trials: int,
-           com: np.ndarray) -> dict[str, list[float]]:
+def _score(
+    contacts: np.ndarray,
+    surface: ReferenceSurface,
+    sigmas: Sequence[float],
+    trial_seqs: Sequence[np.random.SeedSequence],
+    tests: dict[str, ClosureTest],
+    trials: int,
+    com: np.ndarray,
+) -> dict[str, list[float]]:
     """Robust FC per test and σ; the noise of σ_i comes from ``trial_seqs[i]`` afresh, so every
     planner and test at one σ sees the same perturbation directions."""
     out: dict[str, list[float]] = {name: [] for name in tests}
     for sigma, seq in zip(sigmas, trial_seqs):
         for name, test in tests.items():
             rng = np.random.Generator(np.random.PCG64(seq))
-            out[name].append(robust_force_closure(contacts, surface, sigma=sigma, rng=rng, trials=trials,
-                                                  closure=test, com=com).fraction)
+            out[name].append(
+                robust_force_closure(
+                    contacts, surface, sigma=sigma, rng=rng, trials=trials, closure=test, com=com
+                ).fraction
+            )
     return out
 
 
-def _evaluate_object(object_id: str, cfg: Table1Config, spec: GripperSpec, root: Path,
-                     meta: dict[str, Any]) -> dict[str, Any]:
+def _evaluate_object(
+    object_id: str, cfg: Table1Config, spec: GripperSpec, root: Path, meta: dict[str, Any]
+) -> dict[str, Any]:
     seq_cloud, seq_ref, seq_trials, seq_base, seq_ceiling, seq_resample = _object_seeds(cfg.seed, object_id)
     mesh = load_mesh(ycb_mesh_path(object_id, root))
     cloud, _, _ = sample_surface(mesh, cfg.cloud_points, np.random.Generator(np.random.PCG64(seq_cloud)))
@@ -215,18 +243,28 @@ def _evaluate_object(object_id: str, cfg: Table1Config, spec: GripperSpec, root:
     closure = cfg.closure or default_closure(spec)
     tests = {"robust_fc": closure}
     for name in cfg.extra_tests:
-        tests[f"robust_fc_{name}"] = ClosureTest(test=name, model=closure.model, friction=closure.friction,
-                                                 torsion=closure.torsion, facets=closure.facets,
-                                                 svd_threshold=closure.svd_threshold)
+        tests[f"robust_fc_{name}"] = ClosureTest(
+            test=name,
+            model=closure.model,
+            friction=closure.friction,
+            torsion=closure.torsion,
+            facets=closure.facets,
+            svd_threshold=closure.svd_threshold,
+        )
     n_mm = len(cfg.sigmas_mm)
 
     def split(scores: dict[str, list[float]]) -> dict[str, Any]:
         return {"mm": {k: v[:n_mm] for k, v in scores.items()}, "rel": {k: v[n_mm:] for k, v in scores.items()}}
 
     result: dict[str, Any] = {
-        "object": object_id, "name": PAPER_TABLE1.get(object_id, {}).get("name", object_id),
-        "com": com.tolist(), "com_source": "objects.json center_mass_m" if com_given is not None else "cloud centroid",
-        "bbox_diagonal_m": diag, "sigmas_m": sigmas, "ours": {}, "baseline": {},
+        "object": object_id,
+        "name": PAPER_TABLE1.get(object_id, {}).get("name", object_id),
+        "com": com.tolist(),
+        "com_source": "objects.json center_mass_m" if com_given is not None else "cloud centroid",
+        "bbox_diagonal_m": diag,
+        "sigmas_m": sigmas,
+        "ours": {},
+        "baseline": {},
     }
     for number, variant in enumerate(cfg.variants):
         # The stress σ (relative) only for the headline variant: the variant table is in mm.
@@ -244,9 +282,17 @@ def _evaluate_object(object_id: str, cfg: Table1Config, spec: GripperSpec, root:
         except QuickGraspError as exc:  # recorded, not fatal: the table shows which object and why
             log.warning("%s: planner error: %s", object_id, exc)
             result["ours"][variant.name] = {
-                "plan_ms": None, "status": "error", "reason": str(exc), "contact_model": None,
-                "cost": variant.config.cost, "repeatable": None, "spread_m": None, "contacts": None,
-                "mm": {k: None for k in tests}, "rel": {k: None for k in tests}}
+                "plan_ms": None,
+                "status": "error",
+                "reason": str(exc),
+                "contact_model": None,
+                "cost": variant.config.cost,
+                "repeatable": None,
+                "spread_m": None,
+                "contacts": None,
+                "mm": {k: None for k in tests},
+                "rel": {k: None for k in tests},
+            }
             continue
         entry["plan_ms"] = float(np.median(times))
         entry["plan_ms_runs"] = times
@@ -255,9 +301,14 @@ def _evaluate_object(object_id: str, cfg: Table1Config, spec: GripperSpec, root:
         entry["contact_model"] = plan0.stats.get("contact_model")
         entry["cost"] = variant.config.cost
         if not plan0.ok:
-            entry.update(repeatable=None, spread_m=None, contacts=None,
-                         rejections={k: int(v) for k, v in plan0.rejections.items()},
-                         mm={k: None for k in tests}, rel={k: None for k in tests})
+            entry.update(
+                repeatable=None,
+                spread_m=None,
+                contacts=None,
+                rejections={k: int(v) for k, v in plan0.rejections.items()},
+                mm={k: None for k in tests},
+                rel={k: None for k in tests},
+            )
         else:
             entry["repeatable"] = len(tops) == cfg.runs and all(np.array_equal(t, tops[0]) for t in tops)
             entry["spread_m"] = contact_spread(tops)
@@ -278,8 +329,12 @@ def _evaluate_object(object_id: str, cfg: Table1Config, spec: GripperSpec, root:
             top = b.grasps.contacts[0]
             base_tops.append(top)
             base_scores.append(_score(top, surface, sigmas, trial_seqs, tests, cfg.trials, com))
-    entry = {"plan_ms": float(np.median(base_times)) if base_times else None, "plan_ms_runs": base_times,
-             "found": len(base_tops), "runs": cfg.runs}
+    entry = {
+        "plan_ms": float(np.median(base_times)) if base_times else None,
+        "plan_ms_runs": base_times,
+        "found": len(base_tops),
+        "runs": cfg.runs,
+    }
     if base_tops:
         entry["repeatable"] = len(base_tops) == cfg.runs and all(np.array_equal(t, base_tops[0]) for t in base_tops)
         entry["spread_m"] = contact_spread(base_tops)
@@ -294,17 +349,26 @@ def _evaluate_object(object_id: str, cfg: Table1Config, spec: GripperSpec, root:
         sig_mm = sigmas[:n_mm]
         best = []
         for sigma, seq in zip(sig_mm, seq_ceiling.spawn(len(sig_mm))):
-            c = best_achievable(surface, sigma=sigma, rng=np.random.Generator(np.random.PCG64(seq)),
-                                max_width=spec.max_opening - spec.clearance, closure=closure,
-                                pinch_spacing=spec.pinch_spacing if spec.contact_model == "pinch3" else 0.0,
-                                samples=cfg.ceiling_samples, trials=cfg.trials, com=com)
+            c = best_achievable(
+                surface,
+                sigma=sigma,
+                rng=np.random.Generator(np.random.PCG64(seq)),
+                max_width=spec.max_opening - spec.clearance,
+                closure=closure,
+                pinch_spacing=spec.pinch_spacing if spec.contact_model == "pinch3" else 0.0,
+                samples=cfg.ceiling_samples,
+                trials=cfg.trials,
+                com=com,
+            )
             best.append({"fraction": c.fraction, "contacts": c.contacts.tolist(), "candidates": c.candidates})
         result["best_achievable"] = {"mm": [b["fraction"] for b in best], "detail": best}
     if cfg.resamples:
         main_cfg = cfg.variants[0].config
         stab: dict[str, Any] = {}
-        clouds = [sample_surface(mesh, cfg.cloud_points, np.random.Generator(np.random.PCG64(q)))[0]
-                  for q in seq_resample.spawn(cfg.resamples)]
+        clouds = [
+            sample_surface(mesh, cfg.cloud_points, np.random.Generator(np.random.PCG64(q)))[0]
+            for q in seq_resample.spawn(cfg.resamples)
+        ]
         for label, support in (("floating", "none"), ("table", "auto")):
             tops = []
             for pts in clouds:
@@ -315,14 +379,18 @@ def _evaluate_object(object_id: str, cfg: Table1Config, spec: GripperSpec, root:
                 if p.ok:
                     c, _ = gripper_contacts(p.grasps.contacts[:1], p.grasps.normals[:1], p.grasps.poses[:1], spec)
                     tops.append(c[0])
-            stab[label] = {"found": len(tops), "runs": cfg.resamples,
-                           "spread_m": midpoint_spread(tops) if tops else None}
+            stab[label] = {
+                "found": len(tops),
+                "runs": cfg.resamples,
+                "spread_m": midpoint_spread(tops) if tops else None,
+            }
         result["resampled"] = stab
     return result
 
 
-def run_table1(config: Table1Config = Table1Config(), *,
-               progress: Callable[[Iterable[str]], Iterable[str]] | None = None) -> dict[str, Any]:
+def run_table1(
+    config: Table1Config = Table1Config(), *, progress: Callable[[Iterable[str]], Iterable[str]] | None = None
+) -> dict[str, Any]:
     """Run Table I: for every object, plan with our planner (each variant, ``runs`` identical
     calls) and the GPD-style sampler (``runs`` seeds), then score each top grasp's robust
     force closure at every σ.
@@ -351,30 +419,45 @@ def run_table1(config: Table1Config = Table1Config(), *,
     iterator: Iterable[str] = progress(objects) if progress else objects
     rows = [_evaluate_object(o, config, spec, root, meta) for o in iterator]
     setup = {
-        "gripper": spec.name, "max_opening_m": spec.max_opening, "contact_model_eval": closure.model,
-        "closure_test": closure.test, "closure": closure.label, "extra_tests": list(config.extra_tests),
-        "friction": closure.friction, "sigmas_mm": list(config.sigmas_mm), "sigmas_rel": list(config.sigmas_rel),
-        "trials": config.trials, "runs": config.runs, "cloud_points": config.cloud_points,
-        "reference_points": config.reference_points, "seed": config.seed,
-        "variants": {v.name: {"cost": v.config.cost, "contact_model": v.config.contact_model}
-                     for v in config.variants},
+        "gripper": spec.name,
+        "max_opening_m": spec.max_opening,
+        "contact_model_eval": closure.model,
+        "closure_test": closure.test,
+        "closure": closure.label,
+        "extra_tests": list(config.extra_tests),
+        "friction": closure.friction,
+        "sigmas_mm": list(config.sigmas_mm),
+        "sigmas_rel": list(config.sigmas_rel),
+        "trials": config.trials,
+        "runs": config.runs,
+        "cloud_points": config.cloud_points,
+        "reference_points": config.reference_points,
+        "seed": config.seed,
+        "variants": {v.name: {"cost": v.config.cost, "contact_model": v.config.contact_model} for v in config.variants},
         "baseline": "GPD-style geometric sampler (GPD candidate generation + antipodal score, no CNN)",
         "baseline_samples": config.baseline.num_samples,
-        "support_plane": {"ours": config.variants[0].config.support_plane,
-                          "baseline": config.baseline.preprocess.support_plane},
-        "paper": PAPER_TABLE1, "wall_s": time.perf_counter() - t0,
-        "ceiling": config.ceiling, "ceiling_samples": config.ceiling_samples, "resamples": config.resamples,
+        "support_plane": {
+            "ours": config.variants[0].config.support_plane,
+            "baseline": config.baseline.preprocess.support_plane,
+        },
+        "paper": PAPER_TABLE1,
+        "wall_s": time.perf_counter() - t0,
+        "ceiling": config.ceiling,
+        "ceiling_samples": config.ceiling_samples,
+        "resamples": config.resamples,
     }
     result = {"setup": setup, "objects": rows}
-    result["summary"] = {t: summarize(result, test=t)
-                         for t in ["robust_fc"] + [f"robust_fc_{e}" for e in config.extra_tests]}
+    result["summary"] = {
+        t: summarize(result, test=t) for t in ["robust_fc"] + [f"robust_fc_{e}" for e in config.extra_tests]
+    }
     if config.ceiling:
         result["summary"]["ceiling"] = ceiling_summary(result)
     return result
 
 
-def ceiling_summary(result: dict[str, Any], *, variant: str | None = None, floor: float = 0.3,
-                    target: float = 0.9) -> dict[str, Any]:
+def ceiling_summary(
+    result: dict[str, Any], *, variant: str | None = None, floor: float = 0.3, target: float = 0.9
+) -> dict[str, Any]:
     """Ours against the best achievable, over the cells (object x σ in mm) where the best is
     at least ``floor``: how many reach ``target`` x best, and the mean ratio (no grasp = 0)."""
     variant = variant or next(iter(result["setup"]["variants"]))
@@ -391,9 +474,14 @@ def ceiling_summary(result: dict[str, Any], *, variant: str | None = None, floor
             ratios.append(min(o / b, 1.0))
             if o < target * b:
                 short.append(f"{r['object']}@{result['setup']['sigmas_mm'][i]:g}mm")
-    return {"cells": len(ratios), "at_target": len(ratios) - len(short),
-            "mean_ratio": float(np.mean(ratios)) if ratios else None, "short": short,
-            "floor": floor, "target": target}
+    return {
+        "cells": len(ratios),
+        "at_target": len(ratios) - len(short),
+        "mean_ratio": float(np.mean(ratios)) if ratios else None,
+        "short": short,
+        "floor": floor,
+        "target": target,
+    }
 
 
 def summarize(result: dict[str, Any], *, variant: str | None = None, test: str = "robust_fc") -> dict[str, Any]:
@@ -422,10 +510,17 @@ def summarize(result: dict[str, Any], *, variant: str | None = None, test: str =
             if base is not None:
                 base_vals.append(base[i])
                 ge_base += int(o >= base[i])
-    return {"test": test, "variant": variant, "cells": len(rows) * n_sigma, "ours_cells": len(ours_vals),
-            "ours_mean": float(np.mean(ours_vals)) if ours_vals else None,
-            "ours_ge_paper": ge_paper, "sampler_mean": float(np.mean(base_vals)) if base_vals else None,
-            "ours_ge_sampler": ge_base, "no_grasp": no_grasp}
+    return {
+        "test": test,
+        "variant": variant,
+        "cells": len(rows) * n_sigma,
+        "ours_cells": len(ours_vals),
+        "ours_mean": float(np.mean(ours_vals)) if ours_vals else None,
+        "ours_ge_paper": ge_paper,
+        "sampler_mean": float(np.mean(base_vals)) if base_vals else None,
+        "ours_ge_sampler": ge_base,
+        "no_grasp": no_grasp,
+    }
 
 
 def _fmt(x: float | None, digits: int = 2) -> str:
@@ -436,10 +531,11 @@ def _support_sentence(support: dict[str, str] | None) -> str:
     if not support:
         return ""
     if support["ours"] == support["baseline"] == "none":
-        return ("Clouds float free (no support plane), as in the paper's simulation: grasps from "
-                "any side are allowed.")
-    return (f"Support plane under the object: ours `{support['ours']}`, sampler `{support['baseline']}` "
-            "(grasps that would put a finger below the object's resting plane are excluded).")
+        return "Clouds float free (no support plane), as in the paper's simulation: grasps from any side are allowed."
+    return (
+        f"Support plane under the object: ours `{support['ours']}`, sampler `{support['baseline']}` "
+        "(grasps that would put a finger below the object's resting plane are excluded)."
+    )
 
 
 def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
@@ -448,21 +544,33 @@ def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
     setup, rows = result["setup"], result["objects"]
     variants = list(setup["variants"])
     main = variants[0]
-    lines = [f"## {title}: robust force closure, gripper `{setup['gripper']}` "
-             f"({setup['max_opening_m'] * 1000:.0f} mm opening)", ""]
+    lines = [
+        f"## {title}: robust force closure, gripper `{setup['gripper']}` "
+        f"({setup['max_opening_m'] * 1000:.0f} mm opening)",
+        "",
+    ]
+    contacts = (
+        "three hard point contacts: fingers A, B, C"
+        if setup["contact_model_eval"] == "point"
+        else "two soft-finger contacts"
+    )
     lines.append(
         f"Fraction of {setup['trials']} perturbed trials that are force-closure. Test: "
-        f"**{setup['closure']}** ({'three hard point contacts: fingers A, B, C' if setup['contact_model_eval'] == 'point' else 'two soft-finger contacts'}); "
-        f"contacts perturbed by N(0, σ²I) and snapped to {setup['reference_points']} mesh samples with their face normals. "
+        f"**{setup['closure']}** ({contacts}); "
+        f"contacts perturbed by N(0, σ²I) and snapped to {setup['reference_points']} mesh samples "
+        "with their face normals. "
         f"Ours: variant `{main}` (cost `{setup['variants'][main]['cost']}`, contact model "
         f"`{setup['variants'][main]['contact_model']}`), deterministic, scored once. Sampler: "
         f"{setup['baseline']}, {setup['baseline_samples']} samples, mean over {setup['runs']} seeds. "
         f"Paper: the published Table I (its σ has no unit; it used the paper's SVD rule). "
-        + _support_sentence(setup.get("support_plane")))
+        + _support_sentence(setup.get("support_plane"))
+    )
     if setup["gripper"] == "3f-pinch":
         lines.append("")
-        lines.append("Gripper: the paper's Robotiq 3-finger gripper in pinch mode (finger A against B and C "
-                     "side by side); the 2F-85's 85 mm cannot span the 102 mm master chef can.")
+        lines.append(
+            "Gripper: the paper's Robotiq 3-finger gripper in pinch mode (finger A against B and C "
+            "side by side); the 2F-85's 85 mm cannot span the 102 mm master chef can."
+        )
     lines.append("")
     sig = setup["sigmas_mm"]
     head = "| Object | " + " | ".join(f"σ={s:g} mm ours | sampler | paper ours | paper GPD" for s in sig) + " |"
@@ -479,50 +587,84 @@ def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
             pg = paper.get("gpd")[i] if paper.get("gpd") and i < 3 else None
             parts.append(f"{_fmt(o)} | {_fmt(b, 3)} | {_fmt(po)} | {_fmt(pg, 3)}")
         lines.append(f"| {r['name']} | " + " | ".join(parts) + " |")
-    lines += ["", "| test | ours mean | ours cells with a grasp | ours >= paper 'Ours' | sampler mean (same cells) | ours >= sampler | ours: no grasp |",
-              "|---|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "| test | ours mean | ours cells with a grasp | ours >= paper 'Ours' | sampler mean (same cells) "
+        "| ours >= sampler | ours: no grasp |",
+        "|---|---|---|---|---|---|---|",
+    ]
     extra = [f"robust_fc_{t}" for t in setup["extra_tests"]]
     for key in ["robust_fc"] + extra:
         sm = summarize(result, variant=main, test=key)
-        label = setup["closure"] if key == "robust_fc" else f"{key.removeprefix('robust_fc_')} (the paper's rule)" \
-            if key == "robust_fc_svd" else key.removeprefix("robust_fc_")
-        lines.append(f"| {label} | {_fmt(sm['ours_mean'], 3)} | {sm['ours_cells']} / {sm['cells']} | "
-                     f"{sm['ours_ge_paper']} / {sm['cells']} | {_fmt(sm['sampler_mean'], 3)} | "
-                     f"{sm['ours_ge_sampler']} / {sm['ours_cells']} | {', '.join(sm['no_grasp']) or 'none'} |")
+        label = (
+            setup["closure"]
+            if key == "robust_fc"
+            else f"{key.removeprefix('robust_fc_')} (the paper's rule)"
+            if key == "robust_fc_svd"
+            else key.removeprefix("robust_fc_")
+        )
+        lines.append(
+            f"| {label} | {_fmt(sm['ours_mean'], 3)} | {sm['ours_cells']} / {sm['cells']} | "
+            f"{sm['ours_ge_paper']} / {sm['cells']} | {_fmt(sm['sampler_mean'], 3)} | "
+            f"{sm['ours_ge_sampler']} / {sm['ours_cells']} | {', '.join(sm['no_grasp']) or 'none'} |"
+        )
     for key in extra:
-        lines += ["", f"Same trials scored with `{key.removeprefix('robust_fc_')}` (ours / sampler):", "",
-                  "| Object | " + " | ".join(f"σ={s:g} mm" for s in sig) + " |", "|---|" + "---|" * len(sig)]
+        lines += [
+            "",
+            f"Same trials scored with `{key.removeprefix('robust_fc_')}` (ours / sampler):",
+            "",
+            "| Object | " + " | ".join(f"σ={s:g} mm" for s in sig) + " |",
+            "|---|" + "---|" * len(sig),
+        ]
         for r in rows:
             o = r["ours"][main]["mm"].get(key)
             b = r["baseline"]["mm"].get(key)
-            lines.append(f"| {r['name']} | " + " | ".join(
-                f"{_fmt(None if o is None else o[i])} / {_fmt(None if b is None else b[i], 3)}"
-                for i in range(len(sig))) + " |")
+            lines.append(
+                f"| {r['name']} | "
+                + " | ".join(
+                    f"{_fmt(None if o is None else o[i])} / {_fmt(None if b is None else b[i], 3)}"
+                    for i in range(len(sig))
+                )
+                + " |"
+            )
     if any("best_achievable" in r for r in rows):
         cs = ceiling_summary(result, variant=main)
-        lines += ["", "### Ours against the best achievable grasp (ours / best, σ in mm)", "",
-                  "Best: `quickgrasp.evaluation.best_achievable`, the best robust force closure found among "
-                  f"{setup.get('ceiling_samples', '?')} antipodal contact pairs sampled on the mesh (axis uniform in "
-                  "the friction cone, the far contact where closing jaws meet the surface, width within the "
-                  "opening minus clearance), the top 10 re-scored on fresh trials and the winner reported on "
-                  "independent ones, with the same test; collisions ignored, so an upper bound for any planner. "
-                  f"Cells with best ≥ {cs['floor']:g}: ours ≥ {cs['target']:g} × best in {cs['at_target']} of "
-                  f"{cs['cells']}, mean ratio {_fmt(cs['mean_ratio'], 2)} (no grasp counts 0)"
-                  + (f"; short: {', '.join(cs['short'])}." if cs["short"] else "."), "",
-                  "| Object | " + " | ".join(f"σ={s:g} mm ours / best" for s in sig) + " |",
-                  "|---|" + "---|" * len(sig)]
+        lines += [
+            "",
+            "### Ours against the best achievable grasp (ours / best, σ in mm)",
+            "",
+            "Best: `quickgrasp.evaluation.best_achievable`, the best robust force closure found among "
+            f"{setup.get('ceiling_samples', '?')} antipodal contact pairs sampled on the mesh (axis uniform in "
+            "the friction cone, the far contact where closing jaws meet the surface, width within the "
+            "opening minus clearance), the top 10 re-scored on fresh trials and the winner reported on "
+            "independent ones, with the same test; collisions ignored, so an upper bound for any planner. "
+            f"Cells with best ≥ {cs['floor']:g}: ours ≥ {cs['target']:g} × best in {cs['at_target']} of "
+            f"{cs['cells']}, mean ratio {_fmt(cs['mean_ratio'], 2)} (no grasp counts 0)"
+            + (f"; short: {', '.join(cs['short'])}." if cs["short"] else "."),
+            "",
+            "| Object | " + " | ".join(f"σ={s:g} mm ours / best" for s in sig) + " |",
+            "|---|" + "---|" * len(sig),
+        ]
         for r in rows:
             ours = r["ours"][main]["mm"]["robust_fc"]
             best = r.get("best_achievable", {}).get("mm") or [None] * len(sig)
-            lines.append(f"| {r['name']} | " + " | ".join(
-                f"{_fmt(None if ours is None else ours[i])} / {_fmt(best[i])}" for i in range(len(sig))) + " |")
+            lines.append(
+                f"| {r['name']} | "
+                + " | ".join(f"{_fmt(None if ours is None else ours[i])} / {_fmt(best[i])}" for i in range(len(sig)))
+                + " |"
+            )
     if any("resampled" in r for r in rows):
-        lines += ["", "### Stability under resampling", "",
-                  f"The headline variant on {setup.get('resamples', '?')} fresh {setup['cloud_points']}-point "
-                  "samples of each mesh (other seeds): grasps found, and the largest distance between the top "
-                  "grasps' squeeze-line midpoints (symmetric objects can have several equal grasps).", "",
-                  "| Object | floating: found | floating: spread [mm] | table: found | table: spread [mm] |",
-                  "|---|---|---|---|---|"]
+        lines += [
+            "",
+            "### Stability under resampling",
+            "",
+            f"The headline variant on {setup.get('resamples', '?')} fresh {setup['cloud_points']}-point "
+            "samples of each mesh (other seeds): grasps found, and the largest distance between the top "
+            "grasps' squeeze-line midpoints (symmetric objects can have several equal grasps).",
+            "",
+            "| Object | floating: found | floating: spread [mm] | table: found | table: spread [mm] |",
+            "|---|---|---|---|---|",
+        ]
         for r in rows:
             st = r.get("resampled", {})
             cells = []
@@ -531,23 +673,39 @@ def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
                 if e is None:
                     cells += ["–", "–"]
                 else:
-                    cells += [f"{e['found']}/{e['runs']}",
-                              "–" if e["spread_m"] is None else f"{e['spread_m'] * 1000:.1f}"]
+                    cells += [
+                        f"{e['found']}/{e['runs']}",
+                        "–" if e["spread_m"] is None else f"{e['spread_m'] * 1000:.1f}",
+                    ]
             lines.append(f"| {r['name']} | " + " | ".join(cells) + " |")
     rel = setup["sigmas_rel"]
     if rel:
-        lines += ["", "### Stress: σ relative to the bounding-box diagonal (ours / sampler)", "",
-                  "| Object | diag [mm] | " + " | ".join(f"σ={s:g}·diag" for s in rel) + " |",
-                  "|---|---|" + "---|" * len(rel)]
+        lines += [
+            "",
+            "### Stress: σ relative to the bounding-box diagonal (ours / sampler)",
+            "",
+            "| Object | diag [mm] | " + " | ".join(f"σ={s:g}·diag" for s in rel) + " |",
+            "|---|---|" + "---|" * len(rel),
+        ]
         for r in rows:
             o = r["ours"][main]["rel"]["robust_fc"]
             b = r["baseline"]["rel"]["robust_fc"]
-            lines.append(f"| {r['name']} | {r['bbox_diagonal_m'] * 1000:.0f} | " + " | ".join(
-                f"{_fmt(None if o is None else o[i])} / {_fmt(None if b is None else b[i], 3)}"
-                for i in range(len(rel))) + " |")
+            lines.append(
+                f"| {r['name']} | {r['bbox_diagonal_m'] * 1000:.0f} | "
+                + " | ".join(
+                    f"{_fmt(None if o is None else o[i])} / {_fmt(None if b is None else b[i], 3)}"
+                    for i in range(len(rel))
+                )
+                + " |"
+            )
     if len(variants) > 1:
-        lines += ["", "### Our planner's variants (robust FC at " + ", ".join(f"{s:g}" for s in sig) + " mm)", "",
-                  "| Object | " + " | ".join(f"`{v}`" for v in variants) + " |", "|---|" + "---|" * len(variants)]
+        lines += [
+            "",
+            "### Our planner's variants (robust FC at " + ", ".join(f"{s:g}" for s in sig) + " mm)",
+            "",
+            "| Object | " + " | ".join(f"`{v}`" for v in variants) + " |",
+            "|---|" + "---|" * len(variants),
+        ]
         means = {v: [] for v in variants}
         for r in rows:
             parts = []
@@ -559,11 +717,19 @@ def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
                     means[v] += vals
                     parts.append(" / ".join(_fmt(x) for x in vals))
             lines.append(f"| {r['name']} | " + " | ".join(parts) + " |")
-        lines.append("| **mean (cells with a grasp)** | " + " | ".join(
-            f"{np.mean(means[v]):.3f} ({len(means[v])} cells)" if means[v] else "–" for v in variants) + " |")
-    lines += ["", "### Timing and repeatability", "",
-              "| Object | ours plan [ms] | ours repeatable | ours spread [mm] | sampler plan [ms] | sampler repeatable | sampler spread [mm] | ours status |",
-              "|---|---|---|---|---|---|---|---|"]
+        lines.append(
+            "| **mean (cells with a grasp)** | "
+            + " | ".join(f"{np.mean(means[v]):.3f} ({len(means[v])} cells)" if means[v] else "–" for v in variants)
+            + " |"
+        )
+    lines += [
+        "",
+        "### Timing and repeatability",
+        "",
+        "| Object | ours plan [ms] | ours repeatable | ours spread [mm] | sampler plan [ms] | sampler repeatable "
+        "| sampler spread [mm] | ours status |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         o, b = r["ours"][main], r["baseline"]
 
@@ -571,8 +737,13 @@ def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
             return "–" if x is None else f"{x * 1000:.1f}"
 
         status = "ok" if o["status"] == "ok" else f"{o['status'].replace('_', ' ')}: {o['reason']}"
-        lines.append(f"| {r['name']} | {_fmt(o['plan_ms'], 0)} | {o['repeatable']} | {spread(o['spread_m'])} | "
-                     f"{_fmt(b['plan_ms'], 0)} | {b['repeatable']} | {spread(b['spread_m'])} | {status} |")
-    lines += ["", f"Wall time: {setup['wall_s']:.0f} s. Seed {setup['seed']}; cloud {setup['cloud_points']} mesh "
-              f"samples per object; COM from objects.json where given, else the cloud centroid."]
+        lines.append(
+            f"| {r['name']} | {_fmt(o['plan_ms'], 0)} | {o['repeatable']} | {spread(o['spread_m'])} | "
+            f"{_fmt(b['plan_ms'], 0)} | {b['repeatable']} | {spread(b['spread_m'])} | {status} |"
+        )
+    lines += [
+        "",
+        f"Wall time: {setup['wall_s']:.0f} s. Seed {setup['seed']}; cloud {setup['cloud_points']} mesh "
+        f"samples per object; COM from objects.json where given, else the cloud centroid.",
+    ]
     return "\n".join(lines) + "\n"

@@ -21,8 +21,7 @@ from pathlib import Path
 from quickgrasp.baselines import GPDSamplerConfig
 from quickgrasp.config import COSTS, PlannerConfig
 from quickgrasp.errors import QuickGraspError
-from quickgrasp.table1 import (PAPER_TABLE1, SIGMAS_MM, SIGMAS_REL, Table1Config, Variant, run_table1,
-                               table1_markdown)
+from quickgrasp.table1 import PAPER_TABLE1, SIGMAS_MM, SIGMAS_REL, Table1Config, Variant, run_table1, table1_markdown
 
 
 @dataclass(frozen=True)
@@ -51,39 +50,86 @@ def parse_args(argv: list[str] | None = None) -> Args:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ycb", type=Path, default=None, help="YCB folder (default: QUICKGRASP_YCB or ../shared/ycb)")
     parser.add_argument("--out", type=Path, required=True, help="output folder for table1.md and table1.json")
-    parser.add_argument("--objects", nargs="+", default=None,
-                        help=f"YCB ids (default: the paper's {len(PAPER_TABLE1)} objects)")
-    parser.add_argument("--grippers", nargs="+", default=["3f-pinch", "2f85"],
-                        help="grippers, one table each; the first is the paper's (default: 3f-pinch 2f85)")
+    parser.add_argument(
+        "--objects", nargs="+", default=None, help=f"YCB ids (default: the paper's {len(PAPER_TABLE1)} objects)"
+    )
+    parser.add_argument(
+        "--grippers",
+        nargs="+",
+        default=["3f-pinch", "2f85"],
+        help="grippers, one table each; the first is the paper's (default: 3f-pinch 2f85)",
+    )
     parser.add_argument("--sweep", action="store_true", help="also run our planner for every cost x contact model")
     parser.add_argument("--costs", nargs="+", default=list(COSTS), choices=COSTS, help="costs for --sweep")
-    parser.add_argument("--models", nargs="+", default=["auto", "soft", "point"],
-                        choices=["auto", "point", "soft", "pinch3"], help="planner contact models for --sweep")
+    parser.add_argument(
+        "--models",
+        nargs="+",
+        default=["auto", "soft", "point"],
+        choices=["auto", "point", "soft", "pinch3"],
+        help="planner contact models for --sweep",
+    )
     parser.add_argument("--trials", type=int, default=100, help="perturbations per grasp (default 100)")
     parser.add_argument("--runs", type=int, default=5, help="repeated runs / sampler seeds (default 5)")
     parser.add_argument("--seed", type=int, default=0, help="root seed (default 0)")
     parser.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
-    parser.add_argument("--sigmas-mm", nargs="*", type=float, default=list(SIGMAS_MM),
-                        help="main-table σ per axis [mm] (default 2 5 10)")
-    parser.add_argument("--sigmas-rel", nargs="*", type=float, default=list(SIGMAS_REL),
-                        help="stress σ as fractions of the bounding-box diagonal (default 0.02 0.05 0.1; none: skip)")
-    parser.add_argument("--support-plane", choices=("none", "auto"), default="none",
-                        help="'none' (default): floating complete clouds, the paper's simulation protocol; "
-                             "'auto': both planners keep the gripper above a plane under the object")
-    parser.add_argument("--no-ceiling", dest="ceiling", action="store_false",
-                        help="skip the best-achievable estimate (ours / best columns)")
-    parser.add_argument("--ceiling-samples", type=int, default=1000,
-                        help="antipodal candidates per object and σ for the best-achievable estimate (default 1000)")
-    parser.add_argument("--resamples", type=int, default=6,
-                        help="fresh surface samples for the stability table (default 6; 0: skip)")
+    parser.add_argument(
+        "--sigmas-mm",
+        nargs="*",
+        type=float,
+        default=list(SIGMAS_MM),
+        help="main-table σ per axis [mm] (default 2 5 10)",
+    )
+    parser.add_argument(
+        "--sigmas-rel",
+        nargs="*",
+        type=float,
+        default=list(SIGMAS_REL),
+        help="stress σ as fractions of the bounding-box diagonal (default 0.02 0.05 0.1; none: skip)",
+    )
+    parser.add_argument(
+        "--support-plane",
+        choices=("none", "auto"),
+        default="none",
+        help="'none' (default): floating complete clouds, the paper's simulation protocol; "
+        "'auto': both planners keep the gripper above a plane under the object",
+    )
+    parser.add_argument(
+        "--no-ceiling",
+        dest="ceiling",
+        action="store_false",
+        help="skip the best-achievable estimate (ours / best columns)",
+    )
+    parser.add_argument(
+        "--ceiling-samples",
+        type=int,
+        default=1000,
+        help="antipodal candidates per object and σ for the best-achievable estimate (default 1000)",
+    )
+    parser.add_argument(
+        "--resamples", type=int, default=6, help="fresh surface samples for the stability table (default 6; 0: skip)"
+    )
     parser.add_argument("--from-json", type=Path, default=None, help="only re-render table1.md from a table1.json")
     a = parser.parse_args(argv)
-    return Args(ycb=a.ycb, out=a.out, objects=tuple(a.objects) if a.objects else None,
-                grippers=tuple(a.grippers), sweep=a.sweep, costs=tuple(a.costs), models=tuple(a.models),
-                trials=a.trials, runs=a.runs, seed=a.seed, progress=a.progress,
-                from_json=a.from_json, sigmas_mm=tuple(a.sigmas_mm), sigmas_rel=tuple(a.sigmas_rel),
-                support_plane=a.support_plane, ceiling=a.ceiling, ceiling_samples=a.ceiling_samples,
-                resamples=a.resamples)
+    return Args(
+        ycb=a.ycb,
+        out=a.out,
+        objects=tuple(a.objects) if a.objects else None,
+        grippers=tuple(a.grippers),
+        sweep=a.sweep,
+        costs=tuple(a.costs),
+        models=tuple(a.models),
+        trials=a.trials,
+        runs=a.runs,
+        seed=a.seed,
+        progress=a.progress,
+        from_json=a.from_json,
+        sigmas_mm=tuple(a.sigmas_mm),
+        sigmas_rel=tuple(a.sigmas_rel),
+        support_plane=a.support_plane,
+        ceiling=a.ceiling,
+        ceiling_samples=a.ceiling_samples,
+        resamples=a.resamples,
+    )
 
 
 def _variants(args: Args, gripper: str) -> tuple[Variant, ...]:
@@ -115,17 +161,27 @@ def main(argv: list[str] | None = None) -> int:
     sections, results = [], {}
     if args.from_json is not None:
         results = json.loads(args.from_json.read_text())
-        sections = [table1_markdown(r, title="Table I" if i == 0 else f"Table I, {g} variant")
-                    for i, (g, r) in enumerate(results.items())]
+        sections = [
+            table1_markdown(r, title="Table I" if i == 0 else f"Table I, {g} variant")
+            for i, (g, r) in enumerate(results.items())
+        ]
     try:
         for gripper in args.grippers if args.from_json is None else ():
-            cfg = Table1Config(ycb=args.ycb, objects=args.objects, gripper=gripper,
-                               variants=_variants(args, gripper), trials=args.trials, runs=args.runs,
-                               seed=args.seed, sigmas_mm=args.sigmas_mm, sigmas_rel=args.sigmas_rel,
-                               ceiling=args.ceiling, ceiling_samples=args.ceiling_samples,
-                               resamples=args.resamples,
-                               baseline=GPDSamplerConfig(
-                                   preprocess=PlannerConfig(support_plane=args.support_plane)))
+            cfg = Table1Config(
+                ycb=args.ycb,
+                objects=args.objects,
+                gripper=gripper,
+                variants=_variants(args, gripper),
+                trials=args.trials,
+                runs=args.runs,
+                seed=args.seed,
+                sigmas_mm=args.sigmas_mm,
+                sigmas_rel=args.sigmas_rel,
+                ceiling=args.ceiling,
+                ceiling_samples=args.ceiling_samples,
+                resamples=args.resamples,
+                baseline=GPDSamplerConfig(preprocess=PlannerConfig(support_plane=args.support_plane)),
+            )
             result = run_table1(cfg, progress=_progress(f"Table I, {gripper}", args.progress))
             title = "Table I" if gripper == args.grippers[0] else f"Table I, {gripper} variant"
             sections.append(table1_markdown(result, title=title))

@@ -33,8 +33,10 @@ def test_same_seed_gives_identical_grasps(box_cloud, box_plan) -> None:
 
 def test_different_seeds_give_different_top_grasps(box_cloud) -> None:
     """The sampler is random: its top grasp moves with the seed (GPD's behaviour, DESIGN §3)."""
-    tops = [sample_grasps(box_cloud.points, rng=np.random.default_rng(s), gripper="2f85").grasps.contacts[0]
-            for s in range(4)]
+    tops = [
+        sample_grasps(box_cloud.points, rng=np.random.default_rng(s), gripper="2f85").grasps.contacts[0]
+        for s in range(4)
+    ]
     assert len({t.round(6).tobytes() for t in tops}) > 1
 
 
@@ -51,9 +53,9 @@ def test_box_grasps_are_antipodal_on_the_surface(box_cloud, box_plan) -> None:
     face_grasps = 0
     for contacts, normals, width in zip(g.contacts, g.normals, g.widths):
         d = np.abs(np.abs(contacts) - half).min(axis=1)
-        assert d.max() < 0.003            # on a face (voxel averaging moves points < 3 mm)
+        assert d.max() < 0.003  # on a face (voxel averaging moves points < 3 mm)
         np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-9)
-        assert np.all(np.sum(normals * contacts, axis=1) < 0)     # inward: toward the centre
+        assert np.all(np.sum(normals * contacts, axis=1) < 0)  # inward: toward the centre
         assert 0 < width <= ROBOTIQ_2F85.max_opening
         if np.dot(normals[0], normals[1]) < -0.99:
             axis = int(np.argmax(np.abs(normals[0])))
@@ -122,7 +124,7 @@ def test_contacts_are_the_first_points_the_closing_pads_meet(box_cloud, box_plan
     the outermost points first."""
     from quickgrasp.cloud import prepare_cloud
 
-    cloud = prepare_cloud(box_cloud.points).points        # the sampler's cleaned cloud
+    cloud = prepare_cloud(box_cloud.points).points  # the sampler's cleaned cloud
     g = box_plan.grasps
     for contacts, pose in zip(g.contacts, g.poses):
         q = (cloud - pose[:3, 3]) @ pose[:3, :3]

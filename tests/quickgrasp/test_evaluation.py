@@ -42,16 +42,24 @@ def test_box_mesh_normals_point_outward(box: ReferenceSurface) -> None:
 @pytest.mark.parametrize("test", ["hull", "nguyen"])
 def test_exactly_antipodal_box_grasp_is_certain_at_zero_sigma(box: ReferenceSurface, test: str) -> None:
     """Two soft fingers on the centres of opposite faces are force-closure in every trial at σ = 0."""
-    r = robust_force_closure(ANTIPODAL, box, sigma=0.0, rng=np.random.default_rng(0), trials=100,
-                             closure=ClosureTest(test=test, model="soft"))
+    r = robust_force_closure(
+        ANTIPODAL,
+        box,
+        sigma=0.0,
+        rng=np.random.default_rng(0),
+        trials=100,
+        closure=ClosureTest(test=test, model="soft"),
+    )
     assert r.fraction == 1.0
     assert r.trials == 100 and r.snapped.shape == (100, 2, 3)
 
 
 def test_robust_fc_falls_with_sigma(box: ReferenceSurface) -> None:
     """Larger perturbations push contacts over edges and tilt the contact line: the score drops."""
-    scores = [robust_force_closure(ANTIPODAL, box, sigma=s, rng=np.random.default_rng(3), trials=100).fraction
-              for s in (0.0, 0.004, 0.015, 0.04)]
+    scores = [
+        robust_force_closure(ANTIPODAL, box, sigma=s, rng=np.random.default_rng(3), trials=100).fraction
+        for s in (0.0, 0.004, 0.015, 0.04)
+    ]
     assert scores[0] == 1.0
     assert scores[-1] < scores[1]
     assert scores[-1] < 0.6
@@ -69,12 +77,14 @@ def test_contact_line_outside_the_friction_cone_scores_zero(box: ReferenceSurfac
     the normals, outside the 26.6-degree cone of mu = 0.5: never force-closure at σ = 0."""
     skew = np.array([[-HALF[0], -0.015, 0.0], [HALF[0], 0.015, 0.0]])
     for test in ("hull", "nguyen"):
-        r = robust_force_closure(skew, box, sigma=0.0, rng=np.random.default_rng(0), trials=100,
-                                 closure=ClosureTest(test=test, model="soft"))
+        r = robust_force_closure(
+            skew, box, sigma=0.0, rng=np.random.default_rng(0), trials=100, closure=ClosureTest(test=test, model="soft")
+        )
         assert r.fraction == 0.0
     # With mu = 1 (45 degrees) the same grasp is force-closure: the verdict is the cone's.
-    r = robust_force_closure(skew, box, sigma=0.0, rng=np.random.default_rng(0), trials=10,
-                             closure=ClosureTest(model="soft", friction=1.0))
+    r = robust_force_closure(
+        skew, box, sigma=0.0, rng=np.random.default_rng(0), trials=10, closure=ClosureTest(model="soft", friction=1.0)
+    )
     assert r.fraction == 1.0
 
 
@@ -82,12 +92,19 @@ def test_two_hard_point_contacts_are_never_closure_but_three_can_be(box: Referen
     """Hull and SVD tests: two point contacts leave spin about their line free (rank 5); a pinch
     of three point contacts (A against B and C) on opposite faces is force-closure."""
     for test in ("hull", "svd"):
-        r = robust_force_closure(ANTIPODAL, box, sigma=0.0, rng=np.random.default_rng(0), trials=5,
-                                 closure=ClosureTest(test=test, model="point"))
+        r = robust_force_closure(
+            ANTIPODAL,
+            box,
+            sigma=0.0,
+            rng=np.random.default_rng(0),
+            trials=5,
+            closure=ClosureTest(test=test, model="point"),
+        )
         assert r.fraction == 0.0
     pinch = np.array([[-HALF[0], 0.0, 0.0], [HALF[0], 0.0125, 0.0], [HALF[0], -0.0125, 0.0]])
-    r = robust_force_closure(pinch, box, sigma=0.0, rng=np.random.default_rng(0), trials=5,
-                             closure=ClosureTest(test="hull", model="point"))
+    r = robust_force_closure(
+        pinch, box, sigma=0.0, rng=np.random.default_rng(0), trials=5, closure=ClosureTest(test="hull", model="point")
+    )
     assert r.fraction == 1.0
 
 
@@ -140,6 +157,7 @@ def test_hull_with_soft_fingers_agrees_with_nguyen_away_from_the_cone_edge() -> 
     p = rng.normal(scale=0.03, size=(n, 2, 3))
     line = p[:, 1] - p[:, 0]
     line /= np.linalg.norm(line, axis=1, keepdims=True)
+
     # inward normals tilted from the line by random angles up to 45 degrees
     def tilt(axis: np.ndarray) -> np.ndarray:
         v = rng.normal(size=axis.shape)
@@ -147,10 +165,16 @@ def test_hull_with_soft_fingers_agrees_with_nguyen_away_from_the_cone_edge() -> 
         v /= np.linalg.norm(v, axis=1, keepdims=True)
         ang = rng.uniform(0, np.deg2rad(45), size=(len(axis), 1))
         return np.cos(ang) * axis + np.sin(ang) * v
+
     normals = np.stack([tilt(line), tilt(-line)], axis=1)
     half = np.arctan(0.5)
-    ang = np.stack([np.arccos(np.clip(np.sum(normals[:, 0] * line, axis=1), -1, 1)),
-                    np.arccos(np.clip(np.sum(normals[:, 1] * -line, axis=1), -1, 1))], axis=1)
+    ang = np.stack(
+        [
+            np.arccos(np.clip(np.sum(normals[:, 0] * line, axis=1), -1, 1)),
+            np.arccos(np.clip(np.sum(normals[:, 1] * -line, axis=1), -1, 1)),
+        ],
+        axis=1,
+    )
     clear = np.all(np.abs(ang - half) > np.deg2rad(1.0), axis=1)
     hull = ClosureTest(test="hull", model="soft", facets=64)(p, normals)
     nguyen = ClosureTest(test="nguyen")(p, normals)
@@ -166,14 +190,20 @@ def test_flat_face_grasp_matches_the_analytic_tilt_probability() -> None:
     from scipy.stats import norm
 
     sigma, w, mu = 0.010, 0.0566, 0.5
-    slab = np.array([w / 2, 0.2, 0.2])                       # faces 400 x 400 mm: no edge effects
+    slab = np.array([w / 2, 0.2, 0.2])  # faces 400 x 400 mm: no edge effects
     surface = reference_surface(box_mesh(slab), rng=np.random.default_rng(8), n=400_000)
     contacts = np.array([[-w / 2, 0.0, 0.0], [w / 2, 0.0, 0.0]])
-    r = robust_force_closure(contacts, surface, sigma=sigma, rng=np.random.default_rng(9), trials=4000,
-                             closure=ClosureTest(test="nguyen", friction=mu))
-    expected = (1 - np.exp(-(mu * w) ** 2 / (4 * sigma**2))) * (1 - 2 * norm.cdf(-w / (2 * sigma))) ** 2
+    r = robust_force_closure(
+        contacts,
+        surface,
+        sigma=sigma,
+        rng=np.random.default_rng(9),
+        trials=4000,
+        closure=ClosureTest(test="nguyen", friction=mu),
+    )
+    expected = (1 - np.exp(-((mu * w) ** 2) / (4 * sigma**2))) * (1 - 2 * norm.cdf(-w / (2 * sigma))) ** 2
     assert expected == pytest.approx(0.857, abs=0.001)
-    assert r.fraction == pytest.approx(expected, abs=0.025)   # 4.5 standard errors of 4000 trials
+    assert r.fraction == pytest.approx(expected, abs=0.025)  # 4.5 standard errors of 4000 trials
 
 
 def test_jaw_closing_finds_the_outer_face_of_a_thin_wall() -> None:
@@ -186,10 +216,12 @@ def test_jaw_closing_finds_the_outer_face_of_a_thin_wall() -> None:
     test = ClosureTest(test="nguyen")
     kw = dict(sigma=0.002, trials=200, closure=test)
     snap_inner = robust_force_closure(inner, cup, rng=np.random.default_rng(1), **kw).fraction
-    jaw_inner = robust_force_closure(inner, cup, rng=np.random.default_rng(1), contact_rule="jaw",
-                                     opening=0.085, **kw).fraction
-    jaw_outer = robust_force_closure(outer, cup, rng=np.random.default_rng(1), contact_rule="jaw",
-                                     opening=0.085, **kw).fraction
+    jaw_inner = robust_force_closure(
+        inner, cup, rng=np.random.default_rng(1), contact_rule="jaw", opening=0.085, **kw
+    ).fraction
+    jaw_outer = robust_force_closure(
+        outer, cup, rng=np.random.default_rng(1), contact_rule="jaw", opening=0.085, **kw
+    ).fraction
     assert snap_inner < 0.8
     assert jaw_inner > 0.95 and jaw_outer > 0.95
     idx, valid = cup.jaw_contacts(inner[None], 0.085)
@@ -210,16 +242,15 @@ def test_best_achievable_bounds_an_exact_face_grasp_and_is_seeded(box: Reference
     from quickgrasp.evaluation import best_achievable
 
     test = ClosureTest(test="nguyen")
-    a = best_achievable(box, sigma=0.005, rng=np.random.default_rng(3), max_width=0.08, closure=test,
-                        samples=300)
-    b = best_achievable(box, sigma=0.005, rng=np.random.default_rng(3), max_width=0.08, closure=test,
-                        samples=300)
+    a = best_achievable(box, sigma=0.005, rng=np.random.default_rng(3), max_width=0.08, closure=test, samples=300)
+    b = best_achievable(box, sigma=0.005, rng=np.random.default_rng(3), max_width=0.08, closure=test, samples=300)
     assert a.fraction == b.fraction and np.array_equal(a.contacts, b.contacts)
     assert a.candidates > 10
     extent = box.points.max(axis=0) - box.points.min(axis=0)
     axis = int(np.argmin(extent))
     centred = np.zeros((2, 3))
     centred[:, axis] = [box.points[:, axis].min(), box.points[:, axis].max()]
-    ours = robust_force_closure(centred, box, sigma=0.005, rng=np.random.default_rng(4), trials=100,
-                                closure=test).fraction
+    ours = robust_force_closure(
+        centred, box, sigma=0.005, rng=np.random.default_rng(4), trials=100, closure=test
+    ).fraction
     assert a.fraction >= ours - 0.15

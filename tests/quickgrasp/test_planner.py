@@ -111,7 +111,7 @@ def test_a_rigid_transform_of_the_input_transforms_the_output():
     moved_cfg = qg.PlannerConfig(support_plane="none", up=tuple(rot @ np.array([0, 0, 1.0])))
     moved = qg.plan(shape.points @ rot.T + shift, config=moved_cfg)
     assert base.ok and moved.ok
-    expect = base.grasps.contacts @ rot.T + shift                    # (M, 2, 3)
+    expect = base.grasps.contacts @ rot.T + shift  # (M, 2, 3)
     got = moved.grasps.contacts[0]
     # Voxel grids differ after rotation, so contacts move by up to a couple of voxels.
     tol = 2.5 * max(base.stats["voxel"], moved.stats["voxel"])
@@ -183,7 +183,7 @@ def test_predicted_loss_matches_the_tilt_law_mid_face_and_grows_at_an_edge():
     line = np.array([[1.0, 0.0, 0.0]])
     middle = np.array([[[-0.01, 0.0, 0.0], [0.01, 0.0, 0.0]]])
     loss = predicted_loss(cloud, middle, line, config)[0]
-    tilt = np.exp(-(0.5 * 0.02) ** 2 / (4 * 0.004**2))
+    tilt = np.exp(-((0.5 * 0.02) ** 2) / (4 * 0.004**2))
     assert loss == pytest.approx(tilt, abs=0.01)
     edge = np.array([[[-0.01, 0.0, 0.039], [0.01, 0.0, 0.039]]])
     assert predicted_loss(cloud, edge, line, config)[0] > loss + 0.3
@@ -199,10 +199,10 @@ def test_contacts_lie_on_the_outer_face_of_a_thin_wall():
     pts = sample_surface(cup_mesh(), 30000, np.random.default_rng(0))[0]
     plan = qg.plan(pts, config=qg.PlannerConfig(support_plane="none"))
     assert plan.ok
-    radius = np.linalg.norm(plan.grasps.contacts[:, :, :2], axis=2)          # (M, 2)
+    radius = np.linalg.norm(plan.grasps.contacts[:, :, :2], axis=2)  # (M, 2)
     on_wall = plan.grasps.contacts[:, :, 2] > 0.005
-    outer = 0.03 * np.cos(np.pi / 96)                                          # mid-facet radius
+    outer = 0.03 * np.cos(np.pi / 96)  # mid-facet radius
     miss = np.abs(radius[on_wall] - outer)
-    assert np.all(np.abs(radius[0] - outer) < 0.0002)                          # the best grasp
+    assert np.all(np.abs(radius[0] - outer) < 0.0002)  # the best grasp
     assert np.mean(miss < 0.0002) >= 0.9 and np.all(miss < 0.0005)
     assert plan.grasps.widths[0] == pytest.approx(np.linalg.norm(np.diff(plan.grasps.contacts[0], axis=0)), abs=1e-9)

@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 import quickgrasp as qg
-
 from quickgrasp import shapes
 from quickgrasp.cli import EXIT_BAD_INPUT, EXIT_NO_GRASP, EXIT_OK, main
 from quickgrasp.gripper import get_gripper
@@ -131,8 +130,9 @@ def test_nan_and_inf_points_are_dropped(files, tmp_path):
 def test_com_and_config_options_reach_the_planner(files, tmp_path):
     toml = tmp_path / "planner.toml"
     toml.write_text("[planner]\nmax_grasps = 2\nfriction = 0.4\n")
-    code, plan, _ = _run_plan(files["box"], tmp_path / "c.json", "--config", str(toml),
-                              "--com", "0.001", "-0.002", "0.01")
+    code, plan, _ = _run_plan(
+        files["box"], tmp_path / "c.json", "--config", str(toml), "--com", "0.001", "-0.002", "0.01"
+    )
     assert code == EXIT_OK
     assert 1 <= len(plan["grasps"]) <= 2
     np.testing.assert_allclose(plan["stats"]["com"], [0.001, -0.002, 0.01])
@@ -182,8 +182,7 @@ def test_segment_writes_patches_coloured_by_the_palette(files, tmp_path, capsys)
     body = out.read_bytes().split(b"end_header\n", 1)[1]
     names = [line.split()[-1] for line in header.splitlines() if line.startswith("property")]
     types = {"double": "<f8", "uchar": "u1", "int": "<i4"}
-    dtype = [(line.split()[-1], types[line.split()[1]]) for line in header.splitlines()
-             if line.startswith("property")]
+    dtype = [(line.split()[-1], types[line.split()[1]]) for line in header.splitlines() if line.startswith("property")]
     table = np.frombuffer(body, dtype=dtype, count=n)
     assert "nx" in names
     labels = table["patch"]
@@ -212,13 +211,17 @@ def test_demo_writes_its_files_and_plan_reproduces_them(tmp_path, capsys):
 
 # ---------------------------------------------------------------- bad input: exit 2, one line
 
+
 def test_bad_files_exit_2_with_one_line_and_no_traceback(tmp_path, capsys):
     cases = {
         "empty.ply": (b"", "empty"),
         "mesh.dae": (b"<COLLADA/>\n", "unknown point-cloud format"),
         "points.obj": (b"v 0 0 0\n", "no faces"),
-        "corrupt.ply": (b"ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nproperty float y\n"
-                        b"property float z\nend_header\n0 0 0\n", "promises 5 vertices"),
+        "corrupt.ply": (
+            b"ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nproperty float y\n"
+            b"property float z\nend_header\n0 0 0\n",
+            "promises 5 vertices",
+        ),
         "wrong.npy": (None, r"shape \(N, 3\) or \(N, 6\)"),
         "garbage.pcd": (b"\x00\x01 not a cloud", "not a PCD"),
     }
@@ -237,13 +240,17 @@ def test_bad_files_exit_2_with_one_line_and_no_traceback(tmp_path, capsys):
     assert "does not exist" in _bad(capsys, ["plan", str(tmp_path / "missing.ply")])
 
 
-@pytest.mark.parametrize("make, match", [
-    (lambda: np.full((100, 3), np.nan), "NaN"),
-    (lambda: shapes.sphere(n=20).points, "at least"),
-    (lambda: np.c_[np.random.default_rng(0).random((2000, 2)) * 0.1, np.zeros(2000)], "plane"),
-    (lambda: shapes.box(n=3000).points * 1000.0, "millimetres"),
-    (lambda: np.c_[np.linspace(0, 0.1, 500), np.linspace(0, 0.1, 500), np.zeros(500)], "line"),
-], ids=["all-nan", "too-few", "one-plane", "millimetres", "line"])
+@pytest.mark.parametrize(
+    "make, match",
+    [
+        (lambda: np.full((100, 3), np.nan), "NaN"),
+        (lambda: shapes.sphere(n=20).points, "at least"),
+        (lambda: np.c_[np.random.default_rng(0).random((2000, 2)) * 0.1, np.zeros(2000)], "plane"),
+        (lambda: shapes.box(n=3000).points * 1000.0, "millimetres"),
+        (lambda: np.c_[np.linspace(0, 0.1, 500), np.linspace(0, 0.1, 500), np.zeros(500)], "line"),
+    ],
+    ids=["all-nan", "too-few", "one-plane", "millimetres", "line"],
+)
 def test_unusable_clouds_exit_2_with_the_planners_message(tmp_path, capsys, make, match):
     path = tmp_path / "c.npy"
     np.save(path, make())
@@ -301,12 +308,18 @@ def test_console_script_runs_in_a_subprocess(files, tmp_path):
     # Import this checkout's package even if the venv's editable install points elsewhere.
     repo = Path(__file__).resolve().parents[2]
     env["PYTHONPATH"] = os.pathsep.join([str(repo), *filter(None, [env.get("PYTHONPATH")])])
-    ok = subprocess.run([str(exe), "plan", str(files["box"]), "--out", str(tmp_path / "p.json")],
-                        capture_output=True, text=True, env=env, timeout=120)
+    ok = subprocess.run(
+        [str(exe), "plan", str(files["box"]), "--out", str(tmp_path / "p.json")],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     assert ok.returncode == 0, ok.stderr
     assert json.loads((tmp_path / "p.json").read_text())["status"] == "ok"
-    bad = subprocess.run([str(exe), "plan", str(tmp_path / "nothing.xyz")],
-                         capture_output=True, text=True, env=env, timeout=120)
+    bad = subprocess.run(
+        [str(exe), "plan", str(tmp_path / "nothing.xyz")], capture_output=True, text=True, env=env, timeout=120
+    )
     assert bad.returncode == 2
     assert bad.stderr.strip().count("\n") == 0 and bad.stderr.startswith("quickgrasp: error: ")
     assert "Traceback" not in bad.stderr

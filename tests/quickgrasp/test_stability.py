@@ -35,9 +35,13 @@ def test_voxel_size_depends_on_the_object_not_on_the_sample():
     assert max(voxels) / min(voxels) < 1.02
 
 
-NOISY = pytest.param("noise", marks=pytest.mark.xfail(
-    reason="open: 1.5 mm noise fragments a face into small patches (plane_tolerance is not noise-adaptive)",
-    strict=False))
+NOISY = pytest.param(
+    "noise",
+    marks=pytest.mark.xfail(
+        reason="open: 1.5 mm noise fragments a face into small patches (plane_tolerance is not noise-adaptive)",
+        strict=False,
+    ),
+)
 
 
 @pytest.mark.parametrize("case", ["float32", "rot30", "rot90", "seed", "n2000", "n100000", NOISY])
@@ -62,9 +66,9 @@ def test_box_grasp_is_stable_under_resampling_and_reframing(case):
         pts = shapes.box(BOX, n=6000, noise=0.0015, rng=np.random.default_rng(3)).points
     other = qg.plan(pts, config=FLOAT, com=np.zeros(3))
     assert base.ok and other.ok
-    mid = _mid(other) @ rot                       # back to the box's frame
+    mid = _mid(other) @ rot  # back to the box's frame
     assert np.linalg.norm(mid - _mid(base)) < 0.010
-    face = lambda n: int(np.argmax(np.abs(n)))     # noqa: E731
+    face = lambda n: int(np.argmax(np.abs(n)))  # noqa: E731
     assert face(other.grasps.normals[0, 0] @ rot) == face(base.grasps.normals[0, 0])
 
 

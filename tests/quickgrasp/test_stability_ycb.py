@@ -57,7 +57,7 @@ OBJECTS = [o for o in PAPER_TABLE1 if o in ycb_objects()]
 CASES = [(o, g, s) for o in OBJECTS for g in ("2f85", "3f-pinch") for s in ("none", "auto")]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _clouds(object_id: str) -> tuple[np.ndarray, ...]:
     mesh = load_mesh(ycb_mesh_path(object_id))
     return tuple(sample_surface(mesh, 30000, np.random.default_rng(s))[0] for s in SEEDS)
@@ -80,12 +80,16 @@ def _tops(object_id: str, gripper: str, support: str) -> list[np.ndarray | None]
 
 
 def _mark(case, table, what):
-    return pytest.param(*case, marks=pytest.mark.xfail(reason=f"open ({what}): {table[case]}", strict=False)) \
-        if case in table else case
+    return (
+        pytest.param(*case, marks=pytest.mark.xfail(reason=f"open ({what}): {table[case]}", strict=False))
+        if case in table
+        else case
+    )
 
 
-@pytest.mark.parametrize("object_id, gripper, support", [_mark(c, {**EXISTENCE_OPEN, **SPREAD_OPEN}, "resampling")
-                                                         for c in CASES])
+@pytest.mark.parametrize(
+    "object_id, gripper, support", [_mark(c, {**EXISTENCE_OPEN, **SPREAD_OPEN}, "resampling") for c in CASES]
+)
 def test_resampled_clouds_give_the_same_grasp(object_id, gripper, support):
     """Grasp on all six samples or on none; with a grasp, the midpoints within 10 mm."""
     tops = _tops(object_id, gripper, support)

@@ -16,8 +16,9 @@ from quickgrasp.table1 import PAPER_TABLE1, Table1Config, contact_spread, run_ta
 REPO = Path(__file__).resolve().parents[2]
 OBJECTS = ("061_foam_brick", "056_tennis_ball")
 
-pytestmark = pytest.mark.skipif(not set(OBJECTS) <= set(ycb_objects()),
-                                reason="YCB meshes not found (set QUICKGRASP_YCB)")
+pytestmark = pytest.mark.skipif(
+    not set(OBJECTS) <= set(ycb_objects()), reason="YCB meshes not found (set QUICKGRASP_YCB)"
+)
 
 
 def _script():
@@ -31,8 +32,23 @@ def _script():
 @pytest.fixture(scope="module")
 def table(tmp_path_factory):
     out = tmp_path_factory.mktemp("table1")
-    code = _script().main(["--objects", *OBJECTS, "--out", str(out), "--runs", "3", "--trials", "50",
-                           "--no-progress", "--ceiling-samples", "300", "--resamples", "3"])
+    code = _script().main(
+        [
+            "--objects",
+            *OBJECTS,
+            "--out",
+            str(out),
+            "--runs",
+            "3",
+            "--trials",
+            "50",
+            "--no-progress",
+            "--ceiling-samples",
+            "300",
+            "--resamples",
+            "3",
+        ]
+    )
     return code, out
 
 
@@ -98,9 +114,18 @@ def test_ours_repeats_exactly_and_the_sampler_does_not(table) -> None:
 
 def test_table_is_deterministic_and_seeded() -> None:
     """Same seed: identical numbers; another seed: other clouds, perturbations and sampler seeds."""
-    cfg = Table1Config(objects=("056_tennis_ball",), sigmas_mm=(10.0,), sigmas_rel=(), trials=30, runs=2,
-                       extra_tests=(), cloud_points=8000, reference_points=20000, ceiling_samples=200,
-                       resamples=2)
+    cfg = Table1Config(
+        objects=("056_tennis_ball",),
+        sigmas_mm=(10.0,),
+        sigmas_rel=(),
+        trials=30,
+        runs=2,
+        extra_tests=(),
+        cloud_points=8000,
+        reference_points=20000,
+        ceiling_samples=200,
+        resamples=2,
+    )
     a = run_table1(cfg)["objects"][0]
     b = run_table1(cfg)["objects"][0]
     c = run_table1(cfg.__class__(**{**cfg.__dict__, "seed": 1}))["objects"][0]
