@@ -12,8 +12,9 @@ from pathlib import Path
 import numpy as np
 
 from quickgrasp.config import PlannerConfig
-from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path, ycb_metadata, ycb_objects
+from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path
 from quickgrasp.planner import plan
+from quickgrasp.ycb import ycb_metadata, ycb_objects
 
 __all__ = ["BenchRow", "bench_planner", "format_table"]
 

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from quickgrasp.errors import InputError
+from quickgrasp.ycb import visual_file, ycb_metadata, ycb_objects, ycb_root  # the layout's owner; re-exported
 
 __all__ = [
     "TriangleMesh",
@@ -127,33 +126,10 @@ def cup_mesh(radius: float = 0.03, height: float = 0.1, wall: float = 0.001, seg
     return TriangleMesh(v.astype(float), np.asarray(faces, dtype=np.int64))
 
 
-def ycb_root() -> Path:
-    """The YCB folder: ``$QUICKGRASP_YCB`` if set, else ``<repo>/../shared/ycb``."""
-    env = os.environ.get("QUICKGRASP_YCB")
-    if env:
-        return Path(env).expanduser()
-    return Path(__file__).resolve().parents[2] / "shared" / "ycb"
-
-
-def ycb_objects(root: str | Path | None = None) -> list[str]:
-    """Sorted object ids (``"006_mustard_bottle"``, ...) with a mesh under ``root``."""
-    root = Path(root) if root is not None else ycb_root()
-    if not root.is_dir():
-        return []
-    return sorted(p.name for p in root.iterdir() if p.is_dir() and _mesh_file(p) is not None)
-
-
-def _mesh_file(folder: Path) -> Path | None:
-    for name in ("textured.obj", "nontextured.stl", "nontextured.ply", "google_16k/textured.obj"):
-        if (folder / name).is_file():
-            return folder / name
-    return None
-
-
 def ycb_mesh_path(object_id: str, root: str | Path | None = None) -> Path:
     """The visual mesh of one YCB object (``textured.obj`` or, for 001, ``nontextured.stl``)."""
     root = Path(root) if root is not None else ycb_root()
-    path = _mesh_file(root / object_id)
+    path = visual_file(root / object_id)
     if path is None:
         known = ycb_objects(root)
         raise InputError(
@@ -161,10 +137,3 @@ def ycb_mesh_path(object_id: str, root: str | Path | None = None) -> Path:
             f"known: {', '.join(known) or 'none (set QUICKGRASP_YCB or run scripts/fetch_ycb.py)'}"
         )
     return path
-
-
-def ycb_metadata(root: str | Path | None = None) -> dict:
-    """``objects.json`` beside the meshes (mass, bbox, centre of mass), or {} if absent."""
-    root = Path(root) if root is not None else ycb_root()
-    path = root / "objects.json"
-    return json.loads(path.read_text()) if path.is_file() else {}

@@ -24,8 +24,9 @@ from quickgrasp.evaluation import (
     robust_force_closure,
 )
 from quickgrasp.gripper import GripperSpec, get_gripper
-from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path, ycb_metadata, ycb_objects, ycb_root
+from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path
 from quickgrasp.planner import plan
+from quickgrasp.ycb import PAPER_OBJECTS, ycb_metadata, ycb_objects, ycb_root
 
 __all__ = [
     "PAPER_TABLE1",
@@ -408,7 +409,7 @@ def run_table1(
     available = ycb_objects(root)
     if not available:
         raise InputError(f"no YCB meshes under {root}; pass --ycb or set QUICKGRASP_YCB")
-    objects = list(config.objects) if config.objects else [o for o in PAPER_TABLE1 if o in available]
+    objects = list(config.objects) if config.objects else [o for o in PAPER_OBJECTS if o in available]
     missing = [o for o in objects if o not in available]
     if missing:
         raise InputError(f"YCB object(s) {', '.join(missing)} not under {root}; known: {', '.join(available)}")

@@ -11,8 +11,9 @@ import pytest
 
 import quickgrasp as qg
 from quickgrasp.gripper import get_gripper
-from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path, ycb_metadata, ycb_objects
+from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path
 from quickgrasp.table1 import PAPER_TABLE1, gripper_contacts, midpoint_spread
+from quickgrasp.ycb import ycb_metadata, ycb_objects
 
 pytestmark = pytest.mark.ycb
 

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 import quickgrasp as qg
-from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path, ycb_metadata, ycb_objects
+from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path
+from quickgrasp.ycb import ycb_metadata, ycb_objects
 
 OBJECTS = ycb_objects()
 pytestmark = pytest.mark.skipif(not OBJECTS, reason="no YCB meshes (set QUICKGRASP_YCB)")

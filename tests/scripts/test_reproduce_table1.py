@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quickgrasp.mesh import ycb_objects
 from quickgrasp.table1 import PAPER_TABLE1, Table1Config, contact_spread, run_table1
+from quickgrasp.ycb import ycb_objects
 
 REPO = Path(__file__).resolve().parents[2]
 OBJECTS = ("061_foam_brick", "056_tennis_ball")
