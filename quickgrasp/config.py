@@ -10,12 +10,13 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
+from quickgrasp.contact_models import GRIPPER_CONTACT_MODELS
 from quickgrasp.errors import ConfigError, ConfigTypeError
 
 __all__ = ["PlannerConfig", "COSTS", "CONTACT_MODELS", "load_config"]
 
 COSTS = ("paper", "sum", "max")
-CONTACT_MODELS = ("auto", "point", "soft", "pinch3")
+CONTACT_MODELS = ("auto", *GRIPPER_CONTACT_MODELS)  # "auto": the gripper's own
 
 
 @dataclass(frozen=True)

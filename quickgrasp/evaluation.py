@@ -9,6 +9,7 @@ import numpy.typing as npt
 from scipy.spatial import cKDTree
 
 from quickgrasp.closure import hull, nguyen, svd_rule
+from quickgrasp.contact_models import PER_CONTACT_MODELS
 from quickgrasp.errors import ConfigError, InputError
 from quickgrasp.mesh import TriangleMesh, sample_surface
 
@@ -37,7 +38,7 @@ JAW_HIT = 0.001
 #: Force-closure tests (DESIGN §3): the convex-hull test, the paper's SVD rule, Nguyen's.
 CLOSURE_TESTS = ("hull", "svd", "nguyen")
 #: Per-contact models the tests apply to every contact ("pinch3" is three "point" contacts).
-EVAL_MODELS = ("point", "soft")
+EVAL_MODELS = PER_CONTACT_MODELS
 
 
 @dataclass(frozen=True)
