@@ -19,8 +19,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from quickgrasp.baselines import GPDSamplerConfig
-from quickgrasp.config import COSTS, PlannerConfig
+from quickgrasp.config import CONTACT_MODELS, COSTS, PlannerConfig
 from quickgrasp.errors import QuickGraspError
+from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK
 from quickgrasp.table1 import PAPER_TABLE1, SIGMAS_MM, SIGMAS_REL, Table1Config, Variant, run_table1, table1_markdown
 
 
@@ -65,7 +66,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
         "--models",
         nargs="+",
         default=["auto", "soft", "point"],
-        choices=["auto", "point", "soft", "pinch3"],
+        choices=list(CONTACT_MODELS),
         help="planner contact models for --sweep",
     )
     parser.add_argument("--trials", type=int, default=100, help="perturbations per grasp (default 100)")
@@ -160,11 +161,25 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     sections, results = [], {}
     if args.from_json is not None:
-        results = json.loads(args.from_json.read_text())
-        sections = [
-            table1_markdown(r, title="Table I" if i == 0 else f"Table I, {g} variant")
-            for i, (g, r) in enumerate(results.items())
-        ]
+        try:
+            results = json.loads(args.from_json.read_text())
+            sections = [
+                table1_markdown(r, title="Table I" if i == 0 else f"Table I, {g} variant")
+                for i, (g, r) in enumerate(results.items())
+            ]
+        except OSError as exc:
+            print(
+                f"reproduce_table1: error: cannot read --from-json {args.from_json}: {exc.strerror or exc}",
+                file=sys.stderr,
+            )
+            return EXIT_BAD_INPUT
+        except (ValueError, KeyError, TypeError, AttributeError) as exc:
+            print(
+                f"reproduce_table1: error: --from-json {args.from_json} is not a table1.json written by this "
+                f"script ({type(exc).__name__}: {exc})",
+                file=sys.stderr,
+            )
+            return EXIT_BAD_INPUT
     try:
         for gripper in args.grippers if args.from_json is None else ():
             cfg = Table1Config(
@@ -187,15 +202,15 @@ def main(argv: list[str] | None = None) -> int:
             sections.append(table1_markdown(result, title=title))
             results[gripper] = result
     except QuickGraspError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        print(f"reproduce_table1: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     args.out.mkdir(parents=True, exist_ok=True)
     md = "# Table I reproduction\n\n" + "\n".join(sections)
     (args.out / "table1.md").write_text(md)
     (args.out / "table1.json").write_text(json.dumps(results, indent=1))
     print(md)
     print(f"wrote {args.out / 'table1.md'} and {args.out / 'table1.json'}")
-    return 0
+    return EXIT_OK
 
 
 if __name__ == "__main__":
