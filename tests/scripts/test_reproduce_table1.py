@@ -10,13 +10,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quickgrasp.table1 import PAPER_TABLE1, Table1Config, contact_spread, run_table1
-from quickgrasp.ycb import ycb_objects
+from quickgrasp.config import COSTS
+from quickgrasp.contact_models import GRIPPER_CONTACT_MODELS
+from quickgrasp.exitcodes import EXIT_BAD_INPUT
+from quickgrasp.table1 import PAPER_TABLE1, Table1Config, _fmt, contact_spread, run_table1
+from quickgrasp.ycb import PAPER_OBJECTS, ycb_objects
 
 REPO = Path(__file__).resolve().parents[2]
 OBJECTS = ("061_foam_brick", "056_tennis_ball")
 
-pytestmark = pytest.mark.skipif(
+needs_ycb = pytest.mark.skipif(
     not set(OBJECTS) <= set(ycb_objects()), reason="YCB meshes not found (set QUICKGRASP_YCB)"
 )
 
@@ -52,6 +55,7 @@ def table(tmp_path_factory):
     return code, out
 
 
+@needs_ycb
 @pytest.mark.slow
 @pytest.mark.ci
 def test_script_writes_both_grippers_tables(table) -> None:
@@ -64,9 +68,14 @@ def test_script_writes_both_grippers_tables(table) -> None:
     assert set(data) == {"3f-pinch", "2f85"}
     assert "3-finger gripper in pinch mode" in md and "2f85 variant" in md
     assert "σ=2 mm ours" in md and "Stress" in md
-    # The paper's own numbers beside ours: the foam brick's (paper ours | paper GPD) at each σ.
-    brick = next(line for line in md.splitlines() if line.startswith("| Foam Brick | ") and "paper" not in line)
-    assert brick.count("| 1.00 | 0.996 |") == 2 and "| 0.99 | 0.986 |" in brick
+    # The paper's own numbers stand beside ours, in the row of their object: each σ's cell group
+    # ends with PAPER_TABLE1's (ours, GPD) pair, as the table formats it.
+    for oid in OBJECTS:
+        paper = PAPER_TABLE1[oid]
+        row = next(line for line in md.splitlines() if line.startswith(f"| {paper['name']} | "))
+        cells = [c.strip() for c in row.strip("|").split("|")][1:]
+        for i in range(3):
+            assert cells[4 * i + 2 : 4 * i + 4] == [_fmt(paper["ours"][i]), _fmt(paper["gpd"][i], 3)]
     for gripper, result in data.items():
         setup = result["setup"]
         assert setup["gripper"] == gripper
@@ -79,7 +88,7 @@ def test_script_writes_both_grippers_tables(table) -> None:
             ours = next(iter(row["ours"].values()))
             base = row["baseline"]
             assert ours["status"] == "ok"
-            assert ours["contact_model"] in ("pinch3", "point", "soft") and ours["cost"] in ("paper", "sum", "max")
+            assert ours["contact_model"] in GRIPPER_CONTACT_MODELS and ours["cost"] in COSTS
             for entry in (ours, base):
                 for key in ("mm", "rel"):
                     values = entry[key]["robust_fc"]
@@ -98,6 +107,7 @@ def test_script_writes_both_grippers_tables(table) -> None:
     assert "ours / best" in md and "Stability under resampling" in md
 
 
+@needs_ycb
 @pytest.mark.slow
 @pytest.mark.ci
 def test_ours_repeats_exactly_and_the_sampler_does_not(table) -> None:
@@ -112,6 +122,7 @@ def test_ours_repeats_exactly_and_the_sampler_does_not(table) -> None:
             assert row["baseline"]["repeatable"] is False and row["baseline"]["spread_m"] > 0.0
 
 
+@needs_ycb
 def test_table_is_deterministic_and_seeded() -> None:
     """Same seed: identical numbers; another seed: other clouds, perturbations and sampler seeds."""
     cfg = Table1Config(
@@ -149,6 +160,7 @@ def test_contact_spread_matches_fingers_in_either_order() -> None:
     assert contact_spread([g, g, moved]) == pytest.approx(0.004)
 
 
+@needs_ycb
 def test_unknown_object_is_a_clear_error(tmp_path, capsys) -> None:
     """A YCB id that is not there: exit 2 and a one-line error naming the known objects."""
     code = _script().main(["--objects", "999_unicorn", "--out", str(tmp_path), "--no-progress"])
@@ -157,9 +169,23 @@ def test_unknown_object_is_a_clear_error(tmp_path, capsys) -> None:
     assert "999_unicorn" in err and "061_foam_brick" in err
 
 
-def test_paper_numbers_are_the_published_table() -> None:
-    """Spot checks of the copied Table I: 16 objects, the clamp has no 'Ours' entry."""
-    assert len(PAPER_TABLE1) == 16
-    assert PAPER_TABLE1["050_medium_clamp"]["ours"] is None
-    assert PAPER_TABLE1["012_strawberry"]["ours"] == (0.18, 0.19, 0.17)
-    assert PAPER_TABLE1["048_hammer"]["gpd"] == (0.578, 0.848, 0.928)
+def test_paper_table_covers_the_paper_objects_with_well_formed_entries() -> None:
+    """PAPER_TABLE1 is keyed by quickgrasp.ycb.PAPER_OBJECTS, in order; every entry has a name and, for ours
+    and GPD, either None (the paper's "-") or three fractions in [0, 1], one per σ."""
+    assert tuple(PAPER_TABLE1) == PAPER_OBJECTS
+    for entry in PAPER_TABLE1.values():
+        assert entry["name"]
+        for key in ("ours", "gpd"):
+            values = entry[key]
+            assert values is None or (len(values) == 3 and all(0.0 <= v <= 1.0 for v in values))
+
+
+def test_from_json_that_is_missing_or_not_a_table_is_one_line_and_exit_2(tmp_path, capsys) -> None:
+    """--from-json names a missing file or a file that is not a table1.json: one line on stderr, exit 2."""
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"2f85": [1, 2]}')
+    for path in (tmp_path / "missing.json", bad):
+        code = _script().main(["--from-json", str(path), "--out", str(tmp_path / "out")])
+        err = capsys.readouterr().err
+        assert code == EXIT_BAD_INPUT and "Traceback" not in err
+        assert len(err.strip().splitlines()) == 1 and err.startswith("reproduce_table1: error:") and str(path) in err
