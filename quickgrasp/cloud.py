@@ -16,7 +16,7 @@ from quickgrasp.checks import real_array
 from quickgrasp.config import PlannerConfig
 from quickgrasp.errors import ConfigTypeError, InputError
 
-__all__ = ["Cloud", "prepare_cloud", "voxel_downsample", "estimate_normals", "grid_frame", "voxel_for"]
+__all__ = ["Cloud", "prepare_cloud", "voxel_downsample", "grid_frame", "voxel_for"]
 
 log = logging.getLogger(__name__)
 
@@ -376,27 +376,6 @@ def _orient_by_occupancy(
             sel = thin[clear & (offset > 0)]
             out[sel] = -out[sel]
     return out
-
-
-def estimate_normals(
-    points: np.ndarray, *, k: int = 16, viewpoint: npt.ArrayLike | None = None, tree: cKDTree | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Outward unit normals and curvature by local PCA.
-
-    Args:
-        points: (N, 3) [m].
-        k: neighbours per point.
-        viewpoint: (3,) sensor position for a partial cloud, or None for a complete one.
-
-    Returns:
-        normals (N, 3), curvature (N,).
-    """
-    tree = tree if tree is not None else cKDTree(points)
-    dist, nb = tree.query(points, k=min(k, len(points)))
-    normals, curvature = _pca(points, nb, k)
-    vp = None if viewpoint is None else np.asarray(viewpoint, dtype=float)
-    spacing = float(np.median(dist[:, 1])) if dist.shape[1] > 1 else 0.0
-    return _orient(points, normals, nb, k, vp, spacing), curvature
 
 
 def prepare_cloud(
