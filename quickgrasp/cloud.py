@@ -7,7 +7,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 from scipy.spatial import cKDTree
@@ -350,6 +349,8 @@ def _orient_by_occupancy(
     idx = np.floor((points - lo) / cell).astype(int) + pad
     occupied = np.zeros(shape, dtype=bool)
     occupied[tuple(idx.T)] = True
+    from scipy import ndimage  # local: only the occupancy grid uses it
+
     occupied = ndimage.binary_dilation(occupied)
     solid = ndimage.binary_fill_holes(occupied)
     outside = ~solid
