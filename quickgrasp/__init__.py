@@ -30,6 +30,7 @@ _PUBLIC = {
     "plan": "quickgrasp.planner",
     "plan_with_details": "quickgrasp.planner",
     "Cause": "quickgrasp.result",
+    "Grasp": "quickgrasp.result",
     "GraspPlan": "quickgrasp.result",
     "Grasps": "quickgrasp.result",
     "Status": "quickgrasp.result",

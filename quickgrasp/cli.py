@@ -375,9 +375,9 @@ def _print_summary(result: GraspPlan) -> None:
         )
     if result.ok:
         best = result.grasp(0)
-        flags = ", ".join(f"{k} {'yes' if v else 'no'}" for k, v in best["force_closure"].items())
+        flags = ", ".join(f"{k} {'yes' if v else 'no'}" for k, v in best.force_closure.items())
         print(f"status: ok, {len(result.grasps)} grasp(s) with the {result.gripper}")
-        print(f"best: width {1e3 * best['width']:.1f} mm, cost {best['cost']:.6g}, force closure: {flags}")
+        print(f"best: width {1e3 * best.width:.1f} mm, cost {best.cost:.6g}, force closure: {flags}")
     else:
         print(f"status: no_grasp: {result.reason}")
     timing = result.timing_ms

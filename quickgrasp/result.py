@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Status", "Cause", "Grasps", "GraspPlan"]
+__all__ = ["Status", "Cause", "Grasp", "Grasps", "GraspPlan"]
 
 
 class Status(str, enum.Enum):
@@ -96,6 +96,50 @@ class Grasps:
 
 
 @dataclass(frozen=True)
+class Grasp:
+    """One ranked grasp (a row of :class:`Grasps`), cloud frame.
+
+    Attributes:
+        contacts: (k, 3) float64 contact points [m], k = 2 (3 for the pinch).
+        normals: (k, 3) float64 inward unit surface normals at the contacts.
+        width: opening between the first two contacts [m].
+        pose: (4, 4) float64 TCP pose (x closing axis, z approach).
+        cost: the stability cost; score: the ranking key (cost plus penalties).
+        residuals: (6,) float64 per-axis residuals of the cost.
+        force_closure: test name -> passed.
+        confidence: belief in the surface around the contacts (1 = observed).
+        patches: (2,) int64 the two patches the contacts lie on.
+    """
+
+    contacts: np.ndarray
+    normals: np.ndarray
+    width: float
+    pose: np.ndarray
+    cost: float
+    score: float
+    residuals: np.ndarray
+    force_closure: dict[str, bool]
+    confidence: float
+    patches: np.ndarray
+
+    def to_dict(self, rank: int) -> dict[str, Any]:
+        """JSON-ready dict (plain lists and floats), as ``GraspPlan.to_json`` writes it."""
+        return {
+            "rank": rank,
+            "contacts": self.contacts.tolist(),
+            "normals": self.normals.tolist(),
+            "width": self.width,
+            "pose": self.pose.tolist(),
+            "cost": self.cost,
+            "score": self.score,
+            "residuals": self.residuals.tolist(),
+            "force_closure": self.force_closure,
+            "confidence": self.confidence,
+            "patches": [int(x) for x in self.patches],
+        }
+
+
+@dataclass(frozen=True)
 class GraspPlan:
     """What :func:`quickgrasp.plan` returns.
 
@@ -125,45 +169,29 @@ class GraspPlan:
         return self.status is Status.OK
 
     @property
-    def best(self) -> dict[str, Any] | None:
-        """The top grasp as a dict of arrays, or None."""
+    def best(self) -> Grasp | None:
+        """The top grasp, or None."""
         return self.grasp(0) if len(self.grasps) else None
 
-    def grasp(self, i: int) -> dict[str, Any]:
+    def grasp(self, i: int) -> Grasp:
+        """Grasp ``i`` of the ranking (0 = best)."""
         g = self.grasps
-        return {
-            "contacts": g.contacts[i],
-            "normals": g.normals[i],
-            "width": float(g.widths[i]),
-            "pose": g.poses[i],
-            "cost": float(g.costs[i]),
-            "score": float(g.scores[i]),
-            "residuals": g.residuals[i],
-            "force_closure": {k: bool(v[i]) for k, v in g.closure.items()},
-            "confidence": float(g.confidence[i]),
-            "patches": g.patches[i],
-        }
+        return Grasp(
+            contacts=g.contacts[i],
+            normals=g.normals[i],
+            width=float(g.widths[i]),
+            pose=g.poses[i],
+            cost=float(g.costs[i]),
+            score=float(g.scores[i]),
+            residuals=g.residuals[i],
+            force_closure={k: bool(v[i]) for k, v in g.closure.items()},
+            confidence=float(g.confidence[i]),
+            patches=g.patches[i],
+        )
 
     def to_dict(self, *, timings: bool = True) -> dict[str, Any]:
         """JSON-ready dict. Floats keep full precision, so identical plans give identical JSON."""
-        grasps = []
-        for i in range(len(self.grasps)):
-            d = self.grasp(i)
-            grasps.append(
-                {
-                    "rank": i,
-                    "contacts": d["contacts"].tolist(),
-                    "normals": d["normals"].tolist(),
-                    "width": d["width"],
-                    "pose": d["pose"].tolist(),
-                    "cost": d["cost"],
-                    "score": d["score"],
-                    "residuals": d["residuals"].tolist(),
-                    "force_closure": d["force_closure"],
-                    "confidence": d["confidence"],
-                    "patches": [int(x) for x in d["patches"]],
-                }
-            )
+        grasps = [self.grasp(i).to_dict(i) for i in range(len(self.grasps))]
         out: dict[str, Any] = {
             "status": self.status.value,
             "reason": self.reason,

@@ -127,13 +127,13 @@ def _title(plan: GraspPlan, gripper: GripperSpec, n_points: int, n_patches: int 
         line1 += f", {n_patches} patches"
     if plan.ok:
         best = plan.grasp(0)
-        flags = "  ".join(f"{k} {'yes' if v else 'no'}" for k, v in best["force_closure"].items())
+        flags = "  ".join(f"{k} {'yes' if v else 'no'}" for k, v in best.force_closure.items())
         line2 = (
-            f"best of {len(plan.grasps)}: width {best['width'] * 1e3:.1f} mm  ·  cost {best['cost']:.4g}  ·  "
+            f"best of {len(plan.grasps)}: width {best.width * 1e3:.1f} mm  ·  cost {best.cost:.4g}  ·  "
             f"force closure: {flags}"
         )
-        if best["confidence"] < 1.0:
-            line2 += f"  ·  contact confidence {best['confidence']:.2f}"
+        if best.confidence < 1.0:
+            line2 += f"  ·  contact confidence {best.confidence:.2f}"
     else:
         line2 = f"no grasp: {plan.reason}"
     line3 = ""
@@ -309,14 +309,14 @@ def _scene(
     others: np.ndarray,
     spec: GripperSpec | None,
 ) -> _Scene:
-    T = _frame(None if grasp is None else np.asarray(grasp["pose"], dtype=np.float64))
+    T = _frame(None if grasp is None else np.asarray(grasp.pose, dtype=np.float64))
     R, t = T[:3, :3], T[:3, 3]
     mm = 1e3
     if grasp is not None:
         assert spec is not None
-        contacts = (np.asarray(grasp["contacts"]) - t) @ R * mm
-        normals = np.asarray(grasp["normals"]) @ R
-        boxes, styles = _gripper_wireframe(spec, grasp["width"])
+        contacts = (np.asarray(grasp.contacts) - t) @ R * mm
+        normals = np.asarray(grasp.normals) @ R
+        boxes, styles = _gripper_wireframe(spec, grasp.width)
         boxes = boxes * mm
         others = others * mm
     else:

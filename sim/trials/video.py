@@ -27,6 +27,7 @@ import numpy.typing as npt
 from PIL import Image, ImageDraw, ImageFont
 
 from quickgrasp.gripper import ROBOTIQ_2F85, GripperSpec
+from quickgrasp.result import Grasp
 from sim import constants as C
 from sim.errors import SimError
 from sim.execution.recording import Recording
@@ -133,16 +134,16 @@ class PlannedGraspOverlay:
         )
 
     @classmethod
-    def from_grasp(cls, grasp: dict, *, gripper: GripperSpec = ROBOTIQ_2F85) -> PlannedGraspOverlay:
-        """From one ranked grasp of a plan (``plan.best``: ``contacts``, ``normals``, ``pose``, ``width``).
+    def from_grasp(cls, grasp: Grasp, *, gripper: GripperSpec = ROBOTIQ_2F85) -> PlannedGraspOverlay:
+        """From one ranked grasp of a plan (``plan.best``, a :class:`quickgrasp.result.Grasp`).
 
         The plan must have been made on a world-frame cloud (as ``sim.trials.snapshot`` makes it).
         """
         return cls(
-            contacts=grasp["contacts"],
-            normals=grasp["normals"],
-            transform_tcp_to_world=grasp["pose"],
-            width=grasp["width"],
+            contacts=grasp.contacts,
+            normals=grasp.normals,
+            transform_tcp_to_world=grasp.pose,
+            width=grasp.width,
             gripper=gripper,
         )
 

@@ -100,6 +100,20 @@ def test_two_runs_give_byte_identical_json():
     assert a == b
 
 
+def test_best_is_the_first_row_of_the_arrays_and_serialises_as_the_json_does():
+    """plan.best (a qg.Grasp) holds row 0 of plan.grasps; its to_dict is the JSON's first grasp."""
+    import json
+
+    plan = qg.plan(SHAPES["box"]().points)
+    best, g = plan.best, plan.grasps
+    assert isinstance(best, qg.Grasp)
+    np.testing.assert_array_equal(best.contacts, g.contacts[0])
+    np.testing.assert_array_equal(best.pose, g.poses[0])
+    assert best.width == float(g.widths[0]) and best.score == float(g.scores[0])
+    assert best.force_closure == {k: bool(v[0]) for k, v in g.closure.items()}
+    assert json.loads(plan.to_json())["grasps"][0] == json.loads(json.dumps(best.to_dict(0)))
+
+
 def test_a_rigid_transform_of_the_input_transforms_the_output():
     """Rotating and translating the cloud moves the grasps with it: the moved plan's best
     grasp is one of the base plan's grasps, moved, with the same cost (equal-cost grasps,
