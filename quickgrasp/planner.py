@@ -56,6 +56,45 @@ class _Clock:
         return {**self.times, "total": (time.perf_counter() - self.start) * 1e3}
 
 
+def _residuals(
+    points: np.ndarray, normals: np.ndarray, model: str, com: np.ndarray, config: PlannerConfig, torque_length: float
+) -> np.ndarray:
+    """quality.residuals with the contact parameters of ``config`` (one typed carrier, not a keyword dict)."""
+    return residuals(
+        points,
+        normals,
+        com=com,
+        model=model,
+        friction=config.friction,
+        torsion=config.torsion,
+        facets=config.cone_facets,
+        torque_length=torque_length,
+        magnitude=config.force_magnitude,
+    )
+
+
+def _hull(
+    points: np.ndarray,
+    normals: np.ndarray,
+    model: str,
+    com: np.ndarray,
+    config: PlannerConfig,
+    torque_length: float,
+    friction: float,
+) -> np.ndarray:
+    """closure.hull with the contact parameters of ``config`` and ``friction`` (μ, or a margin below it)."""
+    return closure.hull(
+        points,
+        normals,
+        com=com,
+        model=model,
+        friction=friction,
+        torsion=config.torsion,
+        facets=config.cone_facets,
+        torque_length=torque_length,
+    )
+
+
 def _contact_set(
     points: np.ndarray, normals: np.ndarray, model: str, gripper: GripperSpec, lateral: np.ndarray | None
 ) -> tuple[np.ndarray, np.ndarray, str]:
@@ -226,24 +265,16 @@ def plan_with_details(
             Cause.FRICTION_CONE,
         )
     c_pts, c_nrm = cands.points[idx], cands.normals[idx]
-    kwargs = dict(
-        com=cloud.com,
-        friction=config.friction,
-        torsion=config.torsion,
-        facets=config.cone_facets,
-        torque_length=torque_length,
-        magnitude=config.force_magnitude,
-    )
     # The stability cost discriminates only with two hard point contacts: with soft
     # fingers or the pinch every force-closure grasp balances every pure force at the COM
     # and all costs are 0. So the cost uses point contacts unless asked otherwise; the
     # gripper's own model decides the force-closure flags.
     if config.cost_contacts == "point" or model == "point":
-        res = residuals(c_pts, c_nrm, model="point", **kwargs)
+        res = _residuals(c_pts, c_nrm, "point", cloud.com, config, torque_length)
     else:
         lateral = _default_lateral(c_pts, config) if model == "pinch3" else None
         q_pts, q_nrm, q_model = _contact_set(c_pts, c_nrm, model, spec, lateral)
-        res = residuals(q_pts, q_nrm, model=q_model, **kwargs)
+        res = _residuals(q_pts, q_nrm, q_model, cloud.com, config, torque_length)
     cost = stability_cost(res, config.cost)
     line = c_pts[:, 1] - c_pts[:, 0]
     line /= np.linalg.norm(line, axis=1, keepdims=True)
@@ -274,14 +305,6 @@ def plan_with_details(
         d = cloud.com - np.asarray(viewpoint, dtype=float)
         sensor_dir = d / max(np.linalg.norm(d), 1e-12)
     fc_model = "point" if model == "pinch3" else model
-    fc_kwargs = dict(
-        com=cloud.com,
-        model=fc_model,
-        friction=config.friction,
-        torsion=config.torsion,
-        facets=config.cone_facets,
-        torque_length=torque_length,
-    )
     poses: dict[int, np.ndarray] = {}
     contact_sets: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     rejections["collision"] = 0
@@ -295,7 +318,6 @@ def plan_with_details(
     # such pinch exists, pinches whose B or C leave the patch but are force closure; then
     # the rest. Two-finger grasps all go to the first tier.
     tiers: tuple[list[int], ...] = ([], [], [], [])
-    margin_kwargs = {**fc_kwargs, "friction": PINCH_MARGIN * config.friction}
     # Pose search budget: once a first-tier grasp exists, look at no more than
     # SEARCH_FACTOR * max_grasps candidates (the rest rank lower anyway).
     budget = SEARCH_FACTOR * config.max_grasps
@@ -334,7 +356,9 @@ def plan_with_details(
                 p3, n3, near = _pinch_contacts(c_pts[o], c_nrm[o], pose[:3, 1], spec, cloud)
                 contact_sets[o] = (p3, n3, np.concatenate([cands.point_index[idx[o], :1], near]))
             poses[o] = pose
-            ok = model != "pinch3" or bool(closure.hull(*contact_sets[o][:2], **margin_kwargs))
+            ok = model != "pinch3" or bool(
+                _hull(*contact_sets[o][:2], fc_model, cloud.com, config, torque_length, PINCH_MARGIN * config.friction)
+            )
             if strict and not ok:
                 rejections["pinch_not_closure"] += 1
             tier = (0 if ok else 2) if strict else (1 if ok else 3)
@@ -383,7 +407,7 @@ def plan_with_details(
     widen = along[:, 1:].mean(axis=1) - along[:, 0]
     closure_flags = {
         "nguyen": closure.nguyen(c_pts[sel], c_nrm[sel], friction=config.friction),
-        "hull": closure.hull(g_pts, g_nrm, **fc_kwargs),
+        "hull": _hull(g_pts, g_nrm, fc_model, cloud.com, config, torque_length, config.friction),
         "svd": closure.svd_rule(g_pts, g_nrm, com=cloud.com, model=fc_model, threshold=config.svd_threshold),
     }
     widths = np.linalg.norm(c_pts[sel, 1] - c_pts[sel, 0], axis=1) + widen
