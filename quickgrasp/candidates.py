@@ -156,8 +156,8 @@ def find_candidates(
         if len(in_i) == 0:
             rejections["no_overlap"] += 1
             continue
-        area = len(in_i) * cell
-        if area < config.min_overlap_area:
+        overlap = len(in_i) * cell
+        if overlap < config.min_overlap_area:
             rejections["small_overlap"] += 1
             continue
         target = cloud.com @ basis
@@ -177,7 +177,7 @@ def find_candidates(
             if good:
                 out_idx.append((int(mi[c]), int(mj[near_j[c]])))
                 out_pairs.append((i, j))
-                out_area.append(area)
+                out_area.append(overlap)
     level = (
         _ray_pairs(cloud, patches, config, max_width, gripper.min_opening, level=True)
         if config.support_plane == "auto"
@@ -257,7 +257,7 @@ def _ray_pairs(
     """
     up = np.asarray(config.up)
     pts, nrm = cloud.points, cloud.normals
-    seeds = []
+    seed_list: list[int] = []
     for p, members in enumerate(patches.members):
         if level:
             key = np.abs(nrm[members] @ up)
@@ -265,10 +265,10 @@ def _ray_pairs(
             key = np.linalg.norm(pts[members] - patches.centroids[p], axis=1)
         best = int(np.lexsort((members, np.round(key, 12)))[0])
         if not level or key[best] < np.sin(np.radians(LEVEL_TILT)):
-            seeds.append(int(members[best]))
-    if not seeds:
+            seed_list.append(int(members[best]))
+    if not seed_list:
         return np.zeros((0, 2), np.int64)
-    seeds = np.asarray(seeds, dtype=np.int64)
+    seeds = np.asarray(seed_list, dtype=np.int64)
     inward = -nrm[seeds]
     if level:
         inward = inward - (inward @ up)[:, None] * up

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -229,7 +230,7 @@ def voxel_downsample(
     *extra: np.ndarray | None,
     frame: tuple[np.ndarray, np.ndarray] | None = None,
     inverse: bool = False,
-) -> tuple[np.ndarray, ...]:
+) -> tuple[Any, ...]:  # arrays, and None for each extra passed as None
     """Average the points (and per-point extras) falling in each voxel.
 
     Deterministic: voxels are ordered by their integer coordinates.
@@ -251,7 +252,7 @@ def voxel_downsample(
         out = np.stack([np.bincount(owner, weights=flat[:, j], minlength=m) for j in range(flat.shape[1])], axis=1)
         return (out / counts[:, None]).reshape((m,) + values.shape[1:])
 
-    result = [mean(points)]
+    result: list[np.ndarray | None] = [mean(points)]
     for e in extra:
         result.append(None if e is None else mean(e))
     if inverse:

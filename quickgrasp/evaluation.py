@@ -294,6 +294,7 @@ def robust_force_closure(
     noise = rng.standard_normal((int(trials),) + c.shape)
     moved = c[None] + sigma * noise
     if contact_rule == "jaw":
+        assert opening is not None  # checked above
         idx, valid = surface.jaw_contacts(moved, float(opening))
     else:
         _, idx = surface._tree.query(moved.reshape(-1, 3))

@@ -62,7 +62,7 @@ def load_mesh(path: str | Path) -> TriangleMesh:
         raise InputError(f"mesh file {path} does not exist")
     import open3d as o3d  # local: keeps `import quickgrasp` light
 
-    mesh = o3d.io.read_triangle_mesh(str(path), enable_post_processing=False)
+    mesh = o3d.io.read_triangle_mesh(str(path), enable_post_processing=False)  # type: ignore[arg-type]  # stub: PathLike only
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
     faces = np.asarray(mesh.triangles, dtype=np.int64)
     if len(faces) == 0:

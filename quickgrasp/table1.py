@@ -26,6 +26,7 @@ from quickgrasp.evaluation import (
 from quickgrasp.gripper import GripperSpec, get_gripper
 from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path
 from quickgrasp.planner import plan
+from quickgrasp.result import GraspPlan
 from quickgrasp.ycb import PAPER_OBJECTS, ycb_metadata, ycb_objects, ycb_root
 
 __all__ = [
@@ -270,8 +271,10 @@ def _evaluate_object(
     for number, variant in enumerate(cfg.variants):
         # The stress σ (relative) only for the headline variant: the variant table is in mm.
         v_sigmas = sigmas if number == 0 else sigmas[:n_mm]
-        tops, times, entry = [], [], {}
-        plan0 = None
+        tops: list[np.ndarray] = []
+        times: list[float] = []
+        entry: dict[str, Any] = {}
+        plan0: GraspPlan | None = None
         try:
             for _ in range(cfg.runs):
                 p = plan(cloud, config=variant.config, gripper=spec, com=com)
@@ -295,6 +298,7 @@ def _evaluate_object(
                 "rel": {k: None for k in tests},
             }
             continue
+        assert plan0 is not None  # cfg.runs >= 1
         entry["plan_ms"] = float(np.median(times))
         entry["plan_ms_runs"] = times
         entry["status"] = plan0.status.value
@@ -330,7 +334,7 @@ def _evaluate_object(
             top = b.grasps.contacts[0]
             base_tops.append(top)
             base_scores.append(_score(top, surface, sigmas, trial_seqs, tests, cfg.trials, com))
-    entry = {
+    entry = {  # the sampler's
         "plan_ms": float(np.median(base_times)) if base_times else None,
         "plan_ms_runs": base_times,
         "found": len(base_tops),
@@ -348,9 +352,9 @@ def _evaluate_object(
     result["baseline"] = entry
     if cfg.ceiling:
         sig_mm = sigmas[:n_mm]
-        best = []
+        ceilings: list[dict[str, Any]] = []
         for sigma, seq in zip(sig_mm, seq_ceiling.spawn(len(sig_mm))):
-            c = best_achievable(
+            ceiling = best_achievable(
                 surface,
                 sigma=sigma,
                 rng=np.random.Generator(np.random.PCG64(seq)),
@@ -361,8 +365,10 @@ def _evaluate_object(
                 trials=cfg.trials,
                 com=com,
             )
-            best.append({"fraction": c.fraction, "contacts": c.contacts.tolist(), "candidates": c.candidates})
-        result["best_achievable"] = {"mm": [b["fraction"] for b in best], "detail": best}
+            ceilings.append(
+                {"fraction": ceiling.fraction, "contacts": ceiling.contacts.tolist(), "candidates": ceiling.candidates}
+            )
+        result["best_achievable"] = {"mm": [b["fraction"] for b in ceilings], "detail": ceilings}
     if cfg.resamples:
         main_cfg = cfg.variants[0].config
         stab: dict[str, Any] = {}
@@ -447,7 +453,7 @@ def run_table1(
         "ceiling_samples": config.ceiling_samples,
         "resamples": config.resamples,
     }
-    result = {"setup": setup, "objects": rows}
+    result: dict[str, Any] = {"setup": setup, "objects": rows}
     result["summary"] = {
         t: summarize(result, test=t) for t in ["robust_fc"] + [f"robust_fc_{e}" for e in config.extra_tests]
     }
@@ -584,8 +590,9 @@ def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
         for i in range(len(sig)):
             o = None if ours is None else ours[i]
             b = None if base is None else base[i]
-            po = paper.get("ours")[i] if paper.get("ours") and i < 3 else None
-            pg = paper.get("gpd")[i] if paper.get("gpd") and i < 3 else None
+            paper_ours, paper_gpd = paper.get("ours"), paper.get("gpd")
+            po = paper_ours[i] if paper_ours and i < 3 else None
+            pg = paper_gpd[i] if paper_gpd and i < 3 else None
             parts.append(f"{_fmt(o)} | {_fmt(b, 3)} | {_fmt(po)} | {_fmt(pg, 3)}")
         lines.append(f"| {r['name']} | " + " | ".join(parts) + " |")
     lines += [
@@ -707,7 +714,7 @@ def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
             "| Object | " + " | ".join(f"`{v}`" for v in variants) + " |",
             "|---|" + "---|" * len(variants),
         ]
-        means = {v: [] for v in variants}
+        means: dict[str, list[float]] = {v: [] for v in variants}
         for r in rows:
             parts = []
             for v in variants:

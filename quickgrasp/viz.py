@@ -13,7 +13,7 @@ import numpy.typing as npt
 from quickgrasp.errors import InputError
 from quickgrasp.gripper import GripperSpec, get_gripper
 from quickgrasp.pose import gripper_boxes
-from quickgrasp.result import GraspPlan
+from quickgrasp.result import Grasp, GraspPlan
 
 __all__ = ["PALETTE", "UNPATCHED", "segment_colors", "plot_plan", "plot_patches"]
 
@@ -305,7 +305,7 @@ def _scene(
     pts: np.ndarray,
     colors: np.ndarray,
     belief: np.ndarray | None,
-    grasp: dict | None,
+    grasp: Grasp | None,
     others: np.ndarray,
     spec: GripperSpec | None,
 ) -> _Scene:
