@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -15,6 +14,7 @@ from scipy.spatial import cKDTree
 from quickgrasp.checks import real_array
 from quickgrasp.config import PlannerConfig
 from quickgrasp.errors import ConfigTypeError, InputError
+from quickgrasp.voxel import voxel_downsample  # the one voxel averaging; re-exported
 
 __all__ = ["Cloud", "prepare_cloud", "voxel_downsample", "grid_frame", "voxel_for"]
 
@@ -209,55 +209,6 @@ def voxel_for(points: np.ndarray, config: PlannerConfig) -> float:
     samples, their order, their frame or their precision.
     """
     return _voxel_from_variances(_principal(points)[1], config)
-
-
-def _voxel_keys(points: np.ndarray, voxel: float, frame: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
-    local = points - points.min(axis=0) if frame is None else (points - frame[0]) @ frame[1]
-    cells = np.floor(local / voxel).astype(np.int64)
-    cells -= cells.min(axis=0)
-    return np.ravel_multi_index(cells.T, cells.max(axis=0) + 1)
-
-
-def _voxel_count(points: np.ndarray, voxel: float, frame: tuple[np.ndarray, np.ndarray] | None = None) -> int:
-    """Number of occupied voxels (what :func:`voxel_downsample` would return)."""
-    keys = np.sort(_voxel_keys(points, voxel, frame))
-    return int(np.count_nonzero(np.diff(keys))) + 1
-
-
-def voxel_downsample(
-    points: np.ndarray,
-    voxel: float,
-    *extra: np.ndarray | None,
-    frame: tuple[np.ndarray, np.ndarray] | None = None,
-    inverse: bool = False,
-) -> tuple[Any, ...]:  # arrays, and None for each extra passed as None
-    """Average the points (and per-point extras) falling in each voxel.
-
-    Deterministic: voxels are ordered by their integer coordinates.
-
-    Args:
-        frame: optional grid (origin (3,), axes (3, 3)), e.g. :func:`grid_frame`; default
-            the axis-aligned grid at the points' lower corner.
-        inverse: also return, last, the (N,) int64 voxel index of every input point.
-
-    Returns:
-        (points (M, 3), *extras) with extras that were None passed through as None.
-    """
-    keys = _voxel_keys(points, voxel, frame)  # one int64 per voxel, sortable
-    _, owner, counts = np.unique(keys, return_inverse=True, return_counts=True)
-    m = counts.shape[0]
-
-    def mean(values: np.ndarray) -> np.ndarray:
-        flat = values.reshape(len(values), -1)
-        out = np.stack([np.bincount(owner, weights=flat[:, j], minlength=m) for j in range(flat.shape[1])], axis=1)
-        return (out / counts[:, None]).reshape((m,) + values.shape[1:])
-
-    result: list[np.ndarray | None] = [mean(points)]
-    for e in extra:
-        result.append(None if e is None else mean(e))
-    if inverse:
-        result.append(owner.astype(np.int64))
-    return tuple(result)
 
 
 def _pca(points: np.ndarray, neighbors: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
+from quickgrasp.voxel import WORLD_GRID, voxel_downsample
 from sim.errors import ConfigError, SimError
 from sim.perception.camera import CameraRenderer, Frame, backproject, look_at, object_mask, project
 from sim.perception.depth_noise import D455_NOISE, DepthNoise
@@ -132,13 +133,8 @@ def voxel_merge(
     conf = np.ones(len(points)) if confidence is None else np.asarray(confidence, dtype=np.float64)
     if voxel <= 0 or len(points) == 0:
         return points, conf
-    keys = np.floor(points / voxel).astype(np.int64)
-    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-    inverse = inverse.reshape(-1)
-    merged = np.zeros((len(counts), 3))
-    np.add.at(merged, inverse, points)
-    merged_conf = np.bincount(inverse, weights=conf, minlength=len(counts))
-    return merged / counts[:, None], merged_conf / counts
+    merged, merged_conf = voxel_downsample(points, voxel, conf, frame=WORLD_GRID)
+    return merged, merged_conf
 
 
 def _mirror(points: np.ndarray, centre: np.ndarray, n: np.ndarray, mode: str) -> np.ndarray:

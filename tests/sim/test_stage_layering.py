@@ -26,6 +26,7 @@ QUICKGRASP_OK = {
     "quickgrasp.errors",
     "quickgrasp.exitcodes",
     "quickgrasp.fileio",
+    "quickgrasp.voxel",
     "quickgrasp.ycb",
 }
 
