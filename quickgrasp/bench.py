@@ -1,4 +1,4 @@
-"""Planner benchmark: median plan time, peak memory and sizes per YCB object (DESIGN §3 targets)."""
+"""Planner benchmark: median plan time, peak memory and sizes per YCB object (README, Benchmarks)."""
 
 from __future__ import annotations
 

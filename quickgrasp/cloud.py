@@ -340,7 +340,7 @@ def prepare_cloud(
     viewpoint: npt.ArrayLike | None = None,
     config: PlannerConfig = PlannerConfig(),
 ) -> Cloud:
-    """Validate and preprocess an object cloud (DESIGN §3, "Preprocess").
+    """Validate and preprocess an object cloud (README, Method step 1, "Preprocess").
 
     Args:
         points: (N, 3) object points [m] (a completed cloud, or a partial one with ``viewpoint``).

@@ -27,7 +27,7 @@ __all__ = [
 ]
 
 #: How a perturbed contact becomes a contact on the true surface: ``"snap"`` (the nearest
-#: surface sample, DESIGN §3) or ``"jaw"`` (the pads close along the perturbed axis and the
+#: surface sample, the paper's §III-A) or ``"jaw"`` (the pads close along the perturbed axis and the
 #: first surface each meets is its contact, as in Dex-Net).
 CONTACT_RULES = ("snap", "jaw")
 #: Jaw closing: march step along the axis and the distance to a surface sample that
@@ -35,7 +35,7 @@ CONTACT_RULES = ("snap", "jaw")
 JAW_STEP = 0.0005
 JAW_HIT = 0.001
 
-#: Force-closure tests (DESIGN §3): the convex-hull test, the paper's SVD rule, Nguyen's.
+#: Force-closure tests (README, Evaluation): the convex-hull test, the paper's SVD rule, Nguyen's.
 CLOSURE_TESTS = ("hull", "svd", "nguyen")
 #: Per-contact models the tests apply to every contact ("pinch3" is three "point" contacts).
 EVAL_MODELS = PER_CONTACT_MODELS
@@ -249,7 +249,7 @@ def robust_force_closure(
     contact_rule: str = "snap",
     opening: float | None = None,
 ) -> RobustFC:
-    """Probability of force closure under contact perturbations (DESIGN §3).
+    """Probability of force closure under contact perturbations (the paper's §III-A, after Dex-Net).
 
     Every trial adds independent ``N(0, sigma^2 I)`` noise to each of the k planned
     contacts, snaps each to the nearest reference-surface sample, takes that sample's

@@ -68,7 +68,7 @@ PAPER_TABLE1: dict[str, dict[str, Any]] = {
     "050_medium_clamp": {"name": "Medium Clamp", "ours": None, "gpd": (0.676, 0.896, 0.896)},
 }
 
-#: Main table: σ per axis in millimetres (our reading of the paper's 0.02/0.05/0.1, DESIGN §3).
+#: Main table: σ per axis in millimetres (our reading of the paper's 0.02/0.05/0.1; README, Evaluation).
 SIGMAS_MM = (2.0, 5.0, 10.0)
 #: Stress table: σ as a fraction of the object's bounding-box diagonal.
 SIGMAS_REL = (0.02, 0.05, 0.1)

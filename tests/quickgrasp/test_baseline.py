@@ -32,7 +32,7 @@ def test_same_seed_gives_identical_grasps(box_cloud, box_plan) -> None:
 
 
 def test_different_seeds_give_different_top_grasps(box_cloud) -> None:
-    """The sampler is random: its top grasp moves with the seed (GPD's behaviour, DESIGN §3)."""
+    """The sampler is random: its top grasp moves with the seed (GPD samples its hand seeds at random)."""
     tops = [
         sample_grasps(box_cloud.points, rng=np.random.default_rng(s), gripper="2f85").grasps.contacts[0]
         for s in range(4)
