@@ -2,17 +2,24 @@
 
 from __future__ import annotations
 
-import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from quickgrasp.errors import InputError
+from quickgrasp.ycb import visual_file, ycb_metadata, ycb_objects, ycb_root  # the layout's owner; re-exported
 
-__all__ = ["TriangleMesh", "load_mesh", "sample_surface", "cup_mesh", "ycb_root", "ycb_objects", "ycb_mesh_path",
-           "ycb_metadata"]
+__all__ = [
+    "TriangleMesh",
+    "load_mesh",
+    "sample_surface",
+    "cup_mesh",
+    "ycb_root",
+    "ycb_objects",
+    "ycb_mesh_path",
+    "ycb_metadata",
+]
 
 
 @dataclass(frozen=True)
@@ -55,7 +62,7 @@ def load_mesh(path: str | Path) -> TriangleMesh:
         raise InputError(f"mesh file {path} does not exist")
     import open3d as o3d  # local: keeps `import quickgrasp` light
 
-    mesh = o3d.io.read_triangle_mesh(str(path), enable_post_processing=False)
+    mesh = o3d.io.read_triangle_mesh(str(path), enable_post_processing=False)  # type: ignore[arg-type]  # stub: PathLike only
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
     faces = np.asarray(mesh.triangles, dtype=np.int64)
     if len(faces) == 0:
@@ -105,56 +112,28 @@ def cup_mesh(radius: float = 0.03, height: float = 0.1, wall: float = 0.001, seg
         return np.stack([r * np.cos(phi), r * np.sin(phi), np.full(n, z)], axis=1)
 
     rin = radius - wall
-    v = np.concatenate([ring(radius, 0), ring(radius, height), ring(rin, height), ring(rin, wall),
-                        [[0, 0, 0], [0, 0, wall]]])
+    v = np.concatenate(
+        [ring(radius, 0), ring(radius, height), ring(rin, height), ring(rin, wall), [[0, 0, 0], [0, 0, wall]]]
+    )
     o0, o1, i1, i0, c0, c1 = 0, n, 2 * n, 3 * n, 4 * n, 4 * n + 1
     faces = []
     for a in range(n):
         b = (a + 1) % n
-        faces += [[o0 + a, o0 + b, o1 + b], [o0 + a, o1 + b, o1 + a]]      # outer wall, facing out
-        faces += [[i0 + a, i1 + b, i0 + b], [i0 + a, i1 + a, i1 + b]]      # inner wall, facing the axis
-        faces += [[o1 + a, o1 + b, i1 + b], [o1 + a, i1 + b, i1 + a]]      # rim
-        faces += [[c0, o0 + b, o0 + a], [c1, i0 + a, i0 + b]]              # base, below and inside
+        faces += [[o0 + a, o0 + b, o1 + b], [o0 + a, o1 + b, o1 + a]]  # outer wall, facing out
+        faces += [[i0 + a, i1 + b, i0 + b], [i0 + a, i1 + a, i1 + b]]  # inner wall, facing the axis
+        faces += [[o1 + a, o1 + b, i1 + b], [o1 + a, i1 + b, i1 + a]]  # rim
+        faces += [[c0, o0 + b, o0 + a], [c1, i0 + a, i0 + b]]  # base, below and inside
     return TriangleMesh(v.astype(float), np.asarray(faces, dtype=np.int64))
-
-
-def ycb_root() -> Path:
-    """The YCB folder: ``$QUICKGRASP_YCB`` if set, else ``<repo>/../shared/ycb``."""
-    env = os.environ.get("QUICKGRASP_YCB")
-    if env:
-        return Path(env).expanduser()
-    return Path(__file__).resolve().parents[2] / "shared" / "ycb"
-
-
-def ycb_objects(root: str | Path | None = None) -> list[str]:
-    """Sorted object ids (``"006_mustard_bottle"``, ...) with a mesh under ``root``."""
-    root = Path(root) if root is not None else ycb_root()
-    if not root.is_dir():
-        return []
-    return sorted(p.name for p in root.iterdir() if p.is_dir() and _mesh_file(p) is not None)
-
-
-def _mesh_file(folder: Path) -> Path | None:
-    for name in ("textured.obj", "nontextured.stl", "nontextured.ply", "google_16k/textured.obj"):
-        if (folder / name).is_file():
-            return folder / name
-    return None
 
 
 def ycb_mesh_path(object_id: str, root: str | Path | None = None) -> Path:
     """The visual mesh of one YCB object (``textured.obj`` or, for 001, ``nontextured.stl``)."""
     root = Path(root) if root is not None else ycb_root()
-    path = _mesh_file(root / object_id)
+    path = visual_file(root / object_id)
     if path is None:
         known = ycb_objects(root)
         raise InputError(
             f"YCB object {object_id!r} has no mesh under {root}; "
-            f"known: {', '.join(known) or 'none (set QUICKGRASP_YCB or run scripts/fetch_ycb.py)'}")
+            f"known: {', '.join(known) or 'none (set QUICKGRASP_YCB or run scripts/fetch_ycb.py)'}"
+        )
     return path
-
-
-def ycb_metadata(root: str | Path | None = None) -> dict:
-    """``objects.json`` beside the meshes (mass, bbox, centre of mass), or {} if absent."""
-    root = Path(root) if root is not None else ycb_root()
-    path = root / "objects.json"
-    return json.loads(path.read_text()) if path.is_file() else {}

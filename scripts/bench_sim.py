@@ -15,8 +15,9 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")  # must precede the first `import mujoco` (CPU rendering)
 
+from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK  # noqa: E402
+from sim.errors import SimError, exit_code  # noqa: E402
 from sim.trials.benchmark import BenchConfig, run_benchmark  # noqa: E402
-from sim.errors import SimError  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -27,8 +28,12 @@ class Args:
 
 def parse_args(argv: list[str] | None = None) -> Args:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", type=Path, default=Path("out/bench"),
-                        help="JSON file, or a folder to write bench_sim.json into (default out/bench)")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("out/bench"),
+        help="JSON file, or a folder to write bench_sim.json into (default out/bench)",
+    )
     parser.add_argument("--steps", type=int, default=2000, help="physics steps per timing")
     parser.add_argument("--repeats", type=int, default=3, help="timings per number (median reported)")
     parser.add_argument("--frames", type=int, default=20, help="renders per timing")
@@ -49,13 +54,17 @@ def main(argv: list[str] | None = None) -> int:
     try:
         result = run_benchmark(args.config)
     except SimError as exc:
-        print(f"bench_sim: error: {exc}", file=sys.stderr)
-        return 1
+        code = exit_code(exc)
+        print(f"bench_sim: {'error' if code == EXIT_BAD_INPUT else 'failed'}: {exc}", file=sys.stderr)
+        return code
     m = result.machine
     print(f"machine: {m['cpu']} ({m['cores']} cores), mujoco {m['mujoco']}, MUJOCO_GL={m['MUJOCO_GL']}")
     rows = [(f"compile {k}", v, "s") for k, v in result.compile_s.items()]
     rows += [(f"physics {k}", v, "us/step") for k, v in result.physics_us_per_step.items()]
-    rows += [(f"render {k} {args.config.width}x{args.config.height}", v, "ms/frame") for k, v in result.render_ms_per_frame.items()]
+    rows += [
+        (f"render {k} {args.config.width}x{args.config.height}", v, "ms/frame")
+        for k, v in result.render_ms_per_frame.items()
+    ]
     rows += [(f"grasp {k}", v, "") for k, v in result.grasp.items()]
     width = max(len(r[0]) for r in rows)
     for name, value, unit in rows:
@@ -63,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result.to_dict(), indent=2))
     print(f"wrote {args.out}")
-    return 0
+    return EXIT_OK
 
 
 if __name__ == "__main__":

@@ -22,6 +22,8 @@ import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK
+
 ROOT = Path(__file__).resolve().parents[1]
 OBJECTS = ("box", "bottle", "ellipsoid")
 METHODS = ("oracle", "mirror", "multiview", "none", "superquadric")
@@ -53,9 +55,9 @@ def _parse(argv: list[str] | None) -> Args:
 
 def _cell(scenario, args: Args) -> dict:
     """Plan on ``args.renders`` renders of ``scenario``, execute the first ``args.lifts``; one table row."""
+    from sim.scenario import streams
     from sim.trials.planners import get_planner
     from sim.trials.snapshot import take_snapshot
-    from sim.scenario import streams
     from sim.trials.trial import run_trial_detailed
 
     planner = get_planner("quickgrasp")
@@ -75,15 +77,26 @@ def _cell(scenario, args: Args) -> dict:
             reasons[planned.reason] = reasons.get(planned.reason, 0) + 1
         completion_s.append(snap.timings["completion"])
         points.append(len(snap.cloud.points))
-        print(f"  {scenario.name:9s} {scenario.completion.method:12s} trial {trial:2d}: "
-              f"{'grasp' if planned.grasps else 'no grasp':8s}"
-              + (f" | {'lifted' if lifts[-1] else r.failure.value}" if trial < args.lifts else ""),
-              file=sys.stderr, flush=True)
-    return {"object": scenario.name, "completion": scenario.completion.method, "renders": args.renders,
-            "grasps_found": sum(found), "found": found, "lift_trials": len(lifts), "lifted": sum(lifts),
-            "lift_failures": failures, "no_grasp_reasons": reasons,
-            "completion_ms_median": 1000 * statistics.median(completion_s),
-            "points_median": statistics.median(points)}
+        print(
+            f"  {scenario.name:9s} {scenario.completion.method:12s} trial {trial:2d}: "
+            f"{'grasp' if planned.grasps else 'no grasp':8s}"
+            + (f" | {'lifted' if lifts[-1] else r.failure.value}" if trial < args.lifts else ""),
+            file=sys.stderr,
+            flush=True,
+        )
+    return {
+        "object": scenario.name,
+        "completion": scenario.completion.method,
+        "renders": args.renders,
+        "grasps_found": sum(found),
+        "found": found,
+        "lift_trials": len(lifts),
+        "lifted": sum(lifts),
+        "lift_failures": failures,
+        "no_grasp_reasons": reasons,
+        "completion_ms_median": 1000 * statistics.median(completion_s),
+        "points_median": statistics.median(points),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -101,11 +114,11 @@ def main(argv: list[str] | None = None) -> int:
             CompletionConfig(method=method)
     except Exception as exc:  # one line, exit 2, as the CLIs do
         print(f"compare_completion: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     args.out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     rows = []
-    for name, base in scenarios.items():
+    for base in scenarios.values():
         for method in args.methods:
             scenario = replace(base, completion=replace(base.completion, method=method))
             rows.append(_cell(scenario, args) | {"default": method == base.completion.method})
@@ -114,15 +127,19 @@ def main(argv: list[str] | None = None) -> int:
     command = f"python scripts/compare_completion.py --out {args.out}"
     if (args.renders, args.lifts) != (20, 5):
         command += f" --renders {args.renders} --lifts {args.lifts}"
-    table = ["| object | completion | grasp found (renders) | lifted (physics) | lift failures | "
-             "completion ms (median) | cloud points (median) |",
-             "|---|---|---|---|---|---|---|"]
+    table = [
+        "| object | completion | grasp found (renders) | lifted (physics) | lift failures | "
+        "completion ms (median) | cloud points (median) |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for row in rows:
         fails = ", ".join(f"{k} {v}" for k, v in sorted(row["lift_failures"].items())) or "–"
         method = f"**{row['completion']}**" if row["default"] else row["completion"]
-        table.append(f"| {row['object']} | {method} | {row['grasps_found']}/{row['renders']} | "
-                     f"{row['lifted']}/{row['lift_trials']} | {fails} | {row['completion_ms_median']:.0f} | "
-                     f"{row['points_median']:.0f} |")
+        table.append(
+            f"| {row['object']} | {method} | {row['grasps_found']}/{row['renders']} | "
+            f"{row['lifted']}/{row['lift_trials']} | {fails} | {row['completion_ms_median']:.0f} | "
+            f"{row['points_median']:.0f} |"
+        )
     reasons = []
     for row in rows:
         for reason, k in sorted(row["no_grasp_reasons"].items(), key=lambda kv: -kv[1]):
@@ -145,12 +162,11 @@ def main(argv: list[str] | None = None) -> int:
         "",
     ]
     atomic_write_text(args.out / "completion.md", "\n".join(lines))
-    payload = {"command": command, "renders": args.renders, "lifts": args.lifts, "elapsed_s": elapsed,
-               "rows": rows}
+    payload = {"command": command, "renders": args.renders, "lifts": args.lifts, "elapsed_s": elapsed, "rows": rows}
     atomic_write_text(args.out / "completion.json", json.dumps(payload, indent=1, allow_nan=False) + "\n")
     print("\n".join(table))
     print(f"wrote {args.out / 'completion.md'} and completion.json in {elapsed:.0f} s")
-    return 0
+    return EXIT_OK
 
 
 if __name__ == "__main__":

@@ -15,9 +15,10 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from sim.errors import SimError
+from quickgrasp.exitcodes import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK
+from sim.errors import SimError, exit_code
 from sim.world.ycb import ycb_dir
-from sim.world.ycb_fetch import DEFAULT_BASE_URL, MESH_TYPES, PAPER_OBJECTS, fetch_objects
+from sim.world.ycb_fetch import DEFAULT_BASE_URL, FETCH_OBJECTS, MESH_TYPES, fetch_objects
 
 
 @dataclass(frozen=True)
@@ -34,7 +35,9 @@ class Args:
 def parse_args(argv: list[str] | None = None) -> Args:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("object_ids", nargs="*", help="YCB ids, e.g. 006_mustard_bottle (default: the paper's set)")
-    parser.add_argument("--out", type=Path, default=None, help="destination folder (default: QUICKGRASP_YCB or ../shared/ycb)")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="destination folder (default: QUICKGRASP_YCB or ../shared/ycb)"
+    )
     parser.add_argument("--base-url", default=DEFAULT_BASE_URL, help=f"YCB data root (default {DEFAULT_BASE_URL})")
     parser.add_argument("--type", dest="mesh_type", default="google_16k", choices=MESH_TYPES)
     parser.add_argument("--retries", type=int, default=2, help="resume attempts after a dropped connection")
@@ -44,7 +47,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
     if ns.retries < 0 or ns.timeout <= 0:
         parser.error("--retries must be >= 0 and --timeout > 0")
     return Args(
-        object_ids=tuple(ns.object_ids) or tuple(PAPER_OBJECTS),
+        object_ids=tuple(ns.object_ids) or FETCH_OBJECTS,
         out=(ns.out if ns.out is not None else ycb_dir()).expanduser(),
         base_url=ns.base_url,
         mesh_type=ns.mesh_type,
@@ -77,10 +80,10 @@ def main(argv: list[str] | None = None) -> int:
         )  # fmt: skip
     except SimError as exc:
         print(f"fetch_ycb: error: {exc}", file=sys.stderr)
-        return 1
+        return exit_code(exc)
     except KeyboardInterrupt:
         print("fetch_ycb: interrupted; partial downloads are kept, run again to resume.", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     for r in results:
         if r.status == "failed":
             print(f"{r.object_id:24s} failed     {r.error}", file=sys.stderr)
@@ -93,8 +96,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{got} downloaded, {present} already present, {len(failed)} failed, in {args.out}")
     if failed:
         print(f"fetch_ycb: error: could not fetch {', '.join(failed)} (see above); rerun to resume.", file=sys.stderr)
-        return 1
-    return 0
+        return EXIT_FAILURE
+    return EXIT_OK
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ import types
 import typing
 from typing import Any
 
-from sim.errors import ScenarioError, SimError
+from sim.errors import ConfigError, ScenarioError, SimError
 
 __all__ = ["ScenarioError", "build_dataclass", "allowed_keys"]
 
@@ -69,8 +69,7 @@ def _coerce(value: Any, tp: Any, key: str, where: str) -> Any:
     origin = typing.get_origin(tp)
     bad = ScenarioError(f"{where}{key} = {_toml(value)} is not {_type_name(tp)}")
     if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(tp) if a is not type(None)]
-        for arg in args:
+        for arg in [a for a in typing.get_args(tp) if a is not type(None)]:
             try:
                 return _coerce(value, arg, key, where)
             except ScenarioError:
@@ -79,7 +78,7 @@ def _coerce(value: Any, tp: Any, key: str, where: str) -> Any:
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise bad
-        return build_dataclass(tp, value, _subtable(where, key))
+        return build_dataclass(typing.cast(type, tp), value, _subtable(where, key))
     if origin is tuple:
         args = typing.get_args(tp)
         if not isinstance(value, list):
@@ -127,15 +126,23 @@ def build_dataclass(cls: type, table: dict[str, Any], where: str = "") -> Any:
             shown = f"[{key}]" if not where and isinstance(value, dict) else f"{where}{key}"
             raise ScenarioError(f"unknown key {shown}; allowed: {', '.join(names)}")
     kwargs = {key: _coerce(value, hints.get(key, Any), key, where) for key, value in table.items()}
-    missing = [f.name for f in dataclasses.fields(cls)
-               if f.name not in kwargs and f.default is dataclasses.MISSING
-               and f.default_factory is dataclasses.MISSING]
+    missing = [
+        f.name
+        for f in dataclasses.fields(cls)
+        if f.name not in kwargs and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+    ]
     if missing:
         name = missing[0]
-        shown = f"table {_subtable(where, name)[:-1]}" if dataclasses.is_dataclass(hints.get(name)) else f"key {where}{name}"
+        shown = (
+            f"table {_subtable(where, name)[:-1]}"
+            if dataclasses.is_dataclass(hints.get(name))
+            else f"key {where}{name}"
+        )
         raise ScenarioError(f"missing {shown} (required)")
     try:
         return cls(**kwargs)
+    except ConfigError as exc:  # the dataclass's own check: name the table
+        raise ScenarioError(f"{where.rstrip('.') or cls.__name__}: {exc}") from exc
     except ScenarioError:
         raise
     except (SimError, ValueError, TypeError) as exc:

@@ -33,14 +33,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sim.perception.camera import D455_FOVY, D455_PRESETS, d455_intrinsics, look_at
-from sim.execution.rollout import RolloutConfig
-from sim.perception.completion import CompletionConfig
 from sim.config_parse import build_dataclass
-from sim.errors import ScenarioError
-from sim.transforms import yaw_quat
 from sim.constants import D455_CAMERA
+from sim.errors import ScenarioError, check_generator
+from sim.execution.rollout import RolloutConfig
+from sim.perception.camera import D455_FOVY, D455_PRESETS, d455_intrinsics, look_at
+from sim.perception.completion import CompletionConfig
 from sim.perception.depth_noise import DepthNoise
+from sim.transforms import yaw_quat
 from sim.world.objects import ObjectSpec
 from sim.world.scene import CameraMount, SceneSpec
 
@@ -48,8 +48,18 @@ if TYPE_CHECKING:
     from sim.world.objects import SimObject
 
 __all__ = [
-    "ScenarioError", "PoseSampling", "CameraConfig", "Scenario", "Streams", "STREAM_NAMES",
-    "load_scenario", "parse_scenario", "scenario_digest", "streams", "sample_object_pose", "camera_mount",
+    "ScenarioError",
+    "PoseSampling",
+    "CameraConfig",
+    "Scenario",
+    "Streams",
+    "STREAM_NAMES",
+    "load_scenario",
+    "parse_scenario",
+    "scenario_digest",
+    "streams",
+    "sample_object_pose",
+    "camera_mount",
 ]
 
 log = logging.getLogger(__name__)
@@ -141,7 +151,8 @@ class Scenario:
             if lo < -half[axis] or hi > half[axis]:
                 raise ScenarioError(
                     f"[pose].{name} = [{lo}, {hi}] leaves the table (offsets from its centre must lie in "
-                    f"[{-half[axis]:g}, {half[axis]:g}] m for [scene].table_size = {list(self.scene.table_size)})")
+                    f"[{-half[axis]:g}, {half[axis]:g}] m for [scene].table_size = {list(self.scene.table_size)})"
+                )
 
 
 def parse_scenario(data: dict[str, Any], *, label: str = "<string>") -> Scenario:
@@ -233,6 +244,7 @@ def sample_object_pose(scenario: Scenario, obj: SimObject, rng: np.random.Genera
     """
     from sim.world.scene import resting_pose
 
+    check_generator(rng, "sample_object_pose")
     p = scenario.pose
     dx, dy, yaw_deg = rng.uniform((p.x[0], p.y[0], p.yaw_deg[0]), (p.x[1], p.y[1], p.yaw_deg[1]))
     yaw = math.radians(yaw_deg)
@@ -255,8 +267,13 @@ def camera_mount(scenario: Scenario) -> CameraMount:
     else:
         cx, cy = scenario.scene.table_center
         p = scenario.pose
-        target = np.array([cx + 0.5 * (p.x[0] + p.x[1]), cy + 0.5 * (p.y[0] + p.y[1]),
-                           scenario.scene.table_top_z + DEFAULT_TARGET_HEIGHT])
+        target = np.array(
+            [
+                cx + 0.5 * (p.x[0] + p.x[1]),
+                cy + 0.5 * (p.y[0] + p.y[1]),
+                scenario.scene.table_top_z + DEFAULT_TARGET_HEIGHT,
+            ]
+        )
     eye = np.asarray(cfg.eye, dtype=np.float64) if cfg.eye is not None else target + DEFAULT_EYE_OFFSET
     pos, quat = look_at(eye, target)
     intr = d455_intrinsics(cfg.preset)

@@ -23,7 +23,7 @@ import numpy.typing as npt
 
 from quickgrasp.cloud import prepare_cloud
 from quickgrasp.config import PlannerConfig
-from quickgrasp.errors import ConfigError
+from quickgrasp.errors import ConfigError, InputTypeError
 from quickgrasp.gripper import GripperSpec, get_gripper
 
 __all__ = ["GPDSamplerConfig", "SampledGrasps", "BaselinePlan", "sample_grasps", "finger_layout"]
@@ -36,8 +36,7 @@ class GPDSamplerConfig:
     """Parameters of the sampler (lengths in metres).
 
     Attributes:
-        num_samples: surface points sampled as hand seeds (GPD's ``num_samples``; 100
-            is the setting DESIGN §3 timed GPD with).
+        num_samples: surface points sampled as hand seeds (GPD's ``num_samples``).
         rotations: hand orientations per seed, rotated about the normal over [0, pi).
         depths: TCP depths per hand, from fingertips 10 mm past the seed (GPD's
             ``init_bite``) to the palm at the seed; the deepest collision-free one wins.
@@ -75,8 +74,15 @@ class GPDSamplerConfig:
     preprocess: PlannerConfig = field(default_factory=PlannerConfig)
 
     def __post_init__(self) -> None:
-        ints = {"num_samples": 1, "rotations": 1, "depths": 1, "offsets": 1, "frame_neighbors": 3,
-                "max_grasps": 1, "viable_points": 1}
+        ints = {
+            "num_samples": 1,
+            "rotations": 1,
+            "depths": 1,
+            "offsets": 1,
+            "frame_neighbors": 3,
+            "max_grasps": 1,
+            "viable_points": 1,
+        }
         for name, low in ints.items():
             value = getattr(self, name)
             if not isinstance(value, int) or value < low:
@@ -143,13 +149,14 @@ def finger_layout(gripper: GripperSpec) -> tuple[np.ndarray, np.ndarray]:
     return np.array([-1.0, 1.0]), np.array([0.0, 0.0])
 
 
-def _local_frames(points: np.ndarray, normals: np.ndarray, tree: Any, seeds: np.ndarray,
-                  k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _local_frames(
+    points: np.ndarray, normals: np.ndarray, tree: Any, seeds: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """GPD's local reference frame at each seed: averaged normal (largest eigenvector of
     sum n n^T over the neighbours), curvature axis (smallest: the direction along which
     the normals vary least), binormal = normal x curvature axis. Returns three (S, 3)."""
     _, idx = tree.query(points[seeds], k=min(k, len(points)))
-    nb = normals[idx]                                     # (S, k, 3)
+    nb = normals[idx]  # (S, k, 3)
     m = np.einsum("ski,skj->sij", nb, nb)
     _, vecs = np.linalg.eigh(m)
     normal = vecs[:, :, 2]
@@ -159,9 +166,158 @@ def _local_frames(points: np.ndarray, normals: np.ndarray, tree: Any, seeds: np.
     return normal, axis, binormal
 
 
-def sample_grasps(points: npt.ArrayLike, *, rng: np.random.Generator,
-                  gripper: str | GripperSpec = "2f85", config: GPDSamplerConfig = GPDSamplerConfig(),
-                  normals: npt.ArrayLike | None = None) -> BaselinePlan:
+def _hands(
+    seed_points: np.ndarray, normal: np.ndarray, axis: np.ndarray, binormal: np.ndarray, rotations: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Hand frames: approach z = -normal, closing x rotated about the normal from the binormal.
+
+    Returns rot (S * rotations, 3, 3), columns x, y, z, and origin (S * rotations, 3) [m], seed-major.
+    """
+    theta = np.pi * np.arange(rotations) / rotations
+    xs = (
+        np.cos(theta)[None, :, None] * binormal[:, None, :] + np.sin(theta)[None, :, None] * axis[:, None, :]
+    ).reshape(-1, 3)
+    az = np.repeat(-normal, rotations, axis=0)
+    ys = np.cross(az, xs)
+    rot = np.stack([xs, ys, az], axis=-1)
+    return rot, np.repeat(seed_points, rotations, axis=0)
+
+
+@dataclass(frozen=True)
+class _Bins:
+    """Bins along a hand's closing axis x: [-reach, reach] [m] in steps of ``size`` [m], ``n`` of them."""
+
+    reach: float
+    size: float
+    n: int
+
+    def of(self, x: np.ndarray) -> np.ndarray:
+        return np.floor((x + self.reach) / self.size).astype(np.int64)
+
+
+class _Occupancy:
+    """Point counts per x bin for h hands x D depths, as cumulative sums so a box's count is two lookups.
+
+    Every (hand, depth, point) gets a flat bin index once; a mask selects the points of one box
+    (masked-out points and points outside the bins go to a spare bin) and one bincount counts them.
+    """
+
+    def __init__(self, bins: _Bins, qx: np.ndarray, depths: int) -> None:
+        h = qx.shape[0]
+        b = bins.of(qx)
+        in_range = (b >= 0) & (b < bins.n)
+        b = np.clip(b, 0, bins.n - 1)
+        self.bins, self.shape = bins, (h, depths, bins.n)
+        self.spare = h * depths * bins.n
+        flat = (
+            np.arange(h, dtype=np.int32)[:, None, None] * depths + np.arange(depths, dtype=np.int32)[None, :, None]
+        ) * bins.n + b.astype(np.int32)[:, None, :]
+        self.flat = np.where(in_range[:, None, :], flat, np.int32(self.spare))
+
+    def cumulative(self, mask: np.ndarray) -> np.ndarray:
+        """(h, D, N) bool -> (h, D, nb + 1) cumulative counts along the x bins."""
+        flat = np.where(mask, self.flat, np.int32(self.spare)).ravel()
+        occ = np.bincount(flat, minlength=self.spare + 1)[: self.spare].reshape(self.shape)
+        h, d, nb = self.shape
+        out = np.zeros((h, d, nb + 1), dtype=np.int64)
+        np.cumsum(occ, axis=2, out=out[:, :, 1:])
+        return out
+
+    def count(self, cum: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Points with x in [lo, hi] per offset: cum (h, D, nb+1), lo/hi (O,) [m] -> (h, D, O)."""
+        b0 = np.clip(self.bins.of(lo), 0, self.bins.n)
+        b1 = np.clip(self.bins.of(hi) + 1, 0, self.bins.n)
+        return cum[:, :, b1] - cum[:, :, b0]
+
+
+@dataclass(frozen=True)
+class _Placement:
+    """The gripper's boxes at every (depth, offset) placement of a hand, tested against the cloud."""
+
+    spec: GripperSpec
+    config: GPDSamplerConfig
+    depth: np.ndarray  # (D,) TCP depth along the approach from the seed [m]
+    offset: np.ndarray  # (O,) hand offset along the closing axis [m]
+    sides: np.ndarray
+    ycentres: np.ndarray
+    bins: _Bins
+    up: np.ndarray
+    plane: float | None  # support plane level along ``up`` [m], None: no plane
+    support_margin: float
+
+    def test(self, pts: np.ndarray, rot: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(free, has_contact), each (h, D, O) bool, for hands rot (h, 3, 3) at origin (h, 3) [m].
+
+        free: no point inside a finger or the palm (and above the support plane); has_contact:
+        points between every pad pair's inner faces.
+        """
+        spec, config, offset = self.spec, self.config, self.offset
+        half_open = 0.5 * spec.max_opening
+        t_f, pad_h, pad_w = spec.finger_thickness, spec.pad_height, spec.pad_width
+        length, m = spec.finger_length, config.collision_margin
+        q = (pts[None, :, :] - origin[:, None, :]) @ rot  # (h, N, 3)
+        h = q.shape[0]
+        qx, qy, qz = q[..., 0], q[..., 1], q[..., 2]
+        occ = _Occupancy(self.bins, qx, config.depths)
+        zrel = qz[:, None, :] - self.depth[None, :, None]  # (h, D, N)
+        finger_z = (zrel > -length + m) & (zrel < 0.5 * pad_h - m)
+        pad_z = np.abs(zrel) <= 0.5 * pad_h
+        palm_z = (zrel > -length - spec.palm_height + m) & (zrel < -length - m)
+        palm_y = np.abs(qy) < 0.5 * spec.palm_depth - m
+
+        free = np.ones((h, config.depths, len(offset)), dtype=bool)
+        has_contact = np.ones_like(free)
+        inner = offset - half_open
+        outer = offset + half_open
+        for side, yc in zip(self.sides, self.ycentres):
+            fy = np.abs(qy - yc) < 0.5 * pad_w - m
+            body = occ.cumulative(finger_z & fy[:, None, :])
+            if side < 0:
+                free &= occ.count(body, inner - t_f + m, inner - m) == 0
+            else:
+                free &= occ.count(body, outer + m, outer + t_f - m) == 0
+            pad = occ.cumulative(pad_z & (np.abs(qy - yc) <= 0.5 * pad_w)[:, None, :])
+            has_contact &= occ.count(pad, inner + config.bin_size, outer - config.bin_size) > 0
+        palm = occ.cumulative(palm_z & palm_y[:, None, :])
+        free &= occ.count(palm, offset - 0.5 * spec.palm_width + m, offset + 0.5 * spec.palm_width - m) == 0
+        if self.plane is not None:
+            free &= _above_plane(
+                spec,
+                rot,
+                origin,
+                self.depth,
+                offset,
+                self.sides,
+                self.ycentres,
+                self.up,
+                self.plane + self.support_margin,
+            )
+        return free, has_contact
+
+
+def _deepest_middle(ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per hand, the deepest depth with a valid placement and the middle valid offset there.
+
+    ok: (h, D, O) bool. Returns (depth index, offset index), each (h,) int64; depth -1 where none.
+    """
+    h, depths, _ = ok.shape
+    any_d = np.any(ok, axis=2)
+    deepest = np.where(any_d.any(axis=1), depths - 1 - np.argmax(any_d[:, ::-1], axis=1), -1)
+    best_o = np.zeros(h, dtype=np.int64)
+    for i in np.flatnonzero(deepest >= 0):
+        valid = np.flatnonzero(ok[i, deepest[i]])
+        best_o[i] = valid[(len(valid) - 1) // 2]  # the middle collision-free placement
+    return deepest.astype(np.int64), best_o
+
+
+def sample_grasps(
+    points: npt.ArrayLike,
+    *,
+    rng: np.random.Generator,
+    gripper: str | GripperSpec = "2f85",
+    config: GPDSamplerConfig = GPDSamplerConfig(),
+    normals: npt.ArrayLike | None = None,
+) -> BaselinePlan:
     """Sample and rank grasps GPD-style (see the module docstring for what it is and is not).
 
     Args:
@@ -174,6 +330,11 @@ def sample_grasps(points: npt.ArrayLike, *, rng: np.random.Generator,
     Returns:
         :class:`BaselinePlan`; its grasps are empty when no hand survives.
     """
+    if not isinstance(rng, np.random.Generator):
+        raise InputTypeError(
+            f"sample_grasps needs an explicit numpy.random.Generator (e.g. np.random.default_rng(seed)), "
+            f"got {type(rng).__name__}"
+        )
     t0 = time.perf_counter()
     spec = get_gripper(gripper)
     pre = config.preprocess
@@ -185,32 +346,21 @@ def sample_grasps(points: npt.ArrayLike, *, rng: np.random.Generator,
     seeds = np.sort(rng.choice(n_pts, size=n_seed, replace=False))
     normal, axis, binormal = _local_frames(pts, nrm, cloud.tree, seeds, config.frame_neighbors)
 
-    # Hands: approach a = -normal, closing x rotated about the normal from the binormal.
-    theta = np.pi * np.arange(config.rotations) / config.rotations
-    xs = (np.cos(theta)[None, :, None] * binormal[:, None, :]
-          + np.sin(theta)[None, :, None] * axis[:, None, :]).reshape(-1, 3)
-    az = np.repeat(-normal, config.rotations, axis=0)
-    ys = np.cross(az, xs)
-    rot = np.stack([xs, ys, az], axis=-1)                 # (H, 3, 3) columns x, y, z
-    origin = np.repeat(pts[seeds], config.rotations, axis=0)
+    rot, origin = _hands(pts[seeds], normal, axis, binormal, config.rotations)
     n_hands = rot.shape[0]
 
     sides, ycentres = finger_layout(spec)
     half_open = 0.5 * spec.max_opening
-    t_f, pad_h, pad_w = spec.finger_thickness, spec.pad_height, spec.pad_width
-    length = spec.finger_length
-    m = config.collision_margin
+    t_f, pad_h = spec.finger_thickness, spec.pad_height
     # TCP depth along the approach, measured from the seed (positive: into the object).
-    depth = np.linspace(0.010 - 0.5 * pad_h, length, config.depths)
+    depth = np.linspace(0.010 - 0.5 * pad_h, spec.finger_length, config.depths)
     offset = half_open * np.linspace(-0.75, 0.75, config.offsets) if config.offsets > 1 else np.zeros(1)
     reach = max(half_open * 0.75 + half_open + t_f, half_open * 0.75 + 0.5 * spec.palm_width) + 0.01
-    nb = int(np.ceil(2 * reach / config.bin_size)) + 1
-
-    def to_bin(x: np.ndarray) -> np.ndarray:
-        return np.floor((x + reach) / config.bin_size).astype(np.int64)
+    bins = _Bins(reach=reach, size=config.bin_size, n=int(np.ceil(2 * reach / config.bin_size)) + 1)
 
     up = np.asarray(pre.up, dtype=float)
     plane = None if pre.support_plane == "none" else float(np.min(pts @ up))
+    placement = _Placement(spec, config, depth, offset, sides, ycentres, bins, up, plane, pre.support_margin)
 
     best_d = np.full(n_hands, -1, dtype=np.int64)
     best_o = np.zeros(n_hands, dtype=np.int64)
@@ -218,106 +368,86 @@ def sample_grasps(points: npt.ArrayLike, *, rng: np.random.Generator,
     n_free = 0
     for start in range(0, n_hands, chunk):
         sl = slice(start, min(start + chunk, n_hands))
-        q = (pts[None, :, :] - origin[sl, None, :]) @ rot[sl]                      # (h, N, 3)
-        h = q.shape[0]
-        qx, qy, qz = q[..., 0], q[..., 1], q[..., 2]
-        bins = to_bin(qx)
-        in_range = (bins >= 0) & (bins < nb)
-        bins = np.clip(bins, 0, nb - 1)
-        # Flat bin index of every (hand, depth, point); masked-out entries go to a spare bin.
-        spare = h * config.depths * nb
-        flat_all = ((np.arange(h, dtype=np.int32)[:, None, None] * config.depths
-                     + np.arange(config.depths, dtype=np.int32)[None, :, None]) * nb
-                    + bins.astype(np.int32)[:, None, :])
-        flat_all = np.where(in_range[:, None, :], flat_all, np.int32(spare))
-        zrel = qz[:, None, :] - depth[None, :, None]                                # (h, D, N)
-        finger_z = (zrel > -length + m) & (zrel < 0.5 * pad_h - m)
-        pad_z = np.abs(zrel) <= 0.5 * pad_h
-        palm_z = (zrel > -length - spec.palm_height + m) & (zrel < -length - m)
-        palm_y = np.abs(qy) < 0.5 * spec.palm_depth - m
-
-        def occupancy(mask: np.ndarray) -> np.ndarray:
-            """(h, D, N) bool -> (h, D, nb + 1) cumulative counts along the x bins."""
-            flat = np.where(mask, flat_all, np.int32(spare)).ravel()
-            occ = np.bincount(flat, minlength=spare + 1)[:spare].reshape(h, config.depths, nb)
-            out = np.zeros((h, config.depths, nb + 1), dtype=np.int64)
-            np.cumsum(occ, axis=2, out=out[:, :, 1:])
-            return out
-
-        def count(cum: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-            """Points with x in [lo, hi] per offset: cum (h, D, nb+1), lo/hi (O,) [m] -> (h, D, O)."""
-            b0 = np.clip(to_bin(lo), 0, nb)
-            b1 = np.clip(to_bin(hi) + 1, 0, nb)
-            return cum[:, :, b1] - cum[:, :, b0]
-
-        free = np.ones((h, config.depths, len(offset)), dtype=bool)
-        has_contact = np.ones_like(free)
-        inner = offset - half_open
-        outer = offset + half_open
-        for side, yc in zip(sides, ycentres):
-            fy = np.abs(qy - yc) < 0.5 * pad_w - m
-            body = occupancy(finger_z & fy[:, None, :])
-            if side < 0:
-                free &= count(body, inner - t_f + m, inner - m) == 0
-            else:
-                free &= count(body, outer + m, outer + t_f - m) == 0
-            pad = occupancy(pad_z & (np.abs(qy - yc) <= 0.5 * pad_w)[:, None, :])
-            has_contact &= count(pad, inner + config.bin_size, outer - config.bin_size) > 0
-        palm = occupancy(palm_z & palm_y[:, None, :])
-        free &= count(palm, offset - 0.5 * spec.palm_width + m, offset + 0.5 * spec.palm_width - m) == 0
-        if plane is not None:
-            free &= _above_plane(spec, rot[sl], origin[sl], depth, offset, sides, ycentres, up,
-                                 plane + pre.support_margin)
+        free, has_contact = placement.test(pts, rot[sl], origin[sl])
         n_free += int(free.sum())
-        ok = free & has_contact                                                     # (h, D, O)
-        any_d = ok.any(axis=2)
-        deepest = np.where(any_d.any(axis=1), config.depths - 1 - np.argmax(any_d[:, ::-1], axis=1), -1)
-        for i in np.flatnonzero(deepest >= 0):
-            valid = np.flatnonzero(ok[i, deepest[i]])
-            best_o[start + i] = valid[(len(valid) - 1) // 2]   # the middle collision-free placement
-            best_d[start + i] = deepest[i]
+        best_d[sl], best_o[sl] = _deepest_middle(free & has_contact)
     t_hands = time.perf_counter()
 
     grasps = _contacts(pts, nrm, rot, origin, best_d, best_o, depth, offset, sides, ycentres, spec, config)
     t_end = time.perf_counter()
-    stats = {"points": n_pts, "voxel": cloud.voxel, "samples": n_seed, "hands": n_hands,
-             "placements_collision_free": n_free, "hands_kept": int((best_d >= 0).sum()),
-             "grasps": len(grasps), "gripper": spec.name}
-    timing = {"preprocess": 1e3 * (t_pre - t0), "hands": 1e3 * (t_hands - t_pre),
-              "contacts": 1e3 * (t_end - t_hands), "total": 1e3 * (t_end - t0)}
+    stats = {
+        "points": n_pts,
+        "voxel": cloud.voxel,
+        "samples": n_seed,
+        "hands": n_hands,
+        "placements_collision_free": n_free,
+        "hands_kept": int((best_d >= 0).sum()),
+        "grasps": len(grasps),
+        "gripper": spec.name,
+    }
+    timing = {
+        "preprocess": 1e3 * (t_pre - t0),
+        "hands": 1e3 * (t_hands - t_pre),
+        "contacts": 1e3 * (t_end - t_hands),
+        "total": 1e3 * (t_end - t0),
+    }
     log.debug("gpd sampler: %s", stats)
     return BaselinePlan(grasps=grasps, timing_ms=timing, stats=stats)
 
 
-def _above_plane(spec: GripperSpec, rot: np.ndarray, origin: np.ndarray, depth: np.ndarray,
-                 offset: np.ndarray, sides: np.ndarray, ycentres: np.ndarray, up: np.ndarray, level: float) -> np.ndarray:
+def _above_plane(
+    spec: GripperSpec,
+    rot: np.ndarray,
+    origin: np.ndarray,
+    depth: np.ndarray,
+    offset: np.ndarray,
+    sides: np.ndarray,
+    ycentres: np.ndarray,
+    up: np.ndarray,
+    level: float,
+) -> np.ndarray:
     """(h, D, O) bool: every gripper box of each placement stays above ``level`` along ``up``."""
     half_open = 0.5 * spec.max_opening
     length, t_f = spec.finger_length, spec.finger_thickness
     # Boxes in the hand frame relative to (offset, depth): centre and half extents.
-    centres, halves = [], []
+    centre_rows: list[list[float]] = []
+    half_rows: list[list[float]] = []
     fz = 0.5 * (-length + 0.5 * spec.pad_height)
     fh = 0.5 * (length + 0.5 * spec.pad_height)
     for side, yc in zip(sides, ycentres):
-        centres.append([side * (half_open + 0.5 * t_f), yc, fz])
-        halves.append([0.5 * t_f, 0.5 * spec.pad_width, fh])
-    centres.append([0.0, 0.0, -length - 0.5 * spec.palm_height])
-    halves.append([0.5 * spec.palm_width, 0.5 * spec.palm_depth, 0.5 * spec.palm_height])
-    centres, halves = np.array(centres), np.array(halves)                  # (B, 3)
-    axis_up = np.einsum("hij,i->hj", rot, up)                               # (h, 3): x.up, y.up, z.up
-    spread = np.abs(axis_up) @ halves.T                                     # (h, B)
-    base = origin @ up                                                      # (h,)
-    c = (centres @ axis_up.T).T                                             # (h, B)
-    low = (base[:, None, None, None] + c[:, None, None, :]
-           + offset[None, None, :, None] * axis_up[:, None, None, 0:1]
-           + depth[None, :, None, None] * axis_up[:, None, None, 2:3]
-           - spread[:, None, None, :])                                      # (h, D, O, B)
+        centre_rows.append([side * (half_open + 0.5 * t_f), yc, fz])
+        half_rows.append([0.5 * t_f, 0.5 * spec.pad_width, fh])
+    centre_rows.append([0.0, 0.0, -length - 0.5 * spec.palm_height])
+    half_rows.append([0.5 * spec.palm_width, 0.5 * spec.palm_depth, 0.5 * spec.palm_height])
+    centres, halves = np.array(centre_rows), np.array(half_rows)  # (B, 3)
+    axis_up = np.einsum("hij,i->hj", rot, up)  # (h, 3): x.up, y.up, z.up
+    spread = np.abs(axis_up) @ halves.T  # (h, B)
+    base = origin @ up  # (h,)
+    c = (centres @ axis_up.T).T  # (h, B)
+    low = (
+        base[:, None, None, None]
+        + c[:, None, None, :]
+        + offset[None, None, :, None] * axis_up[:, None, None, 0:1]
+        + depth[None, :, None, None] * axis_up[:, None, None, 2:3]
+        - spread[:, None, None, :]
+    )  # (h, D, O, B)
     return np.all(low >= level, axis=-1)
 
 
-def _contacts(pts: np.ndarray, nrm: np.ndarray, rot: np.ndarray, origin: np.ndarray, best_d: np.ndarray,
-              best_o: np.ndarray, depth: np.ndarray, offset: np.ndarray, sides: np.ndarray,
-              ycentres: np.ndarray, spec: GripperSpec, config: GPDSamplerConfig) -> SampledGrasps:
+def _contacts(
+    pts: np.ndarray,
+    nrm: np.ndarray,
+    rot: np.ndarray,
+    origin: np.ndarray,
+    best_d: np.ndarray,
+    best_o: np.ndarray,
+    depth: np.ndarray,
+    offset: np.ndarray,
+    sides: np.ndarray,
+    ycentres: np.ndarray,
+    spec: GripperSpec,
+    config: GPDSamplerConfig,
+) -> SampledGrasps:
     """Exact first-touch contacts, antipodal scores and poses of the kept hands, ranked."""
     kept = np.flatnonzero(best_d >= 0)
     k = len(sides)
@@ -327,8 +457,8 @@ def _contacts(pts: np.ndarray, nrm: np.ndarray, rot: np.ndarray, origin: np.ndar
     cos_cone = np.cos(np.arctan(config.friction))
     idx_all, xlo_all, xhi_all, region_all, ok_all, viable_all = [], [], [], [], [], []
     for start in range(0, len(kept), chunk):
-        hands = kept[start:start + chunk]
-        q = (pts[None, :, :] - origin[hands, None, :]) @ rot[hands]                      # (h, N, 3)
+        hands = kept[start : start + chunk]
+        q = (pts[None, :, :] - origin[hands, None, :]) @ rot[hands]  # (h, N, 3)
         o = offset[best_o[hands]][:, None]
         d = depth[best_d[hands]][:, None]
         qx = q[..., 0]
@@ -348,7 +478,7 @@ def _contacts(pts: np.ndarray, nrm: np.ndarray, rot: np.ndarray, origin: np.ndar
             idx[:, f] = np.argmin(key, axis=1)
             # GPD's antipodal test: surface points near the finger whose inward normal lies in
             # the friction cone around the closing direction (toward the other finger(s)).
-            first = np.take_along_axis(key, idx[:, f:f + 1], axis=1)
+            first = np.take_along_axis(key, idx[:, f : f + 1], axis=1)
             near = cand & (key - first <= config.contact_band)
             aligned = (-side * -nx) >= cos_cone
             viable = np.minimum(viable, np.count_nonzero(near & aligned, axis=1))
@@ -358,12 +488,24 @@ def _contacts(pts: np.ndarray, nrm: np.ndarray, rot: np.ndarray, origin: np.ndar
         width = x_hi - x_lo
         found &= (width >= max(config.min_width, spec.min_opening)) & (width <= spec.max_opening)
         region = np.count_nonzero(in_gap & (np.abs(q[..., 1]) <= reach_y), axis=1)
-        idx_all.append(idx); xlo_all.append(x_lo); xhi_all.append(x_hi)
-        region_all.append(region); ok_all.append(found); viable_all.append(viable)
+        idx_all.append(idx)
+        xlo_all.append(x_lo)
+        xhi_all.append(x_hi)
+        region_all.append(region)
+        ok_all.append(found)
+        viable_all.append(viable)
     if not kept.size or not np.concatenate(ok_all).any():
         empty = np.zeros((0, k, 3))
-        return SampledGrasps(empty, empty.copy(), np.zeros(0), np.zeros((0, 4, 4)), np.zeros(0),
-                             np.zeros(0, bool), np.zeros(0, np.int64), np.zeros(0, np.int64))
+        return SampledGrasps(
+            empty,
+            empty.copy(),
+            np.zeros(0),
+            np.zeros((0, 4, 4)),
+            np.zeros(0),
+            np.zeros(0, bool),
+            np.zeros(0, np.int64),
+            np.zeros(0, np.int64),
+        )
     ok = np.concatenate(ok_all)
     hands = kept[ok]
     idx = np.concatenate(idx_all)[ok]
@@ -382,9 +524,15 @@ def _contacts(pts: np.ndarray, nrm: np.ndarray, rot: np.ndarray, origin: np.ndar
     poses[:, :3, :3] = rot[hands]
     poses[:, :3, 3] = origin[hands] + np.einsum("hij,hj->hi", rot[hands], local_tcp)
     return SampledGrasps(
-        contacts=contacts[order], normals=inward[order], widths=(x_hi - x_lo)[order], poses=poses,
-        scores=scores[order], antipodal=antipodal[order], viable_points=viable[order],
-        points_in_region=region[order])
+        contacts=contacts[order],
+        normals=inward[order],
+        widths=(x_hi - x_lo)[order],
+        poses=poses,
+        scores=scores[order],
+        antipodal=antipodal[order],
+        viable_points=viable[order],
+        points_in_region=region[order],
+    )
 
 
 def _antipodal_score(contacts: np.ndarray, inward: np.ndarray, sides: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.errors import SimError
+from sim.errors import ConfigError, SimError
 
 __all__ = ["MotionLimits", "JointPath", "min_jerk"]
 
@@ -38,9 +38,9 @@ class MotionLimits:
         for name in ("max_speed", "max_accel"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise SimError(f"MotionLimits.{name} must be positive, got {value!r}")
+                raise ConfigError(f"MotionLimits.{name} must be positive, got {value!r}")
         if not (math.isfinite(self.min_duration) and self.min_duration >= 0):
-            raise SimError(f"MotionLimits.min_duration must be >= 0 s, got {self.min_duration!r}")
+            raise ConfigError(f"MotionLimits.min_duration must be >= 0 s, got {self.min_duration!r}")
 
 
 def min_jerk(tau: np.ndarray | float) -> np.ndarray:
@@ -60,16 +60,20 @@ class JointPath:
         object.__setattr__(self, "_arc_cache", self._arc())
 
     @classmethod
-    def through(cls, waypoints: np.ndarray, limits: MotionLimits = MotionLimits(),
-                max_duration: float | None = None) -> JointPath:
+    def through(
+        cls, waypoints: np.ndarray, limits: MotionLimits = MotionLimits(), max_duration: float | None = None
+    ) -> JointPath:
         """The fastest path through ``waypoints`` that respects ``limits`` (optionally no shorter than needed
         to keep a Cartesian speed: pass ``max_duration`` as a lower bound from the caller)."""
         w = np.asarray(waypoints, dtype=np.float64)
         if w.ndim != 2 or len(w) < 1 or not np.all(np.isfinite(w)):
             raise SimError(f"JointPath needs (K, n) finite waypoints, got shape {w.shape}")
         travel = float(np.abs(np.diff(w, axis=0)).sum(axis=0).max()) if len(w) > 1 else 0.0
-        duration = max(limits.min_duration, _PEAK_SPEED * travel / limits.max_speed,
-                       math.sqrt(_PEAK_ACCEL * travel / limits.max_accel))
+        duration = max(
+            limits.min_duration,
+            _PEAK_SPEED * travel / limits.max_speed,
+            math.sqrt(_PEAK_ACCEL * travel / limits.max_accel),
+        )
         if max_duration is not None:
             duration = max(duration, float(max_duration))
         return cls(w, float(duration))

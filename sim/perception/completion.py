@@ -7,14 +7,14 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 import numpy.typing as npt
 
+from quickgrasp.voxel import WORLD_GRID, voxel_downsample
+from sim.errors import ConfigError, SimError
 from sim.perception.camera import CameraRenderer, Frame, backproject, look_at, object_mask, project
 from sim.perception.depth_noise import D455_NOISE, DepthNoise
 from sim.perception.superquadric import FreeSpace, Superquadric, fit_superquadric, sample_superquadric
-from sim.errors import SimError
 from sim.transforms import transform_points
 
 if TYPE_CHECKING:
@@ -22,8 +22,17 @@ if TYPE_CHECKING:
     from sim.world.scene import CameraMount, Scene
 
 __all__ = [
-    "COMPLETION_METHODS", "CompletionConfig", "CompletedCloud", "complete", "oracle_cloud",
-    "partial_cloud", "mirror_cloud", "MIRROR_MODES", "multiview_cloud", "voxel_merge", "superquadric_cloud",
+    "COMPLETION_METHODS",
+    "CompletionConfig",
+    "CompletedCloud",
+    "complete",
+    "oracle_cloud",
+    "partial_cloud",
+    "mirror_cloud",
+    "MIRROR_MODES",
+    "multiview_cloud",
+    "voxel_merge",
+    "superquadric_cloud",
 ]
 
 log = logging.getLogger(__name__)
@@ -67,22 +76,25 @@ class CompletionConfig:
 
     def __post_init__(self) -> None:
         if self.method not in COMPLETION_METHODS:
-            raise SimError(f"completion method {self.method!r} is unknown; allowed: {', '.join(COMPLETION_METHODS)}")
+            raise ConfigError(f"completion method {self.method!r} is unknown; allowed: {', '.join(COMPLETION_METHODS)}")
         if int(self.oracle_points) != self.oracle_points or self.oracle_points < 1:
-            raise SimError(f"CompletionConfig.oracle_points must be a positive integer, got {self.oracle_points!r}")
+            raise ConfigError(f"CompletionConfig.oracle_points must be a positive integer, got {self.oracle_points!r}")
         if int(self.views) != self.views or self.views < 2:
-            raise SimError(f"CompletionConfig.views must be an integer >= 2, got {self.views!r}")
+            raise ConfigError(f"CompletionConfig.views must be an integer >= 2, got {self.views!r}")
         if not (math.isfinite(self.voxel) and 0 <= self.voxel <= 0.05):
-            raise SimError(f"CompletionConfig.voxel must be in [0, 0.05] metres, got {self.voxel!r}")
+            raise ConfigError(f"CompletionConfig.voxel must be in [0, 0.05] metres, got {self.voxel!r}")
         if not 0 <= self.mirror_confidence <= 1:
-            raise SimError(f"CompletionConfig.mirror_confidence must be in [0, 1], got {self.mirror_confidence!r}")
+            raise ConfigError(f"CompletionConfig.mirror_confidence must be in [0, 1], got {self.mirror_confidence!r}")
         if not 0 <= self.reconstructed_confidence <= 1:
-            raise SimError("CompletionConfig.reconstructed_confidence must be in [0, 1], got "
-                           f"{self.reconstructed_confidence!r}")
+            raise ConfigError(
+                f"CompletionConfig.reconstructed_confidence must be in [0, 1], got {self.reconstructed_confidence!r}"
+            )
         if not (math.isfinite(self.spacing) and 0.0005 <= self.spacing <= 0.02):
-            raise SimError(f"CompletionConfig.spacing must be in [0.0005, 0.02] metres, got {self.spacing!r}")
+            raise ConfigError(f"CompletionConfig.spacing must be in [0.0005, 0.02] metres, got {self.spacing!r}")
         if self.mirror_mode not in MIRROR_MODES:
-            raise SimError(f"CompletionConfig.mirror_mode {self.mirror_mode!r} is unknown; allowed: {', '.join(MIRROR_MODES)}")
+            raise ConfigError(
+                f"CompletionConfig.mirror_mode {self.mirror_mode!r} is unknown; allowed: {', '.join(MIRROR_MODES)}"
+            )
 
 
 @dataclass(frozen=True)
@@ -113,19 +125,16 @@ def partial_cloud(frame: Frame, geom_ids: npt.ArrayLike) -> np.ndarray:
     return backproject(frame, object_mask(frame, np.asarray(geom_ids)))
 
 
-def voxel_merge(points: np.ndarray, voxel: float, confidence: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def voxel_merge(
+    points: np.ndarray, voxel: float, confidence: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Mean point (and mean confidence) per occupied voxel of edge ``voxel`` [m]; deterministic order."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     conf = np.ones(len(points)) if confidence is None else np.asarray(confidence, dtype=np.float64)
     if voxel <= 0 or len(points) == 0:
         return points, conf
-    keys = np.floor(points / voxel).astype(np.int64)
-    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-    inverse = inverse.reshape(-1)
-    merged = np.zeros((len(counts), 3))
-    np.add.at(merged, inverse, points)
-    merged_conf = np.bincount(inverse, weights=conf, minlength=len(counts))
-    return merged / counts[:, None], merged_conf / counts
+    merged, merged_conf = voxel_downsample(points, voxel, conf, frame=WORLD_GRID)
+    return merged, merged_conf
 
 
 def _mirror(points: np.ndarray, centre: np.ndarray, n: np.ndarray, mode: str) -> np.ndarray:
@@ -149,8 +158,15 @@ def _free_space_violations(points: np.ndarray, frame: Frame, tol: float) -> int:
     return int(np.count_nonzero((observed > 0) & (z[inside] < observed - tol)))
 
 
-def mirror_cloud(points: np.ndarray, frame: Frame, *, confidence: float = 0.5, mode: str = "axis",
-                 step: float = 0.001, tol: float = 0.004) -> tuple[np.ndarray, np.ndarray]:
+def mirror_cloud(
+    points: np.ndarray,
+    frame: Frame,
+    *,
+    confidence: float = 0.5,
+    mode: str = "axis",
+    step: float = 0.001,
+    tol: float = 0.004,
+) -> tuple[np.ndarray, np.ndarray]:
     """Symmetry completion of a single-view partial cloud of an object standing on a table.
 
     The hidden half is the observed half turned 180 deg about the object's vertical axis
@@ -183,8 +199,10 @@ def mirror_cloud(points: np.ndarray, frame: Frame, *, confidence: float = 0.5, m
     view = p.mean(axis=0) - frame.T_world_cam[:3, 3]
     n = np.array([view[0], view[1], 0.0])
     if np.linalg.norm(n) < 1e-6:
-        raise SimError("mirror completion needs an oblique view: the camera looks straight down at the "
-                       "object, so no vertical symmetry axis can be placed; move the camera or use 'multiview'")
+        raise SimError(
+            "mirror completion needs an oblique view: the camera looks straight down at the "
+            "object, so no vertical symmetry axis can be placed; move the camera or use 'multiview'"
+        )
     n /= np.linalg.norm(n)
     m = np.array([-n[1], n[0], 0.0])
     along, across = p @ n, p @ m
@@ -192,15 +210,19 @@ def mirror_cloud(points: np.ndarray, frame: Frame, *, confidence: float = 0.5, m
     width = across.max() - across.min()
     candidates = np.arange(along.min(), along.max() + width + step, step)
     allowed = max(3, int(0.005 * len(p)))
-    violations = np.array([
-        _free_space_violations(_mirror(p, c_n * n + c_m * m, n, mode), frame, tol) for c_n in candidates])
+    violations = np.array(
+        [_free_space_violations(_mirror(p, c_n * n + c_m * m, n, mode), frame, tol) for c_n in candidates]
+    )
     feasible = candidates[violations <= allowed]
     if len(feasible):
         c_n = float(0.5 * (feasible.min() + feasible.max()))
     else:
         c_n = float(candidates[np.argmin(violations)])
-        log.warning("mirror: no axis position is free of contradictions (best %d of %d points); using it anyway",
-                    violations.min(), len(p))
+        log.warning(
+            "mirror: no axis position is free of contradictions (best %d of %d points); using it anyway",
+            violations.min(),
+            len(p),
+        )
     centre = c_n * n + c_m * m
     log.debug("mirror axis at %s (accepted %d of %d positions)", centre[:2], len(feasible), len(candidates))
     mirrored = _mirror(p, centre, n, mode)
@@ -208,9 +230,18 @@ def mirror_cloud(points: np.ndarray, frame: Frame, *, confidence: float = 0.5, m
     return np.vstack([p, mirrored]), conf
 
 
-def superquadric_cloud(points: np.ndarray, frame: Frame, table_z: float, rng: np.random.Generator, *,
-                       mask: np.ndarray | None = None, confidence: float = 0.5, spacing: float = 0.002, seen_radius: float = 0.004,
-                       tol: float = 0.004) -> tuple[np.ndarray, np.ndarray, Superquadric]:
+def superquadric_cloud(
+    points: np.ndarray,
+    frame: Frame,
+    table_z: float,
+    rng: np.random.Generator,
+    *,
+    mask: np.ndarray | None = None,
+    confidence: float = 0.5,
+    spacing: float = 0.002,
+    seen_radius: float = 0.004,
+    tol: float = 0.004,
+) -> tuple[np.ndarray, np.ndarray, Superquadric]:
     """Shape completion of a single-view partial cloud of an object resting on a table.
 
     A superquadric standing on the table (``sim.perception.superquadric``) is fitted to the observed
@@ -247,8 +278,12 @@ def superquadric_cloud(points: np.ndarray, frame: Frame, table_z: float, rng: np
     samples = samples[hidden]
     free = free_space.violation(samples) > 0
     recon = samples[~free]
-    log.debug("superquadric: %d observed + %d reconstructed points (%d carved by free space)",
-              len(p), len(recon), int(free.sum()))
+    log.debug(
+        "superquadric: %d observed + %d reconstructed points (%d carved by free space)",
+        len(p),
+        len(recon),
+        int(free.sum()),
+    )
     conf = np.concatenate([np.ones(len(p)), np.full(len(recon), float(confidence))])
     return np.vstack([p, recon]), conf, sq
 
@@ -264,8 +299,16 @@ def _orbit(camera: CameraMount, pivot: np.ndarray, angle: float) -> CameraMount:
     return replace(camera, name=f"{camera.name}_view{int(round(math.degrees(angle)))}", pos=pos, quat=quat)
 
 
-def multiview_cloud(scene: Scene, camera: CameraMount, views: int, *, rng: np.random.Generator | None,
-                    noise: DepthNoise = D455_NOISE, first: Frame | None = None, voxel: float = 0.002) -> np.ndarray:
+def multiview_cloud(
+    scene: Scene,
+    camera: CameraMount,
+    views: int,
+    *,
+    rng: np.random.Generator | None,
+    noise: DepthNoise = D455_NOISE,
+    first: Frame | None = None,
+    voxel: float = 0.002,
+) -> np.ndarray:
     """Fused object cloud of ``views`` D455 views on the scene camera's orbit around the object.
 
     Args:
@@ -296,9 +339,17 @@ def multiview_cloud(scene: Scene, camera: CameraMount, views: int, *, rng: np.ra
     return merged
 
 
-def complete(config: CompletionConfig, *, scene: Scene, frame: Frame, camera: CameraMount,
-             obj: SimObject | None = None, rng: np.random.Generator | None = None,
-             camera_rng: np.random.Generator | None = None, noise: DepthNoise = D455_NOISE) -> CompletedCloud:
+def complete(
+    config: CompletionConfig,
+    *,
+    scene: Scene,
+    frame: Frame,
+    camera: CameraMount,
+    obj: SimObject | None = None,
+    rng: np.random.Generator | None = None,
+    camera_rng: np.random.Generator | None = None,
+    noise: DepthNoise = D455_NOISE,
+) -> CompletedCloud:
     """The planner's cloud for the object in ``scene`` seen in ``frame`` from ``camera``.
 
     Args:
@@ -318,14 +369,17 @@ def complete(config: CompletionConfig, *, scene: Scene, frame: Frame, camera: Ca
     if method == "oracle":
         obj = obj if obj is not None else getattr(scene, "obj", None)
         if obj is None or rng is None:
-            raise SimError("completion 'oracle' needs the SimObject (obj= or scene.obj) and the completion "
-                           "stream (rng=)")
+            raise SimError(
+                "completion 'oracle' needs the SimObject (obj= or scene.obj) and the completion stream (rng=)"
+            )
         pts = oracle_cloud(obj, scene.object_pose(), config.oracle_points, rng)
         return CompletedCloud(pts, np.ones(len(pts)), method, len(pts))
     observed = partial_cloud(frame, scene.object_geom_ids)
     if len(observed) == 0:
-        raise SimError(f"the object is not visible from camera {frame.camera!r} (no valid object pixel); "
-                       "aim the camera at the object or move it beyond the minimum range")
+        raise SimError(
+            f"the object is not visible from camera {frame.camera!r} (no valid object pixel); "
+            "aim the camera at the object or move it beyond the minimum range"
+        )
     if method == "none":
         return CompletedCloud(observed, np.ones(len(observed)), method, len(observed))
     if method == "mirror":
@@ -334,8 +388,15 @@ def complete(config: CompletionConfig, *, scene: Scene, frame: Frame, camera: Ca
     if method == "superquadric":
         if rng is None:
             raise SimError("completion 'superquadric' needs the completion stream (rng=) for its surface samples")
-        pts, conf, _ = superquadric_cloud(observed, frame, scene.table_top_z, rng,
-                                          mask=object_mask(frame, scene.object_geom_ids), confidence=config.reconstructed_confidence, spacing=config.spacing)
+        pts, conf, _ = superquadric_cloud(
+            observed,
+            frame,
+            scene.table_top_z,
+            rng,
+            mask=object_mask(frame, scene.object_geom_ids),
+            confidence=config.reconstructed_confidence,
+            spacing=config.spacing,
+        )
         return CompletedCloud(pts, conf, method, len(observed))
     pts = multiview_cloud(scene, camera, config.views, rng=camera_rng, noise=noise, first=frame, voxel=config.voxel)
     return CompletedCloud(pts, np.ones(len(pts)), method, len(pts))

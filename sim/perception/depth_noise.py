@@ -1,4 +1,4 @@
-"""Stereo depth-noise model of the Intel RealSense D455 (DESIGN §4): Gaussian range noise and invalid pixels."""
+"""Stereo depth-noise model of the Intel RealSense D455 (its datasheet): Gaussian range noise and invalid pixels."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from sim.errors import SimError
+from sim.errors import ConfigError, SimError, check_generator
 
 __all__ = ["DepthNoise", "D455_NOISE", "depth_sigma", "invalid_mask", "stereo_shadow", "apply_depth_noise"]
 
@@ -21,7 +21,7 @@ class DepthNoise:
 
     The range noise follows from a disparity error of ``subpixel`` pixels:
     ``sigma_z = z**2 * subpixel / (f_px * baseline)`` (Intel's depth-RMS formula for
-    RealSense stereo; DESIGN §4).
+    RealSense stereo, in the D400-series datasheet).
 
     Attributes:
         enabled: False turns the whole model off (ideal depth, only background invalid).
@@ -57,22 +57,23 @@ class DepthNoise:
         for name in ("subpixel", "edge_threshold"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
-                raise SimError(f"DepthNoise.{name} must be >= 0, got {value!r}")
+                raise ConfigError(f"DepthNoise.{name} must be >= 0, got {value!r}")
         for name in ("baseline", "min_range", "max_range"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
-                raise SimError(f"DepthNoise.{name} must be > 0 metres, got {value!r}")
+                raise ConfigError(f"DepthNoise.{name} must be > 0 metres, got {value!r}")
         if self.baseline > 1.0:
-            raise SimError(f"DepthNoise.baseline {self.baseline} m is implausible; lengths are metres "
-                           "(the D455 has 0.095)")
+            raise ConfigError(
+                f"DepthNoise.baseline {self.baseline} m is implausible; lengths are metres (the D455 has 0.095)"
+            )
         if not self.min_range < self.max_range:
-            raise SimError(f"DepthNoise needs min_range < max_range, got {self.min_range} and "
-                           f"{self.max_range}")
+            raise ConfigError(f"DepthNoise needs min_range < max_range, got {self.min_range} and {self.max_range}")
         if int(self.reference_width) != self.reference_width or self.reference_width < 1:
-            raise SimError(f"DepthNoise.reference_width must be a positive integer [px], got "
-                           f"{self.reference_width!r}")
+            raise ConfigError(
+                f"DepthNoise.reference_width must be a positive integer [px], got {self.reference_width!r}"
+            )
         if int(self.edge_width) != self.edge_width or self.edge_width < 0:
-            raise SimError(f"DepthNoise.edge_width must be an integer >= 0 [px], got {self.edge_width!r}")
+            raise ConfigError(f"DepthNoise.edge_width must be an integer >= 0 [px], got {self.edge_width!r}")
 
     def min_range_for(self, width: int) -> float:
         """Minimum valid depth [m] for an image ``width`` pixels wide (same field of view)."""
@@ -109,8 +110,9 @@ def stereo_shadow(depth: np.ndarray, f_px: float, baseline: float) -> np.ndarray
     return u_right > covered + 0.5
 
 
-def invalid_mask(depth: np.ndarray, width: int, noise: DepthNoise = D455_NOISE,
-                 f_px: float | None = None) -> np.ndarray:
+def invalid_mask(
+    depth: np.ndarray, width: int, noise: DepthNoise = D455_NOISE, f_px: float | None = None
+) -> np.ndarray:
     """Pixels a D455 reports as 0: out of range, on a depth discontinuity, or in the stereo shadow.
 
     Args:
@@ -143,8 +145,9 @@ def invalid_mask(depth: np.ndarray, width: int, noise: DepthNoise = D455_NOISE,
     return bad
 
 
-def apply_depth_noise(depth: np.ndarray, f_px: float, rng: np.random.Generator,
-                      noise: DepthNoise = D455_NOISE) -> np.ndarray:
+def apply_depth_noise(
+    depth: np.ndarray, f_px: float, rng: np.random.Generator, noise: DepthNoise = D455_NOISE
+) -> np.ndarray:
     """A noisy D455 depth image from an ideal one.
 
     Draws exactly H*W standard normals from ``rng`` (whatever the scene), so the camera
@@ -159,8 +162,7 @@ def apply_depth_noise(depth: np.ndarray, f_px: float, rng: np.random.Generator,
     Returns:
         (H, W) float32 depth [m], 0 where invalid.
     """
-    if not isinstance(rng, np.random.Generator):
-        raise SimError(f"apply_depth_noise needs a numpy.random.Generator, got {type(rng).__name__}")
+    check_generator(rng, "apply_depth_noise")
     z = np.asarray(depth, dtype=np.float64)
     if z.ndim != 2:
         raise SimError(f"depth must be an (H, W) image, got shape {z.shape}")

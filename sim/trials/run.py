@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from sim.errors import ScenarioError
+from sim.errors import OutputError, ScenarioError
 from sim.scenario import Scenario
 from sim.trials.result import TrialResult
 
@@ -63,7 +63,8 @@ class RunSummary:
             f"scenario {self.scenario}, planner {self.planner}, completion {self.completion}{oracle}",
             f"  lifted                      {self.lifted}/{self.trials}  (held within the slip threshold: {self.held})",
             f"  closing displacement        median {f(self.median_closing_displacement_mm, 'mm')}, "
-            f"max {f(self.max_closing_displacement_mm, 'mm')}; rotation median {f(self.median_closing_rotation_deg, 'deg')}",
+            f"max {f(self.max_closing_displacement_mm, 'mm')}; "
+            f"rotation median {f(self.median_closing_rotation_deg, 'deg')}",
             f"  slip (closed -> end)        median {f(self.median_slip_mm, 'mm', 2)}",
             f"  planned vs executed contact median {f(self.median_contact_error_mm, 'mm')}",
             f"  plan time                   median {f(self.median_plan_ms, 'ms')}",
@@ -88,7 +89,9 @@ def summarize(results: list[TrialResult], videos: Iterable[str] = ()) -> RunSumm
         failures=dict(Counter(r.failure.value for r in results if r.failure is not None)),
         median_closing_displacement_mm=_median(closing),
         max_closing_displacement_mm=max(closing) if closing else None,
-        median_closing_rotation_deg=_median([r.closing_rotation_deg for r in results if r.closing_rotation_deg is not None]),
+        median_closing_rotation_deg=_median(
+            [r.closing_rotation_deg for r in results if r.closing_rotation_deg is not None]
+        ),
         median_slip_mm=_median([r.slip_total_mm for r in results if r.slip_total_mm is not None]),
         median_contact_error_mm=_median([r.contact_error_mm for r in results if r.contact_error_mm is not None]),
         median_plan_ms=_median([r.plan_ms for r in results if r.plan_ms is not None]),
@@ -107,14 +110,22 @@ def _write_json(path: Path, data: dict) -> None:
     atomic_write_text(path, json.dumps(data, indent=2, allow_nan=False) + "\n", fsync=True)
 
 
-def run_trials(scenario: Scenario, trials: Iterable[int], *, out: Path, planner: str = "quickgrasp",
-               video: bool = False, overwrite: bool = False, status: Callable[[str], None] | None = None,
-               scenario_path: Path | None = None) -> RunSummary:
+def run_trials(
+    scenario: Scenario,
+    trials: Iterable[int],
+    *,
+    out: Path,
+    planner: str = "quickgrasp",
+    video: bool = False,
+    overwrite: bool = False,
+    status: Callable[[str], None] | None = None,
+    scenario_path: Path | None = None,
+) -> RunSummary:
     """Run ``trials`` of ``scenario`` one after another; append each result to ``out/trials.jsonl`` as it ends
     (flushed and fsynced), then write ``out/summary.json``.
 
     Raises:
-        ScenarioError: ``out`` is unusable or already holds results (pass ``overwrite``).
+        OutputError: ``out`` is unusable or already holds results (pass ``overwrite``).
     """
     from sim.trials.planners import get_planner
     from sim.trials.trial import run_trial
@@ -122,17 +133,17 @@ def run_trials(scenario: Scenario, trials: Iterable[int], *, out: Path, planner:
     get_planner(planner)  # an unknown planner is an error before any work
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise ScenarioError(f"--out {out} is a file; give a folder")
+        raise OutputError(f"--out {out} is a file; give a folder")
     jsonl = out / "trials.jsonl"
     if jsonl.exists() and not overwrite:
-        raise ScenarioError(f"{jsonl} already exists; pass --overwrite or choose another --out")
+        raise OutputError(f"{jsonl} already exists; pass --overwrite or choose another --out")
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / f".write-test-{os.getpid()}"
         probe.write_bytes(b"")
         probe.unlink()
     except OSError as exc:
-        raise ScenarioError(f"cannot write into --out {out}: {exc.strerror or exc}") from None
+        raise OutputError(f"cannot write into --out {out}: {exc.strerror or exc}") from None
     indices = list(trials)
     results: list[TrialResult] = []
     videos: list[str] = []
@@ -149,8 +160,12 @@ def run_trials(scenario: Scenario, trials: Iterable[int], *, out: Path, planner:
             if path is not None:
                 videos.append(str(path))
             outcome = "lifted" if result.lifted else f"failed: {result.failure.value if result.failure else ''}"
-            print(f"[{n + 1}/{len(indices)}] trial {index}: {outcome} — {result.detail} "
-                  f"({time.perf_counter() - t0:.1f} s)", file=sys.stderr, flush=True)
+            print(
+                f"[{n + 1}/{len(indices)}] trial {index}: {outcome} — {result.detail} "
+                f"({time.perf_counter() - t0:.1f} s)",
+                file=sys.stderr,
+                flush=True,
+            )
     summary = summarize(results, videos)
     data = summary.to_dict()
     data["scenario_file"] = str(scenario_path) if scenario_path else None

@@ -29,13 +29,21 @@ import subprocess
 import sys
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 from sim.errors import SimError
 from sim.trials.result import TrialResult
 
-__all__ = ["StoreError", "ResultStore", "provenance", "scenario_toml", "TRIALS_FILE", "META_FILE", "SOURCE_FILE",
-           "SCENARIO_DIR"]
+__all__ = [
+    "StoreError",
+    "ResultStore",
+    "provenance",
+    "scenario_toml",
+    "TRIALS_FILE",
+    "META_FILE",
+    "SOURCE_FILE",
+    "SCENARIO_DIR",
+]
 
 log = logging.getLogger(__name__)
 
@@ -44,8 +52,21 @@ META_FILE = "batch.json"
 SOURCE_FILE = "batch.toml"
 SCENARIO_DIR = "scenarios"
 # Packages whose versions change results or timings.
-_PACKAGES = ("quickgrasp", "numpy", "scipy", "open3d-cpu", "open3d", "mujoco", "mink", "daqp", "trimesh",
-             "coacd", "manifold3d", "matplotlib", "ray")
+_PACKAGES = (
+    "quickgrasp",
+    "numpy",
+    "scipy",
+    "open3d-cpu",
+    "open3d",
+    "mujoco",
+    "mink",
+    "daqp",
+    "trimesh",
+    "coacd",
+    "manifold3d",
+    "matplotlib",
+    "ray",
+)
 
 
 class StoreError(SimError):
@@ -114,7 +135,7 @@ class ResultStore:
         self._keys: set[tuple[str, str, int, int]] = set()
         self.discarded = 0  # bytes of a half-written last line cut off on open
         self._load()
-        self._fh = None
+        self._fh: BinaryIO | None = None
 
     # -- reading -------------------------------------------------------------------------------
     def _load(self) -> None:
@@ -134,11 +155,14 @@ class ResultStore:
             except (ValueError, TypeError, SimError, UnicodeDecodeError) as exc:
                 if last or (i == len(lines) - 2 and not lines[-1]):
                     self.discarded = len(data) - good
-                    log.warning("%s: discarding a half-written last line (%d bytes): %s",
-                                self.path, self.discarded, exc)
+                    log.warning(
+                        "%s: discarding a half-written last line (%d bytes): %s", self.path, self.discarded, exc
+                    )
                     break
-                raise StoreError(f"{self.path}: line {i + 1} is not a trial result ({exc}); "
-                                 f"the file is corrupt, move it away to start over") from None
+                raise StoreError(
+                    f"{self.path}: line {i + 1} is not a trial result ({exc}); "
+                    f"the file is corrupt, move it away to start over"
+                ) from None
             good += len(raw) + 1
             self._add(result)
         if self.discarded:
@@ -179,7 +203,7 @@ class ResultStore:
             log.warning("trial %s is already stored; not writing it again", result.key)
             return
         if self._fh is None:
-            self._fh = open(self.path, "ab")
+            self._fh = open(self.path, "ab")  # noqa: SIM115 (kept open across appends; closed by close())
         self._fh.write((result.to_json() + "\n").encode("utf-8"))
         self._fh.flush()
         os.fsync(self._fh.fileno())
@@ -223,7 +247,8 @@ class ResultStore:
             if existing.get("batch", {}).get("digest") != digest:
                 raise StoreError(
                     f"{self.root} holds results of another batch ({existing.get('batch', {}).get('name')!r}, "
-                    f"digest {existing.get('batch', {}).get('digest')}, this one {digest}); choose another --out")
+                    f"digest {existing.get('batch', {}).get('digest')}, this one {digest}); choose another --out"
+                )
             return existing
         if self._results:
             raise StoreError(f"{self.root} has {TRIALS_FILE} but no {META_FILE}; choose another --out")
@@ -238,20 +263,40 @@ class ResultStore:
                 stem = f"{stem}-{unit.digest[:8]}"
             used.add(stem)
             rel = f"{SCENARIO_DIR}/{stem}.toml"
-            _atomic_write(self.root / rel, scenario_toml(unit.scenario, comment=(
-                f"Resolved scenario of batch {batch.name!r}, object {unit.label!r}"
-                + (f", grid {unit.grid_label}" if unit.grid else "") + f"; digest {unit.digest}.")))
-            scenarios[unit.digest] = {"label": unit.label, "grid": dict(unit.grid), "file": rel,
-                                      "scenario": _plain(unit.scenario)}
+            _atomic_write(
+                self.root / rel,
+                scenario_toml(
+                    unit.scenario,
+                    comment=(
+                        f"Resolved scenario of batch {batch.name!r}, object {unit.label!r}"
+                        + (f", grid {unit.grid_label}" if unit.grid else "")
+                        + f"; digest {unit.digest}."
+                    ),
+                ),
+            )
+            scenarios[unit.digest] = {
+                "label": unit.label,
+                "grid": dict(unit.grid),
+                "file": rel,
+                "scenario": _plain(unit.scenario),
+            }
         meta = {
-            "batch": {"name": batch.name, "description": batch.description, "digest": digest,
-                      "seed": batch.seed, "poses": batch.poses, "planners": list(batch.planners),
-                      "timeout_s": batch.timeout_s, "grid": {k: list(v) for k, v in batch.grid},
-                      "objects": [e.label for e in batch.objects], "n_trials": batch.n_trials},
+            "batch": {
+                "name": batch.name,
+                "description": batch.description,
+                "digest": digest,
+                "seed": batch.seed,
+                "poses": batch.poses,
+                "planners": list(batch.planners),
+                "timeout_s": batch.timeout_s,
+                "grid": {k: list(v) for k, v in batch.grid},
+                "objects": [e.label for e in batch.objects],
+                "n_trials": batch.n_trials,
+            },
             "scenarios": scenarios,
             "provenance": provenance(),
             "command": list(sys.argv if command is None else command),
-            "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         }
         _atomic_write(self.root / META_FILE, json.dumps(meta, indent=1, allow_nan=False) + "\n")
         if batch.source:

@@ -21,3 +21,39 @@ def test_quickgrasp_imports_and_plans_with_mujoco_blocked():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().endswith("ok")
+
+
+def test_cli_version_and_help_load_neither_numpy_nor_scipy():
+    """`quickgrasp --version` / `--help` start fast: they import no NumPy, SciPy, Open3D or Matplotlib."""
+    heavy = ("numpy", "scipy", "open3d", "matplotlib")
+    code = (
+        "import contextlib, io, sys\n"
+        "from quickgrasp.cli import main\n"
+        "for argv in (['--version'], ['--help'], ['plan', '--help']):\n"
+        "    with contextlib.redirect_stdout(io.StringIO()):\n"
+        "        assert main(argv) == 0, argv\n"
+        f"print(sorted(m for m in sys.modules if m.split('.')[0] in {heavy!r}))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
+
+
+def test_the_planner_runs_without_matplotlib_and_a_picture_asks_for_the_viz_extra(tmp_path):
+    """Matplotlib is not core: `plan` works without it; `--png` is refused before any work, in one line, exit 2."""
+    from quickgrasp.io import save_ply
+    from quickgrasp.shapes import box
+
+    cloud = save_ply(tmp_path / "box.ply", box(n=4000).points)
+    code = (
+        "import sys\n"
+        "sys.modules['matplotlib'] = None\n"
+        "from quickgrasp.cli import main\n"
+        f"assert main(['plan', {str(cloud)!r}, '--out', {str(tmp_path / 'p.json')!r}]) == 0\n"
+        f"sys.exit(main(['plan', {str(cloud)!r}, '--png', {str(tmp_path / 'p.png')!r}]))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2, out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "quickgrasp[viz]" in lines[0] and lines[0].startswith("quickgrasp: error:")
+    assert not (tmp_path / "p.png").exists()

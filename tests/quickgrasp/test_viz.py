@@ -35,7 +35,7 @@ def _read_png(path):
 
 
 def _has_colour(image, hex_colour, tol=0.03, min_pixels=20):
-    rgb = np.array([int(hex_colour[i:i + 2], 16) for i in (1, 3, 5)]) / 255.0
+    rgb = np.array([int(hex_colour[i : i + 2], 16) for i in (1, 3, 5)]) / 255.0
     close = np.all(np.abs(image[..., :3] - rgb) < tol, axis=-1)
     return int(close.sum()) >= min_pixels
 
@@ -73,7 +73,7 @@ def test_plan_png_is_valid_sized_and_not_blank(tmp_path, box_plan):
     assert _has_colour(image, "#1f77b4")  # finger 2 contact and arrow
     # at least three patch colours are visible (the box has six faces)
     # (tol 0.04: the patch colours are drawn with a depth fade and partly under the gripper outline)
-    seen = sum(_has_colour(image, "#%02x%02x%02x" % tuple(c), tol=0.04, min_pixels=50) for c in PALETTE)
+    seen = sum(_has_colour(image, "#{:02x}{:02x}{:02x}".format(*c), tol=0.04, min_pixels=50) for c in PALETTE)
     assert seen >= 3
 
 
@@ -137,8 +137,10 @@ def test_patches_png_shows_the_patch_colours(tmp_path, box_plan):
     assert len(big) >= 4
     # -x, -y and +z face the cameras (perspective from -x -y +z, top view, view from -x);
     # the other faces are behind or edge-on.
-    shown = [_has_colour(image, "#%02x%02x%02x" % tuple(PALETTE[i % len(PALETTE)]), tol=0.06, min_pixels=200)
-             for i in big]
+    shown = [
+        _has_colour(image, "#{:02x}{:02x}{:02x}".format(*PALETTE[i % len(PALETTE)]), tol=0.06, min_pixels=200)
+        for i in big
+    ]
     assert sum(shown) >= 3
     with pytest.raises(InputError, match="needs patches"):
         plot_patches(details.cloud, None, tmp_path / "x.png")

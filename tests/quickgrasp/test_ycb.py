@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 import quickgrasp as qg
-from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path, ycb_metadata, ycb_objects
+from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path
+from quickgrasp.ycb import ycb_metadata, ycb_objects
 
 OBJECTS = ycb_objects()
 pytestmark = pytest.mark.skipif(not OBJECTS, reason="no YCB meshes (set QUICKGRASP_YCB)")
@@ -25,5 +26,6 @@ def test_every_ycb_object_gets_a_force_closure_grasp(object_id):
     assert plan.grasps.closure["nguyen"][0]
     ref, _, _ = sample_surface(mesh, 200000, np.random.default_rng(1))
     from scipy.spatial import cKDTree
+
     d, _ = cKDTree(ref).query(plan.grasps.contacts[0])
     assert d.max() < 0.004

@@ -14,11 +14,11 @@ import open3d as o3d
 import pytest
 from scipy.spatial import cKDTree
 
-from sim.perception.camera import d455_intrinsics, project
 from sim.cli import main
+from sim.perception.camera import d455_intrinsics, project
+from sim.scenario import load_scenario
 from sim.transforms import transform_points
 from sim.world.objects import make_object
-from sim.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
@@ -135,14 +135,17 @@ def test_render_is_deterministic_per_seed(box_run, tmp_path):
     ("toml", "expected"),
     [
         (None, "not found"),
-        ('seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\ncolour = "red"\n',
-         "unknown key [object].colour; allowed: kind, size"),
+        (
+            'seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, 0.1]\ncolour = "red"\n',
+            "unknown key [object].colour; allowed: kind, size",
+        ),
         ('seed = 1\n[object]\nkind = "box"\nsize = [0.05, 0.05, -0.1]\n', "size z must be a positive"),
         ('seed = 1\n[object]\nkind = "box"\nsize = [1.5, 0.05, 0.1]\n', "larger than the table"),
-        ('seed = 1\n[object]\nkind = "ycb"\nycb_id = "999_unicorn"\n', "999_unicorn"),
+        pytest.param(
+            'seed = 1\n[object]\nkind = "ycb"\nycb_id = "999_unicorn"\n', "999_unicorn", marks=pytest.mark.ycb
+        ),
     ],
 )
-@pytest.mark.ycb
 def test_bad_input_prints_one_line_and_exits_2(tmp_path, capsys, toml, expected):
     """Missing file, unknown key, bad value, oversized object, unknown YCB id: one stderr line, exit 2."""
     path = tmp_path / "bad.toml"
@@ -167,8 +170,12 @@ def test_existing_outputs_need_overwrite(box_run, tmp_path, capsys):
 
 def test_console_script_runs_without_a_traceback_on_bad_input(tmp_path):
     """The installed entry point (python -m sim.cli) exits 2 with one error line for a missing scenario."""
-    proc = subprocess.run([sys.executable, "-m", "sim.cli", "render", str(tmp_path / "nope.toml"), "--out",
-                           str(tmp_path)], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "render", str(tmp_path / "nope.toml"), "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert proc.stderr.strip().startswith("quickgrasp-sim: error: scenario file")
     assert "Traceback" not in proc.stderr

@@ -4,12 +4,15 @@ superquadric clouds."""
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from sim.errors import SimError
+from sim.execution.stepping import settle
 from sim.perception.camera import CameraRenderer, d455_mount, object_mask, render
 from sim.perception.completion import (
     CompletionConfig,
@@ -21,15 +24,12 @@ from sim.perception.completion import (
     voxel_merge,
 )
 from sim.perception.superquadric import Superquadric, fit_superquadric, radial_distance, sample_superquadric
-from sim.errors import SimError
-from sim.world.objects import ObjectSpec, make_object
-from sim.execution.stepping import settle
-from sim.transforms import transform_points
-from sim.world.scene import SceneSpec, build_scene, resting_pose
 from sim.scenario import load_scenario
+from sim.transforms import transform_points
 from sim.trials.planners import get_planner
 from sim.trials.snapshot import take_snapshot
-from pathlib import Path
+from sim.world.objects import ObjectSpec, make_object
+from sim.world.scene import SceneSpec, build_scene, resting_pose
 
 BOX = (0.06, 0.05, 0.12)
 YAW = 0.6  # rad: the box is turned, so no face looks straight at the camera
@@ -102,8 +102,7 @@ def test_mirror_completion_nearly_doubles_coverage_with_lower_confidence(world):
     """Mirroring adds one point per observed point at confidence 0.5, on the hidden faces (mean < 3 mm off)."""
     scene, obj, mount, frame = world
     none = complete(CompletionConfig(method="none"), scene=scene, frame=frame, camera=mount)
-    mirror = complete(CompletionConfig(method="mirror", mirror_confidence=0.5), scene=scene, frame=frame,
-                      camera=mount)
+    mirror = complete(CompletionConfig(method="mirror", mirror_confidence=0.5), scene=scene, frame=frame, camera=mount)
     n = mirror.n_observed
     assert n == len(none.points) and len(mirror.points) == 2 * n
     np.testing.assert_array_equal(mirror.points[:n], none.points)
@@ -136,8 +135,13 @@ def test_multiview_fusion_covers_more_of_the_object_than_one_view(world):
     """Four views around the box cover > 90 % of its surface (one view ~ half), all points on the box."""
     scene, obj, mount, frame = world
     none = complete(CompletionConfig(method="none"), scene=scene, frame=frame, camera=mount)
-    multi = complete(CompletionConfig(method="multiview", views=4, voxel=0.002), scene=scene, frame=frame,
-                     camera=mount, camera_rng=np.random.default_rng(2))
+    multi = complete(
+        CompletionConfig(method="multiview", views=4, voxel=0.002),
+        scene=scene,
+        frame=frame,
+        camera=mount,
+        camera_rng=np.random.default_rng(2),
+    )
     c_none, c_multi = coverage(none.points, scene, obj), coverage(multi.points, scene, obj)
     assert c_multi > 0.9 and c_multi > c_none + 0.3
     assert box_distance(multi.points, scene).mean() < 0.002
@@ -238,8 +242,8 @@ def test_superquadric_recovers_the_hidden_half_of_a_lying_ellipsoid_within_2_mm(
 
 
 def test_superquadric_recovers_the_hidden_faces_of_a_turned_box(world):
-    """The box's far faces and underside, never seen, are > 90 % covered (within 8 mm) by the completed cloud; the fit is
-    box-like (exponents < 0.35), its height within 1 mm, its two horizontal edges within 8 mm (measured
+    """The box's far faces and underside, never seen, are > 90 % covered (within 8 mm) by the completed cloud; the fit
+    is box-like (exponents < 0.35), its height within 1 mm, its two horizontal edges within 8 mm (measured
     6.4 and 3.9 mm too long: the far edges are bounded only by the silhouette, the depth behind them is
     the stereo shadow), so 95 % of the reconstructed points lie within 8 mm of the true faces."""
     scene, obj, mount, frame = world
@@ -287,8 +291,7 @@ def test_superquadric_completion_repeats_bit_for_bit_per_seed_and_changes_with_i
     """The same completion stream gives identical cloud bytes; another seed moves the surface samples only."""
     scene, obj, mount, frame = ellipsoid_world
     cfg = CompletionConfig(method="superquadric")
-    a, b, c = (complete(cfg, scene=scene, frame=frame, camera=mount, rng=np.random.default_rng(s))
-               for s in (5, 5, 6))
+    a, b, c = (complete(cfg, scene=scene, frame=frame, camera=mount, rng=np.random.default_rng(s)) for s in (5, 5, 6))
     assert a.points.tobytes() == b.points.tobytes() and a.confidence.tobytes() == b.confidence.tobytes()
     n = a.n_observed
     np.testing.assert_array_equal(c.points[:n], a.points[:n])

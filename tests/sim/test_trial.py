@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import subprocess
 import sys
@@ -12,12 +11,12 @@ import numpy as np
 import pytest
 
 import sim  # noqa: F401  (headless GL before mujoco)
-from sim.execution.rollout import RolloutOutcome, slip
 from sim.execution.recording import Recording
+from sim.execution.rollout import RolloutOutcome, slip
 from sim.scenario import load_scenario, parse_scenario
 from sim.transforms import matrix_to_pose, pose_to_matrix, yaw_quat
 from sim.trials.result import FailureReason, TrialResult
-from sim.trials.trial import run_trial, run_trial_detailed
+from sim.trials.trial import run_trial
 
 ROOT = Path(__file__).resolve().parents[2]
 TIMING_FIELDS = {"plan_ms", "ik_ms", "perception_s", "sim_wall_s", "realtime_factor", "total_s"}
@@ -76,8 +75,9 @@ def test_slip_is_zero_for_an_object_rigidly_carried_by_the_gripper_and_exact_for
     shifted = offset.copy()
     shifted[:3, 3] += [0.0, 0.005, 0.0]
     phases["held"] = matrix_to_pose(tcp["held"] @ shifted)
-    outcome = RolloutOutcome(Recording(), phases, tcp, None, None, (True, True), (True, True), [None, None],
-                             0.05, None, None, 0.0, 0.0, 0)
+    outcome = RolloutOutcome(
+        Recording(), phases, tcp, None, None, (True, True), (True, True), [None, None], 0.05, None, None, 0.0, 0.0, 0
+    )
     d, r = slip(outcome, "closed", "lifted")
     assert d == pytest.approx(0.0, abs=1e-9) and r == pytest.approx(0.0, abs=1e-5)
     d, r = slip(outcome, "lifted", "held")
@@ -143,9 +143,27 @@ def test_cli_run_writes_one_line_per_trial_a_summary_and_decodable_videos(tmp_pa
 
     env = {k: v for k, v in __import__("os").environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
     out = tmp_path / "run"
-    proc = subprocess.run([sys.executable, "-m", "sim.cli", "run", str(ROOT / "scenarios" / "box.toml"),
-                           "--out", str(out), "--trials", "1", "--first", "1", "--video"],
-                          capture_output=True, text=True, timeout=600, env=env, cwd=ROOT)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sim.cli",
+            "run",
+            str(ROOT / "scenarios" / "box.toml"),
+            "--out",
+            str(out),
+            "--trials",
+            "1",
+            "--first",
+            "1",
+            "--video",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
+        cwd=ROOT,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "lifted" in proc.stdout and "1/1" in proc.stdout
     lines = (out / "trials.jsonl").read_text().splitlines()
