@@ -11,7 +11,7 @@ joint that travels L).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -55,6 +55,7 @@ class JointPath:
 
     waypoints: np.ndarray
     duration: float
+    _arc_cache: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_arc_cache", self._arc())

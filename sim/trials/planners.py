@@ -47,8 +47,9 @@ class Planner(Protocol):
 
     name: str
 
-    def plan(self, cloud: CompletedCloud, rng: np.random.Generator, *,
-             approach_from: np.ndarray | None = None) -> PlannerOutput:
+    def plan(
+        self, cloud: CompletedCloud, rng: np.random.Generator, *, approach_from: np.ndarray | None = None
+    ) -> PlannerOutput:
         """Ranked grasps on ``cloud``; ``rng`` is the trial's planner stream (deterministic planners ignore it).
 
         approach_from: (3,) unit direction from the robot toward the object, world: a reachability hint
@@ -62,8 +63,9 @@ class QuickGraspPlanner:
 
     name = "quickgrasp"
 
-    def plan(self, cloud: CompletedCloud, rng: np.random.Generator, *,
-             approach_from: np.ndarray | None = None) -> PlannerOutput:
+    def plan(
+        self, cloud: CompletedCloud, rng: np.random.Generator, *, approach_from: np.ndarray | None = None
+    ) -> PlannerOutput:
         import quickgrasp
 
         config = quickgrasp.PlannerConfig(approach_from=None if approach_from is None else tuple(approach_from))
@@ -81,8 +83,9 @@ class SamplerPlanner:
 
     name = "sampler"
 
-    def plan(self, cloud: CompletedCloud, rng: np.random.Generator, *,
-             approach_from: np.ndarray | None = None) -> PlannerOutput:
+    def plan(
+        self, cloud: CompletedCloud, rng: np.random.Generator, *, approach_from: np.ndarray | None = None
+    ) -> PlannerOutput:
         from quickgrasp.baselines import sample_grasps
 
         t0 = time.perf_counter()
