@@ -129,13 +129,16 @@ def main(argv: list[str] | None = None) -> int:
         fig.savefig(tmp, dpi=100)
 
     elapsed = time.perf_counter() - t_start
+    methods = ", ".join(sorted({f"`{r['completion']}`" for r in rows})) + " completion from one D455 view"
+    oracle = "the ORACLE cloud (ground truth) for " + ", ".join(r["object"] for r in rows if r["oracle"]) \
+        if any(r["oracle"] for r in rows) else "no oracle"
     command = "python scripts/paper_experiments.py --out " + str(args.out)
     lines = [
         "# The paper's real-world experiment, in simulation",
         "",
         f"`{command}` — {args.trials} seeded trials per object and planner (trial indices 0–{args.trials - 1}), "
         f"UR5e + Robotiq 2F-85 in MuJoCo, each planner on the cloud the scenario's completion gives it "
-        f"(`mirror`: one D455 view plus its symmetric image; no oracle). {elapsed:.0f} s on "
+        f"({methods}; {oracle}). {elapsed:.0f} s on "
         f"{platform.processor() or platform.machine()}, Python {platform.python_version()}.",
         "",
         "Closing displacement: object motion in the world from the first pad contact to fully closed. "
