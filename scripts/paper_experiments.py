@@ -138,8 +138,11 @@ def main(argv: list[str] | None = None) -> int:
 
     elapsed = time.perf_counter() - t_start
     methods = ", ".join(sorted({f"`{r['completion']}`" for r in rows})) + " completion from one D455 view"
-    oracle = "the ORACLE cloud (ground truth) for " + ", ".join(r["object"] for r in rows if r["oracle"]) \
-        if any(r["oracle"] for r in rows) else "no oracle"
+    oracle = (
+        "the ORACLE cloud (ground truth) for " + ", ".join(r["object"] for r in rows if r["oracle"])
+        if any(r["oracle"] for r in rows)
+        else "no oracle"
+    )
     command = "python scripts/paper_experiments.py --out " + str(args.out)
     lines = [
         "# The paper's real-world experiment, in simulation",
