@@ -49,6 +49,7 @@ DISTURBANCES: tuple[str, ...] = ("none", "shake", "tugs")
 # GraspDataGen-style tug directions (world): sideways both ways along x and y, and straight down.
 TUG_DIRECTIONS = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0, 1.0, 0], [0, -1.0, 0], [0, 0, -1.0]])
 GRAVITY = 9.81
+PAD_HALF_HEIGHT = 0.01875  # half the 2F-85 pad's 37.5 mm along the approach [m]
 
 
 @dataclass(frozen=True)
@@ -99,6 +100,8 @@ class RolloutConfig:
     hold_time: how long the lifted object is held before the disturbance.
     lift_threshold: a lift counts when the object ends at least this far above its start.
     slip_threshold: more object motion than this in the gripper, from closed to the end, is "slipped".
+    tip_offset: the grasp pose is backed off along its approach so the planned contacts meet the pads this
+        far toward their fingertips [m] (less when a contact already sits near the tip; see ``_toward_tips``).
     preshape_clearance: during the approach the fingers pre-close to the planned width plus this [m]
         (half on each side), so the last closing stroke is short: the 2F-85 linkage swings the pads
         forward along the approach while it closes (13 mm over the full stroke), and a long stroke on
@@ -119,6 +122,7 @@ class RolloutConfig:
     lift_threshold: float = 0.10
     slip_threshold: float = 0.01
     preshape_clearance: float = 0.012
+    tip_offset: float = 0.008
     max_grasps: int = 5
     cartesian_step: float = 0.01
     motion: MotionLimits = field(default_factory=MotionLimits)
@@ -199,7 +203,7 @@ class RolloutOutcome:
     closed_time: float | None
     pads_touching_at_close: tuple[bool, bool]
     pads_touching_at_end: tuple[bool, bool]
-    pad_points_at_close: list[np.ndarray | None]  # per pad: centre of its inner face, if it touches
+    pad_points_at_close: list[np.ndarray | None]  # per pad: (face centre, approach, contact span), see pad_points
     closed_width: float
     hold_force: float | None  # mean total pad normal force during the hold [N]
     unstable: str | None  # why the physics became untrustworthy, or None
@@ -223,6 +227,22 @@ def _flip(T: np.ndarray) -> np.ndarray:
     out[:3, 0] *= -1
     out[:3, 1] *= -1
     return out
+
+
+def _toward_tips(T: np.ndarray, contacts: np.ndarray, config: RolloutConfig) -> np.ndarray:
+    """The grasp pose backed off along its approach so the planned contacts meet the pads
+    ``config.tip_offset`` toward their fingertips (never closer than 5 mm to the tip).
+
+    Closing on an object, the 2F-85's pads tilt on their linkage with the fingertip leading; a pad centred
+    on a contact meets a convex object with its tip below the contact, on the part of the surface that
+    curves inward, and squeezes it along the approach (an ellipsoid grasped from above rose 5-12 mm).
+    """
+    if config.tip_offset <= 0:
+        return T
+    depth = (np.asarray(contacts, dtype=np.float64) - T[:3, 3]) @ T[:3, 2]  # along the approach, + toward tip
+    room = PAD_HALF_HEIGHT - 0.005 - float(depth.max())
+    shift = min(config.tip_offset, max(room, 0.0))
+    return _translate(T, -shift * T[:3, 2])
 
 
 def _line(T0: np.ndarray, T1: np.ndarray, step: float) -> list[np.ndarray]:
@@ -361,7 +381,8 @@ def check_grasp(scene: Scene, target: GraspTarget, config: RolloutConfig, ik: Ar
 
     # Try the finger assignment whose grasp configuration is nearer the current arm first; the other only
     # if the first fails (each full check is ~30 IK solves).
-    flips = [np.asarray(target.pose, dtype=np.float64), _flip(np.asarray(target.pose, dtype=np.float64))]
+    grasp_pose = _toward_tips(np.asarray(target.pose, dtype=np.float64), np.asarray(target.contacts), config)
+    flips = [grasp_pose, _flip(grasp_pose)]
     nearness = []
     for T in flips:
         sol = ik.solve(pinch_target(T, width), q_start, posture=home)
@@ -498,16 +519,29 @@ class _Run:
         return total
 
     def pad_points(self) -> list[np.ndarray | None]:
-        """Centre of each touching pad's inner face (right, left), world [m]; None for a pad off the object.
+        """Where each touching pad (right, left) holds the object: (3, 3) rows = the centre of its inner face,
+        the approach axis, and (lo, hi, 0): the span of its contact points along that axis from the face
+        centre [m]; None for a pad off the object.
 
-        This is where the finger holds the object. MuJoCo's own contact points are a poor stand-in: between
-        two flat faces a sub-degree misalignment puts them all on one edge or one end of the 22 x 37.5 mm
-        pad, 10 mm from where the pad actually is.
+        Across the pad only the face centre is meaningful: MuJoCo places a flat pair's contact points on
+        whichever edge of the 22 mm wide pad leads (a sub-degree misalignment decides which). Along the
+        approach the points do say where the object sits: a single height on a curved object, the whole
+        overlap on a flat face.
         """
         centres, inward = pad_frames(self.m, self.d)
         half = self.m.geom_size[self.m.geom(C.GRIPPER_PAD_GEOMS[0]).id][1]
-        touching = self.pads_touching()
-        return [centres[k] + half * inward[k] if touching[k] else None for k in range(2)]
+        site = self.m.site(C.PINCH_SITE).id
+        approach = self.d.site_xmat[site].reshape(3, 3)[:, 2].copy()
+        right, left = self._pad_contacts() if self.d.ncon else (np.zeros(0, bool), np.zeros(0, bool))
+        out: list[np.ndarray | None] = []
+        for k, mask in enumerate((right, left)):
+            if not mask.any():
+                out.append(None)
+                continue
+            face = centres[k] + half * inward[k]
+            along = (np.asarray(self.d.contact.pos[: self.d.ncon][mask]) - face) @ approach
+            out.append(np.array([face, approach, [float(along.min()), float(along.max()), 0.0]]))
+        return out
 
     def step(self, arm_q: np.ndarray | None, *, force: np.ndarray | None = None, measure_force: bool = False) -> bool:
         """One physics step with the arm servos at ``arm_q``; False once the simulation is unstable."""

@@ -68,15 +68,26 @@ def _approach_hint(scenario: Scenario, points: np.ndarray) -> np.ndarray | None:
 
 def _contact_error(outcome: RolloutOutcome, planned: np.ndarray) -> float | None:
     """Mean distance [mm] between the planned contacts (carried with the object from its settled pose to its
-    pose at closure) and the centres of the pads' inner faces, pads matched to contacts optimally."""
-    pads = outcome.pad_points_at_close
-    if "closed" not in outcome.phases or any(p is None for p in pads) or len(planned) != 2:
+    pose at closure) and where the pads hold the object, pads matched to contacts optimally.
+
+    Where a pad holds the object: the centre line of its inner face, over the span its contact points cover
+    along the approach (``RolloutOutcome.pad_points_at_close``): a point on a curved object, the overlap on
+    a flat face, where any planned point inside the patch is met exactly.
+    """
+    right, left = outcome.pad_points_at_close
+    if "closed" not in outcome.phases or right is None or left is None or len(planned) != 2:
         return None
     motion = pose_to_matrix(outcome.phases["closed"]) @ invert(pose_to_matrix(outcome.phases["settled"]))
     carried = transform_points(planned, motion)
-    a = np.linalg.norm(carried[0] - pads[0]) + np.linalg.norm(carried[1] - pads[1])
-    b = np.linalg.norm(carried[0] - pads[1]) + np.linalg.norm(carried[1] - pads[0])
-    return 1000 * 0.5 * float(min(a, b))
+
+    def distance(c: np.ndarray, pad: np.ndarray) -> float:
+        face, axis, (lo, hi, _) = pad
+        along = float(np.clip((c - face) @ axis, lo, hi))
+        return float(np.linalg.norm(c - (face + along * axis)))
+
+    a = distance(carried[0], right) + distance(carried[1], left)
+    b = distance(carried[0], left) + distance(carried[1], right)
+    return 1000 * 0.5 * min(a, b)
 
 
 def _classify(outcome: RolloutOutcome, scenario: Scenario) -> tuple[bool, FailureReason | None, str, float | None]:
