@@ -316,10 +316,9 @@ def test_superquadric_fit_and_samples_on_analytic_points():
 @pytest.mark.slow
 @pytest.mark.ci
 def test_the_ellipsoid_scenario_gets_a_grasp_on_most_seeded_renders_with_the_superquadric():
-    """scenarios/ellipsoid.toml with its default completion: QuickGrasp finds a grasp on >= 13 of 20 seeded
-    renders (measured 14; the oracle cloud gets 17, the mirrored dome 6). Issue 9 asks for 19: the remaining
-    renders fail in the planner (every force-closure pair it finds tilts the fingers into the table), on the
-    oracle cloud as well."""
+    """scenarios/ellipsoid.toml with its default completion: QuickGrasp finds a grasp on >= 19 of 20 seeded
+    renders, issue 9's target (measured 20 with the planner's level contact pairs; the mirrored dome gets 13,
+    docs/completion)."""
     scenario = load_scenario(SCENARIOS / "ellipsoid.toml")
     assert scenario.completion.method == "superquadric"
     planner = get_planner("quickgrasp")
@@ -327,4 +326,4 @@ def test_the_ellipsoid_scenario_gets_a_grasp_on_most_seeded_renders_with_the_sup
     for trial in range(20):
         snap = take_snapshot(scenario, trial=trial)
         found.append(bool(planner.plan(snap.cloud, np.random.default_rng(0)).grasps))
-    assert sum(found) >= 13, f"grasps on {sum(found)} of 20 renders: {found}"
+    assert sum(found) >= 19, f"grasps on {sum(found)} of 20 renders: {found}"
