@@ -52,6 +52,15 @@ GRAVITY = 9.81
 PAD_HALF_HEIGHT = 0.01875  # half the 2F-85 pad's 37.5 mm along the approach [m]
 
 
+def _check_bounds(config: object, bounds: dict[str, tuple[float, float]], table: str) -> None:
+    """ConfigError naming ``table.field`` for the first field of ``config`` that is not a finite number in its
+    closed interval ``bounds[field]``."""
+    for name, (lo, hi) in bounds.items():
+        value = getattr(config, name)
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
+            raise ConfigError(f"{table}.{name} must be in [{lo}, {hi}], got {value!r}")
+
+
 @dataclass(frozen=True)
 class Disturbance:
     """What happens after the hold.
@@ -79,10 +88,7 @@ class Disturbance:
             "tug_multiple": (0.0, 10.0),
             "tug_duration": (0.05, 5.0),
         }
-        for name, (lo, hi) in bounds.items():
-            value = getattr(self, name)
-            if not (math.isfinite(value) and lo <= value <= hi):
-                raise ConfigError(f"[rollout.disturbance].{name} must be in [{lo}, {hi}], got {value!r}")
+        _check_bounds(self, bounds, "[rollout.disturbance]")
 
 
 @dataclass(frozen=True)
@@ -144,11 +150,9 @@ class RolloutConfig:
             "slip_threshold": (0.0, 0.2),
             "cartesian_step": (0.001, 0.05),
             "preshape_clearance": (0.0, 0.085),
+            "tip_offset": (0.0, 0.015),
         }
-        for name, (lo, hi) in bounds.items():
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
-                raise ConfigError(f"[rollout].{name} must be in [{lo}, {hi}], got {value!r}")
+        _check_bounds(self, bounds, "[rollout]")
         if not 1 <= int(self.max_grasps) <= 100:
             raise ConfigError(f"[rollout].max_grasps must be in [1, 100], got {self.max_grasps!r}")
         if self.lift_threshold > self.lift_height:

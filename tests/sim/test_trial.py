@@ -203,3 +203,15 @@ def test_tugs_a_grasp_holds_at_one_weight_and_loses_past_its_friction() -> None:
     tugged = run_trial(_scenario(heavy, rollout={"disturbance": {"kind": "tugs", "tug_multiple": 5.0}}), 0)
     assert tugged.failure is FailureReason.DROPPED, tugged.detail
     assert tugged.slip_hold_mm == shaken.slip_hold_mm  # identical up to the disturbance
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("tip_offset", 0.5), ("tip_offset", float("nan")), ("preshape_clearance", -0.001), ("close_ramp", float("inf"))],
+)
+def test_rollout_settings_out_of_range_are_errors_naming_the_key(field: str, value: float) -> None:
+    from sim.errors import ConfigError
+    from sim.execution.rollout import RolloutConfig
+
+    with pytest.raises(ConfigError, match=rf"\[rollout\]\.{field} must be in"):
+        RolloutConfig(**{field: value})
