@@ -12,15 +12,44 @@ from pathlib import Path
 import numpy as np
 
 from quickgrasp.config import PlannerConfig
+from quickgrasp.jsonrecord import (
+    JsonReader,
+    JsonRecord,
+    array_of,
+    boolean,
+    integer,
+    mapping_of,
+    number,
+    numbers,
+    optional,
+    record,
+    renamed,
+    string,
+)
 from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path
 from quickgrasp.planner import plan
 from quickgrasp.ycb import ycb_metadata, ycb_objects
 
-__all__ = ["BenchRow", "bench_planner", "format_table"]
+__all__ = [
+    "BenchRow",
+    "GripperTiming",
+    "GripperCoverage",
+    "Startup",
+    "BenchSummary",
+    "BenchMachine",
+    "BenchReport",
+    "bench_planner",
+    "coverage",
+    "format_table",
+    "write_json",
+]
 
 
-@dataclass(frozen=True)
-class BenchRow:
+@dataclass(frozen=True, slots=True, kw_only=True)
+class BenchRow(JsonRecord):
+    """One object and gripper: the plan's sizes, median / fastest wall and median CPU time of ``plan()``
+    [ms], the median time per stage [ms], and whether every repeat gave the same plan JSON."""
+
     object_id: str
     gripper: str
     status: str
@@ -32,8 +61,162 @@ class BenchRow:
     median_ms: float
     min_ms: float
     cpu_ms: float
-    stage_ms: dict
+    stage_ms: dict[str, float]
     identical: bool
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> BenchRow:
+        return cls(
+            object_id=r.get("object_id", string),
+            gripper=r.get("gripper", string),
+            status=r.get("status", string),
+            points_in=r.get("points_in", integer),
+            points=r.get("points", integer),
+            patches=r.get("patches", integer),
+            pairs=r.get("pairs", integer),
+            candidates=r.get("candidates", integer),
+            median_ms=r.get("median_ms", number),
+            min_ms=r.get("min_ms", number),
+            cpu_ms=r.get("cpu_ms", number),
+            stage_ms=r.get("stage_ms", mapping_of(number)),
+            identical=r.get("identical", boolean),
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class GripperTiming(JsonRecord):
+    """One gripper over every object: median of the per-object median wall / CPU time [ms]. CPU time
+    (this process only) is what other load on a shared machine does not inflate."""
+
+    median_ms: float
+    cpu_ms: float
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> GripperTiming:
+        return cls(median_ms=r.get("median_ms", number), cpu_ms=r.get("cpu_ms", number))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class GripperCoverage(JsonRecord):
+    """One gripper over the objects where it found a grasp (no-grasp rows stop early and would flatter
+    the timings, so they are counted apart): the median of their median plan() times and the slowest."""
+
+    objects_with_grasp: int
+    objects_without_grasp: int
+    median_of_medians_ms: float | None
+    slowest_object: str | None
+    slowest_median_ms: float | None
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> GripperCoverage:
+        return cls(
+            objects_with_grasp=r.get("objects_with_grasp", integer),
+            objects_without_grasp=r.get("objects_without_grasp", integer),
+            median_of_medians_ms=r.maybe("median_of_medians_ms", number),
+            slowest_object=r.maybe("slowest_object", string),
+            slowest_median_ms=r.maybe("slowest_median_ms", number),
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Startup(JsonRecord):
+    """Fresh-process times [ms] for one object's cloud: Python alone, ``import quickgrasp.planner`` on top
+    of it, ``quickgrasp --version``, a whole ``quickgrasp plan`` process, and the plan() call inside it."""
+
+    object_id: str = renamed("object")
+    python_ms: float
+    import_planner_ms: float
+    cli_version_ms: float
+    cli_plan_process_ms: float
+    plan_call_ms: float
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> Startup:
+        return cls(
+            object_id=r.get("object", string),
+            python_ms=r.get("python_ms", number),
+            import_planner_ms=r.get("import_planner_ms", number),
+            cli_version_ms=r.get("cli_version_ms", number),
+            cli_plan_process_ms=r.get("cli_plan_process_ms", number),
+            plan_call_ms=r.get("plan_call_ms", number),
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class BenchSummary(JsonRecord):
+    """Over every row: median and worst of the median plan times [ms], peak RSS [MB], whether every
+    repeat was bit-identical, grasps found of rows; per gripper timings; and, when the benchmark
+    script measured them, per gripper coverage and the start-up times."""
+
+    median_of_medians_ms: float
+    max_median_ms: float
+    peak_rss_mb: float
+    bit_identical: bool
+    found: int
+    rows: int
+    per_gripper: dict[str, GripperTiming]
+    per_gripper_with_grasp: dict[str, GripperCoverage] | None = optional()
+    startup: Startup | None = optional()
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> BenchSummary:
+        return cls(
+            median_of_medians_ms=r.get("median_of_medians_ms", number),
+            max_median_ms=r.get("max_median_ms", number),
+            peak_rss_mb=r.get("peak_rss_mb", number),
+            bit_identical=r.get("bit_identical", boolean),
+            found=r.get("found", integer),
+            rows=r.get("rows", integer),
+            per_gripper=r.get("per_gripper", mapping_of(record(GripperTiming.from_reader))),
+            per_gripper_with_grasp=r.maybe(
+                "per_gripper_with_grasp", mapping_of(record(GripperCoverage.from_reader)), missing=True
+            ),
+            startup=r.maybe("startup", record(Startup.from_reader), missing=True),
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class BenchMachine(JsonRecord):
+    """Where the benchmark ran."""
+
+    platform: str
+    python: str
+    cpus: int | None
+    processor: str
+    loadavg_at_end: tuple[float, ...]
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> BenchMachine:
+        return cls(
+            platform=r.get("platform", string),
+            python=r.get("python", string),
+            cpus=r.maybe("cpus", integer),
+            processor=r.get("processor", string),
+            loadavg_at_end=r.get("loadavg_at_end", numbers),
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class BenchReport(JsonRecord):
+    """``bench_planner.json``: the machine, the summary and every row."""
+
+    machine: BenchMachine
+    summary: BenchSummary
+    rows: tuple[BenchRow, ...]
+
+    @classmethod
+    def from_json(cls, data: object) -> BenchReport:
+        """Read the dict ``to_json()`` wrote.
+
+        Raises:
+            InputError: a key missing or a value of the wrong type, naming its path.
+        """
+        r = JsonReader(data, "bench_planner.json")
+        return cls(
+            machine=r.get("machine", record(BenchMachine.from_reader)),
+            summary=r.get("summary", record(BenchSummary.from_reader)),
+            rows=r.get("rows", array_of(record(BenchRow.from_reader))),
+        )
 
 
 def bench_planner(
@@ -46,7 +229,7 @@ def bench_planner(
     grippers: tuple[str, ...] = ("2f85", "3f-pinch"),
     config: PlannerConfig = PlannerConfig(),
     progress=None,
-) -> tuple[list[BenchRow], dict]:
+) -> tuple[list[BenchRow], BenchSummary]:
     """Plan ``repeats`` times on a seeded complete cloud of each object and time it.
 
     Returns:
@@ -90,27 +273,41 @@ def bench_planner(
                 )
             )
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    summary = {
-        "median_of_medians_ms": statistics.median(r.median_ms for r in rows) if rows else float("nan"),
-        "max_median_ms": max((r.median_ms for r in rows), default=float("nan")),
-        "peak_rss_mb": peak_mb,
-        "bit_identical": all(r.identical for r in rows),
-        "found": sum(r.status == "ok" for r in rows),
-        "rows": len(rows),
-        # Per gripper: median over objects of the per-object median wall / CPU time [ms]. CPU
-        # time (this process only) is what other load on a shared machine does not inflate.
-        "per_gripper": {
-            g: {
-                "median_ms": statistics.median(r.median_ms for r in rows if r.gripper == g),
-                "cpu_ms": statistics.median(r.cpu_ms for r in rows if r.gripper == g),
-            }
+    summary = BenchSummary(
+        median_of_medians_ms=statistics.median(r.median_ms for r in rows) if rows else float("nan"),
+        max_median_ms=max((r.median_ms for r in rows), default=float("nan")),
+        peak_rss_mb=peak_mb,
+        bit_identical=all(r.identical for r in rows),
+        found=sum(r.status == "ok" for r in rows),
+        rows=len(rows),
+        per_gripper={
+            g: GripperTiming(
+                median_ms=statistics.median(r.median_ms for r in rows if r.gripper == g),
+                cpu_ms=statistics.median(r.cpu_ms for r in rows if r.gripper == g),
+            )
             for g in dict.fromkeys(r.gripper for r in rows)
         },
-    }
+    )
     return rows, summary
 
 
-def format_table(rows: list[BenchRow], summary: dict) -> str:
+def coverage(rows: list[BenchRow]) -> dict[str, GripperCoverage]:
+    """Per gripper, over the objects where it found a grasp: median of the median plan() times, the slowest object."""
+    out: dict[str, GripperCoverage] = {}
+    for gripper in dict.fromkeys(r.gripper for r in rows):
+        ok = [r for r in rows if r.gripper == gripper and r.status == "ok"]
+        slowest = max(ok, key=lambda r: r.median_ms) if ok else None
+        out[gripper] = GripperCoverage(
+            objects_with_grasp=len(ok),
+            objects_without_grasp=sum(r.gripper == gripper and r.status != "ok" for r in rows),
+            median_of_medians_ms=statistics.median(r.median_ms for r in ok) if ok else None,
+            slowest_object=slowest.object_id if slowest else None,
+            slowest_median_ms=slowest.median_ms if slowest else None,
+        )
+    return out
+
+
+def format_table(rows: list[BenchRow], summary: BenchSummary) -> str:
     """A fixed-width table of the rows and the summary line."""
     head = (
         f"{'object':<22}{'gripper':<10}{'status':<10}{'pts in':>8}{'pts':>6}{'patch':>6}"
@@ -125,21 +322,17 @@ def format_table(rows: list[BenchRow], summary: dict) -> str:
         )
     lines.append("-" * len(head))
     lines.append(
-        f"median of medians {summary['median_of_medians_ms']:.1f} ms, worst median "
-        f"{summary['max_median_ms']:.1f} ms, peak RSS {summary['peak_rss_mb']:.0f} MB, "
-        f"bit-identical: {summary['bit_identical']}, grasps found {summary['found']}/{summary['rows']}"
+        f"median of medians {summary.median_of_medians_ms:.1f} ms, worst median "
+        f"{summary.max_median_ms:.1f} ms, peak RSS {summary.peak_rss_mb:.0f} MB, "
+        f"bit-identical: {summary.bit_identical}, grasps found {summary.found}/{summary.rows}"
     )
-    for g, v in summary.get("per_gripper", {}).items():
-        lines.append(f"{g}: median plan time {v['median_ms']:.1f} ms wall, {v['cpu_ms']:.1f} ms CPU")
+    for g, v in summary.per_gripper.items():
+        lines.append(f"{g}: median plan time {v.median_ms:.1f} ms wall, {v.cpu_ms:.1f} ms CPU")
     return "\n".join(lines)
 
 
-def write_json(path: Path, rows: list[BenchRow], summary: dict, machine: dict) -> None:
+def write_json(path: Path, report: BenchReport) -> None:
+    """Write ``bench_planner.json`` atomically (NaN refused: a benchmark with no rows has nothing to write)."""
     from quickgrasp.fileio import atomic_write_text
 
-    atomic_write_text(
-        path,
-        json.dumps(
-            {"machine": machine, "summary": summary, "rows": [r.__dict__ for r in rows]}, indent=2, allow_nan=False
-        ),
-    )
+    atomic_write_text(path, json.dumps(report.to_json(), indent=2, allow_nan=False))

@@ -6,7 +6,7 @@ import logging
 import time
 import zlib
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +27,25 @@ from quickgrasp.gripper import GripperSpec, get_gripper
 from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path
 from quickgrasp.planner import plan
 from quickgrasp.result import GraspPlan
+from quickgrasp.table1_result import (
+    BestAchievable,
+    CeilingGrasp,
+    CeilingSummary,
+    ObjectRow,
+    PaperRow,
+    PlannerEntry,
+    ResampleCount,
+    Resampling,
+    SamplerEntry,
+    Scores,
+    SupportPlanes,
+    Table1Result,
+    Table1Setup,
+    TestSummary,
+    VariantInfo,
+    tables_from_json,
+    tables_to_json,
+)
 from quickgrasp.ycb import PAPER_OBJECTS, ycb_metadata, ycb_objects, ycb_root
 
 __all__ = [
@@ -43,29 +62,32 @@ __all__ = [
     "contact_spread",
     "midpoint_spread",
     "ceiling_summary",
+    "Table1Result",
+    "tables_to_json",
+    "tables_from_json",
 ]
 
 log = logging.getLogger(__name__)
 
 #: The paper's Table I (σ printed as 0.02 / 0.05 / 0.1, no unit): (ours, GPD) per σ.
 #: ``None``: the paper found no grasp ("-").
-PAPER_TABLE1: dict[str, dict[str, Any]] = {
-    "061_foam_brick": {"name": "Foam Brick", "ours": (1.0, 1.0, 0.99), "gpd": (0.996, 0.996, 0.986)},
-    "009_gelatin_box": {"name": "Gelatin Box", "ours": (1.0, 1.0, 0.97), "gpd": (0.99, 0.996, 0.976)},
-    "016_pear": {"name": "Pear", "ours": (1.0, 1.0, 1.0), "gpd": (0.996, 1.0, 0.998)},
-    "001_chips_can": {"name": "Chips Can", "ours": (0.98, 1.0, 0.99), "gpd": (0.996, 1.0, 0.988)},
-    "035_power_drill": {"name": "Power Drill", "ours": (1.0, 1.0, 1.0), "gpd": (0.918, 0.910, 0.890)},
-    "056_tennis_ball": {"name": "Tennis Ball", "ours": (1.0, 1.0, 0.99), "gpd": (0.996, 0.998, 0.998)},
-    "006_mustard_bottle": {"name": "Mustard Bottle", "ours": (1.0, 1.0, 1.0), "gpd": (0.998, 0.996, 1.0)},
-    "002_master_chef_can": {"name": "Master Chef Can", "ours": (1.0, 1.0, 1.0), "gpd": (1.0, 1.0, 0.996)},
-    "005_tomato_soup_can": {"name": "Tomato Soup Can", "ours": (1.0, 1.0, 1.0), "gpd": (0.994, 0.998, 0.992)},
-    "003_cracker_box": {"name": "Cracker Box", "ours": (0.98, 0.98, 0.99), "gpd": (0.998, 0.998, 0.99)},
-    "011_banana": {"name": "Banana", "ours": (1.0, 0.98, 0.99), "gpd": (1.0, 0.996, 0.986)},
-    "048_hammer": {"name": "Hammer", "ours": (0.89, 0.79, 0.85), "gpd": (0.578, 0.848, 0.928)},
-    "010_potted_meat_can": {"name": "Potted Meat Can", "ours": (1.0, 1.0, 1.0), "gpd": (0.998, 0.998, 0.998)},
-    "037_scissors": {"name": "Scissors", "ours": (0.94, 0.78, 0.77), "gpd": (0.708, 0.718, 0.812)},
-    "012_strawberry": {"name": "Strawberry", "ours": (0.18, 0.19, 0.17), "gpd": (0.376, 0.318, 0.254)},
-    "050_medium_clamp": {"name": "Medium Clamp", "ours": None, "gpd": (0.676, 0.896, 0.896)},
+PAPER_TABLE1: dict[str, PaperRow] = {
+    "061_foam_brick": PaperRow(name="Foam Brick", ours=(1.0, 1.0, 0.99), gpd=(0.996, 0.996, 0.986)),
+    "009_gelatin_box": PaperRow(name="Gelatin Box", ours=(1.0, 1.0, 0.97), gpd=(0.99, 0.996, 0.976)),
+    "016_pear": PaperRow(name="Pear", ours=(1.0, 1.0, 1.0), gpd=(0.996, 1.0, 0.998)),
+    "001_chips_can": PaperRow(name="Chips Can", ours=(0.98, 1.0, 0.99), gpd=(0.996, 1.0, 0.988)),
+    "035_power_drill": PaperRow(name="Power Drill", ours=(1.0, 1.0, 1.0), gpd=(0.918, 0.910, 0.890)),
+    "056_tennis_ball": PaperRow(name="Tennis Ball", ours=(1.0, 1.0, 0.99), gpd=(0.996, 0.998, 0.998)),
+    "006_mustard_bottle": PaperRow(name="Mustard Bottle", ours=(1.0, 1.0, 1.0), gpd=(0.998, 0.996, 1.0)),
+    "002_master_chef_can": PaperRow(name="Master Chef Can", ours=(1.0, 1.0, 1.0), gpd=(1.0, 1.0, 0.996)),
+    "005_tomato_soup_can": PaperRow(name="Tomato Soup Can", ours=(1.0, 1.0, 1.0), gpd=(0.994, 0.998, 0.992)),
+    "003_cracker_box": PaperRow(name="Cracker Box", ours=(0.98, 0.98, 0.99), gpd=(0.998, 0.998, 0.99)),
+    "011_banana": PaperRow(name="Banana", ours=(1.0, 0.98, 0.99), gpd=(1.0, 0.996, 0.986)),
+    "048_hammer": PaperRow(name="Hammer", ours=(0.89, 0.79, 0.85), gpd=(0.578, 0.848, 0.928)),
+    "010_potted_meat_can": PaperRow(name="Potted Meat Can", ours=(1.0, 1.0, 1.0), gpd=(0.998, 0.998, 0.998)),
+    "037_scissors": PaperRow(name="Scissors", ours=(0.94, 0.78, 0.77), gpd=(0.708, 0.718, 0.812)),
+    "012_strawberry": PaperRow(name="Strawberry", ours=(0.18, 0.19, 0.17), gpd=(0.376, 0.318, 0.254)),
+    "050_medium_clamp": PaperRow(name="Medium Clamp", ours=None, gpd=(0.676, 0.896, 0.896)),
 }
 
 #: Main table: σ per axis in millimetres (our reading of the paper's 0.02/0.05/0.1; README, Evaluation).
@@ -229,9 +251,91 @@ def _score(
     return out
 
 
+def _scores(values: dict[str, list[float]], part: slice) -> Scores:
+    return {k: tuple(v[part]) for k, v in values.items()}
+
+
+def _no_scores(tests: dict[str, ClosureTest]) -> Scores:
+    return {k: None for k in tests}
+
+
+def _ours(
+    variant: Variant,
+    cloud: np.ndarray,
+    com: np.ndarray,
+    cfg: Table1Config,
+    spec: GripperSpec,
+    object_id: str,
+    score: Callable[[np.ndarray], dict[str, list[float]]],
+    tests: dict[str, ClosureTest],
+    n_mm: int,
+) -> PlannerEntry:
+    """One variant of our planner on one object: ``cfg.runs`` identical calls, the top grasp scored once."""
+    tops: list[np.ndarray] = []
+    times: list[float] = []
+    plan0: GraspPlan | None = None
+    try:
+        for _ in range(cfg.runs):
+            p = plan(cloud, config=variant.config, gripper=spec, com=com)
+            times.append(p.timing_ms["total"])
+            plan0 = plan0 or p
+            if p.ok:
+                c, _ = gripper_contacts(p.grasps.contacts[:1], p.grasps.normals[:1], p.grasps.poses[:1], spec)
+                tops.append(c[0])
+    except QuickGraspError as exc:  # recorded, not fatal: the table shows which object and why
+        log.warning("%s: planner error: %s", object_id, exc)
+        return PlannerEntry(
+            plan_ms=None,
+            status="error",
+            reason=str(exc),
+            contact_model=None,
+            cost=variant.config.cost,
+            repeatable=None,
+            spread_m=None,
+            contacts=None,
+            mm=_no_scores(tests),
+            rel=_no_scores(tests),
+        )
+    assert plan0 is not None  # cfg.runs >= 1
+    if not plan0.ok:
+        return PlannerEntry(
+            plan_ms=float(np.median(times)),
+            plan_ms_runs=tuple(times),
+            status=plan0.status.value,
+            reason=plan0.reason,
+            contact_model=plan0.stats.get("contact_model"),
+            cost=variant.config.cost,
+            repeatable=None,
+            spread_m=None,
+            contacts=None,
+            rejections={k: int(v) for k, v in plan0.rejections.items()},
+            mm=_no_scores(tests),
+            rel=_no_scores(tests),
+        )
+    scores = score(tops[0])
+    return PlannerEntry(
+        plan_ms=float(np.median(times)),
+        plan_ms_runs=tuple(times),
+        status=plan0.status.value,
+        reason=plan0.reason,
+        contact_model=plan0.stats.get("contact_model"),
+        cost=variant.config.cost,
+        repeatable=len(tops) == cfg.runs and all(np.array_equal(t, tops[0]) for t in tops),
+        spread_m=contact_spread(tops),
+        contacts=_rows(tops[0]),
+        width_m=float(plan0.grasps.widths[0]),
+        mm=_scores(scores, slice(None, n_mm)),
+        rel=_scores(scores, slice(n_mm, None)),
+    )
+
+
+def _rows(a: np.ndarray) -> tuple[tuple[float, ...], ...]:
+    return tuple(tuple(row) for row in a.tolist())
+
+
 def _evaluate_object(
     object_id: str, cfg: Table1Config, spec: GripperSpec, root: Path, meta: dict[str, Any]
-) -> dict[str, Any]:
+) -> ObjectRow:
     seq_cloud, seq_ref, seq_trials, seq_base, seq_ceiling, seq_resample = _object_seeds(cfg.seed, object_id)
     mesh = load_mesh(ycb_mesh_path(object_id, root))
     cloud, _, _ = sample_surface(mesh, cfg.cloud_points, np.random.Generator(np.random.PCG64(seq_cloud)))
@@ -255,72 +359,15 @@ def _evaluate_object(
         )
     n_mm = len(cfg.sigmas_mm)
 
-    def split(scores: dict[str, list[float]]) -> dict[str, Any]:
-        return {"mm": {k: v[:n_mm] for k, v in scores.items()}, "rel": {k: v[n_mm:] for k, v in scores.items()}}
-
-    result: dict[str, Any] = {
-        "object": object_id,
-        "name": PAPER_TABLE1.get(object_id, {}).get("name", object_id),
-        "com": com.tolist(),
-        "com_source": "objects.json center_mass_m" if com_given is not None else "cloud centroid",
-        "bbox_diagonal_m": diag,
-        "sigmas_m": sigmas,
-        "ours": {},
-        "baseline": {},
-    }
+    ours: dict[str, PlannerEntry] = {}
     for number, variant in enumerate(cfg.variants):
         # The stress σ (relative) only for the headline variant: the variant table is in mm.
         v_sigmas = sigmas if number == 0 else sigmas[:n_mm]
-        tops: list[np.ndarray] = []
-        times: list[float] = []
-        entry: dict[str, Any] = {}
-        plan0: GraspPlan | None = None
-        try:
-            for _ in range(cfg.runs):
-                p = plan(cloud, config=variant.config, gripper=spec, com=com)
-                times.append(p.timing_ms["total"])
-                plan0 = plan0 or p
-                if p.ok:
-                    c, _ = gripper_contacts(p.grasps.contacts[:1], p.grasps.normals[:1], p.grasps.poses[:1], spec)
-                    tops.append(c[0])
-        except QuickGraspError as exc:  # recorded, not fatal: the table shows which object and why
-            log.warning("%s: planner error: %s", object_id, exc)
-            result["ours"][variant.name] = {
-                "plan_ms": None,
-                "status": "error",
-                "reason": str(exc),
-                "contact_model": None,
-                "cost": variant.config.cost,
-                "repeatable": None,
-                "spread_m": None,
-                "contacts": None,
-                "mm": {k: None for k in tests},
-                "rel": {k: None for k in tests},
-            }
-            continue
-        assert plan0 is not None  # cfg.runs >= 1
-        entry["plan_ms"] = float(np.median(times))
-        entry["plan_ms_runs"] = times
-        entry["status"] = plan0.status.value
-        entry["reason"] = plan0.reason
-        entry["contact_model"] = plan0.stats.get("contact_model")
-        entry["cost"] = variant.config.cost
-        if not plan0.ok:
-            entry.update(
-                repeatable=None,
-                spread_m=None,
-                contacts=None,
-                rejections={k: int(v) for k, v in plan0.rejections.items()},
-                mm={k: None for k in tests},
-                rel={k: None for k in tests},
-            )
-        else:
-            entry["repeatable"] = len(tops) == cfg.runs and all(np.array_equal(t, tops[0]) for t in tops)
-            entry["spread_m"] = contact_spread(tops)
-            entry["contacts"] = tops[0].tolist()
-            entry["width_m"] = float(plan0.grasps.widths[0])
-            entry.update(split(_score(tops[0], surface, v_sigmas, trial_seqs, tests, cfg.trials, com)))
-        result["ours"][variant.name] = entry
+
+        def score(top: np.ndarray, v_sigmas: list[float] = v_sigmas) -> dict[str, list[float]]:
+            return _score(top, surface, v_sigmas, trial_seqs, tests, cfg.trials, com)
+
+        ours[variant.name] = _ours(variant, cloud, com, cfg, spec, object_id, score, tests, n_mm)
 
     base_tops, base_times, base_scores = [], [], []
     for s in seq_base.spawn(cfg.runs):
@@ -334,25 +381,36 @@ def _evaluate_object(
             top = b.grasps.contacts[0]
             base_tops.append(top)
             base_scores.append(_score(top, surface, sigmas, trial_seqs, tests, cfg.trials, com))
-    entry = {  # the sampler's
-        "plan_ms": float(np.median(base_times)) if base_times else None,
-        "plan_ms_runs": base_times,
-        "found": len(base_tops),
-        "runs": cfg.runs,
-    }
+    plan_ms = float(np.median(base_times)) if base_times else None
     if base_tops:
-        entry["repeatable"] = len(base_tops) == cfg.runs and all(np.array_equal(t, base_tops[0]) for t in base_tops)
-        entry["spread_m"] = contact_spread(base_tops)
         per_run = {k: np.array([s[k] for s in base_scores]) for k in tests}
         mean = {k: v.mean(axis=0).tolist() for k, v in per_run.items()}
-        entry.update(split(mean))
-        entry["per_seed"] = {k: v.tolist() for k, v in per_run.items()}
+        baseline = SamplerEntry(
+            plan_ms=plan_ms,
+            plan_ms_runs=tuple(base_times),
+            found=len(base_tops),
+            runs=cfg.runs,
+            repeatable=len(base_tops) == cfg.runs and all(np.array_equal(t, base_tops[0]) for t in base_tops),
+            spread_m=contact_spread(base_tops),
+            mm=_scores(mean, slice(None, n_mm)),
+            rel=_scores(mean, slice(n_mm, None)),
+            per_seed={k: _rows(v) for k, v in per_run.items()},
+        )
     else:
-        entry.update(repeatable=None, spread_m=None, mm={k: None for k in tests}, rel={k: None for k in tests})
-    result["baseline"] = entry
+        baseline = SamplerEntry(
+            plan_ms=plan_ms,
+            plan_ms_runs=tuple(base_times),
+            found=0,
+            runs=cfg.runs,
+            repeatable=None,
+            spread_m=None,
+            mm=_no_scores(tests),
+            rel=_no_scores(tests),
+        )
+    best = None
     if cfg.ceiling:
         sig_mm = sigmas[:n_mm]
-        ceilings: list[dict[str, Any]] = []
+        ceilings: list[CeilingGrasp] = []
         for sigma, seq in zip(sig_mm, seq_ceiling.spawn(len(sig_mm))):
             ceiling = best_achievable(
                 surface,
@@ -366,12 +424,13 @@ def _evaluate_object(
                 com=com,
             )
             ceilings.append(
-                {"fraction": ceiling.fraction, "contacts": ceiling.contacts.tolist(), "candidates": ceiling.candidates}
+                CeilingGrasp(fraction=ceiling.fraction, contacts=_rows(ceiling.contacts), candidates=ceiling.candidates)
             )
-        result["best_achievable"] = {"mm": [b["fraction"] for b in ceilings], "detail": ceilings}
+        best = BestAchievable(mm=tuple(b.fraction for b in ceilings), detail=tuple(ceilings))
+    resampled = None
     if cfg.resamples:
         main_cfg = cfg.variants[0].config
-        stab: dict[str, Any] = {}
+        counts: dict[str, ResampleCount] = {}
         clouds = [
             sample_surface(mesh, cfg.cloud_points, np.random.Generator(np.random.PCG64(q)))[0]
             for q in seq_resample.spawn(cfg.resamples)
@@ -386,18 +445,28 @@ def _evaluate_object(
                 if p.ok:
                     c, _ = gripper_contacts(p.grasps.contacts[:1], p.grasps.normals[:1], p.grasps.poses[:1], spec)
                     tops.append(c[0])
-            stab[label] = {
-                "found": len(tops),
-                "runs": cfg.resamples,
-                "spread_m": midpoint_spread(tops) if tops else None,
-            }
-        result["resampled"] = stab
-    return result
+            counts[label] = ResampleCount(
+                found=len(tops), runs=cfg.resamples, spread_m=midpoint_spread(tops) if tops else None
+            )
+        resampled = Resampling(floating=counts["floating"], table=counts["table"])
+    paper = PAPER_TABLE1.get(object_id)
+    return ObjectRow(
+        object_id=object_id,
+        name=paper.name if paper is not None else object_id,
+        com=tuple(com.tolist()),
+        com_source="objects.json center_mass_m" if com_given is not None else "cloud centroid",
+        bbox_diagonal_m=diag,
+        sigmas_m=tuple(sigmas),
+        ours=ours,
+        baseline=baseline,
+        best_achievable=best,
+        resampled=resampled,
+    )
 
 
 def run_table1(
     config: Table1Config = Table1Config(), *, progress: Callable[[Iterable[str]], Iterable[str]] | None = None
-) -> dict[str, Any]:
+) -> Table1Result:
     """Run Table I: for every object, plan with our planner (each variant, ``runs`` identical
     calls) and the GPD-style sampler (``runs`` seeds), then score each top grasp's robust
     force closure at every σ.
@@ -407,9 +476,10 @@ def run_table1(
         progress: wraps the object iterable (e.g. ``tqdm.tqdm``) for a progress bar.
 
     Returns:
-        A JSON-ready dict: ``setup`` (gripper, test, σ, seeds, paper numbers) and ``objects``
-        (per object: COM, σ in metres, ``ours`` per variant and ``baseline`` with ``plan_ms``,
-        ``repeatable``, ``spread_m`` and ``mm``/``rel`` robust-FC lists per test).
+        The table: ``setup`` (gripper, test, σ, seeds, paper numbers), ``objects`` (per object:
+        COM, σ in metres, ``ours`` per variant and ``baseline`` with ``plan_ms``, ``repeatable``,
+        ``spread_m`` and ``mm``/``rel`` robust-FC per test), ``summary`` per test and the
+        ``ceiling`` summary; ``to_json()`` is one gripper's entry of ``table1.json``.
     """
     root = Path(config.ycb) if config.ycb is not None else ycb_root()
     available = ycb_objects(root)
@@ -424,92 +494,90 @@ def run_table1(
     meta = ycb_metadata(root)
     t0 = time.perf_counter()
     iterator: Iterable[str] = progress(objects) if progress else objects
-    rows = [_evaluate_object(o, config, spec, root, meta) for o in iterator]
-    setup = {
-        "gripper": spec.name,
-        "max_opening_m": spec.max_opening,
-        "contact_model_eval": closure.model,
-        "closure_test": closure.test,
-        "closure": closure.label,
-        "extra_tests": list(config.extra_tests),
-        "friction": closure.friction,
-        "sigmas_mm": list(config.sigmas_mm),
-        "sigmas_rel": list(config.sigmas_rel),
-        "trials": config.trials,
-        "runs": config.runs,
-        "cloud_points": config.cloud_points,
-        "reference_points": config.reference_points,
-        "seed": config.seed,
-        "variants": {v.name: {"cost": v.config.cost, "contact_model": v.config.contact_model} for v in config.variants},
-        "baseline": "GPD-style geometric sampler (GPD candidate generation + antipodal score, no CNN)",
-        "baseline_samples": config.baseline.num_samples,
-        "support_plane": {
-            "ours": config.variants[0].config.support_plane,
-            "baseline": config.baseline.preprocess.support_plane,
+    rows = tuple(_evaluate_object(o, config, spec, root, meta) for o in iterator)
+    setup = Table1Setup(
+        gripper=spec.name,
+        max_opening_m=spec.max_opening,
+        contact_model_eval=closure.model,
+        closure_test=closure.test,
+        closure=closure.label,
+        extra_tests=tuple(config.extra_tests),
+        friction=closure.friction,
+        sigmas_mm=tuple(config.sigmas_mm),
+        sigmas_rel=tuple(config.sigmas_rel),
+        trials=config.trials,
+        runs=config.runs,
+        cloud_points=config.cloud_points,
+        reference_points=config.reference_points,
+        seed=config.seed,
+        variants={
+            v.name: VariantInfo(cost=v.config.cost, contact_model=v.config.contact_model) for v in config.variants
         },
-        "paper": PAPER_TABLE1,
-        "wall_s": time.perf_counter() - t0,
-        "ceiling": config.ceiling,
-        "ceiling_samples": config.ceiling_samples,
-        "resamples": config.resamples,
-    }
-    result: dict[str, Any] = {"setup": setup, "objects": rows}
-    result["summary"] = {
-        t: summarize(result, test=t) for t in ["robust_fc"] + [f"robust_fc_{e}" for e in config.extra_tests]
-    }
-    if config.ceiling:
-        result["summary"]["ceiling"] = ceiling_summary(result)
-    return result
+        baseline="GPD-style geometric sampler (GPD candidate generation + antipodal score, no CNN)",
+        baseline_samples=config.baseline.num_samples,
+        support_plane=SupportPlanes(
+            ours=config.variants[0].config.support_plane, baseline=config.baseline.preprocess.support_plane
+        ),
+        paper=PAPER_TABLE1,
+        wall_s=time.perf_counter() - t0,
+        ceiling=config.ceiling,
+        ceiling_samples=config.ceiling_samples,
+        resamples=config.resamples,
+    )
+    result = Table1Result(setup=setup, objects=rows)
+    tests = ["robust_fc"] + [f"robust_fc_{e}" for e in config.extra_tests]
+    return replace(
+        result,
+        summary={t: summarize(result, test=t) for t in tests},
+        ceiling=ceiling_summary(result) if config.ceiling else None,
+    )
 
 
 def ceiling_summary(
-    result: dict[str, Any], *, variant: str | None = None, floor: float = 0.3, target: float = 0.9
-) -> dict[str, Any]:
+    result: Table1Result, *, variant: str | None = None, floor: float = 0.3, target: float = 0.9
+) -> CeilingSummary:
     """Ours against the best achievable, over the cells (object x σ in mm) where the best is
     at least ``floor``: how many reach ``target`` x best, and the mean ratio (no grasp = 0)."""
-    variant = variant or next(iter(result["setup"]["variants"]))
+    variant = variant or result.setup.headline
     ratios, short = [], []
-    for r in result["objects"]:
-        best = r.get("best_achievable", {}).get("mm")
+    for r in result.objects:
+        best = r.best_achievable.mm if r.best_achievable is not None else None
         if not best:
             continue
-        ours = r["ours"][variant]["mm"]["robust_fc"]
+        ours = r.ours[variant].mm["robust_fc"]
         for i, b in enumerate(best):
             if b < floor:
                 continue
             o = 0.0 if ours is None else ours[i]
             ratios.append(min(o / b, 1.0))
             if o < target * b:
-                short.append(f"{r['object']}@{result['setup']['sigmas_mm'][i]:g}mm")
-    return {
-        "cells": len(ratios),
-        "at_target": len(ratios) - len(short),
-        "mean_ratio": float(np.mean(ratios)) if ratios else None,
-        "short": short,
-        "floor": floor,
-        "target": target,
-    }
+                short.append(f"{r.object_id}@{result.setup.sigmas_mm[i]:g}mm")
+    return CeilingSummary(
+        cells=len(ratios),
+        at_target=len(ratios) - len(short),
+        mean_ratio=float(np.mean(ratios)) if ratios else None,
+        short=tuple(short),
+        floor=floor,
+        target=target,
+    )
 
 
-def summarize(result: dict[str, Any], *, variant: str | None = None, test: str = "robust_fc") -> dict[str, Any]:
-    """Headline numbers over the main table's cells (objects x σ in mm) for one test.
-
-    Returns:
-        ``ours_mean`` (over cells where ours found a grasp), ``ours_cells``, ``cells``,
-        ``ours_ge_paper`` (cells where ours >= the paper's "Ours"; a paper "-" counts as beaten
-        when ours has a grasp), ``sampler_mean`` (same cells), ``ours_ge_sampler`` and the
-        objects where ours found no grasp.
-    """
-    rows = result["objects"]
-    variant = variant or next(iter(result["setup"]["variants"]))
+def summarize(result: Table1Result, *, variant: str | None = None, test: str = "robust_fc") -> TestSummary:
+    """Headline numbers over the main table's cells (objects x σ in mm) for one test (see TestSummary):
+    ours (over cells where ours found a grasp), cells where ours >= the paper's "Ours" (a paper "-"
+    counts as beaten when ours has a grasp), the sampler on the same cells, and the objects where
+    ours found no grasp."""
+    rows = result.objects
+    variant = variant or result.setup.headline
     ours_vals, base_vals, ge_paper, ge_base, no_grasp = [], [], 0, 0, []
-    n_sigma = len(result["setup"]["sigmas_mm"])
+    n_sigma = len(result.setup.sigmas_mm)
     for r in rows:
-        ours = r["ours"][variant]["mm"][test]
-        base = r["baseline"]["mm"][test]
-        paper = PAPER_TABLE1.get(r["object"], {}).get("ours")
+        ours = r.ours[variant].mm[test]
+        base = r.baseline.mm[test]
+        row = PAPER_TABLE1.get(r.object_id)
+        paper = row.ours if row is not None else None
         if ours is None:
-            no_grasp.append(r["object"])
+            no_grasp.append(r.object_id)
             continue
         for i, o in enumerate(ours):
             ours_vals.append(o)
@@ -517,104 +585,108 @@ def summarize(result: dict[str, Any], *, variant: str | None = None, test: str =
             if base is not None:
                 base_vals.append(base[i])
                 ge_base += int(o >= base[i])
-    return {
-        "test": test,
-        "variant": variant,
-        "cells": len(rows) * n_sigma,
-        "ours_cells": len(ours_vals),
-        "ours_mean": float(np.mean(ours_vals)) if ours_vals else None,
-        "ours_ge_paper": ge_paper,
-        "sampler_mean": float(np.mean(base_vals)) if base_vals else None,
-        "ours_ge_sampler": ge_base,
-        "no_grasp": no_grasp,
-    }
+    return TestSummary(
+        test=test,
+        variant=variant,
+        cells=len(rows) * n_sigma,
+        ours_cells=len(ours_vals),
+        ours_mean=float(np.mean(ours_vals)) if ours_vals else None,
+        ours_ge_paper=ge_paper,
+        sampler_mean=float(np.mean(base_vals)) if base_vals else None,
+        ours_ge_sampler=ge_base,
+        no_grasp=tuple(no_grasp),
+    )
 
 
 def _fmt(x: float | None, digits: int = 2) -> str:
     return "–" if x is None else f"{x:.{digits}f}"
 
 
-def _support_sentence(support: dict[str, str] | None) -> str:
-    if not support:
+def _or_unknown(x: int | None) -> str:
+    """A count a file may predate ("?")."""
+    return "?" if x is None else str(x)
+
+
+def _support_sentence(support: SupportPlanes | None) -> str:
+    if support is None:
         return ""
-    if support["ours"] == support["baseline"] == "none":
+    if support.ours == support.baseline == "none":
         return "Clouds float free (no support plane), as in the paper's simulation: grasps from any side are allowed."
     return (
-        f"Support plane under the object: ours `{support['ours']}`, sampler `{support['baseline']}` "
+        f"Support plane under the object: ours `{support.ours}`, sampler `{support.baseline}` "
         "(grasps that would put a finger below the object's resting plane are excluded)."
     )
 
 
-def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
+def table1_markdown(result: Table1Result, *, title: str = "Table I") -> str:
     """The paper's layout: object x σ (mm), ours / the sampler / the paper's numbers; then the
     stress table (σ relative to the bounding-box diagonal), timing and repeatability."""
-    setup, rows = result["setup"], result["objects"]
-    variants = list(setup["variants"])
+    setup, rows = result.setup, result.objects
+    variants = list(setup.variants)
     main = variants[0]
     lines = [
-        f"## {title}: robust force closure, gripper `{setup['gripper']}` "
-        f"({setup['max_opening_m'] * 1000:.0f} mm opening)",
+        f"## {title}: robust force closure, gripper `{setup.gripper}` ({setup.max_opening_m * 1000:.0f} mm opening)",
         "",
     ]
     contacts = (
         "three hard point contacts: fingers A, B, C"
-        if setup["contact_model_eval"] == "point"
+        if setup.contact_model_eval == "point"
         else "two soft-finger contacts"
     )
     lines.append(
-        f"Fraction of {setup['trials']} perturbed trials that are force-closure. Test: "
-        f"**{setup['closure']}** ({contacts}); "
-        f"contacts perturbed by N(0, σ²I) and snapped to {setup['reference_points']} mesh samples "
+        f"Fraction of {setup.trials} perturbed trials that are force-closure. Test: "
+        f"**{setup.closure}** ({contacts}); "
+        f"contacts perturbed by N(0, σ²I) and snapped to {setup.reference_points} mesh samples "
         "with their face normals. "
-        f"Ours: variant `{main}` (cost `{setup['variants'][main]['cost']}`, contact model "
-        f"`{setup['variants'][main]['contact_model']}`), deterministic, scored once. Sampler: "
-        f"{setup['baseline']}, {setup['baseline_samples']} samples, mean over {setup['runs']} seeds. "
+        f"Ours: variant `{main}` (cost `{setup.variants[main].cost}`, contact model "
+        f"`{setup.variants[main].contact_model}`), deterministic, scored once. Sampler: "
+        f"{setup.baseline}, {setup.baseline_samples} samples, mean over {setup.runs} seeds. "
         f"Paper: the published Table I (its σ has no unit; it used the paper's SVD rule). "
-        + _support_sentence(setup.get("support_plane"))
+        + _support_sentence(setup.support_plane)
     )
-    if setup["gripper"] == "3f-pinch":
+    if setup.gripper == "3f-pinch":
         lines.append("")
         lines.append(
             "Gripper: the paper's Robotiq 3-finger gripper in pinch mode (finger A against B and C "
             "side by side); the 2F-85's 85 mm cannot span the 102 mm master chef can."
         )
     lines.append("")
-    sig = setup["sigmas_mm"]
+    sig = setup.sigmas_mm
     head = "| Object | " + " | ".join(f"σ={s:g} mm ours | sampler | paper ours | paper GPD" for s in sig) + " |"
     lines += [head, "|---|" + "---|" * (4 * len(sig))]
     for r in rows:
-        ours = r["ours"][main]["mm"]["robust_fc"]
-        base = r["baseline"]["mm"]["robust_fc"]
-        paper = PAPER_TABLE1.get(r["object"], {})
+        ours = r.ours[main].mm["robust_fc"]
+        base = r.baseline.mm["robust_fc"]
+        paper = PAPER_TABLE1.get(r.object_id)
+        paper_ours, paper_gpd = (paper.ours, paper.gpd) if paper is not None else (None, None)
         parts = []
         for i in range(len(sig)):
             o = None if ours is None else ours[i]
             b = None if base is None else base[i]
-            paper_ours, paper_gpd = paper.get("ours"), paper.get("gpd")
             po = paper_ours[i] if paper_ours and i < 3 else None
             pg = paper_gpd[i] if paper_gpd and i < 3 else None
             parts.append(f"{_fmt(o)} | {_fmt(b, 3)} | {_fmt(po)} | {_fmt(pg, 3)}")
-        lines.append(f"| {r['name']} | " + " | ".join(parts) + " |")
+        lines.append(f"| {r.name} | " + " | ".join(parts) + " |")
     lines += [
         "",
         "| test | ours mean | ours cells with a grasp | ours >= paper 'Ours' | sampler mean (same cells) "
         "| ours >= sampler | ours: no grasp |",
         "|---|---|---|---|---|---|---|",
     ]
-    extra = [f"robust_fc_{t}" for t in setup["extra_tests"]]
+    extra = [f"robust_fc_{t}" for t in setup.extra_tests]
     for key in ["robust_fc"] + extra:
         sm = summarize(result, variant=main, test=key)
         label = (
-            setup["closure"]
+            setup.closure
             if key == "robust_fc"
             else f"{key.removeprefix('robust_fc_')} (the paper's rule)"
             if key == "robust_fc_svd"
             else key.removeprefix("robust_fc_")
         )
         lines.append(
-            f"| {label} | {_fmt(sm['ours_mean'], 3)} | {sm['ours_cells']} / {sm['cells']} | "
-            f"{sm['ours_ge_paper']} / {sm['cells']} | {_fmt(sm['sampler_mean'], 3)} | "
-            f"{sm['ours_ge_sampler']} / {sm['ours_cells']} | {', '.join(sm['no_grasp']) or 'none'} |"
+            f"| {label} | {_fmt(sm.ours_mean, 3)} | {sm.ours_cells} / {sm.cells} | "
+            f"{sm.ours_ge_paper} / {sm.cells} | {_fmt(sm.sampler_mean, 3)} | "
+            f"{sm.ours_ge_sampler} / {sm.ours_cells} | {', '.join(sm.no_grasp) or 'none'} |"
         )
     for key in extra:
         lines += [
@@ -625,48 +697,48 @@ def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
             "|---|" + "---|" * len(sig),
         ]
         for r in rows:
-            o = r["ours"][main]["mm"].get(key)
-            b = r["baseline"]["mm"].get(key)
+            ov = r.ours[main].mm.get(key)
+            bv = r.baseline.mm.get(key)
             lines.append(
-                f"| {r['name']} | "
+                f"| {r.name} | "
                 + " | ".join(
-                    f"{_fmt(None if o is None else o[i])} / {_fmt(None if b is None else b[i], 3)}"
+                    f"{_fmt(None if ov is None else ov[i])} / {_fmt(None if bv is None else bv[i], 3)}"
                     for i in range(len(sig))
                 )
                 + " |"
             )
-    if any("best_achievable" in r for r in rows):
+    if any(r.best_achievable is not None for r in rows):
         cs = ceiling_summary(result, variant=main)
         lines += [
             "",
             "### Ours against the best achievable grasp (ours / best, σ in mm)",
             "",
             "Best: `quickgrasp.evaluation.best_achievable`, the best robust force closure found among "
-            f"{setup.get('ceiling_samples', '?')} antipodal contact pairs sampled on the mesh (axis uniform in "
+            f"{_or_unknown(setup.ceiling_samples)} antipodal contact pairs sampled on the mesh (axis uniform in "
             "the friction cone, the far contact where closing jaws meet the surface, width within the "
             "opening minus clearance), the top 10 re-scored on fresh trials and the winner reported on "
             "independent ones, with the same test; collisions ignored, so an upper bound for any planner. "
-            f"Cells with best ≥ {cs['floor']:g}: ours ≥ {cs['target']:g} × best in {cs['at_target']} of "
-            f"{cs['cells']}, mean ratio {_fmt(cs['mean_ratio'], 2)} (no grasp counts 0)"
-            + (f"; short: {', '.join(cs['short'])}." if cs["short"] else "."),
+            f"Cells with best ≥ {cs.floor:g}: ours ≥ {cs.target:g} × best in {cs.at_target} of "
+            f"{cs.cells}, mean ratio {_fmt(cs.mean_ratio, 2)} (no grasp counts 0)"
+            + (f"; short: {', '.join(cs.short)}." if cs.short else "."),
             "",
             "| Object | " + " | ".join(f"σ={s:g} mm ours / best" for s in sig) + " |",
             "|---|" + "---|" * len(sig),
         ]
         for r in rows:
-            ours = r["ours"][main]["mm"]["robust_fc"]
-            best = r.get("best_achievable", {}).get("mm") or [None] * len(sig)
+            ours = r.ours[main].mm["robust_fc"]
+            best: Sequence[float | None] = (r.best_achievable.mm if r.best_achievable else ()) or [None] * len(sig)
             lines.append(
-                f"| {r['name']} | "
+                f"| {r.name} | "
                 + " | ".join(f"{_fmt(None if ours is None else ours[i])} / {_fmt(best[i])}" for i in range(len(sig)))
                 + " |"
             )
-    if any("resampled" in r for r in rows):
+    if any(r.resampled is not None for r in rows):
         lines += [
             "",
             "### Stability under resampling",
             "",
-            f"The headline variant on {setup.get('resamples', '?')} fresh {setup['cloud_points']}-point "
+            f"The headline variant on {_or_unknown(setup.resamples)} fresh {setup.cloud_points}-point "
             "samples of each mesh (other seeds): grasps found, and the largest distance between the top "
             "grasps' squeeze-line midpoints (symmetric objects can have several equal grasps).",
             "",
@@ -674,19 +746,14 @@ def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
             "|---|---|---|---|---|",
         ]
         for r in rows:
-            st = r.get("resampled", {})
             cells = []
-            for label in ("floating", "table"):
-                e = st.get(label)
+            for e in (r.resampled.floating, r.resampled.table) if r.resampled else (None, None):
                 if e is None:
                     cells += ["–", "–"]
                 else:
-                    cells += [
-                        f"{e['found']}/{e['runs']}",
-                        "–" if e["spread_m"] is None else f"{e['spread_m'] * 1000:.1f}",
-                    ]
-            lines.append(f"| {r['name']} | " + " | ".join(cells) + " |")
-    rel = setup["sigmas_rel"]
+                    cells += [f"{e.found}/{e.runs}", "–" if e.spread_m is None else f"{e.spread_m * 1000:.1f}"]
+            lines.append(f"| {r.name} | " + " | ".join(cells) + " |")
+    rel = setup.sigmas_rel
     if rel:
         lines += [
             "",
@@ -696,12 +763,12 @@ def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
             "|---|---|" + "---|" * len(rel),
         ]
         for r in rows:
-            o = r["ours"][main]["rel"]["robust_fc"]
-            b = r["baseline"]["rel"]["robust_fc"]
+            ov = r.ours[main].rel["robust_fc"]
+            bv = r.baseline.rel["robust_fc"]
             lines.append(
-                f"| {r['name']} | {r['bbox_diagonal_m'] * 1000:.0f} | "
+                f"| {r.name} | {r.bbox_diagonal_m * 1000:.0f} | "
                 + " | ".join(
-                    f"{_fmt(None if o is None else o[i])} / {_fmt(None if b is None else b[i], 3)}"
+                    f"{_fmt(None if ov is None else ov[i])} / {_fmt(None if bv is None else bv[i], 3)}"
                     for i in range(len(rel))
                 )
                 + " |"
@@ -718,13 +785,13 @@ def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
         for r in rows:
             parts = []
             for v in variants:
-                vals = r["ours"][v]["mm"]["robust_fc"]
+                vals = r.ours[v].mm["robust_fc"]
                 if vals is None:
                     parts.append("no grasp")
                 else:
                     means[v] += vals
                     parts.append(" / ".join(_fmt(x) for x in vals))
-            lines.append(f"| {r['name']} | " + " | ".join(parts) + " |")
+            lines.append(f"| {r.name} | " + " | ".join(parts) + " |")
         lines.append(
             "| **mean (cells with a grasp)** | "
             + " | ".join(f"{np.mean(means[v]):.3f} ({len(means[v])} cells)" if means[v] else "–" for v in variants)
@@ -739,19 +806,19 @@ def table1_markdown(result: dict[str, Any], *, title: str = "Table I") -> str:
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        o, b = r["ours"][main], r["baseline"]
+        oe, be = r.ours[main], r.baseline
 
         def spread(x: float | None) -> str:
             return "–" if x is None else f"{x * 1000:.1f}"
 
-        status = "ok" if o["status"] == "ok" else f"{o['status'].replace('_', ' ')}: {o['reason']}"
+        status = "ok" if oe.status == "ok" else f"{oe.status.replace('_', ' ')}: {oe.reason}"
         lines.append(
-            f"| {r['name']} | {_fmt(o['plan_ms'], 0)} | {o['repeatable']} | {spread(o['spread_m'])} | "
-            f"{_fmt(b['plan_ms'], 0)} | {b['repeatable']} | {spread(b['spread_m'])} | {status} |"
+            f"| {r.name} | {_fmt(oe.plan_ms, 0)} | {oe.repeatable} | {spread(oe.spread_m)} | "
+            f"{_fmt(be.plan_ms, 0)} | {be.repeatable} | {spread(be.spread_m)} | {status} |"
         )
     lines += [
         "",
-        f"Wall time: {setup['wall_s']:.0f} s. Seed {setup['seed']}; cloud {setup['cloud_points']} mesh "
+        f"Wall time: {setup.wall_s:.0f} s. Seed {setup.seed}; cloud {setup.cloud_points} mesh "
         f"samples per object; COM from objects.json where given, else the cloud centroid.",
     ]
     return "\n".join(lines) + "\n"

@@ -12,32 +12,14 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from tqdm import tqdm
 
-from quickgrasp.bench import BenchRow, bench_planner, format_table, write_json
+from quickgrasp.bench import BenchMachine, BenchReport, Startup, bench_planner, coverage, format_table, write_json
 from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK
 from quickgrasp.ycb import ycb_objects, ycb_root
-
-
-def per_gripper(rows: list[BenchRow]) -> dict[str, dict[str, object]]:
-    """Per gripper, over the objects where it found a grasp: median of the median plan() times, the slowest object.
-
-    No-grasp rows are counted apart (they stop early and would flatter the timings).
-    """
-    out: dict[str, dict[str, object]] = {}
-    for gripper in dict.fromkeys(r.gripper for r in rows):
-        ok = [r for r in rows if r.gripper == gripper and r.status == "ok"]
-        slowest = max(ok, key=lambda r: r.median_ms) if ok else None
-        out[gripper] = {
-            "objects_with_grasp": len(ok),
-            "objects_without_grasp": sum(r.gripper == gripper and r.status != "ok" for r in rows),
-            "median_of_medians_ms": statistics.median(r.median_ms for r in ok) if ok else None,
-            "slowest_object": slowest.object_id if slowest else None,
-            "slowest_median_ms": slowest.median_ms if slowest else None,
-        }
-    return out
 
 
 def _process_s(argv: list[str], repeats: int) -> float:
@@ -50,7 +32,7 @@ def _process_s(argv: list[str], repeats: int) -> float:
     return statistics.median(times)
 
 
-def startup(object_id: str, root: Path, repeats: int, n_points: int = 30000, seed: int = 0) -> dict[str, object]:
+def startup(object_id: str, root: Path, repeats: int, n_points: int = 30000, seed: int = 0) -> Startup:
     """Fresh-process times [ms]: Python alone, `import quickgrasp.planner`, `quickgrasp --version` and a whole
     `quickgrasp plan` of one object's seeded cloud (the plan() call inside it is timed by the JSON's total)."""
     import json
@@ -68,15 +50,17 @@ def startup(object_id: str, root: Path, repeats: int, n_points: int = 30000, see
         save_ply(cloud, pts)
         out = Path(tmp) / "plan.json"
         python_s = _process_s([py, "-c", "pass"], repeats)
-        result = {
-            "object": object_id,
-            "python_ms": 1e3 * python_s,
-            "import_planner_ms": 1e3 * (_process_s([py, "-c", "import quickgrasp.planner"], repeats) - python_s),
-            "cli_version_ms": 1e3 * _process_s([*cli, "--version"], repeats),
-            "cli_plan_process_ms": 1e3 * _process_s([*cli, "plan", str(cloud), "--out", str(out)], repeats),
-        }
-        result["plan_call_ms"] = json.loads(out.read_text())["timing_ms"]["total"]
-    return result
+        import_planner_ms = 1e3 * (_process_s([py, "-c", "import quickgrasp.planner"], repeats) - python_s)
+        cli_version_ms = 1e3 * _process_s([*cli, "--version"], repeats)
+        cli_plan_process_ms = 1e3 * _process_s([*cli, "plan", str(cloud), "--out", str(out)], repeats)
+        return Startup(
+            object_id=object_id,
+            python_ms=1e3 * python_s,
+            import_planner_ms=import_planner_ms,
+            cli_version_ms=cli_version_ms,
+            cli_plan_process_ms=cli_plan_process_ms,
+            plan_call_ms=json.loads(out.read_text())["timing_ms"]["total"],
+        )
 
 
 def main() -> int:
@@ -103,32 +87,33 @@ def main() -> int:
         progress=lambda x: tqdm(x, desc="objects"),
     )
     print(format_table(rows, summary))
-    summary["per_gripper_with_grasp"] = per_gripper(rows)
-    for gripper, s in summary["per_gripper_with_grasp"].items():
-        if s["median_of_medians_ms"] is None:
+    per_gripper = coverage(rows)
+    for gripper, c in per_gripper.items():
+        if c.median_of_medians_ms is None:
             print(f"{gripper}: no grasp on any object")
             continue
         print(
-            f"{gripper}: median of the median plan() times {s['median_of_medians_ms']:.1f} ms over the "
-            f"{s['objects_with_grasp']} objects with a grasp ({s['objects_without_grasp']} without); slowest "
-            f"{s['slowest_object']} {s['slowest_median_ms']:.1f} ms"
+            f"{gripper}: median of the median plan() times {c.median_of_medians_ms:.1f} ms over the "
+            f"{c.objects_with_grasp} objects with a grasp ({c.objects_without_grasp} without); slowest "
+            f"{c.slowest_object} {c.slowest_median_ms:.1f} ms"
         )
     startup_object = args.startup_object if args.startup_object in ycb_objects(root) else rows[0].object_id
-    summary["startup"] = s = startup(startup_object, root, args.repeats)
+    s = startup(startup_object, root, args.repeats)
     print(
-        f"start-up ({s['object']}, median of {args.repeats} fresh processes): python {s['python_ms']:.0f} ms; "
-        f"import quickgrasp.planner +{s['import_planner_ms']:.0f} ms; "
-        f"quickgrasp --version {s['cli_version_ms']:.0f} ms; "
-        f"whole `quickgrasp plan` {s['cli_plan_process_ms']:.0f} ms, of which plan() {s['plan_call_ms']:.0f} ms"
+        f"start-up ({s.object_id}, median of {args.repeats} fresh processes): python {s.python_ms:.0f} ms; "
+        f"import quickgrasp.planner +{s.import_planner_ms:.0f} ms; "
+        f"quickgrasp --version {s.cli_version_ms:.0f} ms; "
+        f"whole `quickgrasp plan` {s.cli_plan_process_ms:.0f} ms, of which plan() {s.plan_call_ms:.0f} ms"
     )
-    machine = {
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "cpus": os.cpu_count(),
-        "processor": platform.processor(),
-        "loadavg_at_end": os.getloadavg(),
-    }
-    write_json(args.out / "bench_planner.json", rows, summary, machine)
+    machine = BenchMachine(
+        platform=platform.platform(),
+        python=platform.python_version(),
+        cpus=os.cpu_count(),
+        processor=platform.processor(),
+        loadavg_at_end=os.getloadavg(),
+    )
+    summary = replace(summary, per_gripper_with_grasp=per_gripper, startup=s)
+    write_json(args.out / "bench_planner.json", BenchReport(machine=machine, summary=summary, rows=tuple(rows)))
     print(f"wrote {args.out / 'bench_planner.json'}")
     return EXIT_OK
 

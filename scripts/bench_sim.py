@@ -58,19 +58,19 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bench_sim: {'error' if code == EXIT_BAD_INPUT else 'failed'}: {exc}", file=sys.stderr)
         return code
     m = result.machine
-    print(f"machine: {m['cpu']} ({m['cores']} cores), mujoco {m['mujoco']}, MUJOCO_GL={m['MUJOCO_GL']}")
+    print(f"machine: {m.cpu} ({m.cores} cores), mujoco {m.mujoco}, MUJOCO_GL={m.mujoco_gl}")
     rows = [(f"compile {k}", v, "s") for k, v in result.compile_s.items()]
     rows += [(f"physics {k}", v, "us/step") for k, v in result.physics_us_per_step.items()]
     rows += [
         (f"render {k} {args.config.width}x{args.config.height}", v, "ms/frame")
         for k, v in result.render_ms_per_frame.items()
     ]
-    rows += [(f"grasp {k}", v, "") for k, v in result.grasp.items()]
+    rows += [(f"grasp {k}", v, "") for k, v in result.grasp.to_json().items()]
     width = max(len(r[0]) for r in rows)
     for name, value, unit in rows:
         print(f"{name:<{width}}  {value:>10.3f} {unit}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result.to_dict(), indent=2))
+    args.out.write_text(json.dumps(result.to_json(), indent=2))
     print(f"wrote {args.out}")
     return EXIT_OK
 

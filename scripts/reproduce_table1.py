@@ -22,7 +22,18 @@ from quickgrasp.baselines import GPDSamplerConfig
 from quickgrasp.config import CONTACT_MODELS, COSTS, PlannerConfig
 from quickgrasp.errors import QuickGraspError
 from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK
-from quickgrasp.table1 import PAPER_TABLE1, SIGMAS_MM, SIGMAS_REL, Table1Config, Variant, run_table1, table1_markdown
+from quickgrasp.table1 import (
+    PAPER_TABLE1,
+    SIGMAS_MM,
+    SIGMAS_REL,
+    Table1Config,
+    Table1Result,
+    Variant,
+    run_table1,
+    table1_markdown,
+    tables_from_json,
+    tables_to_json,
+)
 
 
 @dataclass(frozen=True)
@@ -159,10 +170,11 @@ def _progress(label: str, enabled: bool):
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    sections, results = [], {}
+    sections: list[str] = []
+    results: dict[str, Table1Result] = {}
     if args.from_json is not None:
         try:
-            results = json.loads(args.from_json.read_text())
+            results = tables_from_json(json.loads(args.from_json.read_text()))
             sections = [
                 table1_markdown(r, title="Table I" if i == 0 else f"Table I, {g} variant")
                 for i, (g, r) in enumerate(results.items())
@@ -173,7 +185,7 @@ def main(argv: list[str] | None = None) -> int:
                 file=sys.stderr,
             )
             return EXIT_BAD_INPUT
-        except (ValueError, KeyError, TypeError, AttributeError) as exc:
+        except (ValueError, KeyError, TypeError, AttributeError) as exc:  # InputError: a key or value the tables lack
             print(
                 f"reproduce_table1: error: --from-json {args.from_json} is not a table1.json written by this "
                 f"script ({type(exc).__name__}: {exc})",
@@ -207,7 +219,7 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     md = "# Table I reproduction\n\n" + "\n".join(sections)
     (args.out / "table1.md").write_text(md)
-    (args.out / "table1.json").write_text(json.dumps(results, indent=1))
+    (args.out / "table1.json").write_text(json.dumps(tables_to_json(results), indent=1))
     print(md)
     print(f"wrote {args.out / 'table1.md'} and {args.out / 'table1.json'}")
     return EXIT_OK

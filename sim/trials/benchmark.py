@@ -8,11 +8,21 @@ import os
 import platform
 import statistics
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
+from quickgrasp.jsonrecord import (
+    JsonReader,
+    JsonRecord,
+    integer,
+    mapping_of,
+    number,
+    record,
+    renamed,
+    string,
+)
 from sim import constants as C
 from sim.errors import SimError
 from sim.execution.stepping import check_warnings
@@ -20,13 +30,13 @@ from sim.transforms import look_at
 from sim.world.objects import ObjectSpec, make_object
 from sim.world.scene import CameraMount, Scene, build_scene, resting_pose
 
-__all__ = ["BenchConfig", "BenchResult", "run_benchmark"]
+__all__ = ["BenchConfig", "BenchMachine", "ClosedGrasp", "BenchResult", "run_benchmark"]
 
 log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
-class BenchConfig:
+class BenchConfig(JsonRecord):
     """steps: physics steps per timing; repeats: timings per number (the median is reported);
     width, height: render size [px]; frames: renders per timing; ycb_id: YCB object for the compile timing."""
 
@@ -43,23 +53,92 @@ class BenchConfig:
         if self.width < 1 or self.height < 1:
             raise SimError("BenchConfig: width and height must be >= 1 px.")
 
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> BenchConfig:
+        return cls(
+            steps=r.get("steps", integer),
+            repeats=r.get("repeats", integer),
+            width=r.get("width", integer),
+            height=r.get("height", integer),
+            frames=r.get("frames", integer),
+            ycb_id=r.maybe("ycb_id", string),
+        )
 
-@dataclass(frozen=True)
-class BenchResult:
-    """Medians. Times: compile [s], physics [us/step], render [ms/frame]; machine describes where."""
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class BenchMachine(JsonRecord):
+    """Where the benchmark ran: CPU model and core count, Python and MuJoCo versions, the GL backend."""
+
+    cpu: str
+    cores: str
+    python: str
+    mujoco: str
+    mujoco_gl: str = renamed("MUJOCO_GL")
+    platform: str
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> BenchMachine:
+        return cls(
+            cpu=r.get("cpu", string),
+            cores=r.get("cores", string),
+            python=r.get("python", string),
+            mujoco=r.get("mujoco", string),
+            mujoco_gl=r.get("MUJOCO_GL", string),
+            platform=r.get("platform", string),
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ClosedGrasp(JsonRecord):
+    """The gripper closed on a 0.2 kg cube: slip while held [mm/s], total pad normal force [N], contacts,
+    and the real-time factor of stepping that scene."""
+
+    slip_mm_per_s_held: float
+    pad_normal_force_n: float = renamed("pad_normal_force_N")
+    contacts: float
+    realtime_factor_closed: float
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> ClosedGrasp:
+        return cls(
+            slip_mm_per_s_held=r.get("slip_mm_per_s_held", number),
+            pad_normal_force_n=r.get("pad_normal_force_N", number),
+            contacts=r.get("contacts", number),
+            realtime_factor_closed=r.get("realtime_factor_closed", number),
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class BenchResult(JsonRecord):
+    """Medians. Times: compile [s] per scene, physics [us/step] per scene, render [ms/frame] per mode
+    (label -> value, printed as a table); the closed grasp; where it ran; what was run."""
 
     compile_s: dict[str, float]
     physics_us_per_step: dict[str, float]
     render_ms_per_frame: dict[str, float]
-    grasp: dict[str, float]
-    machine: dict[str, str] = field(default_factory=dict)
-    config: dict[str, object] = field(default_factory=dict)
+    grasp: ClosedGrasp
+    machine: BenchMachine
+    config: BenchConfig
 
-    def to_dict(self) -> dict:
-        return asdict(self)
+    @classmethod
+    def from_json(cls, data: object) -> BenchResult:
+        """Read the dict ``to_json()`` wrote (``bench_sim.json``).
+
+        Raises:
+            quickgrasp.errors.InputError: a key missing or a value of the wrong type, naming its path.
+        """
+        r = JsonReader(data, "bench_sim.json")
+        return cls(
+            compile_s=r.get("compile_s", mapping_of(number)),
+            physics_us_per_step=r.get("physics_us_per_step", mapping_of(number)),
+            render_ms_per_frame=r.get("render_ms_per_frame", mapping_of(number)),
+            grasp=r.get("grasp", record(ClosedGrasp.from_reader)),
+            machine=r.get("machine", record(BenchMachine.from_reader)),
+            config=r.get("config", record(BenchConfig.from_reader)),
+        )
 
 
-def _machine() -> dict[str, str]:
+def _machine() -> BenchMachine:
     cpu = platform.processor() or "unknown"
     try:
         with open("/proc/cpuinfo") as fh:
@@ -69,14 +148,14 @@ def _machine() -> dict[str, str]:
                     break
     except OSError:
         pass
-    return {
-        "cpu": cpu,
-        "cores": str(os.cpu_count()),
-        "python": platform.python_version(),
-        "mujoco": mujoco.__version__,
-        "MUJOCO_GL": os.environ.get("MUJOCO_GL", ""),
-        "platform": platform.platform(),
-    }
+    return BenchMachine(
+        cpu=cpu,
+        cores=str(os.cpu_count()),
+        python=platform.python_version(),
+        mujoco=mujoco.__version__,
+        mujoco_gl=os.environ.get("MUJOCO_GL", ""),
+        platform=platform.platform(),
+    )
 
 
 def _median_time(fn, repeats: int) -> float:
@@ -100,7 +179,7 @@ def _step_time(scene: Scene, steps: int, repeats: int) -> float:
     return per_step * 1e6
 
 
-def _closed_grasp_scene() -> tuple[Scene, dict[str, float]]:
+def _closed_grasp_scene() -> tuple[Scene, float, float, float]:
     """A 0.2 kg, 4 cm cube at the pinch site of the home pose, gripper closed on it (closed with gravity off)."""
     cube = make_object(ObjectSpec("box", (0.04, 0.04, 0.04), mass=0.2))
     probe = build_scene(cube, object_pose=resting_pose(cube, xy=(0.55, 0.0)))
@@ -125,12 +204,7 @@ def _closed_grasp_scene() -> tuple[Scene, dict[str, float]]:
         if contact.geom1 in pads or contact.geom2 in pads:
             mujoco.mj_contactForce(model, data, i, force)
             normal += abs(force[0])
-    info = {
-        "slip_mm_per_s_held": float(1000 * np.linalg.norm(rel1 - rel0)),
-        "pad_normal_force_N": float(normal),
-        "contacts": float(data.ncon),
-    }
-    return scene, info
+    return scene, float(1000 * np.linalg.norm(rel1 - rel0)), float(normal), float(data.ncon)
 
 
 def _d455(config: BenchConfig) -> CameraMount:
@@ -201,10 +275,22 @@ def run_benchmark(config: BenchConfig = BenchConfig()) -> BenchResult:
         ypose = resting_pose(ycb, xy=(0.55, 0.0))
         compile_s[config.ycb_id] = _median_time(lambda: build_scene(ycb, object_pose=ypose), config.repeats)
     physics = {"box_resting_gripper_open": _step_time(scene, config.steps, config.repeats)}
-    grasp_scene, grasp = _closed_grasp_scene()
+    grasp_scene, slip, force, contacts = _closed_grasp_scene()
     physics["gripper_closed_on_box"] = _step_time(grasp_scene, config.steps, config.repeats)
-    grasp["realtime_factor_closed"] = grasp_scene.model.opt.timestep / (physics["gripper_closed_on_box"] * 1e-6)
+    grasp = ClosedGrasp(
+        slip_mm_per_s_held=slip,
+        pad_normal_force_n=force,
+        contacts=contacts,
+        realtime_factor_closed=grasp_scene.model.opt.timestep / (physics["gripper_closed_on_box"] * 1e-6),
+    )
     textured = make_object(ObjectSpec("ycb", ycb_id=config.ycb_id)) if config.ycb_id else box
     render_scene = build_scene(textured, object_pose=resting_pose(textured, xy=(0.55, 0.0)), cameras=[_d455(config)])
     render = _render_times(render_scene, config)
-    return BenchResult(compile_s, physics, render, grasp, _machine(), asdict(config))
+    return BenchResult(
+        compile_s=compile_s,
+        physics_us_per_step=physics,
+        render_ms_per_frame=render,
+        grasp=grasp,
+        machine=_machine(),
+        config=config,
+    )

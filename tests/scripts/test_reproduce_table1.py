@@ -72,10 +72,10 @@ def test_script_writes_both_grippers_tables(table) -> None:
     # ends with PAPER_TABLE1's (ours, GPD) pair, as the table formats it.
     for oid in OBJECTS:
         paper = PAPER_TABLE1[oid]
-        row = next(line for line in md.splitlines() if line.startswith(f"| {paper['name']} | "))
+        row = next(line for line in md.splitlines() if line.startswith(f"| {paper.name} | "))
         cells = [c.strip() for c in row.strip("|").split("|")][1:]
         for i in range(3):
-            assert cells[4 * i + 2 : 4 * i + 4] == [_fmt(paper["ours"][i]), _fmt(paper["gpd"][i], 3)]
+            assert cells[4 * i + 2 : 4 * i + 4] == [_fmt(paper.ours[i]), _fmt(paper.gpd[i], 3)]
     for gripper, result in data.items():
         setup = result["setup"]
         assert setup["gripper"] == gripper
@@ -137,17 +137,18 @@ def test_table_is_deterministic_and_seeded() -> None:
         ceiling_samples=200,
         resamples=2,
     )
-    a = run_table1(cfg)["objects"][0]
-    b = run_table1(cfg)["objects"][0]
-    c = run_table1(cfg.__class__(**{**cfg.__dict__, "seed": 1}))["objects"][0]
+    a = run_table1(cfg).objects[0]
+    b = run_table1(cfg).objects[0]
+    c = run_table1(cfg.__class__(**{**cfg.__dict__, "seed": 1})).objects[0]
     for row in (a, b, c):
-        assert row["ours"]["default"]["status"] == "ok"
-    assert a["ours"]["default"]["mm"] == b["ours"]["default"]["mm"]
-    assert a["baseline"]["mm"] == b["baseline"]["mm"]
-    assert a["ours"]["default"]["contacts"] == b["ours"]["default"]["contacts"]
-    assert a["ours"]["default"]["contacts"] != c["ours"]["default"]["contacts"]
-    assert a["best_achievable"] == b["best_achievable"] and a["resampled"] == b["resampled"]
-    assert a["best_achievable"]["detail"][0]["contacts"] != c["best_achievable"]["detail"][0]["contacts"]
+        assert row.ours["default"].status == "ok"
+    assert a.ours["default"].mm == b.ours["default"].mm
+    assert a.baseline.mm == b.baseline.mm
+    assert a.ours["default"].contacts == b.ours["default"].contacts
+    assert a.ours["default"].contacts != c.ours["default"].contacts
+    assert a.best_achievable == b.best_achievable and a.resampled == b.resampled
+    assert a.best_achievable is not None and c.best_achievable is not None
+    assert a.best_achievable.detail[0].contacts != c.best_achievable.detail[0].contacts
 
 
 def test_contact_spread_matches_fingers_in_either_order() -> None:
@@ -174,9 +175,8 @@ def test_paper_table_covers_the_paper_objects_with_well_formed_entries() -> None
     and GPD, either None (the paper's "-") or three fractions in [0, 1], one per σ."""
     assert tuple(PAPER_TABLE1) == PAPER_OBJECTS
     for entry in PAPER_TABLE1.values():
-        assert entry["name"]
-        for key in ("ours", "gpd"):
-            values = entry[key]
+        assert entry.name
+        for values in (entry.ours, entry.gpd):
             assert values is None or (len(values) == 3 and all(0.0 <= v <= 1.0 for v in values))
 
 

@@ -1,0 +1,488 @@
+"""Table I results as typed, frozen records, and their JSON form (``table1.json``).
+
+:func:`quickgrasp.table1.run_table1` returns a :class:`Table1Result`; ``to_json()`` gives the dict
+``table1.json`` holds per gripper, byte for byte as before these records existed, and
+``Table1Result.from_json`` reads such a dict back (older files too: what later versions added,
+the support plane, the best-achievable estimate, the resampling table and the summary, may be absent).
+
+Score tables (``mm``, ``rel``, ``per_seed``) stay mappings: their keys are test names
+(``robust_fc``, ``robust_fc_svd``, ...), as many as the run's ``extra_tests``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from quickgrasp.errors import InputError
+from quickgrasp.jsonrecord import (
+    JsonReader,
+    JsonRecord,
+    array_of,
+    boolean,
+    integer,
+    mapping_of,
+    matrix,
+    nullable,
+    number,
+    numbers,
+    optional,
+    record,
+    renamed,
+    string,
+    strings,
+)
+
+__all__ = [
+    "Scores",
+    "PaperRow",
+    "VariantInfo",
+    "SupportPlanes",
+    "Table1Setup",
+    "PlannerEntry",
+    "SamplerEntry",
+    "CeilingGrasp",
+    "BestAchievable",
+    "ResampleCount",
+    "Resampling",
+    "ObjectRow",
+    "TestSummary",
+    "CeilingSummary",
+    "Table1Result",
+    "tables_to_json",
+    "tables_from_json",
+]
+
+#: Robust force closure per test name: one fraction per σ, or None where the planner found no grasp.
+Scores = dict[str, tuple[float, ...] | None]
+_scores = mapping_of(nullable(numbers))
+#: (k, 3) contact positions [m] as nested tuples.
+Contacts = tuple[tuple[float, ...], ...]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class PaperRow(JsonRecord):
+    """One object of the paper's Table I: its name, and "Ours" and GPD at the three σ (None: "-")."""
+
+    name: str
+    ours: tuple[float, ...] | None
+    gpd: tuple[float, ...] | None
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> PaperRow:
+        return cls(name=r.get("name", string), ours=r.maybe("ours", numbers), gpd=r.maybe("gpd", numbers))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class VariantInfo(JsonRecord):
+    """A variant of our planner as the setup records it."""
+
+    cost: str
+    contact_model: str
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> VariantInfo:
+        return cls(cost=r.get("cost", string), contact_model=r.get("contact_model", string))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SupportPlanes(JsonRecord):
+    """``support_plane`` of our headline variant and of the sampler ("none" or "auto")."""
+
+    ours: str
+    baseline: str
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> SupportPlanes:
+        return cls(ours=r.get("ours", string), baseline=r.get("baseline", string))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Table1Setup(JsonRecord):
+    """What one table was run with (``setup`` in the JSON).
+
+    ``variants`` maps each variant's name to its cost and contact model, the headline variant first.
+    ``support_plane``, ``ceiling``, ``ceiling_samples`` and ``resamples`` are None in files written
+    before they were recorded.
+    """
+
+    gripper: str
+    max_opening_m: float
+    contact_model_eval: str
+    closure_test: str
+    closure: str
+    extra_tests: tuple[str, ...]
+    friction: float
+    sigmas_mm: tuple[float, ...]
+    sigmas_rel: tuple[float, ...]
+    trials: int
+    runs: int
+    cloud_points: int
+    reference_points: int
+    seed: int
+    variants: dict[str, VariantInfo]
+    baseline: str
+    baseline_samples: int
+    support_plane: SupportPlanes | None = optional()
+    paper: dict[str, PaperRow]
+    wall_s: float
+    ceiling: bool | None = optional()
+    ceiling_samples: int | None = optional()
+    resamples: int | None = optional()
+
+    @property
+    def headline(self) -> str:
+        """The headline variant's name (the first)."""
+        return next(iter(self.variants))
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> Table1Setup:
+        return cls(
+            gripper=r.get("gripper", string),
+            max_opening_m=r.get("max_opening_m", number),
+            contact_model_eval=r.get("contact_model_eval", string),
+            closure_test=r.get("closure_test", string),
+            closure=r.get("closure", string),
+            extra_tests=r.get("extra_tests", strings),
+            friction=r.get("friction", number),
+            sigmas_mm=r.get("sigmas_mm", numbers),
+            sigmas_rel=r.get("sigmas_rel", numbers),
+            trials=r.get("trials", integer),
+            runs=r.get("runs", integer),
+            cloud_points=r.get("cloud_points", integer),
+            reference_points=r.get("reference_points", integer),
+            seed=r.get("seed", integer),
+            variants=_variants(r),
+            baseline=r.get("baseline", string),
+            baseline_samples=r.get("baseline_samples", integer),
+            support_plane=r.maybe("support_plane", record(SupportPlanes.from_reader), missing=True),
+            paper=r.get("paper", mapping_of(record(PaperRow.from_reader))),
+            wall_s=r.get("wall_s", number),
+            ceiling=r.maybe("ceiling", boolean, missing=True),
+            ceiling_samples=r.maybe("ceiling_samples", integer, missing=True),
+            resamples=r.maybe("resamples", integer, missing=True),
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class PlannerEntry(JsonRecord):
+    """One variant of our planner on one object.
+
+    Attributes:
+        plan_ms: median plan() time over the runs [ms] (None: the planner raised).
+        plan_ms_runs: every run's time (None: the planner raised).
+        status, reason: the plan's status value ("ok", "no_grasp", ..., or "error") and sentence.
+        contact_model: the model the plan used (None: the planner raised).
+        cost: the variant's cost.
+        repeatable: every run gave the same top grasp (None: no grasp).
+        spread_m: largest distance between runs' top contacts [m] (None: no grasp).
+        contacts: the top grasp's contacts (k, 3) [m] (None: no grasp).
+        rejections: per cause, candidates rejected (only when the plan found no grasp).
+        width_m: the top grasp's width [m] (only with a grasp).
+        mm, rel: robust force closure per test at the σ in mm and relative to the diagonal.
+    """
+
+    plan_ms: float | None
+    plan_ms_runs: tuple[float, ...] | None = optional()
+    status: str
+    reason: str
+    contact_model: str | None
+    cost: str
+    repeatable: bool | None
+    spread_m: float | None
+    contacts: Contacts | None
+    rejections: dict[str, int] | None = optional()
+    width_m: float | None = optional()
+    mm: Scores
+    rel: Scores
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> PlannerEntry:
+        return cls(
+            plan_ms=r.maybe("plan_ms", number),
+            plan_ms_runs=r.maybe("plan_ms_runs", numbers, missing=True),
+            status=r.get("status", string),
+            reason=r.get("reason", string),
+            contact_model=r.maybe("contact_model", string),
+            cost=r.get("cost", string),
+            repeatable=r.maybe("repeatable", boolean),
+            spread_m=r.maybe("spread_m", number),
+            contacts=r.maybe("contacts", matrix),
+            rejections=r.maybe("rejections", mapping_of(integer), missing=True),
+            width_m=r.maybe("width_m", number, missing=True),
+            mm=r.get("mm", _scores),
+            rel=r.get("rel", _scores),
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SamplerEntry(JsonRecord):
+    """The GPD-style sampler on one object over ``runs`` seeds.
+
+    Attributes:
+        plan_ms: median time [ms] (None: every seed raised); plan_ms_runs: each seed's that did not.
+        found: seeds with a grasp, of ``runs``.
+        repeatable, spread_m: as for :class:`PlannerEntry` (None: no seed found a grasp).
+        mm, rel: robust force closure per test, the mean over the seeds with a grasp.
+        per_seed: per test, each seed's fractions at every σ (mm then rel); None without a grasp.
+    """
+
+    plan_ms: float | None
+    plan_ms_runs: tuple[float, ...]
+    found: int
+    runs: int
+    repeatable: bool | None
+    spread_m: float | None
+    mm: Scores
+    rel: Scores
+    per_seed: dict[str, tuple[tuple[float, ...], ...]] | None = optional()
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> SamplerEntry:
+        return cls(
+            plan_ms=r.maybe("plan_ms", number),
+            plan_ms_runs=r.get("plan_ms_runs", numbers),
+            found=r.get("found", integer),
+            runs=r.get("runs", integer),
+            repeatable=r.maybe("repeatable", boolean),
+            spread_m=r.maybe("spread_m", number),
+            mm=r.get("mm", _scores),
+            rel=r.get("rel", _scores),
+            per_seed=r.maybe("per_seed", mapping_of(matrix), missing=True),
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class CeilingGrasp(JsonRecord):
+    """The best grasp the ceiling estimate found at one σ: its robust FC, contacts, candidates screened."""
+
+    fraction: float
+    contacts: Contacts
+    candidates: int
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> CeilingGrasp:
+        return cls(
+            fraction=r.get("fraction", number),
+            contacts=r.get("contacts", matrix),
+            candidates=r.get("candidates", integer),
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class BestAchievable(JsonRecord):
+    """The ceiling estimate per σ in mm: ``mm`` the fractions, ``detail`` the grasps behind them."""
+
+    mm: tuple[float, ...]
+    detail: tuple[CeilingGrasp, ...]
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> BestAchievable:
+        return cls(mm=r.get("mm", numbers), detail=r.get("detail", array_of(record(CeilingGrasp.from_reader))))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ResampleCount(JsonRecord):
+    """The headline variant on ``runs`` resampled clouds: grasps ``found`` and their midpoint spread [m]."""
+
+    found: int
+    runs: int
+    spread_m: float | None
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> ResampleCount:
+        return cls(found=r.get("found", integer), runs=r.get("runs", integer), spread_m=r.maybe("spread_m", number))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Resampling(JsonRecord):
+    """Stability under resampling, floating and with a table under the object."""
+
+    floating: ResampleCount | None = optional()
+    table: ResampleCount | None = optional()
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> Resampling:
+        return cls(
+            floating=r.maybe("floating", record(ResampleCount.from_reader), missing=True),
+            table=r.maybe("table", record(ResampleCount.from_reader), missing=True),
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ObjectRow(JsonRecord):
+    """One object of the table (``objects[i]`` in the JSON).
+
+    Attributes:
+        object_id: YCB id (JSON ``object``); name: the paper's name for it.
+        com: centre of mass used [m]; com_source: where it came from.
+        bbox_diagonal_m: the reference surface's bounding-box diagonal [m].
+        sigmas_m: every σ [m], the mm ones then the relative ones.
+        ours: per variant name, our planner's entry (the headline variant first).
+        baseline: the sampler's entry.
+        best_achievable, resampled: None when the run skipped them (or the file predates them).
+    """
+
+    object_id: str = renamed("object")
+    name: str
+    com: tuple[float, ...]
+    com_source: str
+    bbox_diagonal_m: float
+    sigmas_m: tuple[float, ...]
+    ours: dict[str, PlannerEntry]
+    baseline: SamplerEntry
+    best_achievable: BestAchievable | None = optional()
+    resampled: Resampling | None = optional()
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> ObjectRow:
+        return cls(
+            object_id=r.get("object", string),
+            name=r.get("name", string),
+            com=r.get("com", numbers),
+            com_source=r.get("com_source", string),
+            bbox_diagonal_m=r.get("bbox_diagonal_m", number),
+            sigmas_m=r.get("sigmas_m", numbers),
+            ours=r.get("ours", mapping_of(record(PlannerEntry.from_reader))),
+            baseline=r.get("baseline", record(SamplerEntry.from_reader)),
+            best_achievable=r.maybe("best_achievable", record(BestAchievable.from_reader), missing=True),
+            resampled=r.maybe("resampled", record(Resampling.from_reader), missing=True),
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class TestSummary(JsonRecord):
+    """Headline numbers of one test over the main table's cells (objects x σ in mm).
+
+    Attributes:
+        ours_mean: over the cells where ours found a grasp (None: none); ours_cells: how many.
+        ours_ge_paper: cells where ours >= the paper's "Ours" (a paper "-" counts as beaten).
+        sampler_mean, ours_ge_sampler: the sampler on the same cells, and cells where ours >= it.
+        no_grasp: objects where ours found no grasp.
+    """
+
+    __test__ = False  # not a pytest test class, despite the name
+
+    test: str
+    variant: str
+    cells: int
+    ours_cells: int
+    ours_mean: float | None
+    ours_ge_paper: int
+    sampler_mean: float | None
+    ours_ge_sampler: int
+    no_grasp: tuple[str, ...]
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> TestSummary:
+        return cls(
+            test=r.get("test", string),
+            variant=r.get("variant", string),
+            cells=r.get("cells", integer),
+            ours_cells=r.get("ours_cells", integer),
+            ours_mean=r.maybe("ours_mean", number),
+            ours_ge_paper=r.get("ours_ge_paper", integer),
+            sampler_mean=r.maybe("sampler_mean", number),
+            ours_ge_sampler=r.get("ours_ge_sampler", integer),
+            no_grasp=r.get("no_grasp", strings),
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class CeilingSummary(JsonRecord):
+    """Ours against the best achievable over the cells where the best is at least ``floor``: cells
+    where ours reaches ``target`` x best (``at_target``), the mean ratio, and the cells short of it."""
+
+    cells: int
+    at_target: int
+    mean_ratio: float | None
+    short: tuple[str, ...]
+    floor: float
+    target: float
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> CeilingSummary:
+        return cls(
+            cells=r.get("cells", integer),
+            at_target=r.get("at_target", integer),
+            mean_ratio=r.maybe("mean_ratio", number),
+            short=r.get("short", strings),
+            floor=r.get("floor", number),
+            target=r.get("target", number),
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Table1Result(JsonRecord):
+    """One gripper's Table I.
+
+    Attributes:
+        setup: what was run.
+        objects: one row per object, in the run's order.
+        summary: per test name, the headline numbers (None: a file written before summaries).
+        ceiling: ours against the best achievable (None: no ceiling estimate).
+
+    The JSON form nests ``ceiling`` inside ``summary``: ``{"setup", "objects", "summary": {test...,
+    "ceiling"}}``.
+    """
+
+    setup: Table1Setup
+    objects: tuple[ObjectRow, ...]
+    summary: dict[str, TestSummary] | None = None
+    ceiling: CeilingSummary | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"setup": self.setup.to_json(), "objects": [o.to_json() for o in self.objects]}
+        if self.summary is not None or self.ceiling is not None:
+            summary: dict[str, Any] = {k: v.to_json() for k, v in (self.summary or {}).items()}
+            if self.ceiling is not None:
+                summary["ceiling"] = self.ceiling.to_json()
+            out["summary"] = summary
+        return out
+
+    @classmethod
+    def from_json(cls, data: object, where: str = "table") -> Table1Result:
+        """Read the dict ``to_json()`` wrote (or an older version's).
+
+        Raises:
+            InputError: a key missing or a value of the wrong type, naming its path.
+        """
+        return cls.from_reader(JsonReader(data, where))
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> Table1Result:
+        summary: dict[str, TestSummary] | None = None
+        ceiling = None
+        if "summary" in r.data:
+            s = JsonReader(r.data["summary"], r.path("summary"))
+            ceiling = s.maybe("ceiling", record(CeilingSummary.from_reader), missing=True)
+            summary = {
+                k: TestSummary.from_reader(JsonReader(v, s.path(k))) for k, v in s.data.items() if k != "ceiling"
+            }
+        return cls(
+            setup=r.get("setup", record(Table1Setup.from_reader)),
+            objects=r.get("objects", array_of(record(ObjectRow.from_reader))),
+            summary=summary,
+            ceiling=ceiling,
+        )
+
+
+def _variants(r: JsonReader) -> dict[str, VariantInfo]:
+    variants = r.get("variants", mapping_of(record(VariantInfo.from_reader)))
+    if not variants:
+        raise InputError(f"{r.path('variants')} is empty; a table has at least one variant of our planner")
+    return variants
+
+
+def tables_to_json(tables: dict[str, Table1Result]) -> dict[str, Any]:
+    """``table1.json``: per gripper name, its table's ``to_json()``, in the run's order."""
+    return {gripper: table.to_json() for gripper, table in tables.items()}
+
+
+def tables_from_json(data: object) -> dict[str, Table1Result]:
+    """Read ``table1.json`` (parsed): per gripper name, its :class:`Table1Result`.
+
+    Raises:
+        InputError: not an object of tables, or a table with a key missing or a value of the wrong type.
+    """
+    return mapping_of(record(Table1Result.from_reader))(data, "table1.json")
