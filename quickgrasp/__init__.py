@@ -1,7 +1,7 @@
 """QuickGrasp: deterministic antipodal grasp planning on point clouds.
 
 The public names below are imported on first use, so ``import quickgrasp`` (and a CLI call such as
-``quickgrasp --version``) does not pay for SciPy and Open3D until a command needs them.
+``quickgrasp --version``) does not pay for NumPy and SciPy until a command needs them.
 """
 
 from __future__ import annotations

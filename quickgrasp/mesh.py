@@ -1,4 +1,5 @@
-"""Triangle meshes for reference surfaces: loading, seeded area-weighted sampling, YCB paths."""
+"""Triangle meshes for reference surfaces: loading (NumPy readers, quickgrasp.meshfile), seeded area-weighted
+sampling, YCB paths."""
 
 from __future__ import annotations
 
@@ -52,26 +53,44 @@ class TriangleMesh:
 
 
 def load_mesh(path: str | Path) -> TriangleMesh:
-    """Read an OBJ, STL, PLY or OFF triangle mesh (metres) with Open3D.
+    """Read an OBJ, STL, PLY (with faces) or OFF triangle mesh (metres) with the NumPy readers of
+    :mod:`quickgrasp.meshfile`; faces with a repeated vertex are dropped (no area to sample).
+
+    OBJ coordinates are rounded to float32, as the reader used before (Open3D's tinyobjloader) stored
+    them: Table I, the benchmark and the YCB tests were computed on those surfaces, and the rounding
+    keeps their every number bit-identical (it moves a vertex of a 25 cm object by at most 7.5 nm; the
+    YCB files print micrometres). STL holds float32 already; PLY and OFF values are kept as the file
+    states them (:func:`quickgrasp.meshfile.read_mesh` gives every format unrounded).
 
     Raises:
-        InputError: the file is missing, unreadable or holds no triangles.
+        InputError: the file is missing, unreadable, empty or too large, of an unknown format, or
+            malformed (the message names the file and the problem), or holds no triangles.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"mesh file {path} does not exist")
-    import open3d as o3d  # local: keeps `import quickgrasp` light
+    from quickgrasp.fileio import check_input_path
+    from quickgrasp.limits import MAX_FILE_BYTES
+    from quickgrasp.meshfile import read_mesh
 
-    mesh = o3d.io.read_triangle_mesh(str(path), enable_post_processing=False)  # type: ignore[arg-type]  # stub: PathLike only
-    vertices = np.asarray(mesh.vertices, dtype=np.float64)
-    faces = np.asarray(mesh.triangles, dtype=np.int64)
-    if len(faces) == 0:
-        raise InputError(f"mesh file {path} holds no triangles (unreadable or not a mesh)")
+    path = check_input_path(path, what="mesh file")
+    try:
+        size = path.stat().st_size
+        if size == 0:
+            raise InputError("the file is empty (0 bytes)")
+        if size > MAX_FILE_BYTES:
+            raise InputError(f"the file is {size} bytes, more than the {MAX_FILE_BYTES} read; simplify the mesh first")
+        vertices, faces = read_mesh(path.read_bytes(), path.suffix)
+    except InputError as exc:  # readers name the problem; add which file
+        raise InputError(f"mesh file {path}: {exc}") from None
+    except OSError as exc:
+        raise InputError(f"cannot read mesh file {path}: {exc.strerror or exc}") from None
+    if path.suffix.lower() == ".obj":
+        vertices = vertices.astype(np.float32).astype(np.float64)
     # Drop degenerate faces so sampling weights are meaningful.
     keep = faces[:, 0] != faces[:, 1]
     keep &= faces[:, 1] != faces[:, 2]
     keep &= faces[:, 0] != faces[:, 2]
-    return TriangleMesh(vertices.copy(), faces[keep].copy())
+    if not keep.any():
+        raise InputError(f"mesh file {path} holds no triangles (every face repeats a vertex)")
+    return TriangleMesh(vertices, faces[keep])
 
 
 def sample_surface(mesh: TriangleMesh, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

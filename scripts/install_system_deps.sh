@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # System libraries the Python wheels load at run time (Debian/Ubuntu):
-#   libusb-1.0-0  open3d's pybind module links it
+#   libusb-1.0-0  open3d's pybind module links it (open3d: the dev extra, for the tests)
 #   libosmesa6    MuJoCo off-screen rendering on the CPU (MUJOCO_GL=osmesa)
 #   libgl1        OpenGL loader used by PyOpenGL
 #   libgomp1      OpenMP runtime of open3d and coacd

@@ -333,7 +333,7 @@ def _worker_main(conn: multiprocessing.connection.Connection, trial_fn: TrialFn,
             return
 
 
-# Thread pools a trial's libraries start (OpenMP in Open3D and CoACD, BLAS, Mesa's llvmpipe renderer).
+# Thread pools a trial's libraries start (OpenMP in CoACD, BLAS, Mesa's llvmpipe renderer).
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS", "LP_NUM_THREADS")
 
 

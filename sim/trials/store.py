@@ -51,13 +51,11 @@ TRIALS_FILE = "trials.jsonl"
 META_FILE = "batch.json"
 SOURCE_FILE = "batch.toml"
 SCENARIO_DIR = "scenarios"
-# Packages whose versions change results or timings.
+# Packages whose versions change results or timings (a trial never imports Open3D: not listed).
 _PACKAGES = (
     "quickgrasp",
     "numpy",
     "scipy",
-    "open3d-cpu",
-    "open3d",
     "mujoco",
     "mink",
     "daqp",
