@@ -6,7 +6,9 @@ The public names below are imported on first use, so ``import quickgrasp`` (and 
 
 from __future__ import annotations
 
-import importlib
+from typing import TYPE_CHECKING
+
+from quickgrasp._lazy import lazy_exports
 
 __version__ = "0.1.0"
 
@@ -41,14 +43,31 @@ _PUBLIC = {
 __all__ = sorted(_PUBLIC)
 
 
-def __getattr__(name: str):
-    module = _PUBLIC.get(name)
-    if module is None:
-        raise AttributeError(f"module 'quickgrasp' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+__getattr__, __dir__ = lazy_exports(__name__, _PUBLIC, globals())
 
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_PUBLIC))
+if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs (tests keep both lists equal)
+    from quickgrasp.cloud import Cloud as Cloud
+    from quickgrasp.cloud import prepare_cloud as prepare_cloud
+    from quickgrasp.config import PlannerConfig as PlannerConfig
+    from quickgrasp.config import load_config as load_config
+    from quickgrasp.errors import ConfigError as ConfigError
+    from quickgrasp.errors import InputError as InputError
+    from quickgrasp.errors import QuickGraspError as QuickGraspError
+    from quickgrasp.gripper import GRIPPERS as GRIPPERS
+    from quickgrasp.gripper import ROBOTIQ_2F85 as ROBOTIQ_2F85
+    from quickgrasp.gripper import ROBOTIQ_3F_PINCH as ROBOTIQ_3F_PINCH
+    from quickgrasp.gripper import GripperSpec as GripperSpec
+    from quickgrasp.gripper import get_gripper as get_gripper
+    from quickgrasp.io import CloudFile as CloudFile
+    from quickgrasp.io import load_cloud as load_cloud
+    from quickgrasp.io import save_ply as save_ply
+    from quickgrasp.planner import PlanDetails as PlanDetails
+    from quickgrasp.planner import plan as plan
+    from quickgrasp.planner import plan_with_details as plan_with_details
+    from quickgrasp.result import Cause as Cause
+    from quickgrasp.result import Grasp as Grasp
+    from quickgrasp.result import GraspPlan as GraspPlan
+    from quickgrasp.result import Grasps as Grasps
+    from quickgrasp.result import Status as Status
+    from quickgrasp.segment import Patches as Patches
+    from quickgrasp.segment import soft_region_growing as soft_region_growing

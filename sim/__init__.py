@@ -14,11 +14,13 @@ choose another backend. The public names below are imported lazily, on first use
 
 from __future__ import annotations
 
-import importlib
 import os
+from typing import TYPE_CHECKING
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+
+from quickgrasp._lazy import lazy_exports  # noqa: E402  (after the GL backend is chosen; imports no mujoco)
 
 _PUBLIC = {
     "AssetError": "sim.errors",
@@ -58,14 +60,38 @@ _PUBLIC = {
 __all__ = sorted(_PUBLIC)
 
 
-def __getattr__(name: str):
-    module = _PUBLIC.get(name)
-    if module is None:
-        raise AttributeError(f"module 'sim' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+__getattr__, __dir__ = lazy_exports(__name__, _PUBLIC, globals())
 
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_PUBLIC))
+if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs (tests keep both lists equal)
+    from sim.errors import AssetError as AssetError
+    from sim.errors import ConfigError as ConfigError
+    from sim.errors import OutputError as OutputError
+    from sim.errors import ScenarioError as ScenarioError
+    from sim.errors import SceneError as SceneError
+    from sim.errors import SimError as SimError
+    from sim.errors import SimTypeError as SimTypeError
+    from sim.errors import UnstableError as UnstableError
+    from sim.execution.stepping import settle as settle
+    from sim.perception.camera import CameraRenderer as CameraRenderer
+    from sim.perception.camera import Frame as Frame
+    from sim.perception.camera import Intrinsics as Intrinsics
+    from sim.perception.camera import backproject as backproject
+    from sim.perception.camera import d455_intrinsics as d455_intrinsics
+    from sim.perception.camera import object_mask as object_mask
+    from sim.perception.camera import render as render
+    from sim.perception.completion import CompletedCloud as CompletedCloud
+    from sim.perception.completion import CompletionConfig as CompletionConfig
+    from sim.perception.completion import complete as complete
+    from sim.scenario import Scenario as Scenario
+    from sim.scenario import load_scenario as load_scenario
+    from sim.scenario import streams as streams
+    from sim.trials.snapshot import Snapshot as Snapshot
+    from sim.trials.snapshot import take_snapshot as take_snapshot
+    from sim.trials.snapshot import write_snapshot as write_snapshot
+    from sim.world.objects import ObjectSpec as ObjectSpec
+    from sim.world.objects import SimObject as SimObject
+    from sim.world.objects import make_object as make_object
+    from sim.world.scene import CameraMount as CameraMount
+    from sim.world.scene import Scene as Scene
+    from sim.world.scene import SceneSpec as SceneSpec
+    from sim.world.scene import build_scene as build_scene

@@ -1,7 +1,11 @@
 """The planner never imports the testbed's dependencies."""
 
+import ast
 import subprocess
 import sys
+from pathlib import Path
+
+import pytest
 
 
 def test_quickgrasp_imports_and_plans_with_mujoco_blocked():
@@ -57,3 +61,47 @@ def test_the_planner_runs_without_matplotlib_and_a_picture_asks_for_the_viz_extr
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "quickgrasp[viz]" in lines[0] and lines[0].startswith("quickgrasp: error:")
     assert not (tmp_path / "p.png").exists()
+
+
+def _type_checking_imports(init: Path) -> dict[str, str]:
+    """name -> module of the `if TYPE_CHECKING:` imports of a package's __init__.py (each `import X as X`)."""
+    names: dict[str, str] = {}
+    for node in ast.parse(init.read_text()).body:
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
+            for imp in node.body:
+                assert isinstance(imp, ast.ImportFrom) and imp.module, ast.dump(imp)
+                for alias in imp.names:
+                    assert alias.asname == alias.name, f"{alias.name}: re-export as `{alias.name} as {alias.name}`"
+                    names[alias.name] = imp.module
+    return names
+
+
+def test_lazy_exports_match_the_type_checking_imports_and_resolve():
+    """quickgrasp's lazy map and its TYPE_CHECKING imports name the same objects from the same modules;
+    each name resolves (and then sits in the module), dir() lists them all, an unknown name is an AttributeError."""
+    import importlib
+
+    import quickgrasp
+
+    assert _type_checking_imports(Path(quickgrasp.__file__)) == quickgrasp._PUBLIC
+    assert quickgrasp.__all__ == sorted(quickgrasp._PUBLIC)
+    assert set(quickgrasp._PUBLIC) <= set(dir(quickgrasp))
+    for name, module in quickgrasp._PUBLIC.items():
+        assert getattr(quickgrasp, name) is getattr(importlib.import_module(module), name)
+        assert name in vars(quickgrasp)
+    with pytest.raises(AttributeError, match="module 'quickgrasp' has no attribute 'plam'"):
+        quickgrasp.plam  # noqa: B018
+
+
+def test_the_lazy_helper_and_the_package_import_only_the_standard_library():
+    """`import quickgrasp` (which loads quickgrasp._lazy) adds no third-party module, NumPy least of all."""
+    code = (
+        "import sys\n"
+        "before = set(sys.modules)\n"
+        "import quickgrasp, quickgrasp._lazy\n"
+        "new = sorted(m for m in set(sys.modules) - before if m.split('.')[0] not in sys.stdlib_module_names)\n"
+        "print(new)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "['quickgrasp', 'quickgrasp._lazy']"

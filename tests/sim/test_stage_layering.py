@@ -97,3 +97,24 @@ def test_importing_sim_selects_a_headless_backend_before_mujoco() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "(8, 8, 3)"
+
+
+def test_sim_lazy_exports_match_the_type_checking_imports_and_resolve() -> None:
+    """sim's lazy map (built by quickgrasp._lazy, as quickgrasp's) and its TYPE_CHECKING imports name the same
+    objects from the same modules; dir() lists them; an unknown name is an AttributeError."""
+    import importlib
+
+    import sim
+
+    names: dict[str, str] = {}
+    for node in ast.parse((SIM / "__init__.py").read_text()).body:
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
+            for imp in node.body:
+                assert isinstance(imp, ast.ImportFrom) and imp.module
+                names.update({a.name: imp.module for a in imp.names if a.asname == a.name})
+    assert names == sim._PUBLIC and sim.__all__ == sorted(sim._PUBLIC)
+    assert set(sim._PUBLIC) <= set(dir(sim))
+    for name, module in sim._PUBLIC.items():
+        assert getattr(sim, name) is getattr(importlib.import_module(module), name)
+    with pytest.raises(AttributeError, match="module 'sim' has no attribute 'Scen'"):
+        sim.Scen  # noqa: B018
