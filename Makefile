@@ -17,7 +17,7 @@ export PYOPENGL_PLATFORM ?= osmesa
 system-deps:
 	@bash scripts/install_system_deps.sh
 
-$(STAMP): pyproject.toml scripts/install_system_deps.sh
+$(STAMP): pyproject.toml scripts/install_system_deps.sh quickgrasp/_native.c
 	@bash scripts/install_system_deps.sh
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip

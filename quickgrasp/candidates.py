@@ -6,17 +6,17 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from quickgrasp.cloud import Cloud
 from quickgrasp.config import PlannerConfig
 from quickgrasp.contact import contact_frames
 from quickgrasp.gripper import GripperSpec
 from quickgrasp.segment import Patches
+from quickgrasp.spatial import PointIndex
 
 __all__ = ["Candidates", "find_candidates", "MAX_PATCH_PAIRS"]
 
-#: Most patch pairs whose overlap is examined (each costs a k-d tree): beyond it, the pairs
+#: Most patch pairs whose overlap is examined (each costs a neighbour index): beyond it, the pairs
 #: of the largest patches are kept. Real objects have tens of patches and never reach it;
 #: a noisy cloud with tiny patches (``min_patch_points = 3``) would otherwise run for minutes.
 MAX_PATCH_PAIRS = 1000
@@ -150,7 +150,7 @@ def find_candidates(
         if np.any(lo >= hi):
             rejections["no_overlap"] += 1
             continue
-        tree_j = cKDTree(xj)
+        tree_j = PointIndex(xj)
         dist_i, near_j = tree_j.query(xi, k=1, distance_upper_bound=radius)
         in_i = np.flatnonzero(np.isfinite(dist_i))
         if len(in_i) == 0:

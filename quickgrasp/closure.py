@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import linprog, nnls
 
 from quickgrasp.contact import grasp_matrix, primitive_wrenches
+from quickgrasp.nnls import nnls_batch
 from quickgrasp.quality import antipodal_inside
 
 __all__ = ["nguyen", "hull", "svd_rule", "hull_margin", "positively_spans"]
@@ -34,12 +34,7 @@ def positively_spans(wrenches: npt.ArrayLike, *, tol: float = 1e-9) -> bool:
     the latter holds iff ``-W 1`` lies in the cone of W (then ``lam = mu + 1`` with
     ``W mu = -W 1``, ``mu >= 0``), which one small NNLS decides.
     """
-    w = np.asarray(wrenches, dtype=float)
-    scale = max(1.0, float(np.abs(w).max()))
-    if np.linalg.matrix_rank(w, tol=1e-9 * scale) < 6:
-        return False
-    _, rnorm = nnls(w, -w.sum(axis=1))
-    return bool(rnorm <= tol * scale * np.sqrt(w.shape[1]))
+    return bool(_positively_span(np.asarray(wrenches, dtype=float)[None], tol)[0])
 
 
 def hull_margin(wrenches: npt.ArrayLike) -> float:
@@ -55,6 +50,8 @@ def hull_margin(wrenches: npt.ArrayLike) -> float:
     Returns:
         t* (> 0 inside, <= 0 on the boundary or outside); -inf when W is rank-deficient.
     """
+    from scipy.optimize import linprog  # local: the LP reference, not the planner's path
+
     w = np.asarray(wrenches, dtype=float)
     if np.linalg.matrix_rank(w, tol=1e-9 * max(1.0, np.abs(w).max())) < 6:
         return -np.inf
@@ -105,9 +102,21 @@ def hull(
         facets=facets,
         torque_length=torque_length,
     )
-    flat = w.reshape((-1,) + w.shape[-2:])
-    out = np.array([positively_spans(m) for m in flat], dtype=bool)
-    return out.reshape(w.shape[:-2])
+    return _positively_span(w.reshape((-1,) + w.shape[-2:])).reshape(w.shape[:-2])
+
+
+def _positively_span(w: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """:func:`positively_spans` for a (B, 6, E) stack, its NNLS problems solved together."""
+    if len(w) == 0:
+        return np.zeros(0, dtype=bool)
+    scale = np.maximum(1.0, np.abs(w).max(axis=(1, 2)))
+    full = np.linalg.matrix_rank(w, tol=1e-9 * scale) == 6
+    out = np.zeros(len(w), dtype=bool)
+    if full.any():
+        sub = w[full]
+        _, rnorm = nnls_batch(sub, -sub.sum(axis=2))
+        out[full] = rnorm <= tol * scale[full] * np.sqrt(w.shape[2])
+    return out
 
 
 def svd_rule(

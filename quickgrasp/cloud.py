@@ -7,14 +7,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
-from scipy.spatial import cKDTree
 
 from quickgrasp.checks import real_array
 from quickgrasp.config import PlannerConfig
 from quickgrasp.errors import ConfigTypeError, InputError
-from quickgrasp.voxel import voxel_downsample  # the one voxel averaging; re-exported
+from quickgrasp.graph import spanning_signs
+from quickgrasp.spatial import PointIndex
+from quickgrasp.voxel import dilate, fill_holes, voxel_downsample  # the one voxel averaging; re-exported
 
 __all__ = ["Cloud", "prepare_cloud", "voxel_downsample", "grid_frame", "voxel_for"]
 
@@ -37,7 +36,7 @@ class Cloud:
         com: (3,) float64 centre of mass [m] (the caller's, else the centroid).
         voxel: voxel edge used for downsampling [m].
         n_input: points given (finite or not).
-        tree: k-d tree over ``points``.
+        tree: nearest-neighbour index over ``points``.
         neighbors: (N, K) int64 nearest-neighbour indices, sorted by distance, self first.
         spacing: median nearest-neighbour distance after downsampling [m] (the voxel on a
             dense cloud; larger on a cloud sparser than the voxel).
@@ -53,7 +52,7 @@ class Cloud:
     com: np.ndarray
     voxel: float
     n_input: int
-    tree: cKDTree
+    tree: PointIndex
     neighbors: np.ndarray
     spacing: float = 0.0
     raw_points: np.ndarray | None = None
@@ -246,37 +245,22 @@ def _orient(
     k = idx.shape[1]
     rows = np.repeat(np.arange(n), k - 1)
     cols = idx[:, 1:].ravel()
-    weight = 1.0 - np.abs(np.sum(normals[rows] * normals[cols], axis=1)) + 1e-6
-    graph = coo_matrix((weight, (rows, cols)), shape=(n, n)).tocsr()
-    graph = graph.maximum(graph.T)
-    mst = minimum_spanning_tree(graph)
-    mst = mst.maximum(mst.T)
+    dots = np.sum(normals[rows] * normals[cols], axis=1)
+    # The tree's root in each connected component; each node's sign relative to it is the
+    # product of the edge signs on its tree path (what a walk from the root would do).
+    root, parity, _ = spanning_signs(n, rows, cols, 1.0 - np.abs(dots) + 1e-6, np.where(dots < 0, -1, 1))
     out = normals.copy()
-    ncomp, labels = connected_components(mst, directed=False)
     centroid = points.mean(axis=0)
     dist = np.sum((points - centroid) ** 2, axis=1)
-    parent = np.full(n, -1, dtype=np.int64)
-    root_sign = np.ones(n)
-    for c in range(ncomp):
-        members = np.flatnonzero(labels == c)
-        seed = int(members[np.argmax(dist[members])])
-        root_sign[seed] = 1.0 if np.dot(out[seed], points[seed] - centroid) >= 0 else -1.0
-        _, pred = breadth_first_order(mst, seed, directed=False, return_predecessors=True)
-        parent[members] = pred[members]
-        parent[seed] = -1
-    # A node's flip is the root's sign times the edge signs on its path to the root
-    # (what a sequential walk from the root would do): prefix products over the tree by
-    # pointer jumping, log(depth) vectorised steps. acc[v] covers the path v -> anc[v].
-    nodes = np.arange(n)
-    has_parent = parent >= 0
-    edge = np.sign(np.sum(out * out[np.where(has_parent, parent, nodes)], axis=1))
-    edge[edge == 0] = 1.0
-    acc = np.where(has_parent, edge, 1.0)
-    anc = np.where(has_parent, parent, nodes)
-    while np.any(anc != anc[anc]):
-        acc = acc * acc[anc]
-        anc = anc[anc]
-    out *= (acc * root_sign[anc])[:, None]
+    # Seed each component at its point farthest from the centroid (the lowest number among
+    # equals), whose normal must point away from it.
+    far = np.full(n, -np.inf)
+    np.maximum.at(far, root, dist)
+    seed = np.full(n, n)
+    np.minimum.at(seed, root, np.where(dist == far[root], np.arange(n), n))
+    seeds = seed[root]
+    root_sign = np.where(np.sum(out[seeds] * (points[seeds] - centroid), axis=1) >= 0, 1.0, -1.0)
+    out *= (parity * parity[seeds] * root_sign)[:, None]
     # A complete, closed surface has its normals pointing away from the inside on average.
     if np.mean(np.sum(out * (points - centroid), axis=1)) < 0:
         out = -out
@@ -301,10 +285,8 @@ def _orient_by_occupancy(
     idx = np.floor((points - lo) / cell).astype(int) + pad
     occupied = np.zeros(shape, dtype=bool)
     occupied[tuple(idx.T)] = True
-    from scipy import ndimage  # local: only the occupancy grid uses it
-
-    occupied = ndimage.binary_dilation(occupied)
-    solid = ndimage.binary_fill_holes(occupied)
+    occupied = dilate(occupied)
+    solid = fill_holes(occupied)
     outside = ~solid
     step = 2.5 * cell
 
@@ -448,7 +430,7 @@ def prepare_cloud(
     # fetches a few spare neighbours so that dropping outliers rarely needs a second query.
     k_all = min(max(config.outlier_neighbors + 1, config.normal_neighbors, config.region_neighbors + 1), len(pts_d))
     spare = 4
-    tree = cKDTree(pts_d)
+    tree = PointIndex(pts_d)
     dist, nbrs = tree.query(pts_d, k=min(k_all + spare, len(pts_d)))
     if config.outlier_std > 0 and config.outlier_neighbors > 0 and len(pts_d) > config.outlier_neighbors + 1:
         mean_d = dist[:, 1 : config.outlier_neighbors + 1].mean(axis=1)
@@ -459,7 +441,7 @@ def prepare_cloud(
             owner = np.where(keep, np.cumsum(keep) - 1, -1)[owner]
             nrm_d = None if nrm_d is None else nrm_d[keep]
             conf_d = None if conf_d is None else conf_d[keep]
-            tree = cKDTree(pts_d)
+            tree = PointIndex(pts_d)
             k_all = min(k_all, len(pts_d))
             # Renumber the kept neighbours (order by distance is unchanged); re-query only
             # when some row lost more than its spares.

@@ -488,7 +488,7 @@ def predicted_loss(
     s = config.robustness_sigma
     cos_cone = np.cos(np.arctan(config.friction))
     flat = contacts.reshape(-1, 3)
-    groups = cloud.tree.query_ball_point(flat, 2.5 * s)
+    groups = cloud.tree.query_ball_points(flat, 2.5 * s)
     sizes = np.fromiter((len(g) for g in groups), dtype=np.int64, count=len(groups))
     owner = np.repeat(np.arange(len(flat)), sizes)
     members = np.concatenate([np.asarray(g, dtype=np.int64) for g in groups])

@@ -6,11 +6,11 @@ import itertools
 
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import minimize, nnls
 
 from quickgrasp.config import COSTS
 from quickgrasp.contact import grasp_matrix, primitive_wrenches
 from quickgrasp.errors import ConfigError
+from quickgrasp.nnls import nnls, nnls_batch
 
 __all__ = [
     "AXES",
@@ -39,7 +39,7 @@ def residuals_nnls(wrenches: npt.ArrayLike, *, magnitude: float = 1.0) -> np.nda
     For the pure force ``F = magnitude * a`` at the centre of mass (zero torque) the
     residual is ``min_{lambda >= 0} ||W lambda + F||^2 / ||F||^2``: 0 when the grasp can
     balance it, 1 when it cannot push against it at all. With a linearised cone this
-    is a non-negative least-squares problem (Lawson-Hanson, ``scipy.optimize.nnls``).
+    is a non-negative least-squares problem (Lawson-Hanson, :func:`quickgrasp.nnls.nnls`).
 
     At the optimum the cone projection gives ``||G f*||^2 - ||F||^2 = -residual``, so the
     paper's term ``f^T G^T G f - F^T F`` is the residual with its sign flipped.
@@ -54,14 +54,12 @@ def residuals_nnls(wrenches: npt.ArrayLike, *, magnitude: float = 1.0) -> np.nda
     w = np.asarray(wrenches, dtype=float)
     batch = w.shape[:-2]
     flat = w.reshape((-1,) + w.shape[-2:])
-    out = np.empty((flat.shape[0], len(AXES)))
-    target = np.zeros(6)
-    norm2 = magnitude * magnitude
-    for i, mat in enumerate(flat):
-        for j, axis in enumerate(AXES):
-            target[:3] = -magnitude * axis
-            _, rnorm = nnls(mat, target)
-            out[i, j] = rnorm * rnorm / norm2
+    # One problem per grasp and axis: the grasp's wrenches against -magnitude * axis.
+    mats = np.repeat(flat, len(AXES), axis=0)
+    target = np.zeros((len(mats), 6))
+    target[:, :3] = -magnitude * np.tile(AXES, (flat.shape[0], 1))
+    _, rnorm = nnls_batch(mats, target)
+    out = (rnorm * rnorm / (magnitude * magnitude)).reshape(flat.shape[0], len(AXES))
     return out.reshape(batch + (len(AXES),))
 
 
@@ -80,6 +78,8 @@ def residual_exact(
 
     Slow; used to check :func:`residuals_nnls`. Same normalisation: ``||G f + F||^2 / ||F||^2``.
     """
+    from scipy.optimize import minimize  # local: a slow reference, not the planner's path
+
     g = grasp_matrix(points, inward_normals, com=com, model=model, torque_length=torque_length)
     m = 4 if model == "soft" else 3
     k = g.shape[1] // m

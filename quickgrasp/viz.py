@@ -439,10 +439,10 @@ def _ortho_panel(fig, ax, scene: _Scene, a: int, b: int, d: int, title: str, xla
 
 def _spacing(pts: np.ndarray) -> float:
     """Median distance of a point to its nearest neighbour [m] (sets the dot size)."""
-    from scipy.spatial import cKDTree
+    from quickgrasp.spatial import PointIndex
 
     sample = pts[:: max(1, len(pts) // 2000)]
-    d, _ = cKDTree(pts).query(sample, k=2)
+    d, _ = PointIndex(pts).query(sample, k=2)
     gap = float(np.median(d[:, 1]))
     return gap if gap > 0 else 1e-3
 

@@ -1,4 +1,7 @@
-"""Voxel averaging, the one implementation of both packages: the mean point (and per-point values) per voxel."""
+"""Voxel grids: averaging (the one implementation of both packages: the mean point, and
+per-point values, per voxel), and the two morphology steps the planner's occupancy test
+needs (6-connected dilation and hole filling), in NumPy (``scipy.ndimage`` costs 0.4 s to
+import)."""
 
 from __future__ import annotations
 
@@ -6,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["WORLD_GRID", "voxel_downsample"]
+__all__ = ["WORLD_GRID", "voxel_downsample", "dilate", "fill_holes"]
 
 #: The axis-aligned grid anchored at the frame's origin (cells ``floor(p / voxel)``), for clouds that
 #: must merge the same way wherever they lie (the testbed's fused views).
@@ -57,3 +60,64 @@ def voxel_downsample(
     if inverse:
         result.append(owner.astype(np.int64))
     return tuple(result)
+
+
+def dilate(mask: np.ndarray) -> np.ndarray:
+    """One step of binary dilation with the face-connected (6-neighbour in 3-D) cross.
+
+    The same as ``scipy.ndimage.binary_dilation(mask)``; cells beyond the array are empty.
+    """
+    mask = np.asarray(mask, dtype=bool)
+    out = mask.copy()
+    for axis in range(mask.ndim):
+        lo = [slice(None)] * mask.ndim
+        hi = [slice(None)] * mask.ndim
+        lo[axis], hi[axis] = slice(None, -1), slice(1, None)
+        out[tuple(lo)] |= mask[tuple(hi)]
+        out[tuple(hi)] |= mask[tuple(lo)]
+    return out
+
+
+def fill_holes(mask: np.ndarray) -> np.ndarray:
+    """The mask with every empty region that does not reach the array's border filled
+    (face connectivity), as ``scipy.ndimage.binary_fill_holes(mask)``.
+
+    The outside is grown from the border one axis at a time: an empty run along an axis
+    that touches the outside is outside as a whole. Sweeping the axes in turn until nothing
+    changes reaches the same fixed point as a cell-by-cell flood fill, in a few sweeps
+    instead of as many steps as the longest path.
+    """
+    mask = np.asarray(mask, dtype=bool)
+    empty = ~mask
+    outside = np.zeros_like(mask)
+    for axis in range(mask.ndim):
+        first: list[int | slice] = [slice(None)] * mask.ndim
+        last: list[int | slice] = [slice(None)] * mask.ndim
+        first[axis], last[axis] = 0, -1
+        outside[tuple(first)] |= empty[tuple(first)]
+        outside[tuple(last)] |= empty[tuple(last)]
+    stable = 0
+    axis = 0
+    while stable < mask.ndim:
+        grown = _fill_runs(outside, empty, axis)
+        stable = stable + 1 if np.array_equal(grown, outside) else 0
+        outside = grown
+        axis = (axis + 1) % mask.ndim
+    return ~outside
+
+
+def _fill_runs(outside: np.ndarray, empty: np.ndarray, axis: int) -> np.ndarray:
+    """Mark outside every run of empty cells along ``axis`` that has an outside cell."""
+    e = np.moveaxis(empty, axis, -1).reshape(-1, empty.shape[axis])
+    o = np.moveaxis(outside, axis, -1).reshape(-1, empty.shape[axis])
+    # Number the runs: a new run starts at each empty cell whose predecessor is not empty
+    # (a line's first cell starts one too); full cells get run -1.
+    starts = e.copy()
+    starts[:, 1:] &= ~e[:, :-1]
+    run = np.cumsum(starts.ravel()) - 1
+    run = np.where(e.ravel(), run, -1)
+    hit = np.zeros(int(starts.sum()) + 1, dtype=bool)
+    hit[run[o.ravel() & e.ravel()]] = True
+    grown = (hit[run] & e.ravel()).reshape(e.shape)
+    shape = list(np.moveaxis(empty, axis, -1).shape)
+    return np.moveaxis(grown.reshape(shape), -1, axis)

@@ -1,0 +1,481 @@
+/* Compiled kernels of the planner: the grid search of quickgrasp.spatial.PointIndex and
+ * the non-negative least squares of quickgrasp.nnls. Both have NumPy twins (used when
+ * this module is not built).
+ *
+ * Grid search.
+ * The Python side builds the grid (points sorted by cell, a table of where each cell
+ * starts) and owns every policy; these loops only visit cells and keep the nearest.
+ * The arithmetic is the NumPy path's, step for step: squared distances summed axis by
+ * axis from zero, ties ordered by point number, "within the bound" meaning d^2 < bound^2
+ * for k-NN and d^2 <= r^2 for radius queries. Compiled with -ffp-contract=off, so both
+ * paths give the same bits.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define MAX_DIM 3
+
+typedef struct {
+    int dim;
+    int64_t n;             /* points */
+    const double *coords;  /* (dim, n + 1) sorted by cell; column n is the sentinel */
+    const int64_t *order;  /* (n + 1) point number of each sorted position */
+    const double *lo;      /* (dim) grid origin */
+    double cell;
+    const int64_t *shape;   /* (dim) cells per axis */
+    const int64_t *strides; /* (dim) linear cell number per unit step */
+    const int64_t *starts;  /* (cells + 1) or NULL */
+    const int64_t *sorted_key; /* (n) */
+} Grid;
+
+typedef struct {
+    Py_buffer view;
+    int held;
+} Buf;
+
+static void release(Buf *b) {
+    if (b->held) {
+        PyBuffer_Release(&b->view);
+        b->held = 0;
+    }
+}
+
+/* A C-contiguous buffer of `count` items of `itemsize` bytes (count < 0: any). */
+static int get(PyObject *obj, Buf *b, Py_ssize_t itemsize, Py_ssize_t count, int writable, const char *name) {
+    int flags = PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, &b->view, flags) < 0) return -1;
+    b->held = 1;
+    if (b->view.itemsize != itemsize || (count >= 0 && b->view.len != count * itemsize)) {
+        PyErr_Format(PyExc_ValueError, "%s: wrong size or item type", name);
+        release(b);
+        return -1;
+    }
+    return 0;
+}
+
+static void cell_range(const Grid *g, int64_t key, int64_t *start, int64_t *count) {
+    if (g->starts) {
+        *start = g->starts[key];
+        *count = g->starts[key + 1] - *start;
+        return;
+    }
+    int64_t lo = 0, hi = g->n; /* first position with sorted_key >= key */
+    while (lo < hi) {
+        int64_t mid = lo + (hi - lo) / 2;
+        if (g->sorted_key[mid] < key) lo = mid + 1; else hi = mid;
+    }
+    int64_t a = lo;
+    hi = g->n;
+    while (lo < hi) {
+        int64_t mid = lo + (hi - lo) / 2;
+        if (g->sorted_key[mid] <= key) lo = mid + 1; else hi = mid;
+    }
+    *start = a;
+    *count = lo - a;
+}
+
+static double sq_dist(const Grid *g, int64_t pos, const double *q) {
+    double d2 = 0.0;
+    for (int a = 0; a < g->dim; a++) {
+        double d = g->coords[a * (g->n + 1) + pos] - q[a];
+        d2 += d * d;
+    }
+    return d2;
+}
+
+/* Keep the k smallest (d2, id) pairs, sorted ascending. */
+static void offer(double *bd, int64_t *bi, int k, double d2, int64_t id) {
+    if (d2 > bd[k - 1] || (d2 == bd[k - 1] && id >= bi[k - 1])) return;
+    int j = k - 1;
+    while (j > 0 && (bd[j - 1] > d2 || (bd[j - 1] == d2 && bi[j - 1] > id))) {
+        bd[j] = bd[j - 1];
+        bi[j] = bi[j - 1];
+        j--;
+    }
+    bd[j] = d2;
+    bi[j] = id;
+}
+
+/* The query's own cell per axis, or 0 when it has no finite cell. */
+static int own_cell(const Grid *g, const double *q, int64_t *c) {
+    for (int a = 0; a < g->dim; a++) {
+        double r = (q[a] - g->lo[a]) / g->cell;
+        if (!isfinite(r)) return 0;
+        double f = floor(r);
+        if (f < -1e15 || f > 1e15) return 0;
+        c[a] = (int64_t)f;
+    }
+    return 1;
+}
+
+/* Visit every point in the cells within `rings` of cell c; call back on each. */
+#define FOR_BLOCK(g, c, rings, BODY)                                                    \
+    do {                                                                                \
+        int64_t off_[MAX_DIM], cur_[MAX_DIM];                                           \
+        int skip_ = 0;                                                                  \
+        for (int a_ = 0; a_ < (g)->dim; a_++) off_[a_] = -(rings);                      \
+        for (;;) {                                                                      \
+            int64_t key_ = 0;                                                           \
+            skip_ = 0;                                                                  \
+            for (int a_ = 0; a_ < (g)->dim; a_++) {                                     \
+                cur_[a_] = (c)[a_] + off_[a_];                                          \
+                if (cur_[a_] < 0 || cur_[a_] >= (g)->shape[a_]) { skip_ = 1; break; }   \
+                key_ += cur_[a_] * (g)->strides[a_];                                    \
+            }                                                                           \
+            if (!skip_) {                                                               \
+                int64_t s_, n_;                                                         \
+                cell_range((g), key_, &s_, &n_);                                        \
+                for (int64_t pos = s_; pos < s_ + n_; pos++) { BODY }                   \
+            }                                                                           \
+            int a_ = (g)->dim - 1;                                                      \
+            while (a_ >= 0 && off_[a_] == (rings)) { off_[a_] = -(rings); a_--; }       \
+            if (a_ < 0) break;                                                          \
+            off_[a_]++;                                                                 \
+        }                                                                               \
+    } while (0)
+
+static int parse_grid(PyObject *const *args, Grid *g, Buf *bufs) {
+    /* args: coords, order, lo, cell, shape, strides, starts|None, sorted_key, dim, n */
+    g->dim = (int)PyLong_AsLong(args[8]);
+    g->n = (int64_t)PyLong_AsLongLong(args[9]);
+    if (PyErr_Occurred()) return -1;
+    if (g->dim < 1 || g->dim > MAX_DIM || g->n < 0) {
+        PyErr_SetString(PyExc_ValueError, "dimension must be 1 to 3");
+        return -1;
+    }
+    g->cell = PyFloat_AsDouble(args[3]);
+    if (PyErr_Occurred()) return -1;
+    if (get(args[0], &bufs[0], 8, (Py_ssize_t)g->dim * (g->n + 1), 0, "coords") < 0) return -1;
+    if (get(args[1], &bufs[1], 8, g->n + 1, 0, "order") < 0) return -1;
+    if (get(args[2], &bufs[2], 8, g->dim, 0, "lo") < 0) return -1;
+    if (get(args[4], &bufs[3], 8, g->dim, 0, "shape") < 0) return -1;
+    if (get(args[5], &bufs[4], 8, g->dim, 0, "strides") < 0) return -1;
+    if (get(args[7], &bufs[6], 8, g->n, 0, "sorted_key") < 0) return -1;
+    g->coords = bufs[0].view.buf;
+    g->order = bufs[1].view.buf;
+    g->lo = bufs[2].view.buf;
+    g->shape = bufs[3].view.buf;
+    g->strides = bufs[4].view.buf;
+    g->sorted_key = bufs[6].view.buf;
+    g->starts = NULL;
+    if (args[6] != Py_None) {
+        int64_t cells = 1;
+        for (int a = 0; a < g->dim; a++) cells *= g->shape[a];
+        if (get(args[6], &bufs[5], 8, cells + 1, 0, "starts") < 0) return -1;
+        g->starts = bufs[5].view.buf;
+    }
+    return 0;
+}
+
+/* knn(coords, order, lo, cell, shape, strides, starts, sorted_key, dim, n,
+ *     queries (m, dim), k, bound, max_rings, dist_out (m, k), index_out (m, k))
+ * Exact k nearest with d^2 < bound^2; rows with fewer keep inf / n. */
+static PyObject *knn(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 16) {
+        PyErr_SetString(PyExc_TypeError, "knn takes 16 arguments");
+        return NULL;
+    }
+    Grid g;
+    Buf bufs[10];
+    memset(bufs, 0, sizeof(bufs));
+    PyObject *result = NULL;
+    double *best_d = NULL;
+    int64_t *best_i = NULL;
+    if (parse_grid(args, &g, bufs) < 0) goto done;
+    int k = (int)PyLong_AsLong(args[11]);
+    double bound = PyFloat_AsDouble(args[12]);
+    int max_rings = (int)PyLong_AsLong(args[13]);
+    if (PyErr_Occurred()) goto done;
+    if (k < 1) {
+        PyErr_SetString(PyExc_ValueError, "k must be at least 1");
+        goto done;
+    }
+    if (get(args[10], &bufs[7], 8, -1, 0, "queries") < 0) goto done;
+    Py_ssize_t m = bufs[7].view.len / (8 * g.dim);
+    if (get(args[14], &bufs[8], 8, m * k, 1, "dist_out") < 0) goto done;
+    if (get(args[15], &bufs[9], 8, m * k, 1, "index_out") < 0) goto done;
+    const double *qs = bufs[7].view.buf;
+    double *dist = bufs[8].view.buf;
+    int64_t *index = bufs[9].view.buf;
+    best_d = malloc(sizeof(double) * k);
+    best_i = malloc(sizeof(int64_t) * k);
+    if (!best_d || !best_i) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    double bound2 = bound * bound;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t row = 0; row < m; row++) {
+        const double *q = qs + row * g.dim;
+        int64_t c[MAX_DIM];
+        int settled = 0;
+        for (int j = 0; j < k; j++) { best_d[j] = INFINITY; best_i[j] = g.n; }
+        if (own_cell(&g, q, c)) {
+            for (int rings = 1; rings <= max_rings && !settled; rings++) {
+                for (int j = 0; j < k; j++) { best_d[j] = INFINITY; best_i[j] = g.n; }
+                FOR_BLOCK(&g, c, rings, {
+                    double d2 = sq_dist(&g, pos, q);
+                    if (d2 < bound2) offer(best_d, best_i, k, d2, g.order[pos]);
+                });
+                /* Nothing outside the block is nearer than rings cell edges. */
+                double reach = rings * g.cell;
+                double kth = best_d[k - 1] < bound2 ? sqrt(best_d[k - 1]) : bound;
+                settled = kth <= reach;
+            }
+        }
+        if (!settled) {
+            for (int j = 0; j < k; j++) { best_d[j] = INFINITY; best_i[j] = g.n; }
+            for (int64_t pos = 0; pos < g.n; pos++) {
+                double d2 = sq_dist(&g, pos, q);
+                if (d2 < bound2) offer(best_d, best_i, k, d2, g.order[pos]);
+            }
+        }
+        for (int j = 0; j < k; j++) {
+            int found = best_d[j] < bound2;
+            dist[row * k + j] = found ? sqrt(best_d[j]) : INFINITY;
+            index[row * k + j] = found ? best_i[j] : g.n;
+        }
+    }
+    Py_END_ALLOW_THREADS
+    result = Py_None;
+    Py_INCREF(result);
+done:
+    free(best_d);
+    free(best_i);
+    for (int i = 0; i < 10; i++) release(&bufs[i]);
+    return result;
+}
+
+static int cmp_i64(const void *a, const void *b) {
+    int64_t x = *(const int64_t *)a, y = *(const int64_t *)b;
+    return (x > y) - (x < y);
+}
+
+/* ball(coords, order, lo, cell, shape, strides, starts, sorted_key, dim, n,
+ *      queries (m, dim), r, counts_out (m,), flat_out (sum counts,) or None)
+ * Points with d^2 <= r^2, the grid's cell being at least r. Without flat_out only the
+ * counts are written; with it, each query's points in ascending order. */
+static PyObject *ball(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 14) {
+        PyErr_SetString(PyExc_TypeError, "ball takes 14 arguments");
+        return NULL;
+    }
+    Grid g;
+    Buf bufs[10];
+    memset(bufs, 0, sizeof(bufs));
+    PyObject *result = NULL;
+    if (parse_grid(args, &g, bufs) < 0) goto done;
+    double r = PyFloat_AsDouble(args[11]);
+    if (PyErr_Occurred()) goto done;
+    if (!(g.cell >= r)) {
+        PyErr_SetString(PyExc_ValueError, "ball: the grid's cell must be at least the radius");
+        goto done;
+    }
+    if (get(args[10], &bufs[7], 8, -1, 0, "queries") < 0) goto done;
+    Py_ssize_t m = bufs[7].view.len / (8 * g.dim);
+    if (get(args[12], &bufs[8], 8, m, 1, "counts_out") < 0) goto done;
+    int64_t *counts = bufs[8].view.buf;
+    int64_t *flat = NULL;
+    if (args[13] != Py_None) {
+        int64_t total = 0;
+        for (Py_ssize_t i = 0; i < m; i++) total += counts[i];
+        if (get(args[13], &bufs[9], 8, total, 1, "flat_out") < 0) goto done;
+        flat = bufs[9].view.buf;
+    }
+    const double *qs = bufs[7].view.buf;
+    double r2 = r * r;
+    Py_BEGIN_ALLOW_THREADS
+    int64_t at = 0;
+    for (Py_ssize_t row = 0; row < m; row++) {
+        const double *q = qs + row * g.dim;
+        int64_t c[MAX_DIM];
+        int64_t found = 0;
+        int64_t first = at;
+        if (own_cell(&g, q, c)) {
+            FOR_BLOCK(&g, c, 1, {
+                if (sq_dist(&g, pos, q) <= r2) {
+                    if (flat) flat[at++] = g.order[pos];
+                    found++;
+                }
+            });
+        }
+        if (flat) qsort(flat + first, (size_t)found, sizeof(int64_t), cmp_i64);
+        else counts[row] = found;
+    }
+    Py_END_ALLOW_THREADS
+    result = Py_None;
+    Py_INCREF(result);
+done:
+    for (int i = 0; i < 10; i++) release(&bufs[i]);
+    return result;
+}
+
+
+/* ---- Non-negative least squares (Lawson and Hanson 1974, ch. 23) ---------------------
+ * Least squares on the passive columns by Householder QR, recomputed per step (m is 6,
+ * the passive set a handful). A column that would be dependent on the passive ones, or
+ * whose coefficient would not be positive, is passed over for that step, as in the book. */
+
+#define NNLS_MAX 256
+
+/* z[0..p) = argmin ||A[:, idx] z - b||; returns 0 if a column is numerically dependent. */
+static int passive_lsq(const double *a, int m, int n, const double *b, const int *idx, int p, double *z,
+                       double *work) {
+    double *q = work;             /* m x p, column-major copy */
+    double *y = work + m * p;     /* m */
+    for (int c = 0; c < p; c++)
+        for (int r = 0; r < m; r++) q[c * m + r] = a[r * n + idx[c]];
+    for (int r = 0; r < m; r++) y[r] = b[r];
+    for (int c = 0; c < p; c++) {
+        double *col = q + c * m;
+        double norm = 0.0, scale = 0.0;
+        for (int r = 0; r < m; r++) scale = fmax(scale, fabs(col[r]));
+        for (int r = c; r < m; r++) norm += col[r] * col[r];
+        norm = sqrt(norm);
+        if (c >= m || norm <= 1e-12 * (scale > 0 ? scale : 1.0)) return 0;
+        double alpha = col[c] > 0 ? -norm : norm;
+        double v0 = col[c] - alpha;
+        /* v = (v0, col[c+1..m)); H = I - 2 v v^T / (v^T v) */
+        double vv = v0 * v0;
+        for (int r = c + 1; r < m; r++) vv += col[r] * col[r];
+        if (vv > 0) {
+            for (int j = c + 1; j < p; j++) {
+                double *cj = q + j * m;
+                double dot = v0 * cj[c];
+                for (int r = c + 1; r < m; r++) dot += col[r] * cj[r];
+                double f = 2.0 * dot / vv;
+                cj[c] -= f * v0;
+                for (int r = c + 1; r < m; r++) cj[r] -= f * col[r];
+            }
+            double dot = v0 * y[c];
+            for (int r = c + 1; r < m; r++) dot += col[r] * y[r];
+            double f = 2.0 * dot / vv;
+            y[c] -= f * v0;
+            for (int r = c + 1; r < m; r++) y[r] -= f * col[r];
+        }
+        col[c] = alpha;
+    }
+    for (int c = p - 1; c >= 0; c--) {
+        double s = y[c];
+        for (int j = c + 1; j < p; j++) s -= q[j * m + c] * z[j];
+        z[c] = s / q[c * m + c];
+    }
+    return 1;
+}
+
+static void nnls_one(const double *a, int m, int n, const double *b, double *x, double *work) {
+    int passive[NNLS_MAX], banned[NNLS_MAX], idx[NNLS_MAX];
+    double w[NNLS_MAX], z[NNLS_MAX], res[64];
+    double amax = 0.0, bmax = 0.0;
+    for (int i = 0; i < m * n; i++) amax = fmax(amax, fabs(a[i]));
+    for (int r = 0; r < m; r++) bmax = fmax(bmax, fabs(b[r]));
+    double tol = 10.0 * 2.220446049250313e-16 * fmax(1.0, amax * fmax(1.0, bmax)) * (m > n ? m : n);
+    for (int j = 0; j < n; j++) { x[j] = 0.0; passive[j] = 0; banned[j] = 0; }
+    for (int iter = 0; iter < 3 * n; iter++) {
+        for (int r = 0; r < m; r++) {
+            double s = b[r];
+            for (int j = 0; j < n; j++) s -= a[r * n + j] * x[j];
+            res[r] = s;
+        }
+        for (int j = 0; j < n; j++) {
+            double s = 0.0;
+            for (int r = 0; r < m; r++) s += a[r * n + j] * res[r];
+            w[j] = s;
+        }
+        int added = 0;
+        for (;;) { /* the best column that can join */
+            int t = -1;
+            for (int j = 0; j < n; j++)
+                if (!passive[j] && !banned[j] && w[j] > tol && (t < 0 || w[j] > w[t])) t = j;
+            if (t < 0) break;
+            passive[t] = 1;
+            int p = 0;
+            for (int j = 0; j < n; j++) if (passive[j]) idx[p++] = j;
+            if (p <= m && passive_lsq(a, m, n, b, idx, p, z, work)) {
+                int k;
+                for (k = 0; k < p && idx[k] != t; k++) {}
+                if (z[k] > 0) { added = 1; break; }
+            }
+            passive[t] = 0;
+            banned[t] = 1;
+        }
+        if (!added) return;
+        for (int j = 0; j < n; j++) banned[j] = 0;
+        for (;;) { /* z from the last solve; step back while it leaves the orthant */
+            int p = 0;
+            for (int j = 0; j < n; j++) if (passive[j]) idx[p++] = j;
+            int feasible = 1;
+            for (int c = 0; c < p; c++) if (z[c] <= 0) { feasible = 0; break; }
+            if (feasible) {
+                for (int j = 0; j < n; j++) x[j] = 0.0;
+                for (int c = 0; c < p; c++) x[idx[c]] = z[c];
+                break;
+            }
+            double alpha = INFINITY;
+            for (int c = 0; c < p; c++)
+                if (z[c] <= 0) alpha = fmin(alpha, x[idx[c]] / (x[idx[c]] - z[c]));
+            for (int c = 0; c < p; c++) {
+                int j = idx[c];
+                x[j] += alpha * (z[c] - x[j]);
+                if (x[j] <= tol || (z[c] <= 0 && alpha >= 1.0)) { x[j] = 0.0; passive[j] = 0; }
+            }
+            p = 0;
+            for (int j = 0; j < n; j++) if (passive[j]) idx[p++] = j;
+            if (p == 0) break;
+            if (!passive_lsq(a, m, n, b, idx, p, z, work)) break;
+        }
+    }
+}
+
+/* nnls(a (B, m, n), b (B, m), x_out (B, n)) */
+static PyObject *nnls(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "nnls takes 6 arguments: a, b, x_out, count, m, n");
+        return NULL;
+    }
+    Buf bufs[3];
+    memset(bufs, 0, sizeof(bufs));
+    PyObject *result = NULL;
+    double *work = NULL;
+    Py_ssize_t count = PyLong_AsSsize_t(args[3]);
+    int m = (int)PyLong_AsLong(args[4]), n = (int)PyLong_AsLong(args[5]);
+    if (PyErr_Occurred()) goto done;
+    if (m < 1 || m > 64 || n < 1 || n > NNLS_MAX || count < 0) {
+        PyErr_SetString(PyExc_ValueError, "nnls: need 1 <= m <= 64 rows and 1 <= n <= 256 columns");
+        goto done;
+    }
+    if (get(args[0], &bufs[0], 8, count * m * n, 0, "a") < 0) goto done;
+    if (get(args[1], &bufs[1], 8, count * m, 0, "b") < 0) goto done;
+    if (get(args[2], &bufs[2], 8, count * n, 1, "x_out") < 0) goto done;
+    work = malloc(sizeof(double) * (size_t)(m * (m + 1) + m));
+    if (!work) { PyErr_NoMemory(); goto done; }
+    const double *a = bufs[0].view.buf, *b = bufs[1].view.buf;
+    double *x = bufs[2].view.buf;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < count; i++) nnls_one(a + i * m * n, m, n, b + i * m, x + i * n, work);
+    Py_END_ALLOW_THREADS
+    result = Py_None;
+    Py_INCREF(result);
+done:
+    free(work);
+    for (int i = 0; i < 3; i++) release(&bufs[i]);
+    return result;
+}
+
+static PyMethodDef methods[] = {
+    {"knn", (PyCFunction)(void (*)(void))knn, METH_FASTCALL, "Exact k nearest neighbours on a grid."},
+    {"ball", (PyCFunction)(void (*)(void))ball, METH_FASTCALL, "Points within a radius on a grid."},
+    {"nnls", (PyCFunction)(void (*)(void))nnls, METH_FASTCALL, "Non-negative least squares, a stack of problems."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_native", "Compiled kernels of the planner.", -1, methods, NULL, NULL, NULL, NULL};
+
+PyMODINIT_FUNC PyInit__native(void) { return PyModule_Create(&module); }

@@ -1,0 +1,39 @@
+"""Types of the compiled kernels (quickgrasp/_native.c); callers: quickgrasp.spatial, quickgrasp.nnls."""
+
+import numpy as np
+
+def knn(
+    coords: np.ndarray,
+    order: np.ndarray,
+    lo: np.ndarray,
+    cell: float,
+    shape: np.ndarray,
+    strides: np.ndarray,
+    starts: np.ndarray | None,
+    sorted_key: np.ndarray,
+    dim: int,
+    n: int,
+    queries: np.ndarray,
+    k: int,
+    bound: float,
+    max_rings: int,
+    dist_out: np.ndarray,
+    index_out: np.ndarray,
+) -> None: ...
+def ball(
+    coords: np.ndarray,
+    order: np.ndarray,
+    lo: np.ndarray,
+    cell: float,
+    shape: np.ndarray,
+    strides: np.ndarray,
+    starts: np.ndarray | None,
+    sorted_key: np.ndarray,
+    dim: int,
+    n: int,
+    queries: np.ndarray,
+    r: float,
+    counts_out: np.ndarray,
+    flat_out: np.ndarray | None,
+) -> None: ...
+def nnls(a: np.ndarray, b: np.ndarray, x_out: np.ndarray, count: int, m: int, n: int) -> None: ...

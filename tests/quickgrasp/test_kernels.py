@@ -1,0 +1,214 @@
+"""The planner's own kernels against SciPy, the reference they replace on the plan path:
+nearest-neighbour queries (compiled and NumPy paths identical, bit for bit), spanning
+forests with signs, NNLS, voxel morphology; and a plan that imports no SciPy at all."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy import ndimage
+from scipy.optimize import nnls as scipy_nnls
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
+from scipy.spatial import cKDTree
+
+from quickgrasp import nnls as nnls_module
+from quickgrasp import spatial
+from quickgrasp.contact import primitive_wrenches
+from quickgrasp.graph import spanning_signs
+from quickgrasp.nnls import nnls, nnls_batch
+from quickgrasp.quality import AXES
+from quickgrasp.spatial import PointIndex
+from quickgrasp.voxel import dilate, fill_holes
+
+
+def _cases(count: int, seed: int = 0):
+    """Random clouds in 2-D and 3-D, every fourth on a lattice (many exact ties), with
+    queries near the points and anywhere in the box, and random k and bounds."""
+    rng = np.random.default_rng(seed)
+    for t in range(count):
+        d = int(rng.choice([2, 3]))
+        n = int(rng.integers(1, 2500))
+        m = int(rng.integers(1, 300))
+        pts = rng.random((n, d)) * rng.uniform(0.01, 1.0)
+        if t % 4 == 0:
+            pts = np.round(pts * 20) / 20
+        near = min(m // 2, n)
+        q = np.concatenate([pts[:near] + rng.normal(0, 0.01, (near, d)), rng.random((m - near, d))])
+        k = int(rng.integers(1, 30))
+        bound = float(rng.choice([np.inf, rng.uniform(0.001, 0.3)]))
+        yield pts, q, k, bound
+
+
+def test_the_compiled_kernels_are_built():
+    """CI and `make install` compile quickgrasp/_native.c; the NumPy twins are the fallback."""
+    assert spatial.NATIVE is not None and nnls_module.NATIVE is not None
+
+
+@pytest.mark.parametrize("native", [True, False], ids=["compiled", "numpy"])
+def test_knn_distances_are_exact_and_ties_go_by_point_number(native, monkeypatch):
+    """Distances equal SciPy's k-d tree's to the last bit; equal distances are ordered by
+    point number, so the indices follow (dist, index) order exactly."""
+    if not native:
+        monkeypatch.setattr(spatial, "NATIVE", None)
+    for pts, q, k, bound in _cases(120):
+        dist, idx = PointIndex(pts).query(q, k=k, distance_upper_bound=bound)
+        ref_d, _ = cKDTree(pts).query(q, k=k, distance_upper_bound=bound)
+        dist, idx, ref_d = (np.asarray(a).reshape(len(q), -1) for a in (dist, idx, ref_d))
+        assert np.array_equal(dist, ref_d)
+        missing = np.isinf(dist)
+        assert np.all(idx[missing] == len(pts)) and np.all(idx[~missing] < len(pts))
+        # Nearest first, equal distances by point number, no point twice.
+        d, i = np.where(missing, np.inf, dist), np.where(missing, len(pts), idx)
+        later = (d[:, 1:] > d[:, :-1]) | ((d[:, 1:] == d[:, :-1]) & (i[:, 1:] > i[:, :-1]))
+        assert np.all(later | missing[:, 1:])
+        # Brute force decides which of the equally distant points belong.
+        d2 = ((q[:, None, :] - pts[None]) ** 2).sum(axis=2)
+        for row in range(0, len(q), 17):
+            order = np.lexsort((np.arange(len(pts)), d2[row]))
+            expect = [i for i in order[:k] if np.sqrt(d2[row, i]) < bound]
+            assert idx[row, : len(expect)].tolist() == expect
+
+
+def test_compiled_and_numpy_paths_give_the_same_bits(monkeypatch):
+    for pts, q, k, bound in _cases(150, seed=1):
+        radius = bound if bound < np.inf else 0.05
+        index = PointIndex(pts)
+        compiled = index.query(q, k=k, distance_upper_bound=bound), index.query_ball_points(q, radius)
+        with monkeypatch.context() as m:
+            m.setattr(spatial, "NATIVE", None)
+            index = PointIndex(pts)
+            numpy_path = index.query(q, k=k, distance_upper_bound=bound), index.query_ball_points(q, radius)
+        assert np.array_equal(compiled[0][0], numpy_path[0][0]) and np.array_equal(compiled[0][1], numpy_path[0][1])
+        assert [list(a) for a in compiled[1]] == [list(b) for b in numpy_path[1]]
+
+
+@pytest.mark.parametrize("native", [True, False], ids=["compiled", "numpy"])
+def test_ball_queries_match_the_kd_tree(native, monkeypatch):
+    if not native:
+        monkeypatch.setattr(spatial, "NATIVE", None)
+    for pts, q, _, bound in _cases(60, seed=2):
+        r = bound if bound < np.inf else 0.07
+        ours = PointIndex(pts).query_ball_points(q, r)
+        ref = cKDTree(pts).query_ball_point(q, r)
+        assert [list(a) for a in ours] == [sorted(b) for b in ref]
+        assert PointIndex(pts).query_ball_point(q[0], r) == sorted(cKDTree(pts).query_ball_point(q[0], r))
+
+
+def test_far_and_non_finite_queries_find_nothing_or_the_true_nearest():
+    pts = np.random.default_rng(3).random((200, 3))
+    index = PointIndex(pts)
+    dist, idx = index.query(np.array([[10.0, 0, 0], [np.nan, 0, 0], [np.inf, 0, 0]]))
+    ref_d, ref_i = cKDTree(pts).query([10.0, 0, 0])
+    assert dist[0] == ref_d and idx[0] == ref_i
+    assert np.isinf(dist[1:]).all() and (idx[1:] == 200).all()
+    assert index.query([0.5, 0.5, 0.5], k=3)[0].shape == (3,)
+    with pytest.raises(ValueError, match="finite"):
+        PointIndex([[0.0, np.nan, 0.0]])
+
+
+def _scipy_forest(n, u, v, w):
+    mst = minimum_spanning_tree(coo_matrix((w, (u, v)), shape=(n, n)).tocsr()).tocoo()
+    return set(zip(np.minimum(mst.row, mst.col).tolist(), np.maximum(mst.row, mst.col).tolist()))
+
+
+def test_spanning_forest_is_scipys_and_signs_multiply_along_tree_paths():
+    rng = np.random.default_rng(4)
+    for trial in range(40):
+        n = int(rng.integers(2, 300))
+        e = int(rng.integers(1, 4 * n))
+        u, v = rng.integers(0, n, e), rng.integers(0, n, e)
+        key = np.unique(np.minimum(u, v)[u != v] * n + np.maximum(u, v)[u != v])
+        u, v = key // n, key % n
+        w = rng.random(len(u)) + 0.01  # distinct weights: one minimum spanning forest
+        sign = rng.choice([-1, 1], len(u))
+        root, parity, tree = spanning_signs(n, u, v, w, sign)
+        assert set(zip(u[tree].tolist(), v[tree].tolist())) == _scipy_forest(n, u, v, w), trial
+        graph = coo_matrix((w, (u, v)), shape=(n, n)).tocsr()
+        assert len(set(root.tolist())) == connected_components(graph, directed=False)[0]
+        forest = coo_matrix((np.ones(len(tree)), (u[tree], v[tree])), shape=(n, n)).tocsr()
+        edge_sign = {}
+        for i in tree:
+            edge_sign[(u[i], v[i])] = edge_sign[(v[i], u[i])] = sign[i]
+        for r in set(root.tolist()):
+            order, pred = breadth_first_order(forest, r, directed=False)
+            walked = {r: 1}
+            for node in order[1:]:
+                walked[node] = walked[pred[node]] * edge_sign[(node, pred[node])]
+            assert all(parity[node] == walked[node] and root[node] == r for node in order)
+
+
+def _kkt(a, b, x, tol=1e-9):
+    """Lawson-Hanson optimality: x >= 0; the gradient A^T (b - A x) is 0 where x > 0 and
+    at most 0 where x = 0."""
+    w = a.T @ (b - a @ x)
+    scale = max(1.0, np.abs(a).max() * np.abs(b).max())
+    return x.min() >= 0 and np.all(np.abs(w[x > 0]) <= tol * scale) and np.all(w[x == 0] <= tol * scale)
+
+
+@pytest.mark.parametrize("native", [True, False], ids=["compiled", "numpy"])
+def test_nnls_is_optimal_and_matches_scipy(native, monkeypatch):
+    if not native:
+        monkeypatch.setattr(nnls_module, "NATIVE", None)
+    rng = np.random.default_rng(5)
+    for cols in (1, 3, 16, 24, 48):
+        a = rng.normal(size=(100, 6, cols))
+        a[::3, :, : cols // 2] = a[::3, :, cols // 2 : 2 * (cols // 2)]  # repeated columns
+        b = rng.normal(size=(100, 6))
+        x, rnorm = nnls_batch(a, b)
+        ref = np.array([scipy_nnls(ai, bi)[1] for ai, bi in zip(a, b)])
+        assert np.allclose(rnorm, ref, rtol=1e-11, atol=1e-13)
+        assert all(_kkt(ai, bi, xi) for ai, bi, xi in zip(a, b, x))
+        # A problem's answer does not depend on the others in its stack.
+        assert np.array_equal(nnls_batch(a[7:8], b[7:8])[0][0], x[7])
+    single = nnls(a[0], b[0])
+    assert np.isclose(single[1], ref[0], rtol=1e-11)
+
+
+def test_nnls_on_grasp_wrenches_matches_scipy_to_round_off():
+    """The planner's problems: primitive wrenches of 2 and 3 contacts against the six
+    signed unit forces."""
+    rng = np.random.default_rng(6)
+    for k, model in [(2, "point"), (3, "point"), (2, "soft")]:
+        p = rng.normal(size=(60, k, 3)) * 0.03
+        n = rng.normal(size=(60, k, 3))
+        n /= np.linalg.norm(n, axis=-1, keepdims=True)
+        w = primitive_wrenches(p, n, com=np.zeros(3), model=model, friction=0.5, facets=8, torque_length=0.05)
+        a = np.repeat(w, 6, axis=0)
+        b = np.zeros((len(a), 6))
+        b[:, :3] = -np.tile(AXES, (len(w), 1))
+        _, rnorm = nnls_batch(a, b)
+        ref = np.array([scipy_nnls(ai, bi)[1] for ai, bi in zip(a, b)])
+        assert np.abs(rnorm - ref).max() < 1e-12
+
+
+def test_voxel_morphology_is_scipy_ndimage():
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        mask = rng.random(tuple(rng.integers(1, 14, 3))) < rng.uniform(0.1, 0.7)
+        assert np.array_equal(dilate(mask), ndimage.binary_dilation(mask))
+        assert np.array_equal(fill_holes(mask), ndimage.binary_fill_holes(mask))
+    x, y, z = np.indices((40, 40, 40)) - 20
+    shell = (np.sqrt(x * x + y * y + z * z) > 14) & (np.sqrt(x * x + y * y + z * z) < 16)
+    assert fill_holes(shell).sum() > shell.sum()  # the inside is filled
+    assert np.array_equal(fill_holes(shell), ndimage.binary_fill_holes(shell))
+    shell[20, 20, 30:] = False  # a tunnel through the shell: nothing to fill
+    assert np.array_equal(fill_holes(shell), ndimage.binary_fill_holes(shell))
+
+
+def test_planning_imports_no_scipy():
+    """`quickgrasp plan` loads NumPy and the planner only: SciPy's import alone (0.3 s) would
+    take longer than the planning."""
+    code = (
+        "import sys, numpy as np, quickgrasp as qg\n"
+        "from quickgrasp import shapes\n"
+        "pts = shapes.box((0.06, 0.04, 0.1), n=4000, rng=np.random.default_rng(0)).points\n"
+        "plan = qg.plan(pts, com=np.zeros(3))\n"
+        "assert plan.ok, plan.reason\n"
+        "print(sorted({m.split('.')[0] for m in sys.modules if m.startswith(('scipy', 'open3d', 'matplotlib'))}))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
