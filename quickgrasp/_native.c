@@ -322,7 +322,6 @@ done:
  * the passive set a handful). A column that would be dependent on the passive ones, or
  * whose coefficient would not be positive, is passed over for that step, as in the book. */
 
-#define NNLS_MAX 256
 
 /* z[0..p) = argmin ||A[:, idx] z - b||; returns 0 if a column is numerically dependent. */
 static int passive_lsq(const double *a, int m, int n, const double *b, const int *idx, int p, double *z,
@@ -369,9 +368,11 @@ static int passive_lsq(const double *a, int m, int n, const double *b, const int
     return 1;
 }
 
-static void nnls_one(const double *a, int m, int n, const double *b, double *x, double *work) {
-    int passive[NNLS_MAX], banned[NNLS_MAX], idx[NNLS_MAX];
-    double w[NNLS_MAX], z[NNLS_MAX], res[64];
+/* work: m (m + 1) + m doubles for the QR; ints: 3 n; reals: 2 n. */
+static void nnls_one(const double *a, int m, int n, const double *b, double *x, double *work, int *ints,
+                     double *reals) {
+    int *passive = ints, *banned = ints + n, *idx = ints + 2 * n;
+    double *w = reals, *z = reals + n, res[64];
     double amax = 0.0, bmax = 0.0;
     for (int i = 0; i < m * n; i++) amax = fmax(amax, fabs(a[i]));
     for (int r = 0; r < m; r++) bmax = fmax(bmax, fabs(b[r]));
@@ -443,28 +444,33 @@ static PyObject *nnls(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     Buf bufs[3];
     memset(bufs, 0, sizeof(bufs));
     PyObject *result = NULL;
-    double *work = NULL;
+    double *work = NULL, *reals = NULL;
+    int *ints = NULL;
     Py_ssize_t count = PyLong_AsSsize_t(args[3]);
     int m = (int)PyLong_AsLong(args[4]), n = (int)PyLong_AsLong(args[5]);
     if (PyErr_Occurred()) goto done;
-    if (m < 1 || m > 64 || n < 1 || n > NNLS_MAX || count < 0) {
-        PyErr_SetString(PyExc_ValueError, "nnls: need 1 <= m <= 64 rows and 1 <= n <= 256 columns");
+    if (m < 1 || m > 64 || n < 1 || n > 1000000 || count < 0) {
+        PyErr_SetString(PyExc_ValueError, "nnls: need 1 <= m <= 64 rows and 1 <= n <= 10^6 columns");
         goto done;
     }
     if (get(args[0], &bufs[0], 8, count * m * n, 0, "a") < 0) goto done;
     if (get(args[1], &bufs[1], 8, count * m, 0, "b") < 0) goto done;
     if (get(args[2], &bufs[2], 8, count * n, 1, "x_out") < 0) goto done;
     work = malloc(sizeof(double) * (size_t)(m * (m + 1) + m));
-    if (!work) { PyErr_NoMemory(); goto done; }
+    ints = malloc(sizeof(int) * 3 * (size_t)n);
+    reals = malloc(sizeof(double) * 2 * (size_t)n);
+    if (!work || !ints || !reals) { PyErr_NoMemory(); goto done; }
     const double *a = bufs[0].view.buf, *b = bufs[1].view.buf;
     double *x = bufs[2].view.buf;
     Py_BEGIN_ALLOW_THREADS
-    for (Py_ssize_t i = 0; i < count; i++) nnls_one(a + i * m * n, m, n, b + i * m, x + i * n, work);
+    for (Py_ssize_t i = 0; i < count; i++) nnls_one(a + i * m * n, m, n, b + i * m, x + i * n, work, ints, reals);
     Py_END_ALLOW_THREADS
     result = Py_None;
     Py_INCREF(result);
 done:
     free(work);
+    free(ints);
+    free(reals);
     for (int i = 0; i < 3; i++) release(&bufs[i]);
     return result;
 }

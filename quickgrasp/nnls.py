@@ -107,7 +107,7 @@ def nnls_batch(a: npt.ArrayLike, b: npt.ArrayLike) -> tuple[np.ndarray, np.ndarr
     count, m, n = a.shape
     if count == 0:
         return np.zeros((0, n)), np.zeros(0)
-    if NATIVE is not None and m <= 64 and n <= 256:
+    if NATIVE is not None and m <= 64:
         x = np.zeros((count, n))
         NATIVE.nnls(np.ascontiguousarray(a), np.ascontiguousarray(b), x, count, m, n)
     else:
