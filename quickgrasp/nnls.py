@@ -10,23 +10,10 @@ optimum. Written here because ``scipy.optimize`` costs 0.3 s to import, six time
 
 from __future__ import annotations
 
-from types import ModuleType
-
 import numpy as np
 import numpy.typing as npt
 
-
-def _load_native() -> ModuleType | None:
-    """The compiled solver (quickgrasp/_native.c): the same method, one C loop per problem.
-    None in a build without a C compiler."""
-    try:
-        from quickgrasp import _native
-    except ImportError:  # pragma: no cover
-        return None
-    return _native
-
-
-NATIVE = _load_native()
+from quickgrasp.native import NATIVE
 
 __all__ = ["nnls", "nnls_batch"]
 

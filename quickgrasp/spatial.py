@@ -25,24 +25,12 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
-from types import ModuleType
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-
-def _load_native() -> ModuleType | None:
-    """The compiled grid search (quickgrasp/_native.c): the same answers, bit for bit.
-    None in a build without a C compiler."""
-    try:
-        from quickgrasp import _native
-    except ImportError:  # pragma: no cover
-        return None
-    return _native
-
-
-NATIVE = _load_native()
+from quickgrasp.native import NATIVE
 
 __all__ = ["PointIndex"]
 
