@@ -35,26 +35,39 @@ def _fmt(v: float | None, digits: int = 1) -> str:
     return "–" if v is None else f"{v:.{digits}f}"
 
 
-def _picture(run, size=(480, 360)):
-    """The executed grasp at the end of the hold (or the last state), overview camera zoomed on the object."""
+def _picture(run, size=(400, 330)):
+    """The executed grasp side by side: closed on the object, then at the end of the hold (or the last
+    state), from the overview camera zoomed on where the object was grasped, so the lift shows."""
+    import mujoco
     import numpy as np
 
+    from sim.constants import OBJECT_BODY
     from sim.trials.video import PlannedGraspOverlay, render_frame
 
     scene = run.snapshot.scene
-    overlay = None
-    if run.outcome is not None:
-        rec = run.outcome.recording
-        times, qpos = rec.arrays()
-        hold = [t for name, t in rec.phases if name in ("disturb", "end")]
-        t_pick = hold[0] if hold else times[-1]
-        q = qpos[int(np.clip(np.searchsorted(times, t_pick) - 1, 0, len(times) - 1))]
-    else:
+    if run.outcome is None:
         q = scene.data.qpos.copy()
+        overlay = None
         if run.planned is not None and run.planned.grasps:
             g = run.planned.grasps[0]
             overlay = PlannedGraspOverlay(g.contacts, g.normals, g.pose, g.width)
-    return render_frame(scene, q, size=size, overlay=overlay, zoom=2.5)
+        frame = render_frame(scene, q, size=size, overlay=overlay, zoom=2.0)
+        return np.concatenate([frame, frame], axis=1)
+    rec = run.outcome.recording
+    times, qpos = rec.arrays()
+    starts = dict(rec.phases)
+
+    def at(t):
+        return qpos[int(np.clip(np.searchsorted(times, t) - 1, 0, len(times) - 1))]
+
+    grasped = at(starts.get("lift", times[-1]))
+    held = at(next((starts[p] for p in ("disturb", "end") if p in starts), times[-1]))
+    data = mujoco.MjData(scene.model)
+    data.qpos[:] = grasped
+    mujoco.mj_forward(scene.model, data)
+    aim = data.xipos[scene.model.body(OBJECT_BODY).id].copy() + np.array([0.0, 0.0, 0.075])
+    frames = [render_frame(scene, q, size=size, zoom=2.4, target=aim) for q in (grasped, held)]
+    return np.concatenate(frames, axis=1)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -117,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(2 * 4.8, len(OBJECTS) * 3.75), dpi=100)
+    fig = Figure(figsize=(2 * 8.4, len(OBJECTS) * 3.9), dpi=100)
     FigureCanvasAgg(fig)
     for i, name in enumerate(OBJECTS):
         for j, planner in enumerate(PLANNERS):
@@ -128,8 +141,9 @@ def main(argv: list[str] | None = None) -> int:
             ax.set_yticks([])
             outcome = "lifted" if r.lifted else (r.failure.value if r.failure else "")
             ax.set_title(
-                f"{name} · {planner} · trial 0: {outcome}\nclosing {_fmt(r.closing_displacement_mm)} mm / "
-                f"{_fmt(r.closing_rotation_deg)}°, slip {_fmt(r.slip_total_mm, 2)} mm",
+                f"{name} · {planner} · trial 0: {outcome} {_fmt(r.lift_height_mm, 0)} mm (left: closed, right: "
+                f"held)\nclosing {_fmt(r.closing_displacement_mm)} mm / {_fmt(r.closing_rotation_deg)}°, "
+                f"slip {_fmt(r.slip_total_mm, 2)} mm",
                 fontsize=9,
             )
     fig.tight_layout()

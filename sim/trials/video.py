@@ -305,15 +305,20 @@ def _object_pose(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
 
 
 def _main_camera(
-    model: mujoco.MjModel, data: mujoco.MjData, camera: str | CameraMount, zoom: float
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    camera: str | CameraMount,
+    zoom: float,
+    target: np.ndarray | None = None,
 ) -> int | mujoco.MjvCamera:
-    """The fixed camera itself (zoom 1), or a free camera on its line of sight, ``zoom`` times closer to
-    the object's centre of mass (``data`` at the first frame)."""
+    """The fixed camera itself (zoom 1), or a free camera on its line of sight to ``target`` (default:
+    the object's centre of mass, ``data`` at the first frame), ``zoom`` times closer."""
     cam = _camera_id(model, camera)
     if zoom == 1.0:
         return cam
     eye = data.cam_xpos[cam]
-    target = data.xipos[model.body(C.OBJECT_BODY).id]
+    if target is None:
+        target = data.xipos[model.body(C.OBJECT_BODY).id]
     forward = target - eye
     dist = float(np.linalg.norm(forward))
     forward = forward / dist
@@ -497,6 +502,7 @@ def render_frame(
     overlay: PlannedGraspOverlay | None = None,
     *,
     zoom: float = 1.0,
+    target: npt.ArrayLike | None = None,
 ) -> np.ndarray:
     """One plain view of state ``qpos`` (no inset, no text), e.g. for a paper's picture grid.
 
@@ -508,6 +514,8 @@ def render_frame(
         overlay: the planned grasp to draw in (where it is given, world frame), or None.
         zoom: 1 renders the camera itself; > 1 moves a free camera along its line of sight to the
             object's centre of mass, that many times closer (same viewing direction).
+        target: (3,) world point [m] the zoomed camera looks at instead of the object's centre of mass
+            in this state: frames of one trial zoomed on one point show the object move (a lift).
 
     Returns:
         (H, W, 3) uint8 RGB image.
@@ -520,10 +528,15 @@ def render_frame(
         raise SimError(f"size must be positive pixels (width, height), got {size!r}.")
     if not (np.isfinite(zoom) and zoom > 0):
         raise SimError(f"zoom must be a positive factor (1 = the camera itself), got {zoom!r}.")
+    aim = None
+    if target is not None:
+        aim = np.asarray(target, dtype=np.float64).reshape(-1)
+        if aim.shape != (3,) or not np.all(np.isfinite(aim)):
+            raise SimError(f"target must be a finite world point (x, y, z) [m], got {target!r}.")
     data = mujoco.MjData(scene.model)
     data.qpos[:] = q
     mujoco.mj_forward(scene.model, data)
-    view = _View(scene.model, _main_camera(scene.model, data, camera, zoom), w, h)
+    view = _View(scene.model, _main_camera(scene.model, data, camera, zoom, aim), w, h)
     try:
         return view.render(data, overlay).copy()
     finally:

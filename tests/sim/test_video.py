@@ -132,3 +132,27 @@ def test_bad_requests_say_what_to_fix(trial, tmp_path) -> None:
     with pytest.raises(SimError, match="normals"):
         PlannedGraspOverlay(overlay.contacts, np.zeros((3, 3)), overlay.transform_tcp_to_world, 0.05)
     assert not list(tmp_path.iterdir())
+
+
+def test_a_zoom_target_fixes_the_view_on_a_point(trial) -> None:
+    """Zoomed on the object's own centre (the default) or on that point given as the target: the same
+    image; on a point 5 cm higher, the object moves down the frame; a bad target is refused."""
+    scene, _, rec, _ = trial
+    _, qpos = rec.arrays()
+    data = mujoco.MjData(scene.model)
+    data.qpos[:] = qpos[0]
+    mujoco.mj_forward(scene.model, data)
+    com = data.xipos[scene.model.body(C.OBJECT_BODY).id].copy()
+    size = (320, 240)
+    default = render_frame(scene, qpos[0], size=size, zoom=2.0)
+    np.testing.assert_array_equal(render_frame(scene, qpos[0], size=size, zoom=2.0, target=com), default)
+    higher = render_frame(scene, qpos[0], size=size, zoom=2.0, target=com + [0.0, 0.0, 0.05])
+
+    def object_row(img: np.ndarray) -> float:  # mean row of the object's orange pixels
+        px = img.astype(int)
+        rows, _ = np.nonzero((px[..., 0] > 150) & (px[..., 1] < 110) & (px[..., 2] < 80))
+        return float(rows.mean())
+
+    assert object_row(higher) > object_row(default) + 10
+    with pytest.raises(SimError, match="target"):
+        render_frame(scene, qpos[0], size=size, zoom=2.0, target=[0.0, np.nan, 0.0])
