@@ -12,20 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from quickgrasp.config import PlannerConfig
-from quickgrasp.jsonrecord import (
-    JsonReader,
-    JsonRecord,
-    array_of,
-    boolean,
-    integer,
-    mapping_of,
-    number,
-    numbers,
-    optional,
-    record,
-    renamed,
-    string,
-)
+from quickgrasp.jsonrecord import JsonReader, JsonRecord, optional, renamed
 from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path
 from quickgrasp.planner import plan
 from quickgrasp.ycb import ycb_metadata, ycb_objects
@@ -64,24 +51,6 @@ class BenchRow(JsonRecord):
     stage_ms: dict[str, float]
     identical: bool
 
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> BenchRow:
-        return cls(
-            object_id=r.get("object_id", string),
-            gripper=r.get("gripper", string),
-            status=r.get("status", string),
-            points_in=r.get("points_in", integer),
-            points=r.get("points", integer),
-            patches=r.get("patches", integer),
-            pairs=r.get("pairs", integer),
-            candidates=r.get("candidates", integer),
-            median_ms=r.get("median_ms", number),
-            min_ms=r.get("min_ms", number),
-            cpu_ms=r.get("cpu_ms", number),
-            stage_ms=r.get("stage_ms", mapping_of(number)),
-            identical=r.get("identical", boolean),
-        )
-
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class GripperTiming(JsonRecord):
@@ -90,10 +59,6 @@ class GripperTiming(JsonRecord):
 
     median_ms: float
     cpu_ms: float
-
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> GripperTiming:
-        return cls(median_ms=r.get("median_ms", number), cpu_ms=r.get("cpu_ms", number))
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -107,16 +72,6 @@ class GripperCoverage(JsonRecord):
     slowest_object: str | None
     slowest_median_ms: float | None
 
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> GripperCoverage:
-        return cls(
-            objects_with_grasp=r.get("objects_with_grasp", integer),
-            objects_without_grasp=r.get("objects_without_grasp", integer),
-            median_of_medians_ms=r.maybe("median_of_medians_ms", number),
-            slowest_object=r.maybe("slowest_object", string),
-            slowest_median_ms=r.maybe("slowest_median_ms", number),
-        )
-
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Startup(JsonRecord):
@@ -129,17 +84,6 @@ class Startup(JsonRecord):
     cli_version_ms: float
     cli_plan_process_ms: float
     plan_call_ms: float
-
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> Startup:
-        return cls(
-            object_id=r.get("object", string),
-            python_ms=r.get("python_ms", number),
-            import_planner_ms=r.get("import_planner_ms", number),
-            cli_version_ms=r.get("cli_version_ms", number),
-            cli_plan_process_ms=r.get("cli_plan_process_ms", number),
-            plan_call_ms=r.get("plan_call_ms", number),
-        )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -158,22 +102,6 @@ class BenchSummary(JsonRecord):
     per_gripper_with_grasp: dict[str, GripperCoverage] | None = optional()
     startup: Startup | None = optional()
 
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> BenchSummary:
-        return cls(
-            median_of_medians_ms=r.get("median_of_medians_ms", number),
-            max_median_ms=r.get("max_median_ms", number),
-            peak_rss_mb=r.get("peak_rss_mb", number),
-            bit_identical=r.get("bit_identical", boolean),
-            found=r.get("found", integer),
-            rows=r.get("rows", integer),
-            per_gripper=r.get("per_gripper", mapping_of(record(GripperTiming.from_reader))),
-            per_gripper_with_grasp=r.maybe(
-                "per_gripper_with_grasp", mapping_of(record(GripperCoverage.from_reader)), missing=True
-            ),
-            startup=r.maybe("startup", record(Startup.from_reader), missing=True),
-        )
-
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class BenchMachine(JsonRecord):
@@ -184,16 +112,6 @@ class BenchMachine(JsonRecord):
     cpus: int | None
     processor: str
     loadavg_at_end: tuple[float, ...]
-
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> BenchMachine:
-        return cls(
-            platform=r.get("platform", string),
-            python=r.get("python", string),
-            cpus=r.maybe("cpus", integer),
-            processor=r.get("processor", string),
-            loadavg_at_end=r.get("loadavg_at_end", numbers),
-        )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -211,12 +129,7 @@ class BenchReport(JsonRecord):
         Raises:
             InputError: a key missing or a value of the wrong type, naming its path.
         """
-        r = JsonReader(data, "bench_planner.json")
-        return cls(
-            machine=r.get("machine", record(BenchMachine.from_reader)),
-            summary=r.get("summary", record(BenchSummary.from_reader)),
-            rows=r.get("rows", array_of(record(BenchRow.from_reader))),
-        )
+        return cls.from_reader(JsonReader(data, "bench_planner.json"))
 
 
 def bench_planner(

@@ -3,15 +3,17 @@
 A record is a frozen dataclass deriving from :class:`JsonRecord`: ``to_json()`` gives a dict with the
 fields in declaration order (a field's JSON key may differ from its name, see :func:`renamed`), tuples as
 lists and nested records as dicts; a field declared with :func:`optional` is left out while it is None,
-so a record written without it reads back and writes out the same bytes. :class:`JsonReader` reads one
-JSON object field by field with a type check, and every error names the path of the bad value.
+so a record written without it reads back and writes out the same bytes. ``from_reader()`` reads that
+form back, each field by its annotation (:func:`convert_for`); :class:`JsonReader` reads one JSON object
+key by key with a type check, and every error names the path of the bad value.
 """
 
 from __future__ import annotations
 
+import types
 from collections.abc import Callable, Mapping
 from dataclasses import field, fields
-from typing import Any, TypeVar
+from typing import Any, Self, TypeVar, Union, get_args, get_origin, get_type_hints
 
 from quickgrasp.errors import InputError
 
@@ -21,6 +23,7 @@ __all__ = [
     "optional",
     "renamed",
     "to_json_value",
+    "convert_for",
     "number",
     "integer",
     "string",
@@ -63,6 +66,27 @@ class JsonRecord:
                 continue
             out[f.metadata.get("key") or f.name] = to_json_value(value)
         return out
+
+    @classmethod
+    def from_reader(cls, r: JsonReader) -> Self:
+        """The record ``to_json()`` wrote: every field read by its annotation from its key, which must be
+        present (null only for ``X | None``), except for an :func:`optional` field, None while absent."""
+        values = {name: r.get(key, convert) for name, key, omit, convert in _fields(cls) if not omit or key in r.data}
+        return cls(**values)
+
+
+_FIELDS: dict[type, tuple[tuple[str, str, bool, Convert[Any]], ...]] = {}
+
+
+def _fields(cls: type) -> tuple[tuple[str, str, bool, Convert[Any]], ...]:
+    """Per field of the record class ``cls``: its name, JSON key, whether it is optional, its converter."""
+    if cls not in _FIELDS:
+        hints = get_type_hints(cls)
+        _FIELDS[cls] = tuple(
+            (f.name, f.metadata.get("key") or f.name, bool(f.metadata.get("omit_none")), convert_for(hints[f.name]))
+            for f in fields(cls)
+        )
+    return _FIELDS[cls]
 
 
 def to_json_value(value: object) -> Any:
@@ -137,6 +161,28 @@ numbers: Convert[tuple[float, ...]] = array_of(number)
 matrix: Convert[tuple[tuple[float, ...], ...]] = array_of(numbers)
 #: An array of strings.
 strings: Convert[tuple[str, ...]] = array_of(string)
+
+_SCALARS: dict[object, Convert[Any]] = {float: number, int: integer, str: string, bool: boolean}
+
+
+def convert_for(hint: Any) -> Convert[Any]:
+    """The converter of a field annotation: ``float``, ``int``, ``str``, ``bool``, ``X | None``,
+    ``tuple[X, ...]``, ``list[X]``, ``dict[str, X]`` and :class:`JsonRecord` subclasses, nested."""
+    if hint in _SCALARS:
+        return _SCALARS[hint]
+    if isinstance(hint, type) and issubclass(hint, JsonRecord):
+        return record(hint.from_reader)
+    origin, args = get_origin(hint), get_args(hint)
+    if origin in (Union, types.UnionType) and len(args) == 2 and type(None) in args:
+        return nullable(convert_for(args[args[0] is type(None)]))
+    if origin is tuple and len(args) == 2 and args[1] is Ellipsis:
+        return array_of(convert_for(args[0]))
+    if origin is list:
+        items = array_of(convert_for(args[0]))
+        return lambda value, where: list(items(value, where))
+    if origin is dict and args[0] is str:
+        return mapping_of(convert_for(args[1]))
+    raise TypeError(f"no JSON converter for {hint!r}")
 
 
 class JsonReader:

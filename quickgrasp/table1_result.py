@@ -15,23 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from quickgrasp.errors import InputError
-from quickgrasp.jsonrecord import (
-    JsonReader,
-    JsonRecord,
-    array_of,
-    boolean,
-    integer,
-    mapping_of,
-    matrix,
-    nullable,
-    number,
-    numbers,
-    optional,
-    record,
-    renamed,
-    string,
-    strings,
-)
+from quickgrasp.jsonrecord import JsonReader, JsonRecord, array_of, mapping_of, optional, record, renamed
 
 __all__ = [
     "Scores",
@@ -55,7 +39,6 @@ __all__ = [
 
 #: Robust force closure per test name: one fraction per σ, or None where the planner found no grasp.
 Scores = dict[str, tuple[float, ...] | None]
-_scores = mapping_of(nullable(numbers))
 #: (k, 3) contact positions [m] as nested tuples.
 Contacts = tuple[tuple[float, ...], ...]
 
@@ -68,10 +51,6 @@ class PaperRow(JsonRecord):
     ours: tuple[float, ...] | None
     gpd: tuple[float, ...] | None
 
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> PaperRow:
-        return cls(name=r.get("name", string), ours=r.maybe("ours", numbers), gpd=r.maybe("gpd", numbers))
-
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class VariantInfo(JsonRecord):
@@ -80,10 +59,6 @@ class VariantInfo(JsonRecord):
     cost: str
     contact_model: str
 
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> VariantInfo:
-        return cls(cost=r.get("cost", string), contact_model=r.get("contact_model", string))
-
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class SupportPlanes(JsonRecord):
@@ -91,10 +66,6 @@ class SupportPlanes(JsonRecord):
 
     ours: str
     baseline: str
-
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> SupportPlanes:
-        return cls(ours=r.get("ours", string), baseline=r.get("baseline", string))
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -137,31 +108,11 @@ class Table1Setup(JsonRecord):
 
     @classmethod
     def from_reader(cls, r: JsonReader) -> Table1Setup:
-        return cls(
-            gripper=r.get("gripper", string),
-            max_opening_m=r.get("max_opening_m", number),
-            contact_model_eval=r.get("contact_model_eval", string),
-            closure_test=r.get("closure_test", string),
-            closure=r.get("closure", string),
-            extra_tests=r.get("extra_tests", strings),
-            friction=r.get("friction", number),
-            sigmas_mm=r.get("sigmas_mm", numbers),
-            sigmas_rel=r.get("sigmas_rel", numbers),
-            trials=r.get("trials", integer),
-            runs=r.get("runs", integer),
-            cloud_points=r.get("cloud_points", integer),
-            reference_points=r.get("reference_points", integer),
-            seed=r.get("seed", integer),
-            variants=_variants(r),
-            baseline=r.get("baseline", string),
-            baseline_samples=r.get("baseline_samples", integer),
-            support_plane=r.maybe("support_plane", record(SupportPlanes.from_reader), missing=True),
-            paper=r.get("paper", mapping_of(record(PaperRow.from_reader))),
-            wall_s=r.get("wall_s", number),
-            ceiling=r.maybe("ceiling", boolean, missing=True),
-            ceiling_samples=r.maybe("ceiling_samples", integer, missing=True),
-            resamples=r.maybe("resamples", integer, missing=True),
-        )
+        """Every field by its annotation (see JsonRecord), and at least one variant."""
+        setup = super(Table1Setup, cls).from_reader(r)  # zero-argument super() fails in a slots dataclass
+        if not setup.variants:
+            raise InputError(f"{r.path('variants')} is empty; a table has at least one variant of our planner")
+        return setup
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -196,24 +147,6 @@ class PlannerEntry(JsonRecord):
     mm: Scores
     rel: Scores
 
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> PlannerEntry:
-        return cls(
-            plan_ms=r.maybe("plan_ms", number),
-            plan_ms_runs=r.maybe("plan_ms_runs", numbers, missing=True),
-            status=r.get("status", string),
-            reason=r.get("reason", string),
-            contact_model=r.maybe("contact_model", string),
-            cost=r.get("cost", string),
-            repeatable=r.maybe("repeatable", boolean),
-            spread_m=r.maybe("spread_m", number),
-            contacts=r.maybe("contacts", matrix),
-            rejections=r.maybe("rejections", mapping_of(integer), missing=True),
-            width_m=r.maybe("width_m", number, missing=True),
-            mm=r.get("mm", _scores),
-            rel=r.get("rel", _scores),
-        )
-
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class SamplerEntry(JsonRecord):
@@ -237,20 +170,6 @@ class SamplerEntry(JsonRecord):
     rel: Scores
     per_seed: dict[str, tuple[tuple[float, ...], ...]] | None = optional()
 
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> SamplerEntry:
-        return cls(
-            plan_ms=r.maybe("plan_ms", number),
-            plan_ms_runs=r.get("plan_ms_runs", numbers),
-            found=r.get("found", integer),
-            runs=r.get("runs", integer),
-            repeatable=r.maybe("repeatable", boolean),
-            spread_m=r.maybe("spread_m", number),
-            mm=r.get("mm", _scores),
-            rel=r.get("rel", _scores),
-            per_seed=r.maybe("per_seed", mapping_of(matrix), missing=True),
-        )
-
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class CeilingGrasp(JsonRecord):
@@ -260,14 +179,6 @@ class CeilingGrasp(JsonRecord):
     contacts: Contacts
     candidates: int
 
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> CeilingGrasp:
-        return cls(
-            fraction=r.get("fraction", number),
-            contacts=r.get("contacts", matrix),
-            candidates=r.get("candidates", integer),
-        )
-
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class BestAchievable(JsonRecord):
@@ -275,10 +186,6 @@ class BestAchievable(JsonRecord):
 
     mm: tuple[float, ...]
     detail: tuple[CeilingGrasp, ...]
-
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> BestAchievable:
-        return cls(mm=r.get("mm", numbers), detail=r.get("detail", array_of(record(CeilingGrasp.from_reader))))
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -289,10 +196,6 @@ class ResampleCount(JsonRecord):
     runs: int
     spread_m: float | None
 
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> ResampleCount:
-        return cls(found=r.get("found", integer), runs=r.get("runs", integer), spread_m=r.maybe("spread_m", number))
-
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Resampling(JsonRecord):
@@ -300,13 +203,6 @@ class Resampling(JsonRecord):
 
     floating: ResampleCount | None = optional()
     table: ResampleCount | None = optional()
-
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> Resampling:
-        return cls(
-            floating=r.maybe("floating", record(ResampleCount.from_reader), missing=True),
-            table=r.maybe("table", record(ResampleCount.from_reader), missing=True),
-        )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -334,21 +230,6 @@ class ObjectRow(JsonRecord):
     best_achievable: BestAchievable | None = optional()
     resampled: Resampling | None = optional()
 
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> ObjectRow:
-        return cls(
-            object_id=r.get("object", string),
-            name=r.get("name", string),
-            com=r.get("com", numbers),
-            com_source=r.get("com_source", string),
-            bbox_diagonal_m=r.get("bbox_diagonal_m", number),
-            sigmas_m=r.get("sigmas_m", numbers),
-            ours=r.get("ours", mapping_of(record(PlannerEntry.from_reader))),
-            baseline=r.get("baseline", record(SamplerEntry.from_reader)),
-            best_achievable=r.maybe("best_achievable", record(BestAchievable.from_reader), missing=True),
-            resampled=r.maybe("resampled", record(Resampling.from_reader), missing=True),
-        )
-
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class TestSummary(JsonRecord):
@@ -373,20 +254,6 @@ class TestSummary(JsonRecord):
     ours_ge_sampler: int
     no_grasp: tuple[str, ...]
 
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> TestSummary:
-        return cls(
-            test=r.get("test", string),
-            variant=r.get("variant", string),
-            cells=r.get("cells", integer),
-            ours_cells=r.get("ours_cells", integer),
-            ours_mean=r.maybe("ours_mean", number),
-            ours_ge_paper=r.get("ours_ge_paper", integer),
-            sampler_mean=r.maybe("sampler_mean", number),
-            ours_ge_sampler=r.get("ours_ge_sampler", integer),
-            no_grasp=r.get("no_grasp", strings),
-        )
-
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class CeilingSummary(JsonRecord):
@@ -399,17 +266,6 @@ class CeilingSummary(JsonRecord):
     short: tuple[str, ...]
     floor: float
     target: float
-
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> CeilingSummary:
-        return cls(
-            cells=r.get("cells", integer),
-            at_target=r.get("at_target", integer),
-            mean_ratio=r.maybe("mean_ratio", number),
-            short=r.get("short", strings),
-            floor=r.get("floor", number),
-            target=r.get("target", number),
-        )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -451,6 +307,7 @@ class Table1Result(JsonRecord):
 
     @classmethod
     def from_reader(cls, r: JsonReader) -> Table1Result:
+        """Hand-written: ``ceiling`` is read from inside ``summary``, and both may be absent."""
         summary: dict[str, TestSummary] | None = None
         ceiling = None
         if "summary" in r.data:
@@ -465,13 +322,6 @@ class Table1Result(JsonRecord):
             summary=summary,
             ceiling=ceiling,
         )
-
-
-def _variants(r: JsonReader) -> dict[str, VariantInfo]:
-    variants = r.get("variants", mapping_of(record(VariantInfo.from_reader)))
-    if not variants:
-        raise InputError(f"{r.path('variants')} is empty; a table has at least one variant of our planner")
-    return variants
 
 
 def tables_to_json(tables: dict[str, Table1Result]) -> dict[str, Any]:

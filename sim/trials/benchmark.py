@@ -13,16 +13,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from quickgrasp.jsonrecord import (
-    JsonReader,
-    JsonRecord,
-    integer,
-    mapping_of,
-    number,
-    record,
-    renamed,
-    string,
-)
+from quickgrasp.jsonrecord import JsonReader, JsonRecord, renamed
 from sim import constants as C
 from sim.errors import SimError
 from sim.execution.stepping import check_warnings
@@ -53,17 +44,6 @@ class BenchConfig(JsonRecord):
         if self.width < 1 or self.height < 1:
             raise SimError("BenchConfig: width and height must be >= 1 px.")
 
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> BenchConfig:
-        return cls(
-            steps=r.get("steps", integer),
-            repeats=r.get("repeats", integer),
-            width=r.get("width", integer),
-            height=r.get("height", integer),
-            frames=r.get("frames", integer),
-            ycb_id=r.maybe("ycb_id", string),
-        )
-
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class BenchMachine(JsonRecord):
@@ -76,17 +56,6 @@ class BenchMachine(JsonRecord):
     mujoco_gl: str = renamed("MUJOCO_GL")
     platform: str
 
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> BenchMachine:
-        return cls(
-            cpu=r.get("cpu", string),
-            cores=r.get("cores", string),
-            python=r.get("python", string),
-            mujoco=r.get("mujoco", string),
-            mujoco_gl=r.get("MUJOCO_GL", string),
-            platform=r.get("platform", string),
-        )
-
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class ClosedGrasp(JsonRecord):
@@ -97,15 +66,6 @@ class ClosedGrasp(JsonRecord):
     pad_normal_force_n: float = renamed("pad_normal_force_N")
     contacts: float
     realtime_factor_closed: float
-
-    @classmethod
-    def from_reader(cls, r: JsonReader) -> ClosedGrasp:
-        return cls(
-            slip_mm_per_s_held=r.get("slip_mm_per_s_held", number),
-            pad_normal_force_n=r.get("pad_normal_force_N", number),
-            contacts=r.get("contacts", number),
-            realtime_factor_closed=r.get("realtime_factor_closed", number),
-        )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -127,15 +87,7 @@ class BenchResult(JsonRecord):
         Raises:
             quickgrasp.errors.InputError: a key missing or a value of the wrong type, naming its path.
         """
-        r = JsonReader(data, "bench_sim.json")
-        return cls(
-            compile_s=r.get("compile_s", mapping_of(number)),
-            physics_us_per_step=r.get("physics_us_per_step", mapping_of(number)),
-            render_ms_per_frame=r.get("render_ms_per_frame", mapping_of(number)),
-            grasp=r.get("grasp", record(ClosedGrasp.from_reader)),
-            machine=r.get("machine", record(BenchMachine.from_reader)),
-            config=r.get("config", record(BenchConfig.from_reader)),
-        )
+        return cls.from_reader(JsonReader(data, "bench_sim.json"))
 
 
 def _machine() -> BenchMachine:
