@@ -66,9 +66,11 @@ class PlannerConfig:
         alignment_weight: cost added for the squared ratio of the larger angle between a
             contact normal and the contact line to the cone half-angle ``atan(mu)``: a grasp
             at the edge of its friction cones loses force closure under the smallest error.
-        rank_tolerance: scores within this band of the best remaining one count as equal
-            (their differences are at the level of the sampling noise); among them the
-            larger patch-pair overlap wins, then the squeeze line's midpoint nearer the COM.
+        rank_tolerance: scores within this band of the best remaining grasp that has a pose
+            count as equal (their differences are at the level of the sampling noise); among
+            them the squeeze line's midpoint nearer the COM wins, less half the square root of
+            the patch-pair overlap (a bigger face forgives contact errors): quantities that vary
+            smoothly with the sample.
         svd_threshold: the paper's force-closure rule: all singular values of G above it.
     Pose:
         up: world up in the cloud frame; approaches from above are preferred.

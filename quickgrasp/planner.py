@@ -31,6 +31,10 @@ log = logging.getLogger(__name__)
 PINCH_MARGIN = 0.8
 #: Pose search stops after this many candidates per returned grasp once one grasp is found.
 SEARCH_FACTOR = 4
+#: The geometric key among grasps of equal score: the midpoint's distance to the COM less this
+#: times the square root of the patch pair's overlap area [m]. Where several grasps pass through
+#: the COM (a box's face pairs), the larger face wins by a margin above the sampling noise.
+AREA_WEIGHT = 0.5
 
 
 @dataclass(frozen=True)
@@ -290,13 +294,12 @@ def plan_with_details(
         score = score + config.robustness_weight * predicted_loss(
             cloud, c_pts, line, config, spec.pinch_spacing if model == "pinch3" else 0.0
         )
-    order = rank(
-        score,
-        cands.overlap_area[idx],
-        np.linalg.norm(c_pts.mean(axis=1) - cloud.com, axis=1),
-        2.0 - cos1 - cos2,
-        config.rank_tolerance,
-    )
+    mid = c_pts.mean(axis=1)
+    # Among grasps of equal score, the squeeze line's midpoint nearer the COM wins (less torque
+    # about the squeeze line, less slip), less AREA_WEIGHT * sqrt(overlap area): lengths that vary
+    # smoothly with the sample, unlike a near-tie of noisy scores or an area's 1 % steps.
+    key = np.linalg.norm(mid - cloud.com, axis=1) - AREA_WEIGHT * np.sqrt(cands.overlap_area[idx])
+    misalign = 2.0 - cos1 - cos2
     clock.lap("quality")
 
     plane = support_height(cloud, config)
@@ -326,50 +329,82 @@ def plan_with_details(
     budget = SEARCH_FACTOR * config.max_grasps
     blocked: set[int] = set()
     # Approach rotations of every candidate at once (one batch instead of one call each).
-    all_frames = approach_frames(line, up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir)
+    toward = (cloud.com - mid) / max(cloud.radius, 1e-12)
+    all_frames = approach_frames(line, up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir, toward=toward)
+    tier_of: dict[int, int] = {}
+
+    def attempt(o: int, strict: bool) -> None:
+        """Pose search for candidate ``o``: on success, its tier goes to ``tier_of``."""
+        allow = None
+        if model == "pinch3" and strict:
+            allow = _on_patch(c_pts[o][1], int(patches.labels[cands.point_index[idx[o], 1]]), spec, cloud, patches)
+        pose, why = find_pose(
+            cloud,
+            c_pts[o],
+            spec,
+            config,
+            sensor_dir=sensor_dir,
+            plane_height=plane,
+            allow=allow,
+            frames=all_frames[o],
+        )
+        if pose is None:
+            if strict:
+                rejections["pinch_off_patch" if why == "refused" else why] += 1
+                if why == "support_plane":
+                    blocked.add(o)  # decided before the patch filter: the relaxed pass fails too
+            return
+        if model == "pinch3":
+            p3, n3, near = _pinch_contacts(c_pts[o], c_nrm[o], pose[:3, 1], spec, cloud)
+            contact_sets[o] = (p3, n3, np.concatenate([cands.point_index[idx[o], :1], near]))
+        poses[o] = pose
+        ok = model != "pinch3" or bool(
+            _hull(*contact_sets[o][:2], fc_model, cloud.com, config, torque_length, PINCH_MARGIN * config.friction)
+        )
+        if strict and not ok:
+            rejections["pinch_not_closure"] += 1
+        tier_of[o] = (0 if ok else 2) if strict else (1 if ok else 3)
+
+    # The band of equal scores is anchored at the best grasp that has a pose, not at the best
+    # candidate (whose pose may be blocked): otherwise which grasps count as equal would depend
+    # on candidates that cannot be used. So: the candidates in score order until the first
+    # grasp of the pass's tier, then every candidate within ``rank_tolerance`` of its score in
+    # the geometric order (within the budget), then the rest in ranked order.
+    s_round = np.round(score, 12)
+    by_score = np.lexsort((np.arange(len(score)), np.round(misalign, 12), s_round))
+    order = rank(score, key, misalign, config.rank_tolerance)
     for strict in (True, False) if model == "pinch3" else (True,):
-        examined = 0
-        for o in order:
-            o = int(o)
+        want = 0 if strict else 1
+        seen: set[int] = set()
+        anchor = None
+        for o in by_score.tolist():
             if not strict and (o in poses or o in blocked):
                 continue
-            if tiers[0] and examined >= budget:
+            seen.add(o)
+            attempt(o, strict)
+            if tier_of.get(o) == want:
+                anchor = float(s_round[o])
                 break
-            examined += 1
-            allow = None
-            if model == "pinch3" and strict:
-                allow = _on_patch(c_pts[o][1], int(patches.labels[cands.point_index[idx[o], 1]]), spec, cloud, patches)
-            pose, why = find_pose(
-                cloud,
-                c_pts[o],
-                spec,
-                config,
-                sensor_dir=sensor_dir,
-                plane_height=plane,
-                allow=allow,
-                frames=all_frames[o],
-            )
-            if pose is None:
-                if strict:
-                    rejections["pinch_off_patch" if why == "refused" else why] += 1
-                    if why == "support_plane":
-                        blocked.add(o)  # decided before the patch filter: the relaxed pass fails too
+        if anchor is None:
+            continue
+        band = by_score[s_round[by_score] <= anchor + config.rank_tolerance]
+        band = band[rank(score[band], key[band], misalign[band], np.inf)]
+        examined = 0
+        for o in (*band.tolist(), *order.tolist()):
+            if examined >= budget or sum(t == want for t in tier_of.values()) >= config.max_grasps:
+                break
+            if o in seen or (not strict and (o in poses or o in blocked)):
                 continue
-            if model == "pinch3":
-                p3, n3, near = _pinch_contacts(c_pts[o], c_nrm[o], pose[:3, 1], spec, cloud)
-                contact_sets[o] = (p3, n3, np.concatenate([cands.point_index[idx[o], :1], near]))
-            poses[o] = pose
-            ok = model != "pinch3" or bool(
-                _hull(*contact_sets[o][:2], fc_model, cloud.com, config, torque_length, PINCH_MARGIN * config.friction)
-            )
-            if strict and not ok:
-                rejections["pinch_not_closure"] += 1
-            tier = (0 if ok else 2) if strict else (1 if ok else 3)
-            tiers[tier].append(o)
-            if len(tiers[0 if strict else 1]) == config.max_grasps:
-                break
-        if tiers[0]:
-            break
+            seen.add(o)
+            examined += 1
+            attempt(o, strict)
+        break
+    # Each tier in ranked order, the bands anchored at the grasps that have a pose.
+    for t in range(len(tiers)):
+        members = np.asarray(sorted(o for o, tt in tier_of.items() if tt == t), dtype=np.int64)
+        if len(members):
+            ranked = rank(score[members], key[members], misalign[members], config.rank_tolerance)
+            tiers[t].extend(members[ranked].tolist())
     chosen = [o for tier in tiers for o in tier][: config.max_grasps]
     if not chosen:
         off = (
@@ -433,35 +468,33 @@ def plan_with_details(
     return finish(Status.OK, reason, grasps)
 
 
-def rank(score: np.ndarray, area: np.ndarray, offset: np.ndarray, misalign: np.ndarray, tolerance: float) -> np.ndarray:
+def rank(score: np.ndarray, key: np.ndarray, misalign: np.ndarray, tolerance: float) -> np.ndarray:
     """Ranking with a tolerance band: repeatedly take the candidates whose score is within
-    ``tolerance`` of the best remaining one and order them by a geometric key, larger
-    overlap area first (a bigger face forgives contact errors), then the midpoint nearer
-    the COM, then the score, the misalignment and the index. Scores closer than the
-    sampling noise so no longer decide by index or by noise which face pair wins.
+    ``tolerance`` of the best remaining one and order them by a geometric key (a smooth
+    function of where the grasp is and how large its faces are), then the score, the
+    misalignment and the index. Scores closer than the sampling noise so no longer decide by
+    index or by noise which grasp wins; the key varies smoothly with the sample.
 
     Args:
-        score, area [m^2], offset (midpoint to COM) [m], misalign: (C,) float64.
+        score, key [m], misalign: (C,) float64.
 
     Returns:
         (C,) int64 candidate indices, best first.
     """
     n = len(score)
     s = np.round(score, 12)
-    by_score = np.lexsort((np.arange(n), np.round(misalign, 12), s))
+    mis = np.round(misalign, 12)
+    by_score = np.lexsort((np.arange(n), mis, s))
     if tolerance <= 0:
         return by_score
-    # Area and offset quantised to 1 % / 0.1 mm so float noise cannot reorder equal ones.
-    key_area = -np.round(area / max(float(area.max()), 1e-300), 2)
-    key_offset = np.round(offset, 4)
+    key_q = np.round(key, 4)  # 0.1 mm: float noise cannot reorder equal keys
     out: list[np.ndarray] = []
     rest = by_score
     while len(rest):
         band = rest[s[rest] <= s[rest[0]] + tolerance]
-        inner = np.lexsort((band, np.round(misalign[band], 12), s[band], key_offset[band], key_area[band]))
-        out.append(band[inner])
+        out.append(band[np.lexsort((band, mis[band], s[band], key_q[band]))])
         rest = rest[s[rest] > s[rest[0]] + tolerance]
-    return np.concatenate(out)
+    return np.concatenate(out) if out else by_score
 
 
 def predicted_loss(

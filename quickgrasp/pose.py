@@ -49,8 +49,18 @@ def gripper_boxes(gripper: GripperSpec, width: float, sweep_gap: float = 0.004) 
     return np.stack(boxes)
 
 
+#: Weight of the direction toward the object's centre (per unit of the object's radius) in the
+#: reference the approach directions are spaced from (see :func:`approach_frames`).
+PHASE_TOWARD = 0.5
+
+
 def approach_frames(
-    closing: npt.ArrayLike, *, up: npt.ArrayLike, steps: int, sensor_dir: npt.ArrayLike | None = None
+    closing: npt.ArrayLike,
+    *,
+    up: npt.ArrayLike,
+    steps: int,
+    sensor_dir: npt.ArrayLike | None = None,
+    toward: npt.ArrayLike | None = None,
 ) -> np.ndarray:
     """Candidate TCP rotations for one closing axis (or a batch), most preferred first.
 
@@ -64,6 +74,13 @@ def approach_frames(
         steps: number of directions.
         sensor_dir: (3,) preferred direction of travel, optional: from the sensor toward the object,
             plus ``PlannerConfig.approach_from`` when set.
+        toward: optional (3,) or (C, 3) vector from the grasp toward the object's centre, in
+            units of the object's radius. The directions are spaced from a reference, "down"
+            (``-up`` across the closing axis, of length ``sin`` of the axis's tilt from up) plus
+            ``PHASE_TOWARD`` times ``toward`` across the axis: a closing axis near up leaves
+            "down" short and ill-defined, and the reference would turn with the sampling noise
+            (so would which approaches are tried); the direction toward the centre keeps it
+            continuous (travel toward the centre: the palm stays outside the object).
 
     Returns:
         (steps, 3, 3) rotations ``R_cloud_tcp`` (columns x, y, z), or (C, steps, 3, 3).
@@ -73,6 +90,10 @@ def approach_frames(
     x = x.reshape(-1, 3)
     up = np.asarray(up, dtype=float)
     down = -up[None] - (x @ -up)[:, None] * x
+    if toward is not None:
+        t = np.asarray(toward, dtype=float).reshape(-1, 3)
+        s2 = np.sum(down * down, axis=1, keepdims=True)  # sin^2 of the axis's angle to up
+        down = np.sqrt(s2) * down + PHASE_TOWARD * (1.0 - s2) * (t - np.sum(t * x, axis=1, keepdims=True) * x)
     flat = np.linalg.norm(down, axis=1) < 1e-6
     if flat.any():  # closing along up: start from a fixed horizontal axis
         helper = np.where(np.abs(x[flat, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])

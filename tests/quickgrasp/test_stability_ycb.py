@@ -21,7 +21,6 @@ SEEDS = range(6)
 #: (object, gripper, support) -> why the spread exceeds 10 mm (measured, not yet fixed).
 SPREAD_OPEN = {
     ("035_power_drill", "2f85", "auto"): "drill: body and handle grasps within the score band",
-    ("035_power_drill", "2f85", "none"): "drill: body and handle grasps within the score band",
     ("035_power_drill", "3f-pinch", "auto"): "drill: body and handle grasps within the score band",
     ("035_power_drill", "3f-pinch", "none"): "drill: body and handle grasps within the score band",
     ("003_cracker_box", "2f85", "auto"): "symmetric: the top and bottom ends of the 60 mm sides",
@@ -36,12 +35,8 @@ SPREAD_OPEN = {
     ("048_hammer", "3f-pinch", "none"): "handle grasps 15-20 mm apart within the score band",
     ("037_scissors", "3f-pinch", "none"): "thin blades and rings: patches change with the sample",
     ("016_pear", "3f-pinch", "none"): "curved: B and C placements within the score band",
-    ("002_master_chef_can", "3f-pinch", "auto"): "symmetric can: equal grasps around the axis",
-    ("005_tomato_soup_can", "3f-pinch", "none"): "symmetric can: equal grasps around the axis",
     ("001_chips_can", "2f85", "auto"): "symmetric can: equal grasps around the axis (14 mm)",
     ("001_chips_can", "2f85", "none"): "symmetric can: equal grasps around the axis (14 mm)",
-    ("001_chips_can", "3f-pinch", "auto"): "symmetric can: equal grasps around the axis (14 mm)",
-    ("001_chips_can", "3f-pinch", "none"): "symmetric can: equal grasps around the axis (14 mm)",
     # Since the 2F-85's usable finger depth is 32 mm (the Menagerie linkage, measured in the testbed), not
     # 55 mm, grasps at both ends of these objects fall within the score band:
     ("006_mustard_bottle", "2f85", "none"): "shoulder and base grasps within the score band (124 mm)",
