@@ -10,7 +10,17 @@ import numpy as np
 from quickgrasp.cloud import Cloud
 from quickgrasp.config import PlannerConfig
 
-__all__ = ["Patches", "soft_region_growing"]
+__all__ = ["Patches", "soft_region_growing", "surface_noise"]
+
+#: The region-growing plane tolerance is at least this many times the cloud's measured noise.
+NOISE_FACTOR = 3.0
+#: The curvature threshold is at least this many times the curvature the noise alone gives a
+#: flat neighbourhood (1.5: most points of a noisy face grow; a clean clamp's thin jaws, where
+#: the quadric does not fit, measure 0.017 and keep the fixed 0.02).
+NOISE_CURVATURE_FACTOR = 1.5
+#: Neighbours of the local quadric fits that measure the noise (the point itself included).
+NOISE_NEIGHBOURS = 16
+NOISE_SAMPLES = 500
 
 
 @dataclass(frozen=True)
@@ -45,6 +55,49 @@ def _fit_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     return c, evecs[:, 0], float(np.sqrt(max(evals[0], 0.0) / len(points)))
 
 
+def surface_noise(cloud: Cloud) -> tuple[float, float]:
+    """Noise of the surface along its normals [m], as the sampling left it after downsampling.
+
+    The ``NOISE_NEIGHBOURS`` nearest neighbours of every few points (``NOISE_SAMPLES`` at
+    most), in the point's tangent frame, get a least-squares quadric
+    ``w = a u^2 + b uv + c v^2 + d u + e v + f`` (which absorbs the curvature: a clean can
+    or ball leaves ~0); the RMS residual per point (over k - 6 degrees of freedom) is the
+    noise there. Edges and parts thinner than the neighbourhood, where no
+    quadric fits, leave large residuals on a minority of points, so the 10th percentile over
+    the cloud is returned: 30 000-point samples of the YCB meshes give at most 0.4 mm, a 1.5 mm-noise box 1.2 mm.
+
+    Returns:
+        The noise [m], and the curvature (surface variation) it alone gives a flat
+        neighbourhood: its square over the median total variance of the neighbourhoods.
+    """
+    k = min(NOISE_NEIGHBOURS, cloud.neighbors.shape[1])
+    if k < 8:
+        return 0.0, 0.0
+    # Every few points (a fixed stride, at most NOISE_SAMPLES of them): a percentile needs no more.
+    at = np.arange(0, len(cloud), max(1, -(-len(cloud) // NOISE_SAMPLES)))
+    rel = cloud.points[cloud.neighbors[at, :k]] - cloud.points[at, None]  # (M, k, 3)
+    n = cloud.normals[at]
+    helper = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    t1 = np.cross(n, helper)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(n, t1)
+    u = np.einsum("nkj,nj->nk", rel, t1)
+    v = np.einsum("nkj,nj->nk", rel, t2)
+    w = np.einsum("nkj,nj->nk", rel, n)
+    design = np.stack([u * u, u * v, v * v, u, v, np.ones_like(u)], axis=2)  # (N, k, 6)
+    # Normal equations, scaled per point so that the tiny squared terms stay well conditioned.
+    scale = np.maximum(np.sqrt(np.mean(u * u + v * v, axis=1)), 1e-12)[:, None]
+    design = design / np.stack([scale**2, scale**2, scale**2, scale, scale, np.ones_like(scale)], axis=2)
+    gram = np.swapaxes(design, 1, 2) @ design + 1e-12 * np.eye(6)
+    coef = np.linalg.solve(gram, np.einsum("nki,nk->ni", design, w)[..., None])[..., 0]
+    resid = w - np.einsum("nki,ni->nk", design, coef)
+    rms = np.sqrt(np.sum(resid * resid, axis=1) / (k - 6))
+    noise = float(np.percentile(rms, 10))
+    centred = rel - rel.mean(axis=1, keepdims=True)
+    total = float(np.median(np.sum(centred * centred, axis=(1, 2)) / k))
+    return noise, noise * noise / max(total, 1e-30)
+
+
 def soft_region_growing(cloud: Cloud, config: PlannerConfig = PlannerConfig()) -> Patches:
     """Segment ``cloud`` into planar patches, deterministically.
 
@@ -54,6 +107,12 @@ def soft_region_growing(cloud: Cloud, config: PlannerConfig = PlannerConfig()) -
     current point's normal, and it lies within ``plane_tolerance`` of the region's
     running least-squares plane; it grows the region further when its curvature is
     below ``curvature_threshold``. Every visited neighbour leaves the available set.
+
+    The thresholds adapt to the cloud's measured noise (:func:`surface_noise`): the plane
+    tolerance is at least ``NOISE_FACTOR`` times the noise, and the curvature threshold at
+    least ``NOISE_CURVATURE_FACTOR`` times the curvature the noise alone gives a flat neighbourhood, so
+    a noisy face (a depth camera's) stays one patch instead of breaking into seeds that never
+    grow. Clean clouds (the YCB meshes) measure far below the fixed thresholds and keep them.
     """
     pts = cloud.points
     n = len(pts)
@@ -69,11 +128,12 @@ def soft_region_growing(cloud: Cloud, config: PlannerConfig = PlannerConfig()) -
     # touches one point at a time, so it runs on plain Python lists and floats: indexing a list is ~3x
     # faster than indexing a NumPy array element by element (measured here). Keep it so for speed.
     neighbours = [row[ok].tolist() for row, ok in zip(idx, cos_ok)]
-    grows = (cloud.curvature < config.curvature_threshold).tolist()
+    noise, noise_curvature = surface_noise(cloud)
+    grows = (cloud.curvature < max(config.curvature_threshold, NOISE_CURVATURE_FACTOR * noise_curvature)).tolist()
     px, py, pz = pts[:, 0].tolist(), pts[:, 1].tolist(), pts[:, 2].tolist()
     available = [True] * n
     order = np.lexsort((np.arange(n), cloud.curvature)).tolist()  # curvature, then index
-    tol = config.plane_tolerance
+    tol = max(config.plane_tolerance, NOISE_FACTOR * noise)
     regions: list[list[int]] = []
     for seed in order:
         if not available[seed]:

@@ -9,6 +9,7 @@ import pytest
 import quickgrasp as qg
 from quickgrasp import shapes
 from quickgrasp.cloud import prepare_cloud
+from quickgrasp.segment import soft_region_growing, surface_noise
 
 FLOAT = qg.PlannerConfig(support_plane="none")
 BOX = (0.06, 0.05, 0.12)
@@ -38,7 +39,8 @@ def test_voxel_size_depends_on_the_object_not_on_the_sample():
 NOISY = pytest.param(
     "noise",
     marks=pytest.mark.xfail(
-        reason="open: 1.5 mm noise fragments a face into small patches (plane_tolerance is not noise-adaptive)",
+        reason="open: faces stay whole under 1.5 mm noise (noise-adaptive growing), but which face pair wins "
+        "depends on the noise (the 50 mm pair on 14 of 20 noisy samples, seed 3 picks the 60 mm pair)",
         strict=False,
     ),
 )
@@ -70,6 +72,26 @@ def test_box_grasp_is_stable_under_resampling_and_reframing(case):
     assert np.linalg.norm(mid - _mid(base)) < 0.010
     face = lambda n: int(np.argmax(np.abs(n)))  # noqa: E731
     assert face(other.grasps.normals[0, 0] @ rot) == face(base.grasps.normals[0, 0])
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_a_noisy_face_stays_one_patch(seed):
+    """Region growing adapts to the measured noise: on a box with 1.5 mm noise along the normal
+    (measured 1.0-1.5 mm after downsampling), each face's points away from its edges (1 cm) lie
+    at least 80 % in one patch; a clean box measures no noise."""
+    half = np.asarray(BOX) / 2
+    clean = prepare_cloud(shapes.box(BOX, n=6000, rng=np.random.default_rng(seed)).points)
+    assert surface_noise(clean)[0] < 1e-5
+    cloud = prepare_cloud(shapes.box(BOX, n=6000, noise=0.0015, rng=np.random.default_rng(seed)).points)
+    assert 0.0010 < surface_noise(cloud)[0] < 0.0015
+    labels = soft_region_growing(cloud).labels
+    rel = cloud.points / half
+    axis = np.argmax(np.abs(rel), axis=1)
+    face = 2 * axis + (rel[np.arange(len(rel)), axis] > 0)
+    inner = np.sum(np.abs(cloud.points) > half - 0.01, axis=1) == 1
+    for f in range(6):
+        on = labels[(face == f) & inner]
+        assert np.unique(on, return_counts=True)[1].max() >= 0.8 * len(on), f"face {f}"
 
 
 def test_a_one_sided_view_says_what_is_missing():
