@@ -14,13 +14,12 @@ __all__ = ["Patches", "soft_region_growing", "surface_noise"]
 
 #: The region-growing plane tolerance is at least this many times the cloud's measured noise.
 NOISE_FACTOR = 3.0
-#: The curvature threshold is at least this many times the curvature the noise alone gives a
-#: flat neighbourhood (1.5: most points of a noisy face grow; a clean clamp's thin jaws, where
-#: the quadric does not fit, measure 0.017 and keep the fixed 0.02).
+#: On a noisy cloud the curvature threshold is at least this many times the curvature the noise
+#: alone gives a flat neighbourhood (1.5: most points of a noisy face grow).
 NOISE_CURVATURE_FACTOR = 1.5
 #: Neighbours of the local quadric fits that measure the noise (the point itself included).
 NOISE_NEIGHBOURS = 16
-NOISE_SAMPLES = 500
+NOISE_SAMPLES = 200
 
 
 @dataclass(frozen=True)
@@ -108,11 +107,12 @@ def soft_region_growing(cloud: Cloud, config: PlannerConfig = PlannerConfig()) -
     running least-squares plane; it grows the region further when its curvature is
     below ``curvature_threshold``. Every visited neighbour leaves the available set.
 
-    The thresholds adapt to the cloud's measured noise (:func:`surface_noise`): the plane
-    tolerance is at least ``NOISE_FACTOR`` times the noise, and the curvature threshold at
-    least ``NOISE_CURVATURE_FACTOR`` times the curvature the noise alone gives a flat neighbourhood, so
-    a noisy face (a depth camera's) stays one patch instead of breaking into seeds that never
-    grow. Clean clouds (the YCB meshes) measure far below the fixed thresholds and keep them.
+    The thresholds adapt to the cloud's measured noise (:func:`surface_noise`): when
+    ``NOISE_FACTOR`` times the noise exceeds ``plane_tolerance`` (a noisy cloud, a depth
+    camera's), the plane tolerance becomes that, and the curvature threshold at least
+    ``NOISE_CURVATURE_FACTOR`` times the curvature the noise alone gives a flat neighbourhood,
+    so a noisy face stays one patch instead of breaking into seeds that never grow. Clean
+    clouds (30 000-point samples of the YCB meshes: at most 1.6 mm) keep the fixed thresholds.
     """
     pts = cloud.points
     n = len(pts)
@@ -129,11 +129,15 @@ def soft_region_growing(cloud: Cloud, config: PlannerConfig = PlannerConfig()) -
     # faster than indexing a NumPy array element by element (measured here). Keep it so for speed.
     neighbours = [row[ok].tolist() for row, ok in zip(idx, cos_ok)]
     noise, noise_curvature = surface_noise(cloud)
-    grows = (cloud.curvature < max(config.curvature_threshold, NOISE_CURVATURE_FACTOR * noise_curvature)).tolist()
+    tol = config.plane_tolerance
+    c_th = config.curvature_threshold
+    if NOISE_FACTOR * noise > tol:  # a noisy cloud: both thresholds follow the noise
+        tol = NOISE_FACTOR * noise
+        c_th = max(c_th, NOISE_CURVATURE_FACTOR * noise_curvature)
+    grows = (cloud.curvature < c_th).tolist()
     px, py, pz = pts[:, 0].tolist(), pts[:, 1].tolist(), pts[:, 2].tolist()
     available = [True] * n
     order = np.lexsort((np.arange(n), cloud.curvature)).tolist()  # curvature, then index
-    tol = max(config.plane_tolerance, NOISE_FACTOR * noise)
     regions: list[list[int]] = []
     for seed in order:
         if not available[seed]:
