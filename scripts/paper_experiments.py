@@ -4,8 +4,8 @@ trials each, QuickGrasp against the GPD-style sampler, executed by the UR5e + 2F
 
 Writes ``experiments.md`` / ``experiments.json`` (per object and planner: lifts k/5, closing
 displacement median and max in mm and degrees, slip, planned-vs-executed contact error, failures) and
-``grasps.png`` (the executed grasp of each object and planner from the overview camera, like the paper's
-Tables II/III) into ``--out``.
+``grasps.png`` (trial 0 of each object and planner, like the paper's Tables II/III: the grasp closed, then
+held 15 cm up, from one zoomed overview view) into ``--out``.
 
     python scripts/paper_experiments.py --out docs/experiments
 """
