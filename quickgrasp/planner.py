@@ -27,8 +27,11 @@ __all__ = ["plan", "plan_with_details", "PlanDetails"]
 log = logging.getLogger(__name__)
 
 #: A pinch is accepted first when it is force closure with this share of the friction
-#: coefficient: margin against contact errors, since its lines A-B and A-C lean off the normals.
-PINCH_MARGIN = 0.8
+#: coefficient: margin against contact errors, since its lines A-B and A-C lean off the normals
+#: (on a curved object B and C land off contact 2's tangent plane). 0.6, not 0.8: on the pear the
+#: 0.8 margin let through a pinch whose B and C sat near their cones' edges (Table I 0.71 / 0.53
+#: at 5 / 10 mm against 1.00 / 0.95 with 0.6); no other Table I object changes.
+PINCH_MARGIN = 0.6
 #: Pose search stops after this many candidates per returned grasp once one grasp is found.
 SEARCH_FACTOR = 4
 #: The geometric key among grasps of equal score: the midpoint's distance to the COM less this

@@ -34,7 +34,6 @@ SPREAD_OPEN = {
     ("048_hammer", "3f-pinch", "auto"): "handle grasps 15-20 mm apart within the score band",
     ("048_hammer", "3f-pinch", "none"): "handle grasps 15-20 mm apart within the score band",
     ("037_scissors", "3f-pinch", "none"): "thin blades and rings: patches change with the sample",
-    ("016_pear", "3f-pinch", "none"): "curved: B and C placements within the score band",
     ("001_chips_can", "2f85", "auto"): "symmetric can: equal grasps around the axis (14 mm)",
     ("001_chips_can", "2f85", "none"): "symmetric can: equal grasps around the axis (14 mm)",
     # Since the 2F-85's usable finger depth is 32 mm (the Menagerie linkage, measured in the testbed), not
