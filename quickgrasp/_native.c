@@ -251,6 +251,72 @@ done:
     return result;
 }
 
+
+/* knn_brute(points (n, dim), dim, n, queries (m, dim), k, bound, dist_out (m, k), index_out (m, k))
+ * The same answers as knn, without a grid: for few points or few queries. */
+static PyObject *knn_brute(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError, "knn_brute takes 8 arguments");
+        return NULL;
+    }
+    Buf bufs[4];
+    memset(bufs, 0, sizeof(bufs));
+    PyObject *result = NULL;
+    double *best_d = NULL;
+    int64_t *best_i = NULL;
+    int dim = (int)PyLong_AsLong(args[1]);
+    int64_t n = (int64_t)PyLong_AsLongLong(args[2]);
+    int k = (int)PyLong_AsLong(args[4]);
+    double bound = PyFloat_AsDouble(args[5]);
+    if (PyErr_Occurred()) goto done;
+    if (dim < 1 || dim > MAX_DIM || n < 0 || k < 1) {
+        PyErr_SetString(PyExc_ValueError, "knn_brute: dimension 1 to 3, n >= 0, k >= 1");
+        goto done;
+    }
+    if (get(args[0], &bufs[0], 8, n * dim, 0, "points") < 0) goto done;
+    if (get(args[3], &bufs[1], 8, -1, 0, "queries") < 0) goto done;
+    Py_ssize_t m = bufs[1].view.len / (8 * dim);
+    if (get(args[6], &bufs[2], 8, m * k, 1, "dist_out") < 0) goto done;
+    if (get(args[7], &bufs[3], 8, m * k, 1, "index_out") < 0) goto done;
+    best_d = malloc(sizeof(double) * k);
+    best_i = malloc(sizeof(int64_t) * k);
+    if (!best_d || !best_i) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    const double *pts = bufs[0].view.buf, *qs = bufs[1].view.buf;
+    double *dist = bufs[2].view.buf;
+    int64_t *index = bufs[3].view.buf;
+    double bound2 = bound * bound;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t row = 0; row < m; row++) {
+        const double *q = qs + row * dim;
+        for (int j = 0; j < k; j++) { best_d[j] = INFINITY; best_i[j] = n; }
+        for (int64_t i = 0; i < n; i++) {
+            double d2 = 0.0;
+            for (int a = 0; a < dim; a++) {
+                double d = pts[i * dim + a] - q[a];
+                d2 += d * d;
+            }
+            if (d2 < bound2) offer(best_d, best_i, k, d2, i);
+        }
+        for (int j = 0; j < k; j++) {
+            int found = best_d[j] < bound2;
+            dist[row * k + j] = found ? sqrt(best_d[j]) : INFINITY;
+            index[row * k + j] = found ? best_i[j] : n;
+        }
+    }
+    Py_END_ALLOW_THREADS
+    result = Py_None;
+    Py_INCREF(result);
+done:
+    free(best_d);
+    free(best_i);
+    for (int i = 0; i < 4; i++) release(&bufs[i]);
+    return result;
+}
+
 static int cmp_i64(const void *a, const void *b) {
     int64_t x = *(const int64_t *)a, y = *(const int64_t *)b;
     return (x > y) - (x < y);
@@ -477,6 +543,7 @@ done:
 
 static PyMethodDef methods[] = {
     {"knn", (PyCFunction)(void (*)(void))knn, METH_FASTCALL, "Exact k nearest neighbours on a grid."},
+    {"knn_brute", (PyCFunction)(void (*)(void))knn_brute, METH_FASTCALL, "Exact k nearest neighbours, brute force."},
     {"ball", (PyCFunction)(void (*)(void))ball, METH_FASTCALL, "Points within a radius on a grid."},
     {"nnls", (PyCFunction)(void (*)(void))nnls, METH_FASTCALL, "Non-negative least squares, a stack of problems."},
     {NULL, NULL, 0, NULL},

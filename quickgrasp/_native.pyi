@@ -20,6 +20,16 @@ def knn(
     dist_out: np.ndarray,
     index_out: np.ndarray,
 ) -> None: ...
+def knn_brute(
+    points: np.ndarray,
+    dim: int,
+    n: int,
+    queries: np.ndarray,
+    k: int,
+    bound: float,
+    dist_out: np.ndarray,
+    index_out: np.ndarray,
+) -> None: ...
 def ball(
     coords: np.ndarray,
     order: np.ndarray,

@@ -47,6 +47,8 @@ KNN_QUANTILE = 0.9
 RETRIES = 2
 #: Grids of up to this many cells look their cells up in a table, larger ones by bisection.
 DENSE_CELLS = 1 << 20
+#: Queries times points up to which the compiled k-NN skips the grid (building it costs more).
+NATIVE_SMALL = 1 << 15
 #: Cells around its own that a compiled k-NN query looks at before brute force.
 NATIVE_RINGS = 3
 #: Most grids kept per index (one per distinct query radius; the planner asks a handful).
@@ -203,7 +205,9 @@ class PointIndex:
         m = len(q)
         dist = np.full((m, k), np.inf)
         index = np.full((m, k), self.n, dtype=np.int64)
-        if m and self.n and NATIVE is not None:
+        if m and self.n and NATIVE is not None and m * self.n <= NATIVE_SMALL:
+            NATIVE.knn_brute(self.data, self.dim, self.n, np.ascontiguousarray(q), k, bound, dist, index)
+        elif m and self.n and NATIVE is not None:
             cell = bound if bound < np.inf else self._cell_for_knn(max(k, 8))
             g = self._grid(cell)
             NATIVE.knn(*self._native_grid(g), np.ascontiguousarray(q), k, bound, NATIVE_RINGS, dist, index)
