@@ -541,10 +541,101 @@ done:
     return result;
 }
 
+/* ---- Spanning forest with signs (quickgrasp.graph.spanning_signs) ---------------------
+ * Kruskal over edges in rank order, with a union-find that also keeps each node's sign
+ * relative to its parent: the product of edge signs along a tree path, as Boruvka's pointer
+ * jumping gives it in the NumPy twin. Unique ranks make the forest unique, so both agree. */
+
+static int64_t uf_find(int64_t *parent, int8_t *par, int64_t x, int8_t *sign_out) {
+    int8_t s = 1;
+    int64_t r = x;
+    while (parent[r] != r) { s *= par[r]; r = parent[r]; }
+    /* Path compression, keeping each node's sign relative to the root. */
+    int8_t acc = s;
+    while (parent[x] != r && parent[x] != x) {
+        int64_t next = parent[x];
+        int8_t px = par[x];
+        parent[x] = r;
+        par[x] = acc;
+        acc *= px; /* the sign of next relative to the root */
+        x = next;
+    }
+    *sign_out = s;
+    return r;
+}
+
+/* spanning_signs(n, u (E,), v (E,), sign (E,) int8, order (E,) int64, root_out (n,), parity_out (n,) int8,
+ *                tree_out (E,)) -> number of tree edges (written first in tree_out, in rank order) */
+static PyObject *spanning_signs(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError, "spanning_signs takes 8 arguments");
+        return NULL;
+    }
+    Buf bufs[7];
+    memset(bufs, 0, sizeof(bufs));
+    PyObject *result = NULL;
+    int64_t *parent = NULL, *size = NULL;
+    int8_t *par = NULL;
+    int64_t n = (int64_t)PyLong_AsLongLong(args[0]);
+    if (PyErr_Occurred()) goto done;
+    if (get(args[1], &bufs[0], 8, -1, 0, "u") < 0) goto done;
+    Py_ssize_t e = bufs[0].view.len / 8;
+    if (get(args[2], &bufs[1], 8, e, 0, "v") < 0) goto done;
+    if (get(args[3], &bufs[2], 1, e, 0, "sign") < 0) goto done;
+    if (get(args[4], &bufs[3], 8, e, 0, "order") < 0) goto done;
+    if (get(args[5], &bufs[4], 8, n, 1, "root_out") < 0) goto done;
+    if (get(args[6], &bufs[5], 1, n, 1, "parity_out") < 0) goto done;
+    if (get(args[7], &bufs[6], 8, e, 1, "tree_out") < 0) goto done;
+    const int64_t *u = bufs[0].view.buf, *v = bufs[1].view.buf, *order = bufs[3].view.buf;
+    const int8_t *sg = bufs[2].view.buf;
+    int64_t *root = bufs[4].view.buf, *tree = bufs[6].view.buf;
+    int8_t *parity = bufs[5].view.buf;
+    for (Py_ssize_t i = 0; i < e; i++) {
+        if (u[i] < 0 || u[i] >= n || v[i] < 0 || v[i] >= n || order[i] < 0 || order[i] >= e) {
+            PyErr_SetString(PyExc_ValueError, "spanning_signs: node or edge number out of range");
+            goto done;
+        }
+    }
+    parent = malloc(sizeof(int64_t) * (size_t)(n > 0 ? n : 1));
+    size = malloc(sizeof(int64_t) * (size_t)(n > 0 ? n : 1));
+    par = malloc((size_t)(n > 0 ? n : 1));
+    if (!parent || !size || !par) { PyErr_NoMemory(); goto done; }
+    Py_ssize_t count = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (int64_t i = 0; i < n; i++) { parent[i] = i; size[i] = 1; par[i] = 1; }
+    for (Py_ssize_t t = 0; t < e; t++) {
+        int64_t ed = order[t];
+        int8_t pa, pb;
+        int64_t ra = uf_find(parent, par, u[ed], &pa), rb = uf_find(parent, par, v[ed], &pb);
+        if (ra == rb) continue;
+        int8_t link = (int8_t)(pa * pb * (sg[ed] < 0 ? -1 : 1));
+        if (size[ra] < size[rb]) { int64_t tmp = ra; ra = rb; rb = tmp; }
+        parent[rb] = ra; /* the smaller tree under the larger */
+        par[rb] = link;
+        size[ra] += size[rb];
+        tree[count++] = ed;
+    }
+    for (int64_t i = 0; i < n; i++) {
+        int8_t s;
+        root[i] = uf_find(parent, par, i, &s);
+        parity[i] = s;
+    }
+    Py_END_ALLOW_THREADS
+    result = PyLong_FromSsize_t(count);
+done:
+    free(parent);
+    free(size);
+    free(par);
+    for (int i = 0; i < 7; i++) release(&bufs[i]);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"knn", (PyCFunction)(void (*)(void))knn, METH_FASTCALL, "Exact k nearest neighbours on a grid."},
     {"knn_brute", (PyCFunction)(void (*)(void))knn_brute, METH_FASTCALL, "Exact k nearest neighbours, brute force."},
     {"ball", (PyCFunction)(void (*)(void))ball, METH_FASTCALL, "Points within a radius on a grid."},
+    {"spanning_signs", (PyCFunction)(void (*)(void))spanning_signs, METH_FASTCALL, "Spanning forest with signs."},
     {"nnls", (PyCFunction)(void (*)(void))nnls, METH_FASTCALL, "Non-negative least squares, a stack of problems."},
     {NULL, NULL, 0, NULL},
 };

@@ -47,3 +47,13 @@ def ball(
     flat_out: np.ndarray | None,
 ) -> None: ...
 def nnls(a: np.ndarray, b: np.ndarray, x_out: np.ndarray, count: int, m: int, n: int) -> None: ...
+def spanning_signs(
+    n: int,
+    u: np.ndarray,
+    v: np.ndarray,
+    sign: np.ndarray,
+    order: np.ndarray,
+    root_out: np.ndarray,
+    parity_out: np.ndarray,
+    tree_out: np.ndarray,
+) -> int: ...

@@ -6,13 +6,17 @@ the tree path to the root, which Borůvka's algorithm can carry while it merges
 components: each round every component takes its cheapest outgoing edge, the chosen edges
 link components into trees of pointers, and pointer jumping both finds each new root and
 multiplies the signs on the way. ``log2(n)`` vectorised rounds, no per-node Python loop
-and no SciPy (``scipy.sparse.csgraph`` costs 0.15 s to import).
+and no SciPy (``scipy.sparse.csgraph`` costs 0.15 s to import). Built with the compiled
+kernels, Kruskal's algorithm with a union-find that keeps signs does the same in C (the
+same forest: the ranks are unique; roots may be other nodes of the same trees).
 """
 
 from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+
+from quickgrasp.native import NATIVE
 
 __all__ = ["spanning_signs"]
 
@@ -49,6 +53,12 @@ def spanning_signs(
         raise ValueError(f"edge endpoints must be node numbers in [0, {n})")
     # Edges by rank: unique ranks make the forest unique and break no ties by chance.
     by_rank = np.argsort(weight)
+    if NATIVE is not None:  # Kruskal with a signed union-find, compiled: the same forest
+        root = np.empty(n, dtype=np.int64)
+        parity = np.empty(n, dtype=np.int8)
+        tree = np.empty(len(u), dtype=np.int64)
+        count = NATIVE.spanning_signs(n, u, v, sign, by_rank, root, parity, tree)
+        return root, parity, np.sort(tree[:count])
     eu, ev, es = u[by_rank], v[by_rank], sign[by_rank]
     rank = np.arange(len(u))
     root = np.arange(n)

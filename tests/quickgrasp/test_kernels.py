@@ -212,3 +212,26 @@ def test_planning_imports_no_scipy():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_compiled_spanning_forest_is_the_numpy_one(monkeypatch):
+    """Kruskal with a signed union-find (C) and Boruvka (NumPy) give the same forest, the same
+    components and the same sign between any two nodes, ties in the weights included."""
+    from quickgrasp import graph
+
+    rng = np.random.default_rng(8)
+    for _ in range(100):
+        n = int(rng.integers(2, 400))
+        e = int(rng.integers(1, 5 * n))
+        u, v = rng.integers(0, n, e), rng.integers(0, n, e)
+        w = np.round(rng.random(e), 2) + 0.01  # many equal weights
+        sign = rng.choice([-1, 1], e)
+        root_c, parity_c, tree_c = graph.spanning_signs(n, u, v, w, sign)
+        with monkeypatch.context() as m:
+            m.setattr(graph, "NATIVE", None)
+            root_n, parity_n, tree_n = graph.spanning_signs(n, u, v, w, sign)
+        assert np.array_equal(tree_c, tree_n)
+        for r in np.unique(root_n):
+            members = np.flatnonzero(root_n == r)
+            assert len(np.unique(root_c[members])) == 1
+            assert np.array_equal(parity_c[members] * parity_c[members[0]], parity_n[members] * parity_n[members[0]])
