@@ -43,8 +43,8 @@ def spanning_signs(
         the node to its root (+1 at roots); (n - trees,) the numbers of the forest's edges,
         ascending.
     """
-    u = np.asarray(u, dtype=np.int64)
-    v = np.asarray(v, dtype=np.int64)
+    u = np.ascontiguousarray(u, dtype=np.int64)
+    v = np.ascontiguousarray(v, dtype=np.int64)
     weight = np.asarray(weight, dtype=np.float64)
     sign = np.where(np.asarray(sign) < 0, -1, 1).astype(np.int8)
     if not (u.shape == v.shape == weight.shape == sign.shape) or u.ndim != 1:
