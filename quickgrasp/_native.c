@@ -100,6 +100,21 @@ static void offer(double *bd, int64_t *bi, int k, double d2, int64_t id) {
     bi[j] = id;
 }
 
+/* The k slots of a query before any point: distance inf, point n (none). */
+static void clear_row(double *bd, int64_t *bi, int k, int64_t n) {
+    for (int j = 0; j < k; j++) { bd[j] = INFINITY; bi[j] = n; }
+}
+
+/* A query's answer: the distances (inf where fewer than k are within the bound) and points. */
+static void write_row(const double *bd, const int64_t *bi, int k, double bound2, int64_t n, double *dist,
+                      int64_t *index) {
+    for (int j = 0; j < k; j++) {
+        int found = bd[j] < bound2;
+        dist[j] = found ? sqrt(bd[j]) : INFINITY;
+        index[j] = found ? bi[j] : n;
+    }
+}
+
 /* The query's own cell per axis, or 0 when it has no finite cell. */
 static int own_cell(const Grid *g, const double *q, int64_t *c) {
     for (int a = 0; a < g->dim; a++) {
@@ -214,10 +229,10 @@ static PyObject *knn(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
         const double *q = qs + row * g.dim;
         int64_t c[MAX_DIM];
         int settled = 0;
-        for (int j = 0; j < k; j++) { best_d[j] = INFINITY; best_i[j] = g.n; }
+        clear_row(best_d, best_i, k, g.n);
         if (own_cell(&g, q, c)) {
             for (int rings = 1; rings <= max_rings && !settled; rings++) {
-                for (int j = 0; j < k; j++) { best_d[j] = INFINITY; best_i[j] = g.n; }
+                clear_row(best_d, best_i, k, g.n);
                 FOR_BLOCK(&g, c, rings, {
                     double d2 = sq_dist(&g, pos, q);
                     if (d2 < bound2) offer(best_d, best_i, k, d2, g.order[pos]);
@@ -229,17 +244,13 @@ static PyObject *knn(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
             }
         }
         if (!settled) {
-            for (int j = 0; j < k; j++) { best_d[j] = INFINITY; best_i[j] = g.n; }
+            clear_row(best_d, best_i, k, g.n);
             for (int64_t pos = 0; pos < g.n; pos++) {
                 double d2 = sq_dist(&g, pos, q);
                 if (d2 < bound2) offer(best_d, best_i, k, d2, g.order[pos]);
             }
         }
-        for (int j = 0; j < k; j++) {
-            int found = best_d[j] < bound2;
-            dist[row * k + j] = found ? sqrt(best_d[j]) : INFINITY;
-            index[row * k + j] = found ? best_i[j] : g.n;
-        }
+        write_row(best_d, best_i, k, bound2, g.n, dist + row * k, index + row * k);
     }
     Py_END_ALLOW_THREADS
     result = Py_None;
@@ -292,7 +303,7 @@ static PyObject *knn_brute(PyObject *self, PyObject *const *args, Py_ssize_t nar
     Py_BEGIN_ALLOW_THREADS
     for (Py_ssize_t row = 0; row < m; row++) {
         const double *q = qs + row * dim;
-        for (int j = 0; j < k; j++) { best_d[j] = INFINITY; best_i[j] = n; }
+        clear_row(best_d, best_i, k, n);
         for (int64_t i = 0; i < n; i++) {
             double d2 = 0.0;
             for (int a = 0; a < dim; a++) {
@@ -301,11 +312,7 @@ static PyObject *knn_brute(PyObject *self, PyObject *const *args, Py_ssize_t nar
             }
             if (d2 < bound2) offer(best_d, best_i, k, d2, i);
         }
-        for (int j = 0; j < k; j++) {
-            int found = best_d[j] < bound2;
-            dist[row * k + j] = found ? sqrt(best_d[j]) : INFINITY;
-            index[row * k + j] = found ? best_i[j] : n;
-        }
+        write_row(best_d, best_i, k, bound2, n, dist + row * k, index + row * k);
     }
     Py_END_ALLOW_THREADS
     result = Py_None;
