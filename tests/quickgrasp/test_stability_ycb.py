@@ -1,6 +1,7 @@
 """Every Table I object, resampled: the same answer (grasp or no grasp) on six 30 000-point
 surface samples (seeds 0-5), floating and on a table, and the top grasp's squeeze-line
-midpoint within 10 mm, except the cases listed below with their reason (open work)."""
+midpoint within 10 mm; and the same across densities (2 000 to 100 000 points, floating).
+The cases listed below with their reason are open work."""
 
 from __future__ import annotations
 
@@ -92,3 +93,56 @@ def test_resampled_clouds_give_the_same_grasp(object_id, gripper, support):
     assert all(found) or not any(found), f"grasp on {sum(found)}/6 samples"
     if all(found):
         assert midpoint_spread(tops) <= 0.010
+
+
+DENSITIES = (2000, 6000, 30000, 100000)
+#: (object, gripper) -> why the top grasp moves more than 10 mm between densities (floating clouds).
+DENSITY_SPREAD_OPEN = {
+    ("001_chips_can", "2f85"): "symmetric can: equal grasps around the axis (17 mm)",
+    ("035_power_drill", "2f85"): "drill: body and handle grasps within the score band",
+    ("035_power_drill", "3f-pinch"): "drill: body and handle grasps within the score band",
+    ("006_mustard_bottle", "2f85"): "shoulder and base grasps within the score band",
+    ("003_cracker_box", "2f85"): "symmetric: the two ends of the 60 mm sides",
+    ("011_banana", "2f85"): "curved: near-equal double normals along the banana",
+    ("011_banana", "3f-pinch"): "curved: near-equal double normals along the banana",
+    ("048_hammer", "2f85"): "handle grasps within the score band",
+    ("048_hammer", "3f-pinch"): "handle grasps within the score band",
+    ("037_scissors", "2f85"): "thin blades and rings: patches change with the sample (12 mm)",
+    ("037_scissors", "3f-pinch"): "thin blades and rings: patches change with the sample (14 mm)",
+    ("050_medium_clamp", "2f85"): "thin jaws: patches change with the sample",
+    ("050_medium_clamp", "3f-pinch"): "thin jaws: patches change with the sample",
+}
+DENSITY_CASES = [(o, g) for o in OBJECTS for g in ("2f85", "3f-pinch")]
+
+
+@functools.cache
+def _density_tops(object_id: str, gripper: str) -> list[np.ndarray | None]:
+    mesh = load_mesh(ycb_mesh_path(object_id))
+    com = ycb_metadata().get(object_id, {}).get("center_mass_m")
+    spec = get_gripper(gripper)
+    tops: list[np.ndarray | None] = []
+    for n in DENSITIES:
+        pts = sample_surface(mesh, n, np.random.default_rng(n))[0]
+        plan = qg.plan(pts, com=com, gripper=gripper, config=qg.PlannerConfig(support_plane="none"))
+        if not plan.ok:
+            tops.append(None)
+            continue
+        g = plan.grasps
+        tops.append(gripper_contacts(g.contacts[:1], g.normals[:1], g.poses[:1], spec)[0][0])
+    return tops
+
+
+@pytest.mark.parametrize("object_id, gripper", DENSITY_CASES)
+def test_grasp_existence_does_not_depend_on_the_density(object_id, gripper):
+    """2 000 to 100 000 surface points, floating: a grasp at every density or at none."""
+    found = [t is not None for t in _density_tops(object_id, gripper)]
+    assert all(found) or not any(found), f"grasp at {sum(found)}/{len(found)} densities"
+
+
+@pytest.mark.parametrize("object_id, gripper", [_mark(c, DENSITY_SPREAD_OPEN, "density") for c in DENSITY_CASES])
+def test_top_grasp_stays_put_across_densities(object_id, gripper):
+    """With a grasp at every density, the top grasps' squeeze-line midpoints lie within 10 mm."""
+    tops = _density_tops(object_id, gripper)
+    if not all(t is not None for t in tops):
+        pytest.skip("no grasp at any density (the existence test covers it)")
+    assert midpoint_spread(tops) <= 0.010
