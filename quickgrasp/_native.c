@@ -1,6 +1,6 @@
-/* Compiled kernels of the planner: the grid search of quickgrasp.spatial.PointIndex and
- * the non-negative least squares of quickgrasp.nnls. Both have NumPy twins (used when
- * this module is not built).
+/* Compiled kernels of the planner: the grid search of quickgrasp.spatial.PointIndex, the
+ * non-negative least squares of quickgrasp.nnls and the spanning forest of
+ * quickgrasp.graph. Each has a NumPy twin (used when this module is not built).
  *
  * Grid search.
  * The Python side builds the grid (points sorted by cell, a table of where each cell
@@ -261,7 +261,6 @@ done:
     for (int i = 0; i < 10; i++) release(&bufs[i]);
     return result;
 }
-
 
 /* knn_brute(points (n, dim), dim, n, queries (m, dim), k, bound, dist_out (m, k), index_out (m, k))
  * The same answers as knn, without a grid: for few points or few queries. */

@@ -18,14 +18,12 @@ from quickgrasp.native import NATIVE
 __all__ = ["nnls", "nnls_batch"]
 
 
-def nnls(a: npt.ArrayLike, b: npt.ArrayLike, *, max_iter: int | None = None) -> tuple[np.ndarray, float]:
-    """``argmin_{x >= 0} ||A x - b||``.
+def nnls(a: npt.ArrayLike, b: npt.ArrayLike) -> tuple[np.ndarray, float]:
+    """``argmin_{x >= 0} ||A x - b||``: :func:`nnls_batch` for one problem.
 
     Args:
         a: (m, n) matrix.
         b: (m,) right-hand side.
-        max_iter: most outer iterations (default ``3 n``); the method ends long before
-            on any well-posed problem.
 
     Returns:
         ``(x, rnorm)``: (n,) the solution and the residual norm ``||A x - b||``.
@@ -34,6 +32,13 @@ def nnls(a: npt.ArrayLike, b: npt.ArrayLike, *, max_iter: int | None = None) -> 
     b = np.asarray(b, dtype=np.float64)
     if a.ndim != 2 or b.shape != (a.shape[0],):
         raise ValueError(f"need a (m, n) matrix and an (m,) vector, got {a.shape} and {b.shape}")
+    x, rnorm = nnls_batch(a[None], b[None])
+    return x[0], float(rnorm[0])
+
+
+def _lawson_hanson(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """One problem in NumPy, each subproblem by least squares on the passive columns: the
+    fallback of the batched NumPy solver where a passive Gram matrix is singular."""
     n = a.shape[1]
     x = np.zeros(n)
     passive = np.zeros(n, dtype=bool)
@@ -43,7 +48,7 @@ def nnls(a: npt.ArrayLike, b: npt.ArrayLike, *, max_iter: int | None = None) -> 
     # A^T A, which would square their condition number).
     at = a.T
     residual = b.copy()
-    for _ in range(3 * n if max_iter is None else max_iter):
+    for _ in range(3 * n):
         w = at @ residual  # the negative gradient
         w[passive] = -np.inf
         j = int(np.argmax(w))
@@ -69,16 +74,18 @@ def nnls(a: npt.ArrayLike, b: npt.ArrayLike, *, max_iter: int | None = None) -> 
             if not passive.any():
                 break
         residual = b - a @ x
-    return x, float(np.linalg.norm(residual))
+    return x
 
 
 def nnls_batch(a: npt.ArrayLike, b: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`nnls` for a stack of problems, all stepped together.
+    """Non-negative least squares for a stack of problems.
 
-    Each problem follows exactly its own Lawson-Hanson path (the others only share the
-    array operations), so its answer does not depend on what else is in the stack. The
-    subproblems are solved through the passive columns' Gram matrix, batched; a stack where
-    one of them is singular is solved problem by problem with :func:`nnls`.
+    Each problem follows its own Lawson-Hanson path, so its answer does not depend on what
+    else is in the stack. Compiled (``quickgrasp/_native.c``: a loop per problem, each
+    subproblem by Householder QR) where the package was built with it; otherwise in NumPy,
+    all problems stepped together, each subproblem through the passive columns' Gram matrix
+    (a stack where one is singular goes problem by problem, by least squares). The two agree
+    to round-off (about 1e-14 on the planner's problems).
 
     Args:
         a: (B, m, n) matrices.
@@ -101,7 +108,7 @@ def nnls_batch(a: npt.ArrayLike, b: npt.ArrayLike) -> tuple[np.ndarray, np.ndarr
         try:
             x = _batch(a, b)
         except np.linalg.LinAlgError:
-            x = np.stack([nnls(ai, bi)[0] for ai, bi in zip(a, b)])
+            x = np.stack([_lawson_hanson(ai, bi) for ai, bi in zip(a, b)])
     residual = b - np.einsum("bmn,bn->bm", a, x)
     return x, np.sqrt(np.einsum("bm,bm->b", residual, residual))
 

@@ -180,6 +180,12 @@ class PointIndex:
             self._knn_cell[k] = cell = max(float(np.sqrt(np.quantile(d2, KNN_QUANTILE))), 1e-12)
         return cell
 
+    def _query_cell(self, k: int, bound: float) -> float:
+        """The grid cell of a k-NN query: its bound, or about the distance of the k-th
+        neighbour. Unbounded queries need not be points of the cloud: cells of at least the
+        8th neighbour's distance settle a query a little off the surface at once."""
+        return bound if bound < np.inf else self._cell_for_knn(max(k, 8))
+
     # -- queries -----------------------------------------------------------------------
     def query(
         self, x: npt.ArrayLike, k: int = 1, distance_upper_bound: float = np.inf
@@ -208,15 +214,12 @@ class PointIndex:
         if m and self.n and NATIVE is not None and m * self.n <= NATIVE_SMALL:
             NATIVE.knn_brute(self.data, self.dim, self.n, np.ascontiguousarray(q), k, bound, dist, index)
         elif m and self.n and NATIVE is not None:
-            cell = bound if bound < np.inf else self._cell_for_knn(max(k, 8))
-            g = self._grid(cell)
+            g = self._grid(self._query_cell(k, bound))
             NATIVE.knn(*self._native_grid(g), np.ascontiguousarray(q), k, bound, NATIVE_RINGS, dist, index)
         elif m and self.n:
             todo = np.arange(m)
             if m * self.n > SMALL:
-                # Unbounded queries need not be points of the cloud: cells of at least the
-                # 8th neighbour's distance settle a query a little off the surface at once.
-                cell = bound if bound < np.inf else self._cell_for_knn(max(k, 8))
+                cell = self._query_cell(k, bound)
                 for _ in range(RETRIES + 1):
                     grid = self._grid(cell)
                     names, d2 = self._candidates(grid, q[todo])

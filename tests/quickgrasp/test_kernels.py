@@ -166,6 +166,10 @@ def test_nnls_is_optimal_and_matches_scipy(native, monkeypatch):
         assert np.array_equal(nnls_batch(a[7:8], b[7:8])[0][0], x[7])
     single = nnls(a[0], b[0])
     assert np.isclose(single[1], ref[0], rtol=1e-11)
+    # The NumPy solver's fallback for singular passive sets, one problem at a time.
+    for ai, bi, r in zip(a[:20], b[:20], ref[:20]):
+        xi = nnls_module._lawson_hanson(ai, bi)
+        assert _kkt(ai, bi, xi) and np.isclose(np.linalg.norm(ai @ xi - bi), r, rtol=1e-11, atol=1e-13)
 
 
 def test_nnls_on_grasp_wrenches_matches_scipy_to_round_off():
