@@ -26,6 +26,9 @@ SHOOT_NEIGHBOURS = 12
 #: Level pairs (objects on a support plane) start where a patch's normal is within this
 #: many degrees of horizontal.
 LEVEL_TILT = 30.0
+#: A level pair's far contact off every patch is kept where the normals of its 8 nearest
+#: points agree this well (mean resultant length).
+LEVEL_FAR_AGREEMENT = 0.8
 
 
 @dataclass(frozen=True)
@@ -222,7 +225,9 @@ def find_candidates(
         _, first = np.unique(both, axis=0, return_index=True)
         first = np.sort(first)
         lab = patches.labels[level]
-        lvl_area = np.minimum(patches.sizes[lab[:, 0]], patches.sizes[lab[:, 1]]) * cell
+        # A far side on no patch (label -1) is a fragment below ``min_patch_points``.
+        sizes = np.append(np.asarray(patches.sizes), config.min_patch_points - 1)  # [-1]: a fragment
+        lvl_area = np.minimum(sizes[lab[:, 0]], sizes[lab[:, 1]]) * cell
         index = both[first]
         pairs = np.concatenate([pairs, lab])[first]
         area = np.concatenate([area, lvl_area])[first]
@@ -286,7 +291,18 @@ def _ray_pairs(
     ok &= np.sum(nrm[far] * inward, axis=1) > 0  # faces the far pad
     width = np.linalg.norm(pts[far] - pts[seeds], axis=1)
     ok &= (width <= max_width) & (width >= max(min_width, 2 * step)) & (far != seeds)
-    ok &= patches.labels[far] >= 0
+    if level:
+        # A far side broken into fragments below ``min_patch_points`` (a curved handle seen
+        # level) still carries a pad where its nearest points form one surface facing the
+        # pad: their normals agree (mean resultant length; a thin blade's edge mixes its two
+        # faces) and their mean lies in the friction cone around the closing line.
+        nb = cloud.neighbors[far, : min(8, cloud.neighbors.shape[1])]
+        mean = nrm[nb].mean(axis=1)
+        length = np.linalg.norm(mean, axis=1)
+        facing = np.sum(mean * inward, axis=1) > length * math.cos(math.atan(config.friction))
+        ok &= (patches.labels[far] >= 0) | ((length >= LEVEL_FAR_AGREEMENT) & facing)
+    else:
+        ok &= patches.labels[far] >= 0
     return np.column_stack([seeds[ok], far[ok]]).astype(np.int64)
 
 

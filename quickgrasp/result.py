@@ -61,7 +61,8 @@ class Grasps:
         residuals: (M, 6) float64 per-axis residuals (+x, -x, +y, -y, +z, -z) in [0, 1].
         closure: force-closure flags per test, each (M,) bool: ``nguyen``, ``hull``, ``svd``.
         confidence: (M,) float64 mean reconstruction confidence at the contacts, in [0, 1].
-        patches: (M, 2) int64 indices of the patch pair each grasp came from.
+        patches: (M, 2) int64 indices of the patch pair each grasp came from (-1: a level
+            pair's far contact on a fragment smaller than a patch).
     """
 
     contacts: np.ndarray

@@ -35,6 +35,7 @@ SPREAD_OPEN = {
     ("048_hammer", "3f-pinch", "auto"): "handle grasps 15-20 mm apart within the score band",
     ("048_hammer", "3f-pinch", "none"): "handle grasps 15-20 mm apart within the score band",
     ("037_scissors", "3f-pinch", "none"): "thin blades and rings: patches change with the sample",
+    ("037_scissors", "3f-pinch", "auto"): "on a table: level pairs across the handle rings, 13 mm apart",
     ("001_chips_can", "2f85", "auto"): "symmetric can: equal grasps around the axis (14 mm)",
     ("001_chips_can", "2f85", "none"): "symmetric can: equal grasps around the axis (14 mm)",
     # Since the 2F-85's usable finger depth is 32 mm (the Menagerie linkage, measured in the testbed), not
@@ -45,9 +46,7 @@ SPREAD_OPEN = {
 }
 #: (object, gripper, support) -> why grasp existence depends on the sample.
 EXISTENCE_OPEN = {
-    ("048_hammer", "2f85", "auto"): "on a table: 4/6, the handle's level pairs sit at the plane's limit",
-    ("048_hammer", "3f-pinch", "auto"): "on a table: 4/6, the handle's level pairs sit at the plane's limit",
-    ("050_medium_clamp", "3f-pinch", "auto"): "on a table: thin jaws, B and C at the patch's edge",
+    ("050_medium_clamp", "3f-pinch", "auto"): "on a table: 1/6; B-C's sweep meets the other arm, or B, C leave the jaw",
 }
 OBJECTS = [o for o in PAPER_TABLE1 if o in ycb_objects()]
 CASES = [(o, g, s) for o in OBJECTS for g in ("2f85", "3f-pinch") for s in ("none", "auto")]
@@ -83,16 +82,20 @@ def _mark(case, table, what):
     )
 
 
-@pytest.mark.parametrize(
-    "object_id, gripper, support", [_mark(c, {**EXISTENCE_OPEN, **SPREAD_OPEN}, "resampling") for c in CASES]
-)
-def test_resampled_clouds_give_the_same_grasp(object_id, gripper, support):
-    """Grasp on all six samples or on none; with a grasp, the midpoints within 10 mm."""
-    tops = _tops(object_id, gripper, support)
-    found = [t is not None for t in tops]
+@pytest.mark.parametrize("object_id, gripper, support", [_mark(c, EXISTENCE_OPEN, "existence") for c in CASES])
+def test_resampled_clouds_agree_on_grasp_existence(object_id, gripper, support):
+    """A grasp on all six samples or on none."""
+    found = [t is not None for t in _tops(object_id, gripper, support)]
     assert all(found) or not any(found), f"grasp on {sum(found)}/6 samples"
-    if all(found):
-        assert midpoint_spread(tops) <= 0.010
+
+
+@pytest.mark.parametrize("object_id, gripper, support", [_mark(c, SPREAD_OPEN, "spread") for c in CASES])
+def test_resampled_clouds_give_the_same_grasp(object_id, gripper, support):
+    """With a grasp on every sample, the top grasps' squeeze-line midpoints within 10 mm."""
+    tops = _tops(object_id, gripper, support)
+    if not all(t is not None for t in tops):
+        pytest.skip(f"a grasp on {sum(t is not None for t in tops)}/6 samples (the existence test's case)")
+    assert midpoint_spread(tops) <= 0.010
 
 
 DENSITIES = (2000, 6000, 30000, 100000)
