@@ -27,6 +27,7 @@ from quickgrasp.gripper import GripperSpec, get_gripper
 from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path
 from quickgrasp.planner import plan
 from quickgrasp.result import GraspPlan
+from quickgrasp.symmetry import SYMMETRY_TOLERANCE, Symmetry, find_symmetry, symmetric_distance
 from quickgrasp.table1_result import (
     BestAchievable,
     CeilingGrasp,
@@ -210,15 +211,17 @@ def contact_spread(tops: Sequence[np.ndarray]) -> float:
     return worst
 
 
-def midpoint_spread(tops: Sequence[np.ndarray]) -> float:
+def midpoint_spread(tops: Sequence[np.ndarray], symmetry: Symmetry | None = None) -> float:
     """Largest distance between the squeeze-line midpoints of top grasps [m] (for a pinch,
-    the midpoint of finger A and the centre of B and C).
+    the midpoint of finger A and the centre of B and C), up to the object's ``symmetry``
+    when given (a can's grasps around its axis are one grasp).
 
     Args:
         tops: R arrays (k, 3) of contacts.
     """
+    sym = Symmetry.none() if symmetry is None else symmetry
     mids = [0.5 * (t[0] + t[1:].mean(axis=0)) for t in tops]
-    return max((float(np.linalg.norm(a - b)) for a in mids for b in mids), default=0.0)
+    return max((symmetric_distance(sym, a, b) for a in mids for b in mids), default=0.0)
 
 
 def _object_seeds(seed: int, object_id: str) -> list[np.random.SeedSequence]:
@@ -435,6 +438,8 @@ def _evaluate_object(
             sample_surface(mesh, cfg.cloud_points, np.random.Generator(np.random.PCG64(q)))[0]
             for q in seq_resample.spawn(cfg.resamples)
         ]
+        # Symmetry from every 10th reference point (a uniform 20 000-point sample of the surface).
+        symmetry = find_symmetry(surface.points[::10])
         for label, support in (("floating", "none"), ("table", "auto")):
             tops = []
             for pts in clouds:
@@ -446,9 +451,12 @@ def _evaluate_object(
                     c, _ = gripper_contacts(p.grasps.contacts[:1], p.grasps.normals[:1], p.grasps.poses[:1], spec)
                     tops.append(c[0])
             counts[label] = ResampleCount(
-                found=len(tops), runs=cfg.resamples, spread_m=midpoint_spread(tops) if tops else None
+                found=len(tops),
+                runs=cfg.resamples,
+                spread_m=midpoint_spread(tops) if tops else None,
+                symmetric_spread_m=midpoint_spread(tops, symmetry) if tops else None,
             )
-        resampled = Resampling(floating=counts["floating"], table=counts["table"])
+        resampled = Resampling(floating=counts["floating"], table=counts["table"], symmetry=symmetry.kind)
     paper = PAPER_TABLE1.get(object_id)
     return ObjectRow(
         object_id=object_id,
@@ -598,6 +606,14 @@ def summarize(result: Table1Result, *, variant: str | None = None, test: str = "
     )
 
 
+def _spreads(e: ResampleCount) -> str:
+    """``plain / symmetric`` spread [mm] (the plain one alone in files without the symmetric)."""
+    if e.spread_m is None:
+        return "–"
+    plain = f"{e.spread_m * 1000:.1f}"
+    return plain if e.symmetric_spread_m is None else f"{plain} / {e.symmetric_spread_m * 1000:.1f}"
+
+
 def _fmt(x: float | None, digits: int = 2) -> str:
     return "–" if x is None else f"{x:.{digits}f}"
 
@@ -740,18 +756,21 @@ def table1_markdown(result: Table1Result, *, title: str = "Table I") -> str:
             "",
             f"The headline variant on {_or_unknown(setup.resamples)} fresh {setup.cloud_points}-point "
             "samples of each mesh (other seeds): grasps found, and the largest distance between the top "
-            "grasps' squeeze-line midpoints (symmetric objects can have several equal grasps).",
+            "grasps' squeeze-line midpoints [mm], plain / up to the object's symmetry (a can's grasps "
+            "around its axis, a box's at either end, are one grasp). Symmetry "
+            "(`quickgrasp.symmetry.find_symmetry`): the principal mirror planes and round axes that map "
+            f"the surface onto itself within {SYMMETRY_TOLERANCE * 1000:.1f} mm on average.",
             "",
-            "| Object | floating: found | floating: spread [mm] | table: found | table: spread [mm] |",
-            "|---|---|---|---|---|",
+            "| Object | symmetry | floating: found | floating: spread | table: found | table: spread |",
+            "|---|---|---|---|---|---|",
         ]
         for r in rows:
-            cells = []
+            cells = [r.resampled.symmetry or "–" if r.resampled else "–"]
             for e in (r.resampled.floating, r.resampled.table) if r.resampled else (None, None):
                 if e is None:
                     cells += ["–", "–"]
                 else:
-                    cells += [f"{e.found}/{e.runs}", "–" if e.spread_m is None else f"{e.spread_m * 1000:.1f}"]
+                    cells += [f"{e.found}/{e.runs}", _spreads(e)]
             lines.append(f"| {r.name} | " + " | ".join(cells) + " |")
     rel = setup.sigmas_rel
     if rel:

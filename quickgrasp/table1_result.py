@@ -190,19 +190,24 @@ class BestAchievable(JsonRecord):
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class ResampleCount(JsonRecord):
-    """The headline variant on ``runs`` resampled clouds: grasps ``found`` and their midpoint spread [m]."""
+    """The headline variant on ``runs`` resampled clouds: grasps ``found`` and their midpoint
+    spread [m], plain and up to the object's symmetry (``symmetric_spread_m``; None in files
+    written before it was measured)."""
 
     found: int
     runs: int
     spread_m: float | None
+    symmetric_spread_m: float | None = optional()
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Resampling(JsonRecord):
-    """Stability under resampling, floating and with a table under the object."""
+    """Stability under resampling, floating and with a table under the object, and the
+    object's symmetry (:attr:`quickgrasp.symmetry.Symmetry.kind`) the symmetric spread is taken up to."""
 
     floating: ResampleCount | None = optional()
     table: ResampleCount | None = optional()
+    symmetry: str | None = optional()
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -1,6 +1,7 @@
 """Every Table I object, resampled: the same answer (grasp or no grasp) on six 30 000-point
 surface samples (seeds 0-5), floating and on a table, and the top grasp's squeeze-line
-midpoint within 10 mm; and the same across densities (2 000 to 100 000 points, floating).
+midpoint within 10 mm up to the object's symmetry (a can's grasps around its axis are one
+grasp); and the same across densities (2 000 to 100 000 points, floating).
 The cases listed below with their reason are open work."""
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import pytest
 import quickgrasp as qg
 from quickgrasp.gripper import get_gripper
 from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path
+from quickgrasp.symmetry import Symmetry, find_symmetry
 from quickgrasp.table1 import PAPER_TABLE1, gripper_contacts, midpoint_spread
 from quickgrasp.ycb import ycb_metadata, ycb_objects
 
@@ -24,8 +26,8 @@ SPREAD_OPEN = {
     ("035_power_drill", "2f85", "auto"): "drill: body and handle grasps within the score band",
     ("035_power_drill", "3f-pinch", "auto"): "drill: body and handle grasps within the score band",
     ("035_power_drill", "3f-pinch", "none"): "drill: body and handle grasps within the score band",
-    ("003_cracker_box", "2f85", "auto"): "symmetric: the top and bottom ends of the 60 mm sides",
-    ("003_cracker_box", "2f85", "none"): "symmetric: the top and bottom ends of the 60 mm sides",
+    ("003_cracker_box", "2f85", "auto"): "60 mm sides: either end (127 mm), folded by the mirrors still 21 mm",
+    ("003_cracker_box", "2f85", "none"): "60 mm sides: either end (127 mm), folded by the mirrors still 21 mm",
     ("011_banana", "2f85", "auto"): "curved: many near-equal double normals along the banana",
     ("011_banana", "2f85", "none"): "curved: many near-equal double normals along the banana",
     ("011_banana", "3f-pinch", "auto"): "curved: many near-equal double normals along the banana",
@@ -36,8 +38,8 @@ SPREAD_OPEN = {
     ("048_hammer", "3f-pinch", "none"): "handle grasps 15-20 mm apart within the score band",
     ("037_scissors", "3f-pinch", "none"): "thin blades and rings: patches change with the sample",
     ("037_scissors", "3f-pinch", "auto"): "on a table: level pairs across the handle rings, 13 mm apart",
-    ("001_chips_can", "2f85", "auto"): "symmetric can: equal grasps around the axis (14 mm)",
-    ("001_chips_can", "2f85", "none"): "symmetric can: equal grasps around the axis (14 mm)",
+    ("001_chips_can", "2f85", "auto"): "grasps near an end (32 mm finger depth) at heights 12.5 mm apart",
+    ("001_chips_can", "2f85", "none"): "grasps near an end (32 mm finger depth) at heights 12.5 mm apart",
     # Since the 2F-85's usable finger depth is 32 mm (the Menagerie linkage, measured in the testbed), not
     # 55 mm, grasps at both ends of these objects fall within the score band:
     ("006_mustard_bottle", "2f85", "none"): "shoulder and base grasps within the score band (124 mm)",
@@ -50,6 +52,13 @@ EXISTENCE_OPEN = {
 }
 OBJECTS = [o for o in PAPER_TABLE1 if o in ycb_objects()]
 CASES = [(o, g, s) for o in OBJECTS for g in ("2f85", "3f-pinch") for s in ("none", "auto")]
+
+
+@functools.cache
+def _symmetry(object_id: str) -> Symmetry:
+    """The mesh's mirror planes and round axes, from a 20 000-point sample (seed 100)."""
+    mesh = load_mesh(ycb_mesh_path(object_id))
+    return find_symmetry(sample_surface(mesh, 20000, np.random.default_rng(100))[0])
 
 
 @functools.cache
@@ -95,23 +104,21 @@ def test_resampled_clouds_give_the_same_grasp(object_id, gripper, support):
     tops = _tops(object_id, gripper, support)
     if not all(t is not None for t in tops):
         pytest.skip(f"a grasp on {sum(t is not None for t in tops)}/6 samples (the existence test's case)")
-    assert midpoint_spread(tops) <= 0.010
+    assert midpoint_spread(tops, _symmetry(object_id)) <= 0.010
 
 
 DENSITIES = (2000, 6000, 30000, 100000)
 #: (object, gripper) -> why the top grasp moves more than 10 mm between densities (floating clouds).
 DENSITY_SPREAD_OPEN = {
-    ("001_chips_can", "2f85"): "symmetric can: equal grasps around the axis (17 mm)",
+    ("001_chips_can", "2f85"): "grasps near an end (32 mm finger depth) at heights 16 mm apart",
     ("035_power_drill", "2f85"): "drill: body and handle grasps within the score band",
     ("035_power_drill", "3f-pinch"): "drill: body and handle grasps within the score band",
     ("006_mustard_bottle", "2f85"): "shoulder and base grasps within the score band",
-    ("003_cracker_box", "2f85"): "symmetric: the two ends of the 60 mm sides",
+    ("003_cracker_box", "2f85"): "60 mm sides: either end, folded by the mirrors still 16 mm",
     ("011_banana", "2f85"): "curved: near-equal double normals along the banana",
-    ("011_banana", "3f-pinch"): "curved: near-equal double normals along the banana",
     ("048_hammer", "2f85"): "handle grasps within the score band",
     ("048_hammer", "3f-pinch"): "handle grasps within the score band",
     ("037_scissors", "2f85"): "thin blades and rings: patches change with the sample (12 mm)",
-    ("037_scissors", "3f-pinch"): "thin blades and rings: patches change with the sample (14 mm)",
     ("050_medium_clamp", "2f85"): "thin jaws: patches change with the sample",
     ("050_medium_clamp", "3f-pinch"): "thin jaws: patches change with the sample",
 }
@@ -148,4 +155,4 @@ def test_top_grasp_stays_put_across_densities(object_id, gripper):
     tops = _density_tops(object_id, gripper)
     if not all(t is not None for t in tops):
         pytest.skip("no grasp at any density (the existence test covers it)")
-    assert midpoint_spread(tops) <= 0.010
+    assert midpoint_spread(tops, _symmetry(object_id)) <= 0.010
