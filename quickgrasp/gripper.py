@@ -7,7 +7,13 @@ from dataclasses import dataclass
 from quickgrasp.contact_models import GRIPPER_CONTACT_MODELS
 from quickgrasp.errors import ConfigError, ConfigTypeError
 
-__all__ = ["GripperSpec", "ROBOTIQ_2F85", "ROBOTIQ_3F_PINCH", "GRIPPERS", "get_gripper"]
+__all__ = ["GripperSpec", "ROBOTIQ_2F85", "ROBOTIQ_3F_PINCH", "GRIPPERS", "PRESHAPE_CLEARANCE", "get_gripper"]
+
+
+#: The 2F-85 approaches pre-closed to the grasp width plus this [m]: a short last stroke, and less
+#: room needed beside the object than fully open. The testbed's rollout drives it the same way
+#: (``sim.execution.rollout.RolloutConfig.preshape_clearance``).
+PRESHAPE_CLEARANCE = 0.012
 
 
 @dataclass(frozen=True)
@@ -30,7 +36,11 @@ class GripperSpec:
         palm_depth: palm box extent along y [m].
         palm_height: palm box extent along z [m].
         contact_model: contact model the gripper realises: "point", "soft" or "pinch3".
-        clearance: extra opening beyond the object width when approaching [m].
+        clearance: smallest extra opening beyond the object width [m]: a grasp must be at
+            most ``max_opening - clearance`` wide.
+        preshape_clearance: the fingers approach pre-closed to the grasp width plus this [m]
+            (half on each side; capped at ``max_opening``), as the testbed's rollout drives
+            them; None: they approach fully open.
         pinch_spacing: distance between the centres of fingers B and C in a pinch [m]
             (only for ``contact_model="pinch3"``).
     """
@@ -48,6 +58,7 @@ class GripperSpec:
     contact_model: str = "point"
     clearance: float = 0.005
     pinch_spacing: float = 0.0
+    preshape_clearance: float | None = PRESHAPE_CLEARANCE
 
     def __post_init__(self) -> None:
         for field in (
@@ -74,6 +85,11 @@ class GripperSpec:
             )
         if self.contact_model == "pinch3" and not self.pinch_spacing > 0:
             raise ConfigError("a pinch3 gripper needs pinch_spacing > 0 (distance between fingers B and C)")
+        if self.preshape_clearance is not None and not 0 <= self.preshape_clearance <= self.max_opening:
+            raise ConfigError(
+                f"GripperSpec.preshape_clearance must be None (approach fully open) or in "
+                f"[0, max_opening] metres, got {self.preshape_clearance!r}"
+            )
         if self.max_opening > 0.5:
             raise ConfigError(f"GripperSpec.max_opening {self.max_opening} m is implausible; lengths are metres")
 
@@ -116,6 +132,9 @@ ROBOTIQ_3F_PINCH = GripperSpec(
     palm_height=0.110,
     contact_model="pinch3",
     pinch_spacing=0.045,
+    # Not executed in the testbed: the conservative envelope, fully open while approaching (pre-closing
+    # it let through a medium-clamp pinch on a thin jaw: Table I 0.84 -> 0.16 at 2 mm).
+    preshape_clearance=None,
 )
 
 GRIPPERS: dict[str, GripperSpec] = {g.name: g for g in (ROBOTIQ_2F85, ROBOTIQ_3F_PINCH)}

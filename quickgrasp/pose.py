@@ -19,11 +19,15 @@ def gripper_boxes(gripper: GripperSpec, width: float, sweep_gap: float = 0.004) 
     finger 1, finger 2, palm, then the two pad sweeps (when the gripper opens wider than
     ``width + 2 sweep_gap``).
 
-    The gripper approaches fully open (``max_opening``, at least ``width + clearance``)
-    around the closing axis x (finger 1, or the pinch's finger A, at -x), as a real
-    pre-grasp does; the pads are centred at z = 0 and the fingers run back toward the palm (-z), which sits behind them.
+    The gripper approaches pre-closed to ``width + preshape_clearance`` (fully open,
+    ``max_opening``, when that is None; at least ``width + clearance``) around the closing
+    axis x (finger 1, or the pinch's finger A, at -x); the pads are centred at z = 0 and the
+    fingers run back toward the palm (-z), which sits behind them.
     """
-    inner = 0.5 * max(gripper.max_opening, width + gripper.clearance)
+    opening = gripper.max_opening
+    if gripper.preshape_clearance is not None:
+        opening = min(opening, width + gripper.preshape_clearance)
+    inner = 0.5 * max(opening, width + gripper.clearance)
     outer = inner + gripper.finger_thickness
     hy = 0.5 * gripper.pad_width
     tip = 0.5 * gripper.pad_height

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from quickgrasp.gripper import PRESHAPE_CLEARANCE
 from sim import constants as C
 from sim.errors import ConfigError
 from sim.execution.gripper import MAX_OPENING, T_pinch_tcp, ctrl_for_width, pad_frames, pinch_target
@@ -111,7 +112,8 @@ class RolloutConfig:
     preshape_clearance: during the approach the fingers pre-close to the planned width plus this [m]
         (half on each side), so the last closing stroke is short: the 2F-85 linkage swings the pads
         forward along the approach while it closes (13 mm over the full stroke), and a long stroke on
-        contact drags the object along.
+        contact drags the object along. The planner's gripper model approaches the same way
+        (``quickgrasp.gripper.PRESHAPE_CLEARANCE``).
     max_grasps: how many ranked grasps are checked for IK and collisions before giving up.
     cartesian_step: spacing of the IK waypoints along Cartesian moves.
     """
@@ -127,7 +129,7 @@ class RolloutConfig:
     hold_time: float = 2.0
     lift_threshold: float = 0.10
     slip_threshold: float = 0.01
-    preshape_clearance: float = 0.012
+    preshape_clearance: float = PRESHAPE_CLEARANCE
     tip_offset: float = 0.008
     max_grasps: int = 5
     cartesian_step: float = 0.01

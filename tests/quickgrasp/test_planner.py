@@ -233,3 +233,39 @@ def test_approach_from_ranks_the_approaches_along_it_first():
     np.testing.assert_allclose(np.abs(plus.grasps.poses[0][:3, 0]), np.abs(minus.grasps.poses[0][:3, 0]), atol=1e-9)
     with pytest.raises(qg.ConfigError, match="approach_from"):
         qg.PlannerConfig(approach_from=(0.0, 0.0, 0.0))
+
+
+def test_the_2f85_approaches_preshaped_and_the_pinch_fully_open():
+    """The 2F-85's finger boxes sit at half the grasp width plus 6 mm, as the testbed drives it; the
+    pinch's (not executed anywhere) at half its full opening."""
+    from dataclasses import replace
+
+    from quickgrasp.gripper import PRESHAPE_CLEARANCE, ROBOTIQ_3F_PINCH
+    from quickgrasp.pose import gripper_boxes
+
+    boxes = gripper_boxes(ROBOTIQ_2F85, 0.04)
+    assert boxes[0, 1, 0] == pytest.approx(-(0.04 + PRESHAPE_CLEARANCE) / 2)  # finger 1's inner face
+    assert boxes[1, 0, 0] == pytest.approx((0.04 + PRESHAPE_CLEARANCE) / 2)
+    assert gripper_boxes(ROBOTIQ_3F_PINCH, 0.04)[1, 0, 0] == pytest.approx(ROBOTIQ_3F_PINCH.max_opening / 2)
+    open_2f85 = replace(ROBOTIQ_2F85, preshape_clearance=None)
+    assert gripper_boxes(open_2f85, 0.04)[1, 0, 0] == pytest.approx(ROBOTIQ_2F85.max_opening / 2)
+
+
+def test_a_preshaped_gripper_fits_a_gap_a_fully_open_one_does_not():
+    """A 40 mm wide block (too long and too tall to grasp another way) with a second block 25 mm
+    beside it: the pre-closed fingers (26-38 mm from the centre) fit the gap; fully open (42.5 mm
+    and out) they land on the neighbour, and the plan says the cloud blocks every approach."""
+    from dataclasses import replace
+
+    block = shapes.box((0.04, 0.11, 0.10), n=12000, rng=np.random.default_rng(7)).points
+    neighbour = shapes.box((0.05, 0.11, 0.10), n=12000, rng=np.random.default_rng(8)).points + [0.07, 0.0, 0.0]
+    cloud = np.concatenate([block, neighbour])
+    config = qg.PlannerConfig(support_plane="none")
+    preshaped = qg.plan(cloud, config=config, com=np.zeros(3))
+    assert preshaped.ok, preshaped.reason
+    line = preshaped.grasps.contacts[0, 1] - preshaped.grasps.contacts[0, 0]
+    assert abs(line[0]) / np.linalg.norm(line) > 0.95  # across the 40 mm block
+    assert np.all(np.abs(preshaped.grasps.contacts[0, :, 0]) < 0.021)  # on the block, not the neighbour
+    open_2f85 = replace(ROBOTIQ_2F85, preshape_clearance=None)
+    fully_open = qg.plan(cloud, config=config, com=np.zeros(3), gripper=open_2f85)
+    assert not fully_open.ok and fully_open.cause == qg.Cause.COLLISION

@@ -48,6 +48,7 @@ SPREAD_OPEN = {
 }
 #: (object, gripper, support) -> why grasp existence depends on the sample.
 EXISTENCE_OPEN = {
+    ("037_scissors", "2f85", "auto"): "on a table: 1/6; a level pair across both rings clears the other finger",
     ("050_medium_clamp", "3f-pinch", "auto"): "on a table: 1/6; B-C's sweep meets the other arm, or B, C leave the jaw",
 }
 OBJECTS = [o for o in PAPER_TABLE1 if o in ycb_objects()]
