@@ -223,14 +223,21 @@ def test_contacts_lie_on_the_outer_face_of_a_thin_wall():
 
 
 def test_approach_from_ranks_the_approaches_along_it_first():
-    """A tall box cannot be grasped from above: of the side approaches, the one along ``approach_from``
-    comes first, and reversing the hint reverses the approach (same contacts, same closing axis)."""
+    """A tall box cannot be grasped from above: of the side approaches to its best contacts, the
+    one along ``approach_from`` comes first, and reversing the hint reverses the approach (same
+    contacts, same closing axis)."""
     pts = shapes.box((0.06, 0.05, 0.25), n=8000, rng=np.random.default_rng(0)).points
-    plus = qg.plan(pts, config=qg.PlannerConfig(approach_from=(1.0, 0.0, 0.0)))
-    minus = qg.plan(pts, config=qg.PlannerConfig(approach_from=(-2.0, 0.0, 0.0)))  # any length
+    free = qg.plan(pts)
+    assert free.ok
+    closing = free.grasps.poses[0][:3, 0]
+    side = np.cross([0.0, 0.0, 1.0], closing)
+    side /= np.linalg.norm(side)  # horizontal, across the closing axis: both ways reach the faces
+    plus = qg.plan(pts, config=qg.PlannerConfig(approach_from=tuple(side)))
+    minus = qg.plan(pts, config=qg.PlannerConfig(approach_from=tuple(-2.0 * side)))  # any length
     assert plus.ok and minus.ok
-    assert plus.grasps.poses[0][0, 2] > 0.99 and minus.grasps.poses[0][0, 2] < -0.99
+    assert plus.grasps.poses[0][:3, 2] @ side > 0.99 and minus.grasps.poses[0][:3, 2] @ side < -0.99
     np.testing.assert_allclose(np.abs(plus.grasps.poses[0][:3, 0]), np.abs(minus.grasps.poses[0][:3, 0]), atol=1e-9)
+    np.testing.assert_allclose(np.abs(plus.grasps.poses[0][:3, 0]), np.abs(closing), atol=1e-9)
     with pytest.raises(qg.ConfigError, match="approach_from"):
         qg.PlannerConfig(approach_from=(0.0, 0.0, 0.0))
 

@@ -39,8 +39,9 @@ def test_voxel_size_depends_on_the_object_not_on_the_sample():
 NOISY = pytest.param(
     "noise",
     marks=pytest.mark.xfail(
-        reason="open: faces stay whole under 1.5 mm noise (noise-adaptive growing), but which face pair wins "
-        "depends on the noise (the 50 mm pair on 14 of 20 noisy samples, seed 3 picks the 60 mm pair)",
+        reason="open: faces stay whole under 1.5 mm noise (noise-adaptive growing), but the 50 and 60 mm "
+        "pairs tie within 1 mm of the ranking key (larger faces vs a wider grip), so the noise picks: "
+        "the clean box's 60 mm pair on 11 of 20 noisy samples (seeds 3-22)",
         strict=False,
     ),
 )

@@ -23,7 +23,6 @@ pytestmark = pytest.mark.ycb
 SEEDS = range(6)
 #: (object, gripper, support) -> why the spread exceeds 10 mm (measured, not yet fixed).
 SPREAD_OPEN = {
-    ("035_power_drill", "2f85", "auto"): "drill: body and handle grasps within the score band",
     ("035_power_drill", "3f-pinch", "auto"): "drill: body and handle grasps within the score band",
     ("035_power_drill", "3f-pinch", "none"): "drill: body and handle grasps within the score band",
     ("003_cracker_box", "2f85", "auto"): "60 mm sides: either end (127 mm), folded by the mirrors still 21 mm",
