@@ -312,7 +312,7 @@ def test_batch_killed_with_sigkill_and_resumed_ends_with_each_trial_once_and_the
     killed = tmp_path / "killed"
     env = {
         **os.environ,
-        "QG_FAKE_SLEEP": "0.4",
+        "QG_FAKE_SLEEP": "1.0",  # the batch must still be running when the kill lands, also on a loaded machine
         "PYTHONPATH": os.pathsep.join([str(REPO), str(HERE), os.environ.get("PYTHONPATH", "")]),
     }
     proc = subprocess.Popen(
@@ -363,7 +363,9 @@ def test_ctrl_c_stops_the_batch_cleanly_keeping_finished_trials(tmp_path: Path) 
     out = tmp_path / "b"
     env = {
         **os.environ,
-        "QG_FAKE_SLEEP": "0.5",
+        # Long enough that the batch is still running when the signal arrives on a loaded machine (with
+        # 0.5 s trials a CI run beside another job once saw the batch finish first).
+        "QG_FAKE_SLEEP": "1.5",
         "PYTHONPATH": os.pathsep.join([str(REPO), str(HERE), os.environ.get("PYTHONPATH", "")]),
     }
     proc = subprocess.Popen(
