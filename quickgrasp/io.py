@@ -14,7 +14,7 @@ import numpy.typing as npt
 from quickgrasp.checks import real_array
 from quickgrasp.errors import InputError
 from quickgrasp.fileio import atomic_write_bytes, check_input_path
-from quickgrasp.limits import MAX_FILE_BYTES
+from quickgrasp.limits import read_bounded
 
 __all__ = ["CloudFile", "load_cloud", "save_ply", "SUPPORTED_SUFFIXES", "MESH_SUFFIXES", "DEFAULT_MESH_POINTS"]
 
@@ -102,14 +102,7 @@ def load_cloud(path: str | Path, *, mesh_points: int = DEFAULT_MESH_POINTS) -> C
         raise InputError(f"mesh_points must be a positive integer, got {mesh_points!r}")
     path = check_input_path(path, what="cloud file")
     try:
-        size = path.stat().st_size
-        if size == 0:
-            raise InputError("the file is empty (0 bytes)")
-        if size > MAX_FILE_BYTES:
-            raise InputError(
-                f"the file is {size} bytes, more than the {MAX_FILE_BYTES} read; downsample the cloud first"
-            )
-        data = path.read_bytes()
+        data = read_bounded(path, "downsample the cloud first")
         reader = {
             ".ply": _read_ply,
             ".pcd": _read_pcd,

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from quickgrasp.errors import InputError
 
-__all__ = ["MAX_FILE_BYTES", "MAX_FILE_POINTS", "MAX_MESH_FACES", "check_count"]
+__all__ = ["MAX_FILE_BYTES", "MAX_FILE_POINTS", "MAX_MESH_FACES", "check_count", "read_bounded"]
 
 #: Largest cloud or mesh file read (the planner keeps 2,000 points of any cloud).
 MAX_FILE_BYTES = 1 << 30
@@ -24,3 +26,14 @@ def check_count(count: int, what: str, limit: int = MAX_FILE_POINTS) -> int:
             "downsample it first (the planner keeps 2000 points)"
         )
     return count
+
+
+def read_bounded(path: Path, fix: str) -> bytes:
+    """The bytes of ``path``; an InputError when it is empty or larger than :data:`MAX_FILE_BYTES`
+    (the message ends with ``fix``). OSError passes through for the caller to name the file."""
+    size = path.stat().st_size
+    if size == 0:
+        raise InputError("the file is empty (0 bytes)")
+    if size > MAX_FILE_BYTES:
+        raise InputError(f"the file is {size} bytes, more than the {MAX_FILE_BYTES} read; {fix}")
+    return path.read_bytes()

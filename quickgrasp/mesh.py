@@ -67,17 +67,12 @@ def load_mesh(path: str | Path) -> TriangleMesh:
             malformed (the message names the file and the problem), or holds no triangles.
     """
     from quickgrasp.fileio import check_input_path
-    from quickgrasp.limits import MAX_FILE_BYTES
+    from quickgrasp.limits import read_bounded
     from quickgrasp.meshfile import read_mesh
 
     path = check_input_path(path, what="mesh file")
     try:
-        size = path.stat().st_size
-        if size == 0:
-            raise InputError("the file is empty (0 bytes)")
-        if size > MAX_FILE_BYTES:
-            raise InputError(f"the file is {size} bytes, more than the {MAX_FILE_BYTES} read; simplify the mesh first")
-        vertices, faces = read_mesh(path.read_bytes(), path.suffix)
+        vertices, faces = read_mesh(read_bounded(path, "simplify the mesh first"), path.suffix)
     except InputError as exc:  # readers name the problem; add which file
         raise InputError(f"mesh file {path}: {exc}") from None
     except OSError as exc:

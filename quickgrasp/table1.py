@@ -300,29 +300,24 @@ def _ours(
             rel=_no_scores(tests),
         )
     assert plan0 is not None  # cfg.runs >= 1
-    if not plan0.ok:
-        return PlannerEntry(
-            plan_ms=float(np.median(times)),
-            plan_ms_runs=tuple(times),
-            status=plan0.status.value,
-            reason=plan0.reason,
-            contact_model=plan0.stats.get("contact_model"),
-            cost=variant.config.cost,
-            repeatable=None,
-            spread_m=None,
-            contacts=None,
-            rejections={k: int(v) for k, v in plan0.rejections.items()},
-            mm=_no_scores(tests),
-            rel=_no_scores(tests),
-        )
-    scores = score(tops[0])
-    return PlannerEntry(
+    planned = PlannerEntry(
         plan_ms=float(np.median(times)),
         plan_ms_runs=tuple(times),
         status=plan0.status.value,
         reason=plan0.reason,
         contact_model=plan0.stats.get("contact_model"),
         cost=variant.config.cost,
+        repeatable=None,
+        spread_m=None,
+        contacts=None,
+        mm=_no_scores(tests),
+        rel=_no_scores(tests),
+    )
+    if not plan0.ok:
+        return replace(planned, rejections={k: int(v) for k, v in plan0.rejections.items()})
+    scores = score(tops[0])
+    return replace(
+        planned,
         repeatable=len(tops) == cfg.runs and all(np.array_equal(t, tops[0]) for t in tops),
         spread_m=contact_spread(tops),
         contacts=_rows(tops[0]),
