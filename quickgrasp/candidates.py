@@ -291,6 +291,7 @@ def _ray_pairs(
     ok &= np.sum(nrm[far] * inward, axis=1) > 0  # faces the far pad
     width = np.linalg.norm(pts[far] - pts[seeds], axis=1)
     ok &= (width <= max_width) & (width >= max(min_width, 2 * step)) & (far != seeds)
+    on_patch = patches.labels[far] >= 0
     if level:
         # A far side broken into fragments below ``min_patch_points`` (a curved handle seen
         # level) still carries a pad where its nearest points form one surface facing the
@@ -300,9 +301,8 @@ def _ray_pairs(
         mean = nrm[nb].mean(axis=1)
         length = np.linalg.norm(mean, axis=1)
         facing = np.sum(mean * inward, axis=1) > length * math.cos(math.atan(config.friction))
-        ok &= (patches.labels[far] >= 0) | ((length >= LEVEL_FAR_AGREEMENT) & facing)
-    else:
-        ok &= patches.labels[far] >= 0
+        on_patch |= (length >= LEVEL_FAR_AGREEMENT) & facing
+    ok &= on_patch
     return np.column_stack([seeds[ok], far[ok]]).astype(np.int64)
 
 
