@@ -1,6 +1,8 @@
 /* Compiled kernels of the planner: the grid search of quickgrasp.spatial.PointIndex, the
- * non-negative least squares of quickgrasp.nnls and the spanning forest of
- * quickgrasp.graph. Each has a NumPy twin (used when this module is not built).
+ * non-negative least squares of quickgrasp.nnls, the spanning forest of quickgrasp.graph,
+ * the local PCA of quickgrasp.cloud (quickgrasp.sym3) and the region growing of
+ * quickgrasp.segment. Each has a NumPy (or plain Python) twin, used when this module is not
+ * built.
  *
  * Grid search.
  * The Python side builds the grid (points sorted by cell, a table of where each cell
@@ -18,6 +20,11 @@
 #include <string.h>
 
 #define MAX_DIM 3
+/* Region growing, as quickgrasp.segment's constants of the same names. */
+#define FIRST_FIT 4
+#define REFIT_GROWTH 1.25
+#define JACOBI_SWEEPS 32
+#define JACOBI_TOL 1e-32
 
 typedef struct {
     int dim;
@@ -87,10 +94,16 @@ static double sq_dist(const Grid *g, int64_t pos, const double *q) {
     return d2;
 }
 
-/* Keep the k smallest (d2, id) pairs, sorted ascending. */
-static void offer(double *bd, int64_t *bi, int k, double d2, int64_t id) {
-    if (d2 > bd[k - 1] || (d2 == bd[k - 1] && id >= bi[k - 1])) return;
-    int j = k - 1;
+/* The k nearest so far, nearest first (equal distances: the lower point number first), in
+ * bd, bi; *filled of the k slots hold points, the rest (inf, n). */
+static void offer(double *bd, int64_t *bi, int k, int *filled, double d2, int64_t id) {
+    int j;
+    if (*filled < k) {
+        j = (*filled)++;
+    } else {
+        if (d2 > bd[k - 1] || (d2 == bd[k - 1] && id >= bi[k - 1])) return;
+        j = k - 1;
+    }
     while (j > 0 && (bd[j - 1] > d2 || (bd[j - 1] == d2 && bi[j - 1] > id))) {
         bd[j] = bd[j - 1];
         bi[j] = bi[j - 1];
@@ -127,31 +140,108 @@ static int own_cell(const Grid *g, const double *q, int64_t *c) {
     return 1;
 }
 
-/* Visit every point in the cells within `rings` of cell c; call back on each. */
-#define FOR_BLOCK(g, c, rings, BODY)                                                    \
-    do {                                                                                \
-        int64_t off_[MAX_DIM], cur_[MAX_DIM];                                           \
-        int skip_ = 0;                                                                  \
-        for (int a_ = 0; a_ < (g)->dim; a_++) off_[a_] = -(rings);                      \
-        for (;;) {                                                                      \
-            int64_t key_ = 0;                                                           \
-            skip_ = 0;                                                                  \
-            for (int a_ = 0; a_ < (g)->dim; a_++) {                                     \
-                cur_[a_] = (c)[a_] + off_[a_];                                          \
-                if (cur_[a_] < 0 || cur_[a_] >= (g)->shape[a_]) { skip_ = 1; break; }   \
-                key_ += cur_[a_] * (g)->strides[a_];                                    \
-            }                                                                           \
-            if (!skip_) {                                                               \
-                int64_t s_, n_;                                                         \
-                cell_range((g), key_, &s_, &n_);                                        \
-                for (int64_t pos = s_; pos < s_ + n_; pos++) { BODY }                   \
-            }                                                                           \
-            int a_ = (g)->dim - 1;                                                      \
-            while (a_ >= 0 && off_[a_] == (rings)) { off_[a_] = -(rings); a_--; }       \
-            if (a_ < 0) break;                                                          \
-            off_[a_]++;                                                                 \
-        }                                                                               \
+/* The sorted positions [start, end) of the cells with numbers key_lo..key_hi (consecutive
+ * along the last axis, whose stride is 1: their points are consecutive in the sorted order). */
+static void run_range(const Grid *g, int64_t key_lo, int64_t key_hi, int64_t *start, int64_t *end) {
+    int64_t s, n;
+    cell_range(g, key_lo, &s, &n);
+    *start = s;
+    if (key_hi == key_lo) {
+        *end = s + n;
+        return;
+    }
+    cell_range(g, key_hi, &s, &n);
+    *end = s + n;
+}
+
+/* Visit every point in the cells within `rings` of cell c, a run of cells along the last
+ * axis at a time (in the order of the cell numbers); call back on each. */
+#define FOR_BLOCK(g, c, rings, BODY)                                                      \
+    do {                                                                                  \
+        int last_ = (g)->dim - 1;                                                         \
+        int64_t z0_ = (c)[last_] - (rings), z1_ = (c)[last_] + (rings);                   \
+        if (z0_ < 0) z0_ = 0;                                                             \
+        if (z1_ > (g)->shape[last_] - 1) z1_ = (g)->shape[last_] - 1;                     \
+        if (z0_ > z1_) break;                                                             \
+        int64_t off_[MAX_DIM];                                                            \
+        for (int a_ = 0; a_ < last_; a_++) off_[a_] = -(rings);                           \
+        for (;;) {                                                                        \
+            int64_t key_ = 0;                                                             \
+            int skip_ = 0;                                                                \
+            for (int a_ = 0; a_ < last_; a_++) {                                          \
+                int64_t cur_ = (c)[a_] + off_[a_];                                        \
+                if (cur_ < 0 || cur_ >= (g)->shape[a_]) { skip_ = 1; break; }             \
+                key_ += cur_ * (g)->strides[a_];                                          \
+            }                                                                             \
+            if (!skip_) {                                                                 \
+                int64_t s_, e_;                                                           \
+                run_range((g), key_ + z0_, key_ + z1_, &s_, &e_);                         \
+                for (int64_t pos = s_; pos < e_; pos++) { BODY }                          \
+            }                                                                             \
+            int a_ = last_ - 1;                                                           \
+            while (a_ >= 0 && off_[a_] == (rings)) { off_[a_] = -(rings); a_--; }         \
+            if (a_ < 0) break;                                                            \
+            off_[a_]++;                                                                   \
+        }                                                                                 \
     } while (0)
+
+/* A run's box lies at least this many cell edges nearer than computed (cell bounds from lo + i * cell
+ * may round differently from the floor((x - lo) / cell) that placed the points): pruning stays exact. */
+#define GAP_SLACK 1e-9
+
+/* The k nearest of q with d^2 < bound2 among the cells within `rings` of cell c, kept in bd, bi
+ * (offer's order; *filled as there). The runs along the last axis go own run first, then the others; a run whose
+ * box is farther than the k-th found so far is skipped (the same answer, fewer points visited). */
+static void scan_nearest(const Grid *g, const int64_t *c, int rings, const double *q, double bound2, int k,
+                         double *bd, int64_t *bi, int *filled) {
+    int last = g->dim - 1;
+    int64_t z0 = c[last] - rings, z1 = c[last] + rings;
+    if (z0 < 0) z0 = 0;
+    if (z1 > g->shape[last] - 1) z1 = g->shape[last] - 1;
+    if (z0 > z1) return;
+    for (int pass = 0; pass < 2; pass++) {
+        int64_t off[MAX_DIM];
+        for (int a = 0; a < last; a++) off[a] = pass == 0 ? 0 : -rings;
+        for (;;) {
+            int center = 1;
+            for (int a = 0; a < last; a++) center &= off[a] == 0;
+            if (pass == 0 || !center) {
+                int64_t key = 0;
+                int skip = 0;
+                double gap2 = 0.0;
+                for (int a = 0; a < last && !skip; a++) {
+                    int64_t cur = c[a] + off[a];
+                    if (cur < 0 || cur >= g->shape[a]) {
+                        skip = 1;
+                        break;
+                    }
+                    key += cur * g->strides[a];
+                    double gap = 0.0;
+                    if (off[a] < 0) gap = q[a] - (g->lo[a] + (double)(cur + 1) * g->cell);
+                    else if (off[a] > 0) gap = (g->lo[a] + (double)cur * g->cell) - q[a];
+                    gap -= GAP_SLACK * g->cell;
+                    if (gap > 0.0) gap2 += gap * gap;
+                }
+                if (!skip && gap2 < bound2 && !(gap2 > bd[k - 1])) {
+                    int64_t start, end;
+                    run_range(g, key + z0, key + z1, &start, &end);
+                    for (int64_t pos = start; pos < end; pos++) {
+                        double d2 = sq_dist(g, pos, q);
+                        if (d2 < bound2) offer(bd, bi, k, filled, d2, g->order[pos]);
+                    }
+                }
+            }
+            if (pass == 0) break;
+            int a = last - 1;
+            while (a >= 0 && off[a] == rings) {
+                off[a] = -rings;
+                a--;
+            }
+            if (a < 0) break;
+            off[a]++;
+        }
+    }
+}
 
 static int parse_grid(PyObject *const *args, Grid *g, Buf *bufs) {
     /* args: coords, order, lo, cell, shape, strides, starts|None, sorted_key, dim, n */
@@ -228,15 +318,13 @@ static PyObject *knn(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     for (Py_ssize_t row = 0; row < m; row++) {
         const double *q = qs + row * g.dim;
         int64_t c[MAX_DIM];
-        int settled = 0;
+        int settled = 0, filled = 0;
         clear_row(best_d, best_i, k, g.n);
         if (own_cell(&g, q, c)) {
             for (int rings = 1; rings <= max_rings && !settled; rings++) {
                 clear_row(best_d, best_i, k, g.n);
-                FOR_BLOCK(&g, c, rings, {
-                    double d2 = sq_dist(&g, pos, q);
-                    if (d2 < bound2) offer(best_d, best_i, k, d2, g.order[pos]);
-                });
+                filled = 0;
+                scan_nearest(&g, c, rings, q, bound2, k, best_d, best_i, &filled);
                 /* Nothing outside the block is nearer than rings cell edges. */
                 double reach = rings * g.cell;
                 double kth = best_d[k - 1] < bound2 ? sqrt(best_d[k - 1]) : bound;
@@ -245,9 +333,10 @@ static PyObject *knn(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
         }
         if (!settled) {
             clear_row(best_d, best_i, k, g.n);
+            filled = 0;
             for (int64_t pos = 0; pos < g.n; pos++) {
                 double d2 = sq_dist(&g, pos, q);
-                if (d2 < bound2) offer(best_d, best_i, k, d2, g.order[pos]);
+                if (d2 < bound2) offer(best_d, best_i, k, &filled, d2, g.order[pos]);
             }
         }
         write_row(best_d, best_i, k, bound2, g.n, dist + row * k, index + row * k);
@@ -302,6 +391,7 @@ static PyObject *knn_brute(PyObject *self, PyObject *const *args, Py_ssize_t nar
     Py_BEGIN_ALLOW_THREADS
     for (Py_ssize_t row = 0; row < m; row++) {
         const double *q = qs + row * dim;
+        int filled = 0;
         clear_row(best_d, best_i, k, n);
         for (int64_t i = 0; i < n; i++) {
             double d2 = 0.0;
@@ -309,7 +399,7 @@ static PyObject *knn_brute(PyObject *self, PyObject *const *args, Py_ssize_t nar
                 double d = pts[i * dim + a] - q[a];
                 d2 += d * d;
             }
-            if (d2 < bound2) offer(best_d, best_i, k, d2, i);
+            if (d2 < bound2) offer(best_d, best_i, k, &filled, d2, i);
         }
         write_row(best_d, best_i, k, bound2, n, dist + row * k, index + row * k);
     }
@@ -637,12 +727,270 @@ done:
     return result;
 }
 
+
+/* ---- Region growing (quickgrasp.segment) ------------------------------------------------
+ * The loop of segment._grow_python, step for step and operation for operation (its twin in
+ * plain Python floats, which are IEEE doubles without fused multiply-adds, like this file):
+ * the same regions, bit for bit. */
+
+/* One Jacobi rotation of the symmetric a (and of the eigenvector columns v) that zeroes a[p][q]. */
+static void jacobi_rotate(double a[3][3], double v[3][3], int p, int q) {
+    double apq = a[p][q];
+    if (apq == 0.0) return;
+    double theta = (a[q][q] - a[p][p]) / (2.0 * apq);
+    double t = 1.0 / (fabs(theta) + sqrt(theta * theta + 1.0));
+    if (theta < 0.0) t = -t;
+    double c = 1.0 / sqrt(t * t + 1.0);
+    double s = t * c;
+    for (int r = 0; r < 3; r++) {
+        if (r == p || r == q) continue;
+        double arp = a[r][p], arq = a[r][q];
+        a[r][p] = a[p][r] = c * arp - s * arq;
+        a[r][q] = a[q][r] = s * arp + c * arq;
+    }
+    a[p][p] = a[p][p] - t * apq;
+    a[q][q] = a[q][q] + t * apq;
+    a[p][q] = a[q][p] = 0.0;
+    for (int r = 0; r < 3; r++) {
+        double vrp = v[r][p], vrq = v[r][q];
+        v[r][p] = c * vrp - s * vrq;
+        v[r][q] = s * vrp + c * vrq;
+    }
+}
+
+/* Eigenvalues (the diagonal of a, in no order) and eigenvectors (the columns of v) of a
+ * symmetric 3x3 matrix: cyclic Jacobi until the off-diagonal part is below 1e-16 of the
+ * diagonal's norm. */
+static void jacobi3(double a[3][3], double v[3][3]) {
+    for (int r = 0; r < 3; r++)
+        for (int c = 0; c < 3; c++) v[r][c] = r == c ? 1.0 : 0.0;
+    for (int sweep = 0; sweep < JACOBI_SWEEPS; sweep++) {
+        double off = a[0][1] * a[0][1] + a[0][2] * a[0][2] + a[1][2] * a[1][2];
+        double diag = a[0][0] * a[0][0] + a[1][1] * a[1][1] + a[2][2] * a[2][2];
+        if (off <= JACOBI_TOL * diag) break;
+        jacobi_rotate(a, v, 0, 1);
+        jacobi_rotate(a, v, 0, 2);
+        jacobi_rotate(a, v, 1, 2);
+    }
+}
+
+/* The column of the least eigenvalue (equal ones: the lower column). */
+static int least_of(double a[3][3]) {
+    int j = 0;
+    if (a[1][1] < a[j][j]) j = 1;
+    if (a[2][2] < a[j][j]) j = 2;
+    return j;
+}
+
+/* The unit eigenvector of the least eigenvalue of a symmetric 3x3 matrix. */
+static void least_axis(double xx, double xy, double xz, double yy, double yz, double zz, double out[3]) {
+    double a[3][3] = {{xx, xy, xz}, {xy, yy, yz}, {xz, yz, zz}};
+    double v[3][3];
+    jacobi3(a, v);
+    int j = least_of(a);
+    for (int r = 0; r < 3; r++) out[r] = v[r][j];
+}
+
+/* local_pca(points (n, 3), neighbors (n, width), k, normals_out (n, 3), curvature_out (n,))
+ * Per point, over its first k neighbours: the covariance (mean and products summed in neighbour
+ * order), its least axis (the unoriented normal) and the surface variation lambda_0 / (lambda_0 +
+ * lambda_1 + lambda_2), eigenvalues clipped at 0 and added least first (0 when all are 0). */
+static PyObject *local_pca(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "local_pca takes 5 arguments");
+        return NULL;
+    }
+    Buf bufs[4];
+    memset(bufs, 0, sizeof(bufs));
+    PyObject *result = NULL;
+    int k = (int)PyLong_AsLong(args[2]);
+    if (PyErr_Occurred()) goto done;
+    if (get(args[0], &bufs[0], 8, -1, 0, "points") < 0) goto done;
+    Py_ssize_t n = bufs[0].view.len / 24;
+    if (get(args[1], &bufs[1], 8, -1, 0, "neighbors") < 0) goto done;
+    Py_ssize_t width = n > 0 ? bufs[1].view.len / (8 * n) : 0;
+    if (k < 1 || (n > 0 && (k > width || bufs[1].view.len != 8 * n * width))) {
+        PyErr_SetString(PyExc_ValueError, "local_pca: neighbors must be (n, width) with 1 <= k <= width");
+        goto done;
+    }
+    if (get(args[3], &bufs[2], 8, 3 * n, 1, "normals_out") < 0) goto done;
+    if (get(args[4], &bufs[3], 8, n, 1, "curvature_out") < 0) goto done;
+    const double *pts = bufs[0].view.buf;
+    const int64_t *nb = bufs[1].view.buf;
+    double *normals = bufs[2].view.buf, *curv = bufs[3].view.buf;
+    for (Py_ssize_t i = 0; i < n * width; i++) {
+        if (nb[i] < 0 || nb[i] >= n) {
+            PyErr_SetString(PyExc_ValueError, "local_pca: neighbour number out of range");
+            goto done;
+        }
+    }
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < n; i++) {
+        const int64_t *row = nb + i * width;
+        double mx = 0.0, my = 0.0, mz = 0.0;
+        for (int j = 0; j < k; j++) {
+            mx += pts[3 * row[j]];
+            my += pts[3 * row[j] + 1];
+            mz += pts[3 * row[j] + 2];
+        }
+        mx /= k;
+        my /= k;
+        mz /= k;
+        double xx = 0.0, xy = 0.0, xz = 0.0, yy = 0.0, yz = 0.0, zz = 0.0;
+        for (int j = 0; j < k; j++) {
+            double dx = pts[3 * row[j]] - mx, dy = pts[3 * row[j] + 1] - my, dz = pts[3 * row[j] + 2] - mz;
+            xx += dx * dx;
+            xy += dx * dy;
+            xz += dx * dz;
+            yy += dy * dy;
+            yz += dy * dz;
+            zz += dz * dz;
+        }
+        double a[3][3] = {{xx / k, xy / k, xz / k}, {xy / k, yy / k, yz / k}, {xz / k, yz / k, zz / k}};
+        double v[3][3];
+        jacobi3(a, v);
+        int j0 = least_of(a);
+        for (int r = 0; r < 3; r++) normals[3 * i + r] = v[r][j0];
+        double e0 = a[j0][j0] > 0.0 ? a[j0][j0] : 0.0;
+        double total = e0;
+        for (int r = 0; r < 3; r++) {
+            if (r == j0) continue;
+            total += a[r][r] > 0.0 ? a[r][r] : 0.0;
+        }
+        curv[i] = total > 0.0 ? e0 / total : 0.0;
+    }
+    Py_END_ALLOW_THREADS
+    result = Py_None;
+    Py_INCREF(result);
+done:
+    for (int i = 0; i < 4; i++) release(&bufs[i]);
+    return result;
+}
+
+/* grow_regions(points (n, 3), normals (n, 3), indptr (n + 1,), indices (E,), grows (n,) uint8,
+ *              order (n,), tol, region_out (n,)) -> number of regions */
+static PyObject *grow_regions(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError, "grow_regions takes 8 arguments");
+        return NULL;
+    }
+    Buf bufs[7];
+    memset(bufs, 0, sizeof(bufs));
+    PyObject *result = NULL;
+    int64_t *queue = NULL;
+    uint8_t *available = NULL;
+    double tol = PyFloat_AsDouble(args[6]);
+    if (PyErr_Occurred()) goto done;
+    if (get(args[0], &bufs[0], 8, -1, 0, "points") < 0) goto done;
+    Py_ssize_t n = bufs[0].view.len / 24;
+    if (get(args[1], &bufs[1], 8, 3 * n, 0, "normals") < 0) goto done;
+    if (get(args[2], &bufs[2], 8, n + 1, 0, "indptr") < 0) goto done;
+    if (get(args[3], &bufs[3], 8, -1, 0, "indices") < 0) goto done;
+    if (get(args[4], &bufs[4], 1, n, 0, "grows") < 0) goto done;
+    if (get(args[5], &bufs[5], 8, n, 0, "order") < 0) goto done;
+    if (get(args[7], &bufs[6], 8, n, 1, "region_out") < 0) goto done;
+    const double *pts = bufs[0].view.buf, *nrm = bufs[1].view.buf;
+    const int64_t *indptr = bufs[2].view.buf, *indices = bufs[3].view.buf, *order = bufs[5].view.buf;
+    const uint8_t *grows = bufs[4].view.buf;
+    int64_t *region = bufs[6].view.buf;
+    Py_ssize_t e = bufs[3].view.len / 8;
+    if (n > 0 && (indptr[0] != 0 || indptr[n] != e)) {
+        PyErr_SetString(PyExc_ValueError, "grow_regions: indptr must run from 0 to len(indices)");
+        goto done;
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        if (indptr[i] > indptr[i + 1] || order[i] < 0 || order[i] >= n) {
+            PyErr_SetString(PyExc_ValueError, "grow_regions: indptr must not decrease, order must hold point numbers");
+            goto done;
+        }
+    }
+    for (Py_ssize_t i = 0; i < e; i++) {
+        if (indices[i] < 0 || indices[i] >= n) {
+            PyErr_SetString(PyExc_ValueError, "grow_regions: neighbour number out of range");
+            goto done;
+        }
+    }
+    queue = malloc(sizeof(int64_t) * (size_t)(n > 0 ? n : 1));
+    available = malloc((size_t)(n > 0 ? n : 1));
+    if (!queue || !available) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    int64_t regions = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < n; i++) available[i] = 1;
+    for (Py_ssize_t o = 0; o < n; o++) {
+        int64_t seed = order[o];
+        if (!available[seed]) continue;
+        available[seed] = 0;
+        region[seed] = regions;
+        int64_t size = 1;
+        /* The running plane: sums of the members' offsets from the seed (the seed adds 0). */
+        double ox = pts[3 * seed], oy = pts[3 * seed + 1], oz = pts[3 * seed + 2];
+        double sx = 0.0, sy = 0.0, sz = 0.0, sxx = 0.0, sxy = 0.0, sxz = 0.0, syy = 0.0, syz = 0.0, szz = 0.0;
+        double cx = ox, cy = oy, cz = oz;
+        double nx = nrm[3 * seed], ny = nrm[3 * seed + 1], nz = nrm[3 * seed + 2];
+        int64_t next_fit = FIRST_FIT;
+        int64_t head = 0, tail = 0;
+        queue[tail++] = seed;
+        while (head < tail) {
+            int64_t cur = queue[head++];
+            for (int64_t j = indptr[cur]; j < indptr[cur + 1]; j++) {
+                int64_t nb = indices[j];
+                if (!available[nb]) continue;
+                double px = pts[3 * nb], py = pts[3 * nb + 1], pz = pts[3 * nb + 2];
+                if (fabs((px - cx) * nx + (py - cy) * ny + (pz - cz) * nz) > tol) continue;
+                available[nb] = 0;
+                region[nb] = regions;
+                size++;
+                double dx = px - ox, dy = py - oy, dz = pz - oz;
+                sx += dx;
+                sy += dy;
+                sz += dz;
+                sxx += dx * dx;
+                sxy += dx * dy;
+                sxz += dx * dz;
+                syy += dy * dy;
+                syz += dy * dz;
+                szz += dz * dz;
+                if (grows[nb]) queue[tail++] = nb;
+            }
+            if (size >= next_fit) {
+                double m = (double)size;
+                double mx = sx / m, my = sy / m, mz = sz / m;
+                double axis[3];
+                least_axis(sxx / m - mx * mx, sxy / m - mx * my, sxz / m - mx * mz, syy / m - my * my,
+                           syz / m - my * mz, szz / m - mz * mz, axis);
+                cx = ox + mx;
+                cy = oy + my;
+                cz = oz + mz;
+                nx = axis[0];
+                ny = axis[1];
+                nz = axis[2];
+                next_fit = (int64_t)((double)size * REFIT_GROWTH) + 1;
+            }
+        }
+        regions++;
+    }
+    Py_END_ALLOW_THREADS
+    result = PyLong_FromLongLong(regions);
+done:
+    free(queue);
+    free(available);
+    for (int i = 0; i < 7; i++) release(&bufs[i]);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"knn", (PyCFunction)(void (*)(void))knn, METH_FASTCALL, "Exact k nearest neighbours on a grid."},
     {"knn_brute", (PyCFunction)(void (*)(void))knn_brute, METH_FASTCALL, "Exact k nearest neighbours, brute force."},
     {"ball", (PyCFunction)(void (*)(void))ball, METH_FASTCALL, "Points within a radius on a grid."},
     {"spanning_signs", (PyCFunction)(void (*)(void))spanning_signs, METH_FASTCALL, "Spanning forest with signs."},
     {"nnls", (PyCFunction)(void (*)(void))nnls, METH_FASTCALL, "Non-negative least squares, a stack of problems."},
+    {"local_pca", (PyCFunction)(void (*)(void))local_pca, METH_FASTCALL, "Normals and curvature by local PCA."},
+    {"grow_regions", (PyCFunction)(void (*)(void))grow_regions, METH_FASTCALL, "Region growing on a k-NN graph."},
     {NULL, NULL, 0, NULL},
 };
 

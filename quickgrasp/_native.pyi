@@ -1,4 +1,5 @@
-"""Types of the compiled kernels (quickgrasp/_native.c); callers: quickgrasp.spatial, quickgrasp.nnls."""
+"""Types of the compiled kernels (quickgrasp/_native.c); callers: quickgrasp.spatial, quickgrasp.nnls,
+quickgrasp.graph, quickgrasp.cloud, quickgrasp.segment."""
 
 import numpy as np
 
@@ -56,4 +57,17 @@ def spanning_signs(
     root_out: np.ndarray,
     parity_out: np.ndarray,
     tree_out: np.ndarray,
+) -> int: ...
+def local_pca(
+    points: np.ndarray, neighbors: np.ndarray, k: int, normals_out: np.ndarray, curvature_out: np.ndarray
+) -> None: ...
+def grow_regions(
+    points: np.ndarray,
+    normals: np.ndarray,
+    indptr: np.ndarray,
+    indices: np.ndarray,
+    grows: np.ndarray,
+    order: np.ndarray,
+    tol: float,
+    region_out: np.ndarray,
 ) -> int: ...

@@ -12,7 +12,9 @@ from quickgrasp.checks import real_array
 from quickgrasp.config import PlannerConfig
 from quickgrasp.errors import ConfigTypeError, InputError
 from quickgrasp.graph import spanning_signs
+from quickgrasp.native import NATIVE
 from quickgrasp.spatial import PointIndex
+from quickgrasp.sym3 import local_pca
 from quickgrasp.voxel import dilate, fill_holes, voxel_downsample  # the one voxel averaging; re-exported
 
 __all__ = ["Cloud", "prepare_cloud", "voxel_downsample", "grid_frame", "voxel_for"]
@@ -211,19 +213,20 @@ def voxel_for(points: np.ndarray, config: PlannerConfig) -> float:
 
 
 def _pca(points: np.ndarray, neighbors: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """Local PCA over the k nearest neighbours: (N, 3) normals (unoriented) and (N,) curvature.
+    """Local PCA over the k nearest neighbours: (N, 3) normals (unoriented) and (N,) curvature
+    (:func:`quickgrasp.sym3.local_pca`, compiled when the package was built with a compiler: the same bits).
 
     Args:
         neighbors: (N, >= k) neighbour indices sorted by distance (the point itself first).
     """
-    nb = points[neighbors[:, :k]]  # (N, k, 3)
-    centred = nb - nb.mean(axis=1, keepdims=True)
-    cov = np.swapaxes(centred, 1, 2) @ centred / k
-    evals, evecs = np.linalg.eigh(cov)  # ascending
-    evals = np.maximum(evals, 0.0)
-    total = evals.sum(axis=1)
-    curvature = np.where(total > 0, evals[:, 0] / np.where(total > 0, total, 1.0), 0.0)
-    return evecs[:, :, 0], curvature
+    if NATIVE is None:
+        return local_pca(points, neighbors, k)
+    normals = np.empty((len(points), 3))
+    curvature = np.empty(len(points))
+    NATIVE.local_pca(
+        np.ascontiguousarray(points), np.ascontiguousarray(neighbors, dtype=np.int64), k, normals, curvature
+    )
+    return normals, curvature
 
 
 def _orient(

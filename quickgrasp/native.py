@@ -1,9 +1,11 @@
 """The planner's compiled kernels, if this build has them.
 
 ``quickgrasp/_native.c`` (the grid search of :mod:`quickgrasp.spatial`, the NNLS of
-:mod:`quickgrasp.nnls`, the spanning forest of :mod:`quickgrasp.graph`) is an optional C
+:mod:`quickgrasp.nnls`, the spanning forest of :mod:`quickgrasp.graph`, the local PCA of
+:mod:`quickgrasp.cloud` and the region growing of :mod:`quickgrasp.segment`) is an optional C
 extension: a machine without a C compiler still installs the package, and those modules
-run their NumPy twins instead (see each for how their answers compare). :data:`NATIVE` is the extension module, or None.
+run their twins instead (see each for how their answers compare). :data:`NATIVE` is the
+extension module, or None.
 """
 
 from __future__ import annotations

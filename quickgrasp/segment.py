@@ -9,6 +9,8 @@ import numpy as np
 
 from quickgrasp.cloud import Cloud
 from quickgrasp.config import PlannerConfig
+from quickgrasp.native import NATIVE
+from quickgrasp.sym3 import least_axis
 
 __all__ = ["Patches", "soft_region_growing", "surface_noise"]
 
@@ -97,6 +99,120 @@ def surface_noise(cloud: Cloud) -> tuple[float, float]:
     return noise, noise * noise / max(total, 1e-30)
 
 
+#: The running plane of a growing region is first fitted at this many points, then refitted
+#: whenever the region grew by REFIT_GROWTH since (a handful of fits per region).
+FIRST_FIT = 4
+REFIT_GROWTH = 1.25
+
+
+def _grow_python(
+    points: np.ndarray,
+    normals: np.ndarray,
+    indptr: np.ndarray,
+    indices: np.ndarray,
+    grows: np.ndarray,
+    order: np.ndarray,
+    tol: float,
+) -> tuple[np.ndarray, int]:
+    """:func:`grow_regions` in plain Python floats (IEEE doubles, no fused multiply-adds: the
+    compiled loop's arithmetic, so the same regions bit for bit). Lists, not arrays: indexing a
+    list element by element is ~3x faster."""
+    n = len(points)
+    px, py, pz = points[:, 0].tolist(), points[:, 1].tolist(), points[:, 2].tolist()
+    nrm = normals.tolist()
+    starts, flat, grow = indptr.tolist(), indices.tolist(), grows.tolist()
+    available = [True] * n
+    region = [0] * n
+    count = 0
+    for seed in order.tolist():
+        if not available[seed]:
+            continue
+        available[seed] = False
+        region[seed] = count
+        size = 1
+        # The running plane: sums of the members' offsets from the seed (the seed adds 0).
+        ox, oy, oz = px[seed], py[seed], pz[seed]
+        sx = sy = sz = sxx = sxy = sxz = syy = syz = szz = 0.0
+        cx, cy, cz = ox, oy, oz
+        nx, ny, nz = nrm[seed]
+        next_fit = FIRST_FIT
+        queue = [seed]
+        head = 0
+        while head < len(queue):
+            cur = queue[head]
+            head += 1
+            for nb in flat[starts[cur] : starts[cur + 1]]:
+                if not available[nb]:
+                    continue
+                x, y, z = px[nb], py[nb], pz[nb]
+                if abs((x - cx) * nx + (y - cy) * ny + (z - cz) * nz) > tol:
+                    continue
+                available[nb] = False
+                region[nb] = count
+                size += 1
+                dx, dy, dz = x - ox, y - oy, z - oz
+                sx += dx
+                sy += dy
+                sz += dz
+                sxx += dx * dx
+                sxy += dx * dy
+                sxz += dx * dz
+                syy += dy * dy
+                syz += dy * dz
+                szz += dz * dz
+                if grow[nb]:
+                    queue.append(nb)
+            if size >= next_fit:
+                m = float(size)
+                mx, my, mz = sx / m, sy / m, sz / m
+                nx, ny, nz = least_axis(
+                    sxx / m - mx * mx,
+                    sxy / m - mx * my,
+                    sxz / m - mx * mz,
+                    syy / m - my * my,
+                    syz / m - my * mz,
+                    szz / m - mz * mz,
+                )
+                cx, cy, cz = ox + mx, oy + my, oz + mz
+                next_fit = int(size * REFIT_GROWTH) + 1
+        count += 1
+    return np.asarray(region, dtype=np.int64), count
+
+
+def grow_regions(
+    points: np.ndarray,
+    normals: np.ndarray,
+    indptr: np.ndarray,
+    indices: np.ndarray,
+    grows: np.ndarray,
+    order: np.ndarray,
+    tol: float,
+) -> tuple[np.ndarray, int]:
+    """The growing loop of :func:`soft_region_growing`: inherently sequential (each acceptance
+    changes what is available), compiled when the package was built with a compiler.
+
+    Each point of ``order`` that no region took yet seeds one; a neighbour (``indices[indptr[i]:
+    indptr[i + 1]]`` of point ``i``, in that order) joins when no region took it and it lies
+    within ``tol`` of the region's running least-squares plane (refitted at ``FIRST_FIT``
+    points, then whenever the region grew by ``REFIT_GROWTH``); it grows the region further
+    when ``grows`` says so. Every neighbour that joins leaves the available set.
+
+    Returns:
+        (N,) region number of each point (regions numbered in seeding order) and the number of regions.
+    """
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    normals = np.ascontiguousarray(normals, dtype=np.float64)
+    indptr = np.ascontiguousarray(indptr, dtype=np.int64)
+    indices = np.ascontiguousarray(indices, dtype=np.int64)
+    grows = np.ascontiguousarray(grows, dtype=np.uint8)
+    order = np.ascontiguousarray(order, dtype=np.int64)
+    if NATIVE is None:
+        return _grow_python(points, normals, indptr, indices, grows.astype(bool), order, float(tol))
+    region = np.empty(len(points), dtype=np.int64)
+    count = NATIVE.grow_regions(points, normals, indptr, indices, grows, order, float(tol), region)
+    return region, int(count)
+
+
 def soft_region_growing(cloud: Cloud, config: PlannerConfig = PlannerConfig()) -> Patches:
     """Segment ``cloud`` into planar patches, deterministically.
 
@@ -124,53 +240,29 @@ def soft_region_growing(cloud: Cloud, config: PlannerConfig = PlannerConfig()) -
     cos_ok = np.sum(cloud.normals[:, None, :] * cloud.normals[idx], axis=2) >= math.cos(
         math.radians(config.angle_threshold)
     )
-    # The growing loop below is inherently sequential (each acceptance changes what is available) and
-    # touches one point at a time, so it runs on plain Python lists and floats: indexing a list is ~3x
-    # faster than indexing a NumPy array element by element (measured here). Keep it so for speed.
-    neighbours = [row[ok].tolist() for row, ok in zip(idx, cos_ok)]
     noise, noise_curvature = surface_noise(cloud)
     tol = config.plane_tolerance
     c_th = config.curvature_threshold
     if NOISE_FACTOR * noise > tol:  # a noisy cloud: both thresholds follow the noise
         tol = NOISE_FACTOR * noise
         c_th = max(c_th, NOISE_CURVATURE_FACTOR * noise_curvature)
-    grows = (cloud.curvature < c_th).tolist()
-    px, py, pz = pts[:, 0].tolist(), pts[:, 1].tolist(), pts[:, 2].tolist()
-    available = [True] * n
-    order = np.lexsort((np.arange(n), cloud.curvature)).tolist()  # curvature, then index
-    regions: list[list[int]] = []
-    for seed in order:
-        if not available[seed]:
-            continue
-        available[seed] = False
-        region = [seed]
-        # Running plane: refit whenever the region grew by a quarter since the last fit.
-        cx, cy, cz = px[seed], py[seed], pz[seed]
-        nx, ny, nz = (float(v) for v in cloud.normals[seed])
-        next_fit = 4
-        queue = [seed]
-        head = 0
-        while head < len(queue):
-            cur = queue[head]
-            head += 1
-            for nb in neighbours[cur]:
-                if not available[nb]:
-                    continue
-                if abs((px[nb] - cx) * nx + (py[nb] - cy) * ny + (pz[nb] - cz) * nz) > tol:
-                    continue
-                available[nb] = False
-                region.append(nb)
-                if grows[nb]:
-                    queue.append(nb)
-            if len(region) >= next_fit:
-                c, normal, _ = _fit_plane(pts[region])
-                cx, cy, cz = float(c[0]), float(c[1]), float(c[2])
-                nx, ny, nz = float(normal[0]), float(normal[1]), float(normal[2])
-                next_fit = int(len(region) * 1.25) + 1
-        regions.append(region)
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(cos_ok.sum(axis=1), out=indptr[1:])
+    region_of, count = grow_regions(
+        pts,
+        cloud.normals,
+        indptr,
+        idx[cos_ok],
+        cloud.curvature < c_th,
+        np.lexsort((np.arange(n), cloud.curvature)),  # curvature, then index
+        tol,
+    )
+    sizes = np.bincount(region_of, minlength=count)
+    by_region = np.argsort(region_of, kind="stable")  # each region's points, ascending
+    members_of = np.split(by_region, np.cumsum(sizes)[:-1])
+    kept = [members_of[r] for r in np.flatnonzero(sizes >= config.min_patch_points)]
 
     labels = np.full(n, -1, dtype=np.int64)
-    kept = [np.sort(np.asarray(r, dtype=np.int64)) for r in regions if len(r) >= config.min_patch_points]
     centroids, normals, residuals = [], [], []
     for i, members in enumerate(kept):
         labels[members] = i

@@ -26,11 +26,11 @@ from quickgrasp.voxel import dilate, fill_holes
 
 
 def _cases(count: int, seed: int = 0):
-    """Random clouds in 2-D and 3-D, every fourth on a lattice (many exact ties), with
+    """Random clouds in 1-D, 2-D and 3-D, every fourth on a lattice (many exact ties), with
     queries near the points and anywhere in the box, and random k and bounds."""
     rng = np.random.default_rng(seed)
     for t in range(count):
-        d = int(rng.choice([2, 3]))
+        d = int(rng.choice([1, 2, 3]))
         n = int(rng.integers(1, 2500))
         m = int(rng.integers(1, 300))
         pts = rng.random((n, d)) * rng.uniform(0.01, 1.0)
@@ -239,3 +239,81 @@ def test_compiled_spanning_forest_is_the_numpy_one(monkeypatch):
             members = np.flatnonzero(root_n == r)
             assert len(np.unique(root_c[members])) == 1
             assert np.array_equal(parity_c[members] * parity_c[members[0]], parity_n[members] * parity_n[members[0]])
+
+
+def _symmetric(rng: np.random.Generator, count: int) -> np.ndarray:
+    """Random symmetric 3x3 matrices: general, nearly planar covariances (one eigenvalue 1e-8 of
+    the others), exactly repeated eigenvalues and diagonal ones."""
+    q, _ = np.linalg.qr(rng.normal(size=(count, 3, 3)))
+    ev = rng.random((count, 3))
+    ev[count // 4 : count // 2, 0] *= 1e-8
+    ev[count // 2 : 3 * count // 4, 1] = ev[count // 2 : 3 * count // 4, 2]
+    a = q @ (ev[:, :, None] * np.swapaxes(q, 1, 2))
+    a[3 * count // 4 :] = ev[3 * count // 4 :, :, None] * np.eye(3)
+    return 0.5 * (a + np.swapaxes(a, 1, 2))
+
+
+def test_least_axis_is_the_least_eigenvector():
+    """Jacobi's least axis: a unit vector v with A v = l_min v to round-off, l_min being LAPACK's
+    least eigenvalue (also where two eigenvalues are equal or one is 1e-8 of the others)."""
+    from quickgrasp.sym3 import least_axis
+
+    for a in _symmetric(np.random.default_rng(11), 400):
+        v = np.array(least_axis(a[0, 0], a[0, 1], a[0, 2], a[1, 1], a[1, 2], a[2, 2]))
+        least = np.linalg.eigvalsh(a)[0]
+        assert abs(np.linalg.norm(v) - 1.0) < 1e-14
+        assert np.linalg.norm(a @ v - least * v) < 1e-14 * max(1.0, np.abs(a).max())
+
+
+def test_local_pca_compiled_and_numpy_give_the_same_bits_and_lapacks_answer():
+    """Normals and curvature of every neighbourhood: the compiled and NumPy paths agree bit for bit,
+    and with LAPACK's eigh to round-off (normal within 1e-7 rad, curvature to 1e-12), on a box's
+    faces, edges and corners, a noisy ball and random neighbourhoods."""
+    from quickgrasp import shapes
+    from quickgrasp.native import NATIVE
+    from quickgrasp.sym3 import local_pca
+
+    rng = np.random.default_rng(12)
+    clouds = [
+        shapes.box((0.05, 0.08, 0.12), n=3000, rng=rng).points,
+        shapes.sphere(0.04, n=3000, noise=0.001, rng=rng).points,
+        rng.random((500, 3)),
+    ]
+    for pts in clouds:
+        _, nbrs = cKDTree(pts).query(pts, k=16)
+        nbrs = np.ascontiguousarray(nbrs, dtype=np.int64)
+        normals, curvature = local_pca(pts, nbrs, 16)
+        c_normals, c_curvature = np.empty((len(pts), 3)), np.empty(len(pts))
+        NATIVE.local_pca(pts, nbrs, 16, c_normals, c_curvature)
+        assert np.array_equal(normals, c_normals) and np.array_equal(curvature, c_curvature)
+        nb = pts[nbrs]
+        centred = nb - nb.mean(axis=1, keepdims=True)
+        evals, evecs = np.linalg.eigh(np.swapaxes(centred, 1, 2) @ centred / 16)
+        evals = np.maximum(evals, 0.0)
+        clear = evals[:, 1] > 1e-3 * evals[:, 2]  # the least axis is well defined
+        cos = np.abs(np.sum(normals * evecs[:, :, 0], axis=1))
+        assert np.all(np.sqrt(np.maximum(0.0, 2.0 * (1.0 - cos[clear]))) < 1e-7)
+        assert np.allclose(curvature, evals[:, 0] / evals.sum(axis=1), rtol=0, atol=1e-12)
+
+
+def test_region_growing_compiled_and_python_give_the_same_regions(monkeypatch):
+    """The growing loop in C and its plain-Python twin: the same patches, bit for bit, on clean,
+    noisy and partial clouds."""
+    from quickgrasp import segment, shapes
+    from quickgrasp.cloud import prepare_cloud
+
+    rng = np.random.default_rng(13)
+    clouds = [
+        prepare_cloud(shapes.box((0.05, 0.08, 0.12), n=6000, rng=rng).points),
+        prepare_cloud(shapes.box((0.05, 0.08, 0.12), n=6000, noise=0.0015, rng=rng).points),
+        prepare_cloud(shapes.cylinder(0.035, 0.2, n=6000, rng=rng).points),
+        prepare_cloud(shapes.sphere(0.04, n=4000, noise=0.0005, rng=rng).points),
+    ]
+    for cloud in clouds:
+        compiled = segment.soft_region_growing(cloud)
+        with monkeypatch.context() as m:
+            m.setattr(segment, "NATIVE", None)
+            twin = segment.soft_region_growing(cloud)
+        assert len(compiled) >= 1
+        assert np.array_equal(compiled.labels, twin.labels)
+        assert np.array_equal(compiled.normals, twin.normals) and np.array_equal(compiled.residuals, twin.residuals)
