@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -68,7 +69,7 @@ class Cloud:
         """(3,) axis-aligned size [m]."""
         return self.points.max(axis=0) - self.points.min(axis=0)
 
-    @property
+    @cached_property
     def radius(self) -> float:
         """Largest distance of a point from the centre of mass [m]."""
         return float(np.sqrt(((self.points - self.com) ** 2).sum(axis=1).max()))
@@ -102,27 +103,39 @@ def outer_face(cloud: Cloud, index: np.ndarray, outward: np.ndarray) -> np.ndarr
     if cloud.raw_points is None or cloud.raw_owner is None or len(index) == 0:
         return out
     near = cloud.neighbors[index, : min(9, cloud.neighbors.shape[1])]  # (M, 9) self first
-    member = np.isin(cloud.raw_owner, np.unique(near), kind="table")
-    raw = cloud.raw_points[member]
+    member = np.flatnonzero(np.isin(cloud.raw_owner, np.unique(near), kind="table"))
+    # The input points of each cloud point among them, as runs of one sort by owner; then every
+    # (contact, input point) pair at once, contact by contact.
+    member = member[np.argsort(cloud.raw_owner[member], kind="stable")]
     owner = cloud.raw_owner[member]
-    base = cloud.points[index]
+    first = np.searchsorted(owner, near, side="left").ravel()
+    count = np.searchsorted(owner, near, side="right").ravel() - first
+    total = int(count.sum())
+    rows = member[np.repeat(first - (np.cumsum(count) - count), count) + np.arange(total)]
+    contact = np.repeat(np.arange(len(index)), count.reshape(near.shape).sum(axis=1))
+    rel = cloud.raw_points[rows] - cloud.points[index][contact]
+    normal = outward[contact]
+    d = np.sum(rel * normal, axis=1)
+    side = rel - d[:, None] * normal
     reach = max(cloud.voxel, cloud.spacing)
+    keep = (np.sqrt(np.sum(side * side, axis=1)) < reach) & (d > -reach)
+    d, contact = d[keep], contact[keep]
+    by = np.lexsort((d, contact))
+    d, contact = d[by], contact[by]
+    ends = np.searchsorted(contact, np.arange(len(index) + 1))
     for m in range(len(index)):
-        rel = raw[np.isin(owner, near[m])] - base[m]
-        d = rel @ outward[m]
-        lateral = np.linalg.norm(rel - d[:, None] * outward[m], axis=1)
-        d = np.sort(d[(lateral < reach) & (d > -reach)])
-        if len(d) < 4:
+        dm = d[ends[m] : ends[m + 1]]
+        if len(dm) < 4:
             continue
-        gaps = np.diff(d)
+        gaps = np.diff(dm)
         # Layers, not stragglers: both sides of the gap hold at least a fifth of the points.
-        lo = max(1, len(d) // 5)
-        inner = gaps[lo - 1 : len(d) - lo]
+        lo = max(1, len(dm) // 5)
+        inner = gaps[lo - 1 : len(dm) - lo]
         if len(inner) == 0:
             continue
         cut = lo - 1 + int(np.argmax(inner))
-        if gaps[cut] >= max(LAYER_GAP, LAYER_GAP_RATIO * float(np.median(gaps))) and d[cut + 1] > 0:
-            out[m] = float(d[cut + 1 :].mean())
+        if gaps[cut] >= max(LAYER_GAP, LAYER_GAP_RATIO * float(np.median(gaps))) and dm[cut + 1] > 0:
+            out[m] = float(dm[cut + 1 :].mean())
     return out
 
 

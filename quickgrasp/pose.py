@@ -124,6 +124,13 @@ def support_height(cloud: Cloud, config: PlannerConfig) -> float | None:
     return float(np.min(cloud.points @ np.asarray(config.up)))
 
 
+#: Slack of the distance-from-axis filter of :func:`find_pose` [m]: rounding in the distances
+#: must not drop a point the per-approach box test would count.
+RADIAL_SLACK = 1e-9
+#: The 8 corners of a box as lo (0) / hi (1) per axis.
+_CORNERS = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)])
+
+
 def find_pose(
     cloud: Cloud,
     contacts: np.ndarray,
@@ -162,9 +169,8 @@ def find_pose(
     boxes = gripper_boxes(gripper, width, sweep_gap=max(0.004, 1.5 * cloud.voxel))
     if frames is None:
         frames = approach_frames(x, up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir)
-    corners = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)])
-    box_corners = np.stack([np.where(corners == 0, boxes[b, 0], boxes[b, 1]) for b in range(3)])
-    box_corners = box_corners.reshape(-1, 3)  # (24, 3) fingers + palm, TCP frame
+    # (24, 3) corners of the fingers and the palm, TCP frame.
+    box_corners = np.where(_CORNERS[None] == 0, boxes[:3, None, 0], boxes[:3, None, 1]).reshape(-1, 3)
     up = np.asarray(config.up)
     # The contact may sit between the pad centre and 2 mm from the fingertip, so a low
     # contact (a flat object on a table) lets the TCP back off along the approach.
@@ -187,37 +193,44 @@ def find_pose(
             return None, "refused"
     feasible = np.flatnonzero(above)
 
-    reach = float(np.max(np.linalg.norm(boxes.reshape(-1, 3), axis=1)))
-    near = np.sort(np.asarray(cloud.tree.query_ball_point(origin, reach), dtype=np.int64))
-    local_pts = cloud.points[near] - origin
+    # Every box at any width lies within the reach of the widest: one radius per gripper, so the
+    # neighbour grid of that radius is built once per cloud.
+    reach = float(np.max(np.linalg.norm(gripper_boxes(gripper, gripper.max_opening).reshape(-1, 3), axis=1)))
+    if float(np.linalg.norm(origin - cloud.com)) + cloud.radius <= reach:
+        local_pts = cloud.points - origin  # the whole cloud is within reach
+    else:
+        local_pts = cloud.points[np.asarray(cloud.tree.query_ball_point(origin, reach), dtype=np.int64)] - origin
     # Shrink the boxes by half a voxel: points on the surface next to a pad are not collisions.
     shrink = 0.5 * cloud.voxel
     lo = boxes[:, 0] + shrink
     hi = boxes[:, 1] - shrink
     # x (the closing axis) is the same for every approach: a point can only be inside a
-    # box if it lies in the box's x slab, so the slabs are found once and only their
-    # points' (y, z) are tested per approach.
+    # box if it lies in the box's x slab, and the approaches turn about x, so its distance
+    # from the x axis must lie between the nearest and farthest points of the box's (y, z)
+    # rectangle. Those are found once; only their (y, z) is tested per approach.
     qx = local_pts @ x
-    slabs = [np.flatnonzero((qx > lo[b, 0]) & (qx < hi[b, 0])) for b in range(len(boxes))]
-    collided = False
+    off_axis = local_pts - qx[:, None] * x
+    radial = np.sqrt(np.sum(off_axis * off_axis, axis=1))
+    gap = np.maximum(0.0, np.maximum(lo[:, 1:], -hi[:, 1:]))  # (B, 2): |y|, |z| nearest the axis
+    far = np.maximum(np.abs(lo[:, 1:]), np.abs(hi[:, 1:]))
+    r_min = np.sqrt(np.sum(gap * gap, axis=1)) - RADIAL_SLACK
+    r_max = np.sqrt(np.sum(far * far, axis=1)) + RADIAL_SLACK
+    slabs = []
+    for b in range(len(boxes)):
+        members = np.flatnonzero((qx > lo[b, 0]) & (qx < hi[b, 0]) & (radial >= r_min[b]) & (radial <= r_max[b]))
+        if len(members):
+            slabs.append((b, local_pts[members]))
     for s in feasible:
         rot, shift = frames[s], float(shifts[s])
-        z = rot[:, 2]
-        hit = False
-        for b, members in enumerate(slabs):
-            if len(members) == 0:
-                continue
-            yz = local_pts[members] @ rot[:, 1:]  # TCP (y, z) of the slab's points
+        for b, p in slabs:
+            yz = p @ rot[:, 1:]  # TCP (y, z) of the slab's points
             zz = yz[:, 1] + shift
             if np.any((yz[:, 0] > lo[b, 1]) & (yz[:, 0] < hi[b, 1]) & (zz > lo[b, 2]) & (zz < hi[b, 2])):
-                hit = True
                 break
-        if hit:
-            collided = True
-            continue
-        pose = np.eye(4)
-        pose[:3, :3] = rot
-        pose[:3, 3] = origin - shift * z
-        return pose, ""
+        else:
+            pose = np.eye(4)
+            pose[:3, :3] = rot
+            pose[:3, 3] = origin - shift * rot[:, 2]
+            return pose, ""
     # "collision" when the cloud blocked some approach, else the plane blocked them all.
-    return None, "collision" if collided else "support_plane"
+    return None, "collision"

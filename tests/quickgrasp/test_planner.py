@@ -276,3 +276,59 @@ def test_a_preshaped_gripper_fits_a_gap_a_fully_open_one_does_not():
     open_2f85 = replace(ROBOTIQ_2F85, preshape_clearance=None)
     fully_open = qg.plan(cloud, config=config, com=np.zeros(3), gripper=open_2f85)
     assert not fully_open.ok and fully_open.cause == qg.Cause.COLLISION
+
+
+@pytest.mark.parametrize("height", [0.1, 0.6], ids=["within-reach", "beyond-reach"])
+@pytest.mark.parametrize("gripper", ["2f85", "3f-pinch"])
+def test_find_pose_takes_the_first_approach_free_of_every_box(gripper, height):
+    """Against the definition, point by point over the whole cloud: without a support plane, the pose
+    find_pose returns is the first approach (in the preferred order) with no cloud point strictly
+    inside any of its shrunken boxes, and there is no pose only when every approach has one; with
+    the plane, the pose it returns (backed off or not) is free of the cloud too. On a scene within
+    the gripper's reach and on one beyond it (then only the points near the grasp are looked at)."""
+    from quickgrasp.cloud import prepare_cloud
+    from quickgrasp.gripper import get_gripper
+    from quickgrasp.pose import approach_frames, find_pose, gripper_boxes
+
+    spec = get_gripper(gripper)
+    config = qg.PlannerConfig()
+    rng = np.random.default_rng(21)
+    # A box beside a ball: the fingers and the palm meet the neighbour from some sides only.
+    pts = np.concatenate(
+        [
+            shapes.box((0.05, 0.04, height), n=int(40000 * height), rng=rng).points,
+            shapes.sphere(0.03, n=2000, rng=rng).points + [0.0, 0.075, 0.0],
+        ]
+    )
+    cloud = prepare_cloud(pts)
+    reach = float(np.max(np.linalg.norm(gripper_boxes(spec, spec.max_opening).reshape(-1, 3), axis=1)))
+    assert (cloud.radius < reach) == (height < 0.5)  # the whole cloud within reach of some grasps, or of none
+    plane = float(np.min(cloud.points @ np.asarray(config.up)))
+    outcomes = []
+    for _ in range(40):
+        c1 = cloud.points[rng.integers(len(cloud))]
+        c2 = c1 + rng.normal(size=3) * 0.03
+        width = float(np.linalg.norm(c2 - c1))
+        origin = 0.5 * (c1 + c2)
+        frames = approach_frames((c2 - c1) / width, up=config.up, steps=config.approach_steps)
+        boxes = gripper_boxes(spec, width, sweep_gap=max(0.004, 1.5 * cloud.voxel))
+
+        def free(pose, lo=boxes[:, 0] + 0.5 * cloud.voxel, hi=boxes[:, 1] - 0.5 * cloud.voxel):
+            local = (cloud.points - pose[:3, 3]) @ pose[:3, :3]  # TCP frame
+            return not np.any(np.all((local[:, None] > lo) & (local[:, None] < hi), axis=2))
+
+        def at(rot, origin=origin):
+            pose = np.eye(4)
+            pose[:3, :3], pose[:3, 3] = rot, origin
+            return pose
+
+        first = next((s for s in range(len(frames)) if free(at(frames[s]))), None)
+        pose, why = find_pose(cloud, np.stack([c1, c2]), spec, config, frames=frames)
+        outcomes.append(first is not None)
+        if first is None:
+            assert pose is None and why == "collision"
+        else:
+            np.testing.assert_array_equal(pose, at(frames[first]))
+        pose, why = find_pose(cloud, np.stack([c1, c2]), spec, config, plane_height=plane, frames=frames)
+        assert (pose is None and why in ("collision", "support_plane")) or (why == "" and free(pose))
+    assert any(outcomes) and not all(outcomes)
