@@ -95,6 +95,11 @@ PAPER_TABLE1: dict[str, PaperRow] = {
 SIGMAS_MM = (2.0, 5.0, 10.0)
 #: Stress table: σ as a fraction of the object's bounding-box diagonal.
 SIGMAS_REL = (0.02, 0.05, 0.1)
+#: Gaussian noise along the surface normal of the noisy resamples [m]: the testbed's D455 depth
+#: model (sim/perception/depth_noise.py, 848 px stream) gives 0.92 mm at 0.7 m, 1.2 mm at 0.8 m.
+RESAMPLE_NOISE_M = 0.001
+#: The issue's stability bound on the top grasp's midpoint spread [m].
+RESAMPLE_SPREAD_M = 0.010
 
 
 @dataclass(frozen=True)
@@ -130,8 +135,9 @@ class Table1Config:
             reaches (:func:`quickgrasp.evaluation.best_achievable`) at every σ in mm.
         ceiling_samples: antipodal candidates the ceiling screens per object and σ.
         resamples: fresh surface samples (other seeds, same size) the headline variant also
-            plans on, floating and with a table under the object: grasp found k / n and
-            the spread of the top grasp's squeeze-line midpoint.
+            plans on, floating, with a table under the object, and with a table and
+            ``RESAMPLE_NOISE_M`` of depth-camera-like noise along the normals: grasp found k / n
+            and the spread of the top grasp's squeeze-line midpoint.
         trials: perturbations per grasp (the paper: 100).
         runs: repeated runs per planner (ours: identical calls; baseline: seeds).
         cloud_points: points sampled from each mesh as the planners' complete cloud.
@@ -429,15 +435,25 @@ def _evaluate_object(
     if cfg.resamples:
         main_cfg = cfg.variants[0].config
         counts: dict[str, ResampleCount] = {}
-        clouds = [
-            sample_surface(mesh, cfg.cloud_points, np.random.Generator(np.random.PCG64(q)))[0]
+        samples = [
+            sample_surface(mesh, cfg.cloud_points, np.random.Generator(np.random.PCG64(q)))[:2]
             for q in seq_resample.spawn(cfg.resamples)
+        ]
+        clouds = [pts for pts, _ in samples]
+        # The same samples moved along their normals, from streams spawned after the clean ones'.
+        noisy = [
+            pts + nrm * np.random.Generator(np.random.PCG64(q)).normal(0.0, RESAMPLE_NOISE_M, (len(pts), 1))
+            for (pts, nrm), q in zip(samples, seq_resample.spawn(cfg.resamples))
         ]
         # Symmetry from every 10th reference point (a uniform 20 000-point sample of the surface).
         symmetry = find_symmetry(surface.points[::10])
-        for label, support in (("floating", "none"), ("table", "auto")):
+        for label, support, inputs in (
+            ("floating", "none", clouds),
+            ("table", "auto", clouds),
+            ("noisy", "auto", noisy),
+        ):
             tops = []
-            for pts in clouds:
+            for pts in inputs:
                 try:
                     p = plan(pts, config=main_cfg.replace(support_plane=support), gripper=spec, com=com)
                 except QuickGraspError:
@@ -451,7 +467,9 @@ def _evaluate_object(
                 spread_m=midpoint_spread(tops) if tops else None,
                 symmetric_spread_m=midpoint_spread(tops, symmetry) if tops else None,
             )
-        resampled = Resampling(floating=counts["floating"], table=counts["table"], symmetry=symmetry.kind)
+        resampled = Resampling(
+            floating=counts["floating"], table=counts["table"], noisy=counts["noisy"], symmetry=symmetry.kind
+        )
     paper = PAPER_TABLE1.get(object_id)
     return ObjectRow(
         object_id=object_id,
@@ -609,6 +627,22 @@ def _spreads(e: ResampleCount) -> str:
     return plain if e.symmetric_spread_m is None else f"{plain} / {e.symmetric_spread_m * 1000:.1f}"
 
 
+def _within_sentence(rows: Sequence[ObjectRow]) -> str:
+    """How many objects get a grasp on every resample with the top grasps within 10 mm (up to
+    symmetry), per setting."""
+    parts = []
+    for label in ("floating", "table", "noisy"):
+        entries = [getattr(r.resampled, label) for r in rows if r.resampled is not None]
+        entries = [e for e in entries if e is not None and e.found]
+        if not entries:
+            continue
+        every = [e for e in entries if e.found == e.runs]
+        spread = [e.symmetric_spread_m if e.symmetric_spread_m is not None else e.spread_m for e in every]
+        within = sum(1 for x in spread if x is not None and x <= RESAMPLE_SPREAD_M)
+        parts.append(f"{label} {len(every)}/{len(entries)} with a grasp on every sample, {within} of them within 10 mm")
+    return ("Of the objects with a grasp on some sample: " + "; ".join(parts) + ".") if parts else ""
+
+
 def _fmt(x: float | None, digits: int = 2) -> str:
     return "–" if x is None else f"{x:.{digits}f}"
 
@@ -756,12 +790,16 @@ def table1_markdown(result: Table1Result, *, title: str = "Table I") -> str:
             "(`quickgrasp.symmetry.find_symmetry`): the principal mirror planes and round axes that map "
             f"the surface onto itself within {SYMMETRY_TOLERANCE * 1000:.1f} mm on average.",
             "",
-            "| Object | symmetry | floating: found | floating: spread | table: found | table: spread |",
-            "|---|---|---|---|---|---|",
+            f'"Noisy": the same samples with a table under them and {RESAMPLE_NOISE_M * 1000:g} mm of Gaussian '
+            "noise along the surface normal (the testbed's D455 depth noise at about 0.7 m). " + _within_sentence(rows),
+            "",
+            "| Object | symmetry | floating: found | floating: spread | table: found | table: spread "
+            "| noisy: found | noisy: spread |",
+            "|---|---|---|---|---|---|---|---|",
         ]
         for r in rows:
             cells = [r.resampled.symmetry or "–" if r.resampled else "–"]
-            for e in (r.resampled.floating, r.resampled.table) if r.resampled else (None, None):
+            for e in (r.resampled.floating, r.resampled.table, r.resampled.noisy) if r.resampled else (None,) * 3:
                 if e is None:
                     cells += ["–", "–"]
                 else:

@@ -202,11 +202,13 @@ class ResampleCount(JsonRecord):
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Resampling(JsonRecord):
-    """Stability under resampling, floating and with a table under the object, and the
+    """Stability under resampling, floating, with a table under the object and with a table and
+    depth-camera-like noise (``noisy``; None in files written before it was measured), and the
     object's symmetry (:attr:`quickgrasp.symmetry.Symmetry.kind`) the symmetric spread is taken up to."""
 
     floating: ResampleCount | None = optional()
     table: ResampleCount | None = optional()
+    noisy: ResampleCount | None = optional()
     symmetry: str | None = optional()
 
 

@@ -1,7 +1,8 @@
 """Every Table I object, resampled: the same answer (grasp or no grasp) on six 30 000-point
 surface samples (seeds 0-5), floating and on a table, and the top grasp's squeeze-line
 midpoint within 10 mm up to the object's symmetry (a can's grasps around its axis are one
-grasp); and the same across densities (2 000 to 100 000 points, floating).
+grasp); the same across densities (2 000 to 100 000 points, floating); and with 1 mm of
+depth-camera-like noise along the normals, on a table.
 The cases listed below with their reason are open work."""
 
 from __future__ import annotations
@@ -155,4 +156,71 @@ def test_top_grasp_stays_put_across_densities(object_id, gripper):
     tops = _density_tops(object_id, gripper)
     if not all(t is not None for t in tops):
         pytest.skip("no grasp at any density (the existence test covers it)")
+    assert midpoint_spread(tops, _symmetry(object_id)) <= 0.010
+
+
+#: Noise of the noisy samples along the surface normal [m] (Table I's RESAMPLE_NOISE_M: the
+#: testbed's D455 depth noise at about 0.7 m).
+NOISE_M = 0.001
+#: (object, gripper) -> why grasp existence depends on the noisy sample (measured, not yet fixed).
+NOISY_EXISTENCE_OPEN: dict[tuple[str, str], str] = {
+    ("050_medium_clamp", "3f-pinch"): "5/6, as on the clean table samples: B, C leave the thin jaw",
+}
+#: (object, gripper) -> why the noisy samples' top grasps spread more than 10 mm.
+#: Measured: the noise moves the scores by more than the 0.02 rank band (1 - 3 degrees of normal
+#: noise in the alignment and cost terms), so near-equal grasps swap; clean samples tie them.
+NOISY_SPREAD_OPEN: dict[tuple[str, str], str] = {
+    ("009_gelatin_box", "2f85"): "22 mm: positions along the 89 mm side faces swap",
+    ("016_pear", "3f-pinch"): "10.9 mm",
+    ("001_chips_can", "2f85"): "132 mm: grasps near either end (as clean: 32 mm finger depth)",
+    ("001_chips_can", "3f-pinch"): "29 mm",
+    ("035_power_drill", "2f85"): "16 mm",
+    ("035_power_drill", "3f-pinch"): "153 mm: body and handle grasps (as clean)",
+    ("006_mustard_bottle", "2f85"): "69 mm: shoulder and base grasps (as clean)",
+    ("006_mustard_bottle", "3f-pinch"): "41 mm",
+    ("005_tomato_soup_can", "3f-pinch"): "28 mm",
+    ("003_cracker_box", "2f85"): "19 mm (as clean: 60 mm sides)",
+    ("011_banana", "2f85"): "20 mm: near-equal double normals along the banana (as clean)",
+    ("011_banana", "3f-pinch"): "40 mm: near-equal double normals along the banana (as clean)",
+    ("048_hammer", "2f85"): "125 mm: handle grasps (as clean)",
+    ("048_hammer", "3f-pinch"): "148 mm: handle grasps (as clean)",
+    ("010_potted_meat_can", "2f85"): "52 mm: grasps at both ends of the tin (as clean)",
+    ("037_scissors", "2f85"): "75 mm: thin blades and rings",
+}
+NOISY_CASES = [(o, g) for o in OBJECTS for g in ("2f85", "3f-pinch")]
+
+
+@functools.cache
+def _noisy_tops(object_id: str, gripper: str) -> list[np.ndarray | None]:
+    """Top grasps on the six samples of :func:`_clouds`, each moved along its face normals by
+    N(0, NOISE_M^2) (seed 1000 + sample seed), on a table."""
+    mesh = load_mesh(ycb_mesh_path(object_id))
+    com = ycb_metadata().get(object_id, {}).get("center_mass_m")
+    spec = get_gripper(gripper)
+    tops: list[np.ndarray | None] = []
+    for s in SEEDS:
+        pts, normals, _ = sample_surface(mesh, 30000, np.random.default_rng(s))
+        pts = pts + normals * np.random.default_rng(1000 + s).normal(0.0, NOISE_M, (len(pts), 1))
+        plan = qg.plan(pts, com=com, gripper=gripper)
+        if not plan.ok:
+            tops.append(None)
+            continue
+        g = plan.grasps
+        tops.append(gripper_contacts(g.contacts[:1], g.normals[:1], g.poses[:1], spec)[0][0])
+    return tops
+
+
+@pytest.mark.parametrize("object_id, gripper", [_mark(c, NOISY_EXISTENCE_OPEN, "noisy existence") for c in NOISY_CASES])
+def test_grasp_existence_survives_depth_camera_noise(object_id, gripper):
+    """1 mm of noise along the normals (a D455 at 0.7 m), on a table: a grasp on all six samples or on none."""
+    found = [t is not None for t in _noisy_tops(object_id, gripper)]
+    assert all(found) or not any(found), f"grasp on {sum(found)}/6 noisy samples"
+
+
+@pytest.mark.parametrize("object_id, gripper", [_mark(c, NOISY_SPREAD_OPEN, "noisy spread") for c in NOISY_CASES])
+def test_top_grasp_survives_depth_camera_noise(object_id, gripper):
+    """With a grasp on every noisy sample, the top grasps' squeeze-line midpoints within 10 mm."""
+    tops = _noisy_tops(object_id, gripper)
+    if not all(t is not None for t in tops):
+        pytest.skip("a grasp on some noisy samples only (the existence test's case)")
     assert midpoint_spread(tops, _symmetry(object_id)) <= 0.010

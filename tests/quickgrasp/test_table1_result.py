@@ -112,6 +112,8 @@ def _table() -> Table1Result:
         resampled=Resampling(
             floating=ResampleCount(found=2, runs=2, spread_m=0.0038),
             table=ResampleCount(found=0, runs=2, spread_m=None),
+            noisy=ResampleCount(found=2, runs=2, spread_m=0.0125, symmetric_spread_m=0.0121),
+            symmetry="mirror x1",
         ),
     )
     clamp = ObjectRow(
@@ -196,6 +198,17 @@ def test_summaries_count_the_cells() -> None:
     c = table.ceiling
     assert (c.cells, c.at_target, c.short) == (2, 2, ())
     assert c.mean_ratio == 1.0
+
+
+def test_the_resampling_table_counts_the_objects_within_10_mm() -> None:
+    """The brick: a grasp on both floating samples 3.8 mm apart, none on the table, both noisy ones
+    12.1 mm apart up to its mirror; the clamp: nothing floating. The sentence counts them."""
+    md = table1_markdown(_table())
+    assert "| Foam Brick | mirror x1 | 2/2 | 3.8 | 0/2 | – | 2/2 | 12.5 / 12.1 |" in md
+    assert (
+        "Of the objects with a grasp on some sample: floating 1/1 with a grasp on every sample, 1 of them "
+        "within 10 mm; noisy 1/1 with a grasp on every sample, 0 of them within 10 mm." in md
+    )
 
 
 def test_a_file_without_the_later_fields_reads_and_writes_back_unchanged() -> None:
