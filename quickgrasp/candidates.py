@@ -11,10 +11,11 @@ from quickgrasp.cloud import Cloud
 from quickgrasp.config import PlannerConfig
 from quickgrasp.contact import contact_frames
 from quickgrasp.gripper import GripperSpec
+from quickgrasp.pose import TIP_MARGIN
 from quickgrasp.segment import Patches
 from quickgrasp.spatial import PointIndex
 
-__all__ = ["Candidates", "find_candidates", "MAX_PATCH_PAIRS"]
+__all__ = ["Candidates", "find_candidates", "fragment_candidates", "MAX_PATCH_PAIRS"]
 
 #: Most patch pairs whose overlap is examined (each costs a neighbour index): beyond it, the pairs
 #: of the largest patches are kept. Real objects have tens of patches and never reach it;
@@ -29,6 +30,20 @@ LEVEL_TILT = 30.0
 #: A level pair's far contact off every patch is kept where the normals of its 8 nearest
 #: points agree this well (mean resultant length).
 LEVEL_FAR_AGREEMENT = 0.8
+#: The planner's second search (when the first finds no force-closure grasp) is among level pairs
+#: from up to this many points on no patch: the rims, rounded ends and thin walls of an object on a
+#: table (a scissors' handle rings, a clamp's arm tips) fall below ``min_patch_points`` and give
+#: the per-patch seeds none. Measured on the six resampled YCB clouds of the stability test: from
+#: 8 seeds on, the scissors (2F-85) and the medium clamp (pinch) get a grasp on 6 of 6 (was 1 of 6
+#: each); more seeds put more near-equal rim grasps into the score band (the scissors' top grasps
+#: 13 mm apart at 16, 30-34 mm at 64-128).
+LEVEL_FRAGMENT_SEEDS = 16
+#: A point takes part in those pairs where the normals of its 8 nearest points have at least this
+#: mean resultant length: 2 / pi, that of normals turning evenly through a half circle, so a
+#: rounded end or rim seen at the voxel scale passes (a clamp's arm tip: about 0.7), while two
+#: opposite faces mixed at a thin blade's edge average toward 0. With LEVEL_FAR_AGREEMENT (0.8)
+#: instead, the clamp keeps a grasp on 5 of the 6 samples.
+FRAGMENT_AGREEMENT = 2.0 / math.pi
 
 
 @dataclass(frozen=True)
@@ -219,18 +234,7 @@ def find_candidates(
             index, pairs, area = both[first], pairs[src], area[src]
             local_conf, smooth = _neighbourhood(cloud, patches, index)
     if len(level):
-        # Level grasps go after the others (first of duplicates kept); their "area" is the
-        # smaller patch's, a proxy for the overlap they were not measured with.
-        both = np.concatenate([index, level])
-        _, first = np.unique(both, axis=0, return_index=True)
-        first = np.sort(first)
-        lab = patches.labels[level]
-        # A far side on no patch (label -1) is a fragment below ``min_patch_points``.
-        sizes = np.append(np.asarray(patches.sizes), config.min_patch_points - 1)  # [-1]: a fragment
-        lvl_area = np.minimum(sizes[lab[:, 0]], sizes[lab[:, 1]]) * cell
-        index = both[first]
-        pairs = np.concatenate([pairs, lab])[first]
-        area = np.concatenate([area, lvl_area])[first]
+        index, pairs, area = _append_level(cloud, patches, config, index, pairs, area, level)
         local_conf, smooth = _neighbourhood(cloud, patches, index)
     return Candidates(
         points=pts[index],
@@ -242,6 +246,63 @@ def find_candidates(
         n_pairs=n_pairs,
         rejections=rejections,
     )
+
+
+def fragment_candidates(
+    cands: Candidates, cloud: Cloud, patches: Patches, gripper: GripperSpec, config: PlannerConfig
+) -> Candidates | None:
+    """The level pairs of :func:`_fragment_pairs` (from points on no patch) that are not among
+    ``cands``, for the planner's second search on a support plane when the first (``cands``) finds
+    no force-closure grasp; None when there is no plane or none is new."""
+    if config.support_plane != "auto":
+        return None
+    fragment = _fragment_pairs(cloud, patches, config, gripper.max_opening - gripper.clearance, gripper.min_opening)
+    both = np.concatenate([cands.point_index, fragment])
+    _, first = np.unique(both, axis=0, return_index=True)
+    level = both[np.sort(first[first >= len(cands)])]  # the first of duplicates, after ``cands``
+    if not len(level):
+        return None
+    none = np.zeros((0, 2), np.int64)
+    index, pairs, area = _append_level(cloud, patches, config, none, none, np.zeros(0), level)
+    local_conf, smooth = _neighbourhood(cloud, patches, index)
+    return Candidates(
+        points=cloud.points[index],
+        normals=-smooth,
+        point_index=index,
+        pairs=pairs,
+        overlap_area=area,
+        confidence=local_conf.mean(axis=1),
+        n_pairs=cands.n_pairs,
+        rejections=cands.rejections,
+    )
+
+
+def _append_level(
+    cloud: Cloud,
+    patches: Patches,
+    config: PlannerConfig,
+    index: np.ndarray,
+    pairs: np.ndarray,
+    area: np.ndarray,
+    level: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Contact pairs ``index`` (C, 2) with their patch ``pairs`` and ``area``, then the ``level``
+    (L, 2) pairs that are not among them (the first of duplicates kept), with their labels.
+
+    Returns:
+        index, pairs, area of the union.
+    """
+    # Level grasps go after the others; their "area" is the smaller patch's, a proxy for the
+    # overlap they were not measured with.
+    both = np.concatenate([index, level])
+    _, first = np.unique(both, axis=0, return_index=True)
+    first = np.sort(first)
+    lab = patches.labels[level]
+    # A far side on no patch (label -1) is a fragment below ``min_patch_points``.
+    sizes = np.append(np.asarray(patches.sizes), config.min_patch_points - 1)  # [-1]: a fragment
+    step = max(cloud.voxel, cloud.spacing)
+    lvl_area = np.minimum(sizes[lab[:, 0]], sizes[lab[:, 1]]) * (step * step)
+    return both[first], np.concatenate([pairs, lab])[first], np.concatenate([area, lvl_area])[first]
 
 
 def _ray_pairs(
@@ -304,6 +365,63 @@ def _ray_pairs(
         on_patch |= (length >= LEVEL_FAR_AGREEMENT) & facing
     ok &= on_patch
     return np.column_stack([seeds[ok], far[ok]]).astype(np.int64)
+
+
+def _fragment_pairs(
+    cloud: Cloud, patches: Patches, config: PlannerConfig, max_width: float, min_width: float
+) -> np.ndarray:
+    """Level contact pairs from points on no patch (an object on a support plane).
+
+    A point is usable where the mean of its 8 nearest normals is within ``LEVEL_TILT`` of
+    horizontal, has a mean resultant length of at least ``FRAGMENT_AGREEMENT`` (one surface,
+    possibly rounded) and lies high enough above the plane for a pad (``support_margin +
+    TIP_MARGIN``). Seeds: a farthest-point spread, by horizontal distance and from the point
+    nearest the centre of mass, of up to ``LEVEL_FRAGMENT_SEEDS`` usable fragment points. Each
+    seed pairs with usable points (on a patch or not) at its height (within 1.5 sample
+    spacings, where a level ray meets its far surface) whose line lies in both friction
+    cones of the mean normals: the farthest (the outermost surface, where a pad closing from
+    outside meets the object first) and the most nearly antipodal (a double normal, e.g.
+    between two rounded ends).
+
+    Returns:
+        (L, 2) int64 cloud indices (seed, partner).
+    """
+    up = np.asarray(config.up)
+    pts = cloud.points
+    nb = cloud.neighbors[:, : min(8, cloud.neighbors.shape[1])]
+    mean = cloud.normals[nb].mean(axis=1)
+    length = np.linalg.norm(mean, axis=1)
+    height = pts @ up - np.min(pts @ up)
+    usable = np.flatnonzero(
+        (np.abs(mean @ up) < length * math.sin(math.radians(LEVEL_TILT)))
+        & (length >= FRAGMENT_AGREEMENT)
+        & (height >= config.support_margin + TIP_MARGIN)
+    )
+    fragment = usable[patches.labels[usable] < 0]
+    if len(fragment) == 0:
+        return np.zeros((0, 2), np.int64)
+    flat = pts - (pts @ up)[:, None] * up
+    d_com = np.linalg.norm(flat[fragment] - (cloud.com - (cloud.com @ up) * up), axis=1)
+    seeds = np.asarray(_spread(fragment[np.lexsort((fragment, np.round(d_com, 12)))], flat, LEVEL_FRAGMENT_SEEDS))
+    unit = mean / np.maximum(length, 1e-12)[:, None]  # outward
+    rel = pts[usable][None] - pts[seeds][:, None]  # (S, U, 3) seed -> partner
+    width = np.linalg.norm(rel, axis=2)
+    line = rel / np.maximum(width, 1e-12)[..., None]
+    cos_seed = -np.einsum("suj,sj->su", line, unit[seeds])  # the seed's inward normal along the line
+    cos_partner = np.einsum("suj,uj->su", line, unit[usable])  # the partner's outward normal along it
+    cos_cone = math.cos(math.atan(config.friction))
+    step = max(cloud.voxel, cloud.spacing)
+    ok = (cos_seed > cos_cone) & (cos_partner > cos_cone)
+    ok &= (width <= max_width) & (width >= max(min_width, step)) & (np.abs(rel @ up) <= 1.5 * step)
+    rows = np.arange(len(seeds))
+    ties = np.broadcast_to(usable, ok.shape)
+    out = []
+    for merit in (width, np.minimum(cos_seed, cos_partner)):  # farthest, most nearly antipodal
+        value = np.where(ok, np.round(merit, 12), -np.inf)
+        best = np.lexsort((ties, -value), axis=1)[:, 0]  # the lowest index among equal values
+        found = np.isfinite(value[rows, best])
+        out.append(np.column_stack([seeds[found], usable[best[found]]]))
+    return np.concatenate(out).astype(np.int64)
 
 
 def _neighbourhood(cloud: Cloud, patches: Patches, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

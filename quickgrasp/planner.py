@@ -5,13 +5,13 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
 
 from quickgrasp import closure
-from quickgrasp.candidates import Candidates, find_candidates
+from quickgrasp.candidates import Candidates, find_candidates, fragment_candidates
 from quickgrasp.cloud import Cloud, outer_face, prepare_cloud
 from quickgrasp.config import PlannerConfig
 from quickgrasp.contact import pinch3_contacts
@@ -64,7 +64,7 @@ class _Clock:
 
     def lap(self, name: str) -> None:
         now = time.perf_counter()
-        self.times[name] = (now - self.last) * 1e3
+        self.times[name] = self.times.get(name, 0.0) + (now - self.last) * 1e3
         self.last = now
 
     def total(self) -> dict[str, float]:
@@ -212,7 +212,8 @@ def plan_with_details(
     com: npt.ArrayLike | None = None,
     viewpoint: npt.ArrayLike | None = None,
 ) -> tuple[GraspPlan, PlanDetails]:
-    """:func:`plan`, also returning the prepared cloud, the patches and the candidates."""
+    """:func:`plan`, also returning the prepared cloud, the patches and the candidates (those of the
+    search whose plan is returned)."""
     clock = _Clock()
     if not isinstance(config, PlannerConfig):
         raise ConfigTypeError(
@@ -227,6 +228,34 @@ def plan_with_details(
     clock.lap("segment")
     cands = find_candidates(cloud, patches, spec, config)
     clock.lap("candidates")
+    result, details, closure_found = _search(cloud, patches, cands, spec, model, config, viewpoint, clock)
+    if not closure_found and config.support_plane == "auto":
+        # No force-closure grasp: search again, among the level pairs from points on no patch (an
+        # object's rims and rounded ends on a table). Not in the first search: ranked with the
+        # others, they displaced grasps that tolerate contact errors better (Table I with a table,
+        # pinch: the banana 1.00 / 0.86 / 0.35 -> 0.87 / 0.62 / 0.21 at 2 / 5 / 10 mm). The second
+        # plan is kept when it has a force-closure grasp, or a grasp where the first had none.
+        more = fragment_candidates(cands, cloud, patches, spec, config)
+        clock.lap("candidates")
+        if more is not None:
+            retry, retry_details, retry_found = _search(cloud, patches, more, spec, model, config, viewpoint, clock)
+            if retry_found or (retry.ok and not result.ok):
+                result, details = retry, retry_details
+    return replace(result, timing_ms=clock.total()), details
+
+
+def _search(
+    cloud: Cloud,
+    patches: Patches,
+    cands: Candidates,
+    spec: GripperSpec,
+    model: str,
+    config: PlannerConfig,
+    viewpoint: npt.ArrayLike | None,
+    clock: _Clock,
+) -> tuple[GraspPlan, PlanDetails, bool]:
+    """Rank the candidates and search their poses: the plan, its details and whether a grasp
+    that is force closure (for the pinch: a tier-0 or tier-1 one) was found."""
     details = PlanDetails(cloud, patches, cands)
     rejections = dict(cands.rejections)
     torque_length = config.torque_length or cloud.radius
@@ -245,14 +274,14 @@ def plan_with_details(
     k = 3 if model == "pinch3" else 2
 
     def finish(
-        status: Status, reason: str, grasps: Grasps, cause: Cause | None = None
-    ) -> tuple[GraspPlan, PlanDetails]:
+        status: Status, reason: str, grasps: Grasps, cause: Cause | None = None, closure_found: bool = False
+    ) -> tuple[GraspPlan, PlanDetails, bool]:
         clock.lap("pose")
         if cause not in (None, Cause.ONE_SIDED, Cause.TOO_WIDE) and one_sided(cloud, viewpoint):
             # Whatever filter removed the last candidate, the missing far side is the cause.
             reason = f"{ONE_SIDED_REASON} ({reason})"
             cause = Cause.ONE_SIDED
-        return GraspPlan(
+        result = GraspPlan(
             status=status,
             reason=reason,
             grasps=grasps,
@@ -261,7 +290,8 @@ def plan_with_details(
             stats=stats,
             gripper=spec.name,
             cause=cause,
-        ), details
+        )
+        return result, details, closure_found
 
     if len(cands) == 0:
         reason, cause = _no_candidate_reason(cloud, patches, cands, spec)
@@ -485,7 +515,7 @@ def plan_with_details(
         f"best of {len(idx)} force-closure contact pairs from {cands.n_pairs} patch pairs: "
         f"width {widths[0] * 1000:.1f} mm, cost {g_cost[0]:.3g}"
     )
-    return finish(Status.OK, reason, grasps)
+    return finish(Status.OK, reason, grasps, closure_found=bool(tiers[0] or tiers[1]))
 
 
 def rank(score: np.ndarray, key: np.ndarray, misalign: np.ndarray, tolerance: float) -> np.ndarray:

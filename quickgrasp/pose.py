@@ -53,6 +53,11 @@ def gripper_boxes(gripper: GripperSpec, width: float, sweep_gap: float = 0.004) 
     return np.stack(boxes)
 
 
+#: A contact stays at least this far from the fingertip [m], on the pad: for a low contact (a flat
+#: object on a table) the TCP backs off along the approach by at most ``pad_height / 2 -
+#: TIP_MARGIN``, so a level contact needs ``support_margin + TIP_MARGIN`` above the plane.
+TIP_MARGIN = 0.002
+
 #: Weight of the direction toward the object's centre (per unit of the object's radius) in the
 #: reference the approach directions are spaced from (see :func:`approach_frames`).
 PHASE_TOWARD = 0.5
@@ -166,9 +171,9 @@ def find_pose(
     box_corners = np.stack([np.where(corners == 0, boxes[b, 0], boxes[b, 1]) for b in range(3)])
     box_corners = box_corners.reshape(-1, 3)  # (24, 3) fingers + palm, TCP frame
     up = np.asarray(config.up)
-    # The contact may sit between the pad centre and 2 mm from the fingertip, so a low
+    # The contact may sit between the pad centre and TIP_MARGIN from the fingertip, so a low
     # contact (a flat object on a table) lets the TCP back off along the approach.
-    max_shift = max(0.0, 0.5 * gripper.pad_height - 0.002)
+    max_shift = max(0.0, 0.5 * gripper.pad_height - TIP_MARGIN)
     # Support plane first, for all approaches at once (cheap; it settles most vertical
     # closings): the back-off each approach needs, or inf.
     shifts = np.zeros(len(frames))

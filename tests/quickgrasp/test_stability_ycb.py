@@ -44,12 +44,12 @@ SPREAD_OPEN = {
     ("006_mustard_bottle", "2f85", "none"): "shoulder and base grasps within the score band (124 mm)",
     ("006_mustard_bottle", "2f85", "auto"): "shoulder and base grasps within the score band (71 mm)",
     ("010_potted_meat_can", "2f85", "auto"): "grasps at both ends of the tin within the score band (30 mm)",
+    # Grasped on every sample since the second search's level pairs from points on no patch:
+    ("037_scissors", "2f85", "auto"): "on a table: near-equal level pairs across the handle rings, 13 mm apart",
+    ("050_medium_clamp", "3f-pinch", "auto"): "on a table: pinches across the arm tips, 12 mm apart along the arms",
 }
 #: (object, gripper, support) -> why grasp existence depends on the sample.
-EXISTENCE_OPEN = {
-    ("037_scissors", "2f85", "auto"): "on a table: 1/6; a level pair across both rings clears the other finger",
-    ("050_medium_clamp", "3f-pinch", "auto"): "on a table: 1/6; B-C's sweep meets the other arm, or B, C leave the jaw",
-}
+EXISTENCE_OPEN: dict[tuple[str, str, str], str] = {}
 OBJECTS = [o for o in PAPER_TABLE1 if o in ycb_objects()]
 CASES = [(o, g, s) for o in OBJECTS for g in ("2f85", "3f-pinch") for s in ("none", "auto")]
 
