@@ -163,9 +163,7 @@ def test_top_grasp_stays_put_across_densities(object_id, gripper):
 #: testbed's D455 depth noise at about 0.7 m).
 NOISE_M = 0.001
 #: (object, gripper) -> why grasp existence depends on the noisy sample (measured, not yet fixed).
-NOISY_EXISTENCE_OPEN: dict[tuple[str, str], str] = {
-    ("050_medium_clamp", "3f-pinch"): "5/6, as on the clean table samples: B, C leave the thin jaw",
-}
+NOISY_EXISTENCE_OPEN: dict[tuple[str, str], str] = {}
 #: (object, gripper) -> why the noisy samples' top grasps spread more than 10 mm.
 #: Measured: the noise moves the scores by more than the 0.02 rank band (1 - 3 degrees of normal
 #: noise in the alignment and cost terms), so near-equal grasps swap; clean samples tie them.
@@ -186,6 +184,7 @@ NOISY_SPREAD_OPEN: dict[tuple[str, str], str] = {
     ("048_hammer", "3f-pinch"): "148 mm: handle grasps (as clean)",
     ("010_potted_meat_can", "2f85"): "52 mm: grasps at both ends of the tin (as clean)",
     ("037_scissors", "2f85"): "75 mm: thin blades and rings",
+    ("050_medium_clamp", "3f-pinch"): "34 mm: the arm tips' fragment pairs (the second search), as clean (12 mm)",
 }
 NOISY_CASES = [(o, g) for o in OBJECTS for g in ("2f85", "3f-pinch")]
 
