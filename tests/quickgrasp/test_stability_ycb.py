@@ -68,20 +68,18 @@ def _clouds(object_id: str) -> tuple[np.ndarray, ...]:
     return tuple(sample_surface(mesh, 30000, np.random.default_rng(s))[0] for s in SEEDS)
 
 
-def _tops(object_id: str, gripper: str, support: str) -> list[np.ndarray | None]:
+def _top(object_id: str, pts: np.ndarray, gripper: str, support: str = "auto") -> np.ndarray | None:
+    """The top grasp's contacts where the gripper's pads meet the object (None: no grasp)."""
     com = ycb_metadata().get(object_id, {}).get("center_mass_m")
-    spec = get_gripper(gripper)
-    config = qg.PlannerConfig(support_plane=support)
-    tops = []
-    for pts in _clouds(object_id):
-        plan = qg.plan(pts, com=com, gripper=gripper, config=config)
-        if not plan.ok:
-            tops.append(None)
-            continue
-        g = plan.grasps
-        c, _ = gripper_contacts(g.contacts[:1], g.normals[:1], g.poses[:1], spec)
-        tops.append(c[0])
-    return tops
+    plan = qg.plan(pts, com=com, gripper=gripper, config=qg.PlannerConfig(support_plane=support))
+    if not plan.ok:
+        return None
+    g = plan.grasps
+    return gripper_contacts(g.contacts[:1], g.normals[:1], g.poses[:1], get_gripper(gripper))[0][0]
+
+
+def _tops(object_id: str, gripper: str, support: str) -> list[np.ndarray | None]:
+    return [_top(object_id, pts, gripper, support) for pts in _clouds(object_id)]
 
 
 def _mark(case, table, what):
@@ -129,18 +127,7 @@ DENSITY_CASES = [(o, g) for o in OBJECTS for g in ("2f85", "3f-pinch")]
 @functools.cache
 def _density_tops(object_id: str, gripper: str) -> list[np.ndarray | None]:
     mesh = load_mesh(ycb_mesh_path(object_id))
-    com = ycb_metadata().get(object_id, {}).get("center_mass_m")
-    spec = get_gripper(gripper)
-    tops: list[np.ndarray | None] = []
-    for n in DENSITIES:
-        pts = sample_surface(mesh, n, np.random.default_rng(n))[0]
-        plan = qg.plan(pts, com=com, gripper=gripper, config=qg.PlannerConfig(support_plane="none"))
-        if not plan.ok:
-            tops.append(None)
-            continue
-        g = plan.grasps
-        tops.append(gripper_contacts(g.contacts[:1], g.normals[:1], g.poses[:1], spec)[0][0])
-    return tops
+    return [_top(object_id, sample_surface(mesh, n, np.random.default_rng(n))[0], gripper, "none") for n in DENSITIES]
 
 
 @pytest.mark.parametrize("object_id, gripper", DENSITY_CASES)
@@ -194,18 +181,11 @@ def _noisy_tops(object_id: str, gripper: str) -> list[np.ndarray | None]:
     """Top grasps on the six samples of :func:`_clouds`, each moved along its face normals by
     N(0, NOISE_M^2) (seed 1000 + sample seed), on a table."""
     mesh = load_mesh(ycb_mesh_path(object_id))
-    com = ycb_metadata().get(object_id, {}).get("center_mass_m")
-    spec = get_gripper(gripper)
-    tops: list[np.ndarray | None] = []
+    tops = []
     for s in SEEDS:
         pts, normals, _ = sample_surface(mesh, 30000, np.random.default_rng(s))
         pts = pts + normals * np.random.default_rng(1000 + s).normal(0.0, NOISE_M, (len(pts), 1))
-        plan = qg.plan(pts, com=com, gripper=gripper)
-        if not plan.ok:
-            tops.append(None)
-            continue
-        g = plan.grasps
-        tops.append(gripper_contacts(g.contacts[:1], g.normals[:1], g.poses[:1], spec)[0][0])
+        tops.append(_top(object_id, pts, gripper))
     return tops
 
 
