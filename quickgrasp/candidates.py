@@ -358,9 +358,7 @@ def _ray_pairs(
         # level) still carries a pad where its nearest points form one surface facing the
         # pad: their normals agree (mean resultant length; a thin blade's edge mixes its two
         # faces) and their mean lies in the friction cone around the closing line.
-        nb = cloud.neighbors[far, : min(8, cloud.neighbors.shape[1])]
-        mean = nrm[nb].mean(axis=1)
-        length = np.linalg.norm(mean, axis=1)
+        mean, length = _mean_normal(cloud, far)
         facing = np.sum(mean * inward, axis=1) > length * math.cos(math.atan(config.friction))
         on_patch |= (length >= LEVEL_FAR_AGREEMENT) & facing
     ok &= on_patch
@@ -388,9 +386,7 @@ def _fragment_pairs(
     """
     up = np.asarray(config.up)
     pts = cloud.points
-    nb = cloud.neighbors[:, : min(8, cloud.neighbors.shape[1])]
-    mean = cloud.normals[nb].mean(axis=1)
-    length = np.linalg.norm(mean, axis=1)
+    mean, length = _mean_normal(cloud, np.arange(len(pts)))
     height = pts @ up - np.min(pts @ up)
     usable = np.flatnonzero(
         (np.abs(mean @ up) < length * math.sin(math.radians(LEVEL_TILT)))
@@ -422,6 +418,15 @@ def _fragment_pairs(
         found = np.isfinite(value[rows, best])
         out.append(np.column_stack([seeds[found], usable[best[found]]]))
     return np.concatenate(out).astype(np.int64)
+
+
+def _mean_normal(cloud: Cloud, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(M, 3) mean of the outward normals of each point's 8 nearest points and (M,) its length,
+    the normals' mean resultant length: 1 on one flat surface, less where they turn (a rounded
+    rim) or mix two faces (a thin blade's edge)."""
+    nb = cloud.neighbors[index, : min(8, cloud.neighbors.shape[1])]
+    mean = cloud.normals[nb].mean(axis=1)
+    return mean, np.linalg.norm(mean, axis=1)
 
 
 def _neighbourhood(cloud: Cloud, patches: Patches, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import numpy as np
@@ -129,6 +130,14 @@ def support_height(cloud: Cloud, config: PlannerConfig) -> float | None:
     return float(np.min(cloud.points @ np.asarray(config.up)))
 
 
+@functools.cache
+def _reach(gripper: GripperSpec) -> float:
+    """Farthest box corner from the TCP [m] of the widest gripper: every box at any width lies
+    within it, so :func:`find_pose` asks one radius per gripper (its neighbour grid is built once
+    per cloud) and computes it once."""
+    return float(np.max(np.linalg.norm(gripper_boxes(gripper, gripper.max_opening).reshape(-1, 3), axis=1)))
+
+
 #: Slack of the distance-from-axis filter of :func:`find_pose` [m]: rounding in the distances
 #: must not drop a point the per-approach box test would count.
 RADIAL_SLACK = 1e-9
@@ -198,9 +207,7 @@ def find_pose(
             return None, "refused"
     feasible = np.flatnonzero(above)
 
-    # Every box at any width lies within the reach of the widest: one radius per gripper, so the
-    # neighbour grid of that radius is built once per cloud.
-    reach = float(np.max(np.linalg.norm(gripper_boxes(gripper, gripper.max_opening).reshape(-1, 3), axis=1)))
+    reach = _reach(gripper)
     if float(np.linalg.norm(origin - cloud.com)) + cloud.radius <= reach:
         local_pts = cloud.points - origin  # the whole cloud is within reach
     else:

@@ -207,7 +207,7 @@ def grow_regions(
     grows = np.ascontiguousarray(grows, dtype=np.uint8)
     order = np.ascontiguousarray(order, dtype=np.int64)
     if NATIVE is None:
-        return _grow_python(points, normals, indptr, indices, grows.astype(bool), order, float(tol))
+        return _grow_python(points, normals, indptr, indices, grows, order, float(tol))
     region = np.empty(len(points), dtype=np.int64)
     count = NATIVE.grow_regions(points, normals, indptr, indices, grows, order, float(tol), region)
     return region, int(count)
