@@ -73,6 +73,19 @@ class Candidates:
     def __len__(self) -> int:
         return int(self.points.shape[0])
 
+    def extended(self, more: Candidates) -> Candidates:
+        """These candidates followed by ``more`` (with this set's pair count and rejections)."""
+        return Candidates(
+            points=np.concatenate([self.points, more.points]),
+            normals=np.concatenate([self.normals, more.normals]),
+            point_index=np.concatenate([self.point_index, more.point_index]),
+            pairs=np.concatenate([self.pairs, more.pairs]),
+            overlap_area=np.concatenate([self.overlap_area, more.overlap_area]),
+            confidence=np.concatenate([self.confidence, more.confidence]),
+            n_pairs=self.n_pairs,
+            rejections=self.rejections,
+        )
+
 
 def _spread(order: np.ndarray, xy: np.ndarray, count: int) -> list[int]:
     """Deterministic farthest-point subset of ``order`` (starting with its first element)."""
@@ -252,8 +265,9 @@ def fragment_candidates(
     cands: Candidates, cloud: Cloud, patches: Patches, gripper: GripperSpec, config: PlannerConfig
 ) -> Candidates | None:
     """The level pairs of :func:`_fragment_pairs` (from points on no patch) that are not among
-    ``cands``, for the planner's second search on a support plane when the first (``cands``) finds
-    no force-closure grasp; None when there is no plane or none is new."""
+    ``cands``: for the planner's second search on a support plane when the first (``cands``) finds
+    no force-closure grasp, or for the first search of a grasp that lifts against gravity
+    (:func:`quickgrasp.planner.lifts`). None when there is no plane or none is new."""
     if config.support_plane != "auto":
         return None
     fragment = _fragment_pairs(cloud, patches, config, gripper.max_opening - gripper.clearance, gripper.min_opening)
@@ -400,23 +414,26 @@ def _fragment_pairs(
     d_com = np.linalg.norm(flat[fragment] - (cloud.com - (cloud.com @ up) * up), axis=1)
     seeds = np.asarray(_spread(fragment[np.lexsort((fragment, np.round(d_com, 12)))], flat, LEVEL_FRAGMENT_SEEDS))
     unit = mean / np.maximum(length, 1e-12)[:, None]  # outward
-    rel = pts[usable][None] - pts[seeds][:, None]  # (S, U, 3) seed -> partner
-    width = np.linalg.norm(rel, axis=2)
-    line = rel / np.maximum(width, 1e-12)[..., None]
-    cos_seed = -np.einsum("suj,sj->su", line, unit[seeds])  # the seed's inward normal along the line
-    cos_partner = np.einsum("suj,uj->su", line, unit[usable])  # the partner's outward normal along it
-    cos_cone = math.cos(math.atan(config.friction))
     step = max(cloud.voxel, cloud.spacing)
+    # Partners at the seed's height only: a cheap superset first (heights differ by rounding from
+    # the offsets' own component along up), then every test on those pairs.
+    level = pts @ up
+    si, ui = np.nonzero(np.abs(level[usable][None] - level[seeds][:, None]) <= 1.5 * step + 1e-9)
+    rel = pts[usable[ui]] - pts[seeds[si]]  # (P, 3) seed -> partner
+    width = np.linalg.norm(rel, axis=1)
+    line = rel / np.maximum(width, 1e-12)[:, None]
+    cos_seed = -np.sum(line * unit[seeds[si]], axis=1)  # the seed's inward normal along the line
+    cos_partner = np.sum(line * unit[usable[ui]], axis=1)  # the partner's outward normal along it
+    cos_cone = math.cos(math.atan(config.friction))
     ok = (cos_seed > cos_cone) & (cos_partner > cos_cone)
     ok &= (width <= max_width) & (width >= max(min_width, step)) & (np.abs(rel @ up) <= 1.5 * step)
-    rows = np.arange(len(seeds))
-    ties = np.broadcast_to(usable, ok.shape)
     out = []
     for merit in (width, np.minimum(cos_seed, cos_partner)):  # farthest, most nearly antipodal
-        value = np.where(ok, np.round(merit, 12), -np.inf)
-        best = np.lexsort((ties, -value), axis=1)[:, 0]  # the lowest index among equal values
-        found = np.isfinite(value[rows, best])
-        out.append(np.column_stack([seeds[found], usable[best[found]]]))
+        # Per seed, the best passing pair; the lowest partner index among equal values.
+        k = np.flatnonzero(ok)
+        order = k[np.lexsort((usable[ui[k]], -np.round(merit[k], 12), si[k]))]
+        first = order[np.r_[True, si[order][1:] != si[order][:-1]]] if len(order) else order
+        out.append(np.column_stack([seeds[si[first]], usable[ui[first]]]))
     return np.concatenate(out).astype(np.int64)
 
 

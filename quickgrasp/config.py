@@ -66,6 +66,16 @@ class PlannerConfig:
         alignment_weight: cost added for the squared ratio of the larger angle between a
             contact normal and the contact line to the cone half-angle ``atan(mu)``: a grasp
             at the edge of its friction cones loses force closure under the smallest error.
+        gravity_weight: two-finger grippers on a support plane (``support_plane = "auto"``),
+            whose grasps lift the object against ``up``: cost added per unit of
+            ``2 mu F - 1``, where F is the squeeze force per unit weight the pads need to
+            hold the weight and its torque (:func:`quickgrasp.quality.grip_load`; 0 for a
+            closing line through the COM's vertical). The pads hold torque about their
+            closing line only by torsional friction, so a grasp beside the COM turns out of
+            them as the object leaves the table (a hammer held at its handle's end). With it,
+            the first search also takes the level pairs from points on no patch near the COM
+            (:func:`quickgrasp.candidates.fragment_candidates`: a handle's rounded sides). 0
+            disables both.
         rank_tolerance: scores within this band of the best remaining grasp that has a pose
             count as equal (their differences are at the level of the sampling noise); among
             them the squeeze line's midpoint nearer the COM wins, less half the square root of
@@ -111,6 +121,7 @@ class PlannerConfig:
     alignment_weight: float = 0.5
     robustness_sigma: float = 0.004
     robustness_weight: float = 1.0
+    gravity_weight: float = 0.1
     rank_tolerance: float = 0.02
     svd_threshold: float = 0.01
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
@@ -192,6 +203,7 @@ _RANGES: dict[str, tuple[type, float, float, bool, bool, str]] = {
         "metres, 0 disables; the neighbourhood search grows with its cube",
     ),
     "robustness_weight": (float, 0.0, 1e3, False, False, ""),
+    "gravity_weight": (float, 0.0, 1e3, False, False, "0 disables the lift term"),
     "rank_tolerance": (float, 0.0, 1.0, False, False, "a band of the ranking score, which lies in [0, ~3]"),
     "svd_threshold": (float, 0.0, 10.0, False, False, "a singular value of the grasp matrix G"),
     "support_margin": (float, 0.0, 0.1, False, False, "metres"),

@@ -18,7 +18,7 @@ from quickgrasp.contact import pinch3_contacts
 from quickgrasp.errors import ConfigTypeError
 from quickgrasp.gripper import GripperSpec, get_gripper
 from quickgrasp.pose import approach_frames, find_pose, support_height
-from quickgrasp.quality import residuals, stability_cost
+from quickgrasp.quality import grip_load, residuals, stability_cost
 from quickgrasp.result import Cause, GraspPlan, Grasps, Status
 from quickgrasp.segment import Patches, soft_region_growing
 
@@ -227,9 +227,16 @@ def plan_with_details(
     patches = soft_region_growing(cloud, config)
     clock.lap("segment")
     cands = find_candidates(cloud, patches, spec, config)
+    lift = lifts(config, model)
+    if lift:
+        # Lifting against gravity favours level squeezes near the COM, often across a handle's
+        # rounded sides, which are no patch: the level pairs from those points join the first search.
+        more = fragment_candidates(cands, cloud, patches, spec, config)
+        if more is not None:
+            cands = cands.extended(more)
     clock.lap("candidates")
     result, details, closure_found = _search(cloud, patches, cands, spec, model, config, viewpoint, clock)
-    if not closure_found and config.support_plane == "auto":
+    if not closure_found and config.support_plane == "auto" and not lift:
         # No force-closure grasp: search again, among the level pairs from points on no patch (an
         # object's rims and rounded ends on a table). Not in the first search: ranked with the
         # others, they displaced grasps that tolerate contact errors better (Table I with a table,
@@ -338,6 +345,9 @@ def _search(
     elif robust:
         loss, wide_loss = predicted_loss(cloud, c_pts, line, config, scales=(1.0, WIDE_SCALE))
         score = score + config.robustness_weight * loss
+    if lifts(config, model):
+        load = grip_load(c_pts, cloud.com, config.up, config.friction, config.torsion)
+        score = score + config.gravity_weight * (2.0 * config.friction * load - 1.0)
     mid = c_pts.mean(axis=1)
     # Among grasps of equal score, the squeeze line's midpoint nearer the COM wins (less torque
     # about the squeeze line, less slip), less AREA_WEIGHT * sqrt(overlap area): lengths that vary
@@ -516,6 +526,13 @@ def _search(
         f"width {widths[0] * 1000:.1f} mm, cost {g_cost[0]:.3g}"
     )
     return finish(Status.OK, reason, grasps, closure_found=bool(tiers[0] or tiers[1]))
+
+
+def lifts(config: PlannerConfig, model: str) -> bool:
+    """Whether the plan weighs lifting against gravity (``gravity_weight``): two pads on an
+    object on a support plane. Not the pinch, whose fingers B and C hold torque about its
+    closing line as a couple."""
+    return config.gravity_weight > 0 and config.support_plane == "auto" and model != "pinch3"
 
 
 def rank(score: np.ndarray, key: np.ndarray, misalign: np.ndarray, tolerance: float) -> np.ndarray:

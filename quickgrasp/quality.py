@@ -19,6 +19,7 @@ __all__ = [
     "residual_exact",
     "residuals",
     "antipodal_inside",
+    "grip_load",
     "stability_cost",
 ]
 
@@ -254,3 +255,43 @@ def residuals(
     out = np.clip(out, 0.0, 1.0)
     out[out < 1e-12] = 0.0  # round-off of an exactly balanced force, not a residual
     return out.reshape(batch + (len(AXES),))
+
+
+def grip_load(
+    points: npt.ArrayLike, com: npt.ArrayLike, up: npt.ArrayLike, friction: float, torsion: float
+) -> np.ndarray:
+    """Squeeze force two soft pads need to lift the object, per unit of its weight.
+
+    The weight acts at ``com`` along ``-up``; about the grasp centre ``m`` (the contacts'
+    midpoint) it is a force and the torque ``tau = (com - m) x (-up)`` per unit weight. With
+    a squeeze force F on each pad: friction carries the weight, ``2 mu F >= 1``; the pads'
+    torsional friction carries the torque about the closing line, ``2 torsion F >=
+    |tau . l|``; opposite tangential forces ``w`` apart carry the torque about the axes
+    across it, ``mu F w >= |tau - (tau . l) l|``. F is the largest of the three (a lower
+    bound: the three share each pad's friction). A closing line through the COM's vertical
+    needs ``1 / (2 mu)``; one 10 cm beside it, along a handle, 10 / (2 torsion) (10 with a 5
+    mm torsional coefficient): the grasp turns in the pads unless squeezed ten times harder.
+
+    Args:
+        points: (..., 2, 3) contact points [m].
+        com: (3,) centre of mass [m]. up: (3,) unit vector against gravity.
+        friction: Coulomb coefficient mu. torsion: torsional coefficient [m] (torque limit
+            = torsion x normal force).
+
+    Returns:
+        (...,) float64 >= 1 / (2 mu), dimensionless.
+    """
+    p = np.asarray(points, dtype=float)
+    line = p[..., 1, :] - p[..., 0, :]
+    width = np.linalg.norm(line, axis=-1)
+    line = line / np.maximum(width, 1e-15)[..., None]
+    tau = np.cross(np.asarray(com, dtype=float) - p.mean(axis=-2), -np.asarray(up, dtype=float))
+    about_line = np.einsum("...j,...j->...", tau, line)
+    across = np.linalg.norm(tau - about_line[..., None] * line, axis=-1)
+    return np.maximum.reduce(
+        [
+            np.full(width.shape, 0.5 / friction),
+            np.abs(about_line) / (2.0 * max(torsion, 1e-12)),
+            across / (friction * np.maximum(width, 1e-15)),
+        ]
+    )

@@ -5,7 +5,15 @@ import pytest
 
 from quickgrasp import closure
 from quickgrasp.contact import contact_frames, grasp_matrix, pinch3_contacts, primitive_wrenches
-from quickgrasp.quality import AXES, OCTANTS, residual_exact, residuals, residuals_nnls, stability_cost
+from quickgrasp.quality import (
+    AXES,
+    OCTANTS,
+    grip_load,
+    residual_exact,
+    residuals,
+    residuals_nnls,
+    stability_cost,
+)
 
 ANTIPODAL = np.array([[-0.03, 0.0, 0.0], [0.03, 0.0, 0.0]])
 INWARD = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
@@ -128,3 +136,25 @@ def test_paper_cost_cannot_see_a_com_offset_that_the_sum_cost_grows_with():
         total.append(stability_cost(r, "sum"))
     np.testing.assert_array_equal(paper, 0.0)
     assert total[0] == 0.0 and np.all(np.diff(total) > 0)
+
+
+@pytest.mark.parametrize(
+    "com, contacts, expected",
+    [
+        # The COM below the midpoint: friction carries the weight alone, 1 / (2 mu).
+        ((0.0, 0.0, -0.02), ((-0.02, 0, 0), (0.02, 0, 0)), 1.0),
+        # 100 mm beside a level closing line along x: torque about the line, for torsion alone.
+        ((0.0, 0.1, 0.0), ((-0.02, 0, 0), (0.02, 0, 0)), 0.1 / (2 * 0.005)),
+        # 100 mm along the line: torque across it, for the pads' opposite forces 40 mm apart.
+        ((0.1, 0.0, 0.0), ((-0.02, 0, 0), (0.02, 0, 0)), 0.1 / (0.5 * 0.04)),
+        # A vertical squeeze 30 mm beside the COM: no torque about the (vertical) line.
+        ((0.03, 0.0, 0.0), ((0, 0, -0.02), (0, 0, 0.02)), 0.03 / (0.5 * 0.04)),
+    ],
+    ids=["through", "beside", "along", "vertical"],
+)
+def test_grip_load_matches_the_closed_form(com, contacts, expected):
+    """Squeeze force per unit weight (mu 0.5, torsion 5 mm, up +z), also for a batch."""
+    pts = np.asarray(contacts, dtype=float)
+    assert grip_load(pts, com, (0, 0, 1), 0.5, 0.005) == pytest.approx(expected, rel=1e-12)
+    batch = grip_load(np.stack([pts, pts[::-1]]), com, (0, 0, 1), 0.5, 0.005)
+    np.testing.assert_allclose(batch, expected, rtol=1e-12)  # either finger first

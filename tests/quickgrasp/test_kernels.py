@@ -160,7 +160,8 @@ def test_nnls_is_optimal_and_matches_scipy(native, monkeypatch):
         b = rng.normal(size=(100, 6))
         x, rnorm = nnls_batch(a, b)
         ref = np.array([scipy_nnls(ai, bi)[1] for ai, bi in zip(a, b)])
-        assert np.allclose(rnorm, ref, rtol=1e-11, atol=1e-13)
+        # An exactly solvable problem's residual is 0 for SciPy and ~1e-13 in floating point here.
+        assert np.allclose(rnorm, ref, rtol=1e-11, atol=1e-12)
         assert all(_kkt(ai, bi, xi) for ai, bi, xi in zip(a, b, x))
         # A problem's answer does not depend on the others in its stack.
         assert np.array_equal(nnls_batch(a[7:8], b[7:8])[0][0], x[7])

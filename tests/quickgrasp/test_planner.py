@@ -6,6 +6,7 @@ import pytest
 import quickgrasp as qg
 from quickgrasp import shapes
 from quickgrasp.gripper import ROBOTIQ_2F85
+from quickgrasp.quality import grip_load
 
 MU = qg.PlannerConfig().friction
 
@@ -332,3 +333,32 @@ def test_find_pose_takes_the_first_approach_free_of_every_box(gripper, height):
         pose, why = find_pose(cloud, np.stack([c1, c2]), spec, config, plane_height=plane, frames=frames)
         assert (pose is None and why in ("collision", "support_plane")) or (why == "" and free(pose))
     assert any(outcomes) and not all(outcomes)
+
+
+def _bar_with_a_knob(seed: int) -> np.ndarray:
+    """A round handle (28 mm across, x from -250 to 50 mm) lying on z = 0 with a flat-faced
+    40 x 60 x 30 mm knob at its end (x < -250 mm)."""
+    rng = np.random.default_rng(seed)
+    h = shapes.cylinder(radius=0.014, height=0.30, n=5000, rng=rng).points
+    h = np.c_[h[:, 2] - 0.10, h[:, 1], h[:, 0] + 0.014]
+    knob = shapes.box((0.04, 0.06, 0.03), n=3000, rng=rng).points + [-0.27, 0.0, 0.015]
+    return np.concatenate([h[h[:, 0] > -0.25], knob])
+
+
+def test_on_a_table_the_2f85_grasps_a_handle_where_the_lift_holds():
+    """The COM over the round handle, 270 mm from the knob: with the lift term the squeeze is
+    within 25 mm of the COM's vertical and needs at most 2.5 x the force a squeeze through it
+    needs (measured: 1.0 - 2.1); without it, grasps needing over 10 x come first (the knob's
+    flat faces, 270 mm away: 13 and 27 x)."""
+    com = np.array([0.0, 0.0, 0.014])
+    loads = {}
+    for weight in (qg.PlannerConfig().gravity_weight, 0.0):
+        loads[weight] = []
+        for seed in range(4):
+            plan = qg.plan(_bar_with_a_knob(seed), com=com, config=qg.PlannerConfig(gravity_weight=weight))
+            c = plan.grasps.contacts[0]
+            loads[weight].append(float(grip_load(c, com, (0, 0, 1), 0.5, 0.005)))
+            if weight > 0:
+                assert np.linalg.norm(c.mean(axis=0)[:2] - com[:2]) < 0.025
+    assert max(loads[qg.PlannerConfig().gravity_weight]) <= 2.5
+    assert max(loads[0.0]) > 10.0

@@ -26,9 +26,10 @@ SEEDS = range(6)
 SPREAD_OPEN = {
     ("035_power_drill", "3f-pinch", "auto"): "drill: body and handle grasps within the score band",
     ("035_power_drill", "3f-pinch", "none"): "drill: body and handle grasps within the score band",
-    ("003_cracker_box", "2f85", "auto"): "60 mm sides: either end (127 mm), folded by the mirrors still 21 mm",
+    # The lift term (PlannerConfig.gravity_weight) prefers a level squeeze near the COM, which only
+    # one sample offers (the per-patch level seeds rarely land there); the others squeeze 84 mm away.
+    ("035_power_drill", "2f85", "auto"): "lift term: a level squeeze near the COM on 1 of 6 samples (84 mm)",
     ("003_cracker_box", "2f85", "none"): "60 mm sides: either end (127 mm), folded by the mirrors still 21 mm",
-    ("011_banana", "2f85", "auto"): "curved: many near-equal double normals along the banana",
     ("011_banana", "2f85", "none"): "curved: many near-equal double normals along the banana",
     ("011_banana", "3f-pinch", "auto"): "curved: many near-equal double normals along the banana",
     ("011_banana", "3f-pinch", "none"): "curved: many near-equal double normals along the banana",

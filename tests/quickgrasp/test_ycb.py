@@ -5,6 +5,7 @@ import pytest
 
 import quickgrasp as qg
 from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path
+from quickgrasp.quality import grip_load
 from quickgrasp.ycb import ycb_metadata, ycb_objects
 
 OBJECTS = ycb_objects()
@@ -29,3 +30,17 @@ def test_every_ycb_object_gets_a_force_closure_grasp(object_id):
 
     d, _ = cKDTree(ref).query(plan.grasps.contacts[0])
     assert d.max() < 0.004
+
+
+def test_on_a_table_the_2f85_grasps_the_hammer_near_its_com():
+    """The hammer lying on a table, six 30 000-point samples: the top grasp needs at most 3 x
+    the squeeze force of one through the COM (quickgrasp.quality.grip_load); the lift term
+    off, it needed 13 - 17 x (the handle's far end, which turns out of the pads in physics)."""
+    if "048_hammer" not in OBJECTS:
+        pytest.skip("no 048_hammer mesh")
+    mesh = load_mesh(ycb_mesh_path("048_hammer"))
+    com = ycb_metadata()["048_hammer"]["center_mass_m"]
+    for seed in range(6):
+        pts = sample_surface(mesh, 30000, np.random.default_rng(seed))[0]
+        plan = qg.plan(pts, com=com)
+        assert grip_load(plan.grasps.contacts[0], com, (0, 0, 1), 0.5, 0.005) <= 3.0, f"seed {seed}"
