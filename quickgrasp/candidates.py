@@ -428,9 +428,9 @@ def _fragment_pairs(
     ok = (cos_seed > cos_cone) & (cos_partner > cos_cone)
     ok &= (width <= max_width) & (width >= max(min_width, step)) & (np.abs(rel @ up) <= 1.5 * step)
     out = []
+    k = np.flatnonzero(ok)
     for merit in (width, np.minimum(cos_seed, cos_partner)):  # farthest, most nearly antipodal
         # Per seed, the best passing pair; the lowest partner index among equal values.
-        k = np.flatnonzero(ok)
         order = k[np.lexsort((usable[ui[k]], -np.round(merit[k], 12), si[k]))]
         first = order[np.r_[True, si[order][1:] != si[order][:-1]]] if len(order) else order
         out.append(np.column_stack([seeds[si[first]], usable[ui[first]]]))

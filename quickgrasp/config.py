@@ -73,9 +73,9 @@ class PlannerConfig:
             closing line through the COM's vertical). The pads hold torque about their
             closing line only by torsional friction, so a grasp beside the COM turns out of
             them as the object leaves the table (a hammer held at its handle's end). With it,
-            the first search also takes the level pairs from points on no patch near the COM
-            (:func:`quickgrasp.candidates.fragment_candidates`: a handle's rounded sides). 0
-            disables both.
+            the first search also takes the level pairs from points on no patch, spread from
+            the COM (:func:`quickgrasp.candidates.fragment_candidates`: a handle's rounded
+            sides). 0 disables both.
         rank_tolerance: scores within this band of the best remaining grasp that has a pose
             count as equal (their differences are at the level of the sampling noise); among
             them the squeeze line's midpoint nearer the COM wins, less half the square root of

@@ -269,8 +269,8 @@ def grip_load(
     |tau . l|``; opposite tangential forces ``w`` apart carry the torque about the axes
     across it, ``mu F w >= |tau - (tau . l) l|``. F is the largest of the three (a lower
     bound: the three share each pad's friction). A closing line through the COM's vertical
-    needs ``1 / (2 mu)``; one 10 cm beside it, along a handle, 10 / (2 torsion) (10 with a 5
-    mm torsional coefficient): the grasp turns in the pads unless squeezed ten times harder.
+    needs ``1 / (2 mu)``; one 0.1 m beside it, along a handle, ``0.1 / (2 torsion)`` (10 with a
+    5 mm torsional coefficient): the grasp turns in the pads unless squeezed ten times harder.
 
     Args:
         points: (..., 2, 3) contact points [m].
