@@ -1,7 +1,7 @@
 /* Compiled kernels of the planner: the grid search of quickgrasp.spatial.PointIndex, the
  * non-negative least squares of quickgrasp.nnls, the spanning forest of quickgrasp.graph,
- * the local PCA of quickgrasp.cloud (quickgrasp.sym3) and the region growing of
- * quickgrasp.segment. Each has a NumPy (or plain Python) twin, used when this module is not
+ * the local PCA of quickgrasp.cloud (quickgrasp.sym3), the region growing of
+ * quickgrasp.segment and the gripper's collision test of quickgrasp.pose. Each has a NumPy (or plain Python) twin, used when this module is not
  * built.
  *
  * Grid search.
@@ -983,6 +983,79 @@ done:
     return result;
 }
 
+/* first_free(points (M, 3), starts (B + 1,), lo (B, 3), hi (B, 3), frames (S, 3, 3), shifts (S,),
+ *            feasible (F,)) -> the first s of `feasible` whose approach has no point inside a box, or -1.
+ * Box b's candidate points are points[starts[b]:starts[b + 1]] (TCP origin at 0); approach s turns
+ * them by frames[s] (columns x, y, z) and backs off by shifts[s] along z. Strictly inside means
+ * lo < (y, z + shift) < hi (x was settled when the slabs were cut). As quickgrasp.pose._first_free:
+ * y = (p0 R01 + p1 R11) + p2 R21, the same bits. */
+static PyObject *first_free(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError, "first_free takes 7 arguments");
+        return NULL;
+    }
+    Buf bufs[7];
+    memset(bufs, 0, sizeof(bufs));
+    PyObject *result = NULL;
+    if (get(args[0], &bufs[0], 8, -1, 0, "points") < 0) goto done;
+    Py_ssize_t m = bufs[0].view.len / 24;
+    if (get(args[1], &bufs[1], 8, -1, 0, "starts") < 0) goto done;
+    Py_ssize_t nb = bufs[1].view.len / 8 - 1;
+    if (nb < 0) {
+        PyErr_SetString(PyExc_ValueError, "first_free: starts needs B + 1 entries");
+        goto done;
+    }
+    if (get(args[2], &bufs[2], 8, 3 * nb, 0, "lo") < 0) goto done;
+    if (get(args[3], &bufs[3], 8, 3 * nb, 0, "hi") < 0) goto done;
+    if (get(args[4], &bufs[4], 8, -1, 0, "frames") < 0) goto done;
+    Py_ssize_t ns = bufs[4].view.len / 72;
+    if (get(args[5], &bufs[5], 8, ns, 0, "shifts") < 0) goto done;
+    if (get(args[6], &bufs[6], 8, -1, 0, "feasible") < 0) goto done;
+    Py_ssize_t nf = bufs[6].view.len / 8;
+    const double *pts = bufs[0].view.buf, *lo = bufs[2].view.buf, *hi = bufs[3].view.buf;
+    const double *frames = bufs[4].view.buf, *shifts = bufs[5].view.buf;
+    const int64_t *starts = bufs[1].view.buf, *feasible = bufs[6].view.buf;
+    for (Py_ssize_t b = 0; b < nb; b++) {
+        if (starts[b] < 0 || starts[b] > starts[b + 1] || starts[b + 1] > m) {
+            PyErr_SetString(PyExc_ValueError, "first_free: starts must rise within the points");
+            goto done;
+        }
+    }
+    for (Py_ssize_t f = 0; f < nf; f++) {
+        if (feasible[f] < 0 || feasible[f] >= ns) {
+            PyErr_SetString(PyExc_ValueError, "first_free: approach number out of range");
+            goto done;
+        }
+    }
+    int64_t found = -1;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t f = 0; f < nf && found < 0; f++) {
+        const double *r = frames + 9 * feasible[f];
+        double shift = shifts[feasible[f]];
+        int hit = 0;
+        for (Py_ssize_t b = 0; b < nb && !hit; b++) {
+            double ylo = lo[3 * b + 1], yhi = hi[3 * b + 1], zlo = lo[3 * b + 2], zhi = hi[3 * b + 2];
+            for (int64_t i = starts[b]; i < starts[b + 1]; i++) {
+                const double *p = pts + 3 * i;
+                double y = (p[0] * r[1] + p[1] * r[4]) + p[2] * r[7];
+                if (!(y > ylo && y < yhi)) continue;
+                double z = ((p[0] * r[2] + p[1] * r[5]) + p[2] * r[8]) + shift;
+                if (z > zlo && z < zhi) {
+                    hit = 1;
+                    break;
+                }
+            }
+        }
+        if (!hit) found = feasible[f];
+    }
+    Py_END_ALLOW_THREADS
+    result = PyLong_FromLongLong((long long)found);
+done:
+    for (int i = 0; i < 7; i++) release(&bufs[i]);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"knn", (PyCFunction)(void (*)(void))knn, METH_FASTCALL, "Exact k nearest neighbours on a grid."},
     {"knn_brute", (PyCFunction)(void (*)(void))knn_brute, METH_FASTCALL, "Exact k nearest neighbours, brute force."},
@@ -991,6 +1064,7 @@ static PyMethodDef methods[] = {
     {"nnls", (PyCFunction)(void (*)(void))nnls, METH_FASTCALL, "Non-negative least squares, a stack of problems."},
     {"local_pca", (PyCFunction)(void (*)(void))local_pca, METH_FASTCALL, "Normals and curvature by local PCA."},
     {"grow_regions", (PyCFunction)(void (*)(void))grow_regions, METH_FASTCALL, "Region growing on a k-NN graph."},
+    {"first_free", (PyCFunction)(void (*)(void))first_free, METH_FASTCALL, "First collision-free approach."},
     {NULL, NULL, 0, NULL},
 };
 

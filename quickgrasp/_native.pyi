@@ -1,5 +1,5 @@
 """Types of the compiled kernels (quickgrasp/_native.c); callers: quickgrasp.spatial, quickgrasp.nnls,
-quickgrasp.graph, quickgrasp.cloud, quickgrasp.segment."""
+quickgrasp.graph, quickgrasp.cloud, quickgrasp.segment, quickgrasp.pose."""
 
 import numpy as np
 
@@ -70,4 +70,13 @@ def grow_regions(
     order: np.ndarray,
     tol: float,
     region_out: np.ndarray,
+) -> int: ...
+def first_free(
+    points: np.ndarray,
+    starts: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    frames: np.ndarray,
+    shifts: np.ndarray,
+    feasible: np.ndarray,
 ) -> int: ...

@@ -10,6 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from quickgrasp.checks import real_array
+from quickgrasp.columns import bounds, finite_rows
 from quickgrasp.config import PlannerConfig
 from quickgrasp.errors import ConfigTypeError, InputError
 from quickgrasp.graph import spanning_signs
@@ -67,7 +68,8 @@ class Cloud:
     @property
     def extent(self) -> np.ndarray:
         """(3,) axis-aligned size [m]."""
-        return self.points.max(axis=0) - self.points.min(axis=0)
+        lo, hi = bounds(self.points)
+        return hi - lo
 
     @cached_property
     def radius(self) -> float:
@@ -294,7 +296,7 @@ def _orient_by_occupancy(
     where exactly one side is outside, that side is where the normal points. Where both
     sides are outside (a part thinner than the grid) the propagated normal stays.
     """
-    lo, hi = points.min(axis=0), points.max(axis=0)
+    lo, hi = bounds(points)
     cell = max(2.0 * spacing, float(np.max(hi - lo)) / 120.0)
     pad = 3
     shape = np.ceil((hi - lo) / cell).astype(int) + 1 + 2 * pad
@@ -364,11 +366,11 @@ def prepare_cloud(
     conf = _check_array("confidence", confidence, n_input, None)
     com_in = None if com is None else _vector("com", com)
     vp = None if viewpoint is None else _vector("viewpoint", viewpoint)
-    finite = np.isfinite(pts).all(axis=1)
+    finite = finite_rows(pts)
     if not finite.any():
         raise InputError("every point is NaN or infinite: nothing to plan on")
     if nrm is not None:
-        good = np.isfinite(nrm).all(axis=1)
+        good = finite_rows(nrm)
         if not (finite & good).any():
             raise InputError(
                 "every normal is NaN or infinite (the points are finite); give finite "
@@ -397,7 +399,8 @@ def prepare_cloud(
             "(give a denser cloud or lower PlannerConfig.min_points)"
         )
     with np.errstate(all="ignore"):
-        size = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
+        lo, hi = bounds(pts)
+        size = float(np.max(hi - lo))
     if not size <= MAX_OBJECT_SIZE:
         far = _far_points(pts)
         rest = pts[~far]
@@ -490,7 +493,7 @@ def prepare_cloud(
     else:
         normals_out = _orient(pts_d, est, nbrs, k_n, vp, spacing)
     com_out = pts_d.mean(axis=0) if com_in is None else com_in
-    lo, hi = pts_d.min(axis=0), pts_d.max(axis=0)
+    lo, hi = bounds(pts_d)
     if np.any(com_out < lo - 0.5 * (hi - lo)) or np.any(com_out > hi + 0.5 * (hi - lo)):
         raise InputError(
             f"com {com_out.round(4).tolist()} lies far outside the object's bounding box "

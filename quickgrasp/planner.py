@@ -17,7 +17,7 @@ from quickgrasp.config import PlannerConfig
 from quickgrasp.contact import pinch3_contacts
 from quickgrasp.errors import ConfigTypeError
 from quickgrasp.gripper import GripperSpec, get_gripper
-from quickgrasp.pose import approach_frames, find_pose, support_height
+from quickgrasp.pose import approach_frames, find_pose, plane_shifts, support_height
 from quickgrasp.quality import grip_load, residuals, stability_cost
 from quickgrasp.result import Cause, GraspPlan, Grasps, Status
 from quickgrasp.segment import Patches, soft_region_growing
@@ -391,6 +391,7 @@ def _search(
     # Approach rotations of every candidate at once (one batch instead of one call each).
     toward = (cloud.com - mid) / max(cloud.radius, 1e-12)
     all_frames = approach_frames(line, up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir, toward=toward)
+    all_shifts = None if plane is None else plane_shifts(spec, c_pts[:, :2], all_frames, config, plane)
     tier_of: dict[int, int] = {}
 
     def attempt(o: int, strict: bool) -> None:
@@ -407,6 +408,7 @@ def _search(
             plane_height=plane,
             allow=allow,
             frames=all_frames[o],
+            shifts=None if all_shifts is None else all_shifts[o],
         )
         if pose is None:
             if strict:

@@ -11,8 +11,9 @@ import numpy.typing as npt
 from quickgrasp.cloud import Cloud
 from quickgrasp.config import PlannerConfig
 from quickgrasp.gripper import GripperSpec
+from quickgrasp.native import NATIVE
 
-__all__ = ["gripper_boxes", "approach_frames", "find_pose", "support_height"]
+__all__ = ["gripper_boxes", "approach_frames", "plane_shifts", "find_pose", "support_height"]
 
 
 def gripper_boxes(gripper: GripperSpec, width: float, sweep_gap: float = 0.004) -> np.ndarray:
@@ -145,6 +146,99 @@ RADIAL_SLACK = 1e-9
 _CORNERS = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)])
 
 
+def _frame_corners(gripper: GripperSpec, widths: np.ndarray) -> np.ndarray:
+    """(C, 24, 3) corners of the fingers and the palm in the TCP frame for (C,) contact widths,
+    as the first three boxes of :func:`gripper_boxes` (the same bits)."""
+    widths = np.asarray(widths, dtype=float)
+    opening = np.full(widths.shape, gripper.max_opening)
+    if gripper.preshape_clearance is not None:
+        opening = np.minimum(opening, widths + gripper.preshape_clearance)
+    inner = 0.5 * np.maximum(opening, widths + gripper.clearance)
+    outer = inner + gripper.finger_thickness
+    hy, hy2 = 0.5 * gripper.pad_width, 0.5 * (gripper.pad_width + gripper.pinch_spacing)
+    tip, back = 0.5 * gripper.pad_height, -gripper.finger_length
+    c = len(widths)
+    lo = np.empty((c, 3, 3))
+    hi = np.empty((c, 3, 3))
+    lo[:, 0], hi[:, 0] = (
+        np.stack([-outer, np.full(c, -hy), np.full(c, back)], 1),
+        np.stack([-inner, np.full(c, hy), np.full(c, tip)], 1),
+    )
+    lo[:, 1], hi[:, 1] = (
+        np.stack([inner, np.full(c, -hy2), np.full(c, back)], 1),
+        np.stack([outer, np.full(c, hy2), np.full(c, tip)], 1),
+    )
+    lo[:, 2] = [-0.5 * gripper.palm_width, -0.5 * gripper.palm_depth, back - gripper.palm_height]
+    hi[:, 2] = [0.5 * gripper.palm_width, 0.5 * gripper.palm_depth, back]
+    return np.where(_CORNERS[None, None] == 0, lo[:, :, None], hi[:, :, None]).reshape(c, -1, 3)
+
+
+def _dot3(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``a @ v`` over the last axis of 3, summed left to right (the bits of a single 3-vector dot)."""
+    return (a[..., 0] * v[..., 0] + a[..., 1] * v[..., 1]) + a[..., 2] * v[..., 2]
+
+
+def plane_shifts(
+    gripper: GripperSpec,
+    contacts: np.ndarray,
+    frames: np.ndarray,
+    config: PlannerConfig,
+    plane_height: float,
+) -> np.ndarray:
+    """Back-off along the approach [m] each approach needs to keep the fingers and the palm
+    ``support_margin`` above the support plane (0 when they clear it, inf when backing off cannot
+    help), for a batch of contact pairs.
+
+    Args:
+        contacts: (C, 2, 3) contact points [m].
+        frames: (C, S, 3, 3) rotations from :func:`approach_frames`.
+        plane_height: support plane height along ``up`` [m].
+
+    Returns:
+        (C, S) shifts [m]; :func:`find_pose` uses those up to ``pad_height / 2 - TIP_MARGIN``.
+    """
+    up = np.asarray(config.up, dtype=float)
+    line = contacts[:, 1] - contacts[:, 0]
+    widths = np.sqrt(_dot3(line, line))
+    origin = 0.5 * (contacts[:, 0] + contacts[:, 1])
+    corners = _frame_corners(gripper, widths)
+    heights = np.einsum("ckx,csjx,j->csk", corners, frames, up) + _dot3(origin, up)[:, None, None]  # (C, S, 24)
+    need = plane_height + config.support_margin - heights.min(axis=2)
+    climb = -_dot3(frames[..., 2], up)  # height gained per metre of back-off
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(need > 0, np.where(climb > 1e-6, need / climb, np.inf), 0.0)
+
+
+def _first_free(
+    points: np.ndarray,
+    starts: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    frames: np.ndarray,
+    shifts: np.ndarray,
+    feasible: np.ndarray,
+) -> int:
+    """The first approach of ``feasible`` with no point strictly inside a box, or -1: box b's points
+    are ``points[starts[b]:starts[b + 1]]`` (TCP origin at 0), turned by ``frames[s]`` and raised by
+    ``shifts[s]`` along z (compiled as ``first_free`` when the package was built with a compiler:
+    the same bits)."""
+    if NATIVE is not None:
+        return int(NATIVE.first_free(points, starts, lo, hi, frames, shifts, feasible))
+    for s in feasible.tolist():
+        rot, shift = frames[s], float(shifts[s])
+        for b in range(len(lo)):
+            p = points[starts[b] : starts[b + 1]]
+            if not len(p):
+                continue
+            y = _dot3(p, rot[:, 1])
+            z = _dot3(p, rot[:, 2]) + shift
+            if np.any((y > lo[b, 1]) & (y < hi[b, 1]) & (z > lo[b, 2]) & (z < hi[b, 2])):
+                break
+        else:
+            return s
+    return -1
+
+
 def find_pose(
     cloud: Cloud,
     contacts: np.ndarray,
@@ -155,6 +249,7 @@ def find_pose(
     plane_height: float | None = None,
     allow: Callable[[np.ndarray], np.ndarray] | None = None,
     frames: np.ndarray | None = None,
+    shifts: np.ndarray | None = None,
 ) -> tuple[np.ndarray | None, str]:
     """First collision-free TCP pose for a contact pair.
 
@@ -170,6 +265,8 @@ def find_pose(
             collision work (reason ``"refused"`` when it refused all the others).
         frames: optional (S, 3, 3) rotations from :func:`approach_frames` for this closing
             axis (precomputed for a batch of candidates).
+        shifts: optional (S,) back-offs from :func:`plane_shifts` for these frames (precomputed
+            for a batch); computed here when a plane is given without them.
 
     Returns:
         (4, 4) ``T_cloud_tcp`` or None, and why not: ``"collision"`` when the cloud
@@ -180,24 +277,17 @@ def find_pose(
     width = float(np.linalg.norm(line))
     x = line / width
     origin = 0.5 * (c1 + c2)
-    boxes = gripper_boxes(gripper, width, sweep_gap=max(0.004, 1.5 * cloud.voxel))
     if frames is None:
         frames = approach_frames(x, up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir)
-    # (24, 3) corners of the fingers and the palm, TCP frame.
-    box_corners = np.where(_CORNERS[None] == 0, boxes[:3, None, 0], boxes[:3, None, 1]).reshape(-1, 3)
-    up = np.asarray(config.up)
     # The contact may sit between the pad centre and TIP_MARGIN from the fingertip, so a low
     # contact (a flat object on a table) lets the TCP back off along the approach.
     max_shift = max(0.0, 0.5 * gripper.pad_height - TIP_MARGIN)
     # Support plane first, for all approaches at once (cheap; it settles most vertical
     # closings): the back-off each approach needs, or inf.
-    shifts = np.zeros(len(frames))
-    if plane_height is not None:
-        heights = np.einsum("kc,sjc,j->sk", box_corners, frames, up) + origin @ up  # (S, 24)
-        need = plane_height + config.support_margin - heights.min(axis=1)
-        climb = -(frames[:, :, 2] @ up)  # height gained per metre of back-off
-        with np.errstate(divide="ignore", invalid="ignore"):
-            shifts = np.where(need > 0, np.where(climb > 1e-6, need / climb, np.inf), 0.0)
+    if shifts is None:
+        shifts = np.zeros(len(frames))
+        if plane_height is not None:
+            shifts = plane_shifts(gripper, np.asarray(contacts)[None], frames[None], config, plane_height)[0]
     above = shifts <= max_shift
     if not above.any():
         return None, "support_plane"
@@ -207,6 +297,7 @@ def find_pose(
             return None, "refused"
     feasible = np.flatnonzero(above)
 
+    boxes = gripper_boxes(gripper, width, sweep_gap=max(0.004, 1.5 * cloud.voxel))
     reach = _reach(gripper)
     if float(np.linalg.norm(origin - cloud.com)) + cloud.radius <= reach:
         local_pts = cloud.points - origin  # the whole cloud is within reach
@@ -227,22 +318,19 @@ def find_pose(
     far = np.maximum(np.abs(lo[:, 1:]), np.abs(hi[:, 1:]))
     r_min = np.sqrt(np.sum(gap * gap, axis=1)) - RADIAL_SLACK
     r_max = np.sqrt(np.sum(far * far, axis=1)) + RADIAL_SLACK
-    slabs = []
-    for b in range(len(boxes)):
-        members = np.flatnonzero((qx > lo[b, 0]) & (qx < hi[b, 0]) & (radial >= r_min[b]) & (radial <= r_max[b]))
-        if len(members):
-            slabs.append((b, local_pts[members]))
-    for s in feasible:
+    inside = (
+        (qx > lo[:, None, 0]) & (qx < hi[:, None, 0]) & (radial >= r_min[:, None]) & (radial <= r_max[:, None])
+    )  # (B, P)
+    box_of, members = np.nonzero(inside)
+    starts = np.searchsorted(box_of, np.arange(len(boxes) + 1)).astype(np.int64)
+    s = _first_free(
+        np.ascontiguousarray(local_pts[members]), starts, lo, hi, np.ascontiguousarray(frames), shifts, feasible
+    )
+    if s >= 0:
         rot, shift = frames[s], float(shifts[s])
-        for b, p in slabs:
-            yz = p @ rot[:, 1:]  # TCP (y, z) of the slab's points
-            zz = yz[:, 1] + shift
-            if np.any((yz[:, 0] > lo[b, 1]) & (yz[:, 0] < hi[b, 1]) & (zz > lo[b, 2]) & (zz < hi[b, 2])):
-                break
-        else:
-            pose = np.eye(4)
-            pose[:3, :3] = rot
-            pose[:3, 3] = origin - shift * rot[:, 2]
-            return pose, ""
+        pose = np.eye(4)
+        pose[:3, :3] = rot
+        pose[:3, 3] = origin - shift * rot[:, 2]
+        return pose, ""
     # "collision" when the cloud blocked some approach, else the plane blocked them all.
     return None, "collision"

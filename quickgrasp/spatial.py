@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from quickgrasp.columns import bounds
 from quickgrasp.native import NATIVE
 
 __all__ = ["PointIndex"]
@@ -90,8 +91,9 @@ class PointIndex:
             raise ValueError("points must be finite")
         self.data = data
         self.n, self.dim = data.shape
-        self._lo = data.min(axis=0) if self.n else np.zeros(self.dim)
-        self._extent = (data.max(axis=0) - self._lo) if self.n else np.zeros(self.dim)
+        lo, hi = bounds(data) if self.n else (np.zeros(self.dim), np.zeros(self.dim))
+        self._lo: np.ndarray = lo
+        self._extent: np.ndarray = hi - lo
         self._grids: dict[float, _Grid] = {}
         self._knn_cell: dict[int, float] = {}
 

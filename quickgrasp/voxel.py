@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from quickgrasp.columns import bounds, lower
+
 __all__ = ["WORLD_GRID", "voxel_downsample", "dilate", "fill_holes"]
 
 #: The axis-aligned grid anchored at the frame's origin (cells ``floor(p / voxel)``), for clouds that
@@ -17,10 +19,11 @@ WORLD_GRID: tuple[np.ndarray, np.ndarray] = (np.zeros(3), np.eye(3))
 
 
 def _voxel_keys(points: np.ndarray, voxel: float, frame: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
-    local = points - points.min(axis=0) if frame is None else (points - frame[0]) @ frame[1]
+    local = points - lower(points) if frame is None else (points - frame[0]) @ frame[1]
     cells = np.floor(local / voxel).astype(np.int64)
-    cells -= cells.min(axis=0)
-    return np.ravel_multi_index(cells.T, cells.max(axis=0) + 1)
+    lo, hi = bounds(cells)
+    cells -= lo
+    return np.ravel_multi_index(cells.T, hi - lo + 1)
 
 
 def voxel_downsample(

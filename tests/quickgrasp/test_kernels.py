@@ -318,3 +318,47 @@ def test_region_growing_compiled_and_python_give_the_same_regions(monkeypatch):
         assert len(compiled) >= 1
         assert np.array_equal(compiled.labels, twin.labels)
         assert np.array_equal(compiled.normals, twin.normals) and np.array_equal(compiled.residuals, twin.residuals)
+
+
+def _blocked(pts, starts, lo, hi, rot, shift, tol) -> bool:
+    """A point of box b's slab inside box b, its (y, z) faces moved inward by ``tol``."""
+    for b in range(len(lo)):
+        p = pts[starts[b] : starts[b + 1]]
+        y, z = p @ rot[:, 1], p @ rot[:, 2] + shift
+        if np.any((y > lo[b, 1] + tol) & (y < hi[b, 1] - tol) & (z > lo[b, 2] + tol) & (z < hi[b, 2] - tol)):
+            return True
+    return False
+
+
+def test_first_free_compiled_and_numpy_give_the_same_approach(monkeypatch):
+    """The gripper's collision test (quickgrasp.pose._first_free): the compiled loop and its NumPy twin
+    pick the same approach on random slabs, boxes, rotations and back-offs, points on box faces
+    included (strictly inside only), and both agree with a direct test of every point."""
+    from quickgrasp import pose
+
+    rng = np.random.default_rng(9)
+    picks = []
+    for _ in range(200):
+        nb, ns = int(rng.integers(1, 6)), int(rng.integers(1, 17))
+        counts = rng.integers(0, 40, nb)
+        starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        pts = rng.uniform(-0.06, 0.06, (int(starts[-1]), 3))
+        lo = rng.uniform(-0.05, 0.0, (nb, 3))
+        hi = lo + rng.uniform(0.005, 0.05, (nb, 3))
+        frames = np.stack([np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(ns)])
+        shifts = np.where(rng.random(ns) < 0.5, 0.0, rng.uniform(0.0, 0.01, ns))
+        if len(pts):  # a point exactly on a face of its box, seen from approach 0
+            y = pts[0] @ frames[0][:, 1]
+            lo[np.searchsorted(starts, 0, side="right") - 1, 1] = y
+        feasible = np.flatnonzero(rng.random(ns) < 0.7).astype(np.int64)
+        compiled = pose._first_free(pts, starts, lo, hi, frames, shifts, feasible)
+        with monkeypatch.context() as m:
+            m.setattr(pose, "NATIVE", None)
+            twin = pose._first_free(pts, starts, lo, hi, frames, shifts, feasible)
+        assert compiled == twin
+
+        before = feasible if compiled < 0 else feasible[: int(np.flatnonzero(feasible == compiled)[0])]
+        assert all(_blocked(pts, starts, lo, hi, frames[s], shifts[s], -1e-12) for s in before)
+        assert compiled < 0 or not _blocked(pts, starts, lo, hi, frames[compiled], shifts[compiled], 1e-12)
+        picks.append(compiled)
+    assert -1 in picks and any(p >= 0 for p in picks)

@@ -279,17 +279,23 @@ def test_a_preshaped_gripper_fits_a_gap_a_fully_open_one_does_not():
     assert not fully_open.ok and fully_open.cause == qg.Cause.COLLISION
 
 
+@pytest.mark.parametrize("native", [True, False], ids=["compiled", "numpy"])
 @pytest.mark.parametrize("height", [0.1, 0.6], ids=["within-reach", "beyond-reach"])
 @pytest.mark.parametrize("gripper", ["2f85", "3f-pinch"])
-def test_find_pose_takes_the_first_approach_free_of_every_box(gripper, height):
+def test_find_pose_takes_the_first_approach_free_of_every_box(gripper, height, native, monkeypatch):
     """Against the definition, point by point over the whole cloud: without a support plane, the pose
     find_pose returns is the first approach (in the preferred order) with no cloud point strictly
     inside any of its shrunken boxes, and there is no pose only when every approach has one; with
     the plane, the pose it returns (backed off or not) is free of the cloud too. On a scene within
-    the gripper's reach and on one beyond it (then only the points near the grasp are looked at)."""
+    the gripper's reach and on one beyond it (then only the points near the grasp are looked at),
+    with the compiled collision test and with its NumPy twin."""
+    from quickgrasp import pose as pose_module
     from quickgrasp.cloud import prepare_cloud
     from quickgrasp.gripper import get_gripper
     from quickgrasp.pose import approach_frames, find_pose, gripper_boxes
+
+    if not native:
+        monkeypatch.setattr(pose_module, "NATIVE", None)
 
     spec = get_gripper(gripper)
     config = qg.PlannerConfig()
@@ -333,6 +339,46 @@ def test_find_pose_takes_the_first_approach_free_of_every_box(gripper, height):
         pose, why = find_pose(cloud, np.stack([c1, c2]), spec, config, plane_height=plane, frames=frames)
         assert (pose is None and why in ("collision", "support_plane")) or (why == "" and free(pose))
     assert any(outcomes) and not all(outcomes)
+
+
+@pytest.mark.parametrize("gripper", ["2f85", "3f-pinch"])
+def test_plane_shifts_lift_the_lowest_corner_to_the_margin(gripper):
+    """The back-off plane_shifts gives each approach puts the lowest corner of the fingers and the
+    palm (gripper_boxes) exactly ``support_margin`` above the plane, 0 where they clear it and inf
+    where backing off does not climb; a batch gives the bits of one pair at a time."""
+    from quickgrasp.gripper import get_gripper
+    from quickgrasp.pose import approach_frames, gripper_boxes, plane_shifts
+
+    spec = get_gripper(gripper)
+    config = qg.PlannerConfig()
+    up = np.asarray(config.up)
+    rng = np.random.default_rng(5)
+    c1 = rng.normal(size=(30, 3)) * 0.05
+    contacts = np.stack([c1, c1 + rng.normal(size=(30, 3)) * 0.03], axis=1)
+    line = contacts[:, 1] - contacts[:, 0]
+    frames = approach_frames(line / np.linalg.norm(line, axis=1, keepdims=True), up=up, steps=16)
+    plane = -0.02
+    shifts = plane_shifts(spec, contacts, frames, config, plane)
+    kinds = set()
+    for c in range(len(contacts)):
+        one = plane_shifts(spec, contacts[c : c + 1], frames[c : c + 1], config, plane)[0]
+        np.testing.assert_array_equal(shifts[c], one)
+        boxes = gripper_boxes(spec, float(np.linalg.norm(line[c])))[:3]
+        corners = np.array([[b[i, 0], b[j, 1], b[k, 2]] for b in boxes for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+        for s, shift in enumerate(shifts[c]):
+            origin = contacts[c].mean(axis=0)
+            low = float(np.min((corners @ frames[c, s].T + origin) @ up))
+            climb = -float(frames[c, s, :, 2] @ up)
+            if shift == 0:
+                kinds.add("clear")
+                assert low >= plane + config.support_margin - 1e-12
+            elif np.isinf(shift):
+                kinds.add("stuck")
+                assert low < plane + config.support_margin and climb <= 1e-6
+            else:
+                kinds.add("backed off")
+                assert low + shift * climb == pytest.approx(plane + config.support_margin, abs=1e-12)
+    assert kinds == {"clear", "stuck", "backed off"}
 
 
 def _bar_with_a_knob(seed: int) -> np.ndarray:

@@ -1,0 +1,44 @@
+"""Reductions of an (N, d) array over its rows, one column at a time.
+
+NumPy reduces a C-ordered (N, 3) array along axis 0 (``points.min(axis=0)``) or along its short
+axis 1 (``np.isfinite(points).all(axis=1)``) with a strided inner loop: on 30 000 points that takes
+~1 ms per call, where the same reduction of each column on its own takes 0.05 ms (numpy 2.4 on
+the benchmark machine). Minima, maxima and logical reductions are exact, so these give the same
+bits as the axis forms; the planner's preprocessing calls them on every input cloud.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["bounds", "finite_rows", "lower"]
+
+
+#: Rows below which the axis form is the faster (a column at a time costs ~4 us per column).
+_SHORT = 512
+
+
+def lower(a: np.ndarray) -> np.ndarray:
+    """(d,) smallest value of each column of the (N, d) array ``a`` (N > 0): ``a.min(axis=0)``."""
+    if len(a) < _SHORT:
+        return a.min(axis=0)
+    return np.array([a[:, j].min() for j in range(a.shape[1])], dtype=a.dtype)
+
+
+def bounds(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(d,) smallest and (d,) largest value of each column of the (N, d) array ``a`` (N > 0):
+    ``a.min(axis=0), a.max(axis=0)``."""
+    if len(a) < _SHORT:
+        return a.min(axis=0), a.max(axis=0)
+    cols = [a[:, j] for j in range(a.shape[1])]
+    return np.array([c.min() for c in cols], dtype=a.dtype), np.array([c.max() for c in cols], dtype=a.dtype)
+
+
+def finite_rows(a: np.ndarray) -> np.ndarray:
+    """(N,) bool: every entry of the row is finite, ``np.isfinite(a).all(axis=1)`` for an (N, d) array."""
+    if len(a) < _SHORT:
+        return np.isfinite(a).all(axis=1)
+    out = np.isfinite(a[:, 0])
+    for j in range(1, a.shape[1]):
+        out &= np.isfinite(a[:, j])
+    return out
