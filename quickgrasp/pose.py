@@ -239,6 +239,47 @@ def _first_free(
     return -1
 
 
+#: The TCP backs off along the approach by at most this fraction of the pad height to clear the
+#: palm (:func:`find_pose`): the contacts then sit up to a quarter of the pad's height from its centre,
+#: toward the fingertip. Measured on the six resampled YCB clouds of the stability test: the chips
+#: can, the mustard bottle and the potted meat can (2F-85, whose 32 mm finger depth is less than
+#: their half-widths) then get the same grasp on every sample (top grasps within 7 mm; 12-124 mm
+#: without); at 0.15 the mustard and the meat can spread again, at the full ``pad_height / 2 -
+#: TIP_MARGIN`` the cracker box's grasps from above spread over the deeper reach (58 mm).
+PALM_BACKOFF = 0.25
+
+
+def _palm_backoff(
+    points: np.ndarray,
+    starts: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    frames: np.ndarray,
+    shifts: np.ndarray,
+    feasible: np.ndarray,
+    limit: float,
+) -> tuple[np.ndarray, int]:
+    """The first approach of ``feasible`` that is free once the TCP backs off just far enough for
+    the palm (box 2) to clear the points in its slab, by at most ``limit`` [m]: (the shifts with
+    that approach's back-off, its number), or (``shifts``, -1). The slabs are :func:`find_pose`'s."""
+    palm = points[starts[2] : starts[3]]
+    if not len(palm):
+        return shifts, -1
+    rot = frames[feasible]  # (F, 3, 3)
+    y = _dot3(palm[None], rot[:, None, :, 1])  # (F, P), the bits of the collision test
+    z = _dot3(palm[None], rot[:, None, :, 2])
+    base = shifts[feasible][:, None]
+    hit = (y > lo[2, 1]) & (y < hi[2, 1]) & (z + base > lo[2, 2]) & (z + base < hi[2, 2])
+    need = np.max(np.where(hit, hi[2, 2] - z, -np.inf), axis=1) + 1e-9  # just past the palm's face
+    ok = hit.any(axis=1) & (need <= limit)
+    if not ok.any():
+        return shifts, -1
+    trial = shifts.copy()
+    trial[feasible[ok]] = np.maximum(need[ok], shifts[feasible[ok]])
+    s = _first_free(points, starts, lo, hi, frames, trial, feasible[ok])
+    return (trial, s) if s >= 0 else (shifts, -1)
+
+
 def find_pose(
     cloud: Cloud,
     contacts: np.ndarray,
@@ -255,7 +296,10 @@ def find_pose(
 
     The TCP is the pad centre midway between the fingers; it sits at the contacts'
     midpoint unless the support plane makes it back off along the approach (by at most
-    ``pad_height / 2 - 2 mm``, so the contacts stay on the pads).
+    ``pad_height / 2 - 2 mm``, so the contacts stay on the pads). The approaches are tried in
+    order at those back-offs; when the cloud blocks every one, they are tried again backed off
+    just far enough for the palm to clear the object, by at most ``PALM_BACKOFF * pad_height``
+    (the pads close lower on their faces).
 
     Args:
         contacts: (2, 3) contact points [m] (finger 1, finger 2).
@@ -307,15 +351,21 @@ def find_pose(
     shrink = 0.5 * cloud.voxel
     lo = boxes[:, 0] + shrink
     hi = boxes[:, 1] - shrink
+    # The fingers hang from the palm: no gap between their shrunk boxes where a surface (a lid
+    # under the palm) could pass between the two.
+    lo[:2, 2] = hi[2, 2]
     # x (the closing axis) is the same for every approach: a point can only be inside a
     # box if it lies in the box's x slab, and the approaches turn about x, so its distance
     # from the x axis must lie between the nearest and farthest points of the box's (y, z)
-    # rectangle. Those are found once; only their (y, z) is tested per approach.
+    # rectangle, that rectangle reaching max_shift further back (a back-off moves the points
+    # toward +z). Those are found once; only their (y, z) is tested per approach.
     qx = local_pts @ x
     off_axis = local_pts - qx[:, None] * x
     radial = np.sqrt(np.sum(off_axis * off_axis, axis=1))
-    gap = np.maximum(0.0, np.maximum(lo[:, 1:], -hi[:, 1:]))  # (B, 2): |y|, |z| nearest the axis
-    far = np.maximum(np.abs(lo[:, 1:]), np.abs(hi[:, 1:]))
+    reach_lo = lo[:, 1:].copy()
+    reach_lo[:, 1] -= max(max_shift, PALM_BACKOFF * gripper.pad_height)
+    gap = np.maximum(0.0, np.maximum(reach_lo, -hi[:, 1:]))  # (B, 2): |y|, |z| nearest the axis
+    far = np.maximum(np.abs(reach_lo), np.abs(hi[:, 1:]))
     r_min = np.sqrt(np.sum(gap * gap, axis=1)) - RADIAL_SLACK
     r_max = np.sqrt(np.sum(far * far, axis=1)) + RADIAL_SLACK
     inside = (
@@ -323,9 +373,12 @@ def find_pose(
     )  # (B, P)
     box_of, members = np.nonzero(inside)
     starts = np.searchsorted(box_of, np.arange(len(boxes) + 1)).astype(np.int64)
-    s = _first_free(
-        np.ascontiguousarray(local_pts[members]), starts, lo, hi, np.ascontiguousarray(frames), shifts, feasible
-    )
+    points, frames = np.ascontiguousarray(local_pts[members]), np.ascontiguousarray(frames)
+    s = _first_free(points, starts, lo, hi, frames, shifts, feasible)
+    if s < 0:
+        # Every approach is blocked: where only the palm touches (a can wider than twice the
+        # finger depth, closed across its middle), back off so the contacts sit lower on the pads.
+        shifts, s = _palm_backoff(points, starts, lo, hi, frames, shifts, feasible, PALM_BACKOFF * gripper.pad_height)
     if s >= 0:
         rot, shift = frames[s], float(shifts[s])
         pose = np.eye(4)

@@ -285,14 +285,16 @@ def test_a_preshaped_gripper_fits_a_gap_a_fully_open_one_does_not():
 def test_find_pose_takes_the_first_approach_free_of_every_box(gripper, height, native, monkeypatch):
     """Against the definition, point by point over the whole cloud: without a support plane, the pose
     find_pose returns is the first approach (in the preferred order) with no cloud point strictly
-    inside any of its shrunken boxes, and there is no pose only when every approach has one; with
+    inside any of its shrunken boxes; when every approach has one, the first that is free once backed
+    off just far enough for the palm to clear the cloud (at most PALM_BACKOFF x the pad height), and
+    there is no pose only when none is; with
     the plane, the pose it returns (backed off or not) is free of the cloud too. On a scene within
     the gripper's reach and on one beyond it (then only the points near the grasp are looked at),
     with the compiled collision test and with its NumPy twin."""
     from quickgrasp import pose as pose_module
     from quickgrasp.cloud import prepare_cloud
     from quickgrasp.gripper import get_gripper
-    from quickgrasp.pose import approach_frames, find_pose, gripper_boxes
+    from quickgrasp.pose import PALM_BACKOFF, approach_frames, find_pose, gripper_boxes
 
     if not native:
         monkeypatch.setattr(pose_module, "NATIVE", None)
@@ -312,6 +314,7 @@ def test_find_pose_takes_the_first_approach_free_of_every_box(gripper, height, n
     assert (cloud.radius < reach) == (height < 0.5)  # the whole cloud within reach of some grasps, or of none
     plane = float(np.min(cloud.points @ np.asarray(config.up)))
     outcomes = []
+    backed_off = 0
     for _ in range(40):
         c1 = cloud.points[rng.integers(len(cloud))]
         c2 = c1 + rng.normal(size=3) * 0.03
@@ -320,25 +323,72 @@ def test_find_pose_takes_the_first_approach_free_of_every_box(gripper, height, n
         frames = approach_frames((c2 - c1) / width, up=config.up, steps=config.approach_steps)
         boxes = gripper_boxes(spec, width, sweep_gap=max(0.004, 1.5 * cloud.voxel))
 
-        def free(pose, lo=boxes[:, 0] + 0.5 * cloud.voxel, hi=boxes[:, 1] - 0.5 * cloud.voxel):
+        lo, hi = boxes[:, 0] + 0.5 * cloud.voxel, boxes[:, 1] - 0.5 * cloud.voxel
+        lo[:2, 2] = hi[2, 2]  # the fingers reach back to the palm: no gap between the shrunk boxes
+
+        def free(pose, lo=lo, hi=hi):
             local = (cloud.points - pose[:3, 3]) @ pose[:3, :3]  # TCP frame
             return not np.any(np.all((local[:, None] > lo) & (local[:, None] < hi), axis=2))
 
-        def at(rot, origin=origin):
+        def at(rot, shift=0.0, origin=origin):
             pose = np.eye(4)
-            pose[:3, :3], pose[:3, 3] = rot, origin
+            pose[:3, :3], pose[:3, 3] = rot, origin - shift * rot[:, 2]
             return pose
 
-        first = next((s for s in range(len(frames)) if free(at(frames[s]))), None)
+        def palm_clear(rot, lo=lo[2], hi=hi[2], origin=origin):
+            """The back-off that takes every point out of the palm's box through its face, or None."""
+            local = (cloud.points - origin) @ rot
+            inside = np.all((local > lo) & (local < hi), axis=1)
+            return float(np.max(hi[2] - local[inside, 2])) + 1e-9 if inside.any() else None
+
+        limit = PALM_BACKOFF * spec.pad_height
+        first = next((at(frames[s]) for s in range(len(frames)) if free(at(frames[s]))), None)
+        if first is None:  # every approach blocked: backed off for the palm, by at most the limit
+            needs = [palm_clear(frames[s]) for s in range(len(frames))]
+            first = next(
+                (
+                    at(frames[s], need)
+                    for s, need in enumerate(needs)
+                    if need is not None and need <= limit and free(at(frames[s], need))
+                ),
+                None,
+            )
+            backed_off += first is not None
         pose, why = find_pose(cloud, np.stack([c1, c2]), spec, config, frames=frames)
         outcomes.append(first is not None)
         if first is None:
             assert pose is None and why == "collision"
         else:
-            np.testing.assert_array_equal(pose, at(frames[first]))
+            np.testing.assert_allclose(pose, first, rtol=0, atol=1e-12)
         pose, why = find_pose(cloud, np.stack([c1, c2]), spec, config, plane_height=plane, frames=frames)
         assert (pose is None and why in ("collision", "support_plane")) or (why == "" and free(pose))
     assert any(outcomes) and not all(outcomes)
+    assert backed_off > 0 or gripper != "2f85"  # the 2F-85's palm is 32 mm behind its pads
+
+
+def test_a_can_wider_than_twice_the_finger_depth_is_closed_lower_on_the_pads(monkeypatch):
+    """The 2F-85 closing across the middle of a 75 mm can from the side: its palm, 32 mm behind the
+    pad centres, would sit inside the can (37.5 mm radius), so the TCP backs off by the 5.5 mm
+    minus the half-voxel the boxes shrink, and the pads close that far toward their tips. With no
+    back-off allowed every approach collides."""
+    from quickgrasp import pose as pose_module
+    from quickgrasp.cloud import prepare_cloud
+    from quickgrasp.gripper import get_gripper
+
+    spec = get_gripper("2f85")
+    config = qg.PlannerConfig(support_plane="none")
+    cloud = prepare_cloud(shapes.cylinder(0.0375, 0.25, n=30000, rng=np.random.default_rng(3)).points)
+    i = int(np.argmin(np.linalg.norm(cloud.points - [0.0375, 0.0, 0.0], axis=1)))
+    j = int(np.argmin(np.linalg.norm(cloud.points - [-0.0375, 0.0, 0.0], axis=1)))
+    contacts = cloud.points[[i, j]]
+    pose, why = pose_module.find_pose(cloud, contacts, spec, config)
+    assert why == "" and pose is not None
+    back = float((contacts.mean(axis=0) - pose[:3, 3]) @ pose[:3, 2])  # TCP behind the contacts' midpoint
+    radius_along = float(np.max(np.abs((cloud.points - contacts.mean(axis=0)) @ pose[:3, 2])))
+    assert back == pytest.approx(radius_along - spec.finger_length - 0.5 * cloud.voxel, abs=0.5 * cloud.voxel)
+    assert 0.0 < back <= pose_module.PALM_BACKOFF * spec.pad_height
+    monkeypatch.setattr(pose_module, "PALM_BACKOFF", 0.0)
+    assert pose_module.find_pose(cloud, contacts, spec, config) == (None, "collision")
 
 
 @pytest.mark.parametrize("gripper", ["2f85", "3f-pinch"])

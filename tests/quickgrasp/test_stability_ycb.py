@@ -29,7 +29,7 @@ SPREAD_OPEN = {
     # The lift term (PlannerConfig.gravity_weight) prefers a level squeeze near the COM, which only
     # one sample offers (the per-patch level seeds rarely land there); the others squeeze 84 mm away.
     ("035_power_drill", "2f85", "auto"): "lift term: a level squeeze near the COM on 1 of 6 samples (84 mm)",
-    ("003_cracker_box", "2f85", "none"): "60 mm sides: either end (127 mm), folded by the mirrors still 21 mm",
+    ("003_cracker_box", "2f85", "none"): "60 mm sides: either end, folded by the mirrors still 18 mm",
     ("011_banana", "2f85", "none"): "curved: many near-equal double normals along the banana",
     ("011_banana", "3f-pinch", "auto"): "curved: many near-equal double normals along the banana",
     ("011_banana", "3f-pinch", "none"): "curved: many near-equal double normals along the banana",
@@ -39,13 +39,9 @@ SPREAD_OPEN = {
     ("048_hammer", "3f-pinch", "none"): "handle grasps 15-20 mm apart within the score band",
     ("037_scissors", "3f-pinch", "none"): "thin blades and rings: patches change with the sample",
     ("037_scissors", "3f-pinch", "auto"): "on a table: level pairs across the handle rings, 13 mm apart",
-    ("001_chips_can", "2f85", "auto"): "grasps near an end (32 mm finger depth) at heights 12.5 mm apart",
-    ("001_chips_can", "2f85", "none"): "grasps near an end (32 mm finger depth) at heights 12.5 mm apart",
-    # Since the 2F-85's usable finger depth is 32 mm (the Menagerie linkage, measured in the testbed), not
-    # 55 mm, grasps at both ends of these objects fall within the score band:
-    ("006_mustard_bottle", "2f85", "none"): "shoulder and base grasps within the score band (124 mm)",
-    ("006_mustard_bottle", "2f85", "auto"): "shoulder and base grasps within the score band (71 mm)",
-    ("010_potted_meat_can", "2f85", "auto"): "grasps at both ends of the tin within the score band (30 mm)",
+    # The 2F-85's palm backs off for objects wider than twice its 32 mm finger depth
+    # (quickgrasp.pose.PALM_BACKOFF): from above, the deeper reach spreads the box's grasps.
+    ("003_cracker_box", "2f85", "auto"): "from above: the pads' lower part reaches 13 mm deeper, grasps 13 mm apart",
     # Grasped on every sample since the second search's level pairs from points on no patch:
     ("037_scissors", "2f85", "auto"): "on a table: near-equal level pairs across the handle rings, 13 mm apart",
     ("050_medium_clamp", "3f-pinch", "auto"): "on a table: pinches across the arm tips, 12 mm apart along the arms",
@@ -110,7 +106,6 @@ def test_resampled_clouds_give_the_same_grasp(object_id, gripper, support):
 DENSITIES = (2000, 6000, 30000, 100000)
 #: (object, gripper) -> why the top grasp moves more than 10 mm between densities (floating clouds).
 DENSITY_SPREAD_OPEN = {
-    ("001_chips_can", "2f85"): "grasps near an end (32 mm finger depth) at heights 16 mm apart",
     ("035_power_drill", "2f85"): "drill: body and handle grasps within the score band",
     ("035_power_drill", "3f-pinch"): "drill: body and handle grasps within the score band",
     ("006_mustard_bottle", "2f85"): "shoulder and base grasps within the score band",
@@ -156,21 +151,23 @@ NOISY_EXISTENCE_OPEN: dict[tuple[str, str], str] = {}
 #: Measured: the noise moves the scores by more than the 0.02 rank band (1 - 3 degrees of normal
 #: noise in the alignment and cost terms), so near-equal grasps swap; clean samples tie them.
 NOISY_SPREAD_OPEN: dict[tuple[str, str], str] = {
-    ("009_gelatin_box", "2f85"): "22 mm: positions along the 89 mm side faces swap",
+    ("009_gelatin_box", "2f85"): "11 mm: positions along the 89 mm side faces swap",
     ("016_pear", "3f-pinch"): "10.9 mm",
-    ("001_chips_can", "2f85"): "132 mm: grasps near either end (as clean: 32 mm finger depth)",
+    ("001_chips_can", "2f85"): "25 mm",
     ("001_chips_can", "3f-pinch"): "29 mm",
-    ("035_power_drill", "2f85"): "16 mm",
+    ("035_power_drill", "2f85"): "84 mm: a level squeeze near the COM on some samples (as clean)",
     ("035_power_drill", "3f-pinch"): "153 mm: body and handle grasps (as clean)",
-    ("006_mustard_bottle", "2f85"): "69 mm: shoulder and base grasps (as clean)",
+    (
+        "006_mustard_bottle",
+        "2f85",
+    ): "87 mm: across the flat sides at the COM on 4 samples, 36-51 mm lower or higher on 2",
     ("006_mustard_bottle", "3f-pinch"): "41 mm",
     ("005_tomato_soup_can", "3f-pinch"): "28 mm",
     ("003_cracker_box", "2f85"): "19 mm (as clean: 60 mm sides)",
-    ("011_banana", "2f85"): "20 mm: near-equal double normals along the banana (as clean)",
+    ("011_banana", "2f85"): "14 mm: near-equal double normals along the banana (as clean)",
     ("011_banana", "3f-pinch"): "40 mm: near-equal double normals along the banana (as clean)",
-    ("048_hammer", "2f85"): "125 mm: handle grasps (as clean)",
+    ("048_hammer", "2f85"): "41 mm: handle grasps (as clean)",
     ("048_hammer", "3f-pinch"): "148 mm: handle grasps (as clean)",
-    ("010_potted_meat_can", "2f85"): "52 mm: grasps at both ends of the tin (as clean)",
     ("037_scissors", "2f85"): "75 mm: thin blades and rings",
     ("050_medium_clamp", "3f-pinch"): "34 mm: the arm tips' fragment pairs (the second search), as clean (12 mm)",
 }
