@@ -243,7 +243,7 @@ def _first_free(
 #: palm (:func:`find_pose`): the contacts then sit up to a quarter of the pad's height from its centre,
 #: toward the fingertip. Measured on the six resampled YCB clouds of the stability test: the chips
 #: can, the mustard bottle and the potted meat can (2F-85, whose 32 mm finger depth is less than
-#: their half-widths) then get the same grasp on every sample (top grasps within 7 mm; 12-124 mm
+#: their half-widths) then get the same grasp on every sample (top grasps within 7 mm; 12-119 mm
 #: without); at 0.15 the mustard and the meat can spread again, at the full ``pad_height / 2 -
 #: TIP_MARGIN`` the cracker box's grasps from above spread over the deeper reach (58 mm).
 PALM_BACKOFF = 0.25
