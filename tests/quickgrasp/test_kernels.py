@@ -362,3 +362,27 @@ def test_first_free_compiled_and_numpy_give_the_same_approach(monkeypatch):
         assert compiled < 0 or not _blocked(pts, starts, lo, hi, frames[compiled], shifts[compiled], 1e-12)
         picks.append(compiled)
     assert -1 in picks and any(p >= 0 for p in picks)
+
+
+@pytest.mark.parametrize("n", [1, 7, 511, 512, 30000])
+def test_column_reductions_are_the_axis_forms(n):
+    """quickgrasp.columns gives the bits of NumPy's axis reductions, below and above the length
+    where it switches between them, for floats with NaN and infinite rows and for integers."""
+    from quickgrasp.columns import bounds, finite_rows, lower
+
+    rng = np.random.default_rng(n)
+    a = rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-3, 4, (n, 1))
+    if n > 2:
+        a[rng.integers(n, size=max(1, n // 10))] = np.nan
+        a[0, 1], a[1, 2] = np.inf, -np.inf
+    finite = a[np.isfinite(a).all(axis=1)]
+    np.testing.assert_array_equal(finite_rows(a), np.isfinite(a).all(axis=1))
+    if len(finite):
+        lo, hi = bounds(finite)
+        np.testing.assert_array_equal(lo, finite.min(axis=0))
+        np.testing.assert_array_equal(hi, finite.max(axis=0))
+        np.testing.assert_array_equal(lower(finite), finite.min(axis=0))
+    cells = rng.integers(-(10**9), 10**9, (n, 3))
+    np.testing.assert_array_equal(lower(cells), cells.min(axis=0))
+    assert bounds(cells)[1].dtype == cells.dtype
+    np.testing.assert_array_equal(bounds(cells)[1], cells.max(axis=0))
