@@ -1,6 +1,8 @@
 """The planner's own kernels against SciPy, the reference they replace on the plan path:
 nearest-neighbour queries (compiled and NumPy paths identical, bit for bit), spanning
-forests with signs, NNLS, voxel morphology; and a plan that imports no SciPy at all."""
+forests with signs, NNLS, voxel morphology; and a plan that imports no SciPy at all. Also the
+gripper's compiled collision test against its NumPy twin, and the column-wise reductions against
+NumPy's axis forms."""
 
 from __future__ import annotations
 
