@@ -10,7 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from quickgrasp.checks import real_array
-from quickgrasp.columns import bounds, finite_rows
+from quickgrasp.columns import bounds, finite_rows, row_dot
 from quickgrasp.config import PlannerConfig
 from quickgrasp.errors import ConfigTypeError, InputError
 from quickgrasp.graph import spanning_signs
@@ -74,7 +74,8 @@ class Cloud:
     @cached_property
     def radius(self) -> float:
         """Largest distance of a point from the centre of mass [m]."""
-        return float(np.sqrt(((self.points - self.com) ** 2).sum(axis=1).max()))
+        rel = self.points - self.com
+        return float(np.sqrt(row_dot(rel, rel).max()))
 
 
 #: A gap along the normal of at least this much [m], and this many times the typical gap
@@ -117,10 +118,10 @@ def outer_face(cloud: Cloud, index: np.ndarray, outward: np.ndarray) -> np.ndarr
     contact = np.repeat(np.arange(len(index)), count.reshape(near.shape).sum(axis=1))
     rel = cloud.raw_points[rows] - cloud.points[index][contact]
     normal = outward[contact]
-    d = np.sum(rel * normal, axis=1)
+    d = row_dot(rel, normal)
     side = rel - d[:, None] * normal
     reach = max(cloud.voxel, cloud.spacing)
-    keep = (np.sqrt(np.sum(side * side, axis=1)) < reach) & (d > -reach)
+    keep = (np.sqrt(row_dot(side, side)) < reach) & (d > -reach)
     d, contact = d[keep], contact[keep]
     by = np.lexsort((d, contact))
     d, contact = d[by], contact[by]
@@ -263,13 +264,18 @@ def _orient(
     k = idx.shape[1]
     rows = np.repeat(np.arange(n), k - 1)
     cols = idx[:, 1:].ravel()
-    dots = np.sum(normals[rows] * normals[cols], axis=1)
+    # n_i . n_j over the k-NN edges, a column at a time (the bits of the row sum, without
+    # gathering whole rows)
+    col = [np.ascontiguousarray(normals[:, j]) for j in range(3)]
+    edge = idx[:, 1:]
+    dots = ((col[0][:, None] * col[0][edge] + col[1][:, None] * col[1][edge]) + col[2][:, None] * col[2][edge]).ravel()
     # The tree's root in each connected component; each node's sign relative to it is the
     # product of the edge signs on its tree path (what a walk from the root would do).
     root, parity, _ = spanning_signs(n, rows, cols, 1.0 - np.abs(dots) + 1e-6, np.where(dots < 0, -1, 1))
     out = normals.copy()
     centroid = points.mean(axis=0)
-    dist = np.sum((points - centroid) ** 2, axis=1)
+    rel = points - centroid
+    dist = row_dot(rel, rel)
     # Seed each component at its point farthest from the centroid (the lowest number among
     # equals), whose normal must point away from it.
     far = np.full(n, -np.inf)
@@ -280,7 +286,7 @@ def _orient(
     root_sign = np.where(np.sum(out[seeds] * (points[seeds] - centroid), axis=1) >= 0, 1.0, -1.0)
     out *= (parity * parity[seeds] * root_sign)[:, None]
     # A complete, closed surface has its normals pointing away from the inside on average.
-    if np.mean(np.sum(out * (points - centroid), axis=1)) < 0:
+    if np.mean(row_dot(out, rel)) < 0:
         out = -out
     return _orient_by_occupancy(points, out, spacing, neighbors[:, :k])
 

@@ -4,14 +4,15 @@ NumPy reduces a C-ordered (N, 3) array along axis 0 (``points.min(axis=0)``) or 
 axis 1 (``np.isfinite(points).all(axis=1)``) with a strided inner loop: on 30 000 points that takes
 ~1 ms per call, where the same reduction of each column on its own takes 0.05 ms (numpy 2.4 on
 the benchmark machine). Minima, maxima and logical reductions are exact, so these give the same
-bits as the axis forms; the planner's preprocessing calls them on every input cloud.
+bits as the axis forms; the planner's preprocessing calls them on every input cloud. Row dot
+products sum the columns left to right, as NumPy's axis-1 sum of three does, also to the bit.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["bounds", "finite_rows", "lower"]
+__all__ = ["bounds", "finite_rows", "lower", "row_dot"]
 
 
 #: Rows below which the axis form is the faster (a column at a time costs ~4 us per column).
@@ -41,4 +42,15 @@ def finite_rows(a: np.ndarray) -> np.ndarray:
     out = np.isfinite(a[:, 0])
     for j in range(1, a.shape[1]):
         out &= np.isfinite(a[:, j])
+    return out
+
+
+def row_dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N,) ``np.sum(a * b, axis=1)`` for (N, d) arrays, summed left to right over the d columns
+    (NumPy's sum over a short last axis does the same, so the bits are equal); ``b`` may also be a
+    (d,) vector."""
+    b2 = b if b.ndim == 2 else b[None, :]
+    out = a[:, 0] * b2[:, 0]
+    for j in range(1, a.shape[1]):
+        out = out + a[:, j] * b2[:, j]
     return out

@@ -13,6 +13,7 @@ import numpy.typing as npt
 from quickgrasp import closure
 from quickgrasp.candidates import Candidates, find_candidates, fragment_candidates
 from quickgrasp.cloud import Cloud, outer_face, prepare_cloud
+from quickgrasp.columns import row_dot
 from quickgrasp.config import PlannerConfig
 from quickgrasp.contact import pinch3_contacts
 from quickgrasp.errors import ConfigTypeError
@@ -601,10 +602,11 @@ def predicted_loss(
     sizes = np.fromiter((len(g) for g in groups), dtype=np.int64, count=len(groups))
     owner = np.repeat(np.arange(len(flat)), sizes)
     members = np.concatenate([np.asarray(g, dtype=np.int64) for g in groups])
-    d2 = np.sum((cloud.points[members] - flat[owner]) ** 2, axis=1)
+    rel = cloud.points[members] - flat[owner]
+    d2 = row_dot(rel, rel)
     # Inward normals must lie within the cone around +line (finger 1) or -line (finger 2).
     direction = np.repeat(np.stack([line, -line], axis=1).reshape(-1, 3), sizes, axis=0)
-    outside = np.sum(-cloud.normals[members] * direction, axis=1) < cos_cone
+    outside = row_dot(-cloud.normals[members], direction) < cos_cone
     width = np.linalg.norm(contacts[:, 1] - contacts[:, 0], axis=1)
     # A pinch's closing lines run from A to B and to C, half the spacing beside contact 2.
     width = np.sqrt(width * width + (0.5 * spacing) ** 2)

@@ -9,6 +9,7 @@ import numpy as np
 import numpy.typing as npt
 
 from quickgrasp.cloud import Cloud
+from quickgrasp.columns import row_dot
 from quickgrasp.config import PlannerConfig
 from quickgrasp.gripper import GripperSpec
 from quickgrasp.native import NATIVE
@@ -361,7 +362,7 @@ def find_pose(
     # toward +z). Those are found once; only their (y, z) is tested per approach.
     qx = local_pts @ x
     off_axis = local_pts - qx[:, None] * x
-    radial = np.sqrt(np.sum(off_axis * off_axis, axis=1))
+    radial = np.sqrt(row_dot(off_axis, off_axis))
     reach_lo = lo[:, 1:].copy()
     reach_lo[:, 1] -= max(max_shift, PALM_BACKOFF * gripper.pad_height)
     gap = np.maximum(0.0, np.maximum(reach_lo, -hi[:, 1:]))  # (B, 2): |y|, |z| nearest the axis

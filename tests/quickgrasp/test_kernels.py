@@ -369,8 +369,9 @@ def test_first_free_compiled_and_numpy_give_the_same_approach(monkeypatch):
 @pytest.mark.parametrize("n", [1, 7, 511, 512, 30000])
 def test_column_reductions_are_the_axis_forms(n):
     """quickgrasp.columns gives the bits of NumPy's axis reductions, below and above the length
-    where it switches between them, for floats with NaN and infinite rows and for integers."""
-    from quickgrasp.columns import bounds, finite_rows, lower
+    where it switches between them, for floats with NaN and infinite rows and for integers; its
+    row dot products those of the axis-1 sum and of np.linalg.norm."""
+    from quickgrasp.columns import bounds, finite_rows, lower, row_dot
 
     rng = np.random.default_rng(n)
     a = rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-3, 4, (n, 1))
@@ -384,6 +385,10 @@ def test_column_reductions_are_the_axis_forms(n):
         np.testing.assert_array_equal(lo, finite.min(axis=0))
         np.testing.assert_array_equal(hi, finite.max(axis=0))
         np.testing.assert_array_equal(lower(finite), finite.min(axis=0))
+    b = rng.normal(size=(n, 3))
+    np.testing.assert_array_equal(row_dot(a, b), np.sum(a * b, axis=1))
+    np.testing.assert_array_equal(row_dot(a, b[0]), np.sum(a * b[0], axis=1))
+    np.testing.assert_array_equal(np.sqrt(row_dot(b, b)), np.linalg.norm(b, axis=1))
     cells = rng.integers(-(10**9), 10**9, (n, 3))
     np.testing.assert_array_equal(lower(cells), cells.min(axis=0))
     assert bounds(cells)[1].dtype == cells.dtype
