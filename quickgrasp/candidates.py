@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quickgrasp.cloud import Cloud
+from quickgrasp.columns import row_dot
 from quickgrasp.config import PlannerConfig
 from quickgrasp.contact import contact_frames
 from quickgrasp.gripper import GripperSpec
@@ -92,13 +93,16 @@ def _spread(order: np.ndarray, xy: np.ndarray, count: int) -> list[int]:
     chosen = [int(order[0])]
     if count == 1 or len(order) == 1:
         return chosen
-    d = np.linalg.norm(xy[order] - xy[order[0]], axis=1)
+    pts = xy[order]
+    rel = pts - pts[0]
+    d = np.sqrt(row_dot(rel, rel))  # np.linalg.norm's bits
     for _ in range(min(count, len(order)) - 1):
         nxt = int(np.argmax(d))  # first maximum: lowest position in ``order`` on ties
         if d[nxt] <= 0:
             break
         chosen.append(int(order[nxt]))
-        d = np.minimum(d, np.linalg.norm(xy[order] - xy[order[nxt]], axis=1))
+        rel = pts - pts[nxt]
+        d = np.minimum(d, np.sqrt(row_dot(rel, rel)))
     return chosen
 
 

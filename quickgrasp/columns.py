@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["bounds", "finite_rows", "lower", "row_dot"]
+__all__ = ["bounds", "cross", "finite_rows", "lower", "row_dot"]
 
 
 #: Rows below which the axis form is the faster (a column at a time costs ~4 us per column).
@@ -54,3 +54,11 @@ def row_dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     for j in range(1, a.shape[1]):
         out = out + a[:, j] * b2[:, j]
     return out
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross(a, b)`` over a last axis of 3 (broadcast), written out: NumPy's own formula, so the
+    same bits, without its axis moves (a third of its time on the planner's small batches)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from quickgrasp.columns import cross
 from quickgrasp.contact_models import GRIPPER_CONTACT_MODELS, PER_CONTACT_MODELS
 from quickgrasp.errors import ConfigError
 
@@ -49,7 +50,7 @@ def contact_frames(inward_normals: npt.ArrayLike) -> np.ndarray:
     helper[..., 1] = np.where(use_x, 0.0, 1.0)
     t1 = helper - np.sum(helper * n, axis=-1, keepdims=True) * n
     t1 /= np.linalg.norm(t1, axis=-1, keepdims=True)
-    t2 = np.cross(n, t1)
+    t2 = cross(n, t1)
     return np.stack([t1, t2, n], axis=-1)
 
 
@@ -140,7 +141,7 @@ def primitive_wrenches(
     angles = 2.0 * np.pi * np.arange(facets) / facets
     local = np.stack([friction * np.cos(angles), friction * np.sin(angles), np.ones(facets)], axis=0)
     forces = rot @ local  # (..., k, 3, E)
-    torques = np.cross(p[..., :, None, :], np.moveaxis(forces, -1, -2))  # (..., k, E, 3)
+    torques = cross(p[..., :, None, :], np.moveaxis(forces, -1, -2))  # (..., k, E, 3)
     torques = np.moveaxis(torques, -1, -2)
     if model == "soft":
         spin = torsion * n[..., :, :, None] * np.ones(facets)  # (..., k, 3, E)

@@ -598,10 +598,8 @@ def predicted_loss(
     sigmas = config.robustness_sigma * np.asarray((1.0,) if scales is None else scales, dtype=float)
     cos_cone = np.cos(np.arctan(config.friction))
     flat = contacts.reshape(-1, 3)
-    groups = cloud.tree.query_ball_points(flat, 2.5 * float(sigmas.max()))
-    sizes = np.fromiter((len(g) for g in groups), dtype=np.int64, count=len(groups))
+    sizes, members = cloud.tree.query_ball_flat(flat, 2.5 * float(sigmas.max()))
     owner = np.repeat(np.arange(len(flat)), sizes)
-    members = np.concatenate([np.asarray(g, dtype=np.int64) for g in groups])
     rel = cloud.points[members] - flat[owner]
     d2 = row_dot(rel, rel)
     # Inward normals must lie within the cone around +line (finger 1) or -line (finger 2).

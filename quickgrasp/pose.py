@@ -9,7 +9,7 @@ import numpy as np
 import numpy.typing as npt
 
 from quickgrasp.cloud import Cloud
-from quickgrasp.columns import row_dot
+from quickgrasp.columns import cross, row_dot
 from quickgrasp.config import PlannerConfig
 from quickgrasp.gripper import GripperSpec
 from quickgrasp.native import NATIVE
@@ -111,7 +111,7 @@ def approach_frames(
         helper = np.where(np.abs(x[flat, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
         down[flat] = helper - np.sum(helper * x[flat], axis=1, keepdims=True) * x[flat]
     down /= np.linalg.norm(down, axis=1, keepdims=True)
-    side = np.cross(x, down)
+    side = cross(x, down)
     phi = 2.0 * np.pi * np.arange(steps) / steps
     z = np.cos(phi)[None, :, None] * down[:, None] + np.sin(phi)[None, :, None] * side[:, None]  # (C, S, 3)
     score = -(z @ up)
@@ -120,7 +120,7 @@ def approach_frames(
     order = np.lexsort((np.broadcast_to(np.arange(steps), score.shape), -np.round(score, 12)), axis=-1)
     z = np.take_along_axis(z, order[..., None], axis=1)
     xb = np.broadcast_to(x[:, None], z.shape)
-    y = np.cross(z, xb)
+    y = cross(z, xb)
     frames = np.stack([xb, y, z], axis=-1)
     return frames[0] if single else frames
 

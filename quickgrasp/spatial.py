@@ -275,6 +275,23 @@ class PointIndex:
         """Numbers of all points within distance ``r`` (inclusive) of the (D,) point ``x``, ascending."""
         return self.query_ball_points(np.asarray(x, dtype=np.float64).reshape(1, self.dim), r)[0]
 
+    def query_ball_flat(self, x: npt.ArrayLike, r: float) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`query_ball_points` as arrays: (M,) int64 counts and the (sum of counts,) int64
+        point numbers, query after query, each query's ascending."""
+        q = np.asarray(x, dtype=np.float64).reshape(-1, self.dim)
+        r = float(r)
+        if len(q) and self.n and r >= 0 and NATIVE is not None:
+            args = self._native_grid(self._grid(r))
+            qc = np.ascontiguousarray(q)
+            counts = np.zeros(len(q), dtype=np.int64)
+            NATIVE.ball(*args, qc, r, counts, None)
+            flat = np.empty(int(counts.sum()), dtype=np.int64)
+            NATIVE.ball(*args, qc, r, counts, flat)
+            return counts, flat
+        groups = self.query_ball_points(q, r)
+        counts = np.fromiter((len(g) for g in groups), dtype=np.int64, count=len(groups))
+        return counts, np.fromiter((i for g in groups for i in g), dtype=np.int64, count=int(counts.sum()))
+
     def query_ball_points(self, x: npt.ArrayLike, r: float) -> list[list[int]]:
         """Numbers of all points within distance ``r`` (inclusive) of each (M, D) query, ascending."""
         q = np.asarray(x, dtype=np.float64).reshape(-1, self.dim)
@@ -282,12 +299,7 @@ class PointIndex:
         m = len(q)
         out: list[list[int]] = [[] for _ in range(m)]
         if m and self.n and r >= 0 and NATIVE is not None:
-            args = self._native_grid(self._grid(r))
-            qc = np.ascontiguousarray(q)
-            counts = np.zeros(m, dtype=np.int64)
-            NATIVE.ball(*args, qc, r, counts, None)
-            flat = np.empty(int(counts.sum()), dtype=np.int64)
-            NATIVE.ball(*args, qc, r, counts, flat)
+            counts, flat = self.query_ball_flat(q, r)
             members = flat.tolist()
             cuts = np.r_[0, np.cumsum(counts)].tolist()
             out = [members[cuts[i] : cuts[i + 1]] for i in range(m)]

@@ -90,6 +90,7 @@ def test_compiled_and_numpy_paths_give_the_same_bits(monkeypatch):
 
 @pytest.mark.parametrize("native", [True, False], ids=["compiled", "numpy"])
 def test_ball_queries_match_the_kd_tree(native, monkeypatch):
+    """Radius queries, as lists and as flat arrays, are SciPy's k-d tree's, each query ascending."""
     if not native:
         monkeypatch.setattr(spatial, "NATIVE", None)
     for pts, q, _, bound in _cases(60, seed=2):
@@ -98,6 +99,9 @@ def test_ball_queries_match_the_kd_tree(native, monkeypatch):
         ref = cKDTree(pts).query_ball_point(q, r)
         assert [list(a) for a in ours] == [sorted(b) for b in ref]
         assert PointIndex(pts).query_ball_point(q[0], r) == sorted(cKDTree(pts).query_ball_point(q[0], r))
+        counts, flat = PointIndex(pts).query_ball_flat(q, r)  # the same, as arrays
+        assert counts.tolist() == [len(b) for b in ref]
+        assert flat.tolist() == [i for b in ref for i in sorted(b)]
 
 
 def test_far_and_non_finite_queries_find_nothing_or_the_true_nearest():
@@ -370,8 +374,9 @@ def test_first_free_compiled_and_numpy_give_the_same_approach(monkeypatch):
 def test_column_reductions_are_the_axis_forms(n):
     """quickgrasp.columns gives the bits of NumPy's axis reductions, below and above the length
     where it switches between them, for floats with NaN and infinite rows and for integers; its
-    row dot products those of the axis-1 sum and of np.linalg.norm."""
-    from quickgrasp.columns import bounds, finite_rows, lower, row_dot
+    row dot products those of the axis-1 sum and of np.linalg.norm, its cross product np.cross's
+    (broadcast too)."""
+    from quickgrasp.columns import bounds, cross, finite_rows, lower, row_dot
 
     rng = np.random.default_rng(n)
     a = rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-3, 4, (n, 1))
@@ -389,6 +394,8 @@ def test_column_reductions_are_the_axis_forms(n):
     np.testing.assert_array_equal(row_dot(a, b), np.sum(a * b, axis=1))
     np.testing.assert_array_equal(row_dot(a, b[0]), np.sum(a * b[0], axis=1))
     np.testing.assert_array_equal(np.sqrt(row_dot(b, b)), np.linalg.norm(b, axis=1))
+    np.testing.assert_array_equal(cross(a, b), np.cross(a, b))
+    np.testing.assert_array_equal(cross(b[:, None, :], b[None, :4, :]), np.cross(b[:, None, :], b[None, :4, :]))
     cells = rng.integers(-(10**9), 10**9, (n, 3))
     np.testing.assert_array_equal(lower(cells), cells.min(axis=0))
     assert bounds(cells)[1].dtype == cells.dtype
