@@ -12,18 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["bounds", "cross", "finite_rows", "lower", "row_dot"]
+__all__ = ["bounds", "cross", "finite_rows", "row_dot"]
 
 
 #: Rows below which the axis form is the faster (a column at a time costs ~4 us per column).
 _SHORT = 512
-
-
-def lower(a: np.ndarray) -> np.ndarray:
-    """(d,) smallest value of each column of the (N, d) array ``a`` (N > 0): ``a.min(axis=0)``."""
-    if len(a) < _SHORT:
-        return a.min(axis=0)
-    return np.array([a[:, j].min() for j in range(a.shape[1])], dtype=a.dtype)
 
 
 def bounds(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -46,13 +39,12 @@ def finite_rows(a: np.ndarray) -> np.ndarray:
 
 
 def row_dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(N,) ``np.sum(a * b, axis=1)`` for (N, d) arrays, summed left to right over the d columns
-    (NumPy's sum over a short last axis does the same, so the bits are equal); ``b`` may also be a
-    (d,) vector."""
-    b2 = b if b.ndim == 2 else b[None, :]
-    out = a[:, 0] * b2[:, 0]
-    for j in range(1, a.shape[1]):
-        out = out + a[:, j] * b2[:, j]
+    """``np.sum(a * b, axis=-1)`` (broadcast), summed left to right over the last axis's d entries
+    (NumPy's sum over a short last axis does the same, so the bits are equal): (N,) for (N, d)
+    arrays, or for an (N, d) array and a (d,) vector."""
+    out = a[..., 0] * b[..., 0]
+    for j in range(1, a.shape[-1]):
+        out = out + a[..., j] * b[..., j]
     return out
 
 

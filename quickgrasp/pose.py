@@ -17,6 +17,18 @@ from quickgrasp.native import NATIVE
 __all__ = ["gripper_boxes", "approach_frames", "plane_shifts", "find_pose", "support_height"]
 
 
+def _finger_span(gripper: GripperSpec, width: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Inner and outer faces of the fingers along x, ``|x|`` [m], pre-closed for contacts ``width``
+    apart (scalar or array): to ``width + preshape_clearance`` (``max_opening`` when that is None),
+    at least ``width + clearance``."""
+    w = np.asarray(width, dtype=float)
+    opening = np.full(w.shape, gripper.max_opening)
+    if gripper.preshape_clearance is not None:
+        opening = np.minimum(opening, w + gripper.preshape_clearance)
+    inner = 0.5 * np.maximum(opening, w + gripper.clearance)
+    return inner, inner + gripper.finger_thickness
+
+
 def gripper_boxes(gripper: GripperSpec, width: float, sweep_gap: float = 0.004) -> np.ndarray:
     """Axis-aligned boxes of the open gripper in the TCP frame, as (B, 2, 3) [box, lo/hi, xyz] [m]:
     finger 1, finger 2, palm, then the two pad sweeps (when the gripper opens wider than
@@ -27,11 +39,7 @@ def gripper_boxes(gripper: GripperSpec, width: float, sweep_gap: float = 0.004) 
     axis x (finger 1, or the pinch's finger A, at -x); the pads are centred at z = 0 and the
     fingers run back toward the palm (-z), which sits behind them.
     """
-    opening = gripper.max_opening
-    if gripper.preshape_clearance is not None:
-        opening = min(opening, width + gripper.preshape_clearance)
-    inner = 0.5 * max(opening, width + gripper.clearance)
-    outer = inner + gripper.finger_thickness
+    inner, outer = (float(v) for v in _finger_span(gripper, width))
     hy = 0.5 * gripper.pad_width
     tip = 0.5 * gripper.pad_height
     back = -gripper.finger_length
@@ -149,34 +157,15 @@ _CORNERS = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)])
 
 def _frame_corners(gripper: GripperSpec, widths: np.ndarray) -> np.ndarray:
     """(C, 24, 3) corners of the fingers and the palm in the TCP frame for (C,) contact widths,
-    as the first three boxes of :func:`gripper_boxes` (the same bits)."""
-    widths = np.asarray(widths, dtype=float)
-    opening = np.full(widths.shape, gripper.max_opening)
-    if gripper.preshape_clearance is not None:
-        opening = np.minimum(opening, widths + gripper.preshape_clearance)
-    inner = 0.5 * np.maximum(opening, widths + gripper.clearance)
-    outer = inner + gripper.finger_thickness
-    hy, hy2 = 0.5 * gripper.pad_width, 0.5 * (gripper.pad_width + gripper.pinch_spacing)
-    tip, back = 0.5 * gripper.pad_height, -gripper.finger_length
-    c = len(widths)
-    lo = np.empty((c, 3, 3))
-    hi = np.empty((c, 3, 3))
-    lo[:, 0], hi[:, 0] = (
-        np.stack([-outer, np.full(c, -hy), np.full(c, back)], 1),
-        np.stack([-inner, np.full(c, hy), np.full(c, tip)], 1),
-    )
-    lo[:, 1], hi[:, 1] = (
-        np.stack([inner, np.full(c, -hy2), np.full(c, back)], 1),
-        np.stack([outer, np.full(c, hy2), np.full(c, tip)], 1),
-    )
-    lo[:, 2] = [-0.5 * gripper.palm_width, -0.5 * gripper.palm_depth, back - gripper.palm_height]
-    hi[:, 2] = [0.5 * gripper.palm_width, 0.5 * gripper.palm_depth, back]
-    return np.where(_CORNERS[None, None] == 0, lo[:, :, None], hi[:, :, None]).reshape(c, -1, 3)
-
-
-def _dot3(a: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``a @ v`` over the last axis of 3, summed left to right (the bits of a single 3-vector dot)."""
-    return (a[..., 0] * v[..., 0] + a[..., 1] * v[..., 1]) + a[..., 2] * v[..., 2]
+    as the first three boxes of :func:`gripper_boxes` (the same bits): only the fingers' x faces
+    depend on the width."""
+    inner, outer = _finger_span(gripper, widths)
+    template = gripper_boxes(gripper, 0.0)[:3]  # fingers, palm
+    lo = np.repeat(template[None, :, 0], len(inner), axis=0)  # (C, 3 boxes, xyz)
+    hi = np.repeat(template[None, :, 1], len(inner), axis=0)
+    lo[:, 0, 0], hi[:, 0, 0] = -outer, -inner
+    lo[:, 1, 0], hi[:, 1, 0] = inner, outer
+    return np.where(_CORNERS[None, None] == 0, lo[:, :, None], hi[:, :, None]).reshape(len(inner), -1, 3)
 
 
 def plane_shifts(
@@ -200,12 +189,12 @@ def plane_shifts(
     """
     up = np.asarray(config.up, dtype=float)
     line = contacts[:, 1] - contacts[:, 0]
-    widths = np.sqrt(_dot3(line, line))
+    widths = np.sqrt(row_dot(line, line))
     origin = 0.5 * (contacts[:, 0] + contacts[:, 1])
     corners = _frame_corners(gripper, widths)
-    heights = np.einsum("ckx,csjx,j->csk", corners, frames, up) + _dot3(origin, up)[:, None, None]  # (C, S, 24)
+    heights = np.einsum("ckx,csjx,j->csk", corners, frames, up) + row_dot(origin, up)[:, None, None]  # (C, S, 24)
     need = plane_height + config.support_margin - heights.min(axis=2)
-    climb = -_dot3(frames[..., 2], up)  # height gained per metre of back-off
+    climb = -row_dot(frames[..., 2], up)  # height gained per metre of back-off
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(need > 0, np.where(climb > 1e-6, need / climb, np.inf), 0.0)
 
@@ -231,8 +220,8 @@ def _first_free(
             p = points[starts[b] : starts[b + 1]]
             if not len(p):
                 continue
-            y = _dot3(p, rot[:, 1])
-            z = _dot3(p, rot[:, 2]) + shift
+            y = row_dot(p, rot[:, 1])
+            z = row_dot(p, rot[:, 2]) + shift
             if np.any((y > lo[b, 1]) & (y < hi[b, 1]) & (z > lo[b, 2]) & (z < hi[b, 2])):
                 break
         else:
@@ -267,8 +256,8 @@ def _palm_backoff(
     if not len(palm):
         return shifts, -1
     rot = frames[feasible]  # (F, 3, 3)
-    y = _dot3(palm[None], rot[:, None, :, 1])  # (F, P), the bits of the collision test
-    z = _dot3(palm[None], rot[:, None, :, 2])
+    y = row_dot(palm[None], rot[:, None, :, 1])  # (F, P), the bits of the collision test
+    z = row_dot(palm[None], rot[:, None, :, 2])
     base = shifts[feasible][:, None]
     hit = (y > lo[2, 1]) & (y < hi[2, 1]) & (z + base > lo[2, 2]) & (z + base < hi[2, 2])
     need = np.max(np.where(hit, hi[2, 2] - z, -np.inf), axis=1) + 1e-9  # just past the palm's face

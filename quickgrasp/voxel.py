@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from quickgrasp.columns import bounds, lower
+from quickgrasp.columns import bounds
 
 __all__ = ["WORLD_GRID", "voxel_downsample", "dilate", "fill_holes"]
 
@@ -19,7 +19,7 @@ WORLD_GRID: tuple[np.ndarray, np.ndarray] = (np.zeros(3), np.eye(3))
 
 
 def _voxel_keys(points: np.ndarray, voxel: float, frame: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
-    local = points - lower(points) if frame is None else (points - frame[0]) @ frame[1]
+    local = points - bounds(points)[0] if frame is None else (points - frame[0]) @ frame[1]
     cells = np.floor(local / voxel).astype(np.int64)
     lo, hi = bounds(cells)
     cells -= lo

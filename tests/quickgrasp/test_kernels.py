@@ -376,7 +376,7 @@ def test_column_reductions_are_the_axis_forms(n):
     where it switches between them, for floats with NaN and infinite rows and for integers; its
     row dot products those of the axis-1 sum and of np.linalg.norm, its cross product np.cross's
     (broadcast too)."""
-    from quickgrasp.columns import bounds, cross, finite_rows, lower, row_dot
+    from quickgrasp.columns import bounds, cross, finite_rows, row_dot
 
     rng = np.random.default_rng(n)
     a = rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-3, 4, (n, 1))
@@ -389,7 +389,6 @@ def test_column_reductions_are_the_axis_forms(n):
         lo, hi = bounds(finite)
         np.testing.assert_array_equal(lo, finite.min(axis=0))
         np.testing.assert_array_equal(hi, finite.max(axis=0))
-        np.testing.assert_array_equal(lower(finite), finite.min(axis=0))
     b = rng.normal(size=(n, 3))
     np.testing.assert_array_equal(row_dot(a, b), np.sum(a * b, axis=1))
     np.testing.assert_array_equal(row_dot(a, b[0]), np.sum(a * b[0], axis=1))
@@ -397,6 +396,6 @@ def test_column_reductions_are_the_axis_forms(n):
     np.testing.assert_array_equal(cross(a, b), np.cross(a, b))
     np.testing.assert_array_equal(cross(b[:, None, :], b[None, :4, :]), np.cross(b[:, None, :], b[None, :4, :]))
     cells = rng.integers(-(10**9), 10**9, (n, 3))
-    np.testing.assert_array_equal(lower(cells), cells.min(axis=0))
+    np.testing.assert_array_equal(bounds(cells)[0], cells.min(axis=0))
     assert bounds(cells)[1].dtype == cells.dtype
     np.testing.assert_array_equal(bounds(cells)[1], cells.max(axis=0))
