@@ -80,7 +80,8 @@ class PlannerConfig:
             count as equal (their differences are at the level of the sampling noise); among
             them the squeeze line's midpoint nearer the COM wins, less half the square root of
             the patch-pair overlap (a bigger face forgives contact errors): quantities that vary
-            smoothly with the sample.
+            smoothly with the sample. On a noisy cloud the band widens with the measured surface
+            noise (:func:`quickgrasp.planner.rank_band`); the plan's ``stats`` report the band used.
         svd_threshold: the paper's force-closure rule: all singular values of G above it.
     Pose:
         up: world up in the cloud frame; approaches from above are preferred.

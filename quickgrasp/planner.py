@@ -47,6 +47,10 @@ AREA_WEIGHT = 0.5
 #: beside contact 2, where a wider neighbourhood of contact 2 says nothing about them.
 WIDE_WEIGHT = 0.1
 WIDE_SCALE = 2.0
+#: Surface noise [m] above which the band of equal scores widens (``rank_band``): above the
+#: 0.02-0.15 mm that 30 000-point samples of the YCB meshes measure, below the 0.6-1.1 mm of
+#: the same samples with 1 mm of depth-camera-like noise along the normals.
+BAND_NOISE = 0.0003
 
 
 @dataclass(frozen=True)
@@ -278,7 +282,10 @@ def _search(
         "contact_model": model,
         "cost": config.cost,
         "torque_length": torque_length,
+        "noise": patches.noise,
     }
+    tolerance = rank_band(config.rank_tolerance, patches.noise)
+    stats["rank_tolerance"] = tolerance
     k = 3 if model == "pinch3" else 2
 
     def finish(
@@ -431,11 +438,11 @@ def _search(
     # The band of equal scores is anchored at the best grasp that has a pose, not at the best
     # candidate (whose pose may be blocked): otherwise which grasps count as equal would depend
     # on candidates that cannot be used. So: the candidates in score order until the first
-    # grasp of the pass's tier, then every candidate within ``rank_tolerance`` of its score in
+    # grasp of the pass's tier, then every candidate within ``tolerance`` of its score in
     # the geometric order (within the budget), then the rest in ranked order.
     s_round = np.round(score, 12)
     by_score = np.lexsort((np.arange(len(score)), np.round(misalign, 12), s_round))
-    order = rank(score, key, misalign, config.rank_tolerance)
+    order = rank(score, key, misalign, tolerance)
     for strict in (True, False) if model == "pinch3" else (True,):
         want = 0 if strict else 1
         seen: set[int] = set()
@@ -450,7 +457,7 @@ def _search(
                 break
         if anchor is None:
             continue
-        band = by_score[s_round[by_score] <= anchor + config.rank_tolerance]
+        band = by_score[s_round[by_score] <= anchor + tolerance]
         band = band[rank(score[band], key[band], misalign[band], np.inf)]
         examined = 0
         for o in (*band.tolist(), *order.tolist()):
@@ -466,7 +473,7 @@ def _search(
     for t in range(len(tiers)):
         members = np.asarray(sorted(o for o, tt in tier_of.items() if tt == t), dtype=np.int64)
         if len(members):
-            ranked = rank(score[members], key[members], misalign[members], config.rank_tolerance)
+            ranked = rank(score[members], key[members], misalign[members], tolerance)
             tiers[t].extend(members[ranked].tolist())
     chosen = [o for tier in tiers for o in tier][: config.max_grasps]
     if not chosen:
@@ -536,6 +543,18 @@ def lifts(config: PlannerConfig, model: str) -> bool:
     object on a support plane. Not the pinch, whose fingers B and C hold torque about its
     closing line as a couple."""
     return config.gravity_weight > 0 and config.support_plane == "auto" and model != "pinch3"
+
+
+def rank_band(tolerance: float, noise: float) -> float:
+    """The band of scores that count as equal on a cloud with surface noise ``noise`` [m]:
+    ``tolerance`` up to ``BAND_NOISE``, then growing as ``(noise / BAND_NOISE)^2``.
+
+    The score's alignment term is quadratic in the angle between the contact line and the
+    normals, and the normals' error grows in proportion to the noise, so the scores' sampling
+    noise grows as its square: on 1 mm of depth noise the clean cloud's 0.02 band no longer
+    covers it, and grasps that tie on a clean sample swap from one noisy sample to the next.
+    """
+    return tolerance * max(1.0, noise / BAND_NOISE) ** 2
 
 
 def rank(score: np.ndarray, key: np.ndarray, misalign: np.ndarray, tolerance: float) -> np.ndarray:

@@ -55,7 +55,7 @@ class Grasps:
             x = closing axis (finger 1 -> finger 2), z = approach (palm -> object).
         costs: (M,) float64 stability cost (lower is better; see ``PlannerConfig.cost``).
         scores: (M,) float64 the ranking key: the cost plus the confidence and friction-cone
-            alignment penalties (non-decreasing with rank up to ``PlannerConfig.rank_tolerance``,
+            alignment penalties (non-decreasing with rank up to ``stats["rank_tolerance"]``,
             within which a geometric tie-break orders them; a pinch whose three contacts are
             not force closure is moved after those that are).
         residuals: (M, 6) float64 per-axis residuals (+x, -x, +y, -y, +z, -z) in [0, 1].

@@ -36,6 +36,7 @@ class Patches:
         residuals: (P,) RMS distance of the patch's points to its plane [m].
         sizes: (P,) number of points.
         members: P arrays of point indices, sorted.
+        noise: the cloud's surface noise along its normals [m] (:func:`surface_noise`).
     """
 
     labels: np.ndarray
@@ -44,6 +45,7 @@ class Patches:
     residuals: np.ndarray
     sizes: np.ndarray
     members: tuple[np.ndarray, ...]
+    noise: float = 0.0
 
     def __len__(self) -> int:
         return int(self.sizes.shape[0])
@@ -280,4 +282,5 @@ def soft_region_growing(cloud: Cloud, config: PlannerConfig = PlannerConfig()) -
         residuals=np.asarray(residuals, dtype=float),
         sizes=np.asarray([len(m) for m in kept], dtype=np.int64),
         members=tuple(kept),
+        noise=noise,
     )

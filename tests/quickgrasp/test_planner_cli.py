@@ -80,9 +80,11 @@ def test_plan_on_a_box_exits_0_and_writes_the_documented_json(box_json):
         assert set(g["force_closure"]) == {"nguyen", "hull", "svd"}
         assert all(isinstance(v, bool) for v in g["force_closure"].values())
     scores = np.array([g["score"] for g in plan["grasps"]])
-    # ranked by score up to PlannerConfig.rank_tolerance (a grasp never follows one that is
-    # worse by more than the band: within it, the geometric tie-break decides)
-    tol = qg.PlannerConfig().rank_tolerance
+    # ranked by score up to the band the plan reports (a grasp never follows one that is
+    # worse by more than the band: within it, the geometric tie-break decides); on a clean
+    # box the band is PlannerConfig.rank_tolerance
+    tol = plan["stats"]["rank_tolerance"]
+    assert tol == qg.PlannerConfig().rank_tolerance
     assert all(scores[i] <= scores[j] + tol + 1e-9 for i in range(len(scores)) for j in range(i + 1, len(scores)))
     assert all(g["score"] >= g["cost"] for g in plan["grasps"])
     # the box is 60 x 50 x 120 mm: the best grasp spans one of the two narrow sides

@@ -41,7 +41,7 @@ NOISY = pytest.param(
     marks=pytest.mark.xfail(
         reason="open: faces stay whole under 1.5 mm noise (noise-adaptive growing), but the 50 and 60 mm "
         "pairs tie within 1 mm of the ranking key (larger faces vs a wider grip), so the noise picks: "
-        "the clean box's 60 mm pair on 11 of 20 noisy samples (seeds 3-22)",
+        "the clean box's 60 mm pair on 10 of 20 noisy samples (seeds 3-22; 11 before the band widened with the noise)",
         strict=False,
     ),
 )
@@ -73,6 +73,35 @@ def test_box_grasp_is_stable_under_resampling_and_reframing(case):
     assert np.linalg.norm(mid - _mid(base)) < 0.010
     face = lambda n: int(np.argmax(np.abs(n)))  # noqa: E731
     assert face(other.grasps.normals[0, 0] @ rot) == face(base.grasps.normals[0, 0])
+
+
+def test_the_band_of_equal_scores_grows_as_the_square_of_the_noise():
+    """rank_band: the configured band up to BAND_NOISE, then (noise / BAND_NOISE)^2 times it."""
+    from quickgrasp.planner import BAND_NOISE, rank_band
+
+    assert rank_band(0.02, 0.0) == 0.02
+    assert rank_band(0.02, BAND_NOISE) == 0.02
+    assert rank_band(0.02, 2 * BAND_NOISE) == pytest.approx(0.08)
+    assert rank_band(0.05, 3 * BAND_NOISE) == pytest.approx(0.45)
+    assert rank_band(0.0, 0.01) == 0.0  # a zero band stays zero: ranking by score alone
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_a_noisy_cloud_ranks_with_the_wider_band(seed):
+    """The plan reports the noise it measured and the band it ranked with: the configured one on
+    a clean box, rank_band's on a box with 1.5 mm of noise along the normals; the grasps are in
+    score order up to that band."""
+    from quickgrasp.planner import rank_band
+
+    clean = qg.plan(shapes.box(BOX, n=6000, rng=np.random.default_rng(seed)).points, config=FLOAT, com=np.zeros(3))
+    assert clean.stats["noise"] < 1e-5 and clean.stats["rank_tolerance"] == FLOAT.rank_tolerance
+    noisy_pts = shapes.box(BOX, n=6000, noise=0.0015, rng=np.random.default_rng(seed)).points
+    noisy = qg.plan(noisy_pts, config=FLOAT, com=np.zeros(3))
+    noise, band = noisy.stats["noise"], noisy.stats["rank_tolerance"]
+    assert 0.0010 < noise < 0.0015
+    assert band == rank_band(FLOAT.rank_tolerance, noise) and band > 10 * FLOAT.rank_tolerance
+    s = noisy.grasps.scores
+    assert all(s[i] <= s[j] + band + 1e-9 for i in range(len(s)) for j in range(i + 1, len(s)))
 
 
 @pytest.mark.parametrize("seed", [3, 4, 5])

@@ -148,27 +148,19 @@ NOISE_M = 0.001
 #: (object, gripper) -> why grasp existence depends on the noisy sample (measured, not yet fixed).
 NOISY_EXISTENCE_OPEN: dict[tuple[str, str], str] = {}
 #: (object, gripper) -> why the noisy samples' top grasps spread more than 10 mm.
-#: Measured: the noise moves the scores by more than the 0.02 rank band (1 - 3 degrees of normal
-#: noise in the alignment and cost terms), so near-equal grasps swap; clean samples tie them.
+#: The band of equal scores widens with the measured noise (quickgrasp.planner.rank_band), so the
+#: ties that 1 mm of depth noise would break by noise are broken by the geometric key, as on clean
+#: samples; what stays open are the clean samples' own open cases and a few near-ties of the key.
 NOISY_SPREAD_OPEN: dict[tuple[str, str], str] = {
-    ("009_gelatin_box", "2f85"): "11 mm: positions along the 89 mm side faces swap",
-    ("016_pear", "3f-pinch"): "10.9 mm",
-    ("001_chips_can", "2f85"): "25 mm",
-    ("001_chips_can", "3f-pinch"): "29 mm",
+    ("001_chips_can", "2f85"): "12 mm: grasp height along the can",
+    ("016_pear", "3f-pinch"): "13 mm",
+    ("005_tomato_soup_can", "3f-pinch"): "13 mm",
     ("035_power_drill", "2f85"): "84 mm: a level squeeze near the COM on some samples (as clean)",
     ("035_power_drill", "3f-pinch"): "153 mm: body and handle grasps (as clean)",
-    (
-        "006_mustard_bottle",
-        "2f85",
-    ): "87 mm: across the flat sides at the COM on 4 samples, 36-51 mm lower or higher on 2",
-    ("006_mustard_bottle", "3f-pinch"): "41 mm",
-    ("005_tomato_soup_can", "3f-pinch"): "28 mm",
-    ("003_cracker_box", "2f85"): "19 mm (as clean: 60 mm sides)",
-    ("011_banana", "2f85"): "14 mm: near-equal double normals along the banana (as clean)",
+    ("003_cracker_box", "2f85"): "21 mm (as clean: 60 mm sides)",
     ("011_banana", "3f-pinch"): "40 mm: near-equal double normals along the banana (as clean)",
-    ("048_hammer", "2f85"): "41 mm: handle grasps (as clean)",
     ("048_hammer", "3f-pinch"): "148 mm: handle grasps (as clean)",
-    ("037_scissors", "2f85"): "75 mm: thin blades and rings",
+    ("037_scissors", "2f85"): "62 mm: thin blades and rings",
     ("050_medium_clamp", "3f-pinch"): "34 mm: the arm tips' fragment pairs (the second search), as clean (12 mm)",
 }
 NOISY_CASES = [(o, g) for o in OBJECTS for g in ("2f85", "3f-pinch")]
