@@ -31,6 +31,14 @@ LEVEL_TILT = 30.0
 #: A level pair's far contact off every patch is kept where the normals of its 8 nearest
 #: points agree this well (mean resultant length).
 LEVEL_FAR_AGREEMENT = 0.8
+#: A patch pair's first contacts (the overlap point nearest the COM's projection on the common
+#: plane, and its partner) slide in that plane onto the projection when it lies within this many
+#: sampling steps of them, less and less up to twice as far, not at all beyond: a downsampled
+#: cloud's points lie on voxel layers (6 mm apart on a 30 000-point chips can), so the contact
+#: nearest the COM jumped between the layers on either side of it from one sample to the next.
+#: Within a step of a sample the contact stays on its patch; the taper keeps the contacts
+#: continuous in the sample, and a COM whose projection misses the overlap moves nothing.
+SLIDE_STEPS = 1.0
 #: The planner's second search (when the first finds no force-closure grasp) is among level pairs
 #: from up to this many points on no patch: the rims, rounded ends and thin walls of an object on a
 #: table (a scissors' handle rings, a clamp's arm tips) fall below ``min_patch_points`` and give
@@ -52,7 +60,8 @@ class Candidates:
     """C contact pairs sampled inside the overlap regions of anti-parallel patch pairs.
 
     Attributes:
-        points: (C, 2, 3) contact points (cloud points) [m].
+        points: (C, 2, 3) contact points [m]: the cloud points ``point_index``, a patch pair's
+            first contact slid within its sampling cell toward the COM (``SLIDE_STEPS``).
         normals: (C, 2, 3) INWARD unit normals at the contacts.
         point_index: (C, 2) int64 indices of the contact points in the cloud.
         pairs: (C, 2) int64 patch indices (i, j) each candidate came from.
@@ -174,7 +183,9 @@ def find_candidates(
     out_idx: list[tuple[int, int]] = []
     out_pairs: list[tuple[int, int]] = []
     out_area: list[float] = []
+    out_shift: list[np.ndarray] = []
     n_pairs = 0
+    no_shift = np.zeros((2, 3))
     for i, j, n in zip(ii.tolist(), jj.tolist(), common):
         frame = contact_frames(n)  # columns t1, t2, n
         basis = frame[:, :2]
@@ -199,6 +210,10 @@ def find_candidates(
         d_target = np.linalg.norm(xi[in_i] - target, axis=1)
         order = in_i[np.lexsort((in_i, d_target))]
         chosen = _spread(order, xi, config.contacts_per_pair)
+        # The first contacts (nearest the COM's projection) slide onto it: SLIDE_STEPS.
+        toward = target - np.stack([xi[chosen[0]], xj[near_j[chosen[0]]]])
+        reach = np.sqrt(row_dot(toward, toward)) / (SLIDE_STEPS * step)
+        slide = (toward * np.clip(2.0 - reach, 0.0, 1.0)[:, None]) @ basis.T  # (2, 3)
         widths = np.abs((pts[mi[chosen]] - pts[mj[near_j[chosen]]]) @ n)
         ok = widths <= max_width
         if not ok.any():
@@ -208,11 +223,12 @@ def find_candidates(
             rejections["too_narrow"] += 1
             continue
         n_pairs += 1
-        for c, good in zip(chosen, ok):
+        for k, (c, good) in enumerate(zip(chosen, ok)):
             if good:
                 out_idx.append((int(mi[c]), int(mj[near_j[c]])))
                 out_pairs.append((i, j))
                 out_area.append(overlap)
+                out_shift.append(slide if k == 0 else no_shift)
     level = (
         _ray_pairs(cloud, patches, config, max_width, gripper.min_opening, level=True)
         if config.support_plane == "auto"
@@ -233,12 +249,14 @@ def find_candidates(
     index = np.asarray(out_idx, dtype=np.int64).reshape(-1, 2)
     pairs = np.asarray(out_pairs, dtype=np.int64).reshape(-1, 2)
     area = np.asarray(out_area, dtype=float)
+    shift = np.asarray(out_shift, dtype=float).reshape(-1, 2, 3)
     if len(rays):
         # Normal-ray pairs join the patch pairs (and their refinement); "area": the smaller patch's.
         lab = patches.labels[rays]
         index = np.concatenate([index, rays])
         pairs = np.concatenate([pairs, lab])
         area = np.concatenate([area, np.minimum(patches.sizes[lab[:, 0]], patches.sizes[lab[:, 1]]) * cell])
+        shift = np.concatenate([shift, np.zeros((len(rays), 2, 3))])
     local_conf, smooth = _neighbourhood(cloud, patches, index)
     if config.normal_shooting and len(index):
         extra = _shoot(cloud, patches, index, pairs, smooth, max_width, gripper.min_opening)
@@ -248,13 +266,15 @@ def find_candidates(
             _, first = np.unique(both, axis=0, return_index=True)
             first = np.sort(first)
             src = np.concatenate([np.arange(len(index)), extra[:, 0]])[first]
-            index, pairs, area = both[first], pairs[src], area[src]
+            moved = np.concatenate([shift, np.zeros((len(extra), 2, 3))])[first]
+            index, pairs, area, shift = both[first], pairs[src], area[src], moved
             local_conf, smooth = _neighbourhood(cloud, patches, index)
     if len(level):
-        index, pairs, area = _append_level(cloud, patches, config, index, pairs, area, level)
+        index, pairs, area, kept = _append_level(cloud, patches, config, index, pairs, area, level)
+        shift = np.concatenate([shift, np.zeros((len(level), 2, 3))])[kept]
         local_conf, smooth = _neighbourhood(cloud, patches, index)
     return Candidates(
-        points=pts[index],
+        points=pts[index] + shift,
         normals=-smooth,
         point_index=index,
         pairs=pairs,
@@ -281,7 +301,7 @@ def fragment_candidates(
     if not len(level):
         return None
     none = np.zeros((0, 2), np.int64)
-    index, pairs, area = _append_level(cloud, patches, config, none, none, np.zeros(0), level)
+    index, pairs, area, _ = _append_level(cloud, patches, config, none, none, np.zeros(0), level)
     local_conf, smooth = _neighbourhood(cloud, patches, index)
     return Candidates(
         points=cloud.points[index],
@@ -303,12 +323,12 @@ def _append_level(
     pairs: np.ndarray,
     area: np.ndarray,
     level: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Contact pairs ``index`` (C, 2) with their patch ``pairs`` and ``area``, then the ``level``
     (L, 2) pairs that are not among them (the first of duplicates kept), with their labels.
 
     Returns:
-        index, pairs, area of the union.
+        index, pairs, area of the union, and the positions in ``[index; level]`` it kept.
     """
     # Level grasps go after the others; their "area" is the smaller patch's, a proxy for the
     # overlap they were not measured with.
@@ -320,7 +340,7 @@ def _append_level(
     sizes = np.append(np.asarray(patches.sizes), config.min_patch_points - 1)  # [-1]: a fragment
     step = max(cloud.voxel, cloud.spacing)
     lvl_area = np.minimum(sizes[lab[:, 0]], sizes[lab[:, 1]]) * (step * step)
-    return both[first], np.concatenate([pairs, lab])[first], np.concatenate([area, lvl_area])[first]
+    return both[first], np.concatenate([pairs, lab])[first], np.concatenate([area, lvl_area])[first], first
 
 
 def _ray_pairs(

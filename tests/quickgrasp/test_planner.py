@@ -84,6 +84,24 @@ def test_box_contacts_are_on_opposite_faces():
     assert plan.grasps.widths[0] == pytest.approx(2 * half, abs=1e-3)
 
 
+def test_the_squeeze_line_passes_through_the_com_between_the_voxel_layers():
+    """A downsampled cloud's points lie on voxel layers (4.3 mm apart on this box); the
+    2F-85's top contacts slide along their faces onto the COM's projection, so the squeeze
+    line passes within 0.5 mm of the COM wherever it sits between the layers (each contact
+    nearest the COM alone misses it by up to 3.6 mm), and the contacts stay on the faces."""
+    shape = shapes.box((0.06, 0.05, 0.12), n=6000, rng=np.random.default_rng(0))
+    half = np.array([0.03, 0.025, 0.06])
+    for dz in np.linspace(-0.004, 0.004, 9):
+        com = np.array([0.0, 0.0, dz])
+        plan = qg.plan(shape.points, com=com, config=qg.PlannerConfig(support_plane="none"))
+        c = plan.grasps.contacts[0]
+        line = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])
+        off = (c.mean(axis=0) - com) - ((c.mean(axis=0) - com) @ line) * line
+        assert np.linalg.norm(off) < 0.0005, f"COM at dz = {dz * 1000:.1f} mm"
+        axis = int(np.argmax(np.abs(line)))
+        np.testing.assert_allclose(np.abs(c[:, axis]), half[axis], atol=1e-9)
+
+
 def test_sphere_contacts_are_diametrically_opposite():
     """On a sphere, the contacts are antipodes: their midpoint is the centre."""
     shape = SHAPES["sphere"]()

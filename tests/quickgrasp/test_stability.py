@@ -41,7 +41,8 @@ NOISY = pytest.param(
     marks=pytest.mark.xfail(
         reason="open: faces stay whole under 1.5 mm noise (noise-adaptive growing), but the 50 and 60 mm "
         "pairs tie within 1 mm of the ranking key (larger faces vs a wider grip), so the noise picks: "
-        "the clean box's 60 mm pair on 10 of 20 noisy samples (seeds 3-22; 11 before the band widened with the noise)",
+        "the clean box's 60 mm pair on 15 of 20 noisy samples (seeds 3-22; 10 before the contacts slid onto the "
+        "COM's projection, 11 before the band widened with the noise)",
         strict=False,
     ),
 )

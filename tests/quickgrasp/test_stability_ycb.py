@@ -114,6 +114,8 @@ DENSITY_SPREAD_OPEN = {
     ("048_hammer", "2f85"): "handle grasps within the score band",
     ("048_hammer", "3f-pinch"): "handle grasps within the score band",
     ("037_scissors", "2f85"): "thin blades and rings: patches change with the sample (12 mm)",
+    ("037_scissors", "3f-pinch"): "thin blades: few pinches are force closure with the friction margin (none at 2 000 "
+    "points), and which comes first moves with the sample (17 mm; 9 before the contacts slid onto the COM)",
     ("050_medium_clamp", "2f85"): "thin jaws: patches change with the sample",
     ("050_medium_clamp", "3f-pinch"): "thin jaws: patches change with the sample",
 }
@@ -152,7 +154,6 @@ NOISY_EXISTENCE_OPEN: dict[tuple[str, str], str] = {}
 #: ties that 1 mm of depth noise would break by noise are broken by the geometric key, as on clean
 #: samples; what stays open are the clean samples' own open cases and a few near-ties of the key.
 NOISY_SPREAD_OPEN: dict[tuple[str, str], str] = {
-    ("001_chips_can", "2f85"): "12 mm: grasp height along the can",
     ("016_pear", "3f-pinch"): "13 mm",
     ("005_tomato_soup_can", "3f-pinch"): "13 mm",
     ("035_power_drill", "2f85"): "84 mm: a level squeeze near the COM on some samples (as clean)",
