@@ -364,8 +364,9 @@ def test_ctrl_c_stops_the_batch_cleanly_keeping_finished_trials(tmp_path: Path) 
     env = {
         **os.environ,
         # Long enough that the batch is still running when the signal arrives on a loaded machine (with
-        # 0.5 s trials a CI run beside another job once saw the batch finish first).
-        "QG_FAKE_SLEEP": "1.5",
+        # 0.5 s trials a CI run beside another job once saw the batch finish first; with 1.5 s a fresh
+        # checkout's CI once saw it report no interruption).
+        "QG_FAKE_SLEEP": "3.0",
         "PYTHONPATH": os.pathsep.join([str(REPO), str(HERE), os.environ.get("PYTHONPATH", "")]),
     }
     proc = subprocess.Popen(
@@ -383,7 +384,7 @@ def test_ctrl_c_stops_the_batch_cleanly_keeping_finished_trials(tmp_path: Path) 
     os.killpg(proc.pid, signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=20)
     interrupted, ran = stdout.split()
-    assert proc.returncode == 0 and interrupted == "True" and 2 <= int(ran) < 8, stderr
+    assert proc.returncode == 0 and interrupted == "True" and 2 <= int(ran) < 8, (stdout, stderr)
     store = ResultStore(out)
     assert store.discarded == 0 and len(store) == int(ran)
     deadline = time.monotonic() + 10
