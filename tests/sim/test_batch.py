@@ -351,9 +351,15 @@ def test_batch_killed_with_sigkill_and_resumed_ends_with_each_trial_once_and_the
     assert by_key(ResultStore(killed)) == by_key(clean)
 
 
-_INTERRUPTED_SCRIPT = _KILLED_SCRIPT.replace(
-    "run_batch(batch, store, trial_fn=batch_fakes.fake_trial, workers=2)",
-    "s = run_batch(batch, store, trial_fn=batch_fakes.fake_trial, workers=2)\nprint(s.interrupted, s.ran, flush=True)",
+# Ctrl-C as a terminal's foreground job gets it: a job started in the background by a shell without
+# job control (`make test &`, a CI runner's) inherits SIGINT ignored, and the batch rightly keeps that.
+_INTERRUPTED_SCRIPT = (
+    "import signal\nsignal.signal(signal.SIGINT, signal.default_int_handler)\n"
+    + _KILLED_SCRIPT.replace(
+        "run_batch(batch, store, trial_fn=batch_fakes.fake_trial, workers=2)",
+        "s = run_batch(batch, store, trial_fn=batch_fakes.fake_trial, workers=2)\n"
+        "print(s.interrupted, s.ran, flush=True)",
+    )
 )
 
 
@@ -364,9 +370,8 @@ def test_ctrl_c_stops_the_batch_cleanly_keeping_finished_trials(tmp_path: Path) 
     env = {
         **os.environ,
         # Long enough that the batch is still running when the signal arrives on a loaded machine (with
-        # 0.5 s trials a CI run beside another job once saw the batch finish first; with 1.5 s a fresh
-        # checkout's CI once saw it report no interruption).
-        "QG_FAKE_SLEEP": "3.0",
+        # 0.5 s trials a CI run beside another job once saw the batch finish first).
+        "QG_FAKE_SLEEP": "1.5",
         "PYTHONPATH": os.pathsep.join([str(REPO), str(HERE), os.environ.get("PYTHONPATH", "")]),
     }
     proc = subprocess.Popen(
