@@ -273,6 +273,13 @@ def find_candidates(
         index, pairs, area, kept = _append_level(cloud, patches, config, index, pairs, area, level)
         shift = np.concatenate([shift, np.zeros((len(level), 2, 3))])[kept]
         local_conf, smooth = _neighbourhood(cloud, patches, index)
+    # The slid pairs stay on offer where they were sampled too (after every other candidate): where
+    # the slide costs a pinch its fingers' friction margin, the original keeps it.
+    slid = np.flatnonzero(np.any(shift != 0.0, axis=(1, 2)))
+    if len(slid):
+        index, pairs, area = (np.concatenate([a, a[slid]]) for a in (index, pairs, area))
+        local_conf, smooth = (np.concatenate([a, a[slid]]) for a in (local_conf, smooth))
+        shift = np.concatenate([shift, np.zeros((len(slid), 2, 3))])
     return Candidates(
         points=pts[index] + shift,
         normals=-smooth,
