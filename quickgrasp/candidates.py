@@ -60,8 +60,9 @@ class Candidates:
     """C contact pairs sampled inside the overlap regions of anti-parallel patch pairs.
 
     Attributes:
-        points: (C, 2, 3) contact points [m]: the cloud points ``point_index``, a patch pair's
-            first contact slid within its sampling cell toward the COM (``SLIDE_STEPS``).
+        points: (C, 2, 3) contact points [m]: the cloud points ``point_index``, except a patch
+            pair's first contacts, slid along the common plane onto the COM's projection
+            (``SLIDE_STEPS``); each such pair is offered once more, unslid, after all the others.
         normals: (C, 2, 3) INWARD unit normals at the contacts.
         point_index: (C, 2) int64 indices of the contact points in the cloud.
         pairs: (C, 2) int64 patch indices (i, j) each candidate came from.
@@ -210,10 +211,6 @@ def find_candidates(
         d_target = np.linalg.norm(xi[in_i] - target, axis=1)
         order = in_i[np.lexsort((in_i, d_target))]
         chosen = _spread(order, xi, config.contacts_per_pair)
-        # The first contacts (nearest the COM's projection) slide onto it: SLIDE_STEPS.
-        toward = target - np.stack([xi[chosen[0]], xj[near_j[chosen[0]]]])
-        reach = np.sqrt(row_dot(toward, toward)) / (SLIDE_STEPS * step)
-        slide = (toward * np.clip(2.0 - reach, 0.0, 1.0)[:, None]) @ basis.T  # (2, 3)
         widths = np.abs((pts[mi[chosen]] - pts[mj[near_j[chosen]]]) @ n)
         ok = widths <= max_width
         if not ok.any():
@@ -223,6 +220,10 @@ def find_candidates(
             rejections["too_narrow"] += 1
             continue
         n_pairs += 1
+        # The first contacts (nearest the COM's projection) slide onto it: SLIDE_STEPS.
+        toward = target - np.stack([xi[chosen[0]], xj[near_j[chosen[0]]]])
+        reach = np.sqrt(row_dot(toward, toward)) / (SLIDE_STEPS * step)
+        slide = (toward * np.clip(2.0 - reach, 0.0, 1.0)[:, None]) @ basis.T  # (2, 3)
         for k, (c, good) in enumerate(zip(chosen, ok)):
             if good:
                 out_idx.append((int(mi[c]), int(mj[near_j[c]])))
