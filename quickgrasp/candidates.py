@@ -39,6 +39,19 @@ LEVEL_FAR_AGREEMENT = 0.8
 #: Within a step of a sample the contact stays on its patch; the taper keeps the contacts
 #: continuous in the sample, and a COM whose projection misses the overlap moves nothing.
 SLIDE_STEPS = 1.0
+#: A grasp that lifts against gravity (two pads on an object on a support plane) is also offered
+#: level closing lines through the COM: this many directions over 180 degrees from the principal
+#: axis of the object's footprint, each through the COM and one voxel to either side of it at the
+#: COM's height, the contacts where a line crosses the surface. Patch pairs, level rays and fragment
+#: pairs start from points of the sample, which move from one sample to the next: on a hammer's
+#: round handle the pairs near the COM come and go, and with them the top grasp (18.6 mm apart on
+#: Table I's six resampled clouds, on a table). These lines are fixed to the object, so every sample
+#: offers nearly the same level squeezes across the COM, the ones the lift term prefers: the hammer's
+#: top grasps 9.0 mm apart, the mustard bottle's 0.4 mm (was 4.6); 12 of the 15 objects the 2F-85
+#: spans within 10 mm on a table (was 11), 11 with depth noise (was 10). Not for the pinch, which
+#: has no lift term: there they displaced grasps that tolerate contact errors better (Table I on a
+#: table, pinch: 31 -> 26 cells at 0.9 x best; the pear at 10 mm 0.97 -> 0.53).
+COM_LINES = 12
 #: The planner's second search (when the first finds no force-closure grasp) is among level pairs
 #: from up to this many points on no patch: the rims, rounded ends and thin walls of an object on a
 #: table (a scissors' handle rings, a clamp's arm tips) fall below ``min_patch_points`` and give
@@ -83,6 +96,21 @@ class Candidates:
 
     def __len__(self) -> int:
         return int(self.points.shape[0])
+
+    @classmethod
+    def empty(cls, rejections: dict[str, int] | None = None) -> Candidates:
+        """No candidates (with the filters' counts)."""
+        none = np.zeros((0, 2), np.int64)
+        return cls(
+            np.zeros((0, 2, 3)),
+            np.zeros((0, 2, 3)),
+            none,
+            none.copy(),
+            np.zeros(0),
+            np.zeros(0),
+            0,
+            {} if rejections is None else rejections,
+        )
 
     def extended(self, more: Candidates) -> Candidates:
         """These candidates followed by ``more`` (with this set's pair count and rejections)."""
@@ -138,19 +166,9 @@ def find_candidates(
         "small_overlap": 0,
         "pair_budget": 0,
     }
-    empty = Candidates(
-        np.zeros((0, 2, 3)),
-        np.zeros((0, 2, 3)),
-        np.zeros((0, 2), np.int64),
-        np.zeros((0, 2), np.int64),
-        np.zeros(0),
-        np.zeros(0),
-        0,
-        rejections,
-    )
     p = len(patches)
     if p < 2:
-        return empty
+        return Candidates.empty(rejections)
     nrm = patches.normals
     cos_limit = -math.cos(math.radians(config.antiparallel_angle))
     ii, jj = np.triu_indices(p, k=1)
@@ -237,16 +255,7 @@ def find_candidates(
     )
     rays = _ray_pairs(cloud, patches, config, max_width, gripper.min_opening, level=False)
     if not out_idx and not len(level) and not len(rays):
-        return Candidates(
-            empty.points,
-            empty.normals,
-            empty.point_index,
-            empty.pairs,
-            empty.overlap_area,
-            empty.confidence,
-            0,
-            rejections,
-        )
+        return Candidates.empty(rejections)
     index = np.asarray(out_idx, dtype=np.int64).reshape(-1, 2)
     pairs = np.asarray(out_pairs, dtype=np.int64).reshape(-1, 2)
     area = np.asarray(out_area, dtype=float)
@@ -303,16 +312,36 @@ def fragment_candidates(
     if config.support_plane != "auto":
         return None
     fragment = _fragment_pairs(cloud, patches, config, gripper.max_opening - gripper.clearance, gripper.min_opening)
-    both = np.concatenate([cands.point_index, fragment])
+    return _new_level(cands, cloud, patches, config, fragment, np.zeros((len(fragment), 2, 3)))
+
+
+def com_line_candidates(
+    cands: Candidates, cloud: Cloud, patches: Patches, gripper: GripperSpec, config: PlannerConfig
+) -> Candidates | None:
+    """The level pairs on the ``COM_LINES`` closing lines through the COM (:func:`_com_lines`) whose
+    nearest points are not a pair of ``cands``, for a grasp that lifts against gravity
+    (:func:`quickgrasp.planner.lifts`). None when there is no plane or none is new."""
+    if config.support_plane != "auto":
+        return None
+    lines, onto = _com_lines(cloud, config, gripper.max_opening - gripper.clearance, gripper.min_opening)
+    return _new_level(cands, cloud, patches, config, lines, onto)
+
+
+def _new_level(
+    cands: Candidates, cloud: Cloud, patches: Patches, config: PlannerConfig, level: np.ndarray, onto: np.ndarray
+) -> Candidates | None:
+    """Candidates from the (L, 2) level pairs of cloud points whose pair is not among ``cands`` (the
+    first of duplicates), each contact moved by its (L, 2, 3) ``onto``; None when none is new."""
+    both = np.concatenate([cands.point_index, level])
     _, first = np.unique(both, axis=0, return_index=True)
-    level = both[np.sort(first[first >= len(cands)])]  # the first of duplicates, after ``cands``
-    if not len(level):
+    new = np.sort(first[first >= len(cands)]) - len(cands)
+    if not len(new):
         return None
     none = np.zeros((0, 2), np.int64)
-    index, pairs, area, _ = _append_level(cloud, patches, config, none, none, np.zeros(0), level)
+    index, pairs, area, kept = _append_level(cloud, patches, config, none, none, np.zeros(0), level[new])
     local_conf, smooth = _neighbourhood(cloud, patches, index)
     return Candidates(
-        points=cloud.points[index],
+        points=cloud.points[index] + onto[new][kept],
         normals=-smooth,
         point_index=index,
         pairs=pairs,
@@ -409,6 +438,65 @@ def _ray_pairs(
         on_patch |= (length >= LEVEL_FAR_AGREEMENT) & facing
     ok &= on_patch
     return np.column_stack([seeds[ok], far[ok]]).astype(np.int64)
+
+
+def _com_lines(
+    cloud: Cloud, config: PlannerConfig, max_width: float, min_width: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Level contact pairs on the ``COM_LINES`` directions through the COM and one voxel to either
+    side of it: the first and the last surface the line meets within the opening (where the pads,
+    closing from outside, touch), each where the line crosses its nearest point's tangent plane.
+
+    Returns:
+        (L, 2) int64 cloud indices of the nearest points (near contact, far contact) and (L, 2, 3)
+        shifts from them onto the line [m].
+    """
+    up = np.asarray(config.up, dtype=float)
+    pts, nrm = cloud.points, cloud.normals
+    # The footprint's principal axis (the points projected on the plane across up), sign fixed.
+    helper = np.array([1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = helper - (helper @ up) * up
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(up, e1)
+    flat = (pts - pts.mean(axis=0)) @ np.stack([e1, e2], axis=1)  # (N, 2)
+    _, vec = np.linalg.eigh(flat.T @ flat)
+    axis = vec[0, 1] * e1 + vec[1, 1] * e2
+    if axis[int(np.argmax(np.abs(axis)))] < 0:
+        axis = -axis
+    side = np.cross(up, axis)
+    angle = np.pi * np.arange(COM_LINES) / COM_LINES
+    d = np.cos(angle)[:, None] * axis + np.sin(angle)[:, None] * side  # (K, 3) level directions
+    step = 0.5 * max(cloud.voxel, cloud.spacing)
+    across = np.cross(up, d)  # (K, 3)
+    offsets = np.array([0.0, -2.0 * step, 2.0 * step])
+    origin = (cloud.com[None, None] + offsets[None, :, None] * across[:, None]).reshape(-1, 3)  # (L, 3)
+    d = np.repeat(d, len(offsets), axis=0)
+    reach = cloud.radius + float(np.linalg.norm(cloud.com - pts.mean(axis=0))) + 4 * step
+    t = np.arange(-reach, reach + step, step)  # (M,)
+    line = origin[:, None] + t[None, :, None] * d[:, None]  # (L, M, 3)
+    dist, near = cloud.tree.query(line.reshape(-1, 3), distance_upper_bound=3 * step)
+    hit = np.isfinite(dist).reshape(line.shape[:2])
+    near = np.where(np.isfinite(dist), near, 0).reshape(line.shape[:2])
+    m = len(t)
+    ok = hit.sum(axis=1) >= 2
+    first = np.argmax(hit, axis=1)
+    last = m - 1 - np.argmax(hit[:, ::-1], axis=1)
+    rows = np.arange(len(origin))
+    i1, i2 = near[rows, first], near[rows, last]
+    n1, n2 = nrm[i1], nrm[i2]
+    c1n, c2n = row_dot(n1, -d), row_dot(n2, d)  # the near side faces back along the line, the far side on
+    ok &= (i1 != i2) & (c1n > 0.3) & (c2n > 0.3)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1 = t[first] + row_dot(pts[i1] - line[rows, first], n1) / -c1n
+        t2 = t[last] + row_dot(pts[i2] - line[rows, last], n2) / c2n
+    width = t2 - t1
+    ok &= (width >= max(min_width, 2 * step)) & (width <= max_width)
+    keep = np.flatnonzero(ok)
+    c1 = origin[keep] + t1[keep, None] * d[keep]
+    c2 = origin[keep] + t2[keep, None] * d[keep]
+    index = np.column_stack([i1[keep], i2[keep]]).astype(np.int64)
+    onto = np.stack([c1 - pts[i1[keep]], c2 - pts[i2[keep]]], axis=1)
+    return index, onto
 
 
 def _fragment_pairs(

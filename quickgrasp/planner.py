@@ -11,7 +11,7 @@ import numpy as np
 import numpy.typing as npt
 
 from quickgrasp import closure
-from quickgrasp.candidates import Candidates, find_candidates, fragment_candidates
+from quickgrasp.candidates import Candidates, com_line_candidates, find_candidates, fragment_candidates
 from quickgrasp.cloud import Cloud, outer_face, prepare_cloud
 from quickgrasp.columns import row_dot
 from quickgrasp.config import PlannerConfig
@@ -237,6 +237,10 @@ def plan_with_details(
         # Lifting against gravity favours level squeezes near the COM, often across a handle's
         # rounded sides, which are no patch: the level pairs from those points join the first search.
         more = fragment_candidates(cands, cloud, patches, spec, config)
+        if more is not None:
+            cands = cands.extended(more)
+        # So do the level lines through the COM, which are the same on every sample of the object.
+        more = com_line_candidates(cands, cloud, patches, spec, config)
         if more is not None:
             cands = cands.extended(more)
     clock.lap("candidates")

@@ -102,6 +102,56 @@ def test_the_squeeze_line_passes_through_the_com_between_the_voxel_layers():
         np.testing.assert_allclose(np.abs(c[:, axis]), half[axis], atol=1e-9)
 
 
+def _lying_handle(seed: int) -> np.ndarray:
+    """A 28 mm round handle, 200 mm long along x, lying on a table (z up): 20 000 samples."""
+    shape = shapes.cylinder(0.014, 0.2, n=20000, rng=np.random.default_rng(seed))
+    return shape.points[:, [2, 1, 0]] * np.array([-1.0, 1.0, 1.0])  # the cylinder's z axis -> x
+
+
+def test_the_level_lines_through_the_com_are_fixed_to_the_object():
+    """An object on a table gets level closing lines through its COM (and one voxel to either side),
+    the contacts where a line crosses the surface: the same on every sample. On a round handle the
+    line across it through the COM meets the surface at the COM's x and height, on both sides."""
+    from quickgrasp.candidates import COM_LINES, Candidates, com_line_candidates
+    from quickgrasp.cloud import prepare_cloud
+    from quickgrasp.segment import soft_region_growing
+
+    config = qg.PlannerConfig(support_plane="auto")
+    com = np.array([0.02, 0.0, 0.004])  # toward one end, and above the axis
+    across = []
+    for seed in range(6):
+        cloud = prepare_cloud(_lying_handle(seed), com=com, config=config)
+        lines = com_line_candidates(Candidates.empty(), cloud, soft_region_growing(cloud, config), ROBOTIQ_2F85, config)
+        assert lines is not None and 0 < len(lines) <= 3 * COM_LINES
+        c = lines.points
+        np.testing.assert_allclose(c[..., 2], com[2], atol=1e-12)  # level, at the COM's height
+        direction = (c[:, 1] - c[:, 0]) / np.linalg.norm(c[:, 1] - c[:, 0], axis=1, keepdims=True)
+        through = np.abs(np.cross(c[:, 0] - com, direction)[:, 2]) < 1e-9  # the lines through the COM
+        straight = through & (np.abs(direction[:, 1]) > 0.999)  # and across the handle
+        assert straight.sum() == 1
+        across.append(c[straight][0])
+    across = np.array(across)  # (6, 2, 3)
+    # On the true surface (radius 14 mm about the x axis) at the COM's x: within a voxel's sagitta.
+    np.testing.assert_allclose(np.hypot(across[..., 1], across[..., 2]), 0.014, atol=0.0005)
+    # At the COM's x, to within the footprint axis's sampling error (the lines turn with it).
+    np.testing.assert_allclose(across[..., 0], com[0], atol=1e-4)
+    # The same contacts on every sample.
+    assert np.ptp(across, axis=0).max() < 0.0005
+
+
+def test_a_lift_on_a_handle_squeezes_across_the_com_on_every_sample():
+    """The 2F-85 lifting a round handle from a table squeezes it where the weight needs the least
+    squeeze, across the COM, on each of 6 samples: the squeeze line within 4 mm of the COM (without
+    the level lines through the COM, 17.7 mm on one sample: the pairs near the COM come and go)."""
+    com = np.array([0.02, 0.0, 0.0])
+    for seed in range(6):
+        plan = qg.plan(_lying_handle(seed), com=com, config=qg.PlannerConfig(support_plane="auto"))
+        c = plan.grasps.contacts[0]
+        line = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])
+        rel = c.mean(axis=0) - com
+        assert np.linalg.norm(rel - (rel @ line) * line) < 0.004, f"sample {seed}"
+
+
 def test_sphere_contacts_are_diametrically_opposite():
     """On a sphere, the contacts are antipodes: their midpoint is the centre."""
     shape = SHAPES["sphere"]()

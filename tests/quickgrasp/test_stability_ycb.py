@@ -33,7 +33,8 @@ SPREAD_OPEN = {
     ("011_banana", "2f85", "none"): "curved: many near-equal double normals along the banana",
     ("011_banana", "3f-pinch", "auto"): "curved: many near-equal double normals along the banana",
     ("011_banana", "3f-pinch", "none"): "curved: many near-equal double normals along the banana",
-    ("048_hammer", "2f85", "auto"): "handle grasps 15-20 mm apart within the score band",
+    # The level lines through the COM (quickgrasp.candidates.COM_LINES) brought it from 28 mm.
+    ("048_hammer", "2f85", "auto"): "level squeezes across the handle near the COM, 11 mm apart",
     ("048_hammer", "2f85", "none"): "handle grasps 15-20 mm apart within the score band",
     ("048_hammer", "3f-pinch", "auto"): "handle grasps 15-20 mm apart within the score band",
     ("048_hammer", "3f-pinch", "none"): "handle grasps 15-20 mm apart within the score band",
