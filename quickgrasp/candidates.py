@@ -47,7 +47,7 @@ SLIDE_STEPS = 1.0
 #: round handle the pairs near the COM come and go, and with them the top grasp (18.6 mm apart on
 #: Table I's six resampled clouds, on a table). These lines are fixed to the object, so every sample
 #: offers nearly the same level squeezes across the COM, the ones the lift term prefers: the hammer's
-#: top grasps 9.0 mm apart, the mustard bottle's 0.4 mm (was 4.6); 12 of the 15 objects the 2F-85
+#: top grasps 9.0 mm apart, the mustard bottle's 0.4 mm (was 4.7); 12 of the 15 objects the 2F-85
 #: spans within 10 mm on a table (was 11), 11 with depth noise (was 10). Not for the pinch, which
 #: has no lift term: there they displaced grasps that tolerate contact errors better (Table I on a
 #: table, pinch: 31 -> 26 cells at 0.9 x best; the pear at 10 mm 0.97 -> 0.53).
