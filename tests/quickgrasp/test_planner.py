@@ -84,6 +84,13 @@ def test_box_contacts_are_on_opposite_faces():
     assert plan.grasps.widths[0] == pytest.approx(2 * half, abs=1e-3)
 
 
+def _miss(contacts: np.ndarray, com: np.ndarray) -> float:
+    """Distance [m] from the COM to the squeeze line through the two contacts."""
+    line = (contacts[1] - contacts[0]) / np.linalg.norm(contacts[1] - contacts[0])
+    rel = contacts.mean(axis=0) - com
+    return float(np.linalg.norm(rel - (rel @ line) * line))
+
+
 def test_the_squeeze_line_passes_through_the_com_between_the_voxel_layers():
     """A downsampled cloud's points lie on voxel layers (4.3 mm apart on this box); the
     2F-85's top contacts slide along their faces onto the COM's projection, so the squeeze
@@ -95,10 +102,8 @@ def test_the_squeeze_line_passes_through_the_com_between_the_voxel_layers():
         com = np.array([0.0, 0.0, dz])
         plan = qg.plan(shape.points, com=com, config=qg.PlannerConfig(support_plane="none"))
         c = plan.grasps.contacts[0]
-        line = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])
-        off = (c.mean(axis=0) - com) - ((c.mean(axis=0) - com) @ line) * line
-        assert np.linalg.norm(off) < 0.0005, f"COM at dz = {dz * 1000:.1f} mm"
-        axis = int(np.argmax(np.abs(line)))
+        assert _miss(c, com) < 0.0005, f"COM at dz = {dz * 1000:.1f} mm"
+        axis = int(np.argmax(np.abs(c[1] - c[0])))
         np.testing.assert_allclose(np.abs(c[:, axis]), half[axis], atol=1e-9)
 
 
@@ -146,10 +151,7 @@ def test_a_lift_on_a_handle_squeezes_across_the_com_on_every_sample():
     com = np.array([0.02, 0.0, 0.0])
     for seed in range(6):
         plan = qg.plan(_lying_handle(seed), com=com, config=qg.PlannerConfig(support_plane="auto"))
-        c = plan.grasps.contacts[0]
-        line = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])
-        rel = c.mean(axis=0) - com
-        assert np.linalg.norm(rel - (rel @ line) * line) < 0.004, f"sample {seed}"
+        assert _miss(plan.grasps.contacts[0], com) < 0.004, f"sample {seed}"
 
 
 def test_sphere_contacts_are_diametrically_opposite():
