@@ -148,6 +148,15 @@ def _reach(gripper: GripperSpec) -> float:
     return float(np.max(np.linalg.norm(gripper_boxes(gripper, gripper.max_opening).reshape(-1, 3), axis=1)))
 
 
+#: The fingers' sides across the closing axis (TCP y) keep this far from the cloud in
+#: :func:`find_pose` [m] (their other faces may come within half a voxel: the pads' faces meet the
+#: surface there). Measured in the testbed on the YCB batch's scissors (10 oracle poses, 3.3 mm
+#: voxels): with the sides shrunk by half a voxel like the other faces, a 22 mm pad went down into
+#: a handle ring hardly wider than itself, rubbed its rim before closing and pushed the scissors
+#: 21-23 mm (2 missed, 1 dropped; 7 held); with 1.5 / 2 / 2.5 / 3 mm of clearance 8 / 9 / 10 / 10
+#: held. 3 mm keeps the drill's body grasp, whose pad passes 4.5 mm from the body (one voxel, 6.1 mm,
+#: would not: its handle grasp, which slips, takes over).
+PAD_SIDE_CLEARANCE = 0.003
 #: Slack of the distance-from-axis filter of :func:`find_pose` [m]: rounding in the distances
 #: must not drop a point the per-approach box test would count.
 RADIAL_SLACK = 1e-9
@@ -341,6 +350,12 @@ def find_pose(
     shrink = 0.5 * cloud.voxel
     lo = boxes[:, 0] + shrink
     hi = boxes[:, 1] - shrink
+    # But not the fingers' and sweeps' sides across the closing axis: those grow by
+    # PAD_SIDE_CLEARANCE, so a finger that goes down into a hole (a scissors' handle ring) clears
+    # its rim.
+    side = [b for b in range(len(boxes)) if b != 2]
+    lo[side, 1] = boxes[side, 0, 1] - PAD_SIDE_CLEARANCE
+    hi[side, 1] = boxes[side, 1, 1] + PAD_SIDE_CLEARANCE
     # The fingers hang from the palm: no gap between their shrunk boxes where a surface (a lid
     # under the palm) could pass between the two.
     lo[:2, 2] = hi[2, 2]

@@ -355,7 +355,8 @@ def test_a_preshaped_gripper_fits_a_gap_a_fully_open_one_does_not():
 def test_find_pose_takes_the_first_approach_free_of_every_box(gripper, height, native, monkeypatch):
     """Against the definition, point by point over the whole cloud: without a support plane, the pose
     find_pose returns is the first approach (in the preferred order) with no cloud point strictly
-    inside any of its shrunken boxes; when every approach has one, the first that is free once backed
+    inside any of its boxes (shrunk by half a voxel, but the fingers' sides across the closing axis
+    grown by PAD_SIDE_CLEARANCE); when every approach has one, the first that is free once backed
     off just far enough for the palm to clear the cloud (at most PALM_BACKOFF x the pad height), and
     there is no pose only when none is; with
     the plane, the pose it returns (backed off or not) is free of the cloud too. On a scene within
@@ -364,7 +365,7 @@ def test_find_pose_takes_the_first_approach_free_of_every_box(gripper, height, n
     from quickgrasp import pose as pose_module
     from quickgrasp.cloud import prepare_cloud
     from quickgrasp.gripper import get_gripper
-    from quickgrasp.pose import PALM_BACKOFF, approach_frames, find_pose, gripper_boxes
+    from quickgrasp.pose import PAD_SIDE_CLEARANCE, PALM_BACKOFF, approach_frames, find_pose, gripper_boxes
 
     if not native:
         monkeypatch.setattr(pose_module, "NATIVE", None)
@@ -384,16 +385,25 @@ def test_find_pose_takes_the_first_approach_free_of_every_box(gripper, height, n
     assert (cloud.radius < reach) == (height < 0.5)  # the whole cloud within reach of some grasps, or of none
     plane = float(np.min(cloud.points @ np.asarray(config.up)))
     outcomes = []
-    backed_off = 0
+    # Random pairs (mostly blocked), and squeezes across the box's faces (some free).
+    pairs = []
     for _ in range(40):
         c1 = cloud.points[rng.integers(len(cloud))]
-        c2 = c1 + rng.normal(size=3) * 0.03
+        pairs.append((c1, c1 + rng.normal(size=3) * 0.03))
+    for z in (0.0, 0.5 * height - 0.015):
+        pairs += [(np.array([-0.025, 0.0, z]), np.array([0.025, 0.0, z]))]
+        pairs += [(np.array([0.0, -0.02, z]), np.array([0.0, 0.02, z]))]
+    for c1, c2 in pairs:
         width = float(np.linalg.norm(c2 - c1))
         origin = 0.5 * (c1 + c2)
         frames = approach_frames((c2 - c1) / width, up=config.up, steps=config.approach_steps)
         boxes = gripper_boxes(spec, width, sweep_gap=max(0.004, 1.5 * cloud.voxel))
 
         lo, hi = boxes[:, 0] + 0.5 * cloud.voxel, boxes[:, 1] - 0.5 * cloud.voxel
+        # The fingers' and sweeps' sides across the closing axis grow instead.
+        side = [b for b in range(len(boxes)) if b != 2]
+        lo[side, 1] = boxes[side, 0, 1] - PAD_SIDE_CLEARANCE
+        hi[side, 1] = boxes[side, 1, 1] + PAD_SIDE_CLEARANCE
         lo[:2, 2] = hi[2, 2]  # the fingers reach back to the palm: no gap between the shrunk boxes
 
         def free(pose, lo=lo, hi=hi):
@@ -423,7 +433,6 @@ def test_find_pose_takes_the_first_approach_free_of_every_box(gripper, height, n
                 ),
                 None,
             )
-            backed_off += first is not None
         pose, why = find_pose(cloud, np.stack([c1, c2]), spec, config, frames=frames)
         outcomes.append(first is not None)
         if first is None:
@@ -433,17 +442,20 @@ def test_find_pose_takes_the_first_approach_free_of_every_box(gripper, height, n
         pose, why = find_pose(cloud, np.stack([c1, c2]), spec, config, plane_height=plane, frames=frames)
         assert (pose is None and why in ("collision", "support_plane")) or (why == "" and free(pose))
     assert any(outcomes) and not all(outcomes)
-    assert backed_off > 0 or gripper != "2f85"  # the 2F-85's palm is 32 mm behind its pads
 
 
-def test_a_can_wider_than_twice_the_finger_depth_is_closed_lower_on_the_pads(monkeypatch):
+@pytest.mark.parametrize("native", [True, False], ids=["compiled", "numpy"])
+def test_a_can_wider_than_twice_the_finger_depth_is_closed_lower_on_the_pads(native, monkeypatch):
     """The 2F-85 closing across the middle of a 75 mm can from the side: its palm, 32 mm behind the
     pad centres, would sit inside the can (37.5 mm radius), so the TCP backs off by the 5.5 mm
     minus the half-voxel the boxes shrink, and the pads close that far toward their tips. With no
-    back-off allowed every approach collides."""
+    back-off allowed every approach collides. With the compiled collision test and its NumPy twin."""
     from quickgrasp import pose as pose_module
     from quickgrasp.cloud import prepare_cloud
     from quickgrasp.gripper import get_gripper
+
+    if not native:
+        monkeypatch.setattr(pose_module, "NATIVE", None)
 
     spec = get_gripper("2f85")
     config = qg.PlannerConfig(support_plane="none")
@@ -459,6 +471,38 @@ def test_a_can_wider_than_twice_the_finger_depth_is_closed_lower_on_the_pads(mon
     assert 0.0 < back <= pose_module.PALM_BACKOFF * spec.pad_height
     monkeypatch.setattr(pose_module, "PALM_BACKOFF", 0.0)
     assert pose_module.find_pose(cloud, contacts, spec, config) == (None, "collision")
+
+
+@pytest.mark.parametrize("native", [True, False], ids=["compiled", "numpy"])
+def test_a_finger_goes_down_beside_a_rim_only_with_clearance_to_spare(native, monkeypatch):
+    """A 30 mm block squeezed across x, with two rims (sheets across y, as in a handle ring) on either
+    side of where finger 1 goes down: with the rims 1.5 mm beyond the pad's sides (half a voxel: the
+    faces that meet the surface may come that close) no approach is free, from above the pad would
+    rub them and from the side they lie in its path; with them 4.5 mm away the gripper comes from
+    above. With the compiled collision test and its twin."""
+    from quickgrasp import pose as pose_module
+    from quickgrasp.cloud import prepare_cloud
+    from quickgrasp.gripper import get_gripper
+
+    if not native:
+        monkeypatch.setattr(pose_module, "NATIVE", None)
+    assert 0.0015 < pose_module.PAD_SIDE_CLEARANCE < 0.0045  # the two rims' spares straddle it
+    spec = get_gripper("2f85")
+    config = qg.PlannerConfig(support_plane="none")
+    rng = np.random.default_rng(5)
+    block = shapes.box((0.03, 0.03, 0.03), n=6000, rng=rng).points
+    sheet = rng.uniform([-0.045, 0.0, -0.015], [-0.02, 0.0, 0.015], size=(1500, 3))
+    outcomes = []
+    for spare in (0.0015, 0.0045):  # beyond the pad's side [m]
+        y = 0.5 * spec.pad_width + spare
+        cloud = prepare_cloud(np.concatenate([block, sheet + [0.0, y, 0.0], sheet - [0.0, y, 0.0]]))
+        assert cloud.voxel == pytest.approx(0.003)  # the 3 mm floor: half a voxel is the lesser spare
+        contacts = np.array([[-0.015, 0.0, 0.0], [0.015, 0.0, 0.0]])
+        pose, why = pose_module.find_pose(cloud, contacts, spec, config)
+        outcomes.append((pose is not None, why))
+        if pose is not None:
+            np.testing.assert_allclose(abs(pose[:3, 1] @ [0.0, 1.0, 0.0]), 1.0, atol=1e-9)  # pads' sides face the rims
+    assert outcomes == [(False, "collision"), (True, "")]
 
 
 @pytest.mark.parametrize("gripper", ["2f85", "3f-pinch"])

@@ -43,8 +43,8 @@ SPREAD_OPEN = {
     # The 2F-85's palm backs off for objects wider than twice its 32 mm finger depth
     # (quickgrasp.pose.PALM_BACKOFF): from above, the deeper reach spreads the box's grasps.
     ("003_cracker_box", "2f85", "auto"): "from above: the pads' lower part reaches 13 mm deeper, grasps 13 mm apart",
-    # Grasped on every sample since the second search's level pairs from points on no patch:
-    ("037_scissors", "2f85", "auto"): "on a table: near-equal level pairs across the handle rings, 13 mm apart",
+    # (The scissors' 2F-85 on a table, 13 mm apart across the handle rings, is within 10 mm since the
+    # pads' sides keep quickgrasp.pose.PAD_SIDE_CLEARANCE from the rims.)
     ("050_medium_clamp", "3f-pinch", "auto"): "on a table: pinches across the arm tips, 12 mm apart along the arms",
 }
 #: (object, gripper, support) -> why grasp existence depends on the sample.
