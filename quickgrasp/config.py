@@ -75,7 +75,11 @@ class PlannerConfig:
             them as the object leaves the table (a hammer held at its handle's end). With it,
             the first search also takes the level pairs from points on no patch, spread from
             the COM (:func:`quickgrasp.candidates.fragment_candidates`: a handle's rounded
-            sides). 0 disables both.
+            sides). 0 disables both. 0.5: in the testbed's YCB batch (10 oracle poses per object)
+            the drill is held on 9 of 10 poses instead of 4 at 0.1 (0.2 / 0.3: 5 / 7), the
+            other objects as before; it costs Table I with a table, which measures force closure
+            without gravity, the 2F-85's drill at 2 mm (0.95 -> 0.68). Below 0.5 a pad rubbing
+            a scissors' handle ring (``quickgrasp.pose.PAD_SIDE_CLEARANCE``) hid the gain.
         rank_tolerance: scores within this band of the best remaining grasp that has a pose
             count as equal (their differences are at the level of the sampling noise); among
             them the squeeze line's midpoint nearer the COM wins, less half the square root of
@@ -122,7 +126,7 @@ class PlannerConfig:
     alignment_weight: float = 0.5
     robustness_sigma: float = 0.004
     robustness_weight: float = 1.0
-    gravity_weight: float = 0.1
+    gravity_weight: float = 0.5
     rank_tolerance: float = 0.02
     svd_threshold: float = 0.01
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)

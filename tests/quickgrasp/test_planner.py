@@ -558,8 +558,8 @@ def _bar_with_a_knob(seed: int) -> np.ndarray:
 def test_on_a_table_the_2f85_grasps_a_handle_where_the_lift_holds():
     """The COM over the round handle, 270 mm from the knob: with the lift term the squeeze is
     within 25 mm of the COM's vertical and needs at most 2.5 x the force a squeeze through it
-    needs (measured: 1.0 - 2.1); without it, grasps needing over 10 x come first (the knob's
-    flat faces, 270 mm away: 13 and 27 x)."""
+    needs (measured: 1.0 on all 4 samples; 1.0 - 2.1 at a weight of 0.1); without it, grasps
+    needing over 10 x come first (the knob's flat faces, 270 mm away: 13 and 27 x)."""
     com = np.array([0.0, 0.0, 0.014])
     loads = {}
     for weight in (qg.PlannerConfig().gravity_weight, 0.0):

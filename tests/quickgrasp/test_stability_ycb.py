@@ -40,11 +40,11 @@ SPREAD_OPEN = {
     ("048_hammer", "3f-pinch", "none"): "handle grasps 15-20 mm apart within the score band",
     ("037_scissors", "3f-pinch", "none"): "thin blades and rings: patches change with the sample",
     ("037_scissors", "3f-pinch", "auto"): "on a table: level pairs across the handle rings, 13 mm apart",
-    # The 2F-85's palm backs off for objects wider than twice its 32 mm finger depth
-    # (quickgrasp.pose.PALM_BACKOFF): from above, the deeper reach spreads the box's grasps.
-    ("003_cracker_box", "2f85", "auto"): "from above: the pads' lower part reaches 13 mm deeper, grasps 13 mm apart",
-    # (The scissors' 2F-85 on a table, 13 mm apart across the handle rings, is within 10 mm since the
-    # pads' sides keep quickgrasp.pose.PAD_SIDE_CLEARANCE from the rims.)
+    # (The 2F-85's cracker box on a table, 13 mm apart when the pads' lower part reached deeper from
+    # above, is within 10 mm since the lift term weighs 0.5.) With the pads' sides kept
+    # quickgrasp.pose.PAD_SIDE_CLEARANCE from the rims the scissors were within 10 mm at a lift term of
+    # 0.1; at 0.5 it weighs the level squeezes across the handle rings over those along the blades.
+    ("037_scissors", "2f85", "auto"): "on a table: level squeezes across the handle rings, 22 mm apart",
     ("050_medium_clamp", "3f-pinch", "auto"): "on a table: pinches across the arm tips, 12 mm apart along the arms",
 }
 #: (object, gripper, support) -> why grasp existence depends on the sample.
