@@ -416,10 +416,7 @@ def _ray_pairs(
     inward /= np.linalg.norm(inward, axis=1, keepdims=True)
     step = 0.5 * max(cloud.voxel, cloud.spacing)
     t = np.arange(2 * step, max_width + 4 * step, step)  # (M,)
-    line = pts[seeds][:, None] + t[None, :, None] * inward[:, None]  # (S, M, 3)
-    dist, near = cloud.tree.query(line.reshape(-1, 3), distance_upper_bound=3 * step)
-    hit = np.isfinite(dist).reshape(line.shape[:2])
-    near = np.where(np.isfinite(dist), near, 0).reshape(line.shape[:2])
+    _, hit, near = _march(cloud, pts[seeds], inward, t, step)
     m = len(t)
     last = np.where(hit.any(axis=1), m - 1 - np.argmax(hit[:, ::-1], axis=1), -1)
     ok = (last >= 0) & (last < m - 1)
@@ -438,6 +435,21 @@ def _ray_pairs(
         on_patch |= (length >= LEVEL_FAR_AGREEMENT) & facing
     ok &= on_patch
     return np.column_stack([seeds[ok], far[ok]]).astype(np.int64)
+
+
+def _march(
+    cloud: Cloud, origin: np.ndarray, direction: np.ndarray, t: np.ndarray, step: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Walk the lines ``origin + t direction`` ((L, 3) each, (M,) ``t``) and look for the surface.
+
+    Returns:
+        (L, M, 3) the points on the lines, (L, M) bool where a cloud point lies within 3 ``step``
+        of one, and (L, M) the index of that nearest point (0 where none).
+    """
+    line = origin[:, None] + t[None, :, None] * direction[:, None]  # (L, M, 3)
+    dist, near = cloud.tree.query(line.reshape(-1, 3), distance_upper_bound=3 * step)
+    hit = np.isfinite(dist).reshape(line.shape[:2])
+    return line, hit, np.where(hit.ravel(), near, 0).reshape(line.shape[:2])
 
 
 def _com_lines(
@@ -473,10 +485,7 @@ def _com_lines(
     d = np.repeat(d, len(offsets), axis=0)
     reach = cloud.radius + float(np.linalg.norm(cloud.com - pts.mean(axis=0))) + 4 * step
     t = np.arange(-reach, reach + step, step)  # (M,)
-    line = origin[:, None] + t[None, :, None] * d[:, None]  # (L, M, 3)
-    dist, near = cloud.tree.query(line.reshape(-1, 3), distance_upper_bound=3 * step)
-    hit = np.isfinite(dist).reshape(line.shape[:2])
-    near = np.where(np.isfinite(dist), near, 0).reshape(line.shape[:2])
+    line, hit, near = _march(cloud, origin, d, t, step)
     m = len(t)
     ok = hit.sum(axis=1) >= 2
     first = np.argmax(hit, axis=1)
