@@ -1,6 +1,7 @@
 /* Compiled kernels of the planner: the grid search of quickgrasp.spatial.PointIndex, the
  * non-negative least squares of quickgrasp.nnls, the spanning forest of quickgrasp.graph,
- * the local PCA of quickgrasp.cloud (quickgrasp.sym3), the region growing of
+ * the local PCA of quickgrasp.cloud (quickgrasp.sym3), the nearest input points of
+ * quickgrasp.spatial.knn_in_runs, the region growing of
  * quickgrasp.segment and the gripper's collision test of quickgrasp.pose. Each has a NumPy (or plain Python) twin, used when this module is not
  * built.
  *
@@ -791,8 +792,8 @@ static void least_axis(double xx, double xy, double xz, double yy, double yz, do
     for (int r = 0; r < 3; r++) out[r] = v[r][j];
 }
 
-/* local_pca(points (n, 3), neighbors (n, width), k, normals_out (n, 3), curvature_out (n,))
- * Per point, over its first k neighbours: the covariance (mean and products summed in neighbour
+/* local_pca(points (N, 3), neighbors (n, width), k, normals_out (n, 3), curvature_out (n,))
+ * Per row of neighbour numbers (into points; n = N for every point's own), over its first k: the covariance (mean and products summed in neighbour
  * order), its least axis (the unoriented normal) and the surface variation lambda_0 / (lambda_0 +
  * lambda_1 + lambda_2), eigenvalues clipped at 0 and added least first (0 when all are 0). */
 static PyObject *local_pca(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
@@ -807,20 +808,26 @@ static PyObject *local_pca(PyObject *self, PyObject *const *args, Py_ssize_t nar
     int k = (int)PyLong_AsLong(args[2]);
     if (PyErr_Occurred()) goto done;
     if (get(args[0], &bufs[0], 8, -1, 0, "points") < 0) goto done;
-    Py_ssize_t n = bufs[0].view.len / 24;
+    Py_ssize_t npts = bufs[0].view.len / 24;
+    /* One row per output normal (the neighbour table's rows), any number of points. */
+    if (get(args[3], &bufs[2], 8, -1, 1, "normals_out") < 0) goto done;
+    Py_ssize_t n = bufs[2].view.len / 24;
+    if (bufs[2].view.len != 24 * n) {
+        PyErr_SetString(PyExc_ValueError, "local_pca: normals_out must be (n, 3)");
+        goto done;
+    }
     if (get(args[1], &bufs[1], 8, -1, 0, "neighbors") < 0) goto done;
     Py_ssize_t width = n > 0 ? bufs[1].view.len / (8 * n) : 0;
     if (k < 1 || (n > 0 && (k > width || bufs[1].view.len != 8 * n * width))) {
         PyErr_SetString(PyExc_ValueError, "local_pca: neighbors must be (n, width) with 1 <= k <= width");
         goto done;
     }
-    if (get(args[3], &bufs[2], 8, 3 * n, 1, "normals_out") < 0) goto done;
     if (get(args[4], &bufs[3], 8, n, 1, "curvature_out") < 0) goto done;
     const double *pts = bufs[0].view.buf;
     const int64_t *nb = bufs[1].view.buf;
     double *normals = bufs[2].view.buf, *curv = bufs[3].view.buf;
     for (Py_ssize_t i = 0; i < n * width; i++) {
-        if (nb[i] < 0 || nb[i] >= n) {
+        if (nb[i] < 0 || nb[i] >= npts) {
             PyErr_SetString(PyExc_ValueError, "local_pca: neighbour number out of range");
             goto done;
         }
@@ -1056,6 +1063,103 @@ done:
     return result;
 }
 
+/* knn_in_runs(points (R, 3), members (M,), starts (N + 1,), groups (Q, W), queries (Q, 3), k,
+ *             index_out (Q, k), count_out (Q,))
+ * Per query, its k nearest among the points of its groups: group g holds the point numbers
+ * members[starts[g]:starts[g + 1]]; a query's groups are its row of `groups` (-1: none).
+ * Squared distances summed axis by axis from zero, ties ordered by point number, as the grid
+ * search. Writes the point numbers nearest first (R where fewer than k) and how many. */
+static PyObject *knn_in_runs(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError, "knn_in_runs takes 8 arguments");
+        return NULL;
+    }
+    Buf bufs[7];
+    memset(bufs, 0, sizeof(bufs));
+    PyObject *result = NULL;
+    double *best_d = NULL;
+    int64_t *best_i = NULL;
+    int k = (int)PyLong_AsLong(args[5]);
+    if (PyErr_Occurred()) goto done;
+    if (k < 1) {
+        PyErr_SetString(PyExc_ValueError, "knn_in_runs: k >= 1");
+        goto done;
+    }
+    if (get(args[0], &bufs[0], 8, -1, 0, "points") < 0) goto done;
+    int64_t r = bufs[0].view.len / 24;
+    if (get(args[1], &bufs[1], 8, -1, 0, "members") < 0) goto done;
+    int64_t nmem = bufs[1].view.len / 8;
+    if (get(args[2], &bufs[2], 8, -1, 0, "starts") < 0) goto done;
+    int64_t ngroups = bufs[2].view.len / 8 - 1;
+    if (get(args[4], &bufs[4], 8, -1, 0, "queries") < 0) goto done;
+    Py_ssize_t m = bufs[4].view.len / 24;
+    if (get(args[3], &bufs[3], 8, -1, 0, "groups") < 0) goto done;
+    Py_ssize_t width = m > 0 ? bufs[3].view.len / (8 * m) : 0;
+    if (ngroups < 0 || (m > 0 && bufs[3].view.len != 8 * m * width)) {
+        PyErr_SetString(PyExc_ValueError, "knn_in_runs: starts (N + 1,) and groups (Q, W)");
+        goto done;
+    }
+    if (get(args[6], &bufs[5], 8, m * k, 1, "index_out") < 0) goto done;
+    if (get(args[7], &bufs[6], 8, m, 1, "count_out") < 0) goto done;
+    const double *pts = bufs[0].view.buf, *qs = bufs[4].view.buf;
+    const int64_t *members = bufs[1].view.buf, *starts = bufs[2].view.buf, *groups = bufs[3].view.buf;
+    int64_t *index = bufs[5].view.buf, *count = bufs[6].view.buf;
+    for (Py_ssize_t i = 0; i < m * width; i++) {
+        if (groups[i] < -1 || groups[i] >= ngroups) {
+            PyErr_SetString(PyExc_ValueError, "knn_in_runs: group number out of range");
+            goto done;
+        }
+    }
+    for (int64_t g = 0; g < ngroups; g++) {
+        if (starts[g] < 0 || starts[g] > starts[g + 1] || starts[g + 1] > nmem) {
+            PyErr_SetString(PyExc_ValueError, "knn_in_runs: starts must rise within the members");
+            goto done;
+        }
+    }
+    for (int64_t i = 0; i < nmem; i++) {
+        if (members[i] < 0 || members[i] >= r) {
+            PyErr_SetString(PyExc_ValueError, "knn_in_runs: member number out of range");
+            goto done;
+        }
+    }
+    best_d = malloc(sizeof(double) * k);
+    best_i = malloc(sizeof(int64_t) * k);
+    if (!best_d || !best_i) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t row = 0; row < m; row++) {
+        const double *q = qs + 3 * row;
+        int filled = 0;
+        clear_row(best_d, best_i, k, r);
+        for (Py_ssize_t w = 0; w < width; w++) {
+            int64_t g = groups[row * width + w];
+            if (g < 0) continue;
+            for (int64_t s = starts[g]; s < starts[g + 1]; s++) {
+                int64_t i = members[s];
+                double d2 = 0.0;
+                for (int a = 0; a < 3; a++) {
+                    double d = pts[3 * i + a] - q[a];
+                    d2 += d * d;
+                }
+                offer(best_d, best_i, k, &filled, d2, i);
+            }
+        }
+        for (int j = 0; j < k; j++) index[row * k + j] = best_i[j];
+        count[row] = filled;
+    }
+    Py_END_ALLOW_THREADS
+    result = Py_None;
+    Py_INCREF(result);
+done:
+    free(best_d);
+    free(best_i);
+    for (int i = 0; i < 7; i++) release(&bufs[i]);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"knn", (PyCFunction)(void (*)(void))knn, METH_FASTCALL, "Exact k nearest neighbours on a grid."},
     {"knn_brute", (PyCFunction)(void (*)(void))knn_brute, METH_FASTCALL, "Exact k nearest neighbours, brute force."},
@@ -1063,6 +1167,7 @@ static PyMethodDef methods[] = {
     {"spanning_signs", (PyCFunction)(void (*)(void))spanning_signs, METH_FASTCALL, "Spanning forest with signs."},
     {"nnls", (PyCFunction)(void (*)(void))nnls, METH_FASTCALL, "Non-negative least squares, a stack of problems."},
     {"local_pca", (PyCFunction)(void (*)(void))local_pca, METH_FASTCALL, "Normals and curvature by local PCA."},
+    {"knn_in_runs", (PyCFunction)(void (*)(void))knn_in_runs, METH_FASTCALL, "k nearest among given groups of points."},
     {"grow_regions", (PyCFunction)(void (*)(void))grow_regions, METH_FASTCALL, "Region growing on a k-NN graph."},
     {"first_free", (PyCFunction)(void (*)(void))first_free, METH_FASTCALL, "First collision-free approach."},
     {NULL, NULL, 0, NULL},

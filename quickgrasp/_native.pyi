@@ -61,6 +61,16 @@ def spanning_signs(
 def local_pca(
     points: np.ndarray, neighbors: np.ndarray, k: int, normals_out: np.ndarray, curvature_out: np.ndarray
 ) -> None: ...
+def knn_in_runs(
+    points: np.ndarray,
+    members: np.ndarray,
+    starts: np.ndarray,
+    groups: np.ndarray,
+    queries: np.ndarray,
+    k: int,
+    index_out: np.ndarray,
+    count_out: np.ndarray,
+) -> None: ...
 def grow_regions(
     points: np.ndarray,
     normals: np.ndarray,

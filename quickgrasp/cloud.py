@@ -15,7 +15,7 @@ from quickgrasp.config import PlannerConfig
 from quickgrasp.errors import ConfigTypeError, InputError
 from quickgrasp.graph import spanning_signs
 from quickgrasp.native import NATIVE
-from quickgrasp.spatial import PointIndex
+from quickgrasp.spatial import PointIndex, knn_in_runs
 from quickgrasp.sym3 import local_pca
 from quickgrasp.voxel import dilate, fill_holes, voxel_downsample  # the one voxel averaging; re-exported
 
@@ -47,6 +47,8 @@ class Cloud:
         raw_points: (R, 3) the finite input points [m] (not copied), or None.
         raw_owner: (R,) int64 index of the point each input point was averaged into (-1:
             dropped as an outlier), or None.
+        raw_order: (R,) int64 the input point numbers sorted by ``raw_owner``, or None (then
+            :attr:`raw_runs` sorts them).
     """
 
     points: np.ndarray
@@ -61,9 +63,32 @@ class Cloud:
     spacing: float = 0.0
     raw_points: np.ndarray | None = None
     raw_owner: np.ndarray | None = None
+    raw_order: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.points.shape[0])
+
+    @cached_property
+    def input_normal_memo(self) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        """Per neighbour count k: the input points' normals (:func:`input_normals`) computed so
+        far, (R, 3), and which are, (R,) bool."""
+        return {}
+
+    @cached_property
+    def raw_runs(self) -> tuple[np.ndarray, np.ndarray]:
+        """The input points by the cloud point they were averaged into: (R',) int64 input point
+        numbers, cloud point after cloud point (dropped outliers left out), and (N + 1,) int64
+        where each cloud point's run starts. Empty without ``raw_owner``."""
+        if self.raw_owner is None:
+            return np.zeros(0, dtype=np.int64), np.zeros(len(self) + 1, dtype=np.int64)
+        if self.raw_order is None:
+            kept = np.flatnonzero(self.raw_owner >= 0)
+            order = kept[np.argsort(self.raw_owner[kept], kind="stable")]
+        else:
+            order = self.raw_order[self.raw_owner[self.raw_order] >= 0]
+        starts = np.zeros(len(self) + 1, dtype=np.int64)
+        np.cumsum(np.bincount(self.raw_owner[order], minlength=len(self)), out=starts[1:])
+        return order, starts
 
     @property
     def extent(self) -> np.ndarray:
@@ -140,6 +165,73 @@ def outer_face(cloud: Cloud, index: np.ndarray, outward: np.ndarray) -> np.ndarr
         if gaps[cut] >= max(LAYER_GAP, LAYER_GAP_RATIO * float(np.median(gaps))) and dm[cut + 1] > 0:
             out[m] = float(dm[cut + 1 :].mean())
     return out
+
+
+def input_near(cloud: Cloud, centres: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """The input points averaged into the cloud points within ``radius`` of each centre.
+
+    Args:
+        centres: (M, 3) [m]; radius: [m].
+
+    Returns:
+        (M,) int64 counts and the input point numbers (``raw_points`` rows), centre after
+        centre, each centre's nearest first, so that the input's order does not decide an
+        order of summation.
+    """
+    if cloud.raw_points is None or cloud.raw_owner is None or len(centres) == 0:
+        return np.zeros(len(centres), dtype=np.int64), np.zeros(0, dtype=np.int64)
+    order, starts = cloud.raw_runs
+    sizes, near = cloud.tree.query_ball_flat(centres, radius)
+    length = starts[near + 1] - starts[near]
+    total = int(length.sum())
+    rows = order[np.repeat(starts[near] - (np.cumsum(length) - length), length) + np.arange(total)]
+    owner = np.repeat(np.repeat(np.arange(len(centres)), sizes), length)
+    rel = np.asarray(cloud.raw_points, dtype=np.float64)[rows] - centres[owner]
+    # Equal distances weigh alike, so their order cannot change a weighted sum.
+    by = np.lexsort((row_dot(rel, rel), owner))
+    return np.bincount(owner, minlength=len(centres)).astype(np.int64), rows[by]
+
+
+def input_normals(cloud: Cloud, rows: np.ndarray, k: int) -> np.ndarray:
+    """Outward unit normals of input points at the input's own resolution: the least axis of
+    each one's ``k`` nearest input points among those averaged into the 9 cloud points nearest
+    its own (fewer where the input has fewer there), turned to agree with the normal of the
+    cloud point it was averaged into.
+
+    Args:
+        rows: (Q,) int64 input point numbers averaged into a cloud point (``raw_owner >= 0``).
+
+    Returns:
+        (Q, 3) float64.
+    """
+    assert cloud.raw_points is not None and cloud.raw_owner is not None
+    # Each input point's normal is computed once per cloud, whichever call asks first.
+    r = len(cloud.raw_points)
+    memo, done = cloud.input_normal_memo.setdefault(k, (np.zeros((r, 3)), np.zeros(r, dtype=bool)))
+    todo = np.unique(rows[~done[rows]])
+    if len(todo):
+        memo[todo] = _input_normals(cloud, todo, k)
+        done[todo] = True
+    return memo[rows]
+
+
+def _input_normals(cloud: Cloud, rows: np.ndarray, k: int) -> np.ndarray:
+    assert cloud.raw_points is not None and cloud.raw_owner is not None
+    order, starts = cloud.raw_runs
+    pts = np.asarray(cloud.raw_points, dtype=np.float64)
+    owner = cloud.raw_owner[rows]
+    groups = cloud.neighbors[owner, : min(9, cloud.neighbors.shape[1])]
+    nb, found = knn_in_runs(pts, order, starts, groups, pts[rows], k)
+    normals = np.zeros((len(rows), 3))
+    for c in np.unique(found).tolist():
+        sel = np.flatnonzero(found == c)
+        if c >= 3:
+            normals[sel] = _pca(pts, nb[sel, :c], c)[0]
+        else:  # too few input points to span a plane: the cloud point's normal
+            normals[sel] = cloud.normals[owner[sel]]
+    flip = row_dot(normals, cloud.normals[owner]) < 0
+    normals[flip] *= -1.0
+    return normals
 
 
 def _check_array(name: str, value: npt.ArrayLike | None, n: int, width: int | None) -> np.ndarray | None:
@@ -229,16 +321,17 @@ def voxel_for(points: np.ndarray, config: PlannerConfig) -> float:
 
 
 def _pca(points: np.ndarray, neighbors: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """Local PCA over the k nearest neighbours: (N, 3) normals (unoriented) and (N,) curvature
+    """Local PCA over the k nearest neighbours: (n, 3) normals (unoriented) and (n,) curvature
     (:func:`quickgrasp.sym3.local_pca`, compiled when the package was built with a compiler: the same bits).
 
     Args:
-        neighbors: (N, >= k) neighbour indices sorted by distance (the point itself first).
+        neighbors: (n, >= k) neighbour indices into ``points`` sorted by distance (a point's own:
+            itself first); one row per normal wanted.
     """
     if NATIVE is None:
         return local_pca(points, neighbors, k)
-    normals = np.empty((len(points), 3))
-    curvature = np.empty(len(points))
+    normals = np.empty((len(neighbors), 3))
+    curvature = np.empty(len(neighbors))
     NATIVE.local_pca(
         np.ascontiguousarray(points), np.ascontiguousarray(neighbors, dtype=np.int64), k, normals, curvature
     )
@@ -445,7 +538,9 @@ def prepare_cloud(
     frame = (origin, axes)
     voxel = _voxel_from_variances(variances, config)
     for _ in range(8):
-        pts_d, nrm_d, conf_d, owner = voxel_downsample(pts, voxel, nrm, conf, frame=frame, inverse=True)
+        pts_d, nrm_d, conf_d, owner, by_voxel = voxel_downsample(
+            pts, voxel, nrm, conf, frame=frame, inverse=True, runs=True
+        )
         count = len(pts_d)
         if count <= 3 * config.max_points:
             break
@@ -519,4 +614,5 @@ def prepare_cloud(
         spacing=spacing,
         raw_points=pts,
         raw_owner=owner,
+        raw_order=by_voxel,
     )

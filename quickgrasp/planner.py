@@ -12,7 +12,7 @@ import numpy.typing as npt
 
 from quickgrasp import closure
 from quickgrasp.candidates import Candidates, com_line_candidates, find_candidates, fragment_candidates
-from quickgrasp.cloud import Cloud, outer_face, prepare_cloud
+from quickgrasp.cloud import Cloud, input_near, input_normals, outer_face, prepare_cloud
 from quickgrasp.columns import row_dot
 from quickgrasp.config import PlannerConfig
 from quickgrasp.contact import pinch3_contacts
@@ -51,6 +51,21 @@ WIDE_SCALE = 2.0
 #: 0.02-0.15 mm that 30 000-point samples of the YCB meshes measure, below the 0.6-1.1 mm of
 #: the same samples with 1 mm of depth-camera-like noise along the normals.
 BAND_NOISE = 0.0003
+#: The grasps returned are ranked again with :func:`fine_loss` at FINE_SCALE x ``robustness_sigma``
+#: (2 mm by default) added, times ``robustness_weight``, to their scores (and, as the predicted loss
+#: at WIDE_SCALE, WIDE_WEIGHT times it to a two-finger grasp's key): the loss from relief finer
+#: than a voxel (the scissors' grip texture, 0.3-0.5 mm high), which the voxel normals average
+#: away and the input points still show. Only the returned grasps (a few ms; on every candidate,
+#: 10-50 ms, Table I the same) and only on clouds whose noise is at most BAND_NOISE: on a noisier
+#: cloud the input points' normals show the noise, not the surface. Measured (Table I, floating):
+#: the cells at 0.9 x best achievable from 39 to 40 of 46 (pinch: the tomato can at 10 mm) and
+#: from 37 to 38 of 42 (2F-85: the scissors at 2 mm); with the mesh's own normals instead of the
+#: input's, the same two.
+FINE_SCALE = 0.5
+#: Input points in each input point's normal estimate for :func:`fine_loss`.
+FINE_NEIGHBORS = 10
+#: :func:`fine_loss` weighs the input points of the cloud points within FINE_REACH x its error.
+FINE_REACH = 2.5
 
 
 @dataclass(frozen=True)
@@ -480,6 +495,24 @@ def _search(
             ranked = rank(score[members], key[members], misalign[members], tolerance)
             tiers[t].extend(members[ranked].tolist())
     chosen = [o for tier in tiers for o in tier][: config.max_grasps]
+    if chosen and robust and patches.noise <= BAND_NOISE:
+        # The grasps to return, ranked again with the relief finer than a voxel (FINE_SCALE),
+        # each tier on its own.
+        # A pinch's too: at finger A and contact 2 (at its fingers B and C, 11 mm either side
+        # of contact 2, Table I lost 3 cells: the strawberry at every sigma).
+        sel = np.asarray(chosen)
+        inward = np.stack([line[sel], -line[sel]], axis=1)
+        fine = fine_loss(cloud, c_pts[sel], inward, config, FINE_SCALE * config.robustness_sigma)
+        score = score.copy()
+        score[sel] += config.robustness_weight * fine
+        if wide_loss is not None:
+            key = key.copy()
+            key[sel] += WIDE_WEIGHT * fine
+        again = []
+        for t in sorted({tier_of[o] for o in chosen}):
+            members = np.asarray([o for o in chosen if tier_of[o] == t], dtype=np.int64)
+            again.extend(members[rank(score[members], key[members], misalign[members], tolerance)].tolist())
+        chosen = again
     if not chosen:
         off = (
             f", or fingers B and C leave the contact patch ({rejections['pinch_off_patch']})"
@@ -641,6 +674,44 @@ def predicted_loss(
         tilt = np.exp(-((config.friction * width) ** 2) / (4.0 * s * s))
         losses.append(1.0 - (1.0 - face[:, 0]) * (1.0 - face[:, 1]) * (1.0 - tilt))
     return losses[0] if scales is None else np.stack(losses)
+
+
+def fine_loss(
+    cloud: Cloud, contacts: np.ndarray, inward: np.ndarray, config: PlannerConfig, sigma: float
+) -> np.ndarray:
+    """Predicted probability that a grasp loses force closure because a contact moved by
+    ``N(0, sigma^2 I)`` lands where relief finer than a voxel tilts the surface out of the
+    friction cone around the direction it is pressed in: :func:`predicted_loss`'s face term over
+    the input points of the cloud points within ``FINE_REACH`` sigma, with their own normals
+    (:func:`quickgrasp.cloud.input_normals`) instead of the voxel cloud's.
+
+    Args:
+        contacts: (C, k, 3) contact points [m]; inward: (C, k, 3) unit directions each contact
+            is pressed in (a parallel jaw: the closing line at finger 1, its reverse at finger 2).
+        sigma: the contact error [m].
+
+    Returns:
+        (C,) float64 in [0, 1]: one minus the product over the contacts of keeping each;
+        zeros when the cloud kept no input points.
+    """
+    out = np.zeros(len(contacts))
+    if cloud.raw_points is None or cloud.raw_owner is None or len(contacts) == 0:
+        return out
+    flat = contacts.reshape(-1, 3)
+    sizes, rows = input_near(cloud, flat, FINE_REACH * sigma)
+    if len(rows) == 0:
+        return out
+    normals = input_normals(cloud, rows, FINE_NEIGHBORS)
+    owner = np.repeat(np.arange(len(flat)), sizes)
+    rel = np.asarray(cloud.raw_points, dtype=np.float64)[rows] - flat[owner]
+    d2 = row_dot(rel, rel)
+    direction = np.repeat(inward.reshape(-1, 3), sizes, axis=0)
+    outside = row_dot(-normals, direction) < np.cos(np.arctan(config.friction))
+    weight = np.exp(-0.5 * d2 / (sigma * sigma))
+    bad = np.bincount(owner, weights=weight * outside, minlength=len(flat))
+    total = np.bincount(owner, weights=weight, minlength=len(flat))
+    face = np.where(total > 0, bad / np.maximum(total, 1e-300), 0.0).reshape(contacts.shape[:2])
+    return 1.0 - np.prod(1.0 - face, axis=1)
 
 
 #: A cloud seen from a viewpoint is one-sided when fewer than this share of its view-ray

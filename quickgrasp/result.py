@@ -54,10 +54,11 @@ class Grasps:
         poses: (M, 4, 4) float64 ``T_cloud_tcp``: TCP midway between the fingertips,
             x = closing axis (finger 1 -> finger 2), z = approach (palm -> object).
         costs: (M,) float64 stability cost (lower is better; see ``PlannerConfig.cost``).
-        scores: (M,) float64 the ranking key: the cost plus the confidence and friction-cone
-            alignment penalties (non-decreasing with rank up to ``stats["rank_tolerance"]``,
-            within which a geometric tie-break orders them; a pinch whose three contacts are
-            not force closure is moved after those that are).
+        scores: (M,) float64 the ranking key: the cost plus the confidence, friction-cone
+            alignment and predicted-loss penalties, the latter with the input points' fine
+            relief (:func:`quickgrasp.planner.fine_loss`); non-decreasing with rank up to
+            ``stats["rank_tolerance"]``, within which a geometric tie-break orders them; a
+            pinch whose three contacts are not force closure is moved after those that are.
         residuals: (M, 6) float64 per-axis residuals (+x, -x, +y, -y, +z, -z) in [0, 1].
         closure: force-closure flags per test, each (M,) bool: ``nguyen``, ``hull``, ``svd``.
         confidence: (M,) float64 mean reconstruction confidence at the contacts, in [0, 1].

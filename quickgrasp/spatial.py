@@ -33,7 +33,7 @@ import numpy.typing as npt
 from quickgrasp.columns import bounds
 from quickgrasp.native import NATIVE
 
-__all__ = ["PointIndex"]
+__all__ = ["PointIndex", "knn_in_runs"]
 
 #: Queries times points up to which brute force beats any grid.
 SMALL = 1 << 17
@@ -312,3 +312,52 @@ class PointIndex:
                 count = (names < self.n).sum(axis=1).tolist()
                 out = [row[: count[i]] for i, row in enumerate(names.tolist())]
         return out
+
+
+def knn_in_runs(
+    points: np.ndarray, members: np.ndarray, starts: np.ndarray, groups: np.ndarray, queries: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The k nearest of each query among the points of its own groups (e.g. the input points
+    averaged into a cloud point's nearest cloud points): group ``g`` holds the point numbers
+    ``members[starts[g]:starts[g + 1]]``. Exact within the groups, with the grid search's
+    arithmetic (squared distances summed axis by axis from zero, ties by point number), in C
+    when the package was built with a compiler, else in NumPy: the same bits.
+
+    Args:
+        points: (R, 3) float64; members: (M,) int64 point numbers grouped in runs; starts:
+            (N + 1,) int64 where each group's run starts; groups: (Q, W) int64 distinct group
+            numbers per query (-1: none); queries: (Q, 3) float64; k: neighbours per query.
+
+    Returns:
+        (Q, k) int64 point numbers, nearest first (``R`` where fewer than k), and (Q,) int64
+        how many were found.
+    """
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    members = np.ascontiguousarray(members, dtype=np.int64)
+    starts = np.ascontiguousarray(starts, dtype=np.int64)
+    groups = np.ascontiguousarray(groups, dtype=np.int64).reshape(len(queries), -1)
+    queries = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
+    q, r = len(queries), len(points)
+    index = np.full((q, k), r, dtype=np.int64)
+    count = np.zeros(q, dtype=np.int64)
+    if NATIVE is not None:
+        NATIVE.knn_in_runs(points, members, starts, groups, queries, int(k), index, count)
+        return index, count
+    valid = groups >= 0
+    g = np.where(valid, groups, 0)
+    length = np.where(valid, starts[g + 1] - starts[g], 0).ravel()
+    first = starts[g].ravel()
+    total = int(length.sum())
+    pos = np.repeat(first - (np.cumsum(length) - length), length) + np.arange(total)
+    cand = members[pos]
+    row = np.repeat(np.repeat(np.arange(q), groups.shape[1]), length)
+    d2 = np.zeros(total)
+    for axis in range(3):
+        d2 += (points[cand, axis] - queries[row, axis]) ** 2
+    order = np.lexsort((cand, d2, row))
+    row, cand = row[order], cand[order]
+    rank = np.arange(total) - np.searchsorted(row, row, side="left")
+    take = rank < k
+    index[row[take], rank[take]] = cand[take]
+    count[:] = np.bincount(row[take], minlength=q)
+    return index, count

@@ -113,37 +113,38 @@ def _jacobi_stack(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def local_pca(points: np.ndarray, neighbors: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per point, over its first ``k`` neighbours: the unit least axis of their covariance (an
-    unoriented normal) and the surface variation ``l0 / (l0 + l1 + l2)`` (eigenvalues clipped at
-    0, added least first; 0 where all are 0). Mean and products are summed in neighbour order.
+    """Per row of ``neighbors`` (usually one per point, its own), over its first ``k``: the
+    unit least axis of their covariance (an unoriented normal) and the surface variation
+    ``l0 / (l0 + l1 + l2)`` (eigenvalues clipped at 0, added least first; 0 where all are 0).
+    Mean and products are summed in neighbour order.
 
     Args:
         points: (N, 3) float64.
-        neighbors: (N, >= k) int64 neighbour numbers (the point itself first).
+        neighbors: (n, >= k) int64 neighbour numbers into ``points`` (a point's own: itself first).
 
     Returns:
-        (N, 3) normals and (N,) curvature.
+        (n, 3) normals and (n,) curvature.
     """
     nb = points[neighbors[:, :k]]  # (N, k, 3)
-    mean = np.zeros((len(points), 3))
+    mean = np.zeros((len(neighbors), 3))
     for j in range(k):
         mean = mean + nb[:, j]
     mean = mean / k
     d = nb - mean[:, None]
-    sums = [np.zeros(len(points)) for _ in range(6)]
+    sums = [np.zeros(len(neighbors)) for _ in range(6)]
     entries = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
     for j in range(k):
         for e, (r, c) in enumerate(entries):
             sums[e] = sums[e] + d[:, j, r] * d[:, j, c]
-    cov = np.empty((len(points), 3, 3))
+    cov = np.empty((len(neighbors), 3, 3))
     for e, (r, c) in enumerate(entries):
         cov[:, r, c] = cov[:, c, r] = sums[e] / k
     evals, evecs = _jacobi_stack(cov)
     # The least eigenvalue's column (equal ones: the lower), as the compiled twin picks it.
-    j0 = np.zeros(len(points), dtype=np.int64)
-    j0 = np.where(evals[:, 1] < evals[np.arange(len(points)), j0], 1, j0)
-    j0 = np.where(evals[:, 2] < evals[np.arange(len(points)), j0], 2, j0)
-    rows = np.arange(len(points))
+    j0 = np.zeros(len(neighbors), dtype=np.int64)
+    j0 = np.where(evals[:, 1] < evals[np.arange(len(neighbors)), j0], 1, j0)
+    j0 = np.where(evals[:, 2] < evals[np.arange(len(neighbors)), j0], 2, j0)
+    rows = np.arange(len(neighbors))
     normals = evecs[rows, :, j0]
     clipped = np.where(evals > 0.0, evals, 0.0)
     e0 = clipped[rows, j0]

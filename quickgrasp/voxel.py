@@ -32,6 +32,7 @@ def voxel_downsample(
     *extra: np.ndarray | None,
     frame: tuple[np.ndarray, np.ndarray] | None = None,
     inverse: bool = False,
+    runs: bool = False,
 ) -> tuple[Any, ...]:  # arrays, and None for each extra passed as None
     """Average the points (and per-point extras) falling in each voxel.
 
@@ -43,13 +44,21 @@ def voxel_downsample(
         extra: per-point arrays (N, ...) averaged alike, or None (passed through).
         frame: optional grid (origin (3,), axes (3, 3)), e.g. :func:`quickgrasp.cloud.grid_frame` or
             :data:`WORLD_GRID`; default the axis-aligned grid at the points' lower corner.
-        inverse: also return, last, the (N,) int64 voxel index of every input point.
+        inverse: also return the (N,) int64 voxel index of every input point.
+        runs: also return, last, the (N,) int64 input point numbers voxel after voxel (within
+            a voxel in no particular order).
 
     Returns:
         (points (M, 3), *extras) with extras that were None passed through as None.
     """
     keys = _voxel_keys(points, voxel, frame)  # one int64 per voxel, sortable
-    _, owner, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    order = np.argsort(keys)
+    ordered = keys[order]
+    first = np.ones(len(keys), dtype=bool)
+    np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
+    owner = np.empty(len(keys), dtype=np.int64)
+    owner[order] = np.cumsum(first) - 1
+    counts = np.diff(np.r_[np.flatnonzero(first), len(keys)])
     m = counts.shape[0]
 
     def mean(values: np.ndarray) -> np.ndarray:
@@ -61,7 +70,9 @@ def voxel_downsample(
     for e in extra:
         result.append(None if e is None else mean(e))
     if inverse:
-        result.append(owner.astype(np.int64))
+        result.append(owner)
+    if runs:
+        result.append(order.astype(np.int64))
     return tuple(result)
 
 

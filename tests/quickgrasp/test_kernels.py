@@ -303,6 +303,55 @@ def test_local_pca_compiled_and_numpy_give_the_same_bits_and_lapacks_answer():
         assert np.allclose(curvature, evals[:, 0] / evals.sum(axis=1), rtol=0, atol=1e-12)
 
 
+def test_local_pca_of_some_rows_is_those_rows_of_every_points_own():
+    """A neighbour table of a few rows (indices into all the points) gives those rows' normals
+    and curvature, bit for bit, on both paths."""
+    from quickgrasp.native import NATIVE
+    from quickgrasp.sym3 import local_pca
+
+    rng = np.random.default_rng(13)
+    pts = rng.random((800, 3))
+    _, nbrs = cKDTree(pts).query(pts, k=10)
+    nbrs = np.ascontiguousarray(nbrs, dtype=np.int64)
+    rows = rng.choice(len(pts), 57, replace=False)
+    full = local_pca(pts, nbrs, 10)
+    some = local_pca(pts, nbrs[rows], 10)
+    c_normals, c_curvature = np.empty((len(rows), 3)), np.empty(len(rows))
+    NATIVE.local_pca(pts, np.ascontiguousarray(nbrs[rows]), 10, c_normals, c_curvature)
+    for normals, curvature in (some, (c_normals, c_curvature)):
+        assert np.array_equal(normals, full[0][rows]) and np.array_equal(curvature, full[1][rows])
+
+
+@pytest.mark.parametrize("lattice", [False, True], ids=["random", "lattice"])
+def test_knn_in_runs_is_the_brute_force_answer_within_the_groups(lattice, monkeypatch):
+    """The k nearest among a query's groups: the brute-force answer over exactly those points
+    ((distance, point number) order, so lattice ties too), the same bits compiled and in NumPy,
+    with short groups (fewer than k found) and empty slots (-1)."""
+    rng = np.random.default_rng(14)
+    n, groups_n = 600, 40
+    pts = rng.random((n, 3))
+    if lattice:
+        pts = np.round(pts * 6) / 6
+    owner = rng.integers(0, groups_n, n)
+    kept = np.flatnonzero(rng.random(n) > 0.1)  # some points in no group
+    members = kept[np.argsort(owner[kept], kind="stable")]
+    starts = np.r_[0, np.cumsum(np.bincount(owner[kept], minlength=groups_n))]
+    groups = np.stack([rng.choice(np.arange(-1, groups_n), 4, replace=False) for _ in range(90)])
+    queries = rng.random((90, 3))
+    index, count = spatial.knn_in_runs(pts, members, starts, groups, queries, 12)
+    monkeypatch.setattr(spatial, "NATIVE", None)
+    twin = spatial.knn_in_runs(pts, members, starts, groups, queries, 12)
+    assert np.array_equal(index, twin[0]) and np.array_equal(count, twin[1])
+    for q in range(len(queries)):
+        pool = np.concatenate([members[starts[g] : starts[g + 1]] for g in groups[q] if g >= 0] + [np.zeros(0, int)])
+        d2 = np.zeros(len(pool))
+        for axis in range(3):
+            d2 += (pts[pool, axis] - queries[q, axis]) ** 2
+        want = pool[np.lexsort((pool, d2))][:12]
+        assert count[q] == len(want)
+        assert np.array_equal(index[q, : len(want)], want) and np.all(index[q, len(want) :] == n)
+
+
 def test_region_growing_compiled_and_python_give_the_same_regions(monkeypatch):
     """The growing loop in C and its plain-Python twin: the same patches, bit for bit, on clean,
     noisy and partial clouds."""

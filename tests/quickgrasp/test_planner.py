@@ -274,6 +274,42 @@ def test_predicted_loss_matches_the_tilt_law_mid_face_and_grows_at_an_edge():
     assert predicted_loss(cloud, edge, line, config)[0] > loss + 0.3
 
 
+def _corrugated_slab(n: int, wavelength: float, slope: float, rng: np.random.Generator) -> np.ndarray:
+    """A 60 x 60 mm slab, 20 mm thick: a flat underside, and a top corrugated along x as
+    z = t + a sin(2 pi x / wavelength) whose slope swings between -slope and +slope."""
+    a = slope * wavelength / (2 * np.pi)
+    top = (rng.random((n // 2, 2)) - 0.5) * 0.06
+    bottom = (rng.random((n - n // 2, 2)) - 0.5) * 0.06
+    return np.concatenate(
+        [np.c_[top, 0.02 + a * np.sin(2 * np.pi * top[:, 0] / wavelength)], np.c_[bottom, np.zeros(len(bottom))]]
+    )
+
+
+@pytest.mark.parametrize("n, low", [(30000, 0.52), (100000, 2 / 3 - 0.05)])
+def test_fine_loss_sees_relief_finer_than_a_voxel(n, low):
+    """A top corrugated with a 4 mm wavelength and slopes up to 1 (45 degrees), under 3 mm voxels:
+    the voxel normals average it away (the face term predicts no loss), the input points' own
+    normals see it. On a sinusoid the share of the surface steeper than mu = 0.5 (outside the
+    friction cone) is (2 / pi) arccos(mu / slope) = 2/3: so the loss of a squeeze from the flat
+    underside to the top, over every phase, on 100 000 points; a little less on 30 000, whose
+    normals average over about 1 mm, a quarter of the wavelength. A flat top loses nothing."""
+    from quickgrasp.planner import fine_loss, predicted_loss
+
+    config = qg.PlannerConfig()
+    rng = np.random.default_rng(9)
+    cloud = qg.prepare_cloud(_corrugated_slab(n, 0.004, 1.0, rng), config=config)
+    assert cloud.voxel == pytest.approx(0.003, rel=0.05)
+    # Squeezes from the underside to the top at a quarter wavelength apart (every phase).
+    x = np.arange(8)[:, None] * 0.001
+    across = np.stack([np.c_[x, 0 * x, 0 * x], np.c_[x, 0 * x, 0 * x + 0.02]], axis=1)
+    line = np.tile([0.0, 0.0, 1.0], (len(x), 1))
+    inward = np.stack([line, -line], axis=1)
+    assert low <= fine_loss(cloud, across, inward, config, 0.002).mean() <= 2 / 3 + 0.05
+    assert predicted_loss(cloud, across, line, config.replace(robustness_sigma=0.002)).max() < 0.05
+    smooth = qg.prepare_cloud(_corrugated_slab(n, 0.004, 0.0, rng), config=config)
+    assert np.all(fine_loss(smooth, across, inward, config, 0.002) == 0.0)
+
+
 def test_contacts_lie_on_the_outer_face_of_a_thin_wall():
     """A cup with a 1 mm wall (30 mm outer radius): the voxel averages the wall's two faces,
     but the returned contacts are where the pads meet it, on the outer face (within 0.2 mm of

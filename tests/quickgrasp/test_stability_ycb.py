@@ -33,8 +33,9 @@ SPREAD_OPEN = {
     ("011_banana", "2f85", "none"): "curved: many near-equal double normals along the banana",
     ("011_banana", "3f-pinch", "auto"): "curved: many near-equal double normals along the banana",
     ("011_banana", "3f-pinch", "none"): "curved: many near-equal double normals along the banana",
-    # The level lines through the COM (quickgrasp.candidates.COM_LINES) brought it from 28 mm.
-    ("048_hammer", "2f85", "auto"): "level squeezes across the handle near the COM, 11 mm apart",
+    # (The 2F-85's hammer on a table, 28 mm apart before the level lines through the COM
+    # (quickgrasp.candidates.COM_LINES) and 11 mm after, is within 10 mm, 7 mm, since the returned
+    # grasps are ranked again with the fine relief, quickgrasp.planner.fine_loss.)
     ("048_hammer", "2f85", "none"): "handle grasps 15-20 mm apart within the score band",
     ("048_hammer", "3f-pinch", "auto"): "handle grasps 15-20 mm apart within the score band",
     ("048_hammer", "3f-pinch", "none"): "handle grasps 15-20 mm apart within the score band",
