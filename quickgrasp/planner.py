@@ -62,6 +62,11 @@ BAND_NOISE = 0.0003
 #: from 37 to 38 of 42 (2F-85: the scissors at 2 mm); with the mesh's own normals instead of the
 #: input's, the same two.
 FINE_SCALE = 0.5
+#: ... and only where the input is at least FINE_DENSITY times denser than the voxel cloud: a
+#: sparser input shows no relief the voxels miss, only its own normals' sampling noise (the YCB
+#: batch's 4 096-point oracle clouds, 2-5 input points per cloud point: there the fine term moved
+#: 12 of its 160 grasps, and held 149 -> 147; Table I's 30 000-point clouds give 12-28).
+FINE_DENSITY = 8.0
 #: Input points in each input point's normal estimate for :func:`fine_loss`.
 FINE_NEIGHBORS = 10
 #: :func:`fine_loss` weighs the input points of the cloud points within FINE_REACH x its error.
@@ -495,7 +500,7 @@ def _search(
             ranked = rank(score[members], key[members], misalign[members], tolerance)
             tiers[t].extend(members[ranked].tolist())
     chosen = [o for tier in tiers for o in tier][: config.max_grasps]
-    if chosen and robust and patches.noise <= BAND_NOISE:
+    if chosen and robust and sees_fine_relief(cloud, patches.noise):
         # The grasps to return, ranked again with the relief finer than a voxel (FINE_SCALE),
         # each tier on its own.
         # A pinch's too: at finger A and contact 2 (at its fingers B and C, 11 mm either side
@@ -674,6 +679,15 @@ def predicted_loss(
         tilt = np.exp(-((config.friction * width) ** 2) / (4.0 * s * s))
         losses.append(1.0 - (1.0 - face[:, 0]) * (1.0 - face[:, 1]) * (1.0 - tilt))
     return losses[0] if scales is None else np.stack(losses)
+
+
+def sees_fine_relief(cloud: Cloud, noise: float) -> bool:
+    """Whether the input points can show relief finer than a voxel: kept (``raw_points``), no
+    noisier than ``BAND_NOISE`` (``noise``: the surface noise the region growing measured) and
+    at least ``FINE_DENSITY`` input points per cloud point."""
+    if cloud.raw_points is None or cloud.raw_owner is None or noise > BAND_NOISE:
+        return False
+    return len(cloud.raw_runs[0]) >= FINE_DENSITY * len(cloud)
 
 
 def fine_loss(

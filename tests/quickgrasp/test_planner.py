@@ -310,6 +310,21 @@ def test_fine_loss_sees_relief_finer_than_a_voxel(n, low):
     assert np.all(fine_loss(smooth, across, inward, config, 0.002) == 0.0)
 
 
+def test_fine_relief_is_looked_for_only_in_dense_clean_input():
+    """The input shows relief finer than a voxel only when it is at least FINE_DENSITY times
+    denser than the voxel cloud and no noisier than BAND_NOISE: a 30 000-point slab, not a
+    4 000-point one, nor the dense one with 1 mm of noise."""
+    from quickgrasp.planner import BAND_NOISE, sees_fine_relief
+    from quickgrasp.segment import surface_noise
+
+    rng = np.random.default_rng(10)
+    dense = qg.prepare_cloud(_corrugated_slab(30000, 0.004, 1.0, rng))
+    sparse = qg.prepare_cloud(_corrugated_slab(4000, 0.004, 1.0, rng))
+    assert sees_fine_relief(dense, surface_noise(dense)[0])
+    assert not sees_fine_relief(sparse, surface_noise(sparse)[0])
+    assert not sees_fine_relief(dense, 1.5 * BAND_NOISE)
+
+
 def test_contacts_lie_on_the_outer_face_of_a_thin_wall():
     """A cup with a 1 mm wall (30 mm outer radius): the voxel averages the wall's two faces,
     but the returned contacts are where the pads meet it, on the outer face (within 0.2 mm of
