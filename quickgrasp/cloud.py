@@ -575,6 +575,7 @@ def prepare_cloud(
             else:
                 dist, nbrs = tree.query(pts_d, k=k_all)
     dist, nbrs = dist[:, :k_all], nbrs[:, :k_all]
+    tree.note_neighbour_distances(dist)  # later k-NN queries need not probe for their grid
     if len(pts_d) < config.min_points:
         raise InputError(
             f"only {len(pts_d)} points remain after downsampling to {voxel * 1000:.1f} mm voxels; "

@@ -502,9 +502,10 @@ def _search(
     chosen = [o for tier in tiers for o in tier][: config.max_grasps]
     if chosen and robust and sees_fine_relief(cloud, patches.noise):
         # The grasps to return, ranked again with the relief finer than a voxel (FINE_SCALE),
-        # each tier on its own.
-        # A pinch's too: at finger A and contact 2 (at its fingers B and C, 11 mm either side
-        # of contact 2, Table I lost 3 cells: the strawberry at every sigma).
+        # each tier on its own. A pinch's too: at finger A and contact 2 (at its fingers B and C,
+        # 11 mm either side of contact 2, Table I lost 3 cells: the strawberry at every sigma).
+        # All of them: ranking only the first 4, 6 or 8 again moved 11, 4 or 3 of the top grasps
+        # of Table I's 448 clouds x grippers x supports.
         sel = np.asarray(chosen)
         inward = np.stack([line[sel], -line[sel]], axis=1)
         fine = fine_loss(cloud, c_pts[sel], inward, config, FINE_SCALE * config.robustness_sigma)

@@ -178,9 +178,26 @@ class PointIndex:
         if cell is None:
             probes = self.data[np.linspace(0, self.n - 1, min(PROBES, self.n)).astype(np.int64)]
             kk = min(k, self.n - 1)  # the k-th other point: the probes are points themselves
-            d2 = np.partition(self._brute_d2(probes), kk, axis=1)[:, kk]
+            if NATIVE is not None:  # the same distances, without the (probes, n) matrix
+                dist = np.empty((len(probes), kk + 1))
+                index = np.empty((len(probes), kk + 1), dtype=np.int64)
+                NATIVE.knn_brute(self.data, self.dim, self.n, np.ascontiguousarray(probes), kk + 1, np.inf, dist, index)
+                d2 = dist[:, kk] ** 2
+            else:
+                d2 = np.partition(self._brute_d2(probes), kk, axis=1)[:, kk]
             self._knn_cell[k] = cell = max(float(np.sqrt(np.quantile(d2, KNN_QUANTILE))), 1e-12)
         return cell
+
+    def note_neighbour_distances(self, dist: np.ndarray) -> None:
+        """Record how far the k-th neighbour typically lies, for every k the table holds, from
+        every point's own distances (an (N, K) k-NN answer over these points, each point first):
+        unbounded k-NN queries size their grid cells by it instead of probing a few points. It
+        changes how fast a query is, never its answer."""
+        dist = np.asarray(dist, dtype=np.float64)
+        if dist.ndim != 2 or len(dist) != self.n or dist.shape[1] < 2 or not np.all(np.isfinite(dist)):
+            return
+        for k, d in enumerate(np.quantile(dist[:, 1:], KNN_QUANTILE, axis=0).tolist(), start=1):
+            self._knn_cell.setdefault(k, max(float(d), 1e-12))
 
     def _query_cell(self, k: int, bound: float) -> float:
         """The grid cell of a k-NN query: its bound, or about the distance of the k-th

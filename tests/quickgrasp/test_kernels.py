@@ -89,6 +89,25 @@ def test_compiled_and_numpy_paths_give_the_same_bits(monkeypatch):
 
 
 @pytest.mark.parametrize("native", [True, False], ids=["compiled", "numpy"])
+def test_noted_neighbour_distances_change_no_answer(native, monkeypatch):
+    """Grid cells sized from a full k-NN answer (``note_neighbour_distances``) instead of a few
+    probes, or from a wrong one: every k-NN answer stays the same, bit for bit."""
+    if not native:
+        monkeypatch.setattr(spatial, "NATIVE", None)
+    for pts, q, k, bound in _cases(40, seed=3):
+        if pts.shape[1] != 3 or len(pts) < 3:
+            continue
+        plain = PointIndex(pts).query(q, k=k, distance_upper_bound=bound)
+        noted = PointIndex(pts)
+        noted.note_neighbour_distances(noted.query(pts, k=min(len(pts), 25))[0])
+        wrong = PointIndex(pts)
+        wrong.note_neighbour_distances(1e-3 * np.sort(np.random.default_rng(0).random((len(pts), 25)), axis=1))
+        for index in (noted, wrong):
+            got = index.query(q, k=k, distance_upper_bound=bound)
+            assert np.array_equal(got[0], plain[0]) and np.array_equal(got[1], plain[1])
+
+
+@pytest.mark.parametrize("native", [True, False], ids=["compiled", "numpy"])
 def test_ball_queries_match_the_kd_tree(native, monkeypatch):
     """Radius queries, as lists and as flat arrays, are SciPy's k-d tree's, each query ascending."""
     if not native:
