@@ -64,7 +64,8 @@ class PlannerConfig:
             around each contact (the share of nearby normals outside the friction cone) and
             from the tilt of the contact line (narrow grasps tilt most). The grasps returned
             are ranked again with the same weight on the loss from relief finer than a voxel,
-            seen in the input points at half that error (on clouds no noisier than 0.3 mm).
+            seen in the input points at half that error (on clouds no noisier than 0.3 mm
+            and at least 8 times denser than the voxel cloud).
         alignment_weight: cost added for the squared ratio of the larger angle between a
             contact normal and the contact line to the cone half-angle ``atan(mu)``: a grasp
             at the edge of its friction cones loses force closure under the smallest error.
