@@ -97,7 +97,15 @@ static double sq_dist(const Grid *g, int64_t pos, const double *q) {
 
 /* The k nearest so far, nearest first (equal distances: the lower point number first), in
  * bd, bi; *filled of the k slots hold points, the rest (inf, n). */
-static void offer(double *bd, int64_t *bi, int k, int *filled, double d2, int64_t id) {
+#if defined(__GNUC__)
+#define HOT_INLINE static inline __attribute__((always_inline))
+#else
+#define HOT_INLINE static inline
+#endif
+
+/* Called for every candidate of every query: inlined, so most (farther than the k-th) cost a
+ * comparison. */
+HOT_INLINE void offer(double *bd, int64_t *bi, int k, int *filled, double d2, int64_t id) {
     int j;
     if (*filled < k) {
         j = (*filled)++;
