@@ -65,6 +65,29 @@ static int get(PyObject *obj, Buf *b, Py_ssize_t itemsize, Py_ssize_t count, int
     return 0;
 }
 
+/* 0 when every one of the n values lies in [lo, hi); else -1 with a ValueError saying `message`. */
+static int all_within(const int64_t *v, Py_ssize_t n, int64_t lo, int64_t hi, const char *message) {
+    for (Py_ssize_t i = 0; i < n; i++) {
+        if (v[i] < lo || v[i] >= hi) {
+            PyErr_SetString(PyExc_ValueError, message);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+/* 0 when runs[0..n] start at 0 or later, never decrease and end by `limit`; else -1 with a
+ * ValueError saying `message`. */
+static int runs_rise(const int64_t *starts, Py_ssize_t n, int64_t limit, const char *message) {
+    for (Py_ssize_t b = 0; b < n; b++) {
+        if (starts[b] < 0 || starts[b] > starts[b + 1] || starts[b + 1] > limit) {
+            PyErr_SetString(PyExc_ValueError, message);
+            return -1;
+        }
+    }
+    return 0;
+}
+
 static void cell_range(const Grid *g, int64_t key, int64_t *start, int64_t *count) {
     if (g->starts) {
         *start = g->starts[key];
@@ -834,12 +857,7 @@ static PyObject *local_pca(PyObject *self, PyObject *const *args, Py_ssize_t nar
     const double *pts = bufs[0].view.buf;
     const int64_t *nb = bufs[1].view.buf;
     double *normals = bufs[2].view.buf, *curv = bufs[3].view.buf;
-    for (Py_ssize_t i = 0; i < n * width; i++) {
-        if (nb[i] < 0 || nb[i] >= npts) {
-            PyErr_SetString(PyExc_ValueError, "local_pca: neighbour number out of range");
-            goto done;
-        }
-    }
+    if (all_within(nb, n * width, 0, npts, "local_pca: neighbour number out of range") < 0) goto done;
     Py_BEGIN_ALLOW_THREADS
     for (Py_ssize_t i = 0; i < n; i++) {
         const int64_t *row = nb + i * width;
@@ -921,12 +939,7 @@ static PyObject *grow_regions(PyObject *self, PyObject *const *args, Py_ssize_t 
             goto done;
         }
     }
-    for (Py_ssize_t i = 0; i < e; i++) {
-        if (indices[i] < 0 || indices[i] >= n) {
-            PyErr_SetString(PyExc_ValueError, "grow_regions: neighbour number out of range");
-            goto done;
-        }
-    }
+    if (all_within(indices, e, 0, n, "grow_regions: neighbour number out of range") < 0) goto done;
     queue = malloc(sizeof(int64_t) * (size_t)(n > 0 ? n : 1));
     available = malloc((size_t)(n > 0 ? n : 1));
     if (!queue || !available) {
@@ -1031,18 +1044,8 @@ static PyObject *first_free(PyObject *self, PyObject *const *args, Py_ssize_t na
     const double *pts = bufs[0].view.buf, *lo = bufs[2].view.buf, *hi = bufs[3].view.buf;
     const double *frames = bufs[4].view.buf, *shifts = bufs[5].view.buf;
     const int64_t *starts = bufs[1].view.buf, *feasible = bufs[6].view.buf;
-    for (Py_ssize_t b = 0; b < nb; b++) {
-        if (starts[b] < 0 || starts[b] > starts[b + 1] || starts[b + 1] > m) {
-            PyErr_SetString(PyExc_ValueError, "first_free: starts must rise within the points");
-            goto done;
-        }
-    }
-    for (Py_ssize_t f = 0; f < nf; f++) {
-        if (feasible[f] < 0 || feasible[f] >= ns) {
-            PyErr_SetString(PyExc_ValueError, "first_free: approach number out of range");
-            goto done;
-        }
-    }
+    if (runs_rise(starts, nb, m, "first_free: starts must rise within the points") < 0) goto done;
+    if (all_within(feasible, nf, 0, ns, "first_free: approach number out of range") < 0) goto done;
     int64_t found = -1;
     Py_BEGIN_ALLOW_THREADS
     for (Py_ssize_t f = 0; f < nf && found < 0; f++) {
@@ -1113,24 +1116,9 @@ static PyObject *knn_in_runs(PyObject *self, PyObject *const *args, Py_ssize_t n
     const double *pts = bufs[0].view.buf, *qs = bufs[4].view.buf;
     const int64_t *members = bufs[1].view.buf, *starts = bufs[2].view.buf, *groups = bufs[3].view.buf;
     int64_t *index = bufs[5].view.buf, *count = bufs[6].view.buf;
-    for (Py_ssize_t i = 0; i < m * width; i++) {
-        if (groups[i] < -1 || groups[i] >= ngroups) {
-            PyErr_SetString(PyExc_ValueError, "knn_in_runs: group number out of range");
-            goto done;
-        }
-    }
-    for (int64_t g = 0; g < ngroups; g++) {
-        if (starts[g] < 0 || starts[g] > starts[g + 1] || starts[g + 1] > nmem) {
-            PyErr_SetString(PyExc_ValueError, "knn_in_runs: starts must rise within the members");
-            goto done;
-        }
-    }
-    for (int64_t i = 0; i < nmem; i++) {
-        if (members[i] < 0 || members[i] >= r) {
-            PyErr_SetString(PyExc_ValueError, "knn_in_runs: member number out of range");
-            goto done;
-        }
-    }
+    if (all_within(groups, m * width, -1, ngroups, "knn_in_runs: group number out of range") < 0) goto done;
+    if (runs_rise(starts, ngroups, nmem, "knn_in_runs: starts must rise within the members") < 0) goto done;
+    if (all_within(members, nmem, 0, r, "knn_in_runs: member number out of range") < 0) goto done;
     best_d = malloc(sizeof(double) * k);
     best_i = malloc(sizeof(int64_t) * k);
     if (!best_d || !best_i) {
