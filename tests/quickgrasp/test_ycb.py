@@ -44,3 +44,34 @@ def test_on_a_table_the_2f85_grasps_the_hammer_near_its_com():
         pts = sample_surface(mesh, 30000, np.random.default_rng(seed))[0]
         plan = qg.plan(pts, com=com)
         assert grip_load(plan.grasps.contacts[0], com, (0, 0, 1), 0.5, 0.005) <= 3.0, f"seed {seed}"
+
+
+@pytest.mark.skipif("037_scissors" not in OBJECTS, reason="no YCB scissors")
+def test_the_scissors_are_squeezed_beside_their_grip_texture(monkeypatch):
+    """Table I's floating 2F-85 cell the fine relief (quickgrasp.planner.fine_loss) decides: on
+    the table's 30 000-point scissors cloud the top squeeze stays force closure under 2 mm contact
+    errors on 0.92 of the trials (the mesh's 0.3-0.5 mm grip texture, which the 3 mm voxels
+    average away, is beside it); ranked without the fine relief, the top squeeze sits on the
+    texture (0.50)."""
+    import quickgrasp.planner as planner
+    from quickgrasp.table1 import Table1Config, Variant, run_table1
+
+    config = Table1Config(
+        objects=("037_scissors",),
+        gripper="2f85",
+        variants=(Variant("default", qg.PlannerConfig(support_plane="none")),),
+        sigmas_mm=(2.0,),
+        sigmas_rel=(),
+        extra_tests=(),
+        runs=1,
+        ceiling=False,
+        resamples=0,
+    )
+
+    def cell() -> float:
+        row = run_table1(config).objects[0]
+        return row.ours["default"].mm["robust_fc"][0]
+
+    assert cell() >= 0.85
+    monkeypatch.setattr(planner, "BAND_NOISE", -1.0)  # no cloud is clean enough: no fine relief
+    assert cell() <= 0.6
