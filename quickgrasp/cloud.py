@@ -551,7 +551,10 @@ def prepare_cloud(
     k_all = min(max(config.outlier_neighbors + 1, config.normal_neighbors, config.region_neighbors + 1), len(pts_d))
     spare = 4
     tree = PointIndex(pts_d)
-    dist, nbrs = tree.query(pts_d, k=min(k_all + spare, len(pts_d)))
+    k_query = min(k_all + spare, len(pts_d))
+    # About one point per voxel face on a surface: the k-th neighbour lies near voxel * sqrt(k / pi).
+    tree.expect_knn_distance(max(k_query, 8), voxel * np.sqrt(max(k_query, 8) / np.pi))
+    dist, nbrs = tree.query(pts_d, k=k_query)
     if config.outlier_std > 0 and config.outlier_neighbors > 0 and len(pts_d) > config.outlier_neighbors + 1:
         mean_d = dist[:, 1 : config.outlier_neighbors + 1].mean(axis=1)
         keep = mean_d <= mean_d.mean() + config.outlier_std * mean_d.std()

@@ -188,6 +188,13 @@ class PointIndex:
             self._knn_cell[k] = cell = max(float(np.sqrt(np.quantile(d2, KNN_QUANTILE))), 1e-12)
         return cell
 
+    def expect_knn_distance(self, k: int, distance: float) -> None:
+        """The caller's estimate of how far the k-th neighbour typically lies (e.g. from the
+        spacing of a voxel grid): unbounded k-NN queries size their grid cells by it instead of
+        probing a few points. It changes how fast a query is, never its answer."""
+        if k >= 1 and np.isfinite(distance) and distance > 0:
+            self._knn_cell.setdefault(int(k), float(distance))
+
     def note_neighbour_distances(self, dist: np.ndarray) -> None:
         """Record how far the k-th neighbour typically lies, for every k the table holds, from
         every point's own distances (an (N, K) k-NN answer over these points, each point first):

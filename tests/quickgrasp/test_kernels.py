@@ -90,8 +90,9 @@ def test_compiled_and_numpy_paths_give_the_same_bits(monkeypatch):
 
 @pytest.mark.parametrize("native", [True, False], ids=["compiled", "numpy"])
 def test_noted_neighbour_distances_change_no_answer(native, monkeypatch):
-    """Grid cells sized from a full k-NN answer (``note_neighbour_distances``) instead of a few
-    probes, or from a wrong one: every k-NN answer stays the same, bit for bit."""
+    """Grid cells sized from a full k-NN answer (``note_neighbour_distances``) or an estimate
+    (``expect_knn_distance``) instead of a few probes, or from wrong ones: every k-NN answer
+    stays the same, bit for bit."""
     if not native:
         monkeypatch.setattr(spatial, "NATIVE", None)
     for pts, q, k, bound in _cases(40, seed=3):
@@ -102,7 +103,9 @@ def test_noted_neighbour_distances_change_no_answer(native, monkeypatch):
         noted.note_neighbour_distances(noted.query(pts, k=min(len(pts), 25))[0])
         wrong = PointIndex(pts)
         wrong.note_neighbour_distances(1e-3 * np.sort(np.random.default_rng(0).random((len(pts), 25)), axis=1))
-        for index in (noted, wrong):
+        expected = PointIndex(pts)
+        expected.expect_knn_distance(max(k, 8), 1e-4)  # far too small: more rings, the same answer
+        for index in (noted, wrong, expected):
             got = index.query(q, k=k, distance_upper_bound=bound)
             assert np.array_equal(got[0], plain[0]) and np.array_equal(got[1], plain[1])
 
