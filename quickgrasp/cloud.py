@@ -10,7 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from quickgrasp.checks import real_array
-from quickgrasp.columns import bounds, finite_rows, row_dot
+from quickgrasp.columns import bounds, finite_rows, row_dot, run_positions
 from quickgrasp.config import PlannerConfig
 from quickgrasp.errors import ConfigTypeError, InputError
 from quickgrasp.graph import spanning_signs
@@ -47,8 +47,7 @@ class Cloud:
         raw_points: (R, 3) the finite input points [m] (not copied), or None.
         raw_owner: (R,) int64 index of the point each input point was averaged into (-1:
             dropped as an outlier), or None.
-        raw_order: (R,) int64 the input point numbers sorted by ``raw_owner``, or None (then
-            :attr:`raw_runs` sorts them).
+        raw_order: (R,) int64 the input point numbers sorted by ``raw_owner``, or None.
     """
 
     points: np.ndarray
@@ -78,14 +77,10 @@ class Cloud:
     def raw_runs(self) -> tuple[np.ndarray, np.ndarray]:
         """The input points by the cloud point they were averaged into: (R',) int64 input point
         numbers, cloud point after cloud point (dropped outliers left out), and (N + 1,) int64
-        where each cloud point's run starts. Empty without ``raw_owner``."""
-        if self.raw_owner is None:
+        where each cloud point's run starts. Empty without ``raw_owner`` and ``raw_order``."""
+        if self.raw_owner is None or self.raw_order is None:
             return np.zeros(0, dtype=np.int64), np.zeros(len(self) + 1, dtype=np.int64)
-        if self.raw_order is None:
-            kept = np.flatnonzero(self.raw_owner >= 0)
-            order = kept[np.argsort(self.raw_owner[kept], kind="stable")]
-        else:
-            order = self.raw_order[self.raw_owner[self.raw_order] >= 0]
+        order = self.raw_order[self.raw_owner[self.raw_order] >= 0]
         starts = np.zeros(len(self) + 1, dtype=np.int64)
         np.cumsum(np.bincount(self.raw_owner[order], minlength=len(self)), out=starts[1:])
         return order, starts
@@ -131,16 +126,11 @@ def outer_face(cloud: Cloud, index: np.ndarray, outward: np.ndarray) -> np.ndarr
     if cloud.raw_points is None or cloud.raw_owner is None or len(index) == 0:
         return out
     near = cloud.neighbors[index, : min(9, cloud.neighbors.shape[1])]  # (M, 9) self first
-    member = np.flatnonzero(np.isin(cloud.raw_owner, np.unique(near), kind="table"))
-    # The input points of each cloud point among them, as runs of one sort by owner; then every
-    # (contact, input point) pair at once, contact by contact.
-    member = member[np.argsort(cloud.raw_owner[member], kind="stable")]
-    owner = cloud.raw_owner[member]
-    first = np.searchsorted(owner, near, side="left").ravel()
-    count = np.searchsorted(owner, near, side="right").ravel() - first
-    total = int(count.sum())
-    rows = member[np.repeat(first - (np.cumsum(count) - count), count) + np.arange(total)]
-    contact = np.repeat(np.arange(len(index)), count.reshape(near.shape).sum(axis=1))
+    # Every (contact, input point of those cloud points) pair at once, contact by contact.
+    order, starts = cloud.raw_runs
+    count = starts[near + 1] - starts[near]
+    rows = order[run_positions(starts[near], count)]
+    contact = np.repeat(np.arange(len(index)), count.sum(axis=1))
     rel = cloud.raw_points[rows] - cloud.points[index][contact]
     normal = outward[contact]
     d = row_dot(rel, normal)
@@ -167,29 +157,29 @@ def outer_face(cloud: Cloud, index: np.ndarray, outward: np.ndarray) -> np.ndarr
     return out
 
 
-def input_near(cloud: Cloud, centres: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+def input_near(cloud: Cloud, centres: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The input points averaged into the cloud points within ``radius`` of each centre.
 
     Args:
         centres: (M, 3) [m]; radius: [m].
 
     Returns:
-        (M,) int64 counts and the input point numbers (``raw_points`` rows), centre after
-        centre, each centre's nearest first, so that the input's order does not decide an
-        order of summation.
+        (M,) int64 counts, the input point numbers (``raw_points`` rows) and their squared
+        distances to their centre [m^2], centre after centre, each centre's nearest first, so
+        that the input's order does not decide an order of summation.
     """
-    if cloud.raw_points is None or cloud.raw_owner is None or len(centres) == 0:
-        return np.zeros(len(centres), dtype=np.int64), np.zeros(0, dtype=np.int64)
+    if cloud.raw_points is None or len(centres) == 0:
+        return np.zeros(len(centres), dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0)
     order, starts = cloud.raw_runs
     sizes, near = cloud.tree.query_ball_flat(centres, radius)
     length = starts[near + 1] - starts[near]
-    total = int(length.sum())
-    rows = order[np.repeat(starts[near] - (np.cumsum(length) - length), length) + np.arange(total)]
+    rows = order[run_positions(starts[near], length)]
     owner = np.repeat(np.repeat(np.arange(len(centres)), sizes), length)
     rel = np.asarray(cloud.raw_points, dtype=np.float64)[rows] - centres[owner]
+    d2 = row_dot(rel, rel)
     # Equal distances weigh alike, so their order cannot change a weighted sum.
-    by = np.lexsort((row_dot(rel, rel), owner))
-    return np.bincount(owner, minlength=len(centres)).astype(np.int64), rows[by]
+    by = np.lexsort((d2, owner))
+    return np.bincount(owner, minlength=len(centres)).astype(np.int64), rows[by], d2[by]
 
 
 def input_normals(cloud: Cloud, rows: np.ndarray, k: int) -> np.ndarray:

@@ -6,13 +6,14 @@ axis 1 (``np.isfinite(points).all(axis=1)``) with a strided inner loop: on 30 00
 the benchmark machine). Minima, maxima and logical reductions are exact, so these give the same
 bits as the axis forms; the planner's preprocessing calls them on every input cloud. Row dot
 products sum the columns left to right, as NumPy's axis-1 sum of three does, also to the bit.
+Also the positions of many runs of an array at once (:func:`run_positions`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["bounds", "cross", "finite_rows", "row_dot"]
+__all__ = ["bounds", "cross", "finite_rows", "row_dot", "run_positions"]
 
 
 #: Rows below which the axis form is the faster (a column at a time costs ~4 us per column).
@@ -46,6 +47,21 @@ def row_dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     for j in range(1, a.shape[-1]):
         out = out + a[..., j] * b[..., j]
     return out
+
+
+def run_positions(start: np.ndarray, length: np.ndarray) -> np.ndarray:
+    """The positions ``start[i], ..., start[i] + length[i] - 1`` of every run, run after run:
+    ``np.concatenate([np.arange(s, s + n) for s, n in zip(start, length)])`` in one pass.
+
+    Args:
+        start, length: (R,) int64, lengths >= 0.
+
+    Returns:
+        (sum of lengths,) int64.
+    """
+    start = np.asarray(start, dtype=np.int64).ravel()
+    length = np.asarray(length, dtype=np.int64).ravel()
+    return np.repeat(start - (np.cumsum(length) - length), length) + np.arange(int(length.sum()), dtype=np.int64)
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

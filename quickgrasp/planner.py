@@ -709,17 +709,12 @@ def fine_loss(
         (C,) float64 in [0, 1]: one minus the product over the contacts of keeping each;
         zeros when the cloud kept no input points.
     """
-    out = np.zeros(len(contacts))
-    if cloud.raw_points is None or cloud.raw_owner is None or len(contacts) == 0:
-        return out
     flat = contacts.reshape(-1, 3)
-    sizes, rows = input_near(cloud, flat, FINE_REACH * sigma)
-    if len(rows) == 0:
-        return out
+    sizes, rows, d2 = input_near(cloud, flat, FINE_REACH * sigma)
+    if len(rows) == 0:  # no input points kept (or no contacts)
+        return np.zeros(len(contacts))
     normals = input_normals(cloud, rows, FINE_NEIGHBORS)
     owner = np.repeat(np.arange(len(flat)), sizes)
-    rel = np.asarray(cloud.raw_points, dtype=np.float64)[rows] - flat[owner]
-    d2 = row_dot(rel, rel)
     direction = np.repeat(inward.reshape(-1, 3), sizes, axis=0)
     outside = row_dot(-normals, direction) < np.cos(np.arctan(config.friction))
     weight = np.exp(-0.5 * d2 / (sigma * sigma))

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from quickgrasp.columns import bounds
+from quickgrasp.columns import bounds, run_positions
 from quickgrasp.native import NATIVE
 
 __all__ = ["PointIndex", "knn_in_runs"]
@@ -147,7 +147,7 @@ class PointIndex:
         per_cell = np.bincount(owner, weights=count, minlength=len(first)).astype(np.int64)
         total = int(per_cell.sum())
         width = max(1, int(per_cell.max(initial=0)))
-        pos = np.arange(total) - np.repeat(np.cumsum(count) - count - start, count)
+        pos = run_positions(start, count)
         col = np.arange(total) - np.repeat(np.cumsum(per_cell) - per_cell, per_cell)
         table = np.full((len(first), width), self.n, dtype=np.int64)
         table[np.repeat(np.arange(len(first)), per_cell), col] = pos
@@ -370,10 +370,8 @@ def knn_in_runs(
     valid = groups >= 0
     g = np.where(valid, groups, 0)
     length = np.where(valid, starts[g + 1] - starts[g], 0).ravel()
-    first = starts[g].ravel()
-    total = int(length.sum())
-    pos = np.repeat(first - (np.cumsum(length) - length), length) + np.arange(total)
-    cand = members[pos]
+    cand = members[run_positions(starts[g], length)]
+    total = len(cand)
     row = np.repeat(np.repeat(np.arange(q), groups.shape[1]), length)
     d2 = np.zeros(total)
     for axis in range(3):

@@ -72,7 +72,7 @@ def voxel_downsample(
     if inverse:
         result.append(owner)
     if runs:
-        result.append(order.astype(np.int64))
+        result.append(order.astype(np.int64, copy=False))
     return tuple(result)
 
 
