@@ -1,9 +1,10 @@
 /* Compiled kernels of the planner: the grid search of quickgrasp.spatial.PointIndex, the
  * non-negative least squares of quickgrasp.nnls, the spanning forest of quickgrasp.graph,
  * the local PCA of quickgrasp.cloud (quickgrasp.sym3), the nearest input points of
- * quickgrasp.spatial.knn_in_runs, the region growing of
- * quickgrasp.segment and the gripper's collision test of quickgrasp.pose. Each has a NumPy (or plain Python) twin, used when this module is not
- * built.
+ * quickgrasp.spatial.knn_in_runs, the region growing of quickgrasp.segment, the hole filling of
+ * quickgrasp.voxel, the predicted loss's sums of quickgrasp.planner and the gripper's candidate
+ * points and collision test of quickgrasp.pose. Each has a NumPy (or plain Python) twin, used when
+ * this module is not built.
  *
  * Grid search.
  * The Python side builds the grid (points sorted by cell, a table of where each cell
@@ -1156,6 +1157,233 @@ done:
     return result;
 }
 
+/* outside_of(empty (X, Y, Z) uint8, outside_out (X, Y, Z) uint8) -> cells marked
+ * Every empty cell face-connected (6-neighbour) to an empty cell on the array's border, by a
+ * breadth-first flood fill: the complement of quickgrasp.voxel.fill_holes (its NumPy twin sweeps
+ * runs axis by axis to the same fixed point, as scipy.ndimage.binary_fill_holes). */
+static PyObject *outside_of(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "outside_of takes 5 arguments");
+        return NULL;
+    }
+    Buf bufs[2];
+    memset(bufs, 0, sizeof(bufs));
+    PyObject *result = NULL;
+    int64_t *queue = NULL;
+    int64_t nx = PyLong_AsLongLong(args[2]), ny = PyLong_AsLongLong(args[3]), nz = PyLong_AsLongLong(args[4]);
+    if (PyErr_Occurred()) goto done;
+    if (nx < 1 || ny < 1 || nz < 1) {
+        PyErr_SetString(PyExc_ValueError, "outside_of: every axis needs a cell");
+        goto done;
+    }
+    int64_t n = nx * ny * nz;
+    if (get(args[0], &bufs[0], 1, n, 0, "empty") < 0) goto done;
+    if (get(args[1], &bufs[1], 1, n, 1, "outside_out") < 0) goto done;
+    const uint8_t *empty = bufs[0].view.buf;
+    uint8_t *out = bufs[1].view.buf;
+    queue = malloc((size_t)n * sizeof(int64_t));
+    if (!queue) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    int64_t head = 0, tail = 0;
+    Py_BEGIN_ALLOW_THREADS
+    memset(out, 0, (size_t)n);
+    int64_t sx = ny * nz, sy = nz;
+    for (int64_t i = 0; i < nx; i++) {
+        for (int64_t j = 0; j < ny; j++) {
+            /* a line along z inside the (x, y) border touches the border only at its two ends */
+            int64_t step = (i == 0 || i == nx - 1 || j == 0 || j == ny - 1 || nz < 2) ? 1 : nz - 1;
+            for (int64_t k = 0; k < nz; k += step) {
+                int64_t c = i * sx + j * sy + k;
+                if (empty[c]) {
+                    out[c] = 1;
+                    queue[tail++] = c;
+                }
+            }
+        }
+    }
+    while (head < tail) {
+        int64_t c = queue[head++];
+        int64_t i = c / sx, j = (c / sy) % ny, k = c % nz;
+        int64_t next[6];
+        int m = 0;
+        if (i > 0) next[m++] = c - sx;
+        if (i < nx - 1) next[m++] = c + sx;
+        if (j > 0) next[m++] = c - sy;
+        if (j < ny - 1) next[m++] = c + sy;
+        if (k > 0) next[m++] = c - 1;
+        if (k < nz - 1) next[m++] = c + 1;
+        for (int q = 0; q < m; q++) {
+            if (empty[next[q]] && !out[next[q]]) {
+                out[next[q]] = 1;
+                queue[tail++] = next[q];
+            }
+        }
+    }
+    Py_END_ALLOW_THREADS
+    result = PyLong_FromLongLong((long long)tail);
+done:
+    free(queue);
+    for (int i = 0; i < 2; i++) release(&bufs[i]);
+    return result;
+}
+
+/* slab_members(points (N, 3), index (K,), use_index, origin (3,), x (3,), lo (B, 3), hi (B, 3),
+ *              back, slack, members_out (B * M, 3), starts_out (B + 1,)) -> members written
+ * The candidate points of each of quickgrasp.pose.find_pose's boxes, box after box, as
+ * quickgrasp.pose._slab_members: the points (points[index] when use_index, else all M = N of them)
+ * less origin whose coordinate q = p . x along the closing axis lies strictly within the box's x
+ * slab and whose distance from that axis lies within [r_min - slack, r_max + slack], the nearest and
+ * farthest distances of the box's (y, z) rectangle reaching `back` further toward -z. The same
+ * arithmetic step for step: q = (p0 x0 + p1 x1) + p2 x2, r = sqrt((o0 o0 + o1 o1) + o2 o2) with
+ * o = p - q x. */
+static PyObject *slab_members(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 11) {
+        PyErr_SetString(PyExc_TypeError, "slab_members takes 11 arguments");
+        return NULL;
+    }
+    Buf bufs[11];
+    memset(bufs, 0, sizeof(bufs));
+    PyObject *result = NULL;
+    double r_lo[8], r_hi[8];
+    int use_index = PyObject_IsTrue(args[2]);
+    double back = PyFloat_AsDouble(args[7]), slack = PyFloat_AsDouble(args[8]);
+    if (use_index < 0 || PyErr_Occurred()) goto done;
+    if (get(args[0], &bufs[0], 8, -1, 0, "points") < 0) goto done;
+    Py_ssize_t n = bufs[0].view.len / 24;
+    if (get(args[1], &bufs[1], 8, -1, 0, "index") < 0) goto done;
+    Py_ssize_t m = use_index ? bufs[1].view.len / 8 : n;
+    if (get(args[3], &bufs[3], 8, 3, 0, "origin") < 0) goto done;
+    if (get(args[4], &bufs[4], 8, 3, 0, "x") < 0) goto done;
+    if (get(args[5], &bufs[5], 8, -1, 0, "lo") < 0) goto done;
+    Py_ssize_t nb = bufs[5].view.len / 24;
+    if (nb > 8) {
+        PyErr_SetString(PyExc_ValueError, "slab_members: at most 8 boxes");
+        goto done;
+    }
+    if (get(args[6], &bufs[6], 8, 3 * nb, 0, "hi") < 0) goto done;
+    if (get(args[9], &bufs[9], 8, 3 * nb * m, 1, "members_out") < 0) goto done;
+    if (get(args[10], &bufs[10], 8, nb + 1, 1, "starts_out") < 0) goto done;
+    const double *pts = bufs[0].view.buf, *o = bufs[3].view.buf, *x = bufs[4].view.buf;
+    const double *lo = bufs[5].view.buf, *hi = bufs[6].view.buf;
+    const int64_t *index = bufs[1].view.buf;
+    double *out = bufs[9].view.buf;
+    int64_t *starts = bufs[10].view.buf;
+    if (use_index && all_within(index, m, 0, n, "slab_members: point number out of range") < 0) goto done;
+    for (Py_ssize_t b = 0; b < nb; b++) {
+        /* |y| and |z| nearest the axis (0 where the rectangle spans it) and farthest from it */
+        double ylo = lo[3 * b + 1], zlo = lo[3 * b + 2] - back, yhi = hi[3 * b + 1], zhi = hi[3 * b + 2];
+        double gy = fmax(0.0, fmax(ylo, -yhi)), gz = fmax(0.0, fmax(zlo, -zhi));
+        double fy = fmax(fabs(ylo), fabs(yhi)), fz = fmax(fabs(zlo), fabs(zhi));
+        r_lo[b] = sqrt(gy * gy + gz * gz) - slack;
+        r_hi[b] = sqrt(fy * fy + fz * fz) + slack;
+    }
+    int64_t count = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t b = 0; b < nb; b++) {
+        starts[b] = count;
+        double xlo = lo[3 * b], xhi = hi[3 * b];
+        for (Py_ssize_t i = 0; i < m; i++) {
+            const double *p = pts + 3 * (use_index ? index[i] : i);
+            double l0 = p[0] - o[0], l1 = p[1] - o[1], l2 = p[2] - o[2];
+            double q = (l0 * x[0] + l1 * x[1]) + l2 * x[2];
+            if (!(q > xlo && q < xhi)) continue;
+            double a0 = l0 - q * x[0], a1 = l1 - q * x[1], a2 = l2 - q * x[2];
+            double r = sqrt((a0 * a0 + a1 * a1) + a2 * a2);
+            if (!(r >= r_lo[b] && r <= r_hi[b])) continue;
+            out[3 * count] = l0;
+            out[3 * count + 1] = l1;
+            out[3 * count + 2] = l2;
+            count++;
+        }
+    }
+    starts[nb] = count;
+    Py_END_ALLOW_THREADS
+    result = PyLong_FromLongLong((long long)count);
+done:
+    for (int i = 0; i < 11; i++) release(&bufs[i]);
+    return result;
+}
+
+/* face_weights(points (N, 3), normals (N, 3), queries (Q, 3), counts (Q,), members (M,),
+ *              directions (Q, 3), cos_cone, limits (S,), sigma2 (S,), bad_out (S, Q), total_out (S, Q))
+ * The sums of quickgrasp.planner.predicted_loss's face term, per error scale s and query q: over
+ * the query's neighbours (members, query after query, counts[q] of them) at squared distance
+ * d2 <= limits[s], total += exp(-0.5 d2 / sigma2[s]) and bad += the same where the neighbour's
+ * inward normal leaves the cone about directions[q] ((-n) . d < cos_cone). The same arithmetic
+ * as the NumPy path, step for step (d2 = (r0 r0 + r1 r1) + r2 r2, sums in member order), so the
+ * same bits where libm's exp is NumPy's. */
+static PyObject *face_weights(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 11) {
+        PyErr_SetString(PyExc_TypeError, "face_weights takes 11 arguments");
+        return NULL;
+    }
+    Buf bufs[11];
+    memset(bufs, 0, sizeof(bufs));
+    PyObject *result = NULL;
+    double cos_cone = PyFloat_AsDouble(args[6]);
+    if (PyErr_Occurred()) goto done;
+    if (get(args[0], &bufs[0], 8, -1, 0, "points") < 0) goto done;
+    Py_ssize_t n = bufs[0].view.len / 24;
+    if (get(args[1], &bufs[1], 8, 3 * n, 0, "normals") < 0) goto done;
+    if (get(args[2], &bufs[2], 8, -1, 0, "queries") < 0) goto done;
+    Py_ssize_t nq = bufs[2].view.len / 24;
+    if (get(args[3], &bufs[3], 8, nq, 0, "counts") < 0) goto done;
+    if (get(args[4], &bufs[4], 8, -1, 0, "members") < 0) goto done;
+    Py_ssize_t nm = bufs[4].view.len / 8;
+    if (get(args[5], &bufs[5], 8, 3 * nq, 0, "directions") < 0) goto done;
+    if (get(args[7], &bufs[7], 8, -1, 0, "limits") < 0) goto done;
+    Py_ssize_t ns = bufs[7].view.len / 8;
+    if (get(args[8], &bufs[8], 8, ns, 0, "sigma2") < 0) goto done;
+    if (get(args[9], &bufs[9], 8, ns * nq, 1, "bad_out") < 0) goto done;
+    if (get(args[10], &bufs[10], 8, ns * nq, 1, "total_out") < 0) goto done;
+    const double *pts = bufs[0].view.buf, *nrm = bufs[1].view.buf, *qs = bufs[2].view.buf;
+    const double *dirs = bufs[5].view.buf, *limits = bufs[7].view.buf, *sigma2 = bufs[8].view.buf;
+    const int64_t *counts = bufs[3].view.buf, *members = bufs[4].view.buf;
+    double *bad = bufs[9].view.buf, *total = bufs[10].view.buf;
+    int64_t sum = 0;
+    for (Py_ssize_t q = 0; q < nq; q++) {
+        if (counts[q] < 0) {
+            PyErr_SetString(PyExc_ValueError, "face_weights: negative count");
+            goto done;
+        }
+        sum += counts[q];
+    }
+    if (sum != nm) {
+        PyErr_SetString(PyExc_ValueError, "face_weights: the counts must add up to the members");
+        goto done;
+    }
+    if (all_within(members, nm, 0, n, "face_weights: point number out of range") < 0) goto done;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < ns * nq; i++) bad[i] = total[i] = 0.0;
+    int64_t at = 0;
+    for (Py_ssize_t q = 0; q < nq; q++) {
+        const double *c = qs + 3 * q, *d = dirs + 3 * q;
+        for (int64_t j = 0; j < counts[q]; j++, at++) {
+            const double *p = pts + 3 * members[at], *nv = nrm + 3 * members[at];
+            double r0 = p[0] - c[0], r1 = p[1] - c[1], r2 = p[2] - c[2];
+            double d2 = (r0 * r0 + r1 * r1) + r2 * r2;
+            int outside = ((-nv[0]) * d[0] + (-nv[1]) * d[1]) + (-nv[2]) * d[2] < cos_cone;
+            for (Py_ssize_t s = 0; s < ns; s++) {
+                if (!(d2 <= limits[s])) continue;
+                double w = exp((-0.5 * d2) / sigma2[s]);
+                total[s * nq + q] += w;
+                if (outside) bad[s * nq + q] += w;
+            }
+        }
+    }
+    Py_END_ALLOW_THREADS
+    result = Py_None;
+    Py_INCREF(result);
+done:
+    for (int i = 0; i < 11; i++) release(&bufs[i]);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"knn", (PyCFunction)(void (*)(void))knn, METH_FASTCALL, "Exact k nearest neighbours on a grid."},
     {"knn_brute", (PyCFunction)(void (*)(void))knn_brute, METH_FASTCALL, "Exact k nearest neighbours, brute force."},
@@ -1166,6 +1394,9 @@ static PyMethodDef methods[] = {
     {"knn_in_runs", (PyCFunction)(void (*)(void))knn_in_runs, METH_FASTCALL, "k nearest among given groups of points."},
     {"grow_regions", (PyCFunction)(void (*)(void))grow_regions, METH_FASTCALL, "Region growing on a k-NN graph."},
     {"first_free", (PyCFunction)(void (*)(void))first_free, METH_FASTCALL, "First collision-free approach."},
+    {"outside_of", (PyCFunction)(void (*)(void))outside_of, METH_FASTCALL, "Empty cells connected to the border."},
+    {"face_weights", (PyCFunction)(void (*)(void))face_weights, METH_FASTCALL, "Sums of the predicted loss's face term."},
+    {"slab_members", (PyCFunction)(void (*)(void))slab_members, METH_FASTCALL, "Candidate points of the gripper's boxes."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -1,5 +1,5 @@
 """Types of the compiled kernels (quickgrasp/_native.c); callers: quickgrasp.spatial, quickgrasp.nnls,
-quickgrasp.graph, quickgrasp.cloud, quickgrasp.segment, quickgrasp.pose."""
+quickgrasp.graph, quickgrasp.cloud, quickgrasp.segment, quickgrasp.voxel, quickgrasp.planner, quickgrasp.pose."""
 
 import numpy as np
 
@@ -90,3 +90,30 @@ def first_free(
     shifts: np.ndarray,
     feasible: np.ndarray,
 ) -> int: ...
+def outside_of(empty: np.ndarray, outside_out: np.ndarray, nx: int, ny: int, nz: int) -> int: ...
+def slab_members(
+    points: np.ndarray,
+    index: np.ndarray,
+    use_index: bool,
+    origin: np.ndarray,
+    x: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    back: float,
+    slack: float,
+    members_out: np.ndarray,
+    starts_out: np.ndarray,
+) -> int: ...
+def face_weights(
+    points: np.ndarray,
+    normals: np.ndarray,
+    queries: np.ndarray,
+    counts: np.ndarray,
+    members: np.ndarray,
+    directions: np.ndarray,
+    cos_cone: float,
+    limits: np.ndarray,
+    sigma2: np.ndarray,
+    bad_out: np.ndarray,
+    total_out: np.ndarray,
+) -> None: ...

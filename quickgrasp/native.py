@@ -2,8 +2,9 @@
 
 ``quickgrasp/_native.c`` (the grid search of :mod:`quickgrasp.spatial`, the NNLS of
 :mod:`quickgrasp.nnls`, the spanning forest of :mod:`quickgrasp.graph`, the local PCA of
-:mod:`quickgrasp.cloud`, the region growing of :mod:`quickgrasp.segment` and the collision test
-of :mod:`quickgrasp.pose`) is an optional C
+:mod:`quickgrasp.cloud`, the region growing of :mod:`quickgrasp.segment`, the hole filling of
+:mod:`quickgrasp.voxel`, the predicted loss's sums of :mod:`quickgrasp.planner` and the candidate
+points and collision test of :mod:`quickgrasp.pose`) is an optional C
 extension: a machine without a C compiler still installs the package, and those modules
 run their twins instead (see each for how their answers compare). :data:`NATIVE` is the
 extension module, or None.

@@ -18,7 +18,8 @@ from quickgrasp.config import PlannerConfig
 from quickgrasp.contact import pinch3_contacts
 from quickgrasp.errors import ConfigTypeError
 from quickgrasp.gripper import GripperSpec, get_gripper
-from quickgrasp.pose import approach_frames, find_pose, plane_shifts, support_height
+from quickgrasp.native import NATIVE
+from quickgrasp.pose import approach_frames, find_pose, max_backoff, plane_shifts, support_height
 from quickgrasp.quality import grip_load, residuals, stability_cost
 from quickgrasp.result import Cause, GraspPlan, Grasps, Status
 from quickgrasp.segment import Patches, soft_region_growing
@@ -424,10 +425,17 @@ def _search(
     toward = (cloud.com - mid) / max(cloud.radius, 1e-12)
     all_frames = approach_frames(line, up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir, toward=toward)
     all_shifts = None if plane is None else plane_shifts(spec, c_pts[:, :2], all_frames, config, plane)
+    # The candidates whose every approach the support plane blocks, known before any pose search.
+    plane_blocked = None if all_shifts is None else ~np.any(all_shifts <= max_backoff(spec), axis=1)
     tier_of: dict[int, int] = {}
 
     def attempt(o: int, strict: bool) -> None:
         """Pose search for candidate ``o``: on success, its tier goes to ``tier_of``."""
+        if plane_blocked is not None and plane_blocked[o]:  # find_pose's first answer
+            if strict:
+                rejections["support_plane"] += 1
+                blocked.add(o)  # the relaxed pass fails too
+            return
         allow = None
         if model == "pinch3" and strict:
             allow = _on_patch(c_pts[o][1], int(patches.labels[cands.point_index[idx[o], 1]]), spec, cloud, patches)
@@ -659,27 +667,67 @@ def predicted_loss(
     """
     sigmas = config.robustness_sigma * np.asarray((1.0,) if scales is None else scales, dtype=float)
     cos_cone = np.cos(np.arctan(config.friction))
-    flat = contacts.reshape(-1, 3)
+    flat = np.ascontiguousarray(contacts.reshape(-1, 3), dtype=np.float64)
     sizes, members = cloud.tree.query_ball_flat(flat, 2.5 * float(sigmas.max()))
-    owner = np.repeat(np.arange(len(flat)), sizes)
-    rel = cloud.points[members] - flat[owner]
-    d2 = row_dot(rel, rel)
     # Inward normals must lie within the cone around +line (finger 1) or -line (finger 2).
-    direction = np.repeat(np.stack([line, -line], axis=1).reshape(-1, 3), sizes, axis=0)
-    outside = row_dot(-cloud.normals[members], direction) < cos_cone
+    directions = np.ascontiguousarray(np.stack([line, -line], axis=1).reshape(-1, 3), dtype=np.float64)
+    # Each scale's neighbourhood is its own 2.5 s ball, as if searched at that radius.
+    limits = np.array([(2.5 * s) ** 2 for s in sigmas.tolist()])
+    sigma2 = np.array([s * s for s in sigmas.tolist()])
+    bad, total = _face_weights(cloud, flat, sizes, members, directions, cos_cone, limits, sigma2)
     width = np.linalg.norm(contacts[:, 1] - contacts[:, 0], axis=1)
     # A pinch's closing lines run from A to B and to C, half the spacing beside contact 2.
     width = np.sqrt(width * width + (0.5 * spacing) ** 2)
     losses = []
-    for s in sigmas.tolist():
-        # Each scale's neighbourhood is its own 2.5 s ball, as if searched at that radius.
-        weight = np.where(d2 <= (2.5 * s) ** 2, np.exp(-0.5 * d2 / (s * s)), 0.0)
-        bad = np.bincount(owner, weights=weight * outside, minlength=len(flat))
-        total = np.bincount(owner, weights=weight, minlength=len(flat))
-        face = (bad / np.maximum(total, 1e-300)).reshape(-1, 2)
+    for i, s in enumerate(sigmas.tolist()):
+        face = (bad[i] / np.maximum(total[i], 1e-300)).reshape(-1, 2)
         tilt = np.exp(-((config.friction * width) ** 2) / (4.0 * s * s))
         losses.append(1.0 - (1.0 - face[:, 0]) * (1.0 - face[:, 1]) * (1.0 - tilt))
     return losses[0] if scales is None else np.stack(losses)
+
+
+def _face_weights(
+    cloud: Cloud,
+    queries: np.ndarray,
+    sizes: np.ndarray,
+    members: np.ndarray,
+    directions: np.ndarray,
+    cos_cone: float,
+    limits: np.ndarray,
+    sigma2: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`predicted_loss`'s Gaussian-weighted sums per scale and query, (S, Q) each: of the
+    weights ``exp(-d2 / (2 sigma2))`` of the query's neighbours (``members``, ``sizes`` of them a
+    query, query after query) within ``limits`` (squared), and of those whose inward normal leaves
+    the cone about the query's direction. Compiled as ``face_weights`` when the package was built
+    with a compiler: the same arithmetic, the same bits where C's exp is NumPy's (this machine)."""
+    shape = (len(limits), len(queries))
+    if NATIVE is not None:
+        bad, total = np.empty(shape), np.empty(shape)
+        NATIVE.face_weights(
+            cloud.points,
+            cloud.normals,
+            queries,
+            sizes,
+            members,
+            directions,
+            float(cos_cone),
+            limits,
+            sigma2,
+            bad,
+            total,
+        )
+        return bad, total
+    owner = np.repeat(np.arange(len(queries)), sizes)
+    rel = cloud.points[members] - queries[owner]
+    d2 = row_dot(rel, rel)
+    outside = row_dot(-cloud.normals[members], np.repeat(directions, sizes, axis=0)) < cos_cone
+    bad, total = np.zeros(shape), np.zeros(shape)
+    for i, (limit, s2) in enumerate(zip(limits.tolist(), sigma2.tolist())):
+        weight = np.where(d2 <= limit, np.exp(-0.5 * d2 / s2), 0.0)
+        bad[i] = np.bincount(owner, weights=weight * outside, minlength=len(queries))
+        total[i] = np.bincount(owner, weights=weight, minlength=len(queries))
+    return bad, total
 
 
 def sees_fine_relief(cloud: Cloud, noise: float) -> bool:

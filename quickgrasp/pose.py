@@ -39,29 +39,36 @@ def gripper_boxes(gripper: GripperSpec, width: float, sweep_gap: float = 0.004) 
     axis x (finger 1, or the pinch's finger A, at -x); the pads are centred at z = 0 and the
     fingers run back toward the palm (-z), which sits behind them.
     """
-    inner, outer = (float(v) for v in _finger_span(gripper, width))
+    # In Python floats (the same IEEE operations as _finger_span's, so the same bits): the pose
+    # search builds these boxes for every candidate it tries, and NumPy on scalars costs 10x more.
+    w = float(width)
+    opening = gripper.max_opening
+    if gripper.preshape_clearance is not None:
+        opening = min(opening, w + gripper.preshape_clearance)
+    inner = 0.5 * max(opening, w + gripper.clearance)
+    outer = inner + gripper.finger_thickness
     hy = 0.5 * gripper.pad_width
     tip = 0.5 * gripper.pad_height
     back = -gripper.finger_length
-    palm = np.array(
-        [
-            [-0.5 * gripper.palm_width, -0.5 * gripper.palm_depth, back - gripper.palm_height],
-            [0.5 * gripper.palm_width, 0.5 * gripper.palm_depth, back],
-        ]
-    )
+    palm_back = back - gripper.palm_height
     # In a pinch, fingers B and C sit side by side along y on the +x side.
     hy2 = 0.5 * (gripper.pad_width + gripper.pinch_spacing)
-    left = np.array([[-outer, -hy, back], [-inner, hy, tip]])
-    right = np.array([[inner, -hy2, back], [outer, hy2, tip]])
-    boxes = [left, right, palm]
+    boxes = [
+        [[-outer, -hy, back], [-inner, hy, tip]],  # finger 1 (A)
+        [[inner, -hy2, back], [outer, hy2, tip]],  # finger 2 (B and C)
+        [
+            [-0.5 * gripper.palm_width, -0.5 * gripper.palm_depth, palm_back],
+            [0.5 * gripper.palm_width, 0.5 * gripper.palm_depth, back],
+        ],
+    ]
     # The pads sweep from the open position to the contacts while closing: anything in
     # that volume would be touched first. The sweep stops ``sweep_gap`` short of the
     # contact surface (curvature and noise around the contact are not obstacles).
-    near = 0.5 * width + sweep_gap
+    near = 0.5 * w + sweep_gap
     if inner > near:
-        boxes.append(np.array([[-inner, -hy, -0.5 * gripper.pad_height], [-near, hy, tip]]))
-        boxes.append(np.array([[near, -hy2, -0.5 * gripper.pad_height], [inner, hy2, tip]]))
-    return np.stack(boxes)
+        boxes.append([[-inner, -hy, -0.5 * gripper.pad_height], [-near, hy, tip]])
+        boxes.append([[near, -hy2, -0.5 * gripper.pad_height], [inner, hy2, tip]])
+    return np.array(boxes, dtype=np.float64)
 
 
 #: A contact stays at least this far from the fingertip [m], on the pad: for a low contact (a flat
@@ -279,6 +286,74 @@ def _palm_backoff(
     return (trial, s) if s >= 0 else (shifts, -1)
 
 
+def max_backoff(gripper: GripperSpec) -> float:
+    """How far the TCP may back off along the approach for the support plane [m]: the contact may
+    sit between the pad centre and TIP_MARGIN from the fingertip, so a low contact (a flat object
+    on a table) lets the TCP back off. An approach whose :func:`plane_shifts` exceeds it is blocked."""
+    return max(0.0, 0.5 * gripper.pad_height - TIP_MARGIN)
+
+
+def _slab_members(
+    points: np.ndarray,
+    index: np.ndarray | None,
+    origin: np.ndarray,
+    x: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    back: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The points each of :func:`find_pose`'s boxes may hold at some approach, box after box:
+    ``(members (M, 3), starts (B + 1,))``, box b's being ``members[starts[b]:starts[b + 1]]``,
+    relative to ``origin``, in the order of ``points[index]`` (all points when ``index`` is None).
+
+    x (the closing axis) is the same for every approach: a point can only be inside a box if it
+    lies in the box's x slab, and the approaches turn about x, so its distance from the x axis
+    must lie between the nearest and farthest points of the box's (y, z) rectangle, that rectangle
+    reaching ``back`` further toward -z (a back-off moves the points toward +z). Only their (y, z)
+    is then tested per approach (:func:`_first_free`). Compiled as ``slab_members`` when the
+    package was built with a compiler: the same bits.
+    """
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    lo, hi = np.ascontiguousarray(lo), np.ascontiguousarray(hi)
+    if NATIVE is not None:
+        n = len(points) if index is None else len(index)
+        out = np.empty((len(lo) * n, 3))
+        starts = np.empty(len(lo) + 1, dtype=np.int64)
+        used = NATIVE.slab_members(
+            points,
+            _NO_INDEX if index is None else index,
+            index is not None,
+            np.ascontiguousarray(origin, dtype=np.float64),
+            x,
+            lo,
+            hi,
+            float(back),
+            RADIAL_SLACK,
+            out,
+            starts,
+        )
+        return out[:used], starts
+    local = (points if index is None else points[index]) - origin
+    qx = row_dot(local, x)
+    off_axis = local - qx[:, None] * x
+    radial = np.sqrt(row_dot(off_axis, off_axis))
+    reach_lo = lo[:, 1:].copy()
+    reach_lo[:, 1] -= back
+    gap = np.maximum(0.0, np.maximum(reach_lo, -hi[:, 1:]))  # (B, 2): |y|, |z| nearest the axis
+    far = np.maximum(np.abs(reach_lo), np.abs(hi[:, 1:]))
+    r_min = np.sqrt(row_dot(gap, gap)) - RADIAL_SLACK
+    r_max = np.sqrt(row_dot(far, far)) + RADIAL_SLACK
+    inside = (
+        (qx > lo[:, None, 0]) & (qx < hi[:, None, 0]) & (radial >= r_min[:, None]) & (radial <= r_max[:, None])
+    )  # (B, P)
+    box_of, members = np.nonzero(inside)
+    starts = np.searchsorted(box_of, np.arange(len(lo) + 1)).astype(np.int64)
+    return np.ascontiguousarray(local[members]), starts
+
+
+_NO_INDEX = np.zeros(0, dtype=np.int64)
+
+
 def find_pose(
     cloud: Cloud,
     contacts: np.ndarray,
@@ -322,9 +397,7 @@ def find_pose(
     origin = 0.5 * (c1 + c2)
     if frames is None:
         frames = approach_frames(x, up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir)
-    # The contact may sit between the pad centre and TIP_MARGIN from the fingertip, so a low
-    # contact (a flat object on a table) lets the TCP back off along the approach.
-    max_shift = max(0.0, 0.5 * gripper.pad_height - TIP_MARGIN)
+    max_shift = max_backoff(gripper)
     # Support plane first, for all approaches at once (cheap; it settles most vertical
     # closings): the back-off each approach needs, or inf.
     if shifts is None:
@@ -342,10 +415,9 @@ def find_pose(
 
     boxes = gripper_boxes(gripper, width, sweep_gap=max(0.004, 1.5 * cloud.voxel))
     reach = _reach(gripper)
-    if float(np.linalg.norm(origin - cloud.com)) + cloud.radius <= reach:
-        local_pts = cloud.points - origin  # the whole cloud is within reach
-    else:
-        local_pts = cloud.points[np.asarray(cloud.tree.query_ball_point(origin, reach), dtype=np.int64)] - origin
+    index = None
+    if float(np.linalg.norm(origin - cloud.com)) + cloud.radius > reach:  # else the whole cloud is within reach
+        index = np.asarray(cloud.tree.query_ball_point(origin, reach), dtype=np.int64)
     # Shrink the boxes by half a voxel: points on the surface next to a pad are not collisions.
     shrink = 0.5 * cloud.voxel
     lo = boxes[:, 0] + shrink
@@ -359,26 +431,10 @@ def find_pose(
     # The fingers hang from the palm: no gap between their shrunk boxes where a surface (a lid
     # under the palm) could pass between the two.
     lo[:2, 2] = hi[2, 2]
-    # x (the closing axis) is the same for every approach: a point can only be inside a
-    # box if it lies in the box's x slab, and the approaches turn about x, so its distance
-    # from the x axis must lie between the nearest and farthest points of the box's (y, z)
-    # rectangle, that rectangle reaching max_shift further back (a back-off moves the points
-    # toward +z). Those are found once; only their (y, z) is tested per approach.
-    qx = local_pts @ x
-    off_axis = local_pts - qx[:, None] * x
-    radial = np.sqrt(row_dot(off_axis, off_axis))
-    reach_lo = lo[:, 1:].copy()
-    reach_lo[:, 1] -= max(max_shift, PALM_BACKOFF * gripper.pad_height)
-    gap = np.maximum(0.0, np.maximum(reach_lo, -hi[:, 1:]))  # (B, 2): |y|, |z| nearest the axis
-    far = np.maximum(np.abs(reach_lo), np.abs(hi[:, 1:]))
-    r_min = np.sqrt(np.sum(gap * gap, axis=1)) - RADIAL_SLACK
-    r_max = np.sqrt(np.sum(far * far, axis=1)) + RADIAL_SLACK
-    inside = (
-        (qx > lo[:, None, 0]) & (qx < hi[:, None, 0]) & (radial >= r_min[:, None]) & (radial <= r_max[:, None])
-    )  # (B, P)
-    box_of, members = np.nonzero(inside)
-    starts = np.searchsorted(box_of, np.arange(len(boxes) + 1)).astype(np.int64)
-    points, frames = np.ascontiguousarray(local_pts[members]), np.ascontiguousarray(frames)
+    points, starts = _slab_members(
+        cloud.points, index, origin, x, lo, hi, max(max_shift, PALM_BACKOFF * gripper.pad_height)
+    )
+    frames = np.ascontiguousarray(frames)
     s = _first_free(points, starts, lo, hi, frames, shifts, feasible)
     if s < 0:
         # Every approach is blocked: where only the palm touches (a can wider than twice the

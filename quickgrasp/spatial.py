@@ -44,6 +44,8 @@ PROBES = 32
 #: The cell of an unbounded k-NN query: this quantile of the probes' k-th neighbour
 #: distances. Smaller cells mean fewer candidates, and more queries that look again.
 KNN_QUANTILE = 0.9
+#: Rows of a k-NN answer :meth:`PointIndex.note_neighbour_distances` takes its quantiles from (about).
+QUANTILE_ROWS = 500
 #: Times an unsettled query looks again, in cells twice as large each time, before brute force.
 RETRIES = 2
 #: Grids of up to this many cells look their cells up in a table, larger ones by bisection.
@@ -203,7 +205,9 @@ class PointIndex:
         dist = np.asarray(dist, dtype=np.float64)
         if dist.ndim != 2 or len(dist) != self.n or dist.shape[1] < 2 or not np.all(np.isfinite(dist)):
             return
-        for k, d in enumerate(np.quantile(dist[:, 1:], KNN_QUANTILE, axis=0).tolist(), start=1):
+        # A quantile of every few points (about QUANTILE_ROWS of them) sizes a cell as well as all.
+        rows = dist[:: max(1, len(dist) // QUANTILE_ROWS), 1:]
+        for k, d in enumerate(np.quantile(rows, KNN_QUANTILE, axis=0).tolist(), start=1):
             self._knn_cell.setdefault(k, max(float(d), 1e-12))
 
     def _query_cell(self, k: int, bound: float) -> float:

@@ -1,7 +1,7 @@
 """Voxel grids: averaging (the one implementation of both packages: the mean point, and
 per-point values, per voxel), and the two morphology steps the planner's occupancy test
 needs (6-connected dilation and hole filling), in NumPy (``scipy.ndimage`` costs 0.4 s to
-import)."""
+import); hole filling is compiled (:mod:`quickgrasp.native`) where the build has it."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from quickgrasp.columns import bounds
+from quickgrasp.native import NATIVE
 
 __all__ = ["WORLD_GRID", "voxel_downsample", "dilate", "fill_holes"]
 
@@ -103,6 +104,11 @@ def fill_holes(mask: np.ndarray) -> np.ndarray:
     """
     mask = np.asarray(mask, dtype=bool)
     empty = ~mask
+    if NATIVE is not None and mask.ndim == 3 and mask.size:
+        # Compiled: a breadth-first flood fill from the border's empty cells (the same cells).
+        outside = np.empty(mask.shape, dtype=np.uint8)
+        NATIVE.outside_of(np.ascontiguousarray(empty).view(np.uint8), outside, *mask.shape)
+        return outside == 0
     outside = np.zeros_like(mask)
     for axis in range(mask.ndim):
         first: list[int | slice] = [slice(None)] * mask.ndim

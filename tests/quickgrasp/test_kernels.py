@@ -1,8 +1,8 @@
 """The planner's own kernels against SciPy, the reference they replace on the plan path:
 nearest-neighbour queries (compiled and NumPy paths identical, bit for bit), spanning
 forests with signs, NNLS, voxel morphology; and a plan that imports no SciPy at all. Also the
-gripper's compiled collision test against its NumPy twin, and the column-wise reductions against
-NumPy's axis forms."""
+gripper's compiled candidate points and collision test and the predicted loss's compiled sums
+against their NumPy twins, and the column-wise reductions against NumPy's axis forms."""
 
 from __future__ import annotations
 
@@ -218,7 +218,14 @@ def test_nnls_on_grasp_wrenches_matches_scipy_to_round_off():
         assert np.abs(rnorm - ref).max() < 1e-12
 
 
-def test_voxel_morphology_is_scipy_ndimage():
+@pytest.mark.parametrize("native", [True, False], ids=["compiled", "numpy"])
+def test_voxel_morphology_is_scipy_ndimage(native, monkeypatch):
+    """Dilation and hole filling (compiled: a flood fill from the border; NumPy: run sweeps) are
+    scipy.ndimage's, on random masks of 1 to 13 cells a side and on a closed and a pierced shell."""
+    from quickgrasp import voxel
+
+    if not native:
+        monkeypatch.setattr(voxel, "NATIVE", None)
     rng = np.random.default_rng(7)
     for _ in range(200):
         mask = rng.random(tuple(rng.integers(1, 14, 3))) < rng.uniform(0.1, 0.7)
@@ -470,3 +477,111 @@ def test_column_reductions_are_the_axis_forms(n):
     np.testing.assert_array_equal(bounds(cells)[0], cells.min(axis=0))
     assert bounds(cells)[1].dtype == cells.dtype
     np.testing.assert_array_equal(bounds(cells)[1], cells.max(axis=0))
+
+
+def test_slab_members_compiled_and_numpy_give_the_same_points(monkeypatch):
+    """The pose search's candidate points per box (quickgrasp.pose._slab_members): compiled and
+    NumPy give the same points, box after box, to the bit, with and without an index; and every
+    point a box holds at some approach about the closing axis is among its members."""
+    from quickgrasp import pose
+
+    rng = np.random.default_rng(11)
+    for t in range(100):
+        pts = rng.uniform(-0.08, 0.08, (int(rng.integers(1, 800)), 3))
+        index = None if t % 2 else np.sort(rng.choice(len(pts), int(rng.integers(0, len(pts) + 1)), replace=False))
+        origin = rng.uniform(-0.01, 0.01, 3)
+        x = rng.normal(size=3)
+        x /= np.linalg.norm(x)
+        nb = int(rng.integers(1, 6))
+        lo = rng.uniform(-0.06, 0.0, (nb, 3))
+        hi = lo + rng.uniform(0.005, 0.06, (nb, 3))
+        back = float(rng.uniform(0.0, 0.01))
+        members, starts = pose._slab_members(pts, index, origin, x, lo, hi, back)
+        with monkeypatch.context() as m:
+            m.setattr(pose, "NATIVE", None)
+            twin, twin_starts = pose._slab_members(pts, index, origin, x, lo, hi, back)
+        assert np.array_equal(starts, twin_starts) and np.array_equal(members, twin)
+        assert members.dtype == np.float64 and members.flags.c_contiguous
+        # Turn every point about x (a frame whose first column is x) and back off along z: any
+        # point strictly inside box b at some angle and back-off must be a member of box b.
+        local = (pts if index is None else pts[index]) - origin
+        y0 = np.cross(x, [1.0, 0.0, 0.0] if abs(x[0]) < 0.9 else [0.0, 1.0, 0.0])
+        y0 /= np.linalg.norm(y0)
+        z0 = np.cross(x, y0)
+        for b in range(nb):
+            mine = {tuple(p) for p in members[starts[b] : starts[b + 1]]}
+            for angle in np.linspace(0.0, 2.0 * np.pi, 24, endpoint=False):
+                y_ax = np.cos(angle) * y0 + np.sin(angle) * z0
+                z_ax = np.cross(x, y_ax)
+                for shift in (0.0, back):
+                    q = np.stack([local @ x, local @ y_ax, local @ z_ax + shift], axis=1)
+                    inside = np.all((q > lo[b] + 1e-12) & (q < hi[b] - 1e-12), axis=1)
+                    assert all(tuple(p) in mine for p in local[inside])
+
+
+def test_face_weights_compiled_and_numpy_give_the_same_bits(monkeypatch):
+    """The predicted loss's Gaussian sums (quickgrasp.planner._face_weights), compiled and NumPy:
+    the same bits, and equal to a direct sum over each query's neighbours."""
+    from quickgrasp import planner
+    from quickgrasp.cloud import prepare_cloud
+
+    rng = np.random.default_rng(12)
+    u = rng.normal(size=(4000, 3))
+    cloud = prepare_cloud(0.04 * u / np.linalg.norm(u, axis=1, keepdims=True))
+    queries = np.ascontiguousarray(cloud.points[rng.choice(len(cloud), 50)] + rng.normal(0, 0.002, (50, 3)))
+    d = rng.normal(size=(50, 3))
+    directions = np.ascontiguousarray(d / np.linalg.norm(d, axis=1, keepdims=True))
+    sizes, members = cloud.tree.query_ball_flat(queries, 0.02)
+    limits, sigma2 = np.array([0.01**2, 0.02**2]), np.array([0.004**2, 0.008**2])
+    bad, total = planner._face_weights(cloud, queries, sizes, members, directions, 0.89, limits, sigma2)
+    with monkeypatch.context() as m:
+        m.setattr(planner, "NATIVE", None)
+        twin_bad, twin_total = planner._face_weights(cloud, queries, sizes, members, directions, 0.89, limits, sigma2)
+    assert np.array_equal(bad, twin_bad) and np.array_equal(total, twin_total)
+    at = np.r_[0, np.cumsum(sizes)]
+    for q in range(len(queries)):
+        near = members[at[q] : at[q + 1]]
+        d2 = np.sum((cloud.points[near] - queries[q]) ** 2, axis=1)
+        out = -cloud.normals[near] @ directions[q] < 0.89
+        for s in range(2):
+            w = np.where(d2 <= limits[s], np.exp(-0.5 * d2 / sigma2[s]), 0.0)
+            assert total[s, q] == pytest.approx(w.sum(), rel=1e-12, abs=1e-300)
+            assert bad[s, q] == pytest.approx((w * out).sum(), rel=1e-12, abs=1e-300)
+    assert (bad > 0).any() and (bad < total).any()
+
+
+def test_compiled_kernels_refuse_inconsistent_arguments():
+    """The new kernels check what they index: a clear ValueError, never a read out of bounds."""
+    from quickgrasp import _native
+
+    pts = np.zeros((4, 3))
+    with pytest.raises(ValueError, match="point number out of range"):
+        _native.slab_members(
+            pts,
+            np.array([0, 9]),
+            True,
+            np.zeros(3),
+            np.array([1.0, 0, 0]),
+            np.zeros((1, 3)),
+            np.ones((1, 3)),
+            0.0,
+            1e-9,
+            np.empty((2, 3)),
+            np.empty(2, np.int64),
+        )
+    with pytest.raises(ValueError, match="add up"):
+        _native.face_weights(
+            pts,
+            pts.copy(),
+            np.zeros((1, 3)),
+            np.array([3]),
+            np.array([0, 1]),
+            np.zeros((1, 3)),
+            0.5,
+            np.ones(1),
+            np.ones(1),
+            np.empty((1, 1)),
+            np.empty((1, 1)),
+        )
+    with pytest.raises(ValueError, match="wrong size"):
+        _native.outside_of(np.zeros(5, np.uint8), np.empty(8, np.uint8), 2, 2, 2)
