@@ -110,7 +110,21 @@ static void cell_range(const Grid *g, int64_t key, int64_t *start, int64_t *coun
     *count = lo - a;
 }
 
-static double sq_dist(const Grid *g, int64_t pos, const double *q) {
+#if defined(__GNUC__)
+#define HOT_INLINE static inline __attribute__((always_inline))
+#else
+#define HOT_INLINE static inline
+#endif
+
+/* Squared distance of sorted point `pos` from q, summed axis by axis from zero. In 3-D written
+ * out ((d0 d0 + d1 d1) + d2 d2: the same bits, as 0 + d0 d0 is d0 d0), inlined: it runs for
+ * every candidate of every query. */
+HOT_INLINE double sq_dist(const Grid *g, int64_t pos, const double *q) {
+    if (g->dim == 3) {
+        const double *x = g->coords, *y = x + (g->n + 1), *z = y + (g->n + 1);
+        double d0 = x[pos] - q[0], d1 = y[pos] - q[1], d2 = z[pos] - q[2];
+        return (d0 * d0 + d1 * d1) + d2 * d2;
+    }
     double d2 = 0.0;
     for (int a = 0; a < g->dim; a++) {
         double d = g->coords[a * (g->n + 1) + pos] - q[a];
@@ -120,15 +134,8 @@ static double sq_dist(const Grid *g, int64_t pos, const double *q) {
 }
 
 /* The k nearest so far, nearest first (equal distances: the lower point number first), in
- * bd, bi; *filled of the k slots hold points, the rest (inf, n). */
-#if defined(__GNUC__)
-#define HOT_INLINE static inline __attribute__((always_inline))
-#else
-#define HOT_INLINE static inline
-#endif
-
-/* Called for every candidate of every query: inlined, so most (farther than the k-th) cost a
- * comparison. */
+ * bd, bi; *filled of the k slots hold points, the rest (inf, n). Called for every candidate of
+ * every query: inlined, so most (farther than the k-th) cost a comparison. */
 HOT_INLINE void offer(double *bd, int64_t *bi, int k, int *filled, double d2, int64_t id) {
     int j;
     if (*filled < k) {
