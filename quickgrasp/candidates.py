@@ -398,18 +398,24 @@ def _ray_pairs(
     """
     up = np.asarray(config.up)
     pts, nrm = cloud.points, cloud.normals
-    seed_list: list[int] = []
-    for p, members in enumerate(patches.members):
-        if level:
-            key = np.abs(nrm[members] @ up)
-        else:
-            key = np.linalg.norm(pts[members] - patches.centroids[p], axis=1)
-        best = int(np.lexsort((members, np.round(key, 12)))[0])
-        if not level or key[best] < np.sin(np.radians(LEVEL_TILT)):
-            seed_list.append(int(members[best]))
-    if not seed_list:
+    if not len(patches):
         return np.zeros((0, 2), np.int64)
-    seeds = np.asarray(seed_list, dtype=np.int64)
+    # Every patch's members at once, patch after patch: each patch's least key (ties: the lowest
+    # point number) is the first of its run in (patch, key, point) order.
+    members = np.concatenate(patches.members)
+    owner = np.repeat(np.arange(len(patches)), patches.sizes)
+    if level:
+        key = np.abs(nrm[members] @ up)
+    else:
+        key = np.linalg.norm(pts[members] - patches.centroids[owner], axis=1)
+    order = np.lexsort((members, np.round(key, 12), owner))
+    first = (np.cumsum(patches.sizes) - patches.sizes)[patches.sizes > 0]
+    best = order[first]  # each patch's seed, as a position in members
+    if level:
+        best = best[key[best] < np.sin(np.radians(LEVEL_TILT))]
+    if not len(best):
+        return np.zeros((0, 2), np.int64)
+    seeds = members[best].astype(np.int64)
     inward = -nrm[seeds]
     if level:
         inward = inward - (inward @ up)[:, None] * up

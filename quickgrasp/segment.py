@@ -239,7 +239,10 @@ def soft_region_growing(cloud: Cloud, config: PlannerConfig = PlannerConfig()) -
     else:
         idx = cloud.tree.query(pts, k=min(config.region_neighbors + 1, n))[1][:, 1:]
     # Pairwise normal test is independent of the region: vectorise it once.
-    cos_ok = np.sum(cloud.normals[:, None, :] * cloud.normals[idx], axis=2) >= math.cos(
+    # Column by column (row_dot's sum, the same bits as NumPy's over the short last axis): one
+    # (N, K) gather per axis instead of an (N, K, 3) one.
+    nx, ny, nz = (np.ascontiguousarray(cloud.normals[:, a]) for a in range(3))
+    cos_ok = (nx[:, None] * nx[idx] + ny[:, None] * ny[idx]) + nz[:, None] * nz[idx] >= math.cos(
         math.radians(config.angle_threshold)
     )
     noise, noise_curvature = surface_noise(cloud)
@@ -261,8 +264,9 @@ def soft_region_growing(cloud: Cloud, config: PlannerConfig = PlannerConfig()) -
     )
     sizes = np.bincount(region_of, minlength=count)
     by_region = np.argsort(region_of, kind="stable")  # each region's points, ascending
-    members_of = np.split(by_region, np.cumsum(sizes)[:-1])
-    kept = [members_of[r] for r in np.flatnonzero(sizes >= config.min_patch_points)]
+    first = np.cumsum(sizes) - sizes
+    big = np.flatnonzero(sizes >= config.min_patch_points)
+    kept = [by_region[a : a + m] for a, m in zip(first[big].tolist(), sizes[big].tolist())]
 
     labels = np.full(n, -1, dtype=np.int64)
     centroids, normals, residuals = [], [], []
