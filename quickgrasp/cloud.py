@@ -141,19 +141,32 @@ def outer_face(cloud: Cloud, index: np.ndarray, outward: np.ndarray) -> np.ndarr
     by = np.lexsort((d, contact))
     d, contact = d[by], contact[by]
     ends = np.searchsorted(contact, np.arange(len(index) + 1))
-    for m in range(len(index)):
-        dm = d[ends[m] : ends[m + 1]]
-        if len(dm) < 4:
-            continue
-        gaps = np.diff(dm)
-        # Layers, not stragglers: both sides of the gap hold at least a fifth of the points.
-        lo = max(1, len(dm) // 5)
-        inner = gaps[lo - 1 : len(dm) - lo]
-        if len(inner) == 0:
-            continue
-        cut = lo - 1 + int(np.argmax(inner))
-        if gaps[cut] >= max(LAYER_GAP, LAYER_GAP_RATIO * float(np.median(gaps))) and dm[cut + 1] > 0:
-            out[m] = float(dm[cut + 1 :].mean())
+    # Every contact's gaps between consecutive offsets at once (gap i lies between d[i] and d[i + 1],
+    # the j-th of its contact's n - 1).
+    n = np.diff(ends)
+    gaps = np.diff(d)
+    owner = contact[:-1]
+    j = np.arange(len(gaps)) - ends[owner]
+    own = (contact[1:] == owner) & (n[owner] >= 4)
+    # Layers, not stragglers: both sides of the gap hold at least a fifth of the points, so the
+    # cut is the widest of the gaps j = lo - 1 .. n - lo - 1 (the first of equal ones).
+    lo = np.maximum(1, n[owner] // 5)
+    inner = np.flatnonzero(own & (j >= lo - 1) & (j <= n[owner] - lo - 1))
+    if len(inner) == 0:
+        return out
+    by = inner[np.lexsort((j[inner], -gaps[inner], owner[inner]))]
+    first = np.r_[True, owner[by[1:]] != owner[by[:-1]]]
+    cut, who = by[first], owner[by[first]]
+    # Each such contact's median gap (of all its n - 1), as np.median: the middle one, or the
+    # mean of the two middle ones.
+    mine = np.flatnonzero(own)
+    ranked = mine[np.lexsort((gaps[mine], owner[mine]))]
+    start = np.searchsorted(owner[ranked], who)
+    count = n[who] - 1
+    median = 0.5 * (gaps[ranked[start + (count - 1) // 2]] + gaps[ranked[start + count // 2]])
+    layered = (gaps[cut] >= np.maximum(LAYER_GAP, LAYER_GAP_RATIO * median)) & (d[cut + 1] > 0)
+    for m, c in zip(who[layered].tolist(), cut[layered].tolist()):
+        out[m] = float(d[c + 1 : ends[m + 1]].mean())
     return out
 
 

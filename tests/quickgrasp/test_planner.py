@@ -344,6 +344,54 @@ def test_contacts_lie_on_the_outer_face_of_a_thin_wall():
     assert plan.grasps.widths[0] == pytest.approx(np.linalg.norm(np.diff(plan.grasps.contacts[0], axis=0)), abs=1e-9)
 
 
+def _outer_face_by_contact(cloud, index, outward):
+    """quickgrasp.cloud.outer_face's definition, one contact at a time (its former loop)."""
+    from quickgrasp.cloud import LAYER_GAP, LAYER_GAP_RATIO
+
+    out = np.zeros(len(index))
+    order, starts = cloud.raw_runs
+    reach = max(cloud.voxel, cloud.spacing)
+    for m, (i, normal) in enumerate(zip(index, outward)):
+        rows = np.concatenate([order[starts[c] : starts[c + 1]] for c in cloud.neighbors[i, :9]])
+        rel = cloud.raw_points[rows] - cloud.points[i]
+        d = rel @ normal
+        side = rel - d[:, None] * normal
+        dm = np.sort(d[(np.linalg.norm(side, axis=1) < reach) & (d > -reach)])
+        if len(dm) < 4:
+            continue
+        gaps = np.diff(dm)
+        lo = max(1, len(dm) // 5)
+        inner = gaps[lo - 1 : len(dm) - lo]
+        if len(inner) == 0:
+            continue
+        cut = lo - 1 + int(np.argmax(inner))
+        if gaps[cut] >= max(LAYER_GAP, LAYER_GAP_RATIO * float(np.median(gaps))) and dm[cut + 1] > 0:
+            out[m] = dm[cut + 1 :].mean()
+    return out
+
+
+def test_outer_face_of_every_contact_at_once_is_its_definition_contact_by_contact():
+    """The batched layer search gives each contact the offset its one-contact definition gives
+    (to round-off of the offsets along the normal), on a thin-walled cup (two layers almost
+    everywhere on the wall) and a box (one layer), and finds the cup's outer layers."""
+    from quickgrasp.cloud import outer_face
+    from quickgrasp.mesh import cup_mesh, sample_surface
+
+    for pts in (
+        sample_surface(cup_mesh(), 30000, np.random.default_rng(0))[0],
+        shapes.box((0.06, 0.05, 0.08), n=20000, rng=np.random.default_rng(1)).points,
+    ):
+        cloud = qg.prepare_cloud(pts)
+        index = np.arange(0, len(cloud), 3)
+        outward = cloud.normals[index]
+        got = outer_face(cloud, index, outward)
+        want = _outer_face_by_contact(cloud, index, outward)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    assert np.mean(got > 0) < 0.05 and np.mean(want > 0) < 0.05  # the box: one layer
+    cup = qg.prepare_cloud(sample_surface(cup_mesh(), 30000, np.random.default_rng(0))[0])
+    assert np.mean(outer_face(cup, np.arange(len(cup)), cup.normals) > 0.0002) > 0.2
+
+
 def test_approach_from_ranks_the_approaches_along_it_first():
     """A tall box cannot be grasped from above: of the side approaches to its best contacts, the
     one along ``approach_from`` comes first, and reversing the hint reverses the approach (same
