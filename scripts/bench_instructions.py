@@ -22,6 +22,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from tqdm import tqdm
+
 from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK
 from quickgrasp.ycb import ycb_objects, ycb_root
 
@@ -96,9 +98,11 @@ def main(argv: list[str] | None = None) -> int:
         )
         return EXIT_BAD_INPUT
     child = [str(root), "", str(args.points), ",".join(args.objects), ",".join(args.grippers)]
-    print(f"counting instructions of {len(args.objects) * len(args.grippers)} plans under callgrind ...", flush=True)
-    total = _instructions([child[0], "plan", *child[2:]])
-    base = _instructions([child[0], "none", *child[2:]])
+    counts = {}
+    runs = tqdm(("plan", "none"), desc=f"callgrind ({len(args.objects) * len(args.grippers)} plans, then none)")
+    for mode in runs:
+        counts[mode] = _instructions([child[0], mode, *child[2:]])
+    total, base = counts["plan"], counts["none"]
     plans = len(args.objects) * len(args.grippers)
     per_plan = (total - base) / plans
     print(f"{'objects':<60} {'plans':>5} {'M instructions a plan':>22}")
