@@ -1184,6 +1184,10 @@ static PyObject *outside_of(PyObject *self, PyObject *const *args, Py_ssize_t na
         PyErr_SetString(PyExc_ValueError, "outside_of: every axis needs a cell");
         goto done;
     }
+    if (ny > PY_SSIZE_T_MAX / nz || nx > PY_SSIZE_T_MAX / (ny * nz)) {
+        PyErr_SetString(PyExc_ValueError, "outside_of: too many cells");
+        goto done;
+    }
     int64_t n = nx * ny * nz;
     if (get(args[0], &bufs[0], 1, n, 0, "empty") < 0) goto done;
     if (get(args[1], &bufs[1], 1, n, 1, "outside_out") < 0) goto done;
@@ -1280,6 +1284,16 @@ static PyObject *slab_members(PyObject *self, PyObject *const *args, Py_ssize_t 
     double *out = bufs[9].view.buf;
     int64_t *starts = bufs[10].view.buf;
     if (use_index && all_within(index, m, 0, n, "slab_members: point number out of range") < 0) goto done;
+    if (!isfinite(back) || !isfinite(slack)) {
+        PyErr_SetString(PyExc_ValueError, "slab_members: back and slack must be finite");
+        goto done;
+    }
+    for (Py_ssize_t i = 0; i < 3 * nb; i++) {
+        if (!isfinite(lo[i]) || !isfinite(hi[i])) {
+            PyErr_SetString(PyExc_ValueError, "slab_members: the boxes must be finite");
+            goto done;
+        }
+    }
     for (Py_ssize_t b = 0; b < nb; b++) {
         /* |y| and |z| nearest the axis (0 where the rectangle spans it) and farthest from it */
         double ylo = lo[3 * b + 1], zlo = lo[3 * b + 2] - back, yhi = hi[3 * b + 1], zhi = hi[3 * b + 2];
@@ -1354,8 +1368,8 @@ static PyObject *face_weights(PyObject *self, PyObject *const *args, Py_ssize_t 
     double *bad = bufs[9].view.buf, *total = bufs[10].view.buf;
     int64_t sum = 0;
     for (Py_ssize_t q = 0; q < nq; q++) {
-        if (counts[q] < 0) {
-            PyErr_SetString(PyExc_ValueError, "face_weights: negative count");
+        if (counts[q] < 0 || counts[q] > nm - sum) {
+            PyErr_SetString(PyExc_ValueError, "face_weights: the counts must add up to the members");
             goto done;
         }
         sum += counts[q];

@@ -405,7 +405,7 @@ def _ray_pairs(
     members = np.concatenate(patches.members)
     owner = np.repeat(np.arange(len(patches)), patches.sizes)
     if level:
-        key = np.abs(nrm[members] @ up)
+        key = np.abs(row_dot(nrm[members], up))  # row by row, however many rows
     else:
         key = np.linalg.norm(pts[members] - patches.centroids[owner], axis=1)
     order = np.lexsort((members, np.round(key, 12), owner))

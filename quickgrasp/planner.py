@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import functools
 import logging
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -686,6 +688,14 @@ def predicted_loss(
     return losses[0] if scales is None else np.stack(losses)
 
 
+@functools.cache
+def _c_exp_is_numpys() -> bool:
+    """Whether the C library's exp (Python's ``math.exp``, the compiled kernels' ``exp``) gives
+    NumPy's bits on a probe of the arguments :func:`predicted_loss` takes (0 down to -3.2)."""
+    probe = -np.linspace(0.0, 3.2, 4001)
+    return bool(np.array_equal(np.exp(probe), np.array([math.exp(v) for v in probe.tolist()])))
+
+
 def _face_weights(
     cloud: Cloud,
     queries: np.ndarray,
@@ -700,13 +710,14 @@ def _face_weights(
     weights ``exp(-d2 / (2 sigma2))`` of the query's neighbours (``members``, ``sizes`` of them a
     query, query after query) within ``limits`` (squared), and of those whose inward normal leaves
     the cone about the query's direction. Compiled as ``face_weights`` when the package was built
-    with a compiler: the same arithmetic, the same bits where C's exp is NumPy's (this machine)."""
+    with a compiler: the same arithmetic, and the same bits, as it runs only where C's exp is
+    NumPy's (:func:`_c_exp_is_numpys`; NumPy has its own exp for AVX-512 machines)."""
     shape = (len(limits), len(queries))
-    if NATIVE is not None:
+    if NATIVE is not None and _c_exp_is_numpys():
         bad, total = np.empty(shape), np.empty(shape)
         NATIVE.face_weights(
-            cloud.points,
-            cloud.normals,
+            np.ascontiguousarray(cloud.points, dtype=np.float64),
+            np.ascontiguousarray(cloud.normals, dtype=np.float64),
             queries,
             sizes,
             members,

@@ -311,7 +311,10 @@ def _slab_members(
     must lie between the nearest and farthest points of the box's (y, z) rectangle, that rectangle
     reaching ``back`` further toward -z (a back-off moves the points toward +z). Only their (y, z)
     is then tested per approach (:func:`_first_free`). Compiled as ``slab_members`` when the
-    package was built with a compiler: the same bits.
+    package was built with a compiler: the same bits. (Both sum the projection on x left to right;
+    the matrix product it replaced went through BLAS, which may fuse multiply and add, so a point
+    within a rounding error of a slab face may fall the other way: no plan of the YCB objects
+    changed.)
     """
     x = np.ascontiguousarray(x, dtype=np.float64)
     lo, hi = np.ascontiguousarray(lo), np.ascontiguousarray(hi)
@@ -320,7 +323,7 @@ def _slab_members(
         out = np.empty((len(lo) * n, 3))
         starts = np.empty(len(lo) + 1, dtype=np.int64)
         used = NATIVE.slab_members(
-            points,
+            np.ascontiguousarray(points, dtype=np.float64),
             _NO_INDEX if index is None else index,
             index is not None,
             np.ascontiguousarray(origin, dtype=np.float64),

@@ -24,7 +24,9 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from quickgrasp.errors import ConfigError
 from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK
+from quickgrasp.gripper import get_gripper
 from quickgrasp.ycb import ycb_objects, ycb_root
 
 DEFAULT_OBJECTS = ("016_pear", "006_mustard_bottle", "011_banana", "037_scissors")
@@ -78,8 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--ycb", type=Path, default=None, help="YCB folder (default $QUICKGRASP_YCB or ../shared/ycb)")
     parser.add_argument("--out", type=Path, default=Path("out/bench"), help="output folder")
-    parser.add_argument("--objects", nargs="*", default=list(DEFAULT_OBJECTS))
-    parser.add_argument("--grippers", nargs="*", default=["2f85", "3f-pinch"])
+    parser.add_argument("--objects", nargs="+", default=list(DEFAULT_OBJECTS))
+    parser.add_argument("--grippers", nargs="+", default=["2f85", "3f-pinch"])
     parser.add_argument("--points", type=int, default=30000, help="surface samples per cloud (seed 0)")
     args = parser.parse_args(argv)
     if shutil.which("valgrind") is None:
@@ -96,6 +98,15 @@ def main(argv: list[str] | None = None) -> int:
             "run scripts/fetch_ycb.py or set QUICKGRASP_YCB",
             file=sys.stderr,
         )
+        return EXIT_BAD_INPUT
+    try:
+        for g in args.grippers:
+            get_gripper(g)
+    except ConfigError as exc:
+        print(f"bench_instructions: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.points < 100:
+        print("bench_instructions: error: --points must be at least 100", file=sys.stderr)
         return EXIT_BAD_INPUT
     child = [str(root), "", str(args.points), ",".join(args.objects), ",".join(args.grippers)]
     counts = {}

@@ -551,7 +551,8 @@ def test_face_weights_compiled_and_numpy_give_the_same_bits(monkeypatch):
 
 
 def test_compiled_kernels_refuse_inconsistent_arguments():
-    """The new kernels check what they index: a clear ValueError, never a read out of bounds."""
+    """The new kernels check what they are given before they index with it: a clear ValueError for
+    inconsistent sizes, counts or cell numbers that overflow, and non-finite boxes."""
     from quickgrasp import _native
 
     pts = np.zeros((4, 3))
@@ -583,5 +584,35 @@ def test_compiled_kernels_refuse_inconsistent_arguments():
             np.empty((1, 1)),
             np.empty((1, 1)),
         )
+    with pytest.raises(ValueError, match="add up"):  # counts whose sum wraps around int64
+        _native.face_weights(
+            pts,
+            pts.copy(),
+            np.zeros((4, 3)),
+            np.full(4, 2**62),
+            np.zeros(0, np.int64),
+            np.zeros((4, 3)),
+            0.5,
+            np.ones(1),
+            np.ones(1),
+            np.empty((1, 4)),
+            np.empty((1, 4)),
+        )
     with pytest.raises(ValueError, match="wrong size"):
         _native.outside_of(np.zeros(5, np.uint8), np.empty(8, np.uint8), 2, 2, 2)
+    with pytest.raises(ValueError, match="too many cells"):  # a cell count that overflows
+        _native.outside_of(np.zeros(1, np.uint8), np.empty(1, np.uint8), 2**32, 2**32, 1)
+    with pytest.raises(ValueError, match="finite"):
+        _native.slab_members(
+            pts,
+            np.zeros(0, np.int64),
+            False,
+            np.zeros(3),
+            np.array([1.0, 0, 0]),
+            np.full((1, 3), np.nan),
+            np.ones((1, 3)),
+            0.0,
+            1e-9,
+            np.empty((4, 3)),
+            np.empty(2, np.int64),
+        )

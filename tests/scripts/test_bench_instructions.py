@@ -18,7 +18,9 @@ from quickgrasp.ycb import ycb_objects, ycb_root
 REPO = Path(__file__).resolve().parents[2]
 OBJECT = "061_foam_brick"
 
-needs_ycb = pytest.mark.skipif(OBJECT not in ycb_objects(), reason="YCB meshes not found (set QUICKGRASP_YCB)")
+needs_ycb = pytest.mark.skipif(
+    not {OBJECT, "056_tennis_ball"} <= set(ycb_objects()), reason="YCB meshes not found (set QUICKGRASP_YCB)"
+)
 
 
 def _script():
@@ -37,17 +39,20 @@ def test_without_valgrind_the_error_says_what_to_install(monkeypatch, capsys):
 
 @needs_ycb
 def test_the_child_plans_each_object_with_each_gripper():
-    """Run as the script runs it (without valgrind): both modes exit 0, and only "plan" plans."""
+    """Run as the script runs it (without valgrind), counting the planner's calls: "plan" plans each
+    object with each gripper, "none" loads and samples them without a plan."""
     script = _script()
-    for mode, planned in (("plan", True), ("none", False)):
-        code = script.CHILD + "\nprint('planned' if mode == 'plan' else 'prepared')"
+    count = "import quickgrasp.planner as _p\n_plan, _calls = _p.plan, []\n"
+    count += "def _counted(*a, **k):\n    _calls.append(1)\n    return _plan(*a, **k)\n_p.plan = _counted\n"
+    child = count + script.CHILD + "\nprint(len(_calls))"
+    for mode, plans in (("plan", 4), ("none", 0)):
         out = subprocess.run(
-            [sys.executable, "-c", code, str(ycb_root()), mode, "3000", OBJECT, "2f85"],
+            [sys.executable, "-c", child, str(ycb_root()), mode, "3000", f"{OBJECT},056_tennis_ball", "2f85,3f-pinch"],
             capture_output=True,
             text=True,
             check=True,
         )
-        assert out.stdout.strip() == ("planned" if planned else "prepared")
+        assert out.stdout.strip() == str(plans)
 
 
 @pytest.mark.slow
