@@ -25,7 +25,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from quickgrasp.errors import ConfigError
-from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK
+from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_OK
 from quickgrasp.gripper import get_gripper
 from quickgrasp.ycb import ycb_objects, ycb_root
 
@@ -54,9 +54,13 @@ if mode == "plan":
 
 def _instructions(args: list[str]) -> int:
     """Instructions callgrind counted for ``python -c CHILD args`` (its 'I refs' line)."""
+    # Without address-space randomisation where setarch can turn it off: NumPy's loops take
+    # different paths for differently aligned arrays, which moves the count by up to 2 % a plan.
+    fixed = ["setarch", "-R"] if shutil.which("setarch") else []
     with tempfile.TemporaryDirectory() as tmp:
         out = subprocess.run(
             [
+                *fixed,
                 "valgrind",
                 "--tool=callgrind",
                 f"--callgrind-out-file={Path(tmp) / 'cg.out'}",
@@ -112,7 +116,11 @@ def main(argv: list[str] | None = None) -> int:
     counts = {}
     runs = tqdm(("plan", "none"), desc=f"callgrind ({len(args.objects) * len(args.grippers)} plans, then none)")
     for mode in runs:
-        counts[mode] = _instructions([child[0], mode, *child[2:]])
+        try:
+            counts[mode] = _instructions([child[0], mode, *child[2:]])
+        except RuntimeError as exc:
+            print(f"bench_instructions: error: {exc}", file=sys.stderr)
+            return EXIT_FAILURE
     total, base = counts["plan"], counts["none"]
     plans = len(args.objects) * len(args.grippers)
     per_plan = (total - base) / plans

@@ -59,7 +59,8 @@ def test_the_child_plans_each_object_with_each_gripper():
 @needs_ycb
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
 def test_instruction_counts_repeat(tmp_path):
-    """Two counts of the same plans agree to 0.1 % (wall times on this host differ by 20 %)."""
+    """Two counts of the same plan agree to 1 % (measured: 0.4 % for this one small plan, the
+    arrays' alignment moving NumPy's loops; wall times on this host differ by 20 %)."""
     script = _script()
     counts = []
     for run in range(2):
@@ -67,4 +68,4 @@ def test_instruction_counts_repeat(tmp_path):
         assert script.main(["--objects", OBJECT, "--grippers", "2f85", "--points", "3000", "--out", str(out)]) == 0
         counts.append(json.loads((out / "bench_instructions.json").read_text())["instructions_per_plan"])
     assert counts[0] > 1e6
-    assert abs(counts[0] - counts[1]) <= 1e-3 * counts[0]
+    assert abs(counts[0] - counts[1]) <= 1e-2 * counts[0]
