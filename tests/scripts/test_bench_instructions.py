@@ -39,33 +39,47 @@ def test_without_valgrind_the_error_says_what_to_install(monkeypatch, capsys):
 
 @needs_ycb
 def test_the_child_plans_each_object_with_each_gripper():
-    """Run as the script runs it (without valgrind), counting the planner's calls: "plan" plans each
-    object with each gripper, "none" loads and samples them without a plan."""
+    """Run as the script runs it, without valgrind ("uncounted": no callgrind_control), counting
+    the planner's calls: each object with each gripper, once, in that order."""
     script = _script()
     count = "import quickgrasp.planner as _p\n_plan, _calls = _p.plan, []\n"
-    count += "def _counted(*a, **k):\n    _calls.append(1)\n    return _plan(*a, **k)\n_p.plan = _counted\n"
-    child = count + script.CHILD + "\nprint(len(_calls))"
-    for mode, plans in (("plan", 4), ("none", 0)):
-        out = subprocess.run(
-            [sys.executable, "-c", child, str(ycb_root()), mode, "3000", f"{OBJECT},056_tennis_ball", "2f85,3f-pinch"],
-            capture_output=True,
-            text=True,
-            check=True,
-        )
-        assert out.stdout.strip() == str(plans)
+    count += "def _counted(*a, **k):\n    _calls.append(k['gripper'])\n    return _plan(*a, **k)\n_p.plan = _counted\n"
+    child = count + script.CHILD + "\nprint(_calls)"
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            child,
+            str(ycb_root()),
+            "3000",
+            f"{OBJECT},056_tennis_ball",
+            "2f85,3f-pinch",
+            "uncounted",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    lines = out.stdout.strip().splitlines()
+    assert lines[:4] == [f"{OBJECT} 2f85", "056_tennis_ball 2f85", f"{OBJECT} 3f-pinch", "056_tennis_ball 3f-pinch"]
+    assert lines[4] == "['2f85', '2f85', '3f-pinch', '3f-pinch']"
 
 
 @pytest.mark.slow
 @needs_ycb
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
 def test_instruction_counts_repeat(tmp_path):
-    """Two counts of the same plan agree to 1 % (measured: 0.4 % for this one small plan, the
-    arrays' alignment moving NumPy's loops; wall times on this host differ by 20 %)."""
+    """Two counts of the same plans agree to 0.1 % (measured: 0.01 %, counting only inside plan();
+    wall times on this host differ by 20 %), and a pinch plan is counted apart from a 2F-85 one."""
     script = _script()
     counts = []
     for run in range(2):
         out = tmp_path / str(run)
-        assert script.main(["--objects", OBJECT, "--grippers", "2f85", "--points", "3000", "--out", str(out)]) == 0
-        counts.append(json.loads((out / "bench_instructions.json").read_text())["instructions_per_plan"])
-    assert counts[0] > 1e6
-    assert abs(counts[0] - counts[1]) <= 1e-2 * counts[0]
+        argv = ["--objects", OBJECT, "--grippers", "2f85", "3f-pinch", "--points", "3000", "--out", str(out)]
+        assert script.main(argv) == 0
+        record = json.loads((out / "bench_instructions.json").read_text())
+        counts.append({p["gripper"]: p["instructions"] for p in record["plans"]})
+    for g in ("2f85", "3f-pinch"):
+        assert counts[0][g] > 1e7
+        assert abs(counts[0][g] - counts[1][g]) <= 1e-3 * counts[0][g]
+    assert counts[0]["2f85"] != counts[0]["3f-pinch"]
