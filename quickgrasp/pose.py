@@ -317,14 +317,14 @@ def _slab_members(
     changed.)
     """
     x = np.ascontiguousarray(x, dtype=np.float64)
-    lo, hi = np.ascontiguousarray(lo), np.ascontiguousarray(hi)
+    lo, hi = np.ascontiguousarray(lo, dtype=np.float64), np.ascontiguousarray(hi, dtype=np.float64)
     if NATIVE is not None:
         n = len(points) if index is None else len(index)
         out = np.empty((len(lo) * n, 3))
         starts = np.empty(len(lo) + 1, dtype=np.int64)
         used = NATIVE.slab_members(
             np.ascontiguousarray(points, dtype=np.float64),
-            _NO_INDEX if index is None else index,
+            _NO_INDEX if index is None else np.ascontiguousarray(index, dtype=np.int64),
             index is not None,
             np.ascontiguousarray(origin, dtype=np.float64),
             x,
