@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -17,15 +18,23 @@ from quickgrasp.native import NATIVE
 __all__ = ["gripper_boxes", "approach_frames", "plane_shifts", "find_pose", "support_height"]
 
 
-def _finger_span(gripper: GripperSpec, width: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+def _finger_span(gripper: GripperSpec, width: Any) -> tuple[Any, Any]:
     """Inner and outer faces of the fingers along x, ``|x|`` [m], pre-closed for contacts ``width``
-    apart (scalar or array): to ``width + preshape_clearance`` (``max_opening`` when that is None),
-    at least ``width + clearance``."""
-    w = np.asarray(width, dtype=float)
-    opening = np.full(w.shape, gripper.max_opening)
+    apart: to ``width + preshape_clearance`` (``max_opening`` when that is None), at least
+    ``width + clearance``. A Python float gives floats (the pose search asks once per candidate it
+    tries, where NumPy on scalars costs ten times more), an array arrays: the same IEEE operations,
+    so the same bits."""
+    w: Any
+    least: Callable[[Any, Any], Any]
+    most: Callable[[Any, Any], Any]
+    if isinstance(width, float):
+        w, least, most = width, min, max
+    else:
+        w, least, most = np.asarray(width, dtype=float), np.minimum, np.maximum
+    opening = gripper.max_opening
     if gripper.preshape_clearance is not None:
-        opening = np.minimum(opening, w + gripper.preshape_clearance)
-    inner = 0.5 * np.maximum(opening, w + gripper.clearance)
+        opening = least(opening, w + gripper.preshape_clearance)
+    inner = 0.5 * most(opening, w + gripper.clearance)
     return inner, inner + gripper.finger_thickness
 
 
@@ -39,14 +48,9 @@ def gripper_boxes(gripper: GripperSpec, width: float, sweep_gap: float = 0.004) 
     axis x (finger 1, or the pinch's finger A, at -x); the pads are centred at z = 0 and the
     fingers run back toward the palm (-z), which sits behind them.
     """
-    # In Python floats (the same IEEE operations as _finger_span's, so the same bits): the pose
-    # search builds these boxes for every candidate it tries, and NumPy on scalars costs 10x more.
+    # In Python floats: the pose search builds these boxes for every candidate it tries.
     w = float(width)
-    opening = gripper.max_opening
-    if gripper.preshape_clearance is not None:
-        opening = min(opening, w + gripper.preshape_clearance)
-    inner = 0.5 * max(opening, w + gripper.clearance)
-    outer = inner + gripper.finger_thickness
+    inner, outer = _finger_span(gripper, w)
     hy = 0.5 * gripper.pad_width
     tip = 0.5 * gripper.pad_height
     back = -gripper.finger_length
