@@ -62,6 +62,8 @@ __all__ = [
     "gripper_contacts",
     "contact_spread",
     "midpoint_spread",
+    "CeilingCell",
+    "ceiling_cells",
     "ceiling_summary",
     "Table1Result",
     "tables_to_json",
@@ -100,6 +102,8 @@ SIGMAS_REL = (0.02, 0.05, 0.1)
 RESAMPLE_NOISE_M = 0.001
 #: The issue's stability bound on the top grasp's midpoint spread [m].
 RESAMPLE_SPREAD_M = 0.010
+#: The resampling table's settings: floating clouds, on a table, on a table with depth noise.
+RESAMPLE_SETTINGS = ("floating", "table", "noisy")
 
 
 @dataclass(frozen=True)
@@ -554,30 +558,69 @@ def run_table1(
     )
 
 
-def ceiling_summary(
+@dataclass(frozen=True)
+class CeilingCell:
+    """One cell of the main table (object x σ in mm) against the best achievable.
+
+    Attributes:
+        object_id, name: the object. sigma_mm: the cell's σ [mm].
+        ours: ours' robust FC (None: no grasp); best: the best achievable's; sampler: the
+            sampler's mean over its seeds (None: it found nothing).
+        counted: best >= the summary's floor; short: counted and ours (no grasp: 0) < target x best.
+    """
+
+    object_id: str
+    name: str
+    sigma_mm: float
+    ours: float | None
+    best: float
+    sampler: float | None
+    counted: bool
+    short: bool
+
+
+def ceiling_cells(
     result: Table1Result, *, variant: str | None = None, floor: float = 0.3, target: float = 0.9
-) -> CeilingSummary:
-    """Ours against the best achievable, over the cells (object x σ in mm) where the best is
-    at least ``floor``: how many reach ``target`` x best, and the mean ratio (no grasp = 0)."""
+) -> list[CeilingCell]:
+    """The main table's cells of every object with a best-achievable estimate, object after object,
+    σ after σ: what :func:`ceiling_summary` counts and the Table I picture draws."""
     variant = variant or result.setup.headline
-    ratios, short = [], []
+    cells = []
     for r in result.objects:
         best = r.best_achievable.mm if r.best_achievable is not None else None
         if not best:
             continue
         ours = r.ours[variant].mm["robust_fc"]
+        sampler = r.baseline.mm["robust_fc"]
         for i, b in enumerate(best):
-            if b < floor:
-                continue
-            o = 0.0 if ours is None else ours[i]
-            ratios.append(min(o / b, 1.0))
-            if o < target * b:
-                short.append(f"{r.object_id}@{result.setup.sigmas_mm[i]:g}mm")
+            o = None if ours is None else ours[i]
+            cells.append(
+                CeilingCell(
+                    object_id=r.object_id,
+                    name=r.name,
+                    sigma_mm=result.setup.sigmas_mm[i],
+                    ours=o,
+                    best=b,
+                    sampler=None if sampler is None else sampler[i],
+                    counted=b >= floor,
+                    short=b >= floor and (0.0 if o is None else o) < target * b,
+                )
+            )
+    return cells
+
+
+def ceiling_summary(
+    result: Table1Result, *, variant: str | None = None, floor: float = 0.3, target: float = 0.9
+) -> CeilingSummary:
+    """Ours against the best achievable, over the cells (object x σ in mm) where the best is
+    at least ``floor``: how many reach ``target`` x best, and the mean ratio (no grasp = 0)."""
+    cells = [c for c in ceiling_cells(result, variant=variant, floor=floor, target=target) if c.counted]
+    ratios = [min((0.0 if c.ours is None else c.ours) / c.best, 1.0) for c in cells]
     return CeilingSummary(
         cells=len(ratios),
-        at_target=len(ratios) - len(short),
+        at_target=sum(not c.short for c in cells),
         mean_ratio=float(np.mean(ratios)) if ratios else None,
-        short=tuple(short),
+        short=tuple(f"{c.object_id}@{c.sigma_mm:g}mm" for c in cells if c.short),
         floor=floor,
         target=target,
     )
@@ -627,19 +670,30 @@ def _spreads(e: ResampleCount) -> str:
     return plain if e.symmetric_spread_m is None else f"{plain} / {e.symmetric_spread_m * 1000:.1f}"
 
 
+def resample_within(rows: Sequence[ObjectRow], label: str) -> tuple[int, int, int]:
+    """Of the objects with a grasp on some resample in setting ``label`` ("floating", "table" or
+    "noisy"): how many (``entries``), how many with a grasp on every sample (``every``) and how
+    many of those with the top grasps within 10 mm up to symmetry (``within``), in that order."""
+    entries = [getattr(r.resampled, label) for r in rows if r.resampled is not None]
+    entries = [e for e in entries if e is not None and e.found]
+    every = [e for e in entries if e.found == e.runs]
+    within = sum(1 for e in every if (x := resample_spread(e)) is not None and x <= RESAMPLE_SPREAD_M)
+    return len(entries), len(every), within
+
+
+def resample_spread(entry: ResampleCount) -> float | None:
+    """The spread a resampling is judged by [m]: up to the object's symmetry where measured."""
+    return entry.symmetric_spread_m if entry.symmetric_spread_m is not None else entry.spread_m
+
+
 def _within_sentence(rows: Sequence[ObjectRow]) -> str:
     """How many objects get a grasp on every resample with the top grasps within 10 mm (up to
     symmetry), per setting."""
     parts = []
-    for label in ("floating", "table", "noisy"):
-        entries = [getattr(r.resampled, label) for r in rows if r.resampled is not None]
-        entries = [e for e in entries if e is not None and e.found]
-        if not entries:
-            continue
-        every = [e for e in entries if e.found == e.runs]
-        spread = [e.symmetric_spread_m if e.symmetric_spread_m is not None else e.spread_m for e in every]
-        within = sum(1 for x in spread if x is not None and x <= RESAMPLE_SPREAD_M)
-        parts.append(f"{label} {len(every)}/{len(entries)} with a grasp on every sample, {within} of them within 10 mm")
+    for label in RESAMPLE_SETTINGS:
+        entries, every, within = resample_within(rows, label)
+        if entries:
+            parts.append(f"{label} {every}/{entries} with a grasp on every sample, {within} of them within 10 mm")
     return ("Of the objects with a grasp on some sample: " + "; ".join(parts) + ".") if parts else ""
 
 

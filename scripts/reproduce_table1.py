@@ -7,7 +7,10 @@ Usage:
     python scripts/reproduce_table1.py --out results/table1 --from-json results/table1/table1.json
 
 Writes DIR/table1.md (the paper's layout, the paper's numbers beside ours, the stress table,
-timing and repeatability; one section per gripper) and DIR/table1.json (every number).
+timing and repeatability; one section per gripper), DIR/table1.json (every number) and, with
+Matplotlib (the `viz` extra), the pictures the markdown shows: DIR/table1.png (ours against the
+best achievable grasp per object and σ), DIR/table1_stability.png (the top grasp's spread
+under resampling) and DIR/table1_grasps_GRIPPER.png (where the grasps are on each object).
 """
 
 from __future__ import annotations
@@ -18,10 +21,13 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from quickgrasp.baselines import GPDSamplerConfig
 from quickgrasp.config import CONTACT_MODELS, COSTS, PlannerConfig
 from quickgrasp.errors import QuickGraspError
 from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK
+from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path
 from quickgrasp.table1 import (
     PAPER_TABLE1,
     SIGMAS_MM,
@@ -34,6 +40,10 @@ from quickgrasp.table1 import (
     tables_from_json,
     tables_to_json,
 )
+from quickgrasp.ycb import ycb_objects, ycb_root
+
+#: Surface samples each grasp tile draws.
+GRASP_TILE_POINTS = 6000
 
 
 @dataclass(frozen=True)
@@ -61,7 +71,9 @@ class Args:
 def parse_args(argv: list[str] | None = None) -> Args:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ycb", type=Path, default=None, help="YCB folder (default: QUICKGRASP_YCB or ../shared/ycb)")
-    parser.add_argument("--out", type=Path, required=True, help="output folder for table1.md and table1.json")
+    parser.add_argument(
+        "--out", type=Path, required=True, help="output folder for table1.md, table1.json and the pictures"
+    )
     parser.add_argument(
         "--objects", nargs="+", default=None, help=f"YCB ids (default: the paper's {len(PAPER_TABLE1)} objects)"
     )
@@ -120,7 +132,9 @@ def parse_args(argv: list[str] | None = None) -> Args:
     parser.add_argument(
         "--resamples", type=int, default=6, help="fresh surface samples for the stability table (default 6; 0: skip)"
     )
-    parser.add_argument("--from-json", type=Path, default=None, help="only re-render table1.md from a table1.json")
+    parser.add_argument(
+        "--from-json", type=Path, default=None, help="only re-render table1.md and the pictures from a table1.json"
+    )
     a = parser.parse_args(argv)
     return Args(
         ycb=a.ycb,
@@ -217,12 +231,64 @@ def main(argv: list[str] | None = None) -> int:
         print(f"reproduce_table1: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     args.out.mkdir(parents=True, exist_ok=True)
-    md = "# Table I reproduction\n\n" + "\n".join(sections)
+    pictures = write_pictures(results, args.out, args.ycb)
+    md = _markdown(sections, pictures)
     (args.out / "table1.md").write_text(md)
     (args.out / "table1.json").write_text(json.dumps(tables_to_json(results), indent=1))
     print(md)
-    print(f"wrote {args.out / 'table1.md'} and {args.out / 'table1.json'}")
+    written = ["table1.md", "table1.json"] + [name for name, _ in pictures]
+    print("wrote " + ", ".join(str(args.out / name) for name in written))
     return EXIT_OK
+
+
+def _markdown(sections: list[str], pictures: list[tuple[str, str]]) -> str:
+    """table1.md: the summary pictures first, then each gripper's tables, then where the grasps are."""
+    tiles = [p for p in pictures if p[0].startswith("table1_grasps_")]
+    head = "".join(f"![{alt}]({name})\n\n" for name, alt in pictures if (name, alt) not in tiles)
+    md = "# Table I reproduction\n\n" + head + "\n".join(sections)
+    if tiles:
+        md += "\n## Where the grasps are\n\n" + "\n\n".join(f"![{alt}]({name})" for name, alt in tiles) + "\n"
+    return md
+
+
+def write_pictures(results: dict[str, Table1Result], out: Path, ycb: Path | None) -> list[tuple[str, str]]:
+    """The pictures of ``results`` in ``out``: (file name, alt text) of each written. None without
+    Matplotlib or without results; no grasp tiles where the YCB meshes are not found (said on stderr)."""
+    if not results:
+        return []
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        print(
+            "reproduce_table1: note: Matplotlib is not installed, so no pictures; pip install 'quickgrasp[viz]'",
+            file=sys.stderr,
+        )
+        return []
+    from quickgrasp.table1_plot import plot_grasps, plot_scores, plot_stability
+
+    pictures = [("table1.png", "Ours against the best achievable grasp per object and σ")]
+    plot_scores(results, out / pictures[-1][0])
+    if any(r.resampled is not None for table in results.values() for r in table.objects):
+        pictures.append(("table1_stability.png", "The top grasp's spread under resampling"))
+        plot_stability(results, out / pictures[-1][0])
+    root = ycb if ycb is not None else ycb_root()
+    ids = {r.object_id for table in results.values() for r in table.objects}
+    missing = sorted(ids - set(ycb_objects(root)))
+    if missing:
+        print(
+            f"reproduce_table1: note: no grasp tiles: {', '.join(missing)} not found under {root} (give --ycb)",
+            file=sys.stderr,
+        )
+        return pictures
+    # What the tiles draw on: 6000 seeded surface samples of each mesh.
+    clouds = {
+        oid: sample_surface(load_mesh(ycb_mesh_path(oid, root)), GRASP_TILE_POINTS, np.random.default_rng(0))[0]
+        for oid in sorted(ids)
+    }
+    for gripper, table in results.items():
+        pictures.append((f"table1_grasps_{gripper}.png", f"Where the grasps are: {gripper}"))
+        plot_grasps(table, clouds, out / pictures[-1][0])
+    return pictures
 
 
 if __name__ == "__main__":

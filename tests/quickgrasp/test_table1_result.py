@@ -33,6 +33,7 @@ from quickgrasp.table1_result import (
     Table1Setup,
     VariantInfo,
 )
+from quickgrasp.ycb import ycb_objects
 
 REPO = Path(__file__).resolve().parents[2]
 TESTS = ("robust_fc", "robust_fc_svd")
@@ -253,16 +254,59 @@ def test_a_malformed_file_names_the_bad_value(edit, message) -> None:
     assert message in str(err.value)
 
 
-def test_from_json_rerenders_a_written_file_byte_identically(tmp_path) -> None:
-    """reproduce_table1.py --from-json on a table1.json: table1.json written again is the same bytes,
-    and table1.md is the markdown of the records."""
+def _script():
     spec = importlib.util.spec_from_file_location("reproduce_table1", REPO / "scripts" / "reproduce_table1.py")
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module
     spec.loader.exec_module(module)
+    return module
+
+
+def test_from_json_rerenders_a_written_file_byte_identically(tmp_path, capsys) -> None:
+    """reproduce_table1.py --from-json on a table1.json: table1.json written again is the same bytes,
+    and table1.md is the markdown of the records below the pictures it links, which exist; without
+    the meshes (a --ycb that holds none) no grasp tiles, and a note says why."""
+    pytest.importorskip("matplotlib")
     src = tmp_path / "in.json"
     src.write_text(_dumps({"2f85": _table()}))
-    assert module.main(["--from-json", str(src), "--out", str(tmp_path / "out")]) == 0
-    assert (tmp_path / "out" / "table1.json").read_bytes() == src.read_bytes()
+    out = tmp_path / "out"
+    assert _script().main(["--from-json", str(src), "--out", str(out), "--ycb", str(tmp_path / "no_ycb")]) == 0
+    assert (out / "table1.json").read_bytes() == src.read_bytes()
+    md = (out / "table1.md").read_text()
+    links = (
+        "![Ours against the best achievable grasp per object and σ](table1.png)\n\n"
+        "![The top grasp's spread under resampling](table1_stability.png)\n\n"
+    )
+    assert md == "# Table I reproduction\n\n" + links + table1_markdown(_table(), title="Table I")
+    assert (out / "table1.png").read_bytes()[:4] == b"\x89PNG" and (out / "table1_stability.png").is_file()
+    assert not list(out.glob("table1_grasps_*"))
+    assert "no grasp tiles: 050_medium_clamp, 061_foam_brick not found under" in capsys.readouterr().err
+
+
+def test_without_matplotlib_the_tables_come_without_pictures(tmp_path, monkeypatch, capsys) -> None:
+    """No Matplotlib: table1.md and table1.json as ever, no picture and no link to one, and a note
+    that names the extra."""
+    src = tmp_path / "in.json"
+    src.write_text(_dumps({"2f85": _table()}))
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib raises ImportError
+    assert _script().main(["--from-json", str(src), "--out", str(tmp_path / "out")]) == 0
     md = (tmp_path / "out" / "table1.md").read_text()
     assert md == "# Table I reproduction\n\n" + table1_markdown(_table(), title="Table I")
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["table1.json", "table1.md"]
+    assert "pip install 'quickgrasp[viz]'" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(
+    not {"061_foam_brick", "050_medium_clamp"} <= set(ycb_objects()), reason="YCB meshes not found (set QUICKGRASP_YCB)"
+)
+def test_grasp_tiles_come_with_the_meshes(tmp_path) -> None:
+    """With the meshes, one grasp picture per gripper, linked at the end of table1.md."""
+    pytest.importorskip("matplotlib")
+    src = tmp_path / "in.json"
+    src.write_text(_dumps({"2f85": _table(), "3f-pinch": _table()}))
+    assert _script().main(["--from-json", str(src), "--out", str(tmp_path / "out")]) == 0
+    md = (tmp_path / "out" / "table1.md").read_text()
+    for gripper in ("2f85", "3f-pinch"):
+        assert (tmp_path / "out" / f"table1_grasps_{gripper}.png").is_file()
+        assert f"![Where the grasps are: {gripper}](table1_grasps_{gripper}.png)" in md
+    assert md.index("## Where the grasps are") > md.index("## Table I")

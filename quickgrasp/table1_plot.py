@@ -1,0 +1,398 @@
+"""Pictures of Table I: ours against the best achievable grasp per object and σ, and the spread of
+the top grasp under resampling (Matplotlib, Agg backend; the ``viz`` extra)."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from quickgrasp.table1 import (
+    RESAMPLE_SETTINGS,
+    RESAMPLE_SPREAD_M,
+    ceiling_cells,
+    ceiling_summary,
+    resample_spread,
+    resample_within,
+)
+from quickgrasp.table1_result import Table1Result
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+__all__ = ["plot_scores", "plot_stability", "MET", "SHORT", "UNCOUNTED"]
+
+log = logging.getLogger(__name__)
+
+#: Ours where it reaches 0.9 x the best achievable, where it falls short, where the cell does not
+#: count (the best is below the summary's floor, 0.3): the markers' colours.
+MET = "#2ca02c"
+SHORT = "#d62728"
+UNCOUNTED = "#7f7f7f"
+#: The best achievable grasp (an upper bound: collisions ignored): the bars' colour.
+BEST = "#dedede"
+#: From 0.9 x best to best on a counted cell: where ours must reach.
+ZONE = "#a8a8a8"
+#: Floating, on a table, on a table with depth noise: the resampling markers.
+_SETTING_STYLE = {"floating": ("o", "#1f77b4"), "table": ("s", "#ff7f0e"), "noisy": ("^", "#9467bd")}
+#: Spreads below this are drawn at it (a log axis) [mm].
+_SPREAD_FLOOR_MM = 0.1
+
+
+def _new_figure(width: float, height: float, dpi: int) -> Figure:
+    # Figure + the Agg canvas directly: no pyplot state, no display needed.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), dpi=dpi)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig: Figure, path: str | Path) -> Path:
+    from quickgrasp.fileio import atomic_open
+
+    path = Path(path)
+    with atomic_open(path, "wb") as handle:  # a reader never sees a half-written picture
+        fig.savefig(handle, format="png", metadata={"Software": None})
+    log.debug("wrote %s", path)
+    return path
+
+
+def _gripper_label(result: Table1Result) -> str:
+    """The gripper, its opening, the test, and whether a table was under the clouds."""
+    s = result.setup
+    label = f"{s.gripper} ({s.max_opening_m * 1000:.0f} mm), {s.closure}"
+    if s.support_plane is not None:
+        label += ", floating clouds" if s.support_plane.ours == "none" else ", a table under the clouds"
+    return label
+
+
+def plot_scores(results: dict[str, Table1Result], path: str | Path, *, dpi: int = 100) -> Path:
+    """Ours against the best achievable grasp: one row of panels per gripper, one panel per σ (mm).
+
+    Each object is a row: a grey bar up to the best achievable robust force closure (an upper
+    bound, collisions ignored) with a tick at 0.9 x it, the sampler's mean over its seeds (``|``)
+    and ours, green where it reaches 0.9 x best, red where it falls short (``x`` at 0: no grasp)
+    and grey where the cell does not count (best below 0.3), the cells
+    :func:`quickgrasp.table1.ceiling_summary` counts. A table without a best-achievable estimate
+    draws ours and the sampler only.
+
+    Returns:
+        ``path``.
+    """
+    tables = list(results.values())
+    n_sigma = max(len(t.setup.sigmas_mm) for t in tables)
+    n_obj = max(len(t.objects) for t in tables)
+    row_h = 0.22 * n_obj + 1.3
+    head, foot = 0.45, 0.45
+    fig = _new_figure(4.0 * n_sigma + 1.6, row_h * len(tables) + head + foot, dpi)
+    ratios = [head] + [row_h] * len(tables) + [foot]
+    parts = list(np.asarray(fig.subfigures(len(tables) + 2, 1, height_ratios=ratios, squeeze=False))[:, 0])
+    parts[0].text(
+        0.01,
+        0.5,
+        "Table I: ours against the best achievable grasp (an upper bound: collisions ignored) and the sampler",
+        fontsize=10.5,
+        va="center",
+    )
+    rows = parts[1:-1]
+    for row, table in enumerate(tables):
+        _score_row(rows[row], table)
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    def dot(color: str) -> Line2D:
+        return Line2D([], [], ls="", marker="o", ms=6.5, color=color, mec="white", mew=0.6)
+
+    handles = [
+        dot(MET),
+        dot(SHORT),
+        dot(UNCOUNTED),
+        Line2D([], [], ls="", marker="x", ms=7, mew=2, color=SHORT),
+        Patch(color=BEST),
+        Patch(color=ZONE),
+        Line2D([], [], ls="", marker="|", ms=9, mew=1.6, color="black"),
+    ]
+    labels = [
+        "ours ≥ 0.9 × best",
+        "ours < 0.9 × best",
+        "ours, best < 0.3 (not counted)",
+        "ours: no grasp",
+        "best achievable",
+        "0.9 × best to best",
+        "sampler (mean of seeds)",
+    ]
+    parts[-1].legend(handles=handles, labels=labels, loc="center", ncol=7, fontsize=8, frameon=False)
+    return _save(fig, path)
+
+
+def _score_row(fig, table: Table1Result) -> None:
+    """One gripper's panels on the subfigure ``fig``."""
+    setup = table.setup
+    names = [r.name for r in table.objects]
+    y_of = {r.object_id: len(names) - 1 - i for i, r in enumerate(table.objects)}
+    has_best = any(r.best_achievable is not None and r.best_achievable.mm for r in table.objects)
+    cells = ceiling_cells(table)
+    summary = ceiling_summary(table)
+    headline = setup.headline
+    head = _gripper_label(table)
+    if summary.cells:
+        head += f": {summary.at_target} of {summary.cells} cells at ≥ 0.9 × best"
+    fig.suptitle(head, fontsize=9.5, weight="bold", x=0.01, ha="left")
+    fig.subplots_adjust(left=0.12, right=0.99, top=0.86, bottom=0.13, wspace=0.06)
+    for col, sigma in enumerate(setup.sigmas_mm):
+        ax = fig.add_subplot(1, len(setup.sigmas_mm), col + 1)
+        if has_best:
+            here = [c for c in cells if c.sigma_mm == sigma]
+            ys = np.array([y_of[c.object_id] for c in here], dtype=float)
+            best = np.array([c.best for c in here])
+            ax.barh(ys, best, height=0.7, color=BEST, zorder=1)
+            # The last tenth of a counted cell's bar, darker: where ours must reach.
+            zone = [c for c in here if c.counted]
+            ax.barh(
+                [y_of[c.object_id] for c in zone],
+                [0.1 * c.best for c in zone],
+                left=[0.9 * c.best for c in zone],
+                height=0.7,
+                color=ZONE,
+                zorder=1,
+            )
+            points = [(y_of[c.object_id], c.ours, c.sampler, c.counted, c.short) for c in here]
+            met = sum(c.counted and not c.short for c in here)
+            counted = sum(c.counted for c in here)
+            title = f"σ = {sigma:g} mm: {met} of {counted} cells at ≥ 0.9 × best"
+        else:
+            points = []
+            for r in table.objects:
+                mine, base = r.ours[headline].mm["robust_fc"], r.baseline.mm["robust_fc"]
+                at = (None if mine is None else mine[col], None if base is None else base[col])
+                points.append((y_of[r.object_id], *at, False, False))
+            title = f"σ = {sigma:g} mm"
+        for y, ours, sampler, is_counted, is_short in points:
+            if sampler is not None:
+                ax.plot([sampler], [y], marker="|", ms=9, mew=1.6, color="black", zorder=3)
+            if ours is None:
+                ax.plot([0.0], [y], marker="x", ms=7, mew=2, color=SHORT if is_counted else UNCOUNTED, zorder=4)
+                continue
+            color = (SHORT if is_short else MET) if is_counted else (UNCOUNTED if has_best else "#1f77b4")
+            ax.plot([ours], [y], marker="o", ms=6.5, color=color, mec="white", mew=0.6, zorder=4)
+        ax.set_xlim(-0.03, 1.04)
+        ax.set_ylim(-0.6, len(names) - 0.4)
+        ax.set_yticks(range(len(names)))
+        ax.set_yticklabels(names[::-1] if col == 0 else [], fontsize=8)
+        ax.tick_params(axis="x", labelsize=8)
+        ax.grid(axis="x", color="0.9", lw=0.6, zorder=0)
+        ax.set_axisbelow(True)
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel(f"robust force closure ({setup.trials} trials)", fontsize=8)
+
+
+def plot_stability(results: dict[str, Table1Result], path: str | Path, *, dpi: int = 100) -> Path:
+    """The spread of the top grasp over the resamplings: one panel per gripper, one row per
+    object, a marker per setting (floating, on a table, on a table with depth noise) at the
+    largest distance between the top grasps' squeeze-line midpoints up to the object's symmetry
+    (log axis; the issue's 10 mm bound dashed). A setting where some sample got no grasp is
+    written as ``found/runs`` at the right edge instead.
+
+    Returns:
+        ``path``.
+
+    Raises:
+        ValueError: no table holds a resampling.
+    """
+    tables = [t for t in results.values() if any(r.resampled is not None for r in t.objects)]
+    if not tables:
+        raise ValueError("no table holds a resampling (run without --resamples 0)")
+    n_obj = max(len(t.objects) for t in tables)
+    fig = _new_figure(6.4 * len(tables) + 0.4, 0.3 * n_obj + 1.7, dpi)
+    height = fig.get_figheight()
+    fig.subplots_adjust(left=0.09, right=0.99, top=1 - 0.75 / height, bottom=0.85 / height, wspace=0.3)
+    runs = max((t.setup.resamples or 0) for t in tables)
+    fig.suptitle(
+        f"Top grasp over {runs} fresh surface samples: largest distance between squeeze-line midpoints, "
+        "up to the object's symmetry (dashed: the 10 mm bound)",
+        fontsize=10,
+        x=0.01,
+        ha="left",
+    )
+    spreads = [
+        resample_spread(e)
+        for t in tables
+        for r in t.objects
+        if r.resampled is not None
+        for e in (getattr(r.resampled, label) for label in RESAMPLE_SETTINGS)
+        if e is not None
+    ]
+    top_mm = max([300.0] + [2.0 * x * 1000 for x in spreads if x is not None])
+    for k, table in enumerate(tables):
+        ax = fig.add_subplot(1, len(tables), k + 1)
+        rows = table.objects
+        names = [r.name for r in rows]
+        offsets = dict(zip(RESAMPLE_SETTINGS, (0.25, 0.0, -0.25)))
+        ax.axvspan(RESAMPLE_SPREAD_M * 1000, top_mm, color="#fdecea", zorder=0)
+        ax.axvline(RESAMPLE_SPREAD_M * 1000, color="0.25", ls="--", lw=1.2, zorder=2)
+        for i, r in enumerate(rows):
+            y = len(rows) - 1 - i
+            settings = [
+                (label, e)
+                for label in RESAMPLE_SETTINGS
+                if r.resampled is not None and (e := getattr(r.resampled, label)) is not None
+            ]
+            if settings and all(e.found == 0 for _, e in settings):
+                ax.text(top_mm * 0.95, y, "no grasp on any sample", color=SHORT, fontsize=7, ha="right", va="center")
+                continue
+            for label, e in settings:
+                marker, color = _SETTING_STYLE[label]
+                spread = resample_spread(e)
+                if e.found < e.runs or spread is None:
+                    note = f"{label}: a grasp on {e.found}/{e.runs}"
+                    ax.text(top_mm * 0.95, y + offsets[label], note, color=SHORT, fontsize=6.5, ha="right", va="center")
+                    continue
+                x = max(spread * 1000, _SPREAD_FLOOR_MM)
+                ax.plot([x], [y + offsets[label]], marker=marker, ms=6, color=color, mec="white", mew=0.5, zorder=3)
+        ax.set_xscale("log")
+        ax.set_xlim(_SPREAD_FLOOR_MM * 0.8, top_mm)
+        ax.set_ylim(-0.6, len(rows) - 0.4)
+        ax.set_yticks(range(len(rows)))
+        ax.set_yticklabels(names[::-1], fontsize=8)
+        ax.tick_params(axis="x", labelsize=8)
+        ax.grid(axis="x", which="major", color="0.88", lw=0.6, zorder=0)
+        ax.set_xlabel("spread of the top grasp [mm] (below 0.1 drawn at 0.1)", fontsize=8)
+        counts = []
+        for label in RESAMPLE_SETTINGS:
+            entries, every, within = resample_within(rows, label)
+            if entries:
+                counts.append(f"{label} {within}/{entries}")
+        ax.set_title(f"{_gripper_label(table)}\nwithin 10 mm: " + ", ".join(counts), fontsize=9)
+    from matplotlib.lines import Line2D
+
+    handles = [
+        Line2D([], [], ls="", marker=marker, ms=6, color=color, mec="white", mew=0.5)
+        for marker, color in _SETTING_STYLE.values()
+    ]
+    fig.legend(
+        handles=handles,
+        labels=["floating", "on a table", "on a table, 1 mm depth noise"],
+        loc="lower center",
+        ncol=3,
+        fontsize=8,
+        frameon=False,
+    )
+    return _save(fig, path)
+
+
+def plot_grasps(table: Table1Result, clouds: dict[str, np.ndarray], path: str | Path, *, dpi: int = 100) -> Path:
+    """Where the grasps are: one tile per object of ``table`` with a cloud in ``clouds`` (object id
+    -> (N, 3) surface points [m]), seen along its least principal axis turned across our squeeze
+    line (nearer points darker). Ours
+    as filled dots, finger 1 / A red, finger 2 / B blue, C green, its squeeze line solid; the best
+    achievable grasp of the object's cell where ours falls furthest below it as hollow circles on
+    a dashed line; the tile names both scores at that σ.
+
+    Returns:
+        ``path``.
+
+    Raises:
+        ValueError: no object of ``table`` has a cloud in ``clouds``.
+    """
+    from quickgrasp.viz import _FINGER_COLORS, _fade
+
+    rows = [r for r in table.objects if r.object_id in clouds]
+    if not rows:
+        raise ValueError("no object of the table has a cloud to draw on")
+    cols = min(4, len(rows))
+    n_rows = -(-len(rows) // cols)
+    fig = _new_figure(3.3 * cols, 3.3 * n_rows + 0.9, dpi)
+    height = fig.get_figheight()
+    fig.subplots_adjust(left=0.01, right=0.99, top=1 - 0.95 / height, bottom=0.2 / height, wspace=0.04, hspace=0.3)
+    fig.suptitle(
+        f"{_gripper_label(table)}: ours (filled: A / finger 1 red, B / finger 2 blue, C green) and the best "
+        "achievable grasp (hollow, dashed) where ours falls furthest below it",
+        fontsize=9.5,
+        x=0.01,
+        ha="left",
+    )
+    headline = table.setup.headline
+    for k, r in enumerate(rows):
+        ax = fig.add_subplot(n_rows, cols, k + 1)
+        pts = np.asarray(clouds[r.object_id], dtype=float)
+        centre = pts.mean(axis=0)
+        entry = r.ours[headline]
+        basis = _view(pts - centre, None if entry.contacts is None else np.asarray(entry.contacts))
+
+        def screen(p: np.ndarray, basis: np.ndarray = basis, centre: np.ndarray = centre) -> np.ndarray:
+            return (np.asarray(p, dtype=float) - centre) @ basis * 1000.0
+
+        uv = screen(pts)
+        order = np.argsort(uv[:, 2])  # far first: near points drawn over them
+        grey = _fade(np.full((len(pts), 3), 0.35), -uv[:, 2])
+        ax.scatter(uv[order, 0], uv[order, 1], s=1.5, c=grey[order], linewidths=0, zorder=1)
+        ours = entry.mm["robust_fc"]
+        best = r.best_achievable
+        pick = None
+        if best is not None and best.detail:
+            ratios = [
+                (0.0 if ours is None else ours[i]) / b if b > 0 else 1.0
+                for i, b in enumerate(best.mm[: len(best.detail)])
+            ]
+            pick = int(np.argmin(ratios))
+            _draw_grasp(ax, screen(np.asarray(best.detail[pick].contacts)), _FINGER_COLORS, hollow=True)
+        if entry.contacts is not None:
+            _draw_grasp(ax, screen(np.asarray(entry.contacts)), _FINGER_COLORS, hollow=False)
+        if pick is not None and best is not None:
+            sigma = table.setup.sigmas_mm[pick]
+            o = "no grasp" if ours is None else f"{ours[pick]:.2f}"
+            label = f"at σ = {sigma:g} mm: ours {o}, best {best.mm[pick]:.2f}"
+        else:
+            label = (
+                "no grasp"
+                if ours is None
+                else "σ = " + ", ".join(f"{s:g}: {v:.2f}" for s, v in zip(table.setup.sigmas_mm, ours))
+            )
+        ax.set_title(f"{r.name}\n{label}", fontsize=8.5)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        for spine in ax.spines.values():
+            spine.set_color("0.85")
+    return _save(fig, path)
+
+
+def _view(rel: np.ndarray, contacts: np.ndarray | None) -> np.ndarray:
+    """(3, 3) columns screen right, screen up, toward the reader: looking along the object's least
+    principal axis, tilted to lie across the squeeze line of ``contacts`` (k, 3) so that the line is
+    drawn at its full length (a squeeze along the least axis is seen from the side)."""
+    _, vecs = np.linalg.eigh(np.cov(rel.T))
+    largest, middle, least = vecs[:, 2], vecs[:, 1], vecs[:, 0]
+    d = least
+    if contacts is not None:
+        x = contacts[1:].mean(axis=0) - contacts[0]
+        x /= max(float(np.linalg.norm(x)), 1e-12)
+        for axis in (least, middle):
+            d = axis - (axis @ x) * x
+            if np.linalg.norm(d) > 0.5:  # the squeeze line is within 60 degrees of the screen
+                break
+        d /= np.linalg.norm(d)
+    right = largest - (largest @ d) * d
+    if np.linalg.norm(right) < 1e-6:
+        right = middle - (middle @ d) * d
+    right /= np.linalg.norm(right)
+    return np.stack([right, np.cross(d, right), d], axis=1)
+
+
+def _draw_grasp(ax, contacts: np.ndarray, colors: tuple[str, ...], *, hollow: bool) -> None:
+    """Contacts (k, 3) in screen millimetres: the squeeze line from finger 1 / A to the others'
+    centre, and a dot per finger (hollow: the best achievable grasp)."""
+    a, rest = contacts[0], contacts[1:].mean(axis=0)
+    ax.plot([a[0], rest[0]], [a[1], rest[1]], color="black", lw=1.0, ls="--" if hollow else "-", zorder=3)
+    if len(contacts) == 3:  # B and C side by side
+        ax.plot(contacts[1:, 0], contacts[1:, 1], color="black", lw=1.0, ls="--" if hollow else "-", zorder=3)
+    for i, c in enumerate(contacts):
+        color = colors[i % 3]
+        if hollow:
+            ax.plot([c[0]], [c[1]], marker="o", ms=9, mfc="none", mec=color, mew=1.8, zorder=4)
+        else:
+            ax.plot([c[0]], [c[1]], marker="o", ms=6.5, color=color, mec="black", mew=0.6, zorder=5)

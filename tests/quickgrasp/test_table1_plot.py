@@ -1,0 +1,114 @@
+"""Table I's pictures: the cells they colour are the summary's, the marks are where the numbers put
+them, the bytes repeat, and the grasp tiles show each squeeze line at its full length."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from test_table1_result import _table  # the records' fixture: a foam brick and a clamp without a grasp
+
+from quickgrasp.table1 import ceiling_cells, ceiling_summary
+from quickgrasp.table1_plot import MET, SHORT, _view, plot_grasps, plot_scores, plot_stability
+
+pytest.importorskip("matplotlib")
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _read_png(path):
+    import matplotlib.image as mpimg
+
+    assert path.read_bytes()[:8] == PNG_SIGNATURE
+    return mpimg.imread(path)
+
+
+def _pixels(image, hex_colour, tol=0.03):
+    rgb = np.array([int(hex_colour[i : i + 2], 16) for i in (1, 3, 5)]) / 255.0
+    return int(np.all(np.abs(image[..., :3] - rgb) < tol, axis=-1).sum())
+
+
+def _short_brick():
+    """The fixture with the brick's σ = 10 mm cell short of 0.9 x best (0.30 against 0.5)."""
+    table = _table()
+    brick = table.objects[0]
+    entry = brick.ours["default (sum/auto)"]
+    ours = dataclasses.replace(entry, mm={**entry.mm, "robust_fc": (1.0, 0.30)})
+    objects = (dataclasses.replace(brick, ours={"default (sum/auto)": ours}), *table.objects[1:])
+    return dataclasses.replace(table, objects=objects)
+
+
+def test_cells_are_what_the_summary_counts() -> None:
+    """Per object and σ: ours, the best, the sampler; the clamp (best 0) counts nowhere; the brick's
+    cells count, and the short one is the summary's."""
+    cells = ceiling_cells(_short_brick())
+    got = [(c.object_id, c.sigma_mm, c.ours, c.best, c.sampler, c.counted, c.short) for c in cells]
+    assert got == [
+        ("061_foam_brick", 2.0, 1.0, 1.0, 1.0, True, False),
+        ("061_foam_brick", 10.0, 0.30, 0.5, 0.41, True, True),
+        ("050_medium_clamp", 2.0, None, 0.0, None, False, False),
+        ("050_medium_clamp", 10.0, None, 0.0, None, False, False),
+    ]
+    summary = ceiling_summary(_short_brick())
+    assert summary.short == ("061_foam_brick@10mm",)
+    assert (summary.cells, summary.at_target) == (2, 1)
+    assert summary.mean_ratio == pytest.approx((1.0 + 0.6) / 2)
+
+
+def test_a_short_cell_is_drawn_red_and_the_bytes_repeat(tmp_path) -> None:
+    """The same table with the brick's 10 mm cell short: more red ink (its dot), less green; both
+    pictures repeat byte for byte."""
+    met = plot_scores({"2f85": _table()}, tmp_path / "met.png")
+    short = plot_scores({"2f85": _short_brick()}, tmp_path / "short.png")
+    a, b = _read_png(met), _read_png(short)
+    assert a.shape == b.shape
+    assert _pixels(b, SHORT) > _pixels(a, SHORT) + 20
+    assert _pixels(b, MET) < _pixels(a, MET) - 20
+    assert plot_scores({"2f85": _short_brick()}, tmp_path / "again.png").read_bytes() == short.read_bytes()
+
+
+def test_stability_picture_needs_a_resampling(tmp_path) -> None:
+    table = _table()
+    path = plot_stability({"2f85": table}, tmp_path / "stab.png")
+    assert _read_png(path)[..., :3].mean(axis=-1).std() > 0.05
+    bare = dataclasses.replace(table, objects=tuple(dataclasses.replace(r, resampled=None) for r in table.objects))
+    with pytest.raises(ValueError, match="no table holds a resampling"):
+        plot_stability({"2f85": bare}, tmp_path / "none.png")
+
+
+@pytest.mark.parametrize(
+    "squeeze",
+    [(1.0, 0.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.6, 0.8), (0.3, -0.2, 0.93)],
+)
+def test_the_view_shows_the_squeeze_line_at_its_full_length(squeeze) -> None:
+    """On a flat box (120 x 60 x 10 mm) the tile looks along its thin axis unless the squeeze runs
+    along it, and then from the side: the screen axes are orthonormal and right-handed, and the
+    squeeze line lies in the screen's plane (its drawn length is its length)."""
+    rng = np.random.default_rng(0)
+    rel = rng.uniform(-0.5, 0.5, (4000, 3)) * np.array([0.12, 0.06, 0.01])
+    a = np.zeros(3)
+    contacts = np.stack([a, a + 0.05 * np.asarray(squeeze) / np.linalg.norm(squeeze)])
+    basis = _view(rel, contacts)
+    np.testing.assert_allclose(basis.T @ basis, np.eye(3), atol=1e-12)
+    assert np.linalg.det(basis) == pytest.approx(1.0)
+    drawn = (contacts[1] - contacts[0]) @ basis[:, :2]
+    assert np.linalg.norm(drawn) == pytest.approx(0.05)
+    toward = abs(basis[2, 2])  # how much the tile looks along the thin axis
+    if abs(squeeze[2]) / np.linalg.norm(squeeze) < np.cos(np.radians(30)):
+        assert toward > 0.5  # face-on, turned across the squeeze line
+    else:
+        assert toward < 0.5  # the squeeze runs along the thin axis: from the side
+
+
+def test_grasp_tiles_draw_every_object_with_a_cloud(tmp_path) -> None:
+    """One tile per object with a cloud, ours and the best drawn in the finger colours; none raises."""
+    rng = np.random.default_rng(1)
+    box = rng.uniform(-0.5, 0.5, (3000, 3)) * np.array([0.05, 0.075, 0.05]) + np.array([0.0, 0.015, 0.025])
+    clouds = {"061_foam_brick": box, "050_medium_clamp": box[:, [1, 0, 2]]}
+    path = plot_grasps(_table(), clouds, tmp_path / "tiles.png")
+    image = _read_png(path)
+    assert _pixels(image, "#d62728") > 20 and _pixels(image, "#1f77b4") > 20
+    assert plot_grasps(_table(), clouds, tmp_path / "again.png").read_bytes() == path.read_bytes()
+    with pytest.raises(ValueError, match="no object of the table has a cloud"):
+        plot_grasps(_table(), {}, tmp_path / "none.png")
