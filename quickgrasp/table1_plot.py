@@ -37,6 +37,8 @@ BEST = "#dedede"
 ZONE = "#a8a8a8"
 #: Floating, on a table, on a table with depth noise: the resampling markers.
 _SETTING_STYLE = {"floating": ("o", "#1f77b4"), "table": ("s", "#ff7f0e"), "noisy": ("^", "#9467bd")}
+#: The grasp tiles' point greys, near to far.
+GREYS = np.array([0.45, 0.58, 0.7, 0.82])
 #: Spreads below this are drawn at it (a log axis) [mm].
 _SPREAD_FLOOR_MM = 0.1
 
@@ -298,7 +300,7 @@ def plot_grasps(table: Table1Result, clouds: dict[str, np.ndarray], path: str | 
     Raises:
         ValueError: no object of ``table`` has a cloud in ``clouds``.
     """
-    from quickgrasp.viz import _FINGER_COLORS, _fade
+    from quickgrasp.viz import _FINGER_COLORS
 
     rows = [r for r in table.objects if r.object_id in clouds]
     if not rows:
@@ -328,8 +330,11 @@ def plot_grasps(table: Table1Result, clouds: dict[str, np.ndarray], path: str | 
 
         uv = screen(pts)
         order = np.argsort(uv[:, 2])  # far first: near points drawn over them
-        grey = _fade(np.full((len(pts), 3), 0.35), -uv[:, 2])
-        ax.scatter(uv[order, 0], uv[order, 1], s=1.5, c=grey[order], linewidths=0, zorder=1)
+        # Four grey levels by depth (near dark), dots without antialiasing: a small PNG that reads the same.
+        depth = uv[:, 2] - uv[:, 2].min()
+        level = np.minimum((4.0 * (1.0 - depth / max(float(depth.max()), 1e-12))).astype(int), 3)
+        grey = np.repeat(GREYS[level][:, None], 3, axis=1)
+        ax.scatter(uv[order, 0], uv[order, 1], s=1.5, c=grey[order], linewidths=0, antialiased=False, zorder=1)
         ours = entry.mm["robust_fc"]
         best = r.best_achievable
         pick = None

@@ -33,3 +33,31 @@ def test_the_readme_python_example_prints_what_the_readme_says():
     width_expected, flags_expected = expected[1].split(" ", 1)
     assert float(width_got) == pytest.approx(float(width_expected), abs=1e-12)
     assert flags_got == flags_expected
+
+
+REPO = README.parent
+#: A markdown link or picture: [text](target) / ![alt](target), the target up to a space or ")".
+_LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)[^)]*\)")
+
+
+def _documents() -> list[Path]:
+    """The README and every markdown file under docs/ (the batch folders' reports included)."""
+    return [README, *sorted((REPO / "docs").rglob("*.md"))]
+
+
+@pytest.mark.parametrize("document", _documents(), ids=lambda p: str(p.relative_to(REPO)))
+def test_every_relative_link_and_picture_points_at_a_file(document: Path) -> None:
+    """Each relative link or picture in the README and docs/ names a file or folder of the
+    repository (what a reader clicks must be there; a moved document breaks this, not the reader)."""
+    text = document.read_text(encoding="utf-8")
+    # Code blocks and inline code are commands and examples, not links.
+    text = re.sub(r"```.*?```", "", text, flags=re.S)
+    text = re.sub(r"`[^`\n]*`", "", text)
+    missing = []
+    for target in _LINK.findall(text):
+        if re.match(r"[a-z][a-z0-9+.-]*:", target) or target.startswith("#"):  # a URL, mailto:, or an anchor
+            continue
+        path = (document.parent / target.split("#", 1)[0]).resolve()
+        if not path.exists():
+            missing.append(target)
+    assert not missing, f"{document.relative_to(REPO)} links to files that do not exist: {missing}"
