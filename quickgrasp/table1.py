@@ -456,20 +456,25 @@ def _evaluate_object(
             ("table", "auto", clouds),
             ("noisy", "auto", noisy),
         ):
-            tops = []
+            each: list[np.ndarray | None] = []
             for pts in inputs:
                 try:
                     p = plan(pts, config=main_cfg.replace(support_plane=support), gripper=spec, com=com)
                 except QuickGraspError:
+                    each.append(None)
                     continue
                 if p.ok:
                     c, _ = gripper_contacts(p.grasps.contacts[:1], p.grasps.normals[:1], p.grasps.poses[:1], spec)
-                    tops.append(c[0])
+                    each.append(c[0])
+                else:
+                    each.append(None)
+            tops = [t for t in each if t is not None]
             counts[label] = ResampleCount(
                 found=len(tops),
                 runs=cfg.resamples,
                 spread_m=midpoint_spread(tops) if tops else None,
                 symmetric_spread_m=midpoint_spread(tops, symmetry) if tops else None,
+                tops=tuple(None if t is None else _rows(t) for t in each),
             )
         resampled = Resampling(
             floating=counts["floating"], table=counts["table"], noisy=counts["noisy"], symmetry=symmetry.kind

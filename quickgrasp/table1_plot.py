@@ -3,26 +3,42 @@ the top grasp under resampling (Matplotlib, Agg backend; the ``viz`` extra)."""
 
 from __future__ import annotations
 
+import dataclasses
 import logging
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from quickgrasp.errors import InputError
 from quickgrasp.table1 import (
     RESAMPLE_SETTINGS,
     RESAMPLE_SPREAD_M,
+    CeilingCell,
     ceiling_cells,
     ceiling_summary,
     resample_spread,
     resample_within,
 )
-from quickgrasp.table1_result import Table1Result
+from quickgrasp.table1_result import ObjectRow, ResampleCount, Table1Result
+from quickgrasp.viz import FINGER_COLORS, new_figure, save_png
 
 if TYPE_CHECKING:
-    from matplotlib.figure import Figure
+    pass
 
-__all__ = ["plot_scores", "plot_stability", "MET", "SHORT", "UNCOUNTED"]
+__all__ = [
+    "plot_scores",
+    "plot_stability",
+    "plot_grasps",
+    "plot_resampled",
+    "worst_cell",
+    "MET",
+    "SHORT",
+    "UNCOUNTED",
+    "PLAIN",
+    "BEST",
+]
 
 log = logging.getLogger(__name__)
 
@@ -31,6 +47,8 @@ log = logging.getLogger(__name__)
 MET = "#2ca02c"
 SHORT = "#d62728"
 UNCOUNTED = "#7f7f7f"
+#: Ours on a table without a best-achievable estimate (``--no-ceiling``).
+PLAIN = "#1f77b4"
 #: The best achievable grasp (an upper bound: collisions ignored): the bars' colour.
 BEST = "#dedede"
 #: From 0.9 x best to best on a counted cell: where ours must reach.
@@ -39,35 +57,17 @@ ZONE = "#a8a8a8"
 _SETTING_STYLE = {"floating": ("o", "#1f77b4"), "table": ("s", "#ff7f0e"), "noisy": ("^", "#9467bd")}
 #: The grasp tiles' point greys, near to far.
 GREYS = np.array([0.45, 0.58, 0.7, 0.82])
+#: The resampling tiles' colours, sample after sample.
+SAMPLE_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf")
 #: Spreads below this are drawn at it (a log axis) [mm].
 _SPREAD_FLOOR_MM = 0.1
 
 
-def _new_figure(width: float, height: float, dpi: int) -> Figure:
-    # Figure + the Agg canvas directly: no pyplot state, no display needed.
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(width, height), dpi=dpi)
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _save(fig: Figure, path: str | Path) -> Path:
-    from quickgrasp.fileio import atomic_open
-
-    path = Path(path)
-    with atomic_open(path, "wb") as handle:  # a reader never sees a half-written picture
-        fig.savefig(handle, format="png", metadata={"Software": None})
-    log.debug("wrote %s", path)
-    return path
-
-
-def _gripper_label(result: Table1Result) -> str:
-    """The gripper, its opening, the test, and whether a table was under the clouds."""
+def _gripper_label(result: Table1Result, *, support: bool = True) -> str:
+    """The gripper, its opening, the test, and (``support``) whether a table was under Table I's clouds."""
     s = result.setup
     label = f"{s.gripper} ({s.max_opening_m * 1000:.0f} mm), {s.closure}"
-    if s.support_plane is not None:
+    if support and s.support_plane is not None:
         label += ", floating clouds" if s.support_plane.ours == "none" else ", a table under the clouds"
     return label
 
@@ -90,53 +90,52 @@ def plot_scores(results: dict[str, Table1Result], path: str | Path, *, dpi: int 
     n_obj = max(len(t.objects) for t in tables)
     row_h = 0.22 * n_obj + 1.3
     head, foot = 0.45, 0.45
-    fig = _new_figure(4.0 * n_sigma + 1.6, row_h * len(tables) + head + foot, dpi)
+    fig = new_figure(4.0 * n_sigma + 1.6, row_h * len(tables) + head + foot, dpi)
     ratios = [head] + [row_h] * len(tables) + [foot]
     parts = list(np.asarray(fig.subfigures(len(tables) + 2, 1, height_ratios=ratios, squeeze=False))[:, 0])
+    has_best = any(_has_best(r) for t in tables for r in t.objects)
+    what = "the best achievable grasp (an upper bound: collisions ignored) and " if has_best else ""
     parts[0].text(
-        0.01,
-        0.5,
-        "Table I: ours against the best achievable grasp (an upper bound: collisions ignored) and the sampler",
-        fontsize=10.5,
-        va="center",
+        0.01, 0.5, f"Table I: robust force closure of ours against {what}the sampler", fontsize=10.5, va="center"
     )
     rows = parts[1:-1]
     for row, table in enumerate(tables):
-        _score_row(rows[row], table)
+        _score_row(rows[row], table, row_h)
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     def dot(color: str) -> Line2D:
         return Line2D([], [], ls="", marker="o", ms=6.5, color=color, mec="white", mew=0.6)
 
-    handles = [
-        dot(MET),
-        dot(SHORT),
-        dot(UNCOUNTED),
-        Line2D([], [], ls="", marker="x", ms=7, mew=2, color=SHORT),
-        Patch(color=BEST),
-        Patch(color=ZONE),
-        Line2D([], [], ls="", marker="|", ms=9, mew=1.6, color="black"),
-    ]
-    labels = [
-        "ours ≥ 0.9 × best",
-        "ours < 0.9 × best",
-        "ours, best < 0.3 (not counted)",
-        "ours: no grasp",
-        "best achievable",
-        "0.9 × best to best",
-        "sampler (mean of seeds)",
-    ]
-    parts[-1].legend(handles=handles, labels=labels, loc="center", ncol=7, fontsize=8, frameon=False)
-    return _save(fig, path)
+    cross = Line2D([], [], ls="", marker="x", ms=7, mew=2, color=SHORT if has_best else UNCOUNTED)
+    sampler = Line2D([], [], ls="", marker="|", ms=9, mew=1.6, color="black")
+    if has_best:
+        handles = [dot(MET), dot(SHORT), dot(UNCOUNTED), cross, Patch(color=BEST), Patch(color=ZONE), sampler]
+        labels = [
+            "ours ≥ 0.9 × best",
+            "ours < 0.9 × best",
+            "ours, best < 0.3 (not counted)",
+            "ours: no grasp (grey: not counted)",
+            "best achievable",
+            "0.9 × best to best",
+            "sampler (mean of seeds)",
+        ]
+    else:
+        handles, labels = [dot(PLAIN), cross, sampler], ["ours", "ours: no grasp", "sampler (mean of seeds)"]
+    parts[-1].legend(handles=handles, labels=labels, loc="center", ncol=len(handles), fontsize=8, frameon=False)
+    return save_png(fig, path)
 
 
-def _score_row(fig, table: Table1Result) -> None:
-    """One gripper's panels on the subfigure ``fig``."""
+def _has_best(r: ObjectRow) -> bool:
+    return r.best_achievable is not None and bool(r.best_achievable.mm)
+
+
+def _score_row(fig, table: Table1Result, height: float) -> None:
+    """One gripper's panels on the subfigure ``fig``, ``height`` inches tall."""
     setup = table.setup
     names = [r.name for r in table.objects]
     y_of = {r.object_id: len(names) - 1 - i for i, r in enumerate(table.objects)}
-    has_best = any(r.best_achievable is not None and r.best_achievable.mm for r in table.objects)
+    has_best = any(_has_best(r) for r in table.objects)
     cells = ceiling_cells(table)
     summary = ceiling_summary(table)
     headline = setup.headline
@@ -144,42 +143,40 @@ def _score_row(fig, table: Table1Result) -> None:
     if summary.cells:
         head += f": {summary.at_target} of {summary.cells} cells at ≥ 0.9 × best"
     fig.suptitle(head, fontsize=9.5, weight="bold", x=0.01, ha="left")
-    fig.subplots_adjust(left=0.12, right=0.99, top=0.86, bottom=0.13, wspace=0.06)
+    # Margins in inches: the row's title and the panels' titles above, the x labels below.
+    fig.subplots_adjust(left=0.12, right=0.99, top=1 - 0.65 / height, bottom=0.6 / height, wspace=0.06)
     for col, sigma in enumerate(setup.sigmas_mm):
         ax = fig.add_subplot(1, len(setup.sigmas_mm), col + 1)
-        if has_best:
-            here = [c for c in cells if c.sigma_mm == sigma]
-            ys = np.array([y_of[c.object_id] for c in here], dtype=float)
-            best = np.array([c.best for c in here])
-            ax.barh(ys, best, height=0.7, color=BEST, zorder=1)
-            # The last tenth of a counted cell's bar, darker: where ours must reach.
-            zone = [c for c in here if c.counted]
-            ax.barh(
-                [y_of[c.object_id] for c in zone],
-                [0.1 * c.best for c in zone],
-                left=[0.9 * c.best for c in zone],
-                height=0.7,
-                color=ZONE,
-                zorder=1,
-            )
-            points = [(y_of[c.object_id], c.ours, c.sampler, c.counted, c.short) for c in here]
-            met = sum(c.counted and not c.short for c in here)
-            counted = sum(c.counted for c in here)
-            title = f"σ = {sigma:g} mm: {met} of {counted} cells at ≥ 0.9 × best"
-        else:
-            points = []
-            for r in table.objects:
+        here = [c for c in cells if c.sigma_mm == sigma]
+        ax.barh([y_of[c.object_id] for c in here], [c.best for c in here], height=0.7, color=BEST, zorder=1)
+        # The last tenth of a counted cell's bar, darker: where ours must reach.
+        zone = [c for c in here if c.counted]
+        ax.barh(
+            [y_of[c.object_id] for c in zone],
+            [0.1 * c.best for c in zone],
+            left=[0.9 * c.best for c in zone],
+            height=0.7,
+            color=ZONE,
+            zorder=1,
+        )
+        points = [(y_of[c.object_id], c.ours, c.sampler, c.counted, c.short, True) for c in here]
+        for r in table.objects:  # objects without a best-achievable estimate: ours and the sampler
+            if not _has_best(r):
                 mine, base = r.ours[headline].mm["robust_fc"], r.baseline.mm["robust_fc"]
                 at = (None if mine is None else mine[col], None if base is None else base[col])
-                points.append((y_of[r.object_id], *at, False, False))
+                points.append((y_of[r.object_id], *at, False, False, False))
+        if has_best:
+            met = sum(c.counted and not c.short for c in here)
+            title = f"σ = {sigma:g} mm: {met} of {len(zone)} cells at ≥ 0.9 × best"
+        else:
             title = f"σ = {sigma:g} mm"
-        for y, ours, sampler, is_counted, is_short in points:
-            if sampler is not None:
-                ax.plot([sampler], [y], marker="|", ms=9, mew=1.6, color="black", zorder=3)
+        for y, ours, sampler, is_counted, is_short, with_best in points:
+            if sampler is not None:  # over a no-grasp cross at 0
+                ax.plot([sampler], [y], marker="|", ms=9, mew=1.6, color="black", zorder=5)
             if ours is None:
                 ax.plot([0.0], [y], marker="x", ms=7, mew=2, color=SHORT if is_counted else UNCOUNTED, zorder=4)
                 continue
-            color = (SHORT if is_short else MET) if is_counted else (UNCOUNTED if has_best else "#1f77b4")
+            color = (SHORT if is_short else MET) if is_counted else (UNCOUNTED if with_best else PLAIN)
             ax.plot([ours], [y], marker="o", ms=6.5, color=color, mec="white", mew=0.6, zorder=4)
         ax.set_xlim(-0.03, 1.04)
         ax.set_ylim(-0.6, len(names) - 0.4)
@@ -203,19 +200,19 @@ def plot_stability(results: dict[str, Table1Result], path: str | Path, *, dpi: i
         ``path``.
 
     Raises:
-        ValueError: no table holds a resampling.
+        InputError: no table holds a resampling.
     """
     tables = [t for t in results.values() if any(r.resampled is not None for r in t.objects)]
     if not tables:
-        raise ValueError("no table holds a resampling (run without --resamples 0)")
+        raise InputError("no table holds a resampling (run without --resamples 0)")
     n_obj = max(len(t.objects) for t in tables)
-    fig = _new_figure(6.4 * len(tables) + 0.4, 0.3 * n_obj + 1.7, dpi)
+    fig = new_figure(6.4 * len(tables) + 0.4, 0.3 * n_obj + 1.7, dpi)
     height = fig.get_figheight()
     fig.subplots_adjust(left=0.09, right=0.99, top=1 - 0.75 / height, bottom=0.85 / height, wspace=0.3)
     runs = max((t.setup.resamples or 0) for t in tables)
     fig.suptitle(
         f"Top grasp over {runs} fresh surface samples: largest distance between squeeze-line midpoints, "
-        "up to the object's symmetry (dashed: the 10 mm bound)",
+        f"up to the object's symmetry (dashed: the {RESAMPLE_SPREAD_M * 1000:g} mm bound)",
         fontsize=10,
         x=0.01,
         ha="left",
@@ -265,10 +262,11 @@ def plot_stability(results: dict[str, Table1Result], path: str | Path, *, dpi: i
         ax.set_xlabel("spread of the top grasp [mm] (below 0.1 drawn at 0.1)", fontsize=8)
         counts = []
         for label in RESAMPLE_SETTINGS:
-            entries, every, within = resample_within(rows, label)
+            entries, _, within = resample_within(rows, label)
             if entries:
                 counts.append(f"{label} {within}/{entries}")
-        ax.set_title(f"{_gripper_label(table)}\nwithin 10 mm: " + ", ".join(counts), fontsize=9)
+        bound = f"{RESAMPLE_SPREAD_M * 1000:g} mm"
+        ax.set_title(f"{_gripper_label(table, support=False)}\nwithin {bound}: " + ", ".join(counts), fontsize=9)
     from matplotlib.lines import Line2D
 
     handles = [
@@ -283,104 +281,200 @@ def plot_stability(results: dict[str, Table1Result], path: str | Path, *, dpi: i
         fontsize=8,
         frameon=False,
     )
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_grasps(table: Table1Result, clouds: dict[str, np.ndarray], path: str | Path, *, dpi: int = 100) -> Path:
     """Where the grasps are: one tile per object of ``table`` with a cloud in ``clouds`` (object id
     -> (N, 3) surface points [m]), seen along its least principal axis turned across our squeeze
-    line (nearer points darker). Ours
-    as filled dots, finger 1 / A red, finger 2 / B blue, C green, its squeeze line solid; the best
-    achievable grasp of the object's cell where ours falls furthest below it as hollow circles on
-    a dashed line; the tile names both scores at that σ.
+    line (nearer points darker). Ours as filled dots in the finger colours, its squeeze line solid;
+    the best achievable grasp as hollow circles on a dashed line, of the counted cell (best >= 0.3)
+    where ours is lowest against it: a short cell first (its tile's title in red); the title names
+    both scores at that σ. Objects without a counted cell show ours alone.
 
     Returns:
         ``path``.
 
     Raises:
-        ValueError: no object of ``table`` has a cloud in ``clouds``.
+        InputError: no object of ``table`` has a cloud in ``clouds``.
     """
-    from quickgrasp.viz import _FINGER_COLORS
+    headline = table.setup.headline
+    cells: dict[str, list[CeilingCell]] = {}
+    for c in ceiling_cells(table):
+        if c.counted:
+            cells.setdefault(c.object_id, []).append(c)
+    k = next((len(e.contacts) for r in table.objects if (e := r.ours[headline]).contacts is not None), 2)
+    fingers = "A red, B blue, C green" if k == 3 else "finger 1 red, finger 2 blue"
+    best_part = (
+        "\nand the best achievable grasp (hollow, dashed) at the σ where ours is lowest against it (red: short of "
+        "0.9 × best)"
+        if cells
+        else ""
+    )
+    title = f"{_gripper_label(table)}: ours (filled: {fingers}){best_part}"
 
+    def tile(ax, r: ObjectRow, pts: np.ndarray) -> str:
+        entry = r.ours[headline]
+        ours = None if entry.contacts is None else np.asarray(entry.contacts)
+        mine = entry.mm["robust_fc"]
+        here = cells.get(r.object_id, [])
+        pick = worst_cell(here)
+        best = None
+        if pick is not None and r.best_achievable is not None:
+            detail = r.best_achievable.detail
+            at = table.setup.sigmas_mm.index(pick.sigma_mm)
+            best = np.asarray(detail[at].contacts) if at < len(detail) else None
+        screen = _cloud_tile(ax, pts, ours, best)
+        if best is not None:
+            _draw_grasp(ax, screen(best), FINGER_COLORS, hollow=True)
+        if ours is not None:
+            _draw_grasp(ax, screen(ours), FINGER_COLORS, hollow=False)
+        if pick is not None:
+            o = "no grasp" if pick.ours is None else f"{pick.ours:.2f}"
+            if pick.short:
+                ax.title.set_color(SHORT)
+            return f"σ = {pick.sigma_mm:g} mm: ours {o}, best {pick.best:.2f}"
+        if mine is None:
+            return "no grasp"
+        return "σ = " + ", ".join(f"{s:g}: {v:.2f}" for s, v in zip(table.setup.sigmas_mm, mine))
+
+    return _tiles(table, clouds, title, tile, path, dpi)
+
+
+def worst_cell(cells: list[CeilingCell]) -> CeilingCell | None:
+    """Of one object's counted cells, the one a grasp tile shows: a short cell before any other,
+    then the lowest ratio of ours (no grasp: 0) to the best, capped at 1; the first σ on a tie."""
+    return min(
+        (c for c in cells if c.counted), key=lambda c: (not c.short, min((c.ours or 0.0) / c.best, 1.0)), default=None
+    )
+
+
+def plot_resampled(
+    table: Table1Result, clouds: dict[str, np.ndarray], path: str | Path, *, setting: str = "table", dpi: int = 100
+) -> Path:
+    """What the resampling spread is: one tile per object of ``table`` with a cloud in ``clouds`` and
+    kept top grasps, each resample's top grasp in ``setting`` ("floating", "table" or "noisy") in its
+    own colour (squeeze line, contacts and a ``+`` at the squeeze-line midpoint the spread is measured
+    between); the tile names the spread, plain and up to the object's symmetry.
+
+    Raises:
+        InputError: ``setting`` unknown, or no object has both a cloud and kept top grasps.
+    """
+    if setting not in RESAMPLE_SETTINGS:
+        raise InputError(f"unknown resampling setting {setting!r}; use one of {', '.join(RESAMPLE_SETTINGS)}")
+
+    def entry(r: ObjectRow) -> ResampleCount | None:
+        e = None if r.resampled is None else getattr(r.resampled, setting)
+        return e if e is not None and e.tops is not None else None
+
+    kept = {oid: pts for oid, pts in clouds.items() if any(r.object_id == oid and entry(r) for r in table.objects)}
+    if not kept:
+        raise InputError(f"no object of the table has a cloud and the top grasps of its {setting} resamples")
+    where = {"floating": "floating", "table": "on a table", "noisy": "on a table with 1 mm of depth noise"}[setting]
+    title = (
+        f"{_gripper_label(table, support=False)}: the top grasp of each fresh surface sample {where},\n"
+        "one colour a sample (+: the squeeze-line midpoint the spread is measured between)"
+    )
+
+    def tile(ax, r: ObjectRow, pts: np.ndarray) -> str:
+        e = entry(r)
+        assert e is not None and e.tops is not None
+        tops = [None if t is None else np.asarray(t) for t in e.tops]
+        first = next((t for t in tops if t is not None), None)
+        screen = _cloud_tile(ax, pts, first)
+        for i, t in enumerate(tops):
+            if t is None:
+                continue
+            c = screen(t)
+            color = SAMPLE_COLORS[i % len(SAMPLE_COLORS)]
+            _draw_grasp(ax, c, (color,), hollow=False, line_color=color)
+            mid = 0.5 * (c[0] + c[1:].mean(axis=0))
+            ax.plot([mid[0]], [mid[1]], marker="+", ms=10, mew=2.0, color=color, zorder=6)
+        spread = resample_spread(e)
+        if e.found < e.runs or spread is None:
+            return f"a grasp on {e.found}/{e.runs} samples"
+        plain = f"{e.spread_m * 1000:.1f}" if e.spread_m is not None else "?"
+        symmetric = "" if e.symmetric_spread_m is None else f" ({e.symmetric_spread_m * 1000:.1f} up to symmetry)"
+        return f"spread {plain} mm{symmetric}"
+
+    rows = dataclasses.replace(table, objects=tuple(r for r in table.objects if entry(r) is not None))
+    return _tiles(rows, kept, title, tile, path, dpi)
+
+
+def _tiles(
+    table: Table1Result,
+    clouds: dict[str, np.ndarray],
+    title: str,
+    tile: Callable[[Any, ObjectRow, np.ndarray], str],
+    path: str | Path,
+    dpi: int,
+) -> Path:
+    """A grid of tiles, four a row, one per object of ``table`` with a cloud: ``tile(ax, row, points)``
+    draws one and returns the line under the object's name."""
     rows = [r for r in table.objects if r.object_id in clouds]
     if not rows:
-        raise ValueError("no object of the table has a cloud to draw on")
+        raise InputError("no object of the table has a cloud to draw on")
     cols = min(4, len(rows))
     n_rows = -(-len(rows) // cols)
-    fig = _new_figure(3.3 * cols, 3.3 * n_rows + 0.9, dpi)
+    fig = new_figure(3.3 * cols, 3.3 * n_rows + 0.9, dpi)
     height = fig.get_figheight()
-    fig.subplots_adjust(left=0.01, right=0.99, top=1 - 0.95 / height, bottom=0.2 / height, wspace=0.04, hspace=0.3)
-    fig.suptitle(
-        f"{_gripper_label(table)}: ours (filled: A / finger 1 red, B / finger 2 blue, C green) and the best "
-        "achievable grasp (hollow, dashed) where ours falls furthest below it",
-        fontsize=9.5,
-        x=0.01,
-        ha="left",
-    )
-    headline = table.setup.headline
+    fig.subplots_adjust(left=0.01, right=0.99, top=1 - 1.15 / height, bottom=0.2 / height, wspace=0.04, hspace=0.3)
+    fig.suptitle(title, fontsize=9.5, x=0.01, y=1 - 0.1 / height, ha="left", va="top")
     for k, r in enumerate(rows):
         ax = fig.add_subplot(n_rows, cols, k + 1)
-        pts = np.asarray(clouds[r.object_id], dtype=float)
-        centre = pts.mean(axis=0)
-        entry = r.ours[headline]
-        basis = _view(pts - centre, None if entry.contacts is None else np.asarray(entry.contacts))
-
-        def screen(p: np.ndarray, basis: np.ndarray = basis, centre: np.ndarray = centre) -> np.ndarray:
-            return (np.asarray(p, dtype=float) - centre) @ basis * 1000.0
-
-        uv = screen(pts)
-        order = np.argsort(uv[:, 2])  # far first: near points drawn over them
-        # Four grey levels by depth (near dark), dots without antialiasing: a small PNG that reads the same.
-        depth = uv[:, 2] - uv[:, 2].min()
-        level = np.minimum((4.0 * (1.0 - depth / max(float(depth.max()), 1e-12))).astype(int), 3)
-        grey = np.repeat(GREYS[level][:, None], 3, axis=1)
-        ax.scatter(uv[order, 0], uv[order, 1], s=1.5, c=grey[order], linewidths=0, antialiased=False, zorder=1)
-        ours = entry.mm["robust_fc"]
-        best = r.best_achievable
-        pick = None
-        if best is not None and best.detail:
-            ratios = [
-                (0.0 if ours is None else ours[i]) / b if b > 0 else 1.0
-                for i, b in enumerate(best.mm[: len(best.detail)])
-            ]
-            pick = int(np.argmin(ratios))
-            _draw_grasp(ax, screen(np.asarray(best.detail[pick].contacts)), _FINGER_COLORS, hollow=True)
-        if entry.contacts is not None:
-            _draw_grasp(ax, screen(np.asarray(entry.contacts)), _FINGER_COLORS, hollow=False)
-        if pick is not None and best is not None:
-            sigma = table.setup.sigmas_mm[pick]
-            o = "no grasp" if ours is None else f"{ours[pick]:.2f}"
-            label = f"at σ = {sigma:g} mm: ours {o}, best {best.mm[pick]:.2f}"
-        else:
-            label = (
-                "no grasp"
-                if ours is None
-                else "σ = " + ", ".join(f"{s:g}: {v:.2f}" for s, v in zip(table.setup.sigmas_mm, ours))
-            )
-        ax.set_title(f"{r.name}\n{label}", fontsize=8.5)
+        label = tile(ax, r, np.asarray(clouds[r.object_id], dtype=float))
+        ax.set_title(f"{r.name}\n{label}", fontsize=8.5, color=ax.title.get_color())
         ax.set_aspect("equal")
         ax.set_xticks([])
         ax.set_yticks([])
         for spine in ax.spines.values():
             spine.set_color("0.85")
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
-def _view(rel: np.ndarray, contacts: np.ndarray | None) -> np.ndarray:
+def _cloud_tile(
+    ax, pts: np.ndarray, contacts: np.ndarray | None, other: np.ndarray | None = None
+) -> Callable[[np.ndarray], np.ndarray]:
+    """Draw ``pts`` (N, 3) [m] seen as :func:`_view` turns it for ``contacts`` (and ``other``);
+    returns the map from points [m] to the tile's (right, up, toward the reader) [mm]."""
+    centre = pts.mean(axis=0)
+    basis = _view(pts - centre, contacts, other)
+
+    def screen(p: np.ndarray) -> np.ndarray:
+        return (np.asarray(p, dtype=float) - centre) @ basis * 1000.0
+
+    uv = screen(pts)
+    order = np.argsort(uv[:, 2])  # far first: near points drawn over them
+    # Four grey levels by depth (near dark), dots without antialiasing: a small PNG that reads the same.
+    depth = uv[:, 2] - uv[:, 2].min()
+    level = np.minimum((4.0 * (1.0 - depth / max(float(depth.max()), 1e-12))).astype(int), 3)
+    grey = np.repeat(GREYS[level][:, None], 3, axis=1)
+    ax.scatter(uv[order, 0], uv[order, 1], s=1.5, c=grey[order], linewidths=0, antialiased=False, zorder=1)
+    return screen
+
+
+def _view(rel: np.ndarray, contacts: np.ndarray | None, other: np.ndarray | None = None) -> np.ndarray:
     """(3, 3) columns screen right, screen up, toward the reader: looking along the object's least
     principal axis, tilted to lie across the squeeze line of ``contacts`` (k, 3) so that the line is
-    drawn at its full length (a squeeze along the least axis is seen from the side)."""
+    drawn at its full length (a squeeze along the least axis is seen from the side); where that view
+    would draw the squeeze line of ``other`` at less than half its length, looking across both
+    lines instead (both at their full length)."""
     _, vecs = np.linalg.eigh(np.cov(rel.T))
     largest, middle, least = vecs[:, 2], vecs[:, 1], vecs[:, 0]
     d = least
-    if contacts is not None:
-        x = contacts[1:].mean(axis=0) - contacts[0]
-        x /= max(float(np.linalg.norm(x)), 1e-12)
+    lines = [_squeeze(c) for c in (contacts, other) if c is not None]
+    if lines:
+        x = lines[0]
         for axis in (least, middle):
             d = axis - (axis @ x) * x
             if np.linalg.norm(d) > 0.5:  # the squeeze line is within 60 degrees of the screen
                 break
         d /= np.linalg.norm(d)
+        if len(lines) == 2 and abs(lines[1] @ d) > np.sqrt(0.75):  # the other seen at < half its length
+            both = np.cross(x, lines[1])
+            if np.linalg.norm(both) > 1e-6:
+                d = both / np.linalg.norm(both)
+                d = d if d @ least >= 0 else -d
     right = largest - (largest @ d) * d
     if np.linalg.norm(right) < 1e-6:
         right = middle - (middle @ d) * d
@@ -388,15 +482,22 @@ def _view(rel: np.ndarray, contacts: np.ndarray | None) -> np.ndarray:
     return np.stack([right, np.cross(d, right), d], axis=1)
 
 
-def _draw_grasp(ax, contacts: np.ndarray, colors: tuple[str, ...], *, hollow: bool) -> None:
+def _squeeze(contacts: np.ndarray) -> np.ndarray:
+    """The unit squeeze direction of (k, 3) contacts: finger 1 / A toward the others' centre."""
+    x = contacts[1:].mean(axis=0) - contacts[0]
+    return x / max(float(np.linalg.norm(x)), 1e-12)
+
+
+def _draw_grasp(ax, contacts: np.ndarray, colors: tuple[str, ...], *, hollow: bool, line_color: str = "black") -> None:
     """Contacts (k, 3) in screen millimetres: the squeeze line from finger 1 / A to the others'
     centre, and a dot per finger (hollow: the best achievable grasp)."""
     a, rest = contacts[0], contacts[1:].mean(axis=0)
-    ax.plot([a[0], rest[0]], [a[1], rest[1]], color="black", lw=1.0, ls="--" if hollow else "-", zorder=3)
+    style = "--" if hollow else "-"
+    ax.plot([a[0], rest[0]], [a[1], rest[1]], color=line_color, lw=1.0, ls=style, zorder=3)
     if len(contacts) == 3:  # B and C side by side
-        ax.plot(contacts[1:, 0], contacts[1:, 1], color="black", lw=1.0, ls="--" if hollow else "-", zorder=3)
+        ax.plot(contacts[1:, 0], contacts[1:, 1], color=line_color, lw=1.0, ls=style, zorder=3)
     for i, c in enumerate(contacts):
-        color = colors[i % 3]
+        color = colors[i % len(colors)]
         if hollow:
             ax.plot([c[0]], [c[1]], marker="o", ms=9, mfc="none", mec=color, mew=1.8, zorder=4)
         else:

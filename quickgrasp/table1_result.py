@@ -192,12 +192,15 @@ class BestAchievable(JsonRecord):
 class ResampleCount(JsonRecord):
     """The headline variant on ``runs`` resampled clouds: grasps ``found`` and their midpoint
     spread [m], plain and up to the object's symmetry (``symmetric_spread_m``; None in files
-    written before it was measured)."""
+    written before it was measured), and each sample's top grasp (``tops``: its contacts where the
+    gripper's pads meet the object, (k, 3) [m], None where the sample got no grasp; None in files
+    written before they were kept)."""
 
     found: int
     runs: int
     spread_m: float | None
     symmetric_spread_m: float | None = optional()
+    tops: tuple[Contacts | None, ...] | None = optional()
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -15,7 +15,16 @@ from quickgrasp.gripper import GripperSpec, get_gripper
 from quickgrasp.pose import gripper_boxes
 from quickgrasp.result import Grasp, GraspPlan
 
-__all__ = ["PALETTE", "UNPATCHED", "segment_colors", "plot_plan", "plot_patches"]
+__all__ = [
+    "PALETTE",
+    "UNPATCHED",
+    "FINGER_COLORS",
+    "segment_colors",
+    "plot_plan",
+    "plot_patches",
+    "new_figure",
+    "save_png",
+]
 
 log = logging.getLogger(__name__)
 
@@ -48,7 +57,7 @@ PALETTE = np.array(
 #: Colour of points in no patch (label -1).
 UNPATCHED = np.array((185, 185, 185), dtype=np.uint8)
 
-_FINGER_COLORS = ("#d62728", "#1f77b4", "#2ca02c")  # finger 1 / A, finger 2 / B, C
+FINGER_COLORS = ("#d62728", "#1f77b4", "#2ca02c")  # finger 1 / A, finger 2 / B, C
 
 
 def segment_colors(labels: npt.ArrayLike) -> np.ndarray:
@@ -238,12 +247,7 @@ def _cloud_inputs(cloud: Any, patches: Any) -> tuple[np.ndarray, np.ndarray, np.
 
 def _figure(scene: _Scene, title: str, footer: str, alert: str | None, path: str | Path, dpi: int) -> Path:
     """Lay out the three panels, the title and a footer line (in colour ``alert`` if given)."""
-    # Figure + the Agg canvas directly: no pyplot state, no display needed.
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(16, 6), dpi=dpi)
-    FigureCanvasAgg(fig)
+    fig = new_figure(16, 6, dpi)
     fig.subplots_adjust(left=0.02, right=0.99, bottom=0.11, top=0.84, wspace=0.18)
     fig.suptitle(title, fontsize=10, x=0.01, ha="left", y=0.985)
     _perspective_panel(fig, fig.add_subplot(1, 3, 1, projection="3d"), scene)
@@ -272,10 +276,26 @@ def _figure(scene: _Scene, title: str, footer: str, alert: str | None, path: str
         fig.text(0.5, 0.01, footer, ha="center", va="bottom", fontsize=11, color=alert, wrap=True)
     else:
         fig.text(0.5, 0.02, footer, ha="center", va="bottom", fontsize=8, color="0.3")
-    path = Path(path)
+    return save_png(fig, path)
+
+
+def new_figure(width: float, height: float, dpi: int) -> Any:
+    """A Matplotlib figure (width x height inches) on the Agg canvas: no pyplot state, no display needed."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), dpi=dpi)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def save_png(fig: Any, path: str | Path) -> Path:
+    """Write ``fig`` as a PNG at ``path`` (atomically: a reader never sees a half-written picture),
+    without the Software tag, so the same figure gives the same bytes."""
     from quickgrasp.fileio import atomic_open
 
-    with atomic_open(path, "wb") as handle:  # a reader never sees a half-written picture
+    path = Path(path)
+    with atomic_open(path, "wb") as handle:
         fig.savefig(handle, format="png", metadata={"Software": None})
     log.debug("wrote %s", path)
     return path
@@ -376,8 +396,8 @@ def _perspective_panel(fig, ax, scene: _Scene) -> None:
         world_n = scene.normals @ R.T
         for i, (c, n) in enumerate(zip(world_c, world_n)):
             tail = c - n * scene.arrow
-            ax.quiver(*tail, *(n * scene.arrow), color=_FINGER_COLORS[i % 3], lw=2.0, arrow_length_ratio=0.25)
-            ax.scatter(*c[:, None], color=_FINGER_COLORS[i % 3], s=60, edgecolors="black", depthshade=False)
+            ax.quiver(*tail, *(n * scene.arrow), color=FINGER_COLORS[i % 3], lw=2.0, arrow_length_ratio=0.25)
+            ax.scatter(*c[:, None], color=FINGER_COLORS[i % 3], s=60, edgecolors="black", depthshade=False)
         ax.plot(*np.c_[world_c[0], world_c[1:].mean(axis=0)], color="black", lw=1.5)  # finger 1 (A) to 2 (B, C)
     ax.set_xlim(centre[0] - half, centre[0] + half)
     ax.set_ylim(centre[1] - half, centre[1] + half)
@@ -427,9 +447,9 @@ def _ortho_panel(fig, ax, scene: _Scene, a: int, b: int, d: int, title: str, xla
             "",
             xy=tuple(head),
             xytext=tuple(tail),
-            arrowprops=dict(arrowstyle="-|>", color=_FINGER_COLORS[i % 3], lw=2.0),
+            arrowprops=dict(arrowstyle="-|>", color=FINGER_COLORS[i % 3], lw=2.0),
         )
-        ax.scatter([head[0]], [head[1]], color=_FINGER_COLORS[i % 3], s=60, edgecolors="black", zorder=5)
+        ax.scatter([head[0]], [head[1]], color=FINGER_COLORS[i % 3], s=60, edgecolors="black", zorder=5)
     ax.set_title(title, fontsize=9)
     ax.set_xlabel(xlabel, fontsize=8)
     ax.set_ylabel(ylabel, fontsize=8)

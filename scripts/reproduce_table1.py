@@ -10,14 +10,17 @@ Writes DIR/table1.md (the paper's layout, the paper's numbers beside ours, the s
 timing and repeatability; one section per gripper), DIR/table1.json (every number) and, with
 Matplotlib (the `viz` extra), the pictures the markdown shows: DIR/table1.png (ours against the
 best achievable grasp per object and σ), DIR/table1_stability.png (the top grasp's spread
-under resampling) and DIR/table1_grasps_GRIPPER.png (where the grasps are on each object).
+under resampling), DIR/table1_grasps_GRIPPER.png (where the grasps are on each object) and
+DIR/table1_resampled_GRIPPER.png (each resample's top grasp, on a table).
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -231,10 +234,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"reproduce_table1: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     args.out.mkdir(parents=True, exist_ok=True)
+    # The numbers first: a picture that fails loses no run.
+    (args.out / "table1.json").write_text(json.dumps(tables_to_json(results), indent=1))
+    (args.out / "table1.md").write_text(_markdown(sections, []))
     pictures = write_pictures(results, args.out, args.ycb)
     md = _markdown(sections, pictures)
     (args.out / "table1.md").write_text(md)
-    (args.out / "table1.json").write_text(json.dumps(tables_to_json(results), indent=1))
     print(md)
     written = ["table1.md", "table1.json"] + [name for name, _ in pictures]
     print("wrote " + ", ".join(str(args.out / name) for name in written))
@@ -242,8 +247,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _markdown(sections: list[str], pictures: list[tuple[str, str]]) -> str:
-    """table1.md: the summary pictures first, then each gripper's tables, then where the grasps are."""
-    tiles = [p for p in pictures if p[0].startswith("table1_grasps_")]
+    """table1.md: the summary pictures first, then each gripper's tables, then where the grasps are
+    (Table I's, and each resample's on a table)."""
+    tiles = [p for p in pictures if p[0].startswith(("table1_grasps_", "table1_resampled_"))]
     head = "".join(f"![{alt}]({name})\n\n" for name, alt in pictures if (name, alt) not in tiles)
     md = "# Table I reproduction\n\n" + head + "\n".join(sections)
     if tiles:
@@ -251,9 +257,17 @@ def _markdown(sections: list[str], pictures: list[tuple[str, str]]) -> str:
     return md
 
 
+#: The pictures' file names: the script removes its own old ones before drawing new ones.
+PICTURES = ("table1.png", "table1_stability.png", "table1_grasps_*.png", "table1_resampled_*.png")
+
+
 def write_pictures(results: dict[str, Table1Result], out: Path, ycb: Path | None) -> list[tuple[str, str]]:
-    """The pictures of ``results`` in ``out``: (file name, alt text) of each written. None without
-    Matplotlib or without results; no grasp tiles where the YCB meshes are not found (said on stderr)."""
+    """The pictures of ``results`` in ``out``: (file name, alt text) of each written, after the old
+    ones are removed. [] without Matplotlib or without results; no tiles where the YCB meshes are not
+    found; a picture that fails is left out. Each is said on stderr."""
+    for pattern in PICTURES:
+        for old in out.glob(pattern):
+            old.unlink()
     if not results:
         return []
     try:
@@ -264,13 +278,23 @@ def write_pictures(results: dict[str, Table1Result], out: Path, ycb: Path | None
             file=sys.stderr,
         )
         return []
-    from quickgrasp.table1_plot import plot_grasps, plot_scores, plot_stability
+    from quickgrasp.table1_plot import plot_grasps, plot_resampled, plot_scores, plot_stability
 
-    pictures = [("table1.png", "Ours against the best achievable grasp per object and σ")]
-    plot_scores(results, out / pictures[-1][0])
+    jobs: list[tuple[str, str, Callable[[Path], object]]] = [
+        (
+            "table1.png",
+            "Ours against the best achievable grasp per object and σ",
+            functools.partial(plot_scores, results),
+        )
+    ]
     if any(r.resampled is not None for table in results.values() for r in table.objects):
-        pictures.append(("table1_stability.png", "The top grasp's spread under resampling"))
-        plot_stability(results, out / pictures[-1][0])
+        jobs.append(
+            (
+                "table1_stability.png",
+                "The top grasp's spread under resampling",
+                functools.partial(plot_stability, results),
+            )
+        )
     root = ycb if ycb is not None else ycb_root()
     ids = {r.object_id for table in results.values() for r in table.objects}
     missing = sorted(ids - set(ycb_objects(root)))
@@ -279,15 +303,37 @@ def write_pictures(results: dict[str, Table1Result], out: Path, ycb: Path | None
             f"reproduce_table1: note: no grasp tiles: {', '.join(missing)} not found under {root} (give --ycb)",
             file=sys.stderr,
         )
-        return pictures
-    # What the tiles draw on: 6000 seeded surface samples of each mesh.
-    clouds = {
-        oid: sample_surface(load_mesh(ycb_mesh_path(oid, root)), GRASP_TILE_POINTS, np.random.default_rng(0))[0]
-        for oid in sorted(ids)
-    }
-    for gripper, table in results.items():
-        pictures.append((f"table1_grasps_{gripper}.png", f"Where the grasps are: {gripper}"))
-        plot_grasps(table, clouds, out / pictures[-1][0])
+    else:
+        # What the tiles draw on: GRASP_TILE_POINTS seeded surface samples of each mesh.
+        clouds = {
+            oid: sample_surface(load_mesh(ycb_mesh_path(oid, root)), GRASP_TILE_POINTS, np.random.default_rng(0))[0]
+            for oid in sorted(ids)
+        }
+        for gripper, table in results.items():
+            jobs.append(
+                (
+                    f"table1_grasps_{gripper}.png",
+                    f"Where the grasps are: {gripper}",
+                    functools.partial(plot_grasps, table, clouds),
+                )
+            )
+        for gripper, table in results.items():
+            if any(r.resampled is not None and r.resampled.table and r.resampled.table.tops for r in table.objects):
+                jobs.append(
+                    (
+                        f"table1_resampled_{gripper}.png",
+                        f"The top grasp of each resample on a table: {gripper}",
+                        functools.partial(plot_resampled, table, clouds, setting="table"),
+                    )
+                )
+    pictures = []
+    for name, alt, draw in jobs:
+        try:
+            draw(out / name)
+        except (QuickGraspError, ValueError, OSError) as exc:  # the tables stand without it
+            print(f"reproduce_table1: note: {name} not drawn: {exc}", file=sys.stderr)
+            continue
+        pictures.append((name, alt))
     return pictures
 
 

@@ -112,3 +112,84 @@ def test_grasp_tiles_draw_every_object_with_a_cloud(tmp_path) -> None:
     assert plot_grasps(_table(), clouds, tmp_path / "again.png").read_bytes() == path.read_bytes()
     with pytest.raises(ValueError, match="no object of the table has a cloud"):
         plot_grasps(_table(), {}, tmp_path / "none.png")
+
+
+def test_resample_tiles_draw_each_sample_in_its_colour(tmp_path) -> None:
+    """The brick's two floating samples' top grasps, in the first two sample colours; a setting whose
+    samples got no grasp still gets its tile; an unknown setting or no kept grasps is refused."""
+    from quickgrasp.table1_plot import SAMPLE_COLORS, plot_resampled
+
+    rng = np.random.default_rng(2)
+    clouds = {"061_foam_brick": rng.uniform(-0.5, 0.5, (3000, 3)) * np.array([0.05, 0.075, 0.05])}
+    image = _read_png(plot_resampled(_table(), clouds, tmp_path / "floating.png", setting="floating"))
+    assert _pixels(image, SAMPLE_COLORS[0]) > 20 and _pixels(image, SAMPLE_COLORS[1]) > 20
+    assert _pixels(image, SAMPLE_COLORS[2]) == 0  # two samples, two colours
+    plot_resampled(_table(), clouds, tmp_path / "table.png", setting="table")  # (None, None): no grasp to draw
+    with pytest.raises(ValueError, match="unknown resampling setting"):
+        plot_resampled(_table(), clouds, tmp_path / "x.png", setting="wet")
+    with pytest.raises(ValueError, match="no object of the table has a cloud and the top grasps of its noisy"):
+        plot_resampled(_table(), clouds, tmp_path / "x.png", setting="noisy")  # noisy kept no tops
+
+
+def _cell(sigma, ours, best, short):
+    from quickgrasp.table1 import CeilingCell
+
+    return CeilingCell(
+        object_id="o", name="O", sigma_mm=sigma, ours=ours, best=best, sampler=None, counted=best >= 0.3, short=short
+    )
+
+
+def test_the_tile_shows_a_short_cell_first_then_the_lowest_ratio() -> None:
+    """A short cell wins over a lower-ratio-looking met one (ratios capped at 1); among met cells the
+    lowest ratio; a cell that does not count never; no grasp counts as 0."""
+    from quickgrasp.table1_plot import worst_cell
+
+    met_low, short = _cell(2, 0.91, 1.0, False), _cell(5, 0.5, 0.6, True)
+    assert worst_cell([met_low, short]) is short
+    above, below = _cell(2, 1.0, 0.9, False), _cell(10, 0.5, 0.52, False)
+    assert worst_cell([above, below]) is below
+    assert worst_cell([_cell(10, 0.04, 0.06, False)]) is None  # best < 0.3: not counted
+    none = _cell(5, None, 0.8, True)
+    assert worst_cell([_cell(2, 0.7, 0.8, True), none]) is none
+
+
+def test_without_a_ceiling_no_best_is_drawn(tmp_path) -> None:
+    """--no-ceiling: no best-achievable bar anywhere and ours in the plain colour."""
+    from quickgrasp.table1_plot import BEST, PLAIN
+
+    table = _table()
+    bare = dataclasses.replace(
+        table, objects=tuple(dataclasses.replace(r, best_achievable=None) for r in table.objects), ceiling=None
+    )
+    with_best = _read_png(plot_scores({"2f85": table}, tmp_path / "best.png"))
+    without = _read_png(plot_scores({"2f85": bare}, tmp_path / "bare.png"))
+    # The bars fill thousands of pixels; without them only the text's antialiased edges come near their grey.
+    assert _pixels(with_best, BEST, tol=0.003) > 3000
+    assert _pixels(without, BEST, tol=0.003) < 100
+    assert _pixels(without, PLAIN) > 20 and _pixels(without, MET) == 0
+
+
+def test_the_within_count_takes_the_symmetric_spread() -> None:
+    """The brick: floating 3.8 mm on both samples (within), noisy 12.5 plain but 12.1 up to symmetry
+    (not within either way), table none found; the clamp found nothing floating (not an entry)."""
+    from quickgrasp.table1 import resample_spread, resample_within
+
+    rows = _table().objects
+    assert resample_within(rows, "floating") == (1, 1, 1)
+    assert resample_within(rows, "table") == (0, 0, 0)
+    assert resample_within(rows, "noisy") == (1, 1, 0)
+    noisy = rows[0].resampled.noisy
+    assert resample_spread(noisy) == noisy.symmetric_spread_m == 0.0121
+
+
+@pytest.mark.parametrize("name", ["table1", "table1_with_table_plane"])
+def test_the_published_summaries_are_what_the_cells_give(name) -> None:
+    """docs/: the ceiling summary each table1.json holds is what ceiling_summary computes from its cells."""
+    import json
+    from pathlib import Path
+
+    from quickgrasp.table1 import tables_from_json
+
+    path = Path(__file__).resolve().parents[2] / "docs" / name / "table1.json"
+    for table in tables_from_json(json.loads(path.read_text())).values():
+        assert ceiling_summary(table) == table.ceiling

@@ -111,8 +111,13 @@ def _table() -> Table1Result:
             ),
         ),
         resampled=Resampling(
-            floating=ResampleCount(found=2, runs=2, spread_m=0.0038),
-            table=ResampleCount(found=0, runs=2, spread_m=None),
+            floating=ResampleCount(
+                found=2,
+                runs=2,
+                spread_m=0.0038,
+                tops=(((0.0, 0.0, 0.0), (0.05, 0.0, 0.0)), ((0.0, 0.0038, 0.0), (0.05, 0.0038, 0.0))),
+            ),
+            table=ResampleCount(found=0, runs=2, spread_m=None, tops=(None, None)),
             noisy=ResampleCount(found=2, runs=2, spread_m=0.0125, symmetric_spread_m=0.0121),
             symmetry="mirror x1",
         ),
@@ -300,7 +305,8 @@ def test_without_matplotlib_the_tables_come_without_pictures(tmp_path, monkeypat
     not {"061_foam_brick", "050_medium_clamp"} <= set(ycb_objects()), reason="YCB meshes not found (set QUICKGRASP_YCB)"
 )
 def test_grasp_tiles_come_with_the_meshes(tmp_path) -> None:
-    """With the meshes, one grasp picture per gripper, linked at the end of table1.md."""
+    """With the meshes, per gripper a picture of Table I's grasps and one of the resamples' top grasps
+    on a table, linked at the end of table1.md."""
     pytest.importorskip("matplotlib")
     src = tmp_path / "in.json"
     src.write_text(_dumps({"2f85": _table(), "3f-pinch": _table()}))
@@ -309,4 +315,29 @@ def test_grasp_tiles_come_with_the_meshes(tmp_path) -> None:
     for gripper in ("2f85", "3f-pinch"):
         assert (tmp_path / "out" / f"table1_grasps_{gripper}.png").is_file()
         assert f"![Where the grasps are: {gripper}](table1_grasps_{gripper}.png)" in md
+        assert (tmp_path / "out" / f"table1_resampled_{gripper}.png").is_file()
+        assert f"(table1_resampled_{gripper}.png)" in md
     assert md.index("## Where the grasps are") > md.index("## Table I")
+
+
+def test_a_picture_that_fails_loses_no_table(tmp_path, monkeypatch, capsys) -> None:
+    """A picture that raises: table1.md and table1.json are written all the same, the picture is left
+    out (and unlinked) with a note, and an old copy of it is not left behind."""
+    pytest.importorskip("matplotlib")
+    import quickgrasp.table1_plot as table1_plot
+
+    def broken(*args, **kwargs):
+        raise ValueError("no room on the canvas")
+
+    src = tmp_path / "in.json"
+    src.write_text(_dumps({"2f85": _table()}))
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "table1.png").write_bytes(b"old")
+    monkeypatch.setattr(table1_plot, "plot_scores", broken)
+    assert _script().main(["--from-json", str(src), "--out", str(out), "--ycb", str(tmp_path / "no_ycb")]) == 0
+    assert (out / "table1.json").read_bytes() == src.read_bytes()
+    md = (out / "table1.md").read_text()
+    assert "table1.png" not in md and "(table1_stability.png)" in md
+    assert not (out / "table1.png").exists()
+    assert "table1.png not drawn: no room on the canvas" in capsys.readouterr().err

@@ -65,7 +65,9 @@ def test_script_writes_both_grippers_tables(table) -> None:
     assert code == 0
     md = (out / "table1.md").read_text()
     # The pictures the markdown links, each a PNG.
-    for name in ("table1.png", "table1_stability.png", "table1_grasps_3f-pinch.png", "table1_grasps_2f85.png"):
+    grippers = ("3f-pinch", "2f85")
+    tiles = [f"table1_{kind}_{g}.png" for kind in ("grasps", "resampled") for g in grippers]
+    for name in ("table1.png", "table1_stability.png", *tiles):
         assert (out / name).read_bytes()[:4] == b"\x89PNG" and f"]({name})" in md
     data = json.loads((out / "table1.json").read_text())
     assert set(data) == {"3f-pinch", "2f85"}
