@@ -22,6 +22,7 @@ import multiprocessing.connection
 import os
 import signal
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -250,10 +251,11 @@ def run_batch(
 
     def on_result(unit: TrialUnit, result: TrialResult, wall_s: float, cpu_s: float | None = None) -> None:
         result = _finish(unit, result, wall_s, cpu_s)
-        store.append(result)
-        summary.ran += 1
         name = "ok" if result.ok else (result.failure.value if result.failure else "not_lifted")
-        summary.failures[name] = summary.failures.get(name, 0) + 1
+        with _sigint_deferred():  # a Ctrl-C between the line on disk and its count would miscount the run
+            store.append(result)
+            summary.ran += 1
+            summary.failures[name] = summary.failures.get(name, 0) + 1
         if progress is not None:
             progress(result)
 
@@ -285,6 +287,26 @@ def run_batch(
             log.warning("batch interrupted: %d trials finished this run, %d left", summary.ran, summary.remaining)
     summary.wall_s = time.monotonic() - t0
     return summary
+
+
+@contextlib.contextmanager
+def _sigint_deferred() -> Any:
+    """Hold a SIGINT that arrives inside the block until its end, then act on it as the handler in
+    place would have (KeyboardInterrupt for Python's default). Outside the main thread, where no
+    handler can be set, the block runs as it is."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[tuple[int, Any]] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append((signum, frame)))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if caught and callable(previous):
+            previous(*caught[0])
+        elif caught and previous == signal.SIG_DFL:
+            os.kill(os.getpid(), signal.SIGINT)  # the default action, now that it is back
 
 
 # -- local backend --------------------------------------------------------------------------------

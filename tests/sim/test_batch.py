@@ -363,6 +363,29 @@ _INTERRUPTED_SCRIPT = (
 )
 
 
+class _InterruptedWhileWriting(ResultStore):
+    """A store whose first append is hit by Ctrl-C just after its line reached the disk."""
+
+    hit = False
+
+    def append(self, result: TrialResult) -> None:
+        super().append(result)
+        if not self.hit:
+            self.hit = True
+            os.kill(os.getpid(), signal.SIGINT)  # delivered before the next line of Python runs
+
+
+def test_ctrl_c_while_a_trial_is_written_counts_it(tmp_path: Path, monkeypatch) -> None:
+    """Ctrl-C the moment a finished trial's line is on disk: the run still counts it (the summary
+    and the store agree), and the batch stops there."""
+    monkeypatch.setenv("QG_FAKE_SLEEP", "0")
+    store = _InterruptedWhileWriting(tmp_path / "b")
+    summary = run_batch(small(), store, trial_fn=batch_fakes.fake_trial, workers=1)
+    assert summary.interrupted
+    assert summary.ran == len(ResultStore(tmp_path / "b")) == 1
+    assert sum(summary.failures.values()) == 1
+
+
 def test_ctrl_c_stops_the_batch_cleanly_keeping_finished_trials(tmp_path: Path) -> None:
     """SIGINT to the whole process group (as a terminal sends it): the batch returns promptly, reports the
     interruption, leaves no worker behind and a store whose every line is whole."""
