@@ -375,15 +375,21 @@ class _InterruptedWhileWriting(ResultStore):
             os.kill(os.getpid(), signal.SIGINT)  # delivered before the next line of Python runs
 
 
-def test_ctrl_c_while_a_trial_is_written_counts_it(tmp_path: Path, monkeypatch) -> None:
-    """Ctrl-C the moment a finished trial's line is on disk: the run still counts it (the summary
-    and the store agree), and the batch stops there."""
+@pytest.mark.parametrize("foreground", [True, False])
+def test_ctrl_c_while_a_trial_is_written_counts_it(tmp_path: Path, monkeypatch, foreground) -> None:
+    """Ctrl-C the moment a finished trial's line is on disk: in the foreground the run still counts it
+    (the summary and the store agree) and the batch stops there; where SIGINT is ignored (a job started
+    in the background, a CI runner's) it stays ignored and the batch runs to its end."""
     monkeypatch.setenv("QG_FAKE_SLEEP", "0")
     store = _InterruptedWhileWriting(tmp_path / "b")
-    summary = run_batch(small(), store, trial_fn=batch_fakes.fake_trial, workers=1)
-    assert summary.interrupted
-    assert summary.ran == len(ResultStore(tmp_path / "b")) == 1
-    assert sum(summary.failures.values()) == 1
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler if foreground else signal.SIG_IGN)
+    try:
+        summary = run_batch(small(), store, trial_fn=batch_fakes.fake_trial, workers=1)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert summary.interrupted is foreground
+    assert summary.ran == len(ResultStore(tmp_path / "b")) == (1 if foreground else 8)
+    assert sum(summary.failures.values()) == summary.ran
 
 
 def test_ctrl_c_stops_the_batch_cleanly_keeping_finished_trials(tmp_path: Path) -> None:
