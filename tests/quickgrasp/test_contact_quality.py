@@ -158,3 +158,37 @@ def test_grip_load_matches_the_closed_form(com, contacts, expected):
     assert grip_load(pts, com, (0, 0, 1), 0.5, 0.005) == pytest.approx(expected, rel=1e-12)
     batch = grip_load(np.stack([pts, pts[::-1]]), com, (0, 0, 1), 0.5, 0.005)
     np.testing.assert_allclose(batch, expected, rtol=1e-12)  # either finger first
+
+
+@pytest.mark.parametrize("model", ["point", "soft"])
+@pytest.mark.parametrize("shape", [(2,), (3,), (5, 3), (2, 4, 2)])
+def test_primitive_wrenches_are_the_pyramid_edges_and_their_moments(model, shape):
+    """Column by column: each edge f = R (mu cos a, mu sin a, 1) of contact i's pyramid and its moment
+    (p_i - com) x f / torque_length (soft: + / - torsion n_i / torque_length beside it), computed here
+    with np.cross; the same bits as the planner's arrangement of them, for batches of any shape."""
+    rng = np.random.default_rng(7)
+    p = rng.normal(0, 0.04, shape + (3,))
+    n = rng.normal(size=shape + (3,))
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    com, mu, facets, length, torsion = np.array([0.01, -0.02, 0.005]), 0.4, 6, 0.08, 0.004
+    w = primitive_wrenches(
+        p, n, com=com, model=model, friction=mu, torsion=torsion, facets=facets, torque_length=length
+    )
+    e = facets * (2 if model == "soft" else 1)
+    k = shape[-1]
+    assert w.shape == shape[:-1] + (6, k * e)
+    rot = contact_frames(n)
+    a = 2.0 * np.pi * np.arange(facets) / facets
+    edges = np.stack([mu * np.cos(a), mu * np.sin(a), np.ones(facets)])
+    for index in np.ndindex(*shape[:-1]):
+        for i in range(k):
+            f = rot[index + (i,)] @ edges  # (3, facets)
+            moment = np.cross(p[index + (i,)] - com, f.T).T / length
+            block = w[index][:, i * e : (i + 1) * e]
+            if model == "point":
+                np.testing.assert_array_equal(block, np.vstack([f, moment]))
+            else:
+                spin = torsion * n[index + (i,)][:, None] / length
+                np.testing.assert_allclose(
+                    block, np.vstack([np.hstack([f, f]), np.hstack([moment + spin, moment - spin])])
+                )
