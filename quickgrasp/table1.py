@@ -62,6 +62,8 @@ __all__ = [
     "gripper_contacts",
     "contact_spread",
     "midpoint_spread",
+    "squeeze_midpoint",
+    "has_best_achievable",
     "CeilingCell",
     "ceiling_cells",
     "ceiling_summary",
@@ -221,6 +223,16 @@ def contact_spread(tops: Sequence[np.ndarray]) -> float:
     return worst
 
 
+def squeeze_midpoint(contacts: np.ndarray) -> np.ndarray:
+    """The squeeze line's midpoint of (k, 3) contacts: finger 1 / A and the centre of the others."""
+    return 0.5 * (contacts[0] + contacts[1:].mean(axis=0))
+
+
+def has_best_achievable(row: ObjectRow) -> bool:
+    """Whether the row holds a best-achievable estimate (the cells :func:`ceiling_cells` gives)."""
+    return row.best_achievable is not None and bool(row.best_achievable.mm)
+
+
 def midpoint_spread(tops: Sequence[np.ndarray], symmetry: Symmetry | None = None) -> float:
     """Largest distance between the squeeze-line midpoints of top grasps [m] (for a pinch,
     the midpoint of finger A and the centre of B and C), up to the object's ``symmetry``
@@ -230,7 +242,7 @@ def midpoint_spread(tops: Sequence[np.ndarray], symmetry: Symmetry | None = None
         tops: R arrays (k, 3) of contacts.
     """
     sym = Symmetry.none() if symmetry is None else symmetry
-    mids = [0.5 * (t[0] + t[1:].mean(axis=0)) for t in tops]
+    mids = [squeeze_midpoint(t) for t in tops]
     return max((symmetric_distance(sym, a, b) for a in mids for b in mids), default=0.0)
 
 
@@ -592,12 +604,12 @@ def ceiling_cells(
     variant = variant or result.setup.headline
     cells = []
     for r in result.objects:
-        best = r.best_achievable.mm if r.best_achievable is not None else None
-        if not best:
+        if not has_best_achievable(r):
             continue
+        assert r.best_achievable is not None
         ours = r.ours[variant].mm["robust_fc"]
         sampler = r.baseline.mm["robust_fc"]
-        for i, b in enumerate(best):
+        for i, b in enumerate(r.best_achievable.mm):
             o = None if ours is None else ours[i]
             cells.append(
                 CeilingCell(

@@ -4,10 +4,9 @@ the top grasp under resampling (Matplotlib, Agg backend; the ``viz`` extra)."""
 from __future__ import annotations
 
 import dataclasses
-import logging
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -18,14 +17,13 @@ from quickgrasp.table1 import (
     CeilingCell,
     ceiling_cells,
     ceiling_summary,
+    has_best_achievable,
     resample_spread,
     resample_within,
+    squeeze_midpoint,
 )
 from quickgrasp.table1_result import ObjectRow, ResampleCount, Table1Result
 from quickgrasp.viz import FINGER_COLORS, new_figure, save_png
-
-if TYPE_CHECKING:
-    pass
 
 __all__ = [
     "plot_scores",
@@ -39,8 +37,6 @@ __all__ = [
     "PLAIN",
     "BEST",
 ]
-
-log = logging.getLogger(__name__)
 
 #: Ours where it reaches 0.9 x the best achievable, where it falls short, where the cell does not
 #: count (the best is below the summary's floor, 0.3): the markers' colours.
@@ -93,7 +89,7 @@ def plot_scores(results: dict[str, Table1Result], path: str | Path, *, dpi: int 
     fig = new_figure(4.0 * n_sigma + 1.6, row_h * len(tables) + head + foot, dpi)
     ratios = [head] + [row_h] * len(tables) + [foot]
     parts = list(np.asarray(fig.subfigures(len(tables) + 2, 1, height_ratios=ratios, squeeze=False))[:, 0])
-    has_best = any(_has_best(r) for t in tables for r in t.objects)
+    has_best = any(has_best_achievable(r) for t in tables for r in t.objects)
     what = "the best achievable grasp (an upper bound: collisions ignored) and " if has_best else ""
     parts[0].text(
         0.01, 0.5, f"Table I: robust force closure of ours against {what}the sampler", fontsize=10.5, va="center"
@@ -126,16 +122,12 @@ def plot_scores(results: dict[str, Table1Result], path: str | Path, *, dpi: int 
     return save_png(fig, path)
 
 
-def _has_best(r: ObjectRow) -> bool:
-    return r.best_achievable is not None and bool(r.best_achievable.mm)
-
-
 def _score_row(fig, table: Table1Result, height: float) -> None:
     """One gripper's panels on the subfigure ``fig``, ``height`` inches tall."""
     setup = table.setup
     names = [r.name for r in table.objects]
     y_of = {r.object_id: len(names) - 1 - i for i, r in enumerate(table.objects)}
-    has_best = any(_has_best(r) for r in table.objects)
+    has_best = any(has_best_achievable(r) for r in table.objects)
     cells = ceiling_cells(table)
     summary = ceiling_summary(table)
     headline = setup.headline
@@ -161,7 +153,7 @@ def _score_row(fig, table: Table1Result, height: float) -> None:
         )
         points = [(y_of[c.object_id], c.ours, c.sampler, c.counted, c.short, True) for c in here]
         for r in table.objects:  # objects without a best-achievable estimate: ours and the sampler
-            if not _has_best(r):
+            if not has_best_achievable(r):
                 mine, base = r.ours[headline].mm["robust_fc"], r.baseline.mm["robust_fc"]
                 at = (None if mine is None else mine[col], None if base is None else base[col])
                 points.append((y_of[r.object_id], *at, False, False, False))
@@ -388,7 +380,7 @@ def plot_resampled(
             c = screen(t)
             color = SAMPLE_COLORS[i % len(SAMPLE_COLORS)]
             _draw_grasp(ax, c, (color,), hollow=False, line_color=color)
-            mid = 0.5 * (c[0] + c[1:].mean(axis=0))
+            mid = squeeze_midpoint(c)
             ax.plot([mid[0]], [mid[1]], marker="+", ms=10, mew=2.0, color=color, zorder=6)
         spread = resample_spread(e)
         if e.found < e.runs or spread is None:

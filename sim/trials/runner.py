@@ -293,8 +293,9 @@ def run_batch(
 def _sigint_deferred() -> Any:
     """Hold a SIGINT that arrives inside the block until its end, then act on it as the handler in
     place would have (KeyboardInterrupt for Python's default). Outside the main thread, where no
-    handler can be set, the block runs as it is."""
-    if threading.current_thread() is not threading.main_thread():
+    handler can be set, or where the handler was not set from Python (``signal.signal`` could not put
+    it back), the block runs as it is."""
+    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGINT) is None:
         yield
         return
     caught: list[tuple[int, Any]] = []
