@@ -56,6 +56,7 @@ __all__ = [
     "Variant",
     "Table1Config",
     "run_table1",
+    "reuse_mismatch",
     "table1_markdown",
     "summarize",
     "default_closure",
@@ -150,6 +151,11 @@ class Table1Config:
         reference_points: reference-surface samples.
         seed: root seed; every object's streams derive from it and the object id.
         baseline: the sampler's parameters.
+        reuse: an earlier run of the same gripper and setup (:func:`reuse_mismatch`): each object it
+            holds keeps that run's sampler results and best-achievable estimates, which do not depend
+            on our planner, and only our planner's columns and the resamples are computed again, in a
+            fraction of the time (the tables are the same as a full run's, bit for bit, but the wall
+            time); objects it lacks are computed in full.
     """
 
     ycb: Path | None = None
@@ -169,6 +175,7 @@ class Table1Config:
     ceiling: bool = True
     ceiling_samples: int = 1000
     resamples: int = 6
+    reuse: Table1Result | None = None
 
     def __post_init__(self) -> None:
         get_gripper(self.gripper)
@@ -353,8 +360,42 @@ def _rows(a: np.ndarray) -> tuple[tuple[float, ...], ...]:
     return tuple(tuple(row) for row in a.tolist())
 
 
+def reuse_mismatch(earlier: Table1Setup, config: Table1Config) -> str | None:
+    """Why ``earlier`` (a table's setup) cannot lend its sampler results and best-achievable
+    estimates to a run of ``config``: the first setting they differ in, as a sentence; None when
+    every setting those numbers depend on is the same (gripper, test, σ, trials, runs, samples,
+    seed, the sampler's support plane; the ceiling's sample count where both estimate it)."""
+    spec = get_gripper(config.gripper)
+    closure = config.closure or default_closure(spec)
+    ours: dict[str, Any] = {
+        "gripper": spec.name,
+        "closure": closure.label,
+        "extra_tests": tuple(config.extra_tests),
+        "friction": closure.friction,
+        "sigmas_mm": tuple(config.sigmas_mm),
+        "sigmas_rel": tuple(config.sigmas_rel),
+        "trials": config.trials,
+        "runs": config.runs,
+        "cloud_points": config.cloud_points,
+        "reference_points": config.reference_points,
+        "seed": config.seed,
+        "baseline_samples": config.baseline.num_samples,
+    }
+    for name, value in ours.items():
+        theirs = getattr(earlier, name)
+        if theirs != value:
+            return f"its {name} is {theirs}, this run's {value}"
+    plane = config.baseline.preprocess.support_plane
+    if earlier.support_plane is None or earlier.support_plane.baseline != plane:
+        theirs = None if earlier.support_plane is None else earlier.support_plane.baseline
+        return f"its sampler's support plane is {theirs}, this run's {plane}"
+    if config.ceiling and earlier.ceiling and earlier.ceiling_samples != config.ceiling_samples:
+        return f"its ceiling_samples is {earlier.ceiling_samples}, this run's {config.ceiling_samples}"
+    return None
+
+
 def _evaluate_object(
-    object_id: str, cfg: Table1Config, spec: GripperSpec, root: Path, meta: dict[str, Any]
+    object_id: str, cfg: Table1Config, spec: GripperSpec, root: Path, meta: dict[str, Any], reused: ObjectRow | None
 ) -> ObjectRow:
     seq_cloud, seq_ref, seq_trials, seq_base, seq_ceiling, seq_resample = _object_seeds(cfg.seed, object_id)
     mesh = load_mesh(ycb_mesh_path(object_id, root))
@@ -389,8 +430,13 @@ def _evaluate_object(
 
         ours[variant.name] = _ours(variant, cloud, com, cfg, spec, object_id, score, tests, n_mm)
 
+    if reused is not None and (reused.com != tuple(com.tolist()) or reused.sigmas_m != tuple(sigmas)):
+        raise InputError(
+            f"{object_id}: the earlier run's COM or σ differ from this run's (another mesh or objects.json?); "
+            "run without reusing it"
+        )
     base_tops, base_times, base_scores = [], [], []
-    for s in seq_base.spawn(cfg.runs):
+    for s in seq_base.spawn(cfg.runs) if reused is None else ():
         try:
             b = sample_grasps(cloud, rng=np.random.Generator(np.random.PCG64(s)), gripper=spec, config=cfg.baseline)
         except QuickGraspError as exc:
@@ -402,7 +448,9 @@ def _evaluate_object(
             base_tops.append(top)
             base_scores.append(_score(top, surface, sigmas, trial_seqs, tests, cfg.trials, com))
     plan_ms = float(np.median(base_times)) if base_times else None
-    if base_tops:
+    if reused is not None:
+        baseline = reused.baseline
+    elif base_tops:
         per_run = {k: np.array([s[k] for s in base_scores]) for k in tests}
         mean = {k: v.mean(axis=0).tolist() for k, v in per_run.items()}
         baseline = SamplerEntry(
@@ -428,7 +476,9 @@ def _evaluate_object(
             rel=_no_scores(tests),
         )
     best = None
-    if cfg.ceiling:
+    if cfg.ceiling and reused is not None and reused.best_achievable is not None:
+        best = reused.best_achievable
+    elif cfg.ceiling:
         sig_mm = sigmas[:n_mm]
         ceilings: list[CeilingGrasp] = []
         for sigma, seq in zip(sig_mm, seq_ceiling.spawn(len(sig_mm))):
@@ -534,9 +584,15 @@ def run_table1(
     spec = get_gripper(config.gripper)
     closure = config.closure or default_closure(spec)
     meta = ycb_metadata(root)
+    earlier: dict[str, ObjectRow] = {}
+    if config.reuse is not None:
+        why = reuse_mismatch(config.reuse.setup, config)
+        if why is not None:
+            raise ConfigError(f"the earlier table cannot be reused: {why}; run with its settings or without it")
+        earlier = {r.object_id: r for r in config.reuse.objects}
     t0 = time.perf_counter()
     iterator: Iterable[str] = progress(objects) if progress else objects
-    rows = tuple(_evaluate_object(o, config, spec, root, meta) for o in iterator)
+    rows = tuple(_evaluate_object(o, config, spec, root, meta, earlier.get(o)) for o in iterator)
     setup = Table1Setup(
         gripper=spec.name,
         max_opening_m=spec.max_opening,
@@ -565,6 +621,7 @@ def run_table1(
         ceiling=config.ceiling,
         ceiling_samples=config.ceiling_samples,
         resamples=config.resamples,
+        reused=tuple(o for o in objects if o in earlier) or None,
     )
     result = Table1Result(setup=setup, objects=rows)
     tests = ["robust_fc"] + [f"robust_fc_{e}" for e in config.extra_tests]
@@ -942,6 +999,13 @@ def table1_markdown(result: Table1Result, *, title: str = "Table I") -> str:
     lines += [
         "",
         f"Wall time: {setup.wall_s:.0f} s. Seed {setup.seed}; cloud {setup.cloud_points} mesh "
-        f"samples per object; COM from objects.json where given, else the cloud centroid.",
+        f"samples per object; COM from objects.json where given, else the cloud centroid."
+        + (
+            f" The sampler's results and the best-achievable estimates of {len(setup.reused)} of the "
+            f"{len(result.objects)} objects were taken from an earlier run of the same setup (`--reuse-from`), "
+            "not computed: the wall time is this run's."
+            if setup.reused
+            else ""
+        ),
     ]
     return "\n".join(lines) + "\n"

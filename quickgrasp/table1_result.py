@@ -74,7 +74,9 @@ class Table1Setup(JsonRecord):
 
     ``variants`` maps each variant's name to its cost and contact model, the headline variant first.
     ``support_plane``, ``ceiling``, ``ceiling_samples`` and ``resamples`` are None in files written
-    before they were recorded.
+    before they were recorded. ``reused`` names the objects whose sampler results and best-achievable
+    estimates were taken from an earlier run of the same setup (``Table1Config.reuse``) instead of
+    computed; None or empty: all computed.
     """
 
     gripper: str
@@ -100,6 +102,7 @@ class Table1Setup(JsonRecord):
     ceiling: bool | None = optional()
     ceiling_samples: int | None = optional()
     resamples: int | None = optional()
+    reused: tuple[str, ...] | None = optional()
 
     @property
     def headline(self) -> str:

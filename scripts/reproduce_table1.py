@@ -5,6 +5,7 @@ Usage:
     python scripts/reproduce_table1.py --objects 061_foam_brick 016_pear --out /tmp/t1 --grippers 3f-pinch
     python scripts/reproduce_table1.py --out results/table1 --sweep        # costs x contact models
     python scripts/reproduce_table1.py --out results/table1 --from-json results/table1/table1.json
+    python scripts/reproduce_table1.py --out /tmp/t1 --reuse-from docs/table1/table1.json  # a planner change, ~1 min
 
 Writes DIR/table1.md (the paper's layout, the paper's numbers beside ours, the stress table,
 timing and repeatability; one section per gripper), DIR/table1.json (every number) and, with
@@ -28,7 +29,7 @@ import numpy as np
 
 from quickgrasp.baselines import GPDSamplerConfig
 from quickgrasp.config import CONTACT_MODELS, COSTS, PlannerConfig
-from quickgrasp.errors import QuickGraspError
+from quickgrasp.errors import InputError, QuickGraspError
 from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK
 from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path
 from quickgrasp.table1 import (
@@ -63,6 +64,7 @@ class Args:
     seed: int
     progress: bool
     from_json: Path | None
+    reuse_from: Path | None
     sigmas_mm: tuple[float, ...]
     sigmas_rel: tuple[float, ...]
     support_plane: str
@@ -138,6 +140,13 @@ def parse_args(argv: list[str] | None = None) -> Args:
     parser.add_argument(
         "--from-json", type=Path, default=None, help="only re-render table1.md and the pictures from a table1.json"
     )
+    parser.add_argument(
+        "--reuse-from",
+        type=Path,
+        default=None,
+        help="take the sampler's results and the best-achievable estimates from a table1.json of the same "
+        "settings (they do not depend on our planner): only our planner is run again, in a fraction of the time",
+    )
     a = parser.parse_args(argv)
     return Args(
         ycb=a.ycb,
@@ -152,6 +161,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
         seed=a.seed,
         progress=a.progress,
         from_json=a.from_json,
+        reuse_from=a.reuse_from,
         sigmas_mm=tuple(a.sigmas_mm),
         sigmas_rel=tuple(a.sigmas_rel),
         support_plane=a.support_plane,
@@ -189,26 +199,32 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     sections: list[str] = []
     results: dict[str, Table1Result] = {}
-    if args.from_json is not None:
-        try:
-            results = tables_from_json(json.loads(args.from_json.read_text()))
-            sections = [
-                table1_markdown(r, title="Table I" if i == 0 else f"Table I, {g} variant")
-                for i, (g, r) in enumerate(results.items())
-            ]
-        except OSError as exc:
-            print(
-                f"reproduce_table1: error: cannot read --from-json {args.from_json}: {exc.strerror or exc}",
-                file=sys.stderr,
-            )
-            return EXIT_BAD_INPUT
-        except (ValueError, KeyError, TypeError, AttributeError) as exc:  # InputError: a key or value the tables lack
-            print(
-                f"reproduce_table1: error: --from-json {args.from_json} is not a table1.json written by this "
-                f"script ({type(exc).__name__}: {exc})",
-                file=sys.stderr,
-            )
-            return EXIT_BAD_INPUT
+    try:
+        if args.from_json is not None:
+            results = _read_tables(args.from_json, "--from-json")
+            try:
+                sections = [
+                    table1_markdown(r, title="Table I" if i == 0 else f"Table I, {g} variant")
+                    for i, (g, r) in enumerate(results.items())
+                ]
+            except (ValueError, KeyError, TypeError, AttributeError) as exc:  # a value the tables cannot show
+                raise InputError(
+                    f"--from-json {args.from_json} is not a table1.json written by this script "
+                    f"({type(exc).__name__}: {exc})"
+                ) from exc
+        earlier: dict[str, Table1Result] = {}
+        if args.reuse_from is not None and args.from_json is None:
+            earlier = _read_tables(args.reuse_from, "--reuse-from")
+            lacking = [g for g in args.grippers if g not in earlier]
+            if lacking:
+                has = ", ".join(earlier) or "none"
+                raise InputError(
+                    f"--reuse-from {args.reuse_from} has no table for {', '.join(lacking)} (it has {has}): "
+                    f"pass --grippers {' '.join(earlier) or '...'} or drop --reuse-from"
+                )
+    except QuickGraspError as exc:
+        print(f"reproduce_table1: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     try:
         for gripper in args.grippers if args.from_json is None else ():
             cfg = Table1Config(
@@ -225,6 +241,7 @@ def main(argv: list[str] | None = None) -> int:
                 ceiling_samples=args.ceiling_samples,
                 resamples=args.resamples,
                 baseline=GPDSamplerConfig(preprocess=PlannerConfig(support_plane=args.support_plane)),
+                reuse=earlier.get(gripper),
             )
             result = run_table1(cfg, progress=_progress(f"Table I, {gripper}", args.progress))
             title = "Table I" if gripper == args.grippers[0] else f"Table I, {gripper} variant"
@@ -244,6 +261,18 @@ def main(argv: list[str] | None = None) -> int:
     written = ["table1.md", "table1.json"] + [name for name, _ in pictures]
     print("wrote " + ", ".join(str(args.out / name) for name in written))
     return EXIT_OK
+
+
+def _read_tables(path: Path, flag: str) -> dict[str, Table1Result]:
+    """The tables of a table1.json given as ``flag``; InputError naming the file when it cannot be read."""
+    try:
+        return tables_from_json(json.loads(path.read_text()))
+    except OSError as exc:
+        raise InputError(f"cannot read {flag} {path}: {exc.strerror or exc}") from exc
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:  # InputError: a key or value the tables lack
+        raise InputError(
+            f"{flag} {path} is not a table1.json written by this script ({type(exc).__name__}: {exc})"
+        ) from exc
 
 
 def _markdown(sections: list[str], pictures: list[tuple[str, str]]) -> str:

@@ -194,3 +194,81 @@ def test_from_json_that_is_missing_or_not_a_table_is_one_line_and_exit_2(tmp_pat
         err = capsys.readouterr().err
         assert code == EXIT_BAD_INPUT and "Traceback" not in err
         assert len(err.strip().splitlines()) == 1 and err.startswith("reproduce_table1: error:") and str(path) in err
+
+
+def _small(**changes) -> Table1Config:
+    """One object, one σ, few trials: a Table I small enough to run twice in a test."""
+    base = {
+        "objects": ("056_tennis_ball",),
+        "gripper": "2f85",
+        "sigmas_mm": (10.0,),
+        "sigmas_rel": (),
+        "trials": 30,
+        "runs": 2,
+        "extra_tests": (),
+        "cloud_points": 8000,
+        "reference_points": 20000,
+        "ceiling_samples": 200,
+        "resamples": 2,
+    }
+    return Table1Config(**{**base, **changes})
+
+
+def _without_timings(table) -> dict:
+    """table.to_json() without what a run's timing or its reuse changes."""
+
+    def strip(x):
+        if isinstance(x, dict):
+            return {k: strip(v) for k, v in x.items() if k not in ("plan_ms", "plan_ms_runs", "wall_s", "reused")}
+        return [strip(v) for v in x] if isinstance(x, list) else x
+
+    return strip(table.to_json())
+
+
+@needs_ycb
+def test_reusing_an_earlier_run_gives_its_table_without_running_the_sampler_or_the_ceiling(monkeypatch) -> None:
+    """Table1Config.reuse: the sampler's results and the best-achievable estimates come from the earlier
+    run (neither the sampler nor the ceiling runs: both are replaced by functions that fail), our planner
+    and the resamples run again, and the table is the earlier one's but for the timings."""
+    import quickgrasp.table1 as table1
+
+    earlier = run_table1(_small())
+
+    def must_not_run(*args, **kwargs):
+        raise AssertionError("reused results were computed again")
+
+    monkeypatch.setattr(table1, "sample_grasps", must_not_run)
+    monkeypatch.setattr(table1, "best_achievable", must_not_run)
+    again = run_table1(_small(reuse=earlier))
+    assert again.setup.reused == ("056_tennis_ball",) and earlier.setup.reused is None
+    assert _without_timings(again) == _without_timings(earlier)
+    assert "taken from an earlier run" in table1.table1_markdown(again)
+
+
+@needs_ycb
+@pytest.mark.parametrize(
+    "change, named",
+    [({"trials": 20}, "trials"), ({"seed": 1}, "seed"), ({"ceiling_samples": 100}, "ceiling_samples")],
+)
+def test_an_earlier_run_of_other_settings_is_refused_naming_the_setting(change, named) -> None:
+    """A run whose settings differ from the earlier one's where its sampler or ceiling depend on them
+    is refused before any work, and the error names the setting and both values."""
+    from quickgrasp.errors import ConfigError
+
+    earlier = run_table1(_small(resamples=0))
+    with pytest.raises(ConfigError, match=rf"its {named} is .*, this run's "):
+        run_table1(_small(reuse=earlier, resamples=0, **change))
+
+
+@needs_ycb
+def test_reuse_from_a_file_without_the_gripper_is_one_line_and_exit_2(tmp_path, capsys) -> None:
+    """--reuse-from a table1.json that has no table for a gripper asked for: exit 2 before any work, one
+    line naming the gripper and what the file has."""
+    from quickgrasp.table1 import tables_to_json
+
+    path = tmp_path / "table1.json"
+    path.write_text(json.dumps(tables_to_json({"2f85": run_table1(_small(resamples=0))})))
+    code = _script().main(["--grippers", "3f-pinch", "--reuse-from", str(path), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == EXIT_BAD_INPUT and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert "3f-pinch" in err and "it has 2f85" in err and not (tmp_path / "out").exists()
