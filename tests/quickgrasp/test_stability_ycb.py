@@ -24,28 +24,30 @@ pytestmark = pytest.mark.ycb
 SEEDS = range(6)
 #: (object, gripper, support) -> why the spread exceeds 10 mm (measured, not yet fixed).
 SPREAD_OPEN = {
-    ("035_power_drill", "3f-pinch", "auto"): "drill: body and handle grasps within the score band",
-    ("035_power_drill", "3f-pinch", "none"): "drill: body and handle grasps within the score band",
-    # The lift term (PlannerConfig.gravity_weight) prefers a level squeeze near the COM, which only
-    # one sample offers (the per-patch level seeds rarely land there); the others squeeze 84 mm away.
-    ("035_power_drill", "2f85", "auto"): "lift term: a level squeeze near the COM on 1 of 6 samples (84 mm)",
+    ("035_power_drill", "3f-pinch", "auto"): "drill: body and handle grasps within the score band (163 mm)",
+    ("035_power_drill", "3f-pinch", "none"): "drill: body and handle grasps within the score band (66 mm)",
+    # The lift term (PlannerConfig.gravity_weight) prefers a level squeeze near the COM, which the
+    # per-patch level seeds offer on some samples only (32 mm). Level lines through the COM up to 20 mm
+    # to either side of it (quickgrasp.candidates.COM_LINES) bring it within 6 mm, but then the
+    # scissors squeeze across both handle rings and drop in the testbed's YCB batch (not landed).
+    ("035_power_drill", "2f85", "auto"): "lift term: a level squeeze near the COM on some samples only (32 mm)",
     ("003_cracker_box", "2f85", "none"): "60 mm sides: either end, folded by the mirrors still 18 mm",
-    ("011_banana", "2f85", "none"): "curved: many near-equal double normals along the banana",
-    ("011_banana", "3f-pinch", "auto"): "curved: many near-equal double normals along the banana",
-    ("011_banana", "3f-pinch", "none"): "curved: many near-equal double normals along the banana",
+    ("011_banana", "2f85", "none"): "curved: many near-equal double normals along the banana (17 mm)",
+    ("011_banana", "3f-pinch", "auto"): "curved: many near-equal double normals along the banana (47 mm)",
+    ("011_banana", "3f-pinch", "none"): "curved: many near-equal double normals along the banana (22 mm)",
     # (The 2F-85's hammer on a table, 28 mm apart before the level lines through the COM
     # (quickgrasp.candidates.COM_LINES) and 11 mm after, is within 10 mm, 7 mm, since the returned
     # grasps are ranked again with the fine relief, quickgrasp.planner.fine_loss.)
-    ("048_hammer", "2f85", "none"): "handle grasps 15-20 mm apart within the score band",
-    ("048_hammer", "3f-pinch", "auto"): "handle grasps 15-20 mm apart within the score band",
-    ("048_hammer", "3f-pinch", "none"): "handle grasps 15-20 mm apart within the score band",
-    ("037_scissors", "3f-pinch", "none"): "thin blades and rings: patches change with the sample",
-    ("037_scissors", "3f-pinch", "auto"): "on a table: level pairs across the handle rings, 13 mm apart",
+    ("048_hammer", "2f85", "none"): "handle grasps within the score band (40 mm)",
+    ("048_hammer", "3f-pinch", "auto"): "handle grasps within the score band (85 mm)",
+    ("048_hammer", "3f-pinch", "none"): "handle grasps within the score band (18 mm)",
+    ("037_scissors", "3f-pinch", "none"): "thin blades and rings: patches change with the sample (29 mm)",
+    ("037_scissors", "3f-pinch", "auto"): "on a table: level pairs across the handle rings, 12 mm apart",
     # (The 2F-85's cracker box on a table, 13 mm apart when the pads' lower part reached deeper from
     # above, is within 10 mm since the lift term weighs 0.5.) With the pads' sides kept
     # quickgrasp.pose.PAD_SIDE_CLEARANCE from the rims the scissors were within 10 mm at a lift term of
     # 0.1; at 0.5 it weighs the level squeezes across the handle rings over those along the blades.
-    ("037_scissors", "2f85", "auto"): "on a table: level squeezes across the handle rings, 22 mm apart",
+    ("037_scissors", "2f85", "auto"): "on a table: level squeezes across the handle rings, 18 mm apart",
     ("050_medium_clamp", "3f-pinch", "auto"): "on a table: pinches across the arm tips, 12 mm apart along the arms",
 }
 #: (object, gripper, support) -> why grasp existence depends on the sample.
@@ -108,18 +110,18 @@ def test_resampled_clouds_give_the_same_grasp(object_id, gripper, support):
 DENSITIES = (2000, 6000, 30000, 100000)
 #: (object, gripper) -> why the top grasp moves more than 10 mm between densities (floating clouds).
 DENSITY_SPREAD_OPEN = {
-    ("035_power_drill", "2f85"): "drill: body and handle grasps within the score band",
-    ("035_power_drill", "3f-pinch"): "drill: body and handle grasps within the score band",
-    ("006_mustard_bottle", "2f85"): "shoulder and base grasps within the score band",
-    ("003_cracker_box", "2f85"): "60 mm sides: either end, folded by the mirrors still 16 mm",
-    ("011_banana", "2f85"): "curved: near-equal double normals along the banana",
-    ("048_hammer", "2f85"): "handle grasps within the score band",
-    ("048_hammer", "3f-pinch"): "handle grasps within the score band",
-    ("037_scissors", "2f85"): "thin blades and rings: patches change with the sample (12 mm)",
+    ("035_power_drill", "2f85"): "drill: body and handle grasps within the score band (91 mm)",
+    ("035_power_drill", "3f-pinch"): "drill: body and handle grasps within the score band (64 mm)",
+    ("006_mustard_bottle", "2f85"): "shoulder and base grasps within the score band (36 mm)",
+    ("003_cracker_box", "2f85"): "60 mm sides: either end, folded by the mirrors still 11 mm",
+    ("011_banana", "2f85"): "curved: near-equal double normals along the banana (14 mm)",
+    ("048_hammer", "2f85"): "handle grasps within the score band (29 mm)",
+    ("048_hammer", "3f-pinch"): "handle grasps within the score band (114 mm)",
+    ("037_scissors", "2f85"): "thin blades and rings: patches change with the sample (18 mm)",
     ("037_scissors", "3f-pinch"): "thin blades: few pinches are force closure with the friction margin (none at 2 000 "
-    "points), and which comes first moves with the sample (17 mm; 9 before the contacts slid onto the COM)",
-    ("050_medium_clamp", "2f85"): "thin jaws: patches change with the sample",
-    ("050_medium_clamp", "3f-pinch"): "thin jaws: patches change with the sample",
+    "points), and which comes first moves with the sample (20 mm; 9 before the contacts slid onto the COM)",
+    ("050_medium_clamp", "2f85"): "thin jaws: patches change with the sample (36 mm)",
+    ("050_medium_clamp", "3f-pinch"): "thin jaws: patches change with the sample (51 mm)",
 }
 DENSITY_CASES = [(o, g) for o in OBJECTS for g in ("2f85", "3f-pinch")]
 
@@ -158,12 +160,12 @@ NOISY_EXISTENCE_OPEN: dict[tuple[str, str], str] = {}
 NOISY_SPREAD_OPEN: dict[tuple[str, str], str] = {
     ("016_pear", "3f-pinch"): "13 mm",
     ("005_tomato_soup_can", "3f-pinch"): "13 mm",
-    ("035_power_drill", "2f85"): "84 mm: a level squeeze near the COM on some samples (as clean)",
+    ("035_power_drill", "2f85"): "33 mm: a level squeeze near the COM on some samples (as clean)",
     ("035_power_drill", "3f-pinch"): "153 mm: body and handle grasps (as clean)",
     ("003_cracker_box", "2f85"): "21 mm (as clean: 60 mm sides)",
     ("011_banana", "3f-pinch"): "40 mm: near-equal double normals along the banana (as clean)",
     ("048_hammer", "3f-pinch"): "148 mm: handle grasps (as clean)",
-    ("037_scissors", "2f85"): "62 mm: thin blades and rings",
+    ("037_scissors", "2f85"): "28 mm: thin blades and rings",
     ("050_medium_clamp", "3f-pinch"): "34 mm: the arm tips' fragment pairs (the second search), as clean (12 mm)",
 }
 NOISY_CASES = [(o, g) for o in OBJECTS for g in ("2f85", "3f-pinch")]
