@@ -52,6 +52,16 @@ SLIDE_STEPS = 1.0
 #: has no lift term: there they displaced grasps that tolerate contact errors better (Table I on a
 #: table, pinch: 31 -> 26 cells at 0.9 x best; the pear at 10 mm 0.97 -> 0.53).
 COM_LINES = 12
+#: Each direction's lines also run parallel to it every voxel out to this far [m] to either side of
+#: the COM, where they cross the surface only twice between the pads (one solid part; lines through
+#: the COM and one voxel beside it need not). A level squeeze the lift term prefers can lie beside the
+#: COM rather than through it: the drill's across its body 20-25 mm from it, which the per-patch level
+#: seeds offered on some samples only (Table I's six resampled clouds on a table: 15.5 -> 3.9 mm; the
+#: YCB batch squeezes it at 44 mm on all 10 poses and holds it on 10, was 9); 15 mm still misses it,
+#: 20-40 mm measure alike. Without the two crossings the scissors were squeezed across both handle
+#: rings (79 mm) on 3 of the batch's 10 poses, and dropped on one: the blades swung down about the
+#: squeeze line, held only by the rings' thin rims.
+COM_LINE_SPAN = 0.020
 #: The planner's second search (when the first finds no force-closure grasp) is among level pairs
 #: from up to this many points on no patch: the rims, rounded ends and thin walls of an object on a
 #: table (a scissors' handle rings, a clamp's arm tips) fall below ``min_patch_points`` and give
@@ -462,8 +472,9 @@ def _com_lines(
     cloud: Cloud, config: PlannerConfig, max_width: float, min_width: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """Level contact pairs on the ``COM_LINES`` directions through the COM and one voxel to either
-    side of it: the first and the last surface the line meets within the opening (where the pads,
-    closing from outside, touch), each where the line crosses its nearest point's tangent plane.
+    side of it, and parallel to them every voxel out to ``COM_LINE_SPAN`` where they cross the surface
+    twice: the first and the last surface the line meets within the opening (where the pads, closing
+    from outside, touch), each where the line crosses its nearest point's tangent plane.
 
     Returns:
         (L, 2) int64 cloud indices of the nearest points (near contact, far contact) and (L, 2, 3)
@@ -486,7 +497,9 @@ def _com_lines(
     d = np.cos(angle)[:, None] * axis + np.sin(angle)[:, None] * side  # (K, 3) level directions
     step = 0.5 * max(cloud.voxel, cloud.spacing)
     across = np.cross(up, d)  # (K, 3)
-    offsets = np.array([0.0, -2.0 * step, 2.0 * step])
+    # Through the COM, one voxel (2 steps) to either side, then further voxels alternately.
+    farther = 2.0 * step * np.arange(2, int(COM_LINE_SPAN // (2.0 * step)) + 1)
+    offsets = np.concatenate([[0.0, -2.0 * step, 2.0 * step], np.column_stack([-farther, farther]).ravel()])
     origin = (cloud.com[None, None] + offsets[None, :, None] * across[:, None]).reshape(-1, 3)  # (L, 3)
     d = np.repeat(d, len(offsets), axis=0)
     reach = cloud.radius + float(np.linalg.norm(cloud.com - pts.mean(axis=0))) + 4 * step
@@ -506,6 +519,12 @@ def _com_lines(
         t2 = t[last] + row_dot(pts[i2] - line[rows, last], n2) / c2n
     width = t2 - t1
     ok &= (width >= max(min_width, 2 * step)) & (width <= max_width)
+    # The farther lines: one run of surface hits where the near pad meets it and one where the far pad
+    # does, none between (the line leaves the object only once).
+    span = (np.arange(m)[None, :] >= first[:, None]) & (np.arange(m)[None, :] <= last[:, None])
+    met = hit & span
+    crossings = met[:, 0] + np.sum(met[:, 1:] & ~met[:, :-1], axis=1)
+    ok &= (np.tile(np.arange(len(offsets)) < 3, COM_LINES)) | (crossings <= 2)
     keep = np.flatnonzero(ok)
     c1 = origin[keep] + t1[keep, None] * d[keep]
     c2 = origin[keep] + t2[keep, None] * d[keep]

@@ -117,7 +117,7 @@ def test_the_level_lines_through_the_com_are_fixed_to_the_object():
     """An object on a table gets level closing lines through its COM (and one voxel to either side),
     the contacts where a line crosses the surface: the same on every sample. On a round handle the
     line across it through the COM meets the surface at the COM's x and height, on both sides."""
-    from quickgrasp.candidates import COM_LINES, Candidates, com_line_candidates
+    from quickgrasp.candidates import COM_LINE_SPAN, COM_LINES, Candidates, com_line_candidates
     from quickgrasp.cloud import prepare_cloud
     from quickgrasp.segment import soft_region_growing
 
@@ -127,7 +127,8 @@ def test_the_level_lines_through_the_com_are_fixed_to_the_object():
     for seed in range(6):
         cloud = prepare_cloud(_lying_handle(seed), com=com, config=config)
         lines = com_line_candidates(Candidates.empty(), cloud, soft_region_growing(cloud, config), ROBOTIQ_2F85, config)
-        assert lines is not None and 0 < len(lines) <= 3 * COM_LINES
+        per_direction = 1 + 2 * max(1, int(COM_LINE_SPAN // max(cloud.voxel, cloud.spacing)))
+        assert lines is not None and 0 < len(lines) <= per_direction * COM_LINES
         c = lines.points
         np.testing.assert_allclose(c[..., 2], com[2], atol=1e-12)  # level, at the COM's height
         direction = (c[:, 1] - c[:, 0]) / np.linalg.norm(c[:, 1] - c[:, 0], axis=1, keepdims=True)
@@ -142,6 +143,44 @@ def test_the_level_lines_through_the_com_are_fixed_to_the_object():
     np.testing.assert_allclose(across[..., 0], com[0], atol=1e-4)
     # The same contacts on every sample.
     assert np.ptp(across, axis=0).max() < 0.0005
+
+
+def _across_lines(points: np.ndarray, com: np.ndarray) -> tuple[np.ndarray, float]:
+    """The level lines offered across y (the closing direction within 1 degree of it) on an object on
+    a table: (L, 2, 3) contacts, and the cloud's voxel."""
+    from quickgrasp.candidates import Candidates, com_line_candidates
+    from quickgrasp.cloud import prepare_cloud
+    from quickgrasp.segment import soft_region_growing
+
+    config = qg.PlannerConfig(support_plane="auto")
+    cloud = prepare_cloud(points, com=com, config=config)
+    lines = com_line_candidates(Candidates.empty(), cloud, soft_region_growing(cloud, config), ROBOTIQ_2F85, config)
+    assert lines is not None
+    c = lines.points
+    direction = (c[:, 1] - c[:, 0]) / np.linalg.norm(c[:, 1] - c[:, 0], axis=1, keepdims=True)
+    return c[np.abs(direction[:, 1]) > np.cos(np.radians(1.0))], cloud.voxel
+
+
+def test_level_lines_beside_the_com_cross_one_part_only():
+    """Beside the lines through the COM, level lines every voxel out to COM_LINE_SPAN to either side:
+    across a round handle they squeeze it up to 20 mm from the COM, level at its height. Across two
+    rods side by side (the COM in the gap between them) a line meets four surfaces, and only the lines
+    through the COM and one voxel beside it are offered: a squeeze across a gap holds the parts only
+    through the object's own structure (the scissors' handle rings dropped in the testbed)."""
+    from quickgrasp.candidates import COM_LINE_SPAN
+
+    com = np.array([0.0, 0.0, 0.0])
+    across, voxel = _across_lines(_lying_handle(0), com)
+    x = across[:, :, 0].mean(axis=1)
+    assert x.min() < -COM_LINE_SPAN + voxel and x.max() > COM_LINE_SPAN - voxel
+    np.testing.assert_allclose(across[..., 2], com[2], atol=1e-12)
+    np.testing.assert_allclose(np.hypot(across[..., 1], across[..., 2]), 0.014, atol=0.0005)
+
+    rod = _lying_handle(1)[::2] * np.array([1.0, 0.5, 0.5])  # 7 mm radius, 10 000 points
+    rods = np.concatenate([rod + [0.0, 0.015, 0.0], rod - [0.0, 0.015, 0.0]])  # 16 mm apart
+    across, voxel = _across_lines(rods, com)
+    assert len(across) == 3 and np.abs(across[:, :, 0]).max() < 1.1 * voxel  # through the COM and one voxel beside
+    np.testing.assert_allclose(np.abs(across[..., 1]), 0.022, atol=0.0005)  # the rods' outer sides
 
 
 def test_a_lift_on_a_handle_squeezes_across_the_com_on_every_sample():
