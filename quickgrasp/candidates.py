@@ -56,7 +56,7 @@ COM_LINES = 12
 #: the COM, where they cross the surface only twice between the pads (one solid part; lines through
 #: the COM and one voxel beside it need not). A level squeeze the lift term prefers can lie beside the
 #: COM rather than through it: the drill's across its body 20-25 mm from it, which the per-patch level
-#: seeds offered on some samples only (Table I's six resampled clouds on a table: 15.5 -> 3.9 mm; the
+#: seeds offered on some samples only (Table I's six resampled clouds on a table: 15.5 -> 3.3 mm; the
 #: YCB batch squeezes it at 44 mm on all 10 poses and holds it on 10, was 9); 15 mm still misses it,
 #: 20-40 mm measure alike. Without the two crossings the scissors were squeezed across both handle
 #: rings (79 mm) on 3 of the batch's 10 poses, and dropped on one: the blades swung down about the

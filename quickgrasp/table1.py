@@ -419,6 +419,11 @@ def _evaluate_object(
             svd_threshold=closure.svd_threshold,
         )
     n_mm = len(cfg.sigmas_mm)
+    if reused is not None and (reused.com != tuple(com.tolist()) or reused.sigmas_m != tuple(sigmas)):
+        raise InputError(
+            f"{object_id}: the earlier run's COM or σ differ from this run's (another mesh or objects.json?); "
+            "run without reusing it"
+        )
 
     ours: dict[str, PlannerEntry] = {}
     for number, variant in enumerate(cfg.variants):
@@ -430,11 +435,6 @@ def _evaluate_object(
 
         ours[variant.name] = _ours(variant, cloud, com, cfg, spec, object_id, score, tests, n_mm)
 
-    if reused is not None and (reused.com != tuple(com.tolist()) or reused.sigmas_m != tuple(sigmas)):
-        raise InputError(
-            f"{object_id}: the earlier run's COM or σ differ from this run's (another mesh or objects.json?); "
-            "run without reusing it"
-        )
     base_tops, base_times, base_scores = [], [], []
     for s in seq_base.spawn(cfg.runs) if reused is None else ():
         try:

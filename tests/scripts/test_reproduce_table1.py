@@ -272,3 +272,17 @@ def test_reuse_from_a_file_without_the_gripper_is_one_line_and_exit_2(tmp_path, 
     err = capsys.readouterr().err
     assert code == EXIT_BAD_INPUT and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert "3f-pinch" in err and "it has 2f85" in err and not (tmp_path / "out").exists()
+
+
+@needs_ycb
+def test_an_earlier_run_of_another_mesh_is_refused() -> None:
+    """An earlier table whose object has another COM (another mesh folder or objects.json) lends nothing:
+    an error names the object."""
+    from dataclasses import replace
+
+    from quickgrasp.errors import InputError
+
+    earlier = run_table1(_small(resamples=0))
+    other = replace(earlier, objects=(replace(earlier.objects[0], com=(0.0, 0.0, 0.0)),))
+    with pytest.raises(InputError, match="056_tennis_ball: the earlier run's COM or σ differ"):
+        run_table1(_small(reuse=other, resamples=0))
