@@ -524,7 +524,7 @@ def _com_lines(
     span = (np.arange(m)[None, :] >= first[:, None]) & (np.arange(m)[None, :] <= last[:, None])
     met = hit & span
     crossings = met[:, 0] + np.sum(met[:, 1:] & ~met[:, :-1], axis=1)
-    ok &= (np.tile(np.arange(len(offsets)) < 3, COM_LINES)) | (crossings <= 2)
+    ok &= np.tile(np.abs(offsets) <= 2.0 * step, COM_LINES) | (crossings <= 2)
     keep = np.flatnonzero(ok)
     c1 = origin[keep] + t1[keep, None] * d[keep]
     c2 = origin[keep] + t2[keep, None] * d[keep]

@@ -435,68 +435,24 @@ def _evaluate_object(
 
         ours[variant.name] = _ours(variant, cloud, com, cfg, spec, object_id, score, tests, n_mm)
 
-    base_tops, base_times, base_scores = [], [], []
-    for s in seq_base.spawn(cfg.runs) if reused is None else ():
-        try:
-            b = sample_grasps(cloud, rng=np.random.Generator(np.random.PCG64(s)), gripper=spec, config=cfg.baseline)
-        except QuickGraspError as exc:
-            log.warning("%s: sampler error: %s", object_id, exc)
-            continue
-        base_times.append(b.timing_ms["total"])
-        if b.ok:
-            top = b.grasps.contacts[0]
-            base_tops.append(top)
-            base_scores.append(_score(top, surface, sigmas, trial_seqs, tests, cfg.trials, com))
-    plan_ms = float(np.median(base_times)) if base_times else None
     if reused is not None:
         baseline = reused.baseline
-    elif base_tops:
-        per_run = {k: np.array([s[k] for s in base_scores]) for k in tests}
-        mean = {k: v.mean(axis=0).tolist() for k, v in per_run.items()}
-        baseline = SamplerEntry(
-            plan_ms=plan_ms,
-            plan_ms_runs=tuple(base_times),
-            found=len(base_tops),
-            runs=cfg.runs,
-            repeatable=len(base_tops) == cfg.runs and all(np.array_equal(t, base_tops[0]) for t in base_tops),
-            spread_m=contact_spread(base_tops),
-            mm=_scores(mean, slice(None, n_mm)),
-            rel=_scores(mean, slice(n_mm, None)),
-            per_seed={k: _rows(v) for k, v in per_run.items()},
-        )
     else:
-        baseline = SamplerEntry(
-            plan_ms=plan_ms,
-            plan_ms_runs=tuple(base_times),
-            found=0,
-            runs=cfg.runs,
-            repeatable=None,
-            spread_m=None,
-            mm=_no_scores(tests),
-            rel=_no_scores(tests),
+        baseline = _sampler_entry(
+            object_id,
+            cloud,
+            cfg,
+            spec,
+            seq_base,
+            lambda top: _score(top, surface, sigmas, trial_seqs, tests, cfg.trials, com),
+            tests,
+            n_mm,
         )
     best = None
     if cfg.ceiling and reused is not None and reused.best_achievable is not None:
         best = reused.best_achievable
     elif cfg.ceiling:
-        sig_mm = sigmas[:n_mm]
-        ceilings: list[CeilingGrasp] = []
-        for sigma, seq in zip(sig_mm, seq_ceiling.spawn(len(sig_mm))):
-            ceiling = best_achievable(
-                surface,
-                sigma=sigma,
-                rng=np.random.Generator(np.random.PCG64(seq)),
-                max_width=spec.max_opening - spec.clearance,
-                closure=closure,
-                pinch_spacing=spec.pinch_spacing if spec.contact_model == "pinch3" else 0.0,
-                samples=cfg.ceiling_samples,
-                trials=cfg.trials,
-                com=com,
-            )
-            ceilings.append(
-                CeilingGrasp(fraction=ceiling.fraction, contacts=_rows(ceiling.contacts), candidates=ceiling.candidates)
-            )
-        best = BestAchievable(mm=tuple(b.fraction for b in ceilings), detail=tuple(ceilings))
+        best = _best_achievable_entry(surface, sigmas[:n_mm], seq_ceiling, spec, closure, cfg, com)
     resampled = None
     if cfg.resamples:
         main_cfg = cfg.variants[0].config
@@ -554,6 +510,87 @@ def _evaluate_object(
         best_achievable=best,
         resampled=resampled,
     )
+
+
+def _sampler_entry(
+    object_id: str,
+    cloud: np.ndarray,
+    cfg: Table1Config,
+    spec: GripperSpec,
+    seq_base: np.random.SeedSequence,
+    score: Callable[[np.ndarray], dict[str, list[float]]],
+    tests: dict[str, ClosureTest],
+    n_mm: int,
+) -> SamplerEntry:
+    """The GPD-style sampler on ``cloud``, ``cfg.runs`` seeds from ``seq_base``: each run's top grasp
+    scored by ``score`` (robust FC per test and σ), the mean over the runs that found one."""
+    base_tops, base_times, base_scores = [], [], []
+    for s in seq_base.spawn(cfg.runs):
+        try:
+            b = sample_grasps(cloud, rng=np.random.Generator(np.random.PCG64(s)), gripper=spec, config=cfg.baseline)
+        except QuickGraspError as exc:
+            log.warning("%s: sampler error: %s", object_id, exc)
+            continue
+        base_times.append(b.timing_ms["total"])
+        if b.ok:
+            top = b.grasps.contacts[0]
+            base_tops.append(top)
+            base_scores.append(score(top))
+    plan_ms = float(np.median(base_times)) if base_times else None
+    if not base_tops:
+        return SamplerEntry(
+            plan_ms=plan_ms,
+            plan_ms_runs=tuple(base_times),
+            found=0,
+            runs=cfg.runs,
+            repeatable=None,
+            spread_m=None,
+            mm=_no_scores(tests),
+            rel=_no_scores(tests),
+        )
+    per_run = {k: np.array([s[k] for s in base_scores]) for k in tests}
+    mean = {k: v.mean(axis=0).tolist() for k, v in per_run.items()}
+    return SamplerEntry(
+        plan_ms=plan_ms,
+        plan_ms_runs=tuple(base_times),
+        found=len(base_tops),
+        runs=cfg.runs,
+        repeatable=len(base_tops) == cfg.runs and all(np.array_equal(t, base_tops[0]) for t in base_tops),
+        spread_m=contact_spread(base_tops),
+        mm=_scores(mean, slice(None, n_mm)),
+        rel=_scores(mean, slice(n_mm, None)),
+        per_seed={k: _rows(v) for k, v in per_run.items()},
+    )
+
+
+def _best_achievable_entry(
+    surface: ReferenceSurface,
+    sigmas: Sequence[float],
+    seq_ceiling: np.random.SeedSequence,
+    spec: GripperSpec,
+    closure: ClosureTest,
+    cfg: Table1Config,
+    com: np.ndarray,
+) -> BestAchievable:
+    """:func:`quickgrasp.evaluation.best_achievable` at each of ``sigmas`` [m], one stream of
+    ``seq_ceiling`` each."""
+    ceilings: list[CeilingGrasp] = []
+    for sigma, seq in zip(sigmas, seq_ceiling.spawn(len(sigmas))):
+        ceiling = best_achievable(
+            surface,
+            sigma=sigma,
+            rng=np.random.Generator(np.random.PCG64(seq)),
+            max_width=spec.max_opening - spec.clearance,
+            closure=closure,
+            pinch_spacing=spec.pinch_spacing if spec.contact_model == "pinch3" else 0.0,
+            samples=cfg.ceiling_samples,
+            trials=cfg.trials,
+            com=com,
+        )
+        ceilings.append(
+            CeilingGrasp(fraction=ceiling.fraction, contacts=_rows(ceiling.contacts), candidates=ceiling.candidates)
+        )
+    return BestAchievable(mm=tuple(b.fraction for b in ceilings), detail=tuple(ceilings))
 
 
 def run_table1(
