@@ -411,18 +411,14 @@ def _search(
     rejections["collision"] = 0
     rejections["support_plane"] = 0
     if model == "pinch3":
-        rejections["pinch_off_patch"] = 0
         rejections["pinch_not_closure"] = 0
-    # Tiers, best first: a pinch whose fingers B and C land on contact 2's patch and that
-    # is force closure with a friction margin (its lines A-B and A-C lean off the normals
-    # by atan(spacing / 2w), near the cone's edge on small objects); then, only when no
-    # such pinch exists, pinches whose B or C leave the patch but are force closure; then
-    # the rest. Two-finger grasps all go to the first tier.
-    tiers: tuple[list[int], ...] = ([], [], [], [])
+    # Tiers, best first: a pinch that is force closure with a friction margin (its lines A-B and
+    # A-C lean off the normals by atan(spacing / 2w), near the cone's edge on small objects),
+    # then the rest. Two-finger grasps all go to the first tier.
+    tiers: tuple[list[int], list[int]] = ([], [])
     # Pose search budget: once a first-tier grasp exists, look at no more than
     # SEARCH_FACTOR * max_grasps candidates (the rest rank lower anyway).
     budget = SEARCH_FACTOR * config.max_grasps
-    blocked: set[int] = set()
     # Approach rotations of every candidate at once (one batch instead of one call each).
     toward = (cloud.com - mid) / max(cloud.radius, 1e-12)
     all_frames = approach_frames(line, up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir, toward=toward)
@@ -431,32 +427,38 @@ def _search(
     plane_blocked = None if all_shifts is None else ~np.any(all_shifts <= max_backoff(spec), axis=1)
     tier_of: dict[int, int] = {}
 
-    def attempt(o: int, strict: bool) -> None:
+    def attempt(o: int) -> None:
         """Pose search for candidate ``o``: on success, its tier goes to ``tier_of``."""
         if plane_blocked is not None and plane_blocked[o]:  # find_pose's first answer
-            if strict:
-                rejections["support_plane"] += 1
-                blocked.add(o)  # the relaxed pass fails too
+            rejections["support_plane"] += 1
             return
-        allow = None
-        if model == "pinch3" and strict:
-            allow = _on_patch(c_pts[o][1], int(patches.labels[cands.point_index[idx[o], 1]]), spec, cloud, patches)
-        pose, why = find_pose(
+        search = functools.partial(
+            find_pose,
             cloud,
             c_pts[o],
             spec,
             config,
             sensor_dir=sensor_dir,
             plane_height=plane,
-            allow=allow,
             frames=all_frames[o],
             shifts=None if all_shifts is None else all_shifts[o],
         )
+        if model == "pinch3":
+            # Fingers B and C on contact 2's patch where an approach allows it, else any approach;
+            # the tier is the force closure of the three contacts the pose gives. Pinches whose B and
+            # C could not land on the patch used to be searched only when no on-patch pinch was force
+            # closure: on a can standing on a table, whose palm keeps the pinch off a level approach
+            # at mid-height, an on-patch pinch 20 mm higher that just passed the margin then won on
+            # some samples (Table I's resampled tomato soup can on a table: 18.2 -> 1.5 mm).
+            on_patch = _on_patch(c_pts[o][1], int(patches.labels[cands.point_index[idx[o], 1]]), spec, cloud, patches)
+            pose, why = search(allow=on_patch)
+            if pose is None and why != "support_plane":
+                pose, off_why = search(allow=lambda frames: ~on_patch(frames))
+                why = why if off_why == "refused" else off_why
+        else:
+            pose, why = search()
         if pose is None:
-            if strict:
-                rejections["pinch_off_patch" if why == "refused" else why] += 1
-                if why == "support_plane":
-                    blocked.add(o)  # decided before the patch filter: the relaxed pass fails too
+            rejections[why] += 1
             return
         if model == "pinch3":
             p3, n3, near = _pinch_contacts(c_pts[o], c_nrm[o], pose[:3, 1], spec, cloud)
@@ -465,44 +467,39 @@ def _search(
         ok = model != "pinch3" or bool(
             _hull(*contact_sets[o][:2], fc_model, cloud.com, config, torque_length, PINCH_MARGIN * config.friction)
         )
-        if strict and not ok:
+        if not ok:
             rejections["pinch_not_closure"] += 1
-        tier_of[o] = (0 if ok else 2) if strict else (1 if ok else 3)
+        tier_of[o] = 0 if ok else 1
 
     # The band of equal scores is anchored at the best grasp that has a pose, not at the best
     # candidate (whose pose may be blocked): otherwise which grasps count as equal would depend
     # on candidates that cannot be used. So: the candidates in score order until the first
-    # grasp of the pass's tier, then every candidate within ``tolerance`` of its score in
-    # the geometric order (within the budget), then the rest in ranked order.
+    # first-tier grasp, then every candidate within ``tolerance`` of its score in the geometric
+    # order (within the budget), then the rest in ranked order. Without a first-tier grasp,
+    # every candidate has been tried.
     s_round = np.round(score, 12)
     by_score = np.lexsort((np.arange(len(score)), np.round(misalign, 12), s_round))
     order = rank(score, key, misalign, tolerance)
-    for strict in (True, False) if model == "pinch3" else (True,):
-        want = 0 if strict else 1
-        seen: set[int] = set()
-        anchor = None
-        for o in by_score.tolist():
-            if not strict and (o in poses or o in blocked):
-                continue
-            seen.add(o)
-            attempt(o, strict)
-            if tier_of.get(o) == want:
-                anchor = float(s_round[o])
-                break
-        if anchor is None:
-            continue
+    seen: set[int] = set()
+    anchor = None
+    for o in by_score.tolist():
+        seen.add(o)
+        attempt(o)
+        if tier_of.get(o) == 0:
+            anchor = float(s_round[o])
+            break
+    if anchor is not None:
         band = by_score[s_round[by_score] <= anchor + tolerance]
         band = band[rank(score[band], key[band], misalign[band], np.inf)]
         examined = 0
         for o in (*band.tolist(), *order.tolist()):
-            if examined >= budget or sum(t == want for t in tier_of.values()) >= config.max_grasps:
+            if examined >= budget or sum(t == 0 for t in tier_of.values()) >= config.max_grasps:
                 break
-            if o in seen or (not strict and (o in poses or o in blocked)):
+            if o in seen:
                 continue
             seen.add(o)
             examined += 1
-            attempt(o, strict)
-        break
+            attempt(o)
     # Each tier in ranked order, the bands anchored at the grasps that have a pose.
     for t in range(len(tiers)):
         members = np.asarray(sorted(o for o, tt in tier_of.items() if tt == t), dtype=np.int64)
@@ -530,16 +527,11 @@ def _search(
             again.extend(members[rank(score[members], key[members], misalign[members], tolerance)].tolist())
         chosen = again
     if not chosen:
-        off = (
-            f", or fingers B and C leave the contact patch ({rejections['pinch_off_patch']})"
-            if model == "pinch3"
-            else ""
-        )
         return finish(
             Status.NO_GRASP,
             f"{len(idx)} force-closure contact pairs, but the gripper collides with the "
             f"cloud ({rejections['collision']}) or the support plane "
-            f"({rejections['support_plane']}){off} at every approach",
+            f"({rejections['support_plane']}) at every approach",
             Grasps.empty(k),
             _pose_cause(rejections),
         )
@@ -588,7 +580,7 @@ def _search(
         f"best of {len(idx)} force-closure contact pairs from {cands.n_pairs} patch pairs: "
         f"width {widths[0] * 1000:.1f} mm, cost {g_cost[0]:.3g}"
     )
-    return finish(Status.OK, reason, grasps, closure_found=bool(tiers[0] or tiers[1]))
+    return finish(Status.OK, reason, grasps, closure_found=bool(tiers[0]))
 
 
 def lifts(config: PlannerConfig, model: str) -> bool:
@@ -830,7 +822,6 @@ def _pose_cause(rejections: dict[str, int]) -> Cause:
     counts = {
         Cause.COLLISION: rejections.get("collision", 0),
         Cause.SUPPORT_PLANE: rejections.get("support_plane", 0),
-        Cause.PINCH_OFF_PATCH: rejections.get("pinch_off_patch", 0),
     }
     return max(counts, key=lambda c: counts[c])  # first of equal counts: collision
 

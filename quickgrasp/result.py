@@ -28,8 +28,7 @@ class Cause(str, enum.Enum):
     ``no_patch_pair``: no anti-parallel, facing, overlapping patch pair fits the gripper;
     ``friction_cone``: candidate contact lines all leave a friction cone;
     ``collision``: the gripper hits the cloud at every approach of every candidate;
-    ``support_plane``: every approach dips below the support plane;
-    ``pinch_off_patch``: a pinch's fingers B and C leave the contact patch at every approach.
+    ``support_plane``: every approach dips below the support plane.
     """
 
     ONE_SIDED = "one_sided"
@@ -39,7 +38,6 @@ class Cause(str, enum.Enum):
     FRICTION_CONE = "friction_cone"
     COLLISION = "collision"
     SUPPORT_PLANE = "support_plane"
-    PINCH_OFF_PATCH = "pinch_off_patch"
 
 
 @dataclass(frozen=True)

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 import quickgrasp as qg
-from quickgrasp import shapes
+from quickgrasp import closure, shapes
 from quickgrasp.gripper import ROBOTIQ_2F85
+from quickgrasp.planner import PINCH_MARGIN
 from quickgrasp.quality import grip_load
 
 MU = qg.PlannerConfig().friction
@@ -263,6 +264,31 @@ def test_the_pinch_gripper_spans_what_the_2f85_cannot():
     assert plan.ok
     assert plan.grasps.contacts.shape[1:] == (3, 3)
     assert plan.grasps.closure["hull"][0] and plan.grasps.closure["svd"][0]
+
+
+def test_a_pinch_on_a_standing_can_squeezes_it_at_its_com_on_every_sample():
+    """A soup can (66 x 101 mm) standing on a table: the palm keeps the pinch off a level approach
+    at mid-height, so it comes from above at 30 degrees and fingers B and C straddle the curved
+    side. On all 12 samples the top pinch is force closure with the friction margin at the COM's
+    height, within 5 mm. While a pinch whose B and C could not both land on contact 2's patch was
+    tried only when no on-patch pinch was force closure, one sample in 12 squeezed the can 23 mm
+    higher, where an on-patch pinch just passed the margin."""
+    heights = []
+    for seed in range(12):
+        can = shapes.cylinder(0.033, 0.101, n=30000, rng=np.random.default_rng(seed))
+        plan = qg.plan(can.points, gripper="3f-pinch", config=qg.PlannerConfig(support_plane="auto"))
+        assert plan.ok, plan.reason
+        g = plan.grasps
+        margin = PINCH_MARGIN * MU
+        assert closure.hull(
+            g.contacts[:1],
+            g.normals[:1],
+            com=plan.stats["com"],
+            friction=margin,
+            torque_length=plan.stats["torque_length"],
+        )[0]
+        heights.append(g.contacts[0, :, 2].mean())
+    assert np.abs(heights).max() < 0.005, np.round(np.asarray(heights) * 1000, 1)
 
 
 def test_contacts_prefer_observed_surface():
