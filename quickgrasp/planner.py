@@ -449,7 +449,7 @@ def _search(
             # C could not land on the patch used to be searched only when no on-patch pinch was force
             # closure: on a can standing on a table, whose palm keeps the pinch off a level approach
             # at mid-height, an on-patch pinch 20 mm higher that just passed the margin then won on
-            # some samples (Table I's resampled tomato soup can on a table: 18.2 -> 1.5 mm).
+            # some samples (Table I's resampled tomato soup can on a table: 17.8 -> 3.1 mm).
             on_patch = _on_patch(c_pts[o][1], int(patches.labels[cands.point_index[idx[o], 1]]), spec, cloud, patches)
             pose, why = search(allow=on_patch)
             if pose is None and why != "support_plane":
