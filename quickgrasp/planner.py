@@ -294,7 +294,7 @@ def _search(
     clock: _Clock,
 ) -> tuple[GraspPlan, PlanDetails, bool]:
     """Rank the candidates and search their poses: the plan, its details and whether a grasp
-    that is force closure (for the pinch: a tier-0 or tier-1 one) was found."""
+    that is force closure (for the pinch: with the friction margin, PINCH_MARGIN) was found."""
     details = PlanDetails(cloud, patches, cands)
     rejections = dict(cands.rejections)
     torque_length = config.torque_length or cloud.radius
