@@ -157,17 +157,28 @@ def _pinch_contacts(
     contact 2, snapped to the nearest cloud points (on a curved surface they touch it off
     the tangent plane), with the mean normal of each point's neighbourhood.
 
+    Args:
+        points, normals: (2, 3) the contact pair and its inward normals.
+        lateral: (3,) TCP y, or (S, 3) one per approach.
+
     Returns:
-        (3, 3) points, (3, 3) inward normals, (2,) cloud indices of B and C.
+        (3, 3) points, (3, 3) inward normals, (2,) cloud indices of B and C; with (S, 3) laterals
+        (S, 3, 3), (S, 3, 3) and (S, 2).
     """
-    p, n = pinch3_contacts(points[None], normals[None], lateral[None], gripper.pinch_spacing)
-    p, n = p[0], n[0]
-    _, near = cloud.tree.query(p[1:])
+    lat = np.asarray(lateral, dtype=float)
+    single = lat.ndim == 1
+    lat = lat.reshape(-1, 3)
+    s = len(lat)
+    p, n = pinch3_contacts(
+        np.broadcast_to(points, (s, 2, 3)), np.broadcast_to(normals, (s, 2, 3)), lat, gripper.pinch_spacing
+    )
+    _, near = cloud.tree.query(p[:, 1:].reshape(-1, 3))
     nb = cloud.neighbors[near, : min(8, cloud.neighbors.shape[1])]
     smooth = cloud.normals[nb].sum(axis=1)
-    p[1:] = cloud.points[near]
-    n[1:] = -smooth / np.linalg.norm(smooth, axis=1, keepdims=True)
-    return p, n, near
+    p[:, 1:] = cloud.points[near].reshape(s, 2, 3)
+    n[:, 1:] = (-smooth / np.linalg.norm(smooth, axis=1, keepdims=True)).reshape(s, 2, 3)
+    near = near.reshape(s, 2)
+    return (p[0], n[0], near[0]) if single else (p, n, near)
 
 
 def _on_patch(
@@ -443,6 +454,7 @@ def _search(
             frames=all_frames[o],
             shifts=None if all_shifts is None else all_shifts[o],
         )
+        landed = False  # a pinch whose B and C land on contact 2's patch
         if model == "pinch3":
             # Fingers B and C on contact 2's patch where an approach allows it, else any approach;
             # the tier is the force closure of the three contacts the pose gives. Pinches whose B and
@@ -452,6 +464,7 @@ def _search(
             # some samples (Table I's resampled tomato soup can on a table: 17.8 -> 3.1 mm).
             on_patch = _on_patch(c_pts[o][1], int(patches.labels[cands.point_index[idx[o], 1]]), spec, cloud, patches)
             pose, why = search(allow=on_patch)
+            landed = pose is not None
             if pose is None and why != "support_plane":
                 pose, off_why = search(allow=lambda frames: ~on_patch(frames))
                 why = why if off_why == "refused" else off_why
@@ -467,6 +480,24 @@ def _search(
         ok = model != "pinch3" or bool(
             _hull(*contact_sets[o][:2], fc_model, cloud.com, config, torque_length, PINCH_MARGIN * config.friction)
         )
+        if not ok and model == "pinch3" and landed:
+            # The first on-patch approach's pinch misses the margin: another on-patch approach whose
+            # three contacts make it (B and C turned along the surface): Table I's resampled hammer,
+            # floating, 73.7 -> 49.3 mm; the chips can's noisy resamples planned with each cloud's
+            # centroid as the COM 11.2 -> 6.9 mm. Not an approach off the patch: there Table I lost
+            # the pear, the drill and the hammer (39 -> 36 cells).
+            def holds(frames: np.ndarray) -> np.ndarray:
+                q3, m3, _ = _pinch_contacts(c_pts[o], c_nrm[o], frames[:, :, 1], spec, cloud)
+                margin = PINCH_MARGIN * config.friction
+                return on_patch(frames) & _hull(q3, m3, fc_model, cloud.com, config, torque_length, margin)
+
+            turned, _ = search(allow=holds)
+            if turned is not None:
+                p3, n3, near = _pinch_contacts(c_pts[o], c_nrm[o], turned[:3, 1], spec, cloud)
+                if _hull(p3, n3, fc_model, cloud.com, config, torque_length, PINCH_MARGIN * config.friction):
+                    contact_sets[o] = (p3, n3, np.concatenate([cands.point_index[idx[o], :1], near]))
+                    poses[o] = turned
+                    ok = True
         if not ok:
             rejections["pinch_not_closure"] += 1
         tier_of[o] = 0 if ok else 1

@@ -16,7 +16,7 @@ import quickgrasp as qg
 from quickgrasp.gripper import get_gripper
 from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path
 from quickgrasp.symmetry import Symmetry, find_symmetry
-from quickgrasp.table1 import PAPER_TABLE1, gripper_contacts, midpoint_spread
+from quickgrasp.table1 import PAPER_TABLE1, RESAMPLE_NOISE_M, _object_seeds, gripper_contacts, midpoint_spread
 from quickgrasp.ycb import ycb_metadata, ycb_objects
 
 pytestmark = pytest.mark.ycb
@@ -200,4 +200,24 @@ def test_top_grasp_survives_depth_camera_noise(object_id, gripper):
     tops = _noisy_tops(object_id, gripper)
     if not all(t is not None for t in tops):
         pytest.skip("a grasp on some noisy samples only (the existence test's case)")
+    assert midpoint_spread(tops, _symmetry(object_id)) <= 0.010
+
+
+def test_noisy_chips_can_gets_the_same_pinch_on_every_resample():
+    """The chips can on a table under Table I's six noisy resamples (its seeds, 1 mm of noise
+    along the normals; here, as in the survey, each cloud's centroid is its COM, where Table I
+    gives all six the main cloud's): the pinch's top grasps within 10 mm up to the can's axis
+    (6.9 mm). Where the first approach that lands fingers B and C on contact 2's patch gives a
+    pinch short of the friction margin, another on-patch approach whose pinch makes it is taken:
+    keeping the first, pinches near the COM fell to the second tier on 2-6 candidates a sample
+    and the top grasps spread 11.2 mm."""
+    object_id = "001_chips_can"
+    mesh = load_mesh(ycb_mesh_path(object_id))
+    seq = _object_seeds(0, object_id)[5]
+    samples = [sample_surface(mesh, 30000, np.random.Generator(np.random.PCG64(q)))[:2] for q in seq.spawn(6)]
+    tops = []
+    for (pts, normals), q in zip(samples, seq.spawn(6)):  # the noise from streams spawned after the samples'
+        noise = np.random.Generator(np.random.PCG64(q)).normal(0.0, RESAMPLE_NOISE_M, (len(pts), 1))
+        tops.append(_top(object_id, pts + normals * noise, "3f-pinch"))
+    assert all(t is not None for t in tops)
     assert midpoint_spread(tops, _symmetry(object_id)) <= 0.010
