@@ -438,6 +438,15 @@ def _search(
     plane_blocked = None if all_shifts is None else ~np.any(all_shifts <= max_backoff(spec), axis=1)
     tier_of: dict[int, int] = {}
 
+    def margin_closure(points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+        """Whether pinch contacts ((..., 3, 3)) are force closure with PINCH_MARGIN of the friction."""
+        return _hull(points, normals, fc_model, cloud.com, config, torque_length, PINCH_MARGIN * config.friction)
+
+    def pinch_set(o: int, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Candidate ``o``'s three pinch contacts at ``pose``: points, normals, cloud indices."""
+        p3, n3, near = _pinch_contacts(c_pts[o], c_nrm[o], pose[:3, 1], spec, cloud)
+        return p3, n3, np.concatenate([cands.point_index[idx[o], :1], near])
+
     def attempt(o: int) -> None:
         """Pose search for candidate ``o``: on success, its tier goes to ``tier_of``."""
         if plane_blocked is not None and plane_blocked[o]:  # find_pose's first answer
@@ -473,31 +482,27 @@ def _search(
         if pose is None:
             rejections[why] += 1
             return
+        ok = True
         if model == "pinch3":
-            p3, n3, near = _pinch_contacts(c_pts[o], c_nrm[o], pose[:3, 1], spec, cloud)
-            contact_sets[o] = (p3, n3, np.concatenate([cands.point_index[idx[o], :1], near]))
-        poses[o] = pose
-        ok = model != "pinch3" or bool(
-            _hull(*contact_sets[o][:2], fc_model, cloud.com, config, torque_length, PINCH_MARGIN * config.friction)
-        )
-        if not ok and model == "pinch3" and landed:
-            # The first on-patch approach's pinch misses the margin: another on-patch approach whose
-            # three contacts make it (B and C turned along the surface): Table I's resampled hammer,
-            # floating, 73.7 -> 49.3 mm; the chips can's noisy resamples planned with each cloud's
-            # centroid as the COM 11.2 -> 6.9 mm. Not an approach off the patch: there Table I lost
-            # the pear, the drill and the hammer (39 -> 36 cells).
-            def holds(frames: np.ndarray) -> np.ndarray:
-                q3, m3, _ = _pinch_contacts(c_pts[o], c_nrm[o], frames[:, :, 1], spec, cloud)
-                margin = PINCH_MARGIN * config.friction
-                return on_patch(frames) & _hull(q3, m3, fc_model, cloud.com, config, torque_length, margin)
+            sets = pinch_set(o, pose)
+            ok = bool(margin_closure(*sets[:2]))
+            if not ok and landed:
+                # The first on-patch approach's pinch misses the margin: another on-patch approach whose
+                # three contacts make it (B and C turned along the surface): Table I's resampled hammer,
+                # floating, 73.7 -> 49.3 mm; the chips can's noisy resamples planned with each cloud's
+                # centroid as the COM 11.2 -> 6.9 mm. Not an approach off the patch: there Table I lost
+                # the pear, the drill and the hammer (39 -> 36 cells).
+                def holds(frames: np.ndarray) -> np.ndarray:
+                    q3, m3, _ = _pinch_contacts(c_pts[o], c_nrm[o], frames[:, :, 1], spec, cloud)
+                    return on_patch(frames) & margin_closure(q3, m3)
 
-            turned, _ = search(allow=holds)
-            if turned is not None:
-                p3, n3, near = _pinch_contacts(c_pts[o], c_nrm[o], turned[:3, 1], spec, cloud)
-                if _hull(p3, n3, fc_model, cloud.com, config, torque_length, PINCH_MARGIN * config.friction):
-                    contact_sets[o] = (p3, n3, np.concatenate([cands.point_index[idx[o], :1], near]))
-                    poses[o] = turned
-                    ok = True
+                turned, _ = search(allow=holds)
+                if turned is not None:
+                    turned_sets = pinch_set(o, turned)
+                    if margin_closure(*turned_sets[:2]):
+                        pose, sets, ok = turned, turned_sets, True
+            contact_sets[o] = sets
+        poses[o] = pose
         if not ok:
             rejections["pinch_not_closure"] += 1
         tier_of[o] = 0 if ok else 1
