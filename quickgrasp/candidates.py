@@ -62,6 +62,8 @@ COM_LINES = 12
 #: rings (79 mm) on 3 of the batch's 10 poses, and dropped on one: the blades swung down about the
 #: squeeze line, held only by the rings' thin rims.
 COM_LINE_SPAN = 0.020
+#: :func:`_march` asks first for the middle point of every MARCH_GROUP points along a line (odd).
+MARCH_GROUP = 5
 #: The planner's second search (when the first finds no force-closure grasp) is among level pairs
 #: from up to this many points on no patch: the rims, rounded ends and thin walls of an object on a
 #: table (a scissors' handle rings, a clamp's arm tips) fall below ``min_patch_points`` and give
@@ -463,9 +465,30 @@ def _march(
         of one, and (L, M) the index of that nearest point (0 where none).
     """
     line = origin[:, None] + t[None, :, None] * direction[:, None]  # (L, M, 3)
-    dist, near = cloud.tree.query(line.reshape(-1, 3), distance_upper_bound=3 * step)
-    hit = np.isfinite(dist).reshape(line.shape[:2])
-    return line, hit, np.where(hit.ravel(), near, 0).reshape(line.shape[:2])
+    n_lines, m = line.shape[:2]
+    flat = line.reshape(-1, 3)
+    radius = 3 * step
+    # Coarse to fine, the same answer: the middle point of every MARCH_GROUP consecutive ones asks
+    # for a point within radius + the group's half length, and only the groups where one lies that
+    # near ask point by point (a point within radius of a point of the group lies within that of its
+    # middle). Most of a line is off the surface.
+    groups = m // MARCH_GROUP
+    half = MARCH_GROUP // 2
+    need = np.ones((n_lines, m), dtype=bool)
+    if groups:
+        gap = float(np.max(np.abs(np.diff(t)), initial=0.0)) * float(np.max(np.linalg.norm(direction, axis=1)))
+        reach = radius + half * gap * (1.0 + 1e-9) + 1e-12
+        middle = line[:, half : groups * MARCH_GROUP : MARCH_GROUP].reshape(-1, 3)
+        near_any = np.isfinite(cloud.tree.query(middle, distance_upper_bound=reach)[0]).reshape(n_lines, groups)
+        need[:, : groups * MARCH_GROUP] = np.repeat(near_any, MARCH_GROUP, axis=1)
+    ask = np.flatnonzero(need.ravel())
+    dist, index = cloud.tree.query(flat[ask], distance_upper_bound=radius)
+    found = np.isfinite(dist)
+    hit = np.zeros(n_lines * m, dtype=bool)
+    near = np.zeros(n_lines * m, dtype=np.int64)
+    hit[ask[found]] = True
+    near[ask[found]] = index[found]
+    return line, hit.reshape(n_lines, m), near.reshape(n_lines, m)
 
 
 def _com_lines(

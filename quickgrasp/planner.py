@@ -38,6 +38,8 @@ log = logging.getLogger(__name__)
 PINCH_MARGIN = 0.6
 #: Pose search stops after this many candidates per returned grasp once one grasp is found.
 SEARCH_FACTOR = 4
+#: The pose search computes the candidates' approach rotations this many at a time, in score order.
+FRAME_BLOCK = 32
 #: The geometric key among grasps of equal score: the midpoint's distance to the COM less this
 #: times the square root of the patch pair's overlap area [m]. Where several grasps pass through
 #: the COM (a box's face pairs), the larger face wins by a margin above the sampling noise.
@@ -430,12 +432,13 @@ def _search(
     # Pose search budget: once a first-tier grasp exists, look at no more than
     # SEARCH_FACTOR * max_grasps candidates (the rest rank lower anyway).
     budget = SEARCH_FACTOR * config.max_grasps
-    # Approach rotations of every candidate at once (one batch instead of one call each).
+    # Approach rotations, FRAME_BLOCK candidates at a time in score order (the pose search rarely
+    # reaches far down the list), each block at once; and the support plane's back-off for each.
     toward = (cloud.com - mid) / max(cloud.radius, 1e-12)
-    all_frames = approach_frames(line, up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir, toward=toward)
-    all_shifts = None if plane is None else plane_shifts(spec, c_pts[:, :2], all_frames, config, plane)
-    # The candidates whose every approach the support plane blocks, known before any pose search.
-    plane_blocked = None if all_shifts is None else ~np.any(all_shifts <= max_backoff(spec), axis=1)
+    n_cand = len(c_pts)
+    all_frames = np.empty((n_cand, config.approach_steps, 3, 3))
+    all_shifts = None if plane is None else np.empty((n_cand, config.approach_steps))
+    framed = np.zeros(n_cand, dtype=bool)
     tier_of: dict[int, int] = {}
 
     def margin_closure(points: np.ndarray, normals: np.ndarray) -> np.ndarray:
@@ -447,9 +450,23 @@ def _search(
         p3, n3, near = _pinch_contacts(c_pts[o], c_nrm[o], pose[:3, 1], spec, cloud)
         return p3, n3, np.concatenate([cands.point_index[idx[o], :1], near])
 
+    def frame(o: int) -> None:
+        """Approach rotations and back-offs of the block of candidates (in score order) holding ``o``."""
+        start = (int(place[o]) // FRAME_BLOCK) * FRAME_BLOCK
+        block = by_score[start : start + FRAME_BLOCK]
+        all_frames[block] = approach_frames(
+            line[block], up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir, toward=toward[block]
+        )
+        if all_shifts is not None and plane is not None:
+            all_shifts[block] = plane_shifts(spec, c_pts[block][:, :2], all_frames[block], config, plane)
+        framed[block] = True
+
     def attempt(o: int) -> None:
         """Pose search for candidate ``o``: on success, its tier goes to ``tier_of``."""
-        if plane_blocked is not None and plane_blocked[o]:  # find_pose's first answer
+        if not framed[o]:
+            frame(o)
+        # A candidate whose every approach the support plane blocks: find_pose's first answer.
+        if all_shifts is not None and not np.any(all_shifts[o] <= max_backoff(spec)):
             rejections["support_plane"] += 1
             return
         search = functools.partial(
@@ -515,6 +532,8 @@ def _search(
     # every candidate has been tried.
     s_round = np.round(score, 12)
     by_score = np.lexsort((np.arange(len(score)), np.round(misalign, 12), s_round))
+    place = np.empty(len(by_score), dtype=np.int64)
+    place[by_score] = np.arange(len(by_score))
     order = rank(score, key, misalign, tolerance)
     seen: set[int] = set()
     anchor = None

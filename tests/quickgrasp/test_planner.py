@@ -184,6 +184,28 @@ def test_level_lines_beside_the_com_cross_one_part_only():
     np.testing.assert_allclose(np.abs(across[..., 1]), 0.022, atol=0.0005)  # the rods' outer sides
 
 
+def test_marching_along_lines_asks_point_by_point_only_near_the_surface():
+    """candidates._march looks for the surface along lines coarse to fine (the middle of every
+    MARCH_GROUP points first, with a bound that covers the group): the same hits and nearest points
+    as asking every point, on lines through a handle, grazing it and missing it, of any length."""
+    from quickgrasp.candidates import MARCH_GROUP, _march
+    from quickgrasp.cloud import prepare_cloud
+
+    cloud = prepare_cloud(_lying_handle(0), config=qg.PlannerConfig(support_plane="auto"))
+    step = 0.5 * max(cloud.voxel, cloud.spacing)
+    rng = np.random.default_rng(7)
+    direction = rng.normal(size=(60, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    origin = rng.uniform(-0.03, 0.03, size=(60, 3))  # inside, beside and outside the 14 mm handle
+    for t in (np.arange(-0.12, 0.12, step), np.arange(2 * step, 0.09, step), np.arange(3) * step):
+        line, hit, near = _march(cloud, origin, direction, t, step)
+        dist, index = cloud.tree.query(line.reshape(-1, 3), distance_upper_bound=3 * step)
+        np.testing.assert_array_equal(hit.ravel(), np.isfinite(dist))
+        np.testing.assert_array_equal(near.ravel(), np.where(np.isfinite(dist), index, 0))
+        assert hit.any() and not hit.all()
+    assert MARCH_GROUP % 2 == 1
+
+
 def test_a_lift_on_a_handle_squeezes_across_the_com_on_every_sample():
     """The 2F-85 lifting a round handle from a table squeezes it where the weight needs the least
     squeeze, across the COM, on each of 6 samples: the squeeze line within 4 mm of the COM (without
