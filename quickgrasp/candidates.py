@@ -48,9 +48,11 @@ SLIDE_STEPS = 1.0
 #: Table I's six resampled clouds, on a table). These lines are fixed to the object, so every sample
 #: offers nearly the same level squeezes across the COM, the ones the lift term prefers: the hammer's
 #: top grasps 9.0 mm apart, the mustard bottle's 0.4 mm (was 4.7); 12 of the 15 objects the 2F-85
-#: spans within 10 mm on a table (was 11), 11 with depth noise (was 10). Not for the pinch, which
-#: has no lift term: there they displaced grasps that tolerate contact errors better (Table I on a
-#: table, pinch: 31 -> 26 cells at 0.9 x best; the pear at 10 mm 0.97 -> 0.53).
+#: spans within 10 mm on a table (was 11), 11 with depth noise (was 10). For the pinch before it had
+#: the lift term they displaced grasps that tolerate contact errors better (Table I on a table:
+#: 31 -> 26 cells at 0.9 x best; the pear at 10 mm 0.97 -> 0.53); with it, the lines through the COM
+#: and one voxel beside it brought its resampled pinches with depth noise within 10 mm for 13 of 16
+#: objects (was 10).
 COM_LINES = 12
 #: Each direction's lines also run parallel to it every voxel out to this far [m] to either side of
 #: the COM, where they cross the surface only twice between the pads (one solid part; lines through
@@ -60,7 +62,9 @@ COM_LINES = 12
 #: YCB batch squeezes it at 44 mm on all 10 poses and holds it on 10, was 9); 15 mm still misses it,
 #: 20-40 mm measure alike. Without the two crossings the scissors were squeezed across both handle
 #: rings (79 mm) on 3 of the batch's 10 poses, and dropped on one: the blades swung down about the
-#: squeeze line, held only by the rings' thin rims.
+#: squeeze line, held only by the rings' thin rims. Not for the pinch, whose fingers B and C,
+#: ``pinch_spacing`` apart across its closing line, straddle these lines already: offered them too, its
+#: resampled pinches of the clamp on a table spread 12.3 -> 55.4 mm.
 COM_LINE_SPAN = 0.020
 #: :func:`_march` asks first for the middle point of every MARCH_GROUP points along a line (odd).
 MARCH_GROUP = 5
@@ -335,7 +339,10 @@ def com_line_candidates(
     (:func:`quickgrasp.planner.lifts`). None when there is no plane or none is new."""
     if config.support_plane != "auto":
         return None
-    lines, onto = _com_lines(cloud, config, gripper.max_opening - gripper.clearance, gripper.min_opening)
+    # A pinch's fingers B and C, pinch_spacing apart across its closing line, straddle the lines beside
+    # the COM already: it takes the lines through the COM and one voxel to either side only.
+    span = 0.0 if gripper.contact_model == "pinch3" else COM_LINE_SPAN
+    lines, onto = _com_lines(cloud, config, gripper.max_opening - gripper.clearance, gripper.min_opening, span)
     return _new_level(cands, cloud, patches, config, lines, onto)
 
 
@@ -492,12 +499,12 @@ def _march(
 
 
 def _com_lines(
-    cloud: Cloud, config: PlannerConfig, max_width: float, min_width: float
+    cloud: Cloud, config: PlannerConfig, max_width: float, min_width: float, span: float = COM_LINE_SPAN
 ) -> tuple[np.ndarray, np.ndarray]:
     """Level contact pairs on the ``COM_LINES`` directions through the COM and one voxel to either
-    side of it, and parallel to them every voxel out to ``COM_LINE_SPAN`` where they cross the surface
-    twice: the first and the last surface the line meets within the opening (where the pads, closing
-    from outside, touch), each where the line crosses its nearest point's tangent plane.
+    side of it, and parallel to them every voxel out to ``span`` where they cross the surface twice:
+    the first and the last surface the line meets within the opening (where the pads, closing from
+    outside, touch), each where the line crosses its nearest point's tangent plane.
 
     Returns:
         (L, 2) int64 cloud indices of the nearest points (near contact, far contact) and (L, 2, 3)
@@ -521,7 +528,7 @@ def _com_lines(
     step = 0.5 * max(cloud.voxel, cloud.spacing)
     across = np.cross(up, d)  # (K, 3)
     # Through the COM, one voxel (2 steps) to either side, then further voxels alternately.
-    farther = 2.0 * step * np.arange(2, int(COM_LINE_SPAN // (2.0 * step)) + 1)
+    farther = 2.0 * step * np.arange(2, int(span // (2.0 * step)) + 1)
     offsets = np.concatenate([[0.0, -2.0 * step, 2.0 * step], np.column_stack([-farther, farther]).ravel()])
     origin = (cloud.com[None, None] + offsets[None, :, None] * across[:, None]).reshape(-1, 3)  # (L, 3)
     d = np.repeat(d, len(offsets), axis=0)

@@ -69,13 +69,15 @@ class PlannerConfig:
         alignment_weight: cost added for the squared ratio of the larger angle between a
             contact normal and the contact line to the cone half-angle ``atan(mu)``: a grasp
             at the edge of its friction cones loses force closure under the smallest error.
-        gravity_weight: two-finger grippers on a support plane (``support_plane = "auto"``),
-            whose grasps lift the object against ``up``: cost added per unit of
-            ``2 mu F - 1``, where F is the squeeze force per unit weight the pads need to
-            hold the weight and its torque (:func:`quickgrasp.quality.grip_load`; 0 for a
-            closing line through the COM's vertical). The pads hold torque about their
-            closing line only by torsional friction, so a grasp beside the COM turns out of
-            them as the object leaves the table (a hammer held at its handle's end). With it,
+        gravity_weight: on a support plane (``support_plane = "auto"``), whose grasps lift
+            the object against ``up``: cost added per unit of ``2 mu F - 1``, where F is the
+            squeeze force per unit weight the fingers need to hold the weight and its torque
+            (:func:`quickgrasp.quality.grip_load`; 0 for a closing line through the COM's
+            vertical). Two pads hold torque about their closing line only by torsional
+            friction, so a grasp beside the COM turns out of them as the object leaves the
+            table (a hammer held at its handle's end); a pinch's fingers B and C add a couple
+            (the 3F pinch's, 45 mm apart: 2.1 times the pads' torque for the same squeeze),
+            not a firm hold. With it,
             the first search also takes the level pairs from points on no patch, spread from
             the COM (:func:`quickgrasp.candidates.fragment_candidates`: a handle's rounded
             sides). 0 disables both. 0.5: in the testbed's YCB batch (10 oracle poses per object)

@@ -268,7 +268,7 @@ def plan_with_details(
     patches = soft_region_growing(cloud, config)
     clock.lap("segment")
     cands = find_candidates(cloud, patches, spec, config)
-    lift = lifts(config, model)
+    lift = lifts(config)
     if lift:
         # Lifting against gravity favours level squeezes near the COM, often across a handle's
         # rounded sides, which are no patch: the level pairs from those points join the first search.
@@ -282,11 +282,12 @@ def plan_with_details(
     clock.lap("candidates")
     result, details, closure_found = _search(cloud, patches, cands, spec, model, config, viewpoint, clock)
     if not closure_found and config.support_plane == "auto" and not lift:
-        # No force-closure grasp: search again, among the level pairs from points on no patch (an
-        # object's rims and rounded ends on a table). Not in the first search: ranked with the
-        # others, they displaced grasps that tolerate contact errors better (Table I with a table,
-        # pinch: the banana 1.00 / 0.86 / 0.35 -> 0.87 / 0.62 / 0.21 at 2 / 5 / 10 mm). The second
-        # plan is kept when it has a force-closure grasp, or a grasp where the first had none.
+        # Without the lift term (gravity_weight 0) and no force-closure grasp: search again, among
+        # the level pairs from points on no patch (an object's rims and rounded ends on a table).
+        # Not in the first search: ranked with the others without the lift term, they displaced
+        # grasps that tolerate contact errors better (Table I with a table, pinch: the banana
+        # 1.00 / 0.86 / 0.35 -> 0.87 / 0.62 / 0.21 at 2 / 5 / 10 mm). The second plan is kept when
+        # it has a force-closure grasp, or a grasp where the first had none.
         more = fragment_candidates(cands, cloud, patches, spec, config)
         clock.lap("candidates")
         if more is not None:
@@ -393,8 +394,10 @@ def _search(
     elif robust:
         loss, wide_loss = predicted_loss(cloud, c_pts, line, config, scales=(1.0, WIDE_SCALE))
         score = score + config.robustness_weight * loss
-    if lifts(config, model):
-        load = grip_load(c_pts, cloud.com, config.up, config.friction, config.torsion)
+    if lifts(config):
+        # A pinch's B and C, side by side at contact 2, hold torque about the closing line as a couple.
+        spacing = spec.pinch_spacing if model == "pinch3" else 0.0
+        load = grip_load(c_pts, cloud.com, config.up, config.friction, config.torsion, spacing)
         score = score + config.gravity_weight * (2.0 * config.friction * load - 1.0)
     mid = c_pts.mean(axis=1)
     # Among grasps of equal score, the squeeze line's midpoint nearer the COM wins (less torque
@@ -638,11 +641,11 @@ def _search(
     return finish(Status.OK, reason, grasps, closure_found=bool(tiers[0]))
 
 
-def lifts(config: PlannerConfig, model: str) -> bool:
-    """Whether the plan weighs lifting against gravity (``gravity_weight``): two pads on an
-    object on a support plane. Not the pinch, whose fingers B and C hold torque about its
-    closing line as a couple."""
-    return config.gravity_weight > 0 and config.support_plane == "auto" and model != "pinch3"
+def lifts(config: PlannerConfig) -> bool:
+    """Whether the plan weighs lifting against gravity (``gravity_weight``): an object on a
+    support plane, whatever the contact model (a pinch's fingers B and C hold the torque about
+    its closing line as a couple, :func:`quickgrasp.quality.grip_load`'s ``spacing``)."""
+    return config.gravity_weight > 0 and config.support_plane == "auto"
 
 
 def rank_band(tolerance: float, noise: float) -> float:

@@ -258,9 +258,14 @@ def residuals(
 
 
 def grip_load(
-    points: npt.ArrayLike, com: npt.ArrayLike, up: npt.ArrayLike, friction: float, torsion: float
+    points: npt.ArrayLike,
+    com: npt.ArrayLike,
+    up: npt.ArrayLike,
+    friction: float,
+    torsion: float,
+    spacing: float = 0.0,
 ) -> np.ndarray:
-    """Squeeze force two soft pads need to lift the object, per unit of its weight.
+    """Squeeze force two soft pads (or a pinch) need to lift the object, per unit of its weight.
 
     The weight acts at ``com`` along ``-up``; about the grasp centre ``m`` (the contacts'
     midpoint) it is a force and the torque ``tau = (com - m) x (-up)`` per unit weight. With
@@ -272,11 +277,21 @@ def grip_load(
     needs ``1 / (2 mu)``; one 0.1 m beside it, along a handle, ``0.1 / (2 torsion)`` (10 with a
     5 mm torsional coefficient): the grasp turns in the pads unless squeezed ten times harder.
 
+    A pinch (``spacing > 0``): finger A presses with F at the first contact, fingers B and C
+    with F / 2 each, ``spacing`` apart at the second. Their opposite tangential forces, up to
+    ``mu F / 2`` each, add a couple ``mu F spacing / 2`` about the closing line; and pressing
+    one of them harder than the other, up to ``F spacing / 2`` about the axis across the line
+    and the B-C axis, adds to the torque across it. The B-C axis is not known before the pose,
+    so the second bound takes the larger of the two: ``(mu w + spacing / 2) F >= |tau - (tau .
+    l) l|``. 0.1 m beside the COM, a 45 mm pinch with mu 0.5 needs ``0.1 / (2 torsion + mu
+    spacing / 2) = 4.7`` (2.1 times less than two pads).
+
     Args:
-        points: (..., 2, 3) contact points [m].
+        points: (..., 2, 3) contact points [m] (a pinch: finger A and the centre of B and C).
         com: (3,) centre of mass [m]. up: (3,) unit vector against gravity.
         friction: Coulomb coefficient mu. torsion: torsional coefficient [m] (torque limit
-            = torsion x normal force).
+            = torsion x normal force, at every finger).
+        spacing: a pinch's B-C spacing [m]; 0: two pads.
 
     Returns:
         (...,) float64 >= 1 / (2 mu), dimensionless.
@@ -291,7 +306,7 @@ def grip_load(
     return np.maximum.reduce(
         [
             np.full(width.shape, 0.5 / friction),
-            np.abs(about_line) / (2.0 * max(torsion, 1e-12)),
-            across / (friction * np.maximum(width, 1e-15)),
+            np.abs(about_line) / max(2.0 * torsion + 0.5 * friction * spacing, 1e-12),
+            across / (friction * np.maximum(width, 1e-15) + 0.5 * spacing),
         ]
     )

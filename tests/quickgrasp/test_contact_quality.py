@@ -160,6 +160,27 @@ def test_grip_load_matches_the_closed_form(com, contacts, expected):
     np.testing.assert_allclose(batch, expected, rtol=1e-12)  # either finger first
 
 
+@pytest.mark.parametrize(
+    "com, expected",
+    [
+        # Through the COM's vertical: the weight alone, as for two pads.
+        ((0.0, 0.0, -0.02), 1.0),
+        # 100 mm beside the line: the three fingers' torsion (F + F/2 + F/2) and B and C's couple,
+        # mu F/2 each 45 mm apart.
+        ((0.0, 0.1, 0.0), 0.1 / (2 * 0.005 + 0.5 * 0.5 * 0.045)),
+        # 100 mm along it: opposite tangential forces 40 mm apart and B pressing harder than C.
+        ((0.1, 0.0, 0.0), 0.1 / (0.5 * 0.04 + 0.5 * 0.045)),
+    ],
+    ids=["through", "beside", "along"],
+)
+def test_a_pinchs_grip_load_counts_fingers_b_and_c_as_a_couple(com, expected):
+    """A pinch 40 mm wide along x, B and C 45 mm apart (mu 0.5, torsion 5 mm): 100 mm beside the
+    COM or along the line it needs 2.1 times less squeeze than two pads (10 and 5)."""
+    pts = np.array([(-0.02, 0.0, 0.0), (0.02, 0.0, 0.0)])
+    assert grip_load(pts, com, (0, 0, 1), 0.5, 0.005, 0.045) == pytest.approx(expected, rel=1e-12)
+    assert grip_load(pts, com, (0, 0, 1), 0.5, 0.005, 0.045) <= grip_load(pts, com, (0, 0, 1), 0.5, 0.005)
+
+
 @pytest.mark.parametrize("model", ["point", "soft"])
 @pytest.mark.parametrize("shape", [(2,), (3,), (5, 3), (2, 4, 2)])
 def test_primitive_wrenches_are_the_pyramid_edges_and_their_moments(model, shape):

@@ -24,7 +24,7 @@ pytestmark = pytest.mark.ycb
 SEEDS = range(6)
 #: (object, gripper, support) -> why the spread exceeds 10 mm (measured, not yet fixed).
 SPREAD_OPEN = {
-    ("035_power_drill", "3f-pinch", "auto"): "drill: body and handle grasps within the score band (163 mm)",
+    ("035_power_drill", "3f-pinch", "auto"): "drill: body and handle grasps within the score band (150 mm)",
     # (The pinch's drill floating, 66 mm apart while a pinch whose B and C could not both land on
     # contact 2's patch was searched only when no other was force closure, is within 10 mm, 7 mm,
     # since the tier is the three contacts' force closure alone, quickgrasp.planner._search.)
@@ -33,7 +33,9 @@ SPREAD_OPEN = {
     # lines run beside the COM too, quickgrasp.candidates.COM_LINE_SPAN.)
     ("003_cracker_box", "2f85", "none"): "60 mm sides: either end, folded by the mirrors still 18 mm",
     ("011_banana", "2f85", "none"): "curved: many near-equal double normals along the banana (17 mm)",
-    ("011_banana", "3f-pinch", "auto"): "curved: many near-equal double normals along the banana (47 mm)",
+    # (The pinch's banana on a table, 47 mm apart before the pinch had the lift term, is within 10 mm,
+    # 9.5 mm: the fragment pairs and the lines through the COM join its first search,
+    # quickgrasp.planner.lifts.)
     ("011_banana", "3f-pinch", "none"): "curved: many near-equal double normals along the banana (12 mm)",
     # (The 2F-85's hammer on a table, 28 mm apart before the level lines through the COM
     # (quickgrasp.candidates.COM_LINES) and 11 mm after, is within 10 mm, 7 mm, since the returned
@@ -42,10 +44,13 @@ SPREAD_OPEN = {
     # On a table 7 mm apart before the level lines beside the COM (COM_LINE_SPAN): one of them scores
     # best on one sample and moves the band's anchor, whose order then takes a grasp 11 mm along.
     ("048_hammer", "2f85", "auto"): "handle grasps within the score band (11 mm)",
-    ("048_hammer", "3f-pinch", "auto"): "handle grasps within the score band (107 mm)",
+    # The pinch's on a table went 107 -> 91 mm with the lift term: the far end of the handle (2.3 - 7.3 x
+    # the squeeze through the COM) gave way to the neck, where few pinches make the friction margin.
+    ("048_hammer", "3f-pinch", "auto"): "on a table: the neck's few pinches with the friction margin (91 mm)",
     ("048_hammer", "3f-pinch", "none"): "handle grasps within the score band (18 mm)",
     ("037_scissors", "3f-pinch", "none"): "thin blades and rings: patches change with the sample (29 mm)",
-    ("037_scissors", "3f-pinch", "auto"): "on a table: level pairs across the handle rings, 12 mm apart",
+    # (The pinch's scissors on a table, 12 mm apart before the pinch had the lift term, are within
+    # 10 mm, 9.9 mm.)
     # (The 2F-85's cracker box on a table, 13 mm apart when the pads' lower part reached deeper from
     # above, is within 10 mm since the lift term weighs 0.5.) With the pads' sides kept
     # quickgrasp.pose.PAD_SIDE_CLEARANCE from the rims the scissors were within 10 mm at a lift term of
@@ -164,12 +169,12 @@ NOISY_EXISTENCE_OPEN: dict[tuple[str, str], str] = {}
 #: ties that 1 mm of depth noise would break by noise are broken by the geometric key, as on clean
 #: samples; what stays open are the clean samples' own open cases and a few near-ties of the key.
 NOISY_SPREAD_OPEN: dict[tuple[str, str], str] = {
-    ("035_power_drill", "3f-pinch"): "163 mm: body and handle grasps (as clean)",
+    # (The pinch's banana and clamp, 33 and 34 mm apart before the pinch had the lift term, are
+    # within 10 mm, 2.2 and 9.3 mm.)
+    ("035_power_drill", "3f-pinch"): "71 mm: body and handle grasps (as clean; 163 mm before the lift term)",
     ("003_cracker_box", "2f85"): "21 mm (as clean: 60 mm sides)",
-    ("011_banana", "3f-pinch"): "33 mm: near-equal double normals along the banana (as clean)",
-    ("048_hammer", "3f-pinch"): "107 mm: handle grasps (as clean)",
+    ("048_hammer", "3f-pinch"): "61 mm: the neck's few pinches with the friction margin (as clean)",
     ("037_scissors", "2f85"): "28 mm: thin blades and rings",
-    ("050_medium_clamp", "3f-pinch"): "34 mm: the arm tips' fragment pairs (the second search), as clean (12 mm)",
 }
 NOISY_CASES = [(o, g) for o in OBJECTS for g in ("2f85", "3f-pinch")]
 

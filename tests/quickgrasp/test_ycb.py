@@ -46,6 +46,25 @@ def test_on_a_table_the_2f85_grasps_the_hammer_near_its_com():
         assert grip_load(plan.grasps.contacts[0], com, (0, 0, 1), 0.5, 0.005) <= 3.0, f"seed {seed}"
 
 
+def test_on_a_table_the_pinch_takes_the_hammer_near_its_com():
+    """The same six samples, the 3F pinch: its fingers B and C hold torque about the closing line
+    as a couple (quickgrasp.quality.grip_load's spacing). The top pinch needs at most 4.5 x the
+    squeeze force of one through the COM, and on 4 of the 6 samples no more than that one. Without
+    the lift term (gravity_weight 0, as the pinch planned before it had one) it needed 2.3 - 7.3 x
+    (70 - 160 mm along the handle), on no sample less than 2 x."""
+    if "048_hammer" not in OBJECTS:
+        pytest.skip("no 048_hammer mesh")
+    mesh = load_mesh(ycb_mesh_path("048_hammer"))
+    com = ycb_metadata()["048_hammer"]["center_mass_m"]
+    loads = []
+    for seed in range(6):
+        pts = sample_surface(mesh, 30000, np.random.default_rng(seed))[0]
+        c = qg.plan(pts, com=com, gripper="3f-pinch").grasps.contacts[0]  # fingers A, B, C
+        loads.append(float(grip_load(np.stack([c[0], c[1:].mean(axis=0)]), com, (0, 0, 1), 0.5, 0.005, 0.045)))
+    assert max(loads) <= 4.5, loads
+    assert sum(f <= 1.0 + 1e-9 for f in loads) >= 4, loads
+
+
 @pytest.mark.skipif("037_scissors" not in OBJECTS, reason="no YCB scissors")
 def test_the_scissors_are_squeezed_beside_their_grip_texture(monkeypatch):
     """Table I's floating 2F-85 cell the fine relief (quickgrasp.planner.fine_loss) decides: on
