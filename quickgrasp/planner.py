@@ -6,7 +6,6 @@ import functools
 import logging
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -183,19 +182,23 @@ def _pinch_contacts(
     return (p[0], n[0], near[0]) if single else (p, n, near)
 
 
-def _on_patch(
-    contact: np.ndarray, label: int, gripper: GripperSpec, cloud: Cloud, patches: Patches
-) -> Callable[[np.ndarray], np.ndarray]:
-    """Approach filter for a pinch: (S, 3, 3) TCP rotations -> (S,) bool, True where both
-    fingers B and C (``pinch_spacing`` apart along TCP y around ``contact``) land on the
-    patch ``label``."""
+def _lands_on_patch(
+    contacts: np.ndarray, labels: np.ndarray, frames: np.ndarray, gripper: GripperSpec, cloud: Cloud, patches: Patches
+) -> np.ndarray:
+    """Where a pinch's fingers B and C (``pinch_spacing`` apart along TCP y around each contact) both
+    land on the contact's patch, for a batch of candidates and their approaches (one neighbour query).
 
-    def allow(frames: np.ndarray) -> np.ndarray:
-        offset = 0.5 * gripper.pinch_spacing * frames[:, :, 1]  # (S, 3)
-        _, near = cloud.tree.query(np.concatenate([contact + offset, contact - offset]))
-        return np.all((patches.labels[near] == label).reshape(2, -1), axis=0)
+    Args:
+        contacts: (C, 3) contact 2 of each candidate; labels: (C,) its patch.
+        frames: (C, S, 3, 3) TCP rotations.
 
-    return allow
+    Returns:
+        (C, S) bool.
+    """
+    offset = 0.5 * gripper.pinch_spacing * frames[..., :, 1]  # (C, S, 3)
+    at = contacts[:, None]
+    _, near = cloud.tree.query(np.concatenate([(at + offset).reshape(-1, 3), (at - offset).reshape(-1, 3)]))
+    return np.all(patches.labels[near].reshape(2, *offset.shape[:2]) == labels[None, :, None], axis=0)
 
 
 def _default_lateral(points: np.ndarray, config: PlannerConfig) -> np.ndarray:
@@ -491,11 +494,13 @@ def _search(
             # closure: on a can standing on a table, whose palm keeps the pinch off a level approach
             # at mid-height, an on-patch pinch 20 mm higher that just passed the margin then won on
             # some samples (Table I's resampled tomato soup can on a table: 17.8 -> 3.1 mm).
-            on_patch = _on_patch(c_pts[o][1], int(patches.labels[cands.point_index[idx[o], 1]]), spec, cloud, patches)
-            pose, why = search(allow=on_patch)
+            # Once for all the searches below: find_pose's approaches are the candidate's frames, in order.
+            label = patches.labels[cands.point_index[idx[o], 1:2]]
+            on_patch = _lands_on_patch(c_pts[o : o + 1, 1], label, all_frames[o : o + 1], spec, cloud, patches)[0]
+            pose, why = search(allow=lambda frames: on_patch)
             landed = pose is not None
             if pose is None and why != "support_plane":
-                pose, off_why = search(allow=lambda frames: ~on_patch(frames))
+                pose, off_why = search(allow=lambda frames: ~on_patch)
                 why = why if off_why == "refused" else off_why
         else:
             pose, why = search()
@@ -514,7 +519,7 @@ def _search(
                 # the pear, the drill and the hammer (39 -> 36 cells).
                 def holds(frames: np.ndarray) -> np.ndarray:
                     q3, m3, _ = _pinch_contacts(c_pts[o], c_nrm[o], frames[:, :, 1], spec, cloud)
-                    return on_patch(frames) & margin_closure(q3, m3)
+                    return on_patch & margin_closure(q3, m3)
 
                 turned, _ = search(allow=holds)
                 if turned is not None:
