@@ -142,6 +142,13 @@ class Candidates:
         )
 
 
+def _first_of_each(pairs: np.ndarray, n: int) -> np.ndarray:
+    """Ascending positions of the first of each distinct row of (L, 2) cloud point indices (< ``n``):
+    ``np.unique(pairs, axis=0, return_index=True)``'s, sorted, from one integer key per row."""
+    key = pairs[:, 0].astype(np.int64) * (n + 1) + pairs[:, 1]
+    return np.sort(np.unique(key, return_index=True)[1])
+
+
 def _spread(order: np.ndarray, xy: np.ndarray, count: int) -> list[int]:
     """Deterministic farthest-point subset of ``order`` (starting with its first element)."""
     chosen = [int(order[0])]
@@ -221,8 +228,8 @@ def find_candidates(
     out_shift: list[np.ndarray] = []
     n_pairs = 0
     no_shift = np.zeros((2, 3))
-    for i, j, n in zip(ii.tolist(), jj.tolist(), common):
-        frame = contact_frames(n)  # columns t1, t2, n
+    frames = contact_frames(common)  # (P, 3, 3) columns t1, t2, n: row by row, each pair's own bits
+    for i, j, n, frame in zip(ii.tolist(), jj.tolist(), common, frames):
         basis = frame[:, :2]
         mi, mj = patches.members[i], patches.members[j]
         xi, xj = pts[mi] @ basis, pts[mj] @ basis  # (., 2) projections on the common plane
@@ -289,8 +296,7 @@ def find_candidates(
         if len(extra):
             # Keep the first of duplicates: the originals, then the refined in order.
             both = np.concatenate([index, extra[:, 1:]])
-            _, first = np.unique(both, axis=0, return_index=True)
-            first = np.sort(first)
+            first = _first_of_each(both, len(cloud.points))
             src = np.concatenate([np.arange(len(index)), extra[:, 0]])[first]
             moved = np.concatenate([shift, np.zeros((len(extra), 2, 3))])[first]
             index, pairs, area, shift = both[first], pairs[src], area[src], moved
@@ -352,8 +358,8 @@ def _new_level(
     """Candidates from the (L, 2) level pairs of cloud points whose pair is not among ``cands`` (the
     first of duplicates), each contact moved by its (L, 2, 3) ``onto``; None when none is new."""
     both = np.concatenate([cands.point_index, level])
-    _, first = np.unique(both, axis=0, return_index=True)
-    new = np.sort(first[first >= len(cands)]) - len(cands)
+    first = _first_of_each(both, len(cloud.points))
+    new = first[first >= len(cands)] - len(cands)
     if not len(new):
         return None
     none = np.zeros((0, 2), np.int64)
@@ -389,8 +395,7 @@ def _append_level(
     # Level grasps go after the others; their "area" is the smaller patch's, a proxy for the
     # overlap they were not measured with.
     both = np.concatenate([index, level])
-    _, first = np.unique(both, axis=0, return_index=True)
-    first = np.sort(first)
+    first = _first_of_each(both, len(cloud.points))
     lab = patches.labels[level]
     # A far side on no patch (label -1) is a fragment below ``min_patch_points``.
     sizes = np.append(np.asarray(patches.sizes), config.min_patch_points - 1)  # [-1]: a fragment
@@ -625,8 +630,14 @@ def _mean_normal(cloud: Cloud, index: np.ndarray) -> tuple[np.ndarray, np.ndarra
     """(M, 3) mean of the outward normals of each point's 8 nearest points and (M,) its length,
     the normals' mean resultant length: 1 on one flat surface, less where they turn (a rounded
     rim) or mix two faces (a thin blade's edge)."""
-    nb = cloud.neighbors[index, : min(8, cloud.neighbors.shape[1])]
-    mean = cloud.normals[nb].mean(axis=1)
+    k = min(8, cloud.neighbors.shape[1])
+    nb = cloud.neighbors[index, :k]
+    # Summed one neighbour at a time, in order: the bits of ``cloud.normals[nb].mean(axis=1)``, whose
+    # reduction over the middle axis of an (M, 8, 3) gather takes several times longer.
+    total = cloud.normals[nb[:, 0]]
+    for j in range(1, k):
+        total = total + cloud.normals[nb[:, j]]
+    mean = total / k
     return mean, np.linalg.norm(mean, axis=1)
 
 
