@@ -110,12 +110,11 @@ def _positively_span(w: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     if len(w) == 0:
         return np.zeros(0, dtype=bool)
     scale = np.maximum(1.0, np.abs(w).max(axis=(1, 2)))
-    full = np.linalg.matrix_rank(w, tol=1e-9 * scale) == 6
-    out = np.zeros(len(w), dtype=bool)
-    if full.any():
-        sub = w[full]
-        _, rnorm = nnls_batch(sub, -sub.sum(axis=2))
-        out[full] = rnorm <= tol * scale[full] * np.sqrt(w.shape[2])
+    # The cone test first (each row's NNLS on its own), the rank (an SVD each) only where it passes.
+    _, rnorm = nnls_batch(w, -w.sum(axis=2))
+    out = rnorm <= tol * scale * np.sqrt(w.shape[2])
+    if out.any():
+        out[out] = np.linalg.matrix_rank(w[out], tol=1e-9 * scale[out]) == 6
     return out
 
 
