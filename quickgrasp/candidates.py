@@ -39,7 +39,7 @@ LEVEL_FAR_AGREEMENT = 0.8
 #: Within a step of a sample the contact stays on its patch; the taper keeps the contacts
 #: continuous in the sample, and a COM whose projection misses the overlap moves nothing.
 SLIDE_STEPS = 1.0
-#: A grasp that lifts against gravity (two pads on an object on a support plane) is also offered
+#: A grasp that lifts against gravity (an object on a support plane) is also offered
 #: level closing lines through the COM: this many directions over 180 degrees from the principal
 #: axis of the object's footprint, each through the COM and one voxel to either side of it at the
 #: COM's height, the contacts where a line crosses the surface. Patch pairs, level rays and fragment
@@ -68,8 +68,9 @@ COM_LINES = 12
 COM_LINE_SPAN = 0.020
 #: :func:`_march` asks first for the middle point of every MARCH_GROUP points along a line (odd).
 MARCH_GROUP = 5
-#: The planner's second search (when the first finds no force-closure grasp) is among level pairs
-#: from up to this many points on no patch: the rims, rounded ends and thin walls of an object on a
+#: The fragment pairs (in the first search of a grasp that lifts; without the lift term, the second
+#: search, when the first finds no force-closure grasp) are level pairs from up to this many points
+#: on no patch: the rims, rounded ends and thin walls of an object on a
 #: table (a scissors' handle rings, a clamp's arm tips) fall below ``min_patch_points`` and give
 #: the per-patch seeds none. Measured on the six resampled YCB clouds of the stability test: from
 #: 8 seeds on, the scissors (2F-85) and the medium clamp (pinch) get a grasp on 6 of 6 (was 1 of 6
@@ -328,9 +329,10 @@ def fragment_candidates(
     cands: Candidates, cloud: Cloud, patches: Patches, gripper: GripperSpec, config: PlannerConfig
 ) -> Candidates | None:
     """The level pairs of :func:`_fragment_pairs` (from points on no patch) that are not among
-    ``cands``: for the planner's second search on a support plane when the first (``cands``) finds
-    no force-closure grasp, or for the first search of a grasp that lifts against gravity
-    (:func:`quickgrasp.planner.lifts`). None when there is no plane or none is new."""
+    ``cands``: for the first search of a grasp that lifts against gravity
+    (:func:`quickgrasp.planner.lifts`), or without the lift term for the planner's second search on
+    a support plane when the first (``cands``) finds no force-closure grasp. None when there is no
+    plane or none is new."""
     if config.support_plane != "auto":
         return None
     fragment = _fragment_pairs(cloud, patches, config, gripper.max_opening - gripper.clearance, gripper.min_opening)
@@ -346,8 +348,10 @@ def com_line_candidates(
     if config.support_plane != "auto":
         return None
     # A pinch's fingers B and C, pinch_spacing apart across its closing line, straddle the lines beside
-    # the COM already: it takes the lines through the COM and one voxel to either side only.
-    span = 0.0 if gripper.contact_model == "pinch3" else COM_LINE_SPAN
+    # the COM already: it takes the lines through the COM and one voxel to either side only (planned as
+    # a pinch: the contact model the planner resolves, as for the lift term's spacing).
+    model = gripper.contact_model if config.contact_model == "auto" else config.contact_model
+    span = 0.0 if model == "pinch3" else COM_LINE_SPAN
     lines, onto = _com_lines(cloud, config, gripper.max_opening - gripper.clearance, gripper.min_opening, span)
     return _new_level(cands, cloud, patches, config, lines, onto)
 
@@ -487,7 +491,7 @@ def _march(
     groups = m // MARCH_GROUP
     half = MARCH_GROUP // 2
     need = np.ones((n_lines, m), dtype=bool)
-    if groups:
+    if groups and n_lines:
         gap = float(np.max(np.abs(np.diff(t)), initial=0.0)) * float(np.max(np.linalg.norm(direction, axis=1)))
         reach = radius + half * gap * (1.0 + 1e-9) + 1e-12
         middle = line[:, half : groups * MARCH_GROUP : MARCH_GROUP].reshape(-1, 3)

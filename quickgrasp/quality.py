@@ -279,12 +279,12 @@ def grip_load(
 
     A pinch (``spacing > 0``): finger A presses with F at the first contact, fingers B and C
     with F / 2 each, ``spacing`` apart at the second. Their opposite tangential forces, up to
-    ``mu F / 2`` each, add a couple ``mu F spacing / 2`` about the closing line; and pressing
-    one of them harder than the other, up to ``F spacing / 2`` about the axis across the line
-    and the B-C axis, adds to the torque across it. The B-C axis is not known before the pose,
-    so the second bound takes the larger of the two: ``(mu w + spacing / 2) F >= |tau - (tau .
-    l) l|``. 0.1 m beside the COM, a 45 mm pinch with mu 0.5 needs ``0.1 / (2 torsion + mu
-    spacing / 2) = 4.7`` (2.1 times less than two pads).
+    ``mu F / 2`` each, add a couple ``mu F spacing / 2`` about the closing line: ``(2 torsion +
+    mu spacing / 2) F >= |tau . l|``. 0.1 m beside the COM, a 45 mm pinch with mu 0.5 needs
+    ``0.1 / (2 torsion + mu spacing / 2) = 4.7`` (2.1 times less than two pads). Across the line
+    it holds what two pads hold: pressing B harder than C turns the object about the axis across
+    the line and the B-C axis, the approach, which on a level pinch from above is not where the
+    weight's torque across the line points.
 
     Args:
         points: (..., 2, 3) contact points [m] (a pinch: finger A and the centre of B and C).
@@ -306,7 +306,7 @@ def grip_load(
     return np.maximum.reduce(
         [
             np.full(width.shape, 0.5 / friction),
-            np.abs(about_line) / max(2.0 * torsion + 0.5 * friction * spacing, 1e-12),
-            across / (friction * np.maximum(width, 1e-15) + 0.5 * spacing),
+            np.abs(about_line) / (2.0 * max(torsion, 1e-12) + 0.5 * friction * spacing),
+            across / (friction * np.maximum(width, 1e-15)),
         ]
     )

@@ -168,14 +168,14 @@ def test_grip_load_matches_the_closed_form(com, contacts, expected):
         # 100 mm beside the line: the three fingers' torsion (F + F/2 + F/2) and B and C's couple,
         # mu F/2 each 45 mm apart.
         ((0.0, 0.1, 0.0), 0.1 / (2 * 0.005 + 0.5 * 0.5 * 0.045)),
-        # 100 mm along it: opposite tangential forces 40 mm apart and B pressing harder than C.
-        ((0.1, 0.0, 0.0), 0.1 / (0.5 * 0.04 + 0.5 * 0.045)),
+        # 100 mm along it: opposite tangential forces 40 mm apart, as for two pads.
+        ((0.1, 0.0, 0.0), 0.1 / (0.5 * 0.04)),
     ],
     ids=["through", "beside", "along"],
 )
 def test_a_pinchs_grip_load_counts_fingers_b_and_c_as_a_couple(com, expected):
     """A pinch 40 mm wide along x, B and C 45 mm apart (mu 0.5, torsion 5 mm): 100 mm beside the
-    COM or along the line it needs 2.1 times less squeeze than two pads (10 and 5)."""
+    COM it needs 2.1 times less squeeze than two pads (10); along the line as much (5)."""
     pts = np.array([(-0.02, 0.0, 0.0), (0.02, 0.0, 0.0)])
     assert grip_load(pts, com, (0, 0, 1), 0.5, 0.005, 0.045) == pytest.approx(expected, rel=1e-12)
     assert grip_load(pts, com, (0, 0, 1), 0.5, 0.005, 0.045) <= grip_load(pts, com, (0, 0, 1), 0.5, 0.005)

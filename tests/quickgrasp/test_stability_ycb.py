@@ -24,7 +24,7 @@ pytestmark = pytest.mark.ycb
 SEEDS = range(6)
 #: (object, gripper, support) -> why the spread exceeds 10 mm (measured, not yet fixed).
 SPREAD_OPEN = {
-    ("035_power_drill", "3f-pinch", "auto"): "drill: body and handle grasps within the score band (150 mm)",
+    ("035_power_drill", "3f-pinch", "auto"): "drill: body and handle grasps within the score band (130 mm)",
     # (The pinch's drill floating, 66 mm apart while a pinch whose B and C could not both land on
     # contact 2's patch was searched only when no other was force closure, is within 10 mm, 7 mm,
     # since the tier is the three contacts' force closure alone, quickgrasp.planner._search.)
