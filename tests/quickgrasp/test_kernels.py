@@ -219,6 +219,53 @@ def test_nnls_on_grasp_wrenches_matches_scipy_to_round_off():
 
 
 @pytest.mark.parametrize("native", [True, False], ids=["compiled", "numpy"])
+def test_positive_spanning_is_full_rank_and_the_cone_whatever_is_tested_first(native, monkeypatch):
+    """closure._positively_span runs the cone test (NNLS) on every row and the rank only where it
+    passes: the same answer as the rank first, on force-closure and non-closure grasps of 2 and 3
+    contacts (point: 2 are never rank 6) and on stacks mixing them."""
+    from quickgrasp import closure
+
+    if not native:
+        monkeypatch.setattr(nnls_module, "NATIVE", None)
+
+    def rank_first(w: np.ndarray) -> np.ndarray:
+        scale = np.maximum(1.0, np.abs(w).max(axis=(1, 2)))
+        full = np.linalg.matrix_rank(w, tol=1e-9 * scale) == 6
+        out = np.zeros(len(w), dtype=bool)
+        if full.any():
+            _, rnorm = nnls_batch(w[full], -w[full].sum(axis=2))
+            out[full] = rnorm <= 1e-9 * scale[full] * np.sqrt(w.shape[2])
+        return out
+
+    rng = np.random.default_rng(11)
+    for k, model in [(2, "point"), (3, "point"), (2, "soft"), (3, "soft")]:
+        p = rng.normal(size=(80, k, 3)) * 0.03
+        n = -p / np.linalg.norm(p, axis=-1, keepdims=True)  # roughly toward the centre: many closures
+        n[::2] = rng.normal(size=n[::2].shape)  # and random ones: many not
+        n /= np.linalg.norm(n, axis=-1, keepdims=True)
+        w = primitive_wrenches(p, n, com=np.zeros(3), model=model, friction=0.5, facets=8, torque_length=0.05)
+        got = closure._positively_span(w)
+        np.testing.assert_array_equal(got, rank_first(w))
+        if (k, model) == (2, "point"):
+            assert not got.any()
+        else:
+            assert got.any() and not got.all()
+
+
+def test_first_of_each_pair_is_numpys_unique_rows():
+    """candidates._first_of_each: the ascending first positions of each distinct (i, j) row, as
+    np.unique(axis=0, return_index=True) sorted, on pairs with repeats, swaps and one row."""
+    from quickgrasp.candidates import _first_of_each
+
+    rng = np.random.default_rng(12)
+    for n, rows in [(5, 40), (2000, 300), (2000, 1)]:
+        pairs = rng.integers(0, n, size=(rows, 2))
+        pairs = np.concatenate([pairs, pairs[::3], pairs[:, ::-1][::4]])
+        expected = np.sort(np.unique(pairs, axis=0, return_index=True)[1])
+        np.testing.assert_array_equal(_first_of_each(pairs, n), expected)
+
+
+@pytest.mark.parametrize("native", [True, False], ids=["compiled", "numpy"])
 def test_voxel_morphology_is_scipy_ndimage(native, monkeypatch):
     """Dilation and hole filling (compiled: a flood fill from the border; NumPy: run sweeps) are
     scipy.ndimage's, on random masks of 1 to 13 cells a side and on a closed and a pierced shell."""
