@@ -350,8 +350,7 @@ def com_line_candidates(
     # A pinch's fingers B and C, pinch_spacing apart across its closing line, straddle the lines beside
     # the COM already: it takes the lines through the COM and one voxel to either side only (planned as
     # a pinch: the contact model the planner resolves, as for the lift term's spacing).
-    model = gripper.contact_model if config.contact_model == "auto" else config.contact_model
-    span = 0.0 if model == "pinch3" else COM_LINE_SPAN
+    span = 0.0 if gripper.planned_model(config.contact_model) == "pinch3" else COM_LINE_SPAN
     lines, onto = _com_lines(cloud, config, gripper.max_opening - gripper.clearance, gripper.min_opening, span)
     return _new_level(cands, cloud, patches, config, lines, onto)
 

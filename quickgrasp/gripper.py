@@ -93,6 +93,11 @@ class GripperSpec:
         if self.max_opening > 0.5:
             raise ConfigError(f"GripperSpec.max_opening {self.max_opening} m is implausible; lengths are metres")
 
+    def planned_model(self, requested: str) -> str:
+        """The contact model a plan uses: ``requested`` (``PlannerConfig.contact_model``), or the
+        gripper's own for "auto"."""
+        return self.contact_model if requested == "auto" else requested
+
 
 # Robotiq 2F-85 datasheet: 85 mm stroke, pads 22 mm wide x 37.5 mm tall (silicone
 # fingertip pads). Finger and palm boxes are a conservative envelope of the

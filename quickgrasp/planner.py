@@ -183,22 +183,13 @@ def _pinch_contacts(
 
 
 def _lands_on_patch(
-    contacts: np.ndarray, labels: np.ndarray, frames: np.ndarray, gripper: GripperSpec, cloud: Cloud, patches: Patches
+    contact: np.ndarray, label: int, frames: np.ndarray, gripper: GripperSpec, cloud: Cloud, patches: Patches
 ) -> np.ndarray:
-    """Where a pinch's fingers B and C (``pinch_spacing`` apart along TCP y around each contact) both
-    land on the contact's patch, for a batch of candidates and their approaches (one neighbour query).
-
-    Args:
-        contacts: (C, 3) contact 2 of each candidate; labels: (C,) its patch.
-        frames: (C, S, 3, 3) TCP rotations.
-
-    Returns:
-        (C, S) bool.
-    """
-    offset = 0.5 * gripper.pinch_spacing * frames[..., :, 1]  # (C, S, 3)
-    at = contacts[:, None]
-    _, near = cloud.tree.query(np.concatenate([(at + offset).reshape(-1, 3), (at - offset).reshape(-1, 3)]))
-    return np.all(patches.labels[near].reshape(2, *offset.shape[:2]) == labels[None, :, None], axis=0)
+    """(S,) bool: for each of the (S, 3, 3) TCP rotations, whether a pinch's fingers B and C
+    (``pinch_spacing`` apart along TCP y around ``contact``) both land on the patch ``label``."""
+    offset = 0.5 * gripper.pinch_spacing * frames[:, :, 1]  # (S, 3)
+    _, near = cloud.tree.query(np.concatenate([contact + offset, contact - offset]))
+    return np.all((patches.labels[near] == label).reshape(2, -1), axis=0)
 
 
 def _default_lateral(points: np.ndarray, config: PlannerConfig) -> np.ndarray:
@@ -265,7 +256,7 @@ def plan_with_details(
             f"load_config(path)), got {type(config).__name__}"
         )
     spec = get_gripper(gripper)
-    model = spec.contact_model if config.contact_model == "auto" else config.contact_model
+    model = spec.planned_model(config.contact_model)
     cloud = prepare_cloud(points, normals=normals, confidence=confidence, com=com, viewpoint=viewpoint, config=config)
     clock.lap("preprocess")
     patches = soft_region_growing(cloud, config)
@@ -495,8 +486,8 @@ def _search(
             # at mid-height, an on-patch pinch 20 mm higher that just passed the margin then won on
             # some samples (Table I's resampled tomato soup can on a table: 17.8 -> 3.1 mm).
             # Once for all the searches below: find_pose's approaches are the candidate's frames, in order.
-            label = patches.labels[cands.point_index[idx[o], 1:2]]
-            on_patch = _lands_on_patch(c_pts[o : o + 1, 1], label, all_frames[o : o + 1], spec, cloud, patches)[0]
+            label = int(patches.labels[cands.point_index[idx[o], 1]])
+            on_patch = _lands_on_patch(c_pts[o][1], label, all_frames[o], spec, cloud, patches)
             pose, why = search(allow=lambda frames: on_patch)
             landed = pose is not None
             if pose is None and why != "support_plane":
