@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 import time
 import zlib
 from collections.abc import Callable, Iterable, Sequence
@@ -734,7 +735,20 @@ def ceiling_summary(
         short=tuple(f"{c.object_id}@{c.sigma_mm:g}mm" for c in cells if c.short),
         floor=floor,
         target=target,
+        within_noise=tuple(
+            f"{c.object_id}@{c.sigma_mm:g}mm"
+            for c in cells
+            if c.short and c.ours is not None and shortfall_in_se(c.ours, c.best, target, result.setup.trials) < 2.0
+        ),
     )
+
+
+def shortfall_in_se(ours: float, best: float, target: float, trials: int) -> float:
+    """How far ``ours`` falls short of ``target`` x ``best`` in standard errors of the difference,
+    both fractions of ``trials`` independent trials (binomial: ``p (1 - p) / trials`` each)."""
+    var = (ours * (1.0 - ours) + target * target * best * (1.0 - best)) / trials
+    gap = target * best - ours
+    return gap / math.sqrt(var) if var > 0 else math.copysign(math.inf, gap)
 
 
 def summarize(result: Table1Result, *, variant: str | None = None, test: str = "robust_fc") -> TestSummary:
@@ -795,6 +809,18 @@ def resample_within(rows: Sequence[ObjectRow], label: str) -> tuple[int, int, in
 def resample_spread(entry: ResampleCount) -> float | None:
     """The spread a resampling is judged by [m]: up to the object's symmetry where measured."""
     return entry.symmetric_spread_m if entry.symmetric_spread_m is not None else entry.spread_m
+
+
+def _noise_sentence(cs: CeilingSummary, trials: int) -> str:
+    """What of the ceiling summary's shortfall the trials' own noise can explain (table1.md)."""
+    if not cs.short or cs.within_noise is None:
+        return ""
+    if not cs.within_noise:
+        return f" Every short cell falls short by two standard errors of its {trials} trials or more."
+    return (
+        f" Short by less than two standard errors of the {trials} trials each (ours' and the best's "
+        f"binomial noise), so possibly by chance: {', '.join(cs.within_noise)}."
+    )
 
 
 def _within_sentence(rows: Sequence[ObjectRow]) -> str:
@@ -930,7 +956,8 @@ def table1_markdown(result: Table1Result, *, title: str = "Table I") -> str:
             "independent ones, with the same test; collisions ignored, so an upper bound for any planner. "
             f"Cells with best ≥ {cs.floor:g}: ours ≥ {cs.target:g} × best in {cs.at_target} of "
             f"{cs.cells}, mean ratio {_fmt(cs.mean_ratio, 2)} (no grasp counts 0)"
-            + (f"; short: {', '.join(cs.short)}." if cs.short else "."),
+            + (f"; short: {', '.join(cs.short)}." if cs.short else ".")
+            + _noise_sentence(cs, setup.trials),
             "",
             "| Object | " + " | ".join(f"σ={s:g} mm ours / best" for s in sig) + " |",
             "|---|" + "---|" * len(sig),

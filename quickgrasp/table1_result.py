@@ -271,7 +271,9 @@ class TestSummary(JsonRecord):
 @dataclass(frozen=True, slots=True, kw_only=True)
 class CeilingSummary(JsonRecord):
     """Ours against the best achievable over the cells where the best is at least ``floor``: cells
-    where ours reaches ``target`` x best (``at_target``), the mean ratio, and the cells short of it."""
+    where ours reaches ``target`` x best (``at_target``), the mean ratio, and the cells short of it;
+    ``within_noise``: the short cells whose shortfall is less than two standard errors of the
+    trials (None: a file written before it was reported)."""
 
     cells: int
     at_target: int
@@ -279,6 +281,7 @@ class CeilingSummary(JsonRecord):
     short: tuple[str, ...]
     floor: float
     target: float
+    within_noise: tuple[str, ...] | None = optional()
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

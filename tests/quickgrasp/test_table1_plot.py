@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from test_table1_result import _table  # the records' fixture: a foam brick and a clamp without a grasp
 
-from quickgrasp.table1 import ceiling_cells, ceiling_summary
+from quickgrasp.table1 import ceiling_cells, ceiling_summary, shortfall_in_se
 from quickgrasp.table1_plot import MET, SHORT, _view, plot_grasps, plot_scores, plot_stability
 
 pytest.importorskip("matplotlib")
@@ -54,6 +54,21 @@ def test_cells_are_what_the_summary_counts() -> None:
     assert summary.short == ("061_foam_brick@10mm",)
     assert (summary.cells, summary.at_target) == (2, 1)
     assert summary.mean_ratio == pytest.approx((1.0 + 0.6) / 2)
+
+
+def test_a_shortfall_the_trials_noise_explains_is_named() -> None:
+    """The brick's 0.30 against 0.9 x 0.5 is 0.15 short; each fraction's binomial variance over its
+    trials, p (1 - p) / n: 2.3 standard errors at 100 trials, 1.6 at the fixture's 50 (named), and
+    a cell that meets the target or has no grasp is never within the noise."""
+    se100 = np.sqrt((0.30 * 0.70 + 0.81 * 0.25) / 100)
+    assert shortfall_in_se(0.30, 0.5, 0.9, 100) == pytest.approx(0.15 / se100)
+    assert shortfall_in_se(0.30, 0.5, 0.9, 50) == pytest.approx(0.15 / (se100 * np.sqrt(2)))
+    assert shortfall_in_se(1.0, 1.0, 0.9, 100) == -np.inf  # certain both ways: never short
+    assert ceiling_summary(_short_brick()).within_noise == ("061_foam_brick@10mm",)
+    hundred = _short_brick()
+    hundred = dataclasses.replace(hundred, setup=dataclasses.replace(hundred.setup, trials=100))
+    assert ceiling_summary(hundred).within_noise == ()
+    assert ceiling_summary(_table()).within_noise == ()
 
 
 def test_a_short_cell_is_drawn_red_and_the_bytes_repeat(tmp_path) -> None:
