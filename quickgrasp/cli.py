@@ -18,6 +18,7 @@ from quickgrasp.errors import MissingDependencyError, OutputError, QuickGraspErr
 from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_NO_GRASP, EXIT_OK
 from quickgrasp.fileio import atomic_write_text, check_input_path, check_output_path
 from quickgrasp.gripper import GRIPPERS
+from quickgrasp.usage import OneLineParser
 
 if TYPE_CHECKING:  # NumPy and the result type load when a command runs, not for --version or --help
     import numpy as np
@@ -53,8 +54,9 @@ class _UsageError(Exception):
     """A command-line usage error (argparse's), reported as one line."""
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line on stderr (the CLI contract), not a usage block."""
+class _Parser(OneLineParser):
+    """argparse, but a usage error is one line on stderr (the CLI contract), not a usage block:
+    raised, so that ``main`` prints it after the ``quickgrasp: error:`` of every other error."""
 
     def error(self, message: str) -> NoReturn:
         raise _UsageError(f"{self.prog}: {message} (see '{self.prog} --help')")
@@ -251,6 +253,16 @@ class _HeldDiagnostics(logging.Handler):
                 print(f"quickgrasp: warning: {' '.join(line.split())}", file=sys.stderr)
 
 
+def _say(text: str) -> None:
+    """A line on stdout. A reader that has gone (``quickgrasp plan ... | head -1``) does not stop
+    the command: its files are still written and its exit status is the run's."""
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:
+        # stdout to /dev/null: the rest is not shown, and the interpreter's flush at exit stays quiet.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+
+
 def _fail(message: str) -> int:
     print(f"quickgrasp: error: {' '.join(message.split())}", file=sys.stderr)
     return EXIT_BAD_INPUT
@@ -274,6 +286,8 @@ def _check_outputs(outputs: Sequence[tuple[Path | None, str]], inputs: Sequence[
         if path is None:
             continue
         check_output_path(path, inputs=sources, what=what)
+        if what.startswith("--png") and path.suffix.lower() != ".png":
+            raise OutputError(f"{what} {path}: the picture is a PNG; give a name ending in .png")
         key = os.path.realpath(path)
         if key in seen:
             raise OutputError(f"{what} and {seen[key]} are the same file {path}; give each its own name")
@@ -309,11 +323,6 @@ def _run_plan(ns: argparse.Namespace) -> int:
     if args.png is not None:
         _require_pictures("--png")
     cloud = load_cloud(args.cloud, mesh_points=args.mesh_points)
-    print(
-        f"cloud: {args.cloud} ({len(cloud)} points"
-        f"{', normals' if cloud.normals is not None else ''}"
-        f"{', confidence' if cloud.confidence is not None else ''})"
-    )
     return _plan_and_write(
         cloud.points,
         normals=cloud.normals,
@@ -324,6 +333,9 @@ def _run_plan(ns: argparse.Namespace) -> int:
         viewpoint=args.viewpoint,
         out=args.out,
         png=args.png,
+        header=f"cloud: {args.cloud} ({len(cloud)} points"
+        f"{', normals' if cloud.normals is not None else ''}"
+        f"{', confidence' if cloud.confidence is not None else ''})",
     )
 
 
@@ -340,12 +352,17 @@ def _plan_and_write(
     png: Path | None,
     patches_ply: Path | None = None,
     patches_png: Path | None = None,
+    header: str | None = None,
 ) -> int:
+    """Plan, print ``header`` (once the input has passed the planner's checks: nothing precedes a
+    bad-input error) and the summary, write the outputs."""
     from quickgrasp.planner import plan_with_details
 
     result, details = plan_with_details(
         points, config=config, gripper=gripper, normals=normals, confidence=confidence, com=com, viewpoint=viewpoint
     )
+    if header is not None:
+        _say(header)
     _print_summary(result)
     written: list[Path] = []
     if out is not None:
@@ -361,14 +378,14 @@ def _plan_and_write(
 
         written.append(plot_patches(details.cloud, details.patches, patches_png))
     if written:
-        print("wrote: " + ", ".join(str(p) for p in written))
+        _say("wrote: " + ", ".join(str(p) for p in written))
     return EXIT_OK if result.ok else EXIT_NO_GRASP
 
 
 def _print_summary(result: GraspPlan) -> None:
     stats = result.stats
     if stats:
-        print(
+        _say(
             f"prepared: {stats.get('points')} points after downsampling "
             f"(voxel {1e3 * float(stats.get('voxel', 0.0)):.1f} mm), {stats.get('patches')} patches, "
             f"{stats.get('candidates')} candidate contact pairs"
@@ -376,14 +393,14 @@ def _print_summary(result: GraspPlan) -> None:
     if result.ok:
         best = result.grasp(0)
         flags = ", ".join(f"{k} {'yes' if v else 'no'}" for k, v in best.force_closure.items())
-        print(f"status: ok, {len(result.grasps)} grasp(s) with the {result.gripper}")
-        print(f"best: width {1e3 * best.width:.1f} mm, cost {best.cost:.6g}, force closure: {flags}")
+        _say(f"status: ok, {len(result.grasps)} grasp(s) with the {result.gripper}")
+        _say(f"best: width {1e3 * best.width:.1f} mm, cost {best.cost:.6g}, force closure: {flags}")
     else:
-        print(f"status: no_grasp: {result.reason}")
+        _say(f"status: no_grasp: {result.reason}")
     timing = result.timing_ms
     if "total" in timing:
         stages = ", ".join(f"{k} {v:.1f}" for k, v in timing.items() if k != "total")
-        print(f"time: {timing['total']:.1f} ms total" + (f" ({stages})" if stages else ""))
+        _say(f"time: {timing['total']:.1f} ms total" + (f" ({stages})" if stages else ""))
 
 
 def _write_patches(path: Path, cloud, patches) -> Path:
@@ -423,8 +440,8 @@ def _run_segment(ns: argparse.Namespace) -> int:
     patches = soft_region_growing(cloud, config)
     labels = np.asarray(patches.labels)
     sizes = np.sort(np.asarray(patches.sizes))[::-1]
-    print(f"cloud: {ns.cloud} ({len(cloud_file)} points -> {len(cloud)} after downsampling)")
-    print(
+    _say(f"cloud: {ns.cloud} ({len(cloud_file)} points -> {len(cloud)} after downsampling)")
+    _say(
         f"patches: {len(patches)} (largest: {', '.join(str(int(s)) for s in sizes[:8])}"
         f"{', ...' if len(sizes) > 8 else ''} points); {int((labels < 0).sum())} points in no patch (grey)"
     )
@@ -433,7 +450,7 @@ def _run_segment(ns: argparse.Namespace) -> int:
         from quickgrasp.viz import plot_patches
 
         written.append(plot_patches(cloud, patches, ns.png))
-    print("wrote: " + ", ".join(str(p) for p in written))
+    _say("wrote: " + ", ".join(str(p) for p in written))
     return EXIT_OK
 
 
@@ -452,7 +469,7 @@ def _run_demo(ns: argparse.Namespace) -> int:
     # Plan on exactly what cloud.ply holds (positions only, normals estimated), so
     # `quickgrasp plan DIR/cloud.ply` reproduces plan.json.
     cloud_ply = save_ply(out / "cloud.ply", shape.points)
-    print(
+    _say(
         f"demo object: box {' x '.join(f'{1e3 * s:.0f}' for s in DEMO_BOX_SIZE)} mm, "
         f"{DEMO_POINTS} points (seed {DEMO_SEED}) -> {cloud_ply}"
     )

@@ -210,8 +210,9 @@ def check_output_path(
     wanted (or a file where a folder is wanted, with ``folder=True``), a path under a
     file ("folder under a file"), a missing write permission on the file or on the
     first existing folder above it, a read-only file, a symlink loop, a name too long,
-    and a path that is (after resolving symlinks and hard links) one of ``inputs``.
-    Nothing is created.
+    and a path that is (after resolving symlinks and hard links) one of ``inputs``; the
+    first existing folder above it must take a new file (or folder) too. Nothing is left
+    behind.
 
     Args:
         path: the file (or, with ``folder=True``, the folder) to write.
@@ -290,4 +291,22 @@ def _check_existing(p: Path, st: os.stat_result | None, *, inputs, folder: bool,
         if not os.access(parent, os.W_OK | os.X_OK):
             raise OutputError(f"{what} {p}: no write permission in the folder {parent}")
         break
+    _probe(parent, p, what, make_folder=bool(missing))
     return p
+
+
+def _probe(folder: Path, p: Path, what: str, *, make_folder: bool) -> None:
+    """Make and remove a file (or, where folders are still to be made, a folder) in ``folder``:
+    ``os.access`` reads the permission bits, which root bypasses, so a folder nothing can be
+    written in (a virtual file system such as /proc) would otherwise be found after the work."""
+    try:
+        if make_folder:
+            os.rmdir(tempfile.mkdtemp(prefix=".quickgrasp-probe-", dir=folder))
+        else:
+            fd, name = tempfile.mkstemp(prefix=".quickgrasp-probe-", dir=folder)
+            os.close(fd)
+            os.unlink(name)
+    except OSError as exc:
+        raise OutputError(
+            f"{what} {p}: nothing can be written in {folder} ({exc.strerror or exc}); choose another folder"
+        ) from None

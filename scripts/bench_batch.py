@@ -11,7 +11,6 @@ the parent's cost of writing one result (append + fsync). Writes the numbers as 
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import statistics
@@ -22,6 +21,7 @@ from pathlib import Path
 
 import sim  # noqa: F401  (selects the headless OpenGL backend before anything imports mujoco)
 from quickgrasp.exitcodes import EXIT_FAILURE, EXIT_OK
+from quickgrasp.usage import OneLineParser
 from sim.errors import SimError, exit_code
 from sim.trials.batch import expand, load_batch
 from sim.trials.runner import run_batch
@@ -97,7 +97,7 @@ def _write_cost(results: list, repeats: int = 50) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--out",
         type=Path,
@@ -110,6 +110,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--trials", type=int, default=16, help="trials per run (default 16)")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="worker counts (default 1 2)")
     ns = parser.parse_args(argv)
+    if ns.trials < 1 or min(ns.workers) < 1:
+        parser.error(f"--trials and --workers must be at least 1, got {ns.trials} and {' '.join(map(str, ns.workers))}")
     out = ns.out if ns.out.suffix == ".json" else ns.out / "bench_batch.json"
     try:
         batch = load_batch(ns.batch)

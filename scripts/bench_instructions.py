@@ -27,6 +27,7 @@ from tqdm import tqdm
 from quickgrasp.errors import ConfigError
 from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_OK
 from quickgrasp.gripper import get_gripper
+from quickgrasp.usage import OneLineParser
 from quickgrasp.ycb import ycb_objects, ycb_root
 
 DEFAULT_OBJECTS = ("016_pear", "006_mustard_bottle", "011_banana", "037_scissors")
@@ -101,7 +102,7 @@ def _counts(args: list[str], plans: int) -> dict[tuple[str, str], int]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = OneLineParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--ycb", type=Path, default=None, help="YCB folder (default $QUICKGRASP_YCB or ../shared/ycb)")
     parser.add_argument("--out", type=Path, default=Path("out/bench"), help="output folder")
     parser.add_argument("--objects", nargs="+", default=list(DEFAULT_OBJECTS))

@@ -4,7 +4,6 @@ per object waits for (import time, a whole `quickgrasp plan` process). Prints ta
 
 from __future__ import annotations
 
-import argparse
 import os
 import platform
 import statistics
@@ -18,7 +17,9 @@ from pathlib import Path
 from tqdm import tqdm
 
 from quickgrasp.bench import BenchMachine, BenchReport, Startup, bench_planner, coverage, format_table, write_json
-from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK
+from quickgrasp.exitcodes import EXIT_OK
+from quickgrasp.gripper import GRIPPERS
+from quickgrasp.usage import OneLineParser
 from quickgrasp.ycb import ycb_objects, ycb_root
 
 
@@ -64,21 +65,23 @@ def startup(object_id: str, root: Path, repeats: int, n_points: int = 30000, see
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__)
+    parser = OneLineParser(description=__doc__)
     parser.add_argument("--ycb", type=Path, default=None, help="YCB folder (default $QUICKGRASP_YCB or ../shared/ycb)")
     parser.add_argument("--out", type=Path, default=Path("out/bench"), help="output folder")
-    parser.add_argument("--repeats", type=int, default=7)
-    parser.add_argument("--objects", nargs="*", default=None)
-    parser.add_argument("--grippers", nargs="*", default=["2f85", "3f-pinch"])
+    parser.add_argument("--repeats", type=int, default=7, help="timed plans per object and gripper (>= 1)")
+    parser.add_argument("--objects", nargs="*", default=None, help="YCB ids (default: every one under --ycb)")
+    parser.add_argument("--grippers", nargs="*", default=["2f85", "3f-pinch"], choices=sorted(GRIPPERS))
     parser.add_argument("--startup-object", default="006_mustard_bottle", help="object of the whole-process timing")
     args = parser.parse_args()
+    if args.repeats < 1:
+        parser.error(f"--repeats must be at least 1, got {args.repeats}")
     root = args.ycb or ycb_root()
-    if not ycb_objects(root):
-        print(
-            f"bench_planner: error: no YCB meshes under {root}; run scripts/fetch_ycb.py or set QUICKGRASP_YCB",
-            file=sys.stderr,
-        )
-        return EXIT_BAD_INPUT
+    have = ycb_objects(root)
+    if not have:
+        parser.error(f"no YCB meshes under {root}; run scripts/fetch_ycb.py or set QUICKGRASP_YCB")
+    unknown = [o for o in args.objects or () if o not in have]
+    if unknown:
+        parser.error(f"--objects {' '.join(unknown)}: no such mesh under {root} (there: {', '.join(have)})")
     rows, summary = bench_planner(
         root=root,
         objects=args.objects,

@@ -6,7 +6,6 @@ Prints a table and writes the numbers (plus the machine) as JSON.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys
@@ -16,6 +15,7 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "osmesa")  # must precede the first `import mujoco` (CPU rendering)
 
 from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK  # noqa: E402
+from quickgrasp.usage import OneLineParser
 from sim.errors import SimError, exit_code  # noqa: E402
 from sim.trials.benchmark import BenchConfig, run_benchmark  # noqa: E402
 
@@ -27,7 +27,7 @@ class Args:
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--out",
         type=Path,

@@ -13,7 +13,6 @@ real pipeline). Writes ``completion.md`` and ``completion.json`` into ``--out``.
 
 from __future__ import annotations
 
-import argparse
 import json
 import platform
 import statistics
@@ -23,6 +22,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK
+from quickgrasp.usage import OneLineParser
 
 ROOT = Path(__file__).resolve().parents[1]
 OBJECTS = ("box", "bottle", "ellipsoid")
@@ -41,7 +41,7 @@ class Args:
 
 
 def _parse(argv: list[str] | None) -> Args:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=Path("out/completion"), help="output folder")
     parser.add_argument("--renders", type=int, default=20, help="seeded renders planned per cell (default 20)")
     parser.add_argument("--lifts", type=int, default=5, help="of those, trials executed in physics (default 5)")

@@ -9,13 +9,13 @@ place are not downloaded again). Point QUICKGRASP_YCB at --out to use them.
 
 from __future__ import annotations
 
-import argparse
 import logging
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 from quickgrasp.exitcodes import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK
+from quickgrasp.usage import OneLineParser
 from sim.errors import SimError, exit_code
 from sim.world.ycb import ycb_dir
 from sim.world.ycb_fetch import DEFAULT_BASE_URL, FETCH_OBJECTS, MESH_TYPES, fetch_objects
@@ -33,7 +33,7 @@ class Args:
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("object_ids", nargs="*", help="YCB ids, e.g. 006_mustard_bottle (default: the paper's set)")
     parser.add_argument(
         "--out", type=Path, default=None, help="destination folder (default: QUICKGRASP_YCB or ../shared/ycb)"

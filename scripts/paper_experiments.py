@@ -12,7 +12,6 @@ held 15 cm up, from one zoomed overview view) into ``--out``.
 
 from __future__ import annotations
 
-import argparse
 import json
 import platform
 import statistics
@@ -21,6 +20,7 @@ import time
 from pathlib import Path
 
 from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK
+from quickgrasp.usage import OneLineParser
 
 ROOT = Path(__file__).resolve().parents[1]
 OBJECTS = ("box", "bottle", "ellipsoid")
@@ -71,10 +71,12 @@ def _picture(run, size=(400, 330)):
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=Path("out/experiments"), help="output folder")
     parser.add_argument("--trials", type=int, default=5, help="trials per object and planner (default 5)")
     args = parser.parse_args(argv)
+    if args.trials < 1:
+        parser.error(f"--trials must be at least 1, got {args.trials}")
 
     import sim  # noqa: F401  (headless OpenGL before mujoco)
     from quickgrasp.fileio import atomic_path, atomic_write_text, check_output_path

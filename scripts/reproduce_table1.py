@@ -17,7 +17,6 @@ DIR/table1_resampled_GRIPPER.png (each resample's top grasp, on a table).
 
 from __future__ import annotations
 
-import argparse
 import functools
 import json
 import sys
@@ -44,6 +43,7 @@ from quickgrasp.table1 import (
     tables_from_json,
     tables_to_json,
 )
+from quickgrasp.usage import OneLineParser
 from quickgrasp.ycb import ycb_objects, ycb_root
 
 #: Surface samples each grasp tile draws.
@@ -74,7 +74,7 @@ class Args:
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ycb", type=Path, default=None, help="YCB folder (default: QUICKGRASP_YCB or ../shared/ycb)")
     parser.add_argument(
         "--out", type=Path, required=True, help="output folder for table1.md, table1.json and the pictures"

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK
+from quickgrasp.usage import OneLineParser
 
 __all__ = ["main", "RenderArgs"]
 
@@ -25,7 +26,7 @@ class RenderArgs:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="quickgrasp-sim",
         description="QuickGrasp MuJoCo testbed: UR5e + Robotiq 2F-85, a table, one object and a virtual D455.",
     )

@@ -291,6 +291,12 @@ def parse_batch(data: dict[str, Any], *, label: str = "<string>", root: Path | N
 
 
 def _parse_batch(data: dict[str, Any], label: str, root: Path | None, source: str) -> Batch:
+    if isinstance(data.get("object"), dict) and "objects" not in data:
+        # [object] is a scenario's table (sim.scenario): the wrong kind of file, not a typo.
+        raise ScenarioError(
+            "this is a scenario file ([object]), not a batch: run it with `quickgrasp-sim run FILE --out DIR`, "
+            'or list it under [[objects]] as scenario = "FILE" in a batch (see scenarios/*_batch.toml)'
+        )
     for key, value in data.items():
         if key not in _TOP_KEYS:
             shown = f"[{key}]" if isinstance(value, dict) else key

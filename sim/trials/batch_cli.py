@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK
+from quickgrasp.usage import OneLineParser
 
 __all__ = ["BatchArgs", "ReportArgs", "add_commands", "batch_command", "report_command", "EXIT_INTERRUPTED"]
 
@@ -195,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
     """Stand-alone entry (``python -m sim.trials.batch_cli batch ...``), same as ``quickgrasp-sim``."""
     import sim  # noqa: F401  (selects the headless OpenGL backend before anything imports mujoco)
 
-    parser = argparse.ArgumentParser(prog="quickgrasp-sim")
+    parser = OneLineParser(prog="quickgrasp-sim")
     add_commands(parser.add_subparsers(dest="command", required=True, metavar="COMMAND"))
     ns = parser.parse_args(argv)
     from quickgrasp.errors import QuickGraspError

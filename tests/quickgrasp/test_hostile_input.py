@@ -5,6 +5,9 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -243,6 +246,42 @@ def test_no_warning_or_progress_line_precedes_the_error(tmp_path, caplog):
     np.save(tmp_path / "big.npy", big)
     code, err = _run(["plan", tmp_path / "big.npy"])
     assert code == EXIT_BAD_INPUT and err.count("\n") == 1 and "Warning" not in err
+
+
+def test_nothing_on_stdout_precedes_a_bad_input_error(tmp_path):
+    """A cloud in millimetres passes the reader but not the planner: the error is all the run prints."""
+    np.save(tmp_path / "mm.npy", 1000.0 * shapes.box(n=2000).points)
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(["plan", str(tmp_path / "mm.npy")])
+    assert code == EXIT_BAD_INPUT and "millimetres" in err.getvalue()
+    assert out.getvalue() == ""
+
+
+def test_a_png_picture_needs_a_png_name(box, tmp_path):
+    _refused(["plan", box, "--png", tmp_path / "plan.jpg"], "ending in .png")
+    assert not (tmp_path / "plan.jpg").exists()
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux's /proc")
+def test_an_output_nothing_can_be_written_to_is_refused_before_planning(box):
+    """/proc takes no new files, whatever its permission bits tell root: refused before any work."""
+    _refused(["plan", box, "--out", "/proc/quickgrasp-probe/plan.json"], "/proc")
+
+
+def test_a_reader_that_goes_away_does_not_lose_the_outputs(box, tmp_path):
+    """`quickgrasp plan ... | head -1`: stdout closes early; plan.json is written, the status is the run's."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "quickgrasp.cli", "plan", str(box), "--out", str(tmp_path / "plan.json")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()  # before the run prints anything: the reader has gone
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == EXIT_OK, err
+    assert err == ""
+    assert json.loads((tmp_path / "plan.json").read_text())["status"] == "ok"
 
 
 # ---------------------------------------------------------------- the Python API's own errors

@@ -138,6 +138,8 @@ def test_shipped_batch_files_parse_to_the_sizes_the_issue_asks_for() -> None:
         ({"grid": {"object.friction": ["high"]}}, "object.friction"),
         ({"grid": {"object.friction": [9.0]}}, 'grid."object.friction" = 9.0'),
         ({"grid": {"completion.method": ["magic"]}}, 'grid."completion.method"'),
+        # A scenario given where a batch is wanted: the wrong kind of file, and what to run instead.
+        ({"objects": None, "object": {"kind": "box", "size": [0.1] * 3}}, "a scenario file ([object]), not a batch"),
     ],
 )
 def test_malformed_batch_files_give_one_line_errors_naming_the_key(change: dict, names: str) -> None:

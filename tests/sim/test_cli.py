@@ -179,3 +179,21 @@ def test_console_script_runs_without_a_traceback_on_bad_input(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.strip().startswith("quickgrasp-sim: error: scenario file")
     assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize(
+    ("argv", "start"),
+    [
+        (["run", "scenarios/box.toml"], "quickgrasp-sim run: error: the following arguments are required: --out"),
+        (["run", "box.toml", "--out", "o", "--trials", "abc"], "quickgrasp-sim run: error: argument --trials"),
+        (["report", "out/x", "--bogus"], "quickgrasp-sim report: error: unrecognized arguments: --bogus"),
+        (["bogus"], "quickgrasp-sim: error: argument COMMAND: invalid choice: 'bogus'"),
+    ],
+)
+def test_usage_errors_are_one_line_naming_the_sub_command(argv, start, capsys):
+    """Like bad input: one stderr line and exit 2, not argparse's usage block (the sub-command's help named)."""
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(start), err
