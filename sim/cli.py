@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_OK
+from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK
 from quickgrasp.usage import OneLineParser
 
 __all__ = ["main", "RenderArgs"]
@@ -111,22 +112,38 @@ def _run(ns: argparse.Namespace) -> int:
     if ns.first < 0:
         raise ScenarioError(f"--first must be >= 0, got {ns.first}")
     scenario = load_scenario(ns.scenario)
-    summary = run_trials(
-        scenario,
-        range(ns.first, ns.first + ns.trials),
-        out=ns.out,
-        planner=ns.planner,
-        video=ns.video,
-        overwrite=ns.overwrite,
-        status=_status,
-        scenario_path=ns.scenario,
-    )
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)  # `kill` stops as cleanly as Ctrl-C
+    try:
+        summary = run_trials(
+            scenario,
+            range(ns.first, ns.first + ns.trials),
+            out=ns.out,
+            planner=ns.planner,
+            video=ns.video,
+            overwrite=ns.overwrite,
+            status=_status,
+            scenario_path=ns.scenario,
+        )
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     print(summary.table())
     print(
         f"wrote {ns.out / 'trials.jsonl'}, {ns.out / 'summary.json'}"
         + (f" and {len(summary.videos)} video(s) ({summary.videos[0]} ...)" if summary.videos else "")
     )
+    if summary.not_run:
+        rest = summary.not_run
+        print(
+            f"quickgrasp-sim run: interrupted after {summary.trials} of {summary.trials + len(rest)} trials; "
+            f"the rest: --first {rest[0]} --trials {len(rest)} (another --out)",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
     return EXIT_OK
+
+
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -153,6 +170,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         code = exit_code(exc)
         print(f"quickgrasp-sim: {'error' if code == EXIT_BAD_INPUT else 'failed'}: {exc}", file=sys.stderr)
         return code
+    except KeyboardInterrupt:  # before anything was finished (run and batch keep and report what was)
+        print("quickgrasp-sim: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     raise AssertionError(f"unhandled command {ns.command!r}")
 
 

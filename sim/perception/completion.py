@@ -46,8 +46,9 @@ class CompletionConfig:
     """How to turn the observed object pixels into the planner's cloud.
 
     Attributes:
-        method: "none" (the single-view partial cloud), "oracle" (dense samples of the object
-            mesh in its simulated pose: the paper's simulation protocol), "multiview" (fusion of
+        method: "superquadric" (the default, below), "none" (the single-view partial cloud),
+            "oracle" (dense samples of the object mesh in its simulated pose: the paper's
+            simulation protocol), "multiview" (fusion of
             ``views`` virtual D455 views around the object) or "mirror" (the partial cloud plus
             its symmetric image about the estimated vertical object axis, see ``mirror_cloud``) or
             "superquadric" (the partial cloud plus the hidden side of a superquadric fitted to it
@@ -65,7 +66,7 @@ class CompletionConfig:
         spacing: mean distance [m] between the reconstructed "superquadric" surface points.
     """
 
-    method: str = "none"
+    method: str = "superquadric"
     oracle_points: int = 4096
     views: int = 4
     voxel: float = 0.002

@@ -67,6 +67,9 @@ __all__ = [
 PLANNERS: tuple[str, ...] = ("quickgrasp", "sampler")
 # A trial of this testbed takes seconds; ten minutes means it hangs.
 DEFAULT_TIMEOUT_S = 600.0
+#: Most trials one batch file may expand into (each is a TrialUnit in memory and a line of trials.jsonl;
+#: at the trio batch's 1.7 trials/s on two workers, 100 000 take 16 hours).
+MAX_TRIALS = 100_000
 
 _TOP_KEYS = ("name", "description", "seed", "poses", "planners", "timeout_s", "defaults", "objects", "grid")
 _SCENARIO_TABLES = ("scene", "pose", "camera", "completion", "rollout")
@@ -220,9 +223,38 @@ def _object_entry(
         scenario = parse_scenario(data, label=label or f"{label_of}:{where}")
     except ScenarioError as exc:
         raise ScenarioError(f"{where}: {str(exc).split(': ', 1)[1]}") from None
+    _check_object(scenario, where)
     if not label:
         label = scenario.object.name
     return ObjectEntry(label, dataclasses.replace(scenario, name=label, seed=object_seed(root_seed, label)))
+
+
+def _check_object(scenario: Scenario, where: str) -> None:
+    """What a trial would find only when it builds the scene, found when the batch is read (a
+    scenario run alone finds it at once, before any trial): a procedural size that makes no shape,
+    a YCB id without a mesh, an object whose smallest extent exceeds the table's."""
+    from sim.world.shapes import full_size
+    from sim.world.ycb import ycb_entry
+
+    spec = scenario.object
+    try:
+        if spec.kind == "ycb":
+            ycb_entry(str(spec.ycb_id))
+            return
+        size = full_size(spec.kind, spec.size)
+    except SimError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+    if spec.kind == "box":  # its edges
+        extents = size
+    elif spec.kind == "ellipsoid":  # its axes
+        extents = tuple(2.0 * v for v in size)
+    else:  # cylinder, bottle, mug: (radius, height, ...)
+        extents = (2.0 * size[0], size[1])
+    if min(extents) > min(scenario.scene.table_size):
+        raise ScenarioError(
+            f"{where}: the {spec.name} ({min(extents):g} m across at its narrowest) is larger than the table "
+            f"({' x '.join(f'{v:g}' for v in scenario.scene.table_size)} m) in every pose"
+        )
 
 
 def _grid_paths() -> dict[str, Any]:
@@ -307,8 +339,8 @@ def _parse_batch(data: dict[str, Any], label: str, root: Path | None, source: st
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
         raise ScenarioError(f"seed = {seed!r} must be an integer in [0, 2**63)")
     poses = data.get("poses", 1)
-    if isinstance(poses, bool) or not isinstance(poses, int) or poses < 1:
-        raise ScenarioError(f"poses = {poses!r} must be an integer >= 1")
+    if isinstance(poses, bool) or not isinstance(poses, int) or not 1 <= poses <= MAX_TRIALS:
+        raise ScenarioError(f"poses = {poses!r} must be an integer in [1, {MAX_TRIALS}]")
     planners = data.get("planners", ["quickgrasp"])
     if not isinstance(planners, list) or not planners or not all(isinstance(p, str) for p in planners):
         raise ScenarioError(f"planners = {planners!r} must be a non-empty array of: {', '.join(PLANNERS)}")
@@ -329,6 +361,10 @@ def _parse_batch(data: dict[str, Any], label: str, root: Path | None, source: st
     for key in defaults:
         if key not in _SCENARIO_TABLES:
             raise ScenarioError(f"unknown key [defaults.{key}]; allowed: {', '.join(_SCENARIO_TABLES)}")
+    try:  # every value checked, also where each object's scenario file sets its own (which wins)
+        parse_scenario({"seed": 0, "object": {"kind": "box", "size": [0.05, 0.05, 0.05]}, **defaults})
+    except ScenarioError as exc:
+        raise ScenarioError(f"[defaults]: {str(exc).split(': ', 1)[1]}") from None
     objects = data.get("objects")
     if not isinstance(objects, list) or not objects:
         raise ScenarioError("missing key objects (required: [[objects]] tables, one per object)")
@@ -339,6 +375,12 @@ def _parse_batch(data: dict[str, Any], label: str, root: Path | None, source: st
     if dupes:
         raise ScenarioError(f"objects: label {dupes[0]!r} is used twice; give one a different name = ...")
     grid = _grid(data.get("grid", {}))
+    total = len(entries) * poses * len(planners) * math.prod(len(v) for _, v in grid)
+    if total > MAX_TRIALS:
+        raise ScenarioError(
+            f"{total} trials (objects x grid points x poses x planners) is more than {MAX_TRIALS}; "
+            "split the batch into several files"
+        )
     batch = Batch(
         name=name,
         seed=seed,

@@ -97,7 +97,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     report = subparsers.add_parser(
         "report",
         help="write report.md, report.html and trials.csv for a batch's results folder",
-        description="Summarise DIR/trials.jsonl: lift success per object and planner (Wilson 95 %% intervals), "
+        description="Summarise DIR/trials.jsonl: lift success per object and planner (Wilson 95 % intervals), "
         "closing displacement, slip, timings, failure reasons, the worst trials and how to re-run them.",
     )
     report.add_argument("folder", type=Path, metavar="DIR", help="a batch's --out folder")
@@ -111,10 +111,11 @@ def _raise_interrupt(signum: int, frame: object) -> None:
 
 def batch_command(args: BatchArgs) -> int:
     """Run (or resume) a batch; returns 0 when every trial is stored, 130 when interrupted."""
+    from quickgrasp.fileio import check_output_path
     from sim.errors import ScenarioError
     from sim.trials.batch import expand, load_batch
     from sim.trials.runner import Progress, run_batch
-    from sim.trials.store import ResultStore
+    from sim.trials.store import ResultStore, StoreError
 
     if args.workers < 1:
         raise ScenarioError(f"--workers must be >= 1, got {args.workers}")
@@ -125,11 +126,18 @@ def batch_command(args: BatchArgs) -> int:
     if args.ray_address and args.backend != "ray":
         raise ScenarioError("--ray-address needs --backend ray")
     batch = load_batch(args.scenario)
-    if args.out.exists() and not args.out.is_dir():
-        raise ScenarioError(f"--out {args.out} is a file; give a folder")
+    check_output_path(args.out, folder=True, what="--out", inputs=(args.scenario,))
     store = ResultStore(args.out)
+    store.lock()
     store.write_meta(batch, command=["quickgrasp-sim", "batch", *sys.argv[2:]] if len(sys.argv) > 1 else None)
     units = expand(batch)
+    foreign = store.keys - {u.key for u in units}
+    if foreign:
+        store.close()
+        raise StoreError(
+            f"{store.path} holds {len(foreign)} trial(s) that are not of this batch (e.g. {min(foreign)}): "
+            "lines of another batch were added to it; move them (or the folder) away"
+        )
     done = sum(u.key in store for u in units)
     print(
         f"quickgrasp-sim batch: {batch.name}: {len(units)} trials ({len(batch.objects)} objects x "
@@ -175,6 +183,7 @@ def batch_command(args: BatchArgs) -> int:
 
 def report_command(args: ReportArgs) -> int:
     """Write the report of a results folder; prints where."""
+    from quickgrasp.fileio import check_output_path
     from sim.errors import ScenarioError
     from sim.trials.report import write_report
     from sim.trials.store import TRIALS_FILE
@@ -183,6 +192,8 @@ def report_command(args: ReportArgs) -> int:
         raise ScenarioError(
             f"{args.folder} has no {TRIALS_FILE}; run `quickgrasp-sim batch SCENARIO --out {args.folder}` first"
         )
+    if args.out is not None:
+        check_output_path(args.out, folder=True, what="--out")
     paths = write_report(args.folder, out=args.out)
     print(
         "wrote "

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sim.errors import SimError
+from sim.errors import ScenarioError, SimError
 from sim.trials.result import FailureReason, TrialResult
 from sim.trials.store import ResultStore
 
@@ -198,9 +198,9 @@ def _fig_lift(groups: list[Group], planners: list[str]) -> bytes:
             color=_COLOURS[j % len(_COLOURS)],
             error_kw={"elinewidth": 0.8},
         )
-    ax.set_xticks(
-        range(len(labels)), labels, rotation=40 if len(labels) > 4 else 0, ha="right" if len(labels) > 4 else "center"
-    )
+    # Slanted where level labels would run into each other: many objects, or grid points' long labels.
+    slant = len(labels) > 4 or max(map(len, labels), default=0) > 10
+    ax.set_xticks(range(len(labels)), labels, rotation=40 if slant else 0, ha="right" if slant else "center")
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("lift success (Wilson 95 %)")
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
@@ -367,12 +367,26 @@ def _badness(r: TrialResult) -> tuple:
 
 def _rerun(r: TrialResult, meta: dict[str, Any] | None, root: Path) -> str:
     entry = (meta or {}).get("scenarios", {}).get(r.scenario_digest, {})
-    scenario = root / entry["file"] if "file" in entry else Path(f"<scenario {r.scenario}>")
+    if "file" in entry:  # a batch's folder: the resolved scenario it wrote
+        scenario = root / entry["file"]
+    else:  # a `quickgrasp-sim run` folder: the scenario file its summary names, if it is this one
+        scenario = _run_scenario(root, r.scenario_digest) or Path(f"<scenario {r.scenario}>")
     name = re.sub(r"[^A-Za-z0-9_.-]+", "_", f"{r.scenario}_{r.planner}_trial{r.trial}")
     return (
         f"quickgrasp-sim run {scenario} --out {root / 'rerun' / name} --planner {r.planner} "
         f"--first {r.trial} --trials 1 --video"
     )
+
+
+def _run_scenario(root: Path, digest: str) -> Path | None:
+    """The scenario file of a ``quickgrasp-sim run`` folder (its summary.json's), for trials of that scenario."""
+    try:
+        summary = json.loads((root / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(summary, dict) or summary.get("scenario_digest") != digest or not summary.get("scenario_file"):
+        return None
+    return Path(str(summary["scenario_file"]))
 
 
 def _worst_rows(results: Sequence[TrialResult], meta: dict[str, Any] | None, root: Path) -> list[list[str]]:
@@ -470,10 +484,10 @@ def write_report(root: str | Path, *, out: str | Path | None = None) -> dict[str
     out = Path(out) if out is not None else root
     if not (root / "trials.jsonl").is_file():
         raise SimError(f"{root} has no trials.jsonl; run `quickgrasp-sim batch SCENARIO --out {root}` first")
-    store = ResultStore(root)
+    store = ResultStore(root, read_only=True)  # a report never changes the results (a batch may be writing)
     results = store.results
     if not results:
-        raise SimError(f"{root}/trials.jsonl holds no finished trial yet")
+        raise ScenarioError(f"{root}/trials.jsonl holds no finished trial yet; run or resume its batch first")
     meta = store.meta
     out.mkdir(parents=True, exist_ok=True)
     (out / FIGURE_DIR).mkdir(exist_ok=True)
@@ -506,7 +520,7 @@ def write_report(root: str | Path, *, out: str | Path | None = None) -> dict[str
     if prov.get("git_dirty"):
         commit += " (with local changes)"
     about = [
-        ("batch", f"{b.get('name', '?')} ({b.get('description', '')})".strip()),
+        ("batch", f"{b.get('name', '?')}" + (f" ({b['description']})" if b.get("description") else "")),
         (
             "trials",
             f"{len(results)} finished"

@@ -47,6 +47,8 @@ class RunSummary:
     oracle: bool
     completion: str
     videos: list[str] = field(default_factory=list)
+    #: Trials asked for that did not run (Ctrl-C or SIGTERM stopped the run after the others).
+    not_run: list[int] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -144,29 +146,38 @@ def run_trials(
         probe.unlink()
     except OSError as exc:
         raise OutputError(f"cannot write into --out {out}: {exc.strerror or exc}") from None
+    if overwrite:  # the videos of an earlier run are outputs too: none is left beside the new results
+        for old in out.glob("trial_*.mp4"):
+            old.unlink()
     indices = list(trials)
     results: list[TrialResult] = []
     videos: list[str] = []
     say = status or (lambda msg: None)
     with open(jsonl, "w", encoding="utf-8") as fh:
-        for n, index in enumerate(indices):
-            t0 = time.perf_counter()
-            path = out / f"trial_{index:03d}.mp4" if video else None
-            result = run_trial(scenario, index, planner=planner, video=path, status=say)
-            fh.write(result.to_json() + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-            results.append(result)
-            if path is not None:
-                videos.append(str(path))
-            outcome = "lifted" if result.lifted else f"failed: {result.failure.value if result.failure else ''}"
-            print(
-                f"[{n + 1}/{len(indices)}] trial {index}: {outcome} — {result.detail} "
-                f"({time.perf_counter() - t0:.1f} s)",
-                file=sys.stderr,
-                flush=True,
-            )
+        try:
+            for n, index in enumerate(indices):
+                t0 = time.perf_counter()
+                path = out / f"trial_{index:03d}.mp4" if video else None
+                result = run_trial(scenario, index, planner=planner, video=path, status=say)
+                fh.write(result.to_json() + "\n")
+                fh.flush()
+                os.fsync(fh.fileno())
+                results.append(result)
+                if path is not None:
+                    videos.append(str(path))
+                outcome = "lifted" if result.lifted else f"failed: {result.failure.value if result.failure else ''}"
+                print(
+                    f"[{n + 1}/{len(indices)}] trial {index}: {outcome} — {result.detail} "
+                    f"({time.perf_counter() - t0:.1f} s)",
+                    file=sys.stderr,
+                    flush=True,
+                )
+        except KeyboardInterrupt:  # the finished trials are kept and summarised; the caller says what is left
+            if not results:
+                jsonl.unlink()  # nothing finished: the folder is as free for a rerun as before
+                raise
     summary = summarize(results, videos)
+    summary.not_run = indices[len(results) :]
     data = summary.to_dict()
     data["scenario_file"] = str(scenario_path) if scenario_path else None
     data["scenario_digest"] = results[0].scenario_digest

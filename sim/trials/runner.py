@@ -147,6 +147,14 @@ def _last_line(tb: str) -> str:
     return lines[-1].strip() if lines else "unknown error"
 
 
+def _duration(seconds: float) -> str:
+    """H:MM:SS, with the days in front past a day (``3 d 04:05:06``): not wrapped at 24 h."""
+    whole = int(seconds)
+    days, rest = divmod(whole, 86400)
+    clock = time.strftime("%H:%M:%S", time.gmtime(rest))
+    return f"{days} d {clock}" if days else clock
+
+
 class Progress:
     """Progress of a batch: a tqdm bar (rate, ETA) on a terminal, else one line every ``every`` trials.
 
@@ -191,7 +199,7 @@ class Progress:
             elapsed = time.monotonic() - self.t0
             rate = ran / elapsed if elapsed > 0 else 0.0
             eta = (self.total - self.done) / rate if rate > 0 else math.inf
-            eta_text = "?" if not math.isfinite(eta) else time.strftime("%H:%M:%S", time.gmtime(eta))
+            eta_text = "?" if not math.isfinite(eta) else _duration(eta)
             print(
                 f"{self.name}: {self.done}/{self.total} trials ({100 * self.done / max(self.total, 1):.0f} %), "
                 f"{60 * rate:.1f} trials/min, ETA {eta_text}; {self.ok} ok, {self.failed} failed this run",

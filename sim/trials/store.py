@@ -14,7 +14,11 @@ Layout of ``DIR``:
 - ``scenarios/LABEL.toml``: every resolved scenario (derived seed, grid values applied) as a
   scenario file, so ``quickgrasp-sim run scenarios/LABEL.toml --trial T`` re-runs one trial.
 
-Only the process that owns the store writes to it (workers hand results back), so no locking.
+- ``.lock``: a batch's store holds an exclusive ``flock`` on it (``ResultStore.lock``), so a second
+  batch on the same folder is refused instead of running every trial again. A read-only store (a report) takes no
+  lock, writes nothing and skips a half-written last line instead of cutting it off.
+
+Within a batch only the process that owns the store writes to it (workers hand results back).
 """
 
 from __future__ import annotations
@@ -49,6 +53,8 @@ log = logging.getLogger(__name__)
 
 TRIALS_FILE = "trials.jsonl"
 META_FILE = "batch.json"
+#: Held (flock) by the one batch writing to the folder.
+LOCK_FILE = ".lock"
 SOURCE_FILE = "batch.toml"
 SCENARIO_DIR = "scenarios"
 # Packages whose versions change results or timings (a trial never imports Open3D: not listed).
@@ -125,15 +131,43 @@ class ResultStore:
         StoreError: a complete line of ``trials.jsonl`` is not a TrialResult.
     """
 
-    def __init__(self, root: str | Path) -> None:
+    def __init__(self, root: str | Path, *, read_only: bool = False) -> None:
         self.root = Path(root)
-        self.root.mkdir(parents=True, exist_ok=True)
+        self.read_only = read_only
         self.path = self.root / TRIALS_FILE
         self._results: list[TrialResult] = []
         self._keys: set[tuple[str, str, int, int]] = set()
-        self.discarded = 0  # bytes of a half-written last line cut off on open
-        self._load()
+        self.discarded = 0  # bytes of a half-written last line cut off on open (skipped when read-only)
         self._fh: BinaryIO | None = None
+        self._lock: BinaryIO | None = None
+        if not read_only:
+            self.root.mkdir(parents=True, exist_ok=True)
+        self._load()
+
+    def lock(self) -> None:
+        """Be the folder's one writer until ``close``: a second batch on the same folder would run
+        every trial again. Read what was there again once the lock is held (the other writer may
+        have added trials since this store was opened).
+
+        Raises:
+            StoreError: another process holds the lock.
+        """
+        import fcntl
+
+        if self.read_only:
+            raise StoreError(f"{self.root} was opened read-only (a report); only a batch locks it")
+        fh = open(self.root / LOCK_FILE, "ab")  # noqa: SIM115 (held until close(); closing releases the lock)
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.close()
+            raise StoreError(
+                f"another batch is writing to {self.root} now; wait for it to end (or stop it) "
+                "and rerun to resume, or choose another --out"
+            ) from None
+        self._lock = fh
+        self._results, self._keys, self.discarded = [], set(), 0
+        self._load()
 
     # -- reading -------------------------------------------------------------------------------
     def _load(self) -> None:
@@ -163,7 +197,7 @@ class ResultStore:
                 ) from None
             good += len(raw) + 1
             self._add(result)
-        if self.discarded:
+        if self.discarded and not self.read_only:
             with open(self.path, "r+b") as fh:
                 fh.truncate(good)
                 fh.flush()
@@ -197,6 +231,8 @@ class ResultStore:
     # -- writing -------------------------------------------------------------------------------
     def append(self, result: TrialResult) -> None:
         """Write one result as a line, flush and fsync it. A key already stored is ignored."""
+        if self.read_only:
+            raise StoreError(f"{self.path} was opened read-only (a report); trials are appended by `batch`")
         if result.key in self._keys:
             log.warning("trial %s is already stored; not writing it again", result.key)
             return
@@ -211,6 +247,9 @@ class ResultStore:
         if self._fh is not None:
             self._fh.close()
             self._fh = None
+        if self._lock is not None:
+            self._lock.close()  # releases the flock
+            self._lock = None
 
     def __enter__(self) -> ResultStore:
         return self
@@ -225,7 +264,16 @@ class ResultStore:
         path = self.root / META_FILE
         if not path.is_file():
             return None
-        return json.loads(path.read_text(encoding="utf-8"))
+        try:
+            meta = json.loads(path.read_text(encoding="utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise StoreError(
+                f"{path} is not valid JSON ({exc}); it is written once, when the folder is made: "
+                "move the folder away to start over"
+            ) from None
+        if not isinstance(meta, dict):
+            raise StoreError(f"{path} holds {type(meta).__name__}, not the batch's record; move the folder away")
+        return meta
 
     def write_meta(self, batch: Any, *, command: list[str] | None = None) -> dict[str, Any]:
         """Write ``batch.json`` (and ``batch.toml``) once; on a rerun check it is the same batch.

@@ -54,6 +54,15 @@ def size_fields(kind: str) -> tuple[str, ...]:
     return _SIZE_FIELDS[kind][0]
 
 
+def full_size(kind: str, size: tuple[float, ...]) -> tuple[float, ...]:
+    """``ObjectSpec.size`` of a procedural ``kind`` checked and with its optional entries filled in.
+
+    Raises:
+        AssetError: a count of values or a value that makes no such shape (naming the fields).
+    """
+    return _full_size(kind, size)
+
+
 def _full_size(kind: str, size: tuple[float, ...]) -> tuple[float, ...]:
     if kind not in _SIZE_FIELDS:
         raise AssetError(f"Unknown procedural kind {kind!r}; use one of {', '.join(PROCEDURAL_KINDS)}.")

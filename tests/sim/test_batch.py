@@ -95,14 +95,19 @@ def test_expansion_is_pure_and_seeds_depend_on_root_seed_and_label_only() -> Non
     assert len({u.scenario.seed for u in grid if u.label == "can"}) == 1
 
 
-def test_shipped_batch_files_parse_to_the_sizes_the_issue_asks_for() -> None:
-    """trio: 3 objects x 20 poses x 2 planners, as in box/bottle/ellipsoid.toml; ycb: 16 x 10 x 2."""
+def test_the_shipped_trio_batch_parses_to_3_objects_x_20_poses_x_2_planners() -> None:
+    """As in box/bottle/ellipsoid.toml."""
     trio = load_batch(REPO / "scenarios" / "trio_batch.toml")
     assert [e.label for e in trio.objects] == ["box", "bottle", "ellipsoid"]
     assert trio.n_trials == 120 and trio.planners == ("quickgrasp", "sampler")
     box = tomllib.loads((REPO / "scenarios" / "box.toml").read_text())
     assert trio.objects[0].scenario.object.size == tuple(box["object"]["size"])
     assert trio.objects[0].scenario.completion.method == box["completion"]["method"]
+
+
+@pytest.mark.ycb
+def test_the_shipped_ycb_batch_parses_to_16_objects_x_10_poses_x_2_planners() -> None:
+    """Its objects' meshes are looked up when it is read: it needs the YCB folder."""
     ycb = load_batch(REPO / "scenarios" / "ycb_batch.toml")
     assert len(ycb.objects) == 16 and ycb.n_trials == 320
     assert all(e.scenario.object.kind == "ycb" and e.scenario.completion.method == "oracle" for e in ycb.objects)
@@ -138,6 +143,14 @@ def test_shipped_batch_files_parse_to_the_sizes_the_issue_asks_for() -> None:
         ({"grid": {"object.friction": ["high"]}}, "object.friction"),
         ({"grid": {"object.friction": [9.0]}}, 'grid."object.friction" = 9.0'),
         ({"grid": {"completion.method": ["magic"]}}, 'grid."completion.method"'),
+        # What the trial would find only when it builds the scene:
+        ({"objects": [{"kind": "box", "size": [0.06, -0.05, 0.1]}]}, "objects[0]: box size y must be a positive"),
+        ({"objects": [{"kind": "box", "size": [0.06, 0.05]}]}, "objects[0]: A box needs size = (x, y, z)"),
+        ({"objects": [{"kind": "box", "size": [2.0, 2.0, 2.0]}]}, "larger than the table (0.8 x 1 m) in every pose"),
+        ({"objects": [{"kind": "ycb", "ycb_id": "999_nothing"}]}, "objects[0]: YCB "),
+        ({"poses": 10**9}, "poses = 1000000000 must be an integer in [1, 100000]"),
+        ({"poses": 50_000}, "trials (objects x grid points x poses x planners) is more than 100000"),
+        ({"defaults": {"completion": {"method": "nope"}}}, "[defaults]: "),
         # A scenario given where a batch is wanted: the wrong kind of file, and what to run instead.
         ({"objects": None, "object": {"kind": "box", "size": [0.1] * 3}}, "a scenario file ([object]), not a batch"),
     ],
@@ -588,3 +601,59 @@ def test_real_batch_sigkilled_and_resumed_equals_an_uninterrupted_run(tmp_path: 
         else:
             os.environ["PYTHONPATH"] = old
     assert by_key(ray_store) == by_key(clean)
+
+
+# -- one writer, read-only reports, foreign lines -----------------------------------------------------
+
+
+def test_one_batch_at_a_time_writes_a_folder(tmp_path: Path) -> None:
+    """A second store locking the same folder is refused (a second batch would run every trial
+    again); closing the first releases it."""
+    first = ResultStore(tmp_path)
+    first.lock()
+    second = ResultStore(tmp_path)
+    with pytest.raises(StoreError, match="another batch is writing to"):
+        second.lock()
+    first.close()
+    second.lock()
+    second.close()
+
+
+def test_a_report_reads_without_changing_the_folder(tmp_path: Path) -> None:
+    """A read-only store skips a half-written last line instead of cutting it off, and takes no trial."""
+    with ResultStore(tmp_path) as store:
+        for r in _results(2):
+            store.append(r)
+    with open(tmp_path / "trials.jsonl", "ab") as fh:
+        fh.write(_results(3)[2].to_json().encode()[:40])  # a batch writing its next line
+    before = (tmp_path / "trials.jsonl").read_bytes()
+    store = ResultStore(tmp_path, read_only=True)
+    assert len(store) == 2 and store.discarded == 40
+    assert (tmp_path / "trials.jsonl").read_bytes() == before
+    with pytest.raises(StoreError, match="read-only"):
+        store.append(_results(3)[2])
+
+
+def test_a_corrupt_batch_json_is_one_line(tmp_path: Path) -> None:
+    (tmp_path / "batch.json").write_text('{"batch": ')
+    with pytest.raises(StoreError, match=r"batch.json is not valid JSON .*move the folder away") as err:
+        _ = ResultStore(tmp_path).meta
+    assert "\n" not in str(err.value)
+
+
+def test_a_batch_refuses_a_folder_holding_another_batchs_lines(tmp_path: Path, capsys) -> None:
+    """Lines appended from another batch are found before any trial runs (not counted as 'N+4 of N')."""
+    from sim.trials.batch_cli import BatchArgs, batch_command
+
+    path = tmp_path / "small.toml"
+    path.write_text(
+        'name = "mini"\nseed = 3\nposes = 1\n[[objects]]\nkind = "box"\nsize = [0.06, 0.05, 0.12]\n'
+        '[objects.completion]\nmethod = "oracle"\noracle_points = 512\n'
+    )
+    out = tmp_path / "out"
+    store = ResultStore(out)
+    store.write_meta(load_batch(path))
+    store.append(_results(1)[0])  # a trial of SMALL's batch, not of mini's
+    store.close()
+    with pytest.raises(StoreError, match=r"holds 1 trial\(s\) that are not of this batch"):
+        batch_command(BatchArgs(path, out, workers=1))
