@@ -260,7 +260,9 @@ def _say(text: str) -> None:
         print(text, flush=True)
     except BrokenPipeError:
         # stdout to /dev/null: the rest is not shown, and the interpreter's flush at exit stays quiet.
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
 
 
 def _fail(message: str) -> int:

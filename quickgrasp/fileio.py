@@ -251,6 +251,7 @@ def _check_existing(p: Path, st: os.stat_result | None, *, inputs, folder: bool,
                 raise OutputError(f"{what} {p} is a file, but a folder is wanted; give a folder name")
             if not os.access(p, os.W_OK | os.X_OK):
                 raise OutputError(f"{what} {p}: no write permission in this folder")
+            _probe(p, p, what, make_folder=False)
             return p
         if stat.S_ISDIR(st.st_mode):
             raise OutputError(f"{what} {p} is a folder; give a file name (e.g. {p / 'plan.json'})")

@@ -16,7 +16,8 @@ __all__ = ["OneLineParser"]
 class OneLineParser(argparse.ArgumentParser):
     """An ``argparse.ArgumentParser`` whose usage errors are one line (sub-commands made with
     ``add_subparsers`` are of the same class). An argument no parser knows is reported by the
-    sub-command it followed, whose ``--help`` is the one to read."""
+    innermost sub-command given, whose ``--help`` is the one to read (argparse does not say where
+    on the line the argument stood)."""
 
     def error(self, message: str) -> NoReturn:
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")

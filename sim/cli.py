@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -104,6 +103,7 @@ def _run(ns: argparse.Namespace) -> int:
     from quickgrasp.fileio import check_output_path
     from sim.errors import ScenarioError
     from sim.scenario import load_scenario
+    from sim.trials.interrupt import terminate_as_interrupt
     from sim.trials.run import run_trials
 
     check_output_path(ns.out, folder=True, what="--out", inputs=(ns.scenario,))
@@ -112,8 +112,7 @@ def _run(ns: argparse.Namespace) -> int:
     if ns.first < 0:
         raise ScenarioError(f"--first must be >= 0, got {ns.first}")
     scenario = load_scenario(ns.scenario)
-    previous = signal.signal(signal.SIGTERM, _raise_interrupt)  # `kill` stops as cleanly as Ctrl-C
-    try:
+    with terminate_as_interrupt():  # `kill` stops as cleanly as Ctrl-C
         summary = run_trials(
             scenario,
             range(ns.first, ns.first + ns.trials),
@@ -124,8 +123,6 @@ def _run(ns: argparse.Namespace) -> int:
             status=_status,
             scenario_path=ns.scenario,
         )
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     print(summary.table())
     print(
         f"wrote {ns.out / 'trials.jsonl'}, {ns.out / 'summary.json'}"
@@ -140,10 +137,6 @@ def _run(ns: argparse.Namespace) -> int:
         )
         return EXIT_INTERRUPTED
     return EXIT_OK
-
-
-def _raise_interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
 
 
 def main(argv: Sequence[str] | None = None) -> int:

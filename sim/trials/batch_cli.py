@@ -8,13 +8,17 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK
 from quickgrasp.usage import OneLineParser
+
+if TYPE_CHECKING:
+    from sim.trials.batch import Batch
+    from sim.trials.store import ResultStore
 
 __all__ = ["BatchArgs", "ReportArgs", "add_commands", "batch_command", "report_command", "EXIT_INTERRUPTED"]
 
@@ -105,17 +109,12 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     report.set_defaults(handler=lambda ns: report_command(ReportArgs(ns.folder, ns.out)))
 
 
-def _raise_interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
-
-
 def batch_command(args: BatchArgs) -> int:
     """Run (or resume) a batch; returns 0 when every trial is stored, 130 when interrupted."""
     from quickgrasp.fileio import check_output_path
     from sim.errors import ScenarioError
-    from sim.trials.batch import expand, load_batch
-    from sim.trials.runner import Progress, run_batch
-    from sim.trials.store import ResultStore, StoreError
+    from sim.trials.batch import load_batch
+    from sim.trials.store import ResultStore
 
     if args.workers < 1:
         raise ScenarioError(f"--workers must be >= 1, got {args.workers}")
@@ -127,13 +126,23 @@ def batch_command(args: BatchArgs) -> int:
         raise ScenarioError("--ray-address needs --backend ray")
     batch = load_batch(args.scenario)
     check_output_path(args.out, folder=True, what="--out", inputs=(args.scenario,))
-    store = ResultStore(args.out)
-    store.lock()
+    store = ResultStore(args.out, lock=True)
+    try:
+        return _run_batch(args, batch, store)
+    finally:
+        store.close()  # releases the lock, also when the batch could not start
+
+
+def _run_batch(args: BatchArgs, batch: Batch, store: ResultStore) -> int:
+    from sim.trials.batch import expand
+    from sim.trials.interrupt import terminate_as_interrupt
+    from sim.trials.runner import Progress, run_batch
+    from sim.trials.store import StoreError
+
     store.write_meta(batch, command=["quickgrasp-sim", "batch", *sys.argv[2:]] if len(sys.argv) > 1 else None)
     units = expand(batch)
     foreign = store.keys - {u.key for u in units}
     if foreign:
-        store.close()
         raise StoreError(
             f"{store.path} holds {len(foreign)} trial(s) that are not of this batch (e.g. {min(foreign)}): "
             "lines of another batch were added to it; move them (or the folder) away"
@@ -153,20 +162,19 @@ def batch_command(args: BatchArgs) -> int:
     if store.discarded:
         print(f"  discarded a half-written last line ({store.discarded} bytes) of {store.path}", file=sys.stderr)
     progress = Progress(len(units), done, name=batch.name)
-    previous = signal.signal(signal.SIGTERM, _raise_interrupt)  # `kill` stops as cleanly as Ctrl-C
     try:
-        summary = run_batch(
-            units,
-            store,
-            workers=args.workers,
-            backend=args.backend,
-            timeout_s=args.timeout if args.timeout is not None else batch.timeout_s,
-            video_every=args.video_every,
-            ray_address=args.ray_address,
-            progress=progress,
-        )
+        with terminate_as_interrupt():
+            summary = run_batch(
+                units,
+                store,
+                workers=args.workers,
+                backend=args.backend,
+                timeout_s=args.timeout if args.timeout is not None else batch.timeout_s,
+                video_every=args.video_every,
+                ray_address=args.ray_address,
+                progress=progress,
+            )
     finally:
-        signal.signal(signal.SIGTERM, previous)
         progress.close()
         store.close()
     outcomes = ", ".join(f"{k} {v}" for k, v in sorted(summary.failures.items(), key=lambda kv: -kv[1])) or "none"

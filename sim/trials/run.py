@@ -146,9 +146,9 @@ def run_trials(
         probe.unlink()
     except OSError as exc:
         raise OutputError(f"cannot write into --out {out}: {exc.strerror or exc}") from None
-    if overwrite:  # the videos of an earlier run are outputs too: none is left beside the new results
-        for old in out.glob("trial_*.mp4"):
-            old.unlink()
+    if overwrite:  # the earlier run's summary and videos go too: none is left beside the new results
+        for old in (out / "summary.json", *out.glob("trial_*.mp4")):
+            old.unlink(missing_ok=True)
     indices = list(trials)
     results: list[TrialResult] = []
     videos: list[str] = []
@@ -173,13 +173,19 @@ def run_trials(
                     flush=True,
                 )
         except KeyboardInterrupt:  # the finished trials are kept and summarised; the caller says what is left
+            fh.flush()
+            # What the file holds is what finished (the interrupt may land between a line's fsync
+            # and its result being counted here).
+            results = [TrialResult.from_json(line) for line in jsonl.read_text(encoding="utf-8").splitlines()]
+            videos = [str(out / f"trial_{r.trial:03d}.mp4") for r in results] if video else []
             if not results:
-                jsonl.unlink()  # nothing finished: the folder is as free for a rerun as before
+                jsonl.unlink()  # nothing finished: no results, and nothing to refuse a rerun into this folder
                 raise
     summary = summarize(results, videos)
     summary.not_run = indices[len(results) :]
     data = summary.to_dict()
-    data["scenario_file"] = str(scenario_path) if scenario_path else None
+    # Resolved: the report's rerun commands then work from any folder.
+    data["scenario_file"] = str(Path(scenario_path).resolve()) if scenario_path else None
     data["scenario_digest"] = results[0].scenario_digest
     data["seed"] = scenario.seed
     data["trial_indices"] = indices

@@ -14,7 +14,7 @@ Layout of ``DIR``:
 - ``scenarios/LABEL.toml``: every resolved scenario (derived seed, grid values applied) as a
   scenario file, so ``quickgrasp-sim run scenarios/LABEL.toml --trial T`` re-runs one trial.
 
-- ``.lock``: a batch's store holds an exclusive ``flock`` on it (``ResultStore.lock``), so a second
+- ``.lock``: a batch's store holds an exclusive ``flock`` on it (``ResultStore(lock=True)``), so a second
   batch on the same folder is refused instead of running every trial again. A read-only store (a report) takes no
   lock, writes nothing and skips a half-written last line instead of cutting it off.
 
@@ -125,13 +125,15 @@ class ResultStore:
     """The results of one batch in folder ``root``: read what is there, append new trials.
 
     Args:
-        root: the folder (created).
+        root: the folder (created unless ``read_only``).
+        read_only: read only (a report): no lock, nothing written, a half-written last line skipped.
+        lock: hold the folder's lock (one writer at a time) from before it is read until ``close``.
 
     Raises:
         StoreError: a complete line of ``trials.jsonl`` is not a TrialResult.
     """
 
-    def __init__(self, root: str | Path, *, read_only: bool = False) -> None:
+    def __init__(self, root: str | Path, *, read_only: bool = False, lock: bool = False) -> None:
         self.root = Path(root)
         self.read_only = read_only
         self.path = self.root / TRIALS_FILE
@@ -141,22 +143,27 @@ class ResultStore:
         self._fh: BinaryIO | None = None
         self._lock: BinaryIO | None = None
         if not read_only:
-            self.root.mkdir(parents=True, exist_ok=True)
+            try:
+                self.root.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise StoreError(f"cannot make the results folder {self.root}: {exc.strerror or exc}") from None
+            if lock:  # before reading: a half-written line may be the other writer's, still being written
+                self._take_lock()
         self._load()
 
-    def lock(self) -> None:
+    def _take_lock(self) -> None:
         """Be the folder's one writer until ``close``: a second batch on the same folder would run
-        every trial again. Read what was there again once the lock is held (the other writer may
-        have added trials since this store was opened).
+        every trial again.
 
         Raises:
-            StoreError: another process holds the lock.
+            StoreError: another process holds the lock, or the folder takes no lock file.
         """
         import fcntl
 
-        if self.read_only:
-            raise StoreError(f"{self.root} was opened read-only (a report); only a batch locks it")
-        fh = open(self.root / LOCK_FILE, "ab")  # noqa: SIM115 (held until close(); closing releases the lock)
+        try:
+            fh = open(self.root / LOCK_FILE, "ab")  # noqa: SIM115 (held until close(); closing releases the lock)
+        except OSError as exc:
+            raise StoreError(f"cannot write into the results folder {self.root}: {exc.strerror or exc}") from None
         try:
             fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -166,8 +173,6 @@ class ResultStore:
                 "and rerun to resume, or choose another --out"
             ) from None
         self._lock = fh
-        self._results, self._keys, self.discarded = [], set(), 0
-        self._load()
 
     # -- reading -------------------------------------------------------------------------------
     def _load(self) -> None:

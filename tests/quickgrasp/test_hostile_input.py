@@ -265,8 +265,14 @@ def test_a_png_picture_needs_a_png_name(box, tmp_path):
 
 @pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux's /proc")
 def test_an_output_nothing_can_be_written_to_is_refused_before_planning(box):
-    """/proc takes no new files, whatever its permission bits tell root: refused before any work."""
+    """/proc takes no new files, whatever its permission bits tell root: refused before any work,
+    as a file under it and as an output folder."""
+    from quickgrasp.errors import OutputError
+    from quickgrasp.fileio import check_output_path
+
     _refused(["plan", box, "--out", "/proc/quickgrasp-probe/plan.json"], "/proc")
+    with pytest.raises(OutputError, match="/proc"):
+        check_output_path("/proc", folder=True, what="--out")
 
 
 def test_a_reader_that_goes_away_does_not_lose_the_outputs(box, tmp_path):

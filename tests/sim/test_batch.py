@@ -607,16 +607,19 @@ def test_real_batch_sigkilled_and_resumed_equals_an_uninterrupted_run(tmp_path: 
 
 
 def test_one_batch_at_a_time_writes_a_folder(tmp_path: Path) -> None:
-    """A second store locking the same folder is refused (a second batch would run every trial
-    again); closing the first releases it."""
-    first = ResultStore(tmp_path)
-    first.lock()
-    second = ResultStore(tmp_path)
+    """A second store locking the same folder is refused before it reads anything (a second batch
+    would run every trial again, and could cut off the line the first is writing); closing the first
+    releases it."""
+    with ResultStore(tmp_path) as store:
+        store.append(_results(1)[0])
+    first = ResultStore(tmp_path, lock=True)
+    with open(tmp_path / "trials.jsonl", "ab") as fh:
+        fh.write(_results(2)[1].to_json().encode()[:30])  # the first batch, writing its next line
     with pytest.raises(StoreError, match="another batch is writing to"):
-        second.lock()
+        ResultStore(tmp_path, lock=True)
+    assert (tmp_path / "trials.jsonl").read_bytes().endswith(_results(2)[1].to_json().encode()[:30])
     first.close()
-    second.lock()
-    second.close()
+    ResultStore(tmp_path, lock=True).close()
 
 
 def test_a_report_reads_without_changing_the_folder(tmp_path: Path) -> None:
@@ -657,3 +660,23 @@ def test_a_batch_refuses_a_folder_holding_another_batchs_lines(tmp_path: Path, c
     store.close()
     with pytest.raises(StoreError, match=r"holds 1 trial\(s\) that are not of this batch"):
         batch_command(BatchArgs(path, out, workers=1))
+    ResultStore(out, lock=True).close()  # the refused batch let its lock go
+
+
+def test_a_batch_refuses_a_folder_another_batch_is_writing(tmp_path: Path) -> None:
+    from sim.trials.batch_cli import BatchArgs, batch_command
+
+    path = tmp_path / "small.toml"
+    path.write_text('seed = 3\n[[objects]]\nkind = "box"\nsize = [0.06, 0.05, 0.12]\n')
+    out = tmp_path / "out"
+    out.mkdir()
+    with ResultStore(out, lock=True), pytest.raises(StoreError, match="another batch is writing to"):
+        batch_command(BatchArgs(path, out, workers=1))
+    assert not (out / "batch.json").exists()
+
+
+@pytest.mark.parametrize("seconds, text", [(59.9, "00:00:59"), (3 * 86400 + 3661, "3 d 01:01:01")])
+def test_the_progress_eta_counts_days(seconds: float, text: str) -> None:
+    from sim.trials.runner import _duration
+
+    assert _duration(seconds) == text

@@ -4,10 +4,12 @@ says what is left, and exits 130; stopped before any, it leaves the folder as it
 from __future__ import annotations
 
 import json
+import os
+import signal
+import time
 from pathlib import Path
 
 import batch_fakes
-import pytest
 
 import sim.trials.trial
 from sim.cli import main
@@ -56,8 +58,29 @@ def test_overwrite_leaves_no_video_of_the_earlier_run(tmp_path, monkeypatch):
     assert not (out / "trial_006.mp4").exists()
 
 
-@pytest.mark.parametrize("seconds, text", [(59.9, "00:00:59"), (3 * 86400 + 3661, "3 d 01:01:01")])
-def test_the_eta_counts_days(seconds, text):
-    from sim.trials.runner import _duration
+def test_sigterm_stops_a_run_as_ctrl_c_does(tmp_path, monkeypatch, capsys):
+    """`kill PID` while trial 1 runs: trial 0 is kept, exit 130, and SIGTERM's handler is restored."""
 
-    assert _duration(seconds) == text
+    def trial(scenario, index, *, planner="quickgrasp", video=None, status=None):
+        if index == 1:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)  # the handler raises before this ends
+        return batch_fakes.fake_trial(scenario, index, planner=planner, video=video)
+
+    monkeypatch.setattr(sim.trials.trial, "run_trial", trial)
+    before = signal.getsignal(signal.SIGTERM)
+    out = tmp_path / "run"
+    assert main(["run", str(SCENARIOS / "box.toml"), "--out", str(out), "--trials", "3"]) == 130
+    assert len((out / "trials.jsonl").read_text().splitlines()) == 1
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_an_overwrite_interrupted_before_any_trial_leaves_no_results(tmp_path, monkeypatch):
+    """The earlier run's results are replaced: stopped before the first new trial, none of them is left."""
+    monkeypatch.setattr(sim.trials.trial, "run_trial", _stopping_after(0))
+    out = tmp_path / "run"
+    out.mkdir()
+    for name in ("trials.jsonl", "summary.json", "trial_000.mp4"):
+        (out / name).write_text("old")
+    assert main(["run", str(SCENARIOS / "box.toml"), "--out", str(out), "--overwrite"]) == 130
+    assert sorted(p.name for p in out.iterdir()) == []
