@@ -680,3 +680,14 @@ def test_the_progress_eta_counts_days(seconds: float, text: str) -> None:
     from sim.trials.runner import _duration
 
     assert _duration(seconds) == text
+
+
+def test_more_local_workers_than_cpus_is_warned_about(tmp_path: Path, capsys, monkeypatch) -> None:
+    from sim.trials import batch_cli
+
+    monkeypatch.setattr(batch_cli, "_default_workers", lambda: 2)
+    path = tmp_path / "b.toml"
+    path.write_text('seed = 3\n[[objects]]\nkind = "box"\nsize = [0.06, 0.05, 0.12]\n')
+    with ResultStore(tmp_path / "out", lock=True), pytest.raises(StoreError):  # stops before any trial
+        batch_cli.batch_command(batch_cli.BatchArgs(path, tmp_path / "out", workers=8))
+    assert "warning: --workers 8 on 2 CPUs" in capsys.readouterr().err
