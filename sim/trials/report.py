@@ -365,12 +365,8 @@ def _badness(r: TrialResult) -> tuple:
     return (tier, -motion, r.planner, r.object, r.trial)
 
 
-def _rerun(r: TrialResult, meta: dict[str, Any] | None, root: Path) -> str:
-    entry = (meta or {}).get("scenarios", {}).get(r.scenario_digest, {})
-    if "file" in entry:  # a batch's folder: the resolved scenario it wrote
-        scenario = root / entry["file"]
-    else:  # a `quickgrasp-sim run` folder: the scenario file its summary names, if it is this one
-        scenario = _run_scenario(root, r.scenario_digest) or Path(f"<scenario {r.scenario}>")
+def _rerun(r: TrialResult, files: dict[str, Path], root: Path) -> str:
+    scenario = files.get(r.scenario_digest) or Path(f"<scenario {r.scenario}>")
     name = re.sub(r"[^A-Za-z0-9_.-]+", "_", f"{r.scenario}_{r.planner}_trial{r.trial}")
     return (
         f"quickgrasp-sim run {scenario} --out {root / 'rerun' / name} --planner {r.planner} "
@@ -378,19 +374,22 @@ def _rerun(r: TrialResult, meta: dict[str, Any] | None, root: Path) -> str:
     )
 
 
-def _run_scenario(root: Path, digest: str) -> Path | None:
-    """The scenario file of a ``quickgrasp-sim run`` folder (its summary.json's), for trials of that scenario."""
+def _scenario_files(meta: dict[str, Any] | None, root: Path) -> dict[str, Path]:
+    """The scenario file of each scenario digest: a batch folder's resolved scenarios (batch.json),
+    and the file a ``quickgrasp-sim run`` folder's summary.json names."""
+    files = {d: root / e["file"] for d, e in (meta or {}).get("scenarios", {}).items() if "file" in e}
     try:
         summary = json.loads((root / "summary.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
-        return None
-    if not isinstance(summary, dict) or summary.get("scenario_digest") != digest or not summary.get("scenario_file"):
-        return None
-    return Path(str(summary["scenario_file"]))
+        summary = None
+    if isinstance(summary, dict) and summary.get("scenario_digest") and summary.get("scenario_file"):
+        files.setdefault(str(summary["scenario_digest"]), Path(str(summary["scenario_file"])))
+    return files
 
 
 def _worst_rows(results: Sequence[TrialResult], meta: dict[str, Any] | None, root: Path) -> list[list[str]]:
     worst = sorted(results, key=_badness)[:_WORST]
+    files = _scenario_files(meta, root)
     return [
         [
             _label(r),
@@ -401,7 +400,7 @@ def _worst_rows(results: Sequence[TrialResult], meta: dict[str, Any] | None, roo
             _f(r.closing_displacement_mm, ".2f"),
             _f(r.slip_total_mm, ".2f"),
             r.detail[:80],
-            f"`{_rerun(r, meta, root)}`",
+            f"`{_rerun(r, files, root)}`",
         ]
         for r in worst
     ]
