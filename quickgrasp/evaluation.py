@@ -354,11 +354,16 @@ def _antipodal(
     if pinch_spacing <= 0:
         return two[ok]
     grasps, _ = pinch3_contacts(two[ok], -out_n[idx][ok], lateral[ok], pinch_spacing)
-    # B and C snap to the surface; the pinch must be force closure before any noise.
+    # B and C snap to the surface, and the pinch's contacts are the points they snap to (as the
+    # planner's are: the cloud points nearest its fingers); it must be force closure before any
+    # noise. Scored from the fingers' positions instead, 10 to 19 mm beside a convex surface on
+    # the scissors' rings or the clamp's sides, each perturbed contact snapped back with its move
+    # shrunk by R / (R + d) (d off a surface of curvature radius R): less noise than sigma, and a
+    # ceiling no contact on the surface reaches (the scissors at 2 mm: 0.96 against 0.76).
     _, snap = surface._tree.query(grasps.reshape(-1, 3))
     snap = snap.reshape(grasps.shape[:2])
     exact = np.asarray(closure(pts[snap], -out_n[snap], com=com), dtype=bool) if len(grasps) else np.zeros(0, bool)
-    return grasps[exact]
+    return pts[snap][exact]
 
 
 def _cone_axes(
@@ -392,6 +397,8 @@ def best_achievable(
     closure: ClosureTest = ClosureTest(),
     pinch_spacing: float = 0.0,
     samples: int = 1000,
+    min_candidates: int = 200,
+    max_draws: int = 8,
     screen_trials: int = 25,
     keep: int = 10,
     refine: int = 10,
@@ -408,7 +415,10 @@ def best_achievable(
     (:meth:`ReferenceSurface.jaw_contacts`, ``max_width`` travel); kept when both contacts
     are the first surface each jaw meets, the width fits and the contacts pass ``closure``
     exactly. A pinch (``pinch_spacing > 0``) puts fingers B and C ``pinch_spacing`` apart
-    at the far contact along a random lateral axis. Every candidate is scored by
+    at the far contact along a random lateral axis, and its contacts are the surface points
+    they snap to. ``samples`` are drawn at a time until ``min_candidates`` pass or ``max_draws``
+    draws were made (of 1000, 22 pinches passed on the medium clamp and 41 on the scissors:
+    too few to find the grasps a planner finds there). Every candidate is scored by
     :func:`robust_force_closure` (snap rule) on ``screen_trials`` common trials; around each
     of the best ``keep``, ``refine`` more are drawn from the samples within
     ``refine_radius`` (a local search) and screened alike; the best ``keep`` of all are
@@ -419,14 +429,21 @@ def best_achievable(
         surface: the ground truth; sigma: perturbation per axis [m]; rng: the only randomness.
         max_width: largest contact separation [m] (the planner's: opening minus clearance).
         closure: the test deciding each trial (the same as for the planners scored against it).
+        samples, min_candidates, max_draws: surface samples per draw, the candidates that end
+            the drawing, and the most draws.
 
     Returns:
         :class:`Ceiling` (fraction 0 and no contacts when no candidate exists).
     """
     pts, out_n = surface.points, surface.normals
-    pick = rng.integers(0, len(pts), size=samples)
-    axis, lateral = _cone_axes(-out_n[pick], closure.friction, rng, np.arange(samples) % 2 == 0)
-    grasps = _antipodal(surface, pick, axis, lateral, max_width, closure, pinch_spacing, com)
+    found: list[np.ndarray] = []
+    for _ in range(max(1, max_draws)):
+        pick = rng.integers(0, len(pts), size=samples)
+        axis, lateral = _cone_axes(-out_n[pick], closure.friction, rng, np.arange(samples) % 2 == 0)
+        found.append(_antipodal(surface, pick, axis, lateral, max_width, closure, pinch_spacing, com))
+        if sum(map(len, found)) >= min_candidates:
+            break
+    grasps = np.concatenate(found)
     if len(grasps) == 0:
         return Ceiling(0.0, np.zeros((0, 3)), 0, 0.0)
     streams = rng.spawn(3)

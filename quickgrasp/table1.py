@@ -141,7 +141,9 @@ class Table1Config:
         sigmas_mm / sigmas_rel: perturbation levels (main / stress table).
         ceiling: also estimate the best robust force closure any grasp within the opening
             reaches (:func:`quickgrasp.evaluation.best_achievable`) at every σ in mm.
-        ceiling_samples: antipodal candidates the ceiling screens per object and σ.
+        ceiling_samples: surface samples per draw of the ceiling's antipodal candidates.
+        ceiling_min_candidates: the ceiling draws ``ceiling_samples`` at a time until this many
+            candidates pass (at most 8 draws).
         resamples: fresh surface samples (other seeds, same size) the headline variant also
             plans on, floating, with a table under the object, and with a table and
             ``RESAMPLE_NOISE_M`` of depth-camera-like noise along the normals: grasp found k / n
@@ -175,6 +177,7 @@ class Table1Config:
     baseline: GPDSamplerConfig = field(default_factory=GPDSamplerConfig)
     ceiling: bool = True
     ceiling_samples: int = 1000
+    ceiling_min_candidates: int = 200
     resamples: int = 6
     reuse: Table1Result | None = None
 
@@ -184,7 +187,7 @@ class Table1Config:
             raise ConfigError("Table1Config.variants needs at least one planner configuration")
         if len({v.name for v in self.variants}) != len(self.variants):
             raise ConfigError("Table1Config.variants need distinct names")
-        for name in ("trials", "runs", "cloud_points", "reference_points", "ceiling_samples"):
+        for name in ("trials", "runs", "cloud_points", "reference_points", "ceiling_samples", "ceiling_min_candidates"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 raise ConfigError(f"Table1Config.{name} must be a positive integer")
         if not isinstance(self.resamples, int) or self.resamples < 0:
@@ -390,8 +393,20 @@ def reuse_mismatch(earlier: Table1Setup, config: Table1Config) -> str | None:
     if earlier.support_plane is None or earlier.support_plane.baseline != plane:
         theirs = None if earlier.support_plane is None else earlier.support_plane.baseline
         return f"its sampler's support plane is {theirs}, this run's {plane}"
-    if config.ceiling and earlier.ceiling and earlier.ceiling_samples != config.ceiling_samples:
-        return f"its ceiling_samples is {earlier.ceiling_samples}, this run's {config.ceiling_samples}"
+    if config.ceiling and earlier.ceiling:
+        if earlier.ceiling_samples != config.ceiling_samples:
+            return f"its ceiling_samples is {earlier.ceiling_samples}, this run's {config.ceiling_samples}"
+        if earlier.ceiling_min_candidates is None:
+            # Tables before it: one draw, and a pinch scored from its fingers' positions beside the surface.
+            return (
+                "its best-achievable estimates follow an earlier rule (no ceiling_min_candidates; "
+                "--no-ceiling reuses its sampler results)"
+            )
+        if earlier.ceiling_min_candidates != config.ceiling_min_candidates:
+            return (
+                f"its ceiling_min_candidates is {earlier.ceiling_min_candidates}, "
+                f"this run's {config.ceiling_min_candidates}"
+            )
     return None
 
 
@@ -585,6 +600,7 @@ def _best_achievable_entry(
             closure=closure,
             pinch_spacing=spec.pinch_spacing if spec.contact_model == "pinch3" else 0.0,
             samples=cfg.ceiling_samples,
+            min_candidates=cfg.ceiling_min_candidates,
             trials=cfg.trials,
             com=com,
         )
@@ -658,6 +674,7 @@ def run_table1(
         wall_s=time.perf_counter() - t0,
         ceiling=config.ceiling,
         ceiling_samples=config.ceiling_samples,
+        ceiling_min_candidates=config.ceiling_min_candidates,
         resamples=config.resamples,
         reused=tuple(o for o in objects if o in earlier) or None,
     )
@@ -950,9 +967,21 @@ def table1_markdown(result: Table1Result, *, title: str = "Table I") -> str:
             "### Ours against the best achievable grasp (ours / best, σ in mm)",
             "",
             "Best: `quickgrasp.evaluation.best_achievable`, the best robust force closure found among "
-            f"{_or_unknown(setup.ceiling_samples)} antipodal contact pairs sampled on the mesh (axis uniform in "
+            f"antipodal contact pairs sampled on the mesh, {_or_unknown(setup.ceiling_samples)} at a time"
+            + (
+                f" until {setup.ceiling_min_candidates} pass (at most 8 times)"
+                if setup.ceiling_min_candidates is not None
+                else ""
+            )
+            + " (axis uniform in "
             "the friction cone, the far contact where closing jaws meet the surface, width within the "
-            "opening minus clearance), the top 10 re-scored on fresh trials and the winner reported on "
+            "opening minus clearance"
+            + (
+                "; a pinch's fingers B and C on the surface points nearest them"
+                if setup.ceiling_min_candidates is not None and setup.contact_model_eval == "point"
+                else ""
+            )
+            + "), the top 10 re-scored on fresh trials and the winner reported on "
             "independent ones, with the same test; collisions ignored, so an upper bound for any planner. "
             f"Cells with best ≥ {cs.floor:g}: ours ≥ {cs.target:g} × best in {cs.at_target} of "
             f"{cs.cells}, mean ratio {_fmt(cs.mean_ratio, 2)} (no grasp counts 0)"

@@ -73,10 +73,10 @@ class Table1Setup(JsonRecord):
     """What one table was run with (``setup`` in the JSON).
 
     ``variants`` maps each variant's name to its cost and contact model, the headline variant first.
-    ``support_plane``, ``ceiling``, ``ceiling_samples`` and ``resamples`` are None in files written
-    before they were recorded. ``reused`` names the objects whose sampler results and best-achievable
-    estimates were taken from an earlier run of the same setup (``Table1Config.reuse``) instead of
-    computed; None or empty: all computed.
+    ``support_plane``, ``ceiling``, ``ceiling_samples``, ``ceiling_min_candidates`` and ``resamples``
+    are None in files written before they were recorded. ``reused`` names the objects whose sampler
+    results and best-achievable estimates were taken from an earlier run of the same setup
+    (``Table1Config.reuse``) instead of computed; None or empty: all computed.
     """
 
     gripper: str
@@ -101,6 +101,7 @@ class Table1Setup(JsonRecord):
     wall_s: float
     ceiling: bool | None = optional()
     ceiling_samples: int | None = optional()
+    ceiling_min_candidates: int | None = optional()
     resamples: int | None = optional()
     reused: tuple[str, ...] | None = optional()
 

@@ -254,3 +254,50 @@ def test_best_achievable_bounds_an_exact_face_grasp_and_is_seeded(box: Reference
         centred, box, sigma=0.005, rng=np.random.default_rng(4), trials=100, closure=test
     ).fraction
     assert a.fraction >= ours - 0.15
+
+
+def cylinder_mesh(radius: float = 0.015, length: float = 0.1, segments: int = 64) -> TriangleMesh:
+    """Closed cylinder along x, centred at the origin, outward-wound."""
+    t = 2 * np.pi * np.arange(segments) / segments
+    ring = np.stack([np.zeros(segments), radius * np.cos(t), radius * np.sin(t)], axis=1)
+    ends = [[-length / 2, 0, 0], [length / 2, 0, 0]]
+    v = np.concatenate([ring + ends[0], ring + ends[1], ends])
+    faces = []
+    for i in range(segments):
+        j = (i + 1) % segments
+        faces += [(i, j, segments + j), (i, segments + j, segments + i)]
+        faces += [(2 * segments, j, i), (2 * segments + 1, segments + i, segments + j)]
+    return TriangleMesh(v, np.asarray(faces, dtype=np.int64))
+
+
+def test_the_pinch_ceiling_scores_contacts_on_the_surface() -> None:
+    """Fingers B and C 40 mm apart across a 30 mm rod lie beside it: the ceiling's contacts are
+    the surface points they snap to (perturbed from the fingers' positions, each snapped back with
+    its move shrunk, the ceiling measured less noise than sigma), and its score is theirs."""
+    from quickgrasp.evaluation import best_achievable
+
+    rod = reference_surface(cylinder_mesh(), rng=np.random.default_rng(1), n=40_000)
+    assert np.all(np.sum(rod.normals[:, 1:] * rod.points[:, 1:], axis=1) >= -1e-9)  # outward
+    test = ClosureTest(test="hull", model="point")
+    best = best_achievable(
+        rod, sigma=0.004, rng=np.random.default_rng(2), max_width=0.15, closure=test, pinch_spacing=0.04, samples=400
+    )
+    assert best.candidates > 10
+    _, _, dist = rod.snap(best.contacts)
+    assert dist.max() < 1e-9
+
+
+def test_the_ceiling_draws_until_enough_candidates_pass() -> None:
+    """Where few samples make a candidate (a pinch on a thin rod), more are drawn, up to
+    ``max_draws``; where the first draw makes enough, the answer is the one draw's, bit for bit."""
+    from quickgrasp.evaluation import best_achievable
+
+    rod = reference_surface(cylinder_mesh(), rng=np.random.default_rng(1), n=40_000)
+    kw = dict(sigma=0.004, max_width=0.15, closure=ClosureTest(test="hull", model="point"), pinch_spacing=0.04)
+    kw.update(samples=60, refine=0)
+    one = best_achievable(rod, rng=np.random.default_rng(5), max_draws=1, **kw)
+    more = best_achievable(rod, rng=np.random.default_rng(5), min_candidates=100, **kw)
+    assert one.candidates < 100 <= more.candidates <= 8 * 60
+    enough = best_achievable(rod, rng=np.random.default_rng(5), min_candidates=one.candidates, **kw)
+    assert enough.candidates == one.candidates and enough.fraction == one.fraction
+    assert np.array_equal(enough.contacts, one.contacts)

@@ -248,7 +248,12 @@ def test_reusing_an_earlier_run_gives_its_table_without_running_the_sampler_or_t
 @needs_ycb
 @pytest.mark.parametrize(
     "change, named",
-    [({"trials": 20}, "trials"), ({"seed": 1}, "seed"), ({"ceiling_samples": 100}, "ceiling_samples")],
+    [
+        ({"trials": 20}, "trials"),
+        ({"seed": 1}, "seed"),
+        ({"ceiling_samples": 100}, "ceiling_samples"),
+        ({"ceiling_min_candidates": 50}, "ceiling_min_candidates"),
+    ],
 )
 def test_an_earlier_run_of_other_settings_is_refused_naming_the_setting(change, named) -> None:
     """A run whose settings differ from the earlier one's where its sampler or ceiling depend on them
@@ -258,6 +263,21 @@ def test_an_earlier_run_of_other_settings_is_refused_naming_the_setting(change, 
     earlier = run_table1(_small(resamples=0))
     with pytest.raises(ConfigError, match=rf"its {named} is .*, this run's "):
         run_table1(_small(reuse=earlier, resamples=0, **change))
+
+
+@needs_ycb
+def test_best_achievable_estimates_of_the_earlier_rule_are_not_reused() -> None:
+    """A table written before the ceiling recorded ceiling_min_candidates drew its candidates once and
+    scored a pinch from its fingers' positions beside the surface: its estimates are not reused."""
+    import dataclasses
+
+    from quickgrasp.errors import ConfigError
+
+    earlier = run_table1(_small(resamples=0))
+    older = dataclasses.replace(earlier, setup=dataclasses.replace(earlier.setup, ceiling_min_candidates=None))
+    with pytest.raises(ConfigError, match="earlier rule"):
+        run_table1(_small(reuse=older, resamples=0))
+    assert run_table1(_small(reuse=older, resamples=0, ceiling=False)).setup.reused
 
 
 @needs_ycb
