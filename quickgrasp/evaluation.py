@@ -356,10 +356,10 @@ def _antipodal(
     grasps, _ = pinch3_contacts(two[ok], -out_n[idx][ok], lateral[ok], pinch_spacing)
     # B and C snap to the surface, and the pinch's contacts are the points they snap to (as the
     # planner's are: the cloud points nearest its fingers); it must be force closure before any
-    # noise. Scored from the fingers' positions instead, 10 to 19 mm beside a convex surface on
+    # noise. Scored from the fingers' positions instead, 5 to 19 mm beside a convex surface on
     # the scissors' rings or the clamp's sides, each perturbed contact snapped back with its move
     # shrunk by R / (R + d) (d off a surface of curvature radius R): less noise than sigma, and a
-    # ceiling no contact on the surface reaches (the scissors at 2 mm: 0.96 against 0.76).
+    # ceiling no contact on the surface reaches (Table I's scissors at 2 mm: 0.98, now 0.87).
     _, snap = surface._tree.query(grasps.reshape(-1, 3))
     snap = snap.reshape(grasps.shape[:2])
     exact = np.asarray(closure(pts[snap], -out_n[snap], com=com), dtype=bool) if len(grasps) else np.zeros(0, bool)
@@ -388,6 +388,10 @@ def _cone_axes(
     return axis, lateral
 
 
+#: The most draws of ``samples`` :func:`best_achievable` makes to reach ``min_candidates``.
+CEILING_MAX_DRAWS = 8
+
+
 def best_achievable(
     surface: ReferenceSurface,
     *,
@@ -398,7 +402,7 @@ def best_achievable(
     pinch_spacing: float = 0.0,
     samples: int = 1000,
     min_candidates: int = 200,
-    max_draws: int = 8,
+    max_draws: int = CEILING_MAX_DRAWS,
     screen_trials: int = 25,
     keep: int = 10,
     refine: int = 10,
@@ -417,8 +421,8 @@ def best_achievable(
     exactly. A pinch (``pinch_spacing > 0``) puts fingers B and C ``pinch_spacing`` apart
     at the far contact along a random lateral axis, and its contacts are the surface points
     they snap to. ``samples`` are drawn at a time until ``min_candidates`` pass or ``max_draws``
-    draws were made (of 1000, 22 pinches passed on the medium clamp and 41 on the scissors:
-    too few to find the grasps a planner finds there). Every candidate is scored by
+    draws were made (of 1000, 22 pinches passed on the medium clamp and 32 to 56 on the
+    scissors: too few to find the grasps a planner finds there). Every candidate is scored by
     :func:`robust_force_closure` (snap rule) on ``screen_trials`` common trials; around each
     of the best ``keep``, ``refine`` more are drawn from the samples within
     ``refine_radius`` (a local search) and screened alike; the best ``keep`` of all are
@@ -435,9 +439,12 @@ def best_achievable(
     Returns:
         :class:`Ceiling` (fraction 0 and no contacts when no candidate exists).
     """
+    for name, value in (("samples", samples), ("min_candidates", min_candidates), ("max_draws", max_draws)):
+        if not isinstance(value, int | np.integer) or value < 1:
+            raise ConfigError(f"best_achievable's {name} must be a positive integer, got {value!r}")
     pts, out_n = surface.points, surface.normals
     found: list[np.ndarray] = []
-    for _ in range(max(1, max_draws)):
+    for _ in range(max_draws):
         pick = rng.integers(0, len(pts), size=samples)
         axis, lateral = _cone_axes(-out_n[pick], closure.friction, rng, np.arange(samples) % 2 == 0)
         found.append(_antipodal(surface, pick, axis, lateral, max_width, closure, pinch_spacing, com))

@@ -18,6 +18,7 @@ from quickgrasp.config import PlannerConfig
 from quickgrasp.contact import pinch3_contacts
 from quickgrasp.errors import ConfigError, InputError, QuickGraspError
 from quickgrasp.evaluation import (
+    CEILING_MAX_DRAWS,
     ClosureTest,
     ReferenceSurface,
     best_achievable,
@@ -143,7 +144,7 @@ class Table1Config:
             reaches (:func:`quickgrasp.evaluation.best_achievable`) at every σ in mm.
         ceiling_samples: surface samples per draw of the ceiling's antipodal candidates.
         ceiling_min_candidates: the ceiling draws ``ceiling_samples`` at a time until this many
-            candidates pass (at most 8 draws).
+            candidates pass (at most ``quickgrasp.evaluation.CEILING_MAX_DRAWS`` draws).
         resamples: fresh surface samples (other seeds, same size) the headline variant also
             plans on, floating, with a table under the object, and with a table and
             ``RESAMPLE_NOISE_M`` of depth-camera-like noise along the normals: grasp found k / n
@@ -967,18 +968,18 @@ def table1_markdown(result: Table1Result, *, title: str = "Table I") -> str:
             "### Ours against the best achievable grasp (ours / best, σ in mm)",
             "",
             "Best: `quickgrasp.evaluation.best_achievable`, the best robust force closure found among "
-            f"antipodal contact pairs sampled on the mesh, {_or_unknown(setup.ceiling_samples)} at a time"
             + (
-                f" until {setup.ceiling_min_candidates} pass (at most 8 times)"
+                f"antipodal contact pairs sampled on the mesh, {_or_unknown(setup.ceiling_samples)} at a time "
+                f"until {setup.ceiling_min_candidates} pass, at most {CEILING_MAX_DRAWS} times ("
                 if setup.ceiling_min_candidates is not None
-                else ""
+                else f"{_or_unknown(setup.ceiling_samples)} antipodal contact pairs sampled on the mesh ("
             )
-            + " (axis uniform in "
+            + "axis uniform in "
             "the friction cone, the far contact where closing jaws meet the surface, width within the "
             "opening minus clearance"
             + (
                 "; a pinch's fingers B and C on the surface points nearest them"
-                if setup.ceiling_min_candidates is not None and setup.contact_model_eval == "point"
+                if setup.ceiling_min_candidates is not None and setup.gripper == "3f-pinch"
                 else ""
             )
             + "), the top 10 re-scored on fresh trials and the winner reported on "

@@ -132,7 +132,8 @@ def parse_args(argv: list[str] | None = None) -> Args:
         "--ceiling-samples",
         type=int,
         default=1000,
-        help="antipodal candidates per object and σ for the best-achievable estimate (default 1000)",
+        help="surface samples per draw of the best-achievable estimate's antipodal candidates, per object "
+        "and σ, drawn until 200 pass (default 1000)",
     )
     parser.add_argument(
         "--resamples", type=int, default=6, help="fresh surface samples for the stability table (default 6; 0: skip)"

@@ -301,3 +301,11 @@ def test_the_ceiling_draws_until_enough_candidates_pass() -> None:
     enough = best_achievable(rod, rng=np.random.default_rng(5), min_candidates=one.candidates, **kw)
     assert enough.candidates == one.candidates and enough.fraction == one.fraction
     assert np.array_equal(enough.contacts, one.contacts)
+
+
+@pytest.mark.parametrize("bad", [{"min_candidates": 0}, {"max_draws": 0}, {"samples": 2.5}])
+def test_the_ceiling_refuses_draw_settings_that_draw_nothing(box: ReferenceSurface, bad) -> None:
+    from quickgrasp.evaluation import best_achievable
+
+    with pytest.raises(ConfigError, match=f"best_achievable's {next(iter(bad))} must be a positive integer"):
+        best_achievable(box, sigma=0.005, rng=np.random.default_rng(0), max_width=0.08, **bad)

@@ -341,3 +341,18 @@ def test_a_picture_that_fails_loses_no_table(tmp_path, monkeypatch, capsys) -> N
     assert "table1.png" not in md and "(table1_stability.png)" in md
     assert not (out / "table1.png").exists()
     assert "table1.png not drawn: no room on the canvas" in capsys.readouterr().err
+
+
+def test_the_ceiling_sentence_says_how_its_candidates_were_drawn() -> None:
+    """A table of the earlier rule drew its ceiling's candidates once; one that records
+    ceiling_min_candidates drew until that many passed, and a pinch's says where B and C are."""
+    import dataclasses
+
+    table = _table()
+    assert "among 300 antipodal contact pairs sampled on the mesh (axis" in table1_markdown(table)
+    now = dataclasses.replace(table, setup=dataclasses.replace(table.setup, ceiling_min_candidates=200))
+    md = table1_markdown(now)
+    assert "sampled on the mesh, 300 at a time until 200 pass, at most 8 times (axis" in md
+    assert "fingers B and C" not in md
+    pinch = dataclasses.replace(now, setup=dataclasses.replace(now.setup, gripper="3f-pinch"))
+    assert "; a pinch's fingers B and C on the surface points nearest them)" in table1_markdown(pinch)
