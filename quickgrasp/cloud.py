@@ -269,7 +269,8 @@ def _far_points(pts: np.ndarray) -> np.ndarray:
 
 #: Occupied voxels per (voxel edge)^2 of the box-proxy area (:func:`voxel_for`): a surface
 #: crosses more cells than its area covers, and the proxy overestimates the area; calibrated
-#: so that 30 000-point samples of the YCB objects keep 1 500 - 2 400 points.
+#: so that 30 000-point samples of the YCB objects keep 1 500 - 2 400 points (the two smallest, the
+#: strawberry and the medium clamp, keep 1 000 - 1 450 at the 3 mm floor, ``MIN_VOXEL``).
 VOXEL_AREA_FACTOR = 0.7
 
 
