@@ -71,6 +71,7 @@ def _status(msg: str) -> None:
 def _render(args: RenderArgs) -> int:
     from quickgrasp.fileio import check_output_path
     from sim.errors import OutputError, ScenarioError
+    from sim.perception.completion import partial_cloud
     from sim.scenario import load_scenario
     from sim.trials.snapshot import SNAPSHOT_FILES, plan_commands, take_snapshot, write_snapshot
 
@@ -89,9 +90,13 @@ def _render(args: RenderArgs) -> int:
     _status("writing files")
     paths = write_snapshot(snap, args.out)
     cloud = snap.cloud
+    seen = len(partial_cloud(snap.frame, snap.scene.object_geom_ids))
+    # An oracle cloud is the true mesh's samples: none of it is what the camera saw.
+    made = "sampled on the true mesh" if cloud.method == "oracle" else f"{cloud.n_observed} of them observed"
     print(
         f"wrote {', '.join(paths)} to {args.out} in {time.perf_counter() - t0:.1f} s "
-        f"({cloud.method} cloud: {len(cloud.points)} points, {cloud.n_observed} observed)"
+        f"({cloud.method} cloud: {len(cloud.points)} points, {made}; observed.ply: the {seen} object points "
+        "the D455 saw)"
     )
     completed, observed = plan_commands(snap, args.out)
     print(f"plan on the completed cloud:   {completed}")

@@ -46,6 +46,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from sim.config_parse import _coerce, allowed_keys
 from sim.errors import ScenarioError, SimError
 from sim.scenario import Scenario, parse_scenario, scenario_digest
@@ -232,7 +234,7 @@ def _object_entry(
 def _check_object(scenario: Scenario, where: str) -> None:
     """What a trial would find only when it builds the scene, found when the batch is read (a
     scenario run alone finds it at once, before any trial): a procedural size that makes no shape,
-    a YCB id without a mesh, an object whose smallest extent exceeds the table's."""
+    a YCB id without a mesh, an object whose footprint exceeds the table at every yaw."""
     from sim.world.shapes import full_size
     from sim.world.ycb import ycb_entry
 
@@ -244,16 +246,25 @@ def _check_object(scenario: Scenario, where: str) -> None:
         size = full_size(spec.kind, spec.size)
     except SimError as exc:
         raise ScenarioError(f"{where}: {exc}") from None
-    if spec.kind == "box":  # its edges
-        extents = size
-    elif spec.kind == "ellipsoid":  # its axes
-        extents = tuple(2.0 * v for v in size)
-    else:  # cylinder, bottle, mug: (radius, height, ...)
-        extents = (2.0 * size[0], size[1])
-    if min(extents) > min(scenario.scene.table_size):
+    # The object stands as modelled, turned about the vertical only (its [pose].yaw_deg): the
+    # footprint at each yaw (a box's edges, an ellipse's axes; a round one is the same at all).
+    lo, hi = np.radians(scenario.pose.yaw_deg)
+    yaw = np.linspace(lo, hi, 721)
+    c, s = np.abs(np.cos(yaw)), np.abs(np.sin(yaw))
+    if spec.kind == "box":  # its edges x, y
+        a, b = size[0], size[1]
+        foot = np.stack([a * c + b * s, a * s + b * c], axis=1)
+    elif spec.kind == "ellipsoid":  # its semi-axes x, y
+        a, b = size[0], size[1]
+        foot = 2.0 * np.stack([np.hypot(a * c, b * s), np.hypot(a * s, b * c)], axis=1)
+    else:  # cylinder, bottle, mug: (radius, height, ...), upright
+        foot = np.full((len(yaw), 2), 2.0 * size[0])
+    table = np.asarray(scenario.scene.table_size, dtype=float)
+    if not np.any(np.all(foot <= table, axis=1)):
+        best = foot[int(np.argmin(np.max(foot / table, axis=1)))]
         raise ScenarioError(
-            f"{where}: the {spec.name} ({min(extents):g} m across at its narrowest) is larger than the table "
-            f"({' x '.join(f'{v:g}' for v in scenario.scene.table_size)} m) in every pose"
+            f"{where}: the {spec.name} ({best[0]:.3g} x {best[1]:.3g} m from above at its best yaw) is larger "
+            f"than the table ({' x '.join(f'{v:g}' for v in scenario.scene.table_size)} m) at every yaw"
         )
 
 

@@ -146,7 +146,11 @@ def test_the_shipped_ycb_batch_parses_to_16_objects_x_10_poses_x_2_planners() ->
         # What the trial would find only when it builds the scene:
         ({"objects": [{"kind": "box", "size": [0.06, -0.05, 0.1]}]}, "objects[0]: box size y must be a positive"),
         ({"objects": [{"kind": "box", "size": [0.06, 0.05]}]}, "objects[0]: A box needs size = (x, y, z)"),
-        ({"objects": [{"kind": "box", "size": [2.0, 2.0, 2.0]}]}, "larger than the table (0.8 x 1 m) in every pose"),
+        ({"objects": [{"kind": "box", "size": [2.0, 2.0, 2.0]}]}, "larger than the table (0.8 x 1 m) at every yaw"),
+        # A plate lying flat (its narrowest extent, 0.12 m, is its height) and a rod that fits no yaw:
+        ({"objects": [{"kind": "box", "size": [2.0, 2.0, 0.12]}]}, "(2 x 2 m from above at its best yaw)"),
+        ({"objects": [{"kind": "box", "size": [1.5, 0.05, 0.1]}]}, "larger than the table (0.8 x 1 m) at every yaw"),
+        ({"objects": [{"kind": "ellipsoid", "size": [0.6, 0.45, 0.1]}]}, "larger than the table"),
         ({"objects": [{"kind": "ycb", "ycb_id": "999_nothing"}]}, "objects[0]: YCB "),
         ({"poses": 10**9}, "poses = 1000000000 must be an integer in [1, 100000]"),
         ({"poses": 50_000}, "trials (objects x grid points x poses x planners) is more than 100000"),

@@ -98,6 +98,8 @@ def test_observed_ply_and_viewpoint_feed_quickgrasp_plan_without_copying_numbers
     out = box_run / "again"
     assert main(["render", str(SCENARIOS / "box.toml"), "--out", str(out)]) == 0
     printed = capsys.readouterr().out
+    n = info["observed_cloud"]["points"]
+    assert f"{info['cloud']['points']} points, {n} of them observed; observed.ply: the {n} object points" in printed
     line = next(ln for ln in printed.splitlines() if "observed.ply --viewpoint" in ln)
     argv = line.split("quickgrasp plan ", 1)[1].split()
     from quickgrasp.cli import main as plan_main
