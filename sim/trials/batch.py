@@ -405,7 +405,10 @@ def _parse_batch(data: dict[str, Any], label: str, root: Path | None, source: st
     )
     for e in entries:  # every grid point must resolve for every object: fail now, not mid-batch
         for point in _points(batch):
-            _resolve(e, point)
+            scenario = _resolve(e, point)
+            if point:  # a grid may sweep the object's size, the table's or the yaw
+                where = ", ".join(f'grid."{k}" = {v!r}' for k, v in point)
+                _check_object(scenario, f"object {e.label!r} at {where}")
     return batch
 
 

@@ -151,6 +151,7 @@ def test_the_shipped_ycb_batch_parses_to_16_objects_x_10_poses_x_2_planners() ->
         ({"objects": [{"kind": "box", "size": [2.0, 2.0, 0.12]}]}, "(2 x 2 m from above at its best yaw)"),
         ({"objects": [{"kind": "box", "size": [1.5, 0.05, 0.1]}]}, "larger than the table (0.8 x 1 m) at every yaw"),
         ({"objects": [{"kind": "ellipsoid", "size": [0.6, 0.45, 0.1]}]}, "larger than the table"),
+        ({"grid": {"object.size": [[0.06, 0.05, 0.1], [1.5, 1.5, 0.1]]}}, 'grid."object.size" = (1.5, 1.5, 0.1)'),
         ({"objects": [{"kind": "ycb", "ycb_id": "999_nothing"}]}, "objects[0]: YCB "),
         ({"poses": 10**9}, "poses = 1000000000 must be an integer in [1, 100000]"),
         ({"poses": 50_000}, "trials (objects x grid points x poses x planners) is more than 100000"),
