@@ -60,10 +60,6 @@ def full_size(kind: str, size: tuple[float, ...]) -> tuple[float, ...]:
     Raises:
         AssetError: a count of values or a value that makes no such shape (naming the fields).
     """
-    return _full_size(kind, size)
-
-
-def _full_size(kind: str, size: tuple[float, ...]) -> tuple[float, ...]:
     if kind not in _SIZE_FIELDS:
         raise AssetError(f"Unknown procedural kind {kind!r}; use one of {', '.join(PROCEDURAL_KINDS)}.")
     names, required = _SIZE_FIELDS[kind]
@@ -181,7 +177,7 @@ def procedural_shape(kind: str, size: tuple[float, ...]) -> ProceduralShape:
     bottle (radius, height, [neck_radius=0.4 r, neck_height=0.15 h, shoulder_height=0.15 h]);
     mug (radius, height, [wall=0.1 r]) with a handle on +x. Every shape rests on z = 0 centred on the z axis.
     """
-    values = _full_size(kind, size)
+    values = full_size(kind, size)
     shape = _BUILDERS[kind](*values)
     if not shape.mesh.is_watertight:  # an internal invariant: every builder makes closed solids
         raise AssetError(f"Internal error: the procedural {kind} {values} is not watertight.")
@@ -190,7 +186,7 @@ def procedural_shape(kind: str, size: tuple[float, ...]) -> ProceduralShape:
 
 def analytic_volume(kind: str, size: tuple[float, ...]) -> float:
     """Exact volume [m^3] of the ideal (untessellated) shape; the mug's handle is not included."""
-    v = _full_size(kind, size)
+    v = full_size(kind, size)
     if kind == "box":
         return v[0] * v[1] * v[2]
     if kind == "cylinder":
