@@ -184,7 +184,6 @@ def _run_batch(args: BatchArgs, batch: Batch, store: ResultStore) -> int:
             )
     finally:
         progress.close()
-        store.close()
     outcomes = ", ".join(f"{k} {v}" for k, v in sorted(summary.failures.items(), key=lambda kv: -kv[1])) or "none"
     print(
         f"ran {summary.ran} trials in {summary.wall_s:.1f} s ({60 * summary.ran / max(summary.wall_s, 1e-9):.1f} "
