@@ -280,15 +280,16 @@ def _require_pictures(what: str) -> None:
         ) from None
 
 
-def _check_outputs(outputs: Sequence[tuple[Path | None, str]], inputs: Sequence[Path | None]) -> None:
-    """Every output writable, none an input, no two the same file: checked before any work."""
+def _check_outputs(outputs: Sequence[tuple[Path | None, str, bool]], inputs: Sequence[Path | None]) -> None:
+    """Every output (path, option, whether it is a picture) writable, none an input, no two the same
+    file, a picture named .png: checked before any work."""
     sources = [p for p in inputs if p is not None]
     seen: dict[str, str] = {}
-    for path, what in outputs:
+    for path, what, picture in outputs:
         if path is None:
             continue
         check_output_path(path, inputs=sources, what=what)
-        if what.startswith("--png") and path.suffix.lower() != ".png":
+        if picture and path.suffix.lower() != ".png":
             raise OutputError(f"{what} {path}: the picture is a PNG; give a name ending in .png")
         key = os.path.realpath(path)
         if key in seen:
@@ -321,7 +322,7 @@ def _run_plan(ns: argparse.Namespace) -> int:
     )
     config = _config(args.config)  # read before the cloud: a bad config fails fast
     check_input_path(args.cloud, what="cloud file")
-    _check_outputs([(args.out, "--out"), (args.png, "--png")], [args.cloud, args.config])
+    _check_outputs([(args.out, "--out", False), (args.png, "--png", True)], [args.cloud, args.config])
     if args.png is not None:
         _require_pictures("--png")
     cloud = load_cloud(args.cloud, mesh_points=args.mesh_points)
@@ -426,7 +427,7 @@ def _run_segment(ns: argparse.Namespace) -> int:
 
     config = _config(ns.config)
     check_input_path(ns.cloud, what="cloud file")
-    _check_outputs([(ns.out, "--out"), (ns.png, "--png")], [ns.cloud, ns.config])
+    _check_outputs([(ns.out, "--out", False), (ns.png, "--png", True)], [ns.cloud, ns.config])
     if ns.png is not None:
         _require_pictures("--png")
     cloud_file = load_cloud(ns.cloud, mesh_points=ns.mesh_points)
@@ -465,7 +466,7 @@ def _run_demo(ns: argparse.Namespace) -> int:
     out: Path = ns.out
     check_output_path(out, folder=True, what="--out")
     names = ("cloud.ply", "plan.json", "plan.png", "patches.ply", "patches.png")
-    _check_outputs([(out / name, f"--out {out}: {name}") for name in names], [])
+    _check_outputs([(out / name, f"--out {out}: {name}", False) for name in names], [])
     _require_pictures("quickgrasp demo (plan.png, patches.png)")
     shape = box(DEMO_BOX_SIZE, n=DEMO_POINTS, rng=np.random.default_rng(DEMO_SEED))
     # Plan on exactly what cloud.ply holds (positions only, normals estimated), so
