@@ -6,10 +6,11 @@ import numpy as np
 import numpy.typing as npt
 
 from quickgrasp.contact import grasp_matrix, primitive_wrenches
+from quickgrasp.errors import ConfigError
 from quickgrasp.nnls import nnls_batch
 from quickgrasp.quality import antipodal_inside
 
-__all__ = ["nguyen", "hull", "svd_rule", "hull_margin", "positively_spans"]
+__all__ = ["nguyen", "hull", "least_friction", "svd_rule", "hull_margin", "positively_spans"]
 
 
 def nguyen(points: npt.ArrayLike, inward_normals: npt.ArrayLike, *, friction: float = 0.5) -> np.ndarray:
@@ -105,17 +106,86 @@ def hull(
     return _positively_span(w.reshape((-1,) + w.shape[-2:])).reshape(w.shape[:-2])
 
 
+def least_friction(
+    points: npt.ArrayLike,
+    inward_normals: npt.ArrayLike,
+    frictions: npt.ArrayLike,
+    *,
+    com: npt.ArrayLike = (0, 0, 0),
+    model: str = "point",
+    torsion: float = 0.005,
+    facets: int = 8,
+    torque_length: float = 1.0,
+) -> np.ndarray:
+    """The least of the ascending friction coefficients ``frictions`` at which :func:`hull`
+    calls the contacts force closure, as an index (``len(frictions)`` where none does).
+
+    The cones at a smaller coefficient lie inside those at a larger one, so the verdict is
+    monotone in the coefficient and a bisection decides it; and for any coefficient > 0 the
+    wrenches span the same space, so the rank is checked once.
+
+    Args:
+        points, inward_normals: (..., k, 3).
+        frictions: (L,) ascending coefficients > 0.
+
+    Returns:
+        (...,) int64 in [0, L].
+    """
+    mus = np.asarray(frictions, dtype=float)
+    if mus.ndim != 1 or len(mus) == 0 or not (mus > 0).all() or (np.diff(mus) <= 0).any():
+        raise ConfigError(f"frictions must be ascending coefficients > 0, got {frictions!r}")
+    p = np.asarray(points, dtype=float)
+    n = np.asarray(inward_normals, dtype=float)
+    shape = p.shape[:-2]
+    p, n = p.reshape((-1,) + p.shape[-2:]), n.reshape((-1,) + n.shape[-2:])
+
+    def wrenches(rows: np.ndarray | slice, friction: float) -> np.ndarray:
+        return primitive_wrenches(
+            p[rows],
+            n[rows],
+            com=com,
+            model=model,
+            friction=friction,
+            torsion=torsion,
+            facets=facets,
+            torque_length=torque_length,
+        )
+
+    out = np.full(len(p), len(mus), dtype=np.int64)
+    top = _positively_span(wrenches(slice(None), float(mus[-1])))
+    # Bisection on [lo, hi]: closure at hi is known, at lo - 1 it is not.
+    lo = np.zeros(len(p), dtype=np.int64)
+    hi = np.full(len(p), len(mus) - 1, dtype=np.int64)
+    live = np.flatnonzero(top)
+    while len(live):
+        mid = (lo[live] + hi[live]) // 2
+        for m in np.unique(mid):
+            rows = live[mid == m]
+            holds = _in_cone(wrenches(rows, float(mus[m])))
+            hi[rows[holds]] = m
+            lo[rows[~holds]] = m + 1
+        live = live[lo[live] < hi[live]]
+    out[top] = hi[top]
+    return out.reshape(shape)
+
+
 def _positively_span(w: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     """:func:`positively_spans` for a (B, 6, E) stack, its NNLS problems solved together."""
     if len(w) == 0:
         return np.zeros(0, dtype=bool)
-    scale = np.maximum(1.0, np.abs(w).max(axis=(1, 2)))
     # The cone test first (each row's NNLS on its own), the rank (an SVD each) only where it passes.
-    _, rnorm = nnls_batch(w, -w.sum(axis=2))
-    out = rnorm <= tol * scale * np.sqrt(w.shape[2])
+    out = _in_cone(w, tol)
     if out.any():
+        scale = np.maximum(1.0, np.abs(w).max(axis=(1, 2)))
         out[out] = np.linalg.matrix_rank(w[out], tol=1e-9 * scale[out]) == 6
     return out
+
+
+def _in_cone(w: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """(B,) bool for a (B, 6, E) stack: ``-W 1`` lies in the cone of W's columns (one NNLS each)."""
+    scale = np.maximum(1.0, np.abs(w).max(axis=(1, 2)))
+    _, rnorm = nnls_batch(w, -w.sum(axis=2))
+    return rnorm <= tol * scale * np.sqrt(w.shape[2])
 
 
 def svd_rule(

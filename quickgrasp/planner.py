@@ -35,6 +35,9 @@ log = logging.getLogger(__name__)
 #: 0.8 margin let through a pinch whose B and C sat near their cones' edges (Table I 0.71 / 0.53
 #: at 5 / 10 mm against 1.00 / 0.95 with 0.6); no other Table I object changes.
 PINCH_MARGIN = 0.6
+#: Shares of the friction coefficient that grade a pinch: the least at which its three contacts are
+#: force closure. A returned pinch takes the free approach about its closing line graded best.
+PINCH_LEVELS = (0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0)
 #: Pose search stops after this many candidates per returned grasp once one grasp is found.
 SEARCH_FACTOR = 4
 #: The pose search computes the candidates' approach rotations this many at a time, in score order.
@@ -180,6 +183,11 @@ def _pinch_contacts(
     n[:, 1:] = (-smooth / np.linalg.norm(smooth, axis=1, keepdims=True)).reshape(s, 2, 3)
     near = near.reshape(s, 2)
     return (p[0], n[0], near[0]) if single else (p, n, near)
+
+
+def _given(mask: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """find_pose's ``allow`` for a mask fixed beforehand, whatever the frames."""
+    return mask
 
 
 def _lands_on_patch(
@@ -580,6 +588,57 @@ def _search(
             members = np.asarray([o for o in chosen if tier_of[o] == t], dtype=np.int64)
             again.extend(members[rank(score[members], key[members], misalign[members], tolerance)].tolist())
         chosen = again
+    if model == "pinch3" and chosen:
+        # Each returned pinch turned about its closing line to the free approach whose three contacts
+        # are force closure with the least share of the friction (PINCH_LEVELS), within its tier. The
+        # approach sets where fingers B and C land, and the first free one (from above first) is not
+        # always where they hold best: Table I's banana, floating, B and C across the fruit instead of
+        # along its top, 0.74 -> 0.89 at 5 mm (400 trials). After the ranking, so the tiers and the
+        # order stay those of the first free approach: choosing so in the pose search itself moved
+        # pinches into the first tier, and with the approaches off contact 2's patch in that order too
+        # Table I lost the hammer at 5 mm and the scissors at 2 mm (0.88 -> 0.65, 0.77 -> 0.60).
+        def need(points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+            """Index into PINCH_LEVELS of the least share at which the pinches are force closure."""
+            return closure.least_friction(
+                points,
+                normals,
+                np.asarray(PINCH_LEVELS) * config.friction,
+                com=cloud.com,
+                model=fc_model,
+                torsion=config.torsion,
+                facets=config.cone_facets,
+                torque_length=torque_length,
+            )
+
+        turns = [_pinch_contacts(c_pts[o], c_nrm[o], all_frames[o][:, :, 1], spec, cloud)[:2] for o in chosen]
+        q3, m3 = np.stack([t[0] for t in turns]), np.stack([t[1] for t in turns])  # (G, S, 3, 3)
+        n_frames = q3.shape[1]
+        levels = need(
+            np.concatenate([q3, np.stack([contact_sets[o][0] for o in chosen])[:, None]], axis=1),
+            np.concatenate([m3, np.stack([contact_sets[o][1] for o in chosen])[:, None]], axis=1),
+        )
+        better = levels[:, :n_frames] < levels[:, n_frames:]
+        first_tier = np.asarray([tier_of[o] == 0 for o in chosen])
+        if first_tier.any():
+            better[first_tier] &= margin_closure(q3[first_tier], m3[first_tier])
+        for g, o in enumerate(chosen):
+            if not better[g].any():
+                continue
+            by_need = np.argsort(levels[g, :n_frames], kind="stable")
+            allowed = better[g][by_need]
+            turned, _ = find_pose(
+                cloud,
+                c_pts[o],
+                spec,
+                config,
+                sensor_dir=sensor_dir,
+                plane_height=plane,
+                allow=functools.partial(_given, allowed),
+                frames=all_frames[o][by_need],
+                shifts=None if all_shifts is None else all_shifts[o][by_need],
+            )
+            if turned is not None:
+                poses[o], contact_sets[o] = turned, pinch_set(o, turned)
     if not chosen:
         return finish(
             Status.NO_GRASP,

@@ -126,6 +126,48 @@ def test_fast_hull_test_agrees_with_the_lp_margin():
         assert closure.positively_spans(m) == (closure.hull_margin(m) > 1e-9)
 
 
+def test_least_friction_is_the_tilt_tangent_for_two_soft_fingers():
+    """Two soft fingers whose normals lean theta off their contact line: force closure from
+    mu = tan(theta) up (Nguyen), with the cone as a pyramid of 8 facets whose radius lies between
+    mu cos(pi / 8) and mu: the least coefficient exceeds tan(theta), the one below it falls short."""
+    mus = np.round(np.arange(1, 11) * 0.1, 2)
+    levels = []
+    for deg in (0.0, 10.0, 20.0, 30.0, 40.0, 60.0):
+        tilted = INWARD.copy()
+        t = np.radians(deg)
+        tilted[0] = [np.cos(t), np.sin(t), 0.0]
+        got = closure.least_friction(ANTIPODAL, tilted, mus, model="soft", torque_length=0.05)
+        if got < len(mus):
+            assert mus[got] > np.tan(t), (deg, got)
+        else:
+            assert mus[-1] * np.cos(np.pi / 8) <= np.tan(t), deg
+        if got > 0:
+            assert mus[got - 1] * np.cos(np.pi / 8) <= np.tan(t), (deg, got)
+        levels.append(int(got))
+    assert levels[0] == 0 and levels[-1] == len(mus) and np.all(np.diff(levels) > 0)
+
+
+def test_least_friction_agrees_with_the_hull_test_at_every_coefficient():
+    """On random three-contact pinches (point contacts), the index is the first coefficient at
+    which closure.hull passes, and the verdict never flips back above it."""
+    rng = np.random.default_rng(3)
+    p, n = random_grasps(60, seed=5, tilt=0.35)
+    lateral = rng.normal(size=(60, 3))
+    p3, n3 = pinch3_contacts(p, n, lateral, 0.04)
+    n3 = n3 + rng.normal(0, 0.2, n3.shape)
+    n3 /= np.linalg.norm(n3, axis=-1, keepdims=True)
+    mus = np.array([0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0])
+    got = closure.least_friction(p3, n3, mus, torque_length=0.05)
+    verdicts = np.stack([closure.hull(p3, n3, friction=m, torque_length=0.05) for m in mus], axis=1)
+    want = np.where(verdicts.any(axis=1), verdicts.argmax(axis=1), len(mus))
+    np.testing.assert_array_equal(got, want)
+    assert 0 < len(set(got.tolist())) > 3  # the sample spans several levels
+    for row, first in zip(verdicts, want):
+        assert row[first:].all()
+    with pytest.raises(ValueError, match="ascending"):
+        closure.least_friction(p3, n3, mus[::-1])
+
+
 def test_paper_cost_cannot_see_a_com_offset_that_the_sum_cost_grows_with():
     """Two hard contacts across x, the line 0..30 mm off the COM along z: the paper's
     product is 0 for every offset (each octant holds a balanced axis); 'sum' grows."""

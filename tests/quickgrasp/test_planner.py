@@ -2,11 +2,14 @@
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 import quickgrasp as qg
 from quickgrasp import closure, shapes
-from quickgrasp.gripper import ROBOTIQ_2F85
-from quickgrasp.planner import PINCH_MARGIN
+from quickgrasp.contact import pinch3_contacts
+from quickgrasp.gripper import ROBOTIQ_2F85, ROBOTIQ_3F_PINCH
+from quickgrasp.planner import PINCH_LEVELS, PINCH_MARGIN
+from quickgrasp.pose import approach_frames
 from quickgrasp.quality import grip_load
 
 MU = qg.PlannerConfig().friction
@@ -311,6 +314,38 @@ def test_a_pinch_on_a_standing_can_squeezes_it_at_its_com_on_every_sample():
         )[0]
         heights.append(g.contacts[0, :, 2].mean())
     assert np.abs(heights).max() < 0.005, np.round(np.asarray(heights) * 1000, 1)
+
+
+def test_a_pinch_on_a_standing_egg_closes_level_from_above_on_every_sample():
+    """An egg (60 x 80 x 140 mm) standing on a table: the pinch closes across its 60 mm from above,
+    fingers B and C side by side at the equator, on all 6 samples, and no other approach about the
+    closing line gives three contacts that need less friction (quickgrasp.planner.PINCH_LEVELS).
+    While the first free approach was kept, one sample in 6 came 30 degrees off the vertical with B
+    and C 19 mm below and above the equator (robust force closure at 10 mm 0.905, against 0.948)."""
+    levels = np.asarray(PINCH_LEVELS) * MU
+    for seed in range(6):
+        egg = shapes.ellipsoid((0.03, 0.04, 0.07), n=15000, rng=np.random.default_rng(seed))
+        plan = qg.plan(egg.points, gripper="3f-pinch", config=qg.PlannerConfig(support_plane="auto"))
+        assert plan.ok, plan.reason
+        g = plan.grasps
+        assert g.poses[0][2, 2] < -0.99, (seed, g.poses[0][:3, 2])  # the approach points down
+        assert np.abs(g.contacts[0, :, 2]).max() < 0.005, (seed, np.round(g.contacts[0] * 1000, 1))
+        # The same closing line turned about itself to each approach the planner tries.
+        frames = approach_frames(g.poses[0][:3, 0], up=[0.0, 0.0, 1.0], steps=qg.PlannerConfig().approach_steps)
+        turned, _ = pinch3_contacts(
+            np.broadcast_to(g.contacts[0, [0, 1]], (len(frames), 2, 3)),
+            np.broadcast_to(g.normals[0, [0, 1]], (len(frames), 2, 3)),
+            frames[:, :, 1],
+            ROBOTIQ_3F_PINCH.pinch_spacing,
+        )
+        # Scored on the true surface: each contact at its nearest sample, with that sample's normal.
+        tree = cKDTree(egg.points)
+        _, ours = tree.query(g.contacts[0])
+        _, others = tree.query(turned)
+        kw = dict(com=plan.stats["com"], torque_length=plan.stats["torque_length"])
+        need = closure.least_friction(egg.points[ours], -egg.normals[ours], levels, **kw)
+        least = closure.least_friction(egg.points[others], -egg.normals[others], levels, **kw).min()
+        assert need <= least + 1, (seed, need, least)
 
 
 def test_contacts_prefer_observed_surface():
