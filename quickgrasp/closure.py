@@ -139,7 +139,7 @@ def least_friction(
     shape = p.shape[:-2]
     p, n = p.reshape((-1,) + p.shape[-2:]), n.reshape((-1,) + n.shape[-2:])
 
-    def wrenches(rows: np.ndarray | slice, friction: float) -> np.ndarray:
+    def wrenches(rows: np.ndarray | slice, friction: float | np.ndarray) -> np.ndarray:
         return primitive_wrenches(
             p[rows],
             n[rows],
@@ -159,11 +159,9 @@ def least_friction(
     live = np.flatnonzero(top)
     while len(live):
         mid = (lo[live] + hi[live]) // 2
-        for m in np.unique(mid):
-            rows = live[mid == m]
-            holds = _in_cone(wrenches(rows, float(mus[m])))
-            hi[rows[holds]] = m
-            lo[rows[~holds]] = m + 1
+        holds = _in_cone(wrenches(live, mus[mid]))
+        hi[live[holds]] = mid[holds]
+        lo[live[~holds]] = mid[~holds] + 1
         live = live[lo[live] < hi[live]]
     out[top] = hi[top]
     return out.reshape(shape)

@@ -118,7 +118,7 @@ def primitive_wrenches(
     *,
     com: npt.ArrayLike = (0, 0, 0),
     model: str = "point",
-    friction: float = 0.5,
+    friction: float | np.ndarray = 0.5,
     torsion: float = 0.005,
     facets: int = 8,
     torque_length: float = 1.0,
@@ -132,6 +132,7 @@ def primitive_wrenches(
 
     Args:
         points, inward_normals: (..., k, 3) as in :func:`grasp_matrix`.
+        friction: mu, or an array of the batch shape ``...``: one mu per grasp.
 
     Returns:
         (..., 6, k * E) float64 with E = facets (point) or 2 * facets (soft).
@@ -139,7 +140,11 @@ def primitive_wrenches(
     p, n = _as_contacts(points, inward_normals, com)
     rot = contact_frames(n)
     angles = 2.0 * np.pi * np.arange(facets) / facets
-    local = np.stack([friction * np.cos(angles), friction * np.sin(angles), np.ones(facets)], axis=0)
+    mu = np.asarray(friction, dtype=float)[..., None, None, None]  # (..., 1, 1, 1): over k, the axes, E
+    local = np.concatenate(
+        [mu * np.cos(angles), mu * np.sin(angles), np.broadcast_to(np.ones(facets), mu.shape[:-1] + (facets,))],
+        axis=-2,
+    )  # (..., 1, 3, E)
     forces = rot @ local  # (..., k, 3, E)
     torques = cross(p[..., :, None, :], np.moveaxis(forces, -1, -2))  # (..., k, E, 3)
     torques = np.moveaxis(torques, -1, -2)

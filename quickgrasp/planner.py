@@ -618,9 +618,9 @@ def _search(
             np.concatenate([m3, np.stack([contact_sets[o][1] for o in chosen])[:, None]], axis=1),
         )
         better = levels[:, :n_frames] < levels[:, n_frames:]
+        # A first-tier pinch keeps the friction margin: closure at PINCH_MARGIN (one of the levels).
         first_tier = np.asarray([tier_of[o] == 0 for o in chosen])
-        if first_tier.any():
-            better[first_tier] &= margin_closure(q3[first_tier], m3[first_tier])
+        better[first_tier] &= levels[first_tier, :n_frames] <= PINCH_LEVELS.index(PINCH_MARGIN)
         for g, o in enumerate(chosen):
             if not better[g].any():
                 continue
