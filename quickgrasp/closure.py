@@ -120,13 +120,15 @@ def least_friction(
     """The least of the ascending friction coefficients ``frictions`` at which :func:`hull`
     calls the contacts force closure, as an index (``len(frictions)`` where none does).
 
-    The cones at a smaller coefficient lie inside those at a larger one, so the verdict is
-    monotone in the coefficient and a bisection decides it; and for any coefficient > 0 the
-    wrenches span the same space, so the rank is checked once.
+    With ``facets >= 2`` the pyramids at a smaller coefficient lie inside those at a larger one,
+    so the verdict is monotone in the coefficient and a bisection decides it; and for any
+    coefficient > 0 the wrenches span the same space (each contact's edges are the same linear
+    map of those at 1), so the rank is checked once.
 
     Args:
         points, inward_normals: (..., k, 3).
         frictions: (L,) ascending coefficients > 0.
+        facets: edges of each pyramid, >= 2.
 
     Returns:
         (...,) int64 in [0, L].
@@ -134,6 +136,8 @@ def least_friction(
     mus = np.asarray(frictions, dtype=float)
     if mus.ndim != 1 or len(mus) == 0 or not (mus > 0).all() or (np.diff(mus) <= 0).any():
         raise ConfigError(f"frictions must be ascending coefficients > 0, got {frictions!r}")
+    if facets < 2:
+        raise ConfigError(f"facets must be >= 2 for a verdict monotone in the friction, got {facets}")
     p = np.asarray(points, dtype=float)
     n = np.asarray(inward_normals, dtype=float)
     shape = p.shape[:-2]
@@ -156,7 +160,7 @@ def least_friction(
     # Bisection on [lo, hi]: closure at hi is known, at lo - 1 it is not.
     lo = np.zeros(len(p), dtype=np.int64)
     hi = np.full(len(p), len(mus) - 1, dtype=np.int64)
-    live = np.flatnonzero(top)
+    live = np.flatnonzero(top & (lo < hi))
     while len(live):
         mid = (lo[live] + hi[live]) // 2
         holds = _in_cone(wrenches(live, mus[mid]))

@@ -185,11 +185,6 @@ def _pinch_contacts(
     return (p[0], n[0], near[0]) if single else (p, n, near)
 
 
-def _given(mask: np.ndarray, frames: np.ndarray) -> np.ndarray:
-    """find_pose's ``allow`` for a mask fixed beforehand, whatever the frames."""
-    return mask
-
-
 def _lands_on_patch(
     contact: np.ndarray, label: int, frames: np.ndarray, gripper: GripperSpec, cloud: Cloud, patches: Patches
 ) -> np.ndarray:
@@ -597,7 +592,7 @@ def _search(
         # order stay those of the first free approach: choosing so in the pose search itself moved
         # pinches into the first tier, and with the approaches off contact 2's patch in that order too
         # Table I lost the hammer at 5 mm and the scissors at 2 mm (0.88 -> 0.65, 0.77 -> 0.60).
-        def need(points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+        def least_level(points: np.ndarray, normals: np.ndarray) -> np.ndarray:
             """Index into PINCH_LEVELS of the least share at which the pinches are force closure."""
             return closure.least_friction(
                 points,
@@ -613,19 +608,18 @@ def _search(
         turns = [_pinch_contacts(c_pts[o], c_nrm[o], all_frames[o][:, :, 1], spec, cloud)[:2] for o in chosen]
         q3, m3 = np.stack([t[0] for t in turns]), np.stack([t[1] for t in turns])  # (G, S, 3, 3)
         n_frames = q3.shape[1]
-        levels = need(
+        levels = least_level(
             np.concatenate([q3, np.stack([contact_sets[o][0] for o in chosen])[:, None]], axis=1),
             np.concatenate([m3, np.stack([contact_sets[o][1] for o in chosen])[:, None]], axis=1),
         )
+        # Below a pinch's own level only: a first-tier pinch (force closure at PINCH_MARGIN) then
+        # stays within the margin, since the level below its own is under the margin too.
         better = levels[:, :n_frames] < levels[:, n_frames:]
-        # A first-tier pinch keeps the friction margin: closure at PINCH_MARGIN (one of the levels).
-        first_tier = np.asarray([tier_of[o] == 0 for o in chosen])
-        better[first_tier] &= levels[first_tier, :n_frames] <= PINCH_LEVELS.index(PINCH_MARGIN)
         for g, o in enumerate(chosen):
             if not better[g].any():
                 continue
-            by_need = np.argsort(levels[g, :n_frames], kind="stable")
-            allowed = better[g][by_need]
+            by_level = np.argsort(levels[g, :n_frames], kind="stable")
+            by_level = by_level[better[g][by_level]]
             turned, _ = find_pose(
                 cloud,
                 c_pts[o],
@@ -633,9 +627,8 @@ def _search(
                 config,
                 sensor_dir=sensor_dir,
                 plane_height=plane,
-                allow=functools.partial(_given, allowed),
-                frames=all_frames[o][by_need],
-                shifts=None if all_shifts is None else all_shifts[o][by_need],
+                frames=all_frames[o][by_level],
+                shifts=None if all_shifts is None else all_shifts[o][by_level],
             )
             if turned is not None:
                 poses[o], contact_sets[o] = turned, pinch_set(o, turned)

@@ -161,11 +161,13 @@ def test_least_friction_agrees_with_the_hull_test_at_every_coefficient():
     verdicts = np.stack([closure.hull(p3, n3, friction=m, torque_length=0.05) for m in mus], axis=1)
     want = np.where(verdicts.any(axis=1), verdicts.argmax(axis=1), len(mus))
     np.testing.assert_array_equal(got, want)
-    assert 0 < len(set(got.tolist())) > 3  # the sample spans several levels
+    assert len(set(got.tolist())) > 3  # the sample spans several levels
     for row, first in zip(verdicts, want):
         assert row[first:].all()
     with pytest.raises(ValueError, match="ascending"):
         closure.least_friction(p3, n3, mus[::-1])
+    with pytest.raises(ValueError, match="facets must be >= 2"):
+        closure.least_friction(p3, n3, mus, facets=1)
 
 
 def test_paper_cost_cannot_see_a_com_offset_that_the_sum_cost_grows_with():

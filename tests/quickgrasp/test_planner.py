@@ -320,8 +320,9 @@ def test_a_pinch_on_a_standing_egg_closes_level_from_above_on_every_sample():
     """An egg (60 x 80 x 140 mm) standing on a table: the pinch closes across its 60 mm from above,
     fingers B and C side by side at the equator, on all 6 samples, and no other approach about the
     closing line gives three contacts that need less friction (quickgrasp.planner.PINCH_LEVELS).
-    While the first free approach was kept, one sample in 6 came 30 degrees off the vertical with B
-    and C 19 mm below and above the equator (robust force closure at 10 mm 0.905, against 0.948)."""
+    While the first free approach was kept, two samples in 6 came 60 degrees off the vertical with B
+    and C 18-20 mm below and above the equator (seed 0: robust force closure at 10 mm 0.905, against
+    0.948 now)."""
     levels = np.asarray(PINCH_LEVELS) * MU
     for seed in range(6):
         egg = shapes.ellipsoid((0.03, 0.04, 0.07), n=15000, rng=np.random.default_rng(seed))
