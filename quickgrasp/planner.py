@@ -583,9 +583,11 @@ def _search(
             members = np.asarray([o for o in chosen if tier_of[o] == t], dtype=np.int64)
             again.extend(members[rank(score[members], key[members], misalign[members], tolerance)].tolist())
         chosen = again
-    if model == "pinch3" and chosen:
+    if model == "pinch3" and chosen and config.approach_from is None:
         # Each returned pinch turned about its closing line to the free approach whose three contacts
-        # are force closure with the least share of the friction (PINCH_LEVELS), within its tier. The
+        # are force closure with the least share of the friction (PINCH_LEVELS), within its tier
+        # (not when ``approach_from`` asks for a direction of travel, a reach hint, which the
+        # first free approach in its order respects). The
         # approach sets where fingers B and C land, and the first free one (from above first) is not
         # always where they hold best: Table I's banana, floating, B and C across the fruit instead of
         # along its top, 0.74 -> 0.89 at 5 mm (400 trials). After the ranking, so the tiers and the

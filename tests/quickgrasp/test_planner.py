@@ -349,6 +349,21 @@ def test_a_pinch_on_a_standing_egg_closes_level_from_above_on_every_sample():
         assert need <= least + 1, (seed, need, least)
 
 
+def test_a_pinch_is_not_turned_away_from_a_requested_direction_of_travel(monkeypatch):
+    """With ``approach_from`` (a robot's reach hint) the pinch keeps the first free approach in that
+    order: the turn to the least friction, which may leave it, does not run."""
+    egg = shapes.ellipsoid((0.03, 0.04, 0.07), n=15000, rng=np.random.default_rng(0))
+    calls = []
+    original = closure.least_friction
+    monkeypatch.setattr(closure, "least_friction", lambda *a, **k: calls.append(1) or original(*a, **k))
+    qg.plan(egg.points, gripper="3f-pinch", config=qg.PlannerConfig(support_plane="auto"))
+    assert calls  # turned without a hint
+    calls.clear()
+    hinted = qg.PlannerConfig(support_plane="auto", approach_from=(0.0, 1.0, 0.0))
+    plan = qg.plan(egg.points, gripper="3f-pinch", config=hinted)
+    assert plan.ok and not calls
+
+
 def test_contacts_prefer_observed_surface():
     """With one side of the box marked as guessed (low confidence), the grasp avoids it."""
     shape = SHAPES["box"]()
