@@ -15,6 +15,8 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from quickgrasp.errors import OutputError as PathError
+from quickgrasp.fileio import check_output_path
 from sim.errors import OutputError, ScenarioError
 from sim.scenario import Scenario
 from sim.trials.result import TrialResult
@@ -134,18 +136,17 @@ def run_trials(
 
     get_planner(planner)  # an unknown planner is an error before any work
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"--out {out} is a file; give a folder")
+    try:  # a folder that takes files, or one that can be made (the CLI checked it too; Python callers)
+        check_output_path(out, folder=True, what="--out")
+    except PathError as exc:
+        raise OutputError(str(exc)) from None
     jsonl = out / "trials.jsonl"
     if jsonl.exists() and not overwrite:
         raise OutputError(f"{jsonl} already exists; pass --overwrite or choose another --out")
     try:
         out.mkdir(parents=True, exist_ok=True)
-        probe = out / f".write-test-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
     except OSError as exc:
-        raise OutputError(f"cannot write into --out {out}: {exc.strerror or exc}") from None
+        raise OutputError(f"cannot make --out {out}: {exc.strerror or exc}") from None
     if overwrite:  # the earlier run's summary and videos go too: none is left beside the new results
         for old in (out / "summary.json", *out.glob("trial_*.mp4")):
             old.unlink(missing_ok=True)

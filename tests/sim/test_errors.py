@@ -3,6 +3,8 @@ TypeError of the package's own tree everywhere, and the exit code follows the er
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -73,3 +75,25 @@ def test_the_exit_code_follows_the_error_class() -> None:
     assert exit_code(DownloadError("x")) == EXIT_FAILURE and exit_code(SimError("x")) == EXIT_FAILURE
     assert exit_code(UnstableError("x")) == EXIT_BAD_INPUT  # a SceneError: the scene cannot be simulated as asked
     assert not issubclass(OutputError, ScenarioError)  # refusing to overwrite is not a bad scenario
+
+
+def test_run_trials_refuses_an_unusable_out_folder_before_any_trial(tmp_path):
+    """A Python caller of run_trials gets the testbed's OutputError (exit 2) with the CLI's wording:
+    a file where the folder should be, a folder under a file, and a file system that takes no file
+    (the probe writes and removes one: permission bits alone say yes to root)."""
+    from sim.scenario import load_scenario
+    from sim.trials.run import run_trials
+
+    scenario = load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / "box.toml")
+    a_file = tmp_path / "taken.txt"
+    a_file.write_text("x")
+    cases = {
+        a_file: "is a file, but a folder is wanted",
+        a_file / "sub": "is a file, so no folder can be",
+        "/proc/quickgrasp-out": "nothing can be written in /proc",
+    }
+    for out, message in cases.items():
+        with pytest.raises(OutputError, match=message) as info:
+            run_trials(scenario, range(3), out=out)
+        assert exit_code(info.value) == EXIT_BAD_INPUT
+    assert a_file.read_text() == "x" and sorted(p.name for p in tmp_path.iterdir()) == ["taken.txt"]
