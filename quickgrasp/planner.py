@@ -6,6 +6,7 @@ import functools
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -461,6 +462,20 @@ def _search(
             all_shifts[block] = plane_shifts(spec, c_pts[block][:, :2], all_frames[block], config, plane)
         framed[block] = True
 
+    def pose_search(o: int, keep: slice | np.ndarray = slice(None)) -> Callable[..., tuple[np.ndarray | None, str]]:
+        """find_pose for candidate ``o`` over its approaches (``keep``: a subset of them, in that order)."""
+        return functools.partial(
+            find_pose,
+            cloud,
+            c_pts[o],
+            spec,
+            config,
+            sensor_dir=sensor_dir,
+            plane_height=plane,
+            frames=all_frames[o][keep],
+            shifts=None if all_shifts is None else all_shifts[o][keep],
+        )
+
     def attempt(o: int) -> None:
         """Pose search for candidate ``o``: on success, its tier goes to ``tier_of``."""
         if not framed[o]:
@@ -469,17 +484,7 @@ def _search(
         if all_shifts is not None and not np.any(all_shifts[o] <= max_backoff(spec)):
             rejections["support_plane"] += 1
             return
-        search = functools.partial(
-            find_pose,
-            cloud,
-            c_pts[o],
-            spec,
-            config,
-            sensor_dir=sensor_dir,
-            plane_height=plane,
-            frames=all_frames[o],
-            shifts=None if all_shifts is None else all_shifts[o],
-        )
+        search = pose_search(o)
         landed = False  # a pinch whose B and C land on contact 2's patch
         if model == "pinch3":
             # Fingers B and C on contact 2's patch where an approach allows it, else any approach;
@@ -622,16 +627,7 @@ def _search(
                 continue
             by_level = np.argsort(levels[g, :n_frames], kind="stable")
             by_level = by_level[better[g][by_level]]
-            turned, _ = find_pose(
-                cloud,
-                c_pts[o],
-                spec,
-                config,
-                sensor_dir=sensor_dir,
-                plane_height=plane,
-                frames=all_frames[o][by_level],
-                shifts=None if all_shifts is None else all_shifts[o][by_level],
-            )
+            turned, _ = pose_search(o, by_level)()
             if turned is not None:
                 poses[o], contact_sets[o] = turned, pinch_set(o, turned)
     if not chosen:
