@@ -348,10 +348,16 @@ def com_line_candidates(
     if config.support_plane != "auto":
         return None
     # A pinch's fingers B and C, pinch_spacing apart across its closing line, straddle the lines beside
-    # the COM already: it takes the lines through the COM and one voxel to either side only (planned as
-    # a pinch: the contact model the planner resolves, as for the lift term's spacing).
-    span = 0.0 if gripper.planned_model(config.contact_model) == "pinch3" else COM_LINE_SPAN
-    lines, onto = _com_lines(cloud, config, gripper.max_opening - gripper.clearance, gripper.min_opening, span)
+    # the COM already: it takes the lines through the COM and beside it only (planned as a pinch: the
+    # contact model the planner resolves, as for the lift term's spacing), beside it by the contact
+    # error the planner weighs (robustness_sigma) where that is less than a voxel. Three squeezes
+    # within that error of each other are one grasp, and which of them wins is the sample's noise: one
+    # voxel beside the COM (5.7 mm on the hammer) put the resampled pinches on the outer two, 11.4 mm
+    # apart (Table I's six resamples on a table, with PINCH_MARGIN 0.75: 10.9 -> 8.6 mm).
+    pinch = gripper.planned_model(config.contact_model) == "pinch3"
+    span = 0.0 if pinch else COM_LINE_SPAN
+    beside = config.robustness_sigma if pinch else None
+    lines, onto = _com_lines(cloud, config, gripper.max_opening - gripper.clearance, gripper.min_opening, span, beside)
     return _new_level(cands, cloud, patches, config, lines, onto)
 
 
@@ -507,12 +513,18 @@ def _march(
 
 
 def _com_lines(
-    cloud: Cloud, config: PlannerConfig, max_width: float, min_width: float, span: float = COM_LINE_SPAN
+    cloud: Cloud,
+    config: PlannerConfig,
+    max_width: float,
+    min_width: float,
+    span: float = COM_LINE_SPAN,
+    beside: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Level contact pairs on the ``COM_LINES`` directions through the COM and one voxel to either
-    side of it, and parallel to them every voxel out to ``span`` where they cross the surface twice:
-    the first and the last surface the line meets within the opening (where the pads, closing from
-    outside, touch), each where the line crosses its nearest point's tangent plane.
+    side of it (``beside`` [m] instead where that is positive and less than a voxel), and parallel to
+    them every voxel out to ``span`` where they cross the surface twice: the first and the last
+    surface the line meets within the opening (where the pads, closing from outside, touch), each
+    where the line crosses its nearest point's tangent plane.
 
     Returns:
         (L, 2) int64 cloud indices of the nearest points (near contact, far contact) and (L, 2, 3)
@@ -535,9 +547,10 @@ def _com_lines(
     d = np.cos(angle)[:, None] * axis + np.sin(angle)[:, None] * side  # (K, 3) level directions
     step = 0.5 * max(cloud.voxel, cloud.spacing)
     across = np.cross(up, d)  # (K, 3)
-    # Through the COM, one voxel (2 steps) to either side, then further voxels alternately.
+    # Through the COM, one voxel (2 steps) or ``beside`` to either side, then further voxels alternately.
+    aside = 2.0 * step if beside is None or not beside > 0 else min(2.0 * step, float(beside))
     farther = 2.0 * step * np.arange(2, int(span // (2.0 * step)) + 1)
-    offsets = np.concatenate([[0.0, -2.0 * step, 2.0 * step], np.column_stack([-farther, farther]).ravel()])
+    offsets = np.concatenate([[0.0, -aside, aside], np.column_stack([-farther, farther]).ravel()])
     origin = (cloud.com[None, None] + offsets[None, :, None] * across[:, None]).reshape(-1, 3)  # (L, 3)
     d = np.repeat(d, len(offsets), axis=0)
     reach = cloud.radius + float(np.linalg.norm(cloud.com - pts.mean(axis=0))) + 4 * step

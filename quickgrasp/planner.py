@@ -32,10 +32,15 @@ log = logging.getLogger(__name__)
 
 #: A pinch is accepted first when it is force closure with this share of the friction
 #: coefficient: margin against contact errors, since its lines A-B and A-C lean off the normals
-#: (on a curved object B and C land off contact 2's tangent plane). 0.6, not 0.8: on the pear the
-#: 0.8 margin let through a pinch whose B and C sat near their cones' edges (Table I 0.71 / 0.53
-#: at 5 / 10 mm against 1.00 / 0.95 with 0.6); no other Table I object changes.
-PINCH_MARGIN = 0.6
+#: (on a curved object B and C land off contact 2's tangent plane). 0.75: with 0.6 the level pinches
+#: across the hammer's handle at the COM, whose three contacts need about 60-75 % of mu, fell to the
+#: second tier on half of Table I's six resamples on a table, and a pinch about 50 mm along the handle
+#: won (the top grasps 49.6 mm apart, 8.6 mm now, with the pinch's COM lines beside the COM by
+#: robustness_sigma: quickgrasp.candidates.com_line_candidates; the medium clamp's 12.3 -> 8.2 mm).
+#: 0.7 keeps the hammer apart; 0.8 lets through the scissors' rim pinches on a table (4.7 -> 12.9 mm),
+#: and once let through a pear pinch whose B and C sat near their cones' edges (Table I 0.71 / 0.53 at
+#: 5 / 10 mm against 1.00 / 0.95 with 0.6). Table I's floating cells are the same with 0.75 as with 0.6.
+PINCH_MARGIN = 0.75
 #: Shares of the friction coefficient that grade a pinch: the least at which its three contacts are
 #: force closure. A returned pinch takes the free approach about its closing line graded best.
 PINCH_LEVELS = (0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0)

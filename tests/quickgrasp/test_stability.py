@@ -3,6 +3,8 @@ precision, rotation about up; and a no-grasp plan says why, with a cause code.""
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -36,23 +38,42 @@ def test_voxel_size_depends_on_the_object_not_on_the_sample():
     assert max(voxels) / min(voxels) < 1.02
 
 
-NOISY = pytest.param(
-    "noise",
-    marks=pytest.mark.xfail(
-        reason="open: faces stay whole under 1.5 mm noise (noise-adaptive growing), but the 50 and 60 mm "
-        "pairs tie within 1 mm of the ranking key (larger faces vs a wider grip), so the noise picks: "
-        "the clean box's 60 mm pair on 15 of 20 noisy samples (seeds 3-22; 10 before the contacts slid onto the "
-        "COM's projection, 11 before the band widened with the noise)",
-        strict=False,
-    ),
+@functools.cache
+def _noisy_box_same_pair() -> int:
+    """Of 20 boxes with 1.5 mm of noise along the normals (seeds 3-22), how many have their top
+    grasp on the clean box's face pair (the clean 6 000-point box's, seed 0)."""
+    clean = qg.plan(shapes.box(BOX, n=6000, rng=np.random.default_rng(0)).points, config=FLOAT, com=np.zeros(3))
+    face = int(np.argmax(np.abs(clean.grasps.normals[0, 0])))
+    same = 0
+    for seed in range(3, 23):
+        pts = shapes.box(BOX, n=6000, noise=0.0015, rng=np.random.default_rng(seed)).points
+        plan = qg.plan(pts, config=FLOAT, com=np.zeros(3))
+        same += plan.ok and int(np.argmax(np.abs(plan.grasps.normals[0, 0]))) == face
+    return same
+
+
+def test_a_noisy_box_mostly_keeps_the_clean_face_pair():
+    """Faces stay whole under 1.5 mm of noise (noise-adaptive growing), and the top grasp stays on
+    the clean box's 60 mm face pair on 15 of 20 noisy samples (10 before the contacts slid onto the
+    COM's projection, 11 before the band widened with the noise): no fewer."""
+    assert _noisy_box_same_pair() >= 15
+
+
+@pytest.mark.xfail(
+    reason="open: the 50 and 60 mm pairs tie within 1 mm of the ranking key (larger faces against a "
+    "wider grip), so the noise picks on 5 of the 20 samples",
+    strict=True,
 )
+def test_a_noisy_box_keeps_the_clean_face_pair():
+    """The issue's bar: the same face pair on at least 19 of the 20 noisy samples."""
+    assert _noisy_box_same_pair() >= 19
 
 
-@pytest.mark.parametrize("case", ["float32", "rot30", "rot90", "seed", "n2000", "n100000", NOISY])
+@pytest.mark.parametrize("case", ["float32", "rot30", "rot90", "seed", "n2000", "n100000"])
 def test_box_grasp_is_stable_under_resampling_and_reframing(case):
     """The top grasp on a 6 000-point box stays on the same face pair with its squeeze-line
     midpoint within 10 mm when the cloud is float32, turned 30 or 90 degrees about up,
-    resampled (another seed, 2 000 or 100 000 points) or noisy (1.5 mm along the normal)."""
+    resampled (another seed, 2 000 or 100 000 points); with noise, see the next tests."""
     base_shape = shapes.box(BOX, n=6000, rng=np.random.default_rng(0))
     base = qg.plan(base_shape.points, config=FLOAT, com=np.zeros(3))
     rot = np.eye(3)
@@ -66,8 +87,6 @@ def test_box_grasp_is_stable_under_resampling_and_reframing(case):
     elif case.startswith("n"):
         n = int(case[1:]) if case[1:].isdigit() else 6000
         pts = shapes.box(BOX, n=n, rng=np.random.default_rng(2)).points
-    if case == "noise":
-        pts = shapes.box(BOX, n=6000, noise=0.0015, rng=np.random.default_rng(3)).points
     other = qg.plan(pts, config=FLOAT, com=np.zeros(3))
     assert base.ok and other.ok
     mid = _mid(other) @ rot  # back to the box's frame

@@ -24,7 +24,7 @@ pytestmark = pytest.mark.ycb
 SEEDS = range(6)
 #: (object, gripper, support) -> why the spread exceeds 10 mm (measured, not yet fixed).
 SPREAD_OPEN = {
-    ("035_power_drill", "3f-pinch", "auto"): "drill: body and handle grasps within the score band (130 mm)",
+    ("035_power_drill", "3f-pinch", "auto"): "drill: body and handle grasps within the score band (73 mm)",
     # (The pinch's drill floating, 66 mm apart while a pinch whose B and C could not both land on
     # contact 2's patch was searched only when no other was force closure, is within 10 mm, 7 mm,
     # since the tier is the three contacts' force closure alone, quickgrasp.planner._search.)
@@ -44,9 +44,10 @@ SPREAD_OPEN = {
     # On a table 7 mm apart before the level lines beside the COM (COM_LINE_SPAN): one of them scores
     # best on one sample and moves the band's anchor, whose order then takes a grasp 11 mm along.
     ("048_hammer", "2f85", "auto"): "handle grasps within the score band (11 mm)",
-    # The pinch's on a table went 107 -> 91 mm with the lift term: the far end of the handle (2.3 - 7.3 x
-    # the squeeze through the COM) gave way to the neck, where few pinches make the friction margin.
-    ("048_hammer", "3f-pinch", "auto"): "on a table: the neck's few pinches with the friction margin (91 mm)",
+    # (The pinch's hammer on a table, 107 mm apart before the lift term and 91 mm after it, with the
+    # level pinches across the handle at the COM in the second tier on some samples, is within 10 mm,
+    # 5.2 mm, since the first tier's friction margin is 0.75 of mu and the pinch's lines beside the COM
+    # lie robustness_sigma from it: quickgrasp.planner.PINCH_MARGIN.)
     ("048_hammer", "3f-pinch", "none"): "handle grasps within the score band (18 mm)",
     ("037_scissors", "3f-pinch", "none"): "thin blades and rings: patches change with the sample (29 mm)",
     # (The pinch's scissors on a table, 12 mm apart before the pinch had the lift term, are within
@@ -56,7 +57,9 @@ SPREAD_OPEN = {
     # quickgrasp.pose.PAD_SIDE_CLEARANCE from the rims the scissors were within 10 mm at a lift term of
     # 0.1; at 0.5 it weighs the level squeezes across the handle rings over those along the blades.
     ("037_scissors", "2f85", "auto"): "on a table: level squeezes across the handle rings, 18 mm apart",
-    ("050_medium_clamp", "3f-pinch", "auto"): "on a table: pinches across the arm tips, 12 mm apart along the arms",
+    # (The pinch's medium clamp on a table, 12 mm apart along the arm tips while the better family of
+    # pinches made the friction margin on some samples only, is within 10 mm, 9.2 mm, with
+    # PINCH_MARGIN 0.75.)
 }
 #: (object, gripper, support) -> why grasp existence depends on the sample.
 EXISTENCE_OPEN: dict[tuple[str, str, str], str] = {}
@@ -171,9 +174,9 @@ NOISY_EXISTENCE_OPEN: dict[tuple[str, str], str] = {}
 NOISY_SPREAD_OPEN: dict[tuple[str, str], str] = {
     # (The pinch's banana and clamp, 33 and 34 mm apart before the pinch had the lift term, are
     # within 10 mm, 2.2 and 9.3 mm.)
-    ("035_power_drill", "3f-pinch"): "71 mm: body and handle grasps (as clean; 163 mm before the lift term)",
+    ("035_power_drill", "3f-pinch"): "74 mm: body and handle grasps (as clean; 163 mm before the lift term)",
     ("003_cracker_box", "2f85"): "21 mm (as clean: 60 mm sides)",
-    ("048_hammer", "3f-pinch"): "61 mm: the neck's few pinches with the friction margin (as clean)",
+    # (The pinch's hammer, 61 mm apart as on clean samples, is within 10 mm, 4.7 mm, with PINCH_MARGIN 0.75.)
     ("037_scissors", "2f85"): "28 mm: thin blades and rings",
 }
 NOISY_CASES = [(o, g) for o in OBJECTS for g in ("2f85", "3f-pinch")]
