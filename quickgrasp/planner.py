@@ -37,8 +37,8 @@ log = logging.getLogger(__name__)
 #: second tier on half of Table I's six resamples on a table, and a pinch about 50 mm along the handle
 #: won (the top grasps 49.6 mm apart, 8.6 mm now, with the pinch's COM lines beside the COM by
 #: robustness_sigma: quickgrasp.candidates.com_line_candidates; the medium clamp's 12.3 -> 8.2 mm).
-#: 0.7 keeps the hammer apart; 0.8 lets through the scissors' rim pinches on a table (4.7 -> 12.9 mm),
-#: and once let through a pear pinch whose B and C sat near their cones' edges (Table I 0.71 / 0.53 at
+#: 0.7 keeps the hammer apart; 0.8 moves the scissors' pinches on a table apart (4.7 -> 12.9 mm), and
+#: once let through a pear pinch whose B and C sat near their cones' edges (Table I 0.71 / 0.53 at
 #: 5 / 10 mm against 1.00 / 0.95 with 0.6). Table I's floating cells are the same with 0.75 as with 0.6.
 PINCH_MARGIN = 0.75
 #: Shares of the friction coefficient that grade a pinch: the least at which its three contacts are
