@@ -189,28 +189,39 @@ def test_level_lines_beside_the_com_cross_one_part_only():
 
 def test_the_pinch_takes_the_lines_through_the_com_and_robustness_sigma_beside_it():
     """The pinch's level lines run through the COM and, to either side of it, robustness_sigma away
-    where that is less than a voxel (a voxel where it is not): across a round handle, the three
-    squeezes across it at the COM's x and those offsets from it, level at the COM's height; none
-    farther out (the 2F-85's run on to COM_LINE_SPAN). com_line_candidates then keeps the first of
-    the lines whose contacts' nearest points coincide."""
-    from quickgrasp.candidates import _com_lines
+    where that is less than a voxel (a voxel where it is not, or where sigma is 0): across a round
+    handle, squeezes across it at the COM's x and those offsets from it, level at the COM's height,
+    none farther out; the 2F-85's run on every voxel to COM_LINE_SPAN. (com_line_candidates keeps the
+    first of lines whose contacts' nearest points coincide, so a line beside the COM by less than a
+    voxel may be dropped as the COM's own.)"""
+    from quickgrasp.candidates import COM_LINE_SPAN, Candidates, com_line_candidates
     from quickgrasp.cloud import prepare_cloud
+    from quickgrasp.segment import soft_region_growing
 
     com = np.array([0.0, 0.0, 0.0])
-    for sigma, sparse in ((0.002, False), (0.02, True)):
+    for gripper, sigma in (
+        (ROBOTIQ_3F_PINCH, 0.002),
+        (ROBOTIQ_3F_PINCH, 0.02),
+        (ROBOTIQ_3F_PINCH, 0.0),
+        (ROBOTIQ_2F85, 0.002),
+    ):
         config = qg.PlannerConfig(support_plane="auto", robustness_sigma=sigma)
         cloud = prepare_cloud(_lying_handle(0), com=com, config=config)
-        pinch = ROBOTIQ_3F_PINCH
-        index, onto = _com_lines(cloud, config, pinch.max_opening - pinch.clearance, pinch.min_opening, 0.0, sigma)
-        c = cloud.points[index] + onto
+        lines = com_line_candidates(Candidates.empty(), cloud, soft_region_growing(cloud, config), gripper, config)
+        assert lines is not None
+        c = lines.points
         direction = (c[:, 1] - c[:, 0]) / np.linalg.norm(c[:, 1] - c[:, 0], axis=1, keepdims=True)
         across = c[np.abs(direction[:, 1]) > np.cos(np.radians(1.0))]
         np.testing.assert_allclose(across[..., 2], com[2], atol=1e-12)
-        offset = np.sort(across[:, :, 0].mean(axis=1))
-        voxel = max(cloud.voxel, cloud.spacing)
-        assert (sigma > voxel) == sparse  # the handle's voxel: 3.3 mm
-        aside = voxel if sparse else sigma  # a voxel at most
-        np.testing.assert_allclose(offset, [-aside, 0.0, aside], atol=1e-4)
+        offset = np.abs(across[:, :, 0].mean(axis=1))
+        voxel = max(cloud.voxel, cloud.spacing)  # the handle's: 3.3 mm
+        if gripper is ROBOTIQ_2F85:
+            assert offset.max() > COM_LINE_SPAN - voxel
+            continue
+        aside = sigma if 0 < sigma < voxel else voxel
+        assert np.min(offset) < 1e-6  # through the COM
+        assert np.all((offset < 1e-6) | (np.abs(offset - aside) < 1e-4)), offset  # and beside it only
+        assert np.any(np.abs(offset - aside) < 1e-4)
 
 
 def test_marching_along_lines_asks_point_by_point_only_near_the_surface():
