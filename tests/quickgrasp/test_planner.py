@@ -6,6 +6,7 @@ from scipy.spatial import cKDTree
 
 import quickgrasp as qg
 from quickgrasp import closure, shapes
+from quickgrasp.cloud import Cloud
 from quickgrasp.contact import pinch3_contacts
 from quickgrasp.gripper import ROBOTIQ_2F85, ROBOTIQ_3F_PINCH
 from quickgrasp.planner import PINCH_LEVELS, PINCH_MARGIN
@@ -149,20 +150,24 @@ def test_the_level_lines_through_the_com_are_fixed_to_the_object():
     assert np.ptp(across, axis=0).max() < 0.0005
 
 
-def _across_lines(points: np.ndarray, com: np.ndarray) -> tuple[np.ndarray, float]:
-    """The level lines offered across y (the closing direction within 1 degree of it) on an object on
-    a table: (L, 2, 3) contacts, and the cloud's voxel."""
+def _across_lines(
+    points: np.ndarray, com: np.ndarray, gripper: qg.GripperSpec = ROBOTIQ_2F85, robustness_sigma: float | None = None
+) -> tuple[np.ndarray, Cloud]:
+    """The level lines ``gripper`` is offered across y (the closing direction within 1 degree of it)
+    on an object on a table: (L, 2, 3) contacts, and the prepared cloud."""
     from quickgrasp.candidates import Candidates, com_line_candidates
     from quickgrasp.cloud import prepare_cloud
     from quickgrasp.segment import soft_region_growing
 
     config = qg.PlannerConfig(support_plane="auto")
+    if robustness_sigma is not None:
+        config = config.replace(robustness_sigma=robustness_sigma)
     cloud = prepare_cloud(points, com=com, config=config)
-    lines = com_line_candidates(Candidates.empty(), cloud, soft_region_growing(cloud, config), ROBOTIQ_2F85, config)
+    lines = com_line_candidates(Candidates.empty(), cloud, soft_region_growing(cloud, config), gripper, config)
     assert lines is not None
     c = lines.points
     direction = (c[:, 1] - c[:, 0]) / np.linalg.norm(c[:, 1] - c[:, 0], axis=1, keepdims=True)
-    return c[np.abs(direction[:, 1]) > np.cos(np.radians(1.0))], cloud.voxel
+    return c[np.abs(direction[:, 1]) > np.cos(np.radians(1.0))], cloud
 
 
 def test_level_lines_beside_the_com_cross_one_part_only():
@@ -174,7 +179,8 @@ def test_level_lines_beside_the_com_cross_one_part_only():
     from quickgrasp.candidates import COM_LINE_SPAN
 
     com = np.array([0.0, 0.0, 0.0])
-    across, voxel = _across_lines(_lying_handle(0), com)
+    across, cloud = _across_lines(_lying_handle(0), com)
+    voxel = cloud.voxel
     x = across[:, :, 0].mean(axis=1)
     assert x.min() < -COM_LINE_SPAN + voxel and x.max() > COM_LINE_SPAN - voxel
     np.testing.assert_allclose(across[..., 2], com[2], atol=1e-12)
@@ -182,7 +188,8 @@ def test_level_lines_beside_the_com_cross_one_part_only():
 
     rod = _lying_handle(1)[::2] * np.array([1.0, 0.5, 0.5])  # 7 mm radius, 10 000 points
     rods = np.concatenate([rod + [0.0, 0.015, 0.0], rod - [0.0, 0.015, 0.0]])  # 16 mm apart
-    across, voxel = _across_lines(rods, com)
+    across, cloud = _across_lines(rods, com)
+    voxel = cloud.voxel
     assert len(across) == 3 and np.abs(across[:, :, 0]).max() < 1.1 * voxel  # through the COM and one voxel beside
     np.testing.assert_allclose(np.abs(across[..., 1]), 0.022, atol=0.0005)  # the rods' outer sides
 
@@ -194,9 +201,7 @@ def test_the_pinch_takes_the_lines_through_the_com_and_robustness_sigma_beside_i
     none farther out; the 2F-85's run on every voxel to COM_LINE_SPAN. (com_line_candidates keeps the
     first of lines whose contacts' nearest points coincide, so a line beside the COM by less than a
     voxel may be dropped as the COM's own.)"""
-    from quickgrasp.candidates import COM_LINE_SPAN, Candidates, com_line_candidates
-    from quickgrasp.cloud import prepare_cloud
-    from quickgrasp.segment import soft_region_growing
+    from quickgrasp.candidates import COM_LINE_SPAN
 
     com = np.array([0.0, 0.0, 0.0])
     for gripper, sigma in (
@@ -205,13 +210,7 @@ def test_the_pinch_takes_the_lines_through_the_com_and_robustness_sigma_beside_i
         (ROBOTIQ_3F_PINCH, 0.0),
         (ROBOTIQ_2F85, 0.002),
     ):
-        config = qg.PlannerConfig(support_plane="auto", robustness_sigma=sigma)
-        cloud = prepare_cloud(_lying_handle(0), com=com, config=config)
-        lines = com_line_candidates(Candidates.empty(), cloud, soft_region_growing(cloud, config), gripper, config)
-        assert lines is not None
-        c = lines.points
-        direction = (c[:, 1] - c[:, 0]) / np.linalg.norm(c[:, 1] - c[:, 0], axis=1, keepdims=True)
-        across = c[np.abs(direction[:, 1]) > np.cos(np.radians(1.0))]
+        across, cloud = _across_lines(_lying_handle(0), com, gripper, sigma)
         np.testing.assert_allclose(across[..., 2], com[2], atol=1e-12)
         offset = np.abs(across[:, :, 0].mean(axis=1))
         voxel = max(cloud.voxel, cloud.spacing)  # the handle's: 3.3 mm
