@@ -145,6 +145,11 @@ class Table1Config:
         ceiling_samples: surface samples per draw of the ceiling's antipodal candidates.
         ceiling_min_candidates: the ceiling draws ``ceiling_samples`` at a time until this many
             candidates pass (at most ``quickgrasp.evaluation.CEILING_MAX_DRAWS`` draws).
+        ceiling_trials: perturbations for the comparison with the best achievable: the best's
+            finalists are re-scored and its winner reported on this many, and ours' top grasp is
+            scored on this many of its own (the main table keeps ``trials``, the paper's 100). A
+            fraction of 100 trials has a standard error of up to 0.05, enough to put a grasp as
+            good as the best under 0.9 x best by chance; of 1000, up to 0.016.
         resamples: fresh surface samples (other seeds, same size) the headline variant also
             plans on, floating, with a table under the object, and with a table and
             ``RESAMPLE_NOISE_M`` of depth-camera-like noise along the normals: grasp found k / n
@@ -179,6 +184,7 @@ class Table1Config:
     ceiling: bool = True
     ceiling_samples: int = 1000
     ceiling_min_candidates: int = 200
+    ceiling_trials: int = 1000
     resamples: int = 6
     reuse: Table1Result | None = None
 
@@ -188,7 +194,15 @@ class Table1Config:
             raise ConfigError("Table1Config.variants needs at least one planner configuration")
         if len({v.name for v in self.variants}) != len(self.variants):
             raise ConfigError("Table1Config.variants need distinct names")
-        for name in ("trials", "runs", "cloud_points", "reference_points", "ceiling_samples", "ceiling_min_candidates"):
+        for name in (
+            "trials",
+            "runs",
+            "cloud_points",
+            "reference_points",
+            "ceiling_samples",
+            "ceiling_min_candidates",
+            "ceiling_trials",
+        ):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 raise ConfigError(f"Table1Config.{name} must be a positive integer")
         if not isinstance(self.resamples, int) or self.resamples < 0:
@@ -260,9 +274,10 @@ def midpoint_spread(tops: Sequence[np.ndarray], symmetry: Symmetry | None = None
 
 def _object_seeds(seed: int, object_id: str) -> list[np.random.SeedSequence]:
     """Independent streams per object: cloud, reference surface, trials, baseline, ceiling,
-    resampled clouds (spawning more children leaves the first ones unchanged)."""
+    resampled clouds, and ours' trials for the comparison with the ceiling (spawning more
+    children leaves the first ones unchanged)."""
     root = np.random.SeedSequence(entropy=seed, spawn_key=(zlib.crc32(object_id.encode()),))
-    return root.spawn(6)
+    return root.spawn(7)
 
 
 def _score(
@@ -306,8 +321,10 @@ def _ours(
     score: Callable[[np.ndarray], dict[str, list[float]]],
     tests: dict[str, ClosureTest],
     n_mm: int,
+    versus: Callable[[np.ndarray], tuple[float, ...]] | None = None,
 ) -> PlannerEntry:
-    """One variant of our planner on one object: ``cfg.runs`` identical calls, the top grasp scored once."""
+    """One variant of our planner on one object: ``cfg.runs`` identical calls, the top grasp scored
+    once (and by ``versus``, for the comparison with the best achievable, when given)."""
     tops: list[np.ndarray] = []
     times: list[float] = []
     plan0: GraspPlan | None = None
@@ -358,6 +375,7 @@ def _ours(
         width_m=float(plan0.grasps.widths[0]),
         mm=_scores(scores, slice(None, n_mm)),
         rel=_scores(scores, slice(n_mm, None)),
+        ceiling_mm=None if versus is None else versus(tops[0]),
     )
 
 
@@ -408,13 +426,18 @@ def reuse_mismatch(earlier: Table1Setup, config: Table1Config) -> str | None:
                 f"its ceiling_min_candidates is {earlier.ceiling_min_candidates}, "
                 f"this run's {config.ceiling_min_candidates}"
             )
+        # Before ceiling_trials, the best's finalists were re-scored on `trials`.
+        theirs = earlier.ceiling_trials if earlier.ceiling_trials is not None else earlier.trials
+        if theirs != config.ceiling_trials:
+            return f"its ceiling_trials is {theirs}, this run's {config.ceiling_trials}"
+
     return None
 
 
 def _evaluate_object(
     object_id: str, cfg: Table1Config, spec: GripperSpec, root: Path, meta: dict[str, Any], reused: ObjectRow | None
 ) -> ObjectRow:
-    seq_cloud, seq_ref, seq_trials, seq_base, seq_ceiling, seq_resample = _object_seeds(cfg.seed, object_id)
+    seq_cloud, seq_ref, seq_trials, seq_base, seq_ceiling, seq_resample, seq_versus = _object_seeds(cfg.seed, object_id)
     mesh = load_mesh(ycb_mesh_path(object_id, root))
     cloud, _, _ = sample_surface(mesh, cfg.cloud_points, np.random.Generator(np.random.PCG64(seq_cloud)))
     surface = reference_surface(mesh, rng=np.random.Generator(np.random.PCG64(seq_ref)), n=cfg.reference_points)
@@ -424,6 +447,7 @@ def _evaluate_object(
     diag = surface.bbox_diagonal
     sigmas = [s / 1000.0 for s in cfg.sigmas_mm] + [r * diag for r in cfg.sigmas_rel]
     trial_seqs = seq_trials.spawn(len(sigmas))
+    versus_seqs = seq_versus.spawn(len(cfg.sigmas_mm))
     closure = cfg.closure or default_closure(spec)
     tests = {"robust_fc": closure}
     for name in cfg.extra_tests:
@@ -450,7 +474,16 @@ def _evaluate_object(
         def score(top: np.ndarray, v_sigmas: list[float] = v_sigmas) -> dict[str, list[float]]:
             return _score(top, surface, v_sigmas, trial_seqs, tests, cfg.trials, com)
 
-        ours[variant.name] = _ours(variant, cloud, com, cfg, spec, object_id, score, tests, n_mm)
+        versus: Callable[[np.ndarray], tuple[float, ...]] | None = None
+        if number == 0 and cfg.ceiling:
+            # The headline variant against the best achievable: its own cfg.ceiling_trials trials per σ.
+            def versus_score(top: np.ndarray) -> tuple[float, ...]:
+                scores = _score(top, surface, sigmas[:n_mm], versus_seqs, {"c": closure}, cfg.ceiling_trials, com)
+                return tuple(scores["c"])
+
+            versus = versus_score
+
+        ours[variant.name] = _ours(variant, cloud, com, cfg, spec, object_id, score, tests, n_mm, versus)
 
     if reused is not None:
         baseline = reused.baseline
@@ -602,7 +635,7 @@ def _best_achievable_entry(
             pinch_spacing=spec.pinch_spacing if spec.contact_model == "pinch3" else 0.0,
             samples=cfg.ceiling_samples,
             min_candidates=cfg.ceiling_min_candidates,
-            trials=cfg.trials,
+            trials=cfg.ceiling_trials,
             com=com,
         )
         ceilings.append(
@@ -676,6 +709,7 @@ def run_table1(
         ceiling=config.ceiling,
         ceiling_samples=config.ceiling_samples,
         ceiling_min_candidates=config.ceiling_min_candidates,
+        ceiling_trials=config.ceiling_trials if config.ceiling else None,
         resamples=config.resamples,
         reused=tuple(o for o in objects if o in earlier) or None,
     )
@@ -713,14 +747,17 @@ def ceiling_cells(
     result: Table1Result, *, variant: str | None = None, floor: float = 0.3, target: float = 0.9
 ) -> list[CeilingCell]:
     """The main table's cells of every object with a best-achievable estimate, object after object,
-    σ after σ: what :func:`ceiling_summary` counts and the Table I picture draws."""
+    σ after σ: what :func:`ceiling_summary` counts and the Table I picture draws. Ours is its score
+    on the comparison's own trials (``PlannerEntry.ceiling_mm``) where the table has it, else the
+    main table's."""
     variant = variant or result.setup.headline
     cells = []
     for r in result.objects:
         if not has_best_achievable(r):
             continue
         assert r.best_achievable is not None
-        ours = r.ours[variant].mm["robust_fc"]
+        entry = r.ours[variant]
+        ours = entry.ceiling_mm if entry.ceiling_mm is not None else entry.mm["robust_fc"]
         sampler = r.baseline.mm["robust_fc"]
         for i, b in enumerate(r.best_achievable.mm):
             o = None if ours is None else ours[i]
@@ -745,6 +782,7 @@ def ceiling_summary(
     """Ours against the best achievable, over the cells (object x σ in mm) where the best is
     at least ``floor``: how many reach ``target`` x best, and the mean ratio (no grasp = 0)."""
     cells = [c for c in ceiling_cells(result, variant=variant, floor=floor, target=target) if c.counted]
+    trials = versus_trials(result.setup)
     ratios = [min((0.0 if c.ours is None else c.ours) / c.best, 1.0) for c in cells]
     return CeilingSummary(
         cells=len(ratios),
@@ -756,9 +794,15 @@ def ceiling_summary(
         within_noise=tuple(
             f"{c.object_id}@{c.sigma_mm:g}mm"
             for c in cells
-            if c.short and c.ours is not None and shortfall_in_se(c.ours, c.best, target, result.setup.trials) < 2.0
+            if c.short and c.ours is not None and shortfall_in_se(c.ours, c.best, target, trials) < 2.0
         ),
     )
+
+
+def versus_trials(setup: Table1Setup) -> int:
+    """The trials behind each fraction of the comparison with the best achievable (``ceiling_trials``;
+    files written before it: the main table's ``trials``)."""
+    return setup.ceiling_trials if setup.ceiling_trials is not None else setup.trials
 
 
 def shortfall_in_se(ours: float, best: float, target: float, trials: int) -> float:
@@ -963,6 +1007,8 @@ def table1_markdown(result: Table1Result, *, title: str = "Table I") -> str:
             )
     if any(r.best_achievable is not None for r in rows):
         cs = ceiling_summary(result, variant=main)
+        n_versus = versus_trials(setup)
+        own = any(r.ours[main].ceiling_mm is not None for r in rows)
         lines += [
             "",
             "### Ours against the best achievable grasp (ours / best, σ in mm)",
@@ -982,22 +1028,34 @@ def table1_markdown(result: Table1Result, *, title: str = "Table I") -> str:
                 if setup.ceiling_min_candidates is not None and setup.gripper == "3f-pinch"
                 else ""
             )
-            + "), the top 10 re-scored on fresh trials and the winner reported on "
-            "independent ones, with the same test; collisions ignored, so an upper bound for any planner. "
-            f"Cells with best ≥ {cs.floor:g}: ours ≥ {cs.target:g} × best in {cs.at_target} of "
+            + f"), the top 10 re-scored on {n_versus} fresh trials and the winner reported on "
+            f"{n_versus} independent ones, with the same test; collisions ignored, so an upper bound for any planner. "
+            + (
+                f"Ours: its top grasp on {n_versus} trials of its own, not the main table's {setup.trials} "
+                f"(a fraction of {setup.trials} trials has a standard error of up to "
+                f"{0.5 / math.sqrt(setup.trials):.3f}, of {n_versus} up to {0.5 / math.sqrt(n_versus):.3f}). "
+                if own and n_versus != setup.trials
+                else ""
+            )
+            + f"Cells with best ≥ {cs.floor:g}: ours ≥ {cs.target:g} × best in {cs.at_target} of "
             f"{cs.cells}, mean ratio {_fmt(cs.mean_ratio, 2)} (no grasp counts 0)"
             + (f"; short: {', '.join(cs.short)}." if cs.short else ".")
-            + _noise_sentence(cs, setup.trials),
+            + _noise_sentence(cs, n_versus),
             "",
             "| Object | " + " | ".join(f"σ={s:g} mm ours / best" for s in sig) + " |",
             "|---|" + "---|" * len(sig),
         ]
+        digits = 3 if n_versus >= 1000 else 2
         for r in rows:
-            ours = r.ours[main].mm["robust_fc"]
+            entry = r.ours[main]
+            ours = entry.ceiling_mm if entry.ceiling_mm is not None else entry.mm["robust_fc"]
             best: Sequence[float | None] = (r.best_achievable.mm if r.best_achievable else ()) or [None] * len(sig)
             lines.append(
                 f"| {r.name} | "
-                + " | ".join(f"{_fmt(None if ours is None else ours[i])} / {_fmt(best[i])}" for i in range(len(sig)))
+                + " | ".join(
+                    f"{_fmt(None if ours is None else ours[i], digits)} / {_fmt(best[i], digits)}"
+                    for i in range(len(sig))
+                )
                 + " |"
             )
     if any(r.resampled is not None for r in rows):

@@ -21,6 +21,7 @@ from quickgrasp.table1 import (
     resample_spread,
     resample_within,
     squeeze_midpoint,
+    versus_trials,
 )
 from quickgrasp.table1_result import ObjectRow, ResampleCount, Table1Result
 from quickgrasp.viz import FINGER_COLORS, new_figure, save_png
@@ -131,6 +132,13 @@ def _score_row(fig, table: Table1Result, height: float) -> None:
     cells = ceiling_cells(table)
     summary = ceiling_summary(table)
     headline = setup.headline
+    n_versus = versus_trials(setup)
+    own = has_best and any(r.ours[headline].ceiling_mm is not None for r in table.objects)
+    label = (
+        f"robust force closure (ours, best: {n_versus} trials; sampler: {setup.trials})"
+        if own and n_versus != setup.trials
+        else f"robust force closure ({setup.trials} trials)"
+    )
     head = _gripper_label(table)
     if summary.cells:
         head += f": {summary.at_target} of {summary.cells} cells at ≥ 0.9 × best"
@@ -178,7 +186,7 @@ def _score_row(fig, table: Table1Result, height: float) -> None:
         ax.grid(axis="x", color="0.9", lw=0.6, zorder=0)
         ax.set_axisbelow(True)
         ax.set_title(title, fontsize=9)
-        ax.set_xlabel(f"robust force closure ({setup.trials} trials)", fontsize=8)
+        ax.set_xlabel(label, fontsize=8)
 
 
 def plot_stability(results: dict[str, Table1Result], path: str | Path, *, dpi: int = 100) -> Path:

@@ -73,8 +73,9 @@ class Table1Setup(JsonRecord):
     """What one table was run with (``setup`` in the JSON).
 
     ``variants`` maps each variant's name to its cost and contact model, the headline variant first.
-    ``support_plane``, ``ceiling``, ``ceiling_samples``, ``ceiling_min_candidates`` and ``resamples``
-    are None in files written before they were recorded. ``reused`` names the objects whose sampler
+    ``support_plane``, ``ceiling``, ``ceiling_samples``, ``ceiling_min_candidates``, ``ceiling_trials``
+    and ``resamples`` are None in files written before they were recorded (``ceiling_trials``: the
+    comparison with the best achievable was scored on ``trials``). ``reused`` names the objects whose sampler
     results and best-achievable estimates were taken from an earlier run of the same setup
     (``Table1Config.reuse``) instead of computed; None or empty: all computed.
     """
@@ -102,6 +103,7 @@ class Table1Setup(JsonRecord):
     ceiling: bool | None = optional()
     ceiling_samples: int | None = optional()
     ceiling_min_candidates: int | None = optional()
+    ceiling_trials: int | None = optional()
     resamples: int | None = optional()
     reused: tuple[str, ...] | None = optional()
 
@@ -135,6 +137,9 @@ class PlannerEntry(JsonRecord):
         rejections: per cause, candidates rejected (only when the plan found no grasp).
         width_m: the top grasp's width [m] (only with a grasp).
         mm, rel: robust force closure per test at the σ in mm and relative to the diagonal.
+        ceiling_mm: the headline variant's top grasp against the best achievable: its robust force
+            closure (the headline test) at the σ in mm on ``ceiling_trials`` trials of its own (None:
+            no grasp, another variant, no ceiling estimate, or a file written before it was scored).
     """
 
     plan_ms: float | None
@@ -150,6 +155,7 @@ class PlannerEntry(JsonRecord):
     width_m: float | None = optional()
     mm: Scores
     rel: Scores
+    ceiling_mm: tuple[float, ...] | None = optional()
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -70,6 +70,7 @@ class Args:
     support_plane: str
     ceiling: bool
     ceiling_samples: int
+    ceiling_trials: int
     resamples: int
 
 
@@ -136,6 +137,13 @@ def parse_args(argv: list[str] | None = None) -> Args:
         "and σ, drawn until 200 pass (default 1000)",
     )
     parser.add_argument(
+        "--ceiling-trials",
+        type=int,
+        default=1000,
+        help="perturbations for ours / best: the best's finalists and ours' top grasp are scored on this many "
+        "(default 1000; the main table keeps --trials)",
+    )
+    parser.add_argument(
         "--resamples", type=int, default=6, help="fresh surface samples for the stability table (default 6; 0: skip)"
     )
     parser.add_argument(
@@ -168,6 +176,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
         support_plane=a.support_plane,
         ceiling=a.ceiling,
         ceiling_samples=a.ceiling_samples,
+        ceiling_trials=a.ceiling_trials,
         resamples=a.resamples,
     )
 
@@ -240,6 +249,7 @@ def main(argv: list[str] | None = None) -> int:
                 sigmas_rel=args.sigmas_rel,
                 ceiling=args.ceiling,
                 ceiling_samples=args.ceiling_samples,
+                ceiling_trials=args.ceiling_trials,
                 resamples=args.resamples,
                 baseline=GPDSamplerConfig(preprocess=PlannerConfig(support_plane=args.support_plane)),
                 reuse=earlier.get(gripper),

@@ -71,6 +71,33 @@ def test_a_shortfall_the_trials_noise_explains_is_named() -> None:
     assert ceiling_summary(_table()).within_noise == ()
 
 
+def _versus(ceiling_mm, ceiling_trials=1000):
+    """The short-brick fixture with the comparison's own trials: ours' brick scored ``ceiling_mm`` on
+    ``ceiling_trials`` (the main table keeps its 0.30 of 50)."""
+    table = _short_brick()
+    brick = table.objects[0]
+    entry = dataclasses.replace(brick.ours["default (sum/auto)"], ceiling_mm=ceiling_mm)
+    objects = (dataclasses.replace(brick, ours={"default (sum/auto)": entry}), *table.objects[1:])
+    setup = dataclasses.replace(table.setup, ceiling_trials=ceiling_trials)
+    return dataclasses.replace(table, setup=setup, objects=objects)
+
+
+def test_the_comparison_takes_ours_on_its_own_trials() -> None:
+    """With ceiling_mm, the cells are ours' score on the comparison's trials, not the main table's: the
+    brick's 10 mm cell at 0.46 meets 0.9 x 0.5, and 0.44 misses it by 0.01, which 1000 trials put at
+    0.47 standard errors (within the noise) and 0.30 at 7.4 (outside it, where the main table's 50 trials
+    left it at 1.6)."""
+    met = _versus((1.0, 0.46))
+    assert [c.ours for c in ceiling_cells(met)][:2] == [1.0, 0.46]
+    assert ceiling_summary(met).short == () and ceiling_summary(met).at_target == 2
+    near = ceiling_summary(_versus((1.0, 0.44)))
+    assert near.short == near.within_noise == ("061_foam_brick@10mm",)
+    assert shortfall_in_se(0.44, 0.5, 0.9, 1000) == pytest.approx(0.01 / np.sqrt((0.44 * 0.56 + 0.81 * 0.25) / 1000))
+    far = ceiling_summary(_versus((1.0, 0.30)))
+    assert far.short == ("061_foam_brick@10mm",) and far.within_noise == ()
+    assert shortfall_in_se(0.30, 0.5, 0.9, 1000) == pytest.approx(7.38, abs=0.01)
+
+
 def test_a_short_cell_is_drawn_red_and_the_bytes_repeat(tmp_path) -> None:
     """The same table with the brick's 10 mm cell short: more red ink (its dot), less green; both
     pictures repeat byte for byte."""

@@ -191,6 +191,29 @@ def test_json_round_trip_is_exact() -> None:
     assert "per_seed" not in data["objects"][1]["baseline"] and "table" not in data["objects"][1]["resampled"]
 
 
+def test_the_comparisons_own_trials_round_trip() -> None:
+    """ceiling_trials in the setup and ours' ceiling_mm come back from the JSON as written; a file
+    without them (the fixture) has neither key."""
+    import dataclasses
+
+    table = _table()
+    brick = table.objects[0]
+    entry = dataclasses.replace(brick.ours["default (sum/auto)"], ceiling_mm=(0.999, 0.512))
+    table = dataclasses.replace(
+        table,
+        setup=dataclasses.replace(table.setup, ceiling_trials=1000),
+        objects=(dataclasses.replace(brick, ours={"default (sum/auto)": entry}), *table.objects[1:]),
+    )
+    text = _dumps({"2f85": table})
+    assert tables_from_json(json.loads(text)) == {"2f85": table}
+    data = json.loads(text)["2f85"]
+    assert data["setup"]["ceiling_trials"] == 1000
+    assert data["objects"][0]["ours"]["default (sum/auto)"]["ceiling_mm"] == [0.999, 0.512]
+    assert "ceiling_mm" not in data["objects"][1]["ours"]["default (sum/auto)"]
+    plain = json.loads(_dumps({"2f85": _table()}))["2f85"]
+    assert "ceiling_trials" not in plain["setup"]
+
+
 def test_summaries_count_the_cells() -> None:
     """Summaries against hand counts: ours grasps 2 of 4 cells (mean 0.77), the paper's 1.0 / 1.0 at
     σ 0, 1 beats 0.54, the sampler 1.0 / 0.41; the ceiling cells are those with best >= 0.3."""

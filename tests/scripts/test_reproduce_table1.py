@@ -253,6 +253,7 @@ def test_reusing_an_earlier_run_gives_its_table_without_running_the_sampler_or_t
         ({"seed": 1}, "seed"),
         ({"ceiling_samples": 100}, "ceiling_samples"),
         ({"ceiling_min_candidates": 50}, "ceiling_min_candidates"),
+        ({"ceiling_trials": 500}, "ceiling_trials"),
     ],
 )
 def test_an_earlier_run_of_other_settings_is_refused_naming_the_setting(change, named) -> None:
@@ -263,6 +264,33 @@ def test_an_earlier_run_of_other_settings_is_refused_naming_the_setting(change, 
     earlier = run_table1(_small(resamples=0))
     with pytest.raises(ConfigError, match=rf"its {named} is .*, this run's "):
         run_table1(_small(reuse=earlier, resamples=0, **change))
+
+
+@needs_ycb
+def test_ours_and_the_best_are_compared_on_the_comparisons_own_trials() -> None:
+    """ceiling_trials: the best's winner and ours' top grasp are scored on that many trials (fractions
+    in steps of 1/40), the main table on ``trials`` (steps of 1/30); the comparison's cells take ours'
+    own score, and ours there is the same grasp scored again, so it differs from the main table's by
+    the trials' noise only."""
+    from quickgrasp.table1 import ceiling_cells
+
+    table = run_table1(_small(resamples=0, ceiling_trials=40, sigmas_mm=(5.0, 10.0)))
+    row = table.objects[0]
+    ours = row.ours["default"]
+    assert table.setup.ceiling_trials == 40 and ours.ceiling_mm is not None and row.best_achievable is not None
+
+    def steps(values, n):
+        return [round(v * n, 9) == round(v * n) for v in values]
+
+    assert all(steps(ours.ceiling_mm, 40)) and all(steps(row.best_achievable.mm, 40))
+    assert all(steps(ours.mm["robust_fc"], 30))
+    assert [c.ours for c in ceiling_cells(table)] == list(ours.ceiling_mm)
+    # The same grasp on 40 and on 30 trials: within 3 standard errors of the difference.
+    for a, b in zip(ours.ceiling_mm, ours.mm["robust_fc"]):
+        p = 0.5 * (a + b)
+        assert abs(a - b) <= 3.0 * np.sqrt(p * (1 - p) * (1 / 40 + 1 / 30)) + 1e-12
+    without = run_table1(_small(resamples=0, ceiling=False))
+    assert without.setup.ceiling_trials is None and without.objects[0].ours["default"].ceiling_mm is None
 
 
 @needs_ycb
