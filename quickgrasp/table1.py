@@ -387,7 +387,8 @@ def reuse_mismatch(earlier: Table1Setup, config: Table1Config) -> str | None:
     """Why ``earlier`` (a table's setup) cannot lend its sampler results and best-achievable
     estimates to a run of ``config``: the first setting they differ in, as a sentence; None when
     every setting those numbers depend on is the same (gripper, test, σ, trials, runs, samples,
-    seed, the sampler's support plane; the ceiling's sample count where both estimate it)."""
+    seed, the sampler's support plane; the ceiling's samples, candidates and trials where both
+    estimate it, a file that does not say whether it did counting as one that did)."""
     spec = get_gripper(config.gripper)
     closure = config.closure or default_closure(spec)
     ours: dict[str, Any] = {
@@ -412,7 +413,7 @@ def reuse_mismatch(earlier: Table1Setup, config: Table1Config) -> str | None:
     if earlier.support_plane is None or earlier.support_plane.baseline != plane:
         theirs = None if earlier.support_plane is None else earlier.support_plane.baseline
         return f"its sampler's support plane is {theirs}, this run's {plane}"
-    if config.ceiling and earlier.ceiling:
+    if config.ceiling and earlier.ceiling is not False:
         if earlier.ceiling_samples != config.ceiling_samples:
             return f"its ceiling_samples is {earlier.ceiling_samples}, this run's {config.ceiling_samples}"
         if earlier.ceiling_min_candidates is None:
@@ -782,7 +783,8 @@ def ceiling_summary(
     """Ours against the best achievable, over the cells (object x σ in mm) where the best is
     at least ``floor``: how many reach ``target`` x best, and the mean ratio (no grasp = 0)."""
     cells = [c for c in ceiling_cells(result, variant=variant, floor=floor, target=target) if c.counted]
-    trials = versus_trials(result.setup)
+    best_trials = versus_trials(result.setup)
+    trials = best_trials if ours_on_own_trials(result, variant) else result.setup.trials
     ratios = [min((0.0 if c.ours is None else c.ours) / c.best, 1.0) for c in cells]
     return CeilingSummary(
         cells=len(ratios),
@@ -794,9 +796,16 @@ def ceiling_summary(
         within_noise=tuple(
             f"{c.object_id}@{c.sigma_mm:g}mm"
             for c in cells
-            if c.short and c.ours is not None and shortfall_in_se(c.ours, c.best, target, trials) < 2.0
+            if c.short and c.ours is not None and shortfall_in_se(c.ours, c.best, target, trials, best_trials) < 2.0
         ),
     )
+
+
+def ours_on_own_trials(result: Table1Result, variant: str | None = None) -> bool:
+    """Whether the comparison with the best achievable takes ``variant``'s (default: the headline's)
+    own score on ``ceiling_trials`` (``PlannerEntry.ceiling_mm``) rather than the main table's."""
+    variant = variant or result.setup.headline
+    return any(r.ours[variant].ceiling_mm is not None for r in result.objects)
 
 
 def versus_trials(setup: Table1Setup) -> int:
@@ -805,10 +814,12 @@ def versus_trials(setup: Table1Setup) -> int:
     return setup.ceiling_trials if setup.ceiling_trials is not None else setup.trials
 
 
-def shortfall_in_se(ours: float, best: float, target: float, trials: int) -> float:
+def shortfall_in_se(ours: float, best: float, target: float, trials: int, best_trials: int | None = None) -> float:
     """How far ``ours`` falls short of ``target`` x ``best`` in standard errors of the difference,
-    both fractions of ``trials`` independent trials (binomial: ``p (1 - p) / trials`` each)."""
-    var = (ours * (1.0 - ours) + target * target * best * (1.0 - best)) / trials
+    fractions of ``trials`` and ``best_trials`` (None: ``trials``) independent trials (binomial:
+    ``p (1 - p) / n`` each)."""
+    n_best = trials if best_trials is None else best_trials
+    var = ours * (1.0 - ours) / trials + target * target * best * (1.0 - best) / n_best
     gap = target * best - ours
     return gap / math.sqrt(var) if var > 0 else math.copysign(math.inf, gap)
 
@@ -1008,7 +1019,7 @@ def table1_markdown(result: Table1Result, *, title: str = "Table I") -> str:
     if any(r.best_achievable is not None for r in rows):
         cs = ceiling_summary(result, variant=main)
         n_versus = versus_trials(setup)
-        own = any(r.ours[main].ceiling_mm is not None for r in rows)
+        own = ours_on_own_trials(result, main)
         lines += [
             "",
             "### Ours against the best achievable grasp (ours / best, σ in mm)",
@@ -1030,22 +1041,22 @@ def table1_markdown(result: Table1Result, *, title: str = "Table I") -> str:
             )
             + f"), the top 10 re-scored on {n_versus} fresh trials and the winner reported on "
             f"{n_versus} independent ones, with the same test; collisions ignored, so an upper bound for any planner. "
+            + (f"Ours: its top grasp on {n_versus} trials of its own, not the main table's. " if own else "")
             + (
-                f"Ours: its top grasp on {n_versus} trials of its own, not the main table's {setup.trials} "
-                f"(a fraction of {setup.trials} trials has a standard error of up to "
-                f"{0.5 / math.sqrt(setup.trials):.3f}, of {n_versus} up to {0.5 / math.sqrt(n_versus):.3f}). "
+                f"(A fraction of {setup.trials} trials has a standard error of up to "
+                f"{0.5 / math.sqrt(setup.trials):.3f}, of {n_versus} up to {0.5 / math.sqrt(n_versus):.3f}.) "
                 if own and n_versus != setup.trials
                 else ""
             )
             + f"Cells with best ≥ {cs.floor:g}: ours ≥ {cs.target:g} × best in {cs.at_target} of "
             f"{cs.cells}, mean ratio {_fmt(cs.mean_ratio, 2)} (no grasp counts 0)"
             + (f"; short: {', '.join(cs.short)}." if cs.short else ".")
-            + _noise_sentence(cs, n_versus),
+            + _noise_sentence(cs, n_versus if own else setup.trials),
             "",
             "| Object | " + " | ".join(f"σ={s:g} mm ours / best" for s in sig) + " |",
             "|---|" + "---|" * len(sig),
         ]
-        digits = 3 if n_versus >= 1000 else 2
+        digits = 3 if own and n_versus > 100 else 2
         for r in rows:
             entry = r.ours[main]
             ours = entry.ceiling_mm if entry.ceiling_mm is not None else entry.mm["robust_fc"]

@@ -18,6 +18,7 @@ from quickgrasp.table1 import (
     ceiling_cells,
     ceiling_summary,
     has_best_achievable,
+    ours_on_own_trials,
     resample_spread,
     resample_within,
     squeeze_midpoint,
@@ -133,12 +134,13 @@ def _score_row(fig, table: Table1Result, height: float) -> None:
     summary = ceiling_summary(table)
     headline = setup.headline
     n_versus = versus_trials(setup)
-    own = has_best and any(r.ours[headline].ceiling_mm is not None for r in table.objects)
-    label = (
-        f"robust force closure (ours, best: {n_versus} trials; sampler: {setup.trials})"
-        if own and n_versus != setup.trials
-        else f"robust force closure ({setup.trials} trials)"
-    )
+    # Ours on its own trials (ceiling_mm) where the table has them: say how many each mark stands for.
+    if has_best and ours_on_own_trials(table):
+        label = f"robust force closure (ours, best: {n_versus} trials; sampler: {setup.trials})"
+    elif has_best and n_versus != setup.trials:
+        label = f"robust force closure (ours, sampler: {setup.trials} trials; best: {n_versus})"
+    else:
+        label = f"robust force closure ({setup.trials} trials)"
     head = _gripper_label(table)
     if summary.cells:
         head += f": {summary.at_target} of {summary.cells} cells at ≥ 0.9 × best"

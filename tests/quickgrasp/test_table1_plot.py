@@ -96,6 +96,11 @@ def test_the_comparison_takes_ours_on_its_own_trials() -> None:
     far = ceiling_summary(_versus((1.0, 0.30)))
     assert far.short == ("061_foam_brick@10mm",) and far.within_noise == ()
     assert shortfall_in_se(0.30, 0.5, 0.9, 1000) == pytest.approx(7.38, abs=0.01)
+    # Without ours' own score the cells are the main table's 0.30 of 50 trials against a best of 1000:
+    # 0.15 short over sqrt(0.21 / 50 + 0.2025 / 1000) = 2.3 standard errors, outside the noise.
+    mixed = ceiling_summary(_versus(None))
+    assert mixed.short == ("061_foam_brick@10mm",) and mixed.within_noise == ()
+    assert shortfall_in_se(0.30, 0.5, 0.9, 50, 1000) == pytest.approx(0.15 / np.sqrt(0.21 / 50 + 0.2025 / 1000))
 
 
 def test_a_short_cell_is_drawn_red_and_the_bytes_repeat(tmp_path) -> None:

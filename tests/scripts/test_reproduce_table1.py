@@ -13,7 +13,7 @@ import pytest
 from quickgrasp.config import COSTS
 from quickgrasp.contact_models import GRIPPER_CONTACT_MODELS
 from quickgrasp.exitcodes import EXIT_BAD_INPUT
-from quickgrasp.table1 import PAPER_TABLE1, Table1Config, _fmt, contact_spread, run_table1
+from quickgrasp.table1 import PAPER_TABLE1, Table1Config, _fmt, contact_spread, run_table1, table1_markdown
 from quickgrasp.ycb import PAPER_OBJECTS, ycb_objects
 
 REPO = Path(__file__).resolve().parents[2]
@@ -209,6 +209,7 @@ def _small(**changes) -> Table1Config:
         "cloud_points": 8000,
         "reference_points": 20000,
         "ceiling_samples": 200,
+        "ceiling_trials": 60,
         "resamples": 2,
     }
     return Table1Config(**{**base, **changes})
@@ -291,6 +292,39 @@ def test_ours_and_the_best_are_compared_on_the_comparisons_own_trials() -> None:
         assert abs(a - b) <= 3.0 * np.sqrt(p * (1 - p) * (1 / 40 + 1 / 30)) + 1e-12
     without = run_table1(_small(resamples=0, ceiling=False))
     assert without.setup.ceiling_trials is None and without.objects[0].ours["default"].ceiling_mm is None
+    # The same count as the main table's: ours is still its own stream's, and the markdown says so.
+    same = run_table1(_small(resamples=0, ceiling_trials=30))
+    text = table1_markdown(same)
+    assert "Ours: its top grasp on 30 trials of its own" in text and "standard error of up to" not in text
+
+
+def test_the_first_six_streams_do_not_depend_on_the_seventh() -> None:
+    """_object_seeds spawns a seventh stream (ours' trials against the ceiling): the cloud, reference,
+    trials, sampler, ceiling and resampling streams are those of six, so earlier tables' numbers hold."""
+    import zlib
+
+    from quickgrasp.table1 import _object_seeds
+
+    six = np.random.SeedSequence(entropy=0, spawn_key=(zlib.crc32(b"037_scissors"),)).spawn(6)
+    seven = _object_seeds(0, "037_scissors")
+    assert len(seven) == 7
+    for a, b in zip(six, seven):
+        assert np.array_equal(a.generate_state(8), b.generate_state(8))
+
+
+@needs_ycb
+def test_an_earlier_file_without_ceiling_trials_lends_only_to_its_own_count() -> None:
+    """A table written before ceiling_trials scored the comparison on ``trials``: a run asking for that
+    many reuses it; one asking for more is refused, naming ceiling_trials and both counts."""
+    import dataclasses
+
+    from quickgrasp.errors import ConfigError
+
+    earlier = run_table1(_small(resamples=0, ceiling_trials=30))
+    older = dataclasses.replace(earlier, setup=dataclasses.replace(earlier.setup, ceiling_trials=None))
+    assert run_table1(_small(reuse=older, resamples=0, ceiling_trials=30)).setup.reused
+    with pytest.raises(ConfigError, match=r"its ceiling_trials is 30, this run's 60"):
+        run_table1(_small(reuse=older, resamples=0))
 
 
 @needs_ycb
