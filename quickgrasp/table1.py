@@ -435,6 +435,26 @@ def reuse_mismatch(earlier: Table1Setup, config: Table1Config) -> str | None:
     return None
 
 
+#: Relative difference [1] up to which an earlier run's COM and σ count as this run's. The relative σ
+#: scale the reference surface's bounding-box diagonal, whose norm NumPy takes with BLAS: OpenBLAS's
+#: kernels for different CPU types (``OPENBLAS_CORETYPE``) round it differently in the last bit, so
+#: the same mesh gives σ 1 ulp apart in two shells of one machine. Another mesh or objects.json moves
+#: them by far more.
+SAME_OBJECT_RTOL = 1e-9
+
+
+def _same_object(row: ObjectRow, com: np.ndarray, sigmas: Sequence[float]) -> bool:
+    """Whether an earlier run's row was computed for this object: the same COM and σ, to
+    ``SAME_OBJECT_RTOL`` (of the COM's distance from the origin, and of each σ)."""
+    if len(row.sigmas_m) != len(sigmas) or len(row.com) != len(com):
+        return False
+    scale = max(float(np.linalg.norm(com)), 1e-3)
+    if not np.all(np.abs(np.asarray(row.com) - com) <= SAME_OBJECT_RTOL * scale):
+        return False
+    earlier, now = np.asarray(row.sigmas_m), np.asarray(sigmas)
+    return bool(np.all(np.abs(earlier - now) <= SAME_OBJECT_RTOL * np.maximum(np.abs(now), 1e-12)))
+
+
 def _evaluate_object(
     object_id: str, cfg: Table1Config, spec: GripperSpec, root: Path, meta: dict[str, Any], reused: ObjectRow | None
 ) -> ObjectRow:
@@ -461,7 +481,7 @@ def _evaluate_object(
             svd_threshold=closure.svd_threshold,
         )
     n_mm = len(cfg.sigmas_mm)
-    if reused is not None and (reused.com != tuple(com.tolist()) or reused.sigmas_m != tuple(sigmas)):
+    if reused is not None and not _same_object(reused, com, sigmas):
         raise InputError(
             f"{object_id}: the earlier run's COM or σ differ from this run's (another mesh or objects.json?); "
             "run without reusing it"

@@ -368,3 +368,31 @@ def test_an_earlier_run_of_another_mesh_is_refused() -> None:
     other = replace(earlier, objects=(replace(earlier.objects[0], com=(0.0, 0.0, 0.0)),))
     with pytest.raises(InputError, match="056_tennis_ball: the earlier run's COM or σ differ"):
         run_table1(_small(reuse=other, resamples=0))
+
+
+@needs_ycb
+def test_an_earlier_run_whose_sigma_differs_in_the_last_bit_is_reused() -> None:
+    """The relative σ of another shell's run can differ by 1 ulp (OpenBLAS's kernel for the CPU type
+    rounds the bounding-box diagonal's norm): that run lends its numbers; a σ 1e-6 apart (another
+    mesh) does not."""
+    from dataclasses import replace
+
+    from quickgrasp.errors import InputError
+
+    small = {"resamples": 0, "sigmas_rel": (0.05,)}
+    earlier = run_table1(_small(**small))
+    row = earlier.objects[0]
+    ulp = replace(row, sigmas_m=tuple(np.nextafter(s, 1.0) for s in row.sigmas_m))
+    again = run_table1(_small(reuse=replace(earlier, objects=(ulp,)), **small))
+    assert again.setup.reused == ("056_tennis_ball",)
+    mine, theirs = again.objects[0].ours["default"], row.ours["default"]
+    assert (mine.mm, mine.rel, mine.contacts, mine.ceiling_mm) == (
+        theirs.mm,
+        theirs.rel,
+        theirs.contacts,
+        theirs.ceiling_mm,
+    )
+    assert again.objects[0].best_achievable == row.best_achievable
+    far = replace(row, sigmas_m=tuple(s * (1 + 1e-6) for s in row.sigmas_m))
+    with pytest.raises(InputError, match="COM or σ differ"):
+        run_table1(_small(reuse=replace(earlier, objects=(far,)), **small))
