@@ -663,3 +663,47 @@ def test_compiled_kernels_refuse_inconsistent_arguments():
             np.empty((4, 3)),
             np.empty(2, np.int64),
         )
+
+
+#: Plans of five YCB meshes (30 000 points, seed 0), both grippers, floating and on a table: the
+#: grasps' contacts and scores as JSON on stdout.
+_BLAS_PLANS = """
+import json, sys
+import numpy as np
+import quickgrasp as qg
+from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path
+out = []
+for obj in ("035_power_drill", "011_banana", "048_hammer", "037_scissors", "003_cracker_box"):
+    pts = sample_surface(load_mesh(ycb_mesh_path(obj)), 30000, np.random.default_rng(0))[0]
+    for gripper in ("2f85", "3f-pinch"):
+        for support in ("none", "auto"):
+            plan = qg.plan(pts, gripper=gripper, config=qg.PlannerConfig(support_plane=support))
+            out.append([plan.grasps.contacts.tolist(), plan.grasps.scores.tolist()])
+json.dump(out, sys.stdout)
+"""
+
+
+@pytest.mark.ycb
+def test_another_blas_kernel_picks_the_same_grasps():
+    """NumPy's matrix products go through OpenBLAS, whose kernel for another CPU type rounds in
+    other last bits: with OPENBLAS_CORETYPE=Prescott (SSE3) against the default kernel the same
+    grasps come back in the same order, contacts and scores equal to 1e-12 (README, Usage)."""
+    import json
+    import os
+
+    from quickgrasp.ycb import ycb_objects
+
+    if "035_power_drill" not in ycb_objects():
+        pytest.skip("YCB meshes not found (set QUICKGRASP_YCB)")
+    runs = []
+    for kernel in (None, "Prescott"):
+        env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_CORETYPE"}
+        if kernel is not None:
+            env["OPENBLAS_CORETYPE"] = kernel
+        out = subprocess.run([sys.executable, "-c", _BLAS_PLANS], capture_output=True, text=True, check=True, env=env)
+        runs.append(json.loads(out.stdout))
+    assert len(runs[0]) == len(runs[1]) == 20
+    for (contacts_a, scores_a), (contacts_b, scores_b) in zip(*runs):
+        assert np.shape(contacts_a) == np.shape(contacts_b)
+        np.testing.assert_allclose(contacts_b, contacts_a, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(scores_b, scores_a, rtol=0, atol=1e-12)
