@@ -558,12 +558,20 @@ def _evaluate_object(
                 else:
                     each.append(None)
             tops = [t for t in each if t is not None]
+            # Each top grasp on the mesh, as the main table scores ours (its trials, the headline test).
+            held = tuple(
+                None
+                if t is None
+                else tuple(_score(t, surface, sigmas[:n_mm], trial_seqs, {"c": closure}, cfg.trials, com)["c"])
+                for t in each
+            )
             counts[label] = ResampleCount(
                 found=len(tops),
                 runs=cfg.resamples,
                 spread_m=midpoint_spread(tops) if tops else None,
                 symmetric_spread_m=midpoint_spread(tops, symmetry) if tops else None,
                 tops=tuple(None if t is None else _rows(t) for t in each),
+                robust_fc=held,
             )
         resampled = Resampling(
             floating=counts["floating"], table=counts["table"], noisy=counts["noisy"], symmetry=symmetry.kind
@@ -880,6 +888,26 @@ def summarize(result: Table1Result, *, variant: str | None = None, test: str = "
     )
 
 
+def _held_any(resampled: Resampling) -> bool:
+    """Whether some setting of the resampling holds scored top grasps (files before: none)."""
+    return any(
+        e is not None and e.robust_fc is not None and any(h is not None for h in e.robust_fc)
+        for e in (resampled.floating, resampled.table, resampled.noisy)
+    )
+
+
+def _held_range(e: ResampleCount | None, n_sigma: int) -> str:
+    """``lo–hi / lo–hi / ...`` over the samples with a grasp, per σ ("–": none scored)."""
+    scored = [h for h in (e.robust_fc or ()) if h is not None] if e is not None else []
+    if not scored:
+        return "–"
+    parts = []
+    for i in range(n_sigma):
+        lo, hi = min(h[i] for h in scored), max(h[i] for h in scored)
+        parts.append(f"{lo:.2f}" if lo == hi else f"{lo:.2f}–{hi:.2f}")
+    return " / ".join(parts)
+
+
 def _spreads(e: ResampleCount) -> str:
     """``plain / symmetric`` spread [mm] (the plain one alone in files without the symmetric)."""
     if e.spread_m is None:
@@ -1116,6 +1144,23 @@ def table1_markdown(result: Table1Result, *, title: str = "Table I") -> str:
                 else:
                     cells += [f"{e.found}/{e.runs}", _spreads(e)]
             lines.append(f"| {r.name} | " + " | ".join(cells) + " |")
+        held = [r for r in rows if r.resampled is not None and _held_any(r.resampled)]
+        if held:
+            lines += [
+                "",
+                "How well the resampled top grasps hold on the mesh: robust force closure ("
+                f"{setup.closure}, {setup.trials} trials, as the main table scores ours), the lowest – highest "
+                "over the samples with a grasp, at σ = " + " / ".join(f"{s:g}" for s in sig) + " mm. "
+                "Where the spread is large and these ranges overlap, the samples chose between grasps that hold "
+                "about equally well.",
+                "",
+                "| Object | floating | table | noisy |",
+                "|---|---|---|---|",
+            ]
+            for r in held:
+                assert r.resampled is not None
+                parts = [_held_range(e, len(sig)) for e in (r.resampled.floating, r.resampled.table, r.resampled.noisy)]
+                lines.append(f"| {r.name} | " + " | ".join(parts) + " |")
     rel = setup.sigmas_rel
     if rel:
         lines += [

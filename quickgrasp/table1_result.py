@@ -204,13 +204,16 @@ class ResampleCount(JsonRecord):
     spread [m], plain and up to the object's symmetry (``symmetric_spread_m``; None in files
     written before it was measured), and each sample's top grasp (``tops``: its contacts where the
     gripper's pads meet the object, (k, 3) [m], None where the sample got no grasp; None in files
-    written before they were kept)."""
+    written before they were kept), and each top grasp's robust force closure on the mesh
+    (``robust_fc``: per sample, the headline test at each σ in mm on the main table's trials, None
+    where the sample got no grasp; None in files written before it was scored)."""
 
     found: int
     runs: int
     spread_m: float | None
     symmetric_spread_m: float | None = optional()
     tops: tuple[Contacts | None, ...] | None = optional()
+    robust_fc: tuple[tuple[float, ...] | None, ...] | None = optional()
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

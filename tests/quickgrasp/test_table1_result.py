@@ -214,6 +214,27 @@ def test_the_comparisons_own_trials_round_trip() -> None:
     assert "ceiling_trials" not in plain["setup"]
 
 
+def test_the_resampled_tops_robust_fc_round_trips_and_is_tabled_as_ranges() -> None:
+    """ResampleCount.robust_fc comes back from the JSON as written, and the markdown tables it per
+    setting as the lowest-highest over the samples with a grasp, per σ (one value where they agree);
+    a table whose resamplings hold none (the fixture) has no such table."""
+    import dataclasses
+
+    table = _table()
+    brick = table.objects[0]
+    assert brick.resampled is not None
+    floating = dataclasses.replace(brick.resampled.floating, robust_fc=((1.0, 0.52), (0.98, 0.61)))
+    table_ = dataclasses.replace(brick.resampled.table, robust_fc=(None, None))
+    resampled = dataclasses.replace(brick.resampled, floating=floating, table=table_)
+    table = dataclasses.replace(table, objects=(dataclasses.replace(brick, resampled=resampled), *table.objects[1:]))
+    text = _dumps({"2f85": table})
+    assert tables_from_json(json.loads(text)) == {"2f85": table}
+    assert json.loads(text)["2f85"]["objects"][0]["resampled"]["table"]["robust_fc"] == [None, None]
+    md = table1_markdown(table)
+    assert "| Foam Brick | 0.98–1.00 / 0.52–0.61 | – | – |" in md
+    assert "How well the resampled top grasps hold" not in table1_markdown(_table())
+
+
 def test_summaries_count_the_cells() -> None:
     """Summaries against hand counts: ours grasps 2 of 4 cells (mean 0.77), the paper's 1.0 / 1.0 at
     σ 0, 1 beats 0.54, the sampler 1.0 / 0.41; the ceiling cells are those with best >= 0.3."""

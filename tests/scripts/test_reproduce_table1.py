@@ -328,6 +328,43 @@ def test_an_earlier_file_without_ceiling_trials_lends_only_to_its_own_count() ->
 
 
 @needs_ycb
+def test_each_resampled_top_is_scored_on_the_mesh_as_the_main_table_scores_ours() -> None:
+    """ResampleCount.robust_fc: each sample's top grasp, robust_force_closure with the main table's
+    test, trials and streams (the object's third stream, one child per σ), None without a grasp."""
+    from quickgrasp.evaluation import reference_surface, robust_force_closure
+    from quickgrasp.gripper import get_gripper
+    from quickgrasp.mesh import load_mesh, ycb_mesh_path
+    from quickgrasp.table1 import _object_seeds, default_closure
+
+    table = run_table1(_small(ceiling=False))
+    row = table.objects[0]
+    seqs = _object_seeds(0, "056_tennis_ball")
+    surface = reference_surface(
+        load_mesh(ycb_mesh_path("056_tennis_ball")), rng=np.random.Generator(np.random.PCG64(seqs[1])), n=20000
+    )
+    trial_seqs = seqs[2].spawn(len(row.sigmas_m))
+    test = default_closure(get_gripper("2f85"))
+    assert row.resampled is not None
+    for entry in (row.resampled.floating, row.resampled.table, row.resampled.noisy):
+        assert entry is not None and entry.tops is not None and entry.robust_fc is not None
+        assert len(entry.robust_fc) == entry.runs == 2
+        for top, held in zip(entry.tops, entry.robust_fc):
+            if top is None:
+                assert held is None
+                continue
+            expect = robust_force_closure(
+                np.array(top),
+                surface,
+                sigma=row.sigmas_m[0],
+                rng=np.random.Generator(np.random.PCG64(trial_seqs[0])),
+                trials=30,
+                closure=test,
+                com=np.array(row.com),
+            ).fraction
+            assert held == (expect,)
+
+
+@needs_ycb
 def test_best_achievable_estimates_of_the_earlier_rule_are_not_reused() -> None:
     """A table written before the ceiling recorded ceiling_min_candidates drew its candidates once and
     scored a pinch from its fingers' positions beside the surface: its estimates are not reused."""
