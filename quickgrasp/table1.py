@@ -903,8 +903,8 @@ def _held_range(e: ResampleCount | None, n_sigma: int) -> str:
         return "–"
     parts = []
     for i in range(n_sigma):
-        lo, hi = min(h[i] for h in scored), max(h[i] for h in scored)
-        parts.append(f"{lo:.2f}" if lo == hi else f"{lo:.2f}–{hi:.2f}")
+        lo, hi = f"{min(h[i] for h in scored):.2f}", f"{max(h[i] for h in scored):.2f}"
+        parts.append(lo if lo == hi else f"{lo}–{hi}")
     return " / ".join(parts)
 
 
@@ -1151,8 +1151,8 @@ def table1_markdown(result: Table1Result, *, title: str = "Table I") -> str:
                 "How well the resampled top grasps hold on the mesh: robust force closure ("
                 f"{setup.closure}, {setup.trials} trials, as the main table scores ours), the lowest – highest "
                 "over the samples with a grasp, at σ = " + " / ".join(f"{s:g}" for s in sig) + " mm. "
-                "Where the spread is large and these ranges overlap, the samples chose between grasps that hold "
-                "about equally well.",
+                "Where the spread is large and these ranges are narrow, the samples chose between grasps that "
+                "hold about equally well.",
                 "",
                 "| Object | floating | table | noisy |",
                 "|---|---|---|---|",

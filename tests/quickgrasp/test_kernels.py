@@ -687,7 +687,8 @@ json.dump(out, sys.stdout)
 def test_another_blas_kernel_picks_the_same_grasps():
     """NumPy's matrix products go through OpenBLAS, whose kernel for another CPU type rounds in
     other last bits: with OPENBLAS_CORETYPE=Prescott (SSE3) against the default kernel the same
-    grasps come back in the same order, contacts and scores equal to 1e-12 (README, Usage)."""
+    grasps come back in the same order, contacts and scores equal to 1e-12 (README, Usage). Skipped
+    where the variable changes no bit (a BLAS without kernels to switch)."""
     import json
     import os
 
@@ -703,6 +704,8 @@ def test_another_blas_kernel_picks_the_same_grasps():
         out = subprocess.run([sys.executable, "-c", _BLAS_PLANS], capture_output=True, text=True, check=True, env=env)
         runs.append(json.loads(out.stdout))
     assert len(runs[0]) == len(runs[1]) == 20
+    if runs[0] == runs[1]:
+        pytest.skip("OPENBLAS_CORETYPE changed no bit: this NumPy's BLAS does not switch kernels")
     for (contacts_a, scores_a), (contacts_b, scores_b) in zip(*runs):
         assert np.shape(contacts_a) == np.shape(contacts_b)
         np.testing.assert_allclose(contacts_b, contacts_a, rtol=0, atol=1e-12)

@@ -223,7 +223,7 @@ def test_the_resampled_tops_robust_fc_round_trips_and_is_tabled_as_ranges() -> N
     table = _table()
     brick = table.objects[0]
     assert brick.resampled is not None
-    floating = dataclasses.replace(brick.resampled.floating, robust_fc=((1.0, 0.52), (0.98, 0.61)))
+    floating = dataclasses.replace(brick.resampled.floating, robust_fc=((1.0, 0.52), (0.998, 0.61)))
     table_ = dataclasses.replace(brick.resampled.table, robust_fc=(None, None))
     resampled = dataclasses.replace(brick.resampled, floating=floating, table=table_)
     table = dataclasses.replace(table, objects=(dataclasses.replace(brick, resampled=resampled), *table.objects[1:]))
@@ -231,7 +231,7 @@ def test_the_resampled_tops_robust_fc_round_trips_and_is_tabled_as_ranges() -> N
     assert tables_from_json(json.loads(text)) == {"2f85": table}
     assert json.loads(text)["2f85"]["objects"][0]["resampled"]["table"]["robust_fc"] == [None, None]
     md = table1_markdown(table)
-    assert "| Foam Brick | 0.98–1.00 / 0.52–0.61 | – | – |" in md
+    assert "| Foam Brick | 1.00 / 0.52–0.61 | – | – |" in md  # 0.998 and 1.0 both print 1.00
     assert "How well the resampled top grasps hold" not in table1_markdown(_table())
 
 

@@ -330,13 +330,13 @@ def test_an_earlier_file_without_ceiling_trials_lends_only_to_its_own_count() ->
 @needs_ycb
 def test_each_resampled_top_is_scored_on_the_mesh_as_the_main_table_scores_ours() -> None:
     """ResampleCount.robust_fc: each sample's top grasp, robust_force_closure with the main table's
-    test, trials and streams (the object's third stream, one child per σ), None without a grasp."""
+    test, trials and streams (the object's third stream, one child per σ) at the σ in mm, in order."""
     from quickgrasp.evaluation import reference_surface, robust_force_closure
     from quickgrasp.gripper import get_gripper
     from quickgrasp.mesh import load_mesh, ycb_mesh_path
     from quickgrasp.table1 import _object_seeds, default_closure
 
-    table = run_table1(_small(ceiling=False))
+    table = run_table1(_small(ceiling=False, sigmas_mm=(5.0, 10.0), sigmas_rel=(0.05,)))
     row = table.objects[0]
     seqs = _object_seeds(0, "056_tennis_ball")
     surface = reference_surface(
@@ -352,16 +352,20 @@ def test_each_resampled_top_is_scored_on_the_mesh_as_the_main_table_scores_ours(
             if top is None:
                 assert held is None
                 continue
-            expect = robust_force_closure(
-                np.array(top),
-                surface,
-                sigma=row.sigmas_m[0],
-                rng=np.random.Generator(np.random.PCG64(trial_seqs[0])),
-                trials=30,
-                closure=test,
-                com=np.array(row.com),
-            ).fraction
-            assert held == (expect,)
+            # The σ in mm only (not the relative one), each with its own stream.
+            expect = tuple(
+                robust_force_closure(
+                    np.array(top),
+                    surface,
+                    sigma=row.sigmas_m[i],
+                    rng=np.random.Generator(np.random.PCG64(trial_seqs[i])),
+                    trials=30,
+                    closure=test,
+                    com=np.array(row.com),
+                ).fraction
+                for i in range(2)
+            )
+            assert held == expect
 
 
 @needs_ycb
