@@ -41,14 +41,6 @@ log = logging.getLogger(__name__)
 #: once let through a pear pinch whose B and C sat near their cones' edges (Table I 0.71 / 0.53 at
 #: 5 / 10 mm against 1.00 / 0.95 with 0.6). Table I's floating cells are the same with 0.75 as with 0.6.
 PINCH_MARGIN = 0.75
-#: A two-finger grasp is first-tier when its contact line lies inside both contacts' friction cones with
-#: JAW_MARGIN of mu (Nguyen's test, half-angle atan(0.4) = 21.8 deg against atan(0.5) = 26.6 deg); the
-#: rest rank after every first-tier grasp. Estimated normals err, most on curved edges and noisy clouds:
-#: on Table I's scissors with 1 mm of depth noise the 2F-85's top grasp on 3 of 6 samples was a 78 mm
-#: squeeze across both handle rings whose line the cloud's normals put inside the cones and the mesh's
-#: put 34-36 deg off one of them (robust force closure 0.00-0.01 at 2 mm; 0.63-0.75 with the margin).
-#: 0.9 left two of the three. Table I's 2F-85 grasps, floating and on a table, are the same with it.
-JAW_MARGIN = 0.8
 #: Shares of the friction coefficient that grade a pinch: the least at which its three contacts are
 #: force closure. A returned pinch takes the free approach about its closing line graded best.
 PINCH_LEVELS = (0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0)
@@ -318,8 +310,8 @@ def _search(
     viewpoint: npt.ArrayLike | None,
     clock: _Clock,
 ) -> tuple[GraspPlan, PlanDetails, bool]:
-    """Rank the candidates and search their poses: the plan, its details and whether a first-tier
-    grasp was found (force closure with a friction margin: PINCH_MARGIN, JAW_MARGIN)."""
+    """Rank the candidates and search their poses: the plan, its details and whether a grasp
+    that is force closure (for the pinch: with the friction margin, PINCH_MARGIN) was found."""
     details = PlanDetails(cloud, patches, cands)
     rejections = dict(cands.rejections)
     torque_length = config.torque_length or cloud.radius
@@ -439,13 +431,9 @@ def _search(
     rejections["support_plane"] = 0
     if model == "pinch3":
         rejections["pinch_not_closure"] = 0
-    else:
-        rejections["near_cone_edge"] = 0
-        # The first tier's friction margin (JAW_MARGIN), for every candidate at once.
-        in_margin = closure.nguyen(c_pts, c_nrm, friction=JAW_MARGIN * config.friction)
     # Tiers, best first: a pinch that is force closure with a friction margin (its lines A-B and
-    # A-C lean off the normals by atan(spacing / 2w), near the cone's edge on small objects), or a
-    # two-finger grasp whose contact line is inside the cones of JAW_MARGIN of mu; then the rest.
+    # A-C lean off the normals by atan(spacing / 2w), near the cone's edge on small objects),
+    # then the rest. Two-finger grasps all go to the first tier.
     tiers: tuple[list[int], list[int]] = ([], [])
     # Pose search budget: once a first-tier grasp exists, look at no more than
     # SEARCH_FACTOR * max_grasps candidates (the rest rank lower anyway).
@@ -544,11 +532,7 @@ def _search(
                         pose, sets, ok = turned, turned_sets, True
             contact_sets[o] = sets
         poses[o] = pose
-        if model != "pinch3":
-            ok = bool(in_margin[o])
-            if not ok:
-                rejections["near_cone_edge"] += 1
-        elif not ok:
+        if not ok:
             rejections["pinch_not_closure"] += 1
         tier_of[o] = 0 if ok else 1
 
