@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import time
@@ -481,6 +482,11 @@ def _evaluate_object(
             svd_threshold=closure.svd_threshold,
         )
     n_mm = len(cfg.sigmas_mm)
+
+    def headline_fc(top: np.ndarray, seqs: Sequence[np.random.SeedSequence], trials: int) -> tuple[float, ...]:
+        """``top``'s robust force closure under the headline test at each σ in mm, one stream of ``seqs`` each."""
+        return tuple(_score(top, surface, sigmas[:n_mm], seqs, {"c": closure}, trials, com)["c"])
+
     if reused is not None and not _same_object(reused, com, sigmas):
         raise InputError(
             f"{object_id}: the earlier run's COM or σ differ from this run's (another mesh or objects.json?); "
@@ -495,15 +501,12 @@ def _evaluate_object(
         def score(top: np.ndarray, v_sigmas: list[float] = v_sigmas) -> dict[str, list[float]]:
             return _score(top, surface, v_sigmas, trial_seqs, tests, cfg.trials, com)
 
-        versus: Callable[[np.ndarray], tuple[float, ...]] | None = None
-        if number == 0 and cfg.ceiling:
-            # The headline variant against the best achievable: its own cfg.ceiling_trials trials per σ.
-            def versus_score(top: np.ndarray) -> tuple[float, ...]:
-                scores = _score(top, surface, sigmas[:n_mm], versus_seqs, {"c": closure}, cfg.ceiling_trials, com)
-                return tuple(scores["c"])
-
-            versus = versus_score
-
+        # The headline variant against the best achievable: its own cfg.ceiling_trials trials per σ.
+        versus = (
+            functools.partial(headline_fc, seqs=versus_seqs, trials=cfg.ceiling_trials)
+            if number == 0 and cfg.ceiling
+            else None
+        )
         ours[variant.name] = _ours(variant, cloud, com, cfg, spec, object_id, score, tests, n_mm, versus)
 
     if reused is not None:
@@ -559,12 +562,7 @@ def _evaluate_object(
                     each.append(None)
             tops = [t for t in each if t is not None]
             # Each top grasp on the mesh, as the main table scores ours (its trials, the headline test).
-            held = tuple(
-                None
-                if t is None
-                else tuple(_score(t, surface, sigmas[:n_mm], trial_seqs, {"c": closure}, cfg.trials, com)["c"])
-                for t in each
-            )
+            held = tuple(None if t is None else headline_fc(t, trial_seqs, cfg.trials) for t in each)
             counts[label] = ResampleCount(
                 found=len(tops),
                 runs=cfg.resamples,
@@ -785,8 +783,7 @@ def ceiling_cells(
         if not has_best_achievable(r):
             continue
         assert r.best_achievable is not None
-        entry = r.ours[variant]
-        ours = entry.ceiling_mm if entry.ceiling_mm is not None else entry.mm["robust_fc"]
+        ours = versus_scores(r.ours[variant])
         sampler = r.baseline.mm["robust_fc"]
         for i, b in enumerate(r.best_achievable.mm):
             o = None if ours is None else ours[i]
@@ -827,6 +824,12 @@ def ceiling_summary(
             if c.short and c.ours is not None and shortfall_in_se(c.ours, c.best, target, trials, best_trials) < 2.0
         ),
     )
+
+
+def versus_scores(entry: PlannerEntry) -> tuple[float, ...] | None:
+    """Ours' fractions in the comparison with the best achievable, per σ in mm: its own on
+    ``ceiling_trials`` (``ceiling_mm``) where scored, else the main table's (None: no grasp)."""
+    return entry.ceiling_mm if entry.ceiling_mm is not None else entry.mm["robust_fc"]
 
 
 def ours_on_own_trials(result: Table1Result, variant: str | None = None) -> bool:
@@ -1106,8 +1109,7 @@ def table1_markdown(result: Table1Result, *, title: str = "Table I") -> str:
         ]
         digits = 3 if own and n_versus > 100 else 2
         for r in rows:
-            entry = r.ours[main]
-            ours = entry.ceiling_mm if entry.ceiling_mm is not None else entry.mm["robust_fc"]
+            ours = versus_scores(r.ours[main])
             best: Sequence[float | None] = (r.best_achievable.mm if r.best_achievable else ()) or [None] * len(sig)
             lines.append(
                 f"| {r.name} | "
