@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -72,8 +73,11 @@ class ReferenceSurface:
 
     @property
     def bbox_diagonal(self) -> float:
-        """Length of the axis-aligned bounding-box diagonal [m]."""
-        return float(np.linalg.norm(self.points.max(axis=0) - self.points.min(axis=0)))
+        """Length of the axis-aligned bounding-box diagonal [m], the same bits under every BLAS:
+        summed in Python, not by ``np.linalg.norm``'s dot, which OpenBLAS's kernels for different
+        CPU types (``OPENBLAS_CORETYPE``) round 1 ulp apart on some meshes (Table I's relative σ)."""
+        dx, dy, dz = (self.points.max(axis=0) - self.points.min(axis=0)).tolist()
+        return math.sqrt(dx * dx + dy * dy + dz * dz)
 
     def snap(self, query: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Nearest surface sample of each query point.

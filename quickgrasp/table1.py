@@ -437,10 +437,11 @@ def reuse_mismatch(earlier: Table1Setup, config: Table1Config) -> str | None:
 
 
 #: Relative difference [1] up to which an earlier run's COM and σ count as this run's. The relative σ
-#: scale the reference surface's bounding-box diagonal, whose norm NumPy takes with BLAS: OpenBLAS's
-#: kernels for different CPU types (``OPENBLAS_CORETYPE``) round it differently in the last bit, so
-#: the same mesh gives σ 1 ulp apart in two shells of one machine. Another mesh or objects.json moves
-#: them by far more.
+#: scale the reference surface's bounding-box diagonal, whose norm was NumPy's, through BLAS, until
+#: 2026-12-24: OpenBLAS's kernels for different CPU types (``OPENBLAS_CORETYPE``) rounded it 1 ulp apart
+#: on some meshes, so files written before then hold σ 1 ulp from this run's in another shell (the
+#: diagonal is summed in Python now, the same bits under every kernel). Another mesh or objects.json
+#: moves them by far more.
 SAME_OBJECT_RTOL = 1e-9
 
 

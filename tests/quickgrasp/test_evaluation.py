@@ -129,6 +129,14 @@ def test_reference_surface_sampling_is_seeded() -> None:
     np.testing.assert_allclose(a.bbox_diagonal, 2 * np.linalg.norm(HALF), rtol=0.02)
 
 
+def test_bounding_box_diagonal_is_the_spans_length() -> None:
+    """A 3 x 4 x 12 box's diagonal is 13, exactly, wherever the box lies (no BLAS rounding)."""
+    corners = np.array([[a, b, c] for a in (0.0, 3.0) for b in (0.0, 4.0) for c in (0.0, 12.0)])
+    normals = np.tile([0.0, 0.0, 1.0], (8, 1))
+    assert ReferenceSurface(corners, normals).bbox_diagonal == 13.0
+    assert ReferenceSurface(corners - 7.5, normals).bbox_diagonal == 13.0
+
+
 def test_bad_inputs_raise_clear_errors(box: ReferenceSurface) -> None:
     """Wrong shapes, negative σ, unknown tests and models are errors of the package's own kind."""
     rng = np.random.default_rng(0)

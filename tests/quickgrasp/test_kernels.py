@@ -665,6 +665,22 @@ def test_compiled_kernels_refuse_inconsistent_arguments():
         )
 
 
+def _under_default_and_sse3_kernels(script: str) -> list:
+    """``script``'s JSON output run with OpenBLAS's default kernel, then with its SSE3 one
+    (``OPENBLAS_CORETYPE=Prescott``), each in a fresh interpreter."""
+    import json
+    import os
+
+    runs = []
+    for kernel in (None, "Prescott"):
+        env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_CORETYPE"}
+        if kernel is not None:
+            env["OPENBLAS_CORETYPE"] = kernel
+        out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True, env=env)
+        runs.append(json.loads(out.stdout))
+    return runs
+
+
 #: Plans of five YCB meshes (30 000 points, seed 0), both grippers, floating and on a table: the
 #: grasps' contacts and scores as JSON on stdout.
 _BLAS_PLANS = """
@@ -689,20 +705,12 @@ def test_another_blas_kernel_picks_the_same_grasps():
     other last bits: with OPENBLAS_CORETYPE=Prescott (SSE3) against the default kernel the same
     grasps come back in the same order, contacts and scores equal to 1e-12 (README, Usage). Skipped
     where the variable changes no bit (a BLAS without kernels to switch)."""
-    import json
-    import os
 
     from quickgrasp.ycb import ycb_objects
 
     if "035_power_drill" not in ycb_objects():
         pytest.skip("YCB meshes not found (set QUICKGRASP_YCB)")
-    runs = []
-    for kernel in (None, "Prescott"):
-        env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_CORETYPE"}
-        if kernel is not None:
-            env["OPENBLAS_CORETYPE"] = kernel
-        out = subprocess.run([sys.executable, "-c", _BLAS_PLANS], capture_output=True, text=True, check=True, env=env)
-        runs.append(json.loads(out.stdout))
+    runs = _under_default_and_sse3_kernels(_BLAS_PLANS)
     assert len(runs[0]) == len(runs[1]) == 20
     if runs[0] == runs[1]:
         pytest.skip("OPENBLAS_CORETYPE changed no bit: this NumPy's BLAS does not switch kernels")
@@ -710,3 +718,50 @@ def test_another_blas_kernel_picks_the_same_grasps():
         assert np.shape(contacts_a) == np.shape(contacts_b)
         np.testing.assert_allclose(contacts_b, contacts_a, rtol=0, atol=1e-12)
         np.testing.assert_allclose(scores_b, scores_a, rtol=0, atol=1e-12)
+
+
+#: The reference surfaces Table I builds for five YCB meshes (its own seeds): each bounding-box
+#: diagonal's bits, as ReferenceSurface gives it and as np.linalg.norm would, on stdout.
+_BLAS_DIAGONALS = """
+import json, sys
+import numpy as np
+from quickgrasp.evaluation import reference_surface
+from quickgrasp.mesh import load_mesh, ycb_mesh_path
+from quickgrasp.table1 import Table1Config, _object_seeds
+cfg = Table1Config()
+out = {}
+for obj in ("056_tennis_ball", "002_master_chef_can", "011_banana", "010_potted_meat_can", "012_strawberry"):
+    seq = _object_seeds(cfg.seed, obj)[1]
+    rng = np.random.Generator(np.random.PCG64(seq))
+    s = reference_surface(load_mesh(ycb_mesh_path(obj)), rng=rng, n=cfg.reference_points)
+    span = s.points.max(axis=0) - s.points.min(axis=0)
+    out[obj] = [s.bbox_diagonal.hex(), float(np.linalg.norm(span)).hex()]
+json.dump(out, sys.stdout)
+"""
+
+
+@pytest.mark.ycb
+def test_table1_relative_sigma_has_the_same_bits_under_every_blas_kernel():
+    """Table I's relative σ scale the reference surface's bounding-box diagonal. Through
+    np.linalg.norm (a BLAS dot) OpenBLAS's default and SSE3 kernels put it 1 ulp apart on some of
+    these meshes (on this machine: the banana, the master chef can, the potted meat can, the
+    strawberry, the tennis ball among the three kernels tried); ReferenceSurface.bbox_diagonal
+    gives the same bits under both, and the square root of the summed squares of the span."""
+    import math
+
+    from quickgrasp.ycb import ycb_objects
+
+    if "011_banana" not in ycb_objects():
+        pytest.skip("YCB meshes not found (set QUICKGRASP_YCB)")
+    runs = _under_default_and_sse3_kernels(_BLAS_DIAGONALS)
+    assert runs[0].keys() == runs[1].keys() and len(runs[0]) == 5
+    for obj in runs[0]:
+        ours_a, _ = runs[0][obj]
+        ours_b, _ = runs[1][obj]
+        assert ours_a == ours_b, obj
+        assert 0.05 < float.fromhex(ours_a) < 0.5, obj  # a YCB object's diagonal [m]
+    # The norm's bits differ under the two kernels on at least one mesh where this BLAS switches kernels.
+    norm_moved = [obj for obj in runs[0] if runs[0][obj][1] != runs[1][obj][1]]
+    assert all(math.isclose(float.fromhex(runs[0][o][0]), float.fromhex(runs[0][o][1]), rel_tol=1e-15) for o in runs[0])
+    if not norm_moved:
+        pytest.skip("OPENBLAS_CORETYPE moved no norm's bit: nothing to compare against (the bits above agree)")
