@@ -210,9 +210,10 @@ def fit_superquadric(
     The cost is the robust (soft-L1) sum of the points' radial distances plus, with ``free_space``, how
     far each of ``grid`` surface samples of the superquadric lies where the camera saw empty space: the
     points alone say nothing about the extent of a box top or a can's far side (any larger shape also
-    passes through them), the table seen behind the object and the silhouette do. Deterministic: six starts (the
+    passes through them), the table seen behind the object and the silhouette do. Deterministic: eight starts (the
     principal horizontal direction of the points and 45 deg off it, each with a round, a cylindrical and a box-like
-    shape) are improved briefly, and the best is refined to convergence.
+    shape, pushed back along the view; and the points' own footprint box, box-like and rounded) are improved
+    briefly, and the best is refined to convergence.
 
     Args:
         points: (N, 3) observed object points, world [m] (N >= 10).
@@ -258,6 +259,18 @@ def fit_superquadric(
         for e1, e2 in ((1.0, 1.0), (0.3, 1.0), (0.3, 0.3)):
             x0 = np.array([half[0], half[1], height / 2, e1, e2, *(mean + shift), yaw])
             starts.append(np.clip(x0, lo + 1e-9, hi - 1e-9))
+    # And the footprint the points show, as it is: its centre, not pushed back, its half extents, not
+    # widened (a box whose top the camera sees shows its whole footprint), box-like and rounded. Without
+    # them a standing YCB cracker box (72 x 164 mm) came out 88 x 168 mm, its exponents stuck at the
+    # rounded start's 0.3 (rms 3.7 mm): too deep for the 2F-85's 85 mm. With them, 73 x 165 mm (1.5 mm).
+    R = np.array([[math.cos(yaw0), math.sin(yaw0)], [-math.sin(yaw0), math.cos(yaw0)]])
+    local = (xy - mean) @ R.T
+    low, high = local.min(axis=0), local.max(axis=0)
+    half = np.maximum(0.5 * (high - low), 0.002)
+    centre = mean + (0.5 * (low + high)) @ R
+    for e1, e2 in ((0.1, 0.1), (0.3, 0.3)):
+        x0 = np.array([half[0], half[1], height / 2, e1, e2, *centre, yaw0])
+        starts.append(np.clip(x0, lo + 1e-9, hi - 1e-9))
     kw = dict(bounds=(lo, hi), loss="soft_l1", f_scale=f_scale, args=args, x_scale="jac", tr_solver="lsmr")
     trials = [least_squares(_residuals, x0, max_nfev=12, **kw) for x0 in starts]
     costs = [t.cost for t in trials]

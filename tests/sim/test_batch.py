@@ -3,6 +3,7 @@ raising, hanging and dying trials, SIGKILL of the whole batch and resumes; Ray g
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -111,6 +112,19 @@ def test_the_shipped_ycb_batch_parses_to_16_objects_x_10_poses_x_2_planners() ->
     ycb = load_batch(REPO / "scenarios" / "ycb_batch.toml")
     assert len(ycb.objects) == 16 and ycb.n_trials == 320
     assert all(e.scenario.object.kind == "ycb" and e.scenario.completion.method == "oracle" for e in ycb.objects)
+
+
+@pytest.mark.ycb
+def test_the_shipped_ycb_camera_batch_differs_from_the_ycb_batch_only_in_the_cloud() -> None:
+    """The same 16 objects and 10 poses each (the same root seed, so the same object seeds), planned
+    on one D455 view with the superquadric completion instead of the oracle's complete cloud."""
+    oracle = load_batch(REPO / "scenarios" / "ycb_batch.toml")
+    camera = load_batch(REPO / "scenarios" / "ycb_camera_batch.toml")
+    assert camera.n_trials == oracle.n_trials == 320 and camera.planners == oracle.planners
+    assert [e.label for e in camera.objects] == [e.label for e in oracle.objects]
+    for cam, ora in zip(camera.objects, oracle.objects):
+        assert cam.scenario.completion.method == "superquadric" and ora.scenario.completion.method == "oracle"
+        assert dataclasses.replace(cam.scenario, completion=ora.scenario.completion) == ora.scenario
 
 
 @pytest.mark.parametrize(

@@ -272,6 +272,25 @@ def test_superquadric_recovers_the_hidden_faces_of_a_turned_box(world):
         assert done[face == f].mean() > 0.9, f"face {f}: {done[face == f].mean():.2f} covered"
 
 
+def test_superquadric_fits_a_tall_wide_box_not_a_rounded_blob_around_it():
+    """A YCB cracker box's size (72 x 164 x 213 mm), standing turned 0.6 rad, seen from the scenarios' D455
+    position: the fit is the box (edges within 3 mm, exponents 0.1, rms 0.9 mm). Its rounded start (0.3)
+    pushed back along the view used to win: 81 x 135 x 215 mm, exponents 0.3 and 0.37, rms 7.4 mm."""
+    size = (0.072, 0.164, 0.213)
+    spec = SceneSpec()
+    obj = make_object(ObjectSpec(kind="box", size=size))
+    pose = resting_pose(obj, xy=(0.55, 0.02), quat=(np.cos(0.3), 0.0, 0.0, np.sin(0.3)), spec=spec, clearance=0.001)
+    mount = d455_mount(np.array([0.9, -0.35, 1.22]), np.array([0.55, 0.02, spec.table_top_z + 0.05]))
+    scene = build_scene(obj, object_pose=pose, cameras=[mount], spec=spec)
+    settle(scene)
+    frame = render(scene, mount, rng=np.random.default_rng(11))
+    none = complete(CompletionConfig(method="none"), scene=scene, frame=frame, camera=mount)
+    mask = object_mask(frame, scene.object_geom_ids)
+    _, _, sq = superquadric_cloud(none.points, frame, scene.table_top_z, np.random.default_rng(0), mask=mask)
+    np.testing.assert_allclose(2 * np.sort(sq.axes), np.sort(size), atol=0.003)
+    assert max(sq.exponents) < 0.2 and sq.rms < 0.002
+
+
 def test_superquadric_points_carry_the_reconstructed_confidence_after_the_observed_ones(ellipsoid_world):
     """complete() keeps the observed points first at confidence 1 and gives every reconstructed one the
     configured (lower) confidence; n_observed counts the sensor's points."""
