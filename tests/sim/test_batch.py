@@ -127,6 +127,21 @@ def test_the_shipped_ycb_camera_batch_differs_from_the_ycb_batch_only_in_the_clo
         assert dataclasses.replace(cam.scenario, completion=ora.scenario.completion) == ora.scenario
 
 
+@pytest.mark.ycb
+def test_a_standing_cracker_box_seen_by_the_d455_is_lifted() -> None:
+    """ycb_camera_batch's cracker box on pose 0, planned on one D455 view with the superquadric: the fit is
+    the box (72 mm deep), so QuickGrasp finds a grasp and the 2F-85 lifts and holds it. Before the fit's
+    footprint starts the box came out 88 mm deep and there was no grasp (8 of the 10 poses)."""
+    from sim.trials.trial import run_trial
+
+    camera = load_batch(REPO / "scenarios" / "ycb_camera_batch.toml")
+    unit = next(u for u in expand(camera) if u.label == "003_cracker_box" and u.pose == 0 and u.planner == "quickgrasp")
+    result = run_trial(unit.scenario, unit.pose, planner=unit.planner)
+    assert result.completion == "superquadric" and not result.oracle
+    assert result.lifted and result.failure is None, result.detail
+    assert result.slip_total_mm < 10.0
+
+
 @pytest.mark.parametrize(
     ("change", "names"),
     [
