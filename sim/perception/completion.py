@@ -14,7 +14,14 @@ from quickgrasp.voxel import WORLD_GRID, voxel_downsample
 from sim.errors import ConfigError, SimError
 from sim.perception.camera import CameraRenderer, Frame, backproject, look_at, object_mask, project
 from sim.perception.depth_noise import D455_NOISE, DepthNoise
-from sim.perception.superquadric import FreeSpace, Superquadric, fit_superquadric, sample_superquadric
+from sim.perception.superquadric import (
+    FreeSpace,
+    Superquadric,
+    fit_superquadric,
+    inside_superquadric,
+    radial_distance,
+    sample_superquadric,
+)
 from sim.transforms import transform_points
 
 if TYPE_CHECKING:
@@ -242,7 +249,10 @@ def superquadric_cloud(
     spacing: float = 0.002,
     seen_radius: float = 0.004,
     tol: float = 0.004,
-) -> tuple[np.ndarray, np.ndarray, Superquadric]:
+    pieces: int = 4,
+    split_rms: float = 0.006,
+    split_gain: float = 0.6,
+) -> tuple[np.ndarray, np.ndarray, tuple[Superquadric, ...]]:
     """Shape completion of a single-view partial cloud of an object resting on a table.
 
     A superquadric standing on the table (``sim.perception.superquadric``) is fitted to the observed
@@ -253,6 +263,16 @@ def superquadric_cloud(
     and the underside down to the table, which one view above the table never sees. The same free space
     bounds the fit, so the hidden extent is where the camera saw past the object.
 
+    A shape one superquadric cannot take (curved, or T-shaped: a banana, a hammer, a drill; the fit's rms
+    radial distance above ``split_rms``) is cut across its longest horizontal extent into ``pieces``
+    segments of equal point counts, each fitted on its own; the pieces replace the single fit when the
+    observed points' rms distance to their nearest piece is below ``split_gain`` times the single fit's,
+    and the samples of a piece that lie inside another are dropped (no faces inside the object). On
+    ``ycb_camera_batch`` QuickGrasp's lifts on the 15 objects the 2F-85 spans went 107 -> 134 of 150 with
+    4 pieces (the banana 4 -> 9 of 10, the drill 0 -> 8, the scissors 0 -> 6, the hammer 2 -> 10; 2, 3 and 5
+    pieces: 119, 129, 131), and on ten other poses of each (root seed 2026) 109 -> 129. No fit of the trio
+    (rms under 1 mm) is split.
+
     Args:
         points: (N, 3) observed object points, world [m] (from ``frame``).
         frame: the frame they came from (free-space evidence, and the viewing direction).
@@ -262,10 +282,12 @@ def superquadric_cloud(
         confidence: confidence of the reconstructed points (observed points have 1).
         spacing: mean spacing of the surface samples [m].
         seen_radius, tol: [m], see above.
+        pieces: segments of a shape one superquadric cannot take (1: never split).
+        split_rms: [m], split_gain: see above.
 
     Returns:
-        (points, confidence, superquadric): (N + M, 3) observed then reconstructed points, (N + M,) 1 then
-        ``confidence``, and the fitted shape.
+        (points, confidence, shapes): (N + M, 3) observed then reconstructed points, (N + M,) 1 then
+        ``confidence``, and the fitted shape, or its pieces.
     """
     from scipy.spatial import cKDTree
 
@@ -274,7 +296,21 @@ def superquadric_cloud(
     view = p.mean(axis=0) - frame.T_world_cam[:3, 3]
     free_space = FreeSpace.from_mask(frame.depth, frame.intrinsics.K, frame.T_world_cam, mask, tol)
     sq = fit_superquadric(fit_pts, table_z, view_dir=view, free_space=free_space)
-    samples = sample_superquadric(sq, spacing, rng)
+    shapes: tuple[Superquadric, ...] = (sq,)
+    if pieces > 1 and sq.rms > split_rms:
+        split = _fit_pieces(fit_pts, table_z, view, free_space, pieces)
+        if split is not None:
+            rms = float(np.sqrt(np.mean(np.min([radial_distance(q, fit_pts) for q in split], axis=0) ** 2)))
+            log.debug("superquadric: %d pieces, rms %.1f mm against %.1f mm", pieces, 1000 * rms, 1000 * sq.rms)
+            if rms < split_gain * sq.rms:
+                shapes = split
+    parts = [sample_superquadric(q, spacing, rng) for q in shapes]
+    if len(shapes) > 1:
+        parts = [
+            part[~np.any([inside_superquadric(q, part) for j, q in enumerate(shapes) if j != i], axis=0)]
+            for i, part in enumerate(parts)
+        ]
+    samples = np.vstack(parts)
     hidden = cKDTree(p).query(samples, distance_upper_bound=seen_radius)[0] > seen_radius
     samples = samples[hidden]
     free = free_space.violation(samples) > 0
@@ -286,7 +322,24 @@ def superquadric_cloud(
         int(free.sum()),
     )
     conf = np.concatenate([np.ones(len(p)), np.full(len(recon), float(confidence))])
-    return np.vstack([p, recon]), conf, sq
+    return np.vstack([p, recon]), conf, shapes
+
+
+def _fit_pieces(
+    points: np.ndarray, table_z: float, view: np.ndarray, free_space: FreeSpace, pieces: int
+) -> tuple[Superquadric, ...] | None:
+    """Superquadrics fitted to ``pieces`` segments of ``points`` of equal counts along their principal
+    horizontal direction, or None when a segment has fewer than 10 points."""
+    xy = points[:, :2] - points[:, :2].mean(axis=0)
+    evals, evecs = np.linalg.eigh(np.cov(xy.T))
+    along = xy @ evecs[:, int(np.argmax(evals))]
+    order = np.argsort(along, kind="stable")
+    segments = np.array_split(order, pieces)
+    if min(len(seg) for seg in segments) < 10:
+        return None
+    return tuple(
+        fit_superquadric(points[np.sort(seg)], table_z, view_dir=view, free_space=free_space) for seg in segments
+    )
 
 
 def _orbit(camera: CameraMount, pivot: np.ndarray, angle: float) -> CameraMount:

@@ -25,7 +25,15 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["Superquadric", "FreeSpace", "fit_superquadric", "radial_distance", "sample_superquadric", "EXPONENT_RANGE"]
+__all__ = [
+    "Superquadric",
+    "FreeSpace",
+    "fit_superquadric",
+    "inside_superquadric",
+    "radial_distance",
+    "sample_superquadric",
+    "EXPONENT_RANGE",
+]
 
 log = logging.getLogger(__name__)
 
@@ -73,6 +81,13 @@ def _inside_outside(local: np.ndarray, axes: np.ndarray, e1: float, e2: float) -
         lz = np.log(np.maximum(np.abs(local[:, 2] / axes[2]), 1e-300))
     lxy = np.logaddexp(lx * (2.0 / e2), ly * (2.0 / e2)) * (e2 / e1)
     return np.exp(np.minimum(np.logaddexp(lxy, lz * (2.0 / e1)), 700.0))
+
+
+def inside_superquadric(sq: Superquadric, points: npt.ArrayLike) -> np.ndarray:
+    """(N,) bool: whether each world point lies strictly inside the superquadric (F < 1)."""
+    local = sq.to_local(np.asarray(points, dtype=np.float64).reshape(-1, 3))
+    e1, e2 = sq.exponents
+    return _inside_outside(local, np.asarray(sq.axes), e1, e2) < 1.0
 
 
 def radial_distance(sq: Superquadric, points: npt.ArrayLike) -> np.ndarray:

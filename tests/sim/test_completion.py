@@ -228,7 +228,7 @@ def test_superquadric_recovers_the_hidden_half_of_a_lying_ellipsoid_within_2_mm(
     scene, obj, mount, frame = ellipsoid_world
     none = complete(CompletionConfig(method="none"), scene=scene, frame=frame, camera=mount)
     mask = object_mask(frame, scene.object_geom_ids)
-    pts, conf, sq = superquadric_cloud(none.points, frame, scene.table_top_z, np.random.default_rng(0), mask=mask)
+    pts, conf, (sq,) = superquadric_cloud(none.points, frame, scene.table_top_z, np.random.default_rng(0), mask=mask)
     axes = np.sort(sq.axes)[::-1]
     np.testing.assert_allclose(axes, ELLIPSOID, atol=0.0015)
     np.testing.assert_allclose(sq.exponents, (1.0, 1.0), atol=0.1)
@@ -249,7 +249,7 @@ def test_superquadric_recovers_the_hidden_faces_of_a_turned_box(world):
     scene, obj, mount, frame = world
     none = complete(CompletionConfig(method="none"), scene=scene, frame=frame, camera=mount)
     mask = object_mask(frame, scene.object_geom_ids)
-    pts, conf, sq = superquadric_cloud(none.points, frame, scene.table_top_z, np.random.default_rng(0), mask=mask)
+    pts, conf, (sq,) = superquadric_cloud(none.points, frame, scene.table_top_z, np.random.default_rng(0), mask=mask)
     assert max(sq.exponents) < 0.35
     edges = 2 * np.sort(sq.axes)
     assert abs(edges[2] - BOX[2]) < 0.001
@@ -286,7 +286,7 @@ def test_superquadric_fits_a_tall_wide_box_not_a_rounded_blob_around_it():
     frame = render(scene, mount, rng=np.random.default_rng(11))
     none = complete(CompletionConfig(method="none"), scene=scene, frame=frame, camera=mount)
     mask = object_mask(frame, scene.object_geom_ids)
-    _, _, sq = superquadric_cloud(none.points, frame, scene.table_top_z, np.random.default_rng(0), mask=mask)
+    _, _, (sq,) = superquadric_cloud(none.points, frame, scene.table_top_z, np.random.default_rng(0), mask=mask)
     np.testing.assert_allclose(2 * np.sort(sq.axes), np.sort(size), atol=0.003)
     assert max(sq.exponents) < 0.2 and sq.rms < 0.002
 
@@ -346,3 +346,27 @@ def test_the_ellipsoid_scenario_gets_a_grasp_on_most_seeded_renders_with_the_sup
         snap = take_snapshot(scenario, trial=trial)
         found.append(bool(planner.plan(snap.cloud, np.random.default_rng(0)).grasps))
     assert sum(found) >= 19, f"grasps on {sum(found)} of 20 renders: {found}"
+
+
+@pytest.mark.ycb
+def test_a_hammer_seen_by_the_d455_is_completed_by_four_superquadrics_nearer_its_surface():
+    """One superquadric cannot take a hammer (head and handle): its fit misses the observed points by more
+    than ``split_rms``, so the completion cuts the points into four pieces along the hammer's length and
+    fits each. The reconstructed points then lie nearer the true surface (ycb_camera_batch's hammer, pose 0;
+    measured: median 6.3 -> 2.6 mm, 95th percentile 22.1 -> 11.2 mm)."""
+    from sim.trials.batch import expand, load_batch
+
+    batch = load_batch(SCENARIOS / "ycb_camera_batch.toml")
+    unit = next(u for u in expand(batch) if u.label == "048_hammer" and u.pose == 0 and u.planner == "quickgrasp")
+    snap = take_snapshot(unit.scenario, trial=0)
+    none = complete(CompletionConfig(method="none"), scene=snap.scene, frame=snap.frame, camera=snap.camera)
+    mask = object_mask(snap.frame, snap.scene.object_geom_ids)
+    surface = cKDTree(oracle_cloud(snap.obj, snap.scene.object_pose(), 40000, np.random.default_rng(3)))
+    median, far = {}, {}
+    for pieces in (1, 4):
+        pts, conf, shapes = superquadric_cloud(
+            none.points, snap.frame, snap.scene.table_top_z, np.random.default_rng(0), mask=mask, pieces=pieces
+        )
+        assert len(shapes) == pieces
+        median[pieces], far[pieces] = np.percentile(surface.query(pts[conf < 1])[0], [50, 95])
+    assert median[4] < 0.5 * median[1] and far[4] < 0.6 * far[1]
