@@ -264,14 +264,17 @@ def superquadric_cloud(
     bounds the fit, so the hidden extent is where the camera saw past the object.
 
     A shape one superquadric cannot take (curved, or T-shaped: a banana, a hammer, a drill; the fit's rms
-    radial distance above ``split_rms``) is cut across its longest horizontal extent into ``pieces``
-    segments of equal point counts, each fitted on its own; the pieces replace the single fit when the
+    radial distance above ``split_rms``) that lies along the table (the observed points longer across
+    their principal horizontal direction than they are high: the pieces stand side by side on the table,
+    so a standing bottle, whose neck makes its fit miss, is not cut) is cut across that direction into
+    ``pieces`` segments of equal point counts, each fitted on its own; the pieces replace the single fit when the
     observed points' rms distance to their nearest piece is below ``split_gain`` times the single fit's,
     and the samples of a piece that lie inside another are dropped (no faces inside the object). On
     ``ycb_camera_batch`` QuickGrasp's lifts on the 15 objects the 2F-85 spans went 107 -> 134 of 150 with
     4 pieces (the banana 4 -> 9 of 10, the drill 0 -> 8, the scissors 0 -> 6, the hammer 2 -> 10; 2, 3 and 5
-    pieces: 119, 129, 131), and on ten other poses of each (root seed 2026) 109 -> 129. No fit of the trio
-    (rms under 1 mm) is split.
+    pieces: 119, 129, 131), and on ten other poses of each (root seed 2026) 109 -> 129. Without the test of
+    the length, the trio's standing bottle (rms 8 mm, 63 mm across, 205 mm high) was cut too, and 2 of its 20
+    QuickGrasp trials and 3 of the sampler's failed; with it the trio's trials are the same as unsplit.
 
     Args:
         points: (N, 3) observed object points, world [m] (from ``frame``).
@@ -297,7 +300,7 @@ def superquadric_cloud(
     free_space = FreeSpace.from_mask(frame.depth, frame.intrinsics.K, frame.T_world_cam, mask, tol)
     sq = fit_superquadric(fit_pts, table_z, view_dir=view, free_space=free_space)
     shapes: tuple[Superquadric, ...] = (sq,)
-    if pieces > 1 and sq.rms > split_rms:
+    if pieces > 1 and sq.rms > split_rms and _length_along_table(fit_pts) > float(fit_pts[:, 2].max() - table_z):
         split = _fit_pieces(fit_pts, table_z, view, free_space, pieces)
         if split is not None:
             rms = float(np.sqrt(np.mean(np.min([radial_distance(q, fit_pts) for q in split], axis=0) ** 2)))
@@ -325,15 +328,25 @@ def superquadric_cloud(
     return np.vstack([p, recon]), conf, shapes
 
 
+def _principal_horizontal(points: np.ndarray) -> np.ndarray:
+    """(N,) coordinates of ``points`` along their principal horizontal direction (about their centroid)."""
+    xy = points[:, :2] - points[:, :2].mean(axis=0)
+    evals, evecs = np.linalg.eigh(np.cov(xy.T))
+    return xy @ evecs[:, int(np.argmax(evals))]
+
+
+def _length_along_table(points: np.ndarray) -> float:
+    """Extent [m] of ``points`` along their principal horizontal direction."""
+    along = _principal_horizontal(points)
+    return float(along.max() - along.min())
+
+
 def _fit_pieces(
     points: np.ndarray, table_z: float, view: np.ndarray, free_space: FreeSpace, pieces: int
 ) -> tuple[Superquadric, ...] | None:
     """Superquadrics fitted to ``pieces`` segments of ``points`` of equal counts along their principal
     horizontal direction, or None when a segment has fewer than 10 points."""
-    xy = points[:, :2] - points[:, :2].mean(axis=0)
-    evals, evecs = np.linalg.eigh(np.cov(xy.T))
-    along = xy @ evecs[:, int(np.argmax(evals))]
-    order = np.argsort(along, kind="stable")
+    order = np.argsort(_principal_horizontal(points), kind="stable")
     segments = np.array_split(order, pieces)
     if min(len(seg) for seg in segments) < 10:
         return None
