@@ -272,7 +272,7 @@ def superquadric_cloud(
     and the samples of a piece that lie inside another are dropped (no faces inside the object). On
     ``ycb_camera_batch`` QuickGrasp's lifts on the 15 objects the 2F-85 spans went 107 -> 134 of 150 with
     4 pieces (the banana 4 -> 9 of 10, the drill 0 -> 8, the scissors 0 -> 6, the hammer 2 -> 10; 2, 3 and 5
-    pieces: 119, 129, 131), and on ten other poses of each (root seed 2026) 109 -> 129. Without the test of
+    pieces: 119, 129, 131), and on ten other poses of each (root seed 2026) 109 -> 130. Without the test of
     the length, the trio's standing bottle (rms 8 mm, 63 mm across, 205 mm high) was cut too, and 2 of its 20
     QuickGrasp trials and 3 of the sampler's failed; with it the trio's trials are the same as unsplit.
 
