@@ -810,7 +810,7 @@ def ceiling_summary(
     at least ``floor``: how many reach ``target`` x best, and the mean ratio (no grasp = 0)."""
     cells = [c for c in ceiling_cells(result, variant=variant, floor=floor, target=target) if c.counted]
     best_trials = versus_trials(result.setup)
-    trials = best_trials if ours_on_own_trials(result, variant) else result.setup.trials
+    trials = ours_versus_trials(result, variant)
     ratios = [min((0.0 if c.ours is None else c.ours) / c.best, 1.0) for c in cells]
     return CeilingSummary(
         cells=len(ratios),
@@ -838,6 +838,12 @@ def ours_on_own_trials(result: Table1Result, variant: str | None = None) -> bool
     own score on ``ceiling_trials`` (``PlannerEntry.ceiling_mm``) rather than the main table's."""
     variant = variant or result.setup.headline
     return any(r.ours[variant].ceiling_mm is not None for r in result.objects)
+
+
+def ours_versus_trials(result: Table1Result, variant: str | None = None) -> int:
+    """The trials behind each of ``variant``'s (default: the headline's) fractions in the comparison
+    with the best achievable: ``ceiling_trials`` where it was scored on its own, else the main table's."""
+    return versus_trials(result.setup) if ours_on_own_trials(result, variant) else result.setup.trials
 
 
 def versus_trials(setup: Table1Setup) -> int:
@@ -1103,7 +1109,7 @@ def table1_markdown(result: Table1Result, *, title: str = "Table I") -> str:
             + f"Cells with best ≥ {cs.floor:g}: ours ≥ {cs.target:g} × best in {cs.at_target} of "
             f"{cs.cells}, mean ratio {_fmt(cs.mean_ratio, 2)} (no grasp counts 0)"
             + (f"; short: {', '.join(cs.short)}." if cs.short else ".")
-            + _noise_sentence(cs, n_versus if own else setup.trials),
+            + _noise_sentence(cs, ours_versus_trials(result, main)),
             "",
             "| Object | " + " | ".join(f"σ={s:g} mm ours / best" for s in sig) + " |",
             "|---|" + "---|" * len(sig),

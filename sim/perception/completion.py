@@ -19,6 +19,7 @@ from sim.perception.superquadric import (
     Superquadric,
     fit_superquadric,
     inside_superquadric,
+    principal_horizontal,
     radial_distance,
     sample_superquadric,
 )
@@ -330,9 +331,7 @@ def superquadric_cloud(
 
 def _principal_horizontal(points: np.ndarray) -> np.ndarray:
     """(N,) coordinates of ``points`` along their principal horizontal direction (about their centroid)."""
-    xy = points[:, :2] - points[:, :2].mean(axis=0)
-    evals, evecs = np.linalg.eigh(np.cov(xy.T))
-    return xy @ evecs[:, int(np.argmax(evals))]
+    return (points[:, :2] - points[:, :2].mean(axis=0)) @ principal_horizontal(points)
 
 
 def _length_along_table(points: np.ndarray) -> float:

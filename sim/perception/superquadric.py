@@ -30,6 +30,7 @@ __all__ = [
     "FreeSpace",
     "fit_superquadric",
     "inside_superquadric",
+    "principal_horizontal",
     "radial_distance",
     "sample_superquadric",
     "EXPONENT_RANGE",
@@ -81,6 +82,14 @@ def _inside_outside(local: np.ndarray, axes: np.ndarray, e1: float, e2: float) -
         lz = np.log(np.maximum(np.abs(local[:, 2] / axes[2]), 1e-300))
     lxy = np.logaddexp(lx * (2.0 / e2), ly * (2.0 / e2)) * (e2 / e1)
     return np.exp(np.minimum(np.logaddexp(lxy, lz * (2.0 / e1)), 700.0))
+
+
+def principal_horizontal(points: npt.ArrayLike) -> np.ndarray:
+    """(2,) unit direction in the table plane along which the (N, 3) world ``points`` spread most (the
+    principal axis of their x, y about their centroid)."""
+    xy = np.asarray(points, dtype=np.float64).reshape(-1, 3)[:, :2]
+    evals, evecs = np.linalg.eigh(np.cov((xy - xy.mean(axis=0)).T))
+    return evecs[:, int(np.argmax(evals))]
 
 
 def inside_superquadric(sq: Superquadric, points: npt.ArrayLike) -> np.ndarray:
@@ -250,8 +259,7 @@ def fit_superquadric(
         raise ValueError(f"a superquadric fit needs at least 10 points, got {len(pts)}")
     xy = pts[:, :2]
     mean = xy.mean(axis=0)
-    evals, evecs = np.linalg.eigh(np.cov((xy - mean).T))
-    major = evecs[:, int(np.argmax(evals))]
+    major = principal_horizontal(pts)
     yaw0 = math.atan2(major[1], major[0])
     height = max(float(pts[:, 2].max() - table_z), 0.004)
     shift = np.zeros(2)
@@ -264,28 +272,28 @@ def fit_superquadric(
     lo = np.array([0.002, 0.002, 0.002, EXPONENT_RANGE[0], EXPONENT_RANGE[0], -np.inf, -np.inf, -np.inf])
     hi = np.array([0.5, 0.5, 0.5, EXPONENT_RANGE[1], EXPONENT_RANGE[1], np.inf, np.inf, np.inf])
     args = (pts, float(table_z), free_space, _cube_directions(grid))
-    starts = []
+    starts, footprint = [], []
     for dyaw in (0.0, math.pi / 4):
         yaw = yaw0 + dyaw
         R = np.array([[math.cos(yaw), math.sin(yaw)], [-math.sin(yaw), math.cos(yaw)]])
         local = (xy - mean) @ R.T
-        half = 0.5 * (local.max(axis=0) - local.min(axis=0))
-        half = np.maximum(half, 0.5 * half.max())
+        low, high = local.min(axis=0), local.max(axis=0)
+        half = 0.5 * (high - low)
+        widened = np.maximum(half, 0.5 * half.max())
         for e1, e2 in ((1.0, 1.0), (0.3, 1.0), (0.3, 0.3)):
-            x0 = np.array([half[0], half[1], height / 2, e1, e2, *(mean + shift), yaw])
+            x0 = np.array([widened[0], widened[1], height / 2, e1, e2, *(mean + shift), yaw])
             starts.append(np.clip(x0, lo + 1e-9, hi - 1e-9))
-    # And the footprint the points show, as it is: its centre, not pushed back, its half extents, not
-    # widened (a box whose top the camera sees shows its whole footprint), box-like and rounded. Without
-    # them a standing YCB cracker box (72 x 164 mm) came out 88 x 168 mm, its exponents stuck at the
-    # rounded start's 0.3 (rms 3.7 mm): too deep for the 2F-85's 85 mm. With them, 73 x 165 mm (1.5 mm).
-    R = np.array([[math.cos(yaw0), math.sin(yaw0)], [-math.sin(yaw0), math.cos(yaw0)]])
-    local = (xy - mean) @ R.T
-    low, high = local.min(axis=0), local.max(axis=0)
-    half = np.maximum(0.5 * (high - low), 0.002)
-    centre = mean + (0.5 * (low + high)) @ R
-    for e1, e2 in ((0.1, 0.1), (0.3, 0.3)):
-        x0 = np.array([half[0], half[1], height / 2, e1, e2, *centre, yaw0])
-        starts.append(np.clip(x0, lo + 1e-9, hi - 1e-9))
+        if dyaw == 0.0:
+            # And the footprint the points show, as it is: its centre, not pushed back, its half extents,
+            # not widened (a box whose top the camera sees shows its whole footprint), box-like and
+            # rounded; tried after the others. Without them a standing YCB cracker box (72 x 164 mm) came
+            # out 88 x 168 mm, its exponents stuck at the rounded start's 0.3 (rms 3.7 mm): too deep for
+            # the 2F-85's 85 mm. With them, 73 x 165 mm (1.5 mm).
+            centre = mean + (0.5 * (low + high)) @ R
+            for e1, e2 in ((0.1, 0.1), (0.3, 0.3)):
+                x0 = np.array([*np.maximum(half, 0.002), height / 2, e1, e2, *centre, yaw])
+                footprint.append(np.clip(x0, lo + 1e-9, hi - 1e-9))
+    starts += footprint
     kw = dict(bounds=(lo, hi), loss="soft_l1", f_scale=f_scale, args=args, x_scale="jac", tr_solver="lsmr")
     trials = [least_squares(_residuals, x0, max_nfev=12, **kw) for x0 in starts]
     costs = [t.cost for t in trials]
