@@ -22,6 +22,7 @@ from sim.perception.superquadric import (
     principal_horizontal,
     radial_distance,
     sample_superquadric,
+    surface_normals,
 )
 from sim.transforms import transform_points
 
@@ -71,6 +72,11 @@ class CompletionConfig:
         mirror_mode: "axis" (turn the observed half 180 deg about the vertical object axis) or
             "plane" (reflect it through the vertical plane through that axis facing the camera).
         reconstructed_confidence: confidence of the "superquadric" points that were not observed.
+        bounded_confidence: confidence of the reconstructed "superquadric" points the frame bounds
+            from outside: moved 5 mm out along the shape's normal they would lie where the camera
+            saw empty space (a side seen edge-on, next to the silhouette), so the true surface is
+            not far beyond them; the others (a far side, the underside) keep
+            ``reconstructed_confidence``.
         spacing: mean distance [m] between the reconstructed "superquadric" surface points.
     """
 
@@ -81,6 +87,7 @@ class CompletionConfig:
     mirror_confidence: float = 0.5
     mirror_mode: str = "axis"
     reconstructed_confidence: float = 0.5
+    bounded_confidence: float = 0.85
     spacing: float = 0.002
 
     def __post_init__(self) -> None:
@@ -98,6 +105,8 @@ class CompletionConfig:
             raise ConfigError(
                 f"CompletionConfig.reconstructed_confidence must be in [0, 1], got {self.reconstructed_confidence!r}"
             )
+        if not 0 <= self.bounded_confidence <= 1:
+            raise ConfigError(f"CompletionConfig.bounded_confidence must be in [0, 1], got {self.bounded_confidence!r}")
         if not (math.isfinite(self.spacing) and 0.0005 <= self.spacing <= 0.02):
             raise ConfigError(f"CompletionConfig.spacing must be in [0.0005, 0.02] metres, got {self.spacing!r}")
         if self.mirror_mode not in MIRROR_MODES:
@@ -247,6 +256,8 @@ def superquadric_cloud(
     *,
     mask: np.ndarray | None = None,
     confidence: float = 0.5,
+    bounded_confidence: float | None = 0.85,
+    bound_step: float = 0.005,
     spacing: float = 0.002,
     seen_radius: float = 0.004,
     tol: float = 0.004,
@@ -284,6 +295,14 @@ def superquadric_cloud(
         rng: the completion stream (surface samples).
         mask: (H, W) bool object pixels of ``frame`` (the silhouette), or None (depth evidence only).
         confidence: confidence of the reconstructed points (observed points have 1).
+        bounded_confidence: confidence of the reconstructed points the frame bounds from outside (moved
+            ``bound_step`` out along the shape's normal, they would lie in the free space: a side seen
+            edge-on, beside the silhouette, or the top edge of a far side), whose true surface cannot lie
+            much beyond them; None: every reconstructed point has ``confidence``. A grasp across a far
+            side (whose depth one view does not measure) then ranks below one across two sides the
+            silhouette pins: a YCB foam brick (50 x 75 mm) seen with its 50 mm end face-on was fitted
+            69 mm long and grasped across that length, and slipped out; now across its 50 mm width.
+        bound_step: [m], see above.
         spacing: mean spacing of the surface samples [m].
         seen_radius, tol: [m], see above.
         pieces: segments of a shape one superquadric cannot take (1: never split).
@@ -291,7 +310,7 @@ def superquadric_cloud(
 
     Returns:
         (points, confidence, shapes): (N + M, 3) observed then reconstructed points, (N + M,) 1 then
-        ``confidence``, and the fitted shape, or its pieces.
+        ``bounded_confidence`` or ``confidence``, and the fitted shape, or its pieces.
     """
     from scipy.spatial import cKDTree
 
@@ -314,18 +333,24 @@ def superquadric_cloud(
             part[~np.any([inside_superquadric(q, part) for j, q in enumerate(shapes) if j != i], axis=0)]
             for i, part in enumerate(parts)
         ]
+    normals = np.vstack([surface_normals(q, part) for q, part in zip(shapes, parts)])
     samples = np.vstack(parts)
     hidden = cKDTree(p).query(samples, distance_upper_bound=seen_radius)[0] > seen_radius
-    samples = samples[hidden]
-    free = free_space.violation(samples) > 0
-    recon = samples[~free]
+    samples, normals = samples[hidden], normals[hidden]
+    keep = ~(free_space.violation(samples) > 0)
+    recon, normals = samples[keep], normals[keep]
+    rconf = np.full(len(recon), float(confidence))
+    if bounded_confidence is not None:
+        # Where the camera would have seen the surface had it been bound_step further out: the
+        # true surface lies at most about that far beyond the sample.
+        rconf[free_space.violation(recon + bound_step * normals) > 0] = float(bounded_confidence)
     log.debug(
         "superquadric: %d observed + %d reconstructed points (%d carved by free space)",
         len(p),
         len(recon),
-        int(free.sum()),
+        int((~keep).sum()),
     )
-    conf = np.concatenate([np.ones(len(p)), np.full(len(recon), float(confidence))])
+    conf = np.concatenate([np.ones(len(p)), rconf])
     return np.vstack([p, recon]), conf, shapes
 
 
@@ -461,6 +486,7 @@ def complete(
             rng,
             mask=object_mask(frame, scene.object_geom_ids),
             confidence=config.reconstructed_confidence,
+            bounded_confidence=config.bounded_confidence,
             spacing=config.spacing,
         )
         return CompletedCloud(pts, conf, method, len(observed))

@@ -33,6 +33,7 @@ __all__ = [
     "principal_horizontal",
     "radial_distance",
     "sample_superquadric",
+    "surface_normals",
     "EXPONENT_RANGE",
 ]
 
@@ -97,6 +98,28 @@ def inside_superquadric(sq: Superquadric, points: npt.ArrayLike) -> np.ndarray:
     local = sq.to_local(np.asarray(points, dtype=np.float64).reshape(-1, 3))
     e1, e2 = sq.exponents
     return _inside_outside(local, np.asarray(sq.axes), e1, e2) < 1.0
+
+
+def surface_normals(sq: Superquadric, points: npt.ArrayLike) -> np.ndarray:
+    """(N, 3) outward unit normals, world, of the superquadric at (N, 3) world ``points`` on (or near) its
+    surface: the direction of the gradient of F, computed in logs (the exponents 2 / e reach 20)."""
+    local = sq.to_local(np.asarray(points, dtype=np.float64).reshape(-1, 3))
+    e1, e2 = sq.exponents
+    a = np.asarray(sq.axes, dtype=np.float64)
+    with np.errstate(divide="ignore"):
+        lu = np.log(np.abs(local) / a)
+    lg = np.logaddexp(lu[:, 0] * (2.0 / e2), lu[:, 1] * (2.0 / e2))
+    logs = np.column_stack(
+        [
+            (e2 / e1 - 1.0) * lg + (2.0 / e2 - 1.0) * lu[:, 0] - math.log(a[0]),
+            (e2 / e1 - 1.0) * lg + (2.0 / e2 - 1.0) * lu[:, 1] - math.log(a[1]),
+            (2.0 / e1 - 1.0) * lu[:, 2] - math.log(a[2]),
+        ]
+    )
+    top = logs.max(axis=1, keepdims=True)
+    n = np.sign(local) * np.exp(logs - np.where(np.isfinite(top), top, 0.0))
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    return n @ sq.rotation.T
 
 
 def radial_distance(sq: Superquadric, points: npt.ArrayLike) -> np.ndarray:

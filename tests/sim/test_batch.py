@@ -142,6 +142,24 @@ def test_a_standing_cracker_box_seen_by_the_d455_is_lifted() -> None:
     assert result.slip_total_mm < 10.0
 
 
+@pytest.mark.ycb
+@pytest.mark.parametrize("pose", [3, 6])
+def test_a_foam_brick_seen_end_on_is_grasped_across_its_width_and_lifted(pose: int) -> None:
+    """ycb_camera_batch's foam brick (50 x 75 x 50 mm) on poses 3 and 6, its 50 mm end seen face-on: the fit
+    is 68-69 mm long, and a grasp across that length (one contact observed, one on the far end) outranked
+    one across the 50 mm width (both contacts on sides seen edge-on), and failed (dropped, missed). With the
+    sides' reconstructed points bounded by the silhouette (confidence 0.85), the width wins and is lifted."""
+    from sim.trials.trial import run_trial
+
+    camera = load_batch(REPO / "scenarios" / "ycb_camera_batch.toml")
+    units = expand(camera)
+    unit = next(u for u in units if u.label == "061_foam_brick" and u.pose == pose and u.planner == "quickgrasp")
+    result = run_trial(unit.scenario, unit.pose, planner=unit.planner)
+    assert result.completion == "superquadric" and not result.oracle
+    assert abs(result.planned_width_mm - 50.0) < 3.0
+    assert result.lifted and result.failure is None, result.detail
+
+
 @pytest.mark.parametrize(
     ("change", "names"),
     [

@@ -23,7 +23,14 @@ from sim.perception.completion import (
     superquadric_cloud,
     voxel_merge,
 )
-from sim.perception.superquadric import Superquadric, fit_superquadric, radial_distance, sample_superquadric
+from sim.perception.superquadric import (
+    Superquadric,
+    _inside_outside,
+    fit_superquadric,
+    radial_distance,
+    sample_superquadric,
+    surface_normals,
+)
 from sim.scenario import load_scenario
 from sim.transforms import transform_points
 from sim.trials.planners import get_planner
@@ -186,6 +193,8 @@ def test_completion_config_rejects_unknown_methods_and_bad_numbers():
         CompletionConfig(voxel=-0.001)
     with pytest.raises(SimError, match="reconstructed_confidence"):
         CompletionConfig(reconstructed_confidence=-0.1)
+    with pytest.raises(SimError, match="bounded_confidence"):
+        CompletionConfig(bounded_confidence=1.2)
     with pytest.raises(SimError, match="spacing"):
         CompletionConfig(spacing=0.0)
 
@@ -272,6 +281,48 @@ def test_superquadric_recovers_the_hidden_faces_of_a_turned_box(world):
         assert done[face == f].mean() > 0.9, f"face {f}: {done[face == f].mean():.2f} covered"
 
 
+def test_reconstructed_points_the_frame_bounds_from_outside_lie_on_the_box_and_carry_more_confidence(world):
+    """Of the turned box's reconstructed points, those that moved 5 mm out along the fit's normal would lie
+    where the camera saw empty space (the sides next to the silhouette, the far sides' top edges) get the
+    bounded confidence, and they lie on the true box (median 0.3 mm off, measured), the far sides' others
+    (the depth one view does not measure: median 4.8 mm) do not; without bounded_confidence all are alike."""
+    scene, obj, mount, frame = world
+    none = complete(CompletionConfig(method="none"), scene=scene, frame=frame, camera=mount)
+    mask = object_mask(frame, scene.object_geom_ids)
+    args = (none.points, frame, scene.table_top_z)
+    pts, conf, _ = superquadric_cloud(*args, np.random.default_rng(0), mask=mask, bounded_confidence=0.85)
+    n = len(none.points)
+    bounded, unbounded = pts[n:][conf[n:] == 0.85], pts[n:][conf[n:] == 0.5]
+    assert len(bounded) + len(unbounded) == len(pts) - n
+    assert len(bounded) > 0.2 * (len(pts) - n) and len(unbounded) > 0.2 * (len(pts) - n)
+    assert np.median(box_distance(bounded, scene)) < 0.001 < 0.003 < np.median(box_distance(unbounded, scene))
+    same, plain, _ = superquadric_cloud(*args, np.random.default_rng(0), mask=mask, bounded_confidence=None)
+    np.testing.assert_array_equal(same, pts)
+    np.testing.assert_array_equal(plain, np.r_[np.ones(n), np.full(len(pts) - n, 0.5)])
+
+
+def test_superquadric_normals_are_the_gradient_of_the_inside_outside_function():
+    """surface_normals against central differences of F, on a box-like, a round, a cylindrical and a mixed
+    shape, turned about z (within 0.006 deg; the logs keep e = 0.1's exponents of 20 finite)."""
+    rng = np.random.default_rng(3)
+    for axes, exponents in (
+        ((0.03, 0.05, 0.02), (0.1, 0.1)),
+        ((0.04, 0.04, 0.04), (1.0, 1.0)),
+        ((0.03, 0.02, 0.05), (0.3, 1.0)),
+        ((0.03, 0.02, 0.05), (0.5, 0.2)),
+    ):
+        sq = Superquadric(np.array(axes), exponents, np.array([0.5, 0.1, 0.75 + axes[2]]), 0.7)
+        p = sample_superquadric(sq, 0.003, rng)
+        n = surface_normals(sq, p)
+        h = 1e-7
+        F = [_inside_outside(sq.to_local(p + h * e), np.array(axes), *exponents) for e in np.eye(3)]
+        B = [_inside_outside(sq.to_local(p - h * e), np.array(axes), *exponents) for e in np.eye(3)]
+        g = np.column_stack([(f - b) / (2 * h) for f, b in zip(F, B)])
+        g /= np.linalg.norm(g, axis=1, keepdims=True)
+        assert np.all(np.isfinite(n))
+        assert np.degrees(np.arccos(np.clip(np.sum(g * n, axis=1), -1, 1))).max() < 0.006
+
+
 def test_superquadric_fits_a_tall_wide_box_not_a_rounded_blob_around_it():
     """A YCB cracker box's size (72 x 164 x 213 mm), standing turned 0.6 rad, seen from the scenarios' D455
     position: the fit is the box (edges within 3 mm, exponents 0.1, rms 0.9 mm). Its rounded start (0.3)
@@ -292,16 +343,19 @@ def test_superquadric_fits_a_tall_wide_box_not_a_rounded_blob_around_it():
 
 
 def test_superquadric_points_carry_the_reconstructed_confidence_after_the_observed_ones(ellipsoid_world):
-    """complete() keeps the observed points first at confidence 1 and gives every reconstructed one the
-    configured (lower) confidence; n_observed counts the sensor's points."""
+    """complete() keeps the observed points first at confidence 1 and gives every reconstructed one one of
+    the configured (lower) confidences, bounded or not; n_observed counts the sensor's points."""
     scene, obj, mount, frame = ellipsoid_world
     observed = partial_cloud(frame, scene.object_geom_ids)
-    cfg = CompletionConfig(method="superquadric", reconstructed_confidence=0.3)
+    cfg = CompletionConfig(method="superquadric", reconstructed_confidence=0.3, bounded_confidence=0.6)
     cloud = complete(cfg, scene=scene, frame=frame, camera=mount, rng=np.random.default_rng(1))
     n = cloud.n_observed
     assert n == len(observed) and len(cloud.points) > n
     np.testing.assert_array_equal(cloud.points[:n], observed)
-    np.testing.assert_array_equal(cloud.confidence, np.r_[np.ones(n), np.full(len(cloud.points) - n, 0.3)])
+    np.testing.assert_array_equal(cloud.confidence[:n], np.ones(n))
+    values, counts = np.unique(cloud.confidence[n:], return_counts=True)
+    np.testing.assert_array_equal(values, [0.3, 0.6])
+    assert counts.min() > 0.05 * (len(cloud.points) - n)
     with pytest.raises(SimError, match="rng="):
         complete(cfg, scene=scene, frame=frame, camera=mount)
 
