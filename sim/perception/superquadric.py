@@ -233,14 +233,16 @@ class FreeSpace:
         return out
 
 
-def _residuals(x: np.ndarray, pts: np.ndarray, table_z: float, free: FreeSpace | None, cube: np.ndarray) -> np.ndarray:
+def _residuals(
+    x: np.ndarray, pts: np.ndarray, table_z: float, free: FreeSpace | None, cube: np.ndarray, free_weight: float
+) -> np.ndarray:
     a1, a2, a3, e1, e2 = x[:5]
     local = _local(x, pts, table_z)
     F = _inside_outside(local, np.array([a1, a2, a3]), e1, e2)
     r = np.linalg.norm(local, axis=1) * (1.0 - F ** (-e1 / 2.0))
     if free is None:
         return r
-    return np.concatenate([r, free.violation(_surface_grid(x, table_z, cube))])
+    return np.concatenate([r, free_weight * free.violation(_surface_grid(x, table_z, cube))])
 
 
 def fit_superquadric(
@@ -251,6 +253,7 @@ def fit_superquadric(
     free_space: FreeSpace | None = None,
     f_scale: float = 0.002,
     grid: int = 9,
+    free_weight: float = 5.0,
 ) -> Superquadric:
     """The superquadric on the plane z = ``table_z`` that best fits the observed ``points``.
 
@@ -271,6 +274,11 @@ def fit_superquadric(
         f_scale: soft-L1 loss scale [m]: residuals beyond it count linearly (outliers, mesh seams, necks).
         grid: the free-space test samples the surface at a ``grid`` x ``grid`` grid per face of the
             superquadric's bounding box, moved radially onto it.
+        free_weight: weight of those samples' violations against the points' distances. The free space
+            is what the camera saw through, and a few hundred samples must hold against thousands of
+            points: with weight 1 a YCB cracker box (its faces bulge 5 mm), seen with a large face
+            face-on, came out 90-100 mm deep (true 72), its back 34-77 mm into the seen-through space,
+            and had no grasp on 3 of ycb_camera_batch's 10 poses; with 5, 76-81 mm and a grasp on all 10.
 
     Returns:
         The fitted ``Superquadric`` (``rms`` over all points).
@@ -294,7 +302,7 @@ def fit_superquadric(
             shift = 0.25 * float(across.max() - across.min()) * h
     lo = np.array([0.002, 0.002, 0.002, EXPONENT_RANGE[0], EXPONENT_RANGE[0], -np.inf, -np.inf, -np.inf])
     hi = np.array([0.5, 0.5, 0.5, EXPONENT_RANGE[1], EXPONENT_RANGE[1], np.inf, np.inf, np.inf])
-    args = (pts, float(table_z), free_space, _cube_directions(grid))
+    args = (pts, float(table_z), free_space, _cube_directions(grid), float(free_weight))
     starts, footprint = [], []
     for dyaw in (0.0, math.pi / 4):
         yaw = yaw0 + dyaw

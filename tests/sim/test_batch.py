@@ -128,14 +128,18 @@ def test_the_shipped_ycb_camera_batch_differs_from_the_ycb_batch_only_in_the_clo
 
 
 @pytest.mark.ycb
-def test_a_standing_cracker_box_seen_by_the_d455_is_lifted() -> None:
-    """ycb_camera_batch's cracker box on pose 0, planned on one D455 view with the superquadric: the fit is
-    the box (72 mm deep), so QuickGrasp finds a grasp and the 2F-85 lifts and holds it. Before the fit's
-    footprint starts the box came out 88 mm deep and there was no grasp (8 of the 10 poses)."""
+@pytest.mark.parametrize("pose", [0, 5, 7])
+def test_a_standing_cracker_box_seen_by_the_d455_is_lifted(pose: int) -> None:
+    """ycb_camera_batch's cracker box on poses 0, 5 and 7, planned on one D455 view with the superquadric:
+    the fit is at most 81 mm deep (true 72; its faces bulge), so QuickGrasp finds a grasp and the 2F-85
+    lifts and holds it. Before the fit's footprint starts the box came out 88 mm deep on pose 0 and there
+    was no grasp (8 of the 10 poses); on poses 5 and 7, a large face seen face-on, 100 and 90 mm deep and
+    no grasp until the free space weighed 5 times the points (the fit's back 77 and 34 mm into it)."""
     from sim.trials.trial import run_trial
 
     camera = load_batch(REPO / "scenarios" / "ycb_camera_batch.toml")
-    unit = next(u for u in expand(camera) if u.label == "003_cracker_box" and u.pose == 0 and u.planner == "quickgrasp")
+    units = expand(camera)
+    unit = next(u for u in units if u.label == "003_cracker_box" and u.pose == pose and u.planner == "quickgrasp")
     result = run_trial(unit.scenario, unit.pose, planner=unit.planner)
     assert result.completion == "superquadric" and not result.oracle
     assert result.lifted and result.failure is None, result.detail

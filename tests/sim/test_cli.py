@@ -70,8 +70,8 @@ def test_camera_json_matches_the_d455_preset_and_projects_the_cloud_onto_the_obj
 
 
 def test_cloud_ply_lies_on_the_object_in_its_settled_pose(box_run):
-    """Observed points (confidence 1, first) lie within 2 mm of the box on average, reconstructed ones (0.5)
-    within 4 mm."""
+    """Observed points (confidence 1, first) lie within 2 mm of the box on average, reconstructed ones (0.85
+    where the frame bounds them from outside, else 0.5) within 4 mm, the bounded ones nearer."""
     info = json.loads((box_run / "camera.json").read_text())
     raw = (box_run / "cloud.ply").read_bytes()
     header, body = raw.split(b"end_header\n", 1)
@@ -80,10 +80,13 @@ def test_cloud_ply_lies_on_the_object_in_its_settled_pose(box_run):
     assert len(rec) == info["cloud"]["points"] > info["cloud"]["observed"]
     pts = np.column_stack([rec["x"], rec["y"], rec["z"]]).astype(np.float64)
     n = info["cloud"]["observed"]
-    np.testing.assert_array_equal(rec["confidence"], np.r_[np.ones(n), np.full(len(rec) - n, 0.5)].astype(np.float32))
+    conf = rec["confidence"]
+    np.testing.assert_array_equal(conf[:n], np.float32(1.0))
+    assert set(np.unique(conf[n:]).tolist()) == {np.float32(0.5), np.float32(0.85)}
     dist, _ = surface_tree(info, "box.toml").query(pts)
     assert dist[:n].mean() < 0.002
     assert dist[n:].mean() < 0.004
+    assert dist[n:][conf[n:] > 0.5].mean() < dist[n:][conf[n:] == 0.5].mean()
 
 
 def test_observed_ply_and_viewpoint_feed_quickgrasp_plan_without_copying_numbers(box_run, capsys):
