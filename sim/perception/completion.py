@@ -301,7 +301,7 @@ def superquadric_cloud(
             much beyond them; None: every reconstructed point has ``confidence``. A grasp across a far
             side (whose depth one view does not measure) then ranks below one across two sides the
             silhouette pins: a YCB foam brick (50 x 75 mm) seen with its 50 mm end face-on was fitted
-            69 mm long and grasped across that length, and slipped out; now across its 50 mm width.
+            68-69 mm long and grasped across that length (dropped, missed); now across its 50 mm width.
         bound_step: [m], see above.
         spacing: mean spacing of the surface samples [m].
         seen_radius, tol: [m], see above.
