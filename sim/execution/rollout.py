@@ -114,7 +114,10 @@ class RolloutConfig:
         forward along the approach while it closes (13 mm over the full stroke), and a long stroke on
         contact drags the object along. The planner's gripper model approaches the same way
         (``quickgrasp.gripper.PRESHAPE_CLEARANCE``).
-    max_grasps: how many ranked grasps are checked for IK and collisions before giving up.
+    max_grasps: how many ranked grasps are checked for IK and collisions before giving up (10, what
+        QuickGrasp returns: on ycb_camera_batch's mustard bottle, pose 7, side grasps approached from the
+        far side, the first 8 are out of reach or their paths hit the object; with 5 the trial ended
+        ik_unreachable, the 9th lifts it).
     cartesian_step: spacing of the IK waypoints along Cartesian moves.
     """
 
@@ -131,7 +134,7 @@ class RolloutConfig:
     slip_threshold: float = 0.01
     preshape_clearance: float = PRESHAPE_CLEARANCE
     tip_offset: float = 0.008
-    max_grasps: int = 5
+    max_grasps: int = 10
     cartesian_step: float = 0.01
     motion: MotionLimits = field(default_factory=MotionLimits)
     ik: IKConfig = field(default_factory=IKConfig)

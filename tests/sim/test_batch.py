@@ -164,6 +164,22 @@ def test_a_foam_brick_seen_end_on_is_grasped_across_its_width_and_lifted(pose: i
     assert result.lifted and result.failure is None, result.detail
 
 
+@pytest.mark.ycb
+def test_a_mustard_bottle_whose_first_grasps_are_out_of_reach_is_lifted_by_a_later_one() -> None:
+    """ycb_camera_batch's mustard bottle on pose 7: the first 8 of QuickGrasp's 10 grasps are out of the
+    arm's reach or their paths hit the object; the rollout tries all 10 (it tried 5 and gave up:
+    ik_unreachable), and the 9th lifts and holds it."""
+    from sim.trials.trial import run_trial
+
+    camera = load_batch(REPO / "scenarios" / "ycb_camera_batch.toml")
+    units = expand(camera)
+    unit = next(u for u in units if u.label == "006_mustard_bottle" and u.pose == 7 and u.planner == "quickgrasp")
+    result = run_trial(unit.scenario, unit.pose, planner=unit.planner)
+    assert unit.scenario.rollout.max_grasps == 10
+    assert result.grasp_rank is not None and result.grasp_rank >= 5
+    assert result.lifted and result.failure is None, result.detail
+
+
 @pytest.mark.parametrize(
     ("change", "names"),
     [

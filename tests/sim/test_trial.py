@@ -101,7 +101,7 @@ def test_an_object_out_of_reach_is_ik_unreachable_without_crashing() -> None:
     scenario = _scenario(BOX, scene={"table_center": [1.45, 0.0], "table_size": [0.4, 0.4]})
     result = run_trial(scenario, 0)
     assert result.failure is FailureReason.IK_UNREACHABLE, result.detail
-    assert result.grasps_tried == scenario.rollout.max_grasps
+    assert result.grasps_tried == min(scenario.rollout.max_grasps, result.grasps_planned) > 0
     assert result.lift_height_mm is None and result.closing_displacement_mm is None
     json.loads(result.to_json())
 
