@@ -333,16 +333,19 @@ def superquadric_cloud(
             part[~np.any([inside_superquadric(q, part) for j, q in enumerate(shapes) if j != i], axis=0)]
             for i, part in enumerate(parts)
         ]
-    normals = np.vstack([surface_normals(q, part) for q, part in zip(shapes, parts)])
+    owner = np.concatenate([np.full(len(part), i) for i, part in enumerate(parts)])
     samples = np.vstack(parts)
     hidden = cKDTree(p).query(samples, distance_upper_bound=seen_radius)[0] > seen_radius
-    samples, normals = samples[hidden], normals[hidden]
+    samples, owner = samples[hidden], owner[hidden]
     keep = ~(free_space.violation(samples) > 0)
-    recon, normals = samples[keep], normals[keep]
+    recon, owner = samples[keep], owner[keep]
     rconf = np.full(len(recon), float(confidence))
     if bounded_confidence is not None:
         # Where the camera would have seen the surface had it been bound_step further out: the
         # true surface lies at most about that far beyond the sample.
+        normals = np.empty_like(recon)
+        for i, q in enumerate(shapes):
+            normals[owner == i] = surface_normals(q, recon[owner == i])
         rconf[free_space.violation(recon + bound_step * normals) > 0] = float(bounded_confidence)
     log.debug(
         "superquadric: %d observed + %d reconstructed points (%d carved by free space)",
