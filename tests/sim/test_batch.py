@@ -127,6 +127,15 @@ def test_the_shipped_ycb_camera_batch_differs_from_the_ycb_batch_only_in_the_clo
         assert dataclasses.replace(cam.scenario, completion=ora.scenario.completion) == ora.scenario
 
 
+def _camera_batch_trial(label: str, pose: int):
+    """ycb_camera_batch's QuickGrasp trial of object ``label`` on ``pose``: (its unit, its result)."""
+    from sim.trials.trial import run_trial
+
+    units = expand(load_batch(REPO / "scenarios" / "ycb_camera_batch.toml"))
+    unit = next(u for u in units if u.label == label and u.pose == pose and u.planner == "quickgrasp")
+    return unit, run_trial(unit.scenario, unit.pose, planner=unit.planner)
+
+
 @pytest.mark.ycb
 @pytest.mark.parametrize("pose", [0, 5, 7])
 def test_a_standing_cracker_box_seen_by_the_d455_is_lifted(pose: int) -> None:
@@ -135,12 +144,7 @@ def test_a_standing_cracker_box_seen_by_the_d455_is_lifted(pose: int) -> None:
     lifts and holds it. Before the fit's footprint starts the box came out 88 mm deep on pose 0 and there
     was no grasp (8 of the 10 poses); on poses 5 and 7, a large face seen face-on, 100 and 90 mm deep and
     no grasp until the free space weighed 5 times the points (the fit's back 77 and 34 mm into it)."""
-    from sim.trials.trial import run_trial
-
-    camera = load_batch(REPO / "scenarios" / "ycb_camera_batch.toml")
-    units = expand(camera)
-    unit = next(u for u in units if u.label == "003_cracker_box" and u.pose == pose and u.planner == "quickgrasp")
-    result = run_trial(unit.scenario, unit.pose, planner=unit.planner)
+    _, result = _camera_batch_trial("003_cracker_box", pose)
     assert result.completion == "superquadric" and not result.oracle
     assert result.lifted and result.failure is None, result.detail
     assert result.slip_total_mm < 10.0
@@ -153,12 +157,7 @@ def test_a_foam_brick_seen_end_on_is_grasped_across_its_width_and_lifted(pose: i
     is 68-69 mm long, and a grasp across that length (one contact observed, one on the far end) outranked
     one across the 50 mm width (both contacts on sides seen edge-on), and failed (dropped, missed). With the
     sides' reconstructed points bounded by the silhouette (confidence 0.85), the width wins and is lifted."""
-    from sim.trials.trial import run_trial
-
-    camera = load_batch(REPO / "scenarios" / "ycb_camera_batch.toml")
-    units = expand(camera)
-    unit = next(u for u in units if u.label == "061_foam_brick" and u.pose == pose and u.planner == "quickgrasp")
-    result = run_trial(unit.scenario, unit.pose, planner=unit.planner)
+    _, result = _camera_batch_trial("061_foam_brick", pose)
     assert result.completion == "superquadric" and not result.oracle
     assert abs(result.planned_width_mm - 50.0) < 3.0
     assert result.lifted and result.failure is None, result.detail
@@ -169,12 +168,7 @@ def test_a_mustard_bottle_whose_first_grasps_are_out_of_reach_is_lifted_by_a_lat
     """ycb_camera_batch's mustard bottle on pose 7: the first 8 of QuickGrasp's 10 grasps are out of the
     arm's reach or their paths hit the object; the rollout tries all 10 (it tried 5 and gave up:
     ik_unreachable), and the 9th lifts and holds it."""
-    from sim.trials.trial import run_trial
-
-    camera = load_batch(REPO / "scenarios" / "ycb_camera_batch.toml")
-    units = expand(camera)
-    unit = next(u for u in units if u.label == "006_mustard_bottle" and u.pose == 7 and u.planner == "quickgrasp")
-    result = run_trial(unit.scenario, unit.pose, planner=unit.planner)
+    unit, result = _camera_batch_trial("006_mustard_bottle", 7)
     assert unit.scenario.rollout.max_grasps == 10
     assert result.grasp_rank is not None and result.grasp_rank >= 5
     assert result.lifted and result.failure is None, result.detail
