@@ -48,6 +48,11 @@ log = logging.getLogger(__name__)
 
 COMPLETION_METHODS: tuple[str, ...] = ("none", "oracle", "multiview", "mirror", "superquadric")
 MIRROR_MODES: tuple[str, ...] = ("axis", "plane")
+#: Where a part of a shape one superquadric cannot take may be cut (``superquadric_cloud``): after j
+#: twentieths of its points in their order along the cut's direction, j = 2 .. 18.
+CUT_TWENTIETHS: tuple[int, ...] = tuple(range(2, 19))
+#: A part is cut only where that frees at least this share of the volume of its upright box.
+CUT_MIN_GAIN = 0.1
 
 
 @dataclass(frozen=True)
@@ -278,15 +283,25 @@ def superquadric_cloud(
     A shape one superquadric cannot take (curved, or T-shaped: a banana, a hammer, a drill; the fit's rms
     radial distance above ``split_rms``) that lies along the table (the observed points longer across
     their principal horizontal direction than they are high: the pieces stand side by side on the table,
-    so a standing bottle, whose neck makes its fit miss, is not cut) is cut across that direction into
-    ``pieces`` segments of equal point counts, each fitted on its own; the pieces replace the single fit when the
-    observed points' rms distance to their nearest piece is below ``split_gain`` times the single fit's,
-    and the samples of a piece that lie inside another are dropped (no faces inside the object). On
-    ``ycb_camera_batch`` QuickGrasp's lifts on the 15 objects the 2F-85 spans went 107 -> 134 of 150 with
-    4 pieces (the banana 4 -> 9 of 10, the drill 0 -> 8, the scissors 0 -> 6, the hammer 2 -> 10; 2, 3 and 5
-    pieces: 119, 129, 131), and on ten other poses of each (root seed 2026) 109 -> 130. Without the test of
-    the length, the trio's standing bottle (rms 8 mm, 63 mm across, 205 mm high) was cut too, and 2 of its 20
-    QuickGrasp trials and 3 of the sampler's failed; with it the trio's trials are the same as unsplit.
+    so a standing bottle, whose neck makes its fit miss, is not cut) is cut into up to ``pieces`` parts,
+    each fitted on its own: from the whole, the part whose best straight cut frees the most volume of the
+    upright box around it is cut there, while that frees a tenth of the box (``_segments``), so a drill's
+    handle, body and battery each become a part; the pieces replace the single fit when the observed
+    points' rms distance to their nearest piece is below ``split_gain`` times the single fit's, and the
+    samples of a piece that lie inside another are dropped (no faces inside the object). The first pieces
+    were ``pieces`` segments of equal point counts across the principal direction: on ``ycb_camera_batch``
+    QuickGrasp's lifts on the 15 objects the 2F-85 spans went 107 -> 134 of 150 (2, 3 and 5 such pieces:
+    119, 129, 131). Those cut a drill lying on its side across handle and body together, and the part that
+    held both came out as one box reaching past the handle into the hidden space (the handle's far face
+    missing at the centre of mass): its grasps were taken at the drill's ends and slipped. Cut by volume (and
+    with the fit's start for a lying cylinder), the reconstructed points of its ten poses lie nearer the
+    true surface (the 90th percentile of their distances 12.3-20.2 -> 8.4-10.7 mm). QuickGrasp then holds
+    136 and 140 of 150 trials on the poses of root seeds 2026 and 2027 (127 and 128 before): on the three
+    seeds' poses with ycb_camera_batch's, the drill 7 -> 22 of 30, the scissors 15 -> 16, the hammer, the
+    banana and the clamp 77 -> 86 of 90. Without
+    the test of the length, the trio's standing bottle (rms 8 mm, 63 mm across, 205 mm high) was cut too,
+    and 2 of its 20 QuickGrasp trials and 3 of the sampler's failed; with it the trio's trials are the same
+    as unsplit.
 
     Args:
         points: (N, 3) observed object points, world [m] (from ``frame``).
@@ -305,7 +320,7 @@ def superquadric_cloud(
         bound_step: [m], see above.
         spacing: mean spacing of the surface samples [m].
         seen_radius, tol: [m], see above.
-        pieces: segments of a shape one superquadric cannot take (1: never split).
+        pieces: at most this many parts of a shape one superquadric cannot take (1: never split).
         split_rms: [m], split_gain: see above.
 
     Returns:
@@ -368,18 +383,82 @@ def _length_along_table(points: np.ndarray) -> float:
     return float(along.max() - along.min())
 
 
+def _upright_box(points: np.ndarray, table_z: float) -> tuple[float, np.ndarray]:
+    """The smallest upright box standing on the table that holds ``points``, its footprint the least-area
+    rectangle about their horizontal convex hull: its volume [m^3] and (2,) its footprint's long side."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    xy = points[:, :2]
+    height = max(float(points[:, 2].max() - table_z), 0.0)
+    try:
+        hull = xy[ConvexHull(xy).vertices]
+    except QhullError:  # fewer than three points, or all on one line: no area
+        return 0.0, principal_horizontal(points)
+    side = np.diff(np.vstack([hull, hull[:1]]), axis=0)
+    u = side / np.maximum(np.linalg.norm(side, axis=1, keepdims=True), 1e-15)  # one side of the hull each
+    v = np.column_stack([-u[:, 1], u[:, 0]])
+    a, b = hull @ u.T, hull @ v.T  # (V, E): the hull's corners along each side and across it
+    la, lb = np.ptp(a, axis=0), np.ptp(b, axis=0)
+    k = int(np.argmin(la * lb))  # the least-area rectangle has a side along one of the hull's
+    return float(la[k] * lb[k]) * height, (u[k] if la[k] >= lb[k] else v[k])
+
+
+def _best_cut(points: np.ndarray, table_z: float, min_points: int) -> tuple[float, np.ndarray, np.ndarray] | None:
+    """The cut of ``points`` that leaves the least summed volume of the two parts' upright boxes
+    (:func:`_upright_box`): straight across one of four horizontal directions (the points' principal one,
+    the long side of their box's footprint, and the two across them), after one of CUT_TWENTIETHS of the
+    points in their order along it, each part keeping ``min_points``. Returns (that volume, the two parts'
+    indices, sorted), or None when no cut keeps ``min_points`` on both sides."""
+    _, side = _upright_box(points, table_z)
+    major = principal_horizontal(points)
+    n = len(points)
+    best = None
+    for d in (major, np.array([-major[1], major[0]]), side, np.array([-side[1], side[0]])):
+        order = np.argsort(points[:, :2] @ d, kind="stable")
+        for j in CUT_TWENTIETHS:
+            k = n * j // 20
+            if k < min_points or n - k < min_points:
+                continue
+            volume = _upright_box(points[order[:k]], table_z)[0] + _upright_box(points[order[k:]], table_z)[0]
+            if best is None or volume < best[0]:
+                best = (volume, np.sort(order[:k]), np.sort(order[k:]))
+    return best
+
+
+def _segments(points: np.ndarray, table_z: float, pieces: int, min_gain: float = CUT_MIN_GAIN) -> list[np.ndarray]:
+    """Up to ``pieces`` parts of ``points`` (index arrays): from all of them, repeatedly cut the part whose
+    best cut (:func:`_best_cut`) frees the most volume of its upright box, while that is at least
+    ``min_gain`` of the box; each part keeps 5 % of the points (at least 10)."""
+    min_points = max(10, len(points) // 20)
+
+    def part(index: np.ndarray) -> tuple[np.ndarray, float, tuple[np.ndarray, np.ndarray] | None]:
+        """``index``, the volume its best cut frees (0 below ``min_gain``) and the two parts."""
+        cut = _best_cut(points[index], table_z, min_points)
+        if cut is None:
+            return index, 0.0, None
+        volume = _upright_box(points[index], table_z)[0]
+        gain = volume - cut[0]
+        return index, (gain if gain >= min_gain * volume else 0.0), (index[cut[1]], index[cut[2]])
+
+    parts = [part(np.arange(len(points)))]
+    while len(parts) < pieces:
+        i = max(range(len(parts)), key=lambda j: parts[j][1])  # the first of equal gains
+        _, gain, halves = parts[i]
+        if gain <= 0.0 or halves is None:
+            break
+        parts[i : i + 1] = [part(h) for h in halves]
+    return [index for index, _, _ in parts]
+
+
 def _fit_pieces(
     points: np.ndarray, table_z: float, view: np.ndarray, free_space: FreeSpace, pieces: int
 ) -> tuple[Superquadric, ...] | None:
-    """Superquadrics fitted to ``pieces`` segments of ``points`` of equal counts along their principal
-    horizontal direction, or None when a segment has fewer than 10 points."""
-    order = np.argsort(_principal_horizontal(points), kind="stable")
-    segments = np.array_split(order, pieces)
-    if min(len(seg) for seg in segments) < 10:
+    """Superquadrics fitted to the parts of ``points`` that :func:`_segments` cuts (up to ``pieces``), or
+    None when it leaves them whole."""
+    segments = _segments(points, table_z, pieces)
+    if len(segments) < 2:
         return None
-    return tuple(
-        fit_superquadric(points[np.sort(seg)], table_z, view_dir=view, free_space=free_space) for seg in segments
-    )
+    return tuple(fit_superquadric(points[seg], table_z, view_dir=view, free_space=free_space) for seg in segments)
 
 
 def _orbit(camera: CameraMount, pivot: np.ndarray, angle: float) -> CameraMount:

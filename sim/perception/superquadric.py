@@ -260,10 +260,10 @@ def fit_superquadric(
     The cost is the robust (soft-L1) sum of the points' radial distances plus, with ``free_space``, how
     far each of ``grid`` surface samples of the superquadric lies where the camera saw empty space: the
     points alone say nothing about the extent of a box top or a can's far side (any larger shape also
-    passes through them), the table seen behind the object and the silhouette do. Deterministic: eight starts (the
+    passes through them), the table seen behind the object and the silhouette do. Deterministic: nine starts (the
     principal horizontal direction of the points and 45 deg off it, each with a round, a cylindrical and a box-like
-    shape, pushed back along the view; and the points' own footprint box, box-like and rounded) are improved
-    briefly, and the best is refined to convergence.
+    shape, pushed back along the view; and the points' own footprint box, box-like, rounded and lying along the
+    table) are improved briefly, and the best is refined to convergence.
 
     Args:
         points: (N, 3) observed object points, world [m] (N >= 10).
@@ -320,8 +320,13 @@ def fit_superquadric(
             # rounded; tried after the others. Without them a standing YCB cracker box (72 x 164 mm) came
             # out 88 x 168 mm, its exponents stuck at the rounded start's 0.3 (rms 3.7 mm): too deep for
             # the 2F-85's 85 mm. With them, 73 x 165 mm (1.5 mm).
+            # And a cylinder lying on its side, its ends rounded (e1 1, e2 0.3: round in its vertical sections
+            # over a squarish footprint): the body of a YCB power drill on its side (ycb_camera_batch.toml on root
+            # seed 2027, pose 7), whose fit from the other starts kept a box-like top whose far edge stood in
+            # the seen-through space, and the free space squeezed it to 32 mm wide (rms 25.2 mm); from this
+            # one, 52 mm wide and high (4.9 mm).
             centre = mean + (0.5 * (low + high)) @ R
-            for e1, e2 in ((0.1, 0.1), (0.3, 0.3)):
+            for e1, e2 in ((0.1, 0.1), (0.3, 0.3), (1.0, 0.3)):
                 x0 = np.array([*np.maximum(half, 0.002), height / 2, e1, e2, *centre, yaw])
                 footprint.append(np.clip(x0, lo + 1e-9, hi - 1e-9))
     starts += footprint

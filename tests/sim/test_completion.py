@@ -16,6 +16,8 @@ from sim.execution.stepping import settle
 from sim.perception.camera import CameraRenderer, d455_mount, object_mask, render
 from sim.perception.completion import (
     CompletionConfig,
+    _segments,
+    _upright_box,
     complete,
     mirror_cloud,
     oracle_cloud,
@@ -400,6 +402,73 @@ def test_the_ellipsoid_scenario_gets_a_grasp_on_most_seeded_renders_with_the_sup
         snap = take_snapshot(scenario, trial=trial)
         found.append(bool(planner.plan(snap.cloud, np.random.default_rng(0)).grasps))
     assert sum(found) >= 19, f"grasps on {sum(found)} of 20 renders: {found}"
+
+
+def _box_points(lo: tuple[float, float, float], hi: tuple[float, float, float], step: float) -> np.ndarray:
+    """Points on a grid over the top and the four sides of the axis-aligned box ``lo``-``hi`` [m]."""
+    xs, ys, zs = (np.arange(a, b + 1e-9, step) for a, b in zip(lo, hi))
+    top = np.array([(x, y, hi[2]) for x in xs for y in ys])
+    sides = [np.array([(x, y, z) for x in xs for z in zs]) for y in (lo[1], hi[1])]
+    sides += [np.array([(x, y, z) for y in ys for z in zs]) for x in (lo[0], hi[0])]
+    return np.unique(np.vstack([top, *sides]), axis=0)
+
+
+def test_the_upright_box_of_a_turned_box_is_the_box() -> None:
+    """The box around a 120 x 40 x 30 mm box's points turned 30 deg about the vertical: its least-area footprint
+    is the box's own (volume a * b * h, however it is turned), its long side along the box's 120 mm."""
+    pts = _box_points((-0.06, -0.02, 0.0), (0.06, 0.02, 0.03), 0.005)
+    c, s = np.cos(np.radians(30)), np.sin(np.radians(30))
+    turned = pts @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    volume, side = _upright_box(turned + [0.3, -0.1, 0.75], 0.75)
+    assert volume == pytest.approx(0.12 * 0.04 * 0.03, rel=1e-9)
+    assert abs(side @ [c, s]) == pytest.approx(1.0, abs=1e-9)
+
+
+def test_an_l_shaped_object_is_cut_into_two_boxes_that_tile_it_and_a_straight_one_is_left_whole() -> None:
+    """An L on the table (a 150 x 40 mm arm and a 40 x 100 mm leg, 50 mm high; its points with 1 mm of noise, as
+    the D455's): its upright box holds about twice the boxes of the arm and the leg together. It is cut once,
+    into two parts whose boxes hold within 5 % of those two (no part spans the empty corner), the same parts
+    however the L is turned about the vertical. A straight 150 x 40 mm bar frees nothing by a cut: left whole."""
+    rng = np.random.default_rng(0)
+    arm = _box_points((0.0, 0.0, 0.0), (0.15, 0.04, 0.05), 0.005)
+    leg = _box_points((0.0, 0.04, 0.0), (0.04, 0.14, 0.05), 0.005)
+    pts = np.vstack([arm, leg[leg[:, 1] > 0.04 + 1e-9]])  # not the face the two share
+    pts = pts + rng.normal(0.0, 0.001, pts.shape)
+    first = None
+    for deg in (0.0, 37.0, 100.0):
+        c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+        turned = pts @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        tiles = _upright_box(turned[: len(arm)], 0.0)[0] + _upright_box(turned[len(arm) :], 0.0)[0]
+        assert _upright_box(turned, 0.0)[0] > 1.9 * tiles
+        parts = _segments(turned, 0.0, 4)
+        assert len(parts) == 2
+        assert np.array_equal(np.sort(np.concatenate(parts)), np.arange(len(pts)))
+        assert sum(_upright_box(turned[p], 0.0)[0] for p in parts) < 1.05 * tiles, deg
+        first = parts if first is None else first
+        assert all(np.array_equal(a, b) for a, b in zip(parts, first)), deg
+    bar = arm + rng.normal(0.0, 0.001, arm.shape)
+    assert len(_segments(bar, 0.0, 4)) == 1
+
+
+@pytest.mark.ycb
+@pytest.mark.parametrize("pose", [0, 5, 9])
+def test_a_drill_on_its_side_seen_by_the_d455_is_completed_near_its_surface(pose: int) -> None:
+    """ycb_camera_batch's power drill, lying on its side (a T: body, handle, battery) on poses 0, 5 and 9: the
+    completion cuts its points where that frees the most box volume, so the handle, the body and the battery
+    are fitted apart, and the body, a cylinder lying on its side, from a start of that shape. The 90th
+    percentile of the reconstructed points' distances to the true surface is below 12 mm (measured 9.0, 9.0,
+    9.1 mm). Cut into four equal counts along the drill, one piece held handle and body together and reached
+    past the handle into the hidden space (17.6, 18.3, 20.2 mm): the handle's far face was missing at the centre
+    of mass, and QuickGrasp took the drill by its ends, where it slipped."""
+    from sim.trials.batch import expand, load_batch
+
+    batch = load_batch(SCENARIOS / "ycb_camera_batch.toml")
+    drill = [u for u in expand(batch) if u.label == "035_power_drill" and u.planner == "quickgrasp"]
+    snap = take_snapshot(next(u for u in drill if u.pose == pose).scenario, trial=pose)
+    assert snap.cloud.method == "superquadric"
+    surface = cKDTree(oracle_cloud(snap.obj, snap.scene.object_pose(), 40000, np.random.default_rng(3)))
+    recon = snap.cloud.points[snap.cloud.n_observed :]
+    assert np.percentile(surface.query(recon)[0], 90) < 0.012
 
 
 @pytest.mark.ycb
