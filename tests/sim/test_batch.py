@@ -164,6 +164,20 @@ def test_a_foam_brick_seen_end_on_is_grasped_across_its_width_and_lifted(pose: i
 
 
 @pytest.mark.ycb
+@pytest.mark.parametrize("pose", [4, 9])
+def test_a_drill_on_its_side_seen_by_the_d455_is_lifted_and_held(pose: int) -> None:
+    """ycb_camera_batch's power drill on poses 4 and 9, completed from one D455 view by superquadrics fitted to
+    its handle, body and battery apart (the cuts that free the most box volume): QuickGrasp's grasp lifts it and
+    it slips less than 10 mm. Cut into four equal counts along the drill, one piece held handle and body and
+    left no far face on the handle at the centre of mass: pose 4's grasp at the drill's end dropped it, and
+    pose 9 had no grasp."""
+    _, result = _camera_batch_trial("035_power_drill", pose)
+    assert result.completion == "superquadric" and not result.oracle
+    assert result.lifted and result.failure is None, result.detail
+    assert result.slip_total_mm < 10.0
+
+
+@pytest.mark.ycb
 def test_a_mustard_bottle_whose_first_grasps_are_out_of_reach_is_lifted_by_a_later_one() -> None:
     """ycb_camera_batch's mustard bottle on pose 7: the first 8 of QuickGrasp's 10 grasps are out of the
     arm's reach or their paths hit the object; the rollout tries all 10 (it tried 5 and gave up:
