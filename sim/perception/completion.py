@@ -298,10 +298,9 @@ def superquadric_cloud(
     true surface (the 90th percentile of their distances 12.3-20.2 -> 8.4-10.7 mm). QuickGrasp then holds
     136 and 140 of 150 trials on the poses of root seeds 2026 and 2027 (127 and 128 before): on the three
     seeds' poses with ycb_camera_batch's, the drill 7 -> 22 of 30, the scissors 15 -> 16, the hammer, the
-    banana and the clamp 77 -> 86 of 90. Without
-    the test of the length, the trio's standing bottle (rms 8 mm, 63 mm across, 205 mm high) was cut too,
-    and 2 of its 20 QuickGrasp trials and 3 of the sampler's failed; with it the trio's trials are the same
-    as unsplit.
+    banana and the clamp 77 -> 86 of 90. Without the test of the length, the trio's standing bottle (rms
+    8 mm, 63 mm across, 205 mm high) was cut too, and 2 of its 20 QuickGrasp trials and 3 of the sampler's
+    failed; with it the trio's trials are the same as unsplit.
 
     Args:
         points: (N, 3) observed object points, world [m] (from ``frame``).

@@ -262,8 +262,8 @@ def fit_superquadric(
     points alone say nothing about the extent of a box top or a can's far side (any larger shape also
     passes through them), the table seen behind the object and the silhouette do. Deterministic: nine starts (the
     principal horizontal direction of the points and 45 deg off it, each with a round, a cylindrical and a box-like
-    shape, pushed back along the view; and the points' own footprint box, box-like, rounded and lying along the
-    table) are improved briefly, and the best is refined to convergence.
+    shape, pushed back along the view; and the points' own footprint box, box-like, rounded and as a cylinder
+    lying on its side) are improved briefly, and the best is refined to convergence.
 
     Args:
         points: (N, 3) observed object points, world [m] (N >= 10).
