@@ -424,6 +424,18 @@ def test_the_upright_box_of_a_turned_box_is_the_box() -> None:
     assert abs(side @ [c, s]) == pytest.approx(1.0, abs=1e-9)
 
 
+def test_points_on_one_vertical_plane_have_a_box_of_no_volume_and_are_not_cut() -> None:
+    """A face seen edge-on (points on one vertical plane, its footprint a line): its upright box has no volume,
+    its long side along the line, and there is nothing to cut; nor in 15 points, too few for two parts of 10."""
+    t = np.linspace(0.0, 0.1, 21)
+    face = np.array([(x, 0.5 * x, z) for x in t for z in (0.0, 0.02, 0.04)])
+    volume, side = _upright_box(face, 0.0)
+    assert volume == 0.0 and abs(side @ np.array([1.0, 0.5]) / np.hypot(1.0, 0.5)) == pytest.approx(1.0)
+    assert len(_segments(face, 0.0, 4)) == 1
+    few = _box_points((0.0, 0.0, 0.0), (0.15, 0.04, 0.05), 0.005)[:15]
+    assert len(_segments(few, 0.0, 4)) == 1
+
+
 def test_an_l_shaped_object_is_cut_into_two_boxes_that_tile_it_and_a_straight_one_is_left_whole() -> None:
     """An L on the table (a 150 x 40 mm arm and a 40 x 100 mm leg, 50 mm high; its points with 1 mm of noise, as
     the D455's): its upright box holds about twice the boxes of the arm and the leg together. It is cut once,
