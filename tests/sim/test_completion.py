@@ -486,9 +486,10 @@ def test_a_drill_on_its_side_seen_by_the_d455_is_completed_near_its_surface(pose
 @pytest.mark.ycb
 def test_a_hammer_seen_by_the_d455_is_completed_by_four_superquadrics_nearer_its_surface():
     """One superquadric cannot take a hammer (head and handle): its fit misses the observed points by more
-    than ``split_rms``, so the completion cuts the points into four pieces along the hammer's length and
-    fits each. The reconstructed points then lie nearer the true surface (ycb_camera_batch's hammer, pose 0;
-    measured: median 6.3 -> 2.6 mm, 95th percentile 22.1 -> 11.2 mm)."""
+    than ``split_rms``, so the completion cuts the points into four parts, where a cut frees the most volume
+    of the upright boxes around them, and fits each. The reconstructed points then lie nearer the true
+    surface (ycb_camera_batch's hammer, pose 0; measured: median 5.6 -> 2.6 mm, 95th percentile 21.8 -> 5.7
+    mm; cut into four equal counts along the hammer's length, 6.3 -> 2.6 and 22.1 -> 11.2 mm)."""
     from sim.trials.batch import expand, load_batch
 
     batch = load_batch(SCENARIOS / "ycb_camera_batch.toml")
@@ -504,4 +505,4 @@ def test_a_hammer_seen_by_the_d455_is_completed_by_four_superquadrics_nearer_its
         )
         assert len(shapes) == pieces
         median[pieces], far[pieces] = np.percentile(surface.query(pts[conf < 1])[0], [50, 95])
-    assert median[4] < 0.5 * median[1] and far[4] < 0.6 * far[1]
+    assert median[4] < 0.5 * median[1] and far[4] < 0.35 * far[1]
