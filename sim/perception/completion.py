@@ -42,6 +42,8 @@ __all__ = [
     "multiview_cloud",
     "voxel_merge",
     "superquadric_cloud",
+    "CompletionError",
+    "completion_error",
 ]
 
 log = logging.getLogger(__name__)
@@ -141,6 +143,43 @@ def oracle_cloud(obj: SimObject, object_pose: npt.ArrayLike, n: int, rng: np.ran
     """(n, 3) world points sampled area-uniformly on ``obj``'s visual mesh at ``object_pose`` ((7,) wxyz)."""
     points, _ = obj.sample_surface(int(n), rng)
     return transform_points(points, object_pose)
+
+
+@dataclass(frozen=True)
+class CompletionError:
+    """How near a completed cloud lies to the true surface (``completion_error``).
+
+    Attributes:
+        reconstructed_median, reconstructed_p90: median and 90th percentile of the reconstructed points'
+            distances to the true surface [m] (None: no reconstructed points).
+        coverage: share of the true surface, its underside on the table left out, within ``reach`` of a
+            cloud point.
+        reach: [m], see above.
+    """
+
+    reconstructed_median: float | None
+    reconstructed_p90: float | None
+    coverage: float
+    reach: float
+
+
+def completion_error(
+    cloud: CompletedCloud, surface: npt.ArrayLike, table_z: float, *, reach: float = 0.005
+) -> CompletionError:
+    """``cloud`` against ``surface``, (M, 3) world points sampled on the true surface (``oracle_cloud``):
+    the reconstructed points' distances to it, and how much of it (but for the points within ``reach`` of
+    the table, the underside the object stands on) has a cloud point within ``reach``."""
+    from scipy.spatial import cKDTree
+
+    true = np.asarray(surface, dtype=np.float64).reshape(-1, 3)
+    recon = cloud.points[cloud.n_observed :]
+    median = p90 = None
+    if len(recon):
+        d = cKDTree(true).query(recon)[0]
+        median, p90 = float(np.median(d)), float(np.percentile(d, 90))
+    sides = true[true[:, 2] > table_z + reach]
+    covered = cKDTree(cloud.points).query(sides)[0] <= reach if len(cloud.points) else np.zeros(len(sides), bool)
+    return CompletionError(median, p90, float(np.mean(covered)) if len(sides) else 0.0, reach)
 
 
 def partial_cloud(frame: Frame, geom_ids: npt.ArrayLike) -> np.ndarray:
@@ -295,7 +334,7 @@ def superquadric_cloud(
     held both came out as one box reaching past the handle into the hidden space (the handle's far face
     missing at the centre of mass): its grasps were taken at the drill's ends and slipped. Cut by volume (and
     with the fit's start for a lying cylinder), the reconstructed points of its ten poses lie nearer the
-    true surface (the 90th percentile of their distances 12.3-20.2 -> 8.4-10.7 mm). QuickGrasp then holds
+    true surface (the 90th percentile of their distances 11.8-20.2 -> 6.7-10.3 mm). QuickGrasp then holds
     136 and 140 of 150 trials on the poses of root seeds 2026 and 2027 (127 and 128 before): on the three
     seeds' poses with ycb_camera_batch's, the drill 7 -> 22 of 30, the scissors 15 -> 16, the hammer, the
     banana and the clamp 77 -> 86 of 90. Without the test of the length, the trio's standing bottle (rms

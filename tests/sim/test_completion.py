@@ -15,10 +15,12 @@ from sim.errors import SimError
 from sim.execution.stepping import settle
 from sim.perception.camera import CameraRenderer, d455_mount, object_mask, render
 from sim.perception.completion import (
+    CompletedCloud,
     CompletionConfig,
     _segments,
     _upright_box,
     complete,
+    completion_error,
     mirror_cloud,
     oracle_cloud,
     partial_cloud,
@@ -402,6 +404,34 @@ def test_the_ellipsoid_scenario_gets_a_grasp_on_most_seeded_renders_with_the_sup
         snap = take_snapshot(scenario, trial=trial)
         found.append(bool(planner.plan(snap.cloud, np.random.default_rng(0)).grasps))
     assert sum(found) >= 19, f"grasps on {sum(found)} of 20 renders: {found}"
+
+
+def _sphere(n: int, radius: float, rng: np.random.Generator) -> np.ndarray:
+    """``n`` points uniform on a sphere of ``radius`` [m] about the origin."""
+    v = rng.normal(size=(n, 3))
+    return radius * v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def test_completion_error_of_a_sphere_against_its_own_surface() -> None:
+    """A 50 mm sphere on a table (its centre 50 mm up), its true surface 200 000 points. Reconstructed points
+    2 mm outside it lie 2 mm from it (median and 90th percentile, to the sampling's 0.1 mm). A cloud of its
+    upper half covers, of the surface above 5 mm (the underside on the table left out), the part above 5 mm
+    below the equator: by Archimedes (a sphere's area is proportional to the height it spans) 55 / 95 of it."""
+    rng = np.random.default_rng(0)
+    r, table = 0.05, -0.05
+    surface = _sphere(200_000, r, rng)
+    seen = _sphere(5000, r, rng)
+    outside = _sphere(5000, r + 0.002, rng)
+    cloud = CompletedCloud(np.vstack([seen, outside]), np.r_[np.ones(5000), np.full(5000, 0.5)], "superquadric", 5000)
+    err = completion_error(cloud, surface, table)
+    assert err.reconstructed_median == pytest.approx(0.002, abs=1e-4)
+    assert err.reconstructed_p90 == pytest.approx(0.002, abs=1e-4)
+    assert err.coverage == pytest.approx(1.0)
+    upper = _sphere(40_000, r, rng)
+    upper = upper[upper[:, 2] > 0.0]
+    half = completion_error(CompletedCloud(upper, np.ones(len(upper)), "none", len(upper)), surface, table)
+    assert half.reconstructed_median is None and half.reconstructed_p90 is None
+    assert half.coverage == pytest.approx(0.055 / 0.095, abs=0.01)
 
 
 def _box_points(lo: tuple[float, float, float], hi: tuple[float, float, float], step: float) -> np.ndarray:
