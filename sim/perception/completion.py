@@ -441,13 +441,16 @@ def _upright_box(points: np.ndarray, table_z: float) -> tuple[float, np.ndarray]
     return float(la[k] * lb[k]) * height, (u[k] if la[k] >= lb[k] else v[k])
 
 
-def _best_cut(points: np.ndarray, table_z: float, min_points: int) -> tuple[float, np.ndarray, np.ndarray] | None:
-    """The cut of ``points`` that leaves the least summed volume of the two parts' upright boxes
-    (:func:`_upright_box`): straight across one of four horizontal directions (the points' principal one,
-    the long side of their box's footprint, and the two across them), after one of CUT_TWENTIETHS of the
-    points in their order along it, each part keeping ``min_points``. Returns (that volume, the two parts'
-    indices, sorted), or None when no cut keeps ``min_points`` on both sides."""
-    _, side = _upright_box(points, table_z)
+def _best_cut(
+    points: np.ndarray, table_z: float, min_points: int
+) -> tuple[float, tuple[float, np.ndarray, np.ndarray] | None]:
+    """The volume of the upright box around ``points`` (:func:`_upright_box`), and the cut of them that
+    leaves the least summed volume of the two parts' boxes: straight across one of four horizontal
+    directions (the points' principal one, the long side of their box's footprint, and the two across
+    them), after one of CUT_TWENTIETHS of the points in their order along it, each part keeping
+    ``min_points``: (that volume, the two parts' indices, sorted), or None when no cut keeps ``min_points``
+    on both sides."""
+    whole, side = _upright_box(points, table_z)
     major = principal_horizontal(points)
     n = len(points)
     best = None
@@ -460,7 +463,7 @@ def _best_cut(points: np.ndarray, table_z: float, min_points: int) -> tuple[floa
             volume = _upright_box(points[order[:k]], table_z)[0] + _upright_box(points[order[k:]], table_z)[0]
             if best is None or volume < best[0]:
                 best = (volume, np.sort(order[:k]), np.sort(order[k:]))
-    return best
+    return whole, best
 
 
 def _segments(points: np.ndarray, table_z: float, pieces: int, min_gain: float = CUT_MIN_GAIN) -> list[np.ndarray]:
@@ -471,10 +474,9 @@ def _segments(points: np.ndarray, table_z: float, pieces: int, min_gain: float =
 
     def part(index: np.ndarray) -> tuple[np.ndarray, float, tuple[np.ndarray, np.ndarray] | None]:
         """``index``, the volume its best cut frees (0 below ``min_gain``) and the two parts."""
-        cut = _best_cut(points[index], table_z, min_points)
+        volume, cut = _best_cut(points[index], table_z, min_points)
         if cut is None:
             return index, 0.0, None
-        volume = _upright_box(points[index], table_z)[0]
         gain = volume - cut[0]
         return index, (gain if gain >= min_gain * volume else 0.0), (index[cut[1]], index[cut[2]])
 
