@@ -492,6 +492,15 @@ def test_an_l_shaped_object_is_cut_into_two_boxes_that_tile_it_and_a_straight_on
     assert len(_segments(bar, 0.0, 4)) == 1
 
 
+def _camera_batch_snapshot(label: str, pose: int):
+    """The snapshot (scene, D455 frame, completed cloud) of ycb_camera_batch's object ``label`` on ``pose``."""
+    from sim.trials.batch import expand, load_batch
+
+    units = expand(load_batch(SCENARIOS / "ycb_camera_batch.toml"))
+    unit = next(u for u in units if u.label == label and u.pose == pose and u.planner == "quickgrasp")
+    return take_snapshot(unit.scenario, trial=pose)
+
+
 @pytest.mark.ycb
 @pytest.mark.parametrize("pose", [0, 5, 9])
 def test_a_drill_on_its_side_seen_by_the_d455_is_completed_near_its_surface(pose: int) -> None:
@@ -502,15 +511,10 @@ def test_a_drill_on_its_side_seen_by_the_d455_is_completed_near_its_surface(pose
     9.1 mm). Cut into four equal counts along the drill, one piece held handle and body together and reached
     past the handle into the hidden space (17.6, 18.3, 20.2 mm): the handle's far face was missing at the centre
     of mass, and QuickGrasp took the drill by its ends, where it slipped."""
-    from sim.trials.batch import expand, load_batch
-
-    batch = load_batch(SCENARIOS / "ycb_camera_batch.toml")
-    drill = [u for u in expand(batch) if u.label == "035_power_drill" and u.planner == "quickgrasp"]
-    snap = take_snapshot(next(u for u in drill if u.pose == pose).scenario, trial=pose)
+    snap = _camera_batch_snapshot("035_power_drill", pose)
     assert snap.cloud.method == "superquadric"
-    surface = cKDTree(oracle_cloud(snap.obj, snap.scene.object_pose(), 40000, np.random.default_rng(3)))
-    recon = snap.cloud.points[snap.cloud.n_observed :]
-    assert np.percentile(surface.query(recon)[0], 90) < 0.012
+    surface = oracle_cloud(snap.obj, snap.scene.object_pose(), 40000, np.random.default_rng(3))
+    assert completion_error(snap.cloud, surface, snap.scene.table_top_z).reconstructed_p90 < 0.012
 
 
 @pytest.mark.ycb
@@ -520,11 +524,7 @@ def test_a_hammer_seen_by_the_d455_is_completed_by_four_superquadrics_nearer_its
     of the upright boxes around them, and fits each. The reconstructed points then lie nearer the true
     surface (ycb_camera_batch's hammer, pose 0; measured: median 5.6 -> 2.6 mm, 95th percentile 21.8 -> 5.7
     mm; cut into four equal counts along the hammer's length, 6.3 -> 2.6 and 22.1 -> 11.2 mm)."""
-    from sim.trials.batch import expand, load_batch
-
-    batch = load_batch(SCENARIOS / "ycb_camera_batch.toml")
-    unit = next(u for u in expand(batch) if u.label == "048_hammer" and u.pose == 0 and u.planner == "quickgrasp")
-    snap = take_snapshot(unit.scenario, trial=0)
+    snap = _camera_batch_snapshot("048_hammer", 0)
     none = complete(CompletionConfig(method="none"), scene=snap.scene, frame=snap.frame, camera=snap.camera)
     mask = object_mask(snap.frame, snap.scene.object_geom_ids)
     surface = cKDTree(oracle_cloud(snap.obj, snap.scene.object_pose(), 40000, np.random.default_rng(3)))
