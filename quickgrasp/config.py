@@ -85,6 +85,15 @@ class PlannerConfig:
             other objects as before; it costs Table I with a table, which measures force closure
             without gravity, the 2F-85's drill at 2 mm (0.95 -> 0.68). Below 0.5 a pad rubbing
             a scissors' handle ring (``quickgrasp.pose.PAD_SIDE_CLEARANCE``) hid the gain.
+        opening_margin: a grasp within this much [m] of the widest the gripper takes
+            (``max_opening - clearance``) costs ``opening_weight`` times
+            ``((width - (widest - opening_margin)) / opening_margin)^2`` more (0 disables): it
+            leaves the fingers no room for an error in the width, and a depth camera sees a thin
+            rim short of its edges (the D455 loses the pixels along the silhouette). In the
+            testbed's one-view YCB batch the 2F-85's squeezes across both of the scissors' handle
+            rings, planned 79-80 mm wide, are 85-87 mm wide in truth, and its fingers landed on the
+            rings (the scissors held on 4 of 10 poses; 6 with the term, its other grasps as before).
+        opening_weight: see ``opening_margin``.
         rank_tolerance: scores within this band of the best remaining grasp that has a pose
             count as equal (their differences are at the level of the sampling noise); among
             them the squeeze line's midpoint nearer the COM wins, less half the square root of
@@ -132,6 +141,8 @@ class PlannerConfig:
     robustness_sigma: float = 0.004
     robustness_weight: float = 1.0
     gravity_weight: float = 0.5
+    opening_margin: float = 0.003
+    opening_weight: float = 1.0
     rank_tolerance: float = 0.02
     svd_threshold: float = 0.01
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
@@ -214,6 +225,8 @@ _RANGES: dict[str, tuple[type, float, float, bool, bool, str]] = {
     ),
     "robustness_weight": (float, 0.0, 1e3, False, False, ""),
     "gravity_weight": (float, 0.0, 1e3, False, False, "0 disables the lift term"),
+    "opening_margin": (float, 0.0, 0.085, False, False, "metres, 0 disables"),
+    "opening_weight": (float, 0.0, 1e3, False, False, ""),
     "rank_tolerance": (float, 0.0, 1.0, False, False, "a band of the ranking score, which lies in [0, ~3]"),
     "svd_threshold": (float, 0.0, 10.0, False, False, "a singular value of the grasp matrix G"),
     "support_margin": (float, 0.0, 0.1, False, False, "metres"),

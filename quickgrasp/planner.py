@@ -402,6 +402,8 @@ def _search(
         spacing = spec.pinch_spacing if model == "pinch3" else 0.0
         load = grip_load(c_pts, cloud.com, config.up, config.friction, config.torsion, spacing)
         score = score + config.gravity_weight * (2.0 * config.friction * load - 1.0)
+    if config.opening_margin > 0 and config.opening_weight > 0:
+        score = score + opening_cost(np.linalg.norm(c_pts[:, -1] - c_pts[:, 0], axis=1), spec, config)
     mid = c_pts.mean(axis=1)
     # Among grasps of equal score, the squeeze line's midpoint nearer the COM wins (less torque
     # about the squeeze line, less slip), less AREA_WEIGHT * sqrt(overlap area): lengths that vary
@@ -697,6 +699,17 @@ def lifts(config: PlannerConfig) -> bool:
     support plane, whatever the contact model (a pinch's fingers B and C hold the torque about
     its closing line as a couple, :func:`quickgrasp.quality.grip_load`'s ``spacing``)."""
     return config.gravity_weight > 0 and config.support_plane == "auto"
+
+
+def opening_cost(width: np.ndarray, spec: GripperSpec, config: PlannerConfig) -> np.ndarray:
+    """The score a grasp ``width`` [m] wide adds for leaving the fingers little room: 0 up to
+    ``config.opening_margin`` below the widest the gripper takes (``max_opening - clearance``), rising
+    as the square of the way into that margin to ``config.opening_weight`` at the widest."""
+    if not config.opening_margin > 0:
+        return np.zeros(np.shape(width))
+    widest = spec.max_opening - spec.clearance
+    into = (np.asarray(width, dtype=float) - (widest - config.opening_margin)) / config.opening_margin
+    return config.opening_weight * np.clip(into, 0.0, 1.0) ** 2
 
 
 def rank_band(tolerance: float, noise: float) -> float:

@@ -118,11 +118,12 @@ def _lying_handle(seed: int) -> np.ndarray:
     return shape.points[:, [2, 1, 0]] * np.array([-1.0, 1.0, 1.0])  # the cylinder's z axis -> x
 
 
-def test_the_level_lines_through_the_com_are_fixed_to_the_object():
+def test_the_lines_through_the_com_are_fixed_to_the_object():
     """An object on a table gets level closing lines through its COM (and one voxel to either side),
-    the contacts where a line crosses the surface: the same on every sample. On a round handle the
-    line across it through the COM meets the surface at the COM's x and height, on both sides."""
-    from quickgrasp.candidates import COM_LINE_SPAN, COM_LINES, Candidates, com_line_candidates
+    and lines through it leaning COM_LINE_TILTS up and down, the contacts where a line crosses the
+    surface: the same on every sample. On a round handle the level line across it through the COM
+    meets the surface at the COM's x and height, on both sides."""
+    from quickgrasp.candidates import COM_LINE_SPAN, COM_LINE_TILTS, COM_LINES, Candidates, com_line_candidates
     from quickgrasp.cloud import prepare_cloud
     from quickgrasp.segment import soft_region_growing
 
@@ -133,10 +134,19 @@ def test_the_level_lines_through_the_com_are_fixed_to_the_object():
         cloud = prepare_cloud(_lying_handle(seed), com=com, config=config)
         lines = com_line_candidates(Candidates.empty(), cloud, soft_region_growing(cloud, config), ROBOTIQ_2F85, config)
         per_direction = 1 + 2 * max(1, int(COM_LINE_SPAN // max(cloud.voxel, cloud.spacing)))
-        assert lines is not None and 0 < len(lines) <= per_direction * COM_LINES
+        assert lines is not None and 0 < len(lines) <= (per_direction + 2 * len(COM_LINE_TILTS)) * COM_LINES
         c = lines.points
-        np.testing.assert_allclose(c[..., 2], com[2], atol=1e-12)  # level, at the COM's height
         direction = (c[:, 1] - c[:, 0]) / np.linalg.norm(c[:, 1] - c[:, 0], axis=1, keepdims=True)
+        level = np.abs(direction[:, 2]) < 1e-9
+        # The leaning lines pass through the COM at the tilts' angles, both ways.
+        lean = c[~level]
+        assert len(lean) > 0
+        np.testing.assert_allclose(np.linalg.norm(np.cross(lean[:, 0] - com, direction[~level]), axis=1), 0, atol=1e-9)
+        angles = np.degrees(np.arcsin(np.abs(direction[~level, 2])))
+        assert np.all(np.min(np.abs(angles[:, None] - np.array(COM_LINE_TILTS)), axis=1) < 1e-6), angles
+        c, direction = c[level], direction[level]
+        assert len(c) <= per_direction * COM_LINES
+        np.testing.assert_allclose(c[..., 2], com[2], atol=1e-12)  # level, at the COM's height
         through = np.abs(np.cross(c[:, 0] - com, direction)[:, 2]) < 1e-9  # the lines through the COM
         straight = through & (np.abs(direction[:, 1]) > 0.999)  # and across the handle
         assert straight.sum() == 1
@@ -845,3 +855,18 @@ def test_on_a_table_the_2f85_grasps_a_handle_where_the_lift_holds():
                 assert np.linalg.norm(c.mean(axis=0)[:2] - com[:2]) < 0.025
     assert max(loads[qg.PlannerConfig().gravity_weight]) <= 2.5
     assert max(loads[0.0]) > 10.0
+
+
+def test_the_opening_cost_rises_as_the_square_of_the_way_into_the_margin():
+    """The 2F-85 takes grasps up to 80 mm (85 mm less 5 mm of clearance): nothing up to 77 mm
+    (opening_margin 3 mm), a quarter of opening_weight half way into the margin, all of it at 80."""
+    from quickgrasp.gripper import get_gripper
+    from quickgrasp.planner import opening_cost
+
+    spec, config = get_gripper("2f85"), qg.PlannerConfig()
+    widths = np.array([0.040, 0.077, 0.0785, 0.080])
+    np.testing.assert_allclose(opening_cost(widths, spec, config), [0.0, 0.0, 0.25, 1.0], atol=1e-12)
+    np.testing.assert_allclose(
+        opening_cost(widths, spec, config.replace(opening_weight=2.0)), [0, 0, 0.5, 2.0], atol=1e-12
+    )
+    assert not opening_cost(widths, spec, config.replace(opening_margin=0.0)).any()

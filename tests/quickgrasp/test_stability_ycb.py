@@ -41,9 +41,9 @@ SPREAD_OPEN = {
     # (quickgrasp.candidates.COM_LINES) and 11 mm after, is within 10 mm, 7 mm, since the returned
     # grasps are ranked again with the fine relief, quickgrasp.planner.fine_loss.)
     ("048_hammer", "2f85", "none"): "handle grasps within the score band (40 mm)",
-    # On a table 7 mm apart before the level lines beside the COM (COM_LINE_SPAN): one of them scores
-    # best on one sample and moves the band's anchor, whose order then takes a grasp 11 mm along.
-    ("048_hammer", "2f85", "auto"): "handle grasps within the score band (11 mm)",
+    # (The 2F-85's hammer on a table, 7 mm apart before the level lines beside the COM (COM_LINE_SPAN)
+    # and 11 mm after, one of them scoring best on one sample and moving the band's anchor, is within
+    # 10 mm, 1.6 mm, since the lines through the COM lean too, quickgrasp.candidates.COM_LINE_TILTS.)
     # (The pinch's hammer on a table, 107 mm apart before the lift term and 91 mm after it, with the
     # level pinches across the handle at the COM in the second tier on some samples, is within 10 mm,
     # 5.2 mm, since the first tier's friction margin is 0.75 of mu and the pinch's lines beside the COM
@@ -56,7 +56,8 @@ SPREAD_OPEN = {
     # above, is within 10 mm since the lift term weighs 0.5.) With the pads' sides kept
     # quickgrasp.pose.PAD_SIDE_CLEARANCE from the rims the scissors were within 10 mm at a lift term of
     # 0.1; at 0.5 it weighs the level squeezes across the handle rings over those along the blades.
-    ("037_scissors", "2f85", "auto"): "on a table: level squeezes across the handle rings, 18 mm apart",
+    # (Those across both rings, 79.8 mm wide on one sample and 18 mm from the others, are within 10 mm,
+    # 8.7 mm, since a grasp near the widest the gripper takes costs more, PlannerConfig.opening_margin.)
     # (The pinch's medium clamp on a table, 12 mm apart along the arm tips while the better family of
     # pinches made the friction margin on some samples only, is within 10 mm, 9.2 mm, with
     # PINCH_MARGIN 0.75.)

@@ -94,3 +94,67 @@ def test_the_scissors_are_squeezed_beside_their_grip_texture(monkeypatch):
     assert cell() >= 0.85
     monkeypatch.setattr(planner, "BAND_NOISE", -1.0)  # no cloud is clean enough: no fine relief
     assert cell() <= 0.6
+
+
+def _table1_resamples(object_id: str) -> list[np.ndarray]:
+    """Table I's six resampled clouds of ``object_id`` (its stability table's streams)."""
+    from quickgrasp.table1 import Table1Config, _object_seeds
+
+    config = Table1Config()
+    mesh = load_mesh(ycb_mesh_path(object_id))
+    streams = _object_seeds(config.seed, object_id)[5].spawn(config.resamples)
+    return [sample_surface(mesh, config.cloud_points, np.random.Generator(np.random.PCG64(q)))[0] for q in streams]
+
+
+@pytest.mark.skipif("037_scissors" not in OBJECTS, reason="no YCB scissors")
+def test_on_a_table_the_2f85_leaves_room_in_its_opening_on_the_scissors():
+    """Table I's six resampled scissors on a table: the 2F-85's top squeeze is at most 77 mm wide,
+    opening_margin (3 mm) inside the widest it takes (85 mm less 5 mm of clearance). Without the
+    margin's cost two of them were squeezes across both handle rings, 79.6 and 79.9 mm wide, which a
+    camera's view of the rings' edges puts 5-7 mm short of their width."""
+    com = ycb_metadata()["037_scissors"]["center_mass_m"]
+    clouds = _table1_resamples("037_scissors")
+    widths = {
+        weight: [
+            float(qg.plan(p, com=com, config=qg.PlannerConfig(opening_weight=weight)).grasps.widths[0]) for p in clouds
+        ]
+        for weight in (qg.PlannerConfig().opening_weight, 0.0)
+    }
+    assert max(widths[qg.PlannerConfig().opening_weight]) <= 0.077, widths
+    assert sum(w > 0.079 for w in widths[0.0]) == 2, widths
+
+
+@pytest.mark.skipif("011_banana" not in OBJECTS, reason="no YCB banana")
+def test_on_a_table_the_2f85_squeezes_the_banana_at_one_place(monkeypatch):
+    """Table I's six resampled bananas on a table: the 2F-85's top grasps' squeeze-line midpoints
+    within 10 mm up to the banana's symmetry (8.3 mm), with the lines through the COM that lean
+    (quickgrasp.candidates.COM_LINE_TILTS); level ones only, 11.6 mm: where the table blocked the
+    sample's leaning squeezes, a level one 11 mm along the banana won."""
+    import quickgrasp.candidates as candidates
+    from quickgrasp.evaluation import reference_surface
+    from quickgrasp.gripper import get_gripper
+    from quickgrasp.symmetry import find_symmetry
+    from quickgrasp.table1 import Table1Config, _object_seeds, gripper_contacts, midpoint_spread
+
+    com = ycb_metadata()["011_banana"]["center_mass_m"]
+    clouds = _table1_resamples("011_banana")
+    config = Table1Config()
+    seeds = _object_seeds(config.seed, "011_banana")
+    surface = reference_surface(
+        load_mesh(ycb_mesh_path("011_banana")),
+        rng=np.random.Generator(np.random.PCG64(seeds[1])),
+        n=config.reference_points,
+    )
+    symmetry = find_symmetry(surface.points[::10])
+    spec = get_gripper("2f85")
+
+    def spread() -> float:
+        tops = []
+        for pts in clouds:
+            g = qg.plan(pts, com=com, gripper=spec).grasps
+            tops.append(gripper_contacts(g.contacts[:1], g.normals[:1], g.poses[:1], spec)[0][0])
+        return midpoint_spread(tops, symmetry)
+
+    assert spread() <= 0.010
+    monkeypatch.setattr(candidates, "COM_LINE_TILTS", ())
+    assert spread() > 0.011
