@@ -358,8 +358,8 @@ def com_line_candidates(
     cands: Candidates, cloud: Cloud, patches: Patches, gripper: GripperSpec, config: PlannerConfig
 ) -> Candidates | None:
     """The pairs on the ``COM_LINES`` closing lines through the COM, level and leaning
-    (:func:`_com_lines`), whose nearest points are not a pair of ``cands``, for a grasp that lifts against gravity
-    (:func:`quickgrasp.planner.lifts`). None when there is no plane or none is new."""
+    (:func:`_com_lines`), whose nearest points are not a pair of ``cands``, for a grasp that lifts
+    against gravity (:func:`quickgrasp.planner.lifts`). None when there is no plane or none is new."""
     if config.support_plane != "auto":
         return None
     # A pinch's fingers B and C, pinch_spacing apart across its closing line, straddle the lines beside
