@@ -69,17 +69,19 @@ COM_LINE_SPAN = 0.020
 #: The lines through the COM (not those beside it) also lean this far [deg] up and down from each
 #: level direction. On a table the best squeezes of a lying banana lean 20-30 deg, across its tilted
 #: cross-section, and the patch pairs offer them at a lean that varies with the sample; whether the
-#: table then lets the pads reach them does too (a back-off of 16.1 mm passes the 2F-85's 16.75 mm,
-#: 20.7 mm does not), and where it blocked them a level squeeze 11 mm along the banana won. Lines
-#: fixed to the object give every sample a leaning squeeze across the COM that the table allows.
-#: Measured on a table, the 2F-85's top grasps on Table I's six resamples and on the stability
-#: test's (``tests/quickgrasp/test_stability_ycb.py``), clean / with 1 mm of depth noise: the banana
-#: 11.6 / 17.8 and 8.1 / 9.0 mm apart -> 8.3 / 14.0 and 0.0 / 9.2, the hammer 6.4 / 2.8 and
-#: 11.4 / 5.8 -> 0.5 / 2.5 and 1.6 / 1.2; the pinch's tops on clean samples the same. Leaning 10 and
-#: 20 deg instead, the noisy drill's spread 5.7 -> 20.2 mm and the banana's on the test's samples
-#: 12.0; 10, 15 and 20 deg, the drill's 20.2 too; 12 or 18 deg alone, the banana's 12.0 or 10.3.
-#: Beside the COM too (a voxel, 5.7 mm on the hammer), the leaning lines' winner moved from sample
-#: to sample between the three (the hammer on Table I's samples 6.4 -> 11.4 mm, at 10 and 20 deg).
+#: table then lets the pads reach them does too (a back-off of 16.1 mm is within the 16.75 mm the
+#: 2F-85's pads allow, 20.7 mm is not), and where it blocked them a level squeeze 11 mm along the
+#: banana won. Lines fixed to the object give every sample a leaning squeeze across the COM that the
+#: table allows. Measured on a table, how far apart the 2F-85's top grasps are over six resamples:
+#:   banana, Table I's samples: 11.6 -> 8.3 mm (with 1 mm of depth noise 17.8 -> 14.0);
+#:   banana, the stability test's samples (tests/quickgrasp/test_stability_ycb.py): 8.1 -> 0.0 (9.0 -> 9.2);
+#:   hammer, Table I's: 6.4 -> 0.5 (2.8 -> 2.5); the stability test's: 11.4 -> 1.6 (5.8 -> 1.2).
+#: The pinch's tops move by at most 0.2 mm on clean samples (its tennis ball 0.4 -> 0.5 mm). Other
+#: leans, measured the same way: 10 and 20 deg moved the stability test's noisy drill 5.7 -> 20.2 mm
+#: and left its banana 12.0 mm apart; 10, 15 and 20 deg moved the drill too (20.2); 12 or 18 deg alone
+#: left the banana 12.0 or 10.3 mm apart. Leaning lines beside the COM too (a voxel, 5.7 mm on the
+#: hammer): the winner moved between the three from sample to sample (the hammer on Table I's
+#: samples 6.4 -> 11.4 mm, at 10 and 20 deg).
 COM_LINE_TILTS = (15.0,)
 #: :func:`_march` asks first for the middle point of every MARCH_GROUP points along a line (odd).
 MARCH_GROUP = 5
@@ -379,7 +381,8 @@ def com_line_candidates(
 def _new_level(
     cands: Candidates, cloud: Cloud, patches: Patches, config: PlannerConfig, level: np.ndarray, onto: np.ndarray
 ) -> Candidates | None:
-    """Candidates from the (L, 2) level pairs of cloud points whose pair is not among ``cands`` (the
+    """Candidates from the (L, 2) pairs of cloud points (level, or on the leaning lines through the
+    COM) whose pair is not among ``cands`` (the
     first of duplicates), each contact moved by its (L, 2, 3) ``onto``; None when none is new."""
     both = np.concatenate([cands.point_index, level])
     first = _first_of_each(both, len(cloud.points))

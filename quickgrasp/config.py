@@ -92,9 +92,9 @@ class PlannerConfig:
             rim short of its edges (the D455 loses the pixels along the silhouette). In the
             testbed's one-view YCB batch the 2F-85's squeezes across both of the scissors' handle
             rings, planned 79-80 mm wide, are 85-87 mm wide in truth, and its fingers landed on the
-            rings (the scissors held on 4 of 10 poses, 6 with the term; the gelatin box's 80 mm
-            squeeze on one pose, dropped, became a held 78.7 mm one; the batch's other outcomes as
-            before).
+            rings (the scissors held on 4 of 10 poses, 6 with this term alone; the gelatin box's
+            80 mm squeeze on one pose, dropped, became a held 78.7 mm one; the batch's other
+            outcomes as before).
         opening_weight: see ``opening_margin``.
         rank_tolerance: scores within this band of the best remaining grasp that has a pose
             count as equal (their differences are at the level of the sampling noise); among

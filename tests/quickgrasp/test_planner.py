@@ -121,8 +121,8 @@ def _lying_handle(seed: int) -> np.ndarray:
 def test_the_lines_through_the_com_are_fixed_to_the_object():
     """An object on a table gets level closing lines through its COM (and one voxel to either side),
     and lines through it leaning COM_LINE_TILTS up and down, the contacts where a line crosses the
-    surface: the same on every sample. On a round handle the level line across it through the COM
-    meets the surface at the COM's x and height, on both sides."""
+    surface. On a round handle the level line across it through the COM meets the surface at the
+    COM's x and height, on both sides, the same on every sample."""
     from quickgrasp.candidates import COM_LINE_SPAN, COM_LINE_TILTS, COM_LINES, Candidates, com_line_candidates
     from quickgrasp.cloud import prepare_cloud
     from quickgrasp.segment import soft_region_growing
@@ -144,6 +144,9 @@ def test_the_lines_through_the_com_are_fixed_to_the_object():
         np.testing.assert_allclose(np.linalg.norm(np.cross(lean[:, 0] - com, direction[~level]), axis=1), 0, atol=1e-9)
         angles = np.degrees(np.arcsin(np.abs(direction[~level, 2])))
         assert np.all(np.min(np.abs(angles[:, None] - np.array(COM_LINE_TILTS)), axis=1) < 1e-6), angles
+        # Up and down: a line's contacts run from near to far, so a line leaning down has its far
+        # contact lower; both kinds are among them.
+        assert (direction[~level, 2] > 0).any() and (direction[~level, 2] < 0).any()
         c, direction = c[level], direction[level]
         assert len(c) <= per_direction * COM_LINES
         np.testing.assert_allclose(c[..., 2], com[2], atol=1e-12)  # level, at the COM's height
