@@ -54,7 +54,9 @@ class Grasps:
         costs: (M,) float64 stability cost (lower is better; see ``PlannerConfig.cost``).
         scores: (M,) float64 the ranking key: the cost plus the confidence, friction-cone
             alignment and predicted-loss penalties, the latter with the input points' fine
-            relief (:func:`quickgrasp.planner.fine_loss`); non-decreasing with rank up to
+            relief (:func:`quickgrasp.planner.fine_loss`), on a support plane the lift term
+            (``PlannerConfig.gravity_weight``), and the cost of a width near the widest the
+            gripper takes (:func:`quickgrasp.planner.opening_cost`); non-decreasing with rank up to
             ``stats["rank_tolerance"]``, within which a geometric tie-break orders them; a
             pinch whose three contacts are not force closure is moved after those that are.
         residuals: (M, 6) float64 per-axis residuals (+x, -x, +y, -y, +z, -z) in [0, 1].
