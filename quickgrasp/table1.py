@@ -27,7 +27,7 @@ from quickgrasp.evaluation import (
     robust_force_closure,
 )
 from quickgrasp.gripper import GripperSpec, get_gripper
-from quickgrasp.mesh import load_mesh, sample_surface, ycb_mesh_path
+from quickgrasp.mesh import TriangleMesh, load_mesh, sample_surface, ycb_mesh_path
 from quickgrasp.planner import plan
 from quickgrasp.result import GraspPlan
 from quickgrasp.symmetry import SYMMETRY_TOLERANCE, Symmetry, find_symmetry, symmetric_distance
@@ -67,6 +67,7 @@ __all__ = [
     "contact_spread",
     "midpoint_spread",
     "squeeze_midpoint",
+    "resampled_clouds",
     "has_best_achievable",
     "CeilingCell",
     "ceiling_cells",
@@ -457,6 +458,24 @@ def _same_object(row: ObjectRow, com: np.ndarray, sigmas: Sequence[float]) -> bo
     return bool(np.all(np.abs(earlier - now) <= SAME_OBJECT_RTOL * np.maximum(np.abs(now), 1e-12)))
 
 
+def resampled_clouds(
+    mesh: TriangleMesh, cfg: Table1Config, seq_resample: np.random.SeedSequence
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """The stability table's ``cfg.resamples`` fresh ``cfg.cloud_points``-point samples of ``mesh``
+    (streams spawned from ``seq_resample``, the object's sixth seed of :func:`_object_seeds`), and the
+    same samples moved along their normals by ``N(0, RESAMPLE_NOISE_M^2)``, from streams spawned after
+    the clean ones'."""
+    samples = [
+        sample_surface(mesh, cfg.cloud_points, np.random.Generator(np.random.PCG64(q)))[:2]
+        for q in seq_resample.spawn(cfg.resamples)
+    ]
+    noisy = [
+        pts + nrm * np.random.Generator(np.random.PCG64(q)).normal(0.0, RESAMPLE_NOISE_M, (len(pts), 1))
+        for (pts, nrm), q in zip(samples, seq_resample.spawn(cfg.resamples))
+    ]
+    return [pts for pts, _ in samples], noisy
+
+
 def _evaluate_object(
     object_id: str, cfg: Table1Config, spec: GripperSpec, root: Path, meta: dict[str, Any], reused: ObjectRow | None
 ) -> ObjectRow:
@@ -532,16 +551,7 @@ def _evaluate_object(
     if cfg.resamples:
         main_cfg = cfg.variants[0].config
         counts: dict[str, ResampleCount] = {}
-        samples = [
-            sample_surface(mesh, cfg.cloud_points, np.random.Generator(np.random.PCG64(q)))[:2]
-            for q in seq_resample.spawn(cfg.resamples)
-        ]
-        clouds = [pts for pts, _ in samples]
-        # The same samples moved along their normals, from streams spawned after the clean ones'.
-        noisy = [
-            pts + nrm * np.random.Generator(np.random.PCG64(q)).normal(0.0, RESAMPLE_NOISE_M, (len(pts), 1))
-            for (pts, nrm), q in zip(samples, seq_resample.spawn(cfg.resamples))
-        ]
+        clouds, noisy = resampled_clouds(mesh, cfg, seq_resample)
         # Symmetry from every 10th reference point (a uniform 20 000-point sample of the surface).
         symmetry = find_symmetry(surface.points[::10])
         for label, support, inputs in (

@@ -97,13 +97,11 @@ def test_the_scissors_are_squeezed_beside_their_grip_texture(monkeypatch):
 
 
 def _table1_resamples(object_id: str) -> list[np.ndarray]:
-    """Table I's six resampled clouds of ``object_id`` (its stability table's streams)."""
-    from quickgrasp.table1 import Table1Config, _object_seeds
+    """Table I's six resampled clouds of ``object_id`` (its stability table's, clean)."""
+    from quickgrasp.table1 import Table1Config, _object_seeds, resampled_clouds
 
     config = Table1Config()
-    mesh = load_mesh(ycb_mesh_path(object_id))
-    streams = _object_seeds(config.seed, object_id)[5].spawn(config.resamples)
-    return [sample_surface(mesh, config.cloud_points, np.random.Generator(np.random.PCG64(q)))[0] for q in streams]
+    return resampled_clouds(load_mesh(ycb_mesh_path(object_id)), config, _object_seeds(config.seed, object_id)[5])[0]
 
 
 @pytest.mark.skipif("037_scissors" not in OBJECTS, reason="no YCB scissors")
