@@ -57,7 +57,15 @@ class PlannerConfig:
             pinch every force-closure grasp costs 0); "gripper": the gripper's own model.
         force_magnitude: pseudo-force magnitude at the centre of mass [N].
         torque_length: length that scales torques to forces [m]; 0 -> object radius.
-        confidence_weight: cost added per unit of missing confidence at the contacts.
+        confidence_weight: cost added per unit of missing confidence at the contacts (the mean
+            over the two contacts' neighbourhoods of one minus the per-point confidence, which a
+            completed cloud gives its reconstructed points). Measured on the camera batch's
+            QuickGrasp trials (one D455 view, superquadric completion; root seeds 2025-2027, 450
+            trials of the 15 objects the 2F-85 spans): 0.5 held 417, 1.0 held 421 and dropped none
+            that 0.5 held (gained: the scissors, a drill, a clamp and a strawberry, each on one pose),
+            1.5 and 2.0 also held 421 but dropped one and four that 0.5 held. The strawberry (seed
+            2027, pose 3) had been squeezed 35.9 mm wide against a far side the completion put 10 mm
+            short of the true one (the pads closed at 45.9 mm and it fell); with 1.0, 43.9 mm, held.
         robustness_sigma: contact position error the ranking guards against [m] (0 disables).
         robustness_weight: cost added per unit of the predicted probability of losing force
             closure when each contact moves by N(0, robustness_sigma^2 I): from the surface
@@ -138,7 +146,7 @@ class PlannerConfig:
     cost_contacts: str = "point"
     force_magnitude: float = 1.0
     torque_length: float = 0.0
-    confidence_weight: float = 0.5
+    confidence_weight: float = 1.0
     alignment_weight: float = 0.5
     robustness_sigma: float = 0.004
     robustness_weight: float = 1.0
