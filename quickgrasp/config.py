@@ -57,15 +57,12 @@ class PlannerConfig:
             pinch every force-closure grasp costs 0); "gripper": the gripper's own model.
         force_magnitude: pseudo-force magnitude at the centre of mass [N].
         torque_length: length that scales torques to forces [m]; 0 -> object radius.
-        confidence_weight: cost added per unit of missing confidence at the contacts (the mean
-            over the two contacts' neighbourhoods of one minus the per-point confidence, which a
-            completed cloud gives its reconstructed points). Measured on the camera batch's
-            QuickGrasp trials (one D455 view, superquadric completion; root seeds 2025-2027, 450
-            trials of the 15 objects the 2F-85 spans): 0.5 held 417, 1.0 held 421 and dropped none
-            that 0.5 held (gained: the scissors, a drill, a clamp and a strawberry, each on one pose),
-            1.5 and 2.0 also held 421 but dropped one and four that 0.5 held. The strawberry (seed
-            2027, pose 3) had been squeezed 35.9 mm wide against a far side the completion put 10 mm
-            short of the true one (the pads closed at 45.9 mm and it fell); with 1.0, 43.9 mm, held.
+        confidence_weight: cost added per unit of missing confidence at the contacts: one minus
+            the mean over the two contacts of the confidence around each (its nearest points on its
+            own patch). The testbed's completions give observed points 1, guessed ones 0.5 and guessed
+            ones the silhouette bounds 0.85, so at 1.0 a contact on a guessed far side, the other
+            observed, costs 0.25 and one on a bounded side 0.075. 1.0 held 4 more of the camera
+            batch's trials over three root seeds than 0.5 and lost none (docs/history.md).
         robustness_sigma: contact position error the ranking guards against [m] (0 disables).
         robustness_weight: cost added per unit of the predicted probability of losing force
             closure when each contact moves by N(0, robustness_sigma^2 I): from the surface

@@ -178,22 +178,23 @@ def test_a_drill_on_its_side_seen_by_the_d455_is_lifted_and_held(pose: int) -> N
 
 
 @pytest.mark.ycb
-def test_a_strawberry_seen_end_on_is_squeezed_between_its_bounded_sides_and_held(tmp_path: Path) -> None:
+def test_the_strawberry_seen_end_on_on_seed_2027_pose_3_is_squeezed_between_its_bounded_sides() -> None:
     """ycb_camera_batch on root seed 2027, the strawberry on pose 3, seen end-on: the completion's far end
     is a guess (confidence 0.5) that falls 10 mm short, its sides beside the silhouette are bounded (0.85).
     With confidence_weight 0.5 the top grasp squeezed along the view between the observed end and the
-    guessed one, planned 35.9 mm wide: the pads closed at 45.9 mm and it fell. At 1.0 (the default) the
-    squeeze between the bounded sides ranks first, 43.9 mm wide, and the 2F-85 lifts and holds it."""
+    guessed one, planned 35.9 mm wide: the pads closed at 45.9 mm and it fell (measured, not re-run here).
+    At 1.0 (the default) the squeeze between the bounded sides ranks first, 43.9 mm wide, and the 2F-85
+    lifts and holds it with that grasp. (The strawberry seen end-on on seed 2025's poses 0 and 5 still falls.)"""
+    from sim.trials.batch import parse_batch
     from sim.trials.trial import run_trial
 
-    text = (REPO / "scenarios" / "ycb_camera_batch.toml").read_text()
-    assert "\nseed = 2025\n" in text
-    (tmp_path / "seed2027.toml").write_text(text.replace("\nseed = 2025\n", "\nseed = 2027\n"))
-    units = expand(load_batch(tmp_path / "seed2027.toml"))
+    path = REPO / "scenarios" / "ycb_camera_batch.toml"
+    data = {**tomllib.loads(path.read_text()), "seed": 2027}
+    units = expand(parse_batch(data, label=str(path), root=path.parent))
     unit = next(u for u in units if u.label == "012_strawberry" and u.pose == 3 and u.planner == "quickgrasp")
     result = run_trial(unit.scenario, unit.pose, planner=unit.planner)
     assert result.completion == "superquadric" and not result.oracle
-    assert result.planned_width_mm > 40.0
+    assert result.grasp_rank == 0 and result.planned_width_mm > 40.0
     assert result.lifted and result.failure is None, result.detail
 
 
