@@ -498,7 +498,9 @@ def _fit_pieces(
     segments = _segments(points, table_z, pieces)
     if len(segments) < 2:
         return None
-    return tuple(fit_superquadric(points[seg], table_z, view_dir=view, free_space=free_space) for seg in segments)
+    return tuple(
+        fit_superquadric(points[seg], table_z, view_dir=view, free_space=free_space, taper=False) for seg in segments
+    )
 
 
 def _orbit(camera: CameraMount, pivot: np.ndarray, angle: float) -> CameraMount:

@@ -40,6 +40,24 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 EXPONENT_RANGE: tuple[float, float] = (0.1, 1.0)  # convex shapes only: boxes (0.1) ... ellipsoids (1)
+#: The taper's bound: the section at one end of the x axis at least (1 - TAPER_LIMIT) of the middle's.
+TAPER_LIMIT = 0.8
+#: Each taper coefficient k adds the residual TAPER_COST * k [m] to the fit: a taper of 0.5 costs as much
+#: as one point 1 mm off, so the points, not the free space alone, must ask for it.
+TAPER_COST = 0.002
+#: The tapered fit replaces the untapered one only for a rounded shape (both exponents of the untapered
+#: fit at least TAPER_MIN_EXPONENT), which that fit already follows closely (rms radial distance at most
+#: TAPER_MAX_RMS [m]), and where the taper cuts that rms to TAPER_GAIN of it or less. Measured on
+#: ycb_camera_batch's QuickGrasp trials (root seeds 2025-2027, 450 trials of the 15 objects the 2F-85
+#: spans), held: 421 untapered; 415 tapered everywhere (boxes and cans changed: the cracker box had no
+#: grasp on 3 poses, the chips can was out of reach on 3); 423 with the exponent and gain tests (the
+#: strawberry 26 -> 30 of 30, the pear 2 lost: its fits, 4.6-8.6 mm rms untapered, tapered a hidden side
+#: too narrow); 425 with the rms test too, and no trial lost. A strawberry seen end-on came out 31.5 mm
+#: deep untapered (true 43.3): a superquadric's far half mirrors its near half, and the free space behind
+#: the visible blunt end shortened it further (35.4 mm without the free space).
+TAPER_MIN_EXPONENT = 0.6
+TAPER_MAX_RMS = 0.003
+TAPER_GAIN = 0.7
 
 
 @dataclass(frozen=True)
@@ -52,6 +70,9 @@ class Superquadric:
         centre: (3,) world [m]; centre[2] = table_z + a3.
         yaw: rotation of its x axis about world z [rad].
         rms: root-mean-square radial distance of the fitted points [m].
+        taper: (ky, kz): its width (y) and its height above the table (z) scale by ``1 + k x / a1``
+            along its x axis (Barr's linear tapering, along a horizontal axis so that the bottom stays on
+            the table): a pear or a strawberry lying on its side narrows toward one end. 0: none.
     """
 
     axes: np.ndarray
@@ -59,6 +80,7 @@ class Superquadric:
     centre: np.ndarray
     yaw: float
     rms: float = 0.0
+    taper: tuple[float, float] = (0.0, 0.0)
 
     @property
     def rotation(self) -> np.ndarray:
@@ -73,6 +95,37 @@ class Superquadric:
     def to_world(self, local: np.ndarray) -> np.ndarray:
         """(N, 3) superquadric-frame points in the world."""
         return np.asarray(local, dtype=np.float64) @ self.rotation.T + self.centre
+
+    def untapered(self, local: np.ndarray) -> np.ndarray:
+        """(N, 3) superquadric-frame points mapped back through the taper (where F applies)."""
+        return _untaper(local, self.axes[0], self.axes[2], *self.taper)
+
+
+def _taper_factors(x: np.ndarray, a1: float, ky: float, kz: float) -> tuple[np.ndarray, np.ndarray]:
+    s = np.clip(x / a1, -1.0, 1.0)
+    return 1.0 + ky * s, 1.0 + kz * s
+
+
+def _untaper(local: np.ndarray, a1: float, a3: float, ky: float, kz: float) -> np.ndarray:
+    """Tapered local points -> the untapered superquadric's frame (y scaled back, z about the bottom)."""
+    if ky == 0.0 and kz == 0.0:
+        return local
+    fy, fz = _taper_factors(local[:, 0], a1, ky, kz)
+    u = np.array(local, dtype=np.float64, copy=True)
+    u[:, 1] = local[:, 1] / fy
+    u[:, 2] = (local[:, 2] + a3) / fz - a3
+    return u
+
+
+def _apply_taper(u: np.ndarray, a1: float, a3: float, ky: float, kz: float) -> np.ndarray:
+    """The inverse of :func:`_untaper`."""
+    if ky == 0.0 and kz == 0.0:
+        return u
+    fy, fz = _taper_factors(u[:, 0], a1, ky, kz)
+    p = np.array(u, dtype=np.float64, copy=True)
+    p[:, 1] = u[:, 1] * fy
+    p[:, 2] = (u[:, 2] + a3) * fz - a3
+    return p
 
 
 def _inside_outside(local: np.ndarray, axes: np.ndarray, e1: float, e2: float) -> np.ndarray:
@@ -95,7 +148,7 @@ def principal_horizontal(points: npt.ArrayLike) -> np.ndarray:
 
 def inside_superquadric(sq: Superquadric, points: npt.ArrayLike) -> np.ndarray:
     """(N,) bool: whether each world point lies strictly inside the superquadric (F < 1)."""
-    local = sq.to_local(np.asarray(points, dtype=np.float64).reshape(-1, 3))
+    local = sq.untapered(sq.to_local(np.asarray(points, dtype=np.float64).reshape(-1, 3)))
     e1, e2 = sq.exponents
     return _inside_outside(local, np.asarray(sq.axes), e1, e2) < 1.0
 
@@ -103,7 +156,7 @@ def inside_superquadric(sq: Superquadric, points: npt.ArrayLike) -> np.ndarray:
 def surface_normals(sq: Superquadric, points: npt.ArrayLike) -> np.ndarray:
     """(N, 3) outward unit normals, world, of the superquadric at (N, 3) world ``points`` on (or near) its
     surface: the direction of the gradient of F, computed in logs (the exponents 2 / e reach 20)."""
-    local = sq.to_local(np.asarray(points, dtype=np.float64).reshape(-1, 3))
+    local = sq.untapered(sq.to_local(np.asarray(points, dtype=np.float64).reshape(-1, 3)))
     e1, e2 = sq.exponents
     a = np.asarray(sq.axes, dtype=np.float64)
     with np.errstate(divide="ignore"):
@@ -118,6 +171,13 @@ def surface_normals(sq: Superquadric, points: npt.ArrayLike) -> np.ndarray:
     )
     top = logs.max(axis=1, keepdims=True)
     n = np.sign(local) * np.exp(logs - np.where(np.isfinite(top), top, 0.0))
+    ky, kz = sq.taper
+    if ky != 0.0 or kz != 0.0:
+        # Through the taper: the normal transforms by the inverse transpose of its Jacobian.
+        fy, fz = _taper_factors(local[:, 0], a[0], ky, kz)
+        ny, nz = n[:, 1] / fy, n[:, 2] / fz
+        nx = n[:, 0] - ky * local[:, 1] / a[0] * ny - kz * (local[:, 2] + a[2]) / a[0] * nz
+        n = np.column_stack([nx, ny, nz])
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     return n @ sq.rotation.T
 
@@ -125,7 +185,7 @@ def surface_normals(sq: Superquadric, points: npt.ArrayLike) -> np.ndarray:
 def radial_distance(sq: Superquadric, points: npt.ArrayLike) -> np.ndarray:
     """(N,) distance [m] from each world point to the surface along the ray from the centre (an upper
     bound of the Euclidean distance, equal to it on spheres)."""
-    local = sq.to_local(np.asarray(points, dtype=np.float64).reshape(-1, 3))
+    local = sq.untapered(sq.to_local(np.asarray(points, dtype=np.float64).reshape(-1, 3)))
     e1, e2 = sq.exponents
     F = _inside_outside(local, np.asarray(sq.axes), e1, e2)
     return np.linalg.norm(local, axis=1) * np.abs(1.0 - F ** (-e1 / 2.0))
@@ -153,10 +213,12 @@ def _surface_grid(x: np.ndarray, table_z: float, cube: np.ndarray) -> np.ndarray
     """World points on the superquadric ``x``: the cube grid scaled by the semi-axes and moved radially onto
     the surface. Unlike the (eta, omega) parametrisation, it reaches the edges of box-like shapes, whose
     extent is what the free-space term constrains."""
-    a1, a2, a3, e1, e2, cx, cy, yaw = x
+    a1, a2, a3, e1, e2, cx, cy, yaw = x[:8]
     axes = np.array([a1, a2, a3])
     local = cube * axes
     local = local * (_inside_outside(local, axes, e1, e2) ** (-e1 / 2.0))[:, None]
+    if len(x) > 8:
+        local = _apply_taper(local, a1, a3, float(x[8]), float(x[9]))
     c, s = math.cos(yaw), math.sin(yaw)
     return np.column_stack(
         [cx + c * local[:, 0] - s * local[:, 1], cy + s * local[:, 0] + c * local[:, 1], table_z + a3 + local[:, 2]]
@@ -238,8 +300,12 @@ def _residuals(
 ) -> np.ndarray:
     a1, a2, a3, e1, e2 = x[:5]
     local = _local(x, pts, table_z)
+    if len(x) > 8:
+        local = _untaper(local, a1, a3, float(x[8]), float(x[9]))
     F = _inside_outside(local, np.array([a1, a2, a3]), e1, e2)
     r = np.linalg.norm(local, axis=1) * (1.0 - F ** (-e1 / 2.0))
+    if len(x) > 8:
+        r = np.concatenate([r, TAPER_COST * x[8:10]])
     if free is None:
         return r
     return np.concatenate([r, free_weight * free.violation(_surface_grid(x, table_z, cube))])
@@ -254,6 +320,7 @@ def fit_superquadric(
     f_scale: float = 0.002,
     grid: int = 9,
     free_weight: float = 5.0,
+    taper: bool = True,
 ) -> Superquadric:
     """The superquadric on the plane z = ``table_z`` that best fits the observed ``points``.
 
@@ -279,6 +346,9 @@ def fit_superquadric(
             points: with weight 1 a YCB cracker box (its faces bulge 5 mm), seen with a large face
             face-on, came out 90-100 mm deep (true 72), its back 34-77 mm into the seen-through space,
             and had no grasp on 3 of ycb_camera_batch's 10 poses; with 5, 76-81 mm and a grasp on all 10.
+        taper: also fit a linear taper along the shape's x axis (``Superquadric.taper``), kept where the
+            TAPER_MIN_EXPONENT, TAPER_MAX_RMS and TAPER_GAIN tests pass; False: untapered (the pieces of a
+            shape cut in parts).
 
     Returns:
         The fitted ``Superquadric`` (``rms`` over all points).
@@ -335,12 +405,36 @@ def fit_superquadric(
     costs = [t.cost for t in trials]
     first = trials[int(np.argmin(costs))]
     best = least_squares(_residuals, first.x, max_nfev=100, **kw)
-    a1, a2, a3, e1, e2, cx, cy, yaw = best.x
+    k = (0.0, 0.0)
+    x = best.x
+    if taper:
+        # Tapered along its x axis, from the untapered fit and from it turned 90 deg (the x axis then the
+        # other horizontal one), each untapered and narrowing either way.
+        tlo = np.append(lo, [-TAPER_LIMIT, -TAPER_LIMIT])
+        thi = np.append(hi, [TAPER_LIMIT, TAPER_LIMIT])
+        tkw = dict(kw, bounds=(tlo, thi))
+        turned = best.x.copy()
+        turned[0], turned[1], turned[7] = best.x[1], best.x[0], best.x[7] + math.pi / 2
+        runs = [
+            least_squares(_residuals, np.clip(np.append(x0, k0), tlo + 1e-9, thi - 1e-9), max_nfev=100, **tkw)
+            for x0 in (best.x, turned)
+            for k0 in ((0.0, 0.0), (-0.3, -0.3), (0.3, 0.3))
+        ]
+        tapered = runs[int(np.argmin([r.cost for r in runs]))]
+        rms0 = float(np.sqrt(np.mean(radial_distance(_shape(best.x, table_z), pts) ** 2)))
+        rms1 = float(np.sqrt(np.mean(radial_distance(_shape(tapered.x, table_z), pts) ** 2)))
+        if min(best.x[3], best.x[4]) >= TAPER_MIN_EXPONENT and rms0 <= TAPER_MAX_RMS and rms1 <= TAPER_GAIN * rms0:
+            x, k = tapered.x[:8], (float(tapered.x[8]), float(tapered.x[9]))
+    a1, a2, a3, e1, e2, cx, cy, yaw = x
+    wrapped = math.remainder(yaw, math.pi)
+    if round((yaw - wrapped) / math.pi) % 2:  # turned by an odd multiple of pi: x reversed, so is the taper
+        k = (-k[0], -k[1])
     sq = Superquadric(
         np.array([a1, a2, a3]),
         (float(e1), float(e2)),
         np.array([cx, cy, table_z + a3]),
-        float(math.remainder(yaw, math.pi)),
+        float(wrapped),
+        taper=k,
     )
     rms = float(np.sqrt(np.mean(radial_distance(sq, pts) ** 2)))
     log.debug(
@@ -351,7 +445,14 @@ def fit_superquadric(
         math.degrees(sq.yaw),
         1000 * rms,
     )
-    return Superquadric(sq.axes, sq.exponents, sq.centre, sq.yaw, rms)
+    return Superquadric(sq.axes, sq.exponents, sq.centre, sq.yaw, rms, sq.taper)
+
+
+def _shape(x: np.ndarray, table_z: float) -> Superquadric:
+    """The superquadric of fit parameters ``x`` (8, or 10 with the taper), yaw as fitted."""
+    k = (float(x[8]), float(x[9])) if len(x) > 8 else (0.0, 0.0)
+    centre = np.array([x[5], x[6], table_z + x[2]])
+    return Superquadric(np.array(x[:3]), (float(x[3]), float(x[4])), centre, float(x[7]), taper=k)
 
 
 def _spow(x: np.ndarray, e: float) -> np.ndarray:
@@ -385,7 +486,7 @@ def sample_superquadric(
             np.stack([idx(i, j), idx(i + 1, j + 1), idx(i, j + 1)], axis=1),
         ]
     )
-    v = verts.reshape(-1, 3)
+    v = _apply_taper(verts.reshape(-1, 3), a[0], a[2], *sq.taper)
     A, B, C = v[tris[:, 0]], v[tris[:, 1]], v[tris[:, 2]]
     area = 0.5 * np.linalg.norm(np.cross(B - A, C - A), axis=1)
     total = float(area.sum())
@@ -394,6 +495,7 @@ def sample_superquadric(
     r1, r2 = rng.random(n), rng.random(n)
     s1 = np.sqrt(r1)
     local = (1 - s1)[:, None] * A[pick] + (s1 * (1 - r2))[:, None] * B[pick] + (s1 * r2)[:, None] * C[pick]
+    local = sq.untapered(local)
     F = _inside_outside(local, a, e1, e2)
     local = local * (F ** (-e1 / 2.0))[:, None]
-    return sq.to_world(local)
+    return sq.to_world(_apply_taper(local, a[0], a[2], *sq.taper))
