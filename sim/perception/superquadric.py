@@ -407,7 +407,8 @@ def fit_superquadric(
     best = least_squares(_residuals, first.x, max_nfev=100, **kw)
     k = (0.0, 0.0)
     x = best.x
-    if taper:
+    rms0 = float(np.sqrt(np.mean(radial_distance(_shape(best.x, table_z), pts) ** 2)))
+    if taper and min(best.x[3], best.x[4]) >= TAPER_MIN_EXPONENT and rms0 <= TAPER_MAX_RMS:
         # Tapered along its x axis, from the untapered fit and from it turned 90 deg (the x axis then the
         # other horizontal one), each untapered and narrowing either way.
         tlo = np.append(lo, [-TAPER_LIMIT, -TAPER_LIMIT])
@@ -421,9 +422,8 @@ def fit_superquadric(
             for k0 in ((0.0, 0.0), (-0.3, -0.3), (0.3, 0.3))
         ]
         tapered = runs[int(np.argmin([r.cost for r in runs]))]
-        rms0 = float(np.sqrt(np.mean(radial_distance(_shape(best.x, table_z), pts) ** 2)))
         rms1 = float(np.sqrt(np.mean(radial_distance(_shape(tapered.x, table_z), pts) ** 2)))
-        if min(best.x[3], best.x[4]) >= TAPER_MIN_EXPONENT and rms0 <= TAPER_MAX_RMS and rms1 <= TAPER_GAIN * rms0:
+        if rms1 <= TAPER_GAIN * rms0:
             x, k = tapered.x[:8], (float(tapered.x[8]), float(tapered.x[9]))
     a1, a2, a3, e1, e2, cx, cy, yaw = x
     wrapped = math.remainder(yaw, math.pi)

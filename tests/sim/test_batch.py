@@ -178,6 +178,19 @@ def test_a_drill_on_its_side_seen_by_the_d455_is_lifted_and_held(pose: int) -> N
 
 
 @pytest.mark.ycb
+@pytest.mark.parametrize("pose", [0, 5])
+def test_a_strawberry_seen_end_on_is_completed_tapered_and_held(pose: int) -> None:
+    """ycb_camera_batch's strawberry on poses 0 and 5, seen end-on: the untapered superquadric came out
+    31-32 mm deep (on pose 0, 43.3 mm in truth), QuickGrasp squeezed it along the view against that short
+    far side, the pads closed 12-15 mm off the planned contacts and it fell. Tapered along its axis, the
+    completion follows it: the planned contacts are where the pads close (within 5 mm), and it is held."""
+    _, result = _camera_batch_trial("012_strawberry", pose)
+    assert result.completion == "superquadric" and not result.oracle
+    assert result.contact_error_mm < 5.0
+    assert result.lifted and result.failure is None, result.detail
+
+
+@pytest.mark.ycb
 def test_the_strawberry_seen_end_on_on_seed_2027_pose_3_is_squeezed_between_its_bounded_sides() -> None:
     """ycb_camera_batch on root seed 2027, the strawberry on pose 3, seen end-on: the completion's far end
     is a guess (confidence 0.5) that falls 10 mm short, its sides beside the silhouette are bounded (0.85).

@@ -327,6 +327,47 @@ def test_superquadric_normals_are_the_gradient_of_the_inside_outside_function():
         assert np.degrees(np.arccos(np.clip(np.sum(g * n, axis=1), -1, 1))).max() < 0.006
 
 
+def test_a_tapered_superquadric_samples_on_itself_with_normals_the_gradient_and_the_fit_recovers_it():
+    """A rounded superquadric lying on the table, its width and height tapered along its x axis (0.35, 0.2):
+    its samples lie on it (radial distance 0), each section's width grows as 1 + 0.35 x / a1, its normals
+    are the direction of the gradient of F through the taper (central differences, within 0.01 deg), and
+    the fit to its samples recovers it: taper within 0.005, axes within 0.1 mm, where the untapered fit
+    misses by 1.6 mm rms."""
+    from sim.perception.superquadric import _untaper
+
+    axes, exponents, k = np.array([0.03, 0.02, 0.022]), (1.0, 1.0), (0.35, 0.2)
+    sq = Superquadric(axes, exponents, np.array([0.5, 0.1, 0.75 + axes[2]]), 0.4, taper=k)
+    p = sample_superquadric(sq, 0.002, np.random.default_rng(3))
+    assert np.abs(radial_distance(sq, p)).max() < 1e-9
+    local = sq.to_local(p)
+    for x in (-0.015, 0.015):
+        band = np.abs(local[:, 0] - x) < 0.001
+        half = np.abs(local[band, 1]).max()
+        assert half == pytest.approx(axes[1] * (1 + k[0] * x / axes[0]) * np.sqrt(1 - (x / axes[0]) ** 2), rel=0.03)
+    n = surface_normals(sq, p)
+    h = 1e-7
+
+    def F(q: np.ndarray) -> np.ndarray:
+        return _inside_outside(_untaper(sq.to_local(q), axes[0], axes[2], *k), axes, *exponents)
+
+    g = np.column_stack([(F(p + h * e) - F(p - h * e)) / (2 * h) for e in np.eye(3)])
+    g /= np.linalg.norm(g, axis=1, keepdims=True)
+    assert np.degrees(np.arccos(np.clip(np.sum(g * n, axis=1), -1, 1))).max() < 0.01
+    plain = fit_superquadric(p, 0.75, taper=False)
+    fit = fit_superquadric(p, 0.75)
+    assert plain.rms > 0.001 and fit.rms < 0.0002
+    np.testing.assert_allclose(fit.taper, k, atol=0.005)
+    np.testing.assert_allclose(fit.axes, axes, atol=0.0001)
+
+
+def test_a_box_like_fit_stays_untapered():
+    """A box-like superquadric (exponents 0.2) tapered along x: its fit keeps no taper (the taper is for
+    rounded shapes only; on ycb_camera_batch boxes and cans tapered came out too deep or out of reach)."""
+    sq = Superquadric(np.array([0.04, 0.025, 0.05]), (0.2, 0.2), np.array([0.5, 0.1, 0.8]), 0.3, taper=(0.3, 0.0))
+    fit = fit_superquadric(sample_superquadric(sq, 0.003, np.random.default_rng(5)), 0.75)
+    assert fit.taper == (0.0, 0.0)
+
+
 def test_superquadric_fits_a_tall_wide_box_not_a_rounded_blob_around_it():
     """A YCB cracker box's size (72 x 164 x 213 mm), standing turned 0.6 rad, seen from the scenarios' D455
     position: the fit is the box (edges within 3 mm, exponents 0.1, rms 0.9 mm). Its rounded start (0.3)
