@@ -51,7 +51,7 @@ TAPER_COST = 0.002
 #: ycb_camera_batch's QuickGrasp trials (root seeds 2025-2027, 450 trials of the 15 objects the 2F-85
 #: spans), held: 421 untapered; 415 tapered everywhere (boxes and cans changed: the cracker box had no
 #: grasp on 3 poses, the chips can was out of reach on 3); 423 with the exponent and gain tests (the
-#: strawberry 26 -> 30 of 30, the pear 2 lost: its fits, 4.6-8.6 mm rms untapered, tapered a hidden side
+#: strawberry 26 -> 30 of 30, the pear 2 lost: its fits, 4.8 and 8.6 mm rms untapered, tapered a hidden side
 #: too narrow); 425 with the rms test too, and no trial lost. A strawberry seen end-on came out 31.5 mm
 #: deep untapered (true 43.3): a superquadric's far half mirrors its near half, and the free space behind
 #: the visible blunt end shortened it further (35.4 mm without the free space).
