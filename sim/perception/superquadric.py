@@ -407,8 +407,9 @@ def fit_superquadric(
     best = least_squares(_residuals, first.x, max_nfev=100, **kw)
     k = (0.0, 0.0)
     x = best.x
-    rms0 = float(np.sqrt(np.mean(radial_distance(_shape(best.x, table_z), pts) ** 2)))
-    if taper and min(best.x[3], best.x[4]) >= TAPER_MIN_EXPONENT and rms0 <= TAPER_MAX_RMS:
+    rounded = taper and min(best.x[3], best.x[4]) >= TAPER_MIN_EXPONENT
+    rms0 = _rms(_shape(best.x, table_z), pts) if rounded else math.inf
+    if rms0 <= TAPER_MAX_RMS:
         # Tapered along its x axis, from the untapered fit and from it turned 90 deg (the x axis then the
         # other horizontal one), each untapered and narrowing either way.
         tlo = np.append(lo, [-TAPER_LIMIT, -TAPER_LIMIT])
@@ -422,8 +423,7 @@ def fit_superquadric(
             for k0 in ((0.0, 0.0), (-0.3, -0.3), (0.3, 0.3))
         ]
         tapered = runs[int(np.argmin([r.cost for r in runs]))]
-        rms1 = float(np.sqrt(np.mean(radial_distance(_shape(tapered.x, table_z), pts) ** 2)))
-        if rms1 <= TAPER_GAIN * rms0:
+        if _rms(_shape(tapered.x, table_z), pts) <= TAPER_GAIN * rms0:
             x, k = tapered.x[:8], (float(tapered.x[8]), float(tapered.x[9]))
     a1, a2, a3, e1, e2, cx, cy, yaw = x
     wrapped = math.remainder(yaw, math.pi)
@@ -436,7 +436,7 @@ def fit_superquadric(
         float(wrapped),
         taper=k,
     )
-    rms = float(np.sqrt(np.mean(radial_distance(sq, pts) ** 2)))
+    rms = _rms(sq, pts)
     log.debug(
         "superquadric: axes %s mm, exponents %.2f %.2f, yaw %.1f deg, rms %.2f mm",
         np.round(1000 * sq.axes, 1),
@@ -446,6 +446,11 @@ def fit_superquadric(
         1000 * rms,
     )
     return Superquadric(sq.axes, sq.exponents, sq.centre, sq.yaw, rms, sq.taper)
+
+
+def _rms(sq: Superquadric, points: np.ndarray) -> float:
+    """Root-mean-square radial distance [m] of (N, 3) world ``points`` to ``sq``."""
+    return float(np.sqrt(np.mean(radial_distance(sq, points) ** 2)))
 
 
 def _shape(x: np.ndarray, table_z: float) -> Superquadric:

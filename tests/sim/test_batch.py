@@ -127,11 +127,19 @@ def test_the_shipped_ycb_camera_batch_differs_from_the_ycb_batch_only_in_the_clo
         assert dataclasses.replace(cam.scenario, completion=ora.scenario.completion) == ora.scenario
 
 
-def _camera_batch_trial(label: str, pose: int):
-    """ycb_camera_batch's QuickGrasp trial of object ``label`` on ``pose``: (its unit, its result)."""
+def _camera_batch_trial(label: str, pose: int, seed: int | None = None):
+    """ycb_camera_batch's QuickGrasp trial of object ``label`` on ``pose`` (with root ``seed`` instead of
+    the file's when given): (its unit, its result)."""
+    from sim.trials.batch import parse_batch
     from sim.trials.trial import run_trial
 
-    units = expand(load_batch(REPO / "scenarios" / "ycb_camera_batch.toml"))
+    path = REPO / "scenarios" / "ycb_camera_batch.toml"
+    if seed is None:
+        units = expand(load_batch(path))
+    else:
+        units = expand(
+            parse_batch({**tomllib.loads(path.read_text()), "seed": seed}, label=str(path), root=path.parent)
+        )
     unit = next(u for u in units if u.label == label and u.pose == pose and u.planner == "quickgrasp")
     return unit, run_trial(unit.scenario, unit.pose, planner=unit.planner)
 
@@ -198,14 +206,7 @@ def test_the_strawberry_seen_end_on_on_seed_2027_pose_3_is_squeezed_between_its_
     guessed one, planned 35.9 mm wide: the pads closed at 45.9 mm and it fell (measured, not re-run here).
     At 1.0 (the default) the squeeze between the bounded sides ranks first, 43.9 mm wide, and the 2F-85
     lifts and holds it with that grasp. (The strawberry seen end-on on seed 2025's poses 0 and 5 still falls.)"""
-    from sim.trials.batch import parse_batch
-    from sim.trials.trial import run_trial
-
-    path = REPO / "scenarios" / "ycb_camera_batch.toml"
-    data = {**tomllib.loads(path.read_text()), "seed": 2027}
-    units = expand(parse_batch(data, label=str(path), root=path.parent))
-    unit = next(u for u in units if u.label == "012_strawberry" and u.pose == 3 and u.planner == "quickgrasp")
-    result = run_trial(unit.scenario, unit.pose, planner=unit.planner)
+    _, result = _camera_batch_trial("012_strawberry", 3, seed=2027)
     assert result.completion == "superquadric" and not result.oracle
     assert result.grasp_rank == 0 and result.planned_width_mm > 40.0
     assert result.lifted and result.failure is None, result.detail
