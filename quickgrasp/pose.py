@@ -361,6 +361,35 @@ def _slab_members(
 _NO_INDEX = np.zeros(0, dtype=np.int64)
 
 
+def _opening_boxes(
+    gripper: GripperSpec, width: float, boxes: np.ndarray, lo: np.ndarray, hi: np.ndarray, shrink: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`find_pose`'s shrunk boxes (``lo``, ``hi``) with, for a wide grasp, one more box under each
+    pad: the object under a pad, wherever on its face the pad meets it, must lie within the widest
+    grasp the gripper takes (``max_opening - clearance``, centred on the TCP) to ``shrink``, as the
+    contacts must. The pad's sweep (:func:`gripper_boxes`) stops ``sweep_gap`` short of the contacts,
+    and the shrunk boxes leave ``2 shrink`` between the sweep and the open finger unchecked, so on a
+    grasp near the widest the object could reach past the open pad there: the camera batch's scissors
+    squeezed across both handle rings (the contacts 80 mm apart, the rings 85.3 mm under the pads in
+    the cloud, 87.1 on the mesh) closed with one pad on the rings. These boxes reach from that limit to
+    where the fingers' boxes begin; a grasp whose sweep begins within the limit gets none (the sweep
+    already holds that space)."""
+    limit = 0.5 * (gripper.max_opening - gripper.clearance)
+    inner = -float(boxes[0, 1, 0])
+    if len(boxes) > 3:
+        near = float(boxes[4, 0, 0])
+    else:
+        near = inner
+    if near <= limit or inner <= limit:
+        return lo, hi
+    extra_lo, extra_hi = [], []
+    for b, sign in ((0, -1.0), (1, 1.0)):  # under finger 1 (-x), finger 2 (+x)
+        face = sorted((sign * (limit + shrink), sign * (inner + shrink)))
+        extra_lo.append([face[0], lo[b, 1], -0.5 * gripper.pad_height + shrink])
+        extra_hi.append([face[1], hi[b, 1], 0.5 * gripper.pad_height - shrink])
+    return np.vstack([lo, extra_lo]), np.vstack([hi, extra_hi])
+
+
 def find_pose(
     cloud: Cloud,
     contacts: np.ndarray,
@@ -380,7 +409,8 @@ def find_pose(
     ``pad_height / 2 - 2 mm``, so the contacts stay on the pads). The approaches are tried in
     order at those back-offs; when the cloud blocks every one, they are tried again backed off
     just far enough for the palm to clear the object, by at most ``PALM_BACKOFF * pad_height``
-    (the pads close lower on their faces).
+    (the pads close lower on their faces). Near the widest grasp, what lies under the pads must
+    fit the opening too (:func:`_opening_boxes`).
 
     Args:
         contacts: (2, 3) contact points [m] (finger 1, finger 2).
@@ -438,6 +468,7 @@ def find_pose(
     # The fingers hang from the palm: no gap between their shrunk boxes where a surface (a lid
     # under the palm) could pass between the two.
     lo[:2, 2] = hi[2, 2]
+    lo, hi = _opening_boxes(gripper, width, boxes, lo, hi, shrink)
     points, starts = _slab_members(
         cloud.points, index, origin, x, lo, hi, max(max_shift, PALM_BACKOFF * gripper.pad_height)
     )

@@ -694,6 +694,14 @@ def test_find_pose_takes_the_first_approach_free_of_every_box(gripper, height, n
         lo[side, 1] = boxes[side, 0, 1] - PAD_SIDE_CLEARANCE
         hi[side, 1] = boxes[side, 1, 1] + PAD_SIDE_CLEARANCE
         lo[:2, 2] = hi[2, 2]  # the fingers reach back to the palm: no gap between the shrunk boxes
+        # A grasp whose sweep begins beyond the widest grasp (max_opening - clearance, centred): under each
+        # pad, from that limit to where the finger's box begins, nothing either.
+        half, inner, s = 0.5 * (spec.max_opening - spec.clearance), -boxes[0, 1, 0], 0.5 * cloud.voxel
+        near = boxes[4, 0, 0] if len(boxes) > 3 else inner
+        if near > half and inner > half:
+            tip = 0.5 * spec.pad_height - s
+            lo = np.vstack([lo, [-inner - s, lo[0, 1], -tip], [half + s, lo[1, 1], -tip]])
+            hi = np.vstack([hi, [-half - s, hi[0, 1], tip], [inner + s, hi[1, 1], tip]])
 
         def free(pose, lo=lo, hi=hi):
             local = (cloud.points - pose[:3, 3]) @ pose[:3, :3]  # TCP frame
@@ -792,6 +800,36 @@ def test_a_finger_goes_down_beside_a_rim_only_with_clearance_to_spare(native, mo
         if pose is not None:
             np.testing.assert_allclose(abs(pose[:3, 1] @ [0.0, 1.0, 0.0]), 1.0, atol=1e-9)  # pads' sides face the rims
     assert outcomes == [(False, "collision"), (True, "")]
+
+
+@pytest.mark.parametrize("native", [True, False], ids=["compiled", "numpy"])
+def test_what_lies_under_the_pads_must_fit_the_widest_grasp(native, monkeypatch):
+    """A block 79 mm across x, the widest the 2F-85 takes being 80 (85 mm opening less 5 mm of clearance),
+    with a ridge on its +x face 8 mm off the contact, protruding 4 mm (a handle ring's rim beside the
+    contact): every approach puts part of the ridge under the pad, where the object is then 83 mm wide,
+    beyond what the open pads clear, so there is no pose; without the ridge the gripper comes from above.
+    A 60 mm block with the same ridge keeps its pose: there the fingers open 12 mm wider than the grasp,
+    and a surface 4 mm beyond the contact is within the sweep's allowance for curvature and noise. With the
+    compiled collision test and its twin."""
+    from quickgrasp import pose as pose_module
+    from quickgrasp.cloud import prepare_cloud
+    from quickgrasp.gripper import get_gripper
+
+    if not native:
+        monkeypatch.setattr(pose_module, "NATIVE", None)
+    spec = get_gripper("2f85")
+    assert spec.max_opening - spec.clearance == pytest.approx(0.080)
+    config = qg.PlannerConfig(support_plane="none")
+    rng = np.random.default_rng(8)
+    outcomes = []
+    for width, ridge in ((0.079, True), (0.079, False), (0.060, True)):
+        block = shapes.box((width, 0.03, 0.03), n=8000, rng=rng).points
+        sheet = rng.uniform([0.5 * width, 0.008, -0.015], [0.5 * width + 0.004, 0.008, 0.015], size=(600, 3))
+        cloud = prepare_cloud(np.concatenate([block, sheet]) if ridge else block)
+        contacts = np.array([[-0.5 * width, 0.0, 0.0], [0.5 * width, 0.0, 0.0]])
+        pose, why = pose_module.find_pose(cloud, contacts, spec, config)
+        outcomes.append((pose is not None, why))
+    assert outcomes == [(False, "collision"), (True, ""), (True, "")]
 
 
 @pytest.mark.parametrize("gripper", ["2f85", "3f-pinch"])

@@ -105,21 +105,27 @@ def _table1_resamples(object_id: str) -> list[np.ndarray]:
 
 
 @pytest.mark.skipif("037_scissors" not in OBJECTS, reason="no YCB scissors")
-def test_on_a_table_the_2f85_leaves_room_in_its_opening_on_the_scissors():
+def test_on_a_table_the_2f85_leaves_room_in_its_opening_on_the_scissors(monkeypatch):
     """Table I's six resampled scissors on a table: the 2F-85's top squeeze is at most 77 mm wide,
     opening_margin (3 mm) inside the widest it takes (85 mm less 5 mm of clearance). Without the
     margin's cost two of them were squeezes across both handle rings, 79.6 and 79.9 mm wide, which a
-    camera's view of the rings' edges puts 5-7 mm short of their width."""
+    camera's view of the rings' edges puts 5-7 mm short of their width; they are gone without it too,
+    since the rings under the pads reach past 80 mm (quickgrasp.pose._opening_boxes), and back with
+    neither."""
+    from quickgrasp import pose
+
     com = ycb_metadata()["037_scissors"]["center_mass_m"]
     clouds = _table1_resamples("037_scissors")
-    widths = {
-        weight: [
-            float(qg.plan(p, com=com, config=qg.PlannerConfig(opening_weight=weight)).grasps.widths[0]) for p in clouds
-        ]
-        for weight in (qg.PlannerConfig().opening_weight, 0.0)
-    }
-    assert max(widths[qg.PlannerConfig().opening_weight]) <= 0.077, widths
-    assert sum(w > 0.079 for w in widths[0.0]) == 2, widths
+
+    def widths(weight: float) -> list[float]:
+        config = qg.PlannerConfig(opening_weight=weight)
+        return [float(qg.plan(p, com=com, config=config).grasps.widths[0]) for p in clouds]
+
+    assert max(widths(qg.PlannerConfig().opening_weight)) <= 0.077
+    assert max(unweighted := widths(0.0)) <= 0.077, unweighted
+    monkeypatch.setattr(pose, "_opening_boxes", lambda gripper, width, boxes, lo, hi, shrink: (lo, hi))
+    neither = widths(0.0)
+    assert sum(w > 0.079 for w in neither) == 2, neither
 
 
 @pytest.mark.skipif("011_banana" not in OBJECTS, reason="no YCB banana")
