@@ -362,31 +362,24 @@ _NO_INDEX = np.zeros(0, dtype=np.int64)
 
 
 def _opening_boxes(
-    gripper: GripperSpec, width: float, boxes: np.ndarray, lo: np.ndarray, hi: np.ndarray, shrink: float
+    gripper: GripperSpec, boxes: np.ndarray, lo: np.ndarray, hi: np.ndarray, shrink: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`find_pose`'s shrunk boxes (``lo``, ``hi``) with, for a wide grasp, one more box under each
-    pad: the object under a pad, wherever on its face the pad meets it, must lie within the widest
-    grasp the gripper takes (``max_opening - clearance``, centred on the TCP) to ``shrink``, as the
-    contacts must. The pad's sweep (:func:`gripper_boxes`) stops ``sweep_gap`` short of the contacts,
-    and the shrunk boxes leave ``2 shrink`` between the sweep and the open finger unchecked, so on a
-    grasp near the widest the object could reach past the open pad there: the camera batch's scissors
-    squeezed across both handle rings (the contacts 80 mm apart, the rings 85.3 mm under the pads in
-    the cloud, 87.1 on the mesh) closed with one pad on the rings. These boxes reach from that limit to
-    where the fingers' boxes begin; a grasp whose sweep begins within the limit gets none (the sweep
-    already holds that space)."""
+    """:func:`find_pose`'s shrunk boxes (``lo``, ``hi``) with, when the fingers open beyond the widest
+    grasp the gripper takes (``max_opening - clearance``, centred on the TCP), one more box under each
+    pad: from that limit (plus ``shrink``) out to where the finger's shrunk box begins. What lies under
+    a pad, wherever on its face the pad meets it, must fit that width, as the contacts must. The pad's
+    sweep (:func:`gripper_boxes`) does not hold that space: it stops ``sweep_gap`` short of the contacts
+    and, shrunk at both ends, is empty for the 2F-85's 12 mm pre-closing, so the whole space between the
+    contacts and the open finger went unchecked. On ycb_camera_batch (seed 2027, pose 1) the scissors
+    squeezed across both handle rings, the contacts 80 mm apart but the rings 85.3 mm across under the
+    pads in the cloud (87.1 on the mesh), closed with one pad on the rings."""
     limit = 0.5 * (gripper.max_opening - gripper.clearance)
     inner = -float(boxes[0, 1, 0])
-    if len(boxes) > 3:
-        near = float(boxes[4, 0, 0])
-    else:
-        near = inner
-    if near <= limit or inner <= limit:
+    if inner <= limit:
         return lo, hi
-    extra_lo, extra_hi = [], []
-    for b, sign in ((0, -1.0), (1, 1.0)):  # under finger 1 (-x), finger 2 (+x)
-        face = sorted((sign * (limit + shrink), sign * (inner + shrink)))
-        extra_lo.append([face[0], lo[b, 1], -0.5 * gripper.pad_height + shrink])
-        extra_hi.append([face[1], hi[b, 1], 0.5 * gripper.pad_height - shrink])
+    tip = 0.5 * gripper.pad_height - shrink
+    extra_lo = [[-inner - shrink, lo[0, 1], -tip], [limit + shrink, lo[1, 1], -tip]]
+    extra_hi = [[-limit - shrink, hi[0, 1], tip], [inner + shrink, hi[1, 1], tip]]
     return np.vstack([lo, extra_lo]), np.vstack([hi, extra_hi])
 
 
@@ -468,7 +461,7 @@ def find_pose(
     # The fingers hang from the palm: no gap between their shrunk boxes where a surface (a lid
     # under the palm) could pass between the two.
     lo[:2, 2] = hi[2, 2]
-    lo, hi = _opening_boxes(gripper, width, boxes, lo, hi, shrink)
+    lo, hi = _opening_boxes(gripper, boxes, lo, hi, shrink)
     points, starts = _slab_members(
         cloud.points, index, origin, x, lo, hi, max(max_shift, PALM_BACKOFF * gripper.pad_height)
     )

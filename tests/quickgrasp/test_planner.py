@@ -694,11 +694,10 @@ def test_find_pose_takes_the_first_approach_free_of_every_box(gripper, height, n
         lo[side, 1] = boxes[side, 0, 1] - PAD_SIDE_CLEARANCE
         hi[side, 1] = boxes[side, 1, 1] + PAD_SIDE_CLEARANCE
         lo[:2, 2] = hi[2, 2]  # the fingers reach back to the palm: no gap between the shrunk boxes
-        # A grasp whose sweep begins beyond the widest grasp (max_opening - clearance, centred): under each
-        # pad, from that limit to where the finger's box begins, nothing either.
+        # Fingers that open beyond the widest grasp (max_opening - clearance, centred): under each pad,
+        # from that limit (plus half a voxel) to where the finger's shrunk box begins, nothing either.
         half, inner, s = 0.5 * (spec.max_opening - spec.clearance), -boxes[0, 1, 0], 0.5 * cloud.voxel
-        near = boxes[4, 0, 0] if len(boxes) > 3 else inner
-        if near > half and inner > half:
+        if inner > half:
             tip = 0.5 * spec.pad_height - s
             lo = np.vstack([lo, [-inner - s, lo[0, 1], -tip], [half + s, lo[1, 1], -tip]])
             hi = np.vstack([hi, [-half - s, hi[0, 1], tip], [inner + s, hi[1, 1], tip]])
@@ -807,10 +806,11 @@ def test_what_lies_under_the_pads_must_fit_the_widest_grasp(native, monkeypatch)
     """A block 79 mm across x, the widest the 2F-85 takes being 80 (85 mm opening less 5 mm of clearance),
     with a ridge on its +x face 8 mm off the contact, protruding 4 mm (a handle ring's rim beside the
     contact): every approach puts part of the ridge under the pad, where the object is then 83 mm wide,
-    beyond what the open pads clear, so there is no pose; without the ridge the gripper comes from above.
-    A 60 mm block with the same ridge keeps its pose: there the fingers open 12 mm wider than the grasp,
-    and a surface 4 mm beyond the contact is within the sweep's allowance for curvature and noise. With the
-    compiled collision test and its twin."""
+    beyond the 80 mm the gripper takes, so there is no pose; without the ridge the gripper comes from
+    above. A 70 mm block with a flange 42 mm from the TCP under the pad (past the 40 mm limit plus half a
+    voxel, short of the finger's box: the fingers pre-close to 82 mm) has none either; a 60 mm block
+    with the 4 mm ridge keeps its pose: its fingers pre-close to 72 mm, inside the limit. With the compiled
+    collision test and its twin."""
     from quickgrasp import pose as pose_module
     from quickgrasp.cloud import prepare_cloud
     from quickgrasp.gripper import get_gripper
@@ -822,14 +822,18 @@ def test_what_lies_under_the_pads_must_fit_the_widest_grasp(native, monkeypatch)
     config = qg.PlannerConfig(support_plane="none")
     rng = np.random.default_rng(8)
     outcomes = []
-    for width, ridge in ((0.079, True), (0.079, False), (0.060, True)):
+    for width, ridge in ((0.079, "rib"), (0.079, None), (0.070, "flange"), (0.060, "rib")):
         block = shapes.box((width, 0.03, 0.03), n=8000, rng=rng).points
-        sheet = rng.uniform([0.5 * width, 0.008, -0.015], [0.5 * width + 0.004, 0.008, 0.015], size=(600, 3))
+        if ridge == "rib":  # across the face, out to 4 mm beyond it
+            lo, hi = [0.5 * width, 0.008, -0.015], [0.5 * width + 0.004, 0.008, 0.015]
+        else:  # parallel to the face, 42 mm from the TCP, 6-10 mm off the contact
+            lo, hi = [0.042, 0.006, -0.015], [0.042, 0.010, 0.015]
+        sheet = rng.uniform(lo, hi, size=(600, 3))
         cloud = prepare_cloud(np.concatenate([block, sheet]) if ridge else block)
         contacts = np.array([[-0.5 * width, 0.0, 0.0], [0.5 * width, 0.0, 0.0]])
         pose, why = pose_module.find_pose(cloud, contacts, spec, config)
         outcomes.append((pose is not None, why))
-    assert outcomes == [(False, "collision"), (True, ""), (True, "")]
+    assert outcomes == [(False, "collision"), (True, ""), (False, "collision"), (True, "")]
 
 
 @pytest.mark.parametrize("gripper", ["2f85", "3f-pinch"])

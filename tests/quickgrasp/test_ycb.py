@@ -109,9 +109,9 @@ def test_on_a_table_the_2f85_leaves_room_in_its_opening_on_the_scissors(monkeypa
     """Table I's six resampled scissors on a table: the 2F-85's top squeeze is at most 77 mm wide,
     opening_margin (3 mm) inside the widest it takes (85 mm less 5 mm of clearance). Without the
     margin's cost two of them were squeezes across both handle rings, 79.6 and 79.9 mm wide, which a
-    camera's view of the rings' edges puts 5-7 mm short of their width; they are gone without it too,
-    since the rings under the pads reach past 80 mm (quickgrasp.pose._opening_boxes), and back with
-    neither."""
+    camera's view of the rings' edges puts 5-7 mm short of their width. Either rule alone keeps them
+    out: the cost, or the boxes under the pads (quickgrasp.pose._opening_boxes: the rings there reach
+    past the 80 mm); with neither they are back."""
     from quickgrasp import pose
 
     com = ycb_metadata()["037_scissors"]["center_mass_m"]
@@ -121,9 +121,11 @@ def test_on_a_table_the_2f85_leaves_room_in_its_opening_on_the_scissors(monkeypa
         config = qg.PlannerConfig(opening_weight=weight)
         return [float(qg.plan(p, com=com, config=config).grasps.widths[0]) for p in clouds]
 
-    assert max(widths(qg.PlannerConfig().opening_weight)) <= 0.077
-    assert max(unweighted := widths(0.0)) <= 0.077, unweighted
-    monkeypatch.setattr(pose, "_opening_boxes", lambda gripper, width, boxes, lo, hi, shrink: (lo, hi))
+    default = qg.PlannerConfig().opening_weight
+    assert max(both := widths(default)) <= 0.077, both
+    assert max(boxes_only := widths(0.0)) <= 0.077, boxes_only
+    monkeypatch.setattr(pose, "_opening_boxes", lambda gripper, boxes, lo, hi, shrink: (lo, hi))
+    assert max(cost_only := widths(default)) <= 0.077, cost_only
     neither = widths(0.0)
     assert sum(w > 0.079 for w in neither) == 2, neither
 
