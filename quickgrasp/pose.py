@@ -318,7 +318,8 @@ def _slab_members(
     package was built with a compiler: the same bits. (Both sum the projection on x left to right;
     the matrix product it replaced went through BLAS, which may fuse multiply and add, so a point
     within a rounding error of a slab face may fall the other way: no plan of the YCB objects
-    changed.)
+    changed.) The compiled twin takes at most 8 boxes; :func:`find_pose` passes up to 7 (fingers,
+    palm, the two sweeps and the two of :func:`_opening_boxes`).
     """
     x = np.ascontiguousarray(x, dtype=np.float64)
     lo, hi = np.ascontiguousarray(lo, dtype=np.float64), np.ascontiguousarray(hi, dtype=np.float64)
