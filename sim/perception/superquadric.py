@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -445,7 +445,7 @@ def fit_superquadric(
         math.degrees(sq.yaw),
         1000 * rms,
     )
-    return Superquadric(sq.axes, sq.exponents, sq.centre, sq.yaw, rms, sq.taper)
+    return replace(sq, rms=rms)
 
 
 def _rms(sq: Superquadric, points: np.ndarray) -> float:
