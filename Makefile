@@ -28,7 +28,7 @@ install: $(STAMP)
 
 demo: $(STAMP)
 	$(VENV)/bin/quickgrasp-sim run scenarios/bottle.toml --out $(OUT) --trials 1 --video --overwrite
-	@echo "summary: $(OUT)/summary.json   trials: $(OUT)/trials.jsonl   video: $(OUT)/trial_000.mp4"
+	@echo "summary: $(OUT)/summary.json   trials: $(OUT)/trials.jsonl   picture: $(OUT)/trial_000_grasp.png   video: $(OUT)/trial_000.mp4"
 	@echo "the installed commands: $(VENV)/bin/quickgrasp, $(VENV)/bin/quickgrasp-sim (or: . $(VENV)/bin/activate)"
 
 # The planner alone on the embedded box: cloud, plan JSON and the 3-panel picture.

@@ -50,8 +50,9 @@ def _parser() -> argparse.ArgumentParser:
         help="run grasp trials in physics: plan on what the D455 saw, execute with the UR5e + 2F-85",
         description="Run N trials of SCENARIO (trial indices 0..N-1, or from --first): build the scene, render "
         "the D455, complete the cloud, plan, solve IK, close, lift, hold (and disturb). Writes "
-        "trials.jsonl (one line per trial, as each ends), summary.json and, with --video, "
-        "trial_NNN.mp4 into DIR.",
+        "trials.jsonl (one line per trial, as each ends), summary.json, trial_NNN_grasp.png (the grasp in "
+        "sections through the pads: the planner's cloud by confidence over the true surface it did not see) "
+        "and, with --video, trial_NNN.mp4 into DIR.",
     )
     run.add_argument("scenario", type=Path, help="scenario TOML file, e.g. scenarios/bottle.toml")
     run.add_argument("--out", type=Path, required=True, help="output folder (created)")
@@ -131,6 +132,7 @@ def _run(ns: argparse.Namespace) -> int:
     print(summary.table())
     print(
         f"wrote {ns.out / 'trials.jsonl'}, {ns.out / 'summary.json'}"
+        + (f", {len(summary.pictures)} grasp picture(s) ({summary.pictures[0]} ...)" if summary.pictures else "")
         + (f" and {len(summary.videos)} video(s) ({summary.videos[0]} ...)" if summary.videos else "")
     )
     if summary.not_run:

@@ -209,18 +209,20 @@ def load_scenario(path: str | Path) -> Scenario:
     return parse_scenario(data, label=path.name)
 
 
-STREAM_NAMES: tuple[str, ...] = ("pose", "camera", "completion", "planner", "rollout")
+STREAM_NAMES: tuple[str, ...] = ("pose", "camera", "completion", "planner", "rollout", "truth")
 
 
 @dataclass(frozen=True)
 class Streams:
-    """Independent random streams of one trial (``STREAM_NAMES`` order is fixed forever)."""
+    """Independent random streams of one trial (``STREAM_NAMES`` order is fixed forever). ``truth`` samples the
+    true surface for the testbed's own pictures and measurements; nothing the planner sees comes from it."""
 
     pose: np.random.Generator
     camera: np.random.Generator
     completion: np.random.Generator
     planner: np.random.Generator
     rollout: np.random.Generator
+    truth: np.random.Generator
 
 
 def streams(seed: int, trial: int = 0) -> Streams:

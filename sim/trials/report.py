@@ -3,7 +3,8 @@
 Read from a results folder (``sim.trials.store``): lift success per object and planner with Wilson
 95 % intervals (bar chart), closing displacement and slip per planner (box plots with the points),
 plan time and trial wall time, failure reasons per planner, a per-object table, the worst trials
-with their seeds and the command that re-runs one with a video, and the commit, batch and seed
+with their seeds and the command that re-runs one with a video and its grasp picture
+(``sim.trials.grasp_figure``), and the commit, batch and seed
 that produced it all. Figures are matplotlib (Agg) PNGs at 200 dpi, sized for a paper column pair.
 """
 
@@ -415,7 +416,7 @@ _WORST_HEAD = [
     "closing disp. [mm]",
     "slip [mm]",
     "detail",
-    "re-run with a video",
+    "re-run with a video and a grasp picture",
 ]
 
 

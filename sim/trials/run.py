@@ -49,6 +49,7 @@ class RunSummary:
     oracle: bool
     completion: str
     videos: list[str] = field(default_factory=list)
+    pictures: list[str] = field(default_factory=list)
     #: Trials asked for that did not run (Ctrl-C or SIGTERM stopped the run after the others).
     not_run: list[int] = field(default_factory=list)
 
@@ -79,7 +80,7 @@ class RunSummary:
         return "\n".join(rows)
 
 
-def summarize(results: list[TrialResult], videos: Iterable[str] = ()) -> RunSummary:
+def summarize(results: list[TrialResult], videos: Iterable[str] = (), pictures: Iterable[str] = ()) -> RunSummary:
     """The ``RunSummary`` of ``results`` (all of one scenario and planner)."""
     if not results:
         raise ScenarioError("no trial results to summarise")
@@ -104,6 +105,7 @@ def summarize(results: list[TrialResult], videos: Iterable[str] = ()) -> RunSumm
         oracle=any(r.oracle for r in results),
         completion=results[0].completion,
         videos=list(videos),
+        pictures=list(pictures),
     )
 
 
@@ -126,7 +128,8 @@ def run_trials(
     scenario_path: Path | None = None,
 ) -> RunSummary:
     """Run ``trials`` of ``scenario`` one after another; append each result to ``out/trials.jsonl`` as it ends
-    (flushed and fsynced), then write ``out/summary.json``.
+    (flushed and fsynced), with ``out/trial_NNN_grasp.png`` (the grasp against the true surface,
+    ``sim.trials.grasp_figure``) and with ``video`` ``out/trial_NNN.mp4``; then write ``out/summary.json``.
 
     Raises:
         OutputError: ``out`` is unusable or already holds results (pass ``overwrite``).
@@ -148,24 +151,28 @@ def run_trials(
     except OSError as exc:
         raise OutputError(f"cannot make --out {out}: {exc.strerror or exc}") from None
     if overwrite:  # the earlier run's summary and videos go too: none is left beside the new results
-        for old in (out / "summary.json", *out.glob("trial_*.mp4")):
+        for old in (out / "summary.json", *out.glob("trial_*.mp4"), *out.glob("trial_*_grasp.png")):
             old.unlink(missing_ok=True)
     indices = list(trials)
     results: list[TrialResult] = []
     videos: list[str] = []
+    pictures: list[str] = []
     say = status or (lambda msg: None)
     with open(jsonl, "w", encoding="utf-8") as fh:
         try:
             for n, index in enumerate(indices):
                 t0 = time.perf_counter()
                 path = out / f"trial_{index:03d}.mp4" if video else None
-                result = run_trial(scenario, index, planner=planner, video=path, status=say)
+                picture = out / f"trial_{index:03d}_grasp.png"
+                result = run_trial(scenario, index, planner=planner, video=path, picture=picture, status=say)
                 fh.write(result.to_json() + "\n")
                 fh.flush()
                 os.fsync(fh.fileno())
                 results.append(result)
                 if path is not None:
                     videos.append(str(path))
+                if picture.exists():
+                    pictures.append(str(picture))
                 outcome = "lifted" if result.lifted else f"failed: {result.failure.value if result.failure else ''}"
                 print(
                     f"[{n + 1}/{len(indices)}] trial {index}: {outcome} — {result.detail} "
@@ -179,10 +186,11 @@ def run_trials(
             # and its result being counted here).
             results = [TrialResult.from_json(line) for line in jsonl.read_text(encoding="utf-8").splitlines()]
             videos = [str(out / f"trial_{r.trial:03d}.mp4") for r in results] if video else []
+            pictures = [str(p) for r in results if (p := out / f"trial_{r.trial:03d}_grasp.png").exists()]
             if not results:
                 jsonl.unlink()  # nothing finished: no results, and nothing to refuse a rerun into this folder
                 raise
-    summary = summarize(results, videos)
+    summary = summarize(results, videos, pictures)
     summary.not_run = indices[len(results) :]
     data = summary.to_dict()
     # Resolved: the report's rerun commands then work from any folder.

@@ -41,13 +41,15 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class TrialRun:
-    """A trial's result plus what a video or a picture needs: the snapshot, the plan and the rollout."""
+    """A trial's result plus what a video or a picture needs: the snapshot, the plan, the rollout and the
+    object's settled pose ((7,) world position + quaternion wxyz, before the arm moved)."""
 
     result: TrialResult
     snapshot: Snapshot | None
     planned: PlannerOutput | None
     motion: MotionPlan | None
     outcome: RolloutOutcome | None
+    object_pose: np.ndarray | None = None
 
 
 def _r(value: float | None, digits: int = 4) -> float | None:
@@ -141,6 +143,7 @@ def run_trial_detailed(
                 slip_threshold_mm=1000 * scenario.rollout.slip_threshold)  # fmt: skip
 
     snap = take_snapshot(scenario, trial=trial, status=say)
+    settled = snap.scene.object_pose()
     perception_s = float(sum(snap.timings.values()))
     say(f"planning with {adapter.name} on {len(snap.cloud.points)} points ({snap.cloud.method})")
     planned = adapter.plan(snap.cloud, rng.planner, approach_from=_approach_hint(scenario, snap.cloud.points))
@@ -154,7 +157,7 @@ def run_trial_detailed(
             detail=planned.reason,
             total_s=_r(time.perf_counter() - t_start, 3),
         )
-        return TrialRun(result, snap, planned, None, None)
+        return TrialRun(result, snap, planned, None, None, settled)
 
     say("solving IK and checking paths")
     ik = ArmIK(snap.scene.model, scenario.rollout.ik)
@@ -182,7 +185,7 @@ def run_trial_detailed(
             detail=f"none of the {tried} best grasps is executable; first: {detail}",
             total_s=_r(time.perf_counter() - t_start, 3),
         )
-        return TrialRun(result, snap, planned, None, None)
+        return TrialRun(result, snap, planned, None, None, settled)
 
     say(f"executing grasp {motion.target.rank} (width {1000 * motion.target.width:.1f} mm)")
     outcome = execute(snap.scene, motion, scenario.rollout)
@@ -222,7 +225,7 @@ def run_trial_detailed(
         phases={k: [round(float(x), 6) for x in v] for k, v in outcome.phases.items()},
         **metrics,
     )
-    return TrialRun(result, snap, planned, motion, outcome)
+    return TrialRun(result, snap, planned, motion, outcome, settled)
 
 
 def run_trial(
@@ -231,14 +234,20 @@ def run_trial(
     *,
     planner: str = "quickgrasp",
     video: Path | None = None,
+    picture: Path | None = None,
     status: Callable[[str], None] | None = None,
 ) -> TrialResult:
-    """Run trial ``trial`` of ``scenario`` with ``planner``; with ``video``, also write an mp4 there.
+    """Run trial ``trial`` of ``scenario`` with ``planner``; with ``video``, also write an mp4 there, with
+    ``picture`` a PNG of the grasp against the true surface (``sim.trials.grasp_figure``).
 
     Raises:
         SimError: bad input (unknown planner, an unbuildable scene, an invisible object).
     """
     run = run_trial_detailed(scenario, trial, planner=planner, status=status)
+    if picture is not None:
+        from sim.trials.grasp_figure import write_grasp_figure
+
+        write_grasp_figure(run, Path(picture), streams(scenario.seed, trial).truth)
     if video is not None:
         if run.snapshot is None:
             raise SimError("no scene to render")

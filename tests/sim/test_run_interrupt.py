@@ -20,7 +20,7 @@ SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 def _stopping_after(n: int):
     """A fake trial that is interrupted when trial ``n`` starts."""
 
-    def trial(scenario, index, *, planner="quickgrasp", video=None, status=None):
+    def trial(scenario, index, *, planner="quickgrasp", video=None, picture=None, status=None):
         if index == n:
             raise KeyboardInterrupt
         return batch_fakes.fake_trial(scenario, index, planner=planner, video=video)
@@ -48,20 +48,21 @@ def test_a_run_interrupted_before_any_trial_leaves_nothing(tmp_path, monkeypatch
     assert capsys.readouterr().err.strip().splitlines()[-1] == "quickgrasp-sim: interrupted"
 
 
-def test_overwrite_leaves_no_video_of_the_earlier_run(tmp_path, monkeypatch):
+def test_overwrite_leaves_no_video_or_picture_of_the_earlier_run(tmp_path, monkeypatch):
     monkeypatch.setattr(sim.trials.trial, "run_trial", _stopping_after(99))
     out = tmp_path / "run"
     out.mkdir()
     (out / "trials.jsonl").write_text("")
     (out / "trial_006.mp4").write_bytes(b"old")
+    (out / "trial_006_grasp.png").write_bytes(b"old")
     assert main(["run", str(SCENARIOS / "box.toml"), "--out", str(out), "--overwrite"]) == 0
-    assert not (out / "trial_006.mp4").exists()
+    assert not (out / "trial_006.mp4").exists() and not (out / "trial_006_grasp.png").exists()
 
 
 def test_sigterm_stops_a_run_as_ctrl_c_does(tmp_path, monkeypatch, capsys):
     """`kill PID` while trial 1 runs: trial 0 is kept, exit 130, and SIGTERM's handler is restored."""
 
-    def trial(scenario, index, *, planner="quickgrasp", video=None, status=None):
+    def trial(scenario, index, *, planner="quickgrasp", video=None, picture=None, status=None):
         if index == 1:
             os.kill(os.getpid(), signal.SIGTERM)
             time.sleep(5)  # the handler raises before this ends

@@ -139,7 +139,7 @@ def test_no_grasp_is_a_result_with_the_planner_reason() -> None:
 
 @pytest.mark.slow
 @pytest.mark.ci
-def test_cli_run_writes_one_line_per_trial_a_summary_and_decodable_videos(tmp_path: Path) -> None:
+def test_cli_run_writes_one_line_per_trial_a_summary_grasp_pictures_and_decodable_videos(tmp_path: Path) -> None:
     import imageio.v3 as iio
 
     env = {k: v for k, v in __import__("os").environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
@@ -171,6 +171,8 @@ def test_cli_run_writes_one_line_per_trial_a_summary_and_decodable_videos(tmp_pa
     assert len(lines) == 1 and TrialResult.from_json(lines[0]).trial == 1
     summary = json.loads((out / "summary.json").read_text())
     assert summary["trials"] == 1 and summary["lifted"] == 1
+    assert iio.imread(out / "trial_001_grasp.png").shape[:2] == (594, 1620)
+    assert summary["pictures"] == [str(out / "trial_001_grasp.png")]
     frames = iio.imread(out / "trial_001.mp4")
     result = TrialResult.from_json(lines[0])
     # 30 fps at 2x real time over the rollout (plus the first frame).
