@@ -14,10 +14,12 @@ Matplotlib (Agg), no GL: the figure is drawn in well under a second and is the s
 
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 from scipy.spatial import cKDTree
 
 from quickgrasp.gripper import ROBOTIQ_2F85, GripperSpec
@@ -38,6 +40,7 @@ CONFIDENCE_BINS = (
 )
 TRUTH_COLOR = "0.72"
 PAD_THICKNESS = 0.006  # [m]: the pads drawn along the closing axis (the 2F-85's silicone pads are ~5 mm)
+_LABEL_BOX = dict(facecolor="white", alpha=0.8, edgecolor="none", pad=1.5)
 
 
 @dataclass(frozen=True)
@@ -156,12 +159,12 @@ def _up_arrow(ax, up_local: np.ndarray, u: int, v: int) -> None:
     n = float(np.linalg.norm(d))
     base = (0.08, 0.1)
     if n < 0.2:  # up runs along the viewing axis
-        ax.text(*base, "world up: along the view", transform=ax.transAxes, fontsize=8, color="0.25")
+        ax.text(*base, "world up: along the view", transform=ax.transAxes, fontsize=8, color="0.25", bbox=_LABEL_BOX)
         return
     tip = (base[0] + 0.07 * d[0] / n, base[1] + 0.07 * d[1] / n)
     ax.annotate("", xy=tip, xytext=base, xycoords="axes fraction",
                 arrowprops=dict(arrowstyle="-|>", color="0.25", lw=1.5))  # fmt: skip
-    ax.text(tip[0] + 0.01, tip[1] + 0.01, "world up", transform=ax.transAxes, fontsize=8, color="0.25")
+    ax.text(tip[0] + 0.01, tip[1] + 0.01, "world up", transform=ax.transAxes, fontsize=8, color="0.25", bbox=_LABEL_BOX)
 
 
 def write_grasp_figure(
@@ -249,5 +252,12 @@ def _draw(run: TrialRun, view: GraspView, out: Path, gripper: GripperSpec) -> No
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, lw=0.3, color="0.88")
     ax.tick_params(labelsize=7)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=fig.dpi)  # the figure's own dpi, not rcParams' (report.py sets them)
+    # A 64-colour palette (the picture has a dozen colours and their anti-aliasing): a quarter of the bytes,
+    # which a batch's failures and the docs add up.
+    image = (
+        Image.open(buf).convert("RGB").quantize(colors=64, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    )
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, format="png", dpi=fig.dpi, metadata={"Software": None})  # not rcParams (report.py sets them)
+    image.save(out, format="PNG", optimize=True)

@@ -1,11 +1,12 @@
-"""A batch's report: ``report.md``, a self-contained ``report.html`` (PNGs embedded), ``trials.csv`` and figures.
+"""A batch's report: ``report.md``, ``report.html`` (its figures embedded as PNGs), ``trials.csv`` and figures.
 
 Read from a results folder (``sim.trials.store``): lift success per object and planner with Wilson
 95 % intervals (bar chart), closing displacement and slip per planner (box plots with the points),
 plan time and trial wall time, failure reasons per planner, a per-object table, the worst trials
 with their seeds and the command that re-runs one with a video and its grasp picture
-(``sim.trials.grasp_figure``), and the commit, batch and seed
-that produced it all. Figures are matplotlib (Agg) PNGs at 200 dpi, sized for a paper column pair.
+(``sim.trials.grasp_figure``), the pictures the batch drew of those that failed (linked from
+``pictures/``, not embedded), and the commit, batch and seed that produced it all. Figures are
+matplotlib (Agg) PNGs at 200 dpi, sized for a paper column pair.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import html
 import io
 import json
 import math
+import os
 import re
 import statistics
 from collections import Counter, defaultdict
@@ -407,6 +409,32 @@ def _worst_rows(results: Sequence[TrialResult], meta: dict[str, Any] | None, roo
     ]
 
 
+_DRAWN_HEADING = "The worst trials as the planner saw them"
+_DRAWN_TEXT = (
+    "The trials of the table above that did not lift and hold, as the batch drew them (pictures/, "
+    "sim.trials.grasp_figure): two sections through the pads and the object from above, the planner's cloud by "
+    "confidence (blue observed, green bounded by the silhouette, orange guessed) over the true surface it did not "
+    "see (grey), the planned pads (red) and where they stopped (dashed). A planned contact far off the true "
+    "surface is a perception error; one on it, a grasp that physics let go."
+)
+
+
+def _drawn(results: Sequence[TrialResult], root: Path, out: Path) -> list[tuple[TrialResult, str]]:
+    """The worst trials (the table's, worst first) whose grasp picture the batch drew, each with the picture's
+    path relative to ``out`` (the report links it; a batch's hundreds of trials would not embed)."""
+    drawn = []
+    for r in sorted(results, key=_badness)[:_WORST]:
+        name = r.extra.get("picture")
+        if isinstance(name, str) and (root / name).is_file():
+            drawn.append((r, Path(os.path.relpath(root / name, out)).as_posix()))
+    return drawn
+
+
+def _drawn_caption(r: TrialResult) -> str:
+    outcome = r.failure.value if r.failure else ("lifted" if r.lifted else "not lifted")
+    return f"{_label(r)}, {r.planner}, trial {r.trial}: {outcome}: {r.detail}"
+
+
 _WORST_HEAD = [
     "object",
     "planner",
@@ -572,6 +600,11 @@ def write_report(root: str | Path, *, out: str | Path | None = None) -> dict[str
         md += [f"![{name}]({FIGURE_DIR}/{name})", "", f"*{captions[name]}*", ""]
     for heading, head, rows in sections[1:]:
         md += [f"## {heading}", "", _md_table(head, rows) if rows else "none", ""]
+    drawn = _drawn(results, root, out)
+    if drawn:
+        md += [f"## {_DRAWN_HEADING}", "", _DRAWN_TEXT, ""]
+        for r, rel in drawn:
+            md += [f"**{_drawn_caption(r)}**", "", f"![{_label(r)} {r.planner} trial {r.trial}]({rel})", ""]
     paths["report.md"] = out / "report.md"
     paths["report.md"].write_text("\n".join(md), encoding="utf-8")
 
@@ -593,6 +626,13 @@ def write_report(root: str | Path, *, out: str | Path | None = None) -> dict[str
         ]
     for heading, head, rows in sections[1:]:
         body += [f"<h2>{html.escape(heading)}</h2>", _html_table(head, rows) if rows else "<p>none</p>"]
+    if drawn:
+        body += [f"<h2>{html.escape(_DRAWN_HEADING)}</h2>", f"<p>{html.escape(_DRAWN_TEXT)}</p>"]
+        body += [
+            f'<figure><img alt="{html.escape(_label(r))}" loading="lazy" src="{html.escape(rel)}">'
+            f"<figcaption>{html.escape(_drawn_caption(r))}</figcaption></figure>"
+            for r, rel in drawn
+        ]
     page = (
         f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>'
         f"<style>{css}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n"

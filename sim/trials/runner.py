@@ -43,12 +43,16 @@ __all__ = [
     "run_batch",
     "failure_result",
     "video_path",
+    "picture_path",
+    "PICTURES",
     "worker_threads",
 ]
 
 log = logging.getLogger(__name__)
 
 BACKENDS: tuple[str, ...] = ("local", "ray")
+#: The results folder's sub-folder of grasp pictures (``picture_path``).
+PICTURES = "pictures"
 TrialFn = Callable[..., TrialResult]
 
 
@@ -89,9 +93,9 @@ class BatchSummary:
 
 
 def _default_trial_fn() -> TrialFn:
-    from sim.trials.trial import run_trial
+    from sim.trials.trial import run_batch_trial
 
-    return run_trial
+    return run_batch_trial
 
 
 def failure_result(unit: TrialUnit, reason: FailureReason, detail: str) -> TrialResult:
@@ -116,8 +120,18 @@ def video_path(root: Path, unit: TrialUnit, video_every: int) -> Path | None:
     """Where unit's video goes when ``video_every`` selects it (every K-th unit of the expansion)."""
     if video_every <= 0 or unit.index % video_every:
         return None
+    return root / "videos" / f"{_unit_stem(unit)}.mp4"
+
+
+def picture_path(root: Path, unit: TrialUnit) -> Path:
+    """Where unit's grasp picture goes (``sim.trials.grasp_figure``; the default trial function draws it only
+    for a trial that does not lift and hold)."""
+    return root / PICTURES / f"{_unit_stem(unit)}.png"
+
+
+def _unit_stem(unit: TrialUnit) -> str:
     safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in unit.label)
-    return root / "videos" / f"{unit.index:05d}_{safe}_{unit.planner}_pose{unit.pose}.mp4"
+    return f"{unit.index:05d}_{safe}_{unit.planner}_pose{unit.pose}"
 
 
 def _finish(unit: TrialUnit, result: TrialResult, wall_s: float, cpu_s: float | None = None) -> TrialResult:
@@ -230,8 +244,10 @@ def run_batch(
     Args:
         batch: a ``Batch`` (expanded here) or its units.
         store: the results folder; its finished keys are skipped.
-        trial_fn: ``fn(scenario, trial, *, planner, video) -> TrialResult``, picklable (a module-level
-            function); default ``sim.trials.trial.run_trial``.
+        trial_fn: ``fn(scenario, trial, *, planner, video, picture) -> TrialResult``, picklable (a
+            module-level function); default ``sim.trials.trial.run_batch_trial``, which draws the grasp
+            picture of each trial that does not lift and hold into ``store.root/pictures`` (the result's
+            ``extra["picture"]`` then names it, relative to the folder).
         workers: local worker processes (local backend) or CPUs of a Ray instance started here.
         backend: "local" or "ray".
         timeout_s: per-trial wall-time limit [s]; default the batch's ``timeout_s``.
@@ -259,6 +275,9 @@ def run_batch(
 
     def on_result(unit: TrialUnit, result: TrialResult, wall_s: float, cpu_s: float | None = None) -> None:
         result = _finish(unit, result, wall_s, cpu_s)
+        picture = pictures[unit.index]
+        if picture.is_file():
+            result = dataclasses.replace(result, extra={**result.extra, "picture": f"{PICTURES}/{picture.name}"})
         name = "ok" if result.ok else (result.failure.value if result.failure else "not_lifted")
         with _sigint_deferred():  # a Ctrl-C between the line on disk and its count would miscount the run
             store.append(result)
@@ -270,6 +289,11 @@ def run_batch(
     videos = {u.index: video_path(store.root, u, video_every) for u in todo}
     if any(v is not None for v in videos.values()):
         (store.root / "videos").mkdir(parents=True, exist_ok=True)
+    pictures = {u.index: picture_path(store.root, u) for u in todo}
+    if todo:
+        (store.root / PICTURES).mkdir(parents=True, exist_ok=True)
+    for picture in pictures.values():  # a picture left by a trial that never stored its result is not this run's
+        picture.unlink(missing_ok=True)
     if todo:
         log.info(
             "batch: %d trials to run (%d already stored), backend %s, %d workers",
@@ -286,6 +310,7 @@ def run_batch(
                 workers=workers,
                 timeout_s=timeout_s,
                 videos=videos,
+                pictures=pictures,
                 on_result=on_result,
                 ray_address=ray_address,
                 mp_context=mp_context,
@@ -347,14 +372,14 @@ def _worker_main(conn: multiprocessing.connection.Connection, trial_fn: TrialFn,
             return
         if msg is None:
             return
-        index, scenario, trial, planner, video = msg
+        index, scenario, trial, planner, video, picture = msg
         try:
             conn.send(("start", index))  # the time limit runs from here, not from the worker's start-up
         except (BrokenPipeError, OSError):
             return
         t0, c0 = time.perf_counter(), time.process_time()
         try:
-            result = trial_fn(scenario, trial, planner=planner, video=video)
+            result = trial_fn(scenario, trial, planner=planner, video=video, picture=picture)
             reply = ("ok", index, result.to_json(), time.perf_counter() - t0, time.process_time() - c0)
         except BaseException:  # noqa: BLE001 - any failure of one trial is recorded, not fatal
             reply = ("error", index, traceback.format_exc(), time.perf_counter() - t0, time.process_time() - c0)
@@ -402,11 +427,11 @@ class _Worker:
         self.assigned = 0.0
         self.started: float | None = None  # when the worker began the trial (its "start" message)
 
-    def assign(self, unit: TrialUnit, video: Path | None) -> None:
+    def assign(self, unit: TrialUnit, video: Path | None, picture: Path | None) -> None:
         self.unit = unit
         self.assigned = time.monotonic()
         self.started = None
-        self.conn.send((unit.index, unit.scenario, unit.trial, unit.planner, video))
+        self.conn.send((unit.index, unit.scenario, unit.trial, unit.planner, video, picture))
 
     def kill(self) -> None:
         if self.proc.is_alive():
@@ -441,6 +466,7 @@ def _run_local(
     workers: int,
     timeout_s: float,
     videos: dict[int, Path | None],
+    pictures: dict[int, Path],
     on_result: _OnResult,
     mp_context: str,
     **_: Any,
@@ -464,7 +490,7 @@ def _run_local(
                 if w is not None and w.unit is None and pending:
                     unit = pending.popleft()
                     try:
-                        w.assign(unit, videos.get(unit.index))
+                        w.assign(unit, videos.get(unit.index), pictures.get(unit.index))
                     except (BrokenPipeError, OSError):  # it died already: the death is recorded below
                         w.unit = unit
             live = [w for w in pool if w is not None]
@@ -558,11 +584,13 @@ def _run_local(
 # -- Ray backend ----------------------------------------------------------------------------------
 
 
-def _ray_trial(trial_fn: TrialFn, scenario: Any, trial: int, planner: str, video: Path | None) -> tuple:
+def _ray_trial(
+    trial_fn: TrialFn, scenario: Any, trial: int, planner: str, video: Path | None, picture: Path | None
+) -> tuple:
     """The Ray task: the same trial function, its result as JSON (or the traceback)."""
     t0, c0 = time.perf_counter(), time.process_time()
     try:
-        result = trial_fn(scenario, trial, planner=planner, video=video)
+        result = trial_fn(scenario, trial, planner=planner, video=video, picture=picture)
         return ("ok", result.to_json(), time.perf_counter() - t0, time.process_time() - c0)
     except Exception:  # noqa: BLE001
         return ("error", traceback.format_exc(), time.perf_counter() - t0, time.process_time() - c0)
@@ -575,6 +603,7 @@ def _run_ray(
     workers: int,
     timeout_s: float,
     videos: dict[int, Path | None],
+    pictures: dict[int, Path],
     on_result: _OnResult,
     ray_address: str | None,
     **_: Any,
@@ -610,7 +639,14 @@ def _run_ray(
                 # time limit can be measured from then.
                 while pending and len(inflight) < slots:
                     unit = pending.popleft()
-                    ref = task.remote(fn_ref, unit.scenario, unit.trial, unit.planner, videos.get(unit.index))
+                    ref = task.remote(
+                        fn_ref,
+                        unit.scenario,
+                        unit.trial,
+                        unit.planner,
+                        videos.get(unit.index),
+                        pictures.get(unit.index),
+                    )
                     inflight[ref] = (unit, time.monotonic())
                 now = time.monotonic()
                 wait = min([_POLL_S] + [max(0.0, t + timeout_s - now) for _, t in inflight.values()])

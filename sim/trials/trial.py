@@ -34,7 +34,10 @@ from sim.trials.planners import PlannerOutput, get_planner
 from sim.trials.result import FailureReason, TrialResult
 from sim.trials.snapshot import Snapshot, take_snapshot
 
-__all__ = ["TrialRun", "run_trial", "run_trial_detailed"]
+__all__ = ["PICTURE_WHEN", "TrialRun", "run_batch_trial", "run_trial", "run_trial_detailed"]
+
+#: When ``run_trial`` draws its grasp picture.
+PICTURE_WHEN = ("always", "failed")
 
 log = logging.getLogger(__name__)
 
@@ -235,16 +238,21 @@ def run_trial(
     planner: str = "quickgrasp",
     video: Path | None = None,
     picture: Path | None = None,
+    picture_when: str = "always",
     status: Callable[[str], None] | None = None,
 ) -> TrialResult:
     """Run trial ``trial`` of ``scenario`` with ``planner``; with ``video``, also write an mp4 there, with
-    ``picture`` a PNG of the grasp against the true surface (``sim.trials.grasp_figure``).
+    ``picture`` a PNG of the grasp against the true surface (``sim.trials.grasp_figure``): for every trial
+    (``picture_when="always"``) or only for one that does not lift and hold (``"failed"``).
 
     Raises:
-        SimError: bad input (unknown planner, an unbuildable scene, an invisible object).
+        SimError: bad input (unknown planner, an unbuildable scene, an invisible object, an unknown
+            ``picture_when``).
     """
+    if picture_when not in PICTURE_WHEN:
+        raise SimError(f"picture_when must be one of {', '.join(PICTURE_WHEN)}, got {picture_when!r}")
     run = run_trial_detailed(scenario, trial, planner=planner, status=status)
-    if picture is not None:
+    if picture is not None and (picture_when == "always" or not run.result.ok):
         from sim.trials.grasp_figure import write_grasp_figure
 
         write_grasp_figure(run, Path(picture), streams(scenario.seed, trial).truth)
@@ -255,3 +263,16 @@ def run_trial(
 
         write_trial_video(run, Path(video))
     return run.result
+
+
+def run_batch_trial(
+    scenario: Scenario,
+    trial: int,
+    *,
+    planner: str = "quickgrasp",
+    video: Path | None = None,
+    picture: Path | None = None,
+) -> TrialResult:
+    """``run_trial`` as a batch runs it (``sim.trials.runner``'s default): the grasp picture only for a trial
+    that does not lift and hold, so a batch of hundreds of trials draws the ones its report asks about."""
+    return run_trial(scenario, trial, planner=planner, video=video, picture=picture, picture_when="failed")

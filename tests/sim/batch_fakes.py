@@ -21,7 +21,7 @@ if os.environ.get("QG_FAKE_BROKEN_IMPORT"):  # a worker whose imports fail (the 
     raise ImportError("batch_fakes cannot be imported in this environment")
 
 
-def fake_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp", video=None) -> TrialResult:
+def fake_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp", video=None, picture=None) -> TrialResult:
     """A plausible result drawn from the trial's rollout stream (the planner shifts the odds)."""
     time.sleep(float(os.environ.get("QG_FAKE_SLEEP", "0")))
     tag = int.from_bytes(hashlib.sha256(planner.encode()).digest()[:4], "little")
@@ -51,25 +51,31 @@ def fake_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp", v
         sim_wall_s=0.3,
         total_s=0.6,
         phases={"settled": [float(v) for v in pose] + [1.0, 0.0, 0.0, 0.0]},
-        extra={"pid": os.getpid(), "video": str(video) if video else None},
+        extra={"pid": os.getpid(), "video": str(video) if video else None, "picture_path": str(picture)},
     )
 
 
-def raising_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp", video=None) -> TrialResult:
+def raising_trial(
+    scenario: Scenario, trial: int, *, planner: str = "quickgrasp", video=None, picture=None
+) -> TrialResult:
     """Raises on pose 1 of the quickgrasp planner, else ``fake_trial``."""
     if trial == 1 and planner == "quickgrasp":
         raise ValueError("boom: a bug in the trial")
     return fake_trial(scenario, trial, planner=planner, video=video)
 
 
-def hanging_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp", video=None) -> TrialResult:
+def hanging_trial(
+    scenario: Scenario, trial: int, *, planner: str = "quickgrasp", video=None, picture=None
+) -> TrialResult:
     """Hangs (an hour) on pose 1 of the quickgrasp planner, else ``fake_trial``."""
     if trial == 1 and planner == "quickgrasp":
         time.sleep(3600)
     return fake_trial(scenario, trial, planner=planner, video=video)
 
 
-def exiting_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp", video=None) -> TrialResult:
+def exiting_trial(
+    scenario: Scenario, trial: int, *, planner: str = "quickgrasp", video=None, picture=None
+) -> TrialResult:
     """Ends its process with os._exit(3) on pose 1 / quickgrasp, SIGKILLs itself on pose 1 / sampler."""
     if trial == 1:
         if planner == "quickgrasp":
@@ -78,12 +84,14 @@ def exiting_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp"
     return fake_trial(scenario, trial, planner=planner, video=video)
 
 
-def wrong_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp", video=None) -> TrialResult:
+def wrong_trial(
+    scenario: Scenario, trial: int, *, planner: str = "quickgrasp", video=None, picture=None
+) -> TrialResult:
     """Returns the result of another trial index (a bug the runner must catch)."""
     return fake_trial(scenario, trial + 100, planner=planner, video=video)
 
 
-def env_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp", video=None) -> TrialResult:
+def env_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp", video=None, picture=None) -> TrialResult:
     """``fake_trial`` that records the worker's thread caps in ``extra["threads"]``."""
     result = fake_trial(scenario, trial, planner=planner, video=video)
     return TrialResult.from_dict(

@@ -599,6 +599,48 @@ def test_video_every_k_passes_a_path_to_every_kth_unit(tmp_path: Path) -> None:
     assert all(Path(r.extra["video"]).parent == tmp_path / "videos" for r in store if r.extra["video"])
 
 
+def test_every_unit_is_offered_its_own_picture_path_and_only_drawn_ones_are_named(tmp_path: Path) -> None:
+    """The trial function gets pictures/<unit>.png for every unit; a result names a picture only when the
+    file exists after its trial (the fakes draw none), and a stale one from an unfinished run is removed."""
+    stale = tmp_path / "pictures" / "00000_carton_quickgrasp_pose0.png"
+    stale.parent.mkdir()
+    stale.write_bytes(b"old")
+    store = ResultStore(tmp_path)
+    run_batch(small(), store, trial_fn=batch_fakes.fake_trial, workers=1)
+    paths = [Path(r.extra["picture_path"]) for r in store]
+    assert len(set(paths)) == 8 and all(p.parent == tmp_path / "pictures" for p in paths)
+    assert not stale.exists() and not any("picture" in r.extra for r in store)
+
+
+@pytest.mark.slow
+def test_a_real_batch_draws_the_failed_trials_only(tmp_path: Path) -> None:
+    """A 100 mm cube (no grasp: wider than the 2F-85 every way) and the carton (lifted, held): the cube's
+    result names its picture, a PNG in pictures/, and the report shows it; the carton has none."""
+    spec = {**BOXES, "poses": 1, "planners": ["quickgrasp"], "objects": [
+        {"name": "cube", "kind": "box", "size": [0.1, 0.1, 0.1], "density": 300.0},
+        {"name": "carton", "kind": "box", "size": [0.06, 0.05, 0.12], "density": 300.0},
+    ]}  # fmt: skip
+    batch = parse_batch(spec, label="cube.toml", root=REPO / "scenarios")
+    store = ResultStore(tmp_path)
+    store.write_meta(batch)
+    run_batch(batch, store, workers=1)
+    by = {r.extra["batch"]["object"]: r for r in store}
+    assert by["cube"].failure == FailureReason.NO_GRASP and by["carton"].ok
+    assert by["cube"].extra["picture"] == "pictures/00000_cube_quickgrasp_pose0.png"
+    assert (tmp_path / by["cube"].extra["picture"]).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "picture" not in by["carton"].extra
+    assert sorted(p.name for p in (tmp_path / "pictures").iterdir()) == ["00000_cube_quickgrasp_pose0.png"]
+    from sim.trials.report import write_report
+
+    paths = write_report(tmp_path)
+    md, page = paths["report.md"].read_text(), paths["report.html"].read_text()
+    assert "## The worst trials as the planner saw them" in md
+    assert (
+        "(pictures/00000_cube_quickgrasp_pose0.png)" in md and 'src="pictures/00000_cube_quickgrasp_pose0.png"' in page
+    )
+    assert md.count("![cube") == 1  # the held carton is not drawn
+
+
 # -- Ray --------------------------------------------------------------------------------------------
 
 
