@@ -34,6 +34,7 @@ class BatchArgs:
     ray_address: str | None = None
     video_every: int = 0
     timeout: float | None = None
+    pictures: bool = True
 
 
 @dataclass(frozen=True)
@@ -92,9 +93,18 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         metavar="S",
         help="per-trial wall-time limit in seconds (default: the batch file's timeout_s)",
     )
+    batch.add_argument(
+        "--no-pictures",
+        dest="pictures",
+        action="store_false",
+        help="draw no grasp pictures (by default each trial that does not lift and hold gets one in "
+        "DIR/pictures, about 0.9 s of CPU and 110 kB each)",
+    )
     batch.set_defaults(
         handler=lambda ns: batch_command(
-            BatchArgs(ns.scenario, ns.out, ns.workers, ns.backend, ns.ray_address, ns.video_every, ns.timeout)
+            BatchArgs(
+                ns.scenario, ns.out, ns.workers, ns.backend, ns.ray_address, ns.video_every, ns.timeout, ns.pictures
+            )
         )
     )
 
@@ -179,6 +189,7 @@ def _run_batch(args: BatchArgs, batch: Batch, store: ResultStore) -> int:
                 backend=args.backend,
                 timeout_s=args.timeout if args.timeout is not None else batch.timeout_s,
                 video_every=args.video_every,
+                pictures=args.pictures,
                 ray_address=args.ray_address,
                 progress=progress,
             )

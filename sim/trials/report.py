@@ -4,7 +4,7 @@ Read from a results folder (``sim.trials.store``): lift success per object and p
 95 % intervals (bar chart), closing displacement and slip per planner (box plots with the points),
 plan time and trial wall time, failure reasons per planner, a per-object table, the worst trials
 with their seeds and the command that re-runs one with a video and its grasp picture
-(``sim.trials.grasp_figure``), the pictures the batch drew of those that failed (linked from
+(``sim.trials.grasp_figure``), the pictures the batch drew of each planner's worst failures (linked from
 ``pictures/``, not embedded), and the commit, batch and seed that produced it all. Figures are
 matplotlib (Agg) PNGs at 200 dpi, sized for a paper column pair.
 """
@@ -410,8 +410,10 @@ def _worst_rows(results: Sequence[TrialResult], meta: dict[str, Any] | None, roo
 
 
 _DRAWN_HEADING = "The worst trials as the planner saw them"
+_DRAWN_PER_PLANNER = 5
 _DRAWN_TEXT = (
-    "The trials of the table above that did not lift and hold, as the batch drew them (pictures/, "
+    f"Each planner's {_DRAWN_PER_PLANNER} worst trials that did not lift and hold (one per object and failure), "
+    "as the batch drew them (pictures/, "
     "sim.trials.grasp_figure): two sections through the pads and the object from above, the planner's cloud by "
     "confidence (blue observed, green bounded by the silhouette, orange guessed) over the true surface it did not "
     "see (grey), the planned pads (red) and where they stopped (dashed). A planned contact far off the true "
@@ -420,13 +422,22 @@ _DRAWN_TEXT = (
 
 
 def _drawn(results: Sequence[TrialResult], root: Path, out: Path) -> list[tuple[TrialResult, str]]:
-    """The worst trials (the table's, worst first) whose grasp picture the batch drew, each with the picture's
-    path relative to ``out`` (the report links it; a batch's hundreds of trials would not embed)."""
-    drawn = []
-    for r in sorted(results, key=_badness)[:_WORST]:
-        name = r.extra.get("picture")
-        if isinstance(name, str) and (root / name).is_file():
+    """Each planner's ``_DRAWN_PER_PLANNER`` worst trials whose grasp picture the batch drew, one per object and
+    failure (ten no-grasp pictures of one too-wide can say no more than one), planners in order of appearance,
+    worst first; each with the picture's path relative to ``out`` (the report links it; a batch's hundreds of
+    pictures would not embed)."""
+    drawn: list[tuple[TrialResult, str]] = []
+    for planner in dict.fromkeys(r.planner for r in results):
+        seen: set[tuple[str, str]] = set()
+        for r in sorted(results, key=_badness):
+            name = r.extra.get("picture")
+            kind = (_label(r), r.failure.value if r.failure else "")
+            if r.planner != planner or kind in seen or not (isinstance(name, str) and (root / name).is_file()):
+                continue
+            seen.add(kind)
             drawn.append((r, Path(os.path.relpath(root / name, out)).as_posix()))
+            if len(seen) == _DRAWN_PER_PLANNER:
+                break
     return drawn
 
 

@@ -235,6 +235,7 @@ def run_batch(
     backend: str = "local",
     timeout_s: float | None = None,
     video_every: int = 0,
+    pictures: bool = True,
     ray_address: str | None = None,
     progress: Callable[[TrialResult], None] | None = None,
     mp_context: str = "spawn",
@@ -252,6 +253,7 @@ def run_batch(
         backend: "local" or "ray".
         timeout_s: per-trial wall-time limit [s]; default the batch's ``timeout_s``.
         video_every: record a video of every K-th unit (0: none) under ``store.root/videos``.
+        pictures: offer the trial function a picture path per unit (False: None, no pictures).
         ray_address: an existing Ray cluster ("auto", "ray://host:10001"); None starts a local one.
         progress: called with each new result (e.g. a ``Progress``).
         mp_context: multiprocessing start method of the local workers ("spawn" or "forkserver").
@@ -275,8 +277,8 @@ def run_batch(
 
     def on_result(unit: TrialUnit, result: TrialResult, wall_s: float, cpu_s: float | None = None) -> None:
         result = _finish(unit, result, wall_s, cpu_s)
-        picture = pictures[unit.index]
-        if picture.is_file():
+        picture = offered.get(unit.index)
+        if picture is not None and picture.is_file():
             result = dataclasses.replace(result, extra={**result.extra, "picture": f"{PICTURES}/{picture.name}"})
         name = "ok" if result.ok else (result.failure.value if result.failure else "not_lifted")
         with _sigint_deferred():  # a Ctrl-C between the line on disk and its count would miscount the run
@@ -289,10 +291,10 @@ def run_batch(
     videos = {u.index: video_path(store.root, u, video_every) for u in todo}
     if any(v is not None for v in videos.values()):
         (store.root / "videos").mkdir(parents=True, exist_ok=True)
-    pictures = {u.index: picture_path(store.root, u) for u in todo}
-    if todo:
+    offered: dict[int, Path | None] = {u.index: picture_path(store.root, u) for u in todo} if pictures else {}
+    if offered:
         (store.root / PICTURES).mkdir(parents=True, exist_ok=True)
-    for picture in pictures.values():  # a picture left by a trial that never stored its result is not this run's
+    for picture in filter(None, offered.values()):  # left by a trial that never stored its result: not this run's
         picture.unlink(missing_ok=True)
     if todo:
         log.info(
@@ -310,7 +312,7 @@ def run_batch(
                 workers=workers,
                 timeout_s=timeout_s,
                 videos=videos,
-                pictures=pictures,
+                pictures=offered,
                 on_result=on_result,
                 ray_address=ray_address,
                 mp_context=mp_context,
@@ -466,7 +468,7 @@ def _run_local(
     workers: int,
     timeout_s: float,
     videos: dict[int, Path | None],
-    pictures: dict[int, Path],
+    pictures: dict[int, Path | None],
     on_result: _OnResult,
     mp_context: str,
     **_: Any,
@@ -603,7 +605,7 @@ def _run_ray(
     workers: int,
     timeout_s: float,
     videos: dict[int, Path | None],
-    pictures: dict[int, Path],
+    pictures: dict[int, Path | None],
     on_result: _OnResult,
     ray_address: str | None,
     **_: Any,

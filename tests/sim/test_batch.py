@@ -610,6 +610,9 @@ def test_every_unit_is_offered_its_own_picture_path_and_only_drawn_ones_are_name
     paths = [Path(r.extra["picture_path"]) for r in store]
     assert len(set(paths)) == 8 and all(p.parent == tmp_path / "pictures" for p in paths)
     assert not stale.exists() and not any("picture" in r.extra for r in store)
+    off = ResultStore(tmp_path / "off")
+    run_batch(small(), off, trial_fn=batch_fakes.fake_trial, workers=1, pictures=False)  # --no-pictures
+    assert all(r.extra["picture_path"] == "None" for r in off) and not (tmp_path / "off" / "pictures").exists()
 
 
 @pytest.mark.slow
