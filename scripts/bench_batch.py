@@ -125,7 +125,8 @@ def main(argv: list[str] | None = None) -> int:
         for workers in ns.workers:
             store = ResultStore(Path(tmp) / f"w{workers}")
             t0 = time.perf_counter()
-            summary = run_batch(units, store, workers=workers, timeout_s=batch.timeout_s)
+            # Trials only: the pictures of failures (sim.trials.grasp_figure) would add ~0.9 s of CPU each.
+            summary = run_batch(units, store, workers=workers, timeout_s=batch.timeout_s, pictures=False)
             wall = time.perf_counter() - t0
             results = store.results
             store.close()

@@ -9,12 +9,13 @@ silhouette, guessed), the pads where the plan put them (red) and where they stop
 view shows the whole object. The title gives the outcome, and how far each planned contact lies from the
 true surface: a far contact 20 mm off it is a completion error, not a physics one.
 
-Matplotlib (Agg), no GL: the figure is drawn in well under a second and is the same bytes on every run.
+Matplotlib (Agg), no GL: about 0.9 s of CPU per picture (half of it matplotlib's), the same bytes on every run.
 """
 
 from __future__ import annotations
 
 import io
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -206,7 +207,7 @@ def _draw(run: TrialRun, view: GraspView, out: Path, gripper: GripperSpec) -> No
         tall = 0.5 * gripper.pad_height + SLAB_MARGIN
         panels = (
             # (u axis, v axis, slab axis, slab half-width, title)
-            (0, 1, 2, tall, "section through the pads, seen along the approach (x closing, y across)"),
+            (0, 1, 2, tall, "section through the pads, seen from behind the palm (x closing, y across)"),
             (0, 2, 1, across, "section through the pads, seen across them (x closing, z approach, palm up)"),
         )
         for ax, (u, v, d, slab, title) in zip(axes[:2], panels):
@@ -218,7 +219,7 @@ def _draw(run: TrialRun, view: GraspView, out: Path, gripper: GripperSpec) -> No
                 _pads(ax, 0.5 * view.closed_width, u, v, gripper, dict(ec="black", lw=1.2, ls="--"))
             ax.set_title(title, fontsize=9)
             ax.set_xlabel(f"{'xyz'[u]} [mm]", fontsize=8)
-            ax.set_ylabel(f"{'-' if v == 2 else ''}{'xyz'[v]} [mm]", fontsize=8)
+            ax.set_ylabel(f"-{'xyz'[v]} [mm]", fontsize=8)  # drawn negated: the views stay right-handed
             ax.set_aspect("equal", adjustable="datalim")
             ax.grid(True, lw=0.3, color="0.88")
             ax.tick_params(labelsize=7)
@@ -260,4 +261,6 @@ def _draw(run: TrialRun, view: GraspView, out: Path, gripper: GripperSpec) -> No
         Image.open(buf).convert("RGB").quantize(colors=64, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
     )
     out.parent.mkdir(parents=True, exist_ok=True)
-    image.save(out, format="PNG", optimize=True)
+    tmp = out.with_name(f".{out.name}.tmp")
+    image.save(tmp, format="PNG", optimize=True)
+    os.replace(tmp, out)  # whole or absent: a worker killed while writing leaves no half picture

@@ -21,6 +21,7 @@ import math
 import os
 import re
 import statistics
+import urllib.parse
 from collections import Counter, defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -29,6 +30,7 @@ from typing import Any
 
 from sim.errors import ScenarioError, SimError
 from sim.trials.result import FailureReason, TrialResult
+from sim.trials.runner import RUNNER_FAILURES
 from sim.trials.store import ResultStore
 
 __all__ = ["wilson_interval", "Group", "group_results", "write_report", "REPORT_FILES", "FIGURES"]
@@ -39,7 +41,7 @@ FIGURE_DIR = "figures"
 _Z95 = 1.959963984540054  # two-sided 95 % normal quantile
 _WORST = 10
 # Batch-level failures: the trial produced no physics at all.
-_RUNNER_FAILURES = (FailureReason.ERROR, FailureReason.TIMEOUT, FailureReason.CRASHED)
+_RUNNER_FAILURES = RUNNER_FAILURES
 
 
 def wilson_interval(successes: int, n: int, z: float = _Z95) -> tuple[float, float]:
@@ -435,7 +437,7 @@ def _drawn(results: Sequence[TrialResult], root: Path, out: Path) -> list[tuple[
             if r.planner != planner or kind in seen or not (isinstance(name, str) and (root / name).is_file()):
                 continue
             seen.add(kind)
-            drawn.append((r, Path(os.path.relpath(root / name, out)).as_posix()))
+            drawn.append((r, urllib.parse.quote(Path(os.path.relpath(root / name, out)).as_posix())))
             if len(seen) == _DRAWN_PER_PLANNER:
                 break
     return drawn

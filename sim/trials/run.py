@@ -187,6 +187,8 @@ def run_trials(
             results = [TrialResult.from_json(line) for line in jsonl.read_text(encoding="utf-8").splitlines()]
             videos = [str(out / f"trial_{r.trial:03d}.mp4") for r in results] if video else []
             pictures = [str(p) for r in results if (p := out / f"trial_{r.trial:03d}_grasp.png").exists()]
+            for left in indices[len(results) :]:  # the stopped trial's picture, if it got one, has no result
+                (out / f"trial_{left:03d}_grasp.png").unlink(missing_ok=True)
             if not results:
                 jsonl.unlink()  # nothing finished: no results, and nothing to refuse a rerun into this folder
                 raise

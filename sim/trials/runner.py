@@ -45,6 +45,7 @@ __all__ = [
     "video_path",
     "picture_path",
     "PICTURES",
+    "RUNNER_FAILURES",
     "worker_threads",
 ]
 
@@ -53,6 +54,8 @@ log = logging.getLogger(__name__)
 BACKENDS: tuple[str, ...] = ("local", "ray")
 #: The results folder's sub-folder of grasp pictures (``picture_path``).
 PICTURES = "pictures"
+#: Failures of the testbed, not of the grasp: the runner records them for a trial that gave no result.
+RUNNER_FAILURES = (FailureReason.ERROR, FailureReason.TIMEOUT, FailureReason.CRASHED)
 TrialFn = Callable[..., TrialResult]
 
 
@@ -278,7 +281,9 @@ def run_batch(
     def on_result(unit: TrialUnit, result: TrialResult, wall_s: float, cpu_s: float | None = None) -> None:
         result = _finish(unit, result, wall_s, cpu_s)
         picture = offered.get(unit.index)
-        if picture is not None and picture.is_file():
+        if picture is not None and result.failure in RUNNER_FAILURES:
+            picture.unlink(missing_ok=True)  # not the trial's own outcome (it raised, timed out or crashed)
+        elif picture is not None and picture.is_file():
             result = dataclasses.replace(result, extra={**result.extra, "picture": f"{PICTURES}/{picture.name}"})
         name = "ok" if result.ok else (result.failure.value if result.failure else "not_lifted")
         with _sigint_deferred():  # a Ctrl-C between the line on disk and its count would miscount the run

@@ -255,7 +255,10 @@ def run_trial(
     if picture is not None and (picture_when == "always" or not run.result.ok):
         from sim.trials.grasp_figure import write_grasp_figure
 
-        write_grasp_figure(run, Path(picture), streams(scenario.seed, trial).truth)
+        try:  # a picture that cannot be drawn or written must not cost the trial its result
+            write_grasp_figure(run, Path(picture), streams(scenario.seed, trial).truth)
+        except Exception as exc:  # noqa: BLE001 - disk, permissions, a plotting library's failure
+            log.warning("trial %d: no grasp picture at %s: %s", trial, picture, exc)
     if video is not None:
         if run.snapshot is None:
             raise SimError("no scene to render")

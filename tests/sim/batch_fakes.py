@@ -11,6 +11,7 @@ import hashlib
 import os
 import signal
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -100,3 +101,15 @@ def env_trial(scenario: Scenario, trial: int, *, planner: str = "quickgrasp", vi
             "extra": {**result.extra, "threads": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "LP_NUM_THREADS")}},
         }
     )
+
+
+def drawing_trial(
+    scenario: Scenario, trial: int, *, planner: str = "quickgrasp", video=None, picture=None
+) -> TrialResult:
+    """``fake_trial`` that also writes a picture for the quickgrasp units, and raises after writing it on pose 1
+    (a trial whose picture exists but whose result the runner records as an error)."""
+    if picture is not None and planner == "quickgrasp":
+        Path(picture).write_bytes(b"picture")
+        if trial == 1:
+            raise RuntimeError("drawn, then failed")
+    return fake_trial(scenario, trial, planner=planner, video=video, picture=picture)

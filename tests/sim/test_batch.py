@@ -600,8 +600,9 @@ def test_video_every_k_passes_a_path_to_every_kth_unit(tmp_path: Path) -> None:
 
 
 def test_every_unit_is_offered_its_own_picture_path_and_only_drawn_ones_are_named(tmp_path: Path) -> None:
-    """The trial function gets pictures/<unit>.png for every unit; a result names a picture only when the
-    file exists after its trial (the fakes draw none), and a stale one from an unfinished run is removed."""
+    """The trial function gets pictures/<unit>.png for every unit; a result names a picture only when its trial
+    drew it and returned (not when it raised: that picture is removed), a stale one from an unfinished run is
+    removed, and ``pictures=False`` (``--no-pictures``) offers none."""
     stale = tmp_path / "pictures" / "00000_carton_quickgrasp_pose0.png"
     stale.parent.mkdir()
     stale.write_bytes(b"old")
@@ -610,6 +611,16 @@ def test_every_unit_is_offered_its_own_picture_path_and_only_drawn_ones_are_name
     paths = [Path(r.extra["picture_path"]) for r in store]
     assert len(set(paths)) == 8 and all(p.parent == tmp_path / "pictures" for p in paths)
     assert not stale.exists() and not any("picture" in r.extra for r in store)
+    drawn = ResultStore(tmp_path / "drawn")
+    run_batch(small(), drawn, trial_fn=batch_fakes.drawing_trial, workers=1)
+    named = {(r.extra["batch"]["object"], r.trial, r.planner): r.extra.get("picture") for r in drawn}
+    # pose 0 of each object drew and returned: named; pose 1 drew and raised: an error, its picture removed
+    assert named[("carton", 0, "quickgrasp")] == "pictures/00000_carton_quickgrasp_pose0.png"
+    assert named[("carton", 1, "quickgrasp")] is None and named[("carton", 0, "sampler")] is None
+    assert sorted(p.name for p in (tmp_path / "drawn" / "pictures").iterdir()) == [
+        "00000_carton_quickgrasp_pose0.png",
+        "00004_can_quickgrasp_pose0.png",
+    ]
     off = ResultStore(tmp_path / "off")
     run_batch(small(), off, trial_fn=batch_fakes.fake_trial, workers=1, pictures=False)  # --no-pictures
     assert all(r.extra["picture_path"] == "None" for r in off) and not (tmp_path / "off" / "pictures").exists()

@@ -43,6 +43,7 @@ def test_the_truth_is_the_box_where_it_settled_and_the_oracle_contacts_lie_on_it
     assert run.result.lifted, run.result.detail
     view = grasp_view(run, streams(scenario.seed, 0).truth)
     # The true surface: every sample on a face of the 60 x 50 x 120 mm box in its settled pose.
+    np.testing.assert_allclose(run.object_pose, run.result.phases["settled"], atol=1e-5)  # the pose it settled in
     local = transform_points(view.truth, invert(pose_to_matrix(run.object_pose)))
     lo, hi = (np.asarray(b) for b in run.snapshot.obj.visual.bounds)
     np.testing.assert_allclose(hi - lo, SIZE, atol=1e-9)
@@ -73,15 +74,21 @@ def test_the_picture_is_the_same_bytes_on_every_run_whatever_the_style_around_it
 
 
 @pytest.mark.slow
-def test_a_guessed_far_side_shows_as_a_contact_off_the_true_surface() -> None:
-    """The box seen by the D455 and completed by the default superquadric: one contact on a face it saw, the
-    other on a face it guessed. The picture measures both against the truth: the observed one within 2 mm,
-    the guessed one within 4 mm (the render test's bound on reconstructed points)."""
+def test_a_contact_on_a_guessed_face_is_measured_against_the_true_surface() -> None:
+    """The box seen by the D455 and completed by the default superquadric: one contact on a face it saw
+    (its nearest cloud point observed), the other on a face it guessed (confidence 0.5). The picture
+    measures both against the truth: the observed one within 2 mm, the guessed one within 4 mm (the render
+    test's bound on reconstructed points)."""
+    from scipy.spatial import cKDTree
+
     scenario = _scenario(BOX.replace('method = "oracle"', 'method = "superquadric"'))
     run = run_trial_detailed(scenario, 0)
     view = grasp_view(run, streams(scenario.seed, 0).truth)
-    assert len(view.contact_offsets) == 2
-    assert view.contact_offsets.min() < 0.002 and view.contact_offsets.max() < 0.004, view.contact_offsets
+    cloud = run.snapshot.cloud
+    nearest = cloud.confidence[cKDTree(cloud.points).query(view.contacts)[1]]
+    assert sorted(nearest.tolist()) == [0.5, 1.0]
+    observed, guessed = view.contact_offsets[np.argsort(-nearest)]
+    assert observed < 0.002 and guessed < 0.004, view.contact_offsets
     assert view.reconstructed_median is not None and view.reconstructed_median < 0.004
 
 
