@@ -51,8 +51,8 @@ def _parser() -> argparse.ArgumentParser:
         description="Run N trials of SCENARIO (trial indices 0..N-1, or from --first): build the scene, render "
         "the D455, complete the cloud, plan, solve IK, close, lift, hold (and disturb). Writes "
         "trials.jsonl (one line per trial, as each ends), summary.json, trial_NNN_grasp.png (the grasp in "
-        "sections through the pads: the planner's cloud by confidence over the true surface it did not see) "
-        "and, with --video, trial_NNN.mp4 into DIR.",
+        "sections through the pads: the planner's cloud by confidence over the true surface it did not see; "
+        "not with --no-pictures) and, with --video, trial_NNN.mp4 into DIR.",
     )
     run.add_argument("scenario", type=Path, help="scenario TOML file, e.g. scenarios/bottle.toml")
     run.add_argument("--out", type=Path, required=True, help="output folder (created)")
@@ -60,6 +60,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--trials", type=int, default=1, help="number of trials (default 1)")
     run.add_argument("--first", type=int, default=0, help="index of the first trial (default 0)")
     run.add_argument("--video", action="store_true", help="also write an mp4 per trial (rendered after the rollout)")
+    run.add_argument(
+        "--no-pictures",
+        dest="pictures",
+        action="store_false",
+        help="write no trial_NNN_grasp.png (about 0.9 s of CPU each)",
+    )
     run.add_argument("--overwrite", action="store_true", help="replace a trials.jsonl that already exists")
     __import__("sim.trials.batch_cli", fromlist=["add_commands"]).add_commands(sub)  # batch, report
     return parser
@@ -125,6 +131,7 @@ def _run(ns: argparse.Namespace) -> int:
             out=ns.out,
             planner=ns.planner,
             video=ns.video,
+            pictures=ns.pictures,
             overwrite=ns.overwrite,
             status=_status,
             scenario_path=ns.scenario,

@@ -123,12 +123,13 @@ def run_trials(
     out: Path,
     planner: str = "quickgrasp",
     video: bool = False,
+    pictures: bool = True,
     overwrite: bool = False,
     status: Callable[[str], None] | None = None,
     scenario_path: Path | None = None,
 ) -> RunSummary:
     """Run ``trials`` of ``scenario`` one after another; append each result to ``out/trials.jsonl`` as it ends
-    (flushed and fsynced), with ``out/trial_NNN_grasp.png`` (the grasp against the true surface,
+    (flushed and fsynced), with ``pictures`` ``out/trial_NNN_grasp.png`` (the grasp against the true surface,
     ``sim.trials.grasp_figure``) and with ``video`` ``out/trial_NNN.mp4``; then write ``out/summary.json``.
 
     Raises:
@@ -156,14 +157,14 @@ def run_trials(
     indices = list(trials)
     results: list[TrialResult] = []
     videos: list[str] = []
-    pictures: list[str] = []
+    drawn: list[str] = []
     say = status or (lambda msg: None)
     with open(jsonl, "w", encoding="utf-8") as fh:
         try:
             for n, index in enumerate(indices):
                 t0 = time.perf_counter()
                 path = out / f"trial_{index:03d}.mp4" if video else None
-                picture = out / f"trial_{index:03d}_grasp.png"
+                picture = out / f"trial_{index:03d}_grasp.png" if pictures else None
                 result = run_trial(scenario, index, planner=planner, video=path, picture=picture, status=say)
                 fh.write(result.to_json() + "\n")
                 fh.flush()
@@ -171,8 +172,8 @@ def run_trials(
                 results.append(result)
                 if path is not None:
                     videos.append(str(path))
-                if picture.exists():
-                    pictures.append(str(picture))
+                if picture is not None and picture.exists():
+                    drawn.append(str(picture))
                 outcome = "lifted" if result.lifted else f"failed: {result.failure.value if result.failure else ''}"
                 print(
                     f"[{n + 1}/{len(indices)}] trial {index}: {outcome} — {result.detail} "
@@ -186,13 +187,13 @@ def run_trials(
             # and its result being counted here).
             results = [TrialResult.from_json(line) for line in jsonl.read_text(encoding="utf-8").splitlines()]
             videos = [str(out / f"trial_{r.trial:03d}.mp4") for r in results] if video else []
-            pictures = [str(p) for r in results if (p := out / f"trial_{r.trial:03d}_grasp.png").exists()]
+            drawn = [str(p) for r in results if (p := out / f"trial_{r.trial:03d}_grasp.png").exists()]
             for left in indices[len(results) :]:  # the stopped trial's picture, if it got one, has no result
                 (out / f"trial_{left:03d}_grasp.png").unlink(missing_ok=True)
             if not results:
                 jsonl.unlink()  # nothing finished: no results, and nothing to refuse a rerun into this folder
                 raise
-    summary = summarize(results, videos, pictures)
+    summary = summarize(results, videos, drawn)
     summary.not_run = indices[len(results) :]
     data = summary.to_dict()
     # Resolved: the report's rerun commands then work from any folder.

@@ -85,3 +85,19 @@ def test_an_overwrite_interrupted_before_any_trial_leaves_no_results(tmp_path, m
         (out / name).write_text("old")
     assert main(["run", str(SCENARIOS / "box.toml"), "--out", str(out), "--overwrite"]) == 130
     assert sorted(p.name for p in out.iterdir()) == []
+
+
+def test_no_pictures_offers_the_trials_no_picture_path(tmp_path, monkeypatch):
+    """`run` offers each trial out/trial_NNN_grasp.png, and with --no-pictures nothing."""
+    offered = []
+
+    def trial(scenario, index, *, planner="quickgrasp", video=None, picture=None, status=None):
+        offered.append(picture)
+        return batch_fakes.fake_trial(scenario, index, planner=planner, video=video)
+
+    monkeypatch.setattr(sim.trials.trial, "run_trial", trial)
+    assert main(["run", str(SCENARIOS / "box.toml"), "--out", str(tmp_path / "a"), "--trials", "2"]) == 0
+    assert offered == [tmp_path / "a" / "trial_000_grasp.png", tmp_path / "a" / "trial_001_grasp.png"]
+    offered.clear()
+    assert main(["run", str(SCENARIOS / "box.toml"), "--out", str(tmp_path / "b"), "--no-pictures"]) == 0
+    assert offered == [None]
