@@ -193,6 +193,10 @@ def run_trials(
             if not results:
                 jsonl.unlink()  # nothing finished: no results, and nothing to refuse a rerun into this folder
                 raise
+        except Exception:
+            if not results:  # bad input the first trial found (a missing mesh): no empty results left behind
+                jsonl.unlink(missing_ok=True)
+            raise
     summary = summarize(results, videos, drawn)
     summary.not_run = indices[len(results) :]
     data = summary.to_dict()

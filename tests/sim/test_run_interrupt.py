@@ -101,3 +101,17 @@ def test_no_pictures_offers_the_trials_no_picture_path(tmp_path, monkeypatch):
     offered.clear()
     assert main(["run", str(SCENARIOS / "box.toml"), "--out", str(tmp_path / "b"), "--no-pictures"]) == 0
     assert offered == [None]
+
+
+def test_a_run_whose_first_trial_finds_bad_input_leaves_no_empty_results(tmp_path, monkeypatch, capsys):
+    """A missing mesh found by the first trial: exit 2, one line, and no empty trials.jsonl to refuse a rerun."""
+    from sim.errors import ScenarioError
+
+    def trial(scenario, index, *, planner="quickgrasp", video=None, picture=None, status=None):
+        raise ScenarioError("YCB folder /nowhere does not exist")
+
+    monkeypatch.setattr(sim.trials.trial, "run_trial", trial)
+    out = tmp_path / "run"
+    assert main(["run", str(SCENARIOS / "box.toml"), "--out", str(out), "--trials", "2"]) == 2
+    assert not (out / "trials.jsonl").exists()
+    assert capsys.readouterr().err.strip().splitlines()[-1].startswith("quickgrasp-sim: error: YCB folder")
