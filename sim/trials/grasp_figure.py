@@ -108,7 +108,7 @@ def grasp_view(run: TrialRun, rng: np.random.Generator) -> GraspView:
 def _title(run: TrialRun, view: GraspView) -> tuple[str, str]:
     r = run.result
     oracle = " [ORACLE cloud: the true mesh]" if r.oracle else ""
-    outcome = "lifted and held" if r.lifted and r.failure is None else ("lifted" if r.lifted else "failed")
+    outcome = "lifted and held" if r.ok else ("lifted" if r.lifted else "failed")
     if r.failure is not None:
         outcome += f" ({r.failure.value})"
     head = f"{r.scenario} #{r.trial} | {r.planner} on {r.completion}{oracle} | {outcome}: {r.detail}"

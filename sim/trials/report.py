@@ -40,8 +40,6 @@ FIGURES: tuple[str, ...] = ("lift_success.png", "displacement_slip.png", "timing
 FIGURE_DIR = "figures"
 _Z95 = 1.959963984540054  # two-sided 95 % normal quantile
 _WORST = 10
-# Batch-level failures: the trial produced no physics at all.
-_RUNNER_FAILURES = RUNNER_FAILURES
 
 
 def wilson_interval(successes: int, n: int, z: float = _Z95) -> tuple[float, float]:
@@ -365,7 +363,7 @@ def _failure_rows(per: dict[str, list[TrialResult]]) -> tuple[list[str], list[li
 
 def _badness(r: TrialResult) -> tuple:
     """Sort key, worst first: no physics (error, timeout, crash), failed, then by displacement + slip."""
-    tier = 0 if r.failure in _RUNNER_FAILURES else (1 if not r.lifted else (2 if r.failure else 3))
+    tier = 0 if r.failure in RUNNER_FAILURES else (1 if not r.lifted else (2 if r.failure else 3))
     motion = (r.closing_displacement_mm or 0.0) + (r.slip_total_mm or 0.0)
     return (tier, -motion, r.planner, r.object, r.trial)
 
