@@ -7,13 +7,30 @@ from dataclasses import dataclass
 from quickgrasp.contact_models import GRIPPER_CONTACT_MODELS
 from quickgrasp.errors import ConfigError, ConfigTypeError
 
-__all__ = ["GripperSpec", "ROBOTIQ_2F85", "ROBOTIQ_3F_PINCH", "GRIPPERS", "PRESHAPE_CLEARANCE", "get_gripper"]
+__all__ = [
+    "GripperSpec",
+    "ROBOTIQ_2F85",
+    "ROBOTIQ_3F_PINCH",
+    "GRIPPERS",
+    "PRESHAPE_CLEARANCE",
+    "PRESHAPE_PER_DOUBT",
+    "get_gripper",
+]
 
 
 #: The 2F-85 approaches pre-closed to the grasp width plus this [m]: a short last stroke, and less
 #: room needed beside the object than fully open. The testbed's rollout drives it the same way
 #: (``sim.execution.rollout.RolloutConfig.preshape_clearance``).
 PRESHAPE_CLEARANCE = 0.012
+#: ... and wider by this per unit of reconstruction confidence missing at the contacts, summed over
+#: the two [m]: where a contact lies on surface the camera did not see (a completion's guess, confidence
+#: 0.5) the true surface may lie farther out than guessed, so the fingers approach 12 mm wider for it.
+#: Measured in the testbed's camera batch (``scenarios/ycb_camera_batch.toml``'s QuickGrasp trials,
+#: seeds 2025-2027): the rollout alone pre-shaping 24 mm wider on every grasp held 438 of 450 instead
+#: of 426 (fewer pads landing on a back the completion had guessed too close); the planner checking
+#: 24 mm on every grasp cost complete clouds their grasps on a table (Table I's scissors: 1 of 6
+#: resamples), so only doubted contacts pay for it.
+PRESHAPE_PER_DOUBT = 0.024
 
 
 @dataclass(frozen=True)
@@ -41,6 +58,8 @@ class GripperSpec:
         preshape_clearance: the fingers approach pre-closed to the grasp width plus this [m]
             (half on each side; capped at ``max_opening``), as the testbed's rollout drives
             them; None: they approach fully open.
+        preshape_per_doubt: ... and wider by this per unit of confidence missing at the contacts,
+            summed over them [m] (:meth:`approach_opening`).
         pinch_spacing: distance between the centres of fingers B and C in a pinch [m]
             (only for ``contact_model="pinch3"``).
     """
@@ -59,6 +78,7 @@ class GripperSpec:
     clearance: float = 0.005
     pinch_spacing: float = 0.0
     preshape_clearance: float | None = PRESHAPE_CLEARANCE
+    preshape_per_doubt: float = PRESHAPE_PER_DOUBT
 
     def __post_init__(self) -> None:
         for field in (
@@ -90,13 +110,33 @@ class GripperSpec:
                 f"GripperSpec.preshape_clearance must be None (approach fully open) or in "
                 f"[0, max_opening] metres, got {self.preshape_clearance!r}"
             )
+        if not 0 <= self.preshape_per_doubt <= self.max_opening:
+            raise ConfigError(
+                f"GripperSpec.preshape_per_doubt must be in [0, max_opening] metres, got {self.preshape_per_doubt!r}"
+            )
         if self.max_opening > 0.5:
             raise ConfigError(f"GripperSpec.max_opening {self.max_opening} m is implausible; lengths are metres")
+
+    def approach_opening(self, width: float, doubt: float = 0.0) -> float:
+        """Pad-to-pad opening [m] the fingers approach with for contacts ``width`` apart [m]:
+        ``width + preshape_clearance + preshape_per_doubt * doubt``, at most ``max_opening``
+        (``max_opening`` when ``preshape_clearance`` is None). ``doubt``: the confidence missing at
+        the contacts, summed over them (``2 * (1 - mean confidence)``; 0 on observed surface)."""
+        if self.preshape_clearance is None:
+            return self.max_opening
+        return min(self.max_opening, width + _preshape_extra(self, doubt))
 
     def planned_model(self, requested: str) -> str:
         """The contact model a plan uses: ``requested`` (``PlannerConfig.contact_model``), or the
         gripper's own for "auto"."""
         return self.contact_model if requested == "auto" else requested
+
+
+def _preshape_extra(gripper: GripperSpec, doubt):
+    """``preshape_clearance + preshape_per_doubt * doubt`` (a float or an array, as ``doubt``):
+    one expression for :meth:`GripperSpec.approach_opening` and the pose search's boxes, so both
+    give the same bits; exactly ``preshape_clearance`` where ``doubt`` is 0."""
+    return gripper.preshape_clearance + gripper.preshape_per_doubt * doubt
 
 
 # Robotiq 2F-85 datasheet: 85 mm stroke, pads 22 mm wide x 37.5 mm tall (silicone

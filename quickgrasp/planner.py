@@ -385,6 +385,10 @@ def _search(
     cos1, cos2 = np.sum(c_nrm[:, 0] * line, axis=1), np.sum(-c_nrm[:, 1] * line, axis=1)
     angle = np.arccos(np.clip(np.minimum(cos1, cos2), -1.0, 1.0))
     conf = cands.confidence[idx]
+    # Confidence missing at the two contacts, summed: where it is not 0 (a contact on surface the
+    # camera did not see) the fingers approach wider (GripperSpec.approach_opening), and the pose
+    # search checks them so.
+    doubt = 2.0 * (1.0 - conf)
     score = (
         cost
         + config.confidence_weight * (1.0 - conf)
@@ -466,7 +470,7 @@ def _search(
             line[block], up=config.up, steps=config.approach_steps, sensor_dir=sensor_dir, toward=toward[block]
         )
         if all_shifts is not None and plane is not None:
-            all_shifts[block] = plane_shifts(spec, c_pts[block][:, :2], all_frames[block], config, plane)
+            all_shifts[block] = plane_shifts(spec, c_pts[block][:, :2], all_frames[block], config, plane, doubt[block])
         framed[block] = True
 
     def pose_search(o: int, keep: slice | np.ndarray = slice(None)) -> Callable[..., tuple[np.ndarray | None, str]]:
@@ -481,6 +485,7 @@ def _search(
             plane_height=plane,
             frames=all_frames[o][keep],
             shifts=None if all_shifts is None else all_shifts[o][keep],
+            doubt=float(doubt[o]),
         )
 
     def attempt(o: int) -> None:
@@ -686,6 +691,7 @@ def _search(
         closure=closure_flags,
         confidence=conf[sel],
         patches=cands.pairs[idx[sel]],
+        openings=np.array([spec.approach_opening(float(w), float(d)) for w, d in zip(widths, doubt[sel])]),
     )
     reason = (
         f"best of {len(idx)} force-closure contact pairs from {cands.n_pairs} patch pairs: "

@@ -12,18 +12,17 @@ import numpy.typing as npt
 from quickgrasp.cloud import Cloud
 from quickgrasp.columns import cross, row_dot
 from quickgrasp.config import PlannerConfig
-from quickgrasp.gripper import GripperSpec
+from quickgrasp.gripper import GripperSpec, _preshape_extra
 from quickgrasp.native import NATIVE
 
 __all__ = ["gripper_boxes", "approach_frames", "plane_shifts", "find_pose", "support_height"]
 
 
-def _finger_span(gripper: GripperSpec, width: Any) -> tuple[Any, Any]:
+def _finger_span(gripper: GripperSpec, width: Any, doubt: Any = 0.0) -> tuple[Any, Any]:
     """Inner and outer faces of the fingers along x, ``|x|`` [m], pre-closed for contacts ``width``
-    apart: to ``width + preshape_clearance`` (``max_opening`` when that is None), at least
-    ``width + clearance``. A Python float gives floats (the pose search asks once per candidate it
-    tries, where NumPy on scalars costs ten times more), an array arrays: the same IEEE operations,
-    so the same bits."""
+    apart: to ``GripperSpec.approach_opening(width, doubt)``, at least ``width + clearance``. A Python
+    float gives floats (the pose search asks once per candidate it tries, where NumPy on scalars costs
+    ten times more), an array arrays: the same IEEE operations, so the same bits."""
     w: Any
     least: Callable[[Any, Any], Any]
     most: Callable[[Any, Any], Any]
@@ -31,26 +30,29 @@ def _finger_span(gripper: GripperSpec, width: Any) -> tuple[Any, Any]:
         w, least, most = width, min, max
     else:
         w, least, most = np.asarray(width, dtype=float), np.minimum, np.maximum
+        doubt = np.asarray(doubt, dtype=float)
     opening = gripper.max_opening
     if gripper.preshape_clearance is not None:
-        opening = least(opening, w + gripper.preshape_clearance)
+        opening = least(opening, w + _preshape_extra(gripper, doubt))
     inner = 0.5 * most(opening, w + gripper.clearance)
     return inner, inner + gripper.finger_thickness
 
 
-def gripper_boxes(gripper: GripperSpec, width: float, sweep_gap: float = 0.004) -> np.ndarray:
+def gripper_boxes(gripper: GripperSpec, width: float, sweep_gap: float = 0.004, doubt: float = 0.0) -> np.ndarray:
     """Axis-aligned boxes of the open gripper in the TCP frame, as (B, 2, 3) [box, lo/hi, xyz] [m]:
     finger 1, finger 2, palm, then the two pad sweeps (when the gripper opens wider than
     ``width + 2 sweep_gap``).
 
-    The gripper approaches pre-closed to ``width + preshape_clearance`` (fully open,
-    ``max_opening``, when that is None; at least ``width + clearance``) around the closing
+    The gripper approaches pre-closed to ``GripperSpec.approach_opening(width, doubt)`` (``width +
+    preshape_clearance``, wider by ``preshape_per_doubt * doubt`` where the contacts lie on surface
+    the camera did not see; fully open, ``max_opening``, when ``preshape_clearance`` is None; at
+    least ``width + clearance``) around the closing
     axis x (finger 1, or the pinch's finger A, at -x); the pads are centred at z = 0 and the
     fingers run back toward the palm (-z), which sits behind them.
     """
     # In Python floats: the pose search builds these boxes for every candidate it tries.
     w = float(width)
-    inner, outer = _finger_span(gripper, w)
+    inner, outer = _finger_span(gripper, w, float(doubt))
     hy = 0.5 * gripper.pad_width
     tip = 0.5 * gripper.pad_height
     back = -gripper.finger_length
@@ -175,11 +177,11 @@ RADIAL_SLACK = 1e-9
 _CORNERS = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)])
 
 
-def _frame_corners(gripper: GripperSpec, widths: np.ndarray) -> np.ndarray:
-    """(C, 24, 3) corners of the fingers and the palm in the TCP frame for (C,) contact widths,
-    as the first three boxes of :func:`gripper_boxes` (the same bits): only the fingers' x faces
-    depend on the width."""
-    inner, outer = _finger_span(gripper, widths)
+def _frame_corners(gripper: GripperSpec, widths: np.ndarray, doubts: Any = 0.0) -> np.ndarray:
+    """(C, 24, 3) corners of the fingers and the palm in the TCP frame for (C,) contact widths (and
+    doubts), as the first three boxes of :func:`gripper_boxes` (the same bits): only the fingers' x
+    faces depend on the width."""
+    inner, outer = _finger_span(gripper, widths, doubts)
     template = gripper_boxes(gripper, 0.0)[:3]  # fingers, palm
     lo = np.repeat(template[None, :, 0], len(inner), axis=0)  # (C, 3 boxes, xyz)
     hi = np.repeat(template[None, :, 1], len(inner), axis=0)
@@ -194,6 +196,7 @@ def plane_shifts(
     frames: np.ndarray,
     config: PlannerConfig,
     plane_height: float,
+    doubts: np.ndarray | float = 0.0,
 ) -> np.ndarray:
     """Back-off along the approach [m] each approach needs to keep the fingers and the palm
     ``support_margin`` above the support plane (0 when they clear it, inf when backing off cannot
@@ -203,6 +206,8 @@ def plane_shifts(
         contacts: (C, 2, 3) contact points [m].
         frames: (C, S, 3, 3) rotations from :func:`approach_frames`.
         plane_height: support plane height along ``up`` [m].
+        doubts: (C,) confidence missing at each pair's contacts, summed over the two (the fingers
+            approach wider, :meth:`GripperSpec.approach_opening`), or one value for all.
 
     Returns:
         (C, S) shifts [m]; :func:`find_pose` uses those up to ``pad_height / 2 - TIP_MARGIN``.
@@ -211,7 +216,7 @@ def plane_shifts(
     line = contacts[:, 1] - contacts[:, 0]
     widths = np.sqrt(row_dot(line, line))
     origin = 0.5 * (contacts[:, 0] + contacts[:, 1])
-    corners = _frame_corners(gripper, widths)
+    corners = _frame_corners(gripper, widths, np.broadcast_to(np.asarray(doubts, dtype=float), widths.shape))
     heights = np.einsum("ckx,csjx,j->csk", corners, frames, up) + row_dot(origin, up)[:, None, None]  # (C, S, 24)
     need = plane_height + config.support_margin - heights.min(axis=2)
     climb = -row_dot(frames[..., 2], up)  # height gained per metre of back-off
@@ -395,6 +400,7 @@ def find_pose(
     allow: Callable[[np.ndarray], np.ndarray] | None = None,
     frames: np.ndarray | None = None,
     shifts: np.ndarray | None = None,
+    doubt: float = 0.0,
 ) -> tuple[np.ndarray | None, str]:
     """First collision-free TCP pose for a contact pair.
 
@@ -416,6 +422,9 @@ def find_pose(
             axis (precomputed for a batch of candidates).
         shifts: optional (S,) back-offs from :func:`plane_shifts` for these frames (precomputed
             for a batch); computed here when a plane is given without them.
+        doubt: confidence missing at the two contacts, summed (0: observed surface): the fingers
+            approach ``GripperSpec.preshape_per_doubt * doubt`` wider (the same ``doubt`` as the
+            ``shifts``).
 
     Returns:
         (4, 4) ``T_cloud_tcp`` or None, and why not: ``"collision"`` when the cloud
@@ -434,7 +443,7 @@ def find_pose(
     if shifts is None:
         shifts = np.zeros(len(frames))
         if plane_height is not None:
-            shifts = plane_shifts(gripper, np.asarray(contacts)[None], frames[None], config, plane_height)[0]
+            shifts = plane_shifts(gripper, np.asarray(contacts)[None], frames[None], config, plane_height, doubt)[0]
     above = shifts <= max_shift
     if not above.any():
         return None, "support_plane"
@@ -444,7 +453,7 @@ def find_pose(
             return None, "refused"
     feasible = np.flatnonzero(above)
 
-    boxes = gripper_boxes(gripper, width, sweep_gap=max(0.004, 1.5 * cloud.voxel))
+    boxes = gripper_boxes(gripper, width, sweep_gap=max(0.004, 1.5 * cloud.voxel), doubt=doubt)
     reach = _reach(gripper)
     index = None
     if float(np.linalg.norm(origin - cloud.com)) + cloud.radius > reach:  # else the whole cloud is within reach

@@ -64,6 +64,10 @@ class Grasps:
         confidence: (M,) float64 mean reconstruction confidence at the contacts, in [0, 1].
         patches: (M, 2) int64 indices of the patch pair each grasp came from (-1: a level
             pair's far contact on a fragment smaller than a patch).
+        openings: (M,) float64 pad-to-pad opening the fingers approach with [m], as the pose search
+            checked it (``GripperSpec.approach_opening``: the width plus the pre-shape clearance,
+            wider where the contacts' confidence is below 1; the gripper's ``max_opening`` when it
+            approaches fully open).
     """
 
     contacts: np.ndarray
@@ -76,6 +80,7 @@ class Grasps:
     closure: dict[str, np.ndarray]
     confidence: np.ndarray
     patches: np.ndarray
+    openings: np.ndarray
 
     def __len__(self) -> int:
         return int(self.widths.shape[0])
@@ -94,6 +99,7 @@ class Grasps:
             closure={"nguyen": np.zeros(0, bool), "hull": np.zeros(0, bool), "svd": np.zeros(0, bool)},
             confidence=np.zeros(0),
             patches=np.zeros((0, 2), dtype=np.int64),
+            openings=np.zeros(0),
         )
 
 
@@ -111,6 +117,7 @@ class Grasp:
         force_closure: test name -> passed.
         confidence: belief in the surface around the contacts (1 = observed).
         patches: (2,) int64 the two patches the contacts lie on.
+        opening: pad-to-pad opening the fingers approach with [m] (see ``Grasps.openings``).
     """
 
     contacts: np.ndarray
@@ -123,6 +130,7 @@ class Grasp:
     force_closure: dict[str, bool]
     confidence: float
     patches: np.ndarray
+    opening: float
 
     def to_dict(self, rank: int) -> dict[str, Any]:
         """JSON-ready dict (plain lists and floats), as ``GraspPlan.to_json`` writes it."""
@@ -138,6 +146,7 @@ class Grasp:
             "force_closure": self.force_closure,
             "confidence": self.confidence,
             "patches": [int(x) for x in self.patches],
+            "opening": self.opening,
         }
 
 
@@ -189,6 +198,7 @@ class GraspPlan:
             force_closure={k: bool(v[i]) for k, v in g.closure.items()},
             confidence=float(g.confidence[i]),
             patches=g.patches[i],
+            opening=float(g.openings[i]),
         )
 
     def to_dict(self, *, timings: bool = True) -> dict[str, Any]:

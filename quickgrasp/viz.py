@@ -79,14 +79,14 @@ def segment_colors(labels: npt.ArrayLike) -> np.ndarray:
     return out
 
 
-def _gripper_wireframe(spec: GripperSpec, width: float) -> tuple[np.ndarray, tuple]:
+def _gripper_wireframe(spec: GripperSpec, width: float, doubt: float = 0.0) -> tuple[np.ndarray, tuple]:
     """Boxes to draw in the TCP frame [m] and their (colour, line style).
 
-    From the planner's collision model (fingers open, palm, pad sweeps): the palm,
-    the two open fingers, and the same fingers moved along x to close on a part
-    ``width`` wide (the pad sweeps are left out).
+    From the planner's collision model (fingers open as they approach, wider by ``doubt``,
+    palm, pad sweeps): the palm, the two open fingers, and the same fingers moved along x to
+    close on a part ``width`` wide (the pad sweeps are left out).
     """
-    model = gripper_boxes(spec, width)
+    model = gripper_boxes(spec, width, doubt=doubt)
     open1, open2, palm = model[0], model[1], model[2]
     shift1 = -0.5 * width - open1[1, 0]  # finger 1's inner face to x = -width/2
     shift2 = 0.5 * width - open2[0, 0]  # finger 2's inner face to x = +width/2
@@ -336,7 +336,7 @@ def _scene(
         assert spec is not None
         contacts = (np.asarray(grasp.contacts) - t) @ R * mm
         normals = np.asarray(grasp.normals) @ R
-        boxes, styles = _gripper_wireframe(spec, grasp.width)
+        boxes, styles = _gripper_wireframe(spec, grasp.width, 2.0 * (1.0 - grasp.confidence))
         boxes = boxes * mm
         others = others * mm
     else:

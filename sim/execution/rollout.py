@@ -109,11 +109,13 @@ class RolloutConfig:
     slip_threshold: more object motion than this in the gripper, from closed to the end, is "slipped".
     tip_offset: the grasp pose is backed off along its approach so the planned contacts meet the pads this
         far toward their fingertips [m] (less when a contact already sits near the tip; see ``_toward_tips``).
-    preshape_clearance: during the approach the fingers pre-close to the planned width plus this [m]
-        (half on each side), so the last closing stroke is short: the 2F-85 linkage swings the pads
-        forward along the approach while it closes (13 mm over the full stroke), and a long stroke on
-        contact drags the object along. The planner's gripper model approaches the same way
-        (``quickgrasp.gripper.PRESHAPE_CLEARANCE``).
+    preshape_clearance: None (the default): during the approach the fingers pre-close to the opening the
+        planner checked (``GraspTarget.opening``; for QuickGrasp the width plus 12 mm, more where a contact
+        lies on surface the camera did not see, ``quickgrasp.gripper.GripperSpec.approach_opening``), so
+        the last closing stroke is short: the 2F-85 linkage swings the pads forward along the approach
+        while it closes (13 mm over the full stroke), and a long stroke on contact drags the object along.
+        A number [m]: pre-close to the planned width plus this instead (half on each side), whatever the
+        planner checked (an experiment, not a plan).
     max_grasps: how many ranked grasps are checked for IK and collisions before giving up (10, what
         QuickGrasp returns: on ycb_camera_batch's mustard bottle, pose 7, side grasps approached from the
         far side, the first 8 are out of reach or their paths hit the object; with 5 the trial ended
@@ -132,7 +134,7 @@ class RolloutConfig:
     hold_time: float = 2.0
     lift_threshold: float = 0.10
     slip_threshold: float = 0.01
-    preshape_clearance: float = PRESHAPE_CLEARANCE
+    preshape_clearance: float | None = None
     tip_offset: float = 0.008
     max_grasps: int = 10
     cartesian_step: float = 0.01
@@ -154,9 +156,10 @@ class RolloutConfig:
             "lift_threshold": (0.0, 0.4),
             "slip_threshold": (0.0, 0.2),
             "cartesian_step": (0.001, 0.05),
-            "preshape_clearance": (0.0, 0.085),
             "tip_offset": (0.0, 0.015),
         }
+        if self.preshape_clearance is not None:
+            bounds["preshape_clearance"] = (0.0, MAX_OPENING)
         _check_bounds(self, bounds, "[rollout]")
         if not 1 <= int(self.max_grasps) <= 100:
             raise ConfigError(f"[rollout].max_grasps must be in [1, 100], got {self.max_grasps!r}")
@@ -169,13 +172,27 @@ class RolloutConfig:
 
 @dataclass(frozen=True)
 class GraspTarget:
-    """One planned grasp in the world: TCP pose (4, 4) (x closing, z approach), width [m], contacts (k, 3)."""
+    """One planned grasp in the world: TCP pose (4, 4) (x closing, z approach), width [m], contacts (k, 3),
+    and the pad-to-pad opening [m] the planner checked the approach with (None: the width plus
+    ``quickgrasp.gripper.PRESHAPE_CLEARANCE``)."""
 
     pose: np.ndarray
     width: float
     contacts: np.ndarray
     normals: np.ndarray | None = None
     rank: int = 0
+    opening: float | None = None
+
+    def preshape(self, config: RolloutConfig) -> float:
+        """The opening the fingers approach with [m]: ``config.preshape_clearance`` beyond the width when it
+        is set, else the planned opening; at most the 2F-85's stroke."""
+        if config.preshape_clearance is not None:
+            opening = self.width + config.preshape_clearance
+        elif self.opening is not None:
+            opening = self.opening
+        else:
+            opening = self.width + PRESHAPE_CLEARANCE
+        return min(float(opening), MAX_OPENING)
 
 
 @dataclass
@@ -643,7 +660,7 @@ def execute(scene: Scene, plan: MotionPlan, config: RolloutConfig) -> RolloutOut
     phases: dict[str, np.ndarray] = {"settled": run.object_pose()}
     tcp: dict[str, np.ndarray] = {}
     closed_time = None
-    preshape = min(float(plan.target.width) + config.preshape_clearance, MAX_OPENING)
+    preshape = plan.target.preshape(config)
     scene.data.ctrl[run.grip_act] = ctrl_for_width(preshape)
     ok = run.follow(plan.approach, "approach")
     if ok and plan.descend is not None:

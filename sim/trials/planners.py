@@ -23,13 +23,16 @@ GRIPPER = "2f85"  # the testbed's gripper is the Robotiq 2F-85
 
 @dataclass(frozen=True)
 class PlannedGrasp:
-    """One ranked grasp, world frame: pose (4, 4) T_world_tcp, width [m], contacts and inward normals (k, 3)."""
+    """One ranked grasp, world frame: pose (4, 4) T_world_tcp, width [m], contacts and inward normals (k, 3),
+    its score, and the pad-to-pad opening [m] the fingers approach with (what the planner checked, or
+    narrower)."""
 
     pose: np.ndarray
     width: float
     contacts: np.ndarray
     normals: np.ndarray
     score: float
+    opening: float
 
 
 @dataclass(frozen=True)
@@ -40,6 +43,15 @@ class PlannerOutput:
     reason: str
     plan_ms: float
     stats: dict
+
+
+def _fully_open(opening: float, max_opening: float) -> float:
+    """``opening`` [m] as the testbed drives it: the planners' 2F-85 opens at most ``max_opening`` (85 mm,
+    the datasheet's stroke), the Menagerie model fully open measures 85.16 mm
+    (``sim.execution.gripper.MAX_OPENING``); a grasp that approaches fully open does so here too."""
+    from sim.execution.gripper import MAX_OPENING
+
+    return MAX_OPENING if opening >= max_opening else opening
 
 
 class Planner(Protocol):
@@ -67,14 +79,21 @@ class QuickGraspPlanner:
         self, cloud: CompletedCloud, rng: np.random.Generator, *, approach_from: np.ndarray | None = None
     ) -> PlannerOutput:
         import quickgrasp
+        from quickgrasp.gripper import get_gripper
 
         config = quickgrasp.PlannerConfig(approach_from=None if approach_from is None else tuple(approach_from))
         t0 = time.perf_counter()
         result = quickgrasp.plan(cloud.points, gripper=GRIPPER, confidence=cloud.confidence, config=config)
         ms = 1000 * (time.perf_counter() - t0)
         g = result.grasps
-        grasps = tuple(PlannedGrasp(g.poses[i], float(g.widths[i]), g.contacts[i], g.normals[i], float(g.scores[i]))
-                       for i in range(len(g)))  # fmt: skip
+        top = get_gripper(GRIPPER).max_opening
+        grasps = tuple(
+            PlannedGrasp(
+                g.poses[i], float(g.widths[i]), g.contacts[i], g.normals[i], float(g.scores[i]),
+                _fully_open(float(g.openings[i]), top),
+            )
+            for i in range(len(g))
+        )  # fmt: skip
         return PlannerOutput(grasps, result.reason, ms, {"rejections": dict(result.rejections)})
 
 
@@ -87,6 +106,7 @@ class SamplerPlanner:
         self, cloud: CompletedCloud, rng: np.random.Generator, *, approach_from: np.ndarray | None = None
     ) -> PlannerOutput:
         from quickgrasp.baselines import sample_grasps
+        from quickgrasp.gripper import get_gripper
 
         t0 = time.perf_counter()
         result = sample_grasps(cloud.points, rng=rng, gripper=GRIPPER)
@@ -98,8 +118,16 @@ class SamplerPlanner:
             # robot's direction go first, the sampler's own order kept within each group.
             toward = g.poses[:, :3, 2] @ np.asarray(approach_from, dtype=float) > 0
             order = np.concatenate([order[toward], order[~toward]])
-        grasps = tuple(PlannedGrasp(g.poses[i], float(g.widths[i]), g.contacts[i], g.normals[i], float(g.scores[i]))
-                       for i in order)  # fmt: skip
+        # The sampler checks its hands fully open; they approach pre-closed as QuickGrasp's do on observed
+        # surface (narrower than what it checked).
+        spec = get_gripper(GRIPPER)
+        grasps = tuple(
+            PlannedGrasp(
+                g.poses[i], float(g.widths[i]), g.contacts[i], g.normals[i], float(g.scores[i]),
+                _fully_open(spec.approach_opening(float(g.widths[i])), spec.max_opening),
+            )
+            for i in order
+        )  # fmt: skip
         reason = (
             f"{len(g)} sampled hands, {int(np.sum(g.antipodal))} antipodal"
             if len(g)

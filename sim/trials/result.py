@@ -57,7 +57,8 @@ class TrialResult:
     each phase) and ``slip_total_*`` (closed to end), ``contact_error_mm`` (mean distance between the
     planned contacts, carried with the object, and the pads' contact points at closure),
     ``pad_force_n`` (mean total normal force of the pads on the object during the hold),
-    ``planned_width_mm``, ``closed_width_mm``.
+    ``planned_width_mm``, ``preshape_width_mm`` (the pad-to-pad opening the fingers approached with:
+    wider than planned where the planner doubted a contact), ``closed_width_mm``.
 
     Cost: ``plan_ms``, ``ik_ms``, ``perception_s`` (scene build, settle, render, completion),
     ``sim_wall_s`` (wall time of the rollout's physics), ``sim_time_s`` (simulated time),
@@ -100,6 +101,7 @@ class TrialResult:
     contact_error_mm: float | None = None
     pad_force_n: float | None = None
     planned_width_mm: float | None = None
+    preshape_width_mm: float | None = None
     closed_width_mm: float | None = None
     plan_ms: float | None = None
     ik_ms: float | None = None

@@ -638,6 +638,60 @@ def test_a_preshaped_gripper_fits_a_gap_a_fully_open_one_does_not():
     assert not fully_open.ok and fully_open.cause == qg.Cause.COLLISION
 
 
+def test_the_fingers_approach_wider_where_the_contacts_are_doubted():
+    """The same block and gap (the confidence's own ranking penalty off, so that only the pre-shape
+    differs): observed (confidence 1), the fingers approach 12 mm wider than the 40 mm grasp and fit the
+    gap (inner faces 26 mm from the centre, outer 38 mm, the neighbour at 45 mm). Guessed (confidence 0.5
+    on the block, a completion's points), they would approach 12 + 0.024 * 2 * (1 - 0.5) = 36 mm wider,
+    outer faces at 50 mm, on the neighbour: the block's grasps collide, and the plan takes the observed
+    neighbour from its free side. With ``preshape_per_doubt = 0`` the guessed block is grasped as the
+    observed one. The plan states the opening it checked."""
+    from dataclasses import replace
+
+    from quickgrasp.gripper import PRESHAPE_CLEARANCE, PRESHAPE_PER_DOUBT
+
+    block = shapes.box((0.04, 0.11, 0.10), n=12000, rng=np.random.default_rng(7)).points
+    neighbour = shapes.box((0.05, 0.11, 0.10), n=12000, rng=np.random.default_rng(8)).points + [0.07, 0.0, 0.0]
+    cloud = np.concatenate([block, neighbour])
+    config = qg.PlannerConfig(support_plane="none", confidence_weight=0.0)
+    observed = qg.plan(cloud, config=config, com=np.zeros(3), confidence=np.ones(len(cloud)))
+    assert observed.ok, observed.reason
+    g = observed.grasps
+    assert np.all(np.abs(g.contacts[0, :, 0]) < 0.021) and np.all(g.confidence == 1.0)  # on the block
+    np.testing.assert_array_equal(g.openings, g.widths + PRESHAPE_CLEARANCE)  # bit for bit
+    assert observed.best.opening == g.openings[0] and observed.to_dict()["grasps"][0]["opening"] == g.openings[0]
+
+    guessed_conf = np.concatenate([np.full(len(block), 0.5), np.ones(len(neighbour))])
+    guessed = qg.plan(cloud, config=config, com=np.zeros(3), confidence=guessed_conf)
+    assert guessed.ok, guessed.reason
+    assert np.all(guessed.grasps.contacts[:, :, 0] > 0.04)  # every grasp on the neighbour
+    assert guessed.rejections["collision"] > observed.rejections["collision"]
+    np.testing.assert_array_equal(guessed.grasps.openings, guessed.grasps.widths + PRESHAPE_CLEARANCE)
+
+    trusting = replace(ROBOTIQ_2F85, preshape_per_doubt=0.0)
+    trusted = qg.plan(cloud, config=config, com=np.zeros(3), confidence=guessed_conf, gripper=trusting)
+    assert trusted.ok and np.all(np.abs(trusted.grasps.contacts[0, :, 0]) < 0.021), trusted.reason
+    np.testing.assert_allclose(trusted.grasps.confidence[0], 0.5, atol=1e-12)
+    # The opening the default 2F-85 would have approached that grasp with: 24 mm more, within the stroke.
+    w = float(trusted.grasps.widths[0])
+    assert ROBOTIQ_2F85.approach_opening(w, 1.0) == pytest.approx(w + PRESHAPE_CLEARANCE + PRESHAPE_PER_DOUBT)
+
+
+def test_approach_opening_adds_the_clearances_and_caps_at_the_stroke():
+    from dataclasses import replace
+
+    from quickgrasp.gripper import ROBOTIQ_3F_PINCH
+
+    spec = ROBOTIQ_2F85
+    assert spec.approach_opening(0.05) == 0.05 + 0.012  # observed: the pre-shape clearance alone
+    assert spec.approach_opening(0.05, 0.5) == pytest.approx(0.05 + 0.012 + 0.012)  # one contact at 0.5
+    assert spec.approach_opening(0.05, 2.0) == spec.max_opening  # both guessed, 98 mm: capped at 85 mm
+    assert ROBOTIQ_3F_PINCH.approach_opening(0.05, 1.0) == ROBOTIQ_3F_PINCH.max_opening  # approaches fully open
+    assert replace(spec, preshape_clearance=None).approach_opening(0.02) == spec.max_opening
+    with pytest.raises(qg.ConfigError, match="preshape_per_doubt"):
+        replace(spec, preshape_per_doubt=-0.001)
+
+
 @pytest.mark.parametrize("native", [True, False], ids=["compiled", "numpy"])
 @pytest.mark.parametrize("height", [0.1, 0.6], ids=["within-reach", "beyond-reach"])
 @pytest.mark.parametrize("gripper", ["2f85", "3f-pinch"])

@@ -59,6 +59,9 @@ def test_a_box_trial_lifts_with_near_zero_slip_and_repeats_exactly() -> None:
     assert first.slip_total_mm < 3.0 and first.slip_hold_mm < 0.5
     assert first.pad_force_n > 10 * 0.108 * 9.81  # the pads squeeze far harder than the box weighs
     assert first.closing_displacement_mm < 5.0
+    # One camera view completed by a superquadric: the back face is a guess, so the fingers approached
+    # wider than the 12 mm past the planned width an observed pair gets (here fully open, 85.16 mm).
+    assert first.planned_width_mm + 12.0 < first.preshape_width_mm <= 85.16
     again = run_trial(scenario, 1)
     assert _deterministic(again) == _deterministic(first)
     assert TrialResult.from_json(first.to_json()) == first
@@ -206,6 +209,44 @@ def test_tugs_a_grasp_holds_at_one_weight_and_loses_past_its_friction() -> None:
     tugged = run_trial(_scenario(heavy, rollout={"disturbance": {"kind": "tugs", "tug_multiple": 5.0}}), 0)
     assert tugged.failure is FailureReason.DROPPED, tugged.detail
     assert tugged.slip_hold_mm == shaken.slip_hold_mm  # identical up to the disturbance
+
+
+def test_the_fingers_approach_with_the_opening_the_planner_checked() -> None:
+    """GraspTarget.preshape: the planner's opening (QuickGrasp's, wider on doubted contacts), or the width
+    plus 12 mm when a target has none; ``[rollout].preshape_clearance`` overrides both; at most the stroke."""
+    from sim.execution.gripper import MAX_OPENING
+    from sim.execution.rollout import GraspTarget, RolloutConfig
+
+    pose, contacts = np.eye(4), np.zeros((2, 3))
+    default = RolloutConfig()
+    assert default.preshape_clearance is None
+    assert GraspTarget(pose, 0.05, contacts, opening=0.074).preshape(default) == 0.074
+    assert GraspTarget(pose, 0.05, contacts).preshape(default) == 0.05 + 0.012
+    assert GraspTarget(pose, 0.05, contacts, opening=0.074).preshape(RolloutConfig(preshape_clearance=0.03)) == 0.08
+    assert GraspTarget(pose, 0.08, contacts, opening=0.099).preshape(default) == MAX_OPENING
+
+
+def test_quickgrasp_hands_the_trial_its_openings_and_the_sampler_its_preshaped_width() -> None:
+    """The trial's planners pass on the opening each grasp approaches with: QuickGrasp's own (12 mm on
+    observed contacts, 24 mm on a guessed one), the sampler's width plus 12 mm (it checks its hands fully
+    open, so any pre-shape is within what it checked)."""
+    from quickgrasp import shapes
+    from sim.execution.gripper import MAX_OPENING
+    from sim.perception.completion import CompletedCloud
+    from sim.trials.planners import QuickGraspPlanner, SamplerPlanner
+
+    pts = shapes.box((0.05, 0.11, 0.10), n=8000, rng=np.random.default_rng(0)).points + [0.0, 0.0, 0.05]
+    for guessed, extra in ((False, 0.012), (True, 0.024)):  # only the 50 mm across x fits the opening
+        conf = np.where(guessed & (pts[:, 0] > 0.02), 0.5, 1.0)  # the +x face guessed, or nothing
+        cloud = CompletedCloud(pts, conf, "superquadric", n_observed=int(np.sum(conf == 1)))
+        out = QuickGraspPlanner().plan(cloud, np.random.default_rng(0))
+        assert out.grasps, out.reason
+        for g in out.grasps:
+            assert abs(g.width - 0.05) < 0.002 and g.opening == pytest.approx(g.width + extra, abs=1e-3)
+    sampled = SamplerPlanner().plan(cloud, np.random.default_rng(0))
+    assert sampled.grasps and all(g.opening == min(g.width + 0.012, 0.085) for g in sampled.grasps if g.width < 0.07)
+    # Fully open in the planners' model (85 mm) is fully open in the testbed's (85.16 mm measured).
+    assert all(g.opening == MAX_OPENING for g in sampled.grasps if g.width + 0.012 >= 0.085)
 
 
 @pytest.mark.parametrize(
