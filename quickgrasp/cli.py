@@ -397,7 +397,10 @@ def _print_summary(result: GraspPlan) -> None:
         best = result.grasp(0)
         flags = ", ".join(f"{k} {'yes' if v else 'no'}" for k, v in best.force_closure.items())
         _say(f"status: ok, {len(result.grasps)} grasp(s) with the {result.gripper}")
-        _say(f"best: width {1e3 * best.width:.1f} mm, cost {best.cost:.6g}, force closure: {flags}")
+        _say(
+            f"best: width {1e3 * best.width:.1f} mm (approached {1e3 * best.opening:.1f} mm open, contact "
+            f"confidence {best.confidence:.2f}), cost {best.cost:.6g}, force closure: {flags}"
+        )
     else:
         _say(f"status: no_grasp: {result.reason}")
     timing = result.timing_ms

@@ -79,6 +79,8 @@ def test_plan_on_a_box_exits_0_and_writes_the_documented_json(box_json):
         assert isinstance(g["cost"], float)
         assert set(g["force_closure"]) == {"nguyen", "hull", "svd"}
         assert all(isinstance(v, bool) for v in g["force_closure"].values())
+        # a complete cloud (no confidence given): the 2F-85 approaches 12 mm wider than the grasp
+        assert g["opening"] == pytest.approx(min(g["width"] + 0.012, opening), abs=1e-12)
     scores = np.array([g["score"] for g in plan["grasps"]])
     # ranked by score up to the band the plan reports (a grasp never follows one that is
     # worse by more than the band: within it, the geometric tie-break decides); on a clean
@@ -94,6 +96,8 @@ def test_plan_on_a_box_exits_0_and_writes_the_documented_json(box_json):
     stages = sum(v for k, v in timing.items() if k != "total")
     assert 0 < stages <= timing["total"] * 1.0001
     assert "status: ok" in stdout and "ms total" in stdout and "plan.json" in stdout
+    best = plan["grasps"][0]
+    assert f"(approached {1e3 * best['opening']:.1f} mm open, contact confidence 1.00)" in stdout
 
 
 def test_two_cli_runs_give_identical_json_apart_from_timings(files, box_json, tmp_path):
