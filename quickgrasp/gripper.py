@@ -19,8 +19,8 @@ __all__ = [
 
 
 #: The 2F-85 approaches pre-closed to the grasp width plus this [m]: a short last stroke, and less
-#: room needed beside the object than fully open. The testbed's rollout drives it the same way
-#: (``sim.execution.rollout.RolloutConfig.preshape_clearance``).
+#: room needed beside the object than fully open. The testbed's rollout drives it the same way, to the
+#: opening the plan states (``Grasps.openings``, ``sim.execution.rollout.GraspTarget.preshape``).
 PRESHAPE_CLEARANCE = 0.012
 #: ... and wider by this per unit of reconstruction confidence missing at the contacts, summed over
 #: the two [m]: where a contact lies on surface the camera did not see (a completion's guess, confidence
@@ -56,10 +56,12 @@ class GripperSpec:
         clearance: smallest extra opening beyond the object width [m]: a grasp must be at
             most ``max_opening - clearance`` wide.
         preshape_clearance: the fingers approach pre-closed to the grasp width plus this [m]
-            (half on each side; capped at ``max_opening``), as the testbed's rollout drives
-            them; None: they approach fully open.
+            (half on each side; capped at ``max_opening``), wider where the contacts are doubted
+            (``preshape_per_doubt``), as the testbed's rollout drives them; None: they approach
+            fully open.
         preshape_per_doubt: ... and wider by this per unit of confidence missing at the contacts,
-            summed over them [m] (:meth:`approach_opening`).
+            summed over them [m] (:meth:`approach_opening`); ignored when ``preshape_clearance``
+            is None.
         pinch_spacing: distance between the centres of fingers B and C in a pinch [m]
             (only for ``contact_model="pinch3"``).
     """
@@ -120,11 +122,13 @@ class GripperSpec:
     def approach_opening(self, width: float, doubt: float = 0.0) -> float:
         """Pad-to-pad opening [m] the fingers approach with for contacts ``width`` apart [m]:
         ``width + preshape_clearance + preshape_per_doubt * doubt``, at most ``max_opening``
-        (``max_opening`` when ``preshape_clearance`` is None). ``doubt``: the confidence missing at
-        the contacts, summed over them (``2 * (1 - mean confidence)``; 0 on observed surface)."""
-        if self.preshape_clearance is None:
-            return self.max_opening
-        return min(self.max_opening, width + _preshape_extra(self, doubt))
+        (``max_opening`` when ``preshape_clearance`` is None), at least ``width + clearance``: the
+        fingers of the pose search's boxes. ``doubt``: the confidence missing at the contacts,
+        summed over them (``2 * (1 - mean confidence)``; 0 on observed surface)."""
+        opening = self.max_opening
+        if self.preshape_clearance is not None:
+            opening = min(opening, width + _preshape_extra(self, doubt))
+        return max(opening, width + self.clearance)
 
     def planned_model(self, requested: str) -> str:
         """The contact model a plan uses: ``requested`` (``PlannerConfig.contact_model``), or the

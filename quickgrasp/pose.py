@@ -375,8 +375,8 @@ def _opening_boxes(
     pad: from that limit (plus ``shrink``) out to where the finger's shrunk box begins. What lies under
     a pad, wherever on its face the pad meets it, must fit that width, as the contacts must. The pad's
     sweep (:func:`gripper_boxes`) does not hold that space: it stops ``sweep_gap`` short of the contacts
-    and, shrunk at both ends, is empty for the 2F-85's 12 mm pre-closing, so the whole space between the
-    contacts and the open finger went unchecked. On ycb_camera_batch (seed 2027, pose 1) the scissors
+    and, shrunk at both ends, is empty for the 2F-85's 12 mm pre-closing on observed contacts, so the whole
+    space between the contacts and the open finger went unchecked. On ycb_camera_batch (seed 2027, pose 1) the scissors
     squeezed across both handle rings, the contacts 80 mm apart but the rings 85.3 mm across under the
     pads in the cloud (87.1 on the mesh), closed with one pad on the rings."""
     limit = 0.5 * (gripper.max_opening - gripper.clearance)

@@ -64,10 +64,12 @@ class Grasps:
         confidence: (M,) float64 mean reconstruction confidence at the contacts, in [0, 1].
         patches: (M, 2) int64 indices of the patch pair each grasp came from (-1: a level
             pair's far contact on a fragment smaller than a patch).
-        openings: (M,) float64 pad-to-pad opening the fingers approach with [m], as the pose search
-            checked it (``GripperSpec.approach_opening``: the width plus the pre-shape clearance,
+        openings: (M,) float64 pad-to-pad opening the fingers approach with [m]
+            (``GripperSpec.approach_opening`` of ``widths``: the width plus the pre-shape clearance,
             wider where the contacts' confidence is below 1; the gripper's ``max_opening`` when it
-            approaches fully open).
+            approaches fully open). The pose search checked the fingers at that clearance from the
+            contacts it found; on a wall thinner than a voxel the returned contacts then move out to
+            its outer face (up to a few mm), and the opening and the TCP move with them.
     """
 
     contacts: np.ndarray

@@ -82,9 +82,10 @@ def segment_colors(labels: npt.ArrayLike) -> np.ndarray:
 def _gripper_wireframe(spec: GripperSpec, width: float, doubt: float = 0.0) -> tuple[np.ndarray, tuple]:
     """Boxes to draw in the TCP frame [m] and their (colour, line style).
 
-    From the planner's collision model (fingers open as they approach, wider by ``doubt``,
-    palm, pad sweeps): the palm, the two open fingers, and the same fingers moved along x to
-    close on a part ``width`` wide (the pad sweeps are left out).
+    From the planner's collision model (fingers open as they approach, wider by
+    ``spec.preshape_per_doubt * doubt`` on doubted contacts, palm, pad sweeps): the palm, the two
+    open fingers, and the same fingers moved along x to close on a part ``width`` wide (the pad
+    sweeps are left out).
     """
     model = gripper_boxes(spec, width, doubt=doubt)
     open1, open2, palm = model[0], model[1], model[2]

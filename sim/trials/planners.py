@@ -24,8 +24,9 @@ GRIPPER = "2f85"  # the testbed's gripper is the Robotiq 2F-85
 @dataclass(frozen=True)
 class PlannedGrasp:
     """One ranked grasp, world frame: pose (4, 4) T_world_tcp, width [m], contacts and inward normals (k, 3),
-    its score, and the pad-to-pad opening [m] the fingers approach with (what the planner checked, or
-    narrower)."""
+    its score, and the pad-to-pad opening [m] the fingers approach with: QuickGrasp's ``Grasps.openings``,
+    or the sampler's width + 12 mm (it checks its hands fully open); fully open in the planners' model is
+    the testbed's 85.16 mm (:func:`_fully_open`)."""
 
     pose: np.ndarray
     width: float

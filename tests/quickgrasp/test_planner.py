@@ -685,7 +685,9 @@ def test_approach_opening_adds_the_clearances_and_caps_at_the_stroke():
     spec = ROBOTIQ_2F85
     assert spec.approach_opening(0.05) == 0.05 + 0.012  # observed: the pre-shape clearance alone
     assert spec.approach_opening(0.05, 0.5) == pytest.approx(0.05 + 0.012 + 0.012)  # one contact at 0.5
-    assert spec.approach_opening(0.05, 2.0) == spec.max_opening  # both guessed, 98 mm: capped at 85 mm
+    assert spec.approach_opening(0.03, 1.0) == pytest.approx(0.03 + 0.012 + 0.024)  # both guessed (0.5)
+    assert spec.approach_opening(0.05, 1.0) == spec.max_opening  # both guessed, 86 mm: capped at 85 mm
+    assert replace(spec, preshape_clearance=0.0).approach_opening(0.05) == 0.05 + spec.clearance  # the boxes' floor
     assert ROBOTIQ_3F_PINCH.approach_opening(0.05, 1.0) == ROBOTIQ_3F_PINCH.max_opening  # approaches fully open
     assert replace(spec, preshape_clearance=None).approach_opening(0.02) == spec.max_opening
     with pytest.raises(qg.ConfigError, match="preshape_per_doubt"):
@@ -893,8 +895,9 @@ def test_what_lies_under_the_pads_must_fit_the_widest_grasp(native, monkeypatch)
 @pytest.mark.parametrize("gripper", ["2f85", "3f-pinch"])
 def test_plane_shifts_lift_the_lowest_corner_to_the_margin(gripper):
     """The back-off plane_shifts gives each approach puts the lowest corner of the fingers and the
-    palm (gripper_boxes) exactly ``support_margin`` above the plane, 0 where they clear it and inf
-    where backing off does not climb; a batch gives the bits of one pair at a time."""
+    palm (gripper_boxes, wider by each pair's doubt) exactly ``support_margin`` above the plane, 0
+    where they clear it and inf where backing off does not climb; a batch gives the bits of one pair
+    at a time."""
     from quickgrasp.gripper import get_gripper
     from quickgrasp.pose import approach_frames, gripper_boxes, plane_shifts
 
@@ -907,12 +910,13 @@ def test_plane_shifts_lift_the_lowest_corner_to_the_margin(gripper):
     line = contacts[:, 1] - contacts[:, 0]
     frames = approach_frames(line / np.linalg.norm(line, axis=1, keepdims=True), up=up, steps=16)
     plane = -0.02
-    shifts = plane_shifts(spec, contacts, frames, config, plane)
+    doubts = np.where(np.arange(30) % 3 == 0, 0.0, rng.uniform(0.0, 1.0, 30))  # a third observed
+    shifts = plane_shifts(spec, contacts, frames, config, plane, doubts)
     kinds = set()
     for c in range(len(contacts)):
-        one = plane_shifts(spec, contacts[c : c + 1], frames[c : c + 1], config, plane)[0]
+        one = plane_shifts(spec, contacts[c : c + 1], frames[c : c + 1], config, plane, float(doubts[c]))[0]
         np.testing.assert_array_equal(shifts[c], one)
-        boxes = gripper_boxes(spec, float(np.linalg.norm(line[c])))[:3]
+        boxes = gripper_boxes(spec, float(np.linalg.norm(line[c])), doubt=float(doubts[c]))[:3]
         corners = np.array([[b[i, 0], b[j, 1], b[k, 2]] for b in boxes for i in (0, 1) for j in (0, 1) for k in (0, 1)])
         for s, shift in enumerate(shifts[c]):
             origin = contacts[c].mean(axis=0)

@@ -60,8 +60,8 @@ def test_a_box_trial_lifts_with_near_zero_slip_and_repeats_exactly() -> None:
     assert first.pad_force_n > 10 * 0.108 * 9.81  # the pads squeeze far harder than the box weighs
     assert first.closing_displacement_mm < 5.0
     # One camera view completed by a superquadric: the back face is a guess, so the fingers approached
-    # wider than the 12 mm past the planned width an observed pair gets (here fully open, 85.16 mm).
-    assert first.planned_width_mm + 12.0 < first.preshape_width_mm <= 85.16
+    # wider than the 12 mm past the planned width an observed pair gets: here fully open, 85.16 mm.
+    assert first.planned_width_mm + 12.0 < 85.0 and first.preshape_width_mm == 85.16
     again = run_trial(scenario, 1)
     assert _deterministic(again) == _deterministic(first)
     assert TrialResult.from_json(first.to_json()) == first
@@ -235,18 +235,24 @@ def test_quickgrasp_hands_the_trial_its_openings_and_the_sampler_its_preshaped_w
     from sim.perception.completion import CompletedCloud
     from sim.trials.planners import QuickGraspPlanner, SamplerPlanner
 
-    pts = shapes.box((0.05, 0.11, 0.10), n=8000, rng=np.random.default_rng(0)).points + [0.0, 0.0, 0.05]
-    for guessed, extra in ((False, 0.012), (True, 0.024)):  # only the 50 mm across x fits the opening
-        conf = np.where(guessed & (pts[:, 0] > 0.02), 0.5, 1.0)  # the +x face guessed, or nothing
+    for depth, guessed, extra in ((0.05, False, 0.012), (0.05, True, 0.024), (0.068, True, None)):
+        # only the squeeze across x fits the opening; the +x face guessed, or nothing
+        pts = shapes.box((depth, 0.11, 0.10), n=8000, rng=np.random.default_rng(0)).points + [0.0, 0.0, 0.05]
+        conf = np.where(guessed & (pts[:, 0] > depth / 2 - 0.005), 0.5, 1.0)
         cloud = CompletedCloud(pts, conf, "superquadric", n_observed=int(np.sum(conf == 1)))
         out = QuickGraspPlanner().plan(cloud, np.random.default_rng(0))
         assert out.grasps, out.reason
         for g in out.grasps:
-            assert abs(g.width - 0.05) < 0.002 and g.opening == pytest.approx(g.width + extra, abs=1e-3)
-    sampled = SamplerPlanner().plan(cloud, np.random.default_rng(0))
-    assert sampled.grasps and all(g.opening == min(g.width + 0.012, 0.085) for g in sampled.grasps if g.width < 0.07)
+            assert abs(g.width - depth) < 0.002
+            if extra is None:  # 68 + 24 mm is past the planners' 85 mm: fully open, the testbed's 85.16 mm
+                assert g.opening == MAX_OPENING
+            else:  # the contacts' confidence is a mean over their neighbourhoods: 1.0 and 0.5 within 0.002
+                assert g.opening == pytest.approx(g.width + extra, abs=1e-4), (g.width, g.opening)
+    sampled = SamplerPlanner().plan(cloud, np.random.default_rng(0))  # the 68 mm box: some hands reach 73 mm
+    assert sampled.grasps and all(g.opening == g.width + 0.012 for g in sampled.grasps if g.width + 0.012 < 0.085)
     # Fully open in the planners' model (85 mm) is fully open in the testbed's (85.16 mm measured).
-    assert all(g.opening == MAX_OPENING for g in sampled.grasps if g.width + 0.012 >= 0.085)
+    wide = [g for g in sampled.grasps if g.width + 0.012 >= 0.085]
+    assert wide and all(g.opening == MAX_OPENING for g in wide)
 
 
 @pytest.mark.parametrize(
