@@ -29,7 +29,8 @@ PRESHAPE_CLEARANCE = 0.012
 #: seeds 2025-2027): the rollout alone pre-shaping 24 mm wider on every grasp held 438 of 450 instead
 #: of 426 (fewer pads landing on a back the completion had guessed too close); the planner checking
 #: 24 mm on every grasp cost complete clouds their grasps on a table (Table I's scissors: 1 of 6
-#: resamples), so only doubted contacts pay for it.
+#: resamples), so only doubted contacts pay for it. Held on those seeds, per unit of doubt: 0 -> 426,
+#: 0.012 -> 434, 0.024 -> 438, 0.048 -> 434 (2 poses each of 2025 and 2027 left without a grasp).
 PRESHAPE_PER_DOUBT = 0.024
 
 
