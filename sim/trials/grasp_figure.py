@@ -5,7 +5,8 @@ far side that is not there), or the grasp it chose on a faithful cloud did not h
 them apart; this picture can. Two cross-sections through the pads in the grasp's TCP frame (closing axis x,
 across the pads y, approach z, the palm at the top) show the true surface (grey, sampled on the object's
 mesh at the pose it settled in) under the planner's cloud coloured by confidence (observed, bounded by the
-silhouette, guessed), the pads where the plan put them (red) and where they stopped closing (dashed); a top
+silhouette, guessed), the pads as they approached (dotted: the pre-shape, wider where a contact was
+doubted), where the plan put them (red) and where they stopped closing (dashed); a top
 view shows the whole object. The title gives the outcome, and how far each planned contact lies from the
 true surface: a far contact 20 mm off it is a completion error, not a physics one.
 
@@ -18,6 +19,7 @@ import io
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from PIL import Image
@@ -41,6 +43,10 @@ CONFIDENCE_BINS = (
 )
 TRUTH_COLOR = "0.72"
 PAD_THICKNESS = 0.006  # [m]: the pads drawn along the closing axis (the 2F-85's silicone pads are ~5 mm)
+#: Pad outlines: as planned, as they approached (pre-shaped), where they stopped closing.
+PLANNED_STYLE: dict[str, Any] = dict(ec="#c00000", lw=1.6)
+APPROACH_STYLE: dict[str, Any] = dict(ec="0.45", lw=1.0, ls=":")
+STOPPED_STYLE: dict[str, Any] = dict(ec="black", lw=1.2, ls="--")
 _LABEL_BOX = dict(facecolor="white", alpha=0.8, edgecolor="none", pad=1.5)
 
 
@@ -51,6 +57,7 @@ class GraspView:
     Attributes:
         pose: (4, 4) T_world_tcp of the grasp drawn (the executed one, else the planner's first), or None.
         width: its planned width [m]; closed_width: where the pads stopped, or None (not executed).
+        opening: the pad-to-pad opening the fingers approached with (or would have) [m], or None.
         contacts: (k, 3) its planned contacts, world [m] (k = 0 without a grasp).
         contact_offsets: (k,) each contact's distance to the true surface [m].
         truth: (TRUTH_POINTS, 3) samples of the true surface, world [m], in the pose the object settled in.
@@ -62,6 +69,7 @@ class GraspView:
     width: float | None
     closed_width: float | None
     contacts: np.ndarray
+    opening: float | None
     contact_offsets: np.ndarray
     truth: np.ndarray
     reconstructed_median: float | None
@@ -79,17 +87,19 @@ def grasp_view(run: TrialRun, rng: np.random.Generator) -> GraspView:
     if snap is None or run.object_pose is None:
         raise ValueError("the trial built no scene: nothing to draw")
     truth = oracle_cloud(snap.obj, run.object_pose, TRUTH_POINTS, rng)
-    pose = width = closed = None
+    pose = width = closed = opening = None
     contacts = np.zeros((0, 3))
     executed = run.motion is not None
     if run.motion is not None:
         t = run.motion.target
         pose, width, contacts = np.asarray(run.motion.T_grasp), float(t.width), np.asarray(t.contacts)
+        if run.result.preshape_width_mm is not None:  # what the rollout drove, as the trial recorded it
+            opening = run.result.preshape_width_mm / 1000
         if run.outcome is not None:
             closed = float(run.outcome.closed_width)
     elif run.planned is not None and run.planned.grasps:
         g = run.planned.grasps[0]
-        pose, width, contacts = np.asarray(g.pose), float(g.width), np.asarray(g.contacts)
+        pose, width, contacts, opening = np.asarray(g.pose), float(g.width), np.asarray(g.contacts), float(g.opening)
     offsets = cKDTree(truth).query(contacts)[0] if len(contacts) else np.zeros(0)
     err = completion_error(snap.cloud, truth, snap.scene.table_top_z)
     return GraspView(
@@ -97,6 +107,7 @@ def grasp_view(run: TrialRun, rng: np.random.Generator) -> GraspView:
         width=width,
         closed_width=closed,
         contacts=contacts,
+        opening=opening,
         contact_offsets=np.asarray(offsets, dtype=np.float64),
         truth=truth,
         reconstructed_median=err.reconstructed_median,
@@ -115,6 +126,8 @@ def _title(run: TrialRun, view: GraspView) -> tuple[str, str]:
     parts = []
     if view.width is not None:
         w = f"{'executed' if view.executed else 'planned (not executed)'} grasp {1000 * view.width:.1f} mm wide"
+        if view.opening is not None:
+            w += f", approached {1000 * view.opening:.1f} mm open"
         if view.closed_width is not None:
             w += f", the pads stopped at {1000 * view.closed_width:.1f} mm"
         parts.append(w)
@@ -152,6 +165,19 @@ def _pads(ax, half_open: float, u_axis: int, v_axis: int, spec: GripperSpec, sty
         u0, u1 = 1000 * lo[u_axis], 1000 * hi[u_axis]
         v0, v1 = -1000 * hi[v_axis], -1000 * lo[v_axis]
         ax.add_patch(Rectangle((u0, v0), u1 - u0, v1 - v0, fill=False, **style))
+
+
+def _pad_legend(ax, view: GraspView) -> None:
+    """Which pad outline is which, in the second section's lower right."""
+    from matplotlib.lines import Line2D
+
+    entries = [(PLANNED_STYLE, "pads as planned")]
+    if view.opening is not None:
+        entries.insert(0, (APPROACH_STYLE, "pads as they approached"))
+    if view.closed_width is not None:
+        entries.append((STOPPED_STYLE, "pads where they stopped"))
+    handles = [Line2D([], [], color=s["ec"], lw=s["lw"], ls=s.get("ls", "-"), label=t) for s, t in entries]
+    ax.legend(handles=handles, loc="lower right", fontsize=7, framealpha=0.85)
 
 
 def _up_arrow(ax, up_local: np.ndarray, u: int, v: int) -> None:
@@ -214,9 +240,11 @@ def _draw(run: TrialRun, view: GraspView, out: Path, gripper: GripperSpec) -> No
             mt, mc = np.abs(lt[:, d]) < slab, np.abs(lc[:, d]) < slab
             _scatter(ax, 1000 * np.c_[lt[mt, u], -lt[mt, v]], 1000 * np.c_[lc[mc, u], -lc[mc, v]],
                      cloud.confidence[mc], size)  # fmt: skip
-            _pads(ax, half_open, u, v, gripper, dict(ec="#c00000", lw=1.6))
+            if view.opening is not None:
+                _pads(ax, 0.5 * view.opening, u, v, gripper, APPROACH_STYLE)
+            _pads(ax, half_open, u, v, gripper, PLANNED_STYLE)
             if view.closed_width is not None:
-                _pads(ax, 0.5 * view.closed_width, u, v, gripper, dict(ec="black", lw=1.2, ls="--"))
+                _pads(ax, 0.5 * view.closed_width, u, v, gripper, STOPPED_STYLE)
             ax.set_title(title, fontsize=9)
             ax.set_xlabel(f"{'xyz'[u]} [mm]", fontsize=8)
             ax.set_ylabel(f"-{'xyz'[v]} [mm]", fontsize=8)  # drawn negated: the views stay right-handed
@@ -225,6 +253,7 @@ def _draw(run: TrialRun, view: GraspView, out: Path, gripper: GripperSpec) -> No
             ax.tick_params(labelsize=7)
             _up_arrow(ax, R.T @ np.array([0.0, 0.0, 1.0]), u, v)
         axes[0].legend(loc="upper right", fontsize=7, markerscale=5, framealpha=0.85)
+        _pad_legend(axes[1], view)
     else:  # no grasp: the object from two sides, world frame
         for ax, (u, name) in zip(axes[:2], ((0, "x"), (1, "y"))):
             _scatter(ax, 1000 * view.truth[:, [u, 2]], 1000 * cloud.points[:, [u, 2]], cloud.confidence, size)

@@ -57,6 +57,9 @@ def test_the_truth_is_the_box_where_it_settled_and_the_oracle_contacts_lie_on_it
     assert view.reconstructed_median is None
     assert abs(view.width - run.result.planned_width_mm / 1000) < 1e-6
     assert abs(view.closed_width - run.result.closed_width_mm / 1000) < 1e-6
+    # All observed: the fingers approached 12 mm wider than the grasp, as the rollout recorded it.
+    assert abs(view.opening - run.result.preshape_width_mm / 1000) < 1e-9
+    assert abs(view.opening - (view.width + 0.012)) < 2e-6
 
 
 @pytest.mark.slow
