@@ -110,12 +110,12 @@ class RolloutConfig:
     tip_offset: the grasp pose is backed off along its approach so the planned contacts meet the pads this
         far toward their fingertips [m] (less when a contact already sits near the tip; see ``_toward_tips``).
     preshape_clearance: None (the default): during the approach the fingers pre-close to the opening the
-        planner checked (``GraspTarget.opening``; for QuickGrasp the width plus 12 mm, more where a contact
+        plan states (``GraspTarget.opening``; for QuickGrasp the width plus 12 mm, more where a contact
         lies on surface the camera did not see, ``quickgrasp.gripper.GripperSpec.approach_opening``), so
         the last closing stroke is short: the 2F-85 linkage swings the pads forward along the approach
         while it closes (13 mm over the full stroke), and a long stroke on contact drags the object along.
         A number [m]: pre-close to the planned width plus this instead (half on each side), whatever the
-        planner checked (an experiment, not a plan).
+        plan states (an experiment, not a plan).
     max_grasps: how many ranked grasps are checked for IK and collisions before giving up (10, what
         QuickGrasp returns: on ycb_camera_batch's mustard bottle, pose 7, side grasps approached from the
         far side, the first 8 are out of reach or their paths hit the object; with 5 the trial ended
@@ -173,8 +173,8 @@ class RolloutConfig:
 @dataclass(frozen=True)
 class GraspTarget:
     """One planned grasp in the world: TCP pose (4, 4) (x closing, z approach), width [m], contacts (k, 3),
-    and the pad-to-pad opening [m] the planner checked the approach with (None: the width plus
-    ``quickgrasp.gripper.PRESHAPE_CLEARANCE``)."""
+    and the pad-to-pad opening [m] the plan approaches with (``sim.trials.planners.PlannedGrasp.opening``;
+    None: the width plus ``quickgrasp.gripper.PRESHAPE_CLEARANCE``)."""
 
     pose: np.ndarray
     width: float
