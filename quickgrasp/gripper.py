@@ -14,6 +14,7 @@ __all__ = [
     "GRIPPERS",
     "PRESHAPE_CLEARANCE",
     "PRESHAPE_PER_DOUBT",
+    "contact_doubt",
     "get_gripper",
 ]
 
@@ -135,6 +136,13 @@ class GripperSpec:
         """The contact model a plan uses: ``requested`` (``PlannerConfig.contact_model``), or the
         gripper's own for "auto"."""
         return self.contact_model if requested == "auto" else requested
+
+
+def contact_doubt(confidence):
+    """The confidence missing at a pair's two contacts, summed, from their mean ``confidence`` (a float or
+    an array): ``2 * (1 - confidence)``, 0 on observed surface; the ``doubt`` of
+    :meth:`GripperSpec.approach_opening`."""
+    return 2.0 * (1.0 - confidence)
 
 
 def _preshape_extra(gripper: GripperSpec, doubt):

@@ -19,7 +19,7 @@ from quickgrasp.columns import row_dot
 from quickgrasp.config import PlannerConfig
 from quickgrasp.contact import pinch3_contacts
 from quickgrasp.errors import ConfigTypeError
-from quickgrasp.gripper import GripperSpec, get_gripper
+from quickgrasp.gripper import GripperSpec, contact_doubt, get_gripper
 from quickgrasp.native import NATIVE
 from quickgrasp.pose import approach_frames, find_pose, max_backoff, plane_shifts, support_height
 from quickgrasp.quality import grip_load, residuals, stability_cost
@@ -388,7 +388,7 @@ def _search(
     # Confidence missing at the two contacts, summed: where it is not 0 (a contact on surface the
     # camera did not see) the fingers approach wider (GripperSpec.approach_opening), and the pose
     # search checks them so.
-    doubt = 2.0 * (1.0 - conf)
+    doubt = contact_doubt(conf)
     score = (
         cost
         + config.confidence_weight * (1.0 - conf)

@@ -11,7 +11,7 @@ import numpy as np
 import numpy.typing as npt
 
 from quickgrasp.errors import InputError
-from quickgrasp.gripper import GripperSpec, get_gripper
+from quickgrasp.gripper import GripperSpec, contact_doubt, get_gripper
 from quickgrasp.pose import gripper_boxes
 from quickgrasp.result import Grasp, GraspPlan
 
@@ -337,7 +337,7 @@ def _scene(
         assert spec is not None
         contacts = (np.asarray(grasp.contacts) - t) @ R * mm
         normals = np.asarray(grasp.normals) @ R
-        boxes, styles = _gripper_wireframe(spec, grasp.width, 2.0 * (1.0 - grasp.confidence))
+        boxes, styles = _gripper_wireframe(spec, grasp.width, contact_doubt(grasp.confidence))
         boxes = boxes * mm
         others = others * mm
     else:
