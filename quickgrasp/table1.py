@@ -547,6 +547,19 @@ def _evaluate_object(
         best = reused.best_achievable
     elif cfg.ceiling:
         best = _best_achievable_entry(surface, sigmas[:n_mm], seq_ceiling, spec, closure, cfg, com)
+    if best is not None and any(g.across is None for g in best.detail):
+        # Each σ's best grasp at every σ, on ours' trials of the comparison (so against ours on the same
+        # noise): whether one grasp is near the best everywhere, as one plan must be. A reused file
+        # written before this gets it here.
+        best = replace(
+            best,
+            detail=tuple(
+                replace(g, across=headline_fc(np.array(g.contacts), versus_seqs, cfg.ceiling_trials))
+                if len(g.contacts)
+                else replace(g, across=tuple(0.0 for _ in range(n_mm)))
+                for g in best.detail
+            ),
+        )
     resampled = None
     if cfg.resamples:
         main_cfg = cfg.variants[0].config
@@ -813,12 +826,50 @@ def ceiling_cells(
     return cells
 
 
+def lowest_ratios(
+    row: ObjectRow, ours: Sequence[float] | None, floor: float = 0.3
+) -> tuple[float, float | None] | None:
+    """Over an object's σ in mm where the best achievable is at least ``floor``: the lowest of ours'
+    ratios to the best (no grasp: 0), and the highest over the best grasps (each σ's, scored at every
+    σ: ``CeilingGrasp.across``) of each one's lowest ratio, the most one grasp reaches everywhere
+    (None when a best grasp was not scored at every σ). Ratios are capped at 1. None: no counted σ."""
+    if row.best_achievable is None:
+        return None
+    best = row.best_achievable.mm
+    counted = [i for i, b in enumerate(best) if b >= floor]
+    if not counted:
+        return None
+    ours_low = min(min((0.0 if ours is None else ours[i]) / best[i], 1.0) for i in counted)
+    detail = row.best_achievable.detail
+    if any(g.across is None for g in detail):
+        return ours_low, None
+    one = max(min(min(g.across[i] / best[i], 1.0) for i in counted) for g in detail if g.across is not None)
+    return ours_low, one
+
+
 def ceiling_summary(
     result: Table1Result, *, variant: str | None = None, floor: float = 0.3, target: float = 0.9
 ) -> CeilingSummary:
     """Ours against the best achievable, over the cells (object x σ in mm) where the best is
-    at least ``floor``: how many reach ``target`` x best, and the mean ratio (no grasp = 0)."""
+    at least ``floor``: how many reach ``target`` x best, and the mean ratio (no grasp = 0); and per
+    object, whether ours, and whether one of the best grasps (:func:`lowest_ratios`), reaches the
+    target at every such σ."""
     cells = [c for c in ceiling_cells(result, variant=variant, floor=floor, target=target) if c.counted]
+    # Per object: its counted σ, whether ours is short at any, whether one best grasp is near the best at all.
+    objects = sorted({c.object_id for c in cells}, key=[r.object_id for r in result.objects].index)
+    short_objects = {c.object_id for c in cells if c.short}
+    rows = {r.object_id: r for r in result.objects}
+    one_grasp: int | None = 0
+    for o in objects:
+        best = rows[o].best_achievable
+        assert best is not None  # it has counted cells
+        if one_grasp is None or any(g.across is None for g in best.detail):
+            one_grasp = None
+            continue
+        counted = [i for i, b in enumerate(best.mm) if b >= floor]
+        one_grasp += any(
+            all(g.across[i] >= target * best.mm[i] for i in counted) for g in best.detail if g.across is not None
+        )
     best_trials = versus_trials(result.setup)
     trials = ours_versus_trials(result, variant)
     ratios = [min((0.0 if c.ours is None else c.ours) / c.best, 1.0) for c in cells]
@@ -834,6 +885,9 @@ def ceiling_summary(
             for c in cells
             if c.short and c.ours is not None and shortfall_in_se(c.ours, c.best, target, trials, best_trials) < 2.0
         ),
+        objects=len(objects),
+        objects_at_target=len(objects) - len(short_objects),
+        one_grasp_at_target=one_grasp,
     )
 
 
@@ -961,6 +1015,19 @@ def _noise_sentence(cs: CeilingSummary, trials: int) -> str:
     return (
         f" Short by less than two standard errors of the {trials} trials each (ours' and the best's "
         f"binomial noise), so possibly by chance: {', '.join(cs.within_noise)}."
+    )
+
+
+def _one_grasp_sentence(cs: CeilingSummary, trials: int) -> str:
+    """What one grasp can reach at every σ, against ours (table1.md)."""
+    if cs.one_grasp_at_target is None or cs.objects is None or cs.objects_at_target is None:
+        return ""
+    return (
+        f" One grasp for every σ: ours is one grasp, and the best is another grasp at each σ. Scored at every "
+        f"σ on ours' {trials} trials, one of those best grasps is within {cs.target:g} × best at every σ with "
+        f"best ≥ {cs.floor:g} on {cs.one_grasp_at_target} of the {cs.objects} objects; ours is on "
+        f"{cs.objects_at_target}. The last column: the lowest ratio to the best over those σ, ours and that "
+        "of the best grasp that does best everywhere."
     )
 
 
@@ -1119,21 +1186,32 @@ def table1_markdown(result: Table1Result, *, title: str = "Table I") -> str:
             + f"Cells with best ≥ {cs.floor:g}: ours ≥ {cs.target:g} × best in {cs.at_target} of "
             f"{cs.cells}, mean ratio {_fmt(cs.mean_ratio, 2)} (no grasp counts 0)"
             + (f"; short: {', '.join(cs.short)}." if cs.short else ".")
-            + _noise_sentence(cs, ours_versus_trials(result, main)),
+            + _noise_sentence(cs, ours_versus_trials(result, main))
+            + _one_grasp_sentence(cs, n_versus),
             "",
-            "| Object | " + " | ".join(f"σ={s:g} mm ours / best" for s in sig) + " |",
-            "|---|" + "---|" * len(sig),
+            "| Object | "
+            + " | ".join(f"σ={s:g} mm ours / best" for s in sig)
+            + (f" | lowest ratio (best ≥ {cs.floor:g}): ours / one grasp" if cs.one_grasp_at_target is not None else "")
+            + " |",
+            "|---|" + "---|" * (len(sig) + (cs.one_grasp_at_target is not None)),
         ]
         digits = 3 if own and n_versus > 100 else 2
         for r in rows:
             ours = versus_scores(r.ours[main])
             best: Sequence[float | None] = (r.best_achievable.mm if r.best_achievable else ()) or [None] * len(sig)
+            low = lowest_ratios(r, ours, cs.floor) if cs.one_grasp_at_target is not None else None
+            lows = (
+                ""
+                if cs.one_grasp_at_target is None
+                else (" | –" if low is None else f" | {low[0]:.2f} / {_fmt(low[1], 2)}")
+            )
             lines.append(
                 f"| {r.name} | "
                 + " | ".join(
                     f"{_fmt(None if ours is None else ours[i], digits)} / {_fmt(best[i], digits)}"
                     for i in range(len(sig))
                 )
+                + lows
                 + " |"
             )
     if any(r.resampled is not None for r in rows):

@@ -183,11 +183,15 @@ class SamplerEntry(JsonRecord):
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class CeilingGrasp(JsonRecord):
-    """The best grasp the ceiling estimate found at one σ: its robust FC, contacts, candidates screened."""
+    """The best grasp the ceiling estimate found at one σ: its robust FC, contacts, candidates screened,
+    and its robust FC at every σ in mm (``across``: on the comparison's trials, the same trials for the
+    best grasp of every σ; None in files written before it was measured), which says whether one grasp
+    is near the best at every σ, as one plan has to be."""
 
     fraction: float
     contacts: Contacts
     candidates: int
+    across: tuple[float, ...] | None = optional()
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -283,7 +287,10 @@ class CeilingSummary(JsonRecord):
     """Ours against the best achievable over the cells where the best is at least ``floor``: cells
     where ours reaches ``target`` x best (``at_target``), the mean ratio, and the cells short of it;
     ``within_noise``: the short cells whose shortfall is less than two standard errors of the
-    trials (None: a file written before it was reported)."""
+    trials (None: a file written before it was reported). Per object (``objects``: those with a
+    counted cell): in how many ours reaches the target in every counted cell (``objects_at_target``),
+    and in how many one of the best grasps does, each scored at every σ (``one_grasp_at_target``: what
+    one plan can reach; None where a best grasp was not scored at every σ)."""
 
     cells: int
     at_target: int
@@ -292,6 +299,9 @@ class CeilingSummary(JsonRecord):
     floor: float
     target: float
     within_noise: tuple[str, ...] | None = optional()
+    objects: int | None = optional()
+    objects_at_target: int | None = optional()
+    one_grasp_at_target: int | None = optional()
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from test_table1_result import _table  # the records' fixture: a foam brick and a clamp without a grasp
 
-from quickgrasp.table1 import ceiling_cells, ceiling_summary, shortfall_in_se
+from quickgrasp.table1 import ceiling_cells, ceiling_summary, lowest_ratios, shortfall_in_se, table1_markdown
 from quickgrasp.table1_plot import MET, SHORT, _view, plot_grasps, plot_scores, plot_stability
 
 pytest.importorskip("matplotlib")
@@ -101,6 +101,35 @@ def test_the_comparison_takes_ours_on_its_own_trials() -> None:
     mixed = ceiling_summary(_versus(None))
     assert mixed.short == ("061_foam_brick@10mm",) and mixed.within_noise == ()
     assert shortfall_in_se(0.30, 0.5, 0.9, 50, 1000) == pytest.approx(0.15 / np.sqrt(0.21 / 50 + 0.2025 / 1000))
+
+
+def _across(table, *across):
+    """``table`` with the brick's best grasps (σ = 2 and 10 mm) scored ``across[g]`` at both σ."""
+    brick = table.objects[0]
+    assert brick.best_achievable is not None
+    detail = tuple(dataclasses.replace(g, across=a) for g, a in zip(brick.best_achievable.detail, across))
+    best = dataclasses.replace(brick.best_achievable, detail=detail)
+    return dataclasses.replace(table, objects=(dataclasses.replace(brick, best_achievable=best), *table.objects[1:]))
+
+
+def test_one_grasp_for_every_sigma_is_counted_per_object() -> None:
+    """The brick (best 1.0 / 0.5; the clamp's best is 0 and counts nowhere): ours at 1.0 / 0.30 is short at
+    10 mm, its lowest ratio 0.6. The 2 mm best grasp scored 1.0 / 0.40 at both σ (lowest 0.8), the 10 mm
+    one 0.95 / 0.5 (lowest 0.95): one grasp is within 0.9 x best at both, so the target is reachable by
+    one plan; at 0.85 / 0.5 and 1.0 / 0.40 none is. Without the scores at every σ the count is unknown."""
+    reachable = _across(_short_brick(), (1.0, 0.40), (0.95, 0.5))
+    summary = ceiling_summary(reachable)
+    assert (summary.objects, summary.objects_at_target, summary.one_grasp_at_target) == (1, 0, 1)
+    assert lowest_ratios(reachable.objects[0], (1.0, 0.30)) == pytest.approx((0.6, 0.95))
+    assert lowest_ratios(reachable.objects[1], None) is None  # the clamp: no counted σ
+    assert ceiling_summary(_across(_short_brick(), (1.0, 0.40), (0.85, 0.5))).one_grasp_at_target == 0
+    assert ceiling_summary(_across(_table(), (1.0, 0.40), (0.95, 0.5))).objects_at_target == 1
+    unknown = ceiling_summary(_short_brick())
+    assert (unknown.objects, unknown.objects_at_target, unknown.one_grasp_at_target) == (1, 0, None)
+    text = table1_markdown(reachable)
+    assert "on 1 of the 1 objects; ours is on 0" in text
+    assert "| Foam Brick | 1.00 / 1.00 | 0.30 / 0.50 | 0.60 / 0.95 |" in text
+    assert "lowest ratio" not in table1_markdown(_short_brick())
 
 
 def test_a_short_cell_is_drawn_red_and_the_bytes_repeat(tmp_path) -> None:

@@ -437,3 +437,56 @@ def test_an_earlier_run_whose_sigma_differs_in_the_last_bit_is_reused() -> None:
     far = replace(row, sigmas_m=tuple(s * (1 + 1e-6) for s in row.sigmas_m))
     with pytest.raises(InputError, match="COM or σ differ"):
         run_table1(_small(reuse=replace(earlier, objects=(far,)), **small))
+
+
+@needs_ycb
+def test_each_best_grasp_is_scored_at_every_sigma_on_ours_trials(monkeypatch) -> None:
+    """CeilingGrasp.across: each σ's best grasp, robust_force_closure with the headline test at every σ in
+    mm on ours' ``ceiling_trials`` trials of the comparison (the object's seventh stream, one child per
+    σ: the noise ours' top grasp is scored on, ``ceiling_mm``). At its own σ that is the same grasp scored
+    again: within the trials' noise of the best's own fraction. A reused file written before ``across``
+    gets the same numbers without running the ceiling again."""
+    import dataclasses
+
+    import quickgrasp.table1 as table1
+    from quickgrasp.evaluation import reference_surface, robust_force_closure
+    from quickgrasp.gripper import get_gripper
+    from quickgrasp.mesh import load_mesh, ycb_mesh_path
+    from quickgrasp.table1 import _object_seeds, default_closure
+
+    table = run_table1(_small(resamples=0, ceiling_trials=40, sigmas_mm=(5.0, 10.0)))
+    row = table.objects[0]
+    assert row.best_achievable is not None
+    seqs = _object_seeds(0, "056_tennis_ball")
+    surface = reference_surface(
+        load_mesh(ycb_mesh_path("056_tennis_ball")), rng=np.random.Generator(np.random.PCG64(seqs[1])), n=20000
+    )
+    versus = seqs[6].spawn(2)
+    test = default_closure(get_gripper("2f85"))
+    for i, grasp in enumerate(row.best_achievable.detail):
+        expect = tuple(
+            robust_force_closure(
+                np.array(grasp.contacts),
+                surface,
+                sigma=row.sigmas_m[j],
+                rng=np.random.Generator(np.random.PCG64(versus[j])),
+                trials=40,
+                closure=test,
+                com=np.array(row.com),
+            ).fraction
+            for j in range(2)
+        )
+        assert grasp.across == expect
+        p = 0.5 * (grasp.across[i] + grasp.fraction)
+        assert abs(grasp.across[i] - grasp.fraction) <= 3.0 * np.sqrt(p * (1 - p) * 2 / 40) + 1e-12
+    older_best = dataclasses.replace(
+        row.best_achievable, detail=tuple(dataclasses.replace(g, across=None) for g in row.best_achievable.detail)
+    )
+    older = dataclasses.replace(table, objects=(dataclasses.replace(row, best_achievable=older_best),))
+
+    def must_not_run(*args, **kwargs):
+        raise AssertionError("reused results were computed again")
+
+    monkeypatch.setattr(table1, "best_achievable", must_not_run)
+    again = run_table1(_small(reuse=older, resamples=0, ceiling_trials=40, sigmas_mm=(5.0, 10.0)))
+    assert again.objects[0].best_achievable == row.best_achievable
