@@ -25,6 +25,7 @@ _PUBLIC = {
     "ROBOTIQ_3F_PINCH": "quickgrasp.gripper",
     "GripperSpec": "quickgrasp.gripper",
     "get_gripper": "quickgrasp.gripper",
+    "load_gripper": "quickgrasp.gripper",
     "CloudFile": "quickgrasp.io",
     "load_cloud": "quickgrasp.io",
     "save_ply": "quickgrasp.io",
@@ -58,6 +59,7 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs (tests 
     from quickgrasp.gripper import ROBOTIQ_3F_PINCH as ROBOTIQ_3F_PINCH
     from quickgrasp.gripper import GripperSpec as GripperSpec
     from quickgrasp.gripper import get_gripper as get_gripper
+    from quickgrasp.gripper import load_gripper as load_gripper
     from quickgrasp.io import CloudFile as CloudFile
     from quickgrasp.io import load_cloud as load_cloud
     from quickgrasp.io import save_ply as save_ply

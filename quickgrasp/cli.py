@@ -17,7 +17,7 @@ from quickgrasp.config import PlannerConfig, load_config
 from quickgrasp.errors import MissingDependencyError, OutputError, QuickGraspError
 from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_NO_GRASP, EXIT_OK
 from quickgrasp.fileio import atomic_write_text, check_input_path, check_output_path
-from quickgrasp.gripper import GRIPPERS
+from quickgrasp.gripper import GRIPPERS, GripperSpec, load_gripper
 from quickgrasp.usage import OneLineParser
 
 if TYPE_CHECKING:  # NumPy and the result type load when a command runs, not for --version or --help
@@ -71,6 +71,22 @@ def _path(text: str) -> Path:
     return Path(text)
 
 
+def _gripper_arg(text: str) -> str:
+    """argparse type: a gripper preset's name, or a path to a TOML gripper file (read when the command
+    runs, so that its errors name the file and the key)."""
+    if text in GRIPPERS or text.lower().endswith(".toml") or Path(text).is_file():
+        return text
+    raise argparse.ArgumentTypeError(
+        f"unknown gripper {text!r}: give a preset ({', '.join(sorted(GRIPPERS))}) or a TOML file of "
+        "GripperSpec fields (copy assets/grippers/2f85.toml)"
+    )
+
+
+def _gripper(text: str) -> str | GripperSpec:
+    """The preset's name, or the gripper the TOML file ``text`` describes."""
+    return text if text in GRIPPERS else load_gripper(Path(text))
+
+
 def _mesh_points(text: str) -> int:
     """argparse type: the number of surface samples drawn from a mesh."""
     low, high = MESH_POINTS_RANGE
@@ -117,7 +133,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("cloud", type=_path, metavar="CLOUD", help="object point cloud or mesh file")
     p.add_argument("--out", type=_path, metavar="JSON", help="write the plan as JSON here")
     p.add_argument("--config", type=_path, metavar="TOML", help="planner parameters (PlannerConfig fields)")
-    p.add_argument("--gripper", default="2f85", choices=sorted(GRIPPERS), help="gripper preset (default 2f85)")
+    p.add_argument(
+        "--gripper",
+        default="2f85",
+        type=_gripper_arg,
+        metavar="NAME|TOML",
+        help=f"gripper preset ({', '.join(sorted(GRIPPERS))}; default 2f85) or a TOML file of GripperSpec "
+        "fields in metres (templates: assets/grippers/*.toml)",
+    )
     p.add_argument("--png", type=_path, metavar="PNG", help="draw the plan into this picture")
     p.add_argument(
         "--com",
@@ -321,8 +344,10 @@ def _run_plan(ns: argparse.Namespace) -> int:
         ns.mesh_points,
     )
     config = _config(args.config)  # read before the cloud: a bad config fails fast
+    gripper = _gripper(args.gripper)  # and a bad gripper file
+    gripper_file = None if isinstance(gripper, str) else Path(args.gripper)
     check_input_path(args.cloud, what="cloud file")
-    _check_outputs([(args.out, "--out", False), (args.png, "--png", True)], [args.cloud, args.config])
+    _check_outputs([(args.out, "--out", False), (args.png, "--png", True)], [args.cloud, args.config, gripper_file])
     if args.png is not None:
         _require_pictures("--png")
     cloud = load_cloud(args.cloud, mesh_points=args.mesh_points)
@@ -331,7 +356,7 @@ def _run_plan(ns: argparse.Namespace) -> int:
         normals=cloud.normals,
         confidence=cloud.confidence,
         config=config,
-        gripper=args.gripper,
+        gripper=gripper,
         com=args.com,
         viewpoint=args.viewpoint,
         out=args.out,
@@ -348,7 +373,7 @@ def _plan_and_write(
     normals: np.ndarray | None,
     confidence: np.ndarray | None,
     config: PlannerConfig,
-    gripper: str,
+    gripper: str | GripperSpec,
     com,
     viewpoint,
     out: Path | None,

@@ -309,6 +309,60 @@ def _unit_up(up: Any, name: str = "up") -> tuple[float, float, float]:
 MAX_CONFIG_BYTES = 1 << 20
 
 
+def read_toml_fields(path: str | Path, *, what: str, table: str, allowed: set[str]) -> dict[str, Any]:
+    """The keys of a small TOML file of dataclass fields, at its top level or in a ``[table]`` table:
+    a ``what`` ("config file") of at most ``MAX_CONFIG_BYTES``, UTF-8, whose keys are all in ``allowed``.
+
+    Raises:
+        ConfigError: the file is missing, unreadable, too large, not UTF-8, not TOML, holds keys
+            outside ``[table]`` beside it, or an unknown key (named, with the closest allowed one).
+    """
+    from quickgrasp.errors import InputError
+    from quickgrasp.fileio import check_input_path
+
+    try:
+        path = check_input_path(path, what=what)
+        size = path.stat().st_size
+        if size > MAX_CONFIG_BYTES:
+            raise ConfigError(f"{what} {path} is {size} bytes; it should be a few lines of TOML")
+        raw = path.read_bytes()
+    except InputError as exc:
+        raise ConfigError(str(exc)) from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{what} {path} is not UTF-8 text (byte {exc.start}); save it as UTF-8 TOML") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{what} {path} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{what} {path} is not valid TOML: nested too deeply") from None
+    if table in data:
+        inner = data[table]
+        if not isinstance(inner, dict):
+            raise ConfigError(
+                f"{what} {path}: '{table}' must be a table ([{table}]) of fields; got {table} = {inner!r}"
+            )
+        others = sorted(set(data) - {table})
+        if others:
+            raise ConfigError(
+                f"{what} {path}: key(s) {', '.join(others)} outside the [{table}] table would be "
+                f"ignored; move them under [{table}]"
+            )
+        data = inner
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        hints = [
+            f"{k} (did you mean {close[0]}?)" if (close := difflib.get_close_matches(k, allowed, 1)) else k
+            for k in unknown
+        ]
+        raise ConfigError(f"{what} {path}: unknown key(s) {', '.join(hints)}; allowed: {', '.join(sorted(allowed))}")
+    return data
+
+
 def load_config(path: str | Path) -> PlannerConfig:
     """Read a TOML file of ``PlannerConfig`` fields (top level or a ``[planner]`` table).
 
@@ -319,53 +373,7 @@ def load_config(path: str | Path) -> PlannerConfig:
         ConfigError: the file is missing, unreadable, not UTF-8, not TOML, or holds an
             unknown key or a bad value; the message names the file and the key.
     """
-    from quickgrasp.errors import InputError
-    from quickgrasp.fileio import check_input_path
-
-    try:
-        path = check_input_path(path, what="config file")
-        size = path.stat().st_size
-        if size > MAX_CONFIG_BYTES:
-            raise ConfigError(f"config file {path} is {size} bytes; a planner config is a few lines of TOML")
-        raw = path.read_bytes()
-    except InputError as exc:
-        raise ConfigError(str(exc)) from None
-    except OSError as exc:
-        raise ConfigError(f"cannot read config file {path}: {exc.strerror or exc}") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"config file {path} is not UTF-8 text (byte {exc.start}); save it as UTF-8 TOML") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"config file {path} is not valid TOML: {exc}") from None
-    except RecursionError:
-        raise ConfigError(f"config file {path} is not valid TOML: nested too deeply") from None
-    if "planner" in data:
-        table = data["planner"]
-        if not isinstance(table, dict):
-            raise ConfigError(
-                f"config file {path}: 'planner' must be a table ([planner]) of "
-                f"PlannerConfig fields; got planner = {table!r}"
-            )
-        others = sorted(set(data) - {"planner"})
-        if others:
-            raise ConfigError(
-                f"config file {path}: key(s) {', '.join(others)} outside the [planner] table would be "
-                "ignored; move them under [planner]"
-            )
-        data = table
-    allowed = {f.name for f in fields(PlannerConfig)}
-    unknown = sorted(set(data) - allowed)
-    if unknown:
-        hints = [
-            f"{k} (did you mean {close[0]}?)" if (close := difflib.get_close_matches(k, allowed, 1)) else k
-            for k in unknown
-        ]
-        raise ConfigError(
-            f"config file {path}: unknown key(s) {', '.join(hints)}; allowed: {', '.join(sorted(allowed))}"
-        )
+    data = read_toml_fields(path, what="config file", table="planner", allowed={f.name for f in fields(PlannerConfig)})
     if isinstance(data.get("up"), list):
         data["up"] = tuple(data["up"])
     try:

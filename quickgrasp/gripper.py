@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import MISSING, dataclass, fields
+from pathlib import Path
 
 from quickgrasp.contact_models import GRIPPER_CONTACT_MODELS
 from quickgrasp.errors import ConfigError, ConfigTypeError
@@ -16,6 +17,7 @@ __all__ = [
     "PRESHAPE_PER_DOUBT",
     "contact_doubt",
     "get_gripper",
+    "load_gripper",
 ]
 
 
@@ -165,7 +167,7 @@ ROBOTIQ_2F85 = GripperSpec(
     # Measured on the Menagerie model (sim/execution/gripper.py test): the spring links reach inward of
     # the pad faces 34-39 mm behind the pad centre, the base 41-52 mm; an object must stop short of them.
     finger_length=0.032,
-    palm_width=0.085 + 2 * 0.012,
+    palm_width=0.109,  # the 85 mm opening and two 12 mm fingers
     palm_depth=0.075,
     palm_height=0.09,
     # Silicone pads 22 x 37.5 mm resist spin about the contact line: a soft finger.
@@ -185,7 +187,7 @@ ROBOTIQ_3F_PINCH = GripperSpec(
     pad_height=0.040,
     finger_thickness=0.020,
     finger_length=0.100,
-    palm_width=0.155 + 2 * 0.020,
+    palm_width=0.195,  # the 155 mm opening and two 20 mm fingers
     palm_depth=0.150,
     palm_height=0.110,
     contact_model="pinch3",
@@ -210,3 +212,51 @@ def get_gripper(name: str | GripperSpec) -> GripperSpec:
         return GRIPPERS[name]
     except KeyError:
         raise ConfigError(f"unknown gripper {name!r}; available presets: {', '.join(sorted(GRIPPERS))}") from None
+
+
+#: ``preshape_clearance`` in a gripper file for "approach fully open" (None; TOML has no null).
+FULLY_OPEN = "open"
+
+
+def load_gripper(path: str | Path) -> GripperSpec:
+    """Read a gripper from a TOML file of :class:`GripperSpec` fields, lengths in metres, at its top level
+    or in a ``[gripper]`` table; ``name`` defaults to the file's stem, ``preshape_clearance = "open"``
+    makes the fingers approach fully open. The presets as files, to copy and edit, are
+    ``assets/grippers/2f85.toml`` and ``assets/grippers/3f-pinch.toml`` in the repository.
+
+    Raises:
+        ConfigError: the file cannot be read as TOML, holds an unknown key (named, with the closest
+            field), lacks a required field, or a value of the wrong type or out of range.
+    """
+    from quickgrasp.config import read_toml_fields
+
+    spec_fields = {f.name: f for f in fields(GripperSpec)}
+    what = "gripper file"
+    data = dict(read_toml_fields(path, what=what, table="gripper", allowed=set(spec_fields)))
+    data.setdefault("name", Path(path).stem)
+    required = [
+        name
+        for name, f in spec_fields.items()
+        if f.default is MISSING and f.default_factory is MISSING and name not in data
+    ]
+    if required:
+        raise ConfigError(f"{what} {path}: missing {', '.join(required)} (lengths in metres)")
+    for key, value in data.items():
+        if key in ("name", "contact_model"):
+            if not isinstance(value, str) or not value:
+                raise ConfigTypeError(f"{what} {path}: {key} must be a non-empty string, got {value!r}")
+        elif key == "preshape_clearance" and isinstance(value, str):
+            if value != FULLY_OPEN:
+                raise ConfigError(
+                    f"{what} {path}: preshape_clearance is a length in metres, or {FULLY_OPEN!r} for fingers "
+                    f"that approach fully open; got {value!r}"
+                )
+            data[key] = None
+        elif isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigTypeError(f"{what} {path}: {key} must be a number (metres), got {value!r}")
+        else:
+            data[key] = float(value)
+    try:
+        return GripperSpec(**data)
+    except ConfigError as exc:
+        raise type(exc)(f"{what} {path}: {exc}") from None

@@ -227,7 +227,7 @@ def test_a_symlink_loop_and_a_dangling_symlink_say_what_they_are(tmp_path):
     "argv, match",
     [
         (["plan"], "required: CLOUD"),
-        (["plan", "x.ply", "--gripper", "2f140"], "invalid choice"),
+        (["plan", "x.ply", "--gripper", "2f140"], "unknown gripper '2f140'"),
         (["plan", "x.ply", "--com", "1", "2"], "expected 3 arguments"),
         (["plan", "x.ply", "--bogus"], "unrecognized arguments"),
         (["fly"], "invalid choice"),

@@ -273,7 +273,7 @@ def test_bad_options_exit_2(files, tmp_path, capsys):
     unknown.write_text("frction = 0.4\n")
     assert "unknown key" in _bad(capsys, ["plan", str(files["box"]), "--config", str(unknown)])
     assert "does not exist" in _bad(capsys, ["plan", str(files["box"]), "--config", str(tmp_path / "no.toml")])
-    assert "invalid choice" in _bad(capsys, ["plan", str(files["box"]), "--gripper", "2f140"])
+    assert "unknown gripper '2f140'" in _bad(capsys, ["plan", str(files["box"]), "--gripper", "2f140"])
     assert "required" in _bad(capsys, ["segment", str(files["box"])])  # --out missing
     _bad(capsys, ["plan", str(files["box"]), "--com", "1", "2"])
     assert "not a finite number" in _bad(capsys, ["plan", str(files["box"]), "--viewpoint", "inf", "0", "0"])
@@ -329,3 +329,76 @@ def test_console_script_runs_in_a_subprocess(files, tmp_path):
     assert bad.returncode == 2
     assert bad.stderr.strip().count("\n") == 0 and bad.stderr.startswith("quickgrasp: error: ")
     assert "Traceback" not in bad.stderr
+
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.parametrize("preset", ["2f85", "3f-pinch"])
+def test_a_presets_gripper_file_plans_exactly_as_its_name(files, tmp_path, preset):
+    """assets/grippers/<preset>.toml is the preset field for field, and plans the box to the same JSON."""
+    path = REPO / "assets" / "grippers" / f"{preset}.toml"
+    assert qg.load_gripper(path) == get_gripper(preset)
+    _, by_name, _ = _run_plan(files["box"], tmp_path / "name.json", "--gripper", preset)
+    code, by_file, _ = _run_plan(files["box"], tmp_path / "file.json", "--gripper", str(path))
+    assert code == EXIT_OK
+    by_name.pop("timing_ms"), by_file.pop("timing_ms")
+    assert json.dumps(by_file) == json.dumps(by_name)
+
+
+def _gripper_file(tmp_path, filename="narrow.toml", **changes):
+    """The 2F-85's file with ``changes`` (key -> TOML value text) in place of its values."""
+    lines = []
+    for line in (REPO / "assets" / "grippers" / "2f85.toml").read_text().splitlines():
+        key = line.split("=")[0].strip()
+        lines.append(f"{key} = {changes.pop(key)}" if key in changes else line)
+    lines += [f"{k} = {v}" for k, v in changes.items()]
+    path = tmp_path / filename
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_a_narrower_gripper_file_finds_the_box_too_wide(files, tmp_path):
+    """A 45 mm opening on the 60 x 50 x 120 mm box: no grasp, exit 3, the reason names the gripper, its
+    opening and the box's 50 mm; at 65 mm the 50 mm faces fit, and the grasp is no wider than 60 mm."""
+    narrow = _gripper_file(tmp_path, max_opening="0.045", name='"narrow-45"', palm_width="0.069")
+    code, plan, stdout = _run_plan(files["box"], tmp_path / "n.json", "--gripper", str(narrow))
+    assert code == EXIT_NO_GRASP and plan["gripper"] == "narrow-45" and plan["cause"] == "too_wide"
+    assert "narrow-45 opening" in plan["reason"] and "50 mm" in plan["reason"] and "45 mm" in plan["reason"]
+    wider = _gripper_file(tmp_path, "wider.toml", max_opening="0.065", name='"w65"', palm_width="0.089")
+    code, plan, _ = _run_plan(files["box"], tmp_path / "w.json", "--gripper", str(wider))
+    assert code == EXIT_OK and plan["gripper"] == "w65"
+    assert all(g["width"] <= 0.065 - 0.005 + 1e-9 for g in plan["grasps"])
+
+
+def test_a_gripper_file_without_a_name_takes_its_stem(tmp_path):
+    text = (REPO / "assets" / "grippers" / "2f85.toml").read_text().replace('name = "2f85"\n', "")
+    (tmp_path / "hand_x.toml").write_text(text)
+    assert qg.load_gripper(tmp_path / "hand_x.toml").name == "hand_x"
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"max_openin": "0.05"}, r"unknown key\(s\) max_openin \(did you mean max_opening\?\)"),
+        ({"max_opening": '"85mm"'}, r"max_opening must be a number \(metres\), got '85mm'"),
+        ({"max_opening": "true"}, r"max_opening must be a number"),
+        ({"max_opening": "85"}, r"implausible; lengths are metres"),
+        ({"preshape_clearance": '"closed"'}, r"preshape_clearance is a length in metres, or 'open'"),
+        ({"contact_model": '"suction"'}, r"contact_model 'suction' is unknown"),
+        ({"min_opening": "0.09"}, r"0 <= min_opening < max_opening"),
+    ],
+)
+def test_a_bad_gripper_file_exits_2_naming_the_file_and_key(files, tmp_path, capsys, changes, message):
+    import re
+
+    path = _gripper_file(tmp_path, **changes)
+    err = _bad(capsys, ["plan", str(files["box"]), "--gripper", str(path)])
+    assert re.search(message, err) and str(path) in err and err.count("\n") == 1
+
+
+def test_a_gripper_file_missing_fields_names_them(files, tmp_path, capsys):
+    (tmp_path / "short.toml").write_text("max_opening = 0.05\n")
+    err = _bad(capsys, ["plan", str(files["box"]), "--gripper", str(tmp_path / "short.toml")])
+    assert "missing min_opening, pad_width" in err
+    assert "does not exist" in _bad(capsys, ["plan", str(files["box"]), "--gripper", str(tmp_path / "no.toml")])
