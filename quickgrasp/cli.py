@@ -74,7 +74,7 @@ def _path(text: str) -> Path:
 def _gripper_arg(text: str) -> str:
     """argparse type: a gripper preset's name, or a path to a TOML gripper file (read when the command
     runs, so that its errors name the file and the key)."""
-    if text in GRIPPERS or text.lower().endswith(".toml") or Path(text).is_file():
+    if text in GRIPPERS or text.lower().endswith(".toml") or os.sep in text or "/" in text or Path(text).exists():
         return text
     raise argparse.ArgumentTypeError(
         f"unknown gripper {text!r}: give a preset ({', '.join(sorted(GRIPPERS))}) or a TOML file of "
@@ -139,7 +139,8 @@ def _parser() -> argparse.ArgumentParser:
         type=_gripper_arg,
         metavar="NAME|TOML",
         help=f"gripper preset ({', '.join(sorted(GRIPPERS))}; default 2f85) or a TOML file of GripperSpec "
-        "fields in metres (templates: assets/grippers/*.toml)",
+        "fields in metres (templates: assets/grippers/*.toml; a preset's name wins over a file of that "
+        "name: write ./NAME for the file)",
     )
     p.add_argument("--png", type=_path, metavar="PNG", help="draw the plan into this picture")
     p.add_argument(

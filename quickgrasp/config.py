@@ -309,9 +309,10 @@ def _unit_up(up: Any, name: str = "up") -> tuple[float, float, float]:
 MAX_CONFIG_BYTES = 1 << 20
 
 
-def read_toml_fields(path: str | Path, *, what: str, table: str, allowed: set[str]) -> dict[str, Any]:
-    """The keys of a small TOML file of dataclass fields, at its top level or in a ``[table]`` table:
-    a ``what`` ("config file") of at most ``MAX_CONFIG_BYTES``, UTF-8, whose keys are all in ``allowed``.
+def read_toml_fields(path: str | Path, *, what: str, table: str, allowed: set[str], kind: str) -> dict[str, Any]:
+    """The keys of a small TOML file of ``kind`` ("PlannerConfig") fields, at its top level or in a
+    ``[table]`` table: a ``what`` ("config file") of at most ``MAX_CONFIG_BYTES``, UTF-8, whose keys are
+    all in ``allowed``.
 
     Raises:
         ConfigError: the file is missing, unreadable, too large, not UTF-8, not TOML, holds keys
@@ -344,9 +345,15 @@ def read_toml_fields(path: str | Path, *, what: str, table: str, allowed: set[st
         inner = data[table]
         if not isinstance(inner, dict):
             raise ConfigError(
-                f"{what} {path}: '{table}' must be a table ([{table}]) of fields; got {table} = {inner!r}"
+                f"{what} {path}: '{table}' must be a table ([{table}]) of {kind} fields; got {table} = {inner!r}"
             )
         others = sorted(set(data) - {table})
+        tables = [k for k in others if isinstance(data[k], dict)]
+        if tables:
+            raise ConfigError(
+                f"{what} {path}: [{tables[0]}] does not belong in a {what}, which holds {kind} fields under "
+                f"[{table}] only; give each its own file"
+            )
         if others:
             raise ConfigError(
                 f"{what} {path}: key(s) {', '.join(others)} outside the [{table}] table would be "
@@ -373,7 +380,9 @@ def load_config(path: str | Path) -> PlannerConfig:
         ConfigError: the file is missing, unreadable, not UTF-8, not TOML, or holds an
             unknown key or a bad value; the message names the file and the key.
     """
-    data = read_toml_fields(path, what="config file", table="planner", allowed={f.name for f in fields(PlannerConfig)})
+    data = read_toml_fields(
+        path, what="config file", table="planner", allowed={f.name for f in fields(PlannerConfig)}, kind="PlannerConfig"
+    )
     if isinstance(data.get("up"), list):
         data["up"] = tuple(data["up"])
     try:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
 
@@ -35,6 +36,27 @@ PRESHAPE_CLEARANCE = 0.012
 #: resamples), so only doubted contacts pay for it. Held on those seeds, per unit of doubt: 0 -> 426,
 #: 0.012 -> 434, 0.024 -> 438, 0.048 -> 434 (2 poses each of 2025 and 2027 left without a grasp).
 PRESHAPE_PER_DOUBT = 0.024
+
+
+#: GripperSpec's lengths [m], each finite and at most MAX_LENGTH; those of _POSITIVE also > 0.
+_LENGTHS = (
+    "max_opening",
+    "min_opening",
+    "pad_width",
+    "pad_height",
+    "finger_thickness",
+    "finger_length",
+    "palm_width",
+    "palm_depth",
+    "palm_height",
+    "clearance",
+    "pinch_spacing",
+    "preshape_clearance",
+    "preshape_per_doubt",
+)
+_POSITIVE = _LENGTHS[:1] + _LENGTHS[2:9]
+#: No length of a hand is a metre: a larger value is a length in millimetres.
+MAX_LENGTH = 0.5
 
 
 @dataclass(frozen=True)
@@ -87,16 +109,17 @@ class GripperSpec:
     preshape_per_doubt: float = PRESHAPE_PER_DOUBT
 
     def __post_init__(self) -> None:
-        for field in (
-            "max_opening",
-            "pad_width",
-            "pad_height",
-            "finger_thickness",
-            "finger_length",
-            "palm_width",
-            "palm_depth",
-            "palm_height",
-        ):
+        for field in _LENGTHS:
+            value = getattr(self, field)
+            if value is None and field == "preshape_clearance":
+                continue
+            if not math.isfinite(value):
+                raise ConfigError(f"GripperSpec.{field} must be a finite length in metres, got {value!r}")
+            if abs(value) > MAX_LENGTH:
+                raise ConfigError(
+                    f"GripperSpec.{field} {value} m is implausible for a gripper; lengths are metres (85 mm: 0.085)"
+                )
+        for field in _POSITIVE:
             value = getattr(self, field)
             if not value > 0:
                 raise ConfigError(f"GripperSpec.{field} must be > 0 metres, got {value!r}")
@@ -109,6 +132,13 @@ class GripperSpec:
                 f"GripperSpec.contact_model {self.contact_model!r} is unknown; "
                 f"use one of {', '.join(GRIPPER_CONTACT_MODELS)}"
             )
+        if not 0 <= self.clearance < self.max_opening - self.min_opening:
+            raise ConfigError(
+                f"GripperSpec.clearance must be in [0, max_opening - min_opening) metres (the room a grasp "
+                f"leaves the fingers), got {self.clearance!r}"
+            )
+        if self.pinch_spacing < 0:
+            raise ConfigError(f"GripperSpec.pinch_spacing must be >= 0 metres, got {self.pinch_spacing!r}")
         if self.contact_model == "pinch3" and not self.pinch_spacing > 0:
             raise ConfigError("a pinch3 gripper needs pinch_spacing > 0 (distance between fingers B and C)")
         if self.preshape_clearance is not None and not 0 <= self.preshape_clearance <= self.max_opening:
@@ -120,8 +150,6 @@ class GripperSpec:
             raise ConfigError(
                 f"GripperSpec.preshape_per_doubt must be in [0, max_opening] metres, got {self.preshape_per_doubt!r}"
             )
-        if self.max_opening > 0.5:
-            raise ConfigError(f"GripperSpec.max_opening {self.max_opening} m is implausible; lengths are metres")
 
     def approach_opening(self, width: float, doubt: float = 0.0) -> float:
         """Pad-to-pad opening [m] the fingers approach with for contacts ``width`` apart [m]:
@@ -232,7 +260,7 @@ def load_gripper(path: str | Path) -> GripperSpec:
 
     spec_fields = {f.name: f for f in fields(GripperSpec)}
     what = "gripper file"
-    data = dict(read_toml_fields(path, what=what, table="gripper", allowed=set(spec_fields)))
+    data = dict(read_toml_fields(path, what=what, table="gripper", allowed=set(spec_fields), kind="GripperSpec"))
     data.setdefault("name", Path(path).stem)
     required = [
         name
@@ -254,6 +282,8 @@ def load_gripper(path: str | Path) -> GripperSpec:
             data[key] = None
         elif isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigTypeError(f"{what} {path}: {key} must be a number (metres), got {value!r}")
+        elif not math.isfinite(value):
+            raise ConfigError(f"{what} {path}: {key} must be a finite length in metres, got {value!r}")
         else:
             data[key] = float(value)
     try:

@@ -1203,7 +1203,7 @@ def table1_markdown(result: Table1Result, *, title: str = "Table I") -> str:
             lows = (
                 ""
                 if cs.one_grasp_at_target is None
-                else (" | –" if low is None else f" | {low[0]:.2f} / {_fmt(low[1], 2)}")
+                else (" | –" if low is None else f" | {low[0]:.3f} / {_fmt(low[1], 3)}")
             )
             lines.append(
                 f"| {r.name} | "

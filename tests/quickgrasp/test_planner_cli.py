@@ -359,22 +359,27 @@ def _gripper_file(tmp_path, filename="narrow.toml", **changes):
 
 
 def test_a_narrower_gripper_file_finds_the_box_too_wide(files, tmp_path):
-    """A 45 mm opening on the 60 x 50 x 120 mm box: no grasp, exit 3, the reason names the gripper, its
-    opening and the box's 50 mm; at 65 mm the 50 mm faces fit, and the grasp is no wider than 60 mm."""
-    narrow = _gripper_file(tmp_path, max_opening="0.045", name='"narrow-45"', palm_width="0.069")
+    """A 45 mm opening on the 60 x 50 x 120 mm box: no grasp, exit 3, the reason names the gripper (the
+    file's name), its opening and the box's 50 mm; at 65 mm only the 50 mm faces fit (the 60 mm ones
+    leave less than the 5 mm clearance), and every grasp squeezes them."""
+    narrow = _gripper_file(tmp_path, "narrow-45.toml", max_opening="0.045", palm_width="0.069")
     code, plan, stdout = _run_plan(files["box"], tmp_path / "n.json", "--gripper", str(narrow))
     assert code == EXIT_NO_GRASP and plan["gripper"] == "narrow-45" and plan["cause"] == "too_wide"
     assert "narrow-45 opening" in plan["reason"] and "50 mm" in plan["reason"] and "45 mm" in plan["reason"]
-    wider = _gripper_file(tmp_path, "wider.toml", max_opening="0.065", name='"w65"', palm_width="0.089")
+    wider = _gripper_file(tmp_path, "w65.toml", max_opening="0.065", palm_width="0.089", name='"wide-65"')
     code, plan, _ = _run_plan(files["box"], tmp_path / "w.json", "--gripper", str(wider))
-    assert code == EXIT_OK and plan["gripper"] == "w65"
-    assert all(g["width"] <= 0.065 - 0.005 + 1e-9 for g in plan["grasps"])
+    assert code == EXIT_OK and plan["gripper"] == "wide-65" and len(plan["grasps"]) > 1
+    assert all(abs(g["width"] - 0.050) < 0.005 for g in plan["grasps"])
 
 
 def test_a_gripper_file_without_a_name_takes_its_stem(tmp_path):
-    text = (REPO / "assets" / "grippers" / "2f85.toml").read_text().replace('name = "2f85"\n', "")
+    """The templates leave the name to the file: a copy under another name is named after itself."""
+    text = (REPO / "assets" / "grippers" / "2f85.toml").read_text()
+    assert "\nname =" not in text
     (tmp_path / "hand_x.toml").write_text(text)
     assert qg.load_gripper(tmp_path / "hand_x.toml").name == "hand_x"
+    (tmp_path / "named.toml").write_text(text.replace("[gripper]\n", '[gripper]\nname = "hand-y"\n'))
+    assert qg.load_gripper(tmp_path / "named.toml").name == "hand-y"
 
 
 @pytest.mark.parametrize(
@@ -383,10 +388,17 @@ def test_a_gripper_file_without_a_name_takes_its_stem(tmp_path):
         ({"max_openin": "0.05"}, r"unknown key\(s\) max_openin \(did you mean max_opening\?\)"),
         ({"max_opening": '"85mm"'}, r"max_opening must be a number \(metres\), got '85mm'"),
         ({"max_opening": "true"}, r"max_opening must be a number"),
-        ({"max_opening": "85"}, r"implausible; lengths are metres"),
+        ({"max_opening": "85"}, r"max_opening 85.0 m is implausible for a gripper; lengths are metres"),
         ({"preshape_clearance": '"closed"'}, r"preshape_clearance is a length in metres, or 'open'"),
         ({"contact_model": '"suction"'}, r"contact_model 'suction' is unknown"),
         ({"min_opening": "0.09"}, r"0 <= min_opening < max_opening"),
+        ({"clearance": "nan"}, r"clearance must be a finite length in metres, got nan"),
+        ({"palm_width": "inf"}, r"palm_width must be a finite length"),
+        ({"clearance": "1"}, r"lengths are metres"),
+        ({"clearance": "0.2"}, r"clearance must be in \[0, max_opening - min_opening\)"),
+        ({"clearance": "-0.05"}, r"clearance must be in"),
+        ({"pad_width": "22"}, r"pad_width 22.0 m is implausible for a gripper; lengths are metres"),
+        ({"pinch_spacing": "-0.01"}, r"pinch_spacing must be >= 0"),
     ],
 )
 def test_a_bad_gripper_file_exits_2_naming_the_file_and_key(files, tmp_path, capsys, changes, message):
@@ -397,8 +409,19 @@ def test_a_bad_gripper_file_exits_2_naming_the_file_and_key(files, tmp_path, cap
     assert re.search(message, err) and str(path) in err and err.count("\n") == 1
 
 
+def test_planner_settings_in_a_gripper_file_are_refused(files, tmp_path, capsys):
+    """A [planner] table beside [gripper] would be ignored: the error says it belongs in its own file."""
+    path = _gripper_file(tmp_path)
+    path.write_text(path.read_text() + "\n[planner]\nfriction = 0.5\n")
+    err = _bad(capsys, ["plan", str(files["box"]), "--gripper", str(path)])
+    assert "[planner] does not belong in a gripper file" in err and "give each its own file" in err
+
+
 def test_a_gripper_file_missing_fields_names_them(files, tmp_path, capsys):
     (tmp_path / "short.toml").write_text("max_opening = 0.05\n")
     err = _bad(capsys, ["plan", str(files["box"]), "--gripper", str(tmp_path / "short.toml")])
     assert "missing min_opening, pad_width" in err
     assert "does not exist" in _bad(capsys, ["plan", str(files["box"]), "--gripper", str(tmp_path / "no.toml")])
+    # A path without the suffix is a path too: a folder, a missing file are named as such.
+    assert "folder" in _bad(capsys, ["plan", str(files["box"]), "--gripper", str(tmp_path)])
+    assert "does not exist" in _bad(capsys, ["plan", str(files["box"]), "--gripper", str(tmp_path / "mine")])

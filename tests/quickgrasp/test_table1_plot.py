@@ -128,7 +128,7 @@ def test_one_grasp_for_every_sigma_is_counted_per_object() -> None:
     assert (unknown.objects, unknown.objects_at_target, unknown.one_grasp_at_target) == (1, 0, None)
     text = table1_markdown(reachable)
     assert "on 1 of the 1 objects; ours is on 0" in text
-    assert "| Foam Brick | 1.00 / 1.00 | 0.30 / 0.50 | 0.60 / 0.95 |" in text
+    assert "| Foam Brick | 1.00 / 1.00 | 0.30 / 0.50 | 0.600 / 0.950 |" in text
     assert "lowest ratio" not in table1_markdown(_short_brick())
 
 
