@@ -37,6 +37,8 @@ _PUBLIC = {
     "GraspPlan": "quickgrasp.result",
     "Grasps": "quickgrasp.result",
     "Status": "quickgrasp.result",
+    "SceneObject": "quickgrasp.scene",
+    "extract_object": "quickgrasp.scene",
     "Patches": "quickgrasp.segment",
     "soft_region_growing": "quickgrasp.segment",
 }
@@ -71,5 +73,7 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs (tests 
     from quickgrasp.result import GraspPlan as GraspPlan
     from quickgrasp.result import Grasps as Grasps
     from quickgrasp.result import Status as Status
+    from quickgrasp.scene import SceneObject as SceneObject
+    from quickgrasp.scene import extract_object as extract_object
     from quickgrasp.segment import Patches as Patches
     from quickgrasp.segment import soft_region_growing as soft_region_growing

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 from quickgrasp.config import PlannerConfig, load_config
-from quickgrasp.errors import MissingDependencyError, OutputError, QuickGraspError
+from quickgrasp.errors import InputError, MissingDependencyError, OutputError, QuickGraspError
 from quickgrasp.exitcodes import EXIT_BAD_INPUT, EXIT_NO_GRASP, EXIT_OK
 from quickgrasp.fileio import atomic_write_text, check_input_path, check_output_path
 from quickgrasp.gripper import GRIPPERS, GripperSpec, load_gripper
@@ -69,6 +69,11 @@ def _path(text: str) -> Path:
     if "\x00" in text:
         raise argparse.ArgumentTypeError(f"{text!r} holds a NUL character")
     return Path(text)
+
+
+def _point_option(parser: argparse.ArgumentParser, flag: str, help: str) -> None:
+    """An option of three finite numbers, X Y Z."""
+    parser.add_argument(flag, type=_finite, nargs=3, metavar=("X", "Y", "Z"), help=help)
 
 
 def _gripper_arg(text: str) -> str:
@@ -144,19 +149,15 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--png", type=_path, metavar="PNG", help="draw the plan into this picture")
     p.add_argument(
-        "--com",
-        type=_finite,
-        nargs=3,
-        metavar=("X", "Y", "Z"),
-        help="centre of mass in the cloud frame [m] (default: the cloud's centroid)",
+        "--scene",
+        action="store_true",
+        help="CLOUD is a scene: find the table (the lowest dense layer along the config's up, +z by default), "
+        "drop it, plan on the largest object standing on it (or the one nearest --pick), with the table as "
+        "the support plane",
     )
-    p.add_argument(
-        "--viewpoint",
-        type=_finite,
-        nargs=3,
-        metavar=("X", "Y", "Z"),
-        help="sensor position [m] for a partial cloud: normals are oriented toward it",
-    )
+    _point_option(p, "--pick", "with --scene: plan on the object nearest this point [m]")
+    _point_option(p, "--com", "centre of mass in the cloud frame [m] (default: the cloud's centroid)")
+    _point_option(p, "--viewpoint", "sensor position [m] for a partial cloud: normals are oriented toward it")
     p.add_argument(
         "--mesh-points",
         type=_mesh_points,
@@ -176,9 +177,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--out", type=_path, required=True, metavar="PLY", help="coloured patches PLY to write")
     s.add_argument("--png", type=_path, metavar="PNG", help="also draw the patches into this picture")
     s.add_argument("--config", type=_path, metavar="TOML", help="planner parameters (PlannerConfig fields)")
-    s.add_argument(
-        "--viewpoint", type=_finite, nargs=3, metavar=("X", "Y", "Z"), help="sensor position [m] for a partial cloud"
-    )
+    _point_option(s, "--viewpoint", "sensor position [m] for a partial cloud")
     s.add_argument(
         "--mesh-points",
         type=_mesh_points,
@@ -344,6 +343,8 @@ def _run_plan(ns: argparse.Namespace) -> int:
         None if ns.viewpoint is None else tuple(ns.viewpoint),
         ns.mesh_points,
     )
+    if ns.pick is not None and not ns.scene:
+        raise InputError("--pick chooses an object of a scene: give --scene too")
     config = _config(args.config)  # read before the cloud: a bad config fails fast
     gripper = _gripper(args.gripper)  # and a bad gripper file
     gripper_file = None if isinstance(gripper, str) else Path(args.gripper)
@@ -352,19 +353,41 @@ def _run_plan(ns: argparse.Namespace) -> int:
     if args.png is not None:
         _require_pictures("--png")
     cloud = load_cloud(args.cloud, mesh_points=args.mesh_points)
+    header = (
+        f"cloud: {args.cloud} ({len(cloud)} points"
+        f"{', normals' if cloud.normals is not None else ''}"
+        f"{', confidence' if cloud.confidence is not None else ''})"
+    )
+    points, normals, confidence = cloud.points, cloud.normals, cloud.confidence
+    if ns.scene:
+        from dataclasses import replace
+
+        from quickgrasp.scene import extract_object
+
+        found = extract_object(points, up=config.up, pick=ns.pick)
+        keep = found.index
+        points = points[keep]
+        normals = None if normals is None else normals[keep]
+        confidence = None if confidence is None else confidence[keep]
+        n = found.plane_normal
+        config = replace(config, up=(float(n[0]), float(n[1]), float(n[2])), support_plane="auto")
+        header += (
+            f"\nscene: a support plane of {found.plane_points} points (RMS {1e3 * found.plane_rms:.1f} mm, normal "
+            f"{n[0]:.3f} {n[1]:.3f} {n[2]:.3f}), {found.clusters} object(s) on it; planning on the "
+            f"{'one nearest --pick' if ns.pick is not None else 'largest'}, {len(keep)} points, "
+            "the plane as the support"
+        )
     return _plan_and_write(
-        cloud.points,
-        normals=cloud.normals,
-        confidence=cloud.confidence,
+        points,
+        normals=normals,
+        confidence=confidence,
         config=config,
         gripper=gripper,
         com=args.com,
         viewpoint=args.viewpoint,
         out=args.out,
         png=args.png,
-        header=f"cloud: {args.cloud} ({len(cloud)} points"
-        f"{', normals' if cloud.normals is not None else ''}"
-        f"{', confidence' if cloud.confidence is not None else ''})",
+        header=header,
     )
 
 
