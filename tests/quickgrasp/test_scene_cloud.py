@@ -39,7 +39,7 @@ def test_the_table_is_found_and_the_largest_object_kept():
     found = extract_object(points)
     assert np.degrees(np.arccos(found.plane_normal[2])) < 0.2
     assert abs(found.plane_offset - 0.70) < 2e-4 and found.plane_rms == pytest.approx(0.001, rel=0.1)
-    assert found.clusters == 2 and found.margin == pytest.approx(3 * found.plane_rms)
+    assert found.clusters == 2 and found.margin == pytest.approx(2.5 * found.plane_rms)
     # The box, and at most a few of the table's noisiest points beside its foot.
     assert len(set(found.index.tolist()) - set(box.tolist())) <= 0.002 * len(found.index)
     high = box[points[box, 2] > 0.70 + found.margin]
@@ -54,12 +54,21 @@ def test_pick_chooses_the_object_nearest_it():
 
 
 def test_the_same_points_in_another_order_give_the_same_object():
+    """Shuffled rows: the same object (as rows of the input), the plane to the bit, the same grasps."""
     points, _, _ = _scene()
     order = np.random.default_rng(1).permutation(len(points))
     a = extract_object(points)
     b = extract_object(points[order])
     assert np.array_equal(np.sort(order[b.index]), a.index)
-    assert np.allclose(a.plane_normal, b.plane_normal, atol=1e-12)
+    assert np.array_equal(a.plane_normal, b.plane_normal) and a.plane_offset == b.plane_offset
+    import quickgrasp as qg
+    from quickgrasp.config import PlannerConfig
+
+    config = PlannerConfig(up=tuple(float(v) for v in a.plane_normal))
+    plan_a = qg.plan(points[a.index], config=config)
+    plan_b = qg.plan(points[order][b.index], config=config)
+    # The same grasps: the planner's own sums see the object's points in the file's order (1 ulp).
+    assert np.allclose(plan_a.grasps.contacts, plan_b.grasps.contacts, rtol=0, atol=1e-12)
 
 
 def test_a_leaning_table_is_fitted():
@@ -75,12 +84,14 @@ def test_a_leaning_table_is_fitted():
 
 def test_clouds_without_a_table_or_an_object_are_refused():
     points, box, _ = _scene()
-    with pytest.raises(InputError, match="no support plane"):
-        extract_object(points[box])  # the box's own points: its lowest layer is its own size
+    with pytest.raises(InputError, match=r"most of it \(\d+ of \d+ points\) lies under the densest low layer"):
+        extract_object(points[box])  # the box's own points: its densest layer is its top face
     with pytest.raises(InputError, match="nothing stands on the support plane"):
         extract_object(points[: box[0]])  # the table alone
     c, s = np.cos(np.radians(40)), np.sin(np.radians(40))
-    with pytest.raises(InputError, match="leans 40 deg"):
+    with pytest.raises(
+        InputError, match=r"40 deg from up\)\. If that is the table, set up = \[-0\.000, -0\.643, 0\.766\]"
+    ):
         extract_object(points @ np.array([[1, 0, 0], [0, c, -s], [0, s, c]]).T)
 
 
@@ -120,4 +131,74 @@ def test_pick_without_scene_and_a_scene_without_a_table_exit_2(tmp_path, capsys)
     only = save_ply(tmp_path / "box.ply", points[box])
     assert main(["plan", str(only), "--scene"]) == EXIT_BAD_INPUT
     err = capsys.readouterr().err
-    assert "no support plane" in err and err.count("\n") == 1 and "Traceback" not in err
+    assert "an object's top face" in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_non_finite_rows_are_skipped_and_the_index_is_the_inputs():
+    points, box, _ = _scene()
+    holed = points.copy()
+    holed[[5, box[3]]] = np.nan
+    a, b = extract_object(points), extract_object(holed)
+    assert np.array_equal(b.index, a.index[a.index != box[3]])
+
+
+def test_a_floor_under_the_table_is_passed_over():
+    """20 000 floor points at z = 0 over 2 x 2 m (none under the table): the table at 0.70 m is the
+    support, the box the object; with the table's legs seen (four 2 cm posts to the floor) too."""
+    points, box, _ = _scene()
+    rng = np.random.default_rng(3)
+    floor = np.column_stack([rng.uniform(-1, 1, 30000), rng.uniform(-1, 1, 30000), np.zeros(30000)])
+    floor = floor[~((np.abs(floor[:, 0] + 0.05) < 0.25) & (np.abs(floor[:, 1]) < 0.2))][:20000]
+    legs = np.vstack(
+        [
+            np.column_stack([np.full(800, x) + rng.uniform(0, 0.02, 800), np.full(800, y), rng.uniform(0, 0.7, 800)])
+            for x in (-0.29, 0.17)
+            for y in (-0.19, 0.19)
+        ]
+    )
+    for extra in (floor, np.vstack([floor, legs])):
+        found = extract_object(np.vstack([points, extra]))
+        assert abs(found.plane_offset - 0.70) < 5e-4
+        assert len(set(found.index.tolist()) - set(box.tolist())) <= 0.002 * len(found.index)
+        assert len(found.index) > 0.9 * len(box)
+
+
+def test_what_floats_above_the_table_stands_on_nothing():
+    """A robot's hand (an 8 x 12 x 6 cm box of 8000 points, larger than the box) 18 cm above the box: left
+    out, the box kept."""
+    points, box, _ = _scene()
+    hand = shapes.box((0.08, 0.12, 0.06), n=8000, rng=np.random.default_rng(4)).points + [0.0, 0.0, 1.0]
+    found = extract_object(np.vstack([points, hand]))
+    assert len(set(found.index.tolist()) - set(box.tolist())) <= 0.002 * len(found.index)
+    assert found.clusters == 2
+
+
+def test_the_tables_edge_and_the_floor_beyond_it_are_no_object_top():
+    """The table's 3 cm front face (900 points at x = 0.2, under its border) and floor points beyond the
+    table (x > 0.25): the table is still the support."""
+    points, box, _ = _scene()
+    rng = np.random.default_rng(5)
+    edge = np.column_stack([np.full(900, 0.2), rng.uniform(-0.2, 0.2, 900), rng.uniform(0.67, 0.70, 900)])
+    floor = np.column_stack([rng.uniform(0.25, 0.8, 3000), rng.uniform(-0.2, 0.2, 3000), np.zeros(3000)])
+    found = extract_object(np.vstack([points, edge, floor]))
+    assert abs(found.plane_offset - 0.70) < 5e-4 and len(found.index) > 0.9 * len(box)
+
+
+def test_a_flat_object_8_mm_tall_on_a_noisy_table_is_kept():
+    """A 60 x 20 x 8 mm bar on a table with 2 mm of noise: the margin stops at 4 mm, most of the bar is kept."""
+    rng = np.random.default_rng(6)
+    bar = shapes.box((0.06, 0.02, 0.008), n=4000, rng=rng).points
+    bar = bar - [0.0, 0.0, bar[:, 2].min() - 0.70]
+    bar = bar[bar[:, 2] > 0.7005]
+    table = np.column_stack([rng.uniform(-0.2, 0.2, 30000), rng.uniform(-0.2, 0.2, 30000), np.full(30000, 0.70)])
+    table[:, 2] += rng.normal(0.0, 0.002, len(table))
+    found = extract_object(np.vstack([table, bar]))
+    assert found.margin == pytest.approx(0.004)
+    kept_bar = np.sum(found.index >= len(table))
+    assert kept_bar > 0.5 * len(bar) and kept_bar > 0.95 * len(found.index)
+
+
+def test_a_pick_far_from_every_object_is_refused():
+    points, _, _ = _scene()
+    with pytest.raises(InputError, match="no object within 50 mm of --pick"):
+        extract_object(points, pick=(2.0, 2.0, 2.0))
