@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
+from typing import Any
 
 from quickgrasp.contact_models import GRIPPER_CONTACT_MODELS
 from quickgrasp.errors import ConfigError, ConfigTypeError
@@ -157,10 +159,7 @@ class GripperSpec:
         (``max_opening`` when ``preshape_clearance`` is None), at least ``width + clearance``: the
         fingers of the pose search's boxes. ``doubt``: the confidence missing at the contacts,
         summed over them (``2 * (1 - mean confidence)``; 0 on observed surface)."""
-        opening = self.max_opening
-        if self.preshape_clearance is not None:
-            opening = min(opening, width + _preshape_extra(self, doubt))
-        return max(opening, width + self.clearance)
+        return _opening(self, float(width), float(doubt))
 
     def planned_model(self, requested: str) -> str:
         """The contact model a plan uses: ``requested`` (``PlannerConfig.contact_model``), or the
@@ -175,11 +174,24 @@ def contact_doubt(confidence):
     return 2.0 * (1.0 - confidence)
 
 
-def _preshape_extra(gripper: GripperSpec, doubt):
-    """``preshape_clearance + preshape_per_doubt * doubt`` (a float or an array, as ``doubt``):
-    one expression for :meth:`GripperSpec.approach_opening` and the pose search's boxes, so both
-    give the same bits; exactly ``preshape_clearance`` where ``doubt`` is 0."""
-    return gripper.preshape_clearance + gripper.preshape_per_doubt * doubt
+def _opening(gripper: GripperSpec, width: Any, doubt: Any = 0.0) -> Any:
+    """:meth:`GripperSpec.approach_opening` for a Python float (floats: the pose search asks once per
+    candidate it tries, where NumPy on scalars costs ten times more) or an array of widths and doubts
+    (arrays): the same IEEE operations, so the same bits, for the opening a plan states and the pose
+    search's finger boxes (``quickgrasp.pose``)."""
+    least: Callable[[Any, Any], Any]
+    most: Callable[[Any, Any], Any]
+    if isinstance(width, float):
+        least, most = min, max
+    else:
+        import numpy as np  # not at import: the CLI's --help loads no NumPy
+
+        width, doubt = np.asarray(width, dtype=float), np.asarray(doubt, dtype=float)
+        least, most = np.minimum, np.maximum
+    opening = gripper.max_opening
+    if gripper.preshape_clearance is not None:
+        opening = least(opening, width + (gripper.preshape_clearance + gripper.preshape_per_doubt * doubt))
+    return most(opening, width + gripper.clearance)
 
 
 # Robotiq 2F-85 datasheet: 85 mm stroke, pads 22 mm wide x 37.5 mm tall (silicone

@@ -12,7 +12,7 @@ import numpy.typing as npt
 from quickgrasp.cloud import Cloud
 from quickgrasp.columns import cross, row_dot
 from quickgrasp.config import PlannerConfig
-from quickgrasp.gripper import GripperSpec, _preshape_extra
+from quickgrasp.gripper import GripperSpec, _opening
 from quickgrasp.native import NATIVE
 
 __all__ = ["gripper_boxes", "approach_frames", "plane_shifts", "find_pose", "support_height"]
@@ -20,21 +20,9 @@ __all__ = ["gripper_boxes", "approach_frames", "plane_shifts", "find_pose", "sup
 
 def _finger_span(gripper: GripperSpec, width: Any, doubt: Any = 0.0) -> tuple[Any, Any]:
     """Inner and outer faces of the fingers along x, ``|x|`` [m], pre-closed for contacts ``width``
-    apart: to ``GripperSpec.approach_opening(width, doubt)``, at least ``width + clearance``. A Python
-    float gives floats (the pose search asks once per candidate it tries, where NumPy on scalars costs
-    ten times more), an array arrays: the same IEEE operations, so the same bits."""
-    w: Any
-    least: Callable[[Any, Any], Any]
-    most: Callable[[Any, Any], Any]
-    if isinstance(width, float):
-        w, least, most = width, min, max
-    else:
-        w, least, most = np.asarray(width, dtype=float), np.minimum, np.maximum
-        doubt = np.asarray(doubt, dtype=float)
-    opening = gripper.max_opening
-    if gripper.preshape_clearance is not None:
-        opening = least(opening, w + _preshape_extra(gripper, doubt))
-    inner = 0.5 * most(opening, w + gripper.clearance)
+    apart: half of ``GripperSpec.approach_opening(width, doubt)`` (floats for a Python float, arrays
+    for arrays: the same bits, ``quickgrasp.gripper._opening``)."""
+    inner = 0.5 * _opening(gripper, width, doubt)
     return inner, inner + gripper.finger_thickness
 
 
