@@ -294,9 +294,7 @@ def load_gripper(path: str | Path) -> GripperSpec:
             data[key] = None
         elif isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigTypeError(f"{what} {path}: {key} must be a number (metres), got {value!r}")
-        elif not math.isfinite(value):
-            raise ConfigError(f"{what} {path}: {key} must be a finite length in metres, got {value!r}")
-        else:
+        else:  # finite and in range: GripperSpec checks it, the message names the file
             data[key] = float(value)
     try:
         return GripperSpec(**data)
