@@ -192,9 +192,10 @@ def run_trial_detailed(
         )
         return TrialRun(result, snap, planned, None, None, settled)
 
+    preshape = motion.target.preshape(scenario.rollout)
     say(
         f"executing grasp {motion.target.rank} (width {1000 * motion.target.width:.1f} mm, "
-        f"approaching {1000 * motion.target.preshape(scenario.rollout):.1f} mm open)"
+        f"approaching {1000 * preshape:.1f} mm open)"
     )
     outcome = execute(snap.scene, motion, scenario.rollout)
     lifted, failure, detail, rise = _classify(outcome, scenario)
@@ -224,7 +225,7 @@ def run_trial_detailed(
         contact_error_mm=_r(_contact_error(outcome, np.asarray(motion.target.contacts))),
         pad_force_n=_r(outcome.hold_force, 3),
         planned_width_mm=_r(1000 * motion.target.width, 3),
-        preshape_width_mm=_r(1000 * motion.target.preshape(scenario.rollout), 3),
+        preshape_width_mm=_r(1000 * preshape, 3),
         closed_width_mm=_r(1000 * outcome.closed_width, 3),
         ik_ms=_r(ik_ms, 2),
         sim_wall_s=_r(outcome.wall_time, 4),
