@@ -233,11 +233,14 @@ def _extract(pts: np.ndarray, u: np.ndarray, pick: np.ndarray | None) -> SceneOb
     tilt = float(np.degrees(np.arccos(np.clip(normal @ u, -1.0, 1.0))))
     margin = min(max(MARGIN_RMS * rms, MIN_MARGIN), MAX_MARGIN)
     above = pts @ normal - offset
-    on_plane = np.abs(above) <= max(margin, 3.0 * rms)
+    # The plane's own points: within the margin, or 3 RMS where the noise is wider (clipped margin).
+    plane_band = max(margin, 3.0 * rms)
+    on_plane = np.abs(above) <= plane_band
     plane_points = int(np.sum(on_plane))
+    rows = np.flatnonzero(above > margin)  # what may stand on it
     found_normal = f"[{normal[0]:.3f}, {normal[1]:.3f}, {normal[2]:.3f}]"
-    n_below, n_above = int(np.sum(above < -3.0 * max(margin, rms))), int(np.sum(above > margin))
-    if n_below > max(n_above, MAX_BELOW_SHARE * len(pts)):
+    n_below = int(np.sum(above < -3.0 * max(margin, rms)))
+    if n_below > max(len(rows), MAX_BELOW_SHARE * len(pts)):
         raise InputError(
             f"no support plane in the scene cloud: most of it ({n_below} of {len(pts)} points) lies under the "
             f"densest low layer along up [{u[0]:.3f}, {u[1]:.3f}, {u[2]:.3f}] ({offset:.3f} m): does up point into "
@@ -252,14 +255,13 @@ def _extract(pts: np.ndarray, u: np.ndarray, pick: np.ndarray | None) -> SceneOb
             "crop the cloud to the table and the object (lengths in metres), or give the object's own cloud "
             "without --scene"
         )
-    under = _under_interior(pts[on_plane], pts[above < -max(margin, 3.0 * rms)], normal)
+    under = _under_interior(pts[on_plane], pts[above < -plane_band], normal)
     if under > MAX_BELOW_SHARE * len(pts):
         raise InputError(
             f"no support plane in the scene cloud: {under} of its {len(pts)} points lie under its densest low layer "
             f"({plane_points} points, {offset:.3f} m along up: an object's top face, or outliers under a table); "
             "give the object's own cloud without --scene, or crop the cloud to the table and the object"
         )
-    rows = np.flatnonzero(above > margin)
     if len(rows) < MIN_OBJECT_POINTS:
         raise _NothingStands(
             f"nothing stands on the support plane ({offset:.3f} m along up): {len(rows)} points lie more than "
