@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import json
 import sys
@@ -215,6 +216,40 @@ def _small(**changes) -> Table1Config:
     return Table1Config(**{**base, **changes})
 
 
+@functools.cache
+def _tennis_ball_surface():
+    """The tennis ball's reference surface in ``_small``'s table: the object's second stream, 20 000 samples."""
+    from quickgrasp.evaluation import reference_surface
+    from quickgrasp.mesh import load_mesh, ycb_mesh_path
+    from quickgrasp.table1 import _object_seeds
+
+    seq = _object_seeds(0, "056_tennis_ball")[1]
+    return reference_surface(
+        load_mesh(ycb_mesh_path("056_tennis_ball")), rng=np.random.Generator(np.random.PCG64(seq)), n=20000
+    )
+
+
+def _tennis_ball_fc(row, contacts, streams, trials: int) -> tuple[float, ...]:
+    """``contacts`` on the tennis ball of ``_small``'s table, robust_force_closure with the 2F-85's test at
+    each of the first ``len(streams)`` σ of ``row``, each σ on its own stream, as Table I scores a grasp."""
+    from quickgrasp.evaluation import robust_force_closure
+    from quickgrasp.gripper import get_gripper
+    from quickgrasp.table1 import default_closure
+
+    return tuple(
+        robust_force_closure(
+            np.array(contacts),
+            _tennis_ball_surface(),
+            sigma=row.sigmas_m[i],
+            rng=np.random.Generator(np.random.PCG64(stream)),
+            trials=trials,
+            closure=default_closure(get_gripper("2f85")),
+            com=np.array(row.com),
+        ).fraction
+        for i, stream in enumerate(streams)
+    )
+
+
 def _without_timings(table) -> dict:
     """table.to_json() without what a run's timing or its reuse changes."""
 
@@ -331,19 +366,11 @@ def test_an_earlier_file_without_ceiling_trials_lends_only_to_its_own_count() ->
 def test_each_resampled_top_is_scored_on_the_mesh_as_the_main_table_scores_ours() -> None:
     """ResampleCount.robust_fc: each sample's top grasp, robust_force_closure with the main table's
     test, trials and streams (the object's third stream, one child per σ) at the σ in mm, in order."""
-    from quickgrasp.evaluation import reference_surface, robust_force_closure
-    from quickgrasp.gripper import get_gripper
-    from quickgrasp.mesh import load_mesh, ycb_mesh_path
-    from quickgrasp.table1 import _object_seeds, default_closure
+    from quickgrasp.table1 import _object_seeds
 
     table = run_table1(_small(ceiling=False, sigmas_mm=(5.0, 10.0), sigmas_rel=(0.05,)))
     row = table.objects[0]
-    seqs = _object_seeds(0, "056_tennis_ball")
-    surface = reference_surface(
-        load_mesh(ycb_mesh_path("056_tennis_ball")), rng=np.random.Generator(np.random.PCG64(seqs[1])), n=20000
-    )
-    trial_seqs = seqs[2].spawn(len(row.sigmas_m))
-    test = default_closure(get_gripper("2f85"))
+    trial_seqs = _object_seeds(0, "056_tennis_ball")[2].spawn(len(row.sigmas_m))
     assert row.resampled is not None
     for entry in (row.resampled.floating, row.resampled.table, row.resampled.noisy):
         assert entry is not None and entry.tops is not None and entry.robust_fc is not None
@@ -353,19 +380,7 @@ def test_each_resampled_top_is_scored_on_the_mesh_as_the_main_table_scores_ours(
                 assert held is None
                 continue
             # The σ in mm only (not the relative one), each with its own stream.
-            expect = tuple(
-                robust_force_closure(
-                    np.array(top),
-                    surface,
-                    sigma=row.sigmas_m[i],
-                    rng=np.random.Generator(np.random.PCG64(trial_seqs[i])),
-                    trials=30,
-                    closure=test,
-                    com=np.array(row.com),
-                ).fraction
-                for i in range(2)
-            )
-            assert held == expect
+            assert held == _tennis_ball_fc(row, top, trial_seqs[:2], 30)
 
 
 @needs_ycb
@@ -449,34 +464,14 @@ def test_each_best_grasp_is_scored_at_every_sigma_on_ours_trials(monkeypatch) ->
     import dataclasses
 
     import quickgrasp.table1 as table1
-    from quickgrasp.evaluation import reference_surface, robust_force_closure
-    from quickgrasp.gripper import get_gripper
-    from quickgrasp.mesh import load_mesh, ycb_mesh_path
-    from quickgrasp.table1 import _object_seeds, default_closure
+    from quickgrasp.table1 import _object_seeds
 
     table = run_table1(_small(resamples=0, ceiling_trials=40, sigmas_mm=(5.0, 10.0)))
     row = table.objects[0]
     assert row.best_achievable is not None
-    seqs = _object_seeds(0, "056_tennis_ball")
-    surface = reference_surface(
-        load_mesh(ycb_mesh_path("056_tennis_ball")), rng=np.random.Generator(np.random.PCG64(seqs[1])), n=20000
-    )
-    versus = seqs[6].spawn(2)
-    test = default_closure(get_gripper("2f85"))
+    versus = _object_seeds(0, "056_tennis_ball")[6].spawn(2)
     for i, grasp in enumerate(row.best_achievable.detail):
-        expect = tuple(
-            robust_force_closure(
-                np.array(grasp.contacts),
-                surface,
-                sigma=row.sigmas_m[j],
-                rng=np.random.Generator(np.random.PCG64(versus[j])),
-                trials=40,
-                closure=test,
-                com=np.array(row.com),
-            ).fraction
-            for j in range(2)
-        )
-        assert grasp.across == expect
+        assert grasp.across == _tennis_ball_fc(row, grasp.contacts, versus, 40)
         p = 0.5 * (grasp.across[i] + grasp.fraction)
         assert abs(grasp.across[i] - grasp.fraction) <= 3.0 * np.sqrt(p * (1 - p) * 2 / 40) + 1e-12
     older_best = dataclasses.replace(
